@@ -1,0 +1,75 @@
+"""The one value that crosses from the core to Blender and to files (STYLE.md, habit 2)."""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .camera import Pose
+
+__all__ = ["Reconstruction"]
+
+
+@dataclass(frozen=True, eq=False)
+class Reconstruction:
+    """A textured head fitted to one image.
+
+    Geometry is in metres, model axes (y up, the face looks along +z, +x is the subject's
+    left); the add-on converts to Blender axes in one place.
+
+    vertices (N,3) float32 m; face_corners (C,) int32 vertex index per face corner;
+    face_sizes (F,) int8 (3 or 4); face_material (F,) int8 into material_names;
+    uv (T,2) float32 (UDIM-like: material tiles side by side in u, v up);
+    face_corner_uv (C,) int32; textures: material name -> (H,W,3) uint8 RGB image for that
+    material's tile (tile origin at u = floor(u)); material_colors: name -> (r,g,b) in [0,1]
+    for materials without an image; expression_names (E,), expression_deltas (E,N,3)
+    float32 m (shape keys over the fitted identity); landmarks: name -> [x,y] image px used
+    by the fit; landmark_vertices: name -> vertex index; pose: the camera of the fit
+    (model cm -> image px); identity (K,), expression (E,) coefficients; image_size (w, h);
+    residual_px: RMS reprojection error of the landmarks; mahalanobis: ||c|| of the identity
+    coefficients (the paper's confidence measure, Section 4); timings: stage -> seconds.
+    """
+
+    vertices: np.ndarray
+    face_corners: np.ndarray
+    face_sizes: np.ndarray
+    face_material: np.ndarray
+    material_names: tuple
+    uv: np.ndarray
+    face_corner_uv: np.ndarray
+    textures: dict
+    material_colors: dict
+    expression_names: tuple
+    expression_deltas: np.ndarray
+    landmarks: dict
+    landmark_vertices: dict
+    pose: Pose
+    identity: np.ndarray
+    expression: np.ndarray
+    image_size: tuple
+    residual_px: float
+    mahalanobis: float
+    timings: dict = field(default_factory=dict)
+    source: str = ""
+    frame: int = -1
+
+    def summary(self):
+        """JSON-ready dict of everything but the big arrays (the result.json of the CLI)."""
+        return {
+            "format_version": 1,
+            "units": "m",
+            "axes": "y up, face looks along +z, +x is the subject's left",
+            "source": self.source,
+            "frame": self.frame,
+            "image_size": list(self.image_size),
+            "landmarks": {k: [float(a) for a in v] for k, v in self.landmarks.items()},
+            "landmark_vertices": dict(self.landmark_vertices),
+            "pose": self.pose.to_dict(),
+            "coefficients": {"identity": [float(c) for c in self.identity],
+                             "expression": dict(zip(self.expression_names,
+                                                    (float(e) for e in self.expression)))},
+            "residual_px": float(self.residual_px),
+            "mahalanobis": float(self.mahalanobis),
+            "vertex_count": int(len(self.vertices)),
+            "face_count": int(len(self.face_sizes)),
+            "timings": {k: round(float(v), 4) for k, v in self.timings.items()},
+        }

@@ -1,0 +1,1 @@
+"""How the shipped weights are made.  scikit-learn and scipy are used here only."""
