@@ -1,0 +1,80 @@
+"""One reconstruction run: its inputs, the ONE core call, and its progress/cancel state.
+
+The operator (synchronously in ``execute``, or on a worker thread under a modal timer in the
+UI) and the batch script both run reconstructions through :class:`ReconstructionJob`.  The
+work here is pure core (numpy, files): it never touches ``bpy`` data, so it may run on a
+thread; the caller hands the result to ``scene.build_head`` on Blender's main thread.
+"""
+
+import sys
+import threading
+import traceback
+from dataclasses import dataclass, field
+
+from ..core.errors import Cancelled, LikenessError
+from ..core.morphable_model import load_model
+
+__all__ = ["ReconstructionJob", "print_progress"]
+
+
+def print_progress(fraction, message, stream=None):
+    """Progress for ``blender -b`` and the batch script, where no progress bar is drawn."""
+    print(f"likeness: {100.0 * fraction:5.1f}%  {message}", file=stream or sys.stdout, flush=True)
+
+
+@dataclass
+class ReconstructionJob:
+    """image: path (or (H,W,3) uint8 RGB array); landmarks: POINTS.json / .pts path, a dict of
+    named points in image pixels, or None (detect); model_path: the model .npz or None
+    (core's default resolution: LIKENESS_MODEL, then the copy beside the repository)."""
+
+    image: object
+    landmarks: object = None
+    model_path: str = None
+    config: object = None
+    # State, written by the worker and read by the UI (plain attribute writes: GIL-atomic).
+    fraction: float = 0.0
+    message: str = "Starting"
+    result: object = None
+    error: BaseException = None
+    error_traceback: str = ""
+    _cancel: threading.Event = field(default_factory=threading.Event, repr=False)
+
+    def cancel(self):
+        """Ask a running job to stop at its next progress check (raises Cancelled there)."""
+        self._cancel.set()
+
+    @property
+    def cancelled(self):
+        return self._cancel.is_set()
+
+    def _progress(self, fraction, message):
+        self.fraction, self.message = float(fraction), str(message)
+        if self._forward is not None:
+            self._forward(fraction, message)
+
+    def run(self, progress=None):
+        """Reconstruct; return the core's Reconstruction.  Raises what the core raises."""
+        from ..core.pipeline import reconstruct  # imported late: the pipeline is the heavy part
+
+        self._forward = progress
+        if self.cancelled:
+            raise Cancelled("The reconstruction was cancelled.")
+        model = load_model(self.model_path)
+        return reconstruct(self.image, self.landmarks, config=self.config,
+                           progress=self._progress, cancel=self._cancel.is_set, model=model)
+
+    def run_captured(self):
+        """Thread target: like :meth:`run` but stores the result or the error instead."""
+        try:
+            self.result = self.run()
+        except BaseException as exc:  # handed to the main thread, which reports it
+            self.error = exc
+            self.error_traceback = traceback.format_exc()
+
+    _forward = None
+
+
+def is_user_error(exc):
+    """True for the core's own errors (reported plainly); anything else is a bug."""
+    return isinstance(exc, LikenessError)

@@ -1,0 +1,150 @@
+"""``LIKENESS_OT_reconstruct``: photo (+ optional landmarks) in, "Likeness Head" object out.
+
+Thin (STYLE.md, habit 12): read the properties, make a :class:`jobs.ReconstructionJob`, run
+the core, hand the result to :func:`scene.build_head`, report.  Core errors
+(``LikenessError``) are reported as they are; anything else is a bug, reported with its
+traceback.  From the UI (``invoke``) the core runs on a worker thread while a modal timer
+draws progress and Esc cancels; ``execute`` (scripts, ``blender -b``, where timers do not
+run) runs the same work synchronously and prints progress in background mode.
+"""
+
+import sys
+import threading
+import traceback
+
+import bpy
+
+from . import jobs, preferences, properties, scene
+from ..core.errors import Cancelled
+
+__all__ = ["LIKENESS_OT_reconstruct"]
+
+
+class _Progress:
+    """The window manager's progress bar, or printed lines in background mode."""
+
+    def __init__(self, context):
+        self.wm = None if bpy.app.background else context.window_manager
+
+    def __enter__(self):
+        if self.wm is not None:
+            self.wm.progress_begin(0.0, 1.0)
+        return self
+
+    def __call__(self, fraction, message):
+        if self.wm is None:
+            jobs.print_progress(fraction, message)
+        else:
+            self.wm.progress_update(min(max(float(fraction), 0.0), 1.0))
+
+    def __exit__(self, *exc):
+        if self.wm is not None:
+            self.wm.progress_end()
+
+
+class LIKENESS_OT_reconstruct(bpy.types.Operator):
+    """Reconstruct a textured 3D head from the photo chosen in the Likeness panel"""
+
+    bl_idname = "likeness.reconstruct"
+    bl_label = "Reconstruct Head"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    @classmethod
+    def poll(cls, context):
+        if context.mode != 'OBJECT':
+            cls.poll_message_set("Switch to Object Mode first")
+            return False
+        settings = getattr(context.scene, "likeness", None)
+        if settings is None or not settings.image_path:
+            cls.poll_message_set("Choose a photo in the Likeness panel first")
+            return False
+        return True
+
+    @staticmethod
+    def _job(context):
+        settings = context.scene.likeness
+        return jobs.ReconstructionJob(image=properties.abspath(settings.image_path),
+                                      landmarks=properties.abspath(settings.landmarks_path),
+                                      model_path=preferences.model_path(context))
+
+    def execute(self, context):
+        job = self._job(context)
+        try:
+            with _Progress(context) as progress:
+                job.result = job.run(progress)
+        except BaseException as exc:
+            job.error, job.error_traceback = exc, traceback.format_exc()
+            if not isinstance(exc, Exception):
+                raise  # KeyboardInterrupt, SystemExit
+        return self._finish(context, job)
+
+    def _finish(self, context, job):
+        """Build the object from a finished job (on the main thread) and report."""
+        if job.error is None:
+            try:
+                obj = scene.build_head(job.result, context.collection)
+            except BaseException as exc:
+                job.error, job.error_traceback = exc, traceback.format_exc()
+                if not isinstance(exc, Exception):
+                    raise
+        if job.error is not None:
+            if isinstance(job.error, Cancelled):
+                self.report({'WARNING'}, str(job.error))
+            elif jobs.is_user_error(job.error):
+                self.report({'ERROR'}, str(job.error))
+            else:
+                print(job.error_traceback, file=sys.stderr)
+                self.report({'ERROR'}, "Likeness failed on a bug (please report it with this "
+                                       f"traceback):\n{job.error_traceback}")
+            return {'CANCELLED'}
+
+        for other in context.view_layer.objects.selected:
+            other.select_set(False)
+        obj.select_set(True)
+        context.view_layer.objects.active = obj
+        r = job.result
+        self.report({'INFO'}, f"Built {obj.name!r}: {len(r.vertices)} vertices, landmark "
+                              f"error {r.residual_px:.1f} px")
+        return {'FINISHED'}
+
+    # The interactive path: a worker thread for the core, a timer to follow and cancel it.
+
+    def invoke(self, context, event):
+        if bpy.app.background or context.window is None:
+            return self.execute(context)
+        self._job_state = self._job(context)
+        self._thread = threading.Thread(target=self._job_state.run_captured,
+                                        name="likeness-reconstruct", daemon=True)
+        wm = context.window_manager
+        self._timer = wm.event_timer_add(0.1, window=context.window)
+        wm.progress_begin(0.0, 1.0)
+        wm.modal_handler_add(self)
+        self._thread.start()
+        return {'RUNNING_MODAL'}
+
+    def modal(self, context, event):
+        job = self._job_state
+        if event.type == 'ESC' and event.value == 'PRESS':
+            job.cancel()
+        if event.type != 'TIMER':
+            return {'RUNNING_MODAL'} if event.type == 'ESC' else {'PASS_THROUGH'}
+        wm = context.window_manager
+        wm.progress_update(min(max(job.fraction, 0.0), 1.0))
+        context.workspace.status_text_set(
+            f"Likeness: {job.message} ({100 * job.fraction:.0f}%), Esc to cancel")
+        if self._thread.is_alive():
+            return {'RUNNING_MODAL'}
+        wm.event_timer_remove(self._timer)
+        wm.progress_end()
+        context.workspace.status_text_set(None)
+        return self._finish(context, job)
+
+    def cancel(self, context):
+        # Blender ends the modal operator (file load, quit): stop the worker and clean up.
+        self._job_state.cancel()
+        context.window_manager.event_timer_remove(self._timer)
+        context.window_manager.progress_end()
+
+
+classes = (LIKENESS_OT_reconstruct,)
+register, unregister = bpy.utils.register_classes_factory(classes)

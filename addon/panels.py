@@ -1,0 +1,33 @@
+"""``VIEW3D_PT_likeness``: the sidebar panel (N panel, tab "Likeness") of the 3D viewport."""
+
+import bpy
+
+from .operators import LIKENESS_OT_reconstruct
+
+__all__ = ["VIEW3D_PT_likeness"]
+
+
+class VIEW3D_PT_likeness(bpy.types.Panel):
+    bl_label = "Likeness"
+    bl_space_type = 'VIEW_3D'
+    bl_region_type = 'UI'
+    bl_category = "Likeness"
+
+    def draw(self, context):
+        layout = self.layout
+        layout.use_property_split = True
+        layout.use_property_decorate = False
+        settings = context.scene.likeness
+        layout.prop(settings, "image_path")
+        layout.prop(settings, "landmarks_path")
+        layout.operator(LIKENESS_OT_reconstruct.bl_idname, icon='USER')
+
+        obj = context.active_object
+        if obj is not None and "likeness_residual_px" in obj:
+            box = layout.box()
+            box.label(text=f"{obj.name}: landmark error {obj['likeness_residual_px']:.1f} px")
+            box.label(text=f"Identity distance {obj['likeness_mahalanobis']:.2f}")
+
+
+classes = (VIEW3D_PT_likeness,)
+register, unregister = bpy.utils.register_classes_factory(classes)

@@ -1,0 +1,46 @@
+"""Per-scene settings of a reconstruction (``scene.likeness``): the inputs the panel edits."""
+
+import bpy
+
+__all__ = ["LikenessSettings", "abspath"]
+
+
+class LikenessSettings(bpy.types.PropertyGroup):
+    image_path: bpy.props.StringProperty(
+        name="Photo",
+        description="The photograph of a face to reconstruct (jpg, png, ...)",
+        subtype="FILE_PATH",
+    )
+    landmarks_path: bpy.props.StringProperty(
+        name="Landmarks",
+        description=("Optional POINTS.json (or iBUG .pts) with the named facial points in "
+                     "pixels of the photo; empty: detect them automatically"),
+        subtype="FILE_PATH",
+    )
+
+
+def abspath(path):
+    """A path property as an absolute path ('//' is relative to the .blend), or None if empty."""
+    return bpy.path.abspath(path) if path else None
+
+
+def _register_pointer():
+    bpy.types.Scene.likeness = bpy.props.PointerProperty(type=LikenessSettings)
+
+
+def _unregister_pointer():
+    del bpy.types.Scene.likeness
+
+
+classes = (LikenessSettings,)
+_register_classes, _unregister_classes = bpy.utils.register_classes_factory(classes)
+
+
+def register():
+    _register_classes()
+    _register_pointer()
+
+
+def unregister():
+    _unregister_pointer()
+    _unregister_classes()
