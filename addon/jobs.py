@@ -55,12 +55,11 @@ class ReconstructionJob:
 
     def run(self, progress=None):
         """Reconstruct; return the core's Reconstruction.  Raises what the core raises."""
-        from ..core.pipeline import reconstruct  # imported late: the pipeline is the heavy part
-
         self._forward = progress
         if self.cancelled:
             raise Cancelled("The reconstruction was cancelled.")
         model = load_model(self.model_path)
+        from ..core.pipeline import reconstruct  # imported late: the pipeline is the heavy part
         return reconstruct(self.image, self.landmarks, config=self.config,
                            progress=self._progress, cancel=self._cancel.is_set, model=model)
 

@@ -55,10 +55,15 @@ def image_from_array(name, rgb, created):
     return image
 
 
+def _use_nodes(material):
+    if bpy.app.version < (5, 0, 0):  # always true from 5.0 on, where the flag is deprecated
+        material.use_nodes = True
+
+
 def _textured_material(name, image, created):
     material = bpy.data.materials.new(name)
     created.append(material)
-    material.use_nodes = True
+    _use_nodes(material)
     nodes, links = material.node_tree.nodes, material.node_tree.links
     bsdf = next(n for n in nodes if n.type == "BSDF_PRINCIPLED")
     bsdf.inputs["Roughness"].default_value = 0.6
@@ -77,7 +82,7 @@ def _plain_material(name, rgb, created):
     created.append(material)
     color = (float(rgb[0]), float(rgb[1]), float(rgb[2]), 1.0)
     material.diffuse_color = color  # Workbench / viewport colour
-    material.use_nodes = True
+    _use_nodes(material)
     bsdf = next(n for n in material.node_tree.nodes if n.type == "BSDF_PRINCIPLED")
     bsdf.inputs["Base Color"].default_value = color
     return material

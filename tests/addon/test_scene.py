@@ -1,0 +1,127 @@
+"""scene.build_head: a Reconstruction becomes the "Likeness Head" object, or nothing at all."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from conftest import bpy, data_counts
+
+
+def _co(mesh):
+    co = np.empty(len(mesh.vertices) * 3, np.float32)
+    mesh.vertices.foreach_get("co", co)
+    return co.reshape(-1, 3)
+
+
+def check_head(obj, model):
+    """What every built head must be: mesh, UVs, materials, shape keys, scale and axes."""
+    mesh = obj.data
+    assert obj.name.startswith("Likeness Head")
+    assert len(mesh.vertices) == model.n_vertices == 26719
+    assert len(mesh.polygons) == len(model.face_sizes)
+    assert mesh.uv_layers.active is not None and mesh.uv_layers.active.name == "UVMap"
+    assert [m.material.name.split(".")[0] for m in obj.material_slots] == model.material_names
+    assert all(p.use_smooth for p in mesh.polygons[:100])
+
+    face = obj.material_slots[0].material
+    images = [n.image for n in face.node_tree.nodes if n.type == "TEX_IMAGE"]
+    assert len(images) == 1 and images[0] is not None and images[0].size[0] > 0
+    assert images[0].packed_file is not None
+
+    keys = mesh.shape_keys.key_blocks
+    assert keys[0].name == "Basis"
+    assert [k.name for k in keys[1:]] == model.expression_names and len(keys) == 54
+
+    co = _co(mesh)
+    lv = model.landmark_vertices
+    eyes = np.linalg.norm(co[lv["right_eye_outer"]] - co[lv["left_eye_outer"]])
+    assert 0.08 <= eyes <= 0.11, eyes                       # metres, real-world scale
+    face_region = slice(*model.regions["face"])
+    front = np.argmin(co[face_region, 1])                   # the nose points at -y:
+    assert np.linalg.norm(co[front] - co[lv["nose_tip"]]) < 0.01, front  # the frontmost is it
+    assert co[lv["nose_tip"], 1] < co[:, 1].mean() - 0.05
+    top = np.argmax(co[:, 2])                               # z up: the crown is the top...
+    assert co[top, 2] > co[lv["nose_tip"], 2] > co[lv["mouth_left"], 2]  # ...above nose, mouth
+    # +x is the subject's left: the left eye corner has the larger x.
+    assert co[lv["left_eye_outer"], 0] > co[lv["right_eye_outer"], 0]
+    return co
+
+
+def test_builds_the_head(clean, scene_module, reconstruction, model):
+    before = data_counts()
+    obj = scene_module.build_head(reconstruction)
+    co = check_head(obj, model)
+    assert obj.name in bpy.context.scene.objects
+    assert all(k.value == 0.0 for k in obj.data.shape_keys.key_blocks[1:])  # shows the Basis
+    # Model (x, y, z) -> Blender (x, -z, y), exactly.
+    v = reconstruction.vertices
+    np.testing.assert_allclose(co, np.stack([v[:, 0], -v[:, 2], v[:, 1]], 1), atol=1e-7)
+    # A shape key is the basis plus that expression's delta, in Blender axes.
+    jaw = model.expression_names.index("jawOpen")
+    key = obj.data.shape_keys.key_blocks["jawOpen"]
+    got = np.empty(len(co) * 3, np.float32)
+    key.points.foreach_get("co", got)
+    d = reconstruction.expression_deltas[jaw]
+    np.testing.assert_allclose(got.reshape(-1, 3) - co, np.stack([d[:, 0], -d[:, 2], d[:, 1]], 1),
+                               atol=1e-6)
+    after = data_counts()
+    assert after["objects"] - before["objects"] == 1
+    assert after["images"] - before["images"] == len(reconstruction.textures)
+    assert after["materials"] - before["materials"] == len(model.material_names)
+
+
+def test_uvs_and_texture_orientation(clean, scene_module, reconstruction, model):
+    obj = scene_module.build_head(reconstruction)
+    uv = np.empty(len(obj.data.loops) * 2, np.float32)
+    obj.data.uv_layers["UVMap"].uv.foreach_get("vector", uv)
+    np.testing.assert_allclose(uv.reshape(-1, 2), model.uv[model.face_corner_uv], atol=1e-7)
+    # The image's top row (row 0 of the core's array) is Blender's last row: v = 1 stays on top.
+    image = next(n.image for n in obj.material_slots[0].material.node_tree.nodes
+                 if n.type == "TEX_IMAGE")
+    w, h = image.size
+    px = np.empty(w * h * 4, np.float32)
+    image.pixels.foreach_get(px)
+    px = px.reshape(h, w, 4)
+    src = reconstruction.textures["M_Face"]
+    np.testing.assert_allclose(px[-1, :, :3], src[0] / 255.0, atol=1 / 255)
+    np.testing.assert_allclose(px[0, :, :3], src[-1] / 255.0, atol=1 / 255)
+
+
+def test_save_and_reload(clean, scene_module, reconstruction, model, tmp_path):
+    obj = scene_module.build_head(reconstruction)
+    obj.data.shape_keys.key_blocks["jawOpen"].value = 0.5
+    path = tmp_path / "head.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    bpy.ops.wm.read_homefile(use_empty=True)
+    assert "Likeness Head" not in bpy.data.objects
+    bpy.ops.wm.open_mainfile(filepath=str(path))
+    obj = bpy.data.objects["Likeness Head"]
+    check_head(obj, model)
+    assert obj.data.shape_keys.key_blocks["jawOpen"].value == 0.5
+    image = next(n.image for n in obj.material_slots[0].material.node_tree.nodes
+                 if n.type == "TEX_IMAGE")
+    assert image.packed_file is not None and tuple(image.size) == (256, 256)
+    px = np.empty(256 * 256 * 4, np.float32)
+    image.pixels.foreach_get(px)  # decoded from the packed PNG
+    src = reconstruction.textures["M_Face"]
+    np.testing.assert_allclose(px.reshape(256, 256, 4)[::-1, :, :3], src / 255.0, atol=1.5 / 255)
+    assert obj["likeness_source"] == "fixture"
+
+
+@pytest.mark.parametrize("breakage", ["texture", "expressions", "faces"])
+def test_a_failed_build_leaves_nothing_behind(clean, scene_module, reconstruction, breakage):
+    r = reconstruction
+    if breakage == "texture":      # fails after the mesh, an image and materials exist
+        bad = dict(r.textures, M_BackHead=np.zeros((8, 8), np.uint8))
+        broken = dataclasses.replace(r, textures=bad)
+    elif breakage == "expressions":  # fails after every material and the object exist
+        broken = dataclasses.replace(r, expression_deltas=r.expression_deltas[:, :10])
+    else:                          # fails while building the mesh
+        corners = r.face_corners.copy()
+        corners[5] = len(r.vertices) + 7
+        broken = dataclasses.replace(r, face_corners=corners)
+    before = data_counts()
+    with pytest.raises(ValueError):
+        scene_module.build_head(broken)
+    assert data_counts() == before
