@@ -17,22 +17,27 @@ def bilinear_sample(image, x, y):
     """Sample image (H,W) or (H,W,C) at float pixel coordinates x, y (any equal shapes).
 
     Pixel centres are at integer coordinates; outside the image the border is repeated.
-    Returns float32 of shape x.shape (+ (C,)).
+    Returns float32 of shape x.shape (+ (C,)).  Pass a float32 image to avoid a conversion
+    per call.
     """
     image = np.asarray(image)
     h, w = image.shape[:2]
+    flat = image.reshape(h * w, -1)
+    if flat.dtype != np.float32:
+        flat = flat.astype(np.float32)
     x = np.clip(np.asarray(x, np.float32), 0, w - 1)
     y = np.clip(np.asarray(y, np.float32), 0, h - 1)
-    x0 = np.minimum(np.floor(x).astype(np.int64), w - 2) if w > 1 else np.zeros(x.shape, np.int64)
-    y0 = np.minimum(np.floor(y).astype(np.int64), h - 2) if h > 1 else np.zeros(y.shape, np.int64)
-    fx, fy = x - x0, y - y0
-    if image.ndim == 3:
-        fx, fy = fx[..., None], fy[..., None]
-    x1, y1 = np.minimum(x0 + 1, w - 1), np.minimum(y0 + 1, h - 1)
-    img = image.astype(np.float32, copy=False)
-    top = img[y0, x0] * (1 - fx) + img[y0, x1] * fx
-    bottom = img[y1, x0] * (1 - fx) + img[y1, x1] * fx
-    return top * (1 - fy) + bottom * fy
+    x0 = np.minimum(x.astype(np.int64), max(w - 2, 0))
+    y0 = np.minimum(y.astype(np.int64), max(h - 2, 0))
+    fx = (x - x0)[..., None]
+    fy = (y - y0)[..., None]
+    dx = 1 if w > 1 else 0
+    dy = w if h > 1 else 0
+    i = y0 * w + x0
+    top = flat[i] * (1 - fx) + flat[i + dx] * fx
+    bottom = flat[i + dy] * (1 - fx) + flat[i + dy + dx] * fx
+    out = top * (1 - fy) + bottom * fy
+    return out if image.ndim == 3 else out[..., 0]
 
 
 def block_reduce(image, factor):

@@ -22,7 +22,8 @@ import numpy as np
 from .errors import InvalidModelFile, MissingModelFile
 from .landmarks import IBUG68
 
-__all__ = ["MorphableModel", "load_model", "default_model_path", "resolve_model_path"]
+__all__ = ["MorphableModel", "load_model", "default_model_path", "resolve_model_path",
+           "triangulate"]
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_MODEL_PATH = REPO_ROOT.parent / "shared" / "models" / "ict-face-light" / "ict_face_light.npz"
@@ -32,6 +33,18 @@ _REQUIRED = {
     "face_sizes": 1, "face_material": 1, "material_names": 1, "uv": 2, "face_corner_uv": 1,
     "landmarks68": 1, "region_names": 1, "region_ranges": 2,
 }
+
+
+def triangulate(corner_values, face_sizes):
+    """Per-corner values of faces with 3 or 4 corners -> (T,3) int64 triangles: every face's
+    first three corners, then each quad's corners 0, 2, 3 (quads split along 0-2)."""
+    sizes = np.asarray(face_sizes)
+    s = np.concatenate([[0], np.cumsum(sizes[:-1], dtype=np.int64)])
+    v = np.asarray(corner_values)
+    first = np.stack([v[s], v[s + 1], v[s + 2]], 1)
+    q = s[sizes == 4]
+    second = np.stack([v[q], v[q + 2], v[q + 3]], 1)
+    return np.concatenate([first, second]).astype(np.int64)
 
 
 def default_model_path():
@@ -124,32 +137,20 @@ class MorphableModel:
         return self.arrays["face_corner_uv"]
 
     @cached_property
-    def face_starts(self):
-        """(F,) int64 index into face_corners of each face's first corner."""
-        return np.concatenate([[0], np.cumsum(self.face_sizes[:-1], dtype=np.int64)])
-
-    @cached_property
     def triangles(self):
-        """(T,3) int64 vertex indices: quads split along their 0-2 diagonal."""
-        return self._triangulate(self.face_corners)
+        """(T,3) int64 vertex indices (see :func:`triangulate`)."""
+        return triangulate(self.face_corners, self.face_sizes)
 
     @cached_property
     def triangle_uvs(self):
         """(T,3) int64 uv indices matching :attr:`triangles` corner by corner."""
-        return self._triangulate(self.face_corner_uv)
+        return triangulate(self.face_corner_uv, self.face_sizes)
 
     @cached_property
     def triangle_face(self):
         """(T,) int64: the face each triangle came from."""
         quads = np.flatnonzero(self.face_sizes == 4)
         return np.concatenate([np.arange(len(self.face_sizes)), quads])
-
-    def _triangulate(self, corner_values):
-        s, n = self.face_starts, self.face_sizes
-        first = np.stack([corner_values[s], corner_values[s + 1], corner_values[s + 2]], 1)
-        q = s[n == 4]
-        second = np.stack([corner_values[q], corner_values[q + 2], corner_values[q + 3]], 1)
-        return np.concatenate([first, second]).astype(np.int64)
 
     @cached_property
     def regions(self):

@@ -1,0 +1,48 @@
+"""Command line: ``python -m core <command> ...`` (``--help`` lists the commands)."""
+
+import argparse
+import sys
+import time
+
+from .errors import LikenessError
+
+
+def _progress(fraction, message):
+    print(f"[{fraction * 100:5.1f}%] {message}", file=sys.stderr, flush=True)
+
+
+def cmd_reconstruct(args):
+    from .export import write_outputs
+    from .pipeline import reconstruct
+    t = time.perf_counter()
+    result = reconstruct(args.image, args.landmarks, progress=_progress)
+    written = write_outputs(result, args.out)
+    print(f"Reconstructed {args.image} in {time.perf_counter() - t:.2f} s "
+          f"(landmark residual {result.residual_px:.2f} px, ||c|| {result.mahalanobis:.2f}).")
+    for name, path in written.items():
+        print(f"  {name:12s} {path}")
+    return 0
+
+
+def build_parser():
+    parser = argparse.ArgumentParser(prog="python -m core", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("reconstruct", help="a textured head from a photo")
+    p.add_argument("image", help="the photo (jpg, png, ...)")
+    p.add_argument("--landmarks", help="POINTS.json (or a 68-point .pts) in image pixels")
+    p.add_argument("--out", required=True, help="output folder")
+    p.set_defaults(func=cmd_reconstruct)
+    return parser
+
+
+def main(argv=None):
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except LikenessError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,125 @@
+"""MAP fit of shape and pose to 2D feature points (paper, Section 4, Eq. 20-22).
+
+Given image points q_j (pixels, x right, y down) of model vertices k_j, find identity
+coefficients c and a scaled orthographic pose (``core.camera.Pose``) maximising the posterior
+
+    E = || Q c + P p - y ||^2 + eta ||c||^2                                  (Eq. 21)
+
+where the columns of Q are the identity modes (which already carry sigma_i, Eq. 7) seen
+through the current camera, y the points minus the projected mean shape, and p the pose
+increments.  As in the paper (after Blanz et al. 2004), rotation and scale are additive
+terms (first-order for rotation) next to translation; after each pass the angles are
+recovered, the camera updated, and the system solved again.  It is stable after the second
+pass; we iterate until the update is negligible (at most ``passes``).
+
+Deviation, said plainly: the pose terms are not regularised (their prior is flat), so they
+are eliminated exactly by projecting onto the orthogonal complement of their columns before
+Eq. 22 is applied to the identity part; residuals are measured in centimetres (pixels
+divided by the scale) so that eta = sigma_N^2 has units of cm^2 whatever the image size.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..camera import Pose, rodrigues
+
+__all__ = ["LandmarkFitConfig", "LandmarkFit", "fit_landmarks", "map_solve"]
+
+_J = np.array([[1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])     # model (y up) -> image (y down)
+
+
+@dataclass(frozen=True)
+class LandmarkFitConfig:
+    """eta: sigma_N^2 of the feature points in cm^2 (Eq. 21; 0.09 = 3 mm noise);
+    n_identity: how many identity modes to fit; passes: most linearisation passes;
+    tolerance: stop when the rotation update is below this (radians) and scale/shift too."""
+
+    eta: float = 0.09
+    n_identity: int = 100
+    passes: int = 8
+    tolerance: float = 1e-5
+
+
+@dataclass(frozen=True, eq=False)
+class LandmarkFit:
+    """identity (K,) coefficients; pose; residual_px: RMS point error in pixels;
+    mahalanobis: ||c|| (the paper's confidence measure); passes used;
+    projected (n,2) fitted point positions in pixels."""
+
+    identity: np.ndarray
+    pose: Pose
+    residual_px: float
+    mahalanobis: float
+    passes: int
+    projected: np.ndarray
+
+
+def map_solve(Q, y, eta):
+    """Eq. 22: c = V diag(w / (w^2 + eta)) U^T y, with Q = U diag(w) V^T."""
+    U, w, Vt = np.linalg.svd(Q, full_matrices=False)
+    return Vt.T @ ((w / (w * w + eta)) * (U.T @ y))
+
+
+def _skew_columns(X):
+    """(n,3) -> (n,3,3): d(R [w]x X)/dw = -R [X]x, returned as -[X]x per point."""
+    n = len(X)
+    S = np.zeros((n, 3, 3))
+    S[:, 0, 1], S[:, 0, 2] = X[:, 2], -X[:, 1]
+    S[:, 1, 0], S[:, 1, 2] = -X[:, 2], X[:, 0]
+    S[:, 2, 0], S[:, 2, 1] = X[:, 1], -X[:, 0]
+    return S
+
+
+def _initial_pose(X, q):
+    """Frontal pose with the least-squares scale and translation (paper, Section 5 start)."""
+    x2 = X @ _J.T
+    xm, qm = x2.mean(0), q.mean(0)
+    dx, dq = x2 - xm, q - qm
+    s = float((dx * dq).sum() / max((dx * dx).sum(), 1e-12))
+    s = abs(s) if s != 0 else 1.0
+    return Pose(np.eye(3), s, qm - s * xm)
+
+
+def fit_landmarks(points, vertex_ids, model, config=LandmarkFitConfig(), pose=None):
+    """Fit identity and pose to ``points`` (n,2) px of model vertices ``vertex_ids`` (n,).
+
+    Works with the five points of the paper or any larger set (all 68).  ``pose`` is an
+    optional starting camera (default: frontal, least-squares scale and shift).
+    """
+    q = np.asarray(points, np.float64).reshape(-1, 2)
+    ids = np.asarray(vertex_ids, np.int64)
+    K = min(config.n_identity, model.n_identity)
+    X0 = model.mean[ids].astype(np.float64)                      # (n,3)
+    B = model.identity[:K, ids, :].astype(np.float64)            # (K,n,3)
+    B = np.transpose(B, (1, 2, 0))                               # (n,3,K)
+    c = np.zeros(K)
+    pose = pose or _initial_pose(X0, q)
+    n = len(q)
+    used = 0
+    for used in range(1, config.passes + 1):
+        R, s, t = pose.rotation, pose.scale, pose.translation
+        JR = _J @ R                                                # (2,3)
+        X = X0 + B @ c                                             # current shape at points
+        Q = (s * np.einsum("ij,njk->nik", JR, B)).reshape(2 * n, K)
+        y = (q - (X0 @ JR.T * s + t)).reshape(2 * n)
+        P = np.empty((n, 2, 6))
+        P[:, :, 0:3] = s * np.einsum("ij,njk->nik", JR, _skew_columns(X))
+        P[:, :, 3] = X @ JR.T
+        P[:, :, 4:6] = np.eye(2)
+        P = P.reshape(2 * n, 6)
+        # Residuals in cm, so that eta is sigma_N^2 in cm^2.
+        Q, P, y = Q / s, P / s, y / s
+        Pp = np.linalg.pinv(P)
+        M = np.eye(2 * n) - P @ Pp
+        c = map_solve(M @ Q, M @ y, config.eta)
+        p = Pp @ (y - Q @ c)
+        w, ds, dt = p[:3], p[3], p[4:6]
+        pose = Pose(R @ rodrigues(w), s + ds, t + dt)
+        if (np.linalg.norm(w) < config.tolerance and abs(ds) < config.tolerance * s
+                and np.linalg.norm(dt) < config.tolerance * s):
+            break
+    X = X0 + B @ c
+    projected = pose.project(X)
+    residual = float(np.sqrt(((projected - q) ** 2).sum(1).mean()))
+    return LandmarkFit(c, pose, residual, float(np.linalg.norm(c)), used, projected)

@@ -1,0 +1,212 @@
+"""The person's texture, taken from the photo into the model's UV layout (paper, Section 5,
+last sentence; this first version has no illumination correction).
+
+For every texel of a material tile (``M_Face`` in u in [0,1), ``M_BackHead`` in [1,2)) we
+know its 3D point on the fitted mesh.  A texel takes the photo's colour where that point
+faces the camera and is not hidden (a z-buffer of the fitted head in the image); where the
+photo does not see it, the colour of its mirror point across the face's symmetry plane
+(x -> -x in model space) when that one is seen; what neither sees is filled by pull-push
+interpolation towards a smooth skin tone, so no holes or hard seams remain.  Observed and
+filled colours are blended by how squarely the surface faces the camera, to hide the
+transitions.
+
+Images are (H,W,3) uint8 RGB, y down; UV v is up; texel (i, j) of a tile covers
+u in [j/S, (j+1)/S) + tile, v in [1-(i+1)/S, 1-i/S).
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .imageops import bilinear_sample
+from .rendering import rasterize, vertex_normals
+
+__all__ = ["TextureConfig", "TextureResult", "extract_texture", "pull_push"]
+
+#: Materials whose colour comes from the photo, each with its own image (its UV tile).
+#: The eyeballs' outer shells (sclera) take the photo too: that is where the iris shows.
+TEXTURED = ("M_Face", "M_BackHead", "M_ScleraLeft", "M_ScleraRight")
+EYES = ("M_ScleraLeft", "M_ScleraRight")
+#: Parts that hide what lies behind them in the photo (transparent helper meshes do not).
+OCCLUDERS = ("M_Face", "M_BackHead", "M_Teeth", "M_GumsTongue", "M_ScleraLeft",
+             "M_IrisLeft", "M_ScleraRight", "M_IrisRight")
+#: Plain colours (linear-ish sRGB in [0,1], alpha) of the parts the photo cannot texture.
+DEFAULT_COLORS = {
+    "M_GumsTongue": (0.62, 0.30, 0.30, 1.0), "M_Teeth": (0.86, 0.82, 0.74, 1.0),
+    "M_ScleraLeft": (0.86, 0.84, 0.80, 1.0), "M_ScleraRight": (0.86, 0.84, 0.80, 1.0),
+    "M_IrisLeft": (0.30, 0.20, 0.12, 1.0), "M_IrisRight": (0.30, 0.20, 0.12, 1.0),
+    "M_LacrimalFluid": (1.0, 1.0, 1.0, 0.0), "M_EyeBlend": (1.0, 1.0, 1.0, 0.0),
+    "M_EyeOcclusion": (0.0, 0.0, 0.0, 0.0), "M_EyeLashes": (0.05, 0.04, 0.03, 0.5),
+}
+
+
+@dataclass(frozen=True)
+class TextureConfig:
+    """size: texels per side of the face and head tiles; eye_size: of each eyeball; min_cos: surfaces seen more obliquely than this
+    cosine are not taken from the photo; full_cos: from this cosine on the photo is trusted
+    fully; depth_tolerance: cm a point may lie behind the z-buffer and still count as seen;
+    zbuffer_pixels: the z-buffer's resolution, in pixels across the head."""
+
+    size: int = 1024
+    eye_size: int = 256
+    min_cos: float = 0.15
+    full_cos: float = 0.55
+    depth_tolerance: float = 0.6
+    zbuffer_pixels: int = 640
+    mirror: bool = True
+
+
+@dataclass(frozen=True, eq=False)
+class TextureResult:
+    """textures: material -> (S,S,3) uint8; coverage: material -> share of texels seen
+    (directly or mirrored); material_colors: material -> (r,g,b,a); skin (3,) uint8."""
+
+    textures: dict
+    coverage: dict
+    material_colors: dict
+    skin: np.ndarray
+
+
+def pull_push(colour, weight, levels=None):
+    """Fill (H,W,C) ``colour`` where (H,W) ``weight`` in [0,1] is low, by pull-push.
+
+    Weights are pooled down a pyramid (clipped at 1) and colours pushed back up with
+    bilinear upsampling: a smooth membrane that keeps the known texels.
+    """
+    c = colour.astype(np.float64) * weight[..., None]
+    w = weight.astype(np.float64)
+    pyramid = [(c, w)]
+    while min(c.shape[:2]) > 1 and (levels is None or len(pyramid) <= levels):
+        h, wd = c.shape[0] // 2 * 2, c.shape[1] // 2 * 2
+        c = c[:h, :wd].reshape(h // 2, 2, wd // 2, 2, -1).sum((1, 3))
+        w = w[:h, :wd].reshape(h // 2, 2, wd // 2, 2).sum((1, 3))
+        scale = np.where(w > 1, 1 / np.maximum(w, 1e-12), 1.0)
+        c, w = c * scale[..., None], np.minimum(w, 1.0)
+        pyramid.append((c, w))
+    c, w = pyramid[-1]
+    filled = c / np.maximum(w, 1e-12)[..., None]
+    for c, w in reversed(pyramid[:-1]):
+        h, wd = w.shape
+        ys = (np.arange(h) + 0.5) / 2 - 0.5
+        xs = (np.arange(wd) + 0.5) / 2 - 0.5
+        up = bilinear_sample(filled.astype(np.float32), *np.meshgrid(xs, ys))
+        filled = c + (1 - w)[..., None] * up
+    return filled
+
+
+def _smoothstep(x):
+    x = np.clip(x, 0.0, 1.0)
+    return x * x * (3 - 2 * x)
+
+
+def _skin_area(points, model):
+    """Mask of mean-shape points (n,3) on the cheeks and nose: between eye and mouth height,
+    within the outer eye corners, excluding the eyes themselves."""
+    lv = model.landmark_vertices
+    mean = model.mean
+    eye_y = mean[[lv["right_eye_outer"], lv["left_eye_outer"]], 1].mean()
+    mouth_y = mean[[lv["mouth_right"], lv["mouth_left"]], 1].mean()
+    half = abs(mean[lv["left_eye_outer"], 0])
+    x, y = points[:, 0], points[:, 1]
+    return (y < eye_y - 0.25 * (eye_y - mouth_y)) & (y > mouth_y + 0.2 * (eye_y - mouth_y)) \
+        & (np.abs(x) < 1.05 * half) & (points[:, 2] > mean[:, 2].max() - 6.0)
+
+
+def extract_texture(image, vertices, pose, model, config=TextureConfig()):
+    """Texture tiles for the fitted head.
+
+    image (H,W,3) uint8; vertices (N,3) cm, model axes (the fitted shape); pose the
+    ``core.camera.Pose`` of the fit (model cm -> image px).
+    """
+    h, w = image.shape[:2]
+    image = np.asarray(image, np.float32)
+    names = model.material_names
+    tri = model.triangles
+    tri_mat = model.face_material[model.triangle_face]
+    normals = vertex_normals(vertices, tri)
+
+    # Z-buffer of the head in the image, at a resolution set by the head's size.
+    zoom = min(1.0, config.zbuffer_pixels / max(pose.scale * 25.0, 1.0))
+    screen = pose.transform(vertices)
+    zs = screen.copy()
+    zs[:, :2] = (zs[:, :2] + 0.5) * zoom - 0.5
+    occ = np.isin(tri_mat, [names.index(n) for n in OCCLUDERS])
+    zw, zh = max(int(np.ceil(w * zoom)), 1), max(int(np.ceil(h * zoom)), 1)
+    zbuf = rasterize(zs, tri[occ], zw, zh).depth
+
+    def seen(points, normals_):
+        """Weight in [0,1] that the photo shows each point, and its colour there."""
+        s = pose.transform(points)
+        cos = normals_ @ pose.rotation[2]
+        zx = np.clip(np.round((s[:, 0] + 0.5) * zoom - 0.5).astype(np.int64), 0, zw - 1)
+        zy = np.clip(np.round((s[:, 1] + 0.5) * zoom - 0.5).astype(np.int64), 0, zh - 1)
+        inside = (s[:, 0] >= 0) & (s[:, 0] <= w - 1) & (s[:, 1] >= 0) & (s[:, 1] <= h - 1)
+        visible = inside & (s[:, 2] >= zbuf[zy, zx] - config.depth_tolerance)
+        weight = _smoothstep((cos - config.min_cos) / (config.full_cos - config.min_cos))
+        weight = np.where(visible, weight, 0.0)
+        colour = bilinear_sample(image, s[:, 0], s[:, 1])
+        return weight, colour
+
+    tiles = {}
+    for name in TEXTURED:
+        S = config.eye_size if name in EYES else config.size
+        k = names.index(name)
+        sel = np.flatnonzero(tri_mat == k)
+        uv = model.uv[model.triangle_uvs[sel]]                      # (t,3,2)
+        tile = np.floor(uv[..., 0].mean()).astype(int)
+        uvs = np.zeros((len(model.uv), 3))
+        uvs[:, 0] = (model.uv[:, 0] - tile) * S - 0.5
+        uvs[:, 1] = (1.0 - model.uv[:, 1]) * S - 0.5
+        r = rasterize(uvs, model.triangle_uvs[sel], S, S)
+        m = r.mask
+        t = sel[r.triangle[m]]
+        b = r.bary[m].astype(np.float64)
+        corners = tri[t]
+        P = np.einsum("nk,nkd->nd", b, vertices[corners])
+        N = np.einsum("nk,nkd->nd", b, normals[corners])
+        N /= np.maximum(np.linalg.norm(N, axis=1, keepdims=True), 1e-12)
+        if name == "M_Face":
+            skin_area = _skin_area(np.einsum("nk,nkd->nd", b, model.mean[corners]), model)
+        w_o, c_o = seen(P, N)
+        if config.mirror:
+            flip = np.array([-1.0, 1.0, 1.0])
+            w_m, c_m = seen(P * flip, N * flip)
+            w_m = w_m * (1 - w_o)
+        else:
+            w_m, c_m = np.zeros_like(w_o), np.zeros_like(c_o)
+        tiles[name] = (m, w_o + w_m, (w_o[:, None] * c_o + w_m[:, None] * c_m))
+        if name == "M_Face":
+            face_seen = (w_o + w_m) > 0.9
+
+    # Skin tone: the median colour of well-seen cheek and nose texels (no hair, no eyes).
+    m, wt, num = tiles["M_Face"]
+    good = face_seen & skin_area
+    skin = np.median(num[good] / wt[good, None], axis=0) if good.any() else np.array([180., 140, 120])
+
+    textures, coverage = {}, {}
+    for name, (m, wt, num) in tiles.items():
+        S = m.shape[0]
+        base = np.asarray(DEFAULT_COLORS[name][:3]) * 255 if name in EYES else skin
+        colour = np.zeros((S, S, 3))
+        weight = np.zeros((S, S))
+        colour[m] = num / np.maximum(wt, 1e-12)[:, None]
+        weight[m] = wt
+        # A weak skin-tone prior everywhere: far from what the photo shows, the fill
+        # converges to the skin tone instead of to whatever lies at the silhouette.
+        prior = 0.01
+        colour = (colour * weight[..., None] + prior * base) / (weight + prior)[..., None]
+        weight = np.minimum(weight + prior, 1.0)
+        filled = pull_push(colour, weight)
+        textures[name] = np.clip(filled + 0.5, 0, 255).astype(np.uint8)
+        coverage[name] = float((wt > 0.5).sum() / max(m.sum(), 1))
+
+    colors = dict(DEFAULT_COLORS)
+    # Eye colour from the photo: the median colour of the seen iris vertices.
+    for iris in ("M_IrisLeft", "M_IrisRight"):
+        k = names.index(iris)
+        verts = np.unique(tri[tri_mat == k])
+        wv, cv = seen(vertices[verts], normals[verts])
+        if (wv > 0.5).sum() >= 5:
+            rgb = np.median(cv[wv > 0.5], axis=0) / 255.0
+            colors[iris] = (*[float(x) for x in rgb], 1.0)
+    return TextureResult(textures, coverage, colors, np.clip(skin, 0, 255).astype(np.uint8))
