@@ -12,7 +12,7 @@ import traceback
 from dataclasses import dataclass, field
 
 from ..core.errors import Cancelled, LikenessError
-from ..core.morphable_model import load_model
+from ..core.pipeline import ReconstructionConfig, reconstruct
 
 __all__ = ["ReconstructionJob", "print_progress"]
 
@@ -26,12 +26,12 @@ def print_progress(fraction, message, stream=None):
 class ReconstructionJob:
     """image: path (or (H,W,3) uint8 RGB array); landmarks: POINTS.json / .pts path, a dict of
     named points in image pixels, or None (detect); model_path: the model .npz or None
-    (core's default resolution: LIKENESS_MODEL, then the copy beside the repository)."""
+    (core's default resolution: LIKENESS_MODEL, then the copy beside the repository); it
+    becomes ``ReconstructionConfig.model_path``, the other settings are the defaults."""
 
     image: object
     landmarks: object = None
     model_path: str = None
-    config: object = None
     # State, written by the worker and read by the UI (plain attribute writes: GIL-atomic).
     fraction: float = 0.0
     message: str = "Starting"
@@ -54,19 +54,19 @@ class ReconstructionJob:
             self._forward(fraction, message)
 
     def run(self, progress=None):
-        """Reconstruct; return the core's Reconstruction.  Raises what the core raises."""
+        """Reconstruct: the one core call.  Returns the core's Reconstruction; raises what the
+        core raises (LikenessError for bad input, Cancelled after :meth:`cancel`)."""
         self._forward = progress
         if self.cancelled:
-            raise Cancelled("The reconstruction was cancelled.")
-        model = load_model(self.model_path)
-        from ..core.pipeline import reconstruct  # imported late: the pipeline is the heavy part
-        return reconstruct(self.image, self.landmarks, config=self.config,
-                           progress=self._progress, cancel=self._cancel.is_set, model=model)
+            raise Cancelled("Reconstruction cancelled.")
+        config = ReconstructionConfig(model_path=self.model_path)
+        return reconstruct(self.image, self.landmarks, config=config, progress=self._progress,
+                           cancel=self._cancel.is_set)
 
-    def run_captured(self):
+    def run_captured(self, progress=None):
         """Thread target: like :meth:`run` but stores the result or the error instead."""
         try:
-            self.result = self.run()
+            self.result = self.run(progress)
         except BaseException as exc:  # handed to the main thread, which reports it
             self.error = exc
             self.error_traceback = traceback.format_exc()

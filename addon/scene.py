@@ -77,14 +77,21 @@ def _textured_material(name, image, created):
     return material
 
 
-def _plain_material(name, rgb, created):
+def _plain_material(name, color, created):
+    """A Principled colour; color is (r, g, b) or (r, g, b, a) in [0, 1]: alpha below 1 (the
+    core gives 0 for the lacrimal fluid and eye occlusion shells) makes it blended."""
     material = bpy.data.materials.new(name)
     created.append(material)
-    color = (float(rgb[0]), float(rgb[1]), float(rgb[2]), 1.0)
-    material.diffuse_color = color  # Workbench / viewport colour
+    r, g, b = (float(c) for c in color[:3])
+    alpha = float(color[3]) if len(color) > 3 else 1.0
+    material.diffuse_color = (r, g, b, alpha)  # Workbench / viewport colour
     _use_nodes(material)
     bsdf = next(n for n in material.node_tree.nodes if n.type == "BSDF_PRINCIPLED")
-    bsdf.inputs["Base Color"].default_value = color
+    bsdf.inputs["Base Color"].default_value = (r, g, b, 1.0)
+    bsdf.inputs["Alpha"].default_value = alpha
+    if alpha < 1.0:
+        material.surface_render_method = "BLENDED"
+        material.use_transparency_overlap = False
     return material
 
 
@@ -170,8 +177,8 @@ def build_head(result, collection=None, name=OBJECT_NAME):
                                          result.textures[material_name], created)
                 material = _textured_material(material_name, image, created)
             else:
-                rgb = result.material_colors.get(material_name, (0.8, 0.8, 0.8))
-                material = _plain_material(material_name, rgb, created)
+                color = result.material_colors.get(material_name, (0.8, 0.8, 0.8, 1.0))
+                material = _plain_material(material_name, color, created)
             mesh.materials.append(material)
 
         obj = bpy.data.objects.new(name, mesh)

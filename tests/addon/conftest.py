@@ -15,16 +15,7 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-ROOT = Path(__file__).resolve().parents[2]
-REPO_MODULE = "likeness_test"
-PACKAGE = f"bl_ext.{REPO_MODULE}.likeness"
-
-#: The data-block kinds a failed run must not leave behind.
-KINDS = ("objects", "meshes", "materials", "images", "textures", "shape_keys", "node_groups")
-
-
-def data_counts():
-    return {kind: len(getattr(bpy.data, kind)) for kind in KINDS}
+from addon_helpers import PACKAGE, REPO_MODULE, ROOT, checker_texture
 
 
 @pytest.fixture(scope="session")
@@ -66,17 +57,6 @@ def clean(likeness):
 @pytest.fixture(scope="session")
 def scene_module(likeness):
     return importlib.import_module(f"{PACKAGE}.addon.scene")
-
-
-def checker_texture(size, seed):
-    """(size,size,3) uint8: u in red, v in green (v up: row 0 is v = 1), an 8x8 checker in blue,
-    and a little noise (seeded) so no two tiles look alike."""
-    rng = np.random.default_rng(seed)
-    v, u = np.mgrid[size - 1:-1:-1, 0:size] / (size - 1)
-    check = ((np.floor(u * 8) + np.floor(v * 8)) % 2).astype(np.float64)
-    rgb = np.stack([u, v, 0.25 + 0.5 * check], axis=2) * 255
-    rgb += rng.normal(0.0, 4.0, rgb.shape)
-    return np.clip(rgb, 0, 255).astype(np.uint8)
 
 
 @pytest.fixture(scope="session")

@@ -5,7 +5,9 @@ import sys
 import zipfile
 from pathlib import Path
 
-from conftest import ROOT, bpy
+import bpy
+
+from addon_helpers import ROOT
 
 TOOL = (Path(bpy.utils.system_resource("SCRIPTS")) / "addons_core" / "bl_pkg" / "cli"
         / "blender_ext.py")

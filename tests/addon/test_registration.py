@@ -2,7 +2,7 @@
 
 import bpy
 
-from conftest import PACKAGE
+from addon_helpers import PACKAGE
 
 
 def _registered():

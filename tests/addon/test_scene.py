@@ -5,47 +5,9 @@ import dataclasses
 import numpy as np
 import pytest
 
-from conftest import bpy, data_counts
+import bpy
 
-
-def _co(mesh):
-    co = np.empty(len(mesh.vertices) * 3, np.float32)
-    mesh.vertices.foreach_get("co", co)
-    return co.reshape(-1, 3)
-
-
-def check_head(obj, model):
-    """What every built head must be: mesh, UVs, materials, shape keys, scale and axes."""
-    mesh = obj.data
-    assert obj.name.startswith("Likeness Head")
-    assert len(mesh.vertices) == model.n_vertices == 26719
-    assert len(mesh.polygons) == len(model.face_sizes)
-    assert mesh.uv_layers.active is not None and mesh.uv_layers.active.name == "UVMap"
-    assert [m.material.name.split(".")[0] for m in obj.material_slots] == model.material_names
-    assert all(p.use_smooth for p in mesh.polygons[:100])
-
-    face = obj.material_slots[0].material
-    images = [n.image for n in face.node_tree.nodes if n.type == "TEX_IMAGE"]
-    assert len(images) == 1 and images[0] is not None and images[0].size[0] > 0
-    assert images[0].packed_file is not None
-
-    keys = mesh.shape_keys.key_blocks
-    assert keys[0].name == "Basis"
-    assert [k.name for k in keys[1:]] == model.expression_names and len(keys) == 54
-
-    co = _co(mesh)
-    lv = model.landmark_vertices
-    eyes = np.linalg.norm(co[lv["right_eye_outer"]] - co[lv["left_eye_outer"]])
-    assert 0.08 <= eyes <= 0.11, eyes                       # metres, real-world scale
-    face_region = slice(*model.regions["face"])
-    front = np.argmin(co[face_region, 1])                   # the nose points at -y:
-    assert np.linalg.norm(co[front] - co[lv["nose_tip"]]) < 0.01, front  # the frontmost is it
-    assert co[lv["nose_tip"], 1] < co[:, 1].mean() - 0.05
-    top = np.argmax(co[:, 2])                               # z up: the crown is the top...
-    assert co[top, 2] > co[lv["nose_tip"], 2] > co[lv["mouth_left"], 2]  # ...above nose, mouth
-    # +x is the subject's left: the left eye corner has the larger x.
-    assert co[lv["left_eye_outer"], 0] > co[lv["right_eye_outer"], 0]
-    return co
+from addon_helpers import check_head, data_counts, face_image
 
 
 def test_builds_the_head(clean, scene_module, reconstruction, model):
@@ -77,8 +39,7 @@ def test_uvs_and_texture_orientation(clean, scene_module, reconstruction, model)
     obj.data.uv_layers["UVMap"].uv.foreach_get("vector", uv)
     np.testing.assert_allclose(uv.reshape(-1, 2), model.uv[model.face_corner_uv], atol=1e-7)
     # The image's top row (row 0 of the core's array) is Blender's last row: v = 1 stays on top.
-    image = next(n.image for n in obj.material_slots[0].material.node_tree.nodes
-                 if n.type == "TEX_IMAGE")
+    image = face_image(obj)
     w, h = image.size
     px = np.empty(w * h * 4, np.float32)
     image.pixels.foreach_get(px)
@@ -99,8 +60,7 @@ def test_save_and_reload(clean, scene_module, reconstruction, model, tmp_path):
     obj = bpy.data.objects["Likeness Head"]
     check_head(obj, model)
     assert obj.data.shape_keys.key_blocks["jawOpen"].value == 0.5
-    image = next(n.image for n in obj.material_slots[0].material.node_tree.nodes
-                 if n.type == "TEX_IMAGE")
+    image = face_image(obj)
     assert image.packed_file is not None and tuple(image.size) == (256, 256)
     px = np.empty(256 * 256 * 4, np.float32)
     image.pixels.foreach_get(px)  # decoded from the packed PNG
