@@ -5,6 +5,7 @@ operator's ``bl_options`` and by failed runs leaving no data-block behind: an op
 reports an ERROR makes ``bpy.ops`` raise RuntimeError with the report's text.
 """
 
+import dataclasses
 import importlib
 
 import numpy as np
@@ -122,17 +123,13 @@ def test_a_bug_is_reported_with_its_traceback(clean, monkeypatch):
     assert data_counts() == before
 
 
-def test_a_failing_scene_build_rolls_back(clean, monkeypatch):
-    # The core succeeds but the result cannot be built: nothing half-built stays.
+def test_a_failing_scene_build_rolls_back(clean, monkeypatch, reconstruction):
+    # The core "succeeds" but its result cannot be built: nothing half-built stays, and a
+    # ValueError from the builder is a bug (reported with its traceback).
     jobs = importlib.import_module(f"{PACKAGE}.addon.jobs")
-    real = jobs.reconstruct
-
-    def truncated(*args, **kwargs):
-        import dataclasses
-        r = real(*args, **kwargs)
-        return dataclasses.replace(r, expression_deltas=r.expression_deltas[:3])
-
-    monkeypatch.setattr(jobs, "reconstruct", truncated)
+    broken = dataclasses.replace(reconstruction,
+                                 expression_deltas=reconstruction.expression_deltas[:3])
+    monkeypatch.setattr(jobs, "reconstruct", lambda *args, **kwargs: broken)
     _settings(PHOTO, POINTS)
     before = data_counts()
     with pytest.raises(RuntimeError, match="expression_deltas"):

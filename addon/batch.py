@@ -1,0 +1,130 @@
+"""Batch reconstruction without the UI: a photo in, a .blend (and the core's files) out.
+
+Both ways run the same code:
+
+    .venv/bin/python addon/batch.py --input photo.jpg [--landmarks points.json] \\
+        --output head.blend [--export-dir DIR] [--model ict_face_light.npz]
+    blender -b --python addon/batch.py -- <the same arguments>
+
+(the first through the ``bpy`` wheel, the second in a user's Blender 4.2+, where the
+arguments follow ``--``).  The .blend holds the "Likeness Head" object (metres, z up, facing
+-y, textures packed into the file); ``--export-dir`` also writes head.obj/.mtl, the texture
+PNGs, preview.png and result.json from the same reconstruction (``core.export``).  Progress
+is printed, as timers do not run in background mode.  Exit codes: 0 done, 2 a Likeness error
+(one line on stderr saying what to do), 1 a bug (with its traceback).
+"""
+
+import argparse
+import importlib
+import importlib.util
+import sys
+import traceback
+from pathlib import Path
+
+#: The name the repository is imported under (as the package Blender would enable).
+PACKAGE = "likeness"
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def import_package():
+    """Import the repository that holds this script as the package ``likeness``.
+
+    The add-on's modules use relative imports (``from ..core import ...``), so the
+    repository root is loaded as a package from its ``__init__.py``; this script's own
+    folder is taken off ``sys.path`` so that ``addon/*.py`` never shadow other modules.
+    """
+    here = Path(__file__).resolve().parent
+    sys.path[:] = [p for p in sys.path if p and Path(p).resolve() != here]
+    if PACKAGE not in sys.modules:
+        spec = importlib.util.spec_from_file_location(
+            PACKAGE, ROOT / "__init__.py", submodule_search_locations=[str(ROOT)])
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[PACKAGE] = module
+        try:
+            spec.loader.exec_module(module)
+        except BaseException:
+            del sys.modules[PACKAGE]
+            raise
+    return sys.modules[PACKAGE]
+
+
+def script_arguments(argv):
+    """The script's own arguments: after ``--`` when Blender runs it, else after argv[0]."""
+    return argv[argv.index("--") + 1:] if "--" in argv else argv[1:]
+
+
+def build_parser():
+    parser = argparse.ArgumentParser(
+        prog="addon/batch.py", description="Reconstruct a textured 3D head into a .blend.",
+        epilog="In Blender: blender -b --python addon/batch.py -- --input ... --output ...")
+    parser.add_argument("--input", required=True, help="the photo (jpg, png, ...)")
+    parser.add_argument("--landmarks", help="POINTS.json (or a 68-point .pts) in image pixels; "
+                                            "omitted: detect them automatically")
+    parser.add_argument("--output", required=True, help="the .blend file to write")
+    parser.add_argument("--export-dir", help="also write head.obj, textures, preview.png and "
+                                             "result.json here")
+    parser.add_argument("--model", help="the face model .npz (default: LIKENESS_MODEL, then "
+                                        "../shared/models/ict-face-light/ict_face_light.npz)")
+    return parser
+
+
+def run(args):
+    """Reconstruct, build the scene, save, export.
+
+    Returns (name -> path of everything written, the Reconstruction)."""
+    import_package()
+    import bpy
+    jobs = importlib.import_module(f"{PACKAGE}.addon.jobs")
+    scene = importlib.import_module(f"{PACKAGE}.addon.scene")
+    export = importlib.import_module(f"{PACKAGE}.core.export")
+    errors = importlib.import_module(f"{PACKAGE}.core.errors")
+
+    output = Path(args.output).resolve()
+    if output.suffix.lower() != ".blend":
+        raise errors.InvalidInput(f"--output must name a .blend file; got {args.output}.")
+
+    job = jobs.ReconstructionJob(image=args.input, landmarks=args.landmarks,
+                                 model_path=args.model)
+    result = job.run(jobs.print_progress)
+
+    bpy.ops.wm.read_factory_settings(use_empty=True)  # no default cube, camera or light
+    obj = scene.build_head(result, bpy.context.scene.collection)
+    bpy.context.view_layer.objects.active = obj
+    obj.select_set(True)
+    output.parent.mkdir(parents=True, exist_ok=True)
+    bpy.ops.wm.save_as_mainfile(filepath=str(output), check_existing=False)
+    written = {"blend": output}
+    if args.export_dir:
+        written.update(export.write_outputs(result, args.export_dir))
+    return written, result
+
+
+def main(argv=None):
+    args = build_parser().parse_args(script_arguments(sys.argv if argv is None else argv))
+    try:
+        import_package()
+        errors = importlib.import_module(f"{PACKAGE}.core.errors")
+    except ImportError as exc:
+        print(f"likeness: error: cannot import the add-on from {ROOT} ({exc}); run this "
+              "script through the bpy wheel (.venv/bin/python) or Blender 4.2+.",
+              file=sys.stderr)
+        return 2
+    try:
+        written, result = run(args)
+    except errors.LikenessError as exc:
+        print(f"likeness: error: {exc}", file=sys.stderr)
+        return 2
+    except Exception:
+        traceback.print_exc()
+        print("likeness: this is a bug; please report it with the traceback above.",
+              file=sys.stderr)
+        return 1
+    print(f"likeness: reconstructed {args.input}: {len(result.vertices)} vertices, landmark "
+          f"error {result.residual_px:.2f} px, ||c|| {result.mahalanobis:.2f}")
+    for name, path in written.items():
+        print(f"  {name:14s} {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,56 @@
+"""addon/batch.py through the bpy wheel: a .blend and the core's files from one photo."""
+
+import subprocess
+import sys
+
+import bpy
+import pytest
+
+from addon_helpers import ROOT, SMOKE, check_head
+
+SCRIPT = ROOT / "addon" / "batch.py"
+PHOTO = SMOKE / "eos_lfpw" / "image_0010.png"
+POINTS = SMOKE / "eos_lfpw" / "image_0010.pts"
+
+
+def _batch(*args):
+    return subprocess.run([sys.executable, str(SCRIPT), *map(str, args)], capture_output=True,
+                          text=True, timeout=300, cwd=ROOT)
+
+
+def test_batch_writes_the_blend_and_the_exports(clean, model, tmp_path):
+    out = _batch("--input", PHOTO, "--landmarks", POINTS, "--output", tmp_path / "b" / "head.blend",
+                 "--export-dir", tmp_path / "export")
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert "likeness: 100.0%" in out.stdout          # progress is printed
+    assert str(tmp_path / "b" / "head.blend") in out.stdout
+    for name in ("head.obj", "head.mtl", "texture.png", "preview.png", "result.json"):
+        assert (tmp_path / "export" / name).is_file(), name
+        assert name in out.stdout
+    bpy.ops.wm.open_mainfile(filepath=str(tmp_path / "b" / "head.blend"))
+    assert [o.name for o in bpy.data.objects] == ["Likeness Head"]  # nothing but the head
+    check_head(bpy.data.objects["Likeness Head"], model)
+
+
+@pytest.mark.parametrize("args, message", [
+    (("--input", "missing.jpg", "--landmarks", POINTS), "missing.jpg does not exist"),
+    (("--input", PHOTO), "No landmarks were given"),
+])
+def test_batch_fails_with_one_clear_line(tmp_path, args, message):
+    out = _batch(*args, "--output", tmp_path / "head.blend")
+    assert out.returncode == 2
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("likeness: error:") and message in lines[0]
+    assert not (tmp_path / "head.blend").exists()
+
+
+def test_arguments_after_a_double_dash_when_run_by_blender():
+    sys.path.insert(0, str(SCRIPT.parent))
+    try:
+        import batch
+    finally:
+        sys.path.remove(str(SCRIPT.parent))
+    blender = ["blender", "-b", "--python", str(SCRIPT), "--", "--input", "a.jpg", "--output",
+               "b.blend"]
+    assert batch.script_arguments(blender) == ["--input", "a.jpg", "--output", "b.blend"]
+    assert batch.script_arguments(["batch.py", "--input", "a.jpg"]) == ["--input", "a.jpg"]
