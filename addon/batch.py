@@ -87,7 +87,7 @@ def run(args):
                                  model_path=args.model)
     result = job.run(jobs.print_progress)
 
-    bpy.ops.wm.read_factory_settings(use_empty=True)  # no default cube, camera or light
+    bpy.ops.wm.read_homefile(use_empty=True)  # no default cube, camera or light; prefs kept
     obj = scene.build_head(result, bpy.context.scene.collection)
     bpy.context.view_layer.objects.active = obj
     obj.select_set(True)
