@@ -20,6 +20,12 @@ from ..core.errors import Cancelled
 __all__ = ["LIKENESS_OT_reconstruct"]
 
 
+def _interactive(context):
+    """True when a window runs an event loop (timers and modal handlers work); False in
+    ``blender -b`` and the bpy wheel, where the work runs synchronously."""
+    return not bpy.app.background and context.window is not None
+
+
 class _Progress:
     """The window manager's progress bar, or printed lines in background mode."""
 
@@ -110,7 +116,7 @@ class LIKENESS_OT_reconstruct(bpy.types.Operator):
     # The interactive path: a worker thread for the core, a timer to follow and cancel it.
 
     def invoke(self, context, event):
-        if bpy.app.background or context.window is None:
+        if not _interactive(context):
             return self.execute(context)
         self._job_state = self._job(context)
         self._thread = threading.Thread(target=self._job_state.run_captured,

@@ -1,0 +1,97 @@
+"""The interactive path of LIKENESS_OT_reconstruct (invoke -> worker thread -> modal timer).
+
+A window's event loop does not exist headless, so the operator's own invoke/modal functions
+are driven here by hand with a stand-in window manager (timers, progress bar, modal handler)
+and the real scene: the same code a user's click runs, minus Blender's event dispatch.
+"""
+
+import importlib
+import time
+from types import SimpleNamespace
+
+import bpy
+import pytest
+
+from addon_helpers import PACKAGE, SMOKE, data_counts
+
+PHOTO = SMOKE / "eos_lfpw" / "image_0010.png"
+POINTS = SMOKE / "eos_lfpw" / "image_0010.pts"
+
+
+class FakeWindowManager:
+    def __init__(self):
+        self.calls = []
+
+    def __getattr__(self, name):  # event_timer_add/remove, progress_*, modal_handler_add
+        return lambda *args, **kwargs: self.calls.append((name, args))
+
+
+class FakeWorkspace:
+    def __init__(self):
+        self.status = []
+
+    def status_text_set(self, text):
+        self.status.append(text)
+
+
+@pytest.fixture
+def interactive(clean, monkeypatch):
+    operators = importlib.import_module(f"{PACKAGE}.addon.operators")
+    monkeypatch.setattr(operators, "_interactive", lambda context: True)
+    cls = operators.LIKENESS_OT_reconstruct
+    op = SimpleNamespace(reports=[])
+    op.report = lambda kind, message: op.reports.append((set(kind), message))
+    op._job = cls._job
+    op._finish = lambda context, job: cls._finish(op, context, job)
+    c = bpy.context
+    context = SimpleNamespace(scene=c.scene, collection=c.collection, view_layer=c.view_layer,
+                              preferences=c.preferences, window=c.window,
+                              window_manager=FakeWindowManager(), workspace=FakeWorkspace())
+    settings = c.scene.likeness
+    settings.image_path, settings.landmarks_path = str(PHOTO), str(POINTS)
+    return cls, op, context
+
+
+def _drive(cls, op, context, first_event="TIMER", timeout=120.0):
+    """Send timer events until the operator leaves its modal state."""
+    event = SimpleNamespace(type=first_event, value="PRESS")
+    end = time.monotonic() + timeout
+    while True:
+        state = cls.modal(op, context, event)
+        if state != {"RUNNING_MODAL"} and state != {"PASS_THROUGH"}:
+            return state
+        assert time.monotonic() < end, "the worker did not finish"
+        time.sleep(0.05)
+        event = SimpleNamespace(type="TIMER", value="NOTHING")
+
+
+def test_invoke_runs_the_core_on_a_thread_and_builds_on_timer(interactive):
+    cls, op, context = interactive
+    before = data_counts()
+    assert cls.invoke(op, context, None) == {"RUNNING_MODAL"}
+    assert op._thread.is_alive()
+    # Other events pass through to Blender while it works.
+    assert cls.modal(op, context, SimpleNamespace(type="MOUSEMOVE", value="NOTHING")) \
+        == {"PASS_THROUGH"}
+    assert _drive(cls, op, context) == {"FINISHED"}
+    assert data_counts()["objects"] == before["objects"] + 1
+    assert bpy.context.view_layer.objects.active.name == "Likeness Head"
+    names = [name for name, _ in context.window_manager.calls]
+    assert names[:3] == ["event_timer_add", "progress_begin", "modal_handler_add"]
+    assert "progress_update" in names and names[-2:] == ["event_timer_remove", "progress_end"]
+    assert any("Esc to cancel" in (s or "") for s in context.workspace.status)
+    assert context.workspace.status[-1] is None  # the status bar is given back
+    assert op.reports and "INFO" in op.reports[-1][0]
+
+
+def test_escape_cancels_and_leaves_nothing(interactive):
+    cls, op, context = interactive
+    before = data_counts()
+    assert cls.invoke(op, context, None) == {"RUNNING_MODAL"}
+    assert _drive(cls, op, context, first_event="ESC") == {"CANCELLED"}
+    assert data_counts() == before
+    kinds, message = op.reports[-1]
+    assert kinds == {"WARNING"} and "cancelled" in message.lower()
+    assert [name for name, _ in context.window_manager.calls][-2:] == \
+        ["event_timer_remove", "progress_end"]
+

@@ -1,0 +1,50 @@
+"""VIEW3D_PT_likeness draws (with a recording layout: panels are not drawn headless)."""
+
+from types import SimpleNamespace
+
+import bpy
+
+
+class FakeLayout:
+    """Records what a panel draws and checks every property it names exists."""
+
+    def __init__(self, drawn):
+        self.drawn = drawn
+        self.use_property_split = self.use_property_decorate = False
+
+    def prop(self, data, name, **kwargs):
+        assert name in data.bl_rna.properties, name
+        self.drawn.append(("prop", name))
+
+    def operator(self, idname, **kwargs):
+        assert getattr(bpy.ops, idname.split(".")[0]).__getattr__(idname.split(".")[1])
+        self.drawn.append(("operator", idname))
+
+    def label(self, text="", **kwargs):
+        self.drawn.append(("label", text))
+
+    def box(self):
+        return self
+
+    row = column = box
+
+
+def test_the_panel_draws_the_inputs_and_the_button(clean):
+    cls = bpy.types.VIEW3D_PT_likeness
+    drawn = []
+    panel = SimpleNamespace(layout=FakeLayout(drawn))
+    context = SimpleNamespace(scene=bpy.context.scene, active_object=None)
+    cls.draw(panel, context)
+    assert drawn == [("prop", "image_path"), ("prop", "landmarks_path"),
+                     ("operator", "likeness.reconstruct")]
+    assert (cls.bl_space_type, cls.bl_region_type, cls.bl_category) == ("VIEW_3D", "UI",
+                                                                       "Likeness")
+
+
+def test_the_panel_shows_the_fit_quality_of_a_likeness_head(clean, scene_module, reconstruction):
+    obj = scene_module.build_head(reconstruction)
+    drawn = []
+    context = SimpleNamespace(scene=bpy.context.scene, active_object=obj)
+    bpy.types.VIEW3D_PT_likeness.draw(SimpleNamespace(layout=FakeLayout(drawn)), context)
+    labels = [text for kind, text in drawn if kind == "label"]
+    assert any("landmark error 0.0 px" in t for t in labels), labels
