@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from ..core.errors import Cancelled, LikenessError
 from ..core.pipeline import ReconstructionConfig, reconstruct
 
-__all__ = ["ReconstructionJob", "print_progress"]
+__all__ = ["ReconstructionJob", "print_progress", "is_user_error"]
 
 
 def print_progress(fraction, message, stream=None):
@@ -22,7 +22,7 @@ def print_progress(fraction, message, stream=None):
     print(f"likeness: {100.0 * fraction:5.1f}%  {message}", file=stream or sys.stdout, flush=True)
 
 
-@dataclass
+@dataclass(eq=False)  # jobs are compared by identity
 class ReconstructionJob:
     """image: path (or (H,W,3) uint8 RGB array); landmarks: POINTS.json / .pts path, a dict of
     named points in image pixels, or None (detect); model_path: the model .npz or None
@@ -39,6 +39,7 @@ class ReconstructionJob:
     error: BaseException = None
     error_traceback: str = ""
     _cancel: threading.Event = field(default_factory=threading.Event, repr=False)
+    _forward: object = field(default=None, repr=False)  # the caller's progress(fraction, msg)
 
     def cancel(self):
         """Ask a running job to stop at its next progress check (raises Cancelled there)."""
@@ -70,8 +71,6 @@ class ReconstructionJob:
         except BaseException as exc:  # handed to the main thread, which reports it
             self.error = exc
             self.error_traceback = traceback.format_exc()
-
-    _forward = None
 
 
 def is_user_error(exc):

@@ -20,6 +20,10 @@ from ..core.errors import Cancelled
 __all__ = ["LIKENESS_OT_reconstruct"]
 
 
+#: Jobs running on worker threads (at most one: poll refuses a second while one runs).
+_running = []
+
+
 def _interactive(context):
     """True when a window runs an event loop (timers and modal handlers work); False in
     ``blender -b`` and the bpy wheel, where the work runs synchronously."""
@@ -57,6 +61,9 @@ class LIKENESS_OT_reconstruct(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
+        if _running:
+            cls.poll_message_set("A reconstruction is running (Esc cancels it)")
+            return False
         if context.mode != 'OBJECT':
             cls.poll_message_set("Switch to Object Mode first")
             return False
@@ -119,6 +126,7 @@ class LIKENESS_OT_reconstruct(bpy.types.Operator):
         if not _interactive(context):
             return self.execute(context)
         self._job_state = self._job(context)
+        _running.append(self._job_state)
         self._thread = threading.Thread(target=self._job_state.run_captured,
                                         name="likeness-reconstruct", daemon=True)
         wm = context.window_manager
@@ -140,16 +148,20 @@ class LIKENESS_OT_reconstruct(bpy.types.Operator):
             f"Likeness: {job.message} ({100 * job.fraction:.0f}%), Esc to cancel")
         if self._thread.is_alive():
             return {'RUNNING_MODAL'}
-        wm.event_timer_remove(self._timer)
-        wm.progress_end()
-        context.workspace.status_text_set(None)
+        self._end(context)
         return self._finish(context, job)
+
+    def _end(self, context):
+        context.window_manager.event_timer_remove(self._timer)
+        context.window_manager.progress_end()
+        context.workspace.status_text_set(None)
+        if self._job_state in _running:
+            _running.remove(self._job_state)
 
     def cancel(self, context):
         # Blender ends the modal operator (file load, quit): stop the worker and clean up.
         self._job_state.cancel()
-        context.window_manager.event_timer_remove(self._timer)
-        context.window_manager.progress_end()
+        self._end(context)
 
 
 classes = (LIKENESS_OT_reconstruct,)

@@ -14,13 +14,25 @@ POINTS = SMOKE / "eos_lfpw" / "image_0010.pts"
 
 
 def _batch(*args):
+    """``python addon/batch.py ARGS`` through the bpy wheel."""
     return subprocess.run([sys.executable, str(SCRIPT), *map(str, args)], capture_output=True,
                           text=True, timeout=300, cwd=ROOT)
 
 
-def test_batch_writes_the_blend_and_the_exports(clean, model, tmp_path):
-    out = _batch("--input", PHOTO, "--landmarks", POINTS, "--output", tmp_path / "b" / "head.blend",
-                 "--export-dir", tmp_path / "export")
+def _batch_as_blender_runs_it(*args):
+    """What ``blender -b --python addon/batch.py -- ARGS`` does: Blender's argv, the script run
+    by path as __main__ (its folder not on sys.path), SystemExit giving the exit code."""
+    argv = ["blender", "-b", "--python", str(SCRIPT), "--", *map(str, args)]
+    code = (f"import runpy, sys; sys.argv = {argv!r}; "
+            f"runpy.run_path({str(SCRIPT)!r}, run_name='__main__')")
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=300, cwd="/")
+
+
+def test_batch_in_blender_style_writes_the_blend_and_the_exports(clean, model, tmp_path):
+    out = _batch_as_blender_runs_it("--input", PHOTO, "--landmarks", POINTS,
+                                    "--output", tmp_path / "b" / "head.blend",
+                                    "--export-dir", tmp_path / "export")
     assert out.returncode == 0, out.stdout + out.stderr
     assert "likeness: 100.0%" in out.stdout          # progress is printed
     assert str(tmp_path / "b" / "head.blend") in out.stdout
@@ -36,8 +48,9 @@ def test_batch_writes_the_blend_and_the_exports(clean, model, tmp_path):
     (("--input", "missing.jpg", "--landmarks", POINTS), "missing.jpg does not exist"),
     (("--input", PHOTO), "No landmarks were given"),
 ])
-def test_batch_fails_with_one_clear_line(tmp_path, args, message):
-    out = _batch(*args, "--output", tmp_path / "head.blend")
+@pytest.mark.parametrize("runner", [_batch, _batch_as_blender_runs_it])
+def test_batch_fails_with_one_clear_line(tmp_path, args, message, runner):
+    out = runner(*args, "--output", tmp_path / "head.blend")
     assert out.returncode == 2
     lines = out.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("likeness: error:") and message in lines[0]

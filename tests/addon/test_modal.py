@@ -43,6 +43,7 @@ def interactive(clean, monkeypatch):
     op.report = lambda kind, message: op.reports.append((set(kind), message))
     op._job = cls._job
     op._finish = lambda context, job: cls._finish(op, context, job)
+    op._end = lambda context: cls._end(op, context)
     c = bpy.context
     context = SimpleNamespace(scene=c.scene, collection=c.collection, view_layer=c.view_layer,
                               preferences=c.preferences, window=c.window,
@@ -70,6 +71,7 @@ def test_invoke_runs_the_core_on_a_thread_and_builds_on_timer(interactive):
     before = data_counts()
     assert cls.invoke(op, context, None) == {"RUNNING_MODAL"}
     assert op._thread.is_alive()
+    assert not bpy.ops.likeness.reconstruct.poll()  # one run at a time
     # Other events pass through to Blender while it works.
     assert cls.modal(op, context, SimpleNamespace(type="MOUSEMOVE", value="NOTHING")) \
         == {"PASS_THROUGH"}
@@ -82,6 +84,7 @@ def test_invoke_runs_the_core_on_a_thread_and_builds_on_timer(interactive):
     assert any("Esc to cancel" in (s or "") for s in context.workspace.status)
     assert context.workspace.status[-1] is None  # the status bar is given back
     assert op.reports and "INFO" in op.reports[-1][0]
+    assert bpy.ops.likeness.reconstruct.poll()  # free again
 
 
 def test_escape_cancels_and_leaves_nothing(interactive):
