@@ -1,0 +1,85 @@
+"""The MAP fit of Section 4: Eq. 22 against least squares, and synthetic round trips."""
+
+import numpy as np
+import pytest
+from scipy.optimize import least_squares
+
+from core.camera import Pose, rodrigues, rotation_from_euler
+from core.fitting import LandmarkFitConfig, fit_landmarks, map_solve
+from core.landmarks import FIT_NAMES
+
+
+def test_map_solve_tends_to_least_squares(rng):
+    Q = rng.standard_normal((40, 12))
+    y = rng.standard_normal(40)
+    ls = np.linalg.lstsq(Q, y, rcond=None)[0]
+    assert np.allclose(map_solve(Q, y, 1e-12), ls, atol=1e-8)
+    # Underdetermined: the limit is the minimum-norm solution.
+    Q2 = rng.standard_normal((10, 30))
+    y2 = rng.standard_normal(10)
+    assert np.allclose(map_solve(Q2, y2, 1e-12), np.linalg.pinv(Q2) @ y2, atol=1e-6)
+    # And it is the ridge solution for eta > 0.
+    eta = 0.7
+    ridge = np.linalg.solve(Q.T @ Q + eta * np.eye(12), Q.T @ y)
+    assert np.allclose(map_solve(Q, y, eta), ridge)
+
+
+def _synthetic(model, rng, K=100):
+    c = rng.standard_normal(K)
+    R = rotation_from_euler(*rng.uniform([-15, -30, -10], [15, 30, 10]))
+    pose = Pose(R, rng.uniform(4, 12), rng.uniform(200, 400, 2))
+    return c, pose, model.shape(c)
+
+
+def test_fit_with_eta_to_zero_equals_nonlinear_least_squares(model, rng):
+    """68 points, 30 modes: with eta -> 0 the MAP fit reaches the least-squares optimum
+    that a general solver (scipy) finds for pose + coefficients."""
+    K = 30
+    c, pose, S = _synthetic(model, rng, K)
+    idx = model.landmarks68
+    q = pose.project(S[idx]) + rng.normal(0, 1.0, (68, 2))    # noisy: a real optimum
+    fit = fit_landmarks(q, idx, model, LandmarkFitConfig(eta=1e-10, n_identity=K, passes=30))
+    X0 = model.mean[idx].astype(float)
+    B = model.identity[:K, idx].astype(float)
+
+    def residual(p):
+        P = Pose(rodrigues(p[:3]), p[3], p[4:6])
+        return (P.project(X0 + np.tensordot(p[6:], B, 1)) - q).ravel()
+
+    # The general solver starts frontal with the mean shape, as the MAP fit does.
+    start = np.concatenate([[0, 0, 0], [pose.scale], pose.translation, np.zeros(K)])
+    ref = least_squares(residual, start, method="lm", xtol=1e-12, ftol=1e-12)
+    rms_ref = np.sqrt((ref.fun.reshape(-1, 2) ** 2).sum(1).mean())
+    assert fit.residual_px == pytest.approx(rms_ref, rel=1e-4)
+    assert np.allclose(model.shape(fit.identity)[idx], model.shape(ref.x[6:])[idx], atol=1e-3)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_round_trip_68_points(model, seed):
+    rng = np.random.default_rng(seed)
+    c, pose, S = _synthetic(model, rng)
+    idx = model.landmarks68
+    q = pose.project(S[idx])
+    fit = fit_landmarks(q, idx, model, LandmarkFitConfig(eta=1e-4))
+    assert fit.residual_px < 0.5
+    # How close the shape is on the face region, in mm (reported; must beat the mean face).
+    face = model.region_vertices("narrow_face")
+    err = np.linalg.norm(model.shape(fit.identity)[face] - S[face], axis=1).mean() * 10
+    err_mean = np.linalg.norm(model.mean[face] - S[face], axis=1).mean() * 10
+    print(f"seed {seed}: fitted shape {err:.2f} mm from the truth (mean face {err_mean:.2f} mm)")
+    assert err < err_mean
+    angle = np.degrees(np.arccos(np.clip((np.trace(fit.pose.rotation.T @ pose.rotation) - 1) / 2, -1, 1)))
+    assert angle < 3.0
+
+
+def test_five_points_fit(model, rng):
+    c, pose, S = _synthetic(model, rng)
+    ids = [model.landmark_vertices[n] for n in FIT_NAMES]
+    q = pose.project(S[ids])
+    fit = fit_landmarks(q, ids, model)
+    assert fit.residual_px < 0.05 * pose.scale * 9          # under 5% of the eye distance
+    assert np.isfinite(fit.mahalanobis) and fit.passes >= 2
+    # The stronger the prior, the smaller ||c||.
+    loose = fit_landmarks(q, ids, model, LandmarkFitConfig(eta=1e-3))
+    tight = fit_landmarks(q, ids, model, LandmarkFitConfig(eta=10.0))
+    assert tight.mahalanobis < loose.mahalanobis

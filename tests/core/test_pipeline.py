@@ -1,0 +1,111 @@
+"""End to end on a smoke photo with its annotated points: result, texture, files, errors."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from conftest import ROOT, SMOKE
+from core.errors import InvalidInput, UnreadableImage
+from core.export import write_outputs
+from core.pipeline import reconstruct
+
+PHOTO = SMOKE / "eos_lfpw" / "image_0010.png"
+POINTS = SMOKE / "eos_lfpw" / "image_0010.pts"
+
+
+@pytest.fixture(scope="module")
+def result(model):
+    return reconstruct(PHOTO, POINTS, model=model)
+
+
+def test_result_geometry_and_scale(result, model):
+    assert result.vertices.shape == (model.n_vertices, 3)
+    lv = result.landmark_vertices
+    d = np.linalg.norm(result.vertices[lv["right_eye_outer"]] - result.vertices[lv["left_eye_outer"]])
+    assert 0.08 <= d <= 0.11                                    # metres
+    assert result.expression_deltas.shape == (53, model.n_vertices, 3)
+    # Fitted points land near the annotated ones (pixels of a 1280x1024 photo).
+    assert result.residual_px < 8.0
+    assert set(result.timings) >= {"load", "fit", "texture", "total"}
+
+
+def test_texture_has_no_holes_or_seams(model):
+    """A flat grey photo must give flat grey textures: any hole, black gutter, seam or
+    leak of the fill colour would show as a texel far from the photo's grey."""
+    grey = np.full((1024, 1280, 3), (120, 130, 140), np.uint8)
+    flat = reconstruct(grey, POINTS, model=model)
+    for name in ("M_Face", "M_BackHead"):
+        dev = np.abs(flat.textures[name].astype(int) - (120, 130, 140)).max(axis=2)
+        assert dev.max() <= 2, name
+    for name in ("M_ScleraLeft", "M_ScleraRight"):      # unseen eyeball: sclera white
+        assert flat.textures[name].min() >= 115, name
+    assert flat.textures["M_Face"].shape == (1024, 1024, 3)
+
+
+def test_texture_takes_colour_from_the_photo(result, model):
+    # The nose tip texel must carry the photo's colour at the nose tip.
+    from core.imageio import read_image
+    image = read_image(PHOTO).astype(float)
+    x, y = np.round(result.landmarks["nose_tip"]).astype(int)
+    photo = image[y - 2:y + 3, x - 2:x + 3].reshape(-1, 3).mean(0)
+    v = result.landmark_vertices["nose_tip"]
+    corner = np.flatnonzero(result.face_corners == v)[0]
+    u, w = result.uv[result.face_corner_uv[corner]]
+    tex = result.textures["M_Face"].astype(float)
+    i, j = int((1 - w) * 1024), int(u * 1024)
+    texel = tex[i - 2:i + 3, j - 2:j + 3].reshape(-1, 3).mean(0)
+    assert np.abs(texel - photo).max() < 40
+
+
+def test_write_outputs(result, tmp_path):
+    written = write_outputs(result, tmp_path)
+    for name in ("head.obj", "head.mtl", "texture.png", "preview.png", "result.json"):
+        assert (tmp_path / name).stat().st_size > 0
+    summary = json.loads((tmp_path / "result.json").read_text())
+    assert summary["units"] == "m"
+    assert set(summary) >= {"landmarks", "landmark_vertices", "pose", "coefficients", "timings"}
+    obj = (tmp_path / "head.obj").read_text().splitlines()
+    assert sum(line.startswith("v ") for line in obj) == len(result.vertices)
+    assert sum(line.startswith("f ") for line in obj) == len(result.face_sizes)
+    assert "map_Kd texture.png" in (tmp_path / "head.mtl").read_text()
+    assert written["preview"].name == "preview.png"
+
+
+def test_bad_inputs(model, tmp_path):
+    with pytest.raises(UnreadableImage, match="does not exist"):
+        reconstruct(tmp_path / "missing.jpg", POINTS, model=model)
+    corrupt = tmp_path / "corrupt.jpg"
+    corrupt.write_bytes(b"\xff\xd8\xff\xe0 not really a jpeg")
+    with pytest.raises(UnreadableImage, match="corrupt"):
+        reconstruct(corrupt, POINTS, model=model)
+    with pytest.raises(UnreadableImage, match="not a supported image type"):
+        reconstruct(POINTS, POINTS, model=model)
+    with pytest.raises(InvalidInput, match="No landmarks"):
+        reconstruct(PHOTO, None, model=model)
+    outside = tmp_path / "outside.json"
+    outside.write_text(json.dumps({n: [5000, 10] for n in (
+        "right_eye_outer", "left_eye_outer", "mouth_right", "mouth_left", "nose_tip")}))
+    with pytest.raises(InvalidInput, match="outside"):
+        reconstruct(PHOTO, outside, model=model)
+    with pytest.raises(UnreadableImage, match="megapixels"):
+        reconstruct(np.zeros((12000, 10000, 3), np.uint8), POINTS, model=model)
+
+
+def test_cancel_between_stages(model):
+    from core.errors import Cancelled
+    with pytest.raises(Cancelled):
+        reconstruct(PHOTO, POINTS, model=model, cancel=lambda: True)
+
+
+def test_command_line(tmp_path):
+    run = subprocess.run([sys.executable, "-m", "core", "reconstruct", str(PHOTO),
+                          "--landmarks", str(POINTS), "--out", str(tmp_path)],
+                         cwd=ROOT, capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    assert (tmp_path / "result.json").exists() and "preview" in run.stdout
+    bad = subprocess.run([sys.executable, "-m", "core", "reconstruct", str(PHOTO),
+                          "--out", str(tmp_path)], cwd=ROOT, capture_output=True, text=True)
+    assert bad.returncode == 2 and "landmarks" in bad.stderr and "Traceback" not in bad.stderr
