@@ -14,8 +14,10 @@ def _progress(fraction, message):
 def cmd_reconstruct(args):
     from .export import write_outputs
     from .pipeline import reconstruct
+    from .presets import load_preset
+    config, _ = load_preset(args.preset)
     t = time.perf_counter()
-    result = reconstruct(args.image, args.landmarks, progress=_progress)
+    result = reconstruct(args.image, args.landmarks, config=config, progress=_progress)
     written = write_outputs(result, args.out)
     print(f"Reconstructed {args.image} in {time.perf_counter() - t:.2f} s "
           f"(landmark residual {result.residual_px:.2f} px, ||c|| {result.mahalanobis:.2f}).")
@@ -31,6 +33,7 @@ def build_parser():
     p.add_argument("image", help="the photo (jpg, png, ...)")
     p.add_argument("--landmarks", help="POINTS.json (or a 68-point .pts) in image pixels")
     p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--preset", default="balanced", help="fast, balanced (default) or quality")
     p.set_defaults(func=cmd_reconstruct)
     return parser
 

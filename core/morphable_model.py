@@ -7,7 +7,7 @@ coefficients c_i ~ N(0, 1): the identity modes already carry their standard devi
 (the paper's sigma_i s_i of Eq. 7).
 
 Path resolution (first that is set wins): an explicit argument, the ``LIKENESS_MODEL``
-environment variable, the add-on preference (passed in by the add-on as the argument), then
+environment variable, the add-on preference (``preference=``), then
 ``../shared/models/ict-face-light/ict_face_light.npz`` beside the repository.
 """
 
@@ -51,14 +51,17 @@ def default_model_path():
     return DEFAULT_MODEL_PATH
 
 
-def resolve_model_path(path=None):
-    """The model file to use and the list of places looked at, in order."""
+def resolve_model_path(path=None, preference=None):
+    """The model file to use and the list of places considered, in order: the explicit
+    argument, LIKENESS_MODEL, the add-on preference, the default beside the repository."""
     candidates = []
     if path:
         candidates.append(("argument", Path(path)))
     env = os.environ.get("LIKENESS_MODEL")
     if env:
         candidates.append(("LIKENESS_MODEL", Path(env)))
+    if preference:
+        candidates.append(("add-on preference", Path(preference)))
     candidates.append(("default", DEFAULT_MODEL_PATH))
     # An explicit choice is never silently replaced by a later one.
     return candidates[0][1], candidates
@@ -186,9 +189,12 @@ class MorphableModel:
         return flat.reshape(-1, 3)
 
 
-def load_model(path=None):
-    """Load and check the model; raise MissingModelFile / InvalidModelFile with remedies."""
-    chosen, candidates = resolve_model_path(path)
+def load_model(path=None, preference=None):
+    """Load and check the model; raise MissingModelFile / InvalidModelFile with remedies.
+
+    path: an explicit file; preference: the add-on preference's file, used after the
+    LIKENESS_MODEL environment variable (see the module docstring)."""
+    chosen, candidates = resolve_model_path(path, preference)
     looked = "; ".join(f"{src}: {p}" for src, p in candidates)
     remedy = ("Give the path explicitly, set LIKENESS_MODEL, or set the model path in the "
               "add-on preferences to the ict_face_light.npz of the ICT Face Model Light.")

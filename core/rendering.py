@@ -92,16 +92,10 @@ def rasterize(screen, triangles, width, height, cull_backfaces=False):
         t, px, py, b0, b1, b2 = t[inside], px[inside], py[inside], b0[inside], b1[inside], b2[inside]
         z = b0 * p0[t, 2] + b1 * p1[t, 2] + b2 * p2[t, 2]
         pix = py * width + px
-        # Nearest fragment per pixel: sort by pixel then depth, take the last of each run.
-        order = np.lexsort((z, pix))
-        pix_s = pix[order]
-        last = np.ones(len(order), bool)
-        last[:-1] = pix_s[1:] != pix_s[:-1]
-        win = order[last]
+        # Nearest fragment per pixel: keep the largest depth, then one fragment that has it.
+        np.maximum.at(depth, pix, z)
+        win = np.flatnonzero(z >= depth[pix])
         wp = pix[win]
-        better = z[win] > depth[wp]
-        win, wp = win[better], wp[better]
-        depth[wp] = z[win]
         best_tri[wp] = t[win]
         best_bary[wp] = np.stack([b0[win], b1[win], b2[win]], 1)
         start = stop

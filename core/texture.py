@@ -86,12 +86,22 @@ def pull_push(colour, weight, levels=None):
     c, w = pyramid[-1]
     filled = c / np.maximum(w, 1e-12)[..., None]
     for c, w in reversed(pyramid[:-1]):
-        h, wd = w.shape
-        ys = (np.arange(h) + 0.5) / 2 - 0.5
-        xs = (np.arange(wd) + 0.5) / 2 - 0.5
-        up = bilinear_sample(filled.astype(np.float32), *np.meshgrid(xs, ys))
+        up = _upsample2(filled, w.shape)
         filled = c + (1 - w)[..., None] * up
     return filled
+
+
+def _upsample2(a, shape):
+    """Bilinear 2x upsampling of (h,w,C) to ``shape`` (2h or 2h+1, ...), edges repeated."""
+    def axis(a, n, ax):
+        prev = np.concatenate([a.take([0], ax), a.take(np.arange(a.shape[ax] - 1), ax)], ax)
+        nxt = np.concatenate([a.take(np.arange(1, a.shape[ax]), ax), a.take([-1], ax)], ax)
+        even, odd = 0.75 * a + 0.25 * prev, 0.75 * a + 0.25 * nxt
+        out = np.stack([even, odd], ax + 1).reshape(a.shape[:ax] + (-1,) + a.shape[ax + 1:])
+        if out.shape[ax] < n:                       # odd size: repeat the last row
+            out = np.concatenate([out, out.take([-1], ax)], ax)
+        return out
+    return axis(axis(a, shape[0], 0), shape[1], 1)
 
 
 def _smoothstep(x):
@@ -144,7 +154,9 @@ def extract_texture(image, vertices, pose, model, config=TextureConfig()):
         visible = inside & (s[:, 2] >= zbuf[zy, zx] - config.depth_tolerance)
         weight = _smoothstep((cos - config.min_cos) / (config.full_cos - config.min_cos))
         weight = np.where(visible, weight, 0.0)
-        colour = bilinear_sample(image, s[:, 0], s[:, 1])
+        colour = np.zeros((len(points), 3), np.float32)
+        some = weight > 0
+        colour[some] = bilinear_sample(image, s[some, 0], s[some, 1])
         return weight, colour
 
     tiles = {}
@@ -168,12 +180,12 @@ def extract_texture(image, vertices, pose, model, config=TextureConfig()):
         if name == "M_Face":
             skin_area = _skin_area(np.einsum("nk,nkd->nd", b, model.mean[corners]), model)
         w_o, c_o = seen(P, N)
-        if config.mirror:
+        w_m, c_m = np.zeros_like(w_o), np.zeros_like(c_o)
+        need = w_o < 1
+        if config.mirror and need.any():
             flip = np.array([-1.0, 1.0, 1.0])
-            w_m, c_m = seen(P * flip, N * flip)
-            w_m = w_m * (1 - w_o)
-        else:
-            w_m, c_m = np.zeros_like(w_o), np.zeros_like(c_o)
+            w_m[need], c_m[need] = seen(P[need] * flip, N[need] * flip)
+            w_m *= 1 - w_o
         tiles[name] = (m, w_o + w_m, (w_o[:, None] * c_o + w_m[:, None] * c_m))
         if name == "M_Face":
             face_seen = (w_o + w_m) > 0.9
