@@ -16,7 +16,7 @@ import numpy as np
 from .errors import InvalidInput
 
 __all__ = ["NAMES", "IBUG68", "FIT_NAMES", "load_points", "save_points", "points_array",
-           "points_dict", "from_ibug68"]
+           "points_dict", "from_ibug68", "read_pts", "validate_points"]
 
 NAMES = ("right_eye_outer", "right_eye_inner", "left_eye_inner", "left_eye_outer",
          "mouth_right", "mouth_left", "nose_tip")
@@ -43,6 +43,12 @@ def from_ibug68(points68):
     """The seven named points from a (68, 2) iBUG array."""
     points68 = np.asarray(points68, dtype=np.float64)
     return {n: [float(points68[i, 0]), float(points68[i, 1])] for n, i in IBUG68.items()}
+
+
+def read_pts(path):
+    """An iBUG .pts file (``n_points: N`` then ``{ x y ... }``) as an (N,2) float array."""
+    lines = Path(path).read_text().split("{")[1].split("}")[0].split()
+    return np.array(lines, dtype=float).reshape(-1, 2)
 
 
 def validate_points(points, image_size=None, required=FIT_NAMES):
@@ -79,8 +85,18 @@ def validate_points(points, image_size=None, required=FIT_NAMES):
 
 
 def load_points(path, image_size=None):
-    """Read and validate a POINTS.json file; return the dict of named points."""
+    """Read and validate a POINTS.json file (or a 68-point iBUG .pts); return the dict of
+    named points."""
     path = Path(path)
+    if path.suffix.lower() == ".pts":
+        try:
+            pts = read_pts(path)
+        except (OSError, ValueError, IndexError) as exc:
+            raise InvalidInput(f"{path} is not a readable .pts landmarks file ({exc}).")
+        if len(pts) != 68:
+            raise InvalidInput(f"{path} has {len(pts)} points; a .pts file must hold the "
+                               "68 iBUG points.")
+        return validate_points(from_ibug68(pts), image_size)
     try:
         data = json.loads(path.read_text())
     except FileNotFoundError:

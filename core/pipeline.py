@@ -43,18 +43,7 @@ def load_landmarks(landmarks, image_size):
                            "available in this version yet: pass a POINTS.json (or a 68-point "
                            ".pts) file with the eye corners, mouth corners and nose tip.")
     if isinstance(landmarks, (str, Path)):
-        path = Path(landmarks)
-        if path.suffix.lower() == ".pts":
-            from .training.datasets import read_pts
-            try:
-                pts = read_pts(path)
-            except (OSError, ValueError, IndexError) as exc:
-                raise InvalidInput(f"{path} is not a readable .pts landmarks file ({exc}).")
-            if len(pts) != 68:
-                raise InvalidInput(f"{path} has {len(pts)} points; a .pts file must hold the "
-                                   "68 iBUG points.")
-            return lm.validate_points(lm.from_ibug68(pts), image_size)
-        return lm.load_points(path, image_size)
+        return lm.load_points(landmarks, image_size)
     return lm.validate_points(dict(landmarks), image_size)
 
 

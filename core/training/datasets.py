@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..landmarks import NAMES, from_ibug68
+from ..landmarks import NAMES, from_ibug68, read_pts
 
 __all__ = ["FaceRecord", "data_dir", "faces68", "person_split", "smoke_faces", "cbcl19",
            "read_pts", "AFLW21_SEVEN"]
@@ -62,12 +62,6 @@ def person_split(records, validation_fraction=0.2, salt="likeness"):
     train = [r for r in records if not is_val(r.person)]
     val = [r for r in records if is_val(r.person)]
     return train, val
-
-
-def read_pts(path):
-    """An iBUG .pts file as an (n,2) float array of x, y pixels."""
-    lines = Path(path).read_text().split("{")[1].split("}")[0].split()
-    return np.array(lines, dtype=float).reshape(-1, 2)
 
 
 def _dlib_xml(path):

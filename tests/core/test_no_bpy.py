@@ -33,3 +33,19 @@ def test_core_imports_without_blender_modules():
                          text=True)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "ok"
+
+
+def test_runtime_core_needs_no_training_packages():
+    """What ships in the add-on (core without core/training) runs on numpy (+ OpenCV to
+    decode files): no scikit-learn, no scipy, no core.training at run time."""
+    code = ("import sys\n"
+            "for m in ('sklearn', 'scipy', 'core.training'): sys.modules[m] = None\n"
+            "import core, pkgutil, importlib\n"
+            "for m in pkgutil.walk_packages(core.__path__, 'core.'):\n"
+            "    if not m.name.startswith('core.training'):\n"
+            "        importlib.import_module(m.name)\n"
+            "print('ok')")
+    out = subprocess.run([sys.executable, "-c", code], cwd=CORE.parent, capture_output=True,
+                         text=True)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "ok"
