@@ -11,6 +11,9 @@ SMOKE = ROOT.parent / "shared" / "data" / "smoke"
 REPO_MODULE = "likeness_test"
 PACKAGE = f"bl_ext.{REPO_MODULE}.likeness"
 
+#: Blender's extension tool (validate, build); it runs under plain Python.
+TOOL = Path(bpy.utils.system_resource("SCRIPTS")) / "addons_core" / "bl_pkg" / "cli" / "blender_ext.py"
+
 #: The data-block kinds a failed run must not leave behind.
 KINDS = ("objects", "meshes", "materials", "images", "textures", "shape_keys", "node_groups")
 

@@ -7,6 +7,7 @@ with ``addon_utils.enable`` as ``bl_ext.likeness_test.likeness``, so the manifes
 
 import importlib
 import os
+import sys
 import tempfile
 from pathlib import Path
 
@@ -15,7 +16,9 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-from addon_helpers import PACKAGE, REPO_MODULE, ROOT, checker_texture
+# For `from addon_helpers import ...`; appended, so `conftest` still names tests/conftest.py.
+sys.path.append(str(Path(__file__).resolve().parent))
+from addon_helpers import PACKAGE, REPO_MODULE, ROOT, checker_texture  # noqa: E402
 
 
 @pytest.fixture(scope="session")

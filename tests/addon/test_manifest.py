@@ -3,14 +3,8 @@
 import subprocess
 import sys
 import zipfile
-from pathlib import Path
 
-import bpy
-
-from addon_helpers import ROOT
-
-TOOL = (Path(bpy.utils.system_resource("SCRIPTS")) / "addons_core" / "bl_pkg" / "cli"
-        / "blender_ext.py")
+from addon_helpers import ROOT, TOOL
 
 
 def test_manifest_validates():

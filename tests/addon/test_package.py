@@ -10,8 +10,7 @@ import zipfile
 import bpy
 import pytest
 
-from addon_helpers import PACKAGE, ROOT, SMOKE, check_head
-from test_manifest import TOOL
+from addon_helpers import PACKAGE, ROOT, SMOKE, TOOL, check_head
 
 BUILT_REPO = "likeness_built"
 BUILT = f"bl_ext.{BUILT_REPO}.likeness"
@@ -64,8 +63,5 @@ def test_built_package_reconstructs_from_points_json(built, model, tmp_path):
     check_head(bpy.data.objects["Likeness Head"], model)
 
 
-@pytest.mark.xfail(strict=True, reason="core.pipeline reads .pts through core.training.datasets, "
-                   "which the manifest excludes from the package (core/training/ is "
-                   "training-only); read_pts belongs in core/landmarks.py (lead)")
 def test_built_package_reads_pts_landmarks(built):
     assert _run(PHOTO, POINTS) == {"FINISHED"}
