@@ -3,7 +3,8 @@
 Both ways run the same code:
 
     .venv/bin/python addon/batch.py --input photo.jpg [--landmarks points.json] \\
-        --output head.blend [--export-dir DIR] [--model ict_face_light.npz]
+        --output head.blend [--export-dir DIR] [--preset fast|balanced|quality] \\
+        [--model ict_face_light.npz]
     blender -b --python addon/batch.py -- <the same arguments>
 
 (the first through the ``bpy`` wheel, the second in a user's Blender 4.2+, where the
@@ -63,6 +64,8 @@ def build_parser():
     parser.add_argument("--output", required=True, help="the .blend file to write")
     parser.add_argument("--export-dir", help="also write head.obj, textures, preview.png and "
                                              "result.json here")
+    parser.add_argument("--preset", default="balanced",
+                        help="fast, balanced (default) or quality (presets/*.json)")
     parser.add_argument("--model", help="the face model .npz (default: LIKENESS_MODEL, then "
                                         "../shared/models/ict-face-light/ict_face_light.npz)")
     return parser
@@ -84,7 +87,7 @@ def run(args):
         raise errors.InvalidInput(f"--output must name a .blend file; got {args.output}.")
 
     job = jobs.ReconstructionJob(image=args.input, landmarks=args.landmarks,
-                                 model_path=args.model)
+                                 preset=args.preset, model_path=args.model)
     result = job.run(jobs.print_progress)
 
     bpy.ops.wm.read_homefile(use_empty=True)  # no default cube, camera or light; prefs kept

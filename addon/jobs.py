@@ -6,13 +6,16 @@ work here is pure core (numpy, files): it never touches ``bpy`` data, so it may 
 thread; the caller hands the result to ``scene.build_head`` on Blender's main thread.
 """
 
+import dataclasses
 import sys
 import threading
 import traceback
 from dataclasses import dataclass, field
 
 from ..core.errors import Cancelled, LikenessError
-from ..core.pipeline import ReconstructionConfig, reconstruct
+from ..core.morphable_model import load_model
+from ..core.pipeline import reconstruct
+from ..core.presets import load_preset
 
 __all__ = ["ReconstructionJob", "print_progress", "is_user_error"]
 
@@ -25,13 +28,16 @@ def print_progress(fraction, message, stream=None):
 @dataclass(eq=False)  # jobs are compared by identity
 class ReconstructionJob:
     """image: path (or (H,W,3) uint8 RGB array); landmarks: POINTS.json / .pts path, a dict of
-    named points in image pixels, or None (detect); model_path: the model .npz or None
-    (core's default resolution: LIKENESS_MODEL, then the copy beside the repository); it
-    becomes ``ReconstructionConfig.model_path``, the other settings are the defaults."""
+    named points in image pixels, or None (detect); preset: a name of ``presets/*.json``
+    (fast, balanced, quality); model_path: an explicit model .npz (batch ``--model``) or None;
+    model_preference: the add-on preference's model file or None.  The model is found as
+    the core documents: explicit path, LIKENESS_MODEL, the preference, the default copy."""
 
     image: object
     landmarks: object = None
+    preset: str = "balanced"
     model_path: str = None
+    model_preference: str = None
     # State, written by the worker and read by the UI (plain attribute writes: GIL-atomic).
     fraction: float = 0.0
     message: str = "Starting"
@@ -55,14 +61,18 @@ class ReconstructionJob:
             self._forward(fraction, message)
 
     def run(self, progress=None):
-        """Reconstruct: the one core call.  Returns the core's Reconstruction; raises what the
-        core raises (LikenessError for bad input, Cancelled after :meth:`cancel`)."""
+        """Reconstruct: build the config from the preset, load the model, run the pipeline.
+
+        Returns the core's Reconstruction; raises what the core raises (LikenessError for bad
+        input or a missing model, Cancelled after :meth:`cancel`)."""
         self._forward = progress
         if self.cancelled:
             raise Cancelled("Reconstruction cancelled.")
-        config = ReconstructionConfig(model_path=self.model_path)
+        config, _ = load_preset(self.preset)
+        config = dataclasses.replace(config, model_path=self.model_path)
+        model = load_model(config.model_path, preference=self.model_preference)
         return reconstruct(self.image, self.landmarks, config=config, progress=self._progress,
-                           cancel=self._cancel.is_set)
+                           cancel=self._cancel.is_set, model=model)
 
     def run_captured(self, progress=None):
         """Thread target: like :meth:`run` but stores the result or the error instead."""

@@ -78,7 +78,8 @@ class LIKENESS_OT_reconstruct(bpy.types.Operator):
         settings = context.scene.likeness
         return jobs.ReconstructionJob(image=properties.abspath(settings.image_path),
                                       landmarks=properties.abspath(settings.landmarks_path),
-                                      model_path=preferences.model_path(context))
+                                      preset=settings.preset,
+                                      model_preference=preferences.model_path(context))
 
     def execute(self, context):
         job = self._job(context)

@@ -20,6 +20,7 @@ class VIEW3D_PT_likeness(bpy.types.Panel):
         settings = context.scene.likeness
         layout.prop(settings, "image_path")
         layout.prop(settings, "landmarks_path")
+        layout.prop(settings, "preset")
         layout.operator(LIKENESS_OT_reconstruct.bl_idname, icon='USER')
 
         obj = context.active_object

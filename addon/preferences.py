@@ -13,8 +13,9 @@ class LikenessPreferences(bpy.types.AddonPreferences):
 
     model_path: bpy.props.StringProperty(
         name="Face Model",
-        description=("The ict_face_light.npz of the ICT Face Model Light; empty: the "
-                     "LIKENESS_MODEL environment variable, then the copy beside the add-on"),
+        description=("The ict_face_light.npz of the ICT Face Model Light (the LIKENESS_MODEL "
+                     "environment variable, when set, comes first); empty: the copy beside "
+                     "the add-on"),
         subtype="FILE_PATH",
     )
 
@@ -29,7 +30,8 @@ def get(context):
 
 
 def model_path(context):
-    """The model path from the preferences as an absolute path, or None (core's default)."""
+    """The preference's model file as an absolute path, or None (then the core's default);
+    passed to ``core.load_model(preference=...)``, which puts LIKENESS_MODEL before it."""
     prefs = get(context)
     path = prefs.model_path if prefs is not None else ""
     return bpy.path.abspath(path) if path else None

@@ -2,7 +2,17 @@
 
 import bpy
 
+from ..core.presets import load_preset, preset_names
+
 __all__ = ["LikenessSettings", "abspath"]
+
+
+def _preset_items():
+    """(identifier, label, description) of each ``presets/*.json``, read once at import."""
+    return [(name, name.title(), load_preset(name)[1]) for name in preset_names()]
+
+
+_PRESETS = _preset_items()
 
 
 class LikenessSettings(bpy.types.PropertyGroup):
@@ -16,6 +26,12 @@ class LikenessSettings(bpy.types.PropertyGroup):
         description=("Optional POINTS.json (or iBUG .pts) with the named facial points in "
                      "pixels of the photo; empty: detect them automatically"),
         subtype="FILE_PATH",
+    )
+    preset: bpy.props.EnumProperty(
+        name="Preset",
+        description="Named settings of the reconstruction (presets/*.json)",
+        items=_PRESETS,
+        **({"default": "balanced"} if any(p[0] == "balanced" for p in _PRESETS) else {}),
     )
 
 

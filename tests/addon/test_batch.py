@@ -30,7 +30,7 @@ def _batch_as_blender_runs_it(*args):
 
 
 def test_batch_in_blender_style_writes_the_blend_and_the_exports(clean, model, tmp_path):
-    out = _batch_as_blender_runs_it("--input", PHOTO, "--landmarks", POINTS,
+    out = _batch_as_blender_runs_it("--input", PHOTO, "--landmarks", POINTS, "--preset", "fast",
                                     "--output", tmp_path / "b" / "head.blend",
                                     "--export-dir", tmp_path / "export")
     assert out.returncode == 0, out.stdout + out.stderr

@@ -50,6 +50,7 @@ def interactive(clean, monkeypatch):
                               window_manager=FakeWindowManager(), workspace=FakeWorkspace())
     settings = c.scene.likeness
     settings.image_path, settings.landmarks_path = str(PHOTO), str(POINTS)
+    settings.preset = "fast"
     return cls, op, context
 
 

@@ -31,7 +31,8 @@ def _registered_runs():
 
 
 @pytest.fixture
-def prefs(clean):
+def prefs(clean, monkeypatch):
+    monkeypatch.delenv("LIKENESS_MODEL", raising=False)  # it would come before the preference
     prefs = bpy.context.preferences.addons[PACKAGE].preferences
     yield prefs
     prefs.model_path = ""
@@ -49,7 +50,9 @@ def test_poll_asks_for_a_photo(clean):
 
 
 def test_reconstructs_the_smoke_photo(clean, model, tmp_path, capsys):
-    _settings(PHOTO, POINTS)
+    settings = _settings(PHOTO, POINTS)
+    assert settings.preset == "balanced"
+    settings.preset = "fast"  # the panel's preset reaches the core: 512 px textures
     before = data_counts()
     assert bpy.ops.likeness.reconstruct() == {"FINISHED"}
     obj = bpy.context.view_layer.objects.active
@@ -61,6 +64,7 @@ def test_reconstructs_the_smoke_photo(clean, model, tmp_path, capsys):
     assert obj["likeness_residual_px"] < 20.0
     # The face texture is the photo's colours, not a blank image.
     image = face_image(obj)
+    assert tuple(image.size) == (512, 512)
     px = np.empty(image.size[0] * image.size[1] * 4, np.float32)
     image.pixels.foreach_get(px)
     assert px.reshape(-1, 4)[:, :3].std() > 0.02

@@ -51,6 +51,7 @@ def _run(image, landmarks):
     bpy.ops.wm.read_homefile(use_empty=True)
     settings = bpy.context.scene.likeness
     settings.image_path, settings.landmarks_path = str(image), str(landmarks)
+    settings.preset = "fast"
     return bpy.ops.likeness.reconstruct()
 
 
