@@ -10,7 +10,8 @@ Both ways run the same code:
 (the first through the ``bpy`` wheel, the second in a user's Blender 4.2+, where the
 arguments follow ``--``).  The .blend holds the "Likeness Head" object (metres, z up, facing
 -y, textures packed into the file); ``--export-dir`` also writes head.obj/.mtl, the texture
-PNGs, preview.png and result.json from the same reconstruction (``core.export``).  Progress
+PNGs, preview.png and result.json from the same reconstruction (``core.export``; it needs
+OpenCV, while the photo itself is decoded by Blender when OpenCV is missing).  Progress
 is printed, as timers do not run in background mode.  Exit codes: 0 done, 2 a Likeness error
 (one line on stderr saying what to do), 1 a bug (with its traceback).
 """
@@ -78,6 +79,7 @@ def run(args):
     import_package()
     import bpy
     jobs = importlib.import_module(f"{PACKAGE}.addon.jobs")
+    images = importlib.import_module(f"{PACKAGE}.addon.images")
     scene = importlib.import_module(f"{PACKAGE}.addon.scene")
     export = importlib.import_module(f"{PACKAGE}.core.export")
     errors = importlib.import_module(f"{PACKAGE}.core.errors")
@@ -86,8 +88,12 @@ def run(args):
     if output.suffix.lower() != ".blend":
         raise errors.InvalidInput(f"--output must name a .blend file; got {args.output}.")
 
-    job = jobs.ReconstructionJob(image=args.input, landmarks=args.landmarks,
-                                 preset=args.preset, model_path=args.model)
+    if args.export_dir and not images.have_opencv():
+        raise errors.InvalidInput("--export-dir writes PNG files with OpenCV, which this Python "
+                                  "lacks: install opencv-python-headless or leave it out.")
+    job = jobs.ReconstructionJob(image=images.photo_for_core(args.input), source=args.input,
+                                 landmarks=args.landmarks, preset=args.preset,
+                                 model_path=args.model)
     result = job.run(jobs.print_progress)
 
     bpy.ops.wm.read_homefile(use_empty=True)  # no default cube, camera or light; prefs kept

@@ -28,13 +28,15 @@ def print_progress(fraction, message, stream=None):
 @dataclass(eq=False)  # jobs are compared by identity
 class ReconstructionJob:
     """image: path (or (H,W,3) uint8 RGB array); landmarks: POINTS.json / .pts path, a dict of
-    named points in image pixels, or None (detect); preset: a name of ``presets/*.json``
+    named points in image pixels, or None (detect); source: the photo's path when ``image``
+    is its decoded pixels (recorded in the result); preset: a name of ``presets/*.json``
     (fast, balanced, quality); model_path: an explicit model .npz (batch ``--model``) or None;
     model_preference: the add-on preference's model file or None.  The model is found as
     the core documents: explicit path, LIKENESS_MODEL, the preference, the default copy."""
 
     image: object
     landmarks: object = None
+    source: str = ""
     preset: str = "balanced"
     model_path: str = None
     model_preference: str = None
@@ -71,8 +73,11 @@ class ReconstructionJob:
         config, _ = load_preset(self.preset)
         config = dataclasses.replace(config, model_path=self.model_path)
         model = load_model(config.model_path, preference=self.model_preference)
-        return reconstruct(self.image, self.landmarks, config=config, progress=self._progress,
-                           cancel=self._cancel.is_set, model=model)
+        result = reconstruct(self.image, self.landmarks, config=config,
+                             progress=self._progress, cancel=self._cancel.is_set, model=model)
+        if self.source and not result.source:
+            result = dataclasses.replace(result, source=str(self.source))
+        return result
 
     def run_captured(self, progress=None):
         """Thread target: like :meth:`run` but stores the result or the error instead."""

@@ -14,7 +14,7 @@ import traceback
 
 import bpy
 
-from . import jobs, preferences, properties, scene
+from . import images, jobs, preferences, properties, scene
 from ..core.errors import Cancelled
 
 __all__ = ["LIKENESS_OT_reconstruct"]
@@ -75,43 +75,43 @@ class LIKENESS_OT_reconstruct(bpy.types.Operator):
 
     @staticmethod
     def _job(context):
+        """The run the panel describes (main thread: the photo may be decoded by Blender)."""
         settings = context.scene.likeness
-        return jobs.ReconstructionJob(image=properties.abspath(settings.image_path),
+        image = properties.abspath(settings.image_path)
+        return jobs.ReconstructionJob(image=images.photo_for_core(image), source=image,
                                       landmarks=properties.abspath(settings.landmarks_path),
                                       preset=settings.preset,
                                       model_preference=preferences.model_path(context))
 
     def execute(self, context):
-        job = self._job(context)
         try:
+            job = self._job(context)
             with _Progress(context) as progress:
                 job.result = job.run(progress)
-        except BaseException as exc:
-            job.error, job.error_traceback = exc, traceback.format_exc()
-            if not isinstance(exc, Exception):
-                raise  # KeyboardInterrupt, SystemExit
+        except Exception as exc:
+            return self._failed(exc, traceback.format_exc())
         return self._finish(context, job)
+
+    def _failed(self, exc, trace):
+        """Report an error (a core error plainly, anything else as a bug); {'CANCELLED'}."""
+        if isinstance(exc, Cancelled):
+            self.report({'WARNING'}, str(exc))
+        elif jobs.is_user_error(exc):
+            self.report({'ERROR'}, str(exc))
+        else:
+            print(trace, file=sys.stderr)
+            self.report({'ERROR'}, "Likeness failed on a bug (please report it with this "
+                                   f"traceback):\n{trace}")
+        return {'CANCELLED'}
 
     def _finish(self, context, job):
         """Build the object from a finished job (on the main thread) and report."""
-        if job.error is None:
-            try:
-                obj = scene.build_head(job.result, context.collection)
-            except BaseException as exc:
-                job.error, job.error_traceback = exc, traceback.format_exc()
-                if not isinstance(exc, Exception):
-                    raise
         if job.error is not None:
-            if isinstance(job.error, Cancelled):
-                self.report({'WARNING'}, str(job.error))
-            elif jobs.is_user_error(job.error):
-                self.report({'ERROR'}, str(job.error))
-            else:
-                print(job.error_traceback, file=sys.stderr)
-                self.report({'ERROR'}, "Likeness failed on a bug (please report it with this "
-                                       f"traceback):\n{job.error_traceback}")
-            return {'CANCELLED'}
-
+            return self._failed(job.error, job.error_traceback)
+        try:
+            obj = scene.build_head(job.result, context.collection)
+        except Exception as exc:
+            return self._failed(exc, traceback.format_exc())
         for other in context.view_layer.objects.selected:
             other.select_set(False)
         obj.select_set(True)
@@ -126,7 +126,10 @@ class LIKENESS_OT_reconstruct(bpy.types.Operator):
     def invoke(self, context, event):
         if not _interactive(context):
             return self.execute(context)
-        self._job_state = self._job(context)
+        try:
+            self._job_state = self._job(context)
+        except Exception as exc:
+            return self._failed(exc, traceback.format_exc())
         _running.append(self._job_state)
         self._thread = threading.Thread(target=self._job_state.run_captured,
                                         name="likeness-reconstruct", daemon=True)
