@@ -7,7 +7,8 @@ coefficients c_i ~ N(0, 1): the identity modes already carry their standard devi
 (the paper's sigma_i s_i of Eq. 7).
 
 Path resolution (first that is set wins): an explicit argument, the ``LIKENESS_MODEL``
-environment variable, the add-on preference (``preference=``), then
+environment variable, the add-on preference (``preference=``), the copy bundled in a packaged
+extension (``models/ict_face_light.npz`` beside ``core/``), then
 ``../shared/models/ict-face-light/ict_face_light.npz`` beside the repository.
 """
 
@@ -26,6 +27,8 @@ __all__ = ["MorphableModel", "load_model", "default_model_path", "resolve_model_
            "triangulate"]
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
+#: Where a packaged extension carries the model (``make extension`` puts it there).
+BUNDLED_MODEL_PATH = REPO_ROOT / "models" / "ict_face_light.npz"
 DEFAULT_MODEL_PATH = REPO_ROOT.parent / "shared" / "models" / "ict-face-light" / "ict_face_light.npz"
 
 _REQUIRED = {
@@ -62,6 +65,8 @@ def resolve_model_path(path=None, preference=None):
         candidates.append(("LIKENESS_MODEL", Path(env)))
     if preference:
         candidates.append(("add-on preference", Path(preference)))
+    if BUNDLED_MODEL_PATH.is_file():
+        candidates.append(("bundled with the add-on", BUNDLED_MODEL_PATH))
     candidates.append(("default", DEFAULT_MODEL_PATH))
     # An explicit choice is never silently replaced by a later one.
     return candidates[0][1], candidates
