@@ -85,3 +85,26 @@ def test_a_failed_build_leaves_nothing_behind(clean, scene_module, reconstructio
     with pytest.raises(ValueError):
         scene_module.build_head(broken)
     assert data_counts() == before
+
+
+def test_two_heads_live_side_by_side(clean, scene_module, reconstruction, model):
+    first = scene_module.build_head(reconstruction)
+    second = scene_module.build_head(reconstruction)
+    assert first.name == "Likeness Head" and second.name == "Likeness Head.001"
+    assert first.data is not second.data
+    assert not set(s.material.name for s in first.material_slots) & \
+        set(s.material.name for s in second.material_slots)
+    check_head(second, model)
+
+
+def test_colour_alpha_below_one_makes_a_blended_material(clean, scene_module, reconstruction):
+    colours = dict(reconstruction.material_colors, M_EyeOcclusion=(0.0, 0.0, 0.0, 0.0),
+                   M_Teeth=(0.86, 0.82, 0.74, 1.0))
+    obj = scene_module.build_head(dataclasses.replace(reconstruction, material_colors=colours))
+    occlusion = obj.material_slots["M_EyeOcclusion"].material
+    teeth = obj.material_slots["M_Teeth"].material
+    bsdf = next(n for n in occlusion.node_tree.nodes if n.type == "BSDF_PRINCIPLED")
+    assert bsdf.inputs["Alpha"].default_value == 0.0
+    assert occlusion.surface_render_method == "BLENDED" and occlusion.diffuse_color[3] == 0.0
+    assert teeth.surface_render_method == "DITHERED"
+    assert tuple(round(c, 2) for c in teeth.diffuse_color) == (0.86, 0.82, 0.74, 1.0)
