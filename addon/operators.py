@@ -56,7 +56,7 @@ class LIKENESS_OT_reconstruct(bpy.types.Operator):
     """Reconstruct a textured 3D head from the photo chosen in the Likeness panel"""
 
     bl_idname = "likeness.reconstruct"
-    bl_label = "Reconstruct Head"
+    bl_label = "Reconstruct Face"
     bl_options = {'REGISTER', 'UNDO'}
 
     @classmethod

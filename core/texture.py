@@ -30,13 +30,15 @@ EYES = ("M_ScleraLeft", "M_ScleraRight")
 #: Parts that hide what lies behind them in the photo (transparent helper meshes do not).
 OCCLUDERS = ("M_Face", "M_BackHead", "M_Teeth", "M_GumsTongue", "M_ScleraLeft",
              "M_IrisLeft", "M_ScleraRight", "M_IrisRight")
-#: Plain colours (linear-ish sRGB in [0,1], alpha) of the parts the photo cannot texture.
+#: Plain colours (sRGB in [0,1], alpha) of the parts the photo cannot texture.  The
+#: transparent helper shells and the eyelash cards (a flat colour would draw a band around
+#: the eyes) are invisible.
 DEFAULT_COLORS = {
     "M_GumsTongue": (0.62, 0.30, 0.30, 1.0), "M_Teeth": (0.86, 0.82, 0.74, 1.0),
     "M_ScleraLeft": (0.86, 0.84, 0.80, 1.0), "M_ScleraRight": (0.86, 0.84, 0.80, 1.0),
     "M_IrisLeft": (0.30, 0.20, 0.12, 1.0), "M_IrisRight": (0.30, 0.20, 0.12, 1.0),
     "M_LacrimalFluid": (1.0, 1.0, 1.0, 0.0), "M_EyeBlend": (1.0, 1.0, 1.0, 0.0),
-    "M_EyeOcclusion": (0.0, 0.0, 0.0, 0.0), "M_EyeLashes": (0.05, 0.04, 0.03, 0.5),
+    "M_EyeOcclusion": (0.0, 0.0, 0.0, 0.0), "M_EyeLashes": (0.05, 0.04, 0.03, 0.0),
 }
 
 
