@@ -9,7 +9,7 @@ INPUT ?= ../shared/data/smoke/eos_lfpw/image_0010.png
 LANDMARKS ?= $(if $(filter ../shared/data/smoke/eos_lfpw/image_0010.png,$(INPUT)),../shared/data/smoke/eos_lfpw/image_0010.pts,)
 OUT ?= out/demo
 
-.PHONY: demo test venv weights clean
+.PHONY: demo test venv extension clean
 
 venv: $(STAMP)
 
@@ -25,6 +25,9 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(PY) -m pytest -q tests
+
+extension: $(STAMP)
+	$(PY) tools/package_extension.py --output-dir dist
 
 clean:
 	rm -rf out .pytest_cache

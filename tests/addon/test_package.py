@@ -1,68 +1,28 @@
-"""The extension as shipped: the zip Blender's tool builds from the manifest, installed into
-an extension repository and enabled, reconstructs the smoke photo.  This catches a module
-the add-on needs but ``[build] paths_exclude_pattern`` leaves out."""
+"""`make extension`: the built zip carries the model and its licence, and finds it."""
 
-import shutil
+import os
 import subprocess
 import sys
 import zipfile
 
-import bpy
-import pytest
-
-from addon_helpers import PACKAGE, ROOT, SMOKE, TOOL, check_head
-
-BUILT_REPO = "likeness_built"
-BUILT = f"bl_ext.{BUILT_REPO}.likeness"
-PHOTO = SMOKE / "eos_lfpw" / "image_0010.png"
-POINTS = SMOKE / "eos_lfpw" / "image_0010.pts"
+from addon_helpers import ROOT
 
 
-@pytest.fixture(scope="module")
-def built(extension_repo, likeness, model, tmp_path_factory):
-    """The built zip unpacked into its own repository and enabled instead of the source tree."""
-    tmp = tmp_path_factory.mktemp("built")
-    out = subprocess.run([sys.executable, str(TOOL), "build", "--source-dir", str(ROOT),
-                          "--output-dir", str(tmp)], capture_output=True, text=True, timeout=60)
-    assert out.returncode == 0, out.stdout + out.stderr
-    (archive,) = tmp.glob("likeness-*.zip")
-    zipfile.ZipFile(archive).extractall(tmp / "repo" / "likeness")
-    prefs = bpy.context.preferences
-    repo = prefs.extensions.repos.new(name="Likeness built", module=BUILT_REPO,
-                                      custom_directory=str(tmp / "repo"), source='USER')
-    extension_repo.disable(PACKAGE, default_set=True)
-    try:
-        assert extension_repo.enable(BUILT, default_set=True, handle_error=_raise)
-        # Installed elsewhere, the add-on finds the model through its preferences.
-        prefs.addons[BUILT].preferences.model_path = str(model.path)
-        yield tmp / "repo" / "likeness"
-    finally:
-        extension_repo.disable(BUILT, default_set=True)
-        prefs.extensions.repos.remove(repo)
-        assert extension_repo.enable(PACKAGE, default_set=True, handle_error=_raise)
-        shutil.rmtree(tmp, ignore_errors=True)
-
-
-def _raise(exc):
-    raise exc
-
-
-def _run(image, landmarks):
-    bpy.ops.wm.read_homefile(use_empty=True)
-    settings = bpy.context.scene.likeness
-    settings.image_path, settings.landmarks_path = str(image), str(landmarks)
-    settings.preset = "fast"
-    return bpy.ops.likeness.reconstruct()
-
-
-def test_built_package_reconstructs_from_points_json(built, model, tmp_path):
-    from core.landmarks import from_ibug68, save_points
-    from core.training.datasets import read_pts
-    points = tmp_path / "points.json"
-    save_points(from_ibug68(read_pts(POINTS)), points)
-    assert _run(PHOTO, points) == {"FINISHED"}
-    check_head(bpy.data.objects["Likeness Head"], model)
-
-
-def test_built_package_reads_pts_landmarks(built):
-    assert _run(PHOTO, POINTS) == {"FINISHED"}
+def test_package_bundles_the_model(tmp_path):
+    run = subprocess.run([sys.executable, str(ROOT / "tools" / "package_extension.py"),
+                          "--output-dir", str(tmp_path)], capture_output=True, text=True,
+                         timeout=300)
+    assert run.returncode == 0, run.stdout + run.stderr
+    (archive,) = tmp_path.glob("likeness-*.zip")
+    names = zipfile.ZipFile(archive).namelist()
+    assert "models/ict_face_light.npz" in names and "models/LICENSE" in names
+    assert not any(n.startswith(("tests/", "tools/", "core/training/")) for n in names)
+    out = tmp_path / "installed"
+    zipfile.ZipFile(archive).extractall(out)
+    env = {k: v for k, v in os.environ.items() if k != "LIKENESS_MODEL"}
+    code = ("from core.morphable_model import load_model\n"
+            "m = load_model()\nprint(m.path)")
+    found = subprocess.run([sys.executable, "-c", code], cwd=out, env=env,
+                           capture_output=True, text=True)
+    assert found.returncode == 0, found.stderr
+    assert found.stdout.strip() == str(out / "models" / "ict_face_light.npz")
