@@ -1,0 +1,238 @@
+"""Benchmark of the face detector against OpenCV's Haar cascade: ``python bench/detection.py``.
+
+Prints one table (ours vs ``haarcascade_frontalface_alt2``, both single-threaded):
+- detection rate on the held-out (validation) people of faces68 (person_split): a face
+  counts when some box contains its eye corners and mouth corners and is not more than three
+  times their extent; "top-1" when the best box does;
+- the same rate on the annotated faces of ``smoke/``;
+- false positives per face-free picture: the largest face-free rectangle of each held-out
+  faces68 photo (away from the face by a margin), and each 19x19 non-face patch of the
+  cbcl19 test set (shown 2x enlarged to the Haar cascade, whose window is 20x20);
+- ROC area on the cbcl19 test set (ours: the final RBF SVM's decision on every patch;
+  Haar: the cascade's level weight on the 2x patch, patches it rejects ranked lowest);
+- median wall times of several runs for a 640x480 and a 1920x1080 image and per frame of
+  videos/franck.mp4 (360x288).
+
+Data is read in place from ../shared/data (research use) and nothing is written.
+"""
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import cv2  # noqa: E402
+import numpy as np  # noqa: E402
+
+from core.detection import DetectionConfig, load_detector  # noqa: E402
+from core.imageio import read_image  # noqa: E402
+from core.training.datasets import (cbcl19, data_dir, faces68, person_split,  # noqa: E402
+                                    smoke_faces)
+
+CORNER_NAMES = ("right_eye_outer", "right_eye_inner", "left_eye_inner", "left_eye_outer",
+                "mouth_right", "mouth_left")
+
+
+def hit(box, corners):
+    x, y, w, h = box
+    inside = ((corners[:, 0] >= x) & (corners[:, 0] <= x + w) &
+              (corners[:, 1] >= y) & (corners[:, 1] <= y + h)).all()
+    extent = (corners.max(0) - corners.min(0)).max()
+    return bool(inside and max(w, h) <= 3 * extent)
+
+
+def corners_of(record):
+    return np.array([record.points[n] for n in CORNER_NAMES if n in record.points])
+
+
+class Ours:
+    name = "ours (numpy SVM cascade)"
+
+    def __init__(self, config):
+        self.det = load_detector()
+        self.config = config
+
+    def boxes(self, image):
+        return [d.box for d in self.det.detect(image, self.config)]
+
+    def patch_scores(self, patches):
+        from core.training.detector import normalise
+        x = normalise(patches)
+        proj, sv, sv_sq, coef, b, gamma, _ = self.det.rbf_[-1]
+        full = self.det.rbf_decision(x, sv, sv_sq, coef, b, gamma)
+        # The cascade's verdict on the patch as one window.
+        lin = np.ones(len(x), bool)
+        for w, bb, t in zip(self.det.linear_w_.reshape(len(self.det.linear_w_), -1),
+                            self.det.linear_b_, self.det.linear_t_):
+            lin &= x @ w + bb >= t
+        casc = np.full(len(x), -np.inf)
+        casc[lin] = self.det.score_windows(x[lin])
+        face = self.det.probability(casc) >= self.config.threshold
+        return full, face
+
+
+class Haar:
+    name = "OpenCV Haar alt2"
+
+    def __init__(self, config):
+        self.cc = cv2.CascadeClassifier(cv2.data.haarcascades +
+                                        "haarcascade_frontalface_alt2.xml")
+        self.min = int(round(config.min_face))
+
+    def boxes(self, image):
+        grey = cv2.cvtColor(image, cv2.COLOR_RGB2GRAY)
+        found = self.cc.detectMultiScale(grey, scaleFactor=1.1, minNeighbors=3,
+                                         minSize=(self.min, self.min))
+        return [tuple(float(v) for v in b) for b in found]
+
+    def patch_scores(self, patches):
+        scores, face = [], []
+        for p in patches:
+            big = cv2.resize(p, (38, 38), interpolation=cv2.INTER_LINEAR)
+            found, _, weights = self.cc.detectMultiScale3(
+                big, scaleFactor=1.05, minNeighbors=0, minSize=(20, 20),
+                outputRejectLevels=True)
+            scores.append(float(np.max(weights)) if len(found) else -1e9)
+            f2 = self.cc.detectMultiScale(big, scaleFactor=1.05, minNeighbors=3,
+                                          minSize=(20, 20))
+            face.append(len(f2) > 0)
+        return np.array(scores), np.array(face)
+
+
+def auc(pos, neg):
+    """ROC area = P(score of a face > score of a non-face), ties counted half."""
+    s = np.r_[pos, neg]
+    order = np.argsort(s, kind="mergesort")
+    ranks = np.empty(len(s))
+    ranks[order] = np.arange(1, len(s) + 1)
+    # average ranks of ties
+    _, inv, counts = np.unique(s, return_inverse=True, return_counts=True)
+    sums = np.bincount(inv, ranks)
+    ranks = sums[inv] / counts[inv]
+    return float((ranks[:len(pos)].sum() - len(pos) * (len(pos) + 1) / 2) / (len(pos) * len(neg)))
+
+
+def face_free_crop(image, p68):
+    """The largest rectangle of the photo away from the face (68-point box grown by 25%, and
+    by 60% of its height upwards for the forehead and hair), or None below 40x40 px."""
+    h, w = image.shape[:2]
+    x0, y0 = p68.min(0)
+    x1, y1 = p68.max(0)
+    fw, fh = x1 - x0, y1 - y0
+    x0, x1 = x0 - 0.25 * fw, x1 + 0.25 * fw
+    y0, y1 = y0 - 0.6 * fh, y1 + 0.25 * fh
+    rects = [(0, 0, int(max(x0, 0)), h), (int(min(x1, w)) + 1, 0, w, h),
+             (0, 0, w, int(max(y0, 0))), (0, int(min(y1, h)) + 1, w, h)]
+    best = max(rects, key=lambda r: (r[2] - r[0]) * (r[3] - r[1]) if min(r[2] - r[0], r[3] - r[1]) >= 40 else -1)
+    if min(best[2] - best[0], best[3] - best[1]) < 40:
+        return None
+    return np.ascontiguousarray(image[best[1]:best[3], best[0]:best[2]])
+
+
+def median_time(fn, runs):
+    times = []
+    for _ in range(runs):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return float(np.median(times))
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--runs", type=int, default=7, help="timing runs per image (median)")
+    ap.add_argument("--frames", type=int, default=150, help="video frames timed")
+    ap.add_argument("--every", type=int, default=1, help="use every n-th held-out face")
+    args = ap.parse_args(argv)
+    cv2.setNumThreads(1)
+    config = DetectionConfig()
+    methods = [Ours(config), Haar(config)]
+    root = data_dir()
+
+    _, val = person_split(faces68())
+    val = val[::args.every]
+    images = [read_image(r.image) for r in val]
+    smoke = smoke_faces()
+    smoke_images = {}
+    for r in smoke:
+        smoke_images.setdefault(str(r.image), []).append(r)
+    free = [c for c in (face_free_crop(im, r.points68) for im, r in zip(images, val))
+            if c is not None]
+    cb = cbcl19()
+    sizes = {}
+    photo = read_image(root / "smoke" / "dlib_examples_faces" / "bald_guys.jpg")
+    for w, h in ((640, 480), (1920, 1080)):
+        sizes[f"{w}x{h}"] = np.ascontiguousarray(cv2.resize(photo, (w, h),
+                                                            interpolation=cv2.INTER_LINEAR))
+    cap = cv2.VideoCapture(str(root / "videos" / "franck.mp4"))
+    frames = []
+    while len(frames) < args.frames:
+        ok, f = cap.read()
+        if not ok:
+            break
+        frames.append(np.ascontiguousarray(f[:, :, ::-1]))
+    cap.release()
+
+    rows = {}
+    for m in methods:
+        r = {}
+        hits = top = fp_in = 0
+        for im, rec in zip(images, val):
+            boxes = m.boxes(im)
+            c = corners_of(rec)
+            ok = [hit(b, c) for b in boxes]
+            hits += any(ok)
+            top += bool(ok) and ok[0]
+            fp_in += sum(not o for o in ok)
+        r["faces68 held-out rate"] = f"{100 * hits / len(val):.1f}% ({hits}/{len(val)})"
+        r["faces68 held-out top-1"] = f"{100 * top / len(val):.1f}%"
+        r["FP per held-out photo (non-matching boxes)"] = f"{fp_in / len(val):.3f}"
+        sh = n = 0
+        for path, recs in smoke_images.items():
+            boxes = m.boxes(read_image(path))
+            for rec in recs:
+                c = corners_of(rec)
+                if len(c) < 2:
+                    continue
+                n += 1
+                sh += any(hit(b, c) for b in boxes)
+        r["smoke rate"] = f"{100 * sh / n:.1f}% ({sh}/{n})"
+        fp = sum(len(m.boxes(c)) for c in free)
+        r["FP per face-free faces68 crop"] = f"{fp / len(free):.3f} ({fp}/{len(free)})"
+        s_pos, f_pos = m.patch_scores(cb["test_faces"])
+        s_neg, f_neg = m.patch_scores(cb["test_nonfaces"])
+        r["FP per cbcl19 non-face patch"] = f"{f_neg.mean():.4f} ({int(f_neg.sum())}/{len(f_neg)})"
+        r["cbcl19 test faces found"] = f"{100 * f_pos.mean():.1f}%"
+        r["cbcl19 test ROC area"] = f"{auc(s_pos, s_neg):.4f}"
+        for key, im in sizes.items():
+            m.boxes(im)
+            r[f"median time {key}"] = f"{1000 * median_time(lambda: m.boxes(im), args.runs):.0f} ms"
+        per = []
+        for f in frames:
+            t = time.perf_counter()
+            m.boxes(f)
+            per.append(time.perf_counter() - t)
+        r["median time per franck.mp4 frame (360x288)"] = f"{1000 * np.median(per):.1f} ms"
+        rows[m.name] = r
+        print(f"... {m.name} done", file=sys.stderr, flush=True)
+
+    names = list(rows)
+    keys = list(rows[names[0]])
+    width = max(len(k) for k in keys)
+    print(f"held-out faces68: {len(val)} faces of {len({r.person for r in val})} people; "
+          f"face-free crops: {len(free)}; smoke photos: {len(smoke_images)}; "
+          f"min_face {config.min_face:g} px, threshold p >= {config.threshold}")
+    print("| " + "metric".ljust(width) + " | " + " | ".join(n.ljust(24) for n in names) + " |")
+    print("|" + "-" * (width + 2) + "|" + "|".join("-" * 26 for _ in names) + "|")
+    for k in keys:
+        print("| " + k.ljust(width) + " | " + " | ".join(rows[n][k].ljust(24) for n in names)
+              + " |")
+
+
+if __name__ == "__main__":
+    main()

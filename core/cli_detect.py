@@ -1,0 +1,69 @@
+"""``python -m core detect PATH --json OUT.json``: faces of an image or a video as JSON.
+
+Writes ``{"image_size": [w, h], "faces": [{"box": [x, y, w, h], "score": p, "frame": n},
+...]}``, best first: boxes in original pixels (x right, y down, origin top-left), score =
+calibrated probability (core.detection); ``frame`` (0-based) only for a video, whose faces
+are those of every examined frame in the ranking of core.video.best_frame.
+"""
+
+import json
+import sys
+from pathlib import Path
+
+from .detection import DetectionConfig, detect_faces
+from .errors import LikenessError
+from .imageio import read_image
+from .video import VIDEO_SUFFIXES, VideoConfig, best_frame
+
+__all__ = ["add_parser", "run_detect", "detect_file"]
+
+
+def add_parser(subparsers):
+    """Register the ``detect`` subcommand on an argparse subparsers object."""
+    p = subparsers.add_parser("detect", help="find faces in an image or a video",
+                              description=__doc__.split("\n")[0])
+    p.add_argument("path", help="an image (.jpg, .png, ...) or a video (.mp4, .avi, ...)")
+    p.add_argument("--json", dest="json_out", help="write the result here (default: stdout)")
+    p.add_argument("--min-face", type=float, default=DetectionConfig.min_face,
+                   help="smallest face box side searched, px (default %(default)s)")
+    p.add_argument("--threshold", type=float, default=DetectionConfig.threshold,
+                   help="smallest probability reported (default %(default)s)")
+    p.add_argument("--stride", type=int, default=1, help="video: examine every n-th frame")
+    p.set_defaults(func=run_detect)
+    return p
+
+
+def detect_file(path, detection=DetectionConfig(), stride=1, progress=None):
+    """The JSON-ready dict for an image or a video file."""
+    path = Path(path)
+    if path.suffix.lower() in VIDEO_SUFFIXES:
+        result = best_frame(path, VideoConfig(stride=stride, detection=detection),
+                            progress=progress)
+        h, w = result.image.shape[:2]
+        faces = [{"box": [round(v, 2) for v in d.box], "score": d.score, "frame": d.frame}
+                 for d in result.detections]
+    else:
+        image = read_image(path)
+        h, w = image.shape[:2]
+        faces = [{"box": [round(v, 2) for v in d.box], "score": d.score}
+                 for d in detect_faces(image, detection)]
+    return {"image_size": [w, h], "faces": faces}
+
+
+def run_detect(args):
+    """The ``detect`` subcommand; returns the process exit code."""
+    try:
+        detection = DetectionConfig(min_face=args.min_face, threshold=args.threshold)
+        progress = (lambda f, msg: print(f"{100 * f:5.1f}%  {msg}", file=sys.stderr)) \
+            if args.json_out else None
+        out = detect_file(args.path, detection, args.stride, progress)
+    except LikenessError as exc:
+        print(f"likeness detect: {exc}", file=sys.stderr)
+        return 2
+    text = json.dumps(out, indent=1)
+    if args.json_out:
+        Path(args.json_out).write_text(text + "\n")
+        print(f"{len(out['faces'])} face(s) -> {args.json_out}", file=sys.stderr)
+    else:
+        print(text)
+    return 0

@@ -1,0 +1,435 @@
+"""SVM face detection with a calibrated confidence (paper, Section 2.1).
+
+The paper runs an SVM face detector (Kienzle et al. 2005, its reference [13]) because it
+returns a confidence with each face; that confidence picks one face among several and the
+best frame of a video.  Here the detector is a numpy cascade over an image pyramid:
+
+1. every 19x19 window (the CBCL patch size) of every pyramid level is normalised to zero mean
+   and unit standard deviation (window sums from integral images) and scored by a *linear*
+   SVM, evaluated for all windows at once as one FFT correlation per level; windows below
+   its threshold (set in training to keep 99.5% of faces) are rejected;
+2. the survivors are scored by an RBF SVM with few support vectors, then by the full RBF
+   SVM: ``decision = exp(-gamma * |x - sv|^2) @ dual_coef + intercept`` (STYLE.md, habit 5);
+3. overlapping windows are merged (non-maximum suppression) and the final decision value
+   is mapped to a probability with Platt's sigmoid ``p = 1 / (1 + exp(A * d + B))``, fitted on
+   people kept out of SVM training, so that scores compare across images and video frames.
+
+This is the cascade idea of Romdhani et al. (reference [11]) and Kienzle et al. ([13]) with
+a linear first stage instead of their reduced-set expansions.  Deviation from the paper: we
+train our own detector (CBCL + faces68 + mined hard negatives) rather than use the Matlab
+library, and the confidence is a Platt probability rather than the raw SVM output.
+
+Coordinates: original image pixels, x right, y down, origin top-left, pixel centres at
+integer coordinates; a box (x, y, w, h) spans [x, x + w) x [y, y + h).
+"""
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from .crop import REFERENCE_SIZE, crop_square
+from .errors import InvalidInput
+from .imageio import check_image
+from .imageops import block_reduce, to_grey
+from .storage import load_weights
+
+__all__ = ["Detection", "DetectionConfig", "Detector", "detect_faces", "crop_face",
+           "load_detector", "WINDOW", "FORMAT_VERSION", "REMAKE"]
+
+#: Side of the classifier's window in pyramid pixels (the CBCL patch size).
+WINDOW = 19
+FORMAT_VERSION = 1
+REMAKE = "python -m core.training.detector"
+
+
+@dataclass(frozen=True)
+class DetectionConfig:
+    """Settings of :func:`detect_faces`.
+
+    min_face: smallest face box side searched, original px (the box is the reported one,
+      about brow-to-chin; faces68's smallest faces are ~35 px).
+    max_face: largest face box side searched, original px; 0 = the image's shorter side.
+    scale_step: ratio between pyramid levels (> 1); smaller finds more, slower.
+    threshold: smallest calibrated probability (0..1) reported as a face.
+    overlap: intersection-over-union (0..1) above which two windows are one face.
+    max_faces: at most this many faces are returned (best first); 0 = all.
+    """
+
+    min_face: float = 36.0
+    max_face: float = 0.0
+    scale_step: float = 1.2
+    threshold: float = 0.5
+    overlap: float = 0.3
+    max_faces: int = 0
+
+    def __post_init__(self):
+        if not self.min_face >= 8:
+            raise InvalidInput(f"min_face must be at least 8 px; got {self.min_face}.")
+        if not (self.max_face == 0 or self.max_face >= self.min_face):
+            raise InvalidInput("max_face must be 0 (no limit) or at least min_face; got "
+                               f"{self.max_face}.")
+        if not 1.02 <= self.scale_step <= 2.0:
+            raise InvalidInput(f"scale_step must be between 1.02 and 2; got {self.scale_step}.")
+        if not 0.0 <= self.threshold < 1.0:
+            raise InvalidInput(f"threshold is a probability in [0, 1); got {self.threshold}.")
+        if not 0.0 < self.overlap < 1.0:
+            raise InvalidInput(f"overlap must be in (0, 1); got {self.overlap}.")
+
+
+@dataclass(frozen=True)
+class Detection:
+    """One face: box (x, y, w, h) in original px (square, w == h), score = calibrated
+    probability that it is a face (comparable across images and frames), decision = the
+    final SVM's raw output (finer than score for ranking near score 1), frame = video
+    frame index or None for a still image, windows = scan windows merged into this face."""
+
+    box: tuple
+    score: float
+    decision: float
+    frame: int = None
+    windows: int = 1
+
+    @property
+    def center(self):
+        x, y, w, h = self.box
+        return (x + w / 2.0, y + h / 2.0)
+
+
+class Detector:
+    """The trained cascade (numpy prediction only; training is core.training.detector).
+
+    Arrays (all float32 unless said): ``linear_w`` (19,19), ``linear_b`` (), ``linear_t``
+    () threshold on the linear decision; for each RBF stage k = 0..K-1: ``rbf{k}_sv``
+    (n_k, 361) support vectors, ``rbf{k}_coef`` (n_k,) dual coefficients, ``rbf{k}_b``
+    () intercept, ``rbf{k}_gamma`` (), ``rbf{k}_t`` () threshold; ``platt`` (3,) = (A, B, C);
+    ``box_rule`` (3,) = (dx, dy, scale) mapping a scan window to the reported box;
+    ``crop_rule`` (3,) = (cx, cy, side) mapping a box to the 200x200 crop (see crop_face).
+    """
+
+    def __init__(self, arrays, meta=None):
+        self.arrays = {k: np.asarray(v) for k, v in arrays.items()}
+        self.meta = meta or {}
+        a = self.arrays
+        #: (L,19,19) linear filters, intercepts and thresholds, applied in sequence.
+        self.linear_w_ = a["linear_w"].astype(np.float64).reshape(-1, WINDOW, WINDOW)
+        self.linear_b_ = np.atleast_1d(a["linear_b"]).astype(np.float64)
+        self.linear_t_ = np.atleast_1d(a["linear_t"]).astype(np.float64)
+        self._spectra = {}
+        self.rbf_ = []
+        k = 0
+        while f"rbf{k}_sv" in a:
+            sv = a[f"rbf{k}_sv"].astype(np.float32)
+            proj = a.get(f"rbf{k}_proj")
+            self.rbf_.append((None if proj is None else proj.astype(np.float32), sv,
+                              np.einsum("ij,ij->i", sv, sv), a[f"rbf{k}_coef"]
+                              .astype(np.float32), float(a[f"rbf{k}_b"]),
+                              float(a[f"rbf{k}_gamma"]), float(a[f"rbf{k}_t"])))
+            k += 1
+        self.platt_ = tuple(float(v) for v in a["platt"])
+        self.box_rule_ = tuple(float(v) for v in a["box_rule"])
+        self.crop_rule_ = tuple(float(v) for v in a["crop_rule"])
+
+    # -- the decision functions (numpy; equal to scikit-learn's, see the tests) --------
+
+    @staticmethod
+    def rbf_decision(x, sv, sv_sq, coef, intercept, gamma):
+        """RBF SVM decision for rows x (n,d): exp(-gamma |x - sv|^2) @ coef + intercept."""
+        x = np.asarray(x, np.float32)
+        d2 = np.einsum("ij,ij->i", x, x)[:, None] + sv_sq[None, :] - 2.0 * (x @ sv.T)
+        np.maximum(d2, 0, out=d2)
+        return np.exp(-gamma * d2) @ coef + intercept
+
+    def probability(self, decision, count=1):
+        """Platt's sigmoid of the final decision value d of a face and the number n of
+        windows merged into it: 1 / (1 + exp(A d + C log n + B)) (Platt 1999, extended by
+        the count of overlapping detections, the evidence Rowley et al. and Viola & Jones
+        threshold on)."""
+        a, b, c = self.platt_
+        z = a * np.asarray(decision, np.float64) + c * np.log(np.asarray(count, np.float64)) + b
+        return 1.0 / (1.0 + np.exp(np.clip(z, -50, 50)))
+
+    def score_windows(self, windows):
+        """Final decision for normalised windows (n, 361) that passed the linear stages;
+        -inf where an earlier RBF stage rejects.  Returns (n,) float64.
+
+        The RBF stages see :func:`rbf_features` of the window; the last one is averaged over
+        the window and its mirror image (faces are symmetric, the SVM was trained on both).
+        """
+        out = np.full(len(windows), -np.inf)
+        alive = np.arange(len(windows))
+        x = rbf_features(windows)
+        for i, (proj, sv, sv_sq, coef, b, gamma, t) in enumerate(self.rbf_):
+            if not len(alive):
+                break
+            if i == len(self.rbf_) - 1:
+                mirror = rbf_features(windows[alive].reshape(-1, WINDOW, WINDOW)[:, :, ::-1]
+                                      .reshape(len(alive), -1))
+                both = np.concatenate([x, mirror])
+                if proj is not None:
+                    both = both @ proj
+                d = self.rbf_decision(both, sv, sv_sq, coef, b, gamma)
+                out[alive] = (d[:len(alive)] + d[len(alive):]) / 2
+            else:
+                d = self.rbf_decision(x if proj is None else x @ proj, sv, sv_sq, coef, b,
+                                      gamma)
+                keep = d >= t
+                alive, x = alive[keep], x[keep]
+        return out
+
+    # -- scanning ----------------------------------------------------------------------
+
+    def scales(self, shape, config):
+        """Pyramid scales (original px per level px), smallest first."""
+        h, w = shape
+        box_scale = self.box_rule_[2]
+        # A window of side WINDOW at scale s reports a box of side WINDOW * s * box_scale.
+        s_min = config.min_face / (WINDOW * box_scale)
+        largest = min(h, w) if config.max_face == 0 else config.max_face
+        s_max = min(largest / (WINDOW * box_scale), min(h, w) / WINDOW)
+        out = []
+        s = s_min
+        while s <= s_max + 1e-9:
+            out.append(s)
+            s *= config.scale_step
+        return out
+
+    def candidates(self, grey, config):
+        """Windows of every level passing the linear stage.
+
+        Returns (windows (n,361) float32 normalised, boxes (n,4) float64 scan windows in
+        original px)."""
+        h, w = grey.shape
+        bases = {1: grey.astype(np.float32)}
+        all_x, all_boxes = [], []
+        for s in self.scales((h, w), config):
+            m = 1
+            while m * 2 <= s:
+                m *= 2
+            if m not in bases:
+                bases[m] = block_reduce(bases[m // 2], 2)
+            level = _resample(bases[m], s / m, int(w / s), int(h / s), m)
+            if level.shape[0] < WINDOW or level.shape[1] < WINDOW:
+                continue
+            x, boxes = self._level_candidates(level, s)
+            if len(x):
+                all_x.append(x)
+                all_boxes.append(boxes)
+        if not all_x:
+            return np.zeros((0, WINDOW * WINDOW), np.float32), np.zeros((0, 4))
+        return np.concatenate(all_x), np.concatenate(all_boxes)
+
+    def linear_maps(self, level):
+        """Window mean, std (floored) and the L linear decisions of every window of a level,
+        each (h - 18, w - 18), top-left indexed: w_l . (x - mean) / std + b_l."""
+        mean, std = _window_stats(level)
+        h, w = level.shape
+        fh, fw = _fast_len(h), _fast_len(w)
+        spec = np.fft.rfft2(level - level.mean(), (fh, fw))
+        out = []
+        for l in range(len(self.linear_w_)):
+            key = (l, fh, fw)
+            if key not in self._spectra:
+                self._spectra[key] = np.fft.rfft2(self.linear_w_[l, ::-1, ::-1], (fh, fw))
+            corr = np.fft.irfft2(spec * self._spectra[key], (fh, fw))[WINDOW - 1:h, WINDOW - 1:w]
+            # corr was taken on (level - its mean): add that mean back through the filter sum.
+            wsum = self.linear_w_[l].sum()
+            out.append((corr + (level.mean() - mean) * wsum) / std + self.linear_b_[l])
+        return mean, std, out
+
+    def _level_candidates(self, level, s):
+        mean, std, lin = self.linear_maps(level)
+        ok = np.ones(mean.shape, bool)
+        for l, t in enumerate(self.linear_t_):
+            ok &= lin[l] >= t
+        # Keep only 3x3 local maxima of the last linear decision: neighbouring windows of one
+        # face are near-duplicates, the RBF stages see the best-aligned one.
+        last = np.where(ok, lin[-1], -np.inf)
+        pad = np.pad(last, 1, constant_values=-np.inf)
+        hh, ww = last.shape
+        for dy in range(3):
+            for dx in range(3):
+                if dy == 1 and dx == 1:
+                    continue
+                nb = pad[dy:dy + hh, dx:dx + ww]
+                # ties go to the first in raster order
+                ok &= (last > nb) if (dy, dx) < (1, 1) else (last >= nb)
+        iy, ix = np.nonzero(ok)
+        if not len(iy):
+            return np.zeros((0, WINDOW * WINDOW), np.float32), np.zeros((0, 4))
+        views = np.lib.stride_tricks.sliding_window_view(level, (WINDOW, WINDOW))
+        x = views[iy, ix].reshape(len(iy), -1)
+        x = (x - mean[iy, ix, None]) / std[iy, ix, None]
+        side = WINDOW * s
+        boxes = np.stack([ix * s, iy * s, np.full(len(iy), side), np.full(len(iy), side)], 1)
+        return x.astype(np.float32), boxes
+
+    def report_box(self, windows):
+        """Scan windows (n,4) -> reported face boxes (n,4): scaled by box_rule about the
+        window centre shifted by (dx, dy) window sides."""
+        dx, dy, k = self.box_rule_
+        side = windows[:, 2]
+        cx = windows[:, 0] + side * (0.5 + dx)
+        cy = windows[:, 1] + side * (0.5 + dy)
+        return np.stack([cx - k * side / 2, cy - k * side / 2, k * side, k * side], 1)
+
+    def detect(self, image, config=DetectionConfig(), frame=None):
+        """See :func:`detect_faces`."""
+        grey = to_grey(image)
+        x, windows = self.candidates(grey, config)
+        if not len(x):
+            return []
+        d = self.score_windows(x)
+        live = np.isfinite(d)
+        if not live.any():
+            return []
+        d, boxes = d[live], self.report_box(windows[live])
+        out = []
+        for i, members, near in _nms(boxes, d, config.overlap):
+            p = float(self.probability(d[i], len(near)))
+            if p < config.threshold:
+                continue
+            # The box is the decision-weighted mean of the windows merged into it.
+            wts = np.exp(d[members] - d[i])
+            box = (boxes[members] * wts[:, None]).sum(0) / wts.sum()
+            out.append(Detection(tuple(float(v) for v in box), p, float(d[i]), frame,
+                                 int(len(near))))
+        # Best first by probability (the count can reorder the NMS order), then decision.
+        out.sort(key=lambda det: (-det.score, -det.decision))
+        if config.max_faces:
+            out = out[:config.max_faces]
+        return out
+
+
+def _plane_basis():
+    u = np.arange(WINDOW, dtype=np.float64) - (WINDOW - 1) / 2
+    X, Y = np.meshgrid(u, u)
+    A = np.stack([np.ones(WINDOW * WINDOW), X.ravel(), Y.ravel()], 1)      # (361, 3)
+    # An oval mask that drops the corners (background more often than face).
+    mask = ((X / 9.5) ** 2 + (Y / 10.5) ** 2).ravel() <= 1.15
+    return A, np.linalg.pinv(A), mask
+
+
+_PLANE, _PLANE_PINV, FEATURE_MASK = _plane_basis()
+
+
+def rbf_features(windows):
+    """The RBF stages' input (after Sung & Poggio / Osuna et al.): the normalised window
+    (n, 361) minus its best-fit brightness plane (lighting correction), the corners cut by
+    an oval mask, renormalised to zero mean and unit std: (n, 329) float32."""
+    x = np.asarray(windows, np.float32)
+    x = x - (x @ _PLANE_PINV.T.astype(np.float32)) @ _PLANE.T.astype(np.float32)
+    x = x[:, FEATURE_MASK]
+    x = x - x.mean(1, keepdims=True)
+    return x / np.maximum(x.std(1, keepdims=True), 1e-3)
+
+
+def _resample(base, f, w2, h2, m):
+    """Bilinear, separable: level pixel (u, v) samples the original pixel whose centre is at
+    ((u + 0.5) s - 0.5) with s = f * m; ``base`` is the original block-reduced by m."""
+    hb, wb = base.shape
+    # original coordinate -> base coordinate: (X - (m - 1) / 2) / m
+    ys = np.clip(((np.arange(h2) + 0.5) * f * m - 0.5 - (m - 1) / 2) / m, 0, hb - 1)
+    xs = np.clip(((np.arange(w2) + 0.5) * f * m - 0.5 - (m - 1) / 2) / m, 0, wb - 1)
+    y0 = np.minimum(ys.astype(np.int64), hb - 2)
+    x0 = np.minimum(xs.astype(np.int64), wb - 2)
+    fy = (ys - y0).astype(np.float32)[:, None]
+    fx = (xs - x0).astype(np.float32)[None, :]
+    rows = base[y0] * (1 - fy) + base[y0 + 1] * fy
+    return rows[:, x0] * (1 - fx) + rows[:, x0 + 1] * fx
+
+
+def _window_stats(level, min_std=2.0):
+    """Mean and std of every WINDOW x WINDOW window (top-left indexed), via integral images;
+    std is floored at min_std grey levels so that flat windows normalise to ~0."""
+    lv = level.astype(np.float64)
+    lv = lv - lv.mean()          # smaller sums: less cancellation in the variance
+    n = WINDOW * WINDOW
+
+    def box_sum(a):
+        ii = np.zeros((a.shape[0] + 1, a.shape[1] + 1))
+        ii[1:, 1:] = a.cumsum(0).cumsum(1)
+        return ii[WINDOW:, WINDOW:] - ii[:-WINDOW, WINDOW:] - ii[WINDOW:, :-WINDOW] + \
+            ii[:-WINDOW, :-WINDOW]
+
+    s1, s2 = box_sum(lv), box_sum(lv * lv)
+    mean = s1 / n
+    var = np.maximum(s2 / n - mean * mean, 0)
+    return mean + level.mean(dtype=np.float64), np.maximum(np.sqrt(var), min_std)
+
+
+@lru_cache(maxsize=512)
+def _fast_len(n):
+    """Smallest m >= n whose prime factors are 2, 3 and 5 (fast FFT sizes)."""
+    m = n
+    while True:
+        k = m
+        for p in (2, 3, 5):
+            while k % p == 0:
+                k //= p
+        if k == 1:
+            return m
+        m += 1
+
+
+def _nms(boxes, scores, overlap):
+    """Greedy non-maximum suppression, best first: [(kept index, indices averaged into its
+    box, indices suppressed by it (itself included)), ...].
+    A window joins a kept one when their IoU exceeds ``overlap`` or one mostly contains the
+    other (intersection > 0.7 of the smaller)."""
+    order = np.argsort(-scores, kind="stable")
+    x1, y1 = boxes[:, 0], boxes[:, 1]
+    x2, y2 = x1 + boxes[:, 2], y1 + boxes[:, 3]
+    area = boxes[:, 2] * boxes[:, 3]
+    alive = np.ones(len(boxes), bool)
+    out = []
+    for i in order:
+        if not alive[i]:
+            continue
+        iw = np.clip(np.minimum(x2[i], x2) - np.maximum(x1[i], x1), 0, None)
+        ih = np.clip(np.minimum(y2[i], y2) - np.maximum(y1[i], y1), 0, None)
+        inter = iw * ih
+        iou = inter / (area[i] + area - inter)
+        near = alive & ((iou > overlap) | (inter > 0.7 * np.minimum(area[i], area)))
+        # Only windows of similar placement refine the box; all near ones are suppressed.
+        members = np.nonzero(alive & (iou > 0.5))[0]
+        near_idx = np.nonzero(near)[0]
+        alive[near] = False
+        out.append((i, members if len(members) else np.array([i]), near_idx))
+    return out
+
+
+@lru_cache(maxsize=1)
+def load_detector():
+    """The shipped detector from core/weights/detector.npz (+ .json)."""
+    arrays, meta = load_weights("detector", {FORMAT_VERSION}, remake=REMAKE)
+    return Detector(arrays, meta)
+
+
+def detect_faces(image, config=DetectionConfig(), detector=None):
+    """Every face in ``image`` at any scale from ``config.min_face`` up, best first.
+
+    image: (H, W, 3) uint8 RGB (or (H, W) grey), y down, origin top-left.
+    Returns a list of :class:`Detection` (box in original px, score = calibrated
+    probability); an empty list when there is no face (not an error: a caller that needs a
+    face raises core.errors.NoFaceFound).  Paper, Section 2.1.
+    """
+    image = check_image(image)
+    detector = detector or load_detector()
+    return detector.detect(image, config)
+
+
+def crop_face(image, detection, detector=None, size=REFERENCE_SIZE):
+    """The 200x200 reference crop of a detection (paper, Section 2.1).
+
+    Rule (fitted once in training so that eye and mouth corners land at stable places; the
+    numbers are in core/weights/detector.json, "crop_rule"): with the box (x, y, w, h),
+    centre = (x + cx * w, y + cy * w), side = side_factor * w; the square is resampled to
+    size x size with core.crop.crop_square.  Returns a core.crop.FaceCrop, whose
+    from_original / to_original map points between the crop and the image.
+    """
+    image = check_image(image)
+    detector = detector or load_detector()
+    cx, cy, k = detector.crop_rule_
+    x, y, w, _ = detection.box
+    return crop_square(image, (x + cx * w, y + cy * w), k * w, size)

@@ -1,0 +1,428 @@
+"""Train the face detector shipped in core/weights/detector.npz: ``python -m core.training.detector``.
+
+Data (read in place from ../shared/data, never copied; see its README):
+- positives: faces68 faces of the *training* people of ``person_split`` (the validation
+  people are never seen), cut as 19x19 windows framed by the eye and mouth centres (the CBCL
+  framing, below), jittered in scale and position and mirrored; plus the CBCL train faces;
+- negatives: the CBCL train non-faces, random windows of the faces68 training photos that
+  do not overlap the face (any scale, including parts of the face), and hard negatives mined
+  by scanning those photos with the cascade trained so far (bootstrapping, Sung & Poggio);
+- calibration: a further person split of the training people ("calibration" people) is kept
+  out of SVM training; the stage thresholds, Platt's sigmoid (paper, Section 2.3, ref. [16])
+  and the crop rule are fitted on them.
+
+Stages: a linear SVM (LinearSVC) on the normalised window, then a small RBF SVM and the
+full RBF SVM (SVC), as described in core.detection.  Seeded; single-threaded friendly.
+"""
+
+import argparse
+import json
+import sys
+import time
+
+import numpy as np
+
+from ..crop import REFERENCE_SIZE
+from ..detection import FORMAT_VERSION, REMAKE, WINDOW, DetectionConfig, Detector, rbf_features
+from ..imageio import read_image
+from ..imageops import bilinear_sample, block_reduce, to_grey
+from ..storage import save_weights
+from .datasets import cbcl19, data_dir, faces68, person_split
+
+#: Where the eye centres and the mouth centre sit in the 19x19 window (pixel centres 0..18),
+#: read off the mean CBCL face (rows 4 and 15; columns 4.5, 14 and 9.25).
+WINDOW_POINTS = np.array([[4.5, 4.0], [14.0, 4.0], [9.25, 15.0]])
+#: Reported box = scan window scaled by 1.4 about its centre moved 0.1 side down: about
+#: brow to chin (the window itself spans brows to just below the mouth).
+BOX_RULE = (0.0, 0.1, 1.4)
+#: Eye and mouth corners (iBUG 68, 0-based): 36, 39, 42, 45, 48, 54.
+CORNERS = [36, 39, 42, 45, 48, 54]
+#: In the 200x200 crop the centre of the six corners is put at (100, 105) and the outer
+#: eye-corner distance at 80 px (so the whole head with some hair and chin fits).
+CROP_TARGET_CENTER = (100.0, 105.0)
+CROP_TARGET_EYES = 80.0
+
+
+def log(*args):
+    print(f"[{time.strftime('%H:%M:%S')}]", *args, flush=True)
+
+
+def key_points(p68):
+    """(3,2): right eye centre, left eye centre, mouth centre (image px)."""
+    p = np.asarray(p68)
+    return np.array([(p[36] + p[39]) / 2, (p[42] + p[45]) / 2, (p[48] + p[54]) / 2])
+
+
+def face_window(p68):
+    """The scan window (x0, y0, S) of a face: top-left corner and original px per window px,
+    fitting scale + translation from key_points to WINDOW_POINTS (window pixel u has its
+    centre at original x0 + (u + 0.5) S - 0.5)."""
+    p = key_points(p68)
+    pc, tc = p - p.mean(0), WINDOW_POINTS - WINDOW_POINTS.mean(0)
+    a = (pc * tc).sum() / (pc * pc).sum()
+    c = WINDOW_POINTS.mean(0) - a * p.mean(0)
+    S = 1.0 / a
+    x0, y0 = 0.5 - (c + 0.5) * S
+    return float(x0), float(y0), float(S)
+
+
+class Pyramid:
+    """Block-reduced copies of a grey image (factors 1, 2, 4, ...) to cut windows from
+    exactly as the detector samples them (bilinear on the power-of-two base below S)."""
+
+    def __init__(self, grey):
+        self.bases = {1: grey.astype(np.float32)}
+
+    def window(self, x0, y0, S):
+        m = 1
+        while m * 2 <= S:
+            m *= 2
+        while m not in self.bases:
+            k = max(b for b in self.bases if b < m)
+            self.bases[k * 2] = block_reduce(self.bases[k], 2)
+        u = np.arange(WINDOW)
+        xs = (x0 + (u + 0.5) * S - 0.5 - (m - 1) / 2) / m
+        ys = (y0 + (u + 0.5) * S - 0.5 - (m - 1) / 2) / m
+        X, Y = np.meshgrid(xs, ys)
+        return bilinear_sample(self.bases[m], X, Y)
+
+
+def normalise(w):
+    """(n,19,19) or (n,361) windows -> (n,361) float32, zero mean, unit std (floor 2)."""
+    w = np.asarray(w, np.float64).reshape(len(w), -1)
+    m = w.mean(1, keepdims=True)
+    s = np.maximum(w.std(1, keepdims=True), 2.0)
+    return ((w - m) / s).astype(np.float32)
+
+
+def iou(a, b):
+    """IoU of square windows a (n,3) = (x0, y0, side) and one b (3,)."""
+    ix = np.clip(np.minimum(a[:, 0] + a[:, 2], b[0] + b[2]) - np.maximum(a[:, 0], b[0]), 0, None)
+    iy = np.clip(np.minimum(a[:, 1] + a[:, 2], b[1] + b[2]) - np.maximum(a[:, 1], b[1]), 0, None)
+    inter = ix * iy
+    return inter / (a[:, 2] ** 2 + b[2] ** 2 - inter)
+
+
+def load_faces(records):
+    """[(grey image, p68, face window (x0, y0, side))] for records."""
+    out = []
+    for r in records:
+        grey = to_grey(read_image(r.image))
+        x0, y0, S = face_window(r.points68)
+        out.append((grey, r.points68, np.array([x0, y0, WINDOW * S])))
+    return out
+
+
+def positives(faces, rng, copies=2):
+    """Jittered (scale x [1/1.1, 1.1], shift +-1 window px) and mirrored face windows."""
+    out = []
+    for grey, p68, (x0, y0, side) in faces:
+        pyr = Pyramid(grey)
+        S = side / WINDOW
+        for c in range(copies):
+            k = np.exp(rng.uniform(-np.log(1.1), np.log(1.1))) if c else 1.0
+            dx, dy = rng.uniform(-1.0, 1.0, 2) * S if c else (0.0, 0.0)
+            S2 = S * k
+            cx, cy = x0 + side / 2 + dx, y0 + side / 2 + dy
+            w = pyr.window(cx - WINDOW * S2 / 2, cy - WINDOW * S2 / 2, S2)
+            out.append(w)
+            out.append(w[:, ::-1])
+    return np.array(out)
+
+
+def random_negatives(faces, rng, per_image, min_side):
+    """Random windows with IoU < 0.3 to the face window, log-uniform side in
+    [min_side, shorter image side]."""
+    out = []
+    for grey, _, face in faces:
+        h, w = grey.shape
+        pyr = Pyramid(grey)
+        got = 0
+        for _ in range(per_image * 20):
+            if got >= per_image:
+                break
+            side = np.exp(rng.uniform(np.log(min_side), np.log(min(h, w))))
+            x0, y0 = rng.uniform(0, w - side), rng.uniform(0, h - side)
+            if iou(np.array([[x0, y0, side]]), face)[0] >= 0.3:
+                continue
+            out.append(pyr.window(x0, y0, side / WINDOW))
+            got += 1
+    return np.array(out)
+
+
+def scan(det, grey, config):
+    """All windows passing det's linear stage, with their later decision values:
+    (normalised windows (n,361), scan windows (n,4) x,y,side,side, decision (n,))."""
+    x, boxes = det.candidates(grey, config)
+    d = det.score_windows(x) if det.rbf_ and len(x) else np.zeros(len(x))
+    return x, boxes, d
+
+
+def make_detector(linear, rbfs, platt=(-1.0, 0.0, 0.0), crop_rule=(0.5, 0.5, 2.0)):
+    """linear: [(w (361,), b, threshold), ...]; rbfs: [(proj (361,q) or None, sv, coef, b,
+    gamma, threshold), ...].  Returns (Detector, arrays)."""
+    arrays = {"linear_w": np.array([l[0] for l in linear], np.float32).reshape(-1, WINDOW, WINDOW),
+              "linear_b": np.array([l[1] for l in linear], np.float32),
+              "linear_t": np.array([l[2] for l in linear], np.float32),
+              "platt": np.array(platt, np.float32), "box_rule": np.array(BOX_RULE, np.float32),
+              "crop_rule": np.array(crop_rule, np.float32)}
+    for k, (proj, sv, coef, b, gamma, t) in enumerate(rbfs):
+        if proj is not None:
+            arrays[f"rbf{k}_proj"] = np.asarray(proj, np.float32)
+        arrays[f"rbf{k}_sv"] = np.asarray(sv, np.float32)
+        arrays[f"rbf{k}_coef"] = np.asarray(coef, np.float32).ravel()
+        arrays[f"rbf{k}_b"] = np.float32(b)
+        arrays[f"rbf{k}_gamma"] = np.float32(gamma)
+        arrays[f"rbf{k}_t"] = np.float32(t)
+    return Detector(arrays), arrays
+
+
+def pass_rate(det, faces, config):
+    """Fraction of all scanned windows that pass det's linear stages (and local maxima)."""
+    n_win = n_pass = 0
+    for grey, _, _ in faces:
+        x, _ = det.candidates(grey, config)
+        n_pass += len(x)
+        n_win += sum(max(int(grey.shape[0] / s) - WINDOW + 1, 0) *
+                     max(int(grey.shape[1] / s) - WINDOW + 1, 0)
+                     for s in det.scales(grey.shape, config))
+    return n_pass / max(n_win, 1)
+
+
+def mine(det, faces, rng, limit, config, min_decision=None):
+    """Hard negatives: windows passing the cascade (decision >= min_decision when given)
+    whose scan window has IoU < 0.3 with the face window."""
+    out = []
+    for grey, _, face in faces:
+        x, boxes, d = scan(det, grey, config)
+        if not len(x):
+            continue
+        bad = iou(boxes[:, [0, 1, 2]], face) < 0.3
+        if min_decision is not None:
+            bad &= d >= min_decision
+        out.append(x[bad])
+    out = np.concatenate(out) if out else np.zeros((0, WINDOW * WINDOW), np.float32)
+    if len(out) > limit:
+        out = out[rng.choice(len(out), limit, replace=False)]
+    return out
+
+
+def fit_linear(pos, neg, seed, C=0.05):
+    from sklearn.svm import LinearSVC
+    X = np.concatenate([pos, neg])
+    y = np.r_[np.ones(len(pos)), np.zeros(len(neg))]
+    clf = LinearSVC(C=C, class_weight="balanced", random_state=seed, max_iter=5000,
+                    dual="auto").fit(X, y)
+    return clf.coef_.ravel(), float(clf.intercept_[0])
+
+
+def fit_rbf(pos, neg, C, gamma):
+    from sklearn.svm import SVC
+    X = np.concatenate([pos, neg]).astype(np.float64)
+    y = np.r_[np.ones(len(pos)), np.zeros(len(neg))]
+    clf = SVC(C=C, gamma=gamma, kernel="rbf", cache_size=1000).fit(X, y)
+    return clf
+
+
+def fit_platt(F, y):
+    """Platt's sigmoid p = 1/(1+exp(A d + C log n + B)) on features F = (d, log n) (n,2),
+    by Newton's method with Platt's (1999) regularised targets.  Returns (A, B, C)."""
+    F = np.asarray(F, np.float64).reshape(len(y), -1)
+    y = np.asarray(y, np.float64)
+    X = np.column_stack([F[:, 0], np.ones(len(y)), F[:, 1:]])
+    n1, n0 = y.sum(), len(y) - y.sum()
+    t = np.where(y > 0, (n1 + 1) / (n1 + 2), 1 / (n0 + 2))
+    theta = np.zeros(X.shape[1])
+    theta[1] = np.log((n0 + 1) / (n1 + 1))
+    for _ in range(200):
+        p = 1 / (1 + np.exp(np.clip(X @ theta, -50, 50)))
+        g = X.T @ (t - p)                          # gradient of the negative log-likelihood
+        H = (X * (p * (1 - p))[:, None]).T @ X + 1e-9 * np.eye(len(theta))
+        step = np.linalg.solve(H, g)
+        theta -= step
+        if np.abs(step).max() < 1e-10:
+            break
+    theta = list(theta) + [0.0] * (3 - len(theta))
+    return float(theta[0]), float(theta[1]), float(theta[2])
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog="python -m core.training.detector",
+                                 description=__doc__.split("\n")[0])
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", default=None, help="weights directory (default core/weights)")
+    ap.add_argument("--quick", action="store_true", help="a small run for testing the script")
+    ap.add_argument("--linear-quantile", type=float, default=0.01,
+                    help="fraction of aligned calibration faces each linear stage may reject")
+    ap.add_argument("--small-quantile", type=float, default=0.01,
+                    help="fraction of aligned calibration faces the small RBF may reject")
+    ap.add_argument("--pca", type=int, default=24, help="PCA dimensions of the small RBF")
+    ap.add_argument("--full-pos", type=int, default=6000, help="positives of the full RBF")
+    ap.add_argument("--C", type=float, default=10.0, help="C of the full RBF SVM")
+    args = ap.parse_args(argv)
+    t_start = time.time()
+    rng = np.random.default_rng(args.seed)
+    config = DetectionConfig()
+    min_side = config.min_face / BOX_RULE[2]
+
+    records = faces68()
+    train, val = person_split(records)
+    fit_people, calib = person_split(train, validation_fraction=0.15, salt="likeness-calibration")
+    if args.quick:
+        fit_people, calib = fit_people[:300], calib[:100]
+    log(f"faces68: {len(fit_people)} training, {len(calib)} calibration, {len(val)} validation "
+        "faces (validation people unused here)")
+    fit_faces, calib_faces = load_faces(fit_people), load_faces(calib)
+    cb = cbcl19()
+
+    pos = normalise(np.concatenate([positives(fit_faces, rng),
+                                    cb["train_faces"], cb["train_faces"][:, :, ::-1]]))
+    neg = normalise(np.concatenate([cb["train_nonfaces"],
+                                    random_negatives(fit_faces, rng, 8, min_side)]))
+    cal_pos = normalise(positives(calib_faces, rng, copies=2))
+    log(f"positives {len(pos)}, initial negatives {len(neg)}")
+    mine_sets = [fit_faces[i::4] for i in range(4)]        # a different quarter each round
+
+    # Linear stages, each bootstrapped on the windows the previous ones let through.
+    linear = []
+    w, b = fit_linear(pos, neg, args.seed)
+    linear.append((w, b, float(np.quantile(cal_pos @ w + b, args.linear_quantile))))
+    for r in range(2):
+        det, _ = make_detector(linear, [])
+        hard = mine(det, mine_sets[r], rng, 15000, config)
+        log(f"linear stage {len(linear)}: mined {len(hard)} windows passing it")
+        if r == 0:      # refit the first stage with its hard negatives
+            w, b = fit_linear(pos, np.concatenate([neg, hard]), args.seed)
+            linear[0] = (w, b, float(np.quantile(cal_pos @ w + b, args.linear_quantile)))
+        else:           # a second filter trained only on what the first lets through
+            w, b = fit_linear(pos, hard, args.seed)
+            linear.append((w, b, float(np.quantile(cal_pos @ w + b, args.linear_quantile))))
+    det, _ = make_detector(linear, [])
+    lin_pass = pass_rate(det, calib_faces[:150], config)
+    log(f"linear stages pass {100 * lin_pass:.3f}% of calibration windows")
+
+    # A small RBF SVM in a PCA subspace, then the full RBF SVM, both on rbf_features.
+    hard = mine(det, mine_sets[2], rng, 12000, config)
+    neg_rbf = rbf_features(np.concatenate([hard, normalise(cb["train_nonfaces"])]))
+    fpos, fcal = rbf_features(pos), rbf_features(cal_pos)
+    sample = np.concatenate([fpos[rng.choice(len(fpos), 3000, replace=False)],
+                             neg_rbf[rng.choice(len(neg_rbf), 3000, replace=False)]])
+    _, _, vt = np.linalg.svd(sample - sample.mean(0), full_matrices=False)
+    proj = vt[:args.pca].T.astype(np.float32)                        # (329, q)
+    sel_p = rng.choice(len(fpos), min(len(fpos), 800), replace=False)
+    sel_n = rng.choice(len(neg_rbf), min(len(neg_rbf), 1200), replace=False)
+    gamma_s = 1.0 / (args.pca * float(((sample @ proj).var(0)).mean()))
+    small = fit_rbf(fpos[sel_p] @ proj, neg_rbf[sel_n] @ proj, C=1.0, gamma=gamma_s)
+    t_small = float(np.quantile(small.decision_function(fcal @ proj), args.small_quantile))
+    stage_small = (proj, small.support_vectors_, small.dual_coef_, small.intercept_[0],
+                   gamma_s, t_small)
+    log(f"small RBF ({args.pca} PCA dims): {len(small.support_)} support vectors")
+    # (the small stage twice: the first filters, the second reports its decision)
+    det, _ = make_detector(linear, [stage_small, stage_small])
+    hard2 = rbf_features(mine(det, mine_sets[3], rng, 8000, config, min_decision=t_small))
+    log(f"small RBF: mined {len(hard2)} hard negatives")
+    dim = fpos.shape[1]
+    gamma = 1.0 / dim
+    sel_p = rng.choice(len(fpos), min(len(fpos), args.full_pos), replace=False)
+    neg_full = np.concatenate([neg_rbf[rng.choice(len(neg_rbf), min(len(neg_rbf), 6000),
+                                                  replace=False)], hard2])
+    full = fit_rbf(fpos[sel_p], neg_full, C=args.C, gamma=gamma)
+    log(f"full RBF: {len(full.support_)} support vectors")
+    stage_full = (None, full.support_vectors_, full.dual_coef_, full.intercept_[0], gamma, 0.0)
+    stages = [stage_small, stage_full]
+
+    # Calibration people: Platt on the merged detections, and the crop rule.
+    d_list, y_list, rel = [], [], []
+    loose = DetectionConfig(threshold=0.0)
+    det_loose, _ = make_detector(linear, stages, platt=(-1e-3, 0.0, 0.0))
+    for grey, p68, face in calib_faces:
+        dets = det_loose.detect(grey, loose)
+        corners = p68[CORNERS]
+        for k, dd in enumerate(dets):
+            x, y, s, _ = dd.box
+            ok = _hit(dd.box, corners)
+            d_list.append([dd.decision, np.log(dd.windows)])
+            y_list.append(ok)
+            if ok and k == 0:
+                c = corners.mean(0)
+                eyes = np.linalg.norm(p68[45] - p68[36])
+                rel.append([(c[0] - x) / s, (c[1] - y) / s, eyes / s])
+    A, B, Cn = fit_platt(np.array(d_list), y_list)
+    rel = np.array(rel)
+    m = rel.mean(0)
+    side_factor = m[2] * REFERENCE_SIZE / CROP_TARGET_EYES     # crop side / box side
+    cx = m[0] + (REFERENCE_SIZE / 2 - CROP_TARGET_CENTER[0]) / REFERENCE_SIZE * side_factor
+    cy = m[1] + (REFERENCE_SIZE / 2 - CROP_TARGET_CENTER[1]) / REFERENCE_SIZE * side_factor
+    crop_rule = (float(cx), float(cy), float(side_factor))
+    det, arrays = make_detector(linear, stages, (A, B, Cn), crop_rule)
+
+    # Calibration metrics: detection rate (some box hits) and non-matching boxes per photo
+    # for a few probability thresholds; the crop's corner spread at the default one.
+    sweep = {t: [0, 0] for t in (0.05, 0.1, 0.2, 0.3, 0.5, 0.7)}
+    spread = []
+    for grey, p68, face in calib_faces:
+        dets = det.detect(grey, DetectionConfig(threshold=0.0))
+        corners = p68[CORNERS]
+        ok = [_hit(dd.box, corners) for dd in dets]
+        for t, acc in sweep.items():
+            acc[0] += any(o for o, dd in zip(ok, dets) if dd.score >= t)
+            acc[1] += sum(1 for o, dd in zip(ok, dets) if not o and dd.score >= t)
+        if dets and ok[0] and dets[0].score >= config.threshold:
+            x, y, s, _ = dets[0].box
+            zoom = REFERENCE_SIZE / (crop_rule[2] * s)
+            o = np.array([x + cx * s - crop_rule[2] * s / 2, y + cy * s - crop_rule[2] * s / 2])
+            spread.append((corners - o) * zoom)
+    hits, fps = sweep[config.threshold] if config.threshold in sweep else (0, 0)
+    spread = np.array(spread)
+    train_time = time.time() - t_start
+    metrics = {
+        "calibration_faces": len(calib_faces),
+        "calibration_detection_rate": hits / len(calib_faces),
+        "calibration_false_positives_per_image": fps / len(calib_faces),
+        "calibration_sweep": {str(t): {"detection_rate": round(h / len(calib_faces), 4),
+                                       "false_positives_per_image": round(f / len(calib_faces), 4)}
+                              for t, (h, f) in sweep.items()},
+        "linear_stage_window_pass_rate": lin_pass,
+        "support_vectors": [int(len(small.support_)), int(len(full.support_))],
+        "linear_thresholds": [l[2] for l in linear],
+        "small_rbf_threshold": t_small,
+        "platt": [A, B, Cn],
+        "crop_corner_mean_px": np.round(spread.mean(0), 2).tolist(),
+        "crop_corner_std_px": np.round(spread.std(0), 2).tolist(),
+        "training_seconds": round(train_time, 1),
+    }
+    meta = {
+        "format_version": FORMAT_VERSION,
+        "data": {"faces68": "training people of core.training.datasets.person_split "
+                            "(salt 'likeness', 20% validation held out), of which 15% "
+                            "('likeness-calibration') only calibrate; research use",
+                 "cbcl19": "MIT CBCL Face Database #1 train faces and non-faces; research use",
+                 "root": str(data_dir())},
+        "command": REMAKE + (" --quick" if args.quick else "") + f" --seed {args.seed}",
+        "metrics": metrics,
+        "window": WINDOW, "window_points": WINDOW_POINTS.tolist(), "box_rule": list(BOX_RULE),
+        "crop_rule": {"cx": cx, "cy": cy, "side": side_factor,
+                      "formula": "centre = (x + cx*w, y + cy*w), side = side*w for box "
+                                 "(x, y, w, h); resampled to 200x200"},
+        "stages": ["linear"] * len(linear) + [f"rbf on {args.pca} PCA dims", "rbf on 361 px"],
+        "arguments": vars(args),
+    }
+    kwargs = {"directory": args.out} if args.out else {}
+    path = save_weights("detector", arrays, meta, **kwargs)
+    log(f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB) in {train_time:.0f} s")
+    log(json.dumps(metrics, indent=1))
+    return 0
+
+
+def _hit(box, corners):
+    """The benchmark's rule: the box contains the eye and mouth corners and is not more
+    than three times their extent."""
+    x, y, w, h = box
+    inside = ((corners[:, 0] >= x) & (corners[:, 0] <= x + w) &
+              (corners[:, 1] >= y) & (corners[:, 1] <= y + h)).all()
+    extent = (corners.max(0) - corners.min(0)).max()
+    return bool(inside and max(w, h) <= 3 * extent)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
