@@ -6,9 +6,14 @@ from .errors import (Cancelled, InvalidInput, InvalidModelFile, LikenessError,
 from .morphable_model import MorphableModel, load_model
 from .camera import Pose
 from .result import Reconstruction
+from .detection import (Detection, DetectionConfig, best_face, crop_face, detect_faces,
+                        load_detector)
+from .video import BestFrame, VideoConfig, best_frame
 
 __all__ = [
     "LikenessError", "InvalidInput", "UnreadableImage", "UnreadableVideo", "NoFaceFound",
     "MissingModelFile", "InvalidModelFile", "UnsupportedVersion", "Cancelled",
     "MorphableModel", "load_model", "Pose", "Reconstruction",
+    "Detection", "DetectionConfig", "detect_faces", "best_face", "crop_face", "load_detector",
+    "VideoConfig", "BestFrame", "best_frame",
 ]

@@ -11,9 +11,9 @@ import sys
 from pathlib import Path
 
 from .detection import DetectionConfig, detect_faces
-from .errors import LikenessError
+from .errors import LikenessError, NoFaceFound
 from .imageio import read_image
-from .video import VIDEO_SUFFIXES, VideoConfig, best_frame
+from .video import VIDEO_MIN_FACE_FRACTION, VIDEO_SUFFIXES, VideoConfig, best_frame
 
 __all__ = ["add_parser", "run_detect", "detect_file"]
 
@@ -26,9 +26,14 @@ def add_parser(subparsers):
     p.add_argument("--json", dest="json_out", help="write the result here (default: stdout)")
     p.add_argument("--min-face", type=float, default=DetectionConfig.min_face,
                    help="smallest face box side searched, px (default %(default)s)")
+    p.add_argument("--min-face-fraction", type=float, default=None,
+                   help="smallest face as a fraction of the shorter side (default "
+                        f"{DetectionConfig.min_face_fraction} for images, "
+                        f"{VIDEO_MIN_FACE_FRACTION} for videos)")
     p.add_argument("--threshold", type=float, default=DetectionConfig.threshold,
                    help="smallest probability reported (default %(default)s)")
     p.add_argument("--stride", type=int, default=1, help="video: examine every n-th frame")
+    # exit codes: 0 faces found, 1 no face (the JSON lists none), 2 unreadable input
     p.set_defaults(func=run_detect)
     return p
 
@@ -52,11 +57,24 @@ def detect_file(path, detection=DetectionConfig(), stride=1, progress=None):
 
 def run_detect(args):
     """The ``detect`` subcommand; returns the process exit code."""
+    code = 0
     try:
-        detection = DetectionConfig(min_face=args.min_face, threshold=args.threshold)
+        video = Path(args.path).suffix.lower() in VIDEO_SUFFIXES
+        fraction = args.min_face_fraction if args.min_face_fraction is not None else (
+            VIDEO_MIN_FACE_FRACTION if video else DetectionConfig.min_face_fraction)
+        detection = DetectionConfig(min_face=args.min_face, min_face_fraction=fraction,
+                                    threshold=args.threshold)
         progress = (lambda f, msg: print(f"{100 * f:5.1f}%  {msg}", file=sys.stderr)) \
             if args.json_out else None
         out = detect_file(args.path, detection, args.stride, progress)
+        if not out["faces"]:
+            raise NoFaceFound("No face was found in the image. Use a photo with a face seen "
+                              f"from the front, at least {args.min_face:g} px tall.")
+    except NoFaceFound as exc:
+        # Not finding a face is an answer: the JSON says so (exit code 1).
+        print(f"likeness detect: {exc}", file=sys.stderr)
+        out = {"image_size": _size(args.path), "faces": []}
+        code = 1
     except LikenessError as exc:
         print(f"likeness detect: {exc}", file=sys.stderr)
         return 2
@@ -66,4 +84,17 @@ def run_detect(args):
         print(f"{len(out['faces'])} face(s) -> {args.json_out}", file=sys.stderr)
     else:
         print(text)
-    return 0
+    return code
+
+
+def _size(path):
+    """[w, h] of an image or of a video's frames (for the JSON of a face-free input)."""
+    path = Path(path)
+    if path.suffix.lower() in VIDEO_SUFFIXES:
+        import cv2
+        cap = cv2.VideoCapture(str(path))
+        size = [int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)), int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT))]
+        cap.release()
+        return size
+    image = read_image(path)
+    return [image.shape[1], image.shape[0]]

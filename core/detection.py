@@ -29,17 +29,19 @@ from functools import lru_cache
 import numpy as np
 
 from .crop import REFERENCE_SIZE, crop_square
-from .errors import InvalidInput
+from .errors import InvalidInput, NoFaceFound
 from .imageio import check_image
 from .imageops import block_reduce, to_grey
 from .storage import load_weights
 
-__all__ = ["Detection", "DetectionConfig", "Detector", "detect_faces", "crop_face",
+__all__ = ["Detection", "DetectionConfig", "Detector", "detect_faces", "best_face", "crop_face",
            "load_detector", "WINDOW", "FORMAT_VERSION", "REMAKE"]
 
 #: Side of the classifier's window in pyramid pixels (the CBCL patch size).
 WINDOW = 19
 FORMAT_VERSION = 1
+#: Final decisions above this are averaged with the mirrored window's (see score_windows).
+MIRROR_FROM = -1.0
 REMAKE = "python -m core.training.detector"
 
 
@@ -48,7 +50,10 @@ class DetectionConfig:
     """Settings of :func:`detect_faces`.
 
     min_face: smallest face box side searched, original px (the box is the reported one,
-      about brow-to-chin; faces68's smallest faces are ~35 px).
+      about brow to chin; below 24 px a face has too little detail for the later stages).
+    min_face_fraction: the smallest face searched is also at least this fraction of the
+      image's shorter side (0 = off): a 1920x1080 photo is searched from 43 px up, which
+      keeps large photos fast; faces that small are useless for a 3D head anyway.
     max_face: largest face box side searched, original px; 0 = the image's shorter side.
     scale_step: ratio between pyramid levels (> 1); smaller finds more, slower.
     threshold: smallest calibrated probability (0..1) reported as a face.
@@ -56,7 +61,8 @@ class DetectionConfig:
     max_faces: at most this many faces are returned (best first); 0 = all.
     """
 
-    min_face: float = 36.0
+    min_face: float = 24.0
+    min_face_fraction: float = 0.04
     max_face: float = 0.0
     scale_step: float = 1.2
     threshold: float = 0.5
@@ -66,6 +72,9 @@ class DetectionConfig:
     def __post_init__(self):
         if not self.min_face >= 8:
             raise InvalidInput(f"min_face must be at least 8 px; got {self.min_face}.")
+        if not 0.0 <= self.min_face_fraction <= 0.5:
+            raise InvalidInput("min_face_fraction must be in [0, 0.5]; got "
+                               f"{self.min_face_fraction}.")
         if not (self.max_face == 0 or self.max_face >= self.min_face):
             raise InvalidInput("max_face must be 0 (no limit) or at least min_face; got "
                                f"{self.max_face}.")
@@ -153,8 +162,9 @@ class Detector:
         """Final decision for normalised windows (n, 361) that passed the linear stages;
         -inf where an earlier RBF stage rejects.  Returns (n,) float64.
 
-        The RBF stages see :func:`rbf_features` of the window; the last one is averaged over
-        the window and its mirror image (faces are symmetric, the SVM was trained on both).
+        The RBF stages see :func:`rbf_features` of the window; the last one's decision d is,
+        where d > MIRROR_FROM, averaged with that of the mirrored window (faces are
+        symmetric and the SVM was trained on both; far below the boundary it cannot matter).
         """
         out = np.full(len(windows), -np.inf)
         alive = np.arange(len(windows))
@@ -163,13 +173,18 @@ class Detector:
             if not len(alive):
                 break
             if i == len(self.rbf_) - 1:
-                mirror = rbf_features(windows[alive].reshape(-1, WINDOW, WINDOW)[:, :, ::-1]
-                                      .reshape(len(alive), -1))
-                both = np.concatenate([x, mirror])
                 if proj is not None:
-                    both = both @ proj
-                d = self.rbf_decision(both, sv, sv_sq, coef, b, gamma)
-                out[alive] = (d[:len(alive)] + d[len(alive):]) / 2
+                    x = x @ proj
+                d = self.rbf_decision(x, sv, sv_sq, coef, b, gamma)
+                # Near or above the boundary, average with the mirror image's decision.
+                near = np.nonzero(d > MIRROR_FROM)[0]
+                if len(near):
+                    w = windows[alive[near]].reshape(-1, WINDOW, WINDOW)[:, :, ::-1]
+                    m = rbf_features(w.reshape(len(near), -1))
+                    if proj is not None:
+                        m = m @ proj
+                    d[near] = (d[near] + self.rbf_decision(m, sv, sv_sq, coef, b, gamma)) / 2
+                out[alive] = d
             else:
                 d = self.rbf_decision(x if proj is None else x @ proj, sv, sv_sq, coef, b,
                                       gamma)
@@ -184,7 +199,7 @@ class Detector:
         h, w = shape
         box_scale = self.box_rule_[2]
         # A window of side WINDOW at scale s reports a box of side WINDOW * s * box_scale.
-        s_min = config.min_face / (WINDOW * box_scale)
+        s_min = max(config.min_face, config.min_face_fraction * min(h, w)) / (WINDOW * box_scale)
         largest = min(h, w) if config.max_face == 0 else config.max_face
         s_max = min(largest / (WINDOW * box_scale), min(h, w) / WINDOW)
         out = []
@@ -243,18 +258,20 @@ class Detector:
         for l, t in enumerate(self.linear_t_):
             ok &= lin[l] >= t
         # Keep only 3x3 local maxima of the last linear decision: neighbouring windows of one
-        # face are near-duplicates, the RBF stages see the best-aligned one.
-        last = np.where(ok, lin[-1], -np.inf)
-        pad = np.pad(last, 1, constant_values=-np.inf)
-        hh, ww = last.shape
-        for dy in range(3):
-            for dx in range(3):
-                if dy == 1 and dx == 1:
-                    continue
-                nb = pad[dy:dy + hh, dx:dx + ww]
-                # ties go to the first in raster order
-                ok &= (last > nb) if (dy, dx) < (1, 1) else (last >= nb)
+        # face are near-duplicates, the RBF stages see the best-aligned one.  Ties go to the
+        # first window in raster order.
         iy, ix = np.nonzero(ok)
+        if len(iy):
+            last = np.pad(np.where(ok, lin[-1], -np.inf), 1, constant_values=-np.inf)
+            v = last[iy + 1, ix + 1]
+            keep = np.ones(len(iy), bool)
+            for dy in (-1, 0, 1):
+                for dx in (-1, 0, 1):
+                    if dy == 0 and dx == 0:
+                        continue
+                    nb = last[iy + 1 + dy, ix + 1 + dx]
+                    keep &= (v > nb) if (dy, dx) < (0, 0) else (v >= nb)
+            iy, ix = iy[keep], ix[keep]
         if not len(iy):
             return np.zeros((0, WINDOW * WINDOW), np.float32), np.zeros((0, 4))
         views = np.lib.stride_tricks.sliding_window_view(level, (WINDOW, WINDOW))
@@ -417,6 +434,17 @@ def detect_faces(image, config=DetectionConfig(), detector=None):
     image = check_image(image)
     detector = detector or load_detector()
     return detector.detect(image, config)
+
+
+def best_face(image, config=DetectionConfig(), detector=None):
+    """The most confident face of ``image`` (the paper keeps only that one, Section 2.1);
+    raises core.errors.NoFaceFound when there is none."""
+    found = detect_faces(image, config, detector)
+    if not found:
+        raise NoFaceFound(
+            "No face was found in the image. Use a photo with a face seen from the front, "
+            f"at least {config.min_face:g} px tall; or give the landmarks by hand.")
+    return found[0]
 
 
 def crop_face(image, detection, detector=None, size=REFERENCE_SIZE):

@@ -28,6 +28,9 @@ from .imageops import to_grey
 
 __all__ = ["VideoConfig", "BestFrame", "best_frame", "frontality", "VIDEO_SUFFIXES"]
 
+#: Default smallest face in a video frame, as a fraction of the frame's shorter side.
+VIDEO_MIN_FACE_FRACTION = 0.15
+
 VIDEO_SUFFIXES = (".mp4", ".m4v", ".mov", ".avi", ".mkv", ".webm", ".mpg", ".mpeg", ".wmv",
                   ".ogv", ".flv")
 
@@ -39,12 +42,16 @@ class VideoConfig:
     stride: examine every stride-th frame (1 = all; raise it for long clips).
     tie_tolerance: width of the probability bins (0..1) within which confidences tie and the
       more frontal face wins.
-    detection: the detector's settings for every frame.
+    detection: the detector's settings for every frame.  Its default searches faces of at
+      least 15% of the frame's shorter side (43 px in a 360x288 frame): the frame chosen
+      feeds a 3D reconstruction, so smaller faces are useless, and it makes a frame ~4x
+      faster to scan than the still-image default (measured in bench/detection.py).
     """
 
     stride: int = 1
     tie_tolerance: float = 0.02
-    detection: DetectionConfig = field(default_factory=DetectionConfig)
+    detection: DetectionConfig = field(
+        default_factory=lambda: DetectionConfig(min_face_fraction=VIDEO_MIN_FACE_FRACTION))
 
     def __post_init__(self):
         if not (isinstance(self.stride, int) and self.stride >= 1):

@@ -7,6 +7,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tests"))   # so that tests can `from conftest import ROOT, SMOKE`
 SHARED = ROOT.parent / "shared"
 DATA = SHARED / "data"
 SMOKE = DATA / "smoke"

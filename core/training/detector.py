@@ -73,17 +73,23 @@ class Pyramid:
     def __init__(self, grey):
         self.bases = {1: grey.astype(np.float32)}
 
-    def window(self, x0, y0, S):
+    def window(self, x0, y0, S, angle=0.0):
+        """The (19,19) window with top-left corner (x0, y0) and S original px per window px,
+        optionally rotated by ``angle`` radians about its centre."""
         m = 1
         while m * 2 <= S:
             m *= 2
         while m not in self.bases:
             k = max(b for b in self.bases if b < m)
             self.bases[k * 2] = block_reduce(self.bases[k], 2)
-        u = np.arange(WINDOW)
-        xs = (x0 + (u + 0.5) * S - 0.5 - (m - 1) / 2) / m
-        ys = (y0 + (u + 0.5) * S - 0.5 - (m - 1) / 2) / m
-        X, Y = np.meshgrid(xs, ys)
+        u = (np.arange(WINDOW) + 0.5) * S
+        X, Y = np.meshgrid(u, u)
+        if angle:
+            c = WINDOW * S / 2
+            ca, sa = np.cos(angle), np.sin(angle)
+            X, Y = c + ca * (X - c) - sa * (Y - c), c + sa * (X - c) + ca * (Y - c)
+        X = (x0 + X - 0.5 - (m - 1) / 2) / m
+        Y = (y0 + Y - 0.5 - (m - 1) / 2) / m
         return bilinear_sample(self.bases[m], X, Y)
 
 
@@ -113,8 +119,10 @@ def load_faces(records):
     return out
 
 
-def positives(faces, rng, copies=2):
-    """Jittered (scale x [1/1.1, 1.1], shift +-1 window px) and mirrored face windows."""
+def positives(faces, rng, copies=2, max_roll=0.0):
+    """Each face as cut, then copies - 1 times jittered (scale x [1/1.1, 1.1], shift +-1
+    window px, in-plane rotation +-max_roll degrees), every window also mirrored.  (A roll
+    of +-15 degrees was tried: 2 points lower detection rate on the calibration people.)"""
     out = []
     for grey, p68, (x0, y0, side) in faces:
         pyr = Pyramid(grey)
@@ -122,9 +130,10 @@ def positives(faces, rng, copies=2):
         for c in range(copies):
             k = np.exp(rng.uniform(-np.log(1.1), np.log(1.1))) if c else 1.0
             dx, dy = rng.uniform(-1.0, 1.0, 2) * S if c else (0.0, 0.0)
+            roll = np.radians(rng.uniform(-max_roll, max_roll)) if c else 0.0
             S2 = S * k
             cx, cy = x0 + side / 2 + dx, y0 + side / 2 + dy
-            w = pyr.window(cx - WINDOW * S2 / 2, cy - WINDOW * S2 / 2, S2)
+            w = pyr.window(cx - WINDOW * S2 / 2, cy - WINDOW * S2 / 2, S2, roll)
             out.append(w)
             out.append(w[:, ::-1])
     return np.array(out)
@@ -169,7 +178,9 @@ def make_detector(linear, rbfs, platt=(-1.0, 0.0, 0.0), crop_rule=(0.5, 0.5, 2.0
     for k, (proj, sv, coef, b, gamma, t) in enumerate(rbfs):
         if proj is not None:
             arrays[f"rbf{k}_proj"] = np.asarray(proj, np.float32)
-        arrays[f"rbf{k}_sv"] = np.asarray(sv, np.float32)
+        # Large support-vector sets are stored as float16 (half the file; the decision
+        # changes by less than the "float16_decision_error" in the metrics).
+        arrays[f"rbf{k}_sv"] = np.asarray(sv, np.float16 if len(sv) > 1000 else np.float32)
         arrays[f"rbf{k}_coef"] = np.asarray(coef, np.float32).ravel()
         arrays[f"rbf{k}_b"] = np.float32(b)
         arrays[f"rbf{k}_gamma"] = np.float32(gamma)
@@ -257,7 +268,7 @@ def main(argv=None):
     ap.add_argument("--small-quantile", type=float, default=0.01,
                     help="fraction of aligned calibration faces the small RBF may reject")
     ap.add_argument("--pca", type=int, default=24, help="PCA dimensions of the small RBF")
-    ap.add_argument("--full-pos", type=int, default=6000, help="positives of the full RBF")
+    ap.add_argument("--full-pos", type=int, default=7000, help="positives of the full RBF")
     ap.add_argument("--C", type=float, default=10.0, help="C of the full RBF SVM")
     args = ap.parse_args(argv)
     t_start = time.time()
@@ -329,7 +340,21 @@ def main(argv=None):
     full = fit_rbf(fpos[sel_p], neg_full, C=args.C, gamma=gamma)
     log(f"full RBF: {len(full.support_)} support vectors")
     stage_full = (None, full.support_vectors_, full.dual_coef_, full.intercept_[0], gamma, 0.0)
+    # One more bootstrap round: the full cascade's own false positives on training photos.
+    det, _ = make_detector(linear, [stage_small, stage_full])
+    hard3 = rbf_features(mine(det, mine_sets[0] + mine_sets[1], rng, 6000, config,
+                              min_decision=-0.5))
+    log(f"full RBF: mined {len(hard3)} windows scoring above -0.5")
+    full = fit_rbf(fpos[sel_p], np.concatenate([neg_full, hard3]), C=args.C, gamma=gamma)
+    log(f"full RBF (retrained): {len(full.support_)} support vectors")
+    stage_full = (None, full.support_vectors_, full.dual_coef_, full.intercept_[0], gamma, 0.0)
     stages = [stage_small, stage_full]
+    probe = np.concatenate([fcal[:500], hard2[:500]])
+    sv16 = full.support_vectors_.astype(np.float16).astype(np.float32)
+    f16_err = float(np.abs(Detector.rbf_decision(probe, sv16, np.einsum("ij,ij->i", sv16, sv16),
+                                                 full.dual_coef_.ravel(), full.intercept_[0],
+                                                 gamma) - full.decision_function(probe)).max())
+    log(f"float16 support vectors change the decision by at most {f16_err:.2e}")
 
     # Calibration people: Platt on the merged detections, and the crop rule.
     d_list, y_list, rel = [], [], []
@@ -386,6 +411,7 @@ def main(argv=None):
         "support_vectors": [int(len(small.support_)), int(len(full.support_))],
         "linear_thresholds": [l[2] for l in linear],
         "small_rbf_threshold": t_small,
+        "float16_decision_error": f16_err,
         "platt": [A, B, Cn],
         "crop_corner_mean_px": np.round(spread.mean(0), 2).tolist(),
         "crop_corner_std_px": np.round(spread.std(0), 2).tolist(),
