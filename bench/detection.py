@@ -63,8 +63,7 @@ class Ours:
     def patch_scores(self, patches):
         from core.training.detector import normalise
         x = normalise(patches)
-        proj, sv, sv_sq, coef, b, gamma, _ = self.det.rbf_[-1]
-        full = self.det.rbf_decision(x, sv, sv_sq, coef, b, gamma)
+        full = self.det.final_decision(x)
         # The cascade's verdict on the patch as one window.
         lin = np.ones(len(x), bool)
         for w, bb, t in zip(self.det.linear_w_.reshape(len(self.det.linear_w_), -1),

@@ -173,24 +173,27 @@ class Detector:
             if not len(alive):
                 break
             if i == len(self.rbf_) - 1:
-                if proj is not None:
-                    x = x @ proj
-                d = self.rbf_decision(x, sv, sv_sq, coef, b, gamma)
-                # Near or above the boundary, average with the mirror image's decision.
-                near = np.nonzero(d > MIRROR_FROM)[0]
-                if len(near):
-                    w = windows[alive[near]].reshape(-1, WINDOW, WINDOW)[:, :, ::-1]
-                    m = rbf_features(w.reshape(len(near), -1))
-                    if proj is not None:
-                        m = m @ proj
-                    d[near] = (d[near] + self.rbf_decision(m, sv, sv_sq, coef, b, gamma)) / 2
-                out[alive] = d
+                out[alive] = self.final_decision(windows[alive], x)
             else:
                 d = self.rbf_decision(x if proj is None else x @ proj, sv, sv_sq, coef, b,
                                       gamma)
                 keep = d >= t
                 alive, x = alive[keep], x[keep]
         return out
+
+    def final_decision(self, windows, features=None):
+        """The last RBF stage on normalised windows (n, 361), averaged with the mirrored
+        window's decision where it exceeds MIRROR_FROM.  Returns (n,) float64."""
+        proj, sv, sv_sq, coef, b, gamma, _ = self.rbf_[-1]
+        x = rbf_features(windows) if features is None else features
+        d = self.rbf_decision(x if proj is None else x @ proj, sv, sv_sq, coef, b, gamma)
+        near = np.nonzero(d > MIRROR_FROM)[0]
+        if len(near):
+            w = windows[near].reshape(-1, WINDOW, WINDOW)[:, :, ::-1].reshape(len(near), -1)
+            m = rbf_features(w)
+            d[near] = (d[near] + self.rbf_decision(m if proj is None else m @ proj, sv, sv_sq,
+                                                   coef, b, gamma)) / 2
+        return d.astype(np.float64)
 
     # -- scanning ----------------------------------------------------------------------
 

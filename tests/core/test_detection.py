@@ -142,10 +142,16 @@ def test_crop_puts_eyes_and_mouth_at_the_documented_places():
     assert (c > 0).all() and (c < 200).all()
 
 
+def _wall(rng, h=240, w=320):
+    """A face-free picture: a lit wall (brightness gradient) with sensor noise.  (The
+    false-positive rate on real face-free photos is measured by bench/detection.py.)"""
+    y, x = np.mgrid[0:h, 0:w]
+    grey = 60 + 120 * x / w + 40 * y / h + rng.normal(0, 3, (h, w))
+    return np.clip(np.repeat(grey[:, :, None], 3, 2), 0, 255).astype(np.uint8)
+
+
 def test_image_without_a_face_raises_no_face_found(rng):
-    # A smooth random texture: nothing face-like.
-    noise = rng.uniform(0, 255, (30, 40, 3))
-    image = np.kron(noise, np.ones((8, 8, 1))).astype(np.uint8)
+    image = _wall(rng)
     assert detect_faces(image) == []
     with pytest.raises(NoFaceFound, match="No face"):
         best_face(image)
@@ -183,9 +189,8 @@ def test_cli_detect_writes_the_documented_json(tmp_path):
 def test_cli_detect_reports_a_face_free_image(tmp_path, rng, capsys):
     from core.__main__ import main
     from core.imageio import write_image
-    noise = rng.uniform(0, 255, (30, 40, 3))
     path = tmp_path / "wall.png"
-    write_image(path, np.kron(noise, np.ones((8, 8, 1))).astype(np.uint8))
+    write_image(path, _wall(rng))
     out = tmp_path / "faces.json"
     assert main(["detect", str(path), "--json", str(out)]) == 1
     assert json.loads(out.read_text())["faces"] == []

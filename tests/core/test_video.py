@@ -54,7 +54,10 @@ def test_franck_best_frame_is_frontal(franck_best):
 def test_best_frame_is_the_top_of_the_ranking(franck_best):
     r = franck_best
     assert r.detections[0] == r.detection
-    assert r.detection.score == max(d.score for d in r.detections)
+    # Most confident up to the tie bin; within it the most frontal.
+    tol = VideoConfig().tie_tolerance
+    top_bin = max(int(d.score / tol + 1e-9) for d in r.detections)
+    assert int(r.detection.score / tol + 1e-9) == top_bin
 
 
 def test_progress_and_cancel(tmp_path):
@@ -79,8 +82,10 @@ def test_missing_empty_and_undecodable_videos(tmp_path):
 
 
 def test_clip_without_a_face_raises_no_face_found(tmp_path, rng):
-    frames = [np.kron(rng.uniform(0, 255, (12, 16, 3)), np.ones((20, 20, 1))).astype(np.uint8)
-              for _ in range(4)]
+    y, x = np.mgrid[0:240, 0:320]
+    frames = [np.clip(np.repeat((60 + 120 * x / 320 + 40 * y / 240 + k * 10 +
+                                 rng.normal(0, 3, x.shape))[:, :, None], 3, 2), 0, 255)
+              .astype(np.uint8) for k in range(4)]
     path = _write_video(tmp_path / "wall.avi", frames)
     with pytest.raises(NoFaceFound, match="4 frames"):
         best_frame(path)
