@@ -11,12 +11,17 @@ Prints one table (ours vs ``haarcascade_frontalface_alt2``, both single-threaded
 - ROC area on the cbcl19 test set (ours: the final RBF SVM's decision on every patch;
   Haar: the cascade's level weight on the 2x patch, patches it rejects ranked lowest);
 - median wall times of several runs for a 640x480 and a 1920x1080 image and per frame of
-  videos/franck.mp4 (360x288).
+  videos/franck.mp4 (360x288), with the video default (faces >= 15% of the frame's shorter
+  side) and with the still-image default (>= 24 px and >= 4% of the shorter side).
+
+Columns: ours with Haar proposals (the default), ours as a pure-numpy cascade
+(proposals="cascade"), and OpenCV's Haar cascade alone (minNeighbors=3, same smallest face).
 
 Data is read in place from ../shared/data (research use) and nothing is written.
 """
 
 import argparse
+import dataclasses
 import os
 import sys
 import time
@@ -30,6 +35,7 @@ import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
 from core.detection import DetectionConfig, load_detector  # noqa: E402
+from core.video import VideoConfig  # noqa: E402
 from core.imageio import read_image  # noqa: E402
 from core.training.datasets import (cbcl19, data_dir, faces68, person_split,  # noqa: E402
                                     smoke_faces)
@@ -51,14 +57,16 @@ def corners_of(record):
 
 
 class Ours:
-    name = "ours (numpy SVM cascade)"
-
-    def __init__(self, config):
+    def __init__(self, config, video_config):
         self.det = load_detector()
         self.config = config
+        self.video_config = video_config
+        self.name = ("ours: Haar boxes + SVM" if config.proposals == "haar" else
+                     "ours: numpy SVM cascade")
 
-    def boxes(self, image):
-        return [d.box for d in self.det.detect(image, self.config)]
+    def boxes(self, image, video=False):
+        return [d.box for d in self.det.detect(image, self.video_config if video else
+                                               self.config)]
 
     def patch_scores(self, patches):
         from core.training.detector import normalise
@@ -78,15 +86,18 @@ class Ours:
 class Haar:
     name = "OpenCV Haar alt2"
 
-    def __init__(self, config):
+    def __init__(self, config, video_config):
         self.cc = cv2.CascadeClassifier(cv2.data.haarcascades +
                                         "haarcascade_frontalface_alt2.xml")
-        self.min = int(round(config.min_face))
+        self.config, self.video_config = config, video_config
 
-    def boxes(self, image):
+    def boxes(self, image, video=False):
         grey = cv2.cvtColor(image, cv2.COLOR_RGB2GRAY)
+        c = self.video_config if video else self.config
+        # the same smallest face as ours (a Haar box is about our box's size: haar_rule)
+        m = int(round(max(c.min_face, c.min_face_fraction * min(grey.shape))))
         found = self.cc.detectMultiScale(grey, scaleFactor=1.1, minNeighbors=3,
-                                         minSize=(self.min, self.min))
+                                         minSize=(m, m))
         return [tuple(float(v) for v in b) for b in found]
 
     def patch_scores(self, patches):
@@ -150,7 +161,11 @@ def main(argv=None):
     args = ap.parse_args(argv)
     cv2.setNumThreads(1)
     config = DetectionConfig()
-    methods = [Ours(config), Haar(config)]
+    video_config = VideoConfig().detection
+    methods = [Ours(config, video_config),
+               Ours(DetectionConfig(proposals="cascade"),
+                    dataclasses.replace(video_config, proposals="cascade")),
+               Haar(config, video_config)]
     root = data_dir()
 
     _, val = person_split(faces68())
@@ -211,18 +226,20 @@ def main(argv=None):
         for key, im in sizes.items():
             m.boxes(im)
             r[f"median time {key}"] = f"{1000 * median_time(lambda: m.boxes(im), args.runs):.0f} ms"
-        per = []
-        for f in frames:
-            t = time.perf_counter()
-            m.boxes(f)
-            per.append(time.perf_counter() - t)
-        r["median time per franck.mp4 frame (360x288)"] = f"{1000 * np.median(per):.1f} ms"
+        for video, label in ((True, "video config"), (False, "image config")):
+            per = []
+            for f in frames:
+                t = time.perf_counter()
+                m.boxes(f, video)
+                per.append(time.perf_counter() - t)
+            r[f"median time per franck.mp4 frame, {label}"] = f"{1000 * np.median(per):.1f} ms"
         rows[m.name] = r
         print(f"... {m.name} done", file=sys.stderr, flush=True)
 
     names = list(rows)
     keys = list(rows[names[0]])
     width = max(len(k) for k in keys)
+    print(f"cv2 threads: 1, OMP/BLAS threads: {os.environ.get('OMP_NUM_THREADS')}")
     print(f"held-out faces68: {len(val)} faces of {len({r.person for r in val})} people; "
           f"face-free crops: {len(free)}; smoke photos: {len(smoke_images)}; "
           f"min_face {config.min_face:g} px, threshold p >= {config.threshold}")

@@ -2,22 +2,30 @@
 
 The paper runs an SVM face detector (Kienzle et al. 2005, its reference [13]) because it
 returns a confidence with each face; that confidence picks one face among several and the
-best frame of a video.  Here the detector is a numpy cascade over an image pyramid:
+best frame of a video.  Every window the detector scores is a 19x19 grey patch (the CBCL
+size) framed by the eye and mouth centres, normalised to zero mean and unit std; the score is
+an RBF SVM, ``decision = exp(-gamma |x - sv|^2) @ dual_coef + intercept`` computed in numpy
+(STYLE.md, habit 5), on the window minus its best-fit brightness plane with the corners
+masked (:func:`rbf_features`), averaged with its mirror image near the boundary.  The
+decision is mapped to a probability by Platt's sigmoid, fitted on people kept out of SVM
+training, so that scores compare across images and video frames.
 
-1. every 19x19 window (the CBCL patch size) of every pyramid level is normalised to zero mean
-   and unit standard deviation (window sums from integral images) and scored by a *linear*
-   SVM, evaluated for all windows at once as one FFT correlation per level; windows below
-   its threshold (set in training to keep 99.5% of faces) are rejected;
-2. the survivors are scored by an RBF SVM with few support vectors, then by the full RBF
-   SVM: ``decision = exp(-gamma * |x - sv|^2) @ dual_coef + intercept`` (STYLE.md, habit 5);
-3. overlapping windows are merged (non-maximum suppression) and the final decision value
-   is mapped to a probability with Platt's sigmoid ``p = 1 / (1 + exp(A * d + B))``, fitted on
-   people kept out of SVM training, so that scores compare across images and video frames.
+Candidate windows come from one of two proposal stages (``DetectionConfig.proposals``):
 
-This is the cascade idea of Romdhani et al. (reference [11]) and Kienzle et al. ([13]) with
-a linear first stage instead of their reduced-set expansions.  Deviation from the paper: we
-train our own detector (CBCL + faces68 + mined hard negatives) rather than use the Matlab
-library, and the confidence is a Platt probability rather than the raw SVM output.
+- ``"haar"`` (default): OpenCV's Haar cascade (Viola & Jones, the paper's reference [14],
+  ``haarcascade_frontalface_alt2``) proposes boxes with a permissive neighbour count; each
+  box is mapped to a scan window by a rule fitted in training and the SVM scores it over
+  3x3 shifts and three scales.  The probability uses the SVM decision and the Haar box's
+  raw neighbour count.  Needs cv2 at run time (the core decodes images with it already).
+- ``"cascade"``: pure numpy, after Romdhani et al. ([11]) and Kienzle et al. ([13]): every
+  window of an image pyramid is scored by two linear SVMs at once (one FFT correlation per
+  level, window sums from integral images), 3x3 local maxima survive, then an RBF SVM on 24
+  PCA dimensions and the full RBF SVM; overlapping windows are merged (NMS).  Slower and
+  less accurate than "haar" here (bench/detection.py), kept as the OpenCV-free path.
+
+Deviations from the paper: we train our own detector (CBCL + faces68 + mined hard
+negatives) instead of the Matlab library, the confidence is a calibrated probability rather
+than the raw SVM output, and by default the candidates come from a Haar cascade.
 
 Coordinates: original image pixels, x right, y down, origin top-left, pixel centres at
 integer coordinates; a box (x, y, w, h) spans [x, x + w) x [y, y + h).
@@ -56,20 +64,30 @@ class DetectionConfig:
       keeps large photos fast; faces that small are useless for a 3D head anyway.
     max_face: largest face box side searched, original px; 0 = the image's shorter side.
     scale_step: ratio between pyramid levels (> 1); smaller finds more, slower.
-    threshold: smallest calibrated probability (0..1) reported as a face.
-    overlap: intersection-over-union (0..1) above which two windows are one face.
+    threshold: smallest calibrated probability (0..1) reported as a face; 0.3 was chosen
+      on the calibration people (99.2% found, 0.027 wrong boxes per photo, with Haar
+      proposals; see "calibration_sweep" in core/weights/detector.json).
+    overlap: intersection-over-union (0..1) above which two boxes are one face.
+    scale_step applies to the numpy cascade only (the Haar proposals use OpenCV's 1.1).
     max_faces: at most this many faces are returned (best first); 0 = all.
+    proposals: where candidate windows come from: "haar" = OpenCV's Haar cascade
+      (haarcascade_frontalface_alt2, needs cv2 at run time, as image decoding does), whose
+      boxes the SVM then scores over a small neighbourhood of positions and scales; or
+      "cascade" = the pure-numpy linear + RBF cascade over the whole pyramid (no cv2).
     """
 
     min_face: float = 24.0
     min_face_fraction: float = 0.04
     max_face: float = 0.0
     scale_step: float = 1.2
-    threshold: float = 0.5
+    threshold: float = 0.3
     overlap: float = 0.3
     max_faces: int = 0
+    proposals: str = "haar"
 
     def __post_init__(self):
+        if self.proposals not in ("haar", "cascade"):
+            raise InvalidInput(f'proposals must be "haar" or "cascade"; got {self.proposals!r}.')
         if not self.min_face >= 8:
             raise InvalidInput(f"min_face must be at least 8 px; got {self.min_face}.")
         if not 0.0 <= self.min_face_fraction <= 0.5:
@@ -108,12 +126,18 @@ class Detection:
 class Detector:
     """The trained cascade (numpy prediction only; training is core.training.detector).
 
-    Arrays (all float32 unless said): ``linear_w`` (19,19), ``linear_b`` (), ``linear_t``
-    () threshold on the linear decision; for each RBF stage k = 0..K-1: ``rbf{k}_sv``
-    (n_k, 361) support vectors, ``rbf{k}_coef`` (n_k,) dual coefficients, ``rbf{k}_b``
-    () intercept, ``rbf{k}_gamma`` (), ``rbf{k}_t`` () threshold; ``platt`` (3,) = (A, B, C);
+    Arrays (all float32 unless said): ``linear_w`` (L,19,19), ``linear_b`` (L,),
+    ``linear_t`` (L,) thresholds of the L linear stages (on the normalised window); for each
+    RBF stage k = 0..K-1 (on rbf_features, 329 values): optional ``rbf{k}_proj`` (329, q)
+    PCA projection, ``rbf{k}_sv`` (n_k, q or 329) support vectors (float16 when large),
+    ``rbf{k}_coef`` (n_k,) dual coefficients, ``rbf{k}_b`` () intercept, ``rbf{k}_gamma``
+    (), ``rbf{k}_t`` () threshold (unused for the last); ``platt`` (3,) = (A, B, C) for the
+    numpy cascade, C on the log of the number of merged windows;
     ``box_rule`` (3,) = (dx, dy, scale) mapping a scan window to the reported box;
-    ``crop_rule`` (3,) = (cx, cy, side) mapping a box to the 200x200 crop (see crop_face).
+    ``crop_rule`` (3,) = (cx, cy, side) mapping a box to the 200x200 crop (see crop_face);
+    ``haar_rule`` (3,) = (r, ox, oy): a Haar box (x, y, s, s) proposes the scan window of
+    side r s centred at (x + (0.5 + ox) s, y + (0.5 + oy) s); ``platt_haar`` (3,) = Platt's
+    (A, B, C) for Haar proposals, C on the log of the Haar box's raw neighbour count.
     """
 
     def __init__(self, arrays, meta=None):
@@ -138,6 +162,9 @@ class Detector:
         self.platt_ = tuple(float(v) for v in a["platt"])
         self.box_rule_ = tuple(float(v) for v in a["box_rule"])
         self.crop_rule_ = tuple(float(v) for v in a["crop_rule"])
+        self.haar_rule_ = tuple(float(v) for v in a["haar_rule"]) if "haar_rule" in a else None
+        self.platt_haar_ = tuple(float(v) for v in a["platt_haar"]) if "platt_haar" in a \
+            else self.platt_
 
     # -- the decision functions (numpy; equal to scikit-learn's, see the tests) --------
 
@@ -293,9 +320,46 @@ class Detector:
         cy = windows[:, 1] + side * (0.5 + dy)
         return np.stack([cx - k * side / 2, cy - k * side / 2, k * side, k * side], 1)
 
+    def haar_candidates(self, grey, config):
+        """Windows around OpenCV Haar cascade boxes.  Each grouped Haar box (with its count
+        of raw neighbours) is mapped to a scan window by haar_rule (fitted in training) and
+        the SVM scores that window shifted by -1, 0, 1 window px and scaled by 1/1.1, 1, 1.1.
+        Returns (windows (n,361) normalised, boxes (n,4) scan windows, group (n,) Haar box
+        index, counts (m,) raw neighbours per Haar box)."""
+        cc = _haar_cascade()
+        h, w = grey.shape
+        side = max(config.min_face, config.min_face_fraction * min(h, w))
+        # A Haar box of side hs reports a face box of about hs * r * box_scale.
+        r, ox, oy = self.haar_rule_
+        min_size = int(max(20, side / (r * self.box_rule_[2])))
+        big = min(h, w) if config.max_face == 0 else config.max_face / (r * self.box_rule_[2])
+        img = np.clip(grey + 0.5, 0, 255).astype(np.uint8)
+        rects, counts = cc.detectMultiScale2(img, scaleFactor=1.1, minNeighbors=HAAR_NEIGHBOURS,
+                                             minSize=(min_size, min_size),
+                                             maxSize=(int(big), int(big)))
+        if len(rects) == 0:
+            return (np.zeros((0, WINDOW * WINDOW), np.float32), np.zeros((0, 4)),
+                    np.zeros(0, int), np.zeros(0))
+        rects = np.asarray(rects, np.float64)
+        wins = []
+        for k, (x, y, hw, _) in enumerate(rects):
+            ws = r * hw
+            cx, cy = x + hw * (0.5 + ox), y + hw * (0.5 + oy)
+            for f in (1 / 1.1, 1.0, 1.1):
+                shifts = [(0, 0)] if f != 1.0 else [(i, j) for i in (-1, 0, 1) for j in (-1, 0, 1)]
+                S = ws * f / WINDOW
+                for i, j in shifts:
+                    wins.append((cx + i * S - ws * f / 2, cy + j * S - ws * f / 2, S, k))
+        wins = np.array(wins)
+        x = sample_windows(grey, wins[:, :3])
+        boxes = np.stack([wins[:, 0], wins[:, 1], wins[:, 2] * WINDOW, wins[:, 2] * WINDOW], 1)
+        return _normalise(x), boxes, wins[:, 3].astype(int), np.asarray(counts, np.float64)
+
     def detect(self, image, config=DetectionConfig(), frame=None):
         """See :func:`detect_faces`."""
         grey = to_grey(image)
+        if config.proposals == "haar":
+            return self._detect_haar(grey, config, frame)
         x, windows = self.candidates(grey, config)
         if not len(x):
             return []
@@ -319,6 +383,92 @@ class Detector:
         if config.max_faces:
             out = out[:config.max_faces]
         return out
+
+    def _detect_haar(self, grey, config, frame):
+        if self.haar_rule_ is None:
+            raise InvalidInput("These detector weights have no Haar proposal stage; use "
+                               f'DetectionConfig(proposals="cascade") or `{REMAKE}`.')
+        x, windows, group, counts = self.haar_candidates(grey, config)
+        if not len(x):
+            return []
+        d = self.final_decision(x)
+        boxes = self.report_box(windows)
+        a, b, c = self.platt_haar_
+        cand = []
+        for k in range(len(counts)):
+            idx = np.nonzero(group == k)[0]
+            i = idx[np.argmax(d[idx])]
+            n = max(counts[k], 1.0)
+            p = 1.0 / (1.0 + np.exp(np.clip(a * d[i] + c * np.log(n) + b, -50, 50)))
+            cand.append((float(p), float(d[i]), boxes[i], int(n)))
+        cand.sort(key=lambda t: (-t[0], -t[1]))
+        # Two Haar boxes may land on one face: keep the better.
+        kept = []
+        for p, dd, box, n in cand:
+            if p < config.threshold:
+                continue
+            if any(_iou(box, k.box) > config.overlap for k in kept):
+                continue
+            kept.append(Detection(tuple(float(v) for v in box), p, dd, frame, n))
+        if config.max_faces:
+            kept = kept[:config.max_faces]
+        return kept
+
+
+#: Haar boxes need this many raw neighbours to be proposed (OpenCV's minNeighbors).
+HAAR_NEIGHBOURS = 2
+
+
+@lru_cache(maxsize=1)
+def _haar_cascade():
+    try:
+        import cv2
+    except ImportError as exc:  # pragma: no cover - depends on the installation
+        raise InvalidInput('Haar proposals need OpenCV (opencv-python-headless); install it '
+                           f'or use DetectionConfig(proposals="cascade") ({exc}).')
+    cc = cv2.CascadeClassifier(cv2.data.haarcascades + "haarcascade_frontalface_alt2.xml")
+    if cc.empty():  # pragma: no cover
+        raise InvalidInput("OpenCV's haarcascade_frontalface_alt2.xml is missing; use "
+                           'DetectionConfig(proposals="cascade").')
+    return cc
+
+
+def _iou(a, b):
+    ix = max(0.0, min(a[0] + a[2], b[0] + b[2]) - max(a[0], b[0]))
+    iy = max(0.0, min(a[1] + a[3], b[1] + b[3]) - max(a[1], b[1]))
+    inter = ix * iy
+    return inter / (a[2] * a[3] + b[2] * b[3] - inter)
+
+
+def _normalise(w):
+    """(n,19,19) or (n,361) windows -> (n,361) float32, zero mean, unit std (floor 2)."""
+    w = np.asarray(w, np.float64).reshape(len(w), -1)
+    m = w.mean(1, keepdims=True)
+    s = np.maximum(w.std(1, keepdims=True), 2.0)
+    return ((w - m) / s).astype(np.float32)
+
+
+def sample_windows(grey, wins):
+    """(n,19,19) float32 windows of a grey image; wins (n,3) = (x0, y0, S): top-left corner
+    and original px per window px (window pixel u has its centre at x0 + (u + 0.5) S - 0.5),
+    sampled bilinearly from the image block-reduced by the power of two m <= S, as the
+    pyramid does."""
+    from .imageops import bilinear_sample
+    bases = {1: np.asarray(grey, np.float32)}
+    out = np.zeros((len(wins), WINDOW, WINDOW), np.float32)
+    u = np.arange(WINDOW) + 0.5
+    for k, (x0, y0, S) in enumerate(wins):
+        m = 1
+        while m * 2 <= S:
+            m *= 2
+        while m not in bases:
+            q = max(b for b in bases if b < m)
+            bases[q * 2] = block_reduce(bases[q], 2)
+        xs = (x0 + u * S - 0.5 - (m - 1) / 2) / m
+        ys = (y0 + u * S - 0.5 - (m - 1) / 2) / m
+        X, Y = np.meshgrid(xs, ys)
+        out[k] = bilinear_sample(bases[m], X, Y)
+    return out
 
 
 def _plane_basis():

@@ -167,7 +167,8 @@ def scan(det, grey, config):
     return x, boxes, d
 
 
-def make_detector(linear, rbfs, platt=(-1.0, 0.0, 0.0), crop_rule=(0.5, 0.5, 2.0)):
+def make_detector(linear, rbfs, platt=(-1.0, 0.0, 0.0), crop_rule=(0.5, 0.5, 2.0),
+                  haar_rule=None, platt_haar=None):
     """linear: [(w (361,), b, threshold), ...]; rbfs: [(proj (361,q) or None, sv, coef, b,
     gamma, threshold), ...].  Returns (Detector, arrays)."""
     arrays = {"linear_w": np.array([l[0] for l in linear], np.float32).reshape(-1, WINDOW, WINDOW),
@@ -175,6 +176,10 @@ def make_detector(linear, rbfs, platt=(-1.0, 0.0, 0.0), crop_rule=(0.5, 0.5, 2.0
               "linear_t": np.array([l[2] for l in linear], np.float32),
               "platt": np.array(platt, np.float32), "box_rule": np.array(BOX_RULE, np.float32),
               "crop_rule": np.array(crop_rule, np.float32)}
+    if haar_rule is not None:
+        arrays["haar_rule"] = np.array(haar_rule, np.float32)
+        arrays["platt_haar"] = np.array(platt_haar if platt_haar is not None
+                                        else (-1e-3, 0.0, 0.0), np.float32)
     for k, (proj, sv, coef, b, gamma, t) in enumerate(rbfs):
         if proj is not None:
             arrays[f"rbf{k}_proj"] = np.asarray(proj, np.float32)
@@ -186,6 +191,45 @@ def make_detector(linear, rbfs, platt=(-1.0, 0.0, 0.0), crop_rule=(0.5, 0.5, 2.0
         arrays[f"rbf{k}_gamma"] = np.float32(gamma)
         arrays[f"rbf{k}_t"] = np.float32(t)
     return Detector(arrays), arrays
+
+
+def fit_haar_rule(faces):
+    """(r, ox, oy): median over faces of face window side / Haar side and of the window
+    centre's offset from the Haar box centre in Haar sides, for the Haar box nearest the
+    face window's centre (of side 0.5..2 times the window's)."""
+    from ..detection import HAAR_NEIGHBOURS, _haar_cascade
+    cc = _haar_cascade()
+    rule = []
+    for grey, _, (x0, y0, side) in faces:
+        img = np.clip(grey + 0.5, 0, 255).astype(np.uint8)
+        rects, _ = cc.detectMultiScale2(img, scaleFactor=1.1, minNeighbors=HAAR_NEIGHBOURS,
+                                        minSize=(20, 20))
+        wc = np.array([x0 + side / 2, y0 + side / 2])
+        best = None
+        for x, y, hs, _ in np.asarray(rects, np.float64).reshape(-1, 4):
+            c = np.array([x + hs / 2, y + hs / 2])
+            if 0.5 <= side / hs <= 2 and np.abs(wc - c).max() < hs / 2:
+                dist = np.linalg.norm(wc - c)
+                if best is None or dist < best[0]:
+                    best = (dist, [side / hs, (wc[0] - c[0]) / hs, (wc[1] - c[1]) / hs])
+        if best:
+            rule.append(best[1])
+    return tuple(float(v) for v in np.median(np.array(rule), 0))
+
+
+def calibration_sweep(det, faces, config, thresholds=(0.1, 0.2, 0.3, 0.5, 0.7)):
+    """{threshold: {detection_rate, false_positives_per_image}} on annotated faces."""
+    acc = {t: [0, 0] for t in thresholds}
+    loose = DetectionConfig(**{**config.__dict__, "threshold": 0.0})
+    for grey, p68, _ in faces:
+        dets = det.detect(grey, loose)
+        ok = [_hit(dd.box, p68[CORNERS]) for dd in dets]
+        for t, a in acc.items():
+            a[0] += any(o for o, dd in zip(ok, dets) if dd.score >= t)
+            a[1] += sum(1 for o, dd in zip(ok, dets) if not o and dd.score >= t)
+    return {str(t): {"detection_rate": round(h / len(faces), 4),
+                     "false_positives_per_image": round(f / len(faces), 4)}
+            for t, (h, f) in acc.items()}
 
 
 def pass_rate(det, faces, config):
@@ -358,7 +402,7 @@ def main(argv=None):
 
     # Calibration people: Platt on the merged detections, and the crop rule.
     d_list, y_list, rel = [], [], []
-    loose = DetectionConfig(threshold=0.0)
+    loose = DetectionConfig(threshold=0.0, proposals="cascade")
     det_loose, _ = make_detector(linear, stages, platt=(-1e-3, 0.0, 0.0))
     for grey, p68, face in calib_faces:
         dets = det_loose.detect(grey, loose)
@@ -373,13 +417,40 @@ def main(argv=None):
                 eyes = np.linalg.norm(p68[45] - p68[36])
                 rel.append([(c[0] - x) / s, (c[1] - y) / s, eyes / s])
     A, B, Cn = fit_platt(np.array(d_list), y_list)
+
+    # Haar proposals: where a Haar box puts our scan window (median over the calibration
+    # faces it finds), then Platt's sigmoid on (SVM decision, log Haar neighbours).
+    haar_rule = fit_haar_rule(calib_faces)
+    log(f"Haar rule (side ratio, dx, dy): {np.round(haar_rule, 3).tolist()}")
+    det_h, _ = make_detector(linear, stages, (A, B, Cn), haar_rule=haar_rule)
+    hd, hy, rel = [], [], []
+    for grey, p68, face in calib_faces:
+        dets = det_h.detect(grey, DetectionConfig(threshold=0.0, proposals="haar"))
+        for dd in dets:
+            hd.append([dd.decision, np.log(dd.windows)])
+            hy.append(_hit(dd.box, p68[CORNERS]))
+    platt_haar = fit_platt(np.array(hd), hy)
+    log(f"Platt (Haar proposals): {np.round(platt_haar, 3).tolist()}")
+
+    # The crop rule, from the default mode's best detections on the calibration people.
+    det_h, _ = make_detector(linear, stages, (A, B, Cn), haar_rule=haar_rule,
+                             platt_haar=platt_haar)
+    for grey, p68, face in calib_faces:
+        dets = det_h.detect(grey, DetectionConfig(threshold=0.0))
+        corners = p68[CORNERS]
+        if dets and _hit(dets[0].box, corners):
+            x, y, s, _ = dets[0].box
+            c = corners.mean(0)
+            eyes = np.linalg.norm(p68[45] - p68[36])
+            rel.append([(c[0] - x) / s, (c[1] - y) / s, eyes / s])
     rel = np.array(rel)
     m = rel.mean(0)
     side_factor = m[2] * REFERENCE_SIZE / CROP_TARGET_EYES     # crop side / box side
     cx = m[0] + (REFERENCE_SIZE / 2 - CROP_TARGET_CENTER[0]) / REFERENCE_SIZE * side_factor
     cy = m[1] + (REFERENCE_SIZE / 2 - CROP_TARGET_CENTER[1]) / REFERENCE_SIZE * side_factor
     crop_rule = (float(cx), float(cy), float(side_factor))
-    det, arrays = make_detector(linear, stages, (A, B, Cn), crop_rule)
+    det, arrays = make_detector(linear, stages, (A, B, Cn), crop_rule, haar_rule, platt_haar)
+    sweep_cascade = calibration_sweep(det, calib_faces, DetectionConfig(proposals="cascade"))
 
     # Calibration metrics: detection rate (some box hits) and non-matching boxes per photo
     # for a few probability thresholds; the crop's corner spread at the default one.
@@ -404,6 +475,8 @@ def main(argv=None):
         "calibration_faces": len(calib_faces),
         "calibration_detection_rate": hits / len(calib_faces),
         "calibration_false_positives_per_image": fps / len(calib_faces),
+        "calibration_sweep_cascade_proposals": sweep_cascade,
+        "haar_rule": list(haar_rule), "platt_haar": list(platt_haar),
         "calibration_sweep": {str(t): {"detection_rate": round(h / len(calib_faces), 4),
                                        "false_positives_per_image": round(f / len(calib_faces), 4)}
                               for t, (h, f) in sweep.items()},
