@@ -32,6 +32,9 @@ def add_parser(subparsers):
                         f"{VIDEO_MIN_FACE_FRACTION} for videos)")
     p.add_argument("--threshold", type=float, default=DetectionConfig.threshold,
                    help="smallest probability reported (default %(default)s)")
+    p.add_argument("--proposals", choices=("haar", "cascade"), default="haar",
+                   help="candidate windows from OpenCV's Haar cascade (default) or the "
+                        "pure-numpy cascade")
     p.add_argument("--stride", type=int, default=1, help="video: examine every n-th frame")
     # exit codes: 0 faces found, 1 no face (the JSON lists none), 2 unreadable input
     p.set_defaults(func=run_detect)
@@ -63,7 +66,7 @@ def run_detect(args):
         fraction = args.min_face_fraction if args.min_face_fraction is not None else (
             VIDEO_MIN_FACE_FRACTION if video else DetectionConfig.min_face_fraction)
         detection = DetectionConfig(min_face=args.min_face, min_face_fraction=fraction,
-                                    threshold=args.threshold)
+                                    threshold=args.threshold, proposals=args.proposals)
         progress = (lambda f, msg: print(f"{100 * f:5.1f}%  {msg}", file=sys.stderr)) \
             if args.json_out else None
         out = detect_file(args.path, detection, args.stride, progress)

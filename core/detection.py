@@ -60,13 +60,15 @@ class DetectionConfig:
     min_face: smallest face box side searched, original px (the box is the reported one,
       about brow to chin; below 24 px a face has too little detail for the later stages).
     min_face_fraction: the smallest face searched is also at least this fraction of the
-      image's shorter side (0 = off): a 1920x1080 photo is searched from 43 px up, which
-      keeps large photos fast; faces that small are useless for a 3D head anyway.
+      image's shorter side (0 = off): a 1920x1080 photo is searched from 65 px up, which
+      keeps large photos fast (measured: 0.05 took 0.37 s, 0.06 0.29 s for a
+      1080p group photo); a face that small in a large photo is useless for a 3D head.
     max_face: largest face box side searched, original px; 0 = the image's shorter side.
     scale_step: ratio between pyramid levels (> 1); smaller finds more, slower.
-    threshold: smallest calibrated probability (0..1) reported as a face; 0.3 was chosen
-      on the calibration people (99.2% found, 0.027 wrong boxes per photo, with Haar
-      proposals; see "calibration_sweep" in core/weights/detector.json).
+    threshold: smallest calibrated probability (0..1) reported as a face; 0.2 was chosen
+      on the calibration people as the highest threshold that keeps the best detection rate
+      (99.2% found, 0.035 wrong boxes per photo with Haar proposals; "calibration_sweep" in
+      core/weights/detector.json).
     overlap: intersection-over-union (0..1) above which two boxes are one face.
     scale_step applies to the numpy cascade only (the Haar proposals use OpenCV's 1.1).
     max_faces: at most this many faces are returned (best first); 0 = all.
@@ -77,10 +79,10 @@ class DetectionConfig:
     """
 
     min_face: float = 24.0
-    min_face_fraction: float = 0.04
+    min_face_fraction: float = 0.06
     max_face: float = 0.0
     scale_step: float = 1.2
-    threshold: float = 0.3
+    threshold: float = 0.2
     overlap: float = 0.3
     max_faces: int = 0
     proposals: str = "haar"
@@ -334,13 +336,22 @@ class Detector:
         min_size = int(max(20, side / (r * self.box_rule_[2])))
         big = min(h, w) if config.max_face == 0 else config.max_face / (r * self.box_rule_[2])
         img = np.clip(grey + 0.5, 0, 255).astype(np.uint8)
+        # Large images: run the Haar cascade on a copy shrunk so that the smallest face is
+        # HAAR_MIN_SIZE px there (its scan starts there anyway; this saves the per-scale
+        # resizing of the full image); the SVM then scores full-resolution windows.
+        f = max(1.0, min_size / HAAR_MIN_SIZE)
+        if f > 1.0:
+            import cv2
+            img = cv2.resize(img, (max(1, int(w / f)), max(1, int(h / f))),
+                             interpolation=cv2.INTER_AREA)
+        ms = int(round(min_size / f))
         rects, counts = cc.detectMultiScale2(img, scaleFactor=1.1, minNeighbors=HAAR_NEIGHBOURS,
-                                             minSize=(min_size, min_size),
-                                             maxSize=(int(big), int(big)))
+                                             minSize=(ms, ms),
+                                             maxSize=(int(big / f), int(big / f)))
         if len(rects) == 0:
             return (np.zeros((0, WINDOW * WINDOW), np.float32), np.zeros((0, 4)),
                     np.zeros(0, int), np.zeros(0))
-        rects = np.asarray(rects, np.float64)
+        rects = np.asarray(rects, np.float64) * f
         wins = []
         for k, (x, y, hw, _) in enumerate(rects):
             ws = r * hw
@@ -417,6 +428,8 @@ class Detector:
 
 #: Haar boxes need this many raw neighbours to be proposed (OpenCV's minNeighbors).
 HAAR_NEIGHBOURS = 2
+#: The Haar cascade runs on a copy of the image in which the smallest face is this many px.
+HAAR_MIN_SIZE = 24
 
 
 @lru_cache(maxsize=1)

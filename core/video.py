@@ -44,8 +44,8 @@ class VideoConfig:
       more frontal face wins.
     detection: the detector's settings for every frame.  Its default searches faces of at
       least 15% of the frame's shorter side (43 px in a 360x288 frame): the frame chosen
-      feeds a 3D reconstruction, so smaller faces are useless, and it makes a frame ~4x
-      faster to scan than the still-image default (measured in bench/detection.py).
+      feeds a 3D reconstruction, so smaller faces are useless, and it makes a frame faster
+      to scan than the still-image default (measured in bench/detection.py).
     """
 
     stride: int = 1

@@ -105,3 +105,14 @@ def test_two_people_the_most_confident_wins_consistently(tmp_path):
     assert first.frame_index == second.frame_index and first.detection == second.detection
     best = max(first.detections, key=lambda d: (d.score, d.decision))
     assert first.detection.score == best.score
+    # The command line lists the same ranking, with frame numbers.
+    from core.__main__ import main
+    out = tmp_path / "faces.json"
+    assert main(["detect", str(path), "--json", str(out)]) == 0
+    import json
+    result = json.loads(out.read_text())
+    assert result["image_size"] == [both.shape[1], both.shape[0]]
+    default = best_frame(path)
+    assert result["faces"][0]["frame"] == default.frame_index
+    assert result["faces"][0]["box"] == [round(v, 2) for v in default.detection.box]
+    assert len(result["faces"]) == len(default.detections)
