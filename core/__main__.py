@@ -4,6 +4,7 @@ import argparse
 import sys
 import time
 
+from . import cli_detect
 from .errors import LikenessError
 
 
@@ -35,6 +36,7 @@ def build_parser():
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--preset", default="balanced", help="fast, balanced (default) or quality")
     p.set_defaults(func=cmd_reconstruct)
+    cli_detect.add_parser(sub)          # detect: faces of an image or a video as JSON
     return parser
 
 
