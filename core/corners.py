@@ -1,0 +1,158 @@
+"""Eye and mouth corners (and a first nose tip) in a 200x200 face crop: the pipeline of
+Sections 2.2-2.3, composed from ``regression``, ``refinement``, ``configuration``, ``nose``.
+
+``locate_corners(crop, config)`` takes a :class:`core.crop.FaceCrop` (the square around a
+detected face, resampled to 200x200) and returns a :class:`CornerResult`: the seven named
+points in crop pixels and in original pixels, with the blobs and candidates for display.
+
+Which crop: the regressors were trained on squares from
+``core.training.corner_data.reference_square`` (centre 0.1 face extents below the mean of
+the six corners, side 2.4 extents, where the extent is the mean of the outer-eye and
+eye-to-mouth distances: outer eye corners ~92 px apart in the crop), jittered by +-5% in
+position and +-10% in scale.  A detector's crop should match that geometry (see
+:func:`crop_for_box`).
+"""
+
+from dataclasses import dataclass, field
+from functools import lru_cache
+import time
+
+import numpy as np
+
+from .configuration import (ConfigurationConfig, ConfigurationPrior, ConfigurationResult,
+                            choose_configuration)
+from .crop import REFERENCE_SIZE, FaceCrop, crop_square
+from .errors import InvalidInput
+from .imageops import to_grey
+from .landmarks import NAMES
+from .nose import NoseConfig, NoseModel, NoseResult, nose_candidates
+from .refinement import (ClassifierModel, RefinementConfig, RefinementResult, REFERENCE,
+                         refine_corners)
+from .regression import CORNERS, RegressionConfig, RegressionModel, RegressionResult, regress_corners
+from .storage import WEIGHTS_DIR, load_weights
+
+__all__ = ["CornerConfig", "CornerModels", "CornerResult", "locate_corners", "load_corner_models",
+           "crop_for_box", "WEIGHTS_NAME", "WEIGHTS_VERSION"]
+
+WEIGHTS_NAME = "corners"
+WEIGHTS_VERSION = 1
+REMAKE = "python -m core.training.corners"
+
+
+@dataclass(frozen=True)
+class CornerConfig:
+    """All settings of the corner pipeline.  ``stages``: "regression" (Sec. 2.2 alone),
+    "classification" (SVMs searched around the mean training position, no regression:
+    the paper's footnote 3) or "full" (regression + refinement + configuration)."""
+
+    stages: str = "full"
+    regression: RegressionConfig = RegressionConfig()
+    refinement: RefinementConfig = RefinementConfig()
+    configuration: ConfigurationConfig = ConfigurationConfig()
+    nose: NoseConfig = NoseConfig()
+    #: Side of the search window of "classification" (crop px): the SVMs alone.
+    classification_search: int = 61
+    #: Directory of corners.npz/.json (None: core/weights).
+    weights_dir: str = None
+
+
+@dataclass(frozen=True, eq=False)
+class CornerModels:
+    regression: RegressionModel
+    classifiers: dict
+    prior: ConfigurationPrior
+    nose: NoseModel
+    meta: dict
+
+
+@lru_cache(maxsize=4)
+def load_corner_models(directory=None):
+    """Read corners.npz/.json (cached).  Raises MissingModelFile / InvalidModelFile."""
+    a, meta = load_weights(WEIGHTS_NAME, {WEIGHTS_VERSION}, directory or WEIGHTS_DIR, REMAKE)
+    r = meta["regression"]
+    reg = RegressionModel(a["regression_images"].astype(np.float32),
+                          a["regression_dual_coef"].astype(np.float32),
+                          a["regression_target_mean"], float(r["gamma"]), int(r["window"]),
+                          float(r["scale"]))
+    clf = {c: ClassifierModel(a[f"svm{c}_mean"].astype(np.float32),
+                              a[f"svm{c}_basis"].astype(np.float32),
+                              a[f"svm{c}_support_vectors"].astype(np.float32),
+                              a[f"svm{c}_dual_coef"].astype(np.float32),
+                              float(a[f"svm{c}_intercept"]), float(a[f"svm{c}_gamma"]),
+                              REFERENCE[c])
+           for c in (0, 1, 4)}
+    prior = ConfigurationPrior(a["configuration_mean"], a["configuration_cov"])
+    nose = NoseModel(a["nose_joint_mean"], a["nose_joint_cov"])
+    return CornerModels(reg, clf, prior, nose, meta)
+
+
+@dataclass(frozen=True, eq=False)
+class CornerResult:
+    """The seven points and what led to them.
+
+    points: (7, 2) crop px in NAMES order (the nose tip: the conditional mean given the six
+    corners); points_original: (7, 2) original image px; regression / refinement /
+    configuration / nose: the stage results (refinement and configuration None for
+    stages="regression"); timings: seconds per stage, as ((name, seconds), ...).
+    """
+
+    points: np.ndarray
+    points_original: np.ndarray
+    regression: RegressionResult
+    refinement: RefinementResult
+    configuration: ConfigurationResult
+    nose: NoseResult
+    timings: tuple = ()
+
+    def landmarks(self):
+        """Name -> [x, y] original px, the format of core.landmarks."""
+        return {n: [float(x), float(y)] for n, (x, y) in zip(NAMES, self.points_original)}
+
+
+def locate_corners(crop, config=CornerConfig(), models=None):
+    """Eye and mouth corners and a nose tip in a FaceCrop (200x200), Sections 2.2-2.3."""
+    if not isinstance(crop, FaceCrop) or crop.image.shape[:2] != (REFERENCE_SIZE,) * 2:
+        raise InvalidInput("locate_corners needs a 200x200 FaceCrop from core.crop.crop_square.")
+    if config.stages not in ("regression", "classification", "full"):
+        raise InvalidInput(f"CornerConfig.stages must be 'regression', 'classification' or "
+                           f"'full', not {config.stages!r}.")
+    models = models or load_corner_models(config.weights_dir)
+    grey = to_grey(crop.image)
+    timings = []
+    t = time.perf_counter()
+    reg = regress_corners(grey, models.regression, config.regression)
+    timings.append(("regression", time.perf_counter() - t))
+    refinement = configuration = None
+    corners = reg.positions
+    if config.stages != "regression":
+        t = time.perf_counter()
+        if config.stages == "classification":
+            centres = models.regression.target_mean.reshape(6, 2)
+            rcfg = RefinementConfig(config.classification_search, config.refinement.threshold,
+                                    config.refinement.min_blob)
+        else:
+            centres, rcfg = reg.positions, config.refinement
+        refinement = refine_corners(grey, centres, models.classifiers, rcfg)
+        timings.append(("refinement", time.perf_counter() - t))
+        t = time.perf_counter()
+        configuration = choose_configuration([refinement.blob_points(c) for c in range(6)],
+                                             models.prior, config.configuration)
+        timings.append(("configuration", time.perf_counter() - t))
+        corners = configuration.positions
+    nose = nose_candidates(corners, models.nose, config.nose)
+    points = np.vstack([corners, nose.mean[None]])
+    return CornerResult(points, crop.to_original(points), reg, refinement, configuration, nose,
+                        tuple(timings))
+
+
+def crop_for_box(image, box):
+    """The crop for a face box (x, y, w, h) in original px, until ``core.detection`` lands.
+
+    TEMPORARY, replace by ``core.detection.crop_face(image, detection)`` once it exists.
+    The square is centred on the box and as wide as its larger side; boxes from other
+    detectors may need a scale and shift to match the training squares (module docstring).
+    """
+    x, y, w, h = (float(v) for v in box)
+    if w <= 0 or h <= 0:
+        raise InvalidInput(f"A face box needs positive width and height; got {box}.")
+    return crop_square(image, (x + w / 2, y + h / 2), max(w, h))

@@ -1,0 +1,88 @@
+"""Training crops for the corner stages: the 200x200 reference frame cut around annotated faces.
+
+Until the face detector lands, the crop comes from :func:`reference_square`, which imitates a
+detection box from the annotated points.  It is the ONE place to swap for the detector: make
+it return the square of ``core.detection.crop_face`` for the image instead (see the report /
+``core.corners`` docstring).
+
+Points are original image pixels (x right, y down) in, crop pixels out.
+"""
+
+from pathlib import Path
+import hashlib
+
+import numpy as np
+
+from ..crop import REFERENCE_SIZE, crop_square
+from ..imageio import read_image
+from ..imageops import to_grey
+from ..landmarks import NAMES
+
+__all__ = ["reference_square", "MIRROR", "SIDE_FACTOR", "CENTRE_SHIFT", "FACES68_OFFSET",
+           "build_crops", "mirror_crops"]
+
+#: Side of the square as a multiple of the face extent (mean of outer-eye distance and
+#: eye-to-mouth distance): the outer eye corners land ~92 px apart in the 200x200 crop.
+SIDE_FACTOR = 2.4
+#: The square's centre sits this many extents below the mean of the six corners.
+CENTRE_SHIFT = 0.1
+#: faces68 points sit ~1 px right and 0.5 px low of other annotators' (data README): this
+#: offset (original px) moves them to the common convention before training.
+FACES68_OFFSET = np.array([-1.0, -0.5])
+#: Index permutation of the seven NAMES under a horizontal flip (right <-> left).
+MIRROR = (3, 2, 1, 0, 5, 4, 6)
+
+
+def reference_square(points, rng=None, position_jitter=0.05, scale_jitter=0.10):
+    """A square (centre (2,), side) in original px that imitates a face detection box.
+
+    points: (>=6, 2) original px, the six corners first in NAMES order.  With ``rng`` the
+    centre moves uniformly by up to ``position_jitter`` x side in x and y and the side
+    scales by up to ``scale_jitter`` (so the regressors learn to tolerate a detector).
+    """
+    p = np.asarray(points, np.float64)[:6]
+    eye = np.linalg.norm(p[3] - p[0])
+    eye_to_mouth = np.linalg.norm((p[4] + p[5]) / 2 - (p[0] + p[3]) / 2)
+    extent = (eye + eye_to_mouth) / 2
+    centre = p.mean(axis=0) + np.array([0.0, CENTRE_SHIFT * extent])
+    side = SIDE_FACTOR * extent
+    if rng is not None:
+        centre = centre + rng.uniform(-position_jitter, position_jitter, 2) * side
+        side = side * (1 + rng.uniform(-scale_jitter, scale_jitter))
+    return centre, side
+
+
+def mirror_crops(grey, points):
+    """Flip crops (n, S, S) and their crop-pixel points (n, 7, 2) horizontally."""
+    size = grey.shape[-1]
+    flipped = points[:, list(MIRROR)].copy()
+    flipped[..., 0] = size - 1 - flipped[..., 0]
+    return grey[:, :, ::-1].copy(), flipped
+
+
+def build_crops(records, rng=None, offset=None, cache_dir="/tmp/likeness_corner_crops",
+                tag=""):
+    """Cut every record's reference square: (grey (n,200,200) uint8, points (n,7,2) crop px,
+    squares (n,3) = cx, cy, side in original px).  ``offset`` (2,) is added to the points
+    first.  Cached on disk outside the repository (the images are research-use only)."""
+    key = hashlib.sha256((tag + repr([str(r.image) for r in records]) + repr(offset)
+                          + repr(rng is not None)).encode()).hexdigest()[:16]
+    cache = Path(cache_dir) / f"{key}.npz"
+    if cache.is_file():
+        with np.load(cache) as d:
+            return d["grey"], d["points"], d["squares"]
+    grey = np.empty((len(records), REFERENCE_SIZE, REFERENCE_SIZE), np.uint8)
+    points = np.empty((len(records), len(NAMES), 2))
+    squares = np.empty((len(records), 3))
+    for i, rec in enumerate(records):
+        pts = np.array([rec.points[n] for n in NAMES], np.float64)
+        if offset is not None:
+            pts = pts + offset
+        centre, side = reference_square(pts, rng)
+        crop = crop_square(read_image(rec.image), centre, side)
+        grey[i] = np.clip(to_grey(crop.image) + 0.5, 0, 255).astype(np.uint8)
+        points[i] = crop.from_original(pts)
+        squares[i] = (*centre, side)
+    cache.parent.mkdir(parents=True, exist_ok=True)
+    np.savez(cache, grey=grey, points=points, squares=squares)
+    return grey, points, squares
