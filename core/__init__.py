@@ -6,9 +6,19 @@ from .errors import (Cancelled, InvalidInput, InvalidModelFile, LikenessError,
 from .morphable_model import MorphableModel, load_model
 from .camera import Pose
 from .result import Reconstruction
+from .regression import CORNERS, RegressionConfig, RegressionResult, regress_corners
+from .refinement import RefinementConfig, RefinementResult, refine_corners
+from .configuration import ConfigurationConfig, ConfigurationResult, choose_configuration
+from .nose import NoseConfig, NoseResult, nose_candidates
+from .corners import CornerConfig, CornerResult, load_corner_models, locate_corners
 
 __all__ = [
     "LikenessError", "InvalidInput", "UnreadableImage", "UnreadableVideo", "NoFaceFound",
     "MissingModelFile", "InvalidModelFile", "UnsupportedVersion", "Cancelled",
     "MorphableModel", "load_model", "Pose", "Reconstruction",
+    "CORNERS", "RegressionConfig", "RegressionResult", "regress_corners",
+    "RefinementConfig", "RefinementResult", "refine_corners",
+    "ConfigurationConfig", "ConfigurationResult", "choose_configuration",
+    "NoseConfig", "NoseResult", "nose_candidates",
+    "CornerConfig", "CornerResult", "load_corner_models", "locate_corners",
 ]

@@ -71,7 +71,7 @@ def load_corner_models(directory=None):
     a, meta = load_weights(WEIGHTS_NAME, {WEIGHTS_VERSION}, directory or WEIGHTS_DIR, REMAKE)
     r = meta["regression"]
     reg = RegressionModel(a["regression_images"].astype(np.float32),
-                          a["regression_dual_coef"].astype(np.float32),
+                          a["regression_dual_coef_q"] * a["regression_dual_coef_scale"],
                           a["regression_target_mean"], float(r["gamma"]), int(r["window"]),
                           float(r["scale"]))
     clf = {c: ClassifierModel(a[f"svm{c}_mean"].astype(np.float32),

@@ -55,17 +55,17 @@ class RegressorArrays:
 class CornerClassifier:
     """RBF SVM on PCA-projected 31x31 windows for one (left-side) corner, Section 2.3.
 
-    fit(patches (n, 31*31) normalised, labels (n,) in {0, 1}).  ``components`` principal
+    fit(patches (n, 31*31) normalised, labels (n,) in {0, 1}).  gamma="scale" means
+    gamma_scale / (d * variance of the projected windows), scikit-learn's rule times a factor.  ``components`` principal
     axes of the training windows replace the raw 961 inputs (a deviation from the paper that
     keeps the support vectors small and the search fast).
     """
 
-    def __init__(self, components=64, C=1.0, gamma="scale", max_train=None, random_state=0):
+    def __init__(self, components=64, C=1.0, gamma="scale", gamma_scale=1.0):
         self.components = components
         self.C = C
         self.gamma = gamma
-        self.max_train = max_train
-        self.random_state = random_state
+        self.gamma_scale = gamma_scale
 
     def fit(self, patches, labels):
         from sklearn.svm import SVC
@@ -77,7 +77,7 @@ class CornerClassifier:
         z = (patches - self.mean_) @ self.basis_.T
         gamma = self.gamma
         if gamma == "scale":
-            gamma = 1.0 / (z.shape[1] * z.var())
+            gamma = self.gamma_scale / (z.shape[1] * z.var())
         self.svc_ = SVC(C=self.C, kernel="rbf", gamma=gamma, cache_size=1000).fit(z, labels)
         self.gamma_ = float(gamma)
         self.support_vectors_ = self.svc_.support_vectors_.astype(np.float32)

@@ -30,10 +30,10 @@ from .datasets import faces68, person_split
 COMMAND = "python -m core.training.corners"
 
 #: Hyper-parameters chosen by the person-wise cross-validation (see the weights' JSON).
-REGRESSION = dict(gamma=0.05, ridge=1.0, window=9, scale=0.1)
+REGRESSION = dict(gamma=0.01, ridge=0.1, window=9, scale=0.1)
 REGRESSION_FACES = 2400
-SVM = dict(components=64, C=1.0)
-SVM_FACES = 1500
+SVM = dict(components=64, C=1.0, gamma_scale=1.0)
+SVM_FACES = 1200
 
 
 def training_set(seed=0):
@@ -91,19 +91,18 @@ def cv_regression(grey, points, people, faces=1200, held_out=300, log=print):
         log(json.dumps(rows[-1]))
         return err.mean()
 
+    grid = [dict(gamma=0.05, ridge=1.0, window=9, scale=0.1)]          # the paper's values
+    grid += [dict(gamma=g, ridge=r, window=9, scale=0.1)
+             for g, r in ((0.01, 0.1), (0.02, 0.1), (0.005, 0.1), (0.01, 0.03), (0.01, 1.0))]
+    grid += [dict(gamma=0.01 * 81 / 121, ridge=0.1, window=11, scale=0.1),
+             dict(gamma=0.01 * 81 / 49, ridge=0.1, window=7, scale=0.1),
+             dict(gamma=0.01, ridge=0.1, window=11, scale=0.15)]
     best = None
-    for window, scale in ((9, 0.1), (7, 0.1), (11, 0.1), (9, 0.15), (13, 0.15)):
-        e = run(gamma=0.05 * 81 / window ** 2, ridge=1.0, window=window, scale=scale)
+    for hp in grid:
+        e = run(**hp)
         if best is None or e < best[0]:
-            best = (e, window, scale)
-    _, window, scale = best
-    g0 = 0.05 * 81 / window ** 2
-    best = (best[0], g0, 1.0)
-    for gamma, ridge in ((g0 / 2, 1.0), (g0 * 2, 1.0), (g0, 0.1), (g0, 3.0)):
-        e = run(gamma=gamma, ridge=ridge, window=window, scale=scale)
-        if e < best[0]:
-            best = (e, gamma, ridge)
-    return dict(gamma=best[1], ridge=best[2], window=window, scale=scale), rows
+            best = (e, hp)
+    return dict(best[1]), rows
 
 
 def svm_samples(grey, points, corner, rng, positives=4, negatives=12):
@@ -133,60 +132,94 @@ def left_side_views(grey, points):
     return np.concatenate([grey, gm]), np.concatenate([points, pm])
 
 
-def cv_svm(grey, points, people, log=print, faces=600):
-    """Person-wise hold-out accuracy of the SVMs (balanced) over C, for each corner."""
+def train_classifiers(grey, points, C=1.0, gamma_scale=1.0, seed=12, log=None):
+    """The three image-left SVMs from crops and their mirror images: {corner: estimator}."""
+    g2, p2 = left_side_views(grey, points)
+    out = {}
+    for corner in (0, 1, 4):
+        t = time.time()
+        x, y = svm_samples(g2, p2, corner, np.random.default_rng(seed + corner))
+        clf = CornerClassifier(components=SVM["components"], C=C, gamma_scale=gamma_scale)
+        out[corner] = clf.fit(x, y)
+        if log:
+            log(f"svm {corner}: {len(y)} windows, {len(clf.support_vectors_)} SVs, "
+                f"{time.time() - t:.0f} s")
+    return out
+
+
+def pipeline_error(grey, points, reg_model, classifiers, prior, alpha=4.0):
+    """Mean six-corner error (crop px) of regression + refinement + configuration."""
+    from ..configuration import ConfigurationConfig, ConfigurationPrior, choose_configuration
+    from ..refinement import refine_corners
+    models = {c: e.model(REFERENCE[c]) for c, e in classifiers.items()}
+    cfg = ConfigurationConfig(alpha=alpha)
+    est = []
+    for g in grey:
+        r = regress_corners(g, reg_model).positions
+        ref = refine_corners(g, r, models)
+        est.append(choose_configuration([ref.blob_points(c) for c in range(6)], prior,
+                                        cfg).positions)
+    return float(corner_error(np.array(est), points).mean())
+
+
+def cv_svm(grey, points, people, reg_hp, log=print, faces=600, held_out=120):
+    """Person-wise hold-out (fold 0) of the SVMs' C and kernel width, judged by the error
+    of the whole pipeline (regression + refinement + configuration) on held-out people."""
+    from ..configuration import ConfigurationPrior
     fold = person_folds(people)
     tr = np.nonzero(fold != 0)[0]
     te = np.nonzero(fold == 0)[0]
-    tr = tr[subsample(len(tr), faces, 3)]
-    te = te[subsample(len(te), 300, 4)]
-    rows = []
-    best = {}
-    for corner in (0, 1, 4):
-        xtr, ytr = svm_samples(grey[tr], points[tr], corner, np.random.default_rng(5))
-        xte, yte = svm_samples(grey[te], points[te], corner, np.random.default_rng(6))
-        for C in (1.0, 10.0):
-            t = time.time()
-            clf = CornerClassifier(components=SVM["components"], C=C).fit(xtr, ytr)
-            s = clf.model(REFERENCE[corner]).decision_function(xte)
-            acc = 0.5 * ((s > 0)[yte == 1].mean() + (s <= 0)[yte == 0].mean())
-            rows.append(dict(corner=corner, C=C, balanced_accuracy=float(acc),
-                             support_vectors=len(clf.support_vectors_),
-                             seconds=round(time.time() - t, 1)))
-            log(json.dumps(rows[-1]))
-            if corner not in best or acc > best[corner][0]:
-                best[corner] = (acc, C)
-    return {c: v[1] for c, v in best.items()}, rows
+    te = te[subsample(len(te), held_out, 4)]
+    rtr = tr[subsample(len(tr), 1200, 1)]
+    reg = RegressorArrays(**reg_hp).fit(grey[rtr], points[rtr, :6]).model()
+    prior = ConfigurationPrior(*fit_gaussian(normalise_configurations(points[tr, :6])))
+    str_ = tr[subsample(len(tr), faces, 3)]
+    rows, best = [], None
+    for C, gs in ((1.0, 1.0), (10.0, 1.0), (1.0, 2.0), (10.0, 0.5)):
+        t = time.time()
+        clfs = train_classifiers(grey[str_], points[str_], C, gs)
+        err = pipeline_error(grey[te], points[te], reg, clfs, prior)
+        rows.append(dict(C=C, gamma_scale=gs, faces=len(str_), pipeline_px=err,
+                         support_vectors=[len(c.support_vectors_) for c in clfs.values()],
+                         seconds=round(time.time() - t, 1)))
+        log(json.dumps(rows[-1]))
+        if best is None or err < best[0]:
+            best = (err, C, gs)
+    return dict(C=best[1], gamma_scale=best[2]), rows
 
 
-def train(out_dir=WEIGHTS_DIR, cv=False, log=print):
+def train(out_dir=WEIGHTS_DIR, cv=False, log=print, regression_faces=REGRESSION_FACES,
+          svm_faces=SVM_FACES):
     t0 = time.time()
     grey, points, people = training_set()
     log(f"{len(grey)} training crops ({len(np.unique(people))} person copies) "
         f"in {time.time() - t0:.0f} s")
     cv_rows = {}
     reg_hp = dict(REGRESSION)
-    svm_c = {0: SVM["C"], 1: SVM["C"], 4: SVM["C"]}
+    svm_hp = dict(C=SVM["C"], gamma_scale=SVM["gamma_scale"])
     if cv:
         reg_hp, cv_rows["regression"] = cv_regression(grey, points, people, log=log)
-        svm_c, cv_rows["svm"] = cv_svm(grey, points, people, log=log)
-        log(f"chosen regression {reg_hp}, SVM C {svm_c}")
+        svm_hp, cv_rows["svm"] = cv_svm(grey, points, people, reg_hp, log=log)
+        log(f"chosen regression {reg_hp}, SVM {svm_hp}")
 
     t = time.time()
-    idx = subsample(len(grey), REGRESSION_FACES, 10)
+    idx = subsample(len(grey), regression_faces, 10)
     reg = RegressorArrays(**reg_hp).fit(grey[idx], points[idx, :6])
     log(f"regression: {len(idx)} faces, {time.time() - t:.0f} s")
 
+    # Dual coefficients as int16 with one scale per window and output: 6x more precise
+    # than float16 at the same size (mean change of a window's prediction ~0.01 px).
+    coef_scale = np.abs(reg.dual_coef_).max(axis=1, keepdims=True) / 32767
     arrays = {"regression_images": reg.images_.astype(np.float16),
-              "regression_dual_coef": reg.dual_coef_.astype(np.float16),
+              "regression_dual_coef_q": np.round(reg.dual_coef_ / coef_scale).astype(np.int16),
+              "regression_dual_coef_scale": coef_scale.astype(np.float32),
               "regression_target_mean": reg.target_mean_}
     t = time.time()
-    sidx = subsample(len(grey), SVM_FACES, 11)
-    g2, p2 = left_side_views(grey[sidx], points[sidx])
+    sidx = subsample(len(grey), svm_faces, 11)
+    clfs = train_classifiers(grey[sidx], points[sidx], svm_hp["C"], svm_hp["gamma_scale"],
+                             log=log)
     svm_meta = {}
-    for corner in (0, 1, 4):
-        x, y = svm_samples(g2, p2, corner, np.random.default_rng(12 + corner))
-        clf = CornerClassifier(components=SVM["components"], C=svm_c[corner]).fit(x, y)
+    for corner, clf in clfs.items():
         for key, value in (("mean", clf.mean_), ("basis", clf.basis_),
                            ("support_vectors", clf.support_vectors_),
                            ("dual_coef", clf.dual_coef_),
@@ -194,10 +227,8 @@ def train(out_dir=WEIGHTS_DIR, cv=False, log=print):
                            ("gamma", np.array(clf.gamma_))):
             arrays[f"svm{corner}_{key}"] = (value.astype(np.float16) if key in
                                             ("support_vectors", "basis") else value)
-        svm_meta[str(corner)] = dict(C=svm_c[corner], gamma=clf.gamma_, samples=len(y),
-                                     support_vectors=len(clf.support_vectors_))
-        log(f"svm {corner}: {len(y)} windows, {len(clf.support_vectors_)} SVs, "
-            f"{time.time() - t:.0f} s")
+        svm_meta[str(corner)] = dict(gamma=clf.gamma_, support_vectors=len(clf.support_vectors_))
+    log(f"svms: {time.time() - t:.0f} s")
 
     mean, cov = fit_gaussian(normalise_configurations(points[:, :6]))
     arrays["configuration_mean"], arrays["configuration_cov"] = mean, cov
@@ -215,7 +246,7 @@ def train(out_dir=WEIGHTS_DIR, cv=False, log=print):
         "crop": "core.training.corner_data.reference_square (from annotated points, until "
                 "the detector lands)",
         "regression": dict(reg_hp, faces=len(idx)),
-        "svm": dict(svm_meta, components=SVM["components"], faces=SVM_FACES),
+        "svm": dict(svm_meta, **svm_hp, components=SVM["components"], faces=svm_faces),
         "metrics": {"training_seconds": round(time.time() - t0, 1)},
         "cross_validation": cv_rows,
     }
@@ -228,8 +259,11 @@ def main(argv=None):
     ap = argparse.ArgumentParser(prog=COMMAND, description=__doc__.splitlines()[0])
     ap.add_argument("--cv", action="store_true", help="cross-validate hyper-parameters first")
     ap.add_argument("--out", default=str(WEIGHTS_DIR), help="weights directory")
+    ap.add_argument("--regression-faces", type=int, default=REGRESSION_FACES)
+    ap.add_argument("--svm-faces", type=int, default=SVM_FACES)
     args = ap.parse_args(argv)
-    train(args.out, args.cv, log=lambda s: print(s, flush=True))
+    train(args.out, args.cv, lambda s: print(s, flush=True), args.regression_faces,
+          args.svm_faces)
 
 
 if __name__ == "__main__":
