@@ -71,7 +71,7 @@ def dlib_corners(dl, image, truth):
     return np.array([[shape.part(i).x, shape.part(i).y] for i in IBUG_SIX], float), found
 
 
-def evaluate(records, methods, dl, models):
+def evaluate(records, methods, dl, models, rng=None):
     """Per method: estimates (n, 6, 2) crop px and seconds (n,); plus the true corners
     (n, 6, 2) crop px, the crops' zoom (n,) and how often dlib's detector missed."""
     est = {m: [] for m in methods}
@@ -83,7 +83,7 @@ def evaluate(records, methods, dl, models):
     for rec in records:
         truth = np.array([rec.points[n] for n in NAMES[:6]], float)
         image = read_image(rec.image)
-        centre, side = reference_square(truth)
+        centre, side = reference_square(truth, rng)
         crop = crop_square(image, centre, side)
         truths.append(crop.from_original(truth))
         zooms.append(crop.zoom)
@@ -122,6 +122,9 @@ def main():
     ap.add_argument("--every", type=int, default=1, help="use every n-th face (faster)")
     ap.add_argument("--sets", default="faces68,smoke")
     ap.add_argument("--methods", default=",".join(METHODS))
+    ap.add_argument("--jitter", type=int, default=None, metavar="SEED",
+                    help="jitter the crops like training (+-5%% position, +-10%% scale) to "
+                         "imitate a detector's variation")
     ap.add_argument("--weights", default=None, help="directory of corners.npz (default: core/weights)")
     args = ap.parse_args()
     methods = [m for m in args.methods.split(",") if m]
@@ -134,10 +137,13 @@ def main():
     models = load_corner_models(args.weights)
     print(f"corner weights: {models.meta.get('command')}; data: {models.meta.get('data')[:60]}...")
     sets = args.sets.split(",")
+    rng = None if args.jitter is None else np.random.default_rng(args.jitter)
+    if rng is not None:
+        print(f"crops jittered (seed {args.jitter}): +-5% position, +-10% scale")
     if "faces68" in sets:
         _, val = person_split(faces68())
         val = val[::args.every]
-        res, truth, zoom, misses = evaluate(val, methods, dl, models)
+        res, truth, zoom, misses = evaluate(val, methods, dl, models, rng)
         table("faces68 validation people (truth: the faces68 annotation as is)", res, truth,
               misses)
         # The same estimates against the annotation moved by the README's bias (crop px).
@@ -147,7 +153,7 @@ def main():
     if "smoke" in sets:
         smoke = [r for r in smoke_faces() if all(n in r.points for n in NAMES[:6])]
         smoke = smoke[::args.every]
-        res, truth, _, misses = evaluate(smoke, methods, dl, models)
+        res, truth, _, misses = evaluate(smoke, methods, dl, models, rng)
         table("smoke (all annotated faces with six corners)", res, truth, misses)
         sources = np.array([r.source for r in smoke])
         for source in sorted(set(sources)):

@@ -86,3 +86,21 @@ def build_crops(records, rng=None, offset=None, cache_dir="/tmp/likeness_corner_
     cache.parent.mkdir(parents=True, exist_ok=True)
     np.savez(cache, grey=grey, points=points, squares=squares)
     return grey, points, squares
+
+
+def cover_eye(grey, corners, eye, value=255):
+    """A copy of crop(s) with one eye under a white rectangle (paper, Fig. 1).
+
+    grey: (S, S) or (n, S, S); corners: (6, 2) or (n, 6, 2) crop px; eye: 0 for the
+    image-left eye (corners 0, 1), 1 for the image-right one (corners 2, 3).  The rectangle
+    spans the eye's corners plus 8 px on each side and 28 px in height.
+    """
+    grey = np.array(grey, copy=True)
+    single = grey.ndim == 2
+    g, c = (grey[None], np.asarray(corners)[None]) if single else (grey, np.asarray(corners))
+    idx = [0, 1] if eye == 0 else [2, 3]
+    for img, pts in zip(g, c):
+        x0, x1 = pts[idx, 0].min() - 8, pts[idx, 0].max() + 8
+        yc = pts[idx, 1].mean()
+        img[max(int(yc - 14), 0):max(int(yc + 14), 0), max(int(x0), 0):max(int(x1), 0)] = value
+    return g[0] if single else g

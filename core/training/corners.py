@@ -23,14 +23,14 @@ from ..crop import REFERENCE_SIZE
 from ..refinement import REFERENCE, SVM_SOURCE, WINDOW, window_patches
 from ..regression import RegressionConfig, regress_corners
 from ..storage import WEIGHTS_DIR, save_weights
-from .corner_data import FACES68_OFFSET, build_crops, mirror_crops
+from .corner_data import FACES68_OFFSET, build_crops, cover_eye, mirror_crops
 from .corner_models import CornerClassifier, RegressorArrays, fit_gaussian
 from .datasets import faces68, person_split
 
 COMMAND = "python -m core.training.corners"
 
 #: Hyper-parameters chosen by the person-wise cross-validation (see the weights' JSON).
-REGRESSION = dict(gamma=0.01, ridge=0.1, window=9, scale=0.1)
+REGRESSION = dict(gamma=0.01 * 81 / 49, ridge=0.1, window=7, scale=0.1)
 REGRESSION_FACES = 2400
 SVM = dict(components=64, C=1.0, gamma_scale=1.0)
 SVM_FACES = 1200
@@ -71,8 +71,33 @@ def regression_estimates(model, grey, config=RegressionConfig()):
     return np.array([regress_corners(g, model, config).positions for g in grey])
 
 
-def cv_regression(grey, points, people, faces=1200, held_out=300, log=print):
-    """Person-wise hold-out (fold 0 of 3 folds of the training people) over a small grid."""
+OTHERS = ([2, 3, 4, 5], [0, 1, 4, 5])      # the corners not under eye 0 / eye 1
+
+
+def occlusion_ratio(model, grey, points):
+    """Mean error of the four uncovered corners with one eye covered over the same without
+    cover (regression alone; the worse of the two eyes)."""
+    clean = regression_estimates(model, grey)
+    ratios = []
+    for eye, others in enumerate(OTHERS):
+        covered = regression_estimates(model, cover_eye(grey, points[:, :6], eye))
+        e0 = np.linalg.norm(clean[:, others] - points[:, others], axis=-1).mean()
+        e1 = np.linalg.norm(covered[:, others] - points[:, others], axis=-1).mean()
+        ratios.append(e1 / e0)
+    return max(ratios)
+
+
+def cv_regression(grey, points, people, faces=1200, held_out=300, log=print,
+                  max_occlusion_ratio=1.3):
+    """Person-wise hold-out (fold 0 of 3 folds of the training people) over a small grid.
+
+    The choice is the most accurate setting whose occlusion ratio (one eye covered, the
+    worse eye, on 80 held-out jittered crops) stays below ``max_occlusion_ratio``: the
+    regressors' redundancy is the point of Sec. 2.2, and large windows (k / s >= 90 crop
+    pixels, i.e. k >= 9 at s = 0.1) nearly all see the cover.  (1.3 on
+    these jittered crops; the target, < 1.25 on un-jittered validation crops with the
+    whole pipeline, is checked by tests/core/test_corners.py.)
+    """
     fold = person_folds(people)
     tr = np.nonzero(fold != 0)[0]
     te = np.nonzero(fold == 0)[0]
@@ -86,32 +111,36 @@ def cv_regression(grey, points, people, faces=1200, held_out=300, log=print):
         err = corner_error(regression_estimates(m, grey[te]), points[te])
         med = corner_error(regression_estimates(m, grey[te], RegressionConfig("median")),
                            points[te])
+        occ = occlusion_ratio(m, grey[te[:80]], points[te[:80]])
         rows.append(dict(hp, faces=len(tr), bin_vote_px=float(err.mean()),
-                         median_vote_px=float(med.mean()), seconds=round(time.time() - t, 1)))
+                         median_vote_px=float(med.mean()), occlusion_ratio=float(occ),
+                         seconds=round(time.time() - t, 1)))
         log(json.dumps(rows[-1]))
-        return err.mean()
+        return err.mean(), occ
 
+    g7, g9 = 0.01 * 81 / 49, 0.01
     grid = [dict(gamma=0.05, ridge=1.0, window=9, scale=0.1)]          # the paper's values
-    grid += [dict(gamma=g, ridge=r, window=9, scale=0.1)
-             for g, r in ((0.01, 0.1), (0.02, 0.1), (0.005, 0.1), (0.01, 0.03), (0.01, 1.0))]
-    grid += [dict(gamma=0.01 * 81 / 121, ridge=0.1, window=11, scale=0.1),
-             dict(gamma=0.01 * 81 / 49, ridge=0.1, window=7, scale=0.1),
-             dict(gamma=0.01, ridge=0.1, window=11, scale=0.15)]
+    grid += [dict(gamma=g, ridge=r, window=9, scale=0.1) for g, r in ((g9, 0.1), (2 * g9, 0.1))]
+    grid += [dict(gamma=0.01 * 81 / 121, ridge=0.1, window=11, scale=0.1)]
+    grid += [dict(gamma=g, ridge=r, window=7, scale=0.1)
+             for g, r in ((g7, 0.1), (2 * g7, 0.1), (g7 / 2, 0.1), (g7, 0.03), (g7, 1.0))]
+    grid += [dict(gamma=0.01 * 81 / 64, ridge=0.1, window=8, scale=0.1),
+             dict(gamma=g7, ridge=0.1, window=7, scale=0.15)]
     best = None
     for hp in grid:
-        e = run(**hp)
-        if best is None or e < best[0]:
+        e, occ = run(**hp)
+        if occ < max_occlusion_ratio and (best is None or e < best[0]):
             best = (e, hp)
     return dict(best[1]), rows
 
 
-def svm_samples(grey, points, corner, rng, positives=4, negatives=12):
+def svm_samples(grey, points, corner, rng, positives=4, negatives=12, exclude=9):
     """Training windows for the SVM of ``corner`` (an image-left corner), Section 2.4:
     positives with the reference point within the 3x3 around the truth, negatives in the
-    25x25 around it but outside the central 9x9.  Returns (patches (n, 961), labels (n,))."""
+    25x25 around it but outside the central ``exclude`` x ``exclude`` (paper: 9x9).  Returns (patches (n, 961), labels (n,))."""
     d = np.arange(-12, 13)
     dx, dy = np.meshgrid(d, d)
-    ring = (np.abs(dx) > 4) | (np.abs(dy) > 4)
+    ring = (np.abs(dx) > exclude // 2) | (np.abs(dy) > exclude // 2)
     ring = np.stack([dx[ring], dy[ring]], 1)
     near = np.stack(np.meshgrid(np.arange(-1, 2), np.arange(-1, 2)), -1).reshape(-1, 2)
     patches, labels = [], []
@@ -132,13 +161,15 @@ def left_side_views(grey, points):
     return np.concatenate([grey, gm]), np.concatenate([points, pm])
 
 
-def train_classifiers(grey, points, C=1.0, gamma_scale=1.0, seed=12, log=None):
+def train_classifiers(grey, points, C=1.0, gamma_scale=1.0, seed=12, log=None,
+                      exclude=9):
     """The three image-left SVMs from crops and their mirror images: {corner: estimator}."""
     g2, p2 = left_side_views(grey, points)
     out = {}
     for corner in (0, 1, 4):
         t = time.time()
-        x, y = svm_samples(g2, p2, corner, np.random.default_rng(seed + corner))
+        x, y = svm_samples(g2, p2, corner, np.random.default_rng(seed + corner),
+                           exclude=exclude)
         clf = CornerClassifier(components=SVM["components"], C=C, gamma_scale=gamma_scale)
         out[corner] = clf.fit(x, y)
         if log:

@@ -5,12 +5,12 @@ import numpy as np
 import pytest
 
 from core.corners import CornerConfig, load_corner_models, locate_corners
-from core.crop import crop_square
+from core.crop import FaceCrop, crop_square
 from core.errors import MissingModelFile
 from core.imageio import read_image
 from core.landmarks import NAMES
 from core.storage import WEIGHTS_DIR
-from core.training.corner_data import reference_square
+from core.training.corner_data import cover_eye, reference_square
 from core.training.datasets import data_dir, faces68, person_split
 
 
@@ -28,7 +28,7 @@ def faces():
         pytest.skip("faces68 data not available")
     _, val = person_split(faces68())
     out = []
-    for rec in val[::60][:8]:
+    for rec in val[::40][:12]:
         truth = np.array([rec.points[n] for n in NAMES[:6]])
         crop = crop_square(read_image(rec.image), *reference_square(truth))
         out.append((crop, crop.from_original(truth)))
@@ -51,17 +51,39 @@ def test_result_frames(models, faces):
     assert np.linalg.norm(res.points[:6] - truth, axis=1).mean() < 10
 
 
-def test_covering_one_eye_barely_moves_the_other_corners(models, faces):
-    """Paper, Fig. 1: a white rectangle over the image-left eye; the other four corners'
-    mean error rises by less than 25%."""
+@pytest.mark.parametrize("eye", [0, 1])
+def test_covering_one_eye_barely_moves_the_other_corners(models, faces, eye):
+    """Paper, Fig. 1: a white rectangle over one eye (0: image-left, 1: image-right); the
+    other four corners' mean error (whole pipeline) rises by less than 25%."""
+    others = [2, 3, 4, 5] if eye == 0 else [0, 1, 4, 5]
     clean, covered = [], []
     for crop, truth in faces:
-        err = lambda c: np.linalg.norm(  # noqa: E731
-            locate_corners(c, CornerConfig(), models).points[2:6] - truth[2:6], axis=1).mean()
-        clean.append(err(crop))
-        img = crop.image.copy()
-        x0, x1 = truth[:2, 0].min() - 8, truth[:2, 0].max() + 8
-        yc = truth[:2, 1].mean()
-        img[int(yc - 14):int(yc + 14), int(x0):int(x1)] = 255
-        covered.append(err(type(crop)(img, crop.origin, crop.side)))
+        def err(image):
+            c = FaceCrop(image, crop.origin, crop.side)
+            pts = locate_corners(c, CornerConfig(), models).points
+            return np.linalg.norm(pts[others] - truth[others], axis=1).mean()
+        clean.append(err(crop.image))
+        covered.append(err(cover_eye(crop.image.transpose(2, 0, 1), truth[None].repeat(3, 0),
+                                     eye).transpose(1, 2, 0)))
     assert np.mean(covered) < 1.25 * np.mean(clean), (np.mean(clean), np.mean(covered))
+
+
+def test_landmarks_cli_with_a_box(models, tmp_path):
+    import json
+    from core.__main__ import main
+    from core.training.datasets import smoke_faces
+    rec = next(r for r in smoke_faces() if r.source == "lfpw")
+    truth = np.array([rec.points[n] for n in NAMES[:6]])
+    (cx, cy), side = reference_square(truth)
+    out = tmp_path / "out.json"
+    box = f"{cx - side / 2},{cy - side / 2},{side},{side}"
+    assert main(["landmarks", str(rec.image), "--json", str(out), "--box", box]) == 0
+    doc = json.loads(out.read_text())
+    face = doc["faces"][0]
+    assert list(face["landmarks"]) == list(NAMES)
+    est = np.array([face["landmarks"][n] for n in NAMES[:6]])
+    iod = np.linalg.norm(truth[3] - truth[0])
+    assert np.linalg.norm(est - truth, axis=1).mean() < 0.15 * iod
+    assert set(face["candidates"]["blobs"]) == set(NAMES[:6])
+    assert len(face["candidates"]["configurations"]) > 0
+    assert main(["landmarks", str(rec.image), "--json", str(out)]) == 1   # no detector yet
