@@ -32,7 +32,7 @@ COMMAND = "python -m core.training.corners"
 #: Hyper-parameters chosen by the person-wise cross-validation (see the weights' JSON).
 REGRESSION = dict(gamma=0.01 * 81 / 49, ridge=0.1, window=7, scale=0.1)
 REGRESSION_FACES = 2400
-SVM = dict(components=64, C=1.0, gamma_scale=1.0)
+SVM = dict(components=64, C=10.0, gamma_scale=0.5)
 SVM_FACES = 1200
 
 
