@@ -9,6 +9,11 @@ from .result import Reconstruction
 from .detection import (Detection, DetectionConfig, best_face, crop_face, detect_faces,
                         load_detector)
 from .video import BestFrame, VideoConfig, best_frame
+from .regression import CORNERS, RegressionConfig, RegressionResult, regress_corners
+from .refinement import RefinementConfig, RefinementResult, refine_corners
+from .configuration import ConfigurationConfig, ConfigurationResult, choose_configuration
+from .nose import NoseConfig, NoseResult, nose_candidates
+from .corners import CornerConfig, CornerResult, load_corner_models, locate_corners
 
 __all__ = [
     "LikenessError", "InvalidInput", "UnreadableImage", "UnreadableVideo", "NoFaceFound",
@@ -16,4 +21,9 @@ __all__ = [
     "MorphableModel", "load_model", "Pose", "Reconstruction",
     "Detection", "DetectionConfig", "detect_faces", "best_face", "crop_face", "load_detector",
     "VideoConfig", "BestFrame", "best_frame",
+    "CORNERS", "RegressionConfig", "RegressionResult", "regress_corners",
+    "RefinementConfig", "RefinementResult", "refine_corners",
+    "ConfigurationConfig", "ConfigurationResult", "choose_configuration",
+    "NoseConfig", "NoseResult", "nose_candidates",
+    "CornerConfig", "CornerResult", "load_corner_models", "locate_corners",
 ]

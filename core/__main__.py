@@ -4,7 +4,7 @@ import argparse
 import sys
 import time
 
-from . import cli_detect
+from . import cli_detect, cli_landmarks
 from .errors import LikenessError
 
 
@@ -37,6 +37,7 @@ def build_parser():
     p.add_argument("--preset", default="balanced", help="fast, balanced (default) or quality")
     p.set_defaults(func=cmd_reconstruct)
     cli_detect.add_parser(sub)          # detect: faces of an image or a video as JSON
+    cli_landmarks.add_parser(sub)       # landmarks: the seven points of every face as JSON
     return parser
 
 
