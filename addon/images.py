@@ -7,14 +7,13 @@ and hands the core an (H, W, 3) uint8 RGB array (row 0 at the top), which
 With OpenCV present the path is passed through and the core decodes it, as in batch runs.
 """
 
-from pathlib import Path
 
 import numpy as np
 
 import bpy
 
 from ..core.errors import UnreadableImage
-from ..core.imageio import IMAGE_SUFFIXES
+from ..core.imageio import check_image_path, corrupt_image
 
 __all__ = ["have_opencv", "photo_for_core"]
 
@@ -35,14 +34,8 @@ def photo_for_core(path):
     """
     if have_opencv():
         return path
-    path = Path(path)
-    if not path.is_file():
-        raise UnreadableImage(f"The image {path} does not exist.")
-    if path.suffix.lower() not in IMAGE_SUFFIXES:
-        raise UnreadableImage(f"{path.name} is not a supported image type (use one of "
-                              f"{', '.join(IMAGE_SUFFIXES)}); for a video use the video input.")
-    corrupt = UnreadableImage(f"{path} could not be decoded: the file is corrupt or not really "
-                              "an image.")
+    path = check_image_path(path)
+    corrupt = corrupt_image(path)
     try:
         image = bpy.data.images.load(str(path), check_existing=False)
     except RuntimeError:

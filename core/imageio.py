@@ -9,7 +9,8 @@ import numpy as np
 
 from .errors import InvalidInput, UnreadableImage
 
-__all__ = ["read_image", "write_image", "check_image", "MAX_PIXELS", "IMAGE_SUFFIXES"]
+__all__ = ["read_image", "write_image", "check_image", "check_image_path", "corrupt_image",
+           "MAX_PIXELS", "IMAGE_SUFFIXES"]
 
 #: Largest accepted image (pixels); above this the user is asked to downscale.
 MAX_PIXELS = 100_000_000
@@ -25,20 +26,32 @@ def _cv2():
     return cv2
 
 
-def read_image(path):
-    """Decode an image file to (H, W, 3) uint8 RGB; grey images are expanded to RGB."""
+def check_image_path(path):
+    """The rules for an image file, before any decoder sees it: it exists and has a
+    supported suffix.  Returns the Path; raises UnreadableImage saying what to do."""
     path = Path(path)
     if not path.is_file():
         raise UnreadableImage(f"The image {path} does not exist.")
     if path.suffix.lower() not in IMAGE_SUFFIXES:
         raise UnreadableImage(f"{path.name} is not a supported image type (use one of "
                               f"{', '.join(IMAGE_SUFFIXES)}); for a video use the video input.")
+    return path
+
+
+def corrupt_image(path):
+    """The error for a file that exists but does not decode."""
+    return UnreadableImage(f"{path} could not be decoded: the file is corrupt or not really "
+                           "an image.")
+
+
+def read_image(path):
+    """Decode an image file to (H, W, 3) uint8 RGB; grey images are expanded to RGB."""
+    path = check_image_path(path)
     cv2 = _cv2()
     data = np.fromfile(str(path), dtype=np.uint8)
     image = cv2.imdecode(data, cv2.IMREAD_COLOR) if data.size else None
     if image is None:
-        raise UnreadableImage(f"{path} could not be decoded: the file is corrupt or not "
-                              "really an image.")
+        raise corrupt_image(path)
     check_image(image)
     return np.ascontiguousarray(image[:, :, ::-1])
 

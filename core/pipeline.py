@@ -1,8 +1,10 @@
 """The whole reconstruction, composed from the stages (STYLE.md, habit 3).
 
-``reconstruct`` only composes: read and check the input, fit shape and pose to the feature
-points (Section 4), take the texture from the photo (Section 5), and package one
-``Reconstruction``.  Progress is reported as ``progress(fraction, message)``; ``cancel()``
+``reconstruct`` only composes: read the input (a photo, or a video whose most confident,
+most frontal face is chosen, Section 2.1); when no feature points are given, find them: the
+most confident face (Section 2.1), its 200x200 crop, the eye and mouth corners and a nose
+tip in it (Sections 2.2-2.4); fit shape and pose to the points (Section 4); take the texture
+from the photo (Section 5); and package one ``Reconstruction``.  Progress is reported as ``progress(fraction, message)``; ``cancel()``
 is polled between stages and raises ``Cancelled`` when it returns true.
 """
 
@@ -13,12 +15,15 @@ from pathlib import Path
 import numpy as np
 
 from . import landmarks as lm
+from .corners import CornerConfig, locate_corners
+from .detection import DetectionConfig, best_face, crop_face
 from .errors import Cancelled, InvalidInput
 from .fitting import LandmarkFitConfig, fit_landmarks
 from .imageio import check_image, read_image
 from .morphable_model import load_model
 from .result import Reconstruction
 from .texture import TextureConfig, extract_texture
+from .video import VIDEO_SUFFIXES, VideoConfig, best_frame
 
 __all__ = ["ReconstructionConfig", "reconstruct", "load_landmarks"]
 
@@ -30,6 +35,9 @@ class ReconstructionConfig:
     fit_points: the named points the shape is fitted to (the paper's five by default);
     model_path: the ICT Face Model Light .npz (None: LIKENESS_MODEL, then the default)."""
 
+    detection: DetectionConfig = field(default_factory=DetectionConfig)
+    video: VideoConfig = field(default_factory=VideoConfig)
+    corners: CornerConfig = field(default_factory=CornerConfig)
     fit: LandmarkFitConfig = field(default_factory=LandmarkFitConfig)
     texture: TextureConfig = field(default_factory=TextureConfig)
     fit_points: tuple = lm.FIT_NAMES
@@ -38,10 +46,6 @@ class ReconstructionConfig:
 
 def load_landmarks(landmarks, image_size):
     """Named points from a dict, a POINTS.json path or an iBUG-68 .pts path; validated."""
-    if landmarks is None:
-        raise InvalidInput("No landmarks were given, and automatic landmark detection is not "
-                           "available in this version yet: pass a POINTS.json (or a 68-point "
-                           ".pts) file with the eye corners, mouth corners and nose tip.")
     if isinstance(landmarks, (str, Path)):
         return lm.load_points(landmarks, image_size)
     return lm.validate_points(dict(landmarks), image_size)
@@ -58,30 +62,46 @@ def _stage(timings, name, progress, fraction, cancel):
 def reconstruct(image, landmarks=None, config=None, progress=None, cancel=None, model=None):
     """A textured head from one photo and its feature points.
 
-    image: a path, or an (H,W,3) uint8 RGB array; landmarks: dict name -> [x, y] (original
-    image pixels, x right, y down), or a POINTS.json / .pts path; config:
+    image: a path to a photo or a video, or an (H,W,3) uint8 RGB array; landmarks: dict
+    name -> [x, y] (original image pixels, x right, y down), a POINTS.json / .pts path, or
+    None to find them automatically (the chosen frame's pixels for a video); config:
     ``ReconstructionConfig``; model: an already loaded ``MorphableModel`` (else loaded).
     """
     config = config or ReconstructionConfig()
     t0 = time.perf_counter()
     marks = {}
-    _stage(marks, "load", progress, 0.0, cancel)
     source = str(image) if isinstance(image, (str, Path)) else ""
-    pixels = read_image(image) if isinstance(image, (str, Path)) else check_image(image)
+    frame, detection, crop = -1, None, None
+    if source and Path(source).suffix.lower() in VIDEO_SUFFIXES:
+        _stage(marks, "video", progress, 0.0, cancel)
+        sub = None if progress is None else (lambda f, m: progress(0.3 * f, m))
+        chosen = best_frame(source, config.video, sub, cancel)
+        pixels, frame, detection, crop = chosen.image, chosen.frame_index, chosen.detection, chosen.crop
+    else:
+        _stage(marks, "load", progress, 0.0, cancel)
+        pixels = read_image(image) if source else check_image(image)
     h, w = pixels.shape[:2]
-    points = load_landmarks(landmarks, (w, h))
     model = model or load_model(config.model_path)
+    if landmarks is not None:
+        points = load_landmarks(landmarks, (w, h))
+    else:
+        if detection is None:
+            _stage(marks, "detection", progress, 0.3, cancel)
+            detection = best_face(pixels, config.detection)
+        _stage(marks, "corners", progress, 0.4, cancel)
+        crop = crop or crop_face(pixels, detection)
+        points = locate_corners(crop, config.corners).landmarks()
     names = [n for n in config.fit_points if n in points]
     if len(names) < 4:
         raise InvalidInput(f"At least four of {', '.join(config.fit_points)} are needed to "
                            f"fit the head; got {', '.join(names) or 'none'}.")
 
-    _stage(marks, "fit", progress, 0.15, cancel)
+    _stage(marks, "fit", progress, 0.5, cancel)
     fit = fit_landmarks(lm.points_array(points, names),
                         [model.landmark_vertices[n] for n in names], model, config.fit)
     vertices = model.shape(fit.identity)
 
-    _stage(marks, "texture", progress, 0.35, cancel)
+    _stage(marks, "texture", progress, 0.55, cancel)
     tex = extract_texture(pixels, vertices, fit.pose, model, config.texture)
 
     _stage(marks, "package", progress, 0.9, cancel)
@@ -104,7 +124,9 @@ def reconstruct(image, landmarks=None, config=None, progress=None, cancel=None, 
         pose=fit.pose, identity=fit.identity.astype(np.float32),
         expression=np.zeros(len(model.expression_names), np.float32),
         image_size=(w, h), residual_px=fit.residual_px, mahalanobis=fit.mahalanobis,
-        timings=timings, source=source)
+        timings=timings, source=source, frame=frame,
+        detection_box=None if detection is None else tuple(float(v) for v in detection.box),
+        detection_score=None if detection is None else float(detection.score))
     if progress is not None:
         progress(1.0, "done")
     return result

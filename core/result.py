@@ -26,7 +26,10 @@ class Reconstruction:
     by the fit; landmark_vertices: name -> vertex index; pose: the camera of the fit
     (model cm -> image px); identity (K,), expression (E,) coefficients; image_size (w, h);
     residual_px: RMS reprojection error of the landmarks; mahalanobis: ||c|| of the identity
-    coefficients (the paper's confidence measure, Section 4); timings: stage -> seconds.
+    coefficients (the paper's confidence measure, Section 4); timings: stage -> seconds;
+    source: the input file; frame: the chosen video frame (-1 for a photo);
+    detection_box (x, y, w, h) px and detection_score (probability) when the face was found
+    automatically (None when the landmarks were given).
     """
 
     vertices: np.ndarray
@@ -51,6 +54,8 @@ class Reconstruction:
     timings: dict = field(default_factory=dict)
     source: str = ""
     frame: int = -1
+    detection_box: tuple = None
+    detection_score: float = None
 
     def summary(self):
         """JSON-ready dict of everything but the big arrays (the result.json of the CLI)."""
@@ -60,6 +65,8 @@ class Reconstruction:
             "axes": "y up, face looks along +z, +x is the subject's left",
             "source": self.source,
             "frame": self.frame,
+            "detection": (None if self.detection_box is None else
+                          {"box": list(self.detection_box), "score": self.detection_score}),
             "image_size": list(self.image_size),
             "landmarks": {k: [float(a) for a in v] for k, v in self.landmarks.items()},
             "landmark_vertices": dict(self.landmark_vertices),

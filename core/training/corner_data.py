@@ -1,9 +1,13 @@
 """Training crops for the corner stages: the 200x200 reference frame cut around annotated faces.
 
-Until the face detector lands, the crop comes from :func:`reference_square`, which imitates a
-detection box from the annotated points.  It is the ONE place to swap for the detector: make
-it return the square of ``core.detection.crop_face`` for the image instead (see the report /
-``core.corners`` docstring).
+The crops are the pipeline's own: the shipped detector's box of each face
+(``core.training.face_boxes``) through the crop rule of ``core.detection.crop_face``, so the
+regressors and classifiers learn the placement and the scale noise of the detector they will
+see at run time.  Where the detector misses a training face (about 1% of faces68),
+:func:`reference_square` stands in: a square from the annotated points with the detector
+crop's median geometry relative to the points (measured on faces68: side 2.72 face extents,
+centre 0.06 extents above the mean of the six corners; detector scatter about that: 7.5% in
+side, 0.05 extents in position).
 
 Points are original image pixels (x right, y down) in, crop pixels out.
 """
@@ -18,14 +22,19 @@ from ..imageio import read_image
 from ..imageops import to_grey
 from ..landmarks import NAMES
 
-__all__ = ["reference_square", "MIRROR", "SIDE_FACTOR", "CENTRE_SHIFT", "FACES68_OFFSET",
+__all__ = ["reference_square", "detector_square", "MIRROR", "SIDE_FACTOR", "CENTRE_SHIFT", "FACES68_OFFSET",
            "build_crops", "mirror_crops"]
 
 #: Side of the square as a multiple of the face extent (mean of outer-eye distance and
-#: eye-to-mouth distance): the outer eye corners land ~92 px apart in the 200x200 crop.
-SIDE_FACTOR = 2.4
-#: The square's centre sits this many extents below the mean of the six corners.
-CENTRE_SHIFT = 0.1
+#: eye-to-mouth distance): the median of the detector's crops on faces68 (outer eye corners
+#: ~80 px apart in the 200x200 crop).
+SIDE_FACTOR = 2.72
+#: The square's centre sits this many extents below the mean of the six corners (negative:
+#: above), the median of the detector's crops.
+CENTRE_SHIFT = -0.06
+#: Extra jitter of detector squares in training (augmentation on top of the detector's own
+#: scatter): position as a share of the side, scale.
+DETECTOR_JITTER = (0.02, 0.05)
 #: faces68 points sit ~1 px right and 0.5 px low of other annotators' (data README): this
 #: offset (original px) moves them to the common convention before training.
 FACES68_OFFSET = np.array([-1.0, -0.5])
@@ -60,13 +69,32 @@ def mirror_crops(grey, points):
     return grey[:, :, ::-1].copy(), flipped
 
 
+def detector_square(box, rng=None, jitter=DETECTOR_JITTER):
+    """The square (centre (2,), side) of ``core.detection.crop_face`` for a box (x, y, w, h),
+    optionally jittered by up to jitter = (position share of the side, scale)."""
+    from ..detection import load_detector
+    cx, cy, k = load_detector().crop_rule_
+    x, y, w, _ = box
+    centre, side = np.array([x + cx * w, y + cy * w]), k * w
+    if rng is not None:
+        centre = centre + rng.uniform(-jitter[0], jitter[0], 2) * side
+        side = side * (1 + rng.uniform(-jitter[1], jitter[1]))
+    return centre, side
+
+
 def build_crops(records, rng=None, offset=None, cache_dir="/tmp/likeness_corner_crops",
                 tag=""):
-    """Cut every record's reference square: (grey (n,200,200) uint8, points (n,7,2) crop px,
-    squares (n,3) = cx, cy, side in original px).  ``offset`` (2,) is added to the points
-    first.  Cached on disk outside the repository (the images are research-use only)."""
+    """Cut every record's detector crop (its :func:`reference_square` where the detector
+    misses the face): (grey (n,200,200) uint8, points (n,7,2) crop px, squares (n,3) = cx,
+    cy, side in original px).  ``offset`` (2,) is added to the points first.  Cached on disk
+    outside the repository (the images are research-use only)."""
+    from ..storage import WEIGHTS_DIR
+    from .face_boxes import face_boxes
+    boxes = face_boxes(records)
+    detector = hashlib.sha256((WEIGHTS_DIR / "detector.json").read_bytes()).hexdigest()
     key = hashlib.sha256((tag + repr([str(r.image) for r in records]) + repr(offset)
-                          + repr(rng is not None)).encode()).hexdigest()[:16]
+                          + repr(rng is not None) + detector + repr(SIDE_FACTOR)
+                          + repr(DETECTOR_JITTER)).encode()).hexdigest()[:16]
     cache = Path(cache_dir) / f"{key}.npz"
     if cache.is_file():
         with np.load(cache) as d:
@@ -78,7 +106,10 @@ def build_crops(records, rng=None, offset=None, cache_dir="/tmp/likeness_corner_
         pts = np.array([rec.points[n] for n in NAMES], np.float64)
         if offset is not None:
             pts = pts + offset
-        centre, side = reference_square(pts, rng)
+        if np.isnan(boxes[i, 0]):
+            centre, side = reference_square(pts, rng)
+        else:
+            centre, side = detector_square(boxes[i], rng)
         crop = crop_square(read_image(rec.image), centre, side)
         grey[i] = np.clip(to_grey(crop.image) + 0.5, 0, 255).astype(np.uint8)
         points[i] = crop.from_original(pts)

@@ -271,11 +271,11 @@ def train(out_dir=WEIGHTS_DIR, cv=False, log=print, regression_faces=REGRESSION_
         "data": "faces68 (YouTube Faces frames, Udacity P1_Facial_Keypoints annotation; "
                 "research use), training people of core.training.datasets.person_split, "
                 f"points shifted by {FACES68_OFFSET.tolist()} px (annotation bias), each face "
-                "twice with jittered reference squares (position +-5%, scale +-10%), the second "
-                "mirrored",
+                "twice through the shipped detector's crop (jittered +-2% position, +-5% scale; "
+                "corner_data.reference_square where the detector misses), the second mirrored",
         "command": COMMAND + (" --cv" if cv else ""),
-        "crop": "core.training.corner_data.reference_square (from annotated points, until "
-                "the detector lands)",
+        "crop": "core.detection.crop_face of the shipped detector's box "
+                "(core.training.corner_data.build_crops)",
         "regression": dict(reg_hp, faces=len(idx)),
         "svm": dict(svm_meta, **svm_hp, components=SVM["components"], faces=svm_faces),
         "metrics": {"training_seconds": round(time.time() - t0, 1)},

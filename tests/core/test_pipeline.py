@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from conftest import ROOT, SMOKE
-from core.errors import InvalidInput, UnreadableImage
+from core.errors import InvalidInput, NoFaceFound, UnreadableImage
 from core.export import write_outputs
 from core.pipeline import reconstruct
 
@@ -83,8 +83,8 @@ def test_bad_inputs(model, tmp_path):
         reconstruct(corrupt, POINTS, model=model)
     with pytest.raises(UnreadableImage, match="not a supported image type"):
         reconstruct(POINTS, POINTS, model=model)
-    with pytest.raises(InvalidInput, match="No landmarks"):
-        reconstruct(PHOTO, None, model=model)
+    with pytest.raises(NoFaceFound):
+        reconstruct(np.full((300, 400, 3), 90, np.uint8), None, model=model)
     outside = tmp_path / "outside.json"
     outside.write_text(json.dumps({n: [5000, 10] for n in (
         "right_eye_outer", "left_eye_outer", "mouth_right", "mouth_left", "nose_tip")}))
@@ -106,6 +106,38 @@ def test_command_line(tmp_path):
                          cwd=ROOT, capture_output=True, text=True)
     assert run.returncode == 0, run.stderr
     assert (tmp_path / "result.json").exists() and "preview" in run.stdout
-    bad = subprocess.run([sys.executable, "-m", "core", "reconstruct", str(PHOTO),
+    bad = subprocess.run([sys.executable, "-m", "core", "reconstruct", str(tmp_path / "no.jpg"),
                           "--out", str(tmp_path)], cwd=ROOT, capture_output=True, text=True)
-    assert bad.returncode == 2 and "landmarks" in bad.stderr and "Traceback" not in bad.stderr
+    assert bad.returncode == 2 and "does not exist" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_fully_automatic_photo(model):
+    """No landmarks: detection, crop, corners and nose, then the fit; the outer eye and
+    mouth corners land within 10% of the eye distance of the annotation."""
+    from core.landmarks import FIT_NAMES, from_ibug68, read_pts
+    auto = reconstruct(PHOTO, None, model=model)
+    truth = from_ibug68(read_pts(POINTS))
+    iod = np.linalg.norm(np.subtract(truth["left_eye_outer"], truth["right_eye_outer"]))
+    for name in FIT_NAMES[:4]:
+        assert np.linalg.norm(np.subtract(auto.landmarks[name], truth[name])) < 0.1 * iod, name
+    assert auto.detection_score is not None and 0 < auto.detection_score <= 1
+    assert {"detection", "corners", "fit", "texture"} <= set(auto.timings)
+
+
+def test_fully_automatic_video(model):
+    """A video: the most confident frame is chosen and reconstructed (every 400th frame of
+    franck.mp4, to keep the test short)."""
+    from dataclasses import replace
+    from core.pipeline import ReconstructionConfig
+    from conftest import DATA
+    cfg = ReconstructionConfig()
+    cfg = replace(cfg, video=replace(cfg.video, stride=400))
+    seen = []
+    res = reconstruct(DATA / "videos" / "franck.mp4", None, cfg, model=model,
+                      progress=lambda f, m: seen.append(f))
+    assert res.frame >= 0 and res.frame % 400 == 0
+    assert res.image_size == (360, 288)
+    assert seen == sorted(seen) and seen[-1] == 1.0
+    lv = res.landmark_vertices
+    d = np.linalg.norm(res.vertices[lv["right_eye_outer"]] - res.vertices[lv["left_eye_outer"]])
+    assert 0.08 <= d <= 0.11

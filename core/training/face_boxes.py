@@ -1,0 +1,57 @@
+"""Detector boxes of the annotated training faces: what the pipeline crops at run time.
+
+Stages trained on the 200x200 reference frame (corners, nose) must see the crops that
+``core.detection.crop_face`` makes from the shipped detector's boxes.  For each annotated
+face this finds the most confident detection whose box contains the annotated eye and mouth
+corners and is at most three times their extent (the rule of ``bench/detection.py``), and
+caches the boxes outside the repository (the images are research-use only).
+"""
+
+import hashlib
+import json
+from pathlib import Path
+
+import numpy as np
+
+from ..detection import DetectionConfig, detect_faces
+from ..imageio import read_image
+from ..landmarks import NAMES
+
+__all__ = ["matching_detection", "face_boxes"]
+
+CACHE = Path("/tmp/likeness_face_boxes")
+
+
+def matching_detection(detections, points):
+    """The first (most confident) detection that holds the six corners (n>=6, 2), or None."""
+    p = np.asarray(points, np.float64)[:6]
+    lo, hi = p.min(0), p.max(0)
+    extent = max(hi - lo)
+    for d in detections:
+        x, y, w, h = d.box
+        if x <= lo[0] and y <= lo[1] and x + w >= hi[0] and y + h >= hi[1] and w <= 3 * extent:
+            return d
+    return None
+
+
+def face_boxes(records, config=DetectionConfig(), progress=None):
+    """(n, 4) float boxes (x, y, w, h) in original px, NaN where the detector missed the face."""
+    from ..storage import WEIGHTS_DIR
+    weights = hashlib.sha256((WEIGHTS_DIR / "detector.npz").read_bytes()).hexdigest()[:12]
+    key = hashlib.sha256((weights + repr(config) + repr([str(r.image) for r in records]))
+                         .encode()).hexdigest()[:16]
+    cache = CACHE / f"{key}.json"
+    if cache.is_file():
+        return np.array([[np.nan if v is None else v for v in b]
+                         for b in json.loads(cache.read_text())], np.float64)
+    boxes = np.full((len(records), 4), np.nan)
+    for i, rec in enumerate(records):
+        pts = np.array([rec.points[n] for n in NAMES[:6]])
+        d = matching_detection(detect_faces(read_image(rec.image), config), pts)
+        if d is not None:
+            boxes[i] = d.box
+        if progress is not None and i % 200 == 0:
+            progress(i / len(records), f"detector boxes {i}/{len(records)}")
+    CACHE.mkdir(parents=True, exist_ok=True)
+    cache.write_text(json.dumps([[None if v != v else float(v) for v in b] for b in boxes]))
+    return boxes
