@@ -46,10 +46,16 @@ def test_batch_in_blender_style_writes_the_blend_and_the_exports(clean, model, t
 
 @pytest.mark.parametrize("args, message", [
     (("--input", "missing.jpg", "--landmarks", POINTS), "missing.jpg does not exist"),
-    (("--input", PHOTO), "No landmarks were given"),
+    (("--input", "BLANK"), "No face was found"),     # no landmarks, and no face to find
 ])
 @pytest.mark.parametrize("runner", [_batch, _batch_as_blender_runs_it])
 def test_batch_fails_with_one_clear_line(tmp_path, args, message, runner):
+    if "BLANK" in args:
+        import numpy as np
+        from core.imageio import write_image
+        blank = tmp_path / "blank.png"
+        write_image(blank, np.full((240, 320, 3), 128, np.uint8))
+        args = tuple(blank if a == "BLANK" else a for a in args)
     out = runner(*args, "--output", tmp_path / "head.blend")
     assert out.returncode == 2
     lines = out.stderr.strip().splitlines()

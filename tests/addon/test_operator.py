@@ -88,7 +88,7 @@ def _corrupt(tmp_path):
     ("missing image", "does not exist"),
     ("corrupt image", "could not be decoded"),
     ("missing landmarks", "does not exist"),
-    ("no landmarks", "landmarks"),
+    ("no face", "No face was found"),
     ("missing model", "face model file was not found"),
 ])
 def test_a_failed_run_reports_and_leaves_nothing(prefs, tmp_path, case, message):
@@ -99,7 +99,11 @@ def test_a_failed_run_reports_and_leaves_nothing(prefs, tmp_path, case, message)
         image = _corrupt(tmp_path)
     elif case == "missing landmarks":
         landmarks = tmp_path / "nobody.json"
-    elif case == "no landmarks":
+    elif case == "no face":                    # no landmarks given, and no face to find
+        import numpy as np
+        from core.imageio import write_image
+        image = tmp_path / "blank.png"
+        write_image(image, np.full((240, 320, 3), 128, np.uint8))
         landmarks = ""
     else:
         prefs.model_path = str(tmp_path / "no_model.npz")
