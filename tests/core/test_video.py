@@ -111,8 +111,8 @@ def test_two_people_the_most_confident_wins_consistently(tmp_path):
     assert main(["detect", str(path), "--json", str(out)]) == 0
     import json
     result = json.loads(out.read_text())
-    assert result["image_size"] == [both.shape[1], both.shape[0]]
     default = best_frame(path)
+    assert result["image_size"] == [default.image.shape[1], default.image.shape[0]]
     assert result["faces"][0]["frame"] == default.frame_index
     assert result["faces"][0]["box"] == [round(v, 2) for v in default.detection.box]
     assert len(result["faces"]) == len(default.detections)
