@@ -65,10 +65,10 @@ class DetectionConfig:
       1080p group photo); a face that small in a large photo is useless for a 3D head.
     max_face: largest face box side searched, original px; 0 = the image's shorter side.
     scale_step: ratio between pyramid levels (> 1); smaller finds more, slower.
-    threshold: smallest calibrated probability (0..1) reported as a face; 0.2 was chosen
-      on the calibration people as the highest threshold that keeps the best detection rate
-      (99.2% found, 0.035 wrong boxes per photo with Haar proposals; "calibration_sweep" in
-      core/weights/detector.json).
+    threshold: smallest calibrated probability (0..1) reported as a face; 0.1 was chosen
+      on the calibration people as the highest threshold with the best detection rate at
+      fewer than 0.05 wrong boxes per photo ("calibration_sweep" in
+      core/weights/detector.json; Haar proposals with minNeighbors 1).
     overlap: intersection-over-union (0..1) above which two boxes are one face.
     scale_step applies to the numpy cascade only (the Haar proposals use OpenCV's 1.1).
     max_faces: at most this many faces are returned (best first); 0 = all.
@@ -82,7 +82,7 @@ class DetectionConfig:
     min_face_fraction: float = 0.06
     max_face: float = 0.0
     scale_step: float = 1.2
-    threshold: float = 0.2
+    threshold: float = 0.1
     overlap: float = 0.3
     max_faces: int = 0
     proposals: str = "haar"
@@ -427,7 +427,7 @@ class Detector:
 
 
 #: Haar boxes need this many raw neighbours to be proposed (OpenCV's minNeighbors).
-HAAR_NEIGHBOURS = 2
+HAAR_NEIGHBOURS = 1
 #: The Haar cascade runs on a copy of the image in which the smallest face is this many px.
 HAAR_MIN_SIZE = 24
 
