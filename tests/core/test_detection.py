@@ -105,7 +105,7 @@ def test_detector_finds_the_faces_of_the_smoke_photos():
             found += ok
             if not ok:
                 misses.append(path.name)
-    # The measured rate is in bench/detection.py (84.4% with the shipped weights); here a
+    # The measured rate is in bench/detection.py (85.9% with the shipped weights); here a
     # margin below it.  The clear frontal faces must all be found; the misses are small
     # faces of dlib's group photos and strongly turned or tilted heads (einstein.jpg,
     # breakingbad.jpg's annotated face).
