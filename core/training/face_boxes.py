@@ -35,23 +35,25 @@ def matching_detection(detections, points):
 
 
 def face_boxes(records, config=DetectionConfig(), progress=None):
-    """(n, 4) float boxes (x, y, w, h) in original px, NaN where the detector missed the face."""
+    """(n, 4) float boxes (x, y, w, h) in original px, NaN where the detector missed the face.
+
+    Cached per image and annotated face, for the shipped detector weights and ``config``."""
     from ..storage import WEIGHTS_DIR
     weights = hashlib.sha256((WEIGHTS_DIR / "detector.npz").read_bytes()).hexdigest()[:12]
-    key = hashlib.sha256((weights + repr(config) + repr([str(r.image) for r in records]))
-                         .encode()).hexdigest()[:16]
+    key = hashlib.sha256((weights + repr(config)).encode()).hexdigest()[:16]
     cache = CACHE / f"{key}.json"
-    if cache.is_file():
-        return np.array([[np.nan if v is None else v for v in b]
-                         for b in json.loads(cache.read_text())], np.float64)
+    known = json.loads(cache.read_text()) if cache.is_file() else {}
     boxes = np.full((len(records), 4), np.nan)
     for i, rec in enumerate(records):
         pts = np.array([rec.points[n] for n in NAMES[:6]])
-        d = matching_detection(detect_faces(read_image(rec.image), config), pts)
-        if d is not None:
-            boxes[i] = d.box
+        name = f"{rec.image}|{pts[0, 0]:.1f},{pts[0, 1]:.1f}"
+        if name not in known:
+            d = matching_detection(detect_faces(read_image(rec.image), config), pts)
+            known[name] = None if d is None else [float(v) for v in d.box]
+        if known[name] is not None:
+            boxes[i] = known[name]
         if progress is not None and i % 200 == 0:
             progress(i / len(records), f"detector boxes {i}/{len(records)}")
     CACHE.mkdir(parents=True, exist_ok=True)
-    cache.write_text(json.dumps([[None if v != v else float(v) for v in b] for b in boxes]))
+    cache.write_text(json.dumps(known))
     return boxes
