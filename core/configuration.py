@@ -13,7 +13,9 @@ leaves a 10-dimensional vector.  (A Mahalanobis distance does not change under a
 scale, so only the choice of origin matters.)
 
 M(H) is half the squared Mahalanobis distance, the Gaussian's negative log-density up to a
-constant, as the paper's derivation (Eq. 2) implies; alpha = 4 (paper, Sec. 2.4).
+constant, as the paper's derivation (Eq. 2) implies.  Deviations, both chosen by person-wise
+cross-validation on training people: alpha = 8 (paper: 4) and the result is the mean of the
+20 best distinct configurations drawn (paper: the single maximiser; ``average=1``).
 Everything is vectorised over the samples.  Coordinates: crop pixels, x right, y down.
 """
 
@@ -37,14 +39,19 @@ class ConfigurationConfig:
 
     #: Number of configurations drawn from the blobs (paper: 100,000).
     samples: int = 100_000
-    #: Weight of the SVM log-sigmoid terms against the prior (paper: alpha = 4).
-    alpha: float = 4.0
+    #: Weight of the SVM log-sigmoid terms against the prior (paper: alpha = 4; 8 by the
+    #: person-wise CV of core.training.corners.cv_configuration, 4.68 vs 4.72 px).
+    alpha: float = 8.0
     #: Seed of the sampling (results are reproducible).
     seed: int = 0
     #: How many of the best distinct configurations to keep for display.
     keep: int = 20
     #: Width of the face box in crop pixels (the normalisation of Sec. 2.3).
     box_width: float = 200.0
+    #: The result is the mean of this many best distinct configurations (1: the maximiser,
+    #: as in the paper; 20 by the person-wise CV, 4.93 -> 4.72 px at alpha 4: it averages
+    #: away the 1-pixel grid and the sampling noise).
+    average: int = 20
 
 
 @dataclass(frozen=True, eq=False)
@@ -79,7 +86,8 @@ def log_sigmoid(g):
 
 @dataclass(frozen=True, eq=False)
 class ConfigurationResult:
-    """positions: (6, 2) crop px, the best configuration; score: its C(H);
+    """positions: (6, 2) crop px, the best configuration (or the mean of the
+    ``average`` best); score: the best C(H);
     candidates: (k, 6, 2) the best distinct configurations drawn, best first, with
     candidate_scores (k,)."""
 
@@ -104,7 +112,9 @@ def choose_configuration(blobs, prior, config=ConfigurationConfig()):
     h = np.stack([np.asarray(p, np.float64)[i] for (p, _), i in zip(blobs, picks)], axis=1)
     lik = sum(log_sigmoid(np.asarray(s)[i]) for (_, s), i in zip(blobs, picks))
     score = config.alpha * lik - prior.half_sq_mahalanobis(h, config.box_width)
-    order = np.argsort(-score, kind="stable")
-    _, first = np.unique(h[order].reshape(n, -1), axis=0, return_index=True)
-    keep = order[np.sort(first)[: config.keep]]
-    return ConfigurationResult(h[keep[0]], float(score[keep[0]]), h[keep], score[keep])
+    order = np.argsort(-score, kind="stable")[:20 * max(config.keep, config.average)]
+    _, first = np.unique(h[order].reshape(len(order), -1), axis=0, return_index=True)
+    best = order[np.sort(first)]
+    keep = best[: config.keep]
+    positions = h[best[: max(1, config.average)]].mean(axis=0)
+    return ConfigurationResult(positions, float(score[best[0]]), h[keep], score[keep])

@@ -219,6 +219,35 @@ def cv_svm(grey, points, people, reg_hp, log=print, faces=600, held_out=120):
     return dict(C=best[1], gamma_scale=best[2]), rows
 
 
+def cv_configuration(grey, points, people, log=print, held_out=150):
+    """Person-wise hold-out (fold 0) of Eq. 1's alpha and of ConfigurationConfig.average
+    (run-time settings: they need no retraining), with the chosen hyper-parameters."""
+    from ..configuration import ConfigurationConfig, ConfigurationPrior, choose_configuration
+    from ..refinement import refine_corners
+    fold = person_folds(people)
+    tr = np.nonzero(fold != 0)[0]
+    te = np.nonzero(fold == 0)[0]
+    te = te[subsample(len(te), held_out, 4)]
+    rtr = tr[subsample(len(tr), 1200, 1)]
+    reg = RegressorArrays(**REGRESSION).fit(grey[rtr], points[rtr, :6]).model()
+    prior = ConfigurationPrior(*fit_gaussian(normalise_configurations(points[tr, :6])))
+    str_ = tr[subsample(len(tr), 600, 3)]
+    clfs = train_classifiers(grey[str_], points[str_], SVM["C"], SVM["gamma_scale"])
+    models = {c: e.model(REFERENCE[c]) for c, e in clfs.items()}
+    settings = [(a, k) for a in (2.0, 4.0, 8.0) for k in (1, 5, 20)]
+    err = np.zeros(len(settings))
+    for g, p in zip(grey[te], points[te]):
+        ref = refine_corners(g, regress_corners(g, reg).positions, models)
+        blobs = [ref.blob_points(c) for c in range(6)]
+        for i, (a, k) in enumerate(settings):
+            h = choose_configuration(blobs, prior, ConfigurationConfig(alpha=a, average=k))
+            err[i] += np.linalg.norm(h.positions - p[:6], axis=1).mean() / len(te)
+    rows = [dict(alpha=a, average=k, pipeline_px=float(e)) for (a, k), e in zip(settings, err)]
+    for r in rows:
+        log(json.dumps(r))
+    return rows
+
+
 def train(out_dir=WEIGHTS_DIR, cv=False, log=print, regression_faces=REGRESSION_FACES,
           svm_faces=SVM_FACES):
     t0 = time.time()
@@ -292,7 +321,12 @@ def main(argv=None):
     ap.add_argument("--out", default=str(WEIGHTS_DIR), help="weights directory")
     ap.add_argument("--regression-faces", type=int, default=REGRESSION_FACES)
     ap.add_argument("--svm-faces", type=int, default=SVM_FACES)
+    ap.add_argument("--cv-configuration", action="store_true",
+                    help="only cross-validate the run-time settings of Eq. 1, then stop")
     args = ap.parse_args(argv)
+    if args.cv_configuration:
+        cv_configuration(*training_set(), log=lambda s: print(s, flush=True))
+        return 0
     train(args.out, args.cv, lambda s: print(s, flush=True), args.regression_faces,
           args.svm_faces)
 

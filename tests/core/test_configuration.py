@@ -31,17 +31,17 @@ def test_plausible_configuration_beats_implausible_one_with_higher_svm_scores(rn
         pts = np.array([good, bad])
         scores = np.array([0.2, 3.0]) if c == 4 else np.array([1.0, 1.0])
         blobs.append((pts, scores))
-    res = choose_configuration(blobs, p, ConfigurationConfig(samples=2000))
+    res = choose_configuration(blobs, p, ConfigurationConfig(samples=2000, average=1))
     np.testing.assert_allclose(res.positions, MEAN_FACE)
     # ... while without the prior the SVM scores would win.
-    lik = ConfigurationConfig(samples=2000, alpha=1e6)
+    lik = ConfigurationConfig(samples=2000, alpha=1e6, average=1)
     assert choose_configuration(blobs, p, lik).positions[4, 1] == MEAN_FACE[4, 1] - 18
 
 
 def test_svm_scores_decide_among_equally_plausible_pixels(rng):
     p = prior(rng)
     blobs = [(np.array([m, m + [1, 0]]), np.array([-2.0, 2.0])) for m in MEAN_FACE]
-    res = choose_configuration(blobs, p)
+    res = choose_configuration(blobs, p, ConfigurationConfig(average=1))
     np.testing.assert_allclose(res.positions, MEAN_FACE + [1, 0])
     assert res.candidates.shape[1:] == (6, 2)
     assert np.all(np.diff(res.candidate_scores) <= 0)
@@ -54,3 +54,11 @@ def test_log_sigmoid_is_stable():
 def test_empty_blob_is_refused(rng):
     with pytest.raises(InvalidInput):
         choose_configuration([(np.zeros((0, 2)), np.zeros(0))] * 6, prior(rng))
+
+
+def test_average_of_the_best_configurations(rng):
+    p = prior(rng)
+    blobs = [(np.array([m, m + [2, 0]]), np.array([1.0, 1.0])) for m in MEAN_FACE]
+    one = choose_configuration(blobs, p, ConfigurationConfig(samples=5000, average=1))
+    avg = choose_configuration(blobs, p, ConfigurationConfig(samples=5000, average=3))
+    np.testing.assert_allclose(avg.positions, one.candidates[:3].mean(0))
