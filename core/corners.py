@@ -9,11 +9,18 @@ Which crop: the regressors were trained on squares from
 ``core.training.corner_data.reference_square`` (centre 0.1 face extents below the mean of
 the six corners, side 2.4 extents, where the extent is the mean of the outer-eye and
 eye-to-mouth distances: outer eye corners ~92 px apart in the crop), jittered by +-5% in
-position and +-10% in scale.  A detector's crop should match that geometry (see
-:func:`crop_for_box`).
+position and +-10% in scale.  In that frame the mean corners are: outer eye corners
+(54, 66.5) and (145, 66.5), inner (79, 68) and (120, 68), mouth corners (73, 141) and
+(127, 141).  A detector's crop should match that geometry (see :func:`crop_for_box`).
+
+Switching to the detector's crop: (1) at run time, ``core.__main__.detect_face_crops`` calls
+the detector and ``core.detection.crop_face(image, detection)``, and hands each crop to
+``locate_corners``; (2) for training, ``core.training.corner_data.build_crops`` cuts the
+square of ``reference_square``: replace that one call by the detector's square for the
+image (keeping the jitter), retrain with ``python -m core.training.corners --cv``.
 """
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import lru_cache
 import time
 
@@ -28,7 +35,7 @@ from .landmarks import NAMES
 from .nose import NoseConfig, NoseModel, NoseResult, nose_candidates
 from .refinement import (ClassifierModel, RefinementConfig, RefinementResult, REFERENCE,
                          refine_corners)
-from .regression import CORNERS, RegressionConfig, RegressionModel, RegressionResult, regress_corners
+from .regression import RegressionConfig, RegressionModel, RegressionResult, regress_corners
 from .storage import WEIGHTS_DIR, load_weights
 
 __all__ = ["CornerConfig", "CornerModels", "CornerResult", "locate_corners", "load_corner_models",

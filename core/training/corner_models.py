@@ -9,8 +9,8 @@ import numpy as np
 from scipy.linalg import cho_factor, cho_solve
 
 from ..crop import REFERENCE_SIZE
-from ..regression import (CORNERS, RegressionModel, downscale, rbf, window_offsets, windows)
-from ..refinement import ClassifierModel, WINDOW, window_patches
+from ..regression import RegressionModel, downscale, rbf, window_offsets, windows
+from ..refinement import ClassifierModel
 
 __all__ = ["RegressorArrays", "CornerClassifier", "fit_gaussian"]
 

@@ -19,8 +19,7 @@ import numpy as np
 
 from ..configuration import normalise_configurations
 from ..corners import WEIGHTS_NAME, WEIGHTS_VERSION
-from ..crop import REFERENCE_SIZE
-from ..refinement import REFERENCE, SVM_SOURCE, WINDOW, window_patches
+from ..refinement import REFERENCE, window_patches
 from ..regression import RegressionConfig, regress_corners
 from ..storage import WEIGHTS_DIR, save_weights
 from .corner_data import FACES68_OFFSET, build_crops, cover_eye, mirror_crops
