@@ -4,12 +4,13 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-$(shell sha256sum requirements.txt | cut -c1-12)
 
-# The default photo until detection lands: a smoke photo with its annotated points.
+# The default photo; INPUT=... takes your own photo or video, LANDMARKS=points.json (optional)
+# your own points instead of the automatic ones.
 INPUT ?= ../shared/data/smoke/eos_lfpw/image_0010.png
-LANDMARKS ?= $(if $(filter ../shared/data/smoke/eos_lfpw/image_0010.png,$(INPUT)),../shared/data/smoke/eos_lfpw/image_0010.pts,)
+LANDMARKS ?=
 OUT ?= out/demo
 
-.PHONY: demo test venv extension clean
+.PHONY: demo test venv weights extension clean
 
 venv: $(STAMP)
 
@@ -25,6 +26,12 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(PY) -m pytest -q tests
+
+# Remake the shipped weights (core/weights/*.npz + .json), in dependency order: the corner
+# stages are trained on the crops of the detector.  About 6 + 8 minutes here.
+weights: $(STAMP)
+	OMP_NUM_THREADS=1 $(PY) -m core.training.detector
+	OMP_NUM_THREADS=1 $(PY) -m core.training.corners
 
 extension: $(STAMP)
 	$(PY) tools/package_extension.py --output-dir dist

@@ -3,8 +3,10 @@
     OMP_NUM_THREADS=1 .venv/bin/python bench/corners.py [--every 1] [--sets faces68,smoke]
 
 On the validation people of faces68 (``person_split``; never trained on) and on the
-annotated ``smoke`` faces.  Crops: ``reference_square`` of the annotated points without
-jitter (the detector is not there yet).  Errors: mean Euclidean distance of the six corners
+annotated ``smoke`` faces.  Crops: the pipeline's own, ``core.detection.crop_face`` of our
+detector's box that holds the annotated face (where our detector misses it,
+``reference_square`` of the annotated points stands in, with the same mean geometry; the
+count is printed).  Errors: mean Euclidean distance of the six corners
 in pixels of the 200x200 crop, and as a share of the true outer-eye-corner distance (NME).
 Methods: regression alone (Sec. 2.2), classification alone (SVMs searched in 61x61 around
 the mean training position + Eq. 1: footnote 3), regression + refinement + configuration,
@@ -29,6 +31,8 @@ sys.path.insert(0, str(ROOT))
 
 from core.corners import CornerConfig, load_corner_models, locate_corners  # noqa: E402
 from core.crop import crop_square  # noqa: E402
+from core.detection import crop_face, detect_faces  # noqa: E402
+from core.training.face_boxes import matching_detection  # noqa: E402
 from core.imageio import read_image  # noqa: E402
 from core.landmarks import NAMES  # noqa: E402
 from core.training.corner_data import FACES68_OFFSET, reference_square  # noqa: E402
@@ -76,15 +80,19 @@ def evaluate(records, methods, dl, models, rng=None):
     (n, 6, 2) crop px, the crops' zoom (n,) and how often dlib's detector missed."""
     est = {m: [] for m in methods}
     secs = {m: [] for m in methods}
-    truths, zooms, misses = [], [], 0
+    truths, zooms, misses, ours_missed = [], [], 0, 0
     configs = {"regression": CornerConfig(stages="regression"),
                "classification": CornerConfig(stages="classification"),
                "full": CornerConfig(stages="full")}
     for rec in records:
         truth = np.array([rec.points[n] for n in NAMES[:6]], float)
         image = read_image(rec.image)
-        centre, side = reference_square(truth, rng)
-        crop = crop_square(image, centre, side)
+        det = matching_detection(detect_faces(image), truth)
+        if det is None or rng is not None:
+            ours_missed += det is None
+            crop = crop_square(image, *reference_square(truth, rng))
+        else:
+            crop = crop_face(image, det)
         truths.append(crop.from_original(truth))
         zooms.append(crop.zoom)
         for m in methods:
@@ -97,6 +105,8 @@ def evaluate(records, methods, dl, models, rng=None):
                 e = locate_corners(crop, configs[m], models).points[:6]
             secs[m].append(time.perf_counter() - t)
             est[m].append(e)
+    if ours_missed:
+        print(f"(our detector missed {ours_missed} of {len(records)} faces: reference squares)")
     return ({m: (np.array(est[m]), np.array(secs[m])) for m in methods}, np.array(truths),
             np.array(zooms), misses)
 

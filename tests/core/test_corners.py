@@ -68,22 +68,25 @@ def test_covering_one_eye_barely_moves_the_other_corners(models, faces, eye):
     assert np.mean(covered) < 1.25 * np.mean(clean), (np.mean(clean), np.mean(covered))
 
 
-def test_landmarks_cli_with_a_box(models, tmp_path):
+def test_landmarks_cli(models, tmp_path):
+    """`python -m core landmarks` with the detector, and with a given box (the detector's),
+    writes the seven points near the annotation, and the candidates for display."""
     import json
     from core.__main__ import main
+    from core.detection import detect_faces
     from core.training.datasets import smoke_faces
+    from core.training.face_boxes import matching_detection
     rec = next(r for r in smoke_faces() if r.source == "lfpw")
     truth = np.array([rec.points[n] for n in NAMES[:6]])
-    (cx, cy), side = reference_square(truth)
+    det = matching_detection(detect_faces(read_image(rec.image)), truth)
     out = tmp_path / "out.json"
-    box = f"{cx - side / 2},{cy - side / 2},{side},{side}"
-    assert main(["landmarks", str(rec.image), "--json", str(out), "--box", box]) == 0
-    doc = json.loads(out.read_text())
-    face = doc["faces"][0]
-    assert list(face["landmarks"]) == list(NAMES)
-    est = np.array([face["landmarks"][n] for n in NAMES[:6]])
     iod = np.linalg.norm(truth[3] - truth[0])
-    assert np.linalg.norm(est - truth, axis=1).mean() < 0.15 * iod
-    assert set(face["candidates"]["blobs"]) == set(NAMES[:6])
-    assert len(face["candidates"]["configurations"]) > 0
-    assert main(["landmarks", str(rec.image), "--json", str(out)]) == 1   # no detector yet
+    for extra in ([], ["--box", ",".join(str(v) for v in det.box)]):
+        assert main(["landmarks", str(rec.image), "--json", str(out), *extra]) == 0
+        face = json.loads(out.read_text())["faces"][0]
+        assert list(face["landmarks"]) == list(NAMES)
+        est = np.array([face["landmarks"][n] for n in NAMES[:6]])
+        assert np.linalg.norm(est - truth, axis=1).mean() < 0.15 * iod
+        assert set(face["candidates"]["blobs"]) == set(NAMES[:6])
+        assert len(face["candidates"]["configurations"]) > 0
+    assert main(["landmarks", str(rec.image), "--json", str(out), "--box", "1,2,3"]) == 2
