@@ -364,7 +364,7 @@ class Detector:
         wins = np.array(wins)
         x = sample_windows(grey, wins[:, :3])
         boxes = np.stack([wins[:, 0], wins[:, 1], wins[:, 2] * WINDOW, wins[:, 2] * WINDOW], 1)
-        return _normalise(x), boxes, wins[:, 3].astype(int), np.asarray(counts, np.float64)
+        return normalise_windows(x), boxes, wins[:, 3].astype(int), np.asarray(counts, np.float64)
 
     def detect(self, image, config=DetectionConfig(), frame=None):
         """See :func:`detect_faces`."""
@@ -453,7 +453,7 @@ def _iou(a, b):
     return inter / (a[2] * a[3] + b[2] * b[3] - inter)
 
 
-def _normalise(w):
+def normalise_windows(w):
     """(n,19,19) or (n,361) windows -> (n,361) float32, zero mean, unit std (floor 2)."""
     w = np.asarray(w, np.float64).reshape(len(w), -1)
     m = w.mean(1, keepdims=True)

@@ -24,6 +24,7 @@ import numpy as np
 
 from ..crop import REFERENCE_SIZE
 from ..detection import FORMAT_VERSION, REMAKE, WINDOW, DetectionConfig, Detector, rbf_features
+from ..detection import normalise_windows as normalise
 from ..imageio import read_image
 from ..imageops import bilinear_sample, block_reduce, to_grey
 from ..storage import save_weights
@@ -91,14 +92,6 @@ class Pyramid:
         X = (x0 + X - 0.5 - (m - 1) / 2) / m
         Y = (y0 + Y - 0.5 - (m - 1) / 2) / m
         return bilinear_sample(self.bases[m], X, Y)
-
-
-def normalise(w):
-    """(n,19,19) or (n,361) windows -> (n,361) float32, zero mean, unit std (floor 2)."""
-    w = np.asarray(w, np.float64).reshape(len(w), -1)
-    m = w.mean(1, keepdims=True)
-    s = np.maximum(w.std(1, keepdims=True), 2.0)
-    return ((w - m) / s).astype(np.float32)
 
 
 def iou(a, b):

@@ -22,30 +22,26 @@ def test_core_sources_do_not_import_blender():
     assert offenders == []
 
 
-def test_core_imports_without_blender_modules():
-    # A fresh interpreter in which importing bpy fails: the whole core must still import.
-    code = ("import sys; sys.modules['bpy'] = None; sys.modules['mathutils'] = None\n"
+def _import_every_core_module(blocked, skip="-"):
+    """Import every module of core in a fresh interpreter in which ``blocked`` cannot be
+    imported (modules whose name starts with ``skip`` are left out)."""
+    code = (f"import sys\nfor m in {tuple(blocked)!r}: sys.modules[m] = None\n"
             "import core, pkgutil, importlib\n"
             "for m in pkgutil.walk_packages(core.__path__, 'core.'):\n"
-            "    importlib.import_module(m.name)\n"
-            "print('ok')")
-    out = subprocess.run([sys.executable, "-c", code], cwd=CORE.parent, capture_output=True,
-                         text=True)
-    assert out.returncode == 0, out.stderr
-    assert out.stdout.strip() == "ok"
-
-
-def test_runtime_core_needs_no_training_packages():
-    """What ships in the add-on (core without core/training) runs on numpy (+ OpenCV to
-    decode files): no scikit-learn, no scipy, no core.training at run time."""
-    code = ("import sys\n"
-            "for m in ('sklearn', 'scipy', 'core.training'): sys.modules[m] = None\n"
-            "import core, pkgutil, importlib\n"
-            "for m in pkgutil.walk_packages(core.__path__, 'core.'):\n"
-            "    if not m.name.startswith('core.training'):\n"
+            f"    if not m.name.startswith({skip!r}):\n"
             "        importlib.import_module(m.name)\n"
             "print('ok')")
     out = subprocess.run([sys.executable, "-c", code], cwd=CORE.parent, capture_output=True,
                          text=True)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "ok"
+
+
+def test_core_imports_without_blender_modules():
+    _import_every_core_module(("bpy", "mathutils"))
+
+
+def test_runtime_core_needs_no_training_packages():
+    """What ships in the add-on (core without core/training) runs on numpy (+ OpenCV to
+    decode files): no scikit-learn, no scipy, no core.training at run time."""
+    _import_every_core_module(("sklearn", "scipy", "core.training"), skip="core.training")

@@ -141,3 +141,16 @@ def test_fully_automatic_video(model):
     lv = res.landmark_vertices
     d = np.linalg.norm(res.vertices[lv["right_eye_outer"]] - res.vertices[lv["left_eye_outer"]])
     assert 0.08 <= d <= 0.11
+
+
+def test_automatic_run_needs_no_training_packages():
+    """The whole automatic reconstruction runs without scikit-learn, scipy or core.training,
+    as in the packaged add-on."""
+    code = ("import sys\n"
+            "for m in ('sklearn', 'scipy', 'core.training'): sys.modules[m] = None\n"
+            "from core.pipeline import reconstruct\nfrom core.presets import load_preset\n"
+            f"r = reconstruct({str(PHOTO)!r}, None, load_preset('fast')[0])\n"
+            "print(len(r.vertices))")
+    run = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.strip() == "26719"
