@@ -85,6 +85,12 @@ class MorphableModel:
     path: Path
     arrays: dict = field(repr=False)
 
+    @cached_property
+    def cache(self):
+        """Derived arrays that depend on the model only (e.g. ``core.texture.texel_map``),
+        computed on first use and kept for the model's lifetime."""
+        return {}
+
     @property
     def n_vertices(self):
         return self.arrays["mean"].shape[0]

@@ -124,6 +124,28 @@ def _skin_area(points, model):
         & (np.abs(x) < 1.05 * half) & (points[:, 2] > mean[:, 2].max() - 6.0)
 
 
+def texel_map(model, material, size):
+    """Which triangle and barycentric weights each texel of a material's tile lies on.
+
+    Returns mask (S,S) bool, triangle (n,) int64 into ``model.triangles`` and bary (n,3)
+    float64 for the covered texels.  It depends on the UV layout only, so it is computed once
+    per model, material and size and kept on the model (``model.cache``).
+    """
+    key = ("texel_map", material, size)
+    if key not in model.cache:
+        tri_mat = model.face_material[model.triangle_face]
+        sel = np.flatnonzero(tri_mat == model.material_names.index(material))
+        uv = model.uv[model.triangle_uvs[sel]]                      # (t,3,2)
+        tile = np.floor(uv[..., 0].mean()).astype(int)
+        uvs = np.zeros((len(model.uv), 3))
+        uvs[:, 0] = (model.uv[:, 0] - tile) * size - 0.5
+        uvs[:, 1] = (1.0 - model.uv[:, 1]) * size - 0.5
+        r = rasterize(uvs, model.triangle_uvs[sel], size, size)
+        m = r.mask
+        model.cache[key] = (m, sel[r.triangle[m]], r.bary[m].astype(np.float64))
+    return model.cache[key]
+
+
 def extract_texture(image, vertices, pose, model, config=TextureConfig()):
     """Texture tiles for the fitted head.
 
@@ -164,17 +186,7 @@ def extract_texture(image, vertices, pose, model, config=TextureConfig()):
     tiles = {}
     for name in TEXTURED:
         S = config.eye_size if name in EYES else config.size
-        k = names.index(name)
-        sel = np.flatnonzero(tri_mat == k)
-        uv = model.uv[model.triangle_uvs[sel]]                      # (t,3,2)
-        tile = np.floor(uv[..., 0].mean()).astype(int)
-        uvs = np.zeros((len(model.uv), 3))
-        uvs[:, 0] = (model.uv[:, 0] - tile) * S - 0.5
-        uvs[:, 1] = (1.0 - model.uv[:, 1]) * S - 0.5
-        r = rasterize(uvs, model.triangle_uvs[sel], S, S)
-        m = r.mask
-        t = sel[r.triangle[m]]
-        b = r.bary[m].astype(np.float64)
+        m, t, b = texel_map(model, name, S)
         corners = tri[t]
         P = np.einsum("nk,nkd->nd", b, vertices[corners])
         N = np.einsum("nk,nkd->nd", b, normals[corners])
