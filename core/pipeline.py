@@ -17,7 +17,7 @@ import numpy as np
 from . import landmarks as lm
 from .corners import CornerConfig, locate_corners
 from .detection import DetectionConfig, best_face, crop_face
-from .errors import Cancelled, InvalidInput
+from .errors import Cancelled, InvalidInput, NoFaceFound
 from .fitting import LandmarkFitConfig, fit_landmarks
 from .imageio import check_image, read_image
 from .morphable_model import load_model
@@ -33,7 +33,11 @@ class ReconstructionConfig:
     """All settings of a run, one frozen dataclass per stage (presets serialise this).
 
     fit_points: the named points the shape is fitted to (the paper's five by default);
-    model_path: the ICT Face Model Light .npz (None: LIKENESS_MODEL, then the default)."""
+    model_path: the ICT Face Model Light .npz (None: LIKENESS_MODEL, then the default);
+    min_face_score: the least detection probability a face needs to be reconstructed
+    automatically (the detector reports faces from 0.1 on; at 0.3 about 1% of the true
+    faces of faces68's validation people are refused, and einstein.jpg's false face on the
+    wall, 0.23, is too)."""
 
     detection: DetectionConfig = field(default_factory=DetectionConfig)
     video: VideoConfig = field(default_factory=VideoConfig)
@@ -42,6 +46,7 @@ class ReconstructionConfig:
     texture: TextureConfig = field(default_factory=TextureConfig)
     fit_points: tuple = lm.FIT_NAMES
     model_path: str = None
+    min_face_score: float = 0.3
 
 
 def load_landmarks(landmarks, image_size):
@@ -88,6 +93,12 @@ def reconstruct(image, landmarks=None, config=None, progress=None, cancel=None, 
         if detection is None:
             _stage(marks, "detection", progress, 0.3, cancel)
             detection = best_face(pixels, config.detection)
+        if detection.score < config.min_face_score:
+            raise NoFaceFound(
+                f"No confident face: the most likely one has a confidence of "
+                f"{detection.score:.2f}, below {config.min_face_score:.2f}. Use a photo with a "
+                "clearer, more frontal face, give the landmarks by hand, or lower the minimum "
+                "face confidence.")
         _stage(marks, "corners", progress, 0.4, cancel)
         crop = crop or crop_face(pixels, detection)
         points = locate_corners(crop, config.corners).landmarks()
