@@ -5,19 +5,9 @@ Sections 2.2-2.3, composed from ``regression``, ``refinement``, ``configuration`
 detected face, resampled to 200x200) and returns a :class:`CornerResult`: the seven named
 points in crop pixels and in original pixels, with the blobs and candidates for display.
 
-Which crop: the regressors were trained on squares from
-``core.training.corner_data.reference_square`` (centre 0.1 face extents below the mean of
-the six corners, side 2.4 extents, where the extent is the mean of the outer-eye and
-eye-to-mouth distances: outer eye corners ~92 px apart in the crop), jittered by +-5% in
-position and +-10% in scale.  In that frame the mean corners are: outer eye corners
-(54, 66.5) and (145, 66.5), inner (79, 68) and (120, 68), mouth corners (73, 141) and
-(127, 141).  A detector's crop should match that geometry (see :func:`crop_for_box`).
-
-Switching to the detector's crop: (1) at run time, ``core.__main__.detect_face_crops`` calls
-the detector and ``core.detection.crop_face(image, detection)``, and hands each crop to
-``locate_corners``; (2) for training, ``core.training.corner_data.build_crops`` cuts the
-square of ``reference_square``: replace that one call by the detector's square for the
-image (keeping the jitter), retrain with ``python -m core.training.corners --cv``.
+Which crop: the pipeline's own, ``core.detection.crop_face`` of the shipped detector's box;
+the weights were trained on exactly those crops (``core.training.corner_data.build_crops``;
+outer eye corners about 80 px apart, the six corners centred near (100, 105)).
 """
 
 from dataclasses import dataclass
@@ -28,7 +18,7 @@ import numpy as np
 
 from .configuration import (ConfigurationConfig, ConfigurationPrior, ConfigurationResult,
                             choose_configuration)
-from .crop import REFERENCE_SIZE, FaceCrop, crop_square
+from .crop import REFERENCE_SIZE, FaceCrop
 from .errors import InvalidInput
 from .imageops import to_grey
 from .landmarks import NAMES
@@ -39,7 +29,7 @@ from .regression import RegressionConfig, RegressionModel, RegressionResult, reg
 from .storage import WEIGHTS_DIR, load_weights
 
 __all__ = ["CornerConfig", "CornerModels", "CornerResult", "locate_corners", "load_corner_models",
-           "crop_for_box", "WEIGHTS_NAME", "WEIGHTS_VERSION"]
+           "WEIGHTS_NAME", "WEIGHTS_VERSION"]
 
 WEIGHTS_NAME = "corners"
 WEIGHTS_VERSION = 1
@@ -151,15 +141,3 @@ def locate_corners(crop, config=CornerConfig(), models=None):
     return CornerResult(points, crop.to_original(points), reg, refinement, configuration, nose,
                         tuple(timings))
 
-
-def crop_for_box(image, box):
-    """The crop for a face box (x, y, w, h) in original px, until ``core.detection`` lands.
-
-    TEMPORARY, replace by ``core.detection.crop_face(image, detection)`` once it exists.
-    The square is centred on the box and as wide as its larger side; boxes from other
-    detectors may need a scale and shift to match the training squares (module docstring).
-    """
-    x, y, w, h = (float(v) for v in box)
-    if w <= 0 or h <= 0:
-        raise InvalidInput(f"A face box needs positive width and height; got {box}.")
-    return crop_square(image, (x + w / 2, y + h / 2), max(w, h))

@@ -16,8 +16,8 @@ integer coordinates (``core.crop``).  Prediction is plain numpy: for each window
 
 Deviations from the paper, said plainly: the winning bin's position is the mean of the votes
 that fell into it (the paper: the bin itself), ties between equally full bins go to the one
-with most votes in its 3x3 neighbourhood; training crops come from annotated points until
-the detector lands (``core.training.corners.reference_square``).
+with most votes in its 3x3 neighbourhood.  Training crops are the detector's
+(``core.training.corner_data.build_crops``).
 """
 
 from dataclasses import dataclass
