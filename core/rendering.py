@@ -27,17 +27,6 @@ class Raster:
     def mask(self):
         return self.triangle >= 0
 
-    def interpolate(self, values, triangles):
-        """Per-vertex values (N,C) -> (H,W,C) at covered pixels (0 elsewhere)."""
-        values = np.asarray(values, np.float32)
-        out = np.zeros(self.triangle.shape + values.shape[1:], np.float32)
-        m = self.mask
-        tri = triangles[self.triangle[m]]
-        b = self.bary[m]
-        out[m] = (values[tri[:, 0]] * b[:, :1] + values[tri[:, 1]] * b[:, 1:2]
-                  + values[tri[:, 2]] * b[:, 2:3])
-        return out
-
 
 def rasterize(screen, triangles, width, height, cull_backfaces=False):
     """Rasterise triangles with a z-buffer.

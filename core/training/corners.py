@@ -179,7 +179,7 @@ def train_classifiers(grey, points, C=1.0, gamma_scale=1.0, seed=12, log=None,
 
 def pipeline_error(grey, points, reg_model, classifiers, prior, alpha=4.0):
     """Mean six-corner error (crop px) of regression + refinement + configuration."""
-    from ..configuration import ConfigurationConfig, ConfigurationPrior, choose_configuration
+    from ..configuration import ConfigurationConfig, choose_configuration
     from ..refinement import refine_corners
     models = {c: e.model(REFERENCE[c]) for c, e in classifiers.items()}
     cfg = ConfigurationConfig(alpha=alpha)
@@ -192,9 +192,9 @@ def pipeline_error(grey, points, reg_model, classifiers, prior, alpha=4.0):
     return float(corner_error(np.array(est), points).mean())
 
 
-def cv_svm(grey, points, people, reg_hp, log=print, faces=600, held_out=120):
-    """Person-wise hold-out (fold 0) of the SVMs' C and kernel width, judged by the error
-    of the whole pipeline (regression + refinement + configuration) on held-out people."""
+def _holdout(grey, points, people, reg_hp, held_out):
+    """The person-wise hold-out of the pipeline CVs (fold 0): training and held-out indices,
+    a regression model fitted on 1200 training faces and the configuration prior."""
     from ..configuration import ConfigurationPrior
     fold = person_folds(people)
     tr = np.nonzero(fold != 0)[0]
@@ -203,6 +203,13 @@ def cv_svm(grey, points, people, reg_hp, log=print, faces=600, held_out=120):
     rtr = tr[subsample(len(tr), 1200, 1)]
     reg = RegressorArrays(**reg_hp).fit(grey[rtr], points[rtr, :6]).model()
     prior = ConfigurationPrior(*fit_gaussian(normalise_configurations(points[tr, :6])))
+    return tr, te, reg, prior
+
+
+def cv_svm(grey, points, people, reg_hp, log=print, faces=600, held_out=120):
+    """Person-wise hold-out (fold 0) of the SVMs' C and kernel width, judged by the error
+    of the whole pipeline (regression + refinement + configuration) on held-out people."""
+    tr, te, reg, prior = _holdout(grey, points, people, reg_hp, held_out)
     str_ = tr[subsample(len(tr), faces, 3)]
     rows, best = [], None
     for C, gs in ((1.0, 1.0), (10.0, 1.0), (1.0, 2.0), (10.0, 0.5)):
@@ -221,15 +228,9 @@ def cv_svm(grey, points, people, reg_hp, log=print, faces=600, held_out=120):
 def cv_configuration(grey, points, people, log=print, held_out=150):
     """Person-wise hold-out (fold 0) of Eq. 1's alpha and of ConfigurationConfig.average
     (run-time settings: they need no retraining), with the chosen hyper-parameters."""
-    from ..configuration import ConfigurationConfig, ConfigurationPrior, choose_configuration
+    from ..configuration import ConfigurationConfig, choose_configuration
     from ..refinement import refine_corners
-    fold = person_folds(people)
-    tr = np.nonzero(fold != 0)[0]
-    te = np.nonzero(fold == 0)[0]
-    te = te[subsample(len(te), held_out, 4)]
-    rtr = tr[subsample(len(tr), 1200, 1)]
-    reg = RegressorArrays(**REGRESSION).fit(grey[rtr], points[rtr, :6]).model()
-    prior = ConfigurationPrior(*fit_gaussian(normalise_configurations(points[tr, :6])))
+    tr, te, reg, prior = _holdout(grey, points, people, REGRESSION, held_out)
     str_ = tr[subsample(len(tr), 600, 3)]
     clfs = train_classifiers(grey[str_], points[str_], SVM["C"], SVM["gamma_scale"])
     models = {c: e.model(REFERENCE[c]) for c, e in clfs.items()}
