@@ -28,10 +28,12 @@ test: $(STAMP)
 	$(PY) -m pytest -q tests
 
 # Remake the shipped weights (core/weights/*.npz + .json), in dependency order: the corner
-# stages are trained on the crops of the detector.  About 6 + 8 minutes here.
+# stages and their descent steps are trained on the crops of the detector.  About 6 + 4 + 4
+# minutes here.
 weights: $(STAMP)
 	OMP_NUM_THREADS=1 $(PY) -m core.training.detector
 	OMP_NUM_THREADS=1 $(PY) -m core.training.corners
+	OMP_NUM_THREADS=1 $(PY) -m core.training.descent
 
 extension: $(STAMP)
 	$(PY) tools/package_extension.py --output-dir dist

@@ -9,8 +9,9 @@ detector's box that holds the annotated face (where our detector misses it,
 count is printed).  Errors: mean Euclidean distance of the six corners
 in pixels of the 200x200 crop, and as a share of the true outer-eye-corner distance (NME).
 Methods: regression alone (Sec. 2.2), classification alone (SVMs searched in 61x61 around
-the mean training position + Eq. 1: footnote 3), regression + refinement + configuration,
-and dlib's 68-point shape predictor on its own detector's box (the box nearest the
+the mean training position + Eq. 1: footnote 3), regression + refinement + configuration
+("full", the paper's three stages), the same followed by the supervised descent steps
+("descent", core/descent.py: the shipped default), and dlib's 68-point shape predictor on its own detector's box (the box nearest the
 annotated face; upsampled once; when dlib finds no face, a box from the annotated points
 scaled like dlib's median box).  Time: seconds per face, median, all stages together
 (dlib: detection + prediction; the models are loaded once and not counted).
@@ -30,6 +31,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from core.corners import CornerConfig, load_corner_models, locate_corners  # noqa: E402
+from core.descent import DescentConfig  # noqa: E402
 from core.crop import crop_square  # noqa: E402
 from core.detection import crop_face, detect_faces  # noqa: E402
 from core.training.face_boxes import matching_detection  # noqa: E402
@@ -39,7 +41,7 @@ from core.training.corner_data import FACES68_OFFSET, reference_square  # noqa: 
 from core.training.datasets import faces68, person_split, smoke_faces  # noqa: E402
 
 IBUG_SIX = [36, 39, 42, 45, 48, 54]
-METHODS = ("regression", "classification", "full", "dlib")
+METHODS = ("regression", "classification", "full", "descent", "dlib")
 
 
 def load_dlib():
@@ -81,9 +83,11 @@ def evaluate(records, methods, dl, models, rng=None):
     est = {m: [] for m in methods}
     secs = {m: [] for m in methods}
     truths, zooms, misses, ours_missed = [], [], 0, 0
-    configs = {"regression": CornerConfig(stages="regression"),
-               "classification": CornerConfig(stages="classification"),
-               "full": CornerConfig(stages="full")}
+    off = DescentConfig(steps=0)
+    configs = {"regression": CornerConfig(stages="regression", descent=off),
+               "classification": CornerConfig(stages="classification", descent=off),
+               "full": CornerConfig(stages="full", descent=off),
+               "descent": CornerConfig(stages="full")}
     for rec in records:
         truth = np.array([rec.points[n] for n in NAMES[:6]], float)
         image = read_image(rec.image)

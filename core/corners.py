@@ -1,5 +1,6 @@
 """Eye and mouth corners (and a first nose tip) in a 200x200 face crop: the pipeline of
-Sections 2.2-2.3, composed from ``regression``, ``refinement``, ``configuration``, ``nose``.
+Sections 2.2-2.3, composed from ``regression``, ``refinement``, ``configuration``, ``nose``,
+and then ``descent`` (learned steps on the whole configuration; beyond the paper).
 
 ``locate_corners(crop, config)`` takes a :class:`core.crop.FaceCrop` (the square around a
 detected face, resampled to 200x200) and returns a :class:`CornerResult`: the seven named
@@ -19,6 +20,7 @@ import numpy as np
 from .configuration import (ConfigurationConfig, ConfigurationPrior, ConfigurationResult,
                             choose_configuration)
 from .crop import REFERENCE_SIZE, FaceCrop
+from .descent import DescentConfig, DescentResult, descend_corners, load_descent_model
 from .errors import InvalidInput
 from .imageops import to_grey
 from .landmarks import NAMES
@@ -40,12 +42,15 @@ REMAKE = "python -m core.training.corners"
 class CornerConfig:
     """All settings of the corner pipeline.  ``stages``: "regression" (Sec. 2.2 alone),
     "classification" (SVMs searched around the mean training position, no regression:
-    the paper's footnote 3) or "full" (regression + refinement + configuration)."""
+    the paper's footnote 3) or "full" (regression + refinement + configuration).  The
+    supervised descent steps (``core.descent``) then start from that stage's corners;
+    ``descent=DescentConfig(steps=0)`` leaves the paper's stages alone."""
 
     stages: str = "full"
     regression: RegressionConfig = RegressionConfig()
     refinement: RefinementConfig = RefinementConfig()
     configuration: ConfigurationConfig = ConfigurationConfig()
+    descent: DescentConfig = DescentConfig()
     nose: NoseConfig = NoseConfig()
     #: Side of the search window of "classification" (crop px): the SVMs alone.
     classification_search: int = 61
@@ -59,12 +64,14 @@ class CornerModels:
     classifiers: dict
     prior: ConfigurationPrior
     nose: NoseModel
+    descent: object
     meta: dict
 
 
 @lru_cache(maxsize=4)
 def load_corner_models(directory=None):
-    """Read corners.npz/.json (cached).  Raises MissingModelFile / InvalidModelFile."""
+    """Read corners.npz/.json and descent.npz/.json (cached).  Raises MissingModelFile /
+    InvalidModelFile."""
     a, meta = load_weights(WEIGHTS_NAME, {WEIGHTS_VERSION}, directory or WEIGHTS_DIR, REMAKE)
     r = meta["regression"]
     reg = RegressionModel(a["regression_images"].astype(np.float32),
@@ -80,7 +87,7 @@ def load_corner_models(directory=None):
            for c in (0, 1, 4)}
     prior = ConfigurationPrior(a["configuration_mean"], a["configuration_cov"])
     nose = NoseModel(a["nose_joint_mean"], a["nose_joint_cov"])
-    return CornerModels(reg, clf, prior, nose, meta)
+    return CornerModels(reg, clf, prior, nose, load_descent_model(directory), meta)
 
 
 @dataclass(frozen=True, eq=False)
@@ -89,8 +96,9 @@ class CornerResult:
 
     points: (7, 2) crop px in NAMES order (the nose tip: the conditional mean given the six
     corners); points_original: (7, 2) original image px; regression / refinement /
-    configuration / nose: the stage results (refinement and configuration None for
-    stages="regression"); timings: seconds per stage, as ((name, seconds), ...).
+    configuration / descent / nose: the stage results (refinement and configuration None
+    for stages="regression"; descent's path has one entry when it is off); timings:
+    seconds per stage, as ((name, seconds), ...).
     """
 
     points: np.ndarray
@@ -98,6 +106,7 @@ class CornerResult:
     regression: RegressionResult
     refinement: RefinementResult
     configuration: ConfigurationResult
+    descent: DescentResult
     nose: NoseResult
     timings: tuple = ()
 
@@ -136,8 +145,12 @@ def locate_corners(crop, config=CornerConfig(), models=None):
                                              models.prior, config.configuration)
         timings.append(("configuration", time.perf_counter() - t))
         corners = configuration.positions
+    t = time.perf_counter()
+    descent = descend_corners(grey, corners, models.descent, config.descent)
+    timings.append(("descent", time.perf_counter() - t))
+    corners = descent.positions
     nose = nose_candidates(corners, models.nose, config.nose)
     points = np.vstack([corners, nose.mean[None]])
-    return CornerResult(points, crop.to_original(points), reg, refinement, configuration, nose,
-                        tuple(timings))
+    return CornerResult(points, crop.to_original(points), reg, refinement, configuration,
+                        descent, nose, tuple(timings))
 

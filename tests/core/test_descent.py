@@ -1,0 +1,114 @@
+"""The supervised descent steps of the corners: descriptor pieces on hand-made images, the
+ridge solve against scikit-learn, a synthetic round trip, and the shipped steps on real faces."""
+
+import numpy as np
+import pytest
+
+from core.descent import (BINS, DescentConfig, DescentModel, _cell_means,
+                          _orientation_channels, descend_corners, descriptors)
+from core.training.descent import DescentSteps, displace, fit_ridge
+
+
+def test_orientation_channels_split_the_gradient_magnitude():
+    x = np.arange(40, dtype=np.float32)
+    ramp = np.tile(3.0 * x, (30, 1))                 # d/dx = 3, d/dy = 0: angle 0
+    ch = _orientation_channels(ramp)
+    assert ch.shape == (30, 40, BINS)
+    np.testing.assert_allclose(ch.sum(axis=-1), 3.0, atol=1e-5)
+    np.testing.assert_allclose(ch[..., 0], 3.0, atol=1e-5)
+    diag = np.add.outer(np.arange(30.0), np.arange(40.0)).astype(np.float32)  # angle pi/4
+    ch = _orientation_channels(diag)[5:-5, 5:-5]
+    np.testing.assert_allclose(ch[..., 2], np.sqrt(2), atol=1e-4)   # bin 2 = pi/4 exactly
+    assert np.abs(np.delete(ch, 2, axis=-1)).max() < 1e-4
+
+
+def test_cell_means_equal_a_brute_force_box_mean():
+    rng = np.random.default_rng(0)
+    img = rng.random((23, 31, 2)).astype(np.float32)
+    for cell in (4, 5):
+        got = _cell_means(img, cell)
+        for y, x in ((0, 0), (11, 17), (22, 30), (3, 29)):
+            y0, x0 = max(y - cell // 2, 0), max(x - cell // 2, 0)
+            block = img[y0:y - cell // 2 + cell, x0:x - cell // 2 + cell]
+            np.testing.assert_allclose(got[y, x], block.sum(axis=(0, 1)) / cell ** 2, rtol=1e-4)
+
+
+def test_descriptors_move_with_the_image():
+    rng = np.random.default_rng(1)
+    img = rng.random((200, 200)).astype(np.float32) * 255
+    shapes = 70 + rng.random((3, 6, 2)) * 60
+    shifted = np.roll(img, (7, -5), axis=(0, 1))
+    a = descriptors(img, shapes, 12)
+    b = descriptors(shifted, shapes + [-5, 7], 12)
+    assert a.shape == (3, 6 * 2 * 4 * 4 * BINS)
+    np.testing.assert_allclose(a, b, atol=1e-4)
+    per_corner = a.reshape(3, 6, 2, -1)
+    np.testing.assert_allclose(np.linalg.norm(per_corner, axis=-1), 1.0, atol=2e-3)
+
+
+def test_fit_ridge_equals_scikit_learn():
+    from sklearn.linear_model import Ridge
+    rng = np.random.default_rng(2)
+    x = rng.normal(size=(300, 20))
+    y = x @ rng.normal(size=(20, 3)) + 5 + rng.normal(0, 0.1, (300, 3))
+    w, b = fit_ridge(x, y, 0.01)
+    ref = Ridge(alpha=0.01 * 300).fit(x, y)
+    np.testing.assert_allclose(w, ref.coef_.T, rtol=1e-8, atol=1e-10)
+    np.testing.assert_allclose(b, ref.intercept_, rtol=1e-8)
+
+
+def _spots(corners, rng):
+    """A 200x200 grey crop with a dark Gaussian spot at each of the six corners."""
+    yy, xx = np.mgrid[:200, :200]
+    img = np.full((200, 200), 200.0) + rng.normal(0, 3, (200, 200))
+    for x, y in corners:
+        img -= 120 * np.exp(-((xx - x) ** 2 + (yy - y) ** 2) / (2 * 3.0 ** 2))
+    return img.astype(np.float32)
+
+
+def test_learned_steps_find_synthetic_corners():
+    """Round trip: spots drawn at known corners; steps trained on displaced copies bring
+    displaced starts on new images much closer (SDM, core/descent.py)."""
+    rng = np.random.default_rng(3)
+    mean = np.array([[60, 80], [88, 80], [112, 80], [140, 80], [75, 150], [125, 150]], float)
+
+    def draw(n):
+        corners = mean + rng.normal(0, 4, (n, 6, 2))
+        return np.array([_spots(c, rng) for c in corners]), corners
+
+    grey, corners = draw(120)
+    steps = DescentSteps(cells=(12, 8), copies=3).fit(grey, corners)
+    model = DescentModel(steps.cells, np.array(steps.weights_), np.array(steps.offsets_))
+    test_grey, test_corners = draw(20)
+    start = displace(test_corners, 1, rng)[:, 0]
+    end = np.array([descend_corners(g, s, model).positions for g, s in zip(test_grey, start)])
+    before = np.linalg.norm(start - test_corners, axis=-1).mean()
+    after = np.linalg.norm(end - test_corners, axis=-1).mean()
+    assert after < 0.5 * before, (before, after)
+    same = descend_corners(test_grey[0], start[0], model, DescentConfig(steps=0))
+    np.testing.assert_array_equal(same.positions, start[0])
+    assert same.path.shape == (1, 6, 2)
+    assert descend_corners(test_grey[0], start[0], model).path.shape == (3, 6, 2)
+
+
+def test_shipped_steps_improve_displaced_corners_on_validation_faces():
+    from core.corners import load_corner_models
+    from core.errors import MissingModelFile
+    from core.training.corner_data import FACES68_OFFSET, build_crops
+    from core.training.datasets import data_dir, faces68, person_split
+    if not (data_dir() / "faces68" / "landmarks.csv").is_file():
+        pytest.skip("faces68 data not available")
+    try:
+        model = load_corner_models().descent
+    except MissingModelFile as exc:
+        pytest.skip(str(exc))
+    _, val = person_split(faces68())
+    # Held-out people, the annotation in the convention the steps were trained in.
+    grey, points, _ = build_crops(val[::25], offset=FACES68_OFFSET, tag="test_descent")
+    truth = points[:, :6]
+    start = displace(truth, 1, np.random.default_rng(4))[:, 0]
+    end = np.array([descend_corners(g.astype(np.float32), s, model).positions
+                    for g, s in zip(grey, start)])
+    before = np.linalg.norm(start - truth, axis=-1).mean()
+    after = np.linalg.norm(end - truth, axis=-1).mean()
+    assert after < 0.75 * before, (before, after)
