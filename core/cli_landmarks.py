@@ -4,8 +4,8 @@ Writes ``{"faces": [{"box": [x, y, w, h], "score": p, "landmarks": {"right_eye_o
 [x, y], ..., "nose_tip": [x, y]}, "candidates": {...}}, ...]}``, best face first, in
 original image pixels (x right, y down).  ``candidates`` holds what led to the points, for
 display: the regression estimates, the SVM blobs with their scores, the sampled
-configurations and the nose candidates.  Faces come from ``core.detection``; ``--box``
-skips detection for one face box.
+configurations, the corners after each descent step and the nose candidates.  Faces come
+from ``core.detection``; ``--box`` skips detection for one face box.
 """
 
 import json
@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from .corners import CornerConfig, locate_corners
+from .descent import DescentConfig
 from .detection import Detection, crop_face, detect_faces
 from .errors import InvalidInput, NoFaceFound
 from .imageio import read_image
@@ -30,6 +31,8 @@ def add_parser(subparsers):
     p.add_argument("--json", help="write the result here (default: print it)")
     p.add_argument("--box", help="face box x,y,w,h in image pixels (skips detection)")
     p.add_argument("--stages", default="full", choices=("regression", "classification", "full"))
+    p.add_argument("--descent-steps", type=int, default=None,
+                   help="how many of the learned descent steps to take (default all; 0: none)")
     p.set_defaults(func=cmd_landmarks)
 
 
@@ -49,6 +52,8 @@ def landmarks_json(faces):
                 "configurations": ([crop.to_original(h).round(2).tolist()
                                     for h in res.configuration.candidates]
                                    if res.configuration is not None else []),
+                "descent": [dict(zip(CORNERS, crop.to_original(p).round(2).tolist()))
+                            for p in res.descent.path[1:]],
                 "nose": crop.to_original(res.nose.candidates).round(2).tolist()}
         score = det.score
         out.append({"box": [float(v) for v in det.box],
@@ -76,7 +81,7 @@ def cmd_landmarks(args):
         if not detections:
             raise NoFaceFound(f"No face was found in {args.image}; give the face box with "
                               "--box x,y,w,h, or use a photo with a face seen from the front.")
-    config = CornerConfig(stages=args.stages)
+    config = CornerConfig(stages=args.stages, descent=DescentConfig(args.descent_steps))
     faces = []
     for det in detections:
         crop = crop_face(image, det)
