@@ -7,7 +7,8 @@ annotated ``smoke`` faces.  Crops: the pipeline's own, ``core.detection.crop_fac
 detector's box that holds the annotated face (where our detector misses it,
 ``reference_square`` of the annotated points stands in, with the same mean geometry; the
 count is printed).  Errors: mean Euclidean distance of the six corners
-in pixels of the 200x200 crop, and as a share of the true outer-eye-corner distance (NME).
+in pixels of the 200x200 crop, and as a share of the true outer-eye-corner distance (NME);
+beside them the mean nose-tip error in crop pixels (where the nose is annotated).
 Methods: regression alone (Sec. 2.2), classification alone (SVMs searched in 61x61 around
 the mean training position + Eq. 1: footnote 3), regression + refinement + configuration
 ("full", the paper's three stages), the same followed by the supervised descent steps
@@ -40,7 +41,7 @@ from core.landmarks import NAMES  # noqa: E402
 from core.training.corner_data import FACES68_OFFSET, reference_square  # noqa: E402
 from core.training.datasets import faces68, person_split, smoke_faces  # noqa: E402
 
-IBUG_SIX = [36, 39, 42, 45, 48, 54]
+IBUG_SEVEN = [36, 39, 42, 45, 48, 54, 30]      # the six corners, then the nose tip
 METHODS = ("regression", "classification", "full", "descent", "dlib")
 
 
@@ -56,7 +57,8 @@ def load_dlib():
 
 
 def dlib_corners(dl, image, truth):
-    """Six corners (6, 2) original px by dlib, and whether its detector found the face."""
+    """Six corners and the nose tip (7, 2) original px by dlib, and whether its detector
+    found the face."""
     dlib, detector, predictor = dl
     dets = list(detector(image, 1))
     centre = truth.mean(axis=0)
@@ -74,7 +76,7 @@ def dlib_corners(dl, image, truth):
         box = dlib.rectangle(int(c[0] - side / 2), int(c[1] - side / 2),
                              int(c[0] + side / 2), int(c[1] + side / 2))
     shape = predictor(image, box)
-    return np.array([[shape.part(i).x, shape.part(i).y] for i in IBUG_SIX], float), found
+    return np.array([[shape.part(i).x, shape.part(i).y] for i in IBUG_SEVEN], float), found
 
 
 def evaluate(records, methods, dl, models, rng=None):
@@ -89,12 +91,12 @@ def evaluate(records, methods, dl, models, rng=None):
                "full": CornerConfig(stages="full", descent=off),
                "descent": CornerConfig(stages="full")}
     for rec in records:
-        truth = np.array([rec.points[n] for n in NAMES[:6]], float)
+        truth = np.array([rec.points.get(n, (np.nan, np.nan)) for n in NAMES], float)
         image = read_image(rec.image)
-        det = matching_detection(detect_faces(image), truth)
+        det = matching_detection(detect_faces(image), truth[:6])
         if det is None or rng is not None:
             ours_missed += det is None
-            crop = crop_square(image, *reference_square(truth, rng))
+            crop = crop_square(image, *reference_square(truth[:6], rng))
         else:
             crop = crop_face(image, det)
         truths.append(crop.from_original(truth))
@@ -102,11 +104,11 @@ def evaluate(records, methods, dl, models, rng=None):
         for m in methods:
             t = time.perf_counter()
             if m == "dlib":
-                e, found = dlib_corners(dl, image, truth)
+                e, found = dlib_corners(dl, image, truth[:6])
                 misses += not found
                 e = crop.from_original(e)
             else:
-                e = locate_corners(crop, configs[m], models).points[:6]
+                e = locate_corners(crop, configs[m], models).points
             secs[m].append(time.perf_counter() - t)
             est[m].append(e)
     if ours_missed:
@@ -122,12 +124,14 @@ def table(name, results, truth, misses=0, select=None):
     print(f"\n{name}: {len(truth)} faces" + (f" (dlib's detector missed {misses}; those use "
                                             "a box from the annotated points)" if misses else ""))
     print(f"{'method':16s} {'mean px':>8s} {'median px':>9s} {'mean NME':>9s} "
-          f"{'median NME':>10s} {'NME>0.10':>9s} {'s/face':>7s}")
+          f"{'median NME':>10s} {'NME>0.10':>9s} {'nose px':>8s} {'s/face':>7s}")
     for m, (est, secs) in results.items():
-        err = np.linalg.norm(est[select] - truth, axis=2).mean(axis=1)
+        err = np.linalg.norm(est[select, :6] - truth[:, :6], axis=2).mean(axis=1)
         nme = err / iod
+        nose = np.linalg.norm(est[select, 6] - truth[:, 6], axis=1)
+        nose = np.nanmean(nose) if np.isfinite(nose).any() else np.nan
         print(f"{m:16s} {err.mean():8.2f} {np.median(err):9.2f} {nme.mean():9.4f} "
-              f"{np.median(nme):10.4f} {np.mean(nme > 0.10):9.1%} "
+              f"{np.median(nme):10.4f} {np.mean(nme > 0.10):9.1%} {nose:8.2f} "
               f"{statistics.median(secs[select]):7.3f}")
 
 

@@ -4,7 +4,7 @@ Writes ``{"faces": [{"box": [x, y, w, h], "score": p, "landmarks": {"right_eye_o
 [x, y], ..., "nose_tip": [x, y]}, "candidates": {...}}, ...]}``, best face first, in
 original image pixels (x right, y down).  ``candidates`` holds what led to the points, for
 display: the regression estimates, the SVM blobs with their scores, the sampled
-configurations, the corners after each descent step and the nose candidates.  Faces come
+configurations, the points after each descent step and the nose candidates.  Faces come
 from ``core.detection``; ``--box`` skips detection for one face box.
 """
 
@@ -52,7 +52,7 @@ def landmarks_json(faces):
                 "configurations": ([crop.to_original(h).round(2).tolist()
                                     for h in res.configuration.candidates]
                                    if res.configuration is not None else []),
-                "descent": [dict(zip(CORNERS, crop.to_original(p).round(2).tolist()))
+                "descent": [dict(zip(NAMES, crop.to_original(p).round(2).tolist()))
                             for p in res.descent.path[1:]],
                 "nose": crop.to_original(res.nose.candidates).round(2).tolist()}
         score = det.score

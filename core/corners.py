@@ -20,7 +20,7 @@ import numpy as np
 from .configuration import (ConfigurationConfig, ConfigurationPrior, ConfigurationResult,
                             choose_configuration)
 from .crop import REFERENCE_SIZE, FaceCrop
-from .descent import DescentConfig, DescentResult, descend_corners, load_descent_model
+from .descent import DescentConfig, DescentResult, descend, load_descent_models
 from .errors import InvalidInput
 from .imageops import to_grey
 from .landmarks import NAMES
@@ -64,7 +64,7 @@ class CornerModels:
     classifiers: dict
     prior: ConfigurationPrior
     nose: NoseModel
-    descent: object
+    descent: dict
     meta: dict
 
 
@@ -87,18 +87,19 @@ def load_corner_models(directory=None):
            for c in (0, 1, 4)}
     prior = ConfigurationPrior(a["configuration_mean"], a["configuration_cov"])
     nose = NoseModel(a["nose_joint_mean"], a["nose_joint_cov"])
-    return CornerModels(reg, clf, prior, nose, load_descent_model(directory), meta)
+    return CornerModels(reg, clf, prior, nose, load_descent_models(directory), meta)
 
 
 @dataclass(frozen=True, eq=False)
 class CornerResult:
     """The seven points and what led to them.
 
-    points: (7, 2) crop px in NAMES order (the nose tip: the conditional mean given the six
-    corners); points_original: (7, 2) original image px; regression / refinement /
-    configuration / descent / nose: the stage results (refinement and configuration None
-    for stages="regression"; descent's path has one entry when it is off); timings:
-    seconds per stage, as ((name, seconds), ...).
+    points: (7, 2) crop px in NAMES order (the nose tip: the nose model's descent from the
+    conditional mean given the six corners); points_original: (7, 2) original image px;
+    regression / refinement / configuration / descent / nose: the stage results
+    (refinement and configuration None for stages="regression"; descent: the seven points'
+    path, corners' steps then the nose's, one entry when it is off); timings: seconds per
+    stage, as ((name, seconds), ...).
     """
 
     points: np.ndarray
@@ -146,11 +147,16 @@ def locate_corners(crop, config=CornerConfig(), models=None):
         timings.append(("configuration", time.perf_counter() - t))
         corners = configuration.positions
     t = time.perf_counter()
-    descent = descend_corners(grey, corners, models.descent, config.descent)
-    timings.append(("descent", time.perf_counter() - t))
-    corners = descent.positions
+    moved = descend(grey, corners, models.descent["corners"], config.descent)
+    corners = moved.positions
     nose = nose_candidates(corners, models.nose, config.nose)
-    points = np.vstack([corners, nose.mean[None]])
+    moved_nose = descend(grey, np.vstack([corners, nose.mean[None]]), models.descent["nose"],
+                         config.descent)
+    timings.append(("descent", time.perf_counter() - t))
+    points = moved_nose.positions
+    path = np.concatenate([np.concatenate([moved.path, np.broadcast_to(
+        nose.mean, (len(moved.path), 1, 2))], axis=1), moved_nose.path[1:]])
+    descent = DescentResult(points, path)
     return CornerResult(points, crop.to_original(points), reg, refinement, configuration,
                         descent, nose, tuple(timings))
 

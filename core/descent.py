@@ -1,25 +1,32 @@
-"""Supervised descent on the six corners: a few learned linear steps after Eq. 1 (beyond the paper).
+"""Supervised descent on the corners and the nose tip: learned linear steps after Eq. 1 (beyond the paper).
 
 The configuration chosen by Eq. 1 (``core.configuration``) is a plausible set of six blob
-pixels, but each blob point was judged by a 31x31 window alone.  This stage looks again at
-the crop around the whole configuration and moves all six corners together, the way the
-Supervised Descent Method does (Xiong and De la Torre, CVPR 2013): at the current corners
-x_k it reads a descriptor phi(x_k) of the image and steps
+pixels, but each blob point was judged by a 31x31 window alone, and the nose tip of
+``core.nose`` is the conditional-Gaussian mean given the corners, which never looks at the
+image.  This stage looks again at the crop around all the points and moves them together,
+the way the Supervised Descent Method does (Xiong and De la Torre, CVPR 2013): at the
+current points x_k it reads a descriptor phi(x_k) of the image and steps
 
     x_{k+1} = x_k + W_k phi(x_k) + b_k,
 
-with W_k (F, 12) and b_k (12,) learned by ridge regression from training crops whose
-corners were displaced from the annotation (a random similarity transform plus per-corner
-noise, ``core.training.descent``), each step trained on where the previous ones leave those
-samples.  One linear map for all twelve coordinates: the step of one corner may use what
-the others see, which is where the configuration's shape knowledge comes in.
+with W_k and b_k learned by ridge regression from training crops whose points were
+displaced from the annotation (a random similarity transform, a common shift and per-point
+noise, a quarter of them much further; ``core.training.descent``), each step trained on
+where the previous ones leave those samples.  One linear map for all coordinates: the step
+of one point may use what the others see.
 
-Descriptor: per corner and per step a 4 x 4 grid of cells (cell side c_k crop px, at two
-scales c and c/2) around the corner; per cell eight orientation bins of the crop's gradient
+Two models are shipped: "corners" moves the six corners (features of the six); "nose" then
+moves only the nose tip, starting from the conditional mean, with the six descended corners
+held fixed (features of all seven).  The corners get their own model because adding the
+nose to their features made them 2% worse on held-out people.
+
+Descriptor: per point and per step a 4 x 4 grid of cells (cell side c_k crop px, at two
+scales c and c/2) around the point; per cell eight orientation bins of the crop's gradient
 (unsigned, magnitude-weighted, soft-assigned to the two nearest bins), averaged over the
-cell; each corner's histogram L2-normalised, clipped at 0.2 and normalised again (as SIFT
-does).  F = 6 corners x 2 scales x 4 x 4 x 8 = 1536.  The cells shrink from step to step
-(coarse to fine).
+cell; each point's histogram L2-normalised, clipped at 0.2 and normalised again (as SIFT
+does).  Then the shape itself: the points minus their mean, over SHAPE_SCALE px, so a step
+can tell an implausible shape.  F = P x (2 x 4 x 4 x 8 + 2).  The cells shrink from step to
+step (coarse to fine).
 
 Coordinates: crop pixels of the 200x200 reference frame, x right, y down, integer pixel
 centres (``core.crop``).  Plain numpy.
@@ -32,12 +39,14 @@ import numpy as np
 from .imageops import bilinear_sample
 from .storage import WEIGHTS_DIR, load_weights
 
-__all__ = ["BINS", "GRID", "DescentConfig", "DescentModel", "DescentResult", "descriptors",
-           "descend_corners", "load_descent_model", "WEIGHTS_NAME", "WEIGHTS_VERSION"]
+__all__ = ["BINS", "GRID", "MODELS", "DescentConfig", "DescentModel", "DescentResult",
+           "descriptors", "descend", "load_descent_models", "WEIGHTS_NAME", "WEIGHTS_VERSION"]
 
 WEIGHTS_NAME = "descent"
 WEIGHTS_VERSION = 1
 REMAKE = "python -m core.training.descent"
+#: The shipped models: name -> indices (into core.landmarks.NAMES) of the points it moves.
+MODELS = {"corners": (0, 1, 2, 3, 4, 5), "nose": (6,)}
 
 #: Orientation bins over 0..pi (unsigned gradient direction).
 BINS = 8
@@ -45,6 +54,8 @@ BINS = 8
 GRID = 4
 #: Each corner's histogram is clipped at this value after the first normalisation.
 CLIP = 0.2
+#: The shape part of the descriptor: point coordinates minus their mean, over this (px).
+SHAPE_SCALE = 50.0
 
 
 @dataclass(frozen=True)
@@ -56,19 +67,21 @@ class DescentConfig:
 
 @dataclass(frozen=True, eq=False)
 class DescentModel:
-    """The learned steps: cells (k,) the coarse cell side of each step, crop px (its
-    second scale is half of it); weights (k, F, 12) float32; offsets (k, 12) float32
-    (crop px, x and y of each corner in CORNERS order)."""
+    """The learned steps over P points: cells (k,) the coarse cell side of each step, crop
+    px (its second scale is half of it); moves: indices of the points the steps move
+    (M of the P); weights (k, F, 2M) float32; offsets (k, 2M) float32 (crop px, x and y of
+    each moved point)."""
 
     cells: tuple
+    moves: tuple
     weights: np.ndarray
     offsets: np.ndarray
 
 
 @dataclass(frozen=True, eq=False)
 class DescentResult:
-    """positions: (6, 2) crop px after the last step; path: (steps + 1, 6, 2), the start
-    and every step's corners."""
+    """positions: (P, 2) crop px after the last step; path: (steps + 1, P, 2), the start
+    and every step's points."""
 
     positions: np.ndarray
     path: np.ndarray
@@ -111,7 +124,8 @@ class _Descriptor:
         self.maps = {}
 
     def __call__(self, shapes, cell):
-        """shapes (m, 6, 2) crop px -> (m, F) float32 at cells ``cell`` and ``cell // 2``."""
+        """shapes (m, P, 2) crop px -> (m, F) float32: the appearance at cells ``cell``
+        and ``cell // 2``, then the shape (centred, over SHAPE_SCALE)."""
         shapes = np.asarray(shapes, np.float32)
         parts = []
         for c in (cell, max(cell // 2, 1)):
@@ -126,30 +140,38 @@ class _Descriptor:
             np.minimum(d, CLIP, out=d)
             d /= np.linalg.norm(d, axis=-1, keepdims=True) + 1e-3
             parts.append(d)
+        parts.append((shapes - shapes.mean(axis=1, keepdims=True)) / SHAPE_SCALE)
         return np.concatenate(parts, axis=-1).reshape(len(shapes), -1)
 
 
 def descriptors(grey, shapes, cell):
-    """Descriptors (m, F) float32 of one grey crop (200, 200) at corner sets shapes
-    (m, 6, 2) crop px, with coarse cell side ``cell`` px (training uses this too)."""
+    """Descriptors (m, F) float32 of one grey crop (200, 200) at point sets shapes
+    (m, P, 2) crop px, with coarse cell side ``cell`` px (training uses this too)."""
     return _Descriptor(grey)(shapes, cell)
 
 
-def descend_corners(grey, corners, model, config=DescentConfig()):
-    """Move six corners (6, 2) crop px by the learned steps; returns a DescentResult."""
-    corners = np.asarray(corners, np.float64).reshape(6, 2)
+def descend(grey, points, model, config=DescentConfig()):
+    """Move ``model.moves`` of the points (P, 2) crop px by the learned steps of ``model``
+    on the grey crop (200, 200); returns a DescentResult (the other points stay)."""
+    points = np.asarray(points, np.float64).reshape(-1, 2)
     steps = len(model.cells) if config.steps is None else min(config.steps, len(model.cells))
+    moves = list(model.moves)
     describe = _Descriptor(grey)
-    path = [corners]
+    path = [points]
     for k in range(steps):
         phi = describe(path[-1][None], model.cells[k])[0]
-        step = phi @ model.weights[k] + model.offsets[k]
-        path.append(path[-1] + step.reshape(6, 2))
+        nxt = path[-1].copy()
+        nxt[moves] += (phi @ model.weights[k] + model.offsets[k]).reshape(-1, 2)
+        path.append(nxt)
     return DescentResult(path[-1], np.array(path))
 
 
-def load_descent_model(directory=None):
-    """Read descent.npz/.json.  Raises MissingModelFile / InvalidModelFile."""
+def load_descent_models(directory=None):
+    """Read descent.npz/.json: {name: DescentModel} for the names of MODELS.  Raises
+    MissingModelFile / InvalidModelFile."""
     a, _ = load_weights(WEIGHTS_NAME, {WEIGHTS_VERSION}, directory or WEIGHTS_DIR, REMAKE)
-    return DescentModel(tuple(int(c) for c in a["cells"]), a["weights"].astype(np.float32),
-                        a["offsets"].astype(np.float32))
+    return {name: DescentModel(tuple(int(c) for c in a[f"{name}_cells"]),
+                               tuple(int(i) for i in a[f"{name}_moves"]),
+                               a[f"{name}_weights"].astype(np.float32),
+                               a[f"{name}_offsets"].astype(np.float32))
+            for name in MODELS}

@@ -5,8 +5,11 @@ training crops; given the corners, the nose tip is Gaussian with the conditional
 covariance.  Candidates are the pixels of a regular grid (3 px, paper Sec. 2.4) whose
 Mahalanobis distance under the conditional is at most a threshold (paper: 1.1).
 
-Until the model-based nose selection (paper, Sec. 4) lands, the nose tip reported is the
-conditional mean.  Coordinates: crop pixels, x right, y down.
+The model-based choice among the candidates (paper, Sec. 4) is not built yet: the nose tip
+the corner pipeline reports starts at the conditional mean and is then moved by the learned
+descent steps of ``core.descent`` (its "nose" model), which look at the image; the
+candidates are kept for display and for that choice.  Coordinates: crop pixels, x right,
+y down.
 """
 
 from dataclasses import dataclass

@@ -1,17 +1,25 @@
-"""Train the supervised-descent steps of the corners: ``python -m core.training.descent [--cv]``.
+"""Train the supervised-descent steps of the corners and the nose: ``python -m core.training.descent [--cv]``.
 
 The same training crops as the corner stages (``core.training.corners.training_set``: the
 training people of faces68 through the shipped detector's crops, twice, the second copy
 mirrored, the annotation bias removed).  Each crop is used ``SAMPLES_PER_FACE`` times with
-its six corners displaced from the annotation: a similarity transform about their mean
-(rotation sigma 3 deg, scale sigma 5%), a common shift and per-corner noise (both sigma
-``SIGMA`` px) — the spread of what the configuration stage leaves.  Step k is a ridge
-regression from the descriptors at the current corners to the remaining displacement; the
+its points displaced from the annotation (``displace``): a similarity transform about their
+mean (rotation sigma 3 deg, scale sigma 5%), a common shift and per-point noise (both sigma
+``SIGMA`` px), and for a quarter of the copies a further shift (3 x SIGMA) and noise
+(2 x SIGMA) — the far misses the stages before leave.  Step k is a ridge regression from the
+descriptors at the current points to the remaining displacement of the moved points; the
 samples then take that step and step k+1 is fitted where they land (SDM's training).
+Two models (``core.descent.MODELS``): "corners" (six points, all moved) and "nose" (seven
+points, only the nose tip moved).
 
-Makes ``core/weights/descent.npz`` + ``.json`` (under 1 MB).  ``--cv`` first compares ridge
-strengths and noise levels on held-out training people (person-wise fold 0 of 3) and prints
-the table; the validation people of faces68 are never used (``bench/corners.py`` scores them).
+Makes ``core/weights/descent.npz`` + ``.json`` (well under 1 MB).
+
+``--cv`` measures on held-out training people (person-wise fold 0 of 3; the validation
+people of faces68 are never used here, ``bench/corners.py`` scores them) from realistic
+starting points: the paper's three stages refitted without fold 0 (1200 regression faces,
+600 SVM faces) and run on its faces; then the steps, fitted on the other folds, for three
+ridge strengths.  The design (cells, the far copies, the shape features, four copies, the
+nose in its own model) was chosen the same way; those numbers are in the weights' JSON.
 """
 
 import argparse
@@ -21,39 +29,61 @@ import time
 
 import numpy as np
 
-from ..descent import WEIGHTS_NAME, WEIGHTS_VERSION, descriptors
+from ..descent import MODELS, WEIGHTS_NAME, WEIGHTS_VERSION, descriptors
 from ..storage import WEIGHTS_DIR, save_weights
 from .corners import person_folds, training_set
 
 COMMAND = "python -m core.training.descent"
 
 #: Coarse cell side of each step (crop px); the second scale of a step is half of it.
-CELLS = (20, 16)
+CELLS = (32, 20, 16)
 #: Displaced copies of each training crop.
 SAMPLES_PER_FACE = 4
-#: Common shift and per-corner noise, sigma in crop px.
+#: Common shift and per-point noise, sigma in crop px.
 SIGMA = 2.5
+#: Share of the displaced copies with an extra, larger displacement.
+HEAVY = 0.25
 #: Rotation (radians) and relative scale sigma of the displacement's similarity transform.
 ROTATION, SCALE = np.radians(3.0), 0.05
 #: Ridge strength, relative to the number of samples (chosen with --cv).
 RIDGE = 1e-3
 
+#: What --cv found while the design was chosen (held-out training people, realistic starts
+#: at 4.08 px; six-corner mean error after the steps, crop px).
+DESIGN = {
+    "protocol": "fold 0 of 3 training-people folds, 700 crops; starts from the paper's "
+                "stages refitted without fold 0 (mean 4.08 px, 99th percentile 10.6 px)",
+    "cells (20, 16)": 3.560,
+    "cells (20, 16), far copies": 3.614,
+    "cells (32, 20, 16)": 3.531,
+    "cells (32, 20, 16), far copies": 3.508,
+    "cells (32, 20, 16), far copies, 8 copies": 3.516,
+    "cells (32, 20, 16), far copies, shape features (shipped)": 3.443,
+    "the same with the nose as a 7th moved point": 3.520,
+    "nose tip: conditional mean -> nose model": [9.78, 4.68],
+}
 
-def displace(corners, copies, rng, sigma=SIGMA):
-    """(n, 6, 2) crop px -> (n, copies, 6, 2): a random similarity about each set's mean,
-    a common shift and per-corner noise."""
-    n = len(corners)
-    centre = corners.mean(axis=1)[:, None, None]
+
+def displace(points, copies, rng, sigma=SIGMA):
+    """(n, P, 2) crop px -> (n, copies, P, 2): a random similarity about each set's mean,
+    a common shift and per-point noise; a share HEAVY of the copies gets an extra shift
+    (sigma 3 x sigma) and per-point noise (2 x sigma), the far misses of the stages before."""
+    n = len(points)
+    centre = points.mean(axis=1)[:, None, None]
     a = rng.normal(0, ROTATION, (n, copies))
     s = 1 + rng.normal(0, SCALE, (n, copies))
     rot = np.stack([np.stack([np.cos(a), -np.sin(a)], -1),
                     np.stack([np.sin(a), np.cos(a)], -1)], -2) * s[..., None, None]
-    out = centre + np.einsum("nkij,npj->nkpi", rot, corners - centre[:, 0])
-    return out + rng.normal(0, sigma, (n, copies, 1, 2)) + rng.normal(0, sigma, (n, copies, 6, 2))
+    out = centre + np.einsum("nkij,npj->nkpi", rot, points - centre[:, 0])
+    out += rng.normal(0, sigma, (n, copies, 1, 2)) + rng.normal(0, sigma, out.shape)
+    far = rng.random((n, copies)) < HEAVY
+    out[far] += (rng.normal(0, 3 * sigma, (far.sum(), 1, 2))
+                 + rng.normal(0, 2 * sigma, (far.sum(),) + points.shape[1:]))
+    return out
 
 
 def sample_descriptors(grey, shapes, cell):
-    """grey (n, 200, 200), shapes (n, m, 6, 2) -> (n * m, F) float32."""
+    """grey (n, 200, 200), shapes (n, m, P, 2) -> (n * m, F) float32."""
     return np.concatenate([descriptors(g.astype(np.float32), s, cell)
                            for g, s in zip(grey, shapes)])
 
@@ -70,69 +100,119 @@ def fit_ridge(x, y, ridge):
 
 
 class DescentSteps:
-    """The learned steps (scikit-learn style: fit returns self, state ends in _).
+    """The learned steps of one model (scikit-learn style: fit returns self, state ends in _).
 
-    fit(grey (n, 200, 200), corners (n, 6, 2) crop px).
+    fit(grey (n, 200, 200), points (n, >=P, 2) crop px): the first ``points`` points are
+    described, ``moves`` (indices among them) are moved.
     """
 
-    def __init__(self, cells=CELLS, ridge=RIDGE, sigma=SIGMA, copies=SAMPLES_PER_FACE, seed=0):
+    def __init__(self, cells=CELLS, ridge=RIDGE, sigma=SIGMA, copies=SAMPLES_PER_FACE, seed=0,
+                 points=6, moves=None):
         self.cells = tuple(cells)
         self.ridge = ridge
         self.sigma = sigma
         self.copies = copies
         self.seed = seed
+        self.points = points
+        self.moves = tuple(range(points)) if moves is None else tuple(moves)
 
-    def fit(self, grey, corners, log=None):
-        corners = np.asarray(corners, np.float64)[:, :6]
-        shapes = displace(corners, self.copies, np.random.default_rng(self.seed), self.sigma)
-        self.weights_, self.offsets_, self.train_px_ = [], [], [self.error(shapes, corners)]
+    def fit(self, grey, points, log=None):
+        truth = np.asarray(points, np.float64)[:, :self.points]
+        shapes = displace(truth, self.copies, np.random.default_rng(self.seed), self.sigma)
+        moves = list(self.moves)
+        self.weights_, self.offsets_ = [], []
+        self.train_px_ = [self.error(shapes, truth)]
         for cell in self.cells:
             t = time.time()
             x = sample_descriptors(grey, shapes, cell)
-            y = (corners[:, None] - shapes).reshape(len(x), 12)
+            y = (truth[:, None] - shapes)[:, :, moves].reshape(len(x), -1)
             w, b = fit_ridge(x, y, self.ridge)
-            shapes = shapes + (x @ w + b).reshape(shapes.shape)
+            shapes[:, :, moves] += (x @ w + b).reshape(shapes[:, :, moves].shape)
             self.weights_.append(w.astype(np.float32))
             self.offsets_.append(b.astype(np.float32))
-            self.train_px_.append(self.error(shapes, corners))
+            self.train_px_.append(self.error(shapes, truth))
             if log:
-                log(f"step cell {cell}: {len(x)} samples, training error "
+                log(f"step cell {cell}: {len(x)} samples, training error of the moved points "
                     f"{self.train_px_[-1]:.2f} px ({time.time() - t:.0f} s)")
         return self
 
-    @staticmethod
-    def error(shapes, corners):
-        return float(np.linalg.norm(shapes - corners[:, None], axis=-1).mean())
+    def error(self, shapes, truth):
+        """Mean distance of the moved points, crop px."""
+        m = list(self.moves)
+        return float(np.linalg.norm(shapes[:, :, m] - truth[:, None, m], axis=-1).mean())
 
     def predict(self, grey, shapes):
-        """Run the steps from shapes (n, m, 6, 2): the final shapes (n, m, 6, 2)."""
+        """Run the steps from shapes (n, m, P, 2): the final shapes (n, m, P, 2)."""
+        shapes = np.array(shapes, np.float64)
+        moves = list(self.moves)
         for cell, w, b in zip(self.cells, self.weights_, self.offsets_):
             x = sample_descriptors(grey, shapes, cell)
-            shapes = shapes + (x @ w + b).reshape(shapes.shape)
+            shapes[:, :, moves] += (x @ w + b).reshape(shapes[:, :, moves].shape)
         return shapes
 
-    def arrays(self):
-        return {"cells": np.array(self.cells, np.int64), "weights": np.array(self.weights_),
-                "offsets": np.array(self.offsets_)}
+    def arrays(self, name):
+        return {f"{name}_cells": np.array(self.cells, np.int64),
+                f"{name}_moves": np.array(self.moves, np.int64),
+                f"{name}_weights": np.array(self.weights_),
+                f"{name}_offsets": np.array(self.offsets_)}
 
 
-def cross_validate(grey, points, people, log=print, faces=3000, held_out=600):
-    """Person-wise hold-out (fold 0 of 3): held-out error from displaced annotations for a
-    few ridge strengths and noise levels."""
+def fit_models(grey, points, log=None):
+    """Both shipped models: {"corners": DescentSteps, "nose": DescentSteps}."""
+    out = {}
+    for name, moves in MODELS.items():
+        if log:
+            log(f"model {name!r}")
+        # The six corners are always described; the nose model also describes the nose.
+        out[name] = DescentSteps(points=max(max(moves) + 1, 6), moves=moves).fit(grey, points,
+                                                                                 log)
+    return out
+
+
+def realistic_starts(grey, points, people, held_out=700):
+    """Held-out indices (fold 0) and the paper's stages' corners there (fitted on the other
+    folds), with the conditional-Gaussian nose of those corners: (te, starts (n, 7, 2))."""
+    from ..configuration import choose_configuration
+    from ..nose import NoseModel
+    from ..refinement import REFERENCE, refine_corners
+    from ..regression import regress_corners
+    from .corner_models import fit_gaussian
+    from .corners import REGRESSION, SVM, _holdout, subsample, train_classifiers
+    tr, te, reg, prior = _holdout(grey, points, people, REGRESSION, held_out)
+    str_ = tr[subsample(len(tr), 600, 3)]
+    svms = train_classifiers(grey[str_], points[str_], SVM["C"], SVM["gamma_scale"])
+    svms = {c: e.model(REFERENCE[c]) for c, e in svms.items()}
+    nose = NoseModel(*fit_gaussian(points[tr].reshape(len(tr), -1)))
+    starts = []
+    for g in grey[te].astype(np.float32):
+        ref = refine_corners(g, regress_corners(g, reg).positions, svms)
+        c = choose_configuration([ref.blob_points(i) for i in range(6)], prior).positions
+        starts.append(np.vstack([c, nose.conditional(c)[0]]))
+    return te, np.array(starts)
+
+
+def cross_validate(grey, points, people, log=print):
+    """Ridge strengths, judged on held-out training people from realistic starts."""
     fold = person_folds(people)
-    rng = np.random.default_rng(5)
-    tr = rng.permutation(np.nonzero(fold != 0)[0])[:faces]
-    te = rng.permutation(np.nonzero(fold == 0)[0])[:held_out]
-    start = displace(points[te, :6], 1, np.random.default_rng(6))
+    tr = np.nonzero(fold != 0)[0]
+    t = time.time()
+    te, starts = realistic_starts(grey, points, people)
+    truth = points[te]
+
+    def err(s, idx):
+        return float(np.linalg.norm(s[:, idx] - truth[:, idx], axis=-1).mean())
+    log(f"realistic starts on {len(te)} held-out crops ({time.time() - t:.0f} s): corners "
+        f"{err(starts, slice(0, 6)):.3f} px, nose {err(starts, [6]):.3f} px")
     rows = []
-    for ridge, sigma in ((1e-4, 2.5), (1e-3, 2.5), (1e-2, 2.5), (1e-3, 1.5), (1e-3, 4.0)):
+    for ridge in (1e-4, 1e-3, 1e-2):
         t = time.time()
-        steps = DescentSteps(ridge=ridge, sigma=sigma).fit(grey[tr], points[tr])
-        end = steps.predict(grey[te], start)
-        rows.append(dict(ridge=ridge, sigma=sigma, faces=len(tr), held_out=len(te),
-                         start_px=DescentSteps.error(start, points[te, :6]),
-                         held_out_px=DescentSteps.error(end, points[te, :6]),
-                         seconds=round(time.time() - t, 1)))
+        c = DescentSteps(ridge=ridge).fit(grey[tr], points[tr])
+        n = DescentSteps(ridge=ridge, points=7, moves=MODELS["nose"]).fit(grey[tr], points[tr])
+        end = c.predict(grey[te], starts[:, None, :6])[:, 0]
+        end = n.predict(grey[te], np.concatenate([end, starts[:, 6:]], 1)[:, None])[:, 0]
+        rows.append(dict(ridge=ridge, held_out=len(te), corners_start_px=err(starts, slice(0, 6)),
+                         corners_px=err(end, slice(0, 6)), nose_start_px=err(starts, [6]),
+                         nose_px=err(end, [6]), seconds=round(time.time() - t, 1)))
         log(json.dumps(rows[-1]))
     return rows
 
@@ -142,29 +222,35 @@ def train(out_dir=WEIGHTS_DIR, cv=False, log=print):
     grey, points, people = training_set()
     log(f"{len(grey)} training crops in {time.time() - t0:.0f} s")
     cv_rows = cross_validate(grey, points, people, log) if cv else []
-    steps = DescentSteps().fit(grey, points, log)
+    models = fit_models(grey, points, log)
+    arrays = {}
+    for name, steps in models.items():
+        arrays.update(steps.arrays(name))
     meta = {
         "format_version": WEIGHTS_VERSION,
         "data": "the corner stages' training crops (core.training.corners.training_set: "
                 "faces68 training people of person_split, research use, annotation bias "
                 "removed, the shipped detector's crops, every face twice, once mirrored), "
-                f"each displaced {steps.copies} times",
+                f"each displaced {SAMPLES_PER_FACE} times",
         "command": COMMAND + (" --cv" if cv else ""),
-        "steps": dict(cells=list(steps.cells), ridge=steps.ridge, sigma=steps.sigma,
+        "steps": dict(cells=list(CELLS), ridge=RIDGE, sigma=SIGMA, far_share=HEAVY,
                       rotation_deg=float(np.degrees(ROTATION)), scale=SCALE,
-                      copies=steps.copies),
+                      copies=SAMPLES_PER_FACE, models={k: list(v) for k, v in MODELS.items()}),
         "metrics": {"training_seconds": round(time.time() - t0, 1),
-                    "training_px_per_step": [round(e, 3) for e in steps.train_px_]},
+                    "training_px_per_step": {k: [round(e, 3) for e in m.train_px_]
+                                             for k, m in models.items()}},
+        "design": DESIGN,
         "cross_validation": cv_rows,
     }
-    npz = save_weights(WEIGHTS_NAME, steps.arrays(), meta, out_dir)
+    npz = save_weights(WEIGHTS_NAME, arrays, meta, out_dir)
     log(f"wrote {npz} ({npz.stat().st_size / 1e6:.2f} MB) in {time.time() - t0:.0f} s")
     return npz
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(prog=COMMAND, description=__doc__.splitlines()[0])
-    ap.add_argument("--cv", action="store_true", help="compare ridge strengths and noise first")
+    ap.add_argument("--cv", action="store_true",
+                    help="compare ridge strengths on held-out training people first")
     ap.add_argument("--out", default=str(WEIGHTS_DIR), help="weights directory")
     args = ap.parse_args(argv)
     train(args.out, args.cv, lambda s: print(s, flush=True))

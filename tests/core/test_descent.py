@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from core.descent import (BINS, DescentConfig, DescentModel, _cell_means,
-                          _orientation_channels, descend_corners, descriptors)
+                          _orientation_channels, descend, descriptors)
 from core.training.descent import DescentSteps, displace, fit_ridge
 
 
@@ -40,10 +40,10 @@ def test_descriptors_move_with_the_image():
     shifted = np.roll(img, (7, -5), axis=(0, 1))
     a = descriptors(img, shapes, 12)
     b = descriptors(shifted, shapes + [-5, 7], 12)
-    assert a.shape == (3, 6 * 2 * 4 * 4 * BINS)
+    assert a.shape == (3, 6 * (2 * 4 * 4 * BINS + 2))
     np.testing.assert_allclose(a, b, atol=1e-4)
-    per_corner = a.reshape(3, 6, 2, -1)
-    np.testing.assert_allclose(np.linalg.norm(per_corner, axis=-1), 1.0, atol=2e-3)
+    appearance = a.reshape(3, 6, -1)[..., :-2].reshape(3, 6, 2, -1)     # point, scale, cells
+    np.testing.assert_allclose(np.linalg.norm(appearance, axis=-1), 1.0, atol=2e-3)
 
 
 def test_fit_ridge_equals_scikit_learn():
@@ -78,17 +78,35 @@ def test_learned_steps_find_synthetic_corners():
 
     grey, corners = draw(120)
     steps = DescentSteps(cells=(12, 8), copies=3).fit(grey, corners)
-    model = DescentModel(steps.cells, np.array(steps.weights_), np.array(steps.offsets_))
+    model = DescentModel(steps.cells, steps.moves, np.array(steps.weights_),
+                         np.array(steps.offsets_))
     test_grey, test_corners = draw(20)
     start = displace(test_corners, 1, rng)[:, 0]
-    end = np.array([descend_corners(g, s, model).positions for g, s in zip(test_grey, start)])
+    end = np.array([descend(g, s, model).positions for g, s in zip(test_grey, start)])
     before = np.linalg.norm(start - test_corners, axis=-1).mean()
     after = np.linalg.norm(end - test_corners, axis=-1).mean()
     assert after < 0.5 * before, (before, after)
-    same = descend_corners(test_grey[0], start[0], model, DescentConfig(steps=0))
+    np.testing.assert_allclose(end, steps.predict(test_grey, start[:, None])[:, 0], atol=1e-3)
+    same = descend(test_grey[0], start[0], model, DescentConfig(steps=0))
     np.testing.assert_array_equal(same.positions, start[0])
     assert same.path.shape == (1, 6, 2)
-    assert descend_corners(test_grey[0], start[0], model).path.shape == (3, 6, 2)
+    assert descend(test_grey[0], start[0], model).path.shape == (3, 6, 2)
+
+
+def test_a_model_moves_only_its_points():
+    """A model that moves one point (the nose model's kind) leaves the others in place."""
+    rng = np.random.default_rng(5)
+    mean = np.array([[60, 80], [88, 80], [112, 80], [140, 80], [75, 150], [125, 150],
+                     [100, 115]], float)
+    corners = mean + rng.normal(0, 4, (60, 7, 2))
+    grey = np.array([_spots(c, rng) for c in corners])
+    steps = DescentSteps(cells=(12,), copies=2, points=7, moves=(6,)).fit(grey, corners)
+    model = DescentModel(steps.cells, steps.moves, np.array(steps.weights_),
+                         np.array(steps.offsets_))
+    start = corners[0] + np.array([[0, 0]] * 6 + [[4, -3]])
+    end = descend(grey[0], start, model).positions
+    np.testing.assert_array_equal(end[:6], start[:6])
+    assert np.linalg.norm(end[6] - corners[0, 6]) < np.linalg.norm(start[6] - corners[0, 6])
 
 
 def test_shipped_steps_improve_displaced_corners_on_validation_faces():
@@ -99,7 +117,7 @@ def test_shipped_steps_improve_displaced_corners_on_validation_faces():
     if not (data_dir() / "faces68" / "landmarks.csv").is_file():
         pytest.skip("faces68 data not available")
     try:
-        model = load_corner_models().descent
+        model = load_corner_models().descent["corners"]
     except MissingModelFile as exc:
         pytest.skip(str(exc))
     _, val = person_split(faces68())
@@ -107,7 +125,7 @@ def test_shipped_steps_improve_displaced_corners_on_validation_faces():
     grey, points, _ = build_crops(val[::25], offset=FACES68_OFFSET, tag="test_descent")
     truth = points[:, :6]
     start = displace(truth, 1, np.random.default_rng(4))[:, 0]
-    end = np.array([descend_corners(g.astype(np.float32), s, model).positions
+    end = np.array([descend(g.astype(np.float32), s, model).positions
                     for g, s in zip(grey, start)])
     before = np.linalg.norm(start - truth, axis=-1).mean()
     after = np.linalg.norm(end - truth, axis=-1).mean()
