@@ -61,6 +61,8 @@ DESIGN = {
     "cells (32, 20, 16), far copies, shape features (shipped)": 3.443,
     "the same with the nose as a 7th moved point": 3.520,
     "nose tip: conditional mean -> nose model": [9.78, 4.68],
+    "tried after the shipped run, not kept: cells (48, 32, 20, 16)": 3.437,
+    "tried after the shipped run, not kept: random vertical scale (sigma 10%)": 3.450,
 }
 
 
