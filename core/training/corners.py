@@ -177,8 +177,9 @@ def train_classifiers(grey, points, C=1.0, gamma_scale=1.0, seed=12, log=None,
     return out
 
 
-def pipeline_error(grey, points, reg_model, classifiers, prior, alpha=4.0):
-    """Mean six-corner error (crop px) of regression + refinement + configuration."""
+def pipeline_estimates(grey, reg_model, classifiers, prior, alpha=4.0):
+    """The six corners (n, 6, 2) crop px by regression + refinement + configuration, with
+    SVM estimators ``classifiers`` ({corner: CornerClassifier})."""
     from ..configuration import ConfigurationConfig, choose_configuration
     from ..refinement import refine_corners
     models = {c: e.model(REFERENCE[c]) for c, e in classifiers.items()}
@@ -189,7 +190,13 @@ def pipeline_error(grey, points, reg_model, classifiers, prior, alpha=4.0):
         ref = refine_corners(g, r, models)
         est.append(choose_configuration([ref.blob_points(c) for c in range(6)], prior,
                                         cfg).positions)
-    return float(corner_error(np.array(est), points).mean())
+    return np.array(est)
+
+
+def pipeline_error(grey, points, reg_model, classifiers, prior, alpha=4.0):
+    """Mean six-corner error (crop px) of regression + refinement + configuration."""
+    est = pipeline_estimates(grey, reg_model, classifiers, prior, alpha)
+    return float(corner_error(est, points).mean())
 
 
 def _holdout(grey, points, people, reg_hp, held_out):

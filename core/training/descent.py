@@ -29,7 +29,7 @@ import time
 
 import numpy as np
 
-from ..descent import MODELS, WEIGHTS_NAME, WEIGHTS_VERSION, descriptors
+from ..descent import MODELS, WEIGHTS_NAME, WEIGHTS_VERSION, DescentModel, descend, descriptors
 from ..storage import WEIGHTS_DIR, save_weights
 from .corners import person_folds, training_set
 
@@ -143,20 +143,23 @@ class DescentSteps:
         m = list(self.moves)
         return float(np.linalg.norm(shapes[:, :, m] - truth[:, None, m], axis=-1).mean())
 
-    def predict(self, grey, shapes):
-        """Run the steps from shapes (n, m, P, 2): the final shapes (n, m, P, 2)."""
-        shapes = np.array(shapes, np.float64)
-        moves = list(self.moves)
-        for cell, w, b in zip(self.cells, self.weights_, self.offsets_):
-            x = sample_descriptors(grey, shapes, cell)
-            shapes[:, :, moves] += (x @ w + b).reshape(shapes[:, :, moves].shape)
-        return shapes
+    def model(self):
+        """The learned state as the core's DescentModel (what prediction uses)."""
+        return DescentModel(self.cells, self.moves, np.array(self.weights_),
+                            np.array(self.offsets_))
+
+    def predict(self, grey, starts):
+        """The core's descent (``core.descent.descend``) from starts (n, P, 2) on each crop
+        of grey (n, 200, 200): (n, P, 2)."""
+        model = self.model()
+        return np.array([descend(g.astype(np.float32), s, model).positions
+                         for g, s in zip(grey, starts)])
 
     def arrays(self, name):
-        return {f"{name}_cells": np.array(self.cells, np.int64),
-                f"{name}_moves": np.array(self.moves, np.int64),
-                f"{name}_weights": np.array(self.weights_),
-                f"{name}_offsets": np.array(self.offsets_)}
+        m = self.model()
+        return {f"{name}_cells": np.array(m.cells, np.int64),
+                f"{name}_moves": np.array(m.moves, np.int64),
+                f"{name}_weights": m.weights, f"{name}_offsets": m.offsets}
 
 
 def fit_models(grey, points, log=None):
@@ -173,24 +176,21 @@ def fit_models(grey, points, log=None):
 
 def realistic_starts(grey, points, people, held_out=700):
     """Held-out indices (fold 0) and the paper's stages' corners there (fitted on the other
-    folds), with the conditional-Gaussian nose of those corners: (te, starts (n, 7, 2))."""
-    from ..configuration import choose_configuration
+    folds; Eq. 1 with the shipped settings), with the conditional-Gaussian nose of those
+    corners: (te, starts (n, 7, 2))."""
+    from ..configuration import ConfigurationConfig
     from ..nose import NoseModel
-    from ..refinement import REFERENCE, refine_corners
-    from ..regression import regress_corners
     from .corner_models import fit_gaussian
-    from .corners import REGRESSION, SVM, _holdout, subsample, train_classifiers
+    from .corners import (REGRESSION, SVM, _holdout, pipeline_estimates, subsample,
+                          train_classifiers)
     tr, te, reg, prior = _holdout(grey, points, people, REGRESSION, held_out)
     str_ = tr[subsample(len(tr), 600, 3)]
     svms = train_classifiers(grey[str_], points[str_], SVM["C"], SVM["gamma_scale"])
-    svms = {c: e.model(REFERENCE[c]) for c, e in svms.items()}
+    corners = pipeline_estimates(grey[te].astype(np.float32), reg, svms, prior,
+                                 ConfigurationConfig().alpha)
     nose = NoseModel(*fit_gaussian(points[tr].reshape(len(tr), -1)))
-    starts = []
-    for g in grey[te].astype(np.float32):
-        ref = refine_corners(g, regress_corners(g, reg).positions, svms)
-        c = choose_configuration([ref.blob_points(i) for i in range(6)], prior).positions
-        starts.append(np.vstack([c, nose.conditional(c)[0]]))
-    return te, np.array(starts)
+    noses = np.array([nose.conditional(c)[0] for c in corners])
+    return te, np.concatenate([corners, noses[:, None]], axis=1)
 
 
 def cross_validate(grey, points, people, log=print):
@@ -210,8 +210,8 @@ def cross_validate(grey, points, people, log=print):
         t = time.time()
         c = DescentSteps(ridge=ridge).fit(grey[tr], points[tr])
         n = DescentSteps(ridge=ridge, points=7, moves=MODELS["nose"]).fit(grey[tr], points[tr])
-        end = c.predict(grey[te], starts[:, None, :6])[:, 0]
-        end = n.predict(grey[te], np.concatenate([end, starts[:, 6:]], 1)[:, None])[:, 0]
+        end = c.predict(grey[te], starts[:, :6])
+        end = n.predict(grey[te], np.concatenate([end, starts[:, 6:]], axis=1))
         rows.append(dict(ridge=ridge, held_out=len(te), corners_start_px=err(starts, slice(0, 6)),
                          corners_px=err(end, slice(0, 6)), nose_start_px=err(starts, [6]),
                          nose_px=err(end, [6]), seconds=round(time.time() - t, 1)))
