@@ -1,0 +1,178 @@
+"""How close the reconstructed face surface comes to a real face: renders of a textured 3D
+scan whose geometry is known.
+
+    .venv/bin/python bench/shape.py [--yaws 0,20,40] [--size 640]
+
+The scan is ``../shared/data/scans/james`` (menpo3d, BSD; mm, y up, z towards the viewer).
+For each yaw, a photo is made by the core's rasteriser: the scan, turned about its vertical
+axis, textured with its own photo texture (its lighting is baked in) and shaded by one soft
+light, on a grey background, the outer eye corners about 160 px apart.  Then, for each
+method: the automatic reconstruction (``core.pipeline.reconstruct`` as the add-on runs it),
+the same fit to the scan's own seven landmarks projected into the render (no detection or
+corner error), and, for reference, the ICT model's mean face (no fit at all) and five random
+faces of the model at one standard deviation (what the measure gives for a wrong person).
+
+Each result is aligned to the scan by a similarity (the seven landmark vertices onto the
+scan's seven landmarks, then iterated closest points with scale over the face) and scored
+by the distance from every scan vertex of the face (within 75 mm of the landmarks' centroid
+in front of the ears) to the nearest vertex of the result's face mesh: mean, median and
+90th percentile in mm.  The alignment takes the head's size away: what is left is the
+shape.  Also printed: the automatic points' mean distance from the scan's projected
+landmarks (px; the outer eye corners are 160 px apart) and the fitted yaw (the scan itself
+faces about 6 degrees to its left, so a yaw-0 render fits about 5 degrees).
+"""
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from core.camera import Pose, euler_from_rotation, rotation_from_euler  # noqa: E402
+from core.landmarks import NAMES  # noqa: E402
+from core.morphable_model import load_model  # noqa: E402
+from core.pipeline import reconstruct  # noqa: E402
+from core.rendering import rasterize, sample_texture, shade, vertex_normals  # noqa: E402
+from core.training.datasets import data_dir  # noqa: E402
+
+#: Our seven points among the scan's LJSON landmarks (its README), in NAMES order.
+SCAN_SEVEN = [17, 20, 23, 26, 48, 54, 37]
+#: Scan vertices within this distance (mm) of the landmarks' centroid are "the face".
+FACE_RADIUS = 75.0
+BACKGROUND = 128.0
+
+
+def load_scan(root=None):
+    """vertices (N,3) mm, triangles (T,3), uv (U,2), triangle uvs (T,3), texture (H,W,3)
+    uint8 RGB, landmarks (7,3) mm in NAMES order."""
+    import cv2
+    folder = Path(root or data_dir()) / "scans" / "james"
+    v, vt, f, ft = [], [], [], []
+    for line in open(folder / "james.obj"):
+        part = line.split()
+        if not part:
+            continue
+        if part[0] == "v":
+            v.append([float(x) for x in part[1:4]])
+        elif part[0] == "vt":
+            vt.append([float(x) for x in part[1:3]])
+        elif part[0] == "f":
+            idx = [p.split("/") for p in part[1:4]]
+            f.append([int(i[0]) - 1 for i in idx])
+            ft.append([int(i[1]) - 1 if len(i) > 1 and i[1] else int(i[0]) - 1 for i in idx])
+    texture = cv2.cvtColor(cv2.imread(str(folder / "james.jpg")), cv2.COLOR_BGR2RGB)
+    marks = json.loads((folder / "james.ljson").read_text())
+    marks = np.array(marks["groups"]["LJSON"]["landmarks"]["points"], float)[SCAN_SEVEN]
+    return (np.array(v), np.array(f), np.array(vt), np.array(ft), texture, marks)
+
+
+def render_scan(scan, yaw, size):
+    """(size,size,3) uint8 photo of the scan turned by ``yaw`` degrees, and its seven
+    landmarks (7,2) in image px."""
+    v, f, vt, ft, texture, marks = scan
+    centre = marks.mean(0)
+    R = rotation_from_euler(0.0, yaw, 0.0)
+    scale = 160.0 / np.linalg.norm(marks[3] - marks[0])
+    rc = R @ centre
+    pose = Pose(R, scale, np.array([size / 2 - scale * rc[0], size / 2 + scale * rc[1]]))
+    raster = rasterize(pose.transform(v), f, size, size, cull_backfaces=False)
+    m = raster.mask
+    t, b = raster.triangle[m], raster.bary[m]
+    uv = np.einsum("nk,nkd->nd", b, vt[ft[t]])
+    normals = vertex_normals(v, f) @ R.T
+    n = np.einsum("nk,nkd->nd", b, normals[f[t]])
+    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-9)
+    light = 0.75 + 0.25 * shade(n, light=(0.2, 0.3, 1.0), ambient=0.0)
+    out = np.full((size, size, 3), BACKGROUND, np.float32)
+    out[m] = sample_texture(texture.astype(np.float32), uv) * light[:, None]
+    return np.clip(out + 0.5, 0, 255).astype(np.uint8), pose.project(marks)
+
+
+def similarity(src, dst):
+    """Umeyama: scale s, rotation R, translation t with dst ~ s R src + t."""
+    ms, md = src.mean(0), dst.mean(0)
+    a, b = src - ms, dst - md
+    u, sv, vh = np.linalg.svd(b.T @ a)
+    d = np.sign(np.linalg.det(u @ vh))
+    S = np.diag([1.0, 1.0, d])
+    R = u @ S @ vh
+    s = (sv * np.diag(S)).sum() / (a ** 2).sum()
+    return s, R, md - s * R @ ms
+
+
+def surface_error(vertices, landmark_idx, face_idx, scan_face, scan_marks, rounds=30):
+    """Distances (n,) mm from the scan's face vertices to the nearest result vertex (face
+    mesh ``face_idx``) after aligning the result (vertices (N,3) any unit) to the scan."""
+    s, R, t = similarity(vertices[landmark_idx], scan_marks)
+    pts = vertices[face_idx]
+    for _ in range(rounds):
+        moved = s * pts @ R.T + t
+        d, j = cKDTree(moved).query(scan_face)
+        near = d < np.percentile(d, 90)          # trim the worst tenth (scan edges)
+        # Move the result's matched points onto the scan's points (result -> scan).
+        s, R, t = similarity(pts[j[near]], scan_face[near])
+    moved = s * pts @ R.T + t
+    return cKDTree(moved).query(scan_face)[0]
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--yaws", default="0,20,40", help="degrees the scan is turned (comma list)")
+    ap.add_argument("--size", type=int, default=640, help="render size (px)")
+    ap.add_argument("--save", default=None, help="directory to write the renders to")
+    args = ap.parse_args()
+    scan = load_scan()
+    v, f, _, _, _, marks = scan
+    model = load_model()
+    face_mat = model.material_names.index("M_Face")
+    tri_mat = model.face_material[model.triangle_face]
+    face_idx = np.unique(model.triangles[tri_mat == face_mat])
+    lm_idx = [model.landmark_vertices[n] for n in NAMES]
+    centre = marks.mean(0)
+    scan_face = v[np.linalg.norm(v - centre, axis=1) < FACE_RADIUS]
+    mean_err = surface_error(model.mean.astype(np.float64), lm_idx, face_idx, scan_face, marks)
+
+    print(f"scan james: {len(scan_face)} face vertices within {FACE_RADIUS:.0f} mm; distance "
+          "(mm) from each to the aligned result's face surface\n")
+    print(f"{'yaw':>4s} {'method':22s} {'mean mm':>8s} {'median':>7s} {'p90':>6s} "
+          f"{'points px':>9s} {'fitted yaw':>10s} {'s':>5s}")
+    print(f"{'-':>4s} {'ICT mean face':22s} {mean_err.mean():8.2f} {np.median(mean_err):7.2f} "
+          f"{np.percentile(mean_err, 90):6.2f}")
+    rng = np.random.default_rng(0)
+    random = [surface_error(model.shape(rng.normal(0, 1, model.n_identity)).astype(np.float64),
+                            lm_idx, face_idx, scan_face, marks) for _ in range(5)]
+    means = [e.mean() for e in random]
+    print(f"{'-':>4s} {'random faces (1 sd)':22s} {np.median(means):8.2f} "
+          f"{'':7s} {'':6s}   (means {min(means):.2f} .. {max(means):.2f})")
+    for yaw in [float(y) for y in args.yaws.split(",")]:
+        image, truth = render_scan(scan, yaw, args.size)
+        if args.save:
+            import cv2
+            Path(args.save).mkdir(parents=True, exist_ok=True)
+            cv2.imwrite(str(Path(args.save) / f"james_yaw{yaw:+.0f}.png"), image[..., ::-1])
+        given = {n: [float(x), float(y)] for n, (x, y) in zip(NAMES, truth)}
+        for name, marks_in in (("automatic", None), ("given scan landmarks", given)):
+            t = time.perf_counter()
+            try:
+                r = reconstruct(image, marks_in, model=model)
+            except Exception as exc:           # a bench reports, it does not stop
+                print(f"{yaw:4.0f} {name:22s} failed: {exc}")
+                continue
+            secs = time.perf_counter() - t
+            err = surface_error(r.vertices.astype(np.float64) * 100, lm_idx, face_idx,
+                                scan_face, marks)
+            px = "-" if marks_in else "{:.2f}".format(np.mean(
+                [np.linalg.norm(np.subtract(r.landmarks[n], given[n])) for n in r.landmarks]))
+            fyaw = euler_from_rotation(r.pose.rotation)[1]
+            print(f"{yaw:4.0f} {name:22s} {err.mean():8.2f} {np.median(err):7.2f} "
+                  f"{np.percentile(err, 90):6.2f} {px:>9s} {fyaw:10.1f} {secs:5.1f}")
+
+
+if __name__ == "__main__":
+    main()
