@@ -2,8 +2,11 @@
 
 The same training crops as the corner stages (``core.training.corners.training_set``: the
 training people of faces68 through the shipped detector's crops, twice, the second copy
-mirrored, the annotation bias removed).  Each crop is used ``SAMPLES_PER_FACE`` times with
-its points displaced from the annotation (``displace``): a similarity transform about their
+mirrored, the annotation bias removed), and once more each, changed (``augment``: turned,
+scaled and shifted, its brightness, contrast and gamma varied, sometimes blurred, with a
+little noise): the faces68 people are few, and a step that has seen them under other
+geometry and light generalises a little better.  Each crop is used ``SAMPLES_PER_FACE``
+times with its points displaced from the annotation (``displace``): a similarity about their
 mean (rotation sigma 3 deg, scale sigma 5%), a common shift and per-point noise (both sigma
 ``SIGMA`` px), and for a quarter of the copies a further shift (3 x SIGMA) and noise
 (2 x SIGMA) — the far misses the stages before leave.  Step k is a ridge regression from the
@@ -12,14 +15,16 @@ samples then take that step and step k+1 is fitted where they land (SDM's traini
 Two models (``core.descent.MODELS``): "corners" (six points, all moved) and "nose" (seven
 points, only the nose tip moved).
 
-Makes ``core/weights/descent.npz`` + ``.json`` (well under 1 MB).
+Makes ``core/weights/descent.npz`` + ``.json`` (well under 1 MB), in about 14 minutes here
+(about 45 with ``--cv``).
 
 ``--cv`` measures on held-out training people (person-wise fold 0 of 3; the validation
 people of faces68 are never used here, ``bench/corners.py`` scores them) from realistic
 starting points: the paper's three stages refitted without fold 0 (1200 regression faces,
-600 SVM faces) and run on its faces; then the steps, fitted on the other folds, for three
-ridge strengths.  The design (cells, the far copies, the shape features, four copies, the
-nose in its own model) was chosen the same way; those numbers are in the weights' JSON.
+600 SVM faces) and run on its faces; then the steps, fitted on the other folds (and their
+augmented copies), for three ridge strengths.  The design (cells, the far copies, the shape
+features, four copies, the nose in its own model, the augmented copies) was chosen the same
+way; those numbers, and the variants that did not help, are in the weights' JSON.
 """
 
 import argparse
@@ -47,6 +52,11 @@ HEAVY = 0.25
 ROTATION, SCALE = np.radians(3.0), 0.05
 #: Ridge strength, relative to the number of samples (chosen with --cv).
 RIDGE = 1e-3
+#: The augmented copy of each crop: rotation (deg), log-scale and shift (px) sigmas; log
+#: gamma, log gain and offset (share of white) sigmas; the share blurred (Gaussian sigma
+#: uniform in BLUR px); the noise (share of white).
+AUGMENT = dict(rotation=6.0, scale=0.05, shift=3.0, gamma=0.25, gain=0.2, offset=0.1,
+               blurred=0.3, blur=(0.5, 1.5), noise=0.01)
 
 #: What --cv found while the design was chosen (held-out training people, realistic starts
 #: at 4.08 px; six-corner mean error after the steps, crop px).
@@ -63,6 +73,20 @@ DESIGN = {
     "nose tip: conditional mean -> nose model": [9.78, 4.68],
     "tried after the shipped run, not kept: cells (48, 32, 20, 16)": 3.437,
     "tried after the shipped run, not kept: random vertical scale (sigma 10%)": 3.450,
+    "session 3, from the shape-feature design (3.443)": {
+        "+ one augmented copy of each crop (shipped since session 3)": 3.426,
+        "the same without the photometric changes": 3.434,
+        "+ the pipeline's own cross-fitted estimates as extra starts (1 copy)": 3.424,
+        "+ the same, 2 copies, 2 px noise": 3.429,
+        "+ averaging with the mirrored crop's descent at run time": 3.425,
+        "grid 5x5 (mirror-averaged)": 3.449,
+        "grid 6x6, cells (24, 16, 12) (mirror-averaged)": 3.448,
+        "a 4th step, cell 12 (mirror-averaged)": 3.472,
+        "last step by an MLP (256 or 512 hidden) instead of ridge": [3.50, 3.69],
+        "instead of the steps: 8 levels x 300 regression trees on pixel differences "
+        "(Kazemi and Sullivan 2014)": 3.717,
+        "annotation noise floor (bench/annotation_noise.py), crop px": 2.5,
+    },
 }
 
 
@@ -82,6 +106,35 @@ def displace(points, copies, rng, sigma=SIGMA):
     out[far] += (rng.normal(0, 3 * sigma, (far.sum(), 1, 2))
                  + rng.normal(0, 2 * sigma, (far.sum(),) + points.shape[1:]))
     return out
+
+
+def augment(grey, points, rng, settings=AUGMENT):
+    """One changed copy of each crop (n, 200, 200) uint8 and its points (n, P, 2) crop px:
+    a random similarity about the crop centre (``settings``: rotation, scale, shift), then
+    gamma, gain and offset, for a share a Gaussian blur, and noise."""
+    import cv2
+    a = settings
+    out, moved = np.empty_like(grey), np.empty_like(points)
+    centre = ((grey.shape[2] - 1) / 2, (grey.shape[1] - 1) / 2)
+    for i in range(len(grey)):
+        m = cv2.getRotationMatrix2D(centre, rng.normal(0, a["rotation"]),
+                                    np.exp(rng.normal(0, a["scale"])))
+        m[:, 2] += rng.normal(0, a["shift"], 2)
+        g = cv2.warpAffine(grey[i], m, grey.shape[2:0:-1], flags=cv2.INTER_LINEAR,
+                           borderMode=cv2.BORDER_REFLECT).astype(np.float32) / 255
+        g = np.clip(g ** np.exp(rng.normal(0, a["gamma"])) * np.exp(rng.normal(0, a["gain"]))
+                    + rng.normal(0, a["offset"]), 0, 1)
+        if rng.random() < a["blurred"]:
+            g = cv2.GaussianBlur(g, (0, 0), rng.uniform(*a["blur"]))
+        out[i] = (np.clip(g + rng.normal(0, a["noise"], g.shape), 0, 1) * 255).astype(np.uint8)
+        moved[i] = points[i] @ m[:, :2].T + m[:, 2]
+    return out, moved
+
+
+def with_augmented(grey, points, seed=7):
+    """The crops followed by one augmented copy of each (``augment``)."""
+    ga, pa = augment(grey, points, np.random.default_rng(seed))
+    return np.concatenate([grey, ga]), np.concatenate([points, pa])
 
 
 def sample_descriptors(grey, shapes, cell):
@@ -206,10 +259,11 @@ def cross_validate(grey, points, people, log=print):
     log(f"realistic starts on {len(te)} held-out crops ({time.time() - t:.0f} s): corners "
         f"{err(starts, slice(0, 6)):.3f} px, nose {err(starts, [6]):.3f} px")
     rows = []
+    gtr, ptr = with_augmented(grey[tr], points[tr])
     for ridge in (1e-4, 1e-3, 1e-2):
         t = time.time()
-        c = DescentSteps(ridge=ridge).fit(grey[tr], points[tr])
-        n = DescentSteps(ridge=ridge, points=7, moves=MODELS["nose"]).fit(grey[tr], points[tr])
+        c = DescentSteps(ridge=ridge).fit(gtr, ptr)
+        n = DescentSteps(ridge=ridge, points=7, moves=MODELS["nose"]).fit(gtr, ptr)
         end = c.predict(grey[te], starts[:, :6])
         end = n.predict(grey[te], np.concatenate([end, starts[:, 6:]], axis=1))
         rows.append(dict(ridge=ridge, held_out=len(te), corners_start_px=err(starts, slice(0, 6)),
@@ -224,7 +278,7 @@ def train(out_dir=WEIGHTS_DIR, cv=False, log=print):
     grey, points, people = training_set()
     log(f"{len(grey)} training crops in {time.time() - t0:.0f} s")
     cv_rows = cross_validate(grey, points, people, log) if cv else []
-    models = fit_models(grey, points, log)
+    models = fit_models(*with_augmented(grey, points), log)
     arrays = {}
     for name, steps in models.items():
         arrays.update(steps.arrays(name))
@@ -233,11 +287,13 @@ def train(out_dir=WEIGHTS_DIR, cv=False, log=print):
         "data": "the corner stages' training crops (core.training.corners.training_set: "
                 "faces68 training people of person_split, research use, annotation bias "
                 "removed, the shipped detector's crops, every face twice, once mirrored), "
+                "and one augmented copy of each (augment), "
                 f"each displaced {SAMPLES_PER_FACE} times",
         "command": COMMAND + (" --cv" if cv else ""),
         "steps": dict(cells=list(CELLS), ridge=RIDGE, sigma=SIGMA, far_share=HEAVY,
                       rotation_deg=float(np.degrees(ROTATION)), scale=SCALE,
-                      copies=SAMPLES_PER_FACE, models={k: list(v) for k, v in MODELS.items()}),
+                      copies=SAMPLES_PER_FACE, models={k: list(v) for k, v in MODELS.items()},
+                      augment=AUGMENT),
         "metrics": {"training_seconds": round(time.time() - t0, 1),
                     "training_px_per_step": {k: [round(e, 3) for e in m.train_px_]
                                              for k, m in models.items()}},

@@ -6,7 +6,7 @@ import pytest
 
 from core.descent import (BINS, DescentConfig, _cell_means, _orientation_channels, descend,
                           descriptors)
-from core.training.descent import DescentSteps, displace, fit_ridge
+from core.training.descent import AUGMENT, DescentSteps, augment, displace, fit_ridge
 
 
 def test_orientation_channels_split_the_gradient_magnitude():
@@ -44,6 +44,30 @@ def test_descriptors_move_with_the_image():
     np.testing.assert_allclose(a, b, atol=1e-4)
     appearance = a.reshape(3, 6, -1)[..., :-2].reshape(3, 6, 2, -1)     # point, scale, cells
     np.testing.assert_allclose(np.linalg.norm(appearance, axis=-1), 1.0, atol=2e-3)
+
+
+def test_augmented_points_stay_on_what_they_marked():
+    """Bright dots at the points: after augment (geometry only, then with the photometric
+    changes too) the brightest pixel near each moved point is within a pixel of it."""
+    rng = np.random.default_rng(3)
+    pts = np.array([[[60.0, 80.0], [140.0, 70.0], [100.0, 150.0]]] * 4)
+    grey = np.full((4, 200, 200), 40, np.uint8)
+    yy, xx = np.mgrid[:200, :200]
+    for p in pts[0]:
+        grey[:, (yy - p[1]) ** 2 + (xx - p[0]) ** 2 <= 4] = 250
+    still = dict(AUGMENT, gamma=0.0, gain=0.0, offset=0.0, blurred=0.0, noise=0.0)
+    for settings in (still, AUGMENT):
+        out, moved = augment(grey, pts, rng, settings)
+        assert out.shape == grey.shape and out.dtype == np.uint8
+        assert not np.allclose(moved, pts)                 # it did move them
+        for g, ps in zip(out, moved):
+            for x, y in ps:
+                x0, y0 = int(round(x)) - 6, int(round(y)) - 6
+                win = g[y0:y0 + 13, x0:x0 + 13].astype(float)
+                wy, wx = np.mgrid[:13, :13]
+                w = np.clip(win - np.median(g), 0, None)
+                centre = np.array([(w * wx).sum(), (w * wy).sum()]) / w.sum() + [x0, y0]
+                assert np.linalg.norm(centre - [x, y]) < 1.0
 
 
 def test_fit_ridge_equals_scikit_learn():
