@@ -16,7 +16,7 @@ Two models (``core.descent.MODELS``): "corners" (six points, all moved) and "nos
 points, only the nose tip moved).
 
 Makes ``core/weights/descent.npz`` + ``.json`` (well under 1 MB), in about 14 minutes here
-(about 45 with ``--cv``).
+(about 42 with ``--cv``).
 
 ``--cv`` measures on held-out training people (person-wise fold 0 of 3; the validation
 people of faces68 are never used here, ``bench/corners.py`` scores them) from realistic
@@ -53,8 +53,8 @@ ROTATION, SCALE = np.radians(3.0), 0.05
 #: Ridge strength, relative to the number of samples (chosen with --cv).
 RIDGE = 1e-3
 #: The augmented copy of each crop: rotation (deg), log-scale and shift (px) sigmas; log
-#: gamma, log gain and offset (share of white) sigmas; the share blurred (Gaussian sigma
-#: uniform in BLUR px); the noise (share of white).
+#: gamma, log gain and offset (share of white) sigmas; the share blurred (its Gaussian sigma
+#: uniform in ``blur`` px); the noise sigma (share of white).
 AUGMENT = dict(rotation=6.0, scale=0.05, shift=3.0, gamma=0.25, gain=0.2, offset=0.1,
                blurred=0.3, blur=(0.5, 1.5), noise=0.01)
 
