@@ -32,6 +32,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from core.imageio import read_image  # noqa: E402
+from core.imageops import to_grey  # noqa: E402
 from core.training.datasets import faces68  # noqa: E402
 
 #: iBUG-68 indices of each registered region, and the corners (of our six) inside it.
@@ -45,14 +47,10 @@ CROP_EYE = 81.0
 THRESHOLDS = (0.90, 0.95, 0.97)
 
 
-def grey(path):
-    return cv2.imread(str(path), cv2.IMREAD_GRAYSCALE).astype(np.float32)
-
-
 def pair_differences(a, b):
     """(ECC correlation, region, |difference| / outer-eye distance) for the six corners of
     frame b mapped into frame a."""
-    ga, gb = grey(a.image), grey(b.image)
+    ga, gb = to_grey(read_image(a.image)), to_grey(read_image(b.image))
     pa, pb = a.points68, b.points68
     eye = np.linalg.norm(pa[45] - pa[36])
     start, _ = cv2.estimateAffinePartial2D(pb.astype(np.float32), pa.astype(np.float32),

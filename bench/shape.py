@@ -130,9 +130,7 @@ def main():
     scan = load_scan()
     v, f, _, _, _, marks = scan
     model = load_model()
-    face_mat = model.material_names.index("M_Face")
-    tri_mat = model.face_material[model.triangle_face]
-    face_idx = np.unique(model.triangles[tri_mat == face_mat])
+    face_idx = model.region_vertices("face")          # the M_Face mesh's vertices
     lm_idx = [model.landmark_vertices[n] for n in NAMES]
     centre = marks.mean(0)
     scan_face = v[np.linalg.norm(v - centre, axis=1) < FACE_RADIUS]
