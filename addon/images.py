@@ -12,7 +12,6 @@ import numpy as np
 
 import bpy
 
-from ..core.errors import UnreadableImage
 from ..core.imageio import check_image_path, corrupt_image
 
 __all__ = ["have_opencv", "photo_for_core"]

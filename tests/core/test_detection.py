@@ -6,10 +6,9 @@ import json
 import numpy as np
 import pytest
 
-from conftest import DATA, SMOKE
-from core import detection
-from core.detection import (Detection, DetectionConfig, Detector, best_face, crop_face,
-                            detect_faces, load_detector, rbf_features)
+from conftest import SMOKE
+from core.detection import (DetectionConfig, Detector, best_face, crop_face, detect_faces,
+                            load_detector, rbf_features)
 from core.errors import InvalidInput, NoFaceFound, UnreadableImage
 from core.imageio import read_image
 

@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 from conftest import DATA, SMOKE
-from core.detection import DetectionConfig, detect_faces
 from core.errors import Cancelled, NoFaceFound, UnreadableVideo
 from core.imageio import read_image
 from core.video import VideoConfig, best_frame
