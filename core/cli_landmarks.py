@@ -52,7 +52,7 @@ def landmarks_json(faces):
                 "configurations": ([crop.to_original(h).round(2).tolist()
                                     for h in res.configuration.candidates]
                                    if res.configuration is not None else []),
-                "descent": [dict(zip(NAMES, crop.to_original(p).round(2).tolist()))
+                "descent": [dict(zip(NAMES, crop.to_original(p[:len(NAMES)]).round(2).tolist()))
                             for p in res.descent.path[1:]],
                 "nose": crop.to_original(res.nose.candidates).round(2).tolist()}
         score = det.score

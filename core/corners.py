@@ -1,6 +1,7 @@
 """Eye and mouth corners (and a first nose tip) in a 200x200 face crop: the pipeline of
 Sections 2.2-2.3, composed from ``regression``, ``refinement``, ``configuration``, ``nose``,
-and then ``descent`` (learned steps on the whole configuration; beyond the paper).
+and then ``descent`` (learned steps on the whole configuration and the face's other inner
+points; beyond the paper).
 
 ``locate_corners(crop, config)`` takes a :class:`core.crop.FaceCrop` (the square around a
 detected face, resampled to 200x200) and returns a :class:`CornerResult`: the seven named
@@ -20,7 +21,7 @@ import numpy as np
 from .configuration import (ConfigurationConfig, ConfigurationPrior, ConfigurationResult,
                             choose_configuration)
 from .crop import REFERENCE_SIZE, FaceCrop
-from .descent import DescentConfig, DescentResult, descend, load_descent_models
+from .descent import DescentConfig, DescentResult, FaceDescent, load_descent_model
 from .errors import InvalidInput
 from .imageops import to_grey
 from .landmarks import NAMES
@@ -64,7 +65,7 @@ class CornerModels:
     classifiers: dict
     prior: ConfigurationPrior
     nose: NoseModel
-    descent: dict
+    descent: FaceDescent
     meta: dict
 
 
@@ -87,19 +88,19 @@ def load_corner_models(directory=None):
            for c in (0, 1, 4)}
     prior = ConfigurationPrior(a["configuration_mean"], a["configuration_cov"])
     nose = NoseModel(a["nose_joint_mean"], a["nose_joint_cov"])
-    return CornerModels(reg, clf, prior, nose, load_descent_models(directory), meta)
+    return CornerModels(reg, clf, prior, nose, load_descent_model(directory), meta)
 
 
 @dataclass(frozen=True, eq=False)
 class CornerResult:
     """The seven points and what led to them.
 
-    points: (7, 2) crop px in NAMES order (the nose tip: the nose model's descent from the
-    conditional mean given the six corners); points_original: (7, 2) original image px;
-    regression / refinement / configuration / descent / nose: the stage results
-    (refinement and configuration None for stages="regression"; descent: the seven points'
-    path, corners' steps then the nose's, one entry when it is off); timings: seconds per
-    stage, as ((name, seconds), ...).
+    points: (7, 2) crop px in NAMES order (the descent's first seven points);
+    points_original: (7, 2) original image px; regression / refinement / configuration /
+    descent / nose: the stage results (refinement and configuration None for
+    stages="regression"; descent: all its points, ``core.descent.POINTS``, and their path,
+    one entry when it is off; nose: the paper's candidates given the corners); timings:
+    seconds per stage, as ((name, seconds), ...).
     """
 
     points: np.ndarray
@@ -147,16 +148,10 @@ def locate_corners(crop, config=CornerConfig(), models=None):
         timings.append(("configuration", time.perf_counter() - t))
         corners = configuration.positions
     t = time.perf_counter()
-    moved = descend(grey, corners, models.descent["corners"], config.descent)
-    corners = moved.positions
-    nose = nose_candidates(corners, models.nose, config.nose)
-    moved_nose = descend(grey, np.vstack([corners, nose.mean[None]]), models.descent["nose"],
-                         config.descent)
+    descent = models.descent.run(grey, corners, config.descent)
     timings.append(("descent", time.perf_counter() - t))
-    points = moved_nose.positions
-    path = np.concatenate([np.concatenate([moved.path, np.broadcast_to(
-        nose.mean, (len(moved.path), 1, 2))], axis=1), moved_nose.path[1:]])
-    descent = DescentResult(points, path)
+    points = descent.positions[:len(NAMES)]
+    nose = nose_candidates(points[:6], models.nose, config.nose)
     return CornerResult(points, crop.to_original(points), reg, refinement, configuration,
                         descent, nose, tuple(timings))
 

@@ -1,11 +1,11 @@
-"""Supervised descent on the corners and the nose tip: learned linear steps after Eq. 1 (beyond the paper).
+"""Supervised descent on the face's inner points: learned linear steps after Eq. 1 (beyond the paper).
 
 The configuration chosen by Eq. 1 (``core.configuration``) is a plausible set of six blob
 pixels, but each blob point was judged by a 31x31 window alone, and the nose tip of
 ``core.nose`` is the conditional-Gaussian mean given the corners, which never looks at the
-image.  This stage looks again at the crop around all the points and moves them together,
-the way the Supervised Descent Method does (Xiong and De la Torre, CVPR 2013): at the
-current points x_k it reads a descriptor phi(x_k) of the image and steps
+image.  This stage looks again at the crop around the points and moves them together, the
+way the Supervised Descent Method does (Xiong and De la Torre, CVPR 2013): at the current
+points x_k it reads a descriptor phi(x_k) of the image and steps
 
     x_{k+1} = x_k + W_k phi(x_k) + b_k,
 
@@ -15,10 +15,15 @@ noise, a quarter of them much further; ``core.training.descent``), each step tra
 where the previous ones leave those samples.  One linear map for all coordinates: the step
 of one point may use what the others see.
 
-Two models are shipped: "corners" moves the six corners (features of the six); "nose" then
-moves only the nose tip, starting from the conditional mean, with the six descended corners
-held fixed (features of all seven).  The corners get their own model because adding the
-nose to their features made them 2% worse on held-out people.
+The points (``POINTS``): the seven named points of ``core.landmarks`` and, with them, every
+other inner point of the iBUG 68 annotation (brows, nose, eyelids, lips; not the jaw line),
+51 in all.  Only the seven are reported; the others are there because they are evidence
+(a lip line tells where the mouth corners can be, the nostrils where the tip is).  The six
+corners start where Eq. 1 put them, the other 45 at their conditional-Gaussian mean given
+the six (``PointPrior``, fitted on the training annotation).  Measured on held-out training
+people (``python -m core.training.descent --cv``): the six corners 3.43 -> 3.33 px and the
+nose tip 4.63 -> 3.76 px against the earlier design of two models (the six corners alone,
+then the nose tip alone).
 
 Descriptor: per point and per step a 4 x 4 grid of cells (cell side c_k crop px, at two
 scales c and c/2) around the point; per cell eight orientation bins of the crop's gradient
@@ -36,17 +41,22 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .errors import InvalidInput
 from .imageops import bilinear_sample
+from .landmarks import IBUG68, NAMES
 from .storage import WEIGHTS_DIR, load_weights
 
-__all__ = ["BINS", "GRID", "MODELS", "DescentConfig", "DescentModel", "DescentResult",
-           "descriptors", "descend", "load_descent_models", "WEIGHTS_NAME", "WEIGHTS_VERSION"]
+__all__ = ["BINS", "GRID", "POINTS", "DescentConfig", "DescentModel", "DescentResult",
+           "PointPrior", "FaceDescent", "descriptors", "descend", "load_descent_model",
+           "WEIGHTS_NAME", "WEIGHTS_VERSION"]
 
 WEIGHTS_NAME = "descent"
-WEIGHTS_VERSION = 1
+WEIGHTS_VERSION = 2
 REMAKE = "python -m core.training.descent"
-#: The shipped models: name -> indices (into core.landmarks.NAMES) of the points it moves.
-MODELS = {"corners": (0, 1, 2, 3, 4, 5), "nose": (6,)}
+#: The points of the shipped steps, as iBUG 68 indices: the seven NAMES first (in their
+#: order), then the other inner points (17-67) in index order.
+POINTS = tuple(IBUG68[n] for n in NAMES) + tuple(i for i in range(17, 68)
+                                                if i not in IBUG68.values())
 
 #: Orientation bins over 0..pi (unsigned gradient direction).
 BINS = 8
@@ -68,14 +78,30 @@ class DescentConfig:
 @dataclass(frozen=True, eq=False)
 class DescentModel:
     """The learned steps over P points: cells (k,) the coarse cell side of each step, crop
-    px (its second scale is half of it); moves: indices of the points the steps move
-    (M of the P); weights (k, F, 2M) float32; offsets (k, 2M) float32 (crop px, x and y of
-    each moved point)."""
+    px (its second scale is half of it); weights (k, F, 2P) float32; offsets (k, 2P)
+    float32 (crop px, x and y of each point)."""
 
     cells: tuple
-    moves: tuple
     weights: np.ndarray
     offsets: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class PointPrior:
+    """Joint Gaussian of the P points (crop px): mean (P, 2), and gain (2 (P - 6), 12), the
+    map from the six corners' deviation from their mean (x, y per point) to the conditional
+    mean of the other points."""
+
+    mean: np.ndarray
+    gain: np.ndarray
+
+    def start(self, corners):
+        """Six corners (..., 6, 2) -> all P points (..., P, 2): the corners as given, the
+        others at their conditional mean."""
+        corners = np.asarray(corners, np.float64)
+        d = (corners - self.mean[:6]).reshape(*corners.shape[:-2], 12)
+        others = self.mean[6:] + (d @ self.gain.T).reshape(*corners.shape[:-2], -1, 2)
+        return np.concatenate([corners, others], axis=-2)
 
 
 @dataclass(frozen=True, eq=False)
@@ -151,27 +177,42 @@ def descriptors(grey, shapes, cell):
 
 
 def descend(grey, points, model, config=DescentConfig()):
-    """Move ``model.moves`` of the points (P, 2) crop px by the learned steps of ``model``
-    on the grey crop (200, 200); returns a DescentResult (the other points stay)."""
+    """Move the points (P, 2) crop px by the learned steps of ``model`` on the grey crop
+    (200, 200); returns a DescentResult."""
     points = np.asarray(points, np.float64).reshape(-1, 2)
     steps = len(model.cells) if config.steps is None else min(config.steps, len(model.cells))
-    moves = list(model.moves)
     describe = _Descriptor(grey)
     path = [points]
     for k in range(steps):
         phi = describe(path[-1][None], model.cells[k])[0]
-        nxt = path[-1].copy()
-        nxt[moves] += (phi @ model.weights[k] + model.offsets[k]).reshape(-1, 2)
-        path.append(nxt)
+        path.append(path[-1] + (phi @ model.weights[k] + model.offsets[k]).reshape(-1, 2))
     return DescentResult(path[-1], np.array(path))
 
 
-def load_descent_models(directory=None):
-    """Read descent.npz/.json: {name: DescentModel} for the names of MODELS.  Raises
-    MissingModelFile / InvalidModelFile."""
+@dataclass(frozen=True, eq=False)
+class FaceDescent:
+    """The shipped stage: steps over the points ``ibug`` (iBUG indices, ``POINTS``) and the
+    prior their start comes from."""
+
+    steps: DescentModel
+    prior: PointPrior
+    ibug: tuple
+
+    def run(self, grey, corners, config=DescentConfig()):
+        """From six corners (6, 2) crop px on the grey crop: a DescentResult over all the
+        points (the first seven in NAMES order)."""
+        corners = np.asarray(corners, np.float64)
+        if corners.shape != (6, 2) or not np.all(np.isfinite(corners)):
+            raise InvalidInput(f"The descent needs six finite corners (6, 2); got "
+                               f"{corners.shape}.")
+        return descend(grey, self.prior.start(corners), self.steps, config)
+
+
+def load_descent_model(directory=None):
+    """Read descent.npz/.json as a FaceDescent.  Raises MissingModelFile / InvalidModelFile
+    / UnsupportedVersion."""
     a, _ = load_weights(WEIGHTS_NAME, {WEIGHTS_VERSION}, directory or WEIGHTS_DIR, REMAKE)
-    return {name: DescentModel(tuple(int(c) for c in a[f"{name}_cells"]),
-                               tuple(int(i) for i in a[f"{name}_moves"]),
-                               a[f"{name}_weights"].astype(np.float32),
-                               a[f"{name}_offsets"].astype(np.float32))
-            for name in MODELS}
+    ibug = tuple(int(i) for i in a["ibug"])
+    steps = DescentModel(tuple(int(c) for c in a["cells"]), a["weights"].astype(np.float32),
+                         a["offsets"].astype(np.float32))
+    return FaceDescent(steps, PointPrior(a["prior_mean"], a["prior_gain"]), ibug)

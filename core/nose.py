@@ -6,9 +6,9 @@ covariance.  Candidates are the pixels of a regular grid (3 px, paper Sec. 2.4) 
 Mahalanobis distance under the conditional is at most a threshold (paper: 1.1).
 
 The model-based choice among the candidates (paper, Sec. 4) is not built yet: the nose tip
-the corner pipeline reports starts at the conditional mean and is then moved by the learned
-descent steps of ``core.descent`` (its "nose" model), which look at the image; the
-candidates are kept for display and for that choice.  Coordinates: crop pixels, x right,
+the corner pipeline reports is moved by the learned descent steps of ``core.descent`` (which
+start it at the same kind of conditional mean, given the corners, and look at the image);
+the candidates are kept for display and for that choice.  Coordinates: crop pixels, x right,
 y down.
 """
 

@@ -23,7 +23,7 @@ from ..imageops import to_grey
 from ..landmarks import NAMES
 
 __all__ = ["reference_square", "detector_square", "MIRROR", "SIDE_FACTOR", "CENTRE_SHIFT", "FACES68_OFFSET",
-           "build_crops", "mirror_crops"]
+           "build_crops", "mirror_crops", "square_points"]
 
 #: Side of the square as a multiple of the face extent (mean of outer-eye distance and
 #: eye-to-mouth distance): the median of the detector's crops on faces68 (outer eye corners
@@ -61,10 +61,11 @@ def reference_square(points, rng=None, position_jitter=0.05, scale_jitter=0.10):
     return centre, side
 
 
-def mirror_crops(grey, points):
-    """Flip crops (n, S, S) and their crop-pixel points (n, 7, 2) horizontally."""
+def mirror_crops(grey, points, mirror=MIRROR):
+    """Flip crops (n, S, S) and their crop-pixel points (n, K, 2) horizontally; ``mirror``:
+    where each point goes (the seven NAMES: MIRROR; all 68: core.landmarks.IBUG68_MIRROR)."""
     size = grey.shape[-1]
-    flipped = points[:, list(MIRROR)].copy()
+    flipped = points[:, list(mirror)].copy()
     flipped[..., 0] = size - 1 - flipped[..., 0]
     return grey[:, :, ::-1].copy(), flipped
 
@@ -117,6 +118,13 @@ def build_crops(records, rng=None, offset=None, cache_dir="/tmp/likeness_corner_
     cache.parent.mkdir(parents=True, exist_ok=True)
     np.savez(cache, grey=grey, points=points, squares=squares)
     return grey, points, squares
+
+
+def square_points(points, squares, size=REFERENCE_SIZE):
+    """Original px (n, K, 2) -> crop px in each face's square (n, 3) = cx, cy, side."""
+    squares = np.asarray(squares, np.float64)
+    origin = squares[:, None, :2] - squares[:, None, 2:] / 2
+    return (np.asarray(points, np.float64) - origin) * (size / squares[:, None, 2:])
 
 
 def cover_eye(grey, corners, eye, value=255):

@@ -19,10 +19,12 @@ import numpy as np
 
 from ..configuration import normalise_configurations
 from ..corners import WEIGHTS_NAME, WEIGHTS_VERSION
+from ..landmarks import IBUG68_MIRROR
 from ..refinement import REFERENCE, window_patches
 from ..regression import RegressionConfig, regress_corners
 from ..storage import WEIGHTS_DIR, save_weights
-from .corner_data import FACES68_OFFSET, build_crops, cover_eye, mirror_crops
+from .corner_data import (FACES68_OFFSET, MIRROR, build_crops, cover_eye, mirror_crops,
+                          square_points)
 from .corner_models import CornerClassifier, RegressorArrays, fit_gaussian
 from .datasets import faces68, person_split
 
@@ -35,13 +37,18 @@ SVM = dict(components=64, C=10.0, gamma_scale=0.5)
 SVM_FACES = 1200
 
 
-def training_set(seed=0):
+def training_set(seed=0, ibug68=False):
     """Grey crops (n, 200, 200) uint8, points (n, 7, 2) crop px, person ids (n,) of the
-    training people: every face twice, jittered, the second copy mirrored."""
+    training people: every face twice, jittered, the second copy mirrored.  With ``ibug68``
+    the points are all 68 of the iBUG annotation (n, 68, 2) instead of the seven."""
     train, _ = person_split(faces68())
-    ga, pa, _ = build_crops(train, np.random.default_rng(seed), FACES68_OFFSET, tag="A")
-    gb, pb, _ = build_crops(train, np.random.default_rng(seed + 1), FACES68_OFFSET, tag="B")
-    gb, pb = mirror_crops(gb, pb)
+    ga, pa, sa = build_crops(train, np.random.default_rng(seed), FACES68_OFFSET, tag="A")
+    gb, pb, sb = build_crops(train, np.random.default_rng(seed + 1), FACES68_OFFSET, tag="B")
+    mirror = MIRROR
+    if ibug68:
+        p68 = np.array([r.points68 for r in train], np.float64) + FACES68_OFFSET
+        pa, pb, mirror = square_points(p68, sa), square_points(p68, sb), IBUG68_MIRROR
+    gb, pb = mirror_crops(gb, pb, mirror)
     people = np.array([r.person for r in train])
     return (np.concatenate([ga, gb]), np.concatenate([pa, pb]),
             np.concatenate([people, np.char.add(people, "~mirror")]))

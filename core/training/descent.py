@@ -1,30 +1,32 @@
-"""Train the supervised-descent steps of the corners and the nose: ``python -m core.training.descent [--cv]``.
+"""Train the supervised-descent steps of the face's inner points: ``python -m core.training.descent [--cv]``.
 
 The same training crops as the corner stages (``core.training.corners.training_set``: the
 training people of faces68 through the shipped detector's crops, twice, the second copy
-mirrored, the annotation bias removed), and once more each, changed (``augment``: turned,
+mirrored, the annotation bias removed), with the 51 inner points of their iBUG annotation
+(``core.descent.POINTS``), and once more each, changed (``augment``: turned,
 scaled and shifted, its brightness, contrast and gamma varied, sometimes blurred, with a
 little noise): the faces68 people are few, and a step that has seen them under other
 geometry and light generalises a little better.  Each crop is used ``SAMPLES_PER_FACE``
 times with its points displaced from the annotation (``displace``): a similarity about their
 mean (rotation sigma 3 deg, scale sigma 5%), a common shift and per-point noise (both sigma
 ``SIGMA`` px), and for a quarter of the copies a further shift (3 x SIGMA) and noise
-(2 x SIGMA) — the far misses the stages before leave.  Step k is a ridge regression from the
-descriptors at the current points to the remaining displacement of the moved points; the
-samples then take that step and step k+1 is fitted where they land (SDM's training).
-Two models (``core.descent.MODELS``): "corners" (six points, all moved) and "nose" (seven
-points, only the nose tip moved).
+(2 x SIGMA) — the far misses the stages before leave; the 45 points other than the six
+corners then start, as at run time, at their conditional mean given the displaced corners
+(``fit_prior``, the joint Gaussian of the training annotation).  Step k is a ridge
+regression from the descriptors at the current points to the remaining displacement of all
+points; the samples then take that step and step k+1 is fitted where they land (SDM's
+training).  The weights are stored as float16 (8 MB instead of 16).
 
-Makes ``core/weights/descent.npz`` + ``.json`` (well under 1 MB), in about 14 minutes here
-(about 42 with ``--cv``).
+Makes ``core/weights/descent.npz`` + ``.json``, in about 25 minutes here (about 90 with
+``--cv``).
 
 ``--cv`` measures on held-out training people (person-wise fold 0 of 3; the validation
 people of faces68 are never used here, ``bench/corners.py`` scores them) from realistic
 starting points: the paper's three stages refitted without fold 0 (1200 regression faces,
 600 SVM faces) and run on its faces; then the steps, fitted on the other folds (and their
 augmented copies), for three ridge strengths.  The design (cells, the far copies, the shape
-features, four copies, the nose in its own model, the augmented copies) was chosen the same
-way; those numbers, and the variants that did not help, are in the weights' JSON.
+features, four copies, the augmented copies, the 51 points) was chosen the same way; those
+numbers, and the variants that did not help, are in the weights' JSON.
 """
 
 import argparse
@@ -34,7 +36,8 @@ import time
 
 import numpy as np
 
-from ..descent import MODELS, WEIGHTS_NAME, WEIGHTS_VERSION, DescentModel, descend, descriptors
+from ..descent import (POINTS, WEIGHTS_NAME, WEIGHTS_VERSION, DescentModel, PointPrior, descend,
+                       descriptors)
 from ..storage import WEIGHTS_DIR, save_weights
 from .corners import person_folds, training_set
 
@@ -51,7 +54,7 @@ HEAVY = 0.25
 #: Rotation (radians) and relative scale sigma of the displacement's similarity transform.
 ROTATION, SCALE = np.radians(3.0), 0.05
 #: Ridge strength, relative to the number of samples (chosen with --cv).
-RIDGE = 1e-3
+RIDGE = 2e-2
 #: The augmented copy of each crop: rotation (deg), log-scale and shift (px) sigmas; log
 #: gamma, log gain and offset (share of white) sigmas; the share blurred (its Gaussian sigma
 #: uniform in ``blur`` px); the noise sigma (share of white).
@@ -86,6 +89,19 @@ DESIGN = {
         "instead of the steps: 8 levels x 300 regression trees on pixel differences "
         "(Kazemi and Sullivan 2014)": 3.717,
         "annotation noise floor (bench/annotation_noise.py), crop px": 2.5,
+    },
+    "session 4, from the augmented design (3.426; its nose model 4.63 px)": {
+        "more points moved and described with the corners (the others start at their "
+        "conditional mean given the six; one model, the nose tip among the points); "
+        "corners px": {
+            "12 more (eyelids, lip midlines), ridge 1e-3 / 1e-2 / 4e-2": [3.458, 3.356, 3.459],
+            "32 more (eyelids, lips, nose), ridge 1e-2": 3.347,
+            "45 more (every inner iBUG point; shipped), ridge 1e-2 / 2e-2": [3.341, 3.328],
+        },
+        "nose tip px with the 32 / 45 more points": [3.81, 3.75],
+        "the six corners' steps in a crop aligned by a similarity to the mean shape "
+        "(fitted to the starts; trained the same way)": 3.395,
+        "the same alignment at run time only (steps trained on the detector's crops)": 3.443,
     },
 }
 
@@ -143,63 +159,80 @@ def sample_descriptors(grey, shapes, cell):
                            for g, s in zip(grey, shapes)])
 
 
-def fit_ridge(x, y, ridge):
-    """Ridge regression with an unpenalised offset: (weights (F, d), offset (d,))."""
-    x = x.astype(np.float64)
-    mx, my = x.mean(axis=0), y.mean(axis=0)
-    xc = x - mx
-    a = xc.T @ xc
+def fit_ridge(x, y, ridge, chunk=4096):
+    """Ridge regression with an unpenalised offset: (weights (F, d), offset (d,)).  x (n, F)
+    stays float32; the normal equations are summed in float64 a chunk of rows at a time."""
+    mx, my = x.mean(axis=0, dtype=np.float64), y.mean(axis=0)
+    a = np.zeros((x.shape[1],) * 2)
+    b = np.zeros((x.shape[1], y.shape[1]))
+    for i in range(0, len(x), chunk):
+        xc = x[i:i + chunk] - mx
+        a += xc.T @ xc
+        b += xc.T @ (y[i:i + chunk] - my)
     a[np.diag_indices_from(a)] += ridge * len(x)
-    w = np.linalg.solve(a, xc.T @ (y - my))
+    w = np.linalg.solve(a, b)
     return w, my - mx @ w
 
 
-class DescentSteps:
-    """The learned steps of one model (scikit-learn style: fit returns self, state ends in _).
+def fit_prior(points):
+    """The joint Gaussian of training points (n, P, 2) crop px as a core PointPrior: the
+    other points' conditional mean given the first six."""
+    flat = np.asarray(points, np.float64).reshape(len(points), -1)
+    mean, cov = flat.mean(axis=0), np.cov(flat, rowvar=False)
+    gain = np.linalg.solve(cov[:12, :12], cov[:12, 12:]).T
+    return PointPrior(mean.reshape(-1, 2), gain)
 
-    fit(grey (n, 200, 200), points (n, >=P, 2) crop px): the first ``points`` points are
-    described, ``moves`` (indices among them) are moved.
+
+class DescentSteps:
+    """The learned steps (scikit-learn style: fit returns self, state ends in _).
+
+    fit(grey (n, 200, 200), points (n, P, 2) crop px): all P points are described and moved.
+    With a ``prior`` (a core PointPrior over the P points) the displaced starts of the points
+    after the first six are replaced by their conditional mean given the displaced six, as
+    ``core.descent.FaceDescent`` starts them at run time.
     """
 
     def __init__(self, cells=CELLS, ridge=RIDGE, sigma=SIGMA, copies=SAMPLES_PER_FACE, seed=0,
-                 points=6, moves=None):
+                 prior=None):
         self.cells = tuple(cells)
         self.ridge = ridge
         self.sigma = sigma
         self.copies = copies
         self.seed = seed
-        self.points = points
-        self.moves = tuple(range(points)) if moves is None else tuple(moves)
+        self.prior = prior
 
     def fit(self, grey, points, log=None):
-        truth = np.asarray(points, np.float64)[:, :self.points]
+        truth = np.asarray(points, np.float64)
         shapes = displace(truth, self.copies, np.random.default_rng(self.seed), self.sigma)
-        moves = list(self.moves)
+        if self.prior is not None:
+            shapes = self.prior.start(shapes[:, :, :6])
         self.weights_, self.offsets_ = [], []
         self.train_px_ = [self.error(shapes, truth)]
         for cell in self.cells:
             t = time.time()
             x = sample_descriptors(grey, shapes, cell)
-            y = (truth[:, None] - shapes)[:, :, moves].reshape(len(x), -1)
+            y = (truth[:, None] - shapes).reshape(len(x), -1)
             w, b = fit_ridge(x, y, self.ridge)
-            shapes[:, :, moves] += (x @ w + b).reshape(shapes[:, :, moves].shape)
-            self.weights_.append(w.astype(np.float32))
-            self.offsets_.append(b.astype(np.float32))
+            # Rounded as stored (float16), so later steps learn where the shipped ones land.
+            w, b = w.astype(np.float16).astype(np.float32), b.astype(np.float32)
+            shapes += (x @ w + b).reshape(shapes.shape)
+            del x
+            self.weights_.append(w)
+            self.offsets_.append(b)
             self.train_px_.append(self.error(shapes, truth))
             if log:
-                log(f"step cell {cell}: {len(x)} samples, training error of the moved points "
-                    f"{self.train_px_[-1]:.2f} px ({time.time() - t:.0f} s)")
+                log(f"step cell {cell}: {len(shapes) * self.copies} samples, training error "
+                    f"of the six corners {self.train_px_[-1]:.2f} px ({time.time() - t:.0f} s)")
         return self
 
-    def error(self, shapes, truth):
-        """Mean distance of the moved points, crop px."""
-        m = list(self.moves)
-        return float(np.linalg.norm(shapes[:, :, m] - truth[:, None, m], axis=-1).mean())
+    @staticmethod
+    def error(shapes, truth):
+        """Mean distance of the six corners (the first six points), crop px."""
+        return float(np.linalg.norm(shapes[:, :, :6] - truth[:, None, :6], axis=-1).mean())
 
     def model(self):
         """The learned state as the core's DescentModel (what prediction uses)."""
-        return DescentModel(self.cells, self.moves, np.array(self.weights_),
-                            np.array(self.offsets_))
+        return DescentModel(self.cells, np.array(self.weights_), np.array(self.offsets_))
 
     def predict(self, grey, starts):
         """The core's descent (``core.descent.descend``) from starts (n, P, 2) on each crop
@@ -208,51 +241,38 @@ class DescentSteps:
         return np.array([descend(g.astype(np.float32), s, model).positions
                          for g, s in zip(grey, starts)])
 
-    def arrays(self, name):
-        m = self.model()
-        return {f"{name}_cells": np.array(m.cells, np.int64),
-                f"{name}_moves": np.array(m.moves, np.int64),
-                f"{name}_weights": m.weights, f"{name}_offsets": m.offsets}
 
-
-def fit_models(grey, points, log=None):
-    """Both shipped models: {"corners": DescentSteps, "nose": DescentSteps}."""
-    out = {}
-    for name, moves in MODELS.items():
-        if log:
-            log(f"model {name!r}")
-        # The six corners are always described; the nose model also describes the nose.
-        out[name] = DescentSteps(points=max(max(moves) + 1, 6), moves=moves).fit(grey, points,
-                                                                                 log)
-    return out
+def point_set():
+    """The training crops with the descent's points: grey (n, 200, 200), points (n, P, 2)
+    in ``core.descent.POINTS`` order, person ids (n,)."""
+    grey, points, people = training_set(ibug68=True)
+    return grey, points[:, list(POINTS)], people
 
 
 def realistic_starts(grey, points, people, held_out=700):
-    """Held-out indices (fold 0) and the paper's stages' corners there (fitted on the other
-    folds; Eq. 1 with the shipped settings), with the conditional-Gaussian nose of those
-    corners: (te, starts (n, 7, 2))."""
+    """Held-out indices (fold 0) and the paper's stages' six corners there (fitted on the
+    other folds; Eq. 1 with the shipped settings): (te, corners (n, 6, 2))."""
     from ..configuration import ConfigurationConfig
-    from ..nose import NoseModel
-    from .corner_models import fit_gaussian
     from .corners import (REGRESSION, SVM, _holdout, pipeline_estimates, subsample,
                           train_classifiers)
+    points = points[:, :7]                   # the seven NAMES, what the paper's stages use
     tr, te, reg, prior = _holdout(grey, points, people, REGRESSION, held_out)
     str_ = tr[subsample(len(tr), 600, 3)]
     svms = train_classifiers(grey[str_], points[str_], SVM["C"], SVM["gamma_scale"])
     corners = pipeline_estimates(grey[te].astype(np.float32), reg, svms, prior,
                                  ConfigurationConfig().alpha)
-    nose = NoseModel(*fit_gaussian(points[tr].reshape(len(tr), -1)))
-    noses = np.array([nose.conditional(c)[0] for c in corners])
-    return te, np.concatenate([corners, noses[:, None]], axis=1)
+    return te, corners
 
 
 def cross_validate(grey, points, people, log=print):
-    """Ridge strengths, judged on held-out training people from realistic starts."""
+    """Ridge strengths, judged on held-out training people from realistic starts (the six
+    corners from the paper's stages, the other points at their conditional mean)."""
     fold = person_folds(people)
     tr = np.nonzero(fold != 0)[0]
     t = time.time()
-    te, starts = realistic_starts(grey, points, people)
-    truth = points[te]
+    te, corners = realistic_starts(grey, points, people)
+    prior = fit_prior(points[tr])
+    starts, truth = prior.start(corners), points[te]
 
     def err(s, idx):
         return float(np.linalg.norm(s[:, idx] - truth[:, idx], axis=-1).mean())
@@ -260,12 +280,9 @@ def cross_validate(grey, points, people, log=print):
         f"{err(starts, slice(0, 6)):.3f} px, nose {err(starts, [6]):.3f} px")
     rows = []
     gtr, ptr = with_augmented(grey[tr], points[tr])
-    for ridge in (1e-4, 1e-3, 1e-2):
+    for ridge in (1e-2, 2e-2, 4e-2):
         t = time.time()
-        c = DescentSteps(ridge=ridge).fit(gtr, ptr)
-        n = DescentSteps(ridge=ridge, points=7, moves=MODELS["nose"]).fit(gtr, ptr)
-        end = c.predict(grey[te], starts[:, :6])
-        end = n.predict(grey[te], np.concatenate([end, starts[:, 6:]], axis=1))
+        end = DescentSteps(ridge=ridge, prior=prior).fit(gtr, ptr).predict(grey[te], starts)
         rows.append(dict(ridge=ridge, held_out=len(te), corners_start_px=err(starts, slice(0, 6)),
                          corners_px=err(end, slice(0, 6)), nose_start_px=err(starts, [6]),
                          nose_px=err(end, [6]), seconds=round(time.time() - t, 1)))
@@ -275,28 +292,29 @@ def cross_validate(grey, points, people, log=print):
 
 def train(out_dir=WEIGHTS_DIR, cv=False, log=print):
     t0 = time.time()
-    grey, points, people = training_set()
-    log(f"{len(grey)} training crops in {time.time() - t0:.0f} s")
+    grey, points, people = point_set()
+    log(f"{len(grey)} training crops, {points.shape[1]} points, in {time.time() - t0:.0f} s")
     cv_rows = cross_validate(grey, points, people, log) if cv else []
-    models = fit_models(*with_augmented(grey, points), log)
-    arrays = {}
-    for name, steps in models.items():
-        arrays.update(steps.arrays(name))
+    prior = fit_prior(points)
+    steps = DescentSteps(prior=prior).fit(*with_augmented(grey, points), log)
+    model = steps.model()
+    arrays = {"cells": np.array(model.cells, np.int64), "ibug": np.array(POINTS, np.int64),
+              "weights": model.weights.astype(np.float16), "offsets": model.offsets,
+              "prior_mean": prior.mean, "prior_gain": prior.gain}
     meta = {
         "format_version": WEIGHTS_VERSION,
         "data": "the corner stages' training crops (core.training.corners.training_set: "
                 "faces68 training people of person_split, research use, annotation bias "
-                "removed, the shipped detector's crops, every face twice, once mirrored), "
-                "and one augmented copy of each (augment), "
-                f"each displaced {SAMPLES_PER_FACE} times",
+                "removed, the shipped detector's crops, every face twice, once mirrored) with "
+                "the 51 inner points of their iBUG annotation, and one augmented copy of each "
+                f"(augment), each displaced {SAMPLES_PER_FACE} times",
         "command": COMMAND + (" --cv" if cv else ""),
         "steps": dict(cells=list(CELLS), ridge=RIDGE, sigma=SIGMA, far_share=HEAVY,
                       rotation_deg=float(np.degrees(ROTATION)), scale=SCALE,
-                      copies=SAMPLES_PER_FACE, models={k: list(v) for k, v in MODELS.items()},
-                      augment=AUGMENT),
+                      copies=SAMPLES_PER_FACE, points_ibug=list(POINTS), augment=AUGMENT,
+                      weights_dtype="float16"),
         "metrics": {"training_seconds": round(time.time() - t0, 1),
-                    "training_px_per_step": {k: [round(e, 3) for e in m.train_px_]
-                                             for k, m in models.items()}},
+                    "training_corner_px_per_step": [round(e, 3) for e in steps.train_px_]},
         "design": DESIGN,
         "cross_validation": cv_rows,
     }

@@ -89,6 +89,6 @@ def test_landmarks_cli(models, tmp_path):
         assert np.linalg.norm(est - truth, axis=1).mean() < 0.15 * iod
         assert set(face["candidates"]["blobs"]) == set(NAMES[:6])
         assert len(face["candidates"]["configurations"]) > 0
-        steps = sum(len(m.cells) for m in models.descent.values())
+        steps = len(models.descent.steps.cells)
         assert len(face["candidates"]["descent"]) == steps
     assert main(["landmarks", str(rec.image), "--json", str(out), "--box", "1,2,3"]) == 2

@@ -1,12 +1,15 @@
-"""The supervised descent steps of the corners: descriptor pieces on hand-made images, the
-ridge solve against scikit-learn, a synthetic round trip, and the shipped steps on real faces."""
+"""The supervised descent steps of the face's points: descriptor pieces on hand-made images,
+the ridge solve against scikit-learn, the start prior, a synthetic round trip, and the shipped
+steps on real faces."""
 
 import numpy as np
 import pytest
 
-from core.descent import (BINS, DescentConfig, _cell_means, _orientation_channels, descend,
-                          descriptors)
-from core.training.descent import AUGMENT, DescentSteps, augment, displace, fit_ridge
+from core.descent import (BINS, POINTS, DescentConfig, _cell_means, _orientation_channels,
+                          descend, descriptors)
+from core.landmarks import IBUG68, NAMES
+from core.training.descent import (AUGMENT, DescentSteps, augment, displace, fit_prior,
+                                   fit_ridge)
 
 
 def test_orientation_channels_split_the_gradient_magnitude():
@@ -75,10 +78,33 @@ def test_fit_ridge_equals_scikit_learn():
     rng = np.random.default_rng(2)
     x = rng.normal(size=(300, 20))
     y = x @ rng.normal(size=(20, 3)) + 5 + rng.normal(0, 0.1, (300, 3))
-    w, b = fit_ridge(x, y, 0.01)
     ref = Ridge(alpha=0.01 * 300).fit(x, y)
-    np.testing.assert_allclose(w, ref.coef_.T, rtol=1e-8, atol=1e-10)
-    np.testing.assert_allclose(b, ref.intercept_, rtol=1e-8)
+    for chunk in (4096, 7):                  # one block, and sums over uneven blocks
+        w, b = fit_ridge(x, y, 0.01, chunk=chunk)
+        np.testing.assert_allclose(w, ref.coef_.T, rtol=1e-8, atol=1e-10)
+        np.testing.assert_allclose(b, ref.intercept_, rtol=1e-8)
+
+
+def test_points_are_the_seven_names_then_the_other_inner_points():
+    assert POINTS[:7] == tuple(IBUG68[n] for n in NAMES)
+    assert sorted(POINTS) == list(range(17, 68))
+
+
+def test_prior_starts_the_other_points_at_their_conditional_mean():
+    """Other points that are an exact linear function of the six corners (plus a constant)
+    are recovered exactly from new corners; the corners themselves are passed through."""
+    rng = np.random.default_rng(6)
+    corners = rng.normal(100, 5, (500, 6, 2))
+    mix = rng.normal(0, 0.3, (12, 8))
+    others = (corners.reshape(500, 12) @ mix + 40).reshape(500, 4, 2)
+    prior = fit_prior(np.concatenate([corners, others], axis=1))
+    new = rng.normal(100, 5, (3, 6, 2))
+    start = prior.start(new)
+    assert start.shape == (3, 10, 2)
+    np.testing.assert_array_equal(start[:, :6], new)
+    np.testing.assert_allclose(start[:, 6:], (new.reshape(3, 12) @ mix + 40).reshape(3, 4, 2),
+                               atol=1e-6)
+    np.testing.assert_allclose(prior.start(new[0]), start[0])      # one face, no batch axis
 
 
 def _spots(corners, rng):
@@ -115,19 +141,27 @@ def test_learned_steps_find_synthetic_corners():
     assert descend(test_grey[0], start[0], model).path.shape == (3, 6, 2)
 
 
-def test_a_model_moves_only_its_points():
-    """A model that moves one point (the nose model's kind) leaves the others in place."""
+def test_steps_from_the_prior_start_find_a_point_the_corners_do_not_fix():
+    """A seventh spot that moves independently of the six: its start (the conditional mean)
+    is off by its own scatter, and steps trained from such starts (``prior``) bring it
+    closer, as the shipped model does for the nose tip."""
     rng = np.random.default_rng(5)
     mean = np.array([[60, 80], [88, 80], [112, 80], [140, 80], [75, 150], [125, 150],
                      [100, 115]], float)
-    corners = mean + rng.normal(0, 4, (60, 7, 2))
-    grey = np.array([_spots(c, rng) for c in corners])
-    steps = DescentSteps(cells=(12,), copies=2, points=7, moves=(6,)).fit(grey, corners)
-    model = steps.model()
-    start = corners[0] + np.array([[0, 0]] * 6 + [[4, -3]])
-    end = descend(grey[0], start, model).positions
-    np.testing.assert_array_equal(end[:6], start[:6])
-    assert np.linalg.norm(end[6] - corners[0, 6]) < np.linalg.norm(start[6] - corners[0, 6])
+
+    def draw(n):
+        pts = mean + rng.normal(0, 4, (n, 7, 2))
+        return np.array([_spots(c, rng) for c in pts]), pts
+
+    grey, pts = draw(150)
+    prior = fit_prior(pts)
+    model = DescentSteps(cells=(16, 8), copies=3, prior=prior).fit(grey, pts).model()
+    test_grey, test_pts = draw(20)
+    start = prior.start(test_pts[:, :6])
+    end = np.array([descend(g, s, model).positions for g, s in zip(test_grey, start)])
+    before = np.linalg.norm(start[:, 6] - test_pts[:, 6], axis=-1).mean()
+    after = np.linalg.norm(end[:, 6] - test_pts[:, 6], axis=-1).mean()
+    assert after < 0.6 * before, (before, after)
 
 
 def test_shipped_steps_improve_displaced_corners_on_validation_faces():
@@ -138,7 +172,7 @@ def test_shipped_steps_improve_displaced_corners_on_validation_faces():
     if not (data_dir() / "faces68" / "landmarks.csv").is_file():
         pytest.skip("faces68 data not available")
     try:
-        model = load_corner_models().descent["corners"]
+        model = load_corner_models().descent
     except MissingModelFile as exc:
         pytest.skip(str(exc))
     _, val = person_split(faces68())
@@ -146,8 +180,12 @@ def test_shipped_steps_improve_displaced_corners_on_validation_faces():
     grey, points, _ = build_crops(val[::25], offset=FACES68_OFFSET, tag="test_descent")
     truth = points[:, :6]
     start = displace(truth, 1, np.random.default_rng(4))[:, 0]
-    end = np.array([descend(g.astype(np.float32), s, model).positions
-                    for g, s in zip(grey, start)])
+    end = np.array([model.run(g.astype(np.float32), s).positions for g, s in zip(grey, start)])
+    assert end.shape == (len(grey), len(POINTS), 2)
     before = np.linalg.norm(start - truth, axis=-1).mean()
-    after = np.linalg.norm(end - truth, axis=-1).mean()
+    after = np.linalg.norm(end[:, :6] - truth, axis=-1).mean()
     assert after < 0.75 * before, (before, after)
+    # The nose tip, which starts at the prior's conditional mean, ends nearer the annotation.
+    nose_start = model.prior.start(start)[:, 6]
+    assert (np.linalg.norm(end[:, 6] - points[:, 6], axis=-1).mean()
+            < 0.75 * np.linalg.norm(nose_start - points[:, 6], axis=-1).mean())
