@@ -3,19 +3,21 @@
 ``reconstruct`` only composes: read the input (a photo, or a video whose most confident,
 most frontal face is chosen, Section 2.1); when no feature points are given, find them: the
 most confident face (Section 2.1), its 200x200 crop, the eye and mouth corners and a nose
-tip in it (Sections 2.2-2.4); fit shape and pose to the points (Section 4); take the texture
+tip in it (Sections 2.2-2.4), with the face's other inner points; fit shape and pose to the
+points (Section 4: the given named points, or all the automatic ones); take the texture
 from the photo (Section 5); and package one ``Reconstruction``.  Progress is reported as ``progress(fraction, message)``; ``cancel()``
 is polled between stages and raises ``Cancelled`` when it returns true.
 """
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
 from . import landmarks as lm
 from .corners import CornerConfig, locate_corners
+from .descent import POINTS
 from .detection import DetectionConfig, best_face, crop_face
 from .errors import Cancelled, InvalidInput, NoFaceFound
 from .fitting import LandmarkFitConfig, fit_landmarks
@@ -32,7 +34,13 @@ __all__ = ["ReconstructionConfig", "reconstruct", "load_landmarks"]
 class ReconstructionConfig:
     """All settings of a run, one frozen dataclass per stage (presets serialise this).
 
-    fit_points: the named points the shape is fitted to (the paper's five by default);
+    fit_points: the named points the shape is fitted to when the points are given (the
+    paper's five by default);
+    inner_points_eta: when the points are found automatically, the shape is fitted to all
+    the points of the descent stage (the seven named ones and the other 44 inner points of
+    the iBUG annotation, ``core.descent.POINTS``) with this sigma_N^2 (cm^2, Eq. 21; 0.36:
+    6 mm, the automatic points' scatter plus the difference between the model's landmark
+    vertices and where annotators put the points); None: the named ``fit_points`` only;
     model_path: the ICT Face Model Light .npz (None: LIKENESS_MODEL, then the default);
     min_face_score: the least detection probability a face needs to be reconstructed
     automatically (the detector reports faces from 0.1 on; at 0.3 about 1% of the true
@@ -45,6 +53,7 @@ class ReconstructionConfig:
     fit: LandmarkFitConfig = field(default_factory=LandmarkFitConfig)
     texture: TextureConfig = field(default_factory=TextureConfig)
     fit_points: tuple = lm.FIT_NAMES
+    inner_points_eta: float = 0.36
     model_path: str = None
     min_face_score: float = 0.3
 
@@ -87,6 +96,7 @@ def reconstruct(image, landmarks=None, config=None, progress=None, cancel=None, 
         pixels = read_image(image) if source else check_image(image)
     h, w = pixels.shape[:2]
     model = model or load_model(config.model_path)
+    inner = None                             # the descent's points (P, 2) original px
     if landmarks is not None:
         points = load_landmarks(landmarks, (w, h))
     else:
@@ -101,15 +111,23 @@ def reconstruct(image, landmarks=None, config=None, progress=None, cancel=None, 
                 "face confidence.")
         _stage(marks, "corners", progress, 0.4, cancel)
         crop = crop or crop_face(pixels, detection)
-        points = locate_corners(crop, config.corners).landmarks()
-    names = [n for n in config.fit_points if n in points]
-    if len(names) < 4:
-        raise InvalidInput(f"At least four of {', '.join(config.fit_points)} are needed to "
-                           f"fit the head; got {', '.join(names) or 'none'}.")
+        found = locate_corners(crop, config.corners)
+        points = found.landmarks()
+        if config.inner_points_eta is not None:
+            inner = crop.to_original(found.descent.positions)
 
     _stage(marks, "fit", progress, 0.5, cancel)
-    fit = fit_landmarks(lm.points_array(points, names),
-                        [model.landmark_vertices[n] for n in names], model, config.fit)
+    if inner is not None:
+        names = list(lm.NAMES)
+        fit = fit_landmarks(inner, model.landmarks68[list(POINTS)], model,
+                            replace(config.fit, eta=config.inner_points_eta))
+    else:
+        names = [n for n in config.fit_points if n in points]
+        if len(names) < 4:
+            raise InvalidInput(f"At least four of {', '.join(config.fit_points)} are needed "
+                               f"to fit the head; got {', '.join(names) or 'none'}.")
+        fit = fit_landmarks(lm.points_array(points, names),
+                            [model.landmark_vertices[n] for n in names], model, config.fit)
     vertices = model.shape(fit.identity)
 
     _stage(marks, "texture", progress, 0.55, cancel)

@@ -22,10 +22,11 @@ class Reconstruction:
     face_corner_uv (C,) int32; textures: material name -> (H,W,3) uint8 RGB image for that
     material's tile (tile origin at u = floor(u)); material_colors: name -> (r,g,b) in [0,1]
     for materials without an image; expression_names (E,), expression_deltas (E,N,3)
-    float32 m (shape keys over the fitted identity); landmarks: name -> [x,y] image px used
-    by the fit; landmark_vertices: name -> vertex index; pose: the camera of the fit
+    float32 m (shape keys over the fitted identity); landmarks: name -> [x,y] image px of
+    the named points (those the fit used when given; all seven when found automatically,
+    where the fit also used the face's other inner points); landmark_vertices: name -> vertex index; pose: the camera of the fit
     (model cm -> image px); identity (K,), expression (E,) coefficients; image_size (w, h);
-    residual_px: RMS reprojection error of the landmarks; mahalanobis: ||c|| of the identity
+    residual_px: RMS reprojection error of the points fitted to; mahalanobis: ||c|| of the identity
     coefficients (the paper's confidence measure, Section 4); timings: stage -> seconds;
     source: the input file; frame: the chosen video frame (-1 for a photo);
     detection_box (x, y, w, h) px and detection_score (probability) when the face was found

@@ -128,6 +128,28 @@ def test_fully_automatic_photo(model):
     assert {"detection", "corners", "fit", "texture"} <= set(auto.timings)
 
 
+def test_automatic_fit_uses_the_inner_points(model):
+    """Found automatically, the shape is fitted to all 51 points of the descent: the model's
+    landmark vertices of those points, projected by the fitted pose, lie near the photo's
+    68-point annotation (a wrong vertex for a point would put it far off); with
+    ``inner_points_eta=None`` the fit takes the paper's five named points."""
+    from dataclasses import replace
+    from core.descent import POINTS as INNER
+    from core.landmarks import FIT_NAMES, NAMES, read_pts
+    from core.pipeline import ReconstructionConfig
+    truth = read_pts(POINTS)[list(INNER)]
+    iod = np.linalg.norm(truth[3] - truth[0])
+    inner = reconstruct(PHOTO, None, model=model)
+    assert list(inner.landmarks) == list(NAMES)
+    vertices = inner.vertices.astype(np.float64)[model.landmarks68[list(INNER)]] * 100
+    err = np.linalg.norm(inner.pose.project(vertices) - truth, axis=1)
+    assert err.mean() < 0.06 * iod, err.mean() / iod
+    five = reconstruct(PHOTO, None, replace(ReconstructionConfig(), inner_points_eta=None),
+                       model=model)
+    assert list(five.landmarks) == list(FIT_NAMES)
+    assert not np.allclose(five.identity, inner.identity)
+
+
 def test_fully_automatic_video(model):
     """A video: the most confident frame is chosen and reconstructed (every 400th frame of
     franck.mp4, to keep the test short)."""
