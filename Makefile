@@ -28,7 +28,7 @@ test: $(STAMP)
 	$(PY) -m pytest -q tests
 
 # Remake the shipped weights (core/weights/*.npz + .json), in dependency order: the corner
-# stages and their descent steps are trained on the crops of the detector.  About 6 + 4 + 14
+# stages and their descent steps are trained on the crops of the detector.  About 6 + 4 + 15
 # minutes here.
 weights: $(STAMP)
 	OMP_NUM_THREADS=1 $(PY) -m core.training.detector

@@ -72,8 +72,10 @@ def evaluate(records, model, corner_models):
                           eta[FIVE])
         inner_ref = (angles(np.asarray(rec.points68)[list(POINTS)], inner_ids, model,
                             eta[INNER]) if have68 else np.full(3, np.nan))
+        found_by = {}                         # one corner run per distinct config
         for m, (cfg, kind) in METHODS.items():
-            found = locate_corners(crop, cfg, corner_models)
+            found = found_by.get(cfg) or found_by.setdefault(
+                cfg, locate_corners(crop, cfg, corner_models))
             if kind == FIVE:
                 pts = found.landmarks()
                 ref[m].append(five_ref)

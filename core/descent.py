@@ -41,7 +41,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import InvalidInput
+from .errors import InvalidInput, InvalidModelFile
 from .imageops import bilinear_sample
 from .landmarks import IBUG68, NAMES
 from .storage import WEIGHTS_DIR, load_weights
@@ -191,12 +191,11 @@ def descend(grey, points, model, config=DescentConfig()):
 
 @dataclass(frozen=True, eq=False)
 class FaceDescent:
-    """The shipped stage: steps over the points ``ibug`` (iBUG indices, ``POINTS``) and the
-    prior their start comes from."""
+    """The shipped stage: steps over the points ``POINTS`` and the prior their start comes
+    from."""
 
     steps: DescentModel
     prior: PointPrior
-    ibug: tuple
 
     def run(self, grey, corners, config=DescentConfig()):
         """From six corners (6, 2) crop px on the grey crop: a DescentResult over all the
@@ -209,10 +208,12 @@ class FaceDescent:
 
 
 def load_descent_model(directory=None):
-    """Read descent.npz/.json as a FaceDescent.  Raises MissingModelFile / InvalidModelFile
-    / UnsupportedVersion."""
+    """Read descent.npz/.json as a FaceDescent.  Raises MissingModelFile, UnsupportedVersion,
+    or InvalidModelFile (also when the file's points are not ``POINTS``)."""
     a, _ = load_weights(WEIGHTS_NAME, {WEIGHTS_VERSION}, directory or WEIGHTS_DIR, REMAKE)
-    ibug = tuple(int(i) for i in a["ibug"])
+    if tuple(int(i) for i in a["ibug"]) != POINTS:
+        raise InvalidModelFile(f"descent.npz was trained for other points than this Likeness "
+                               f"uses (core.descent.POINTS). Rebuild it with `{REMAKE}`.")
     steps = DescentModel(tuple(int(c) for c in a["cells"]), a["weights"].astype(np.float32),
                          a["offsets"].astype(np.float32))
-    return FaceDescent(steps, PointPrior(a["prior_mean"], a["prior_gain"]), ibug)
+    return FaceDescent(steps, PointPrior(a["prior_mean"], a["prior_gain"]))

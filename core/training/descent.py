@@ -17,8 +17,8 @@ regression from the descriptors at the current points to the remaining displacem
 points; the samples then take that step and step k+1 is fitted where they land (SDM's
 training).  The weights are stored as float16 (8 MB instead of 16).
 
-Makes ``core/weights/descent.npz`` + ``.json``, in about 25 minutes here (about 90 with
-``--cv``).
+Makes ``core/weights/descent.npz`` + ``.json``, in about 15 minutes here with one thread
+(about 40 with ``--cv`` and two threads; the weights come out the same bit for bit).
 
 ``--cv`` measures on held-out training people (person-wise fold 0 of 3; the validation
 people of faces68 are never used here, ``bench/corners.py`` scores them) from realistic

@@ -189,3 +189,21 @@ def test_shipped_steps_improve_displaced_corners_on_validation_faces():
     nose_start = model.prior.start(start)[:, 6]
     assert (np.linalg.norm(end[:, 6] - points[:, 6], axis=-1).mean()
             < 0.75 * np.linalg.norm(nose_start - points[:, 6], axis=-1).mean())
+
+
+def test_weights_for_other_points_are_refused(tmp_path):
+    from core.descent import WEIGHTS_NAME, WEIGHTS_VERSION, load_descent_model
+    from core.errors import InvalidModelFile
+    from core.storage import save_weights
+    n = len(POINTS)
+    arrays = {"cells": np.array([8]), "ibug": np.array(POINTS[::-1]),
+              "weights": np.zeros((1, n * (2 * 4 * 4 * BINS + 2), 2 * n), np.float16),
+              "offsets": np.zeros((1, 2 * n), np.float32), "prior_mean": np.zeros((n, 2)),
+              "prior_gain": np.zeros((2 * (n - 6), 12))}
+    meta = {"format_version": WEIGHTS_VERSION, "data": "none", "command": "test", "metrics": {}}
+    save_weights(WEIGHTS_NAME, arrays, meta, tmp_path)
+    with pytest.raises(InvalidModelFile, match="other points"):
+        load_descent_model(tmp_path)
+    save_weights(WEIGHTS_NAME, dict(arrays, ibug=np.array(POINTS)), meta, tmp_path)
+    assert load_descent_model(tmp_path).steps.weights.shape[-1] == 2 * n
+
