@@ -117,9 +117,10 @@ def reconstruct(image, landmarks=None, config=None, progress=None, cancel=None, 
             inner = crop.to_original(found.descent.positions)
 
     _stage(marks, "fit", progress, 0.5, cancel)
+    inner_vertices = None if inner is None else model.landmarks68[list(POINTS)]
     if inner is not None:
         names = list(lm.NAMES)
-        fit = fit_landmarks(inner, model.landmarks68[list(POINTS)], model,
+        fit = fit_landmarks(inner, inner_vertices, model,
                             replace(config.fit, eta=config.inner_points_eta))
     else:
         names = [n for n in config.fit_points if n in points]
@@ -155,7 +156,8 @@ def reconstruct(image, landmarks=None, config=None, progress=None, cancel=None, 
         image_size=(w, h), residual_px=fit.residual_px, mahalanobis=fit.mahalanobis,
         timings=timings, source=source, frame=frame,
         detection_box=None if detection is None else tuple(float(v) for v in detection.box),
-        detection_score=None if detection is None else float(detection.score))
+        detection_score=None if detection is None else float(detection.score),
+        fit_points=inner, fit_vertices=inner_vertices)
     if progress is not None:
         progress(1.0, "done")
     return result

@@ -80,7 +80,8 @@ def _disc(canvas, centre, radius, colour):
 
 def render_overlay(result, image, size=512, alpha=0.55):
     """(size,size,3) uint8: the photo around the face with the fitted mesh shaded over it
-    (half transparent), the given landmarks in green and the fitted ones in red."""
+    (half transparent), the given landmarks in green and the fitted ones in red (the other
+    points the shape was fitted to, when there are, as smaller dots)."""
     verts = result.vertices.astype(np.float64) * 100.0
     pose = result.pose
     pts = np.array(list(result.landmarks.values()))
@@ -104,6 +105,11 @@ def render_overlay(result, image, size=512, alpha=0.55):
     out[m] = (1 - alpha) * photo[m] + alpha * colour[m] * np.array([0.75, 0.85, 1.0])
     out = np.clip(out + 0.5, 0, 255).astype(np.uint8)
     r = max(2, size // 160)
+    if result.fit_points is not None:
+        fitted = view.project(verts[np.asarray(result.fit_vertices)])
+        for p, q in zip(result.fit_points, fitted):
+            _disc(out, (np.asarray(p) - origin) * zoom, max(r - 1, 1), (40, 230, 60))
+            _disc(out, q, 1, (240, 40, 40))
     for name, p in result.landmarks.items():
         _disc(out, (np.asarray(p) - origin) * zoom, r + 1, (40, 230, 60))
         v = result.landmark_vertices[name]

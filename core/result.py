@@ -30,7 +30,9 @@ class Reconstruction:
     coefficients (the paper's confidence measure, Section 4); timings: stage -> seconds;
     source: the input file; frame: the chosen video frame (-1 for a photo);
     detection_box (x, y, w, h) px and detection_score (probability) when the face was found
-    automatically (None when the landmarks were given).
+    automatically (None when the landmarks were given); fit_points (n, 2) image px and
+    fit_vertices (n,) model vertices: what the shape was fitted to when that was more than
+    the named landmarks (the 51 automatic points of ``core.descent.POINTS``; else None).
     """
 
     vertices: np.ndarray
@@ -57,6 +59,8 @@ class Reconstruction:
     frame: int = -1
     detection_box: tuple = None
     detection_score: float = None
+    fit_points: np.ndarray = None
+    fit_vertices: np.ndarray = None
 
     def summary(self):
         """JSON-ready dict of everything but the big arrays (the result.json of the CLI)."""
@@ -71,6 +75,9 @@ class Reconstruction:
             "image_size": list(self.image_size),
             "landmarks": {k: [float(a) for a in v] for k, v in self.landmarks.items()},
             "landmark_vertices": dict(self.landmark_vertices),
+            "fit_points": (None if self.fit_points is None else
+                           {"points": np.round(self.fit_points, 2).tolist(),
+                            "vertices": [int(v) for v in self.fit_vertices]}),
             "pose": self.pose.to_dict(),
             "coefficients": {"identity": [float(c) for c in self.identity],
                              "expression": dict(zip(self.expression_names,

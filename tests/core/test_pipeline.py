@@ -144,9 +144,13 @@ def test_automatic_fit_uses_the_inner_points(model):
     vertices = inner.vertices.astype(np.float64)[model.landmarks68[list(INNER)]] * 100
     err = np.linalg.norm(inner.pose.project(vertices) - truth, axis=1)
     assert err.mean() < 0.06 * iod, err.mean() / iod
+    assert inner.fit_points.shape == (len(INNER), 2)
+    assert inner.summary()["fit_points"]["vertices"] == [int(v) for v in
+                                                          model.landmarks68[list(INNER)]]
     five = reconstruct(PHOTO, None, replace(ReconstructionConfig(), inner_points_eta=None),
                        model=model)
     assert list(five.landmarks) == list(FIT_NAMES)
+    assert five.fit_points is None and five.summary()["fit_points"] is None
     assert not np.allclose(five.identity, inner.identity)
 
 
