@@ -28,7 +28,8 @@ IBUG68 = {"right_eye_outer": 36, "right_eye_inner": 39, "left_eye_inner": 42,
 #: The iBUG index each iBUG point goes to when the face is mirrored left to right.
 IBUG68_MIRROR = (tuple(range(16, -1, -1)) + tuple(range(26, 16, -1)) + (27, 28, 29, 30)
                  + (35, 34, 33, 32, 31) + (45, 44, 43, 42, 47, 46) + (39, 38, 37, 36, 41, 40)
-                 + (54, 53, 52, 51, 50, 49, 48, 59, 58, 57, 56, 55) + (64, 63, 62, 61, 60, 67, 66, 65))
+                 + (54, 53, 52, 51, 50, 49, 48, 59, 58, 57, 56, 55)
+                 + (64, 63, 62, 61, 60, 67, 66, 65))
 
 #: The five points the paper fits the model to (Section 4): inner eye corners are dispensable.
 FIT_NAMES = ("right_eye_outer", "left_eye_outer", "mouth_right", "mouth_left", "nose_tip")

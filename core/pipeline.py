@@ -5,8 +5,9 @@ most frontal face is chosen, Section 2.1); when no feature points are given, fin
 most confident face (Section 2.1), its 200x200 crop, the eye and mouth corners and a nose
 tip in it (Sections 2.2-2.4), with the face's other inner points; fit shape and pose to the
 points (Section 4: the given named points, or all the automatic ones); take the texture
-from the photo (Section 5); and package one ``Reconstruction``.  Progress is reported as ``progress(fraction, message)``; ``cancel()``
-is polled between stages and raises ``Cancelled`` when it returns true.
+from the photo (Section 5); and package one ``Reconstruction``.  Progress is reported as
+``progress(fraction, message)``; ``cancel()`` is polled between stages and raises
+``Cancelled`` when it returns true.
 """
 
 import time

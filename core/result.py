@@ -24,10 +24,10 @@ class Reconstruction:
     for materials without an image; expression_names (E,), expression_deltas (E,N,3)
     float32 m (shape keys over the fitted identity); landmarks: name -> [x,y] image px of
     the named points (those the fit used when given; all seven when found automatically,
-    where the fit also used the face's other inner points); landmark_vertices: name -> vertex index; pose: the camera of the fit
-    (model cm -> image px); identity (K,), expression (E,) coefficients; image_size (w, h);
-    residual_px: RMS reprojection error of the points fitted to; mahalanobis: ||c|| of the identity
-    coefficients (the paper's confidence measure, Section 4); timings: stage -> seconds;
+    where the fit also used the face's other inner points); landmark_vertices: name ->
+    vertex index; pose: the camera of the fit (model cm -> image px); identity (K,),
+    expression (E,) coefficients; image_size (w, h); residual_px: RMS reprojection error of
+    the points fitted to; mahalanobis: ||c|| of the identity coefficients (the paper's confidence measure, Section 4); timings: stage -> seconds;
     source: the input file; frame: the chosen video frame (-1 for a photo);
     detection_box (x, y, w, h) px and detection_score (probability) when the face was found
     automatically (None when the landmarks were given); fit_points (n, 2) image px and

@@ -39,6 +39,7 @@ import numpy as np
 from ..descent import (POINTS, WEIGHTS_NAME, WEIGHTS_VERSION, DescentModel, PointPrior, descend,
                        descriptors)
 from ..storage import WEIGHTS_DIR, save_weights
+from .corner_models import fit_gaussian
 from .corners import person_folds, training_set
 
 COMMAND = "python -m core.training.descent"
@@ -177,8 +178,7 @@ def fit_ridge(x, y, ridge, chunk=4096):
 def fit_prior(points):
     """The joint Gaussian of training points (n, P, 2) crop px as a core PointPrior: the
     other points' conditional mean given the first six."""
-    flat = np.asarray(points, np.float64).reshape(len(points), -1)
-    mean, cov = flat.mean(axis=0), np.cov(flat, rowvar=False)
+    mean, cov = fit_gaussian(np.asarray(points).reshape(len(points), -1))
     gain = np.linalg.solve(cov[:12, :12], cov[:12, 12:]).T
     return PointPrior(mean.reshape(-1, 2), gain)
 
