@@ -4,7 +4,7 @@ Both ways run the same code:
 
     .venv/bin/python addon/batch.py --input photo.jpg [--landmarks points.json] \\
         --output head.blend [--export-dir DIR] [--preset fast|balanced|quality] \\
-        [--model ict_face_light.npz]
+        [--keep-lighting] [--model ict_face_light.npz]
     blender -b --python addon/batch.py -- <the same arguments>
 
 (the first through the ``bpy`` wheel, the second in a user's Blender 4.2+, where the
@@ -67,6 +67,9 @@ def build_parser():
                                              "result.json here")
     parser.add_argument("--preset", default="balanced",
                         help="fast, balanced (default) or quality (presets/*.json)")
+    parser.add_argument("--keep-lighting", action="store_true",
+                        help="leave the photo's light and shadow in the texture (default: "
+                             "divided out, core.illumination)")
     parser.add_argument("--model", help="the face model .npz (default: LIKENESS_MODEL, then "
                                         "../shared/models/ict-face-light/ict_face_light.npz)")
     return parser
@@ -93,7 +96,7 @@ def run(args):
                                   "lacks: install opencv-python-headless or leave it out.")
     job = jobs.ReconstructionJob(image=images.photo_for_core(args.input), source=args.input,
                                  landmarks=args.landmarks, preset=args.preset,
-                                 model_path=args.model)
+                                 correct_lighting=not args.keep_lighting, model_path=args.model)
     result = job.run(jobs.print_progress)
 
     bpy.ops.wm.read_homefile(use_empty=True)  # no default cube, camera or light; prefs kept

@@ -30,7 +30,8 @@ class ReconstructionJob:
     """image: path (or (H,W,3) uint8 RGB array); landmarks: POINTS.json / .pts path, a dict of
     named points in image pixels, or None (detect); source: the photo's path when ``image``
     is its decoded pixels (recorded in the result); preset: a name of ``presets/*.json``
-    (fast, balanced, quality); model_path: an explicit model .npz (batch ``--model``) or None;
+    (fast, balanced, quality); correct_lighting: the texture's illumination correction on or
+    off (``core.illumination``); model_path: an explicit model .npz (batch ``--model``) or None;
     model_preference: the add-on preference's model file or None.  The model is found as
     the core documents: explicit path, LIKENESS_MODEL, the preference, the default copy."""
 
@@ -38,6 +39,7 @@ class ReconstructionJob:
     landmarks: object = None
     source: str = ""
     preset: str = "balanced"
+    correct_lighting: bool = True
     model_path: str = None
     model_preference: str = None
     # State, written by the worker and read by the UI (plain attribute writes: GIL-atomic).
@@ -71,7 +73,9 @@ class ReconstructionJob:
         if self.cancelled:
             raise Cancelled("Reconstruction cancelled.")
         config, _ = load_preset(self.preset)
-        config = dataclasses.replace(config, model_path=self.model_path)
+        texture = dataclasses.replace(config.texture, illumination=dataclasses.replace(
+            config.texture.illumination, correct=bool(self.correct_lighting)))
+        config = dataclasses.replace(config, model_path=self.model_path, texture=texture)
         model = load_model(config.model_path, preference=self.model_preference)
         result = reconstruct(self.image, self.landmarks, config=config,
                              progress=self._progress, cancel=self._cancel.is_set, model=model)

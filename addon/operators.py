@@ -81,6 +81,7 @@ class LIKENESS_OT_reconstruct(bpy.types.Operator):
         return jobs.ReconstructionJob(image=images.photo_for_core(image), source=image,
                                       landmarks=properties.abspath(settings.landmarks_path),
                                       preset=settings.preset,
+                                      correct_lighting=settings.correct_lighting,
                                       model_preference=preferences.model_path(context))
 
     def execute(self, context):

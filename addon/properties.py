@@ -33,6 +33,13 @@ class LikenessSettings(bpy.types.PropertyGroup):
         items=_PRESETS,
         **({"default": "balanced"} if any(p[0] == "balanced" for p in _PRESETS) else {}),
     )
+    correct_lighting: bpy.props.BoolProperty(
+        name="Correct Lighting",
+        description=("Divide the photo's light and shadow (estimated on the face) out of the "
+                     "texture, so the head can be lit in Blender; off: the photo's colours as "
+                     "they are"),
+        default=True,
+    )
 
 
 def abspath(path):

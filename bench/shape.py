@@ -72,9 +72,12 @@ def load_scan(root=None):
     return (np.array(v), np.array(f), np.array(vt), np.array(ft), texture, marks)
 
 
-def render_scan(scan, yaw, size):
+def render_scan(scan, yaw, size, light=None):
     """(size,size,3) uint8 photo of the scan turned by ``yaw`` degrees, and its seven
-    landmarks (7,2) in image px."""
+    landmarks (7,2) in image px.  ``light``: None for the soft light of this bench (the
+    texture's 8-bit values times 0.75 + 0.25 Lambert); or (direction (3,) camera space,
+    ambient share, colour (3,) or None): ambient + (1 - ambient) Lambert, applied in linear
+    light (sRGB decoded with gamma 2.2) as a camera sees it, times the colour."""
     v, f, vt, ft, texture, marks = scan
     centre = marks.mean(0)
     R = rotation_from_euler(0.0, yaw, 0.0)
@@ -88,9 +91,15 @@ def render_scan(scan, yaw, size):
     normals = vertex_normals(v, f) @ R.T
     n = np.einsum("nk,nkd->nd", b, normals[f[t]])
     n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-9)
-    light = 0.75 + 0.25 * shade(n, light=(0.2, 0.3, 1.0), ambient=0.0)
     out = np.full((size, size, 3), BACKGROUND, np.float32)
-    out[m] = sample_texture(texture.astype(np.float32), uv) * light[:, None]
+    colour = sample_texture(texture.astype(np.float32), uv)
+    if light is None:
+        out[m] = colour * (0.75 + 0.25 * shade(n, light=(0.2, 0.3, 1.0), ambient=0.0))[:, None]
+    else:
+        direction, ambient, tint = light
+        s = shade(n, light=direction, ambient=ambient)[:, None] * np.asarray(
+            (1.0, 1.0, 1.0) if tint is None else tint)
+        out[m] = 255.0 * np.clip((colour / 255.0) ** 2.2 * s, 0, 1) ** (1 / 2.2)
     return np.clip(out + 0.5, 0, 255).astype(np.uint8), pose.project(marks)
 
 

@@ -13,10 +13,15 @@ def _progress(fraction, message):
 
 
 def cmd_reconstruct(args):
+    from dataclasses import replace
     from .export import write_outputs
     from .pipeline import reconstruct
     from .presets import load_preset
     config, _ = load_preset(args.preset)
+    if args.keep_lighting:
+        texture = replace(config.texture, illumination=replace(config.texture.illumination,
+                                                               correct=False))
+        config = replace(config, texture=texture)
     t = time.perf_counter()
     result = reconstruct(args.image, args.landmarks, config=config, progress=_progress)
     written = write_outputs(result, args.out)
@@ -35,6 +40,9 @@ def build_parser():
     p.add_argument("--landmarks", help="POINTS.json (or a 68-point .pts) in image pixels")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--preset", default="balanced", help="fast, balanced (default) or quality")
+    p.add_argument("--keep-lighting", action="store_true",
+                   help="leave the photo's light and shadow in the texture (default: divided "
+                        "out, core.illumination)")
     p.set_defaults(func=cmd_reconstruct)
     cli_detect.add_parser(sub)          # detect: faces of an image or a video as JSON
     cli_landmarks.add_parser(sub)       # landmarks: the seven points of every face as JSON

@@ -32,7 +32,9 @@ class Reconstruction:
     detection_box (x, y, w, h) px and detection_score (probability) when the face was found
     automatically (None when the landmarks were given); fit_points (n, 2) image px and
     fit_vertices (n,) model vertices: what the shape was fitted to when that was more than
-    the named landmarks (the 51 automatic points of ``core.descent.POINTS``; else None).
+    the named landmarks (the 51 automatic points of ``core.descent.POINTS``; else None);
+    lighting: the ``core.illumination.Lighting`` estimated on the face and divided out of
+    the textures (None when the correction was off or found too little skin).
     """
 
     vertices: np.ndarray
@@ -61,6 +63,7 @@ class Reconstruction:
     detection_score: float = None
     fit_points: np.ndarray = None
     fit_vertices: np.ndarray = None
+    lighting: object = None
 
     def summary(self):
         """JSON-ready dict of everything but the big arrays (the result.json of the CLI)."""
@@ -79,6 +82,7 @@ class Reconstruction:
                            {"points": np.round(self.fit_points, 2).tolist(),
                             "vertices": [int(v) for v in self.fit_vertices]}),
             "pose": self.pose.to_dict(),
+            "lighting": None if self.lighting is None else self.lighting.to_dict(),
             "coefficients": {"identity": [float(c) for c in self.identity],
                              "expression": dict(zip(self.expression_names,
                                                     (float(e) for e in self.expression)))},

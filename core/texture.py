@@ -1,5 +1,6 @@
-"""The person's texture, taken from the photo into the model's UV layout (paper, Section 5,
-last sentence; this first version has no illumination correction).
+"""The person's texture, taken from the photo into the model's UV layout, with the photo's
+lighting divided out (paper, Section 5, last sentence; the light is estimated on the face's
+skin, ``core.illumination``).
 
 For every texel of a material tile (``M_Face`` in u in [0,1), ``M_BackHead`` in [1,2)) we
 know its 3D point on the fitted mesh.  A texel takes the photo's colour where that point
@@ -8,7 +9,9 @@ photo does not see it, the colour of its mirror point across the face's symmetry
 (x -> -x in model space) when that one is seen; what neither sees is filled by pull-push
 interpolation towards a smooth skin tone, so no holes or hard seams remain.  Observed and
 filled colours are blended by how squarely the surface faces the camera, to hide the
-transitions.
+transitions.  Every colour taken from the photo is divided by the estimated shading at the
+normal of the point it was seen at (``TextureConfig.illumination``), so a mirrored colour
+from the lit side is not copied into the shadowed one as it is.
 
 Images are (H,W,3) uint8 RGB, y down; UV v is up; texel (i, j) of a tile covers
 u in [j/S, (j+1)/S) + tile, v in [1-(i+1)/S, 1-i/S).
@@ -18,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .illumination import IlluminationConfig, correct_colours, fit_lighting
 from .imageops import bilinear_sample
 from .rendering import rasterize, vertex_normals
 
@@ -56,17 +60,20 @@ class TextureConfig:
     depth_tolerance: float = 0.6
     zbuffer_pixels: int = 640
     mirror: bool = True
+    illumination: IlluminationConfig = IlluminationConfig()
 
 
 @dataclass(frozen=True, eq=False)
 class TextureResult:
     """textures: material -> (S,S,3) uint8; coverage: material -> share of texels seen
-    (directly or mirrored); material_colors: material -> (r,g,b,a); skin (3,) uint8."""
+    (directly or mirrored); material_colors: material -> (r,g,b,a); skin (3,) uint8;
+    lighting: the ``core.illumination.Lighting`` divided out (None: not estimated)."""
 
     textures: dict
     coverage: dict
     material_colors: dict
     skin: np.ndarray
+    lighting: object = None
 
 
 def pull_push(colour, weight, levels=None):
@@ -124,6 +131,23 @@ def _skin_area(points, model):
         & (np.abs(x) < 1.05 * half) & (points[:, 2] > mean[:, 2].max() - 6.0)
 
 
+def _lighting_area(points, model):
+    """Mask of mean-shape points (n,3) whose colour is skin on most faces: the cheeks and
+    nose of ``_skin_area``, the forehead between the brows and the hairline, and the chin
+    (their normals point in different directions, which is what tells the light)."""
+    lv = model.landmarks68
+    mean = model.mean
+    brow_y = mean[lv[17:27], 1].max()
+    chin_y, lip_y = mean[lv[8], 1], mean[lv[57], 1]
+    half_brow = abs(mean[lv[19], 0])
+    half_mouth = abs(mean[lv[54], 0])
+    x, y = points[:, 0], points[:, 1]
+    forehead = (y > brow_y + 0.7) & (y < brow_y + 3.5) & (np.abs(x) < 1.05 * half_brow)
+    chin = (y < lip_y - 0.8) & (y > chin_y + 0.4) & (np.abs(x) < 0.9 * half_mouth)
+    front = points[:, 2] > mean[:, 2].max() - 7.0
+    return _skin_area(points, model) | ((forehead | chin) & front)
+
+
 def texel_map(model, material, size):
     """Which triangle and barycentric weights each texel of a material's tile lies on.
 
@@ -168,8 +192,11 @@ def extract_texture(image, vertices, pose, model, config=TextureConfig()):
     zw, zh = max(int(np.ceil(w * zoom)), 1), max(int(np.ceil(h * zoom)), 1)
     zbuf = rasterize(zs, tri[occ], zw, zh).depth
 
+    lighting = None
+
     def seen(points, normals_):
-        """Weight in [0,1] that the photo shows each point, and its colour there."""
+        """Weight in [0,1] that the photo shows each point, and its colour there (with the
+        shading divided out once ``lighting`` is known)."""
         s = pose.transform(points)
         cos = normals_ @ pose.rotation[2]
         zx = np.clip(np.round((s[:, 0] + 0.5) * zoom - 0.5).astype(np.int64), 0, zw - 1)
@@ -181,6 +208,9 @@ def extract_texture(image, vertices, pose, model, config=TextureConfig()):
         colour = np.zeros((len(points), 3), np.float32)
         some = weight > 0
         colour[some] = bilinear_sample(image, s[some, 0], s[some, 1])
+        if lighting is not None:
+            colour[some] = correct_colours(colour[some], normals_[some] @ pose.rotation.T,
+                                           lighting, config.illumination)
         return weight, colour
 
     tiles = {}
@@ -192,8 +222,24 @@ def extract_texture(image, vertices, pose, model, config=TextureConfig()):
         N = np.einsum("nk,nkd->nd", b, normals[corners])
         N /= np.maximum(np.linalg.norm(N, axis=1, keepdims=True), 1e-12)
         if name == "M_Face":
-            skin_area = _skin_area(np.einsum("nk,nkd->nd", b, model.mean[corners]), model)
+            on_mean = np.einsum("nk,nkd->nd", b, model.mean[corners])
+            skin_area = _skin_area(on_mean, model)
         w_o, c_o = seen(P, N)
+        if name == "M_Face" and config.illumination.correct:
+            # The light, from the skin the photo sees squarely; then this tile's colours
+            # corrected, and every later one as it is seen.
+            flip = np.array([-1.0, 1.0, 1.0])
+            fit = np.flatnonzero(_lighting_area(on_mean, model) & (w_o > 0.5))
+            w_f, c_f = seen(P[fit] * flip, N[fit] * flip)
+            pair = w_f > 0.5
+            fit, w_f, c_f = fit[pair], w_f[pair], c_f[pair]
+            lighting = fit_lighting(c_o[fit], N[fit] @ pose.rotation.T, c_f,
+                                    (N[fit] * flip) @ pose.rotation.T, w_o[fit] * w_f,
+                                    config.illumination)
+            if lighting is not None:
+                some = w_o > 0
+                c_o[some] = correct_colours(c_o[some], N[some] @ pose.rotation.T, lighting,
+                                            config.illumination)
         w_m, c_m = np.zeros_like(w_o), np.zeros_like(c_o)
         need = w_o < 1
         if config.mirror and need.any():
@@ -235,4 +281,5 @@ def extract_texture(image, vertices, pose, model, config=TextureConfig()):
         if (wv > 0.5).sum() >= 5:
             rgb = np.median(cv[wv > 0.5], axis=0) / 255.0
             colors[iris] = (*[float(x) for x in rgb], 1.0)
-    return TextureResult(textures, coverage, colors, np.clip(skin, 0, 255).astype(np.uint8))
+    return TextureResult(textures, coverage, colors, np.clip(skin, 0, 255).astype(np.uint8),
+                         lighting)

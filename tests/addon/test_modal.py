@@ -100,3 +100,13 @@ def test_escape_cancels_and_leaves_nothing(interactive):
     assert [name for name, _ in context.window_manager.calls][-2:] == \
         ["event_timer_remove", "progress_end"]
 
+
+
+def test_the_panels_lighting_switch_reaches_the_core(interactive):
+    cls, op, context = interactive
+    for correct in (True, False):
+        context.scene.likeness.correct_lighting = correct
+        job = cls._job(context)
+        assert job.correct_lighting is correct
+        result = job.run()
+        assert (result.lighting is not None) is correct

@@ -60,6 +60,51 @@ def test_texture_takes_colour_from_the_photo(result, model):
     assert np.abs(texel - photo).max() < 40
 
 
+def _left_right_imbalance(result, model):
+    """Mean log luminance ratio of face vertices on the subject's right over their mirror
+    vertices on his left, read from the face texture (cheeks and nose, seen squarely)."""
+    from scipy.spatial import cKDTree
+    face = model.region_vertices("face")
+    mean = model.mean[face]
+    lv = model.landmark_vertices
+    eye_y, mouth_y = (model.mean[[lv[a], lv[b]], 1].mean()
+                      for a, b in (("right_eye_outer", "left_eye_outer"),
+                                   ("mouth_right", "mouth_left")))
+    right = face[(mean[:, 0] < -1.0) & (mean[:, 0] > -4.5) & (mean[:, 1] < eye_y - 1.0)
+                 & (mean[:, 1] > mouth_y)]
+    d, j = cKDTree(mean).query(model.mean[right] * [-1, 1, 1])
+    right, left = right[d < 0.2], face[j[d < 0.2]]
+    tex = result.textures["M_Face"].astype(float)
+    size = tex.shape[0]
+
+    def luminance(vertices):
+        corners = np.array([np.flatnonzero(result.face_corners == v)[0] for v in vertices])
+        u, w = result.uv[result.face_corner_uv[corners]].T
+        texel = tex[np.clip(((1 - w) * size).astype(int), 0, size - 1),
+                    np.clip((u * size).astype(int), 0, size - 1)]
+        return ((texel / 255) ** 2.2) @ [0.2126, 0.7152, 0.0722]
+    return float(np.mean(np.log(luminance(right) / luminance(left))))
+
+
+def test_the_photos_side_light_is_taken_out_of_the_texture(result, model):
+    # The smoke photo is lit from the subject's right (image left).
+    from dataclasses import replace
+    from core.illumination import IlluminationConfig
+    from core.pipeline import ReconstructionConfig
+    base = ReconstructionConfig()
+    off = reconstruct(PHOTO, POINTS, model=model, config=replace(base, texture=replace(
+        base.texture, illumination=IlluminationConfig(correct=False))))
+    assert off.lighting is None and result.lighting is not None
+    assert result.lighting.direction[0] < -0.5
+    before, after = _left_right_imbalance(off, model), _left_right_imbalance(result, model)
+    # His right half is about 50% brighter in the photo (log ratio 0.40); the correction
+    # takes about half of that out (0.22 when written; the rest is the nose's cast shadow
+    # and light the first-order shading does not hold) and never overshoots.
+    assert before > 0.3
+    assert -0.1 < after < 0.67 * before
+    assert result.summary()["lighting"]["points"] == result.lighting.points
+
+
 def test_write_outputs(result, tmp_path):
     written = write_outputs(result, tmp_path)
     for name in ("head.obj", "head.mtl", "texture.png", "preview.png", "result.json"):
