@@ -132,9 +132,9 @@ def _skin_area(points, model):
 
 
 def _lighting_area(points, model):
-    """Mask of mean-shape points (n,3) whose colour is skin on most faces: the cheeks and
-    nose of ``_skin_area``, the forehead between the brows and the hairline, and the chin
-    (their normals point in different directions, which is what tells the light)."""
+    """Mask of mean-shape points (n,3) whose colour is skin on most faces, where a point and
+    its mirror image are most alike: the cheeks and nose of ``_skin_area``, the forehead
+    between the brows and the hairline, and the chin (the light is fitted on their pairs)."""
     lv = model.landmarks68
     mean = model.mean
     brow_y = mean[lv[17:27], 1].max()
