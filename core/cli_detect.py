@@ -1,8 +1,9 @@
 """``python -m core detect PATH --json OUT.json``: faces of an image or a video as JSON.
 
-Writes ``{"image_size": [w, h], "faces": [{"box": [x, y, w, h], "score": p, "frame": n},
-...]}``, best first: boxes in original pixels (x right, y down, origin top-left), score =
-calibrated probability (core.detection); ``frame`` (0-based) only for a video, whose faces
+Writes ``{"image_size": [w, h], "faces": [{"box": [x, y, w, h], "score": p, "angle": a,
+"frame": n}, ...]}``, best first: boxes in original pixels (x right, y down, origin
+top-left), turned by ``angle`` degrees about their centre for a rolled head (0: upright;
+core.crop's convention), score = calibrated probability (core.detection); ``frame`` (0-based) only for a video, whose faces
 are those of every examined frame in the ranking of core.video.best_frame.
 """
 
@@ -32,9 +33,9 @@ def add_parser(subparsers):
                         f"{VIDEO_MIN_FACE_FRACTION} for videos)")
     p.add_argument("--threshold", type=float, default=DetectionConfig.threshold,
                    help="smallest probability reported (default %(default)s)")
-    p.add_argument("--proposals", choices=("haar", "cascade"), default="haar",
-                   help="candidate windows from OpenCV's Haar cascade (default) or the "
-                        "pure-numpy cascade")
+    p.add_argument("--proposals", choices=("auto", "haar", "cascade"), default="auto",
+                   help="candidate windows from OpenCV's Haar cascade (haar), the pure-numpy "
+                        "cascade, or auto (default): haar where OpenCV is installed")
     p.add_argument("--stride", type=int, default=1, help="video: examine every n-th frame")
     # exit codes: 0 faces found, 1 no face (the JSON lists none), 2 unreadable input
     p.set_defaults(func=run_detect)
@@ -48,12 +49,12 @@ def detect_file(path, detection=DetectionConfig(), stride=1, progress=None):
         result = best_frame(path, VideoConfig(stride=stride, detection=detection),
                             progress=progress)
         h, w = result.image.shape[:2]
-        faces = [{"box": [round(v, 2) for v in d.box], "score": d.score, "frame": d.frame}
-                 for d in result.detections]
+        faces = [{"box": [round(v, 2) for v in d.box], "score": d.score, "angle": d.angle,
+                  "frame": d.frame} for d in result.detections]
     else:
         image = read_image(path)
         h, w = image.shape[:2]
-        faces = [{"box": [round(v, 2) for v in d.box], "score": d.score}
+        faces = [{"box": [round(v, 2) for v in d.box], "score": d.score, "angle": d.angle}
                  for d in detect_faces(image, detection)]
     return {"image_size": [w, h], "faces": faces}
 

@@ -58,6 +58,7 @@ def landmarks_json(faces):
         score = det.score
         out.append({"box": [float(v) for v in det.box],
                     "score": None if score != score else float(score),
+                    "angle": float(det.angle),
                     "landmarks": {n: [round(float(x), 2), round(float(y), 2)]
                                   for n, (x, y) in zip(NAMES, res.points_original)},
                     "candidates": cand})

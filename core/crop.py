@@ -5,7 +5,11 @@ resampled to ``size`` x ``size``.  The square's placement relative to a detectio
 the detector's rule (``core.detection``); this module only cuts and maps coordinates.
 
 Crop pixel (u, v) = (x - x0) * size / side, (y - y0) * size / side with (x0, y0) the
-square's top-left corner: pixel centres at integer coordinates in both frames.
+square's top-left corner: pixel centres at integer coordinates in both frames.  A square
+may also be turned by ``angle`` degrees about its centre c (a face whose head is rolled):
+(u, v) = R(angle)^T (p - c) * size / side + size / 2, with R(a) = [[cos a, -sin a],
+[sin a, cos a]] in image axes (y down: a positive angle turns the crop's x axis towards the
+image's +y), so the face stands upright in the crop.  Angle 0 is the formula above.
 """
 
 from dataclasses import dataclass
@@ -14,18 +18,27 @@ import numpy as np
 
 from .imageops import bilinear_sample, block_reduce
 
-__all__ = ["FaceCrop", "crop_square", "REFERENCE_SIZE"]
+__all__ = ["FaceCrop", "crop_square", "rotation", "REFERENCE_SIZE"]
 
 REFERENCE_SIZE = 200
 
 
+def rotation(angle):
+    """R(angle) (2, 2) for an angle in degrees, image axes (x right, y down)."""
+    a = np.radians(float(angle))
+    return np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+
+
 @dataclass(frozen=True, eq=False)
 class FaceCrop:
-    """image (size,size,3) uint8 RGB; origin (x0, y0) and side of the square in original px."""
+    """image (size,size,3) uint8 RGB; origin (x0, y0) and side of the square in original px
+    (the top-left corner of the square before it is turned); angle: degrees the square is
+    turned about its centre (0: axis-aligned)."""
 
     image: np.ndarray
     origin: tuple
     side: float
+    angle: float = 0.0
 
     @property
     def size(self):
@@ -36,29 +49,38 @@ class FaceCrop:
         """Crop pixels per original pixel."""
         return self.size / self.side
 
+    @property
+    def centre(self):
+        """The square's centre (2,) in original px."""
+        return np.asarray(self.origin, np.float64) + self.side / 2
+
     def from_original(self, points):
         """(n,2) original pixels -> (n,2) crop pixels."""
-        return (np.asarray(points, np.float64) - np.asarray(self.origin)) * self.zoom
+        d = np.asarray(points, np.float64) - self.centre
+        return d @ rotation(self.angle) * self.zoom + self.size / 2
 
     def to_original(self, points):
         """(n,2) crop pixels -> (n,2) original pixels."""
-        return np.asarray(points, np.float64) / self.zoom + np.asarray(self.origin)
+        d = (np.asarray(points, np.float64) - self.size / 2) / self.zoom
+        return d @ rotation(self.angle).T + self.centre
 
 
-def crop_square(image, center, side, size=REFERENCE_SIZE):
-    """Cut the square of ``side`` px centred at ``center`` = (cx, cy) and resample it to
-    ``size`` x ``size`` (bilinear, block-averaged first when shrinking by 2x or more).
-    Outside the image the border pixels are repeated."""
+def crop_square(image, center, side, size=REFERENCE_SIZE, angle=0.0):
+    """Cut the square of ``side`` px centred at ``center`` = (cx, cy), turned by ``angle``
+    degrees about it, and resample it to ``size`` x ``size`` (bilinear, block-averaged first
+    when shrinking by 2x or more).  Outside the image the border pixels are repeated."""
     side = float(side)
     origin = (float(center[0]) - side / 2, float(center[1]) - side / 2)
+    crop = FaceCrop(np.zeros((size, size, 3), np.uint8), origin, side, float(angle))
     factor = int(side / size) if side >= 2 * size else 1
     src = block_reduce(image, factor) if factor > 1 else image
-    # Crop pixel u samples original x = x0 + u * side / size; a block-reduced pixel j is
-    # centred at original j * factor + (factor - 1) / 2.
-    grid = np.arange(size) * (side / size)
-    xs = (origin[0] + grid - (factor - 1) / 2) / factor
-    ys = (origin[1] + grid - (factor - 1) / 2) / factor
-    X, Y = np.meshgrid(xs, ys)
-    out = bilinear_sample(src, X, Y)
-    crop = np.clip(out + 0.5, 0, 255).astype(np.uint8)
-    return FaceCrop(crop, origin, side)
+    # Crop pixel (u, v) samples original p = crop.to_original((u, v)); a block-reduced pixel
+    # j is centred at original j * factor + (factor - 1) / 2.
+    u, v = np.meshgrid(np.arange(size, dtype=np.float64), np.arange(size, dtype=np.float64))
+    if angle == 0:              # the same samples, without the rotation's rounding
+        X, Y = origin[0] + u * (side / size), origin[1] + v * (side / size)
+    else:
+        p = crop.to_original(np.stack([u.ravel(), v.ravel()], 1))
+        X, Y = p[:, 0].reshape(size, size), p[:, 1].reshape(size, size)
+    out = bilinear_sample(src, (X - (factor - 1) / 2) / factor, (Y - (factor - 1) / 2) / factor)
+    return FaceCrop(np.clip(out + 0.5, 0, 255).astype(np.uint8), origin, side, float(angle))

@@ -10,9 +10,11 @@ masked (:func:`rbf_features`), averaged with its mirror image near the boundary.
 decision is mapped to a probability by Platt's sigmoid, fitted on people kept out of SVM
 training, so that scores compare across images and video frames.
 
-Candidate windows come from one of two proposal stages (``DetectionConfig.proposals``):
+Candidate windows come from one of two proposal stages (``DetectionConfig.proposals``; the
+default, ``"auto"``, takes "haar" where OpenCV can be imported and "cascade" where it cannot,
+as in a stock Blender, which ships numpy but not cv2):
 
-- ``"haar"`` (default): OpenCV's Haar cascade (Viola & Jones, the paper's reference [14],
+- ``"haar"``: OpenCV's Haar cascade (Viola & Jones, the paper's reference [14],
   ``haarcascade_frontalface_alt2``) proposes boxes with a permissive neighbour count; each
   box is mapped to a scan window by a rule fitted in training and the SVM scores it over
   3x3 shifts and three scales.  The probability uses the SVM decision and the Haar box's
@@ -31,12 +33,12 @@ Coordinates: original image pixels, x right, y down, origin top-left, pixel cent
 integer coordinates; a box (x, y, w, h) spans [x, x + w) x [y, y + h).
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 
 import numpy as np
 
-from .crop import REFERENCE_SIZE, crop_square
+from .crop import REFERENCE_SIZE, crop_square, rotation
 from .errors import InvalidInput, NoFaceFound
 from .imageio import check_image
 from .imageops import block_reduce, to_grey
@@ -73,9 +75,25 @@ class DetectionConfig:
     scale_step applies to the numpy cascade only (the Haar proposals use OpenCV's 1.1).
     max_faces: at most this many faces are returned (best first); 0 = all.
     proposals: where candidate windows come from: "haar" = OpenCV's Haar cascade
-      (haarcascade_frontalface_alt2, needs cv2 at run time, as image decoding does), whose
-      boxes the SVM then scores over a small neighbourhood of positions and scales; or
-      "cascade" = the pure-numpy linear + RBF cascade over the whole pyramid (no cv2).
+      (haarcascade_frontalface_alt2, needs cv2 at run time), whose boxes the SVM then scores
+      over a small neighbourhood of positions and scales; "cascade" = the pure-numpy
+      linear + RBF cascade over the whole pyramid (no cv2); "auto" = "haar" when cv2 can be
+      imported (and the weights have the Haar stage), else "cascade".
+    roll_angles: degrees at which the image is also searched turned (beyond the paper): the
+      detector, like the paper's, finds faces within about 15 degrees of upright; a head
+      rolled further is found in a copy of the image turned by about that much, and its
+      Detection then carries the angle (its crop is turned with it).  () searches upright
+      only.
+    roll_search_below: the turned copies are searched only when the upright search found no
+      face at least this probable (above 1: always).  The reconstruction takes the most
+      confident face, and a confident upright one is what it takes; searching the copies
+      costs about three times the upright search (bench/detection.py: 0.18 -> 0.73 s for
+      breakingbad.jpg, 1920x1080), which a photo with a clear upright face is spared.
+    roll_threshold: smallest probability at which a face found in a turned copy is reported
+      (at least ``threshold``): the copies add windows where false faces can come from.  On
+      every third faces68 validation photo the copies added 14 false boxes at 0.1 (the
+      upright search has 9), 3 from 0.3 on; 0.3 is also the least confidence the
+      reconstruction accepts (``core.pipeline.ReconstructionConfig.min_face_score``).
     """
 
     min_face: float = 24.0
@@ -85,11 +103,15 @@ class DetectionConfig:
     threshold: float = 0.1
     overlap: float = 0.3
     max_faces: int = 0
-    proposals: str = "haar"
+    proposals: str = "auto"
+    roll_angles: tuple = (-30.0, 30.0)
+    roll_search_below: float = 0.9
+    roll_threshold: float = 0.3
 
     def __post_init__(self):
-        if self.proposals not in ("haar", "cascade"):
-            raise InvalidInput(f'proposals must be "haar" or "cascade"; got {self.proposals!r}.')
+        if self.proposals not in ("auto", "haar", "cascade"):
+            raise InvalidInput('proposals must be "auto", "haar" or "cascade"; got '
+                               f'{self.proposals!r}.')
         if not self.min_face >= 8:
             raise InvalidInput(f"min_face must be at least 8 px; got {self.min_face}.")
         if not 0.0 <= self.min_face_fraction <= 0.5:
@@ -104,6 +126,15 @@ class DetectionConfig:
             raise InvalidInput(f"threshold is a probability in [0, 1); got {self.threshold}.")
         if not 0.0 < self.overlap < 1.0:
             raise InvalidInput(f"overlap must be in (0, 1); got {self.overlap}.")
+        if not all(-90.0 <= float(a) <= 90.0 and float(a) != 0.0 for a in self.roll_angles):
+            raise InvalidInput("roll_angles must be non-zero degrees in [-90, 90] (upright is "
+                               f"always searched); got {self.roll_angles}.")
+        if not self.roll_search_below > 0.0:
+            raise InvalidInput("roll_search_below must be positive (above 1: always search "
+                               f"the turned copies); got {self.roll_search_below}.")
+        if not 0.0 <= self.roll_threshold < 1.0:
+            raise InvalidInput("roll_threshold is a probability in [0, 1); got "
+                               f"{self.roll_threshold}.")
 
 
 @dataclass(frozen=True)
@@ -111,13 +142,16 @@ class Detection:
     """One face: box (x, y, w, h) in original px (square, w == h), score = calibrated
     probability that it is a face (comparable across images and frames), decision = the
     final SVM's raw output (finer than score for ranking near score 1), frame = video
-    frame index or None for a still image, windows = scan windows merged into this face."""
+    frame index or None for a still image, windows = scan windows merged into this face,
+    angle = degrees the face is rolled (the box is then turned by it about its centre; see
+    ``core.crop``; 0 for an upright face)."""
 
     box: tuple
     score: float
     decision: float
     frame: int = None
     windows: int = 1
+    angle: float = 0.0
 
     @property
     def center(self):
@@ -369,7 +403,40 @@ class Detector:
     def detect(self, image, config=DetectionConfig(), frame=None):
         """See :func:`detect_faces`."""
         grey = to_grey(image)
-        if config.proposals == "haar":
+        if not config.roll_angles:
+            return self._detect_upright(grey, config, frame)
+        found = self._detect_upright(grey, replace(config, max_faces=0, roll_angles=()), frame)
+        if found and found[0].score >= config.roll_search_below:
+            return found[:config.max_faces] if config.max_faces else found
+        # The turned copies are larger than the photo: search them from the same smallest face.
+        h, w = grey.shape
+        smallest = max(config.min_face, config.min_face_fraction * min(h, w))
+        turned = replace(config, min_face=smallest, min_face_fraction=0.0, max_faces=0,
+                         roll_angles=(), threshold=max(config.threshold, config.roll_threshold))
+        for angle in config.roll_angles:
+            canvas, to_original = _turned(grey, angle)
+            for d in self._detect_upright(canvas, turned, frame):
+                c = to_original(np.array([d.center]))[0]
+                side = d.box[2]
+                found.append(replace(d, box=(c[0] - side / 2, c[1] - side / 2, side, side),
+                                     angle=float(angle)))
+        # One face found at several angles: keep its most confident detection.
+        found.sort(key=lambda det: (-det.score, -det.decision))
+        kept = []
+        for d in found:
+            if not any(_iou(d.box, k.box) > config.overlap for k in kept):
+                kept.append(d)
+        return kept[:config.max_faces] if config.max_faces else kept
+
+    def proposals(self, config):
+        """The proposal stage ``config`` asks for, with "auto" resolved: "haar" or
+        "cascade"."""
+        if config.proposals != "auto":
+            return config.proposals
+        return "haar" if self.haar_rule_ is not None and _have_opencv() else "cascade"
+
+    def _detect_upright(self, grey, config, frame):
+        if self.proposals(config) == "haar":
             return self._detect_haar(grey, config, frame)
         x, windows = self.candidates(grey, config)
         if not len(x):
@@ -430,6 +497,45 @@ class Detector:
 HAAR_NEIGHBOURS = 1
 #: The Haar cascade runs on a copy of the image in which the smallest face is this many px.
 HAAR_MIN_SIZE = 24
+
+
+def _turned(grey, angle):
+    """grey (H, W) float turned by ``angle`` degrees about its centre, on a canvas that holds
+    all of it (the rest mid-grey), and the map (n, 2) canvas px -> original px: a face
+    upright on the canvas is rolled by ``angle`` in the photo (``core.crop``'s convention)."""
+    h, w = grey.shape
+    R = rotation(angle)
+    cw = int(np.ceil(abs(w * R[0, 0]) + abs(h * R[0, 1])))
+    ch = int(np.ceil(abs(w * R[0, 1]) + abs(h * R[0, 0])))
+    c_img = np.array([(w - 1) / 2, (h - 1) / 2])
+    c_can = np.array([(cw - 1) / 2, (ch - 1) / 2])
+
+    def to_original(q):
+        return (np.asarray(q, np.float64) - c_can) @ R.T + c_img
+    # canvas q samples original R (q - c_can) + c_img
+    m = np.concatenate([R, (c_img - R @ c_can)[:, None]], axis=1)
+    try:
+        import cv2
+        canvas = cv2.warpAffine(np.asarray(grey, np.float32), m, (cw, ch),
+                                flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                                borderMode=cv2.BORDER_CONSTANT, borderValue=128.0)
+    except ImportError:  # pragma: no cover - the numpy path, where OpenCV is missing
+        from .imageops import bilinear_sample
+        u, v = np.meshgrid(np.arange(cw, dtype=np.float64), np.arange(ch, dtype=np.float64))
+        p = to_original(np.stack([u.ravel(), v.ravel()], 1))
+        inside = (p[:, 0] >= 0) & (p[:, 0] <= w - 1) & (p[:, 1] >= 0) & (p[:, 1] <= h - 1)
+        canvas = np.where(inside, bilinear_sample(np.asarray(grey, np.float32), p[:, 0],
+                                                  p[:, 1]), 128.0).reshape(ch, cw)
+    return canvas, to_original
+
+
+@lru_cache(maxsize=1)
+def _have_opencv():
+    try:
+        import cv2  # noqa: F401
+    except ImportError:
+        return False
+    return True
 
 
 @lru_cache(maxsize=1)
@@ -619,11 +725,17 @@ def crop_face(image, detection, detector=None, size=REFERENCE_SIZE):
     Rule (fitted once in training so that eye and mouth corners land at stable places; the
     numbers are in core/weights/detector.json, "crop_rule"): with the box (x, y, w, h),
     centre = (x + cx * w, y + cy * w), side = side_factor * w; the square is resampled to
-    size x size with core.crop.crop_square.  Returns a core.crop.FaceCrop, whose
-    from_original / to_original map points between the crop and the image.
+    size x size with core.crop.crop_square.  For a rolled face (``detection.angle``) the
+    square and the rule's offset from the box centre turn with it.  Returns a
+    core.crop.FaceCrop, whose from_original / to_original map points between the crop and
+    the image.
     """
     image = check_image(image)
     detector = detector or load_detector()
     cx, cy, k = detector.crop_rule_
     x, y, w, _ = detection.box
-    return crop_square(image, (x + cx * w, y + cy * w), k * w, size)
+    centre = np.array([x + cx * w, y + cy * w])
+    if detection.angle:     # a rolled face: the rule's offset from the box centre turns too
+        centre = np.array([x + w / 2, y + w / 2]) + rotation(detection.angle) @ [
+            (cx - 0.5) * w, (cy - 0.5) * w]
+    return crop_square(image, centre, k * w, size, detection.angle)

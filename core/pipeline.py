@@ -158,6 +158,7 @@ def reconstruct(image, landmarks=None, config=None, progress=None, cancel=None, 
         timings=timings, source=source, frame=frame,
         detection_box=None if detection is None else tuple(float(v) for v in detection.box),
         detection_score=None if detection is None else float(detection.score),
+        detection_angle=None if detection is None else float(detection.angle),
         fit_points=inner, fit_vertices=inner_vertices, lighting=tex.lighting)
     if progress is not None:
         progress(1.0, "done")

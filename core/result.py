@@ -29,8 +29,9 @@ class Reconstruction:
     expression (E,) coefficients; image_size (w, h); residual_px: RMS reprojection error of
     the points fitted to; mahalanobis: ||c|| of the identity coefficients (the paper's confidence measure, Section 4); timings: stage -> seconds;
     source: the input file; frame: the chosen video frame (-1 for a photo);
-    detection_box (x, y, w, h) px and detection_score (probability) when the face was found
-    automatically (None when the landmarks were given); fit_points (n, 2) image px and
+    detection_box (x, y, w, h) px, detection_score (probability) and detection_angle (degrees
+    the box is turned about its centre, the head's roll; ``core.detection``) when the face
+    was found automatically (None when the landmarks were given); fit_points (n, 2) image px and
     fit_vertices (n,) model vertices: what the shape was fitted to when that was more than
     the named landmarks (the 51 automatic points of ``core.descent.POINTS``; else None);
     lighting: the ``core.illumination.Lighting`` estimated on the face and divided out of
@@ -61,6 +62,7 @@ class Reconstruction:
     frame: int = -1
     detection_box: tuple = None
     detection_score: float = None
+    detection_angle: float = None
     fit_points: np.ndarray = None
     fit_vertices: np.ndarray = None
     lighting: object = None
@@ -74,7 +76,8 @@ class Reconstruction:
             "source": self.source,
             "frame": self.frame,
             "detection": (None if self.detection_box is None else
-                          {"box": list(self.detection_box), "score": self.detection_score}),
+                          {"box": list(self.detection_box), "score": self.detection_score,
+                           "angle": self.detection_angle}),
             "image_size": list(self.image_size),
             "landmarks": {k: [float(a) for a in v] for k, v in self.landmarks.items()},
             "landmark_vertices": dict(self.landmark_vertices),

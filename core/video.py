@@ -45,13 +45,16 @@ class VideoConfig:
     detection: the detector's settings for every frame.  Its default searches faces of at
       least 15% of the frame's shorter side (43 px in a 360x288 frame): the frame chosen
       feeds a 3D reconstruction, so smaller faces are useless, and it makes a frame faster
-      to scan than the still-image default (measured in bench/detection.py).
+      to scan than the still-image default (measured in bench/detection.py); and it searches
+      upright only (no turned copies, ``DetectionConfig.roll_angles``): they would triple the
+      time per frame, and the frame chosen is the most confident, most frontal face anyway.
     """
 
     stride: int = 1
     tie_tolerance: float = 0.02
     detection: DetectionConfig = field(
-        default_factory=lambda: DetectionConfig(min_face_fraction=VIDEO_MIN_FACE_FRACTION))
+        default_factory=lambda: DetectionConfig(min_face_fraction=VIDEO_MIN_FACE_FRACTION,
+                                                roll_angles=()))
 
     def __post_init__(self):
         if not (isinstance(self.stride, int) and self.stride >= 1):
@@ -81,7 +84,7 @@ def frontality(image, detection, size=32):
     """Left-right mirror symmetry of the face box: the correlation (-1..1) between the
     box's normalised grey pixels (resampled to size x size) and their mirror image."""
     x, y, w, h = detection.box
-    patch = to_grey(crop_square(image, (x + w / 2, y + h / 2), w, size).image)
+    patch = to_grey(crop_square(image, (x + w / 2, y + h / 2), w, size, detection.angle).image)
     patch = patch - patch.mean()
     mirror = patch[:, ::-1]
     denom = math.sqrt(float((patch * patch).sum() * (mirror * mirror).sum())) or 1.0

@@ -34,8 +34,9 @@ def matching_detection(detections, points):
     return None
 
 
-def face_boxes(records, config=DetectionConfig(), progress=None):
-    """(n, 4) float boxes (x, y, w, h) in original px, NaN where the detector missed the face.
+def face_boxes(records, config=DetectionConfig(roll_angles=()), progress=None):
+    """(n, 4) float boxes (x, y, w, h) in original px, NaN where the detector missed the face
+    (upright search: the stages after it are trained on the faces' own roll).
 
     Cached per image and annotated face, for the shipped detector weights and ``config``."""
     from ..storage import WEIGHTS_DIR

@@ -151,6 +151,50 @@ def test_crop_puts_eyes_and_mouth_at_the_documented_places():
     assert (c > 0).all() and (c < 200).all()
 
 
+def test_a_rolled_head_is_found_in_a_turned_copy_and_cropped_upright():
+    import cv2
+    from core.crop import rotation
+    from core.training.datasets import read_pts
+    image = read_image(SMOKE / "eos_lfpw" / "image_0010.png")
+    p68 = read_pts(SMOKE / "eos_lfpw" / "image_0010.pts")
+    six = p68[[36, 39, 42, 45, 48, 54]]
+    upright = crop_face(image, best_face(image)).from_original(six)
+    # The photo turned by 40 degrees about the face: the head is rolled 40 degrees more.
+    c = six.mean(0)
+    R = rotation(40.0)
+    m = np.concatenate([R, (c - R @ c)[:, None]], axis=1)
+    turned = cv2.warpAffine(image, m, image.shape[1::-1], flags=cv2.INTER_LINEAR)
+    moved = (six - c) @ R.T + c
+    assert not any(hit(d.box, moved) for d in detect_faces(turned, DetectionConfig(roll_angles=())))
+    best = best_face(turned)
+    assert best.angle == 30.0 and best.score > 0.5
+    crop = crop_face(turned, best)
+    assert crop.angle == 30.0
+    got = crop.from_original(moved)
+    assert np.allclose(crop.to_original(got), moved)
+    # In the crop the face stands within the search's 15 degrees of upright, where the
+    # upright photo's crop put it.
+    roll = np.degrees(np.arctan2(*(got[3] - got[0])[::-1]))
+    assert abs(roll - np.degrees(np.arctan2(*(upright[3] - upright[0])[::-1])) - 10.0) < 3.0
+    assert np.abs(got.mean(0) - upright.mean(0)).max() < 15
+
+
+def test_a_turned_crop_maps_points_both_ways(rng):
+    from core.crop import crop_square
+    image = rng.integers(0, 255, (300, 400, 3)).astype(np.uint8)
+    pts = rng.uniform(0, 300, (20, 2))
+    flat = crop_square(image, (150.3, 140.7), 123.4)
+    assert np.allclose(flat.from_original(pts), (pts - flat.origin) * flat.zoom)
+    turned = crop_square(image, (150.3, 140.7), 123.4, angle=25.0)
+    assert np.allclose(turned.to_original(turned.from_original(pts)), pts)
+    # Crop pixel (u, v) shows the photo at to_original((u, v)).
+    from core.imageops import bilinear_sample
+    u, v = 37, 120
+    x, y = turned.to_original(np.array([[u, v]], float))[0]
+    expected = bilinear_sample(image.astype(np.float32), np.array([x]), np.array([y]))[0]
+    assert np.abs(turned.image[v, u] - expected).max() <= 1.0
+
+
 def _wall(rng, h=240, w=320):
     """A face-free picture: a lit wall (brightness gradient) with sensor noise.  (The
     false-positive rate on real face-free photos is measured by bench/detection.py.)"""
@@ -182,6 +226,8 @@ def test_config_is_validated_with_the_rule():
         DetectionConfig(threshold=1.5)
     with pytest.raises(InvalidInput, match="proposals"):
         DetectionConfig(proposals="dlib")
+    with pytest.raises(InvalidInput, match="roll_angles"):
+        DetectionConfig(roll_angles=(0.0, 30.0))
 
 
 def test_cli_detect_writes_the_documented_json(tmp_path):
@@ -194,7 +240,7 @@ def test_cli_detect_writes_the_documented_json(tmp_path):
     assert result["image_size"] == [image.shape[1], image.shape[0]]
     assert len(result["faces"]) >= 1
     face = result["faces"][0]
-    assert set(face) == {"box", "score"} and len(face["box"]) == 4
+    assert set(face) == {"box", "score", "angle"} and len(face["box"]) == 4
 
 
 def test_cli_detect_reports_a_face_free_image(tmp_path, rng, capsys):

@@ -173,6 +173,34 @@ def test_fully_automatic_photo(model):
     assert {"detection", "corners", "fit", "texture"} <= set(auto.timings)
 
 
+def test_a_rolled_head_is_found_and_fitted(model):
+    """The smoke photo turned by 40 degrees in its plane (beyond what the upright detector
+    finds): the face is found in a turned copy, and the points and the fitted roll follow."""
+    import cv2
+    from core.camera import euler_from_rotation
+    from core.crop import rotation
+    from core.imageio import read_image
+    from core.landmarks import FIT_NAMES, from_ibug68, read_pts
+    image = read_image(PHOTO)
+    truth = from_ibug68(read_pts(POINTS))
+    upright = reconstruct(image, None, model=model)
+    c = np.mean([truth[n] for n in FIT_NAMES[:4]], axis=0)
+    R = rotation(40.0)
+    m = np.concatenate([R, (c - R @ c)[:, None]], axis=1)
+    turned = reconstruct(cv2.warpAffine(image, m, image.shape[1::-1], flags=cv2.INTER_LINEAR),
+                         None, model=model)
+    assert turned.detection_angle == 30.0 and upright.detection_angle == 0.0
+    iod = np.linalg.norm(np.subtract(truth["left_eye_outer"], truth["right_eye_outer"]))
+    for name in FIT_NAMES[:4]:
+        moved = R @ (np.asarray(truth[name]) - c) + c
+        assert np.linalg.norm(np.subtract(turned.landmarks[name], moved)) < 0.1 * iod, name
+    # Image y is down, the model's y up: turning the photo by +40 turns the head by -40.
+    roll = euler_from_rotation(turned.pose.rotation)[2] - euler_from_rotation(
+        upright.pose.rotation)[2]
+    assert abs(roll + 40.0) < 4.0, roll
+    assert turned.summary()["detection"]["angle"] == 30.0
+
+
 def test_automatic_fit_uses_the_inner_points(model):
     """Found automatically, the shape is fitted to all 51 points of the descent: the model's
     landmark vertices of those points, projected by the fitted pose, lie near the photo's
@@ -229,3 +257,22 @@ def test_automatic_run_needs_no_training_packages():
     run = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
     assert run.returncode == 0, run.stderr
     assert run.stdout.strip() == "26719"
+
+
+def test_automatic_run_without_opencv_as_in_a_stock_blender():
+    """A stock Blender has numpy but not cv2: the photo is decoded by Blender (here before
+    cv2 is taken away) and the face is found by the pure-numpy proposals ("auto")."""
+    code = ("import sys\nfrom core.imageio import read_image\n"
+            f"image = read_image({str(PHOTO)!r})\n"
+            "for m in ('cv2', 'sklearn', 'scipy', 'core.training'): sys.modules[m] = None\n"
+            "from core.detection import DetectionConfig, load_detector\n"
+            "print(load_detector().proposals(DetectionConfig()))\n"
+            "from core.pipeline import reconstruct\nfrom core.presets import load_preset\n"
+            "r = reconstruct(image, None, load_preset('fast')[0])\n"
+            "print(round(r.detection_score, 2), len(r.landmarks))")
+    run = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    proposals, found = run.stdout.strip().splitlines()
+    assert proposals == "cascade"
+    score, names = found.split()
+    assert float(score) >= 0.3 and names == "7"

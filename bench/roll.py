@@ -1,0 +1,102 @@
+"""Rolled heads: detection rate and corner accuracy when the photo is turned in its plane.
+
+    OMP_NUM_THREADS=1 .venv/bin/python bench/roll.py [--every 4] [--angles 0,15,25,35,45]
+
+The validation people of faces68 (never trained on), each photo turned about the face's
+centre by each angle (alternately clockwise and anticlockwise; on a canvas that holds all
+of it, the rest mid-grey), its annotation turned with it.  For the detector's upright
+search alone (``DetectionConfig(roll_angles=())``, the paper's way) and with the search of
+turned copies (the default, ``roll_angles=(-30, 30)``): the share of faces found (a box
+that holds the six annotated corners, ``core.training.face_boxes.matching_detection``, at
+the detection's own angle), and, over the faces found, the six corners' NME (mean distance
+over the annotated outer-eye-corner distance, against the annotation as is) after the
+whole corner pipeline (``locate_corners`` on ``crop_face``); the share of faces with NME
+above 0.10 among those found; and the detection's median time.
+"""
+
+import argparse
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from core.corners import load_corner_models, locate_corners  # noqa: E402
+from core.crop import rotation  # noqa: E402
+from core.detection import DetectionConfig, crop_face, detect_faces  # noqa: E402
+from core.imageio import read_image  # noqa: E402
+from core.training.datasets import faces68, person_split  # noqa: E402
+from core.training.face_boxes import matching_detection  # noqa: E402
+
+SIX = [36, 39, 42, 45, 48, 54]
+
+
+def turn(image, points, angle):
+    """image (H, W, 3) turned by ``angle`` degrees about the points' centre (a face rolled by
+    ``angle`` more), on a canvas that holds all of it; and the points (n, 2) turned with it."""
+    import cv2
+    h, w = image.shape[:2]
+    R = rotation(angle)
+    cw = int(np.ceil(abs(w * R[0, 0]) + abs(h * R[0, 1])))
+    ch = int(np.ceil(abs(w * R[0, 1]) + abs(h * R[0, 0])))
+    c = np.asarray(points, np.float64).mean(0)
+    c_new = c + [(cw - w) / 2, (ch - h) / 2]
+    # new p' = R (p - c) + c_new; cv2 wants the map new -> old for WARP_INVERSE_MAP.
+    inverse = np.concatenate([R.T, (c - R.T @ c_new)[:, None]], axis=1)
+    out = cv2.warpAffine(image, inverse, (cw, ch), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                         borderMode=cv2.BORDER_CONSTANT, borderValue=(128, 128, 128))
+    return out, (np.asarray(points, np.float64) - c) @ R.T + c_new
+
+
+def holds(detection, points):
+    """Whether the detection (turned by its angle) holds the points, as matching_detection
+    judges an upright one."""
+    x, y, w, h = detection.box
+    centre = np.array([x + w / 2, y + h / 2])
+    upright = (np.asarray(points) - centre) @ rotation(detection.angle) + centre
+    return matching_detection([type(detection)(detection.box, 1.0, 0.0)], upright) is not None
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--every", type=int, default=4, help="use every n-th validation face")
+    ap.add_argument("--angles", default="0,15,25,35,45", help="degrees the photos are turned")
+    args = ap.parse_args()
+    _, val = person_split(faces68())
+    val = val[::args.every]
+    models = load_corner_models()
+    configs = {"upright only": DetectionConfig(roll_angles=()),
+               "with turned copies": DetectionConfig()}
+    print(f"faces68 validation people: {len(val)} faces, every {args.every}-th\n")
+    print(f"{'turned':>6s} {'search':20s} {'found':>6s} {'NME':>7s} {'NME>0.10':>9s} "
+          f"{'detect s':>9s}")
+    for k, angle in enumerate(float(a) for a in args.angles.split(",")):
+        for name, config in configs.items():
+            found, nme, secs = 0, [], []
+            for i, rec in enumerate(val):
+                sign = 1 if (i + k) % 2 == 0 else -1
+                image, pts = turn(read_image(rec.image), rec.points68, sign * angle)
+                t = time.perf_counter()
+                dets = detect_faces(image, config)
+                secs.append(time.perf_counter() - t)
+                det = next((d for d in dets if holds(d, pts[SIX])), None)
+                if det is None:
+                    continue
+                found += 1
+                crop = crop_face(image, det)
+                est = crop.to_original(locate_corners(crop, models=models).points[:6])
+                iod = np.linalg.norm(pts[45] - pts[36])
+                nme.append(np.linalg.norm(est - pts[SIX], axis=1).mean() / iod)
+            nme = np.array(nme)
+            print(f"{angle:6.0f} {name:20s} {found / len(val):6.1%} "
+                  f"{nme.mean() if len(nme) else np.nan:7.4f} "
+                  f"{np.mean(nme > 0.10) if len(nme) else np.nan:9.1%} "
+                  f"{statistics.median(secs):9.3f}", flush=True)
+
+
+if __name__ == "__main__":
+    main()
