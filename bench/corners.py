@@ -12,9 +12,12 @@ beside them the mean nose-tip error in crop pixels (where the nose is annotated)
 Methods: regression alone (Sec. 2.2), classification alone (SVMs searched in 61x61 around
 the mean training position + Eq. 1: footnote 3), regression + refinement + configuration
 ("full", the paper's three stages), the same followed by the supervised descent steps
-("descent", core/descent.py: the shipped default), and dlib's 68-point shape predictor on its own detector's box (the box nearest the
-annotated face; upsampled once; when dlib finds no face, a box from the annotated points
-scaled like dlib's median box).  Time: seconds per face, median, all stages together
+("descent", core/descent.py: the shipped default, run as the reconstruction runs it,
+``core.corners.locate_in_image``: once more in the square turned upright when the face
+found is rolled more than 10 degrees in the crop; scored in the first crop's pixels), and
+dlib's 68-point shape predictor on its own detector's box (the box nearest the annotated
+face; upsampled once; when dlib finds no face, a box from the annotated points scaled like
+dlib's median box).  Time: seconds per face, median, all stages together
 (dlib: detection + prediction; the models are loaded once and not counted).
 
 dlib is a benchmark-only dependency:  .venv/bin/pip install dlib-bin face-recognition-models
@@ -31,7 +34,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from core.corners import CornerConfig, load_corner_models, locate_corners  # noqa: E402
+from core.corners import (CornerConfig, load_corner_models, locate_corners,  # noqa: E402
+                          locate_in_image)
 from core.descent import DescentConfig  # noqa: E402
 from core.crop import crop_square  # noqa: E402
 from core.detection import crop_face, detect_faces  # noqa: E402
@@ -107,6 +111,9 @@ def evaluate(records, methods, dl, models, rng=None):
                 e, found = dlib_corners(dl, image, truth[:6])
                 misses += not found
                 e = crop.from_original(e)
+            elif m == "descent":           # as the reconstruction runs it (upright re-crop)
+                e = crop.from_original(locate_in_image(image, crop, configs[m],
+                                                       models)[1].points_original)
             else:
                 e = locate_corners(crop, configs[m], models).points
             secs[m].append(time.perf_counter() - t)

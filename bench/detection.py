@@ -14,10 +14,11 @@ Prints one table (ours vs ``haarcascade_frontalface_alt2``, both single-threaded
   videos/franck.mp4 (360x288), with the video default (faces >= 15% of the frame's shorter
   side) and with the still-image default (>= 24 px and >= 6% of the shorter side).
 
-Columns: ours with Haar proposals (the default: also searching copies of the image turned
-by -30 and +30 degrees for rolled heads), the same upright only (``roll_angles=()``, the
-paper's way), ours as a pure-numpy cascade (proposals="cascade"), and OpenCV's Haar cascade
-alone (minNeighbors=3, same smallest face).
+Columns: ours with Haar proposals (the default: when the image holds no face of 0.9, also
+searching its mirror image and copies turned by -30 and +30 degrees for rolled heads), the
+same on the image only (``roll_angles=(), mirror=False``, the paper's way), ours as a
+pure-numpy cascade (proposals="cascade"), and OpenCV's Haar cascade alone (minNeighbors=3,
+same smallest face).
 
 Data is read in place from ../shared/data (research use) and nothing is written.
 """
@@ -64,8 +65,8 @@ class Ours:
         self.config = config
         self.video_config = video_config
         self.name = ("ours: Haar boxes + SVM" if self.det.proposals(config) == "haar" else
-                     "ours: numpy SVM cascade") + (", upright only" if not config.roll_angles
-                                                   else "")
+                     "ours: numpy SVM cascade") + (
+            "" if config.roll_angles or config.mirror else ", image only")
 
     def boxes(self, image, video=False):
         return [d.box for d in self.det.detect(image, self.video_config if video else
@@ -166,7 +167,7 @@ def main(argv=None):
     config = DetectionConfig()
     video_config = VideoConfig().detection
     methods = [Ours(config, video_config),
-               Ours(dataclasses.replace(config, roll_angles=()), video_config),
+               Ours(dataclasses.replace(config, roll_angles=(), mirror=False), video_config),
                Ours(DetectionConfig(proposals="cascade"),
                     dataclasses.replace(video_config, proposals="cascade")),
                Haar(config, video_config)]

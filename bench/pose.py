@@ -27,7 +27,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from core.camera import euler_from_rotation  # noqa: E402
-from core.corners import CornerConfig, load_corner_models, locate_corners  # noqa: E402
+from core.corners import CornerConfig, load_corner_models, locate_in_image  # noqa: E402
 from core.crop import crop_square  # noqa: E402
 from core.descent import DescentConfig  # noqa: E402
 from core.detection import crop_face, detect_faces  # noqa: E402
@@ -74,8 +74,8 @@ def evaluate(records, model, corner_models):
                             eta[INNER]) if have68 else np.full(3, np.nan))
         found_by = {}                         # one corner run per distinct config
         for m, (cfg, kind) in METHODS.items():
-            found = found_by.get(cfg) or found_by.setdefault(
-                cfg, locate_corners(crop, cfg, corner_models))
+            used, found = found_by.get(cfg) or found_by.setdefault(
+                cfg, locate_in_image(image, crop, cfg, corner_models))
             if kind == FIVE:
                 pts = found.landmarks()
                 ref[m].append(five_ref)
@@ -83,7 +83,7 @@ def evaluate(records, model, corner_models):
                                      eta[FIVE]))
             else:
                 ref[m].append(inner_ref)
-                est[m].append(angles(crop.to_original(found.descent.positions), inner_ids,
+                est[m].append(angles(used.to_original(found.descent.positions), inner_ids,
                                      model, eta[INNER]) if have68 else np.full(3, np.nan))
     return ({m: np.array(v) for m, v in ref.items()}, {m: np.array(v) for m, v in est.items()})
 

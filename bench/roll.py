@@ -4,13 +4,14 @@
 
 The validation people of faces68 (never trained on), each photo turned about the face's
 centre by each angle (alternately clockwise and anticlockwise; on a canvas that holds all
-of it, the rest mid-grey), its annotation turned with it.  For the detector's upright
-search alone (``DetectionConfig(roll_angles=())``, the paper's way) and with the search of
-turned copies (the default, ``roll_angles=(-30, 30)``): the share of faces found (a box
+of it, the rest mid-grey), its annotation turned with it.  For the detector's search of
+the image alone (``DetectionConfig(roll_angles=(), mirror=False)``, the paper's way) and
+with the search of copies (the default: the mirror image and copies turned by -30 and +30
+degrees, when the image itself holds no face of 0.9): the share of faces found (a box
 that holds the six annotated corners, ``core.training.face_boxes.matching_detection``, at
 the detection's own angle), and, over the faces found, the six corners' NME (mean distance
 over the annotated outer-eye-corner distance, against the annotation as is) after the
-whole corner pipeline (``locate_corners`` on ``crop_face``); the share of faces with NME
+whole corner pipeline (``locate_in_image`` on ``crop_face``, as the reconstruction runs it); the share of faces with NME
 above 0.10 among those found; and the detection's median time.
 """
 
@@ -25,7 +26,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from core.corners import load_corner_models, locate_corners  # noqa: E402
+from core.corners import load_corner_models, locate_in_image  # noqa: E402
 from core.crop import rotation  # noqa: E402
 from core.detection import DetectionConfig, crop_face, detect_faces  # noqa: E402
 from core.imageio import read_image  # noqa: E402
@@ -69,7 +70,7 @@ def main():
     _, val = person_split(faces68())
     val = val[::args.every]
     models = load_corner_models()
-    configs = {"upright only": DetectionConfig(roll_angles=()),
+    configs = {"upright only": DetectionConfig(roll_angles=(), mirror=False),
                "with turned copies": DetectionConfig()}
     print(f"faces68 validation people: {len(val)} faces, every {args.every}-th\n")
     print(f"{'turned':>6s} {'search':20s} {'found':>6s} {'NME':>7s} {'NME>0.10':>9s} "
@@ -87,8 +88,8 @@ def main():
                 if det is None:
                     continue
                 found += 1
-                crop = crop_face(image, det)
-                est = crop.to_original(locate_corners(crop, models=models).points[:6])
+                est = locate_in_image(image, crop_face(image, det), models=models)[1]
+                est = est.points_original[:6]
                 iod = np.linalg.norm(pts[45] - pts[36])
                 nme.append(np.linalg.norm(est - pts[SIX], axis=1).mean() / iod)
             nme = np.array(nme)

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .corners import CornerConfig, locate_corners
+from .corners import CornerConfig, locate_in_image
 from .descent import DescentConfig
 from .detection import Detection, crop_face, detect_faces
 from .errors import InvalidInput, NoFaceFound
@@ -85,8 +85,8 @@ def cmd_landmarks(args):
     config = CornerConfig(stages=args.stages, descent=DescentConfig(args.descent_steps))
     faces = []
     for det in detections:
-        crop = crop_face(image, det)
-        faces.append((det, locate_corners(crop, config), crop))
+        crop, found = locate_in_image(image, crop_face(image, det), config)
+        faces.append((det, found, crop))
     text = json.dumps(landmarks_json(faces), indent=1)
     if args.json:
         Path(args.json).write_text(text + "\n")

@@ -6,6 +6,9 @@ points; beyond the paper).
 ``locate_corners(crop, config)`` takes a :class:`core.crop.FaceCrop` (the square around a
 detected face, resampled to 200x200) and returns a :class:`CornerResult`: the seven named
 points in crop pixels and in original pixels, with the blobs and candidates for display.
+``locate_in_image(image, crop, config)`` does the same and, when the face stands rolled in
+the crop further than its training faces mostly do, once more in the same square turned
+upright (beyond the paper).
 
 Which crop: the pipeline's own, ``core.detection.crop_face`` of the shipped detector's box;
 the weights were trained on exactly those crops (``core.training.corner_data.build_crops``;
@@ -20,7 +23,7 @@ import numpy as np
 
 from .configuration import (ConfigurationConfig, ConfigurationPrior, ConfigurationResult,
                             choose_configuration)
-from .crop import REFERENCE_SIZE, FaceCrop
+from .crop import REFERENCE_SIZE, FaceCrop, crop_square
 from .descent import DescentConfig, DescentResult, FaceDescent, load_descent_model
 from .errors import InvalidInput
 from .imageops import to_grey
@@ -31,8 +34,8 @@ from .refinement import (ClassifierModel, RefinementConfig, RefinementResult, RE
 from .regression import RegressionConfig, RegressionModel, RegressionResult, regress_corners
 from .storage import WEIGHTS_DIR, load_weights
 
-__all__ = ["CornerConfig", "CornerModels", "CornerResult", "locate_corners", "load_corner_models",
-           "WEIGHTS_NAME", "WEIGHTS_VERSION"]
+__all__ = ["CornerConfig", "CornerModels", "CornerResult", "locate_corners", "locate_in_image",
+           "roll_in_crop", "load_corner_models", "WEIGHTS_NAME", "WEIGHTS_VERSION"]
 
 WEIGHTS_NAME = "corners"
 WEIGHTS_VERSION = 1
@@ -57,6 +60,10 @@ class CornerConfig:
     classification_search: int = 61
     #: Directory of corners.npz/.json (None: core/weights).
     weights_dir: str = None
+    #: locate_in_image: when the outer eye corners found lie more than this many degrees
+    #: off the crop's horizontal, the stages run again in the square turned by that much
+    #: (None: never).  10: 80% of the training crops are rolled less (sd 7.7 degrees).
+    upright_roll: float = 10.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -155,3 +162,28 @@ def locate_corners(crop, config=CornerConfig(), models=None):
     return CornerResult(points, crop.to_original(points), reg, refinement, configuration,
                         descent, nose, tuple(timings))
 
+
+
+def roll_in_crop(points):
+    """Degrees the face stands rolled in its crop: the angle of the line from the right to
+    the left outer eye corner (points (>=4, 2) crop px, NAMES order; y down: positive is
+    clockwise on screen)."""
+    d = np.asarray(points, np.float64)[3] - np.asarray(points, np.float64)[0]
+    return float(np.degrees(np.arctan2(d[1], d[0])))
+
+
+def locate_in_image(image, crop, config=CornerConfig(), models=None):
+    """``locate_corners`` on ``crop``, a FaceCrop cut from ``image`` (H, W, 3) uint8; when the
+    face found stands rolled in it by more than ``config.upright_roll`` degrees, once more on
+    the same square turned by that roll (the corner models were trained on faces68's own roll,
+    mostly within 10 degrees; a head rolled 25 degrees, or one found in a turned copy by the
+    detector, is then seen upright).  Returns (the crop used, its CornerResult)."""
+    models = models or load_corner_models(config.weights_dir)
+    found = locate_corners(crop, config, models)
+    if config.upright_roll is None:
+        return crop, found
+    roll = roll_in_crop(found.points)
+    if abs(roll) <= config.upright_roll:
+        return crop, found
+    upright = crop_square(image, crop.centre, crop.side, crop.size, crop.angle + roll)
+    return upright, locate_corners(upright, config, models)

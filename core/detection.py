@@ -79,21 +79,27 @@ class DetectionConfig:
       over a small neighbourhood of positions and scales; "cascade" = the pure-numpy
       linear + RBF cascade over the whole pyramid (no cv2); "auto" = "haar" when cv2 can be
       imported (and the weights have the Haar stage), else "cascade".
-    roll_angles: degrees at which the image is also searched turned (beyond the paper): the
-      detector, like the paper's, finds faces within about 15 degrees of upright; a head
-      rolled further is found in a copy of the image turned by about that much, and its
-      Detection then carries the angle (its crop is turned with it).  () searches upright
-      only.
-    roll_search_below: the turned copies are searched only when the upright search found no
-      face at least this probable (above 1: always).  The reconstruction takes the most
-      confident face, and a confident upright one is what it takes; searching the copies
-      costs about three times the upright search (bench/detection.py: 0.18 -> 0.73 s for
-      breakingbad.jpg, 1920x1080), which a photo with a clear upright face is spared.
-    roll_threshold: smallest probability at which a face found in a turned copy is reported
-      (at least ``threshold``): the copies add windows where false faces can come from.  On
-      every third faces68 validation photo the copies added 14 false boxes at 0.1 (the
-      upright search has 9), 3 from 0.3 on; 0.3 is also the least confidence the
-      reconstruction accepts (``core.pipeline.ReconstructionConfig.min_face_score``).
+    Copies of the image searched as well (beyond the paper), one face found in several
+    keeping its most confident detection:
+    roll_angles: degrees at which the image is also searched turned: the detector, like the
+      paper's, finds faces within about 15 degrees of upright; a head rolled further is
+      found in a copy turned by about that much, and its Detection then carries the angle
+      (its crop is turned with it).  () searches upright only.
+    mirror: also search the image's mirror image: the detector is not mirror-symmetric (a
+      head turned 30 degrees one way scores 0.19, the other way 0.68), and a face the
+      mirror shows is as much a face.  Its box is mirrored back (the crop rule's small
+      horizontal offset, 0.8% of the box, is not).
+    copies_below: the copies are searched only when the image as it is holds no face at
+      least this probable (above 1: always).  The reconstruction takes the most confident
+      face, and a confident upright one is what it takes; the copies cost about three times
+      the search of the image itself, which a photo with a clear upright face is spared.
+    copies_threshold: smallest probability at which a face found only in a copy is reported
+      (at least ``threshold``): more probable than not.  The copies add windows where false
+      faces can come from, and they are searched exactly when the image holds no clear
+      face, where a false one is likeliest to win: einstein.jpg's wall scores 0.23 as it is
+      and 0.44 mirrored (its rolled head is found in no copy).  Searching the turned copies
+      always, every third faces68 validation photo got 14 false boxes from them at 0.1 (9
+      from the image itself), 2 from 0.5 on.
     """
 
     min_face: float = 24.0
@@ -105,8 +111,9 @@ class DetectionConfig:
     max_faces: int = 0
     proposals: str = "auto"
     roll_angles: tuple = (-30.0, 30.0)
-    roll_search_below: float = 0.9
-    roll_threshold: float = 0.3
+    mirror: bool = True
+    copies_below: float = 0.9
+    copies_threshold: float = 0.5
 
     def __post_init__(self):
         if self.proposals not in ("auto", "haar", "cascade"):
@@ -129,12 +136,12 @@ class DetectionConfig:
         if not all(-90.0 <= float(a) <= 90.0 and float(a) != 0.0 for a in self.roll_angles):
             raise InvalidInput("roll_angles must be non-zero degrees in [-90, 90] (upright is "
                                f"always searched); got {self.roll_angles}.")
-        if not self.roll_search_below > 0.0:
-            raise InvalidInput("roll_search_below must be positive (above 1: always search "
-                               f"the turned copies); got {self.roll_search_below}.")
-        if not 0.0 <= self.roll_threshold < 1.0:
-            raise InvalidInput("roll_threshold is a probability in [0, 1); got "
-                               f"{self.roll_threshold}.")
+        if not self.copies_below > 0.0:
+            raise InvalidInput("copies_below must be positive (above 1: always search the "
+                               f"copies); got {self.copies_below}.")
+        if not 0.0 <= self.copies_threshold < 1.0:
+            raise InvalidInput("copies_threshold is a probability in [0, 1); got "
+                               f"{self.copies_threshold}.")
 
 
 @dataclass(frozen=True)
@@ -403,23 +410,26 @@ class Detector:
     def detect(self, image, config=DetectionConfig(), frame=None):
         """See :func:`detect_faces`."""
         grey = to_grey(image)
-        if not config.roll_angles:
+        if not config.roll_angles and not config.mirror:
             return self._detect_upright(grey, config, frame)
-        found = self._detect_upright(grey, replace(config, max_faces=0, roll_angles=()), frame)
-        if found and found[0].score >= config.roll_search_below:
+        alone = replace(config, max_faces=0, roll_angles=(), mirror=False)
+        found = self._detect_upright(grey, alone, frame)
+        if found and found[0].score >= config.copies_below:
             return found[:config.max_faces] if config.max_faces else found
         # The turned copies are larger than the photo: search them from the same smallest face.
         h, w = grey.shape
         smallest = max(config.min_face, config.min_face_fraction * min(h, w))
-        turned = replace(config, min_face=smallest, min_face_fraction=0.0, max_faces=0,
-                         roll_angles=(), threshold=max(config.threshold, config.roll_threshold))
-        for angle in config.roll_angles:
-            canvas, to_original = _turned(grey, angle)
-            for d in self._detect_upright(canvas, turned, frame):
+        copy = replace(alone, min_face=smallest, min_face_fraction=0.0,
+                       threshold=max(config.threshold, config.copies_threshold))
+        copies = [(0.0, np.ascontiguousarray(grey[:, ::-1]),
+                   lambda q: np.column_stack([w - 1 - q[:, 0], q[:, 1]]))] if config.mirror else []
+        copies += [(float(a), *_turned(grey, a)) for a in config.roll_angles]
+        for angle, canvas, to_original in copies:
+            for d in self._detect_upright(canvas, copy, frame):
                 c = to_original(np.array([d.center]))[0]
                 side = d.box[2]
                 found.append(replace(d, box=(c[0] - side / 2, c[1] - side / 2, side, side),
-                                     angle=float(angle)))
+                                     angle=angle))
         # One face found at several angles: keep its most confident detection.
         found.sort(key=lambda det: (-det.score, -det.decision))
         kept = []

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from . import landmarks as lm
-from .corners import CornerConfig, locate_corners
+from .corners import CornerConfig, locate_in_image
 from .descent import POINTS
 from .detection import DetectionConfig, best_face, crop_face
 from .errors import Cancelled, InvalidInput, NoFaceFound
@@ -111,8 +111,8 @@ def reconstruct(image, landmarks=None, config=None, progress=None, cancel=None, 
                 "clearer, more frontal face, give the landmarks by hand, or lower the minimum "
                 "face confidence.")
         _stage(marks, "corners", progress, 0.4, cancel)
-        crop = crop or crop_face(pixels, detection)
-        found = locate_corners(crop, config.corners)
+        crop, found = locate_in_image(pixels, crop or crop_face(pixels, detection),
+                                      config.corners)
         points = found.landmarks()
         if config.inner_points_eta is not None:
             inner = crop.to_original(found.descent.positions)

@@ -46,15 +46,16 @@ class VideoConfig:
       least 15% of the frame's shorter side (43 px in a 360x288 frame): the frame chosen
       feeds a 3D reconstruction, so smaller faces are useless, and it makes a frame faster
       to scan than the still-image default (measured in bench/detection.py); and it searches
-      upright only (no turned copies, ``DetectionConfig.roll_angles``): they would triple the
-      time per frame, and the frame chosen is the most confident, most frontal face anyway.
+      the frame as it is (no turned or mirrored copies, ``DetectionConfig.roll_angles`` and
+      ``mirror``): they would triple the time per frame, and the frame chosen is the most
+      confident, most frontal face anyway.
     """
 
     stride: int = 1
     tie_tolerance: float = 0.02
     detection: DetectionConfig = field(
         default_factory=lambda: DetectionConfig(min_face_fraction=VIDEO_MIN_FACE_FRACTION,
-                                                roll_angles=()))
+                                                roll_angles=(), mirror=False))
 
     def __post_init__(self):
         if not (isinstance(self.stride, int) and self.stride >= 1):

@@ -310,10 +310,10 @@ def main(argv=None):
     args = ap.parse_args(argv)
     t_start = time.time()
     rng = np.random.default_rng(args.seed)
-    # Trained, calibrated and measured on the photos as they are (upright search only; the
-    # turned copies of DetectionConfig.roll_angles are a run-time search over the same
+    # Trained, calibrated and measured on the photos as they are (no turned or mirrored
+    # copies: DetectionConfig.roll_angles and mirror are a run-time search over the same
     # detector).
-    config = DetectionConfig(roll_angles=())
+    config = DetectionConfig(roll_angles=(), mirror=False)
     min_side = config.min_face / BOX_RULE[2]
 
     records = faces68()
@@ -398,7 +398,7 @@ def main(argv=None):
 
     # Calibration people: Platt on the merged detections, and the crop rule.
     d_list, y_list, rel = [], [], []
-    loose = DetectionConfig(roll_angles=(), threshold=0.0, proposals="cascade")
+    loose = DetectionConfig(roll_angles=(), mirror=False, threshold=0.0, proposals="cascade")
     det_loose, _ = make_detector(linear, stages, platt=(-1e-3, 0.0, 0.0))
     for grey, p68, face in calib_faces:
         dets = det_loose.detect(grey, loose)
@@ -421,7 +421,7 @@ def main(argv=None):
     det_h, _ = make_detector(linear, stages, (A, B, Cn), haar_rule=haar_rule)
     hd, hy, rel = [], [], []
     for grey, p68, face in calib_faces:
-        dets = det_h.detect(grey, DetectionConfig(roll_angles=(), threshold=0.0,
+        dets = det_h.detect(grey, DetectionConfig(roll_angles=(), mirror=False, threshold=0.0,
                                                   proposals="haar"))
         for dd in dets:
             hd.append([dd.decision, np.log(dd.windows)])
@@ -433,7 +433,7 @@ def main(argv=None):
     det_h, _ = make_detector(linear, stages, (A, B, Cn), haar_rule=haar_rule,
                              platt_haar=platt_haar)
     for grey, p68, face in calib_faces:
-        dets = det_h.detect(grey, DetectionConfig(roll_angles=(), threshold=0.0))
+        dets = det_h.detect(grey, DetectionConfig(roll_angles=(), mirror=False, threshold=0.0))
         corners = p68[CORNERS]
         if dets and _hit(dets[0].box, corners):
             x, y, s, _ = dets[0].box
@@ -448,14 +448,15 @@ def main(argv=None):
     crop_rule = (float(cx), float(cy), float(side_factor))
     det, arrays = make_detector(linear, stages, (A, B, Cn), crop_rule, haar_rule, platt_haar)
     sweep_cascade = calibration_sweep(det, calib_faces,
-                                      DetectionConfig(roll_angles=(), proposals="cascade"))
+                                      DetectionConfig(roll_angles=(), mirror=False,
+                                                      proposals="cascade"))
 
     # Calibration metrics: detection rate (some box hits) and non-matching boxes per photo
     # for a few probability thresholds; the crop's corner spread at the default one.
     sweep = {t: [0, 0] for t in (0.05, 0.1, 0.2, 0.3, 0.5, 0.7)}
     spread = []
     for grey, p68, face in calib_faces:
-        dets = det.detect(grey, DetectionConfig(roll_angles=(), threshold=0.0))
+        dets = det.detect(grey, DetectionConfig(roll_angles=(), mirror=False, threshold=0.0))
         corners = p68[CORNERS]
         ok = [_hit(dd.box, corners) for dd in dets]
         for t, acc in sweep.items():

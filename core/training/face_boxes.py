@@ -34,7 +34,8 @@ def matching_detection(detections, points):
     return None
 
 
-def face_boxes(records, config=DetectionConfig(roll_angles=()), progress=None):
+def face_boxes(records, config=DetectionConfig(roll_angles=(), mirror=False),
+               progress=None):
     """(n, 4) float boxes (x, y, w, h) in original px, NaN where the detector missed the face
     (upright search: the stages after it are trained on the faces' own roll).
 

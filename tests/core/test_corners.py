@@ -92,3 +92,40 @@ def test_landmarks_cli(models, tmp_path):
         steps = len(models.descent.steps.cells)
         assert len(face["candidates"]["descent"]) == steps
     assert main(["landmarks", str(rec.image), "--json", str(out), "--box", "1,2,3"]) == 2
+
+def test_a_face_rolled_in_its_crop_is_located_again_upright(models):
+    """locate_in_image: val faces turned by 25 degrees in an axis-aligned crop are found
+    again in the square turned upright, and come out nearer the annotation."""
+    import cv2
+    from core.corners import locate_in_image, roll_in_crop
+    from core.crop import rotation
+    if not (data_dir() / "faces68" / "landmarks.csv").is_file():
+        pytest.skip("faces68 data not available")
+    _, val = person_split(faces68())
+    once, again, turns = [], [], 0
+    for k, rec in enumerate(val[::60][:8]):
+        image = read_image(rec.image)
+        truth = np.array([rec.points[n] for n in NAMES[:6]])
+        c = truth.mean(0)
+        R = rotation(25.0 if k % 2 else -25.0)
+        m = np.concatenate([R, (c - R @ c)[:, None]], axis=1)
+        turned = cv2.warpAffine(image, m, image.shape[1::-1], flags=cv2.INTER_LINEAR,
+                                borderMode=cv2.BORDER_REPLICATE)
+        moved = (truth - c) @ R.T + c
+        crop = crop_square(turned, *reference_square(moved))
+        first = locate_corners(crop, models=models)
+        used, found = locate_in_image(turned, crop, models=models)
+        if abs(roll_in_crop(first.points)) > 10:      # found rolled (the first pass often
+            turns += 1                                 # sees less than the 25 degrees) ...
+            assert abs(used.angle - roll_in_crop(first.points)) < 1e-9     # ... turned by it
+            assert abs(roll_in_crop(found.points)) < 8                     # upright now
+        else:
+            assert used is crop
+        iod = np.linalg.norm(moved[3] - moved[0])
+        once.append(np.linalg.norm(first.points_original[:6] - moved, axis=1).mean() / iod)
+        again.append(np.linalg.norm(found.points_original[:6] - moved, axis=1).mean() / iod)
+    assert turns >= 4
+    assert np.mean(again) < 0.92 * np.mean(once)     # NME 0.056 -> 0.049 when written
+    # Off (upright_roll None): the first crop's result as it is.
+    used, found = locate_in_image(turned, crop, CornerConfig(upright_roll=None), models)
+    assert used is crop and np.allclose(found.points, first.points)

@@ -165,7 +165,8 @@ def test_a_rolled_head_is_found_in_a_turned_copy_and_cropped_upright():
     m = np.concatenate([R, (c - R @ c)[:, None]], axis=1)
     turned = cv2.warpAffine(image, m, image.shape[1::-1], flags=cv2.INTER_LINEAR)
     moved = (six - c) @ R.T + c
-    assert not any(hit(d.box, moved) for d in detect_faces(turned, DetectionConfig(roll_angles=())))
+    alone = DetectionConfig(roll_angles=(), mirror=False)
+    assert not any(hit(d.box, moved) for d in detect_faces(turned, alone))
     best = best_face(turned)
     assert best.angle == 30.0 and best.score > 0.5
     crop = crop_face(turned, best)
@@ -177,6 +178,26 @@ def test_a_rolled_head_is_found_in_a_turned_copy_and_cropped_upright():
     roll = np.degrees(np.arctan2(*(got[3] - got[0])[::-1]))
     assert abs(roll - np.degrees(np.arctan2(*(upright[3] - upright[0])[::-1])) - 10.0) < 3.0
     assert np.abs(got.mean(0) - upright.mean(0)).max() < 15
+
+
+def test_a_face_only_its_mirror_image_shows_is_found():
+    # The detector is not mirror-symmetric: one face of this dlib example photo is missed as
+    # it is and found (0.41) in the mirror image; its box is mirrored back onto it.  (The
+    # photo's other faces are confident, so by default its copies are not searched, and a
+    # face only a copy shows must be 0.5 probable: here they are searched always, from 0.3.)
+    from core.landmarks import NAMES
+    from core.training.datasets import smoke_faces
+    path = SMOKE / "dlib_examples_faces" / "2008_002079.jpg"
+    image = read_image(path)
+    alone = DetectionConfig(roll_angles=(), mirror=False)
+    faces = [np.array([r.points[n] for n in NAMES[:6]]) for r in smoke_faces()
+             if r.image == path and all(n in r.points for n in NAMES[:6])]
+    missed = [c for c in faces if not any(hit(d.box, c) for d in detect_faces(image, alone))]
+    assert len(missed) == 1
+    assert not any(hit(d.box, missed[0]) for d in detect_faces(image))
+    always = DetectionConfig(roll_angles=(), copies_below=1.01, copies_threshold=0.3)
+    found = [d for d in detect_faces(image, always) if hit(d.box, missed[0])]
+    assert found and found[0].angle == 0.0 and found[0].score >= 0.3
 
 
 def test_a_turned_crop_maps_points_both_ways(rng):
