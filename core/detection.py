@@ -539,8 +539,8 @@ def _turned(grey, angle):
     return canvas, to_original
 
 
-@lru_cache(maxsize=1)
 def _have_opencv():
+    """Whether cv2 imports now (not cached: a test, or a user, may take it away)."""
     try:
         import cv2  # noqa: F401
     except ImportError:
