@@ -11,8 +11,9 @@ degrees, when the image itself holds no face of 0.9): the share of faces found (
 that holds the six annotated corners, ``core.training.face_boxes.matching_detection``, at
 the detection's own angle), and, over the faces found, the six corners' NME (mean distance
 over the annotated outer-eye-corner distance, against the annotation as is) after the
-whole corner pipeline (``locate_in_image`` on ``crop_face``, as the reconstruction runs it); the share of faces with NME
-above 0.10 among those found; and the detection's median time.
+whole corner pipeline (``locate_in_image`` on ``crop_face``, as the reconstruction runs
+it); the share of faces with NME above 0.10 among those found; and the detection's median
+time.
 """
 
 import argparse
