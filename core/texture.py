@@ -34,6 +34,8 @@ EYES = ("M_ScleraLeft", "M_ScleraRight")
 #: Parts that hide what lies behind them in the photo (transparent helper meshes do not).
 OCCLUDERS = ("M_Face", "M_BackHead", "M_Teeth", "M_GumsTongue", "M_ScleraLeft",
              "M_IrisLeft", "M_ScleraRight", "M_IrisRight")
+#: The face's mirror symmetry in model space (x -> -x).
+FLIP = np.array([-1.0, 1.0, 1.0])
 #: Plain colours (sRGB in [0,1], alpha) of the parts the photo cannot texture.  The
 #: transparent helper shells and the eyelash cards (a flat colour would draw a band around
 #: the eyes) are invisible.
@@ -228,13 +230,12 @@ def extract_texture(image, vertices, pose, model, config=TextureConfig()):
         if name == "M_Face" and config.illumination.correct:
             # The light, from the skin the photo sees squarely; then this tile's colours
             # corrected, and every later one as it is seen.
-            flip = np.array([-1.0, 1.0, 1.0])
             fit = np.flatnonzero(_lighting_area(on_mean, model) & (w_o > 0.5))
-            w_f, c_f = seen(P[fit] * flip, N[fit] * flip)
+            w_f, c_f = seen(P[fit] * FLIP, N[fit] * FLIP)
             pair = w_f > 0.5
             fit, w_f, c_f = fit[pair], w_f[pair], c_f[pair]
             lighting = fit_lighting(c_o[fit], N[fit] @ pose.rotation.T, c_f,
-                                    (N[fit] * flip) @ pose.rotation.T, w_o[fit] * w_f,
+                                    (N[fit] * FLIP) @ pose.rotation.T, w_o[fit] * w_f,
                                     config.illumination)
             if lighting is not None:
                 some = w_o > 0
@@ -243,8 +244,7 @@ def extract_texture(image, vertices, pose, model, config=TextureConfig()):
         w_m, c_m = np.zeros_like(w_o), np.zeros_like(c_o)
         need = w_o < 1
         if config.mirror and need.any():
-            flip = np.array([-1.0, 1.0, 1.0])
-            w_m[need], c_m[need] = seen(P[need] * flip, N[need] * flip)
+            w_m[need], c_m[need] = seen(P[need] * FLIP, N[need] * FLIP)
             w_m *= 1 - w_o
         tiles[name] = (m, w_o + w_m, (w_o[:, None] * c_o + w_m[:, None] * c_m))
         if name == "M_Face":
