@@ -4,7 +4,7 @@ Both ways run the same code:
 
     .venv/bin/python addon/batch.py --input photo.jpg [--landmarks points.json] \\
         --output head.blend [--export-dir DIR] [--preset fast|balanced|quality] \\
-        [--keep-lighting] [--model ict_face_light.npz]
+        [--keep-lighting] [--neutral] [--model ict_face_light.npz]
     blender -b --python addon/batch.py -- <the same arguments>
 
 (the first through the ``bpy`` wheel, the second in a user's Blender 4.2+, where the
@@ -70,6 +70,9 @@ def build_parser():
     parser.add_argument("--keep-lighting", action="store_true",
                         help="leave the photo's light and shadow in the texture (default: "
                              "divided out, core.illumination)")
+    parser.add_argument("--neutral", action="store_true",
+                        help="fit no expression: the face alone explains the points (default: "
+                             "the photo's expression is fitted and set on the shape keys)")
     parser.add_argument("--model", help="the face model .npz (default: LIKENESS_MODEL, then "
                                         "../shared/models/ict-face-light/ict_face_light.npz)")
     return parser
@@ -96,7 +99,8 @@ def run(args):
                                   "lacks: install opencv-python-headless or leave it out.")
     job = jobs.ReconstructionJob(image=images.photo_for_core(args.input), source=args.input,
                                  landmarks=args.landmarks, preset=args.preset,
-                                 correct_lighting=not args.keep_lighting, model_path=args.model)
+                                 correct_lighting=not args.keep_lighting,
+                                 fit_expression=not args.neutral, model_path=args.model)
     result = job.run(jobs.print_progress)
 
     bpy.ops.wm.read_homefile(use_empty=True)  # no default cube, camera or light; prefs kept

@@ -31,7 +31,8 @@ class ReconstructionJob:
     named points in image pixels, or None (detect); source: the photo's path when ``image``
     is its decoded pixels (recorded in the result); preset: a name of ``presets/*.json``
     (fast, balanced, quality); correct_lighting: the texture's illumination correction on or
-    off (``core.illumination``); model_path: an explicit model .npz (batch ``--model``) or None;
+    off (``core.illumination``); fit_expression: fit the photo's expression with the face
+    (``ReconstructionConfig.fit_expression``); model_path: an explicit model .npz (batch ``--model``) or None;
     model_preference: the add-on preference's model file or None.  The model is found as
     the core documents: explicit path, LIKENESS_MODEL, the preference, the default copy."""
 
@@ -40,6 +41,7 @@ class ReconstructionJob:
     source: str = ""
     preset: str = "balanced"
     correct_lighting: bool = True
+    fit_expression: bool = True
     model_path: str = None
     model_preference: str = None
     # State, written by the worker and read by the UI (plain attribute writes: GIL-atomic).
@@ -75,7 +77,8 @@ class ReconstructionJob:
         config, _ = load_preset(self.preset)
         texture = dataclasses.replace(config.texture, illumination=dataclasses.replace(
             config.texture.illumination, correct=bool(self.correct_lighting)))
-        config = dataclasses.replace(config, model_path=self.model_path, texture=texture)
+        config = dataclasses.replace(config, model_path=self.model_path, texture=texture,
+                                     fit_expression=bool(self.fit_expression))
         model = load_model(config.model_path, preference=self.model_preference)
         result = reconstruct(self.image, self.landmarks, config=config,
                              progress=self._progress, cancel=self._cancel.is_set, model=model)

@@ -82,6 +82,7 @@ class LIKENESS_OT_reconstruct(bpy.types.Operator):
                                       landmarks=properties.abspath(settings.landmarks_path),
                                       preset=settings.preset,
                                       correct_lighting=settings.correct_lighting,
+                                      fit_expression=settings.fit_expression,
                                       model_preference=preferences.model_path(context))
 
     def execute(self, context):

@@ -22,6 +22,7 @@ class VIEW3D_PT_likeness(bpy.types.Panel):
         layout.prop(settings, "landmarks_path")
         layout.prop(settings, "preset")
         layout.prop(settings, "correct_lighting")
+        layout.prop(settings, "fit_expression")
         layout.operator(LIKENESS_OT_reconstruct.bl_idname, icon='USER')
 
         obj = context.active_object

@@ -33,6 +33,13 @@ class LikenessSettings(bpy.types.PropertyGroup):
         items=_PRESETS,
         **({"default": "balanced"} if any(p[0] == "balanced" for p in _PRESETS) else {}),
     )
+    fit_expression: bpy.props.BoolProperty(
+        name="Fit Expression",
+        description=("Fit the photo's expression (a smile, an open jaw) with the face: the "
+                     "shape keys show it, all keys at 0 give the neutral head; off: the face "
+                     "alone takes the expression into its shape"),
+        default=True,
+    )
     correct_lighting: bpy.props.BoolProperty(
         name="Correct Lighting",
         description=("Divide the photo's light and shadow (estimated on the face) out of the "

@@ -125,7 +125,8 @@ def _mesh(name, result, created):
 
 
 def _shape_keys(obj, result):
-    """A "Basis" (the fitted identity) and one relative key per expression delta (metres)."""
+    """A "Basis" (the fitted identity, neutral) and one relative key per expression delta
+    (metres), each set to the weight fitted to the photo."""
     names = list(result.expression_names)
     deltas = np.asarray(result.expression_deltas, dtype=np.float32)
     if deltas.shape != (len(names), len(result.vertices), 3):
@@ -133,11 +134,13 @@ def _shape_keys(obj, result):
                          f"got {deltas.shape}")
     basis = to_blender_axes(result.vertices)
     obj.shape_key_add(name=BASIS_NAME, from_mix=False)
-    for name, delta in zip(names, deltas):
+    weights = np.zeros(len(names)) if result.expression is None else result.expression
+    for name, delta, weight in zip(names, deltas, weights):
         key = obj.shape_key_add(name=str(name), from_mix=False)
         key.points.foreach_set("co", (basis + to_blender_axes(delta)).ravel())
         key.slider_min, key.slider_max = 0.0, 1.0
-        key.value = 0.0  # Blender 5.0 starts new keys at 1.0: the head must show the Basis
+        # The expression fitted to the photo (Blender 5.0 starts new keys at 1.0).
+        key.value = float(weight)
     obj.data.shape_keys.use_relative = True
 
 
@@ -165,7 +168,9 @@ def build_head(result, collection=None, name=OBJECT_NAME):
 
     Returns the new object "Likeness Head": metres, z up, facing -y, one material slot per
     model material (textured ones carry a packed image), UV map "UVMap", smooth shading,
-    shape keys "Basis" + one per expression, and custom properties with the fit's quality.
+    shape keys "Basis" + one per expression (valued as fitted: the head shows the photo's
+    expression; all at 0 it is the neutral face), and custom properties with the fit's
+    quality.
     On any exception nothing is left behind: every data-block made here is removed first.
     """
     created = []

@@ -22,6 +22,8 @@ def cmd_reconstruct(args):
         texture = replace(config.texture, illumination=replace(config.texture.illumination,
                                                                correct=False))
         config = replace(config, texture=texture)
+    if args.neutral:
+        config = replace(config, fit_expression=False)
     t = time.perf_counter()
     result = reconstruct(args.image, args.landmarks, config=config, progress=_progress)
     written = write_outputs(result, args.out)
@@ -43,6 +45,9 @@ def build_parser():
     p.add_argument("--keep-lighting", action="store_true",
                    help="leave the photo's light and shadow in the texture (default: divided "
                         "out, core.illumination)")
+    p.add_argument("--neutral", action="store_true",
+                   help="fit no expression: the face alone explains the points (default: the "
+                        "photo's expression is fitted, result.json lists it)")
     p.set_defaults(func=cmd_reconstruct)
     cli_detect.add_parser(sub)          # detect: faces of an image or a video as JSON
     cli_landmarks.add_parser(sub)       # landmarks: the seven points of every face as JSON

@@ -25,7 +25,8 @@ def write_obj(result, path):
     path = Path(path)
     mtl = path.with_suffix(".mtl")
     v = result.vertices
-    lines = [f"# Likeness head: {len(v)} vertices, metres, y up, face along +z",
+    lines = [f"# Likeness head: {len(v)} vertices, metres, y up, face along +z; the neutral "
+             "face (the expression fitted to the photo is in result.json)",
              f"mtllib {mtl.name}", "o LikenessHead"]
     lines += [f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in v.tolist()]
     lines += [f"vt {u:.6f} {w:.6f}" for u, w in result.uv.tolist()]

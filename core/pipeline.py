@@ -21,7 +21,7 @@ from .corners import CornerConfig, locate_in_image
 from .descent import POINTS
 from .detection import DetectionConfig, best_face, crop_face
 from .errors import Cancelled, InvalidInput, NoFaceFound
-from .fitting import LandmarkFitConfig, fit_landmarks
+from .fitting import OBSERVABLE_EXPRESSIONS, LandmarkFitConfig, fit_landmarks
 from .imageio import check_image, read_image
 from .morphable_model import load_model
 from .result import Reconstruction
@@ -46,7 +46,12 @@ class ReconstructionConfig:
     min_face_score: the least detection probability a face needs to be reconstructed
     automatically (the detector reports faces from 0.1 on; at 0.3 about 1% of the true
     faces of faces68's validation people are refused, and einstein.jpg's false face on the
-    wall, 0.23, is too)."""
+    wall, 0.23, is too);
+    fit_expression: with the automatic points, also fit the expression (the ARKit shapes
+    the points can tell, ``core.fitting.OBSERVABLE_EXPRESSIONS``): the head is the person's
+    neutral face (the shape keys' Basis) and the weights make it smile or open its jaw as
+    in the photo; the texture is taken through the posed head.  Five given points cannot
+    tell an expression from a face, so given points fit the identity alone."""
 
     detection: DetectionConfig = field(default_factory=DetectionConfig)
     video: VideoConfig = field(default_factory=VideoConfig)
@@ -57,6 +62,7 @@ class ReconstructionConfig:
     inner_points_eta: float = 0.36
     model_path: str = None
     min_face_score: float = 0.3
+    fit_expression: bool = True
 
 
 def load_landmarks(landmarks, image_size):
@@ -121,8 +127,10 @@ def reconstruct(image, landmarks=None, config=None, progress=None, cancel=None, 
     inner_vertices = None if inner is None else model.landmarks68[list(POINTS)]
     if inner is not None:
         names = list(lm.NAMES)
+        expressions = OBSERVABLE_EXPRESSIONS if config.fit_expression else ()
         fit = fit_landmarks(inner, inner_vertices, model,
-                            replace(config.fit, eta=config.inner_points_eta))
+                            replace(config.fit, eta=config.inner_points_eta,
+                                    expressions=expressions))
     else:
         names = [n for n in config.fit_points if n in points]
         if len(names) < 4:
@@ -133,7 +141,8 @@ def reconstruct(image, landmarks=None, config=None, progress=None, cancel=None, 
     vertices = model.shape(fit.identity)
 
     _stage(marks, "texture", progress, 0.55, cancel)
-    tex = extract_texture(pixels, vertices, fit.pose, model, config.texture)
+    tex = extract_texture(pixels, model.shape(fit.identity, fit.expression), fit.pose, model,
+                          config.texture)
 
     _stage(marks, "package", progress, 0.9, cancel)
     result_marks = dict(marks)
@@ -153,7 +162,7 @@ def reconstruct(image, landmarks=None, config=None, progress=None, cancel=None, 
         landmarks={n: points[n] for n in names},
         landmark_vertices=dict(model.landmark_vertices),
         pose=fit.pose, identity=fit.identity.astype(np.float32),
-        expression=np.zeros(len(model.expression_names), np.float32),
+        expression=fit.expression.astype(np.float32),
         image_size=(w, h), residual_px=fit.residual_px, mahalanobis=fit.mahalanobis,
         timings=timings, source=source, frame=frame,
         detection_box=None if detection is None else tuple(float(v) for v in detection.box),

@@ -28,7 +28,7 @@ def _geometry(result):
 
 def _shade_pixels(result, raster, tri, tuv, tri_mat, rotation, textured=True):
     """(H,W,3) float colour of the covered pixels of a raster of the result's mesh."""
-    verts = result.vertices.astype(np.float64) * 100.0
+    verts = result.posed_vertices().astype(np.float64) * 100.0
     normals = vertex_normals(verts, tri) @ rotation.T
     m = raster.mask
     out = np.zeros(raster.triangle.shape + (3,), np.float32)
@@ -56,7 +56,7 @@ def _shade_pixels(result, raster, tri, tuv, tri_mat, rotation, textured=True):
 def render_view(result, size=512, yaw=35.0, pitch=-5.0, textured=True):
     """(size,size,3) uint8: the head from a turned camera (degrees; yaw > 0 shows the
     subject's right cheek), framed on the head."""
-    verts = result.vertices.astype(np.float64) * 100.0
+    verts = result.posed_vertices().astype(np.float64) * 100.0
     R = rotation_from_euler(pitch, yaw, 0.0)
     extent = 30.0                                  # cm shown across the picture
     scale = size / extent
@@ -82,7 +82,7 @@ def render_overlay(result, image, size=512, alpha=0.55):
     """(size,size,3) uint8: the photo around the face with the fitted mesh shaded over it
     (half transparent), the given landmarks in green and the fitted ones in red (the other
     points the shape was fitted to, when there are, as smaller dots)."""
-    verts = result.vertices.astype(np.float64) * 100.0
+    verts = result.posed_vertices().astype(np.float64) * 100.0
     pose = result.pose
     pts = np.array(list(result.landmarks.values()))
     lo, hi = pts.min(0), pts.max(0)

@@ -26,7 +26,8 @@ class Reconstruction:
     the named points (those the fit used when given; all seven when found automatically,
     where the fit also used the face's other inner points); landmark_vertices: name ->
     vertex index; pose: the camera of the fit (model cm -> image px); identity (K,),
-    expression (E,) coefficients; image_size (w, h); residual_px: RMS reprojection error of
+    expression (E,) weights, the expression fitted to the photo (zero where none was;
+    ``posed_vertices``: the head as the photo shows it); image_size (w, h); residual_px: RMS reprojection error of
     the points fitted to; mahalanobis: ||c|| of the identity coefficients (the paper's confidence measure, Section 4); timings: stage -> seconds;
     source: the input file; frame: the chosen video frame (-1 for a photo);
     detection_box (x, y, w, h) px, detection_score (probability) and detection_angle (degrees
@@ -66,6 +67,14 @@ class Reconstruction:
     fit_points: np.ndarray = None
     fit_vertices: np.ndarray = None
     lighting: object = None
+
+    def posed_vertices(self):
+        """(N,3) float32 m: the fitted identity with the fitted expression applied (what
+        the photo shows; ``vertices`` is the neutral face)."""
+        e = np.asarray(self.expression, np.float32)
+        if not e.any():
+            return self.vertices
+        return self.vertices + np.tensordot(e, self.expression_deltas, 1).astype(np.float32)
 
     def summary(self):
         """JSON-ready dict of everything but the big arrays (the result.json of the CLI)."""

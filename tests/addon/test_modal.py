@@ -110,3 +110,22 @@ def test_the_panels_lighting_switch_reaches_the_core(interactive):
         assert job.correct_lighting is correct
         result = job.run()
         assert (result.lighting is not None) is correct
+
+
+def test_the_panels_expression_switch_reaches_the_core(interactive):
+    """A faces68 validation frame with the mouth open, found automatically: on, the jaw's
+    weight is fitted; off, no expression at all."""
+    cls, op, context = interactive
+    settings = context.scene.likeness
+    settings.image_path = str(SMOKE.parent / "faces68" / "images" / "train_Emmy_Rossum_50.jpg")
+    settings.landmarks_path = ""
+    jaw = None
+    for fit in (True, False):
+        settings.fit_expression = fit
+        job = cls._job(context)
+        assert job.fit_expression is fit
+        result = job.run()
+        jaw = jaw or list(result.expression_names).index("jawOpen")
+        assert bool(result.expression[jaw] > 0.25) is fit
+        assert bool(result.expression.any()) is fit
+

@@ -36,7 +36,8 @@ def test_the_panel_draws_the_inputs_and_the_button(clean):
     context = SimpleNamespace(scene=bpy.context.scene, active_object=None)
     cls.draw(panel, context)
     assert drawn == [("prop", "image_path"), ("prop", "landmarks_path"), ("prop", "preset"),
-                     ("prop", "correct_lighting"), ("operator", "likeness.reconstruct")]
+                     ("prop", "correct_lighting"), ("prop", "fit_expression"),
+                     ("operator", "likeness.reconstruct")]
     assert (cls.bl_space_type, cls.bl_region_type, cls.bl_category) == ("VIEW_3D", "UI",
                                                                        "Likeness")
 

@@ -33,6 +33,21 @@ def test_builds_the_head(clean, scene_module, reconstruction, model):
     assert after["materials"] - before["materials"] == len(model.material_names)
 
 
+def test_the_fitted_expression_sets_the_shape_keys(clean, scene_module, reconstruction, model):
+    """The head shows the photo's expression through its shape keys; the Basis stays neutral."""
+    names = list(model.expression_names)
+    e = np.zeros(len(names), np.float32)
+    e[names.index("jawOpen")], e[names.index("mouthSmile_L")] = 0.4, 0.25
+    obj = scene_module.build_head(dataclasses.replace(reconstruction, expression=e))
+    keys = obj.data.shape_keys.key_blocks
+    assert [round(keys[n].value, 6) for n in names] == [round(float(w), 6) for w in e]
+    basis = np.empty(len(obj.data.vertices) * 3, np.float32)
+    keys[0].points.foreach_get("co", basis)
+    v = reconstruction.vertices
+    np.testing.assert_allclose(basis.reshape(-1, 3), np.stack([v[:, 0], -v[:, 2], v[:, 1]], 1),
+                               atol=1e-7)
+
+
 def test_uvs_and_texture_orientation(clean, scene_module, reconstruction, model):
     obj = scene_module.build_head(reconstruction)
     uv = np.empty(len(obj.data.loops) * 2, np.float32)

@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 
-from conftest import ROOT, SMOKE
+from conftest import DATA, ROOT, SMOKE
 from core.errors import InvalidInput, NoFaceFound, UnreadableImage
 from core.export import write_outputs
 from core.pipeline import reconstruct
@@ -214,7 +214,7 @@ def test_automatic_fit_uses_the_inner_points(model):
     iod = np.linalg.norm(truth[3] - truth[0])
     inner = reconstruct(PHOTO, None, model=model)
     assert list(inner.landmarks) == list(NAMES)
-    vertices = inner.vertices.astype(np.float64)[model.landmarks68[list(INNER)]] * 100
+    vertices = inner.posed_vertices().astype(np.float64)[model.landmarks68[list(INNER)]] * 100
     err = np.linalg.norm(inner.pose.project(vertices) - truth, axis=1)
     assert err.mean() < 0.06 * iod, err.mean() / iod
     assert inner.fit_points.shape == (len(INNER), 2)
@@ -225,6 +225,30 @@ def test_automatic_fit_uses_the_inner_points(model):
     assert list(five.landmarks) == list(FIT_NAMES)
     assert five.fit_points is None and five.summary()["fit_points"] is None
     assert not np.allclose(five.identity, inner.identity)
+
+
+def test_the_photos_expression_is_fitted(model):
+    """A faces68 validation frame whose mouth stands open: found automatically, the fit opens
+    the jaw (the head's Basis stays the neutral face, ``posed_vertices`` is the photo's) and
+    explains the points better than the identity alone; given points fit no expression."""
+    from dataclasses import replace
+    from core.pipeline import ReconstructionConfig
+    photo = DATA / "faces68" / "images" / "train_Emmy_Rossum_50.jpg"
+    posed = reconstruct(photo, None, model=model)
+    plain = reconstruct(photo, None, replace(ReconstructionConfig(), fit_expression=False),
+                        model=model)
+    jaw = model.expression_names.index("jawOpen")
+    assert posed.expression[jaw] > 0.25, posed.expression[jaw]
+    assert not plain.expression.any()
+    assert posed.residual_px < 0.8 * plain.residual_px
+    assert posed.summary()["coefficients"]["expression"]["jawOpen"] == pytest.approx(
+        float(posed.expression[jaw]))
+    # The lips part: the lower lip's vertex moves down (model y up) from the neutral face.
+    lower_lip = model.landmarks68[57]
+    drop = (posed.vertices - posed.posed_vertices())[lower_lip, 1] * 1000
+    assert drop > 2.0, drop                                               # mm
+    given = reconstruct(PHOTO, POINTS, model=model)
+    assert not given.expression.any()
 
 
 def test_fully_automatic_video(model):

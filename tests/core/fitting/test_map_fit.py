@@ -83,3 +83,70 @@ def test_five_points_fit(model, rng):
     loose = fit_landmarks(q, ids, model, LandmarkFitConfig(eta=1e-3))
     tight = fit_landmarks(q, ids, model, LandmarkFitConfig(eta=10.0))
     assert tight.mahalanobis < loose.mahalanobis
+
+
+def test_box_qp_matches_a_bounded_least_squares_solver(rng):
+    """The expression weights' solver: min ||A x - b||^2 + 2 l.x over 0 <= x <= 1, against
+    scipy's bounded solver on a problem with weights at both bounds and inside."""
+    from scipy.optimize import minimize
+    from core.fitting.map_fit import _box_qp
+    A = rng.standard_normal((60, 12)) @ np.diag(np.linspace(0.2, 3.0, 12))
+    b = A @ np.array([-1, 0, 0.3, 0.7, 1.5, 2, 0.5, 0.1, -0.4, 0.9, 0.2, 0.6]) + 0.1 * rng.standard_normal(60)
+    lin = np.full(12, 0.5)
+    x = _box_qp(A.T @ A, A.T @ b - lin, np.zeros(12))
+    ref = minimize(lambda z: ((A @ z - b) ** 2).sum() / 2 + lin @ z, np.full(12, 0.5),
+                   jac=lambda z: A.T @ (A @ z - b) + lin, bounds=[(0, 1)] * 12,
+                   method="L-BFGS-B", options=dict(ftol=1e-15, gtol=1e-12, maxiter=10000)).x
+    assert np.allclose(x, ref, atol=1e-5)
+    assert (x == 0).any() and (x == 1).any() and ((x > 0) & (x < 1)).any()
+
+
+def _inner_ids(model):
+    from core.descent import POINTS
+    return model.landmarks68[list(POINTS)]
+
+
+def test_expression_round_trip(model, rng):
+    """51 exact points of a smiling face with the jaw a little open: the fit finds the two
+    shapes' weights and explains the points far better than the identity alone can."""
+    from dataclasses import replace
+    from core.fitting import OBSERVABLE_EXPRESSIONS
+    c, pose, _ = _synthetic(model, rng)
+    names = list(model.expression_names)
+    e = np.zeros(len(names))
+    e[names.index("mouthSmile_L")] = e[names.index("mouthSmile_R")] = 0.6
+    e[names.index("jawOpen")] = 0.4
+    ids = _inner_ids(model)
+    q = pose.project(model.shape(c, e)[ids])
+    base = LandmarkFitConfig(eta=0.01)
+    plain = fit_landmarks(q, ids, model, base)
+    fit = fit_landmarks(q, ids, model, replace(base, expressions=OBSERVABLE_EXPRESSIONS))
+    assert np.allclose(plain.expression, 0)
+    for name in ("mouthSmile_L", "mouthSmile_R", "jawOpen"):
+        assert abs(fit.expression[names.index(name)] - e[names.index(name)]) < 0.15, name
+    others = [i for i, n in enumerate(names) if e[i] == 0]
+    assert fit.expression[others].sum() < 0.3
+    assert fit.residual_px < 0.5 * plain.residual_px
+    assert np.all((fit.expression >= 0) & (fit.expression <= 1))
+
+
+def test_a_neutral_face_keeps_a_neutral_expression(model):
+    """Noisy points (2.6 px per coordinate at 8.5 px/cm, the automatic points' scatter) of
+    neutral faces: the sparse prior leaves nearly every weight at exactly 0."""
+    from dataclasses import replace
+    from core.fitting import OBSERVABLE_EXPRESSIONS
+    ids = _inner_ids(model)
+    cfg = LandmarkFitConfig(eta=0.36, expressions=OBSERVABLE_EXPRESSIONS)
+    totals, zeros = [], []
+    for seed in range(5):
+        rng = np.random.default_rng(seed)
+        c, _, S = _synthetic(model, rng)
+        pose = Pose(rotation_from_euler(*rng.uniform([-10, -20, -5], [10, 20, 5])), 8.5,
+                    np.array([100.0, 105.0]))
+        q = pose.project(S[ids]) + rng.normal(0, 2.6, (len(ids), 2))
+        fit = fit_landmarks(q, ids, model, cfg)
+        totals.append(fit.expression.sum())
+        zeros.append(np.mean(fit.expression[[model.expression_names.index(n)
+                                              for n in OBSERVABLE_EXPRESSIONS]] == 0))
+    print("summed weights", np.round(totals, 3), "share at 0", np.round(zeros, 2))
+    assert np.mean(totals) < 0.3 and np.mean(zeros) > 0.8, (totals, zeros)
