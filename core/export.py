@@ -12,6 +12,7 @@ import numpy as np
 
 from .imageio import read_image, write_image
 from .preview import render_preview
+from .video import read_frame
 
 __all__ = ["write_obj", "write_outputs"]
 
@@ -63,14 +64,16 @@ def write_obj(result, path):
 def write_outputs(result, out_dir, image=None):
     """head.obj, head.mtl, the textures, preview.png and result.json in ``out_dir``.
 
-    image: the photo (H,W,3) uint8 for the preview; read from ``result.source`` if None.
+    image: the photo (H,W,3) uint8 for the preview; read from ``result.source`` if None
+    (for a video, its chosen frame ``result.frame``).
     Returns name -> path of everything written.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     written = write_obj(result, out / "head.obj")
     if image is None and result.source:
-        image = read_image(result.source)
+        image = (read_frame(result.source, result.frame) if result.frame >= 0
+                 else read_image(result.source))
     if image is not None:
         written["preview"] = out / "preview.png"
         write_image(written["preview"], render_preview(result, image))

@@ -26,7 +26,7 @@ from .detection import DetectionConfig, crop_face, load_detector
 from .errors import Cancelled, InvalidInput, NoFaceFound, UnreadableVideo
 from .imageops import to_grey
 
-__all__ = ["VideoConfig", "BestFrame", "best_frame", "frontality", "VIDEO_SUFFIXES"]
+__all__ = ["VideoConfig", "BestFrame", "best_frame", "read_frame", "frontality", "VIDEO_SUFFIXES"]
 
 #: Default smallest face in a video frame, as a fraction of the frame's shorter side.
 VIDEO_MIN_FACE_FRACTION = 0.15
@@ -113,6 +113,23 @@ def _open(path):
                               "its codec is one OpenCV cannot decode. Convert it to H.264 MP4 "
                               "(e.g. ffmpeg -i in.mov -c:v libx264 out.mp4) and try again.")
     return cap, int(cap.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
+
+
+def read_frame(path, index):
+    """Frame ``index`` (0-based) of the video at ``path`` as (H,W,3) uint8 RGB, decoded the
+    way ``best_frame`` reads it (every frame grabbed in order: exact, unlike seeking).
+    Raises UnreadableVideo when the file has fewer frames."""
+    cap, _ = _open(path)
+    try:
+        for _ in range(int(index)):
+            if not cap.grab():
+                break
+        ok, frame = cap.read()
+    finally:
+        cap.release()
+    if not ok or frame is None:
+        raise UnreadableVideo(f"{Path(path).name} has no frame {index} that OpenCV can decode.")
+    return np.ascontiguousarray(frame[:, :, ::-1])
 
 
 def best_frame(path, config=VideoConfig(), progress=None, cancel=None, detector=None):

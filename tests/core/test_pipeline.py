@@ -251,9 +251,9 @@ def test_the_photos_expression_is_fitted(model):
     assert not given.expression.any()
 
 
-def test_fully_automatic_video(model):
+def test_fully_automatic_video(model, tmp_path):
     """A video: the most confident frame is chosen and reconstructed (every 400th frame of
-    franck.mp4, to keep the test short)."""
+    franck.mp4, to keep the test short); the files are written with that frame's preview."""
     from dataclasses import replace
     from core.pipeline import ReconstructionConfig
     from conftest import DATA
@@ -268,6 +268,13 @@ def test_fully_automatic_video(model):
     lv = res.landmark_vertices
     d = np.linalg.norm(res.vertices[lv["right_eye_outer"]] - res.vertices[lv["left_eye_outer"]])
     assert 0.08 <= d <= 0.11
+    from core.imageio import read_image
+    from core.video import read_frame
+    written = write_outputs(res, tmp_path)           # the preview needs the chosen frame
+    assert read_image(written["preview"]).shape == (512, 1024, 3)
+    assert json.loads(written["json"].read_text())["frame"] == res.frame
+    frame = read_frame(DATA / "videos" / "franck.mp4", res.frame)
+    assert frame.shape == (288, 360, 3) and frame.dtype == np.uint8
 
 
 def test_automatic_run_needs_no_training_packages():
