@@ -72,12 +72,13 @@ def load_scan(root=None):
     return (np.array(v), np.array(f), np.array(vt), np.array(ft), texture, marks)
 
 
-def render_scan(scan, yaw, size, light=None):
+def render_scan(scan, yaw, size, light=None, background=BACKGROUND):
     """(size,size,3) uint8 photo of the scan turned by ``yaw`` degrees, and its seven
     landmarks (7,2) in image px.  ``light``: None for the soft light of this bench (the
     texture's 8-bit values times 0.75 + 0.25 Lambert); or (direction (3,) camera space,
     ambient share, colour (3,) or None): ambient + (1 - ambient) Lambert, applied in linear
-    light (sRGB decoded with gamma 2.2) as a camera sees it, times the colour."""
+    light (sRGB decoded with gamma 2.2) as a camera sees it, times the colour.
+    ``background``: grey level or RGB of the rest of the picture."""
     v, f, vt, ft, texture, marks = scan
     centre = marks.mean(0)
     R = rotation_from_euler(0.0, yaw, 0.0)
@@ -91,7 +92,8 @@ def render_scan(scan, yaw, size, light=None):
     normals = vertex_normals(v, f) @ R.T
     n = np.einsum("nk,nkd->nd", b, normals[f[t]])
     n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-9)
-    out = np.full((size, size, 3), BACKGROUND, np.float32)
+    out = np.empty((size, size, 3), np.float32)
+    out[:] = background
     colour = sample_texture(texture.astype(np.float32), uv)
     if light is None:
         out[m] = colour * (0.75 + 0.25 * shade(n, light=(0.2, 0.3, 1.0), ambient=0.0))[:, None]

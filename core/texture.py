@@ -13,6 +13,16 @@ transitions.  Every colour taken from the photo is divided by the estimated shad
 normal of the point it was seen at (``TextureConfig.illumination``), so a mirrored colour
 from the lit side is not copied into the shadowed one as it is.
 
+Below the eyes (outside the mouth) and beside them, the head's skin is skin: where the fitted head reaches
+past the face in the photo (onto the background beside the jaw and the ears, a collar, a
+hand under the chin) the colour seen there is not the person's.  So there a colour counts
+only as far as its chromaticity (log R/G, log B/G: independent of how bright the light is)
+is not cooler than the coolest of the cheeks and nose of the same photo
+(``_skin_likeness``; ``skin_check``): blue, green or grey backgrounds and white clothes are not taken, and the
+mirror point or the fill (the skin tone) takes their place; warmer colours (skin in
+shadow, a blush), dark pixels (their chromaticity is noise) and skin-coloured ones (stubble)
+are kept.  A background as warm as skin (orange, wood) cannot be told apart this way.
+
 Images are (H,W,3) uint8 RGB, y down; UV v is up; texel (i, j) of a tile covers
 u in [j/S, (j+1)/S) + tile, v in [1-(i+1)/S, 1-i/S).
 """
@@ -63,6 +73,11 @@ class TextureConfig:
     zbuffer_pixels: int = 640
     mirror: bool = True
     illumination: IlluminationConfig = IlluminationConfig()
+    #: Below and beside the eyes, colours cooler than the coolest 5% of the cheeks and nose
+    #: by more than this many spreads (``skin_spread`` at least) count less, not at all
+    #: from twice it (None: every colour counts; ``_skin_likeness``).
+    skin_check: float = 2.0
+    skin_spread: float = 0.04
 
 
 @dataclass(frozen=True, eq=False)
@@ -150,6 +165,62 @@ def _lighting_area(points, model):
     return _skin_area(points, model) | ((forehead | chin) & front)
 
 
+def _checked_area(points, model, material):
+    """Mask of mean-shape points (n,3) of a material whose colour should be skin on every
+    face.  M_Face: below the eyes (cheeks, jaw, chin, neck) except the mouth and the
+    nostrils, and beside the eyes from a centimetre past their outer corners (temples,
+    ears) up to the brows; M_BackHead: below the eyes (the neck)."""
+    lv = model.landmarks68
+    mean = model.mean
+    eye_y = mean[lv[[36, 45]], 1].mean()
+    x, y = points[:, 0], points[:, 1]
+    if material == "M_BackHead":
+        return y < eye_y
+    half_mouth = abs(mean[lv[54], 0])
+    nose_y, chin_y = mean[lv[33], 1], mean[lv[8], 1]
+    brow_y, half_eyes = mean[lv[17:27], 1].max(), abs(mean[lv[45], 0])
+    mouth = (np.abs(x) < 1.4 * half_mouth) & (y < nose_y + 0.3) & (y > chin_y + 1.0)
+    nose = (np.abs(x) < 0.8 * half_mouth) & (y < eye_y) & (y > nose_y - 0.2)
+    beside = (np.abs(x) > half_eyes + 1.0) & (y < brow_y)
+    return ((y < eye_y - 0.5) & ~mouth & ~nose) | beside
+
+
+def _chroma(colours):
+    """(n,3) RGB -> (n,2) log(R/G), log(B/G) (brightness-free), and luma (n,)."""
+    c = np.maximum(np.asarray(colours, np.float64), 1.0)
+    return (np.stack([np.log(c[:, 0] / c[:, 1]), np.log(c[:, 2] / c[:, 1])], 1),
+            c @ np.array([0.2126, 0.7152, 0.0722]))
+
+
+def _skin_likeness(colours, skin, config):
+    """Weight factor in [0,1] per colour (n,3) from how much cooler it is than the coolest
+    of the face's skin (``skin`` from ``_skin_chroma``): less red or more blue, relative to
+    green, than 95% of the cheeks and nose, in units of their spread; 1 within
+    ``config.skin_check`` of that, 0 from twice it.  Warmer colours (skin in shadow, lips,
+    a blush) keep 1, and so do colours darker than a quarter of the skin's luma (their
+    chromaticity is noise)."""
+    coolest, spread, luma = skin
+    ch, y = _chroma(colours)
+    cooler = np.stack([np.minimum(ch[:, 0] - coolest[0], 0),
+                       np.maximum(ch[:, 1] - coolest[1], 0)], 1) / spread
+    d = np.linalg.norm(cooler, axis=1)
+    k = config.skin_check
+    return np.where(y < 0.25 * luma, 1.0, _smoothstep((2 * k - d) / k))
+
+
+def _skin_chroma(colours, config):
+    """The coolest chromaticity of skin colours (n,3): (the 5th percentile of log R/G and
+    the 95th of log B/G (2,), their spread (2,): 1.4826 x the median absolute deviation,
+    floored at ``config.skin_spread``, and the median luma), over the colours not darker
+    than a quarter of the median luma (a shadow's chromaticity is noise)."""
+    ch, y = _chroma(colours)
+    ch = ch[y >= 0.25 * np.median(y)]
+    spread = np.maximum(1.4826 * np.median(np.abs(ch - np.median(ch, axis=0)), axis=0),
+                        config.skin_spread)
+    coolest = np.array([np.percentile(ch[:, 0], 5), np.percentile(ch[:, 1], 95)])
+    return coolest, spread, float(np.median(y))
+
+
 def texel_map(model, material, size):
     """Which triangle and barycentric weights each texel of a material's tile lies on.
 
@@ -216,6 +287,7 @@ def extract_texture(image, vertices, pose, model, config=TextureConfig()):
         return weight, colour
 
     tiles = {}
+    skin_chroma = None                       # the face's skin chromaticity (_skin_chroma)
     for name in TEXTURED:
         S = config.eye_size if name in EYES else config.size
         m, t, b = texel_map(model, name, S)
@@ -223,8 +295,8 @@ def extract_texture(image, vertices, pose, model, config=TextureConfig()):
         P = np.einsum("nk,nkd->nd", b, vertices[corners])
         N = np.einsum("nk,nkd->nd", b, normals[corners])
         N /= np.maximum(np.linalg.norm(N, axis=1, keepdims=True), 1e-12)
+        on_mean = np.einsum("nk,nkd->nd", b, model.mean[corners])
         if name == "M_Face":
-            on_mean = np.einsum("nk,nkd->nd", b, model.mean[corners])
             skin_area = _skin_area(on_mean, model)
         w_o, c_o = seen(P, N)
         if name == "M_Face" and config.illumination.correct:
@@ -241,10 +313,21 @@ def extract_texture(image, vertices, pose, model, config=TextureConfig()):
                 some = w_o > 0
                 c_o[some] = correct_colours(c_o[some], N[some] @ pose.rotation.T, lighting,
                                             config.illumination)
+        if name == "M_Face" and config.skin_check is not None:
+            sure = skin_area & (w_o > 0.5)
+            skin_chroma = _skin_chroma(c_o[sure], config) if sure.sum() >= 50 else None
+        checked = (_checked_area(on_mean, model, name) if skin_chroma is not None
+                   and name in ("M_Face", "M_BackHead") else np.zeros(len(P), bool))
+        if checked.any():
+            w_o[checked] *= _skin_likeness(c_o[checked], skin_chroma, config)
         w_m, c_m = np.zeros_like(w_o), np.zeros_like(c_o)
         need = w_o < 1
         if config.mirror and need.any():
             w_m[need], c_m[need] = seen(P[need] * FLIP, N[need] * FLIP)
+            mc = checked[need]
+            if mc.any():
+                w_m[np.flatnonzero(need)[mc]] *= _skin_likeness(c_m[need][mc], skin_chroma,
+                                                                config)
             w_m *= 1 - w_o
         tiles[name] = (m, w_o + w_m, (w_o[:, None] * c_o + w_m[:, None] * c_m))
         if name == "M_Face":

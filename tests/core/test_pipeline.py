@@ -60,6 +60,40 @@ def test_texture_takes_colour_from_the_photo(result, model):
     assert np.abs(texel - photo).max() < 40
 
 
+def test_the_background_beside_the_face_stays_out_of_the_texture(model):
+    """The smoke photo with everything outside an ellipse about the face painted chroma-key
+    blue: the fitted head reaches past the face (jaw, ears, neck), and without the skin
+    check that blue lands in its texture there; with it, next to none does (the part of the
+    face tile the check covers: below and beside the eyes; the forehead and scalp keep what
+    the photo shows, hair or not)."""
+    from dataclasses import replace
+    from core.imageio import read_image
+    from core.landmarks import read_pts
+    from core.pipeline import ReconstructionConfig
+    from core.texture import _checked_area, texel_map
+    image = read_image(PHOTO).copy()
+    p68 = read_pts(POINTS)
+    centre = p68[:, :2].mean(0)
+    half = (p68.max(0) - p68.min(0)) * np.array([0.55, 0.6])
+    yy, xx = np.mgrid[:image.shape[0], :image.shape[1]]
+    outside = ((xx - centre[0]) / half[0]) ** 2 + ((yy - centre[1]) / half[1]) ** 2 > 1
+    image[outside] = (40, 90, 220)
+    base = ReconstructionConfig()
+    m, tri, bary = texel_map(model, "M_Face", 256)
+    on_mean = np.einsum("nk,nkd->nd", bary, model.mean[model.triangles[tri]])
+    checked = _checked_area(on_mean, model, "M_Face")
+    share = {}
+    for check in (None, 2.0):
+        cfg = replace(base, texture=replace(base.texture, size=256, skin_check=check))
+        r = reconstruct(image, POINTS, cfg, model=model)
+        t = r.textures["M_Face"][m][checked].astype(int)
+        share[check] = np.mean((t[:, 2] > t[:, 0] + 40) & (t[:, 2] > t[:, 1] + 20))
+    print("blue share below and beside the eyes: off {:.2%}, on {:.2%}".format(share[None],
+                                                                            share[2.0]))
+    assert share[None] > 0.03
+    assert share[2.0] < 0.1 * share[None]
+
+
 def _left_right_imbalance(result, model):
     """Mean log luminance ratio of face vertices on the subject's right over their mirror
     vertices on his left, read from the face texture (cheeks and nose, seen squarely)."""

@@ -1,0 +1,90 @@
+"""Does the photo's background get into the head's texture?  Renders of a textured 3D scan
+on backgrounds of different colours.
+
+    .venv/bin/python bench/background.py [--yaws 0,30] [--size 640] [--save DIR]
+
+The scan ``../shared/data/scans/james`` is rendered as bench/shape.py renders it (its soft
+light), once on each background: grey (bench/shape.py's 128), a chroma-key blue, green, and
+white.  Each render is reconstructed from the scan's seven landmarks projected into it, so
+the fitted head is the same whatever the background; the fitted head reaches past the scan
+beside the jaw, at the ears and down the neck, where the photo shows background.  With the
+texture's skin check off and on (``TextureConfig.skin_check``), printed per yaw: how much the
+face and head tiles (M_Face, M_BackHead) change with the background (the mean absolute
+difference of each background's texture from the others', 8-bit levels, over all covered
+texels, and the share of texels that differ by more than 16 levels; 0 would be a texture that
+does not depend on the background at all), and how much the check changes the front of the
+face (bench/texture.py's region, grey background: it should not).  ``--save`` writes the
+face tiles.
+"""
+
+import argparse
+import itertools
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "bench"))
+
+from core.landmarks import NAMES  # noqa: E402
+from core.morphable_model import load_model  # noqa: E402
+from core.pipeline import ReconstructionConfig, reconstruct  # noqa: E402
+from core.texture import texel_map  # noqa: E402
+from shape import load_scan, render_scan  # noqa: E402
+from texture import TEXTURE_SIZE, front_mask  # noqa: E402
+
+BACKGROUNDS = {"grey": (128, 128, 128), "blue": (40, 90, 220), "green": (60, 170, 60),
+               "white": (245, 245, 245)}
+TILES = ("M_Face", "M_BackHead")
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--yaws", default="0,30")
+    ap.add_argument("--size", type=int, default=640)
+    ap.add_argument("--save", default=None)
+    args = ap.parse_args()
+    scan, model = load_scan(), load_model()
+    base = ReconstructionConfig()
+    base = replace(base, texture=replace(base.texture, size=TEXTURE_SIZE))
+    checks = {"off": replace(base, texture=replace(base.texture, skin_check=None)),
+              "on": base}
+    print(f"{'yaw':>4s} {'skin check':10s} {'diff levels':>11s} {'share >16':>9s} "
+          f"{'front change':>12s}")
+    for yaw in (float(y) for y in args.yaws.split(",")):
+        textures = {}
+        for bg, colour in BACKGROUNDS.items():
+            image, marks = render_scan(scan, yaw, args.size, background=colour)
+            given = {n: [float(x), float(y)] for n, (x, y) in zip(NAMES, marks)}
+            for check, cfg in checks.items():
+                r = reconstruct(image, given, cfg, model=model)
+                textures[bg, check] = r
+        covered = {t: texel_map(model, t, TEXTURE_SIZE)[0] for t in TILES}
+        m, front, _ = front_mask(model, textures["grey", "off"])
+        for check in checks:
+            diffs, shares = [], []
+            for a, b in itertools.combinations(BACKGROUNDS, 2):
+                d = np.concatenate([
+                    np.abs(textures[a, check].textures[t][covered[t]].astype(float)
+                           - textures[b, check].textures[t][covered[t]]).max(axis=1)
+                    for t in TILES])
+                diffs.append(d.mean())
+                shares.append((d > 16).mean())
+            on, off = (textures["grey", c].textures["M_Face"][m][front].astype(float)
+                       for c in ("on", "off"))
+            print(f"{yaw:4.0f} {check:10s} {np.mean(diffs):11.2f} {100 * np.mean(shares):8.1f}% "
+                  f"{np.abs(on - off).mean() if check == 'on' else 0.0:12.2f}", flush=True)
+        if args.save:
+            import cv2
+            Path(args.save).mkdir(parents=True, exist_ok=True)
+            for check in checks:
+                row = np.hstack([textures[bg, check].textures["M_Face"] for bg in BACKGROUNDS])
+                cv2.imwrite(str(Path(args.save) / f"background_yaw{yaw:+.0f}_{check}.png"),
+                            row[..., ::-1])
+
+
+if __name__ == "__main__":
+    main()
