@@ -13,8 +13,8 @@ Methods: regression alone (Sec. 2.2), classification alone (SVMs searched in 61x
 the mean training position + Eq. 1: footnote 3), regression + refinement + configuration
 ("full", the paper's three stages), the same followed by the supervised descent steps
 ("descent", core/descent.py: the shipped default, run as the reconstruction runs it,
-``core.corners.locate_in_image``: once more in the square turned upright when the face
-found is rolled more than 10 degrees in the crop; scored in the first crop's pixels), and
+``core.corners.locate_in_image``: once more in the square of the corners found, turned
+upright by their roll; scored in the first crop's pixels), and
 dlib's 68-point shape predictor on its own detector's box (the box nearest the annotated
 face; upsampled once; when dlib finds no face, a box from the annotated points scaled like
 dlib's median box).  Time: seconds per face, median, all stages together

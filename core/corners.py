@@ -6,9 +6,9 @@ points; beyond the paper).
 ``locate_corners(crop, config)`` takes a :class:`core.crop.FaceCrop` (the square around a
 detected face, resampled to 200x200) and returns a :class:`CornerResult`: the seven named
 points in crop pixels and in original pixels, with the blobs and candidates for display.
-``locate_in_image(image, crop, config)`` does the same and, when the face stands rolled in
-the crop further than its training faces mostly do, once more in the same square turned
-upright (beyond the paper).
+``locate_in_image(image, crop, config)`` does the same and then once more in the square of
+what it found (the training crops' framing of those corners, ``core.crop.face_square``),
+turned upright by the roll it found (beyond the paper).
 
 Which crop: the pipeline's own, ``core.detection.crop_face`` of the shipped detector's box;
 the weights were trained on exactly those crops (``core.training.corner_data.build_crops``;
@@ -23,7 +23,7 @@ import numpy as np
 
 from .configuration import (ConfigurationConfig, ConfigurationPrior, ConfigurationResult,
                             choose_configuration)
-from .crop import REFERENCE_SIZE, FaceCrop, crop_square
+from .crop import REFERENCE_SIZE, FaceCrop, crop_square, face_square
 from .descent import DescentConfig, DescentResult, FaceDescent, load_descent_model
 from .errors import InvalidInput
 from .imageops import to_grey
@@ -60,10 +60,9 @@ class CornerConfig:
     classification_search: int = 61
     #: Directory of corners.npz/.json (None: core/weights).
     weights_dir: str = None
-    #: locate_in_image: when the outer eye corners found lie more than this many degrees
-    #: off the crop's horizontal, the stages run again in the square turned by that much
-    #: (None: never).  10: 80% of the training crops are rolled less (sd 7.7 degrees).
-    upright_roll: float = 10.0
+    #: locate_in_image: run the stages a second time, in the square of the corners found,
+    #: turned upright (False: the first crop's result as it is).
+    second_pass: bool = True
 
 
 @dataclass(frozen=True, eq=False)
@@ -173,17 +172,19 @@ def roll_in_crop(points):
 
 
 def locate_in_image(image, crop, config=CornerConfig(), models=None):
-    """``locate_corners`` on ``crop``, a FaceCrop cut from ``image`` (H, W, 3) uint8; when the
-    face found stands rolled in it by more than ``config.upright_roll`` degrees, once more on
-    the same square turned by that roll (the corner models were trained on faces68's own roll,
-    mostly within 10 degrees; a head rolled 25 degrees, or one found in a turned copy by the
-    detector, is then seen upright).  Returns (the crop used, its CornerResult)."""
+    """``locate_corners`` on ``crop``, a FaceCrop cut from ``image`` (H, W, 3) uint8, then
+    (``config.second_pass``) once more in the square that the corners found define as the
+    training crops framed theirs (``core.crop.face_square``), turned by the roll they show:
+    the face centred, scaled and upright as the models know faces, whatever the detector's
+    box was (a head rolled 25 degrees, or one found in a turned copy, is seen upright).
+    Measured on faces68's validation people, six corners with the annotation bias removed:
+    3.36 px from the detector's crop alone, 3.31 when only faces rolled more than 10
+    degrees were turned, 3.26 so.  Returns (the crop used, its CornerResult)."""
     models = models or load_corner_models(config.weights_dir)
     found = locate_corners(crop, config, models)
-    if config.upright_roll is None:
+    if not config.second_pass:
         return crop, found
-    roll = roll_in_crop(found.points)
-    if abs(roll) <= config.upright_roll:
-        return crop, found
-    upright = crop_square(image, crop.centre, crop.side, crop.size, crop.angle + roll)
-    return upright, locate_corners(upright, config, models)
+    angle = crop.angle + roll_in_crop(found.points)
+    centre, side = face_square(found.points_original, angle)
+    again = crop_square(image, centre, side, crop.size, angle)
+    return again, locate_corners(again, config, models)

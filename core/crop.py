@@ -18,9 +18,17 @@ import numpy as np
 
 from .imageops import bilinear_sample, block_reduce
 
-__all__ = ["FaceCrop", "crop_square", "rotation", "REFERENCE_SIZE"]
+__all__ = ["FaceCrop", "crop_square", "face_square", "rotation", "REFERENCE_SIZE",
+           "SIDE_FACTOR", "CENTRE_SHIFT"]
 
 REFERENCE_SIZE = 200
+#: The square the corner models know a face in (``face_square``): its side as a multiple of
+#: the face extent (mean of outer-eye distance and eye-to-mouth distance), the median of the
+#: detector's crops on faces68 (outer eye corners ~80 px apart in the 200x200 crop) ...
+SIDE_FACTOR = 2.72
+#: ... and its centre this many extents below the mean of the six corners (negative:
+#: above), the median of the detector's crops.
+CENTRE_SHIFT = -0.06
 
 
 def rotation(angle):
@@ -63,6 +71,18 @@ class FaceCrop:
         """(n,2) crop pixels -> (n,2) original pixels."""
         d = (np.asarray(points, np.float64) - self.size / 2) / self.zoom
         return d @ rotation(self.angle).T + self.centre
+
+
+def face_square(points, angle=0.0):
+    """(centre (2,), side): the square of a face's six corners (>=6, 2) in NAMES order, px,
+    as the corner models' training crops frame a face (``SIDE_FACTOR``, ``CENTRE_SHIFT``),
+    in the frame turned by ``angle`` degrees (the centre's shift is along the face's up)."""
+    p = np.asarray(points, np.float64)[:6]
+    eye = np.linalg.norm(p[3] - p[0])
+    eye_to_mouth = np.linalg.norm((p[4] + p[5]) / 2 - (p[0] + p[3]) / 2)
+    extent = (eye + eye_to_mouth) / 2
+    centre = p.mean(axis=0) + rotation(angle) @ np.array([0.0, CENTRE_SHIFT * extent])
+    return centre, SIDE_FACTOR * extent
 
 
 def crop_square(image, center, side, size=REFERENCE_SIZE, angle=0.0):

@@ -17,7 +17,7 @@ import hashlib
 
 import numpy as np
 
-from ..crop import REFERENCE_SIZE, crop_square
+from ..crop import CENTRE_SHIFT, REFERENCE_SIZE, SIDE_FACTOR, crop_square, face_square
 from ..imageio import read_image
 from ..imageops import to_grey
 from ..landmarks import NAMES
@@ -25,13 +25,6 @@ from ..landmarks import NAMES
 __all__ = ["reference_square", "detector_square", "MIRROR", "SIDE_FACTOR", "CENTRE_SHIFT", "FACES68_OFFSET",
            "build_crops", "mirror_crops", "square_points"]
 
-#: Side of the square as a multiple of the face extent (mean of outer-eye distance and
-#: eye-to-mouth distance): the median of the detector's crops on faces68 (outer eye corners
-#: ~80 px apart in the 200x200 crop).
-SIDE_FACTOR = 2.72
-#: The square's centre sits this many extents below the mean of the six corners (negative:
-#: above), the median of the detector's crops.
-CENTRE_SHIFT = -0.06
 #: Extra jitter of detector squares in training (augmentation on top of the detector's own
 #: scatter): position as a share of the side, scale.
 DETECTOR_JITTER = (0.02, 0.05)
@@ -49,12 +42,7 @@ def reference_square(points, rng=None, position_jitter=0.05, scale_jitter=0.10):
     centre moves uniformly by up to ``position_jitter`` x side in x and y and the side
     scales by up to ``scale_jitter`` (so the regressors learn to tolerate a detector).
     """
-    p = np.asarray(points, np.float64)[:6]
-    eye = np.linalg.norm(p[3] - p[0])
-    eye_to_mouth = np.linalg.norm((p[4] + p[5]) / 2 - (p[0] + p[3]) / 2)
-    extent = (eye + eye_to_mouth) / 2
-    centre = p.mean(axis=0) + np.array([0.0, CENTRE_SHIFT * extent])
-    side = SIDE_FACTOR * extent
+    centre, side = face_square(points)      # SIDE_FACTOR, CENTRE_SHIFT of core.crop
     if rng is not None:
         centre = centre + rng.uniform(-position_jitter, position_jitter, 2) * side
         side = side * (1 + rng.uniform(-scale_jitter, scale_jitter))

@@ -94,15 +94,16 @@ def test_landmarks_cli(models, tmp_path):
     assert main(["landmarks", str(rec.image), "--json", str(out), "--box", "1,2,3"]) == 2
 
 def test_a_face_rolled_in_its_crop_is_located_again_upright(models):
-    """locate_in_image: val faces turned by 25 degrees in an axis-aligned crop are found
-    again in the square turned upright, and come out nearer the annotation."""
+    """locate_in_image: val faces turned by 25 degrees in an axis-aligned crop are located
+    again in the square of what was found, turned upright by the roll found, and come out
+    nearer the annotation."""
     import cv2
     from core.corners import locate_in_image, roll_in_crop
-    from core.crop import rotation
+    from core.crop import face_square, rotation
     if not (data_dir() / "faces68" / "landmarks.csv").is_file():
         pytest.skip("faces68 data not available")
     _, val = person_split(faces68())
-    once, again, turns = [], [], 0
+    once, again = [], []
     for k, rec in enumerate(val[::60][:8]):
         image = read_image(rec.image)
         truth = np.array([rec.points[n] for n in NAMES[:6]])
@@ -115,17 +116,15 @@ def test_a_face_rolled_in_its_crop_is_located_again_upright(models):
         crop = crop_square(turned, *reference_square(moved))
         first = locate_corners(crop, models=models)
         used, found = locate_in_image(turned, crop, models=models)
-        if abs(roll_in_crop(first.points)) > 10:      # found rolled (the first pass often
-            turns += 1                                 # sees less than the 25 degrees) ...
-            assert abs(used.angle - roll_in_crop(first.points)) < 1e-9     # ... turned by it
-            assert abs(roll_in_crop(found.points)) < 8                     # upright now
-        else:
-            assert used is crop
+        roll = roll_in_crop(first.points)
+        assert abs(used.angle - roll) < 1e-9                        # turned by what was found
+        centre, side = face_square(first.points_original, roll)
+        assert np.allclose(used.centre, centre) and np.isclose(used.side, side)
+        assert abs(roll_in_crop(found.points)) < 8                  # upright now
         iod = np.linalg.norm(moved[3] - moved[0])
         once.append(np.linalg.norm(first.points_original[:6] - moved, axis=1).mean() / iod)
         again.append(np.linalg.norm(found.points_original[:6] - moved, axis=1).mean() / iod)
-    assert turns >= 4
     assert np.mean(again) < 0.92 * np.mean(once)     # NME 0.056 -> 0.049 when written
-    # Off (upright_roll None): the first crop's result as it is.
-    used, found = locate_in_image(turned, crop, CornerConfig(upright_roll=None), models)
+    # Off (second_pass False): the first crop's result as it is.
+    used, found = locate_in_image(turned, crop, CornerConfig(second_pass=False), models)
     assert used is crop and np.allclose(found.points, first.points)
