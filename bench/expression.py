@@ -12,11 +12,11 @@ mouth), each at a weight uniform in 0.2..0.8.  The 51 points of the automatic fi
 coordinate (2.6: a mean distance of 3.3 px, the corner stages' error on faces68's
 validation people), then fitted as the pipeline fits them (eta 0.36) without expressions
 and with the observable ones (``core.fitting.OBSERVABLE_EXPRESSIONS``) at several means of
-their exponential prior.  Printed: the neutral face's error (the fitted identity's shape against the true
-identity's, mean vertex distance over the model's narrow_face region, mm, in model
-coordinates, no alignment), the posed face's error (identity and expression), and the mean
-absolute error of the expression weights, separately for the neutral and the expressive
-faces.  The prior mean (0.3) was chosen on --seed 0; report another seed.
+their exponential prior.  Printed: the neutral face's error (the fitted identity's shape
+against the true identity's, mean vertex distance over the model's narrow_face region, mm,
+in model coordinates, no alignment), the posed face's error (identity and expression), and
+the mean absolute error of the expression weights, separately for the neutral and the
+expressive faces.  The prior mean (0.3) was chosen on --seed 0; report another seed.
 """
 
 import argparse

@@ -13,12 +13,12 @@ transitions.  Every colour taken from the photo is divided by the estimated shad
 normal of the point it was seen at (``TextureConfig.illumination``), so a mirrored colour
 from the lit side is not copied into the shadowed one as it is.
 
-Below the eyes (outside the mouth) and beside them, the head's skin is skin: where the fitted head reaches
-past the face in the photo (onto the background beside the jaw and the ears, a collar, a
-hand under the chin) the colour seen there is not the person's.  So there a colour counts
-only as far as its chromaticity (log R/G, log B/G: independent of how bright the light is)
-is not cooler than the coolest of the cheeks and nose of the same photo
-(``_skin_likeness``; ``skin_check``): blue, green or grey backgrounds and white clothes are not taken, and the
+Below the eyes (outside the mouth) and beside them, the head's skin is skin: where the
+fitted head reaches past the face in the photo (onto the background beside the jaw and the
+ears, a collar) the colour seen there is not the person's.  So there a colour counts only as
+far as its chromaticity (log R/G, log B/G: independent of how bright the light is) is not
+cooler than the coolest of the cheeks and nose of the same photo (``_skin_likeness``;
+``skin_check``): blue, green or grey backgrounds and white clothes are not taken, and the
 mirror point or the fill (the skin tone) takes their place; warmer colours (skin in
 shadow, a blush), dark pixels (their chromaticity is noise) and skin-coloured ones (stubble)
 are kept.  A background as warm as skin (orange, wood) cannot be told apart this way.
