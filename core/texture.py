@@ -243,6 +243,17 @@ def texel_map(model, material, size):
     return model.cache[key]
 
 
+def _texel_places(model, material, size):
+    """Each covered texel's point on the model's mean head (n,3) and the mask of those the
+    skin check covers (``_checked_area``); cached on the model like ``texel_map``."""
+    key = ("texel_places", material, size)
+    if key not in model.cache:
+        m, t, b = texel_map(model, material, size)
+        on_mean = np.einsum("nk,nkd->nd", b, model.mean[model.triangles[t]])
+        model.cache[key] = (on_mean, _checked_area(on_mean, model, material))
+    return model.cache[key]
+
+
 def extract_texture(image, vertices, pose, model, config=TextureConfig()):
     """Texture tiles for the fitted head.
 
@@ -295,7 +306,7 @@ def extract_texture(image, vertices, pose, model, config=TextureConfig()):
         P = np.einsum("nk,nkd->nd", b, vertices[corners])
         N = np.einsum("nk,nkd->nd", b, normals[corners])
         N /= np.maximum(np.linalg.norm(N, axis=1, keepdims=True), 1e-12)
-        on_mean = np.einsum("nk,nkd->nd", b, model.mean[corners])
+        on_mean, skin_place = _texel_places(model, name, S)
         if name == "M_Face":
             skin_area = _skin_area(on_mean, model)
         w_o, c_o = seen(P, N)
@@ -316,8 +327,8 @@ def extract_texture(image, vertices, pose, model, config=TextureConfig()):
         if name == "M_Face" and config.skin_check is not None:
             sure = skin_area & (w_o > 0.5)
             skin_chroma = _skin_chroma(c_o[sure], config) if sure.sum() >= 50 else None
-        checked = (_checked_area(on_mean, model, name) if skin_chroma is not None
-                   and name in ("M_Face", "M_BackHead") else np.zeros(len(P), bool))
+        checked = (skin_place if skin_chroma is not None and name in ("M_Face", "M_BackHead")
+                   else np.zeros(len(P), bool))
         if checked.any():
             w_o[checked] *= _skin_likeness(c_o[checked], skin_chroma, config)
         w_m, c_m = np.zeros_like(w_o), np.zeros_like(c_o)
