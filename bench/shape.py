@@ -9,7 +9,9 @@ axis, textured with its own photo texture (its lighting is baked in) and shaded 
 light, on a grey background, the outer eye corners about 160 px apart.  Then, for each
 method: the automatic reconstruction (``core.pipeline.reconstruct`` as the add-on runs it),
 the same fit to the scan's own seven landmarks projected into the render (no detection or
-corner error), and, for reference, the ICT model's mean face (no fit at all) and five random
+corner error; the paper's five of them are fitted), the same with all 68 of its landmarks
+given as an iBUG .pts file (the 51 inner ones are fitted, with the expression, as the
+automatic points are), and, for reference, the ICT model's mean face (no fit at all) and five random
 faces of the model at one standard deviation (what the measure gives for a wrong person).
 
 Each result is aligned to the scan by a similarity (the seven landmark vertices onto the
@@ -25,6 +27,7 @@ faces about 6 degrees to its left, so a yaw-0 render fits about 5 degrees).
 import argparse
 import json
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -43,6 +46,10 @@ from core.training.datasets import data_dir  # noqa: E402
 
 #: Our seven points among the scan's LJSON landmarks (its README), in NAMES order.
 SCAN_SEVEN = [17, 20, 23, 26, 48, 54, 37]
+#: The scan's 68 LJSON landmarks (menpo's groups: jaw, right eye, left eye, right brow, nose,
+#: left brow, mouth) in iBUG 68 order.
+SCAN_IBUG68 = (list(range(17)) + list(range(29, 34)) + list(range(43, 48)) + list(range(34, 43))
+               + list(range(17, 29)) + list(range(48, 68)))
 #: Scan vertices within this distance (mm) of the landmarks' centroid are "the face".
 FACE_RADIUS = 75.0
 BACKGROUND = 128.0
@@ -50,7 +57,7 @@ BACKGROUND = 128.0
 
 def load_scan(root=None):
     """vertices (N,3) mm, triangles (T,3), uv (U,2), triangle uvs (T,3), texture (H,W,3)
-    uint8 RGB, landmarks (7,3) mm in NAMES order."""
+    uint8 RGB, landmarks (7,3) mm in NAMES order.  ``load_scan_points68`` has all 68."""
     import cv2
     folder = Path(root or data_dir()) / "scans" / "james"
     v, vt, f, ft = [], [], [], []
@@ -72,6 +79,24 @@ def load_scan(root=None):
     return (np.array(v), np.array(f), np.array(vt), np.array(ft), texture, marks)
 
 
+def load_scan_points68(root=None):
+    """The scan's 68 landmarks (68,3) mm in iBUG order."""
+    folder = Path(root or data_dir()) / "scans" / "james"
+    marks = json.loads((folder / "james.ljson").read_text())
+    return np.array(marks["groups"]["LJSON"]["landmarks"]["points"], float)[SCAN_IBUG68]
+
+
+def render_pose(scan, yaw, size):
+    """The camera of ``render_scan`` (scan mm -> image px): the scan turned by ``yaw``, the
+    outer eye corners 160 px apart, the landmarks' centre in the middle."""
+    marks = scan[5]
+    centre = marks.mean(0)
+    R = rotation_from_euler(0.0, yaw, 0.0)
+    scale = 160.0 / np.linalg.norm(marks[3] - marks[0])
+    rc = R @ centre
+    return Pose(R, scale, np.array([size / 2 - scale * rc[0], size / 2 + scale * rc[1]]))
+
+
 def render_scan(scan, yaw, size, light=None, background=BACKGROUND):
     """(size,size,3) uint8 photo of the scan turned by ``yaw`` degrees, and its seven
     landmarks (7,2) in image px.  ``light``: None for the soft light of this bench (the
@@ -80,11 +105,8 @@ def render_scan(scan, yaw, size, light=None, background=BACKGROUND):
     light (sRGB decoded with gamma 2.2) as a camera sees it, times the colour.
     ``background``: grey level or RGB of the rest of the picture."""
     v, f, vt, ft, texture, marks = scan
-    centre = marks.mean(0)
-    R = rotation_from_euler(0.0, yaw, 0.0)
-    scale = 160.0 / np.linalg.norm(marks[3] - marks[0])
-    rc = R @ centre
-    pose = Pose(R, scale, np.array([size / 2 - scale * rc[0], size / 2 + scale * rc[1]]))
+    pose = render_pose(scan, yaw, size)
+    R = pose.rotation
     raster = rasterize(pose.transform(v), f, size, size, cull_backfaces=False)
     m = raster.mask
     t, b = raster.triangle[m], raster.bary[m]
@@ -139,6 +161,7 @@ def main():
     ap.add_argument("--save", default=None, help="directory to write the renders to")
     args = ap.parse_args()
     scan = load_scan()
+    marks68 = load_scan_points68()
     v, f, _, _, _, marks = scan
     model = load_model()
     face_idx = model.region_vertices("face")          # the M_Face mesh's vertices
@@ -149,15 +172,15 @@ def main():
 
     print(f"scan james: {len(scan_face)} face vertices within {FACE_RADIUS:.0f} mm; distance "
           "(mm) from each to the aligned result's face surface\n")
-    print(f"{'yaw':>4s} {'method':22s} {'mean mm':>8s} {'median':>7s} {'p90':>6s} "
+    print(f"{'yaw':>4s} {'method':24s} {'mean mm':>8s} {'median':>7s} {'p90':>6s} "
           f"{'points px':>9s} {'fitted yaw':>10s} {'s':>5s}")
-    print(f"{'-':>4s} {'ICT mean face':22s} {mean_err.mean():8.2f} {np.median(mean_err):7.2f} "
+    print(f"{'-':>4s} {'ICT mean face':24s} {mean_err.mean():8.2f} {np.median(mean_err):7.2f} "
           f"{np.percentile(mean_err, 90):6.2f}")
     rng = np.random.default_rng(0)
     random = [surface_error(model.shape(rng.normal(0, 1, model.n_identity)).astype(np.float64),
                             lm_idx, face_idx, scan_face, marks) for _ in range(5)]
     means = [e.mean() for e in random]
-    print(f"{'-':>4s} {'random faces (1 sd)':22s} {np.median(means):8.2f} "
+    print(f"{'-':>4s} {'random faces (1 sd)':24s} {np.median(means):8.2f} "
           f"{'':7s} {'':6s}   (means {min(means):.2f} .. {max(means):.2f})")
     for yaw in [float(y) for y in args.yaws.split(",")]:
         image, truth = render_scan(scan, yaw, args.size)
@@ -166,12 +189,17 @@ def main():
             Path(args.save).mkdir(parents=True, exist_ok=True)
             cv2.imwrite(str(Path(args.save) / f"james_yaw{yaw:+.0f}.png"), image[..., ::-1])
         given = {n: [float(x), float(y)] for n, (x, y) in zip(NAMES, truth)}
-        for name, marks_in in (("automatic", None), ("given scan landmarks", given)):
+        pts = Path(tempfile.mkdtemp()) / f"james_yaw{yaw:+.0f}.pts"
+        p68 = render_pose(scan, yaw, args.size).project(marks68)
+        pts.write_text("version: 1\nn_points: 68\n{\n"
+                       + "".join(f"{x:.3f} {y:.3f}\n" for x, y in p68) + "}\n")
+        for name, marks_in in (("automatic", None), ("given scan landmarks", given),
+                               ("given all 68 (.pts)", pts)):
             t = time.perf_counter()
             try:
                 r = reconstruct(image, marks_in, model=model)
             except Exception as exc:           # a bench reports, it does not stop
-                print(f"{yaw:4.0f} {name:22s} failed: {exc}")
+                print(f"{yaw:4.0f} {name:24s} failed: {exc}")
                 continue
             secs = time.perf_counter() - t
             err = surface_error(r.vertices.astype(np.float64) * 100, lm_idx, face_idx,
@@ -179,7 +207,7 @@ def main():
             px = "-" if marks_in else "{:.2f}".format(np.mean(
                 [np.linalg.norm(np.subtract(r.landmarks[n], given[n])) for n in r.landmarks]))
             fyaw = euler_from_rotation(r.pose.rotation)[1]
-            print(f"{yaw:4.0f} {name:22s} {err.mean():8.2f} {np.median(err):7.2f} "
+            print(f"{yaw:4.0f} {name:24s} {err.mean():8.2f} {np.median(err):7.2f} "
                   f"{np.percentile(err, 90):6.2f} {px:>9s} {fyaw:10.1f} {secs:5.1f}")
 
 

@@ -35,23 +35,24 @@ __all__ = ["ReconstructionConfig", "reconstruct", "load_landmarks"]
 class ReconstructionConfig:
     """All settings of a run, one frozen dataclass per stage (presets serialise this).
 
-    fit_points: the named points the shape is fitted to when the points are given (the
+    fit_points: the named points the shape is fitted to when named points are given (the
     paper's five by default);
-    inner_points_eta: when the points are found automatically, the shape is fitted to all
-    the points of the descent stage (the seven named ones and the other 44 inner points of
-    the iBUG annotation, ``core.descent.POINTS``) with this sigma_N^2 (cm^2, Eq. 21; 0.36:
-    6 mm, the automatic points' scatter plus the difference between the model's landmark
-    vertices and where annotators put the points); None: the named ``fit_points`` only;
+    inner_points_eta: when the points are found automatically, or given as a 68-point iBUG
+    .pts file, the shape is fitted to all the inner points (the seven named ones and the
+    other 44 inner points of the iBUG annotation, ``core.descent.POINTS``) with this
+    sigma_N^2 (cm^2, Eq. 21; 0.36: 6 mm, the automatic points' scatter plus the difference
+    between the model's landmark vertices and where annotators put the points); None: the
+    named ``fit_points`` only;
     model_path: the ICT Face Model Light .npz (None: LIKENESS_MODEL, then the default);
     min_face_score: the least detection probability a face needs to be reconstructed
     automatically (the detector reports faces from 0.1 on; at 0.3 about 1% of the true
     faces of faces68's validation people are refused, and einstein.jpg's false face on the
     wall, 0.23, is too);
-    fit_expression: with the automatic points, also fit the expression (the ARKit shapes
+    fit_expression: with the inner points, also fit the expression (the ARKit shapes
     the points can tell, ``core.fitting.OBSERVABLE_EXPRESSIONS``): the head is the person's
     neutral face (the shape keys' Basis) and the weights make it smile or open its jaw as
     in the photo; the texture is taken through the posed head.  Five given points cannot
-    tell an expression from a face, so given points fit the identity alone."""
+    tell an expression from a face, so given named points fit the identity alone."""
 
     detection: DetectionConfig = field(default_factory=DetectionConfig)
     video: VideoConfig = field(default_factory=VideoConfig)
@@ -70,6 +71,15 @@ def load_landmarks(landmarks, image_size):
     if isinstance(landmarks, (str, Path)):
         return lm.load_points(landmarks, image_size)
     return lm.validate_points(dict(landmarks), image_size)
+
+
+def _given_inner_points(landmarks, config):
+    """The inner points (``core.descent.POINTS`` order, (51, 2) px) of landmarks given as a
+    68-point iBUG .pts file, when the config fits inner points; else None."""
+    if (config.inner_points_eta is None or not isinstance(landmarks, (str, Path))
+            or Path(landmarks).suffix.lower() != ".pts"):
+        return None
+    return lm.read_pts(landmarks)[list(POINTS)]
 
 
 def _stage(timings, name, progress, fraction, cancel):
@@ -103,9 +113,10 @@ def reconstruct(image, landmarks=None, config=None, progress=None, cancel=None, 
         pixels = read_image(image) if source else check_image(image)
     h, w = pixels.shape[:2]
     model = model or load_model(config.model_path)
-    inner = None                             # the descent's points (P, 2) original px
+    inner = None                   # the inner points (P, 2) original px: found, or from a .pts
     if landmarks is not None:
         points = load_landmarks(landmarks, (w, h))
+        inner = _given_inner_points(landmarks, config)
     else:
         if detection is None:
             _stage(marks, "detection", progress, 0.3, cancel)

@@ -281,8 +281,23 @@ def test_the_photos_expression_is_fitted(model):
     lower_lip = model.landmarks68[57]
     drop = (posed.vertices - posed.posed_vertices())[lower_lip, 1] * 1000
     assert drop > 2.0, drop                                               # mm
-    given = reconstruct(PHOTO, POINTS, model=model)
-    assert not given.expression.any()
+    from core.landmarks import FIT_NAMES, from_ibug68, read_pts
+    named = {n: p for n, p in from_ibug68(read_pts(POINTS)).items() if n in FIT_NAMES}
+    given = reconstruct(PHOTO, named, model=model)
+    assert not given.expression.any() and given.fit_points is None
+
+
+def test_a_68_point_file_fits_all_its_inner_points(result, model):
+    """Given as a 68-point .pts, the shape is fitted to the file's 51 inner points as the
+    automatic ones are (their projected model vertices lie near them), not just to five."""
+    from core.descent import POINTS as INNER
+    from core.landmarks import NAMES, read_pts
+    truth = read_pts(POINTS)[list(INNER)]
+    assert list(result.landmarks) == list(NAMES)
+    np.testing.assert_allclose(result.fit_points, truth)
+    vertices = result.posed_vertices().astype(np.float64)[model.landmarks68[list(INNER)]] * 100
+    err = np.linalg.norm(result.pose.project(vertices) - truth, axis=1)
+    assert err.mean() < 0.05 * np.linalg.norm(truth[3] - truth[0])
 
 
 def test_fully_automatic_video(model, tmp_path):
