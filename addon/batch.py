@@ -8,12 +8,20 @@ Both ways run the same code:
     blender -b --python addon/batch.py -- <the same arguments>
 
 (the first through the ``bpy`` wheel, the second in a user's Blender 4.2+, where the
-arguments follow ``--``).  The .blend holds the "Likeness Head" object (metres, z up, facing
--y, textures packed into the file); ``--export-dir`` also writes head.obj/.mtl, the texture
-PNGs, preview.png and result.json from the same reconstruction (``core.export``; it needs
-OpenCV, while the photo itself is decoded by Blender when OpenCV is missing).  Progress
-is printed, as timers do not run in background mode.  Exit codes: 0 done, 2 a Likeness error
-(one line on stderr saying what to do), 1 a bug (with its traceback).
+arguments follow ``--``).  The .blend holds the "Likeness Head" object (metres, z up,
+facing -y, textures packed into the file); ``--export-dir`` also writes head.obj/.mtl, the
+texture PNGs, preview.png and result.json from the same reconstruction (``core.export``; it
+needs OpenCV, while the photo itself is decoded by Blender when OpenCV is missing).
+Progress is printed, as timers do not run in background mode.
+
+``--input`` may also be a folder: every photo and video in it (sorted by name) becomes
+``--output``/<name>.blend (``--output`` is then a folder), with ``--export-dir``/<name>/
+and, when ``--landmarks`` is a folder too, the points of its <name>.json or <name>.pts
+where there is one; a photo that fails is reported and the rest go on, and a summary line
+ends the run.
+
+Exit codes: 0 done, 2 a Likeness error (one line on stderr saying what to do; for a folder:
+some photo failed so), 1 a bug (with its traceback).
 """
 
 import argparse
@@ -59,10 +67,12 @@ def build_parser():
     parser = argparse.ArgumentParser(
         prog="addon/batch.py", description="Reconstruct a textured 3D head into a .blend.",
         epilog="In Blender: blender -b --python addon/batch.py -- --input ... --output ...")
-    parser.add_argument("--input", required=True, help="the photo (jpg, png, ...)")
+    parser.add_argument("--input", required=True,
+                        help="the photo (jpg, png, ...) or video, or a folder of them")
     parser.add_argument("--landmarks", help="POINTS.json (or a 68-point .pts) in image pixels; "
                                             "omitted: detect them automatically")
-    parser.add_argument("--output", required=True, help="the .blend file to write")
+    parser.add_argument("--output", required=True,
+                        help="the .blend file to write (a folder for a folder of photos)")
     parser.add_argument("--export-dir", help="also write head.obj, textures, preview.png and "
                                              "result.json here")
     parser.add_argument("--preset", default="balanced",
@@ -76,6 +86,36 @@ def build_parser():
     parser.add_argument("--model", help="the face model .npz (default: LIKENESS_MODEL, then "
                                         "../shared/models/ict-face-light/ict_face_light.npz)")
     return parser
+
+
+def folder_jobs(args):
+    """For ``--input`` a folder: (photo, landmarks or None, .blend, export dir or None) per
+    photo or video in it, sorted by name."""
+    core_io = importlib.import_module(f"{PACKAGE}.core.imageio")
+    video = importlib.import_module(f"{PACKAGE}.core.video")
+    errors = importlib.import_module(f"{PACKAGE}.core.errors")
+    folder, out = Path(args.input), Path(args.output)
+    if out.suffix.lower() == ".blend":
+        raise errors.InvalidInput(f"--input {folder} is a folder: --output must be a folder "
+                                  f"for the .blend files, not {out.name}.")
+    marks = Path(args.landmarks) if args.landmarks else None
+    if marks is not None and not marks.is_dir():
+        raise errors.InvalidInput("--input is a folder: --landmarks must be a folder of "
+                                  "<photo name>.json / .pts files, or left out.")
+    suffixes = set(core_io.IMAGE_SUFFIXES) | set(video.VIDEO_SUFFIXES)
+    photos = sorted(p for p in folder.iterdir() if p.suffix.lower() in suffixes)
+    if not photos:
+        raise errors.InvalidInput(f"{folder} holds no photo or video "
+                                  f"({', '.join(sorted(suffixes))}).")
+    jobs = []
+    for photo in photos:
+        given = None
+        if marks is not None:
+            candidates = (marks / f"{photo.stem}.json", marks / f"{photo.stem}.pts")
+            given = next((str(m) for m in candidates if m.is_file()), None)
+        export = str(Path(args.export_dir) / photo.stem) if args.export_dir else None
+        jobs.append((str(photo), given, out / f"{photo.stem}.blend", export))
+    return jobs
 
 
 def run(args):
@@ -125,6 +165,13 @@ def main(argv=None):
               "script through the bpy wheel (.venv/bin/python) or Blender 4.2+.",
               file=sys.stderr)
         return 2
+    if Path(args.input).is_dir():
+        return _run_folder(args, errors)
+    return _run_one(args, errors)
+
+
+def _run_one(args, errors):
+    """One photo: 0 done, 2 a Likeness error (reported), 1 a bug (traceback printed)."""
     try:
         written, result = run(args)
     except errors.LikenessError as exc:
@@ -140,6 +187,27 @@ def main(argv=None):
     for name, path in written.items():
         print(f"  {name:14s} {path}")
     return 0
+
+
+def _run_folder(args, errors):
+    """Every photo of the folder in turn; the worst exit code of them (1 before 2 before 0)."""
+    try:
+        jobs = folder_jobs(args)
+    except errors.LikenessError as exc:
+        print(f"likeness: error: {exc}", file=sys.stderr)
+        return 2
+    codes, failed = [], []
+    for photo, given, blend, export in jobs:
+        one = argparse.Namespace(**{**vars(args), "input": photo, "landmarks": given,
+                                    "output": str(blend), "export_dir": export})
+        print(f"likeness: {len(codes) + 1} of {len(jobs)}: {photo}", flush=True)
+        codes.append(_run_one(one, errors))
+        if codes[-1]:
+            failed.append(Path(photo).name)
+    done = codes.count(0)
+    print(f"likeness: {done} of {len(jobs)} reconstructed into {args.output}"
+          + (f"; failed: {', '.join(failed)}" if failed else ""))
+    return 1 if 1 in codes else (2 if failed else 0)
 
 
 if __name__ == "__main__":

@@ -73,3 +73,30 @@ def test_arguments_after_a_double_dash_when_run_by_blender():
                "b.blend"]
     assert batch.script_arguments(blender) == ["--input", "a.jpg", "--output", "b.blend"]
     assert batch.script_arguments(["batch.py", "--input", "a.jpg"]) == ["--input", "a.jpg"]
+
+
+def test_batch_over_a_folder_goes_on_past_a_failed_photo(clean, model, tmp_path):
+    """A folder in: one .blend per photo, the points from a landmarks folder where it has
+    them, the photo without a face reported and skipped, a summary, exit code 2."""
+    import shutil
+    import numpy as np
+    from core.imageio import write_image
+    photos, marks = tmp_path / "photos", tmp_path / "marks"
+    photos.mkdir()
+    marks.mkdir()
+    shutil.copy(PHOTO, photos / "anna.png")
+    shutil.copy(POINTS, marks / "anna.pts")
+    write_image(photos / "blank.png", np.full((240, 320, 3), 128, np.uint8))
+    (photos / "notes.txt").write_text("not a photo")
+    out = _batch("--input", photos, "--landmarks", marks, "--output", tmp_path / "blends",
+                 "--export-dir", tmp_path / "export", "--preset", "fast")
+    assert out.returncode == 2, out.stdout + out.stderr
+    assert sorted(p.name for p in (tmp_path / "blends").iterdir()) == ["anna.blend"]
+    assert (tmp_path / "export" / "anna" / "result.json").is_file()
+    assert "No face was found" in out.stderr
+    assert "1 of 2 reconstructed" in out.stdout and "failed: blank.png" in out.stdout
+    bpy.ops.wm.open_mainfile(filepath=str(tmp_path / "blends" / "anna.blend"))
+    check_head(bpy.data.objects["Likeness Head"], model)
+    # A folder of photos needs a folder to write to.
+    bad = _batch("--input", photos, "--output", tmp_path / "head.blend")
+    assert bad.returncode == 2 and "--output must be a folder" in bad.stderr
