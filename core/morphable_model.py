@@ -15,7 +15,7 @@ extension (``models/ict_face_light.npz`` beside ``core/``), then
 import os
 import zipfile
 from dataclasses import dataclass, field
-from functools import cached_property
+from functools import cached_property, lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -204,7 +204,10 @@ def load_model(path=None, preference=None):
     """Load and check the model; raise MissingModelFile / InvalidModelFile with remedies.
 
     path: an explicit file; preference: the add-on preference's file, used after the
-    LIKENESS_MODEL environment variable (see the module docstring)."""
+    LIKENESS_MODEL environment variable (see the module docstring).  The last model loaded
+    is kept and given again while its file is unchanged (same size and modification time):
+    a run after the first saves reading it and the derived arrays on ``cache`` (texel maps:
+    about 1.5 s a reconstruction)."""
     chosen, candidates = resolve_model_path(path, preference)
     looked = "; ".join(f"{src}: {p}" for src, p in candidates)
     remedy = ("Give the path explicitly, set LIKENESS_MODEL, or set the model path in the "
@@ -212,6 +215,14 @@ def load_model(path=None, preference=None):
     if not chosen.is_file():
         raise MissingModelFile(f"The face model file was not found at {chosen} (looked at "
                                f"{looked}). {remedy}")
+    stat = chosen.stat()
+    return _load_checked(str(chosen), stat.st_size, stat.st_mtime_ns, remedy)
+
+
+@lru_cache(maxsize=1)
+def _load_checked(path, size, mtime_ns, remedy):
+    """The model at ``path`` (its size and mtime_ns are the cache key), read and checked."""
+    chosen = Path(path)
     try:
         with np.load(chosen, allow_pickle=False) as data:
             arrays = {k: data[k] for k in data.files}

@@ -59,3 +59,20 @@ def test_not_an_archive(tmp_path):
     text.write_text("hello")
     with pytest.raises(InvalidModelFile):
         load_model(text)
+
+
+def test_the_last_model_is_kept_while_its_file_is_unchanged(tmp_path, model):
+    """Loading the same unchanged file again gives the same model (and its derived arrays);
+    another file, or the same file rewritten, is read afresh."""
+    import os
+    import shutil
+    copy = tmp_path / "ict.npz"
+    shutil.copy(model.path, copy)
+    first = load_model(copy)
+    assert load_model(copy) is first
+    assert load_model(model.path) is not first
+    again = load_model(copy)
+    assert again is not first                       # only the last one is kept
+    stat = copy.stat()
+    os.utime(copy, ns=(stat.st_atime_ns, stat.st_mtime_ns + 10**9))
+    assert load_model(copy) is not again
