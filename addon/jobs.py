@@ -32,9 +32,10 @@ class ReconstructionJob:
     is its decoded pixels (recorded in the result); preset: a name of ``presets/*.json``
     (fast, balanced, quality); correct_lighting: the texture's illumination correction on or
     off (``core.illumination``); fit_expression: fit the photo's expression with the face
-    (``ReconstructionConfig.fit_expression``); model_path: an explicit model .npz (batch ``--model``) or None;
-    model_preference: the add-on preference's model file or None.  The model is found as
-    the core documents: explicit path, LIKENESS_MODEL, the preference, the default copy."""
+    (``ReconstructionConfig.fit_expression``); model_path: an explicit model .npz (batch
+    ``--model``) or None; model_preference: the add-on preference's model file or None.
+    The model is found as the core documents: explicit path, LIKENESS_MODEL, the
+    preference, the default copy."""
 
     image: object
     landmarks: object = None

@@ -134,8 +134,7 @@ def _shape_keys(obj, result):
                          f"got {deltas.shape}")
     basis = to_blender_axes(result.vertices)
     obj.shape_key_add(name=BASIS_NAME, from_mix=False)
-    weights = np.zeros(len(names)) if result.expression is None else result.expression
-    for name, delta, weight in zip(names, deltas, weights):
+    for name, delta, weight in zip(names, deltas, result.expression):
         key = obj.shape_key_add(name=str(name), from_mix=False)
         key.points.foreach_set("co", (basis + to_blender_axes(delta)).ravel())
         key.slider_min, key.slider_max = 0.0, 1.0

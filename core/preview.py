@@ -26,9 +26,14 @@ def _geometry(result):
     return tri[keep], tuv[keep], tri_mat[keep]
 
 
-def _shade_pixels(result, raster, tri, tuv, tri_mat, rotation, textured=True):
-    """(H,W,3) float colour of the covered pixels of a raster of the result's mesh."""
-    verts = result.posed_vertices().astype(np.float64) * 100.0
+def _posed_cm(result):
+    """(N,3) float64 cm: the head as the photo shows it (``Reconstruction.posed_vertices``)."""
+    return result.posed_vertices().astype(np.float64) * 100.0
+
+
+def _shade_pixels(result, verts, raster, tri, tuv, tri_mat, rotation, textured=True):
+    """(H,W,3) float colour of the covered pixels of a raster of the result's mesh, whose
+    vertices are ``verts`` (N,3) cm."""
     normals = vertex_normals(verts, tri) @ rotation.T
     m = raster.mask
     out = np.zeros(raster.triangle.shape + (3,), np.float32)
@@ -56,7 +61,7 @@ def _shade_pixels(result, raster, tri, tuv, tri_mat, rotation, textured=True):
 def render_view(result, size=512, yaw=35.0, pitch=-5.0, textured=True):
     """(size,size,3) uint8: the head from a turned camera (degrees; yaw > 0 shows the
     subject's right cheek), framed on the head."""
-    verts = result.posed_vertices().astype(np.float64) * 100.0
+    verts = _posed_cm(result)
     R = rotation_from_euler(pitch, yaw, 0.0)
     extent = 30.0                                  # cm shown across the picture
     scale = size / extent
@@ -65,7 +70,7 @@ def render_view(result, size=512, yaw=35.0, pitch=-5.0, textured=True):
     pose = Pose(R, scale, np.array([size / 2 - scale * rc[0], size / 2 + scale * rc[1]]))
     tri, tuv, tri_mat = _geometry(result)
     raster = rasterize(pose.transform(verts), tri, size, size)
-    colour = _shade_pixels(result, raster, tri, tuv, tri_mat, R, textured)
+    colour = _shade_pixels(result, verts, raster, tri, tuv, tri_mat, R, textured)
     out = np.where(raster.mask[..., None], colour, BACKGROUND)
     return np.clip(out + 0.5, 0, 255).astype(np.uint8)
 
@@ -82,7 +87,7 @@ def render_overlay(result, image, size=512, alpha=0.55):
     """(size,size,3) uint8: the photo around the face with the fitted mesh shaded over it
     (half transparent), the given landmarks in green and the fitted ones in red (the other
     points the shape was fitted to, when there are, as smaller dots)."""
-    verts = result.posed_vertices().astype(np.float64) * 100.0
+    verts = _posed_cm(result)
     pose = result.pose
     pts = np.array(list(result.landmarks.values()))
     lo, hi = pts.min(0), pts.max(0)
@@ -98,8 +103,8 @@ def render_overlay(result, image, size=512, alpha=0.55):
     face = [result.material_names.index(n) for n in ("M_Face",)]
     sel = np.isin(tri_mat, face)
     raster = rasterize(view.transform(verts), tri[sel], size, size)
-    colour = _shade_pixels(result, raster, tri[sel], tuv[sel], tri_mat[sel], pose.rotation,
-                           textured=False)
+    colour = _shade_pixels(result, verts, raster, tri[sel], tuv[sel], tri_mat[sel],
+                           pose.rotation, textured=False)
     out = photo.copy()
     m = raster.mask
     out[m] = (1 - alpha) * photo[m] + alpha * colour[m] * np.array([0.75, 0.85, 1.0])

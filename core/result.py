@@ -27,8 +27,8 @@ class Reconstruction:
     where the fit also used the face's other inner points); landmark_vertices: name ->
     vertex index; pose: the camera of the fit (model cm -> image px); identity (K,),
     expression (E,) weights, the expression fitted to the photo (zero where none was;
-    ``posed_vertices``: the head as the photo shows it); image_size (w, h); residual_px: RMS reprojection error of
-    the points fitted to; mahalanobis: ||c|| of the identity coefficients (the paper's confidence measure, Section 4); timings: stage -> seconds;
+    ``posed_vertices``: the head as the photo shows it); image_size (w, h); residual_px:
+    RMS reprojection error of the points fitted to; mahalanobis: ||c|| of the identity coefficients (the paper's confidence measure, Section 4); timings: stage -> seconds;
     source: the input file; frame: the chosen video frame (-1 for a photo);
     detection_box (x, y, w, h) px, detection_score (probability) and detection_angle (degrees
     the box is turned about its centre, the head's roll; ``core.detection``) when the face
