@@ -132,8 +132,13 @@ def test_detections_are_best_first_probabilities_in_original_pixels():
         x, y, w, h = d.box
         assert w == pytest.approx(h) and w >= DetectionConfig().min_face * 0.9
         assert -w < x < image.shape[1] and -h < y < image.shape[0]
-    # Best first, and max_faces keeps that order.
-    assert detect_faces(image, DetectionConfig(max_faces=1))[0] == dets[0]
+    # Best first, and max_faces keeps that order.  The same face, not the same bits: the
+    # SVM scores candidates in float32 batches whose size max_faces changes, so the BLAS
+    # summation order (and with two threads its split) moves the score in the 7th digit
+    # (seen: 0.9964492 vs 0.9964497, the cause of this test's rare failures).
+    best = detect_faces(image, DetectionConfig(max_faces=1))[0]
+    assert best.box == dets[0].box and best.angle == dets[0].angle
+    assert best.score == pytest.approx(dets[0].score, rel=1e-5)
 
 
 def test_crop_puts_eyes_and_mouth_at_the_documented_places():
