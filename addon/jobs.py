@@ -12,12 +12,14 @@ import threading
 import traceback
 from dataclasses import dataclass, field
 
-from ..core.errors import Cancelled, LikenessError
+from ..core.errors import Cancelled, InvalidInput, LikenessError
+from ..core.imageio import check_image, read_image
 from ..core.morphable_model import load_model
-from ..core.pipeline import reconstruct
+from ..core.pipeline import find_points, reconstruct
 from ..core.presets import load_preset
+from ..core.video import VIDEO_SUFFIXES
 
-__all__ = ["ReconstructionJob", "print_progress", "is_user_error"]
+__all__ = ["ReconstructionJob", "find_landmarks", "print_progress", "is_user_error"]
 
 
 def print_progress(fraction, message, stream=None):
@@ -94,6 +96,26 @@ class ReconstructionJob:
         except BaseException as exc:  # handed to the main thread, which reports it
             self.error = exc
             self.error_traceback = traceback.format_exc()
+
+
+def find_landmarks(image, preset="balanced"):
+    """The points of a photo's most confident face, found as a reconstruction finds them
+    (the preset's detection and corner settings): (the inner points (51, 2) px in
+    ``core.descent.POINTS`` order, the Detection, the photo's (w, h)).  image: a path, or
+    its decoded (H, W, 3) uint8 pixels.  Raises the core's errors (NoFaceFound, ...); a
+    video is refused (markers are drawn on one photo; a clip's frame is chosen when it is
+    reconstructed)."""
+    if isinstance(image, (str, bytes)) or hasattr(image, "__fspath__"):
+        if str(image).lower().endswith(VIDEO_SUFFIXES):
+            raise InvalidInput("Landmark markers are made on a photo, not a video: reconstruct "
+                               "the clip directly (its best frame is chosen), or export that "
+                               "frame as a photo first.")
+        pixels = read_image(image)
+    else:
+        pixels = check_image(image)
+    config, _ = load_preset(preset)
+    _, inner, detection = find_points(pixels, config)
+    return inner, detection, (pixels.shape[1], pixels.shape[0])
 
 
 def is_user_error(exc):

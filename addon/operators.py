@@ -14,10 +14,10 @@ import traceback
 
 import bpy
 
-from . import images, jobs, preferences, properties, scene
+from . import images, jobs, markers, preferences, properties, scene
 from ..core.errors import Cancelled
 
-__all__ = ["LIKENESS_OT_reconstruct"]
+__all__ = ["LIKENESS_OT_reconstruct", "LIKENESS_OT_find_landmarks"]
 
 
 #: Jobs running on worker threads (at most one: poll refuses a second while one runs).
@@ -52,6 +52,34 @@ class _Progress:
             self.wm.progress_end()
 
 
+def _can_run(cls, context):
+    """Both operators' poll: no run going, Object Mode, a photo chosen."""
+    if _running:
+        cls.poll_message_set("A reconstruction is running (Esc cancels it)")
+        return False
+    if context.mode != 'OBJECT':
+        cls.poll_message_set("Switch to Object Mode first")
+        return False
+    settings = getattr(context.scene, "likeness", None)
+    if settings is None or not settings.image_path:
+        cls.poll_message_set("Choose a photo in the Likeness panel first")
+        return False
+    return True
+
+
+def _failed(operator, exc, trace):
+    """Report an error (a core error plainly, anything else as a bug); {'CANCELLED'}."""
+    if isinstance(exc, Cancelled):
+        operator.report({'WARNING'}, str(exc))
+    elif jobs.is_user_error(exc):
+        operator.report({'ERROR'}, str(exc))
+    else:
+        print(trace, file=sys.stderr)
+        operator.report({'ERROR'}, "Likeness failed on a bug (please report it with this "
+                                   f"traceback):\n{trace}")
+    return {'CANCELLED'}
+
+
 class LIKENESS_OT_reconstruct(bpy.types.Operator):
     """Reconstruct a textured 3D head from the photo chosen in the Likeness panel"""
 
@@ -61,25 +89,20 @@ class LIKENESS_OT_reconstruct(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        if _running:
-            cls.poll_message_set("A reconstruction is running (Esc cancels it)")
-            return False
-        if context.mode != 'OBJECT':
-            cls.poll_message_set("Switch to Object Mode first")
-            return False
-        settings = getattr(context.scene, "likeness", None)
-        if settings is None or not settings.image_path:
-            cls.poll_message_set("Choose a photo in the Likeness panel first")
-            return False
-        return True
+        return _can_run(cls, context)
 
     @staticmethod
     def _job(context):
-        """The run the panel describes (main thread: the photo may be decoded by Blender)."""
+        """The run the panel describes (main thread: the photo may be decoded by Blender, the
+        markers are read).  The points: the photo's landmark markers where there are some
+        in the scene, else the landmarks file, else found automatically."""
         settings = context.scene.likeness
         image = properties.abspath(settings.image_path)
+        rig = markers.find_rig(context.scene, image)
+        landmarks = (markers.read_markers(rig) if rig is not None
+                     else properties.abspath(settings.landmarks_path))
         return jobs.ReconstructionJob(image=images.photo_for_core(image), source=image,
-                                      landmarks=properties.abspath(settings.landmarks_path),
+                                      landmarks=landmarks,
                                       preset=settings.preset,
                                       correct_lighting=settings.correct_lighting,
                                       fit_expression=settings.fit_expression,
@@ -91,29 +114,17 @@ class LIKENESS_OT_reconstruct(bpy.types.Operator):
             with _Progress(context) as progress:
                 job.result = job.run(progress)
         except Exception as exc:
-            return self._failed(exc, traceback.format_exc())
+            return _failed(self, exc, traceback.format_exc())
         return self._finish(context, job)
-
-    def _failed(self, exc, trace):
-        """Report an error (a core error plainly, anything else as a bug); {'CANCELLED'}."""
-        if isinstance(exc, Cancelled):
-            self.report({'WARNING'}, str(exc))
-        elif jobs.is_user_error(exc):
-            self.report({'ERROR'}, str(exc))
-        else:
-            print(trace, file=sys.stderr)
-            self.report({'ERROR'}, "Likeness failed on a bug (please report it with this "
-                                   f"traceback):\n{trace}")
-        return {'CANCELLED'}
 
     def _finish(self, context, job):
         """Build the object from a finished job (on the main thread) and report."""
         if job.error is not None:
-            return self._failed(job.error, job.error_traceback)
+            return _failed(self, job.error, job.error_traceback)
         try:
             obj = scene.build_head(job.result, context.collection)
         except Exception as exc:
-            return self._failed(exc, traceback.format_exc())
+            return _failed(self, exc, traceback.format_exc())
         for other in context.view_layer.objects.selected:
             other.select_set(False)
         obj.select_set(True)
@@ -131,7 +142,7 @@ class LIKENESS_OT_reconstruct(bpy.types.Operator):
         try:
             self._job_state = self._job(context)
         except Exception as exc:
-            return self._failed(exc, traceback.format_exc())
+            return _failed(self, exc, traceback.format_exc())
         _running.append(self._job_state)
         self._thread = threading.Thread(target=self._job_state.run_captured,
                                         name="likeness-reconstruct", daemon=True)
@@ -170,5 +181,42 @@ class LIKENESS_OT_reconstruct(bpy.types.Operator):
         self._end(context)
 
 
-classes = (LIKENESS_OT_reconstruct,)
+class LIKENESS_OT_find_landmarks(bpy.types.Operator):
+    """Find the face's points in the photo and put them beside the head as markers to correct
+    (move them in the front view); Reconstruct Face then fits them"""
+
+    bl_idname = "likeness.find_landmarks"
+    bl_label = "Find Landmarks"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    @classmethod
+    def poll(cls, context):
+        return _can_run(cls, context)
+
+    def execute(self, context):
+        settings = context.scene.likeness
+        photo = properties.abspath(settings.image_path)
+        try:
+            inner, detection, size = jobs.find_landmarks(images.photo_for_core(photo),
+                                                         settings.preset)
+            old = markers.find_rig(context.scene, photo)
+            rig = markers.build_markers(photo, size, inner, context.collection)
+        except Exception as exc:
+            return _failed(self, exc, traceback.format_exc())
+        for other in context.view_layer.objects.selected:
+            other.select_set(False)
+        replaced = old is not None
+        if replaced:
+            markers.remove_rig(old)
+        rig.select_set(True)
+        context.view_layer.objects.active = rig
+        self.report({'INFO'}, f"Face found (confidence {detection.score:.2f}): {len(inner)} "
+                              f"markers on {rig.name!r}"
+                              + (", replacing the earlier ones (Ctrl+Z brings them back)"
+                                 if replaced else "")
+                              + ". Move them in the front view, then Reconstruct Face.")
+        return {'FINISHED'}
+
+
+classes = (LIKENESS_OT_reconstruct, LIKENESS_OT_find_landmarks)
 register, unregister = bpy.utils.register_classes_factory(classes)

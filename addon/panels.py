@@ -2,7 +2,8 @@
 
 import bpy
 
-from .operators import LIKENESS_OT_reconstruct
+from . import markers, properties
+from .operators import LIKENESS_OT_find_landmarks, LIKENESS_OT_reconstruct
 
 __all__ = ["VIEW3D_PT_likeness"]
 
@@ -20,6 +21,16 @@ class VIEW3D_PT_likeness(bpy.types.Panel):
         settings = context.scene.likeness
         layout.prop(settings, "image_path")
         layout.prop(settings, "landmarks_path")
+        rig = (markers.find_rig(context.scene, properties.abspath(settings.image_path))
+               if settings.image_path else None)
+        row = layout.row()
+        row.operator(LIKENESS_OT_find_landmarks.bl_idname, icon='EMPTY_DATA')
+        if rig is not None:
+            layout.label(text=f"Points: the markers of {rig.name!r}", icon='CHECKMARK')
+        elif settings.landmarks_path:
+            layout.label(text="Points: the landmarks file", icon='FILE')
+        else:
+            layout.label(text="Points: found automatically", icon='VIEWZOOM')
         layout.prop(settings, "preset")
         layout.prop(settings, "correct_lighting")
         layout.prop(settings, "fit_expression")

@@ -22,7 +22,7 @@ import numpy as np
 
 import bpy
 
-__all__ = ["build_head", "to_blender_axes", "image_from_array", "OBJECT_NAME"]
+__all__ = ["build_head", "to_blender_axes", "image_from_array", "remove_blocks", "OBJECT_NAME"]
 
 OBJECT_NAME = "Likeness Head"
 UV_MAP_NAME = "UVMap"
@@ -143,7 +143,7 @@ def _shape_keys(obj, result):
     obj.data.shape_keys.use_relative = True
 
 
-def _remove(created):
+def remove_blocks(created):
     """Remove the data-blocks in ``created``, newest first (objects before their meshes)."""
     collections = {bpy.types.Object: bpy.data.objects, bpy.types.Mesh: bpy.data.meshes,
                    bpy.types.Material: bpy.data.materials, bpy.types.Image: bpy.data.images}
@@ -197,6 +197,6 @@ def build_head(result, collection=None, name=OBJECT_NAME):
             collection = bpy.context.collection or bpy.context.scene.collection
         collection.objects.link(obj)
     except BaseException:
-        _remove(created)
+        remove_blocks(created)
         raise
     return obj

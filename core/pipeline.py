@@ -28,7 +28,7 @@ from .result import Reconstruction
 from .texture import TextureConfig, extract_texture
 from .video import VIDEO_SUFFIXES, VideoConfig, best_frame
 
-__all__ = ["ReconstructionConfig", "reconstruct", "load_landmarks"]
+__all__ = ["ReconstructionConfig", "reconstruct", "find_points", "load_landmarks"]
 
 
 @dataclass(frozen=True)
@@ -66,20 +66,59 @@ class ReconstructionConfig:
     fit_expression: bool = True
 
 
+def _inner_array(landmarks):
+    """Landmarks given as an array: the inner points (51, 2) px in ``core.descent.POINTS``
+    order (what ``Reconstruction.fit_points`` holds), validated as an array; else None."""
+    if isinstance(landmarks, (str, Path, dict)):
+        return None
+    inner = np.asarray(landmarks, dtype=np.float64)
+    if inner.shape != (len(POINTS), 2):
+        raise InvalidInput(f"Landmarks given as an array must be the {len(POINTS)} inner points "
+                           f"({len(POINTS)}, 2) in core.descent.POINTS order; got shape "
+                           f"{inner.shape}.")
+    if not np.all(np.isfinite(inner)):
+        raise InvalidInput("Landmarks given as an array hold points that are not finite.")
+    return inner
+
+
 def load_landmarks(landmarks, image_size):
-    """Named points from a dict, a POINTS.json path or an iBUG-68 .pts path; validated."""
+    """Named points from a dict, a POINTS.json path, an iBUG-68 .pts path or the inner points
+    (51, 2) (their first seven are the named ones); validated."""
     if isinstance(landmarks, (str, Path)):
         return lm.load_points(landmarks, image_size)
+    inner = _inner_array(landmarks)
+    if inner is not None:
+        return lm.validate_points(lm.points_dict(inner[:len(lm.NAMES)]), image_size)
     return lm.validate_points(dict(landmarks), image_size)
 
 
 def _given_inner_points(landmarks, config):
     """The inner points (``core.descent.POINTS`` order, (51, 2) px) of landmarks given as a
-    68-point iBUG .pts file, when the config fits inner points; else None."""
-    if (config.inner_points_eta is None or not isinstance(landmarks, (str, Path))
-            or Path(landmarks).suffix.lower() != ".pts"):
+    68-point iBUG .pts file or as that array, when the config fits inner points; else None."""
+    if config.inner_points_eta is None:
         return None
-    return lm.read_pts(landmarks)[list(POINTS)]
+    if isinstance(landmarks, (str, Path)):
+        return (lm.read_pts(landmarks)[list(POINTS)] if Path(landmarks).suffix.lower() == ".pts"
+                else None)
+    return _inner_array(landmarks)
+
+
+def find_points(pixels, config=None, detection=None, crop=None):
+    """The feature points of the most confident face of a photo, found automatically:
+    (named points {name: [x, y]}, the inner points (51, 2) in ``core.descent.POINTS`` order,
+    the Detection), original px.  ``detection`` / ``crop``: a
+    video's chosen face (else the photo is searched).  Raises NoFaceFound below
+    ``config.min_face_score``."""
+    config = config or ReconstructionConfig()
+    detection = detection or best_face(pixels, config.detection)
+    if detection.score < config.min_face_score:
+        raise NoFaceFound(
+            f"No confident face: the most likely one has a confidence of "
+            f"{detection.score:.2f}, below {config.min_face_score:.2f}. Use a photo with a "
+            "clearer, more frontal face, give the landmarks by hand, or lower the minimum "
+            "face confidence.")
+    crop, found = locate_in_image(pixels, crop or crop_face(pixels, detection), config.corners)
+    return found.landmarks(), crop.to_original(found.descent.positions), detection
 
 
 def _stage(timings, name, progress, fraction, cancel):
@@ -94,8 +133,10 @@ def reconstruct(image, landmarks=None, config=None, progress=None, cancel=None, 
     """A textured head from one photo and its feature points.
 
     image: a path to a photo or a video, or an (H,W,3) uint8 RGB array; landmarks: dict
-    name -> [x, y] (original image pixels, x right, y down), a POINTS.json / .pts path, or
-    None to find them automatically (the chosen frame's pixels for a video); config:
+    name -> [x, y] (original image pixels, x right, y down), a POINTS.json / .pts path, the
+    inner points (51, 2) in ``core.descent.POINTS`` order (as ``find_points`` gives them and
+    ``Reconstruction.fit_points`` holds them, e.g. corrected by hand), or None to find them
+    automatically (the chosen frame's pixels for a video); config:
     ``ReconstructionConfig``; model: an already loaded ``MorphableModel`` (else loaded).
     """
     config = config or ReconstructionConfig()
@@ -121,18 +162,10 @@ def reconstruct(image, landmarks=None, config=None, progress=None, cancel=None, 
         if detection is None:
             _stage(marks, "detection", progress, 0.3, cancel)
             detection = best_face(pixels, config.detection)
-        if detection.score < config.min_face_score:
-            raise NoFaceFound(
-                f"No confident face: the most likely one has a confidence of "
-                f"{detection.score:.2f}, below {config.min_face_score:.2f}. Use a photo with a "
-                "clearer, more frontal face, give the landmarks by hand, or lower the minimum "
-                "face confidence.")
         _stage(marks, "corners", progress, 0.4, cancel)
-        crop, found = locate_in_image(pixels, crop or crop_face(pixels, detection),
-                                      config.corners)
-        points = found.landmarks()
-        if config.inner_points_eta is not None:
-            inner = crop.to_original(found.descent.positions)
+        points, inner, detection = find_points(pixels, config, detection, crop)
+        if config.inner_points_eta is None:
+            inner = None
 
     _stage(marks, "fit", progress, 0.5, cancel)
     inner_vertices = None if inner is None else model.landmarks68[list(POINTS)]

@@ -35,7 +35,9 @@ def test_the_panel_draws_the_inputs_and_the_button(clean):
     panel = SimpleNamespace(layout=FakeLayout(drawn))
     context = SimpleNamespace(scene=bpy.context.scene, active_object=None)
     cls.draw(panel, context)
-    assert drawn == [("prop", "image_path"), ("prop", "landmarks_path"), ("prop", "preset"),
+    assert drawn == [("prop", "image_path"), ("prop", "landmarks_path"),
+                     ("operator", "likeness.find_landmarks"),
+                     ("label", "Points: found automatically"), ("prop", "preset"),
                      ("prop", "correct_lighting"), ("prop", "fit_expression"),
                      ("operator", "likeness.reconstruct")]
     assert (cls.bl_space_type, cls.bl_region_type, cls.bl_category) == ("VIEW_3D", "UI",

@@ -261,6 +261,35 @@ def test_automatic_fit_uses_the_inner_points(model):
     assert not np.allclose(five.identity, inner.identity)
 
 
+def test_inner_points_given_back_fit_as_found(model):
+    """``find_points``' inner points (what the Blender markers hold), given back as the
+    landmarks, fit exactly as the automatic run does; a point moved by hand moves the fit;
+    an array of the wrong shape or with a NaN is refused plainly."""
+    from core.imageio import read_image
+    from core.landmarks import NAMES
+    from core.pipeline import find_points
+    pixels = read_image(PHOTO)
+    named, inner, detection = find_points(pixels)
+    assert inner.shape == (51, 2) and detection.score > 0.9
+    np.testing.assert_allclose(inner[:7], [named[n] for n in NAMES])
+    auto = reconstruct(PHOTO, None, model=model)
+    given = reconstruct(PHOTO, inner, model=model)
+    np.testing.assert_allclose(given.fit_points, auto.fit_points)
+    np.testing.assert_allclose(given.identity, auto.identity, atol=1e-5)
+    np.testing.assert_allclose(given.expression, auto.expression, atol=1e-5)
+    moved = inner.copy()
+    moved[4:6, 1] += 25.0                       # both mouth corners 25 px lower
+    lower = reconstruct(PHOTO, moved, model=model)
+    assert lower.landmarks["mouth_right"][1] == pytest.approx(inner[4, 1] + 25.0)
+    assert not np.allclose(lower.identity, auto.identity, atol=1e-3)
+    with pytest.raises(InvalidInput, match="51 inner points"):
+        reconstruct(PHOTO, inner[:7], model=model)
+    bad = inner.copy()
+    bad[20] = np.nan
+    with pytest.raises(InvalidInput, match="not finite"):
+        reconstruct(PHOTO, bad, model=model)
+
+
 def test_the_photos_expression_is_fitted(model):
     """A faces68 validation frame whose mouth stands open: found automatically, the fit opens
     the jaw (the head's Basis stays the neutral face, ``posed_vertices`` is the photo's) and
