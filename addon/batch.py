@@ -3,13 +3,15 @@
 Both ways run the same code:
 
     .venv/bin/python addon/batch.py --input photo.jpg [--landmarks points.json] \\
-        --output head.blend [--export-dir DIR] [--preset fast|balanced|quality] \\
-        [--keep-lighting] [--neutral] [--model ict_face_light.npz]
+        --output head.blend [--glb] [--fbx] [--export-dir DIR] \\
+        [--preset fast|balanced|quality] [--keep-lighting] [--neutral] [--model ict_face_light.npz]
     blender -b --python addon/batch.py -- <the same arguments>
 
 (the first through the ``bpy`` wheel, the second in a user's Blender 4.2+, where the
 arguments follow ``--``).  The .blend holds the "Likeness Head" object (metres, z up,
-facing -y, textures packed into the file); ``--export-dir`` also writes head.obj/.mtl, the
+facing -y, textures packed into the file); ``--glb`` / ``--fbx`` write the same object
+beside it as head.glb / head.fbx through Blender's own exporters (for game engines: the
+ARKit shape keys become morph targets / blend shapes, at the fitted weights); ``--export-dir`` also writes head.obj/.mtl, the
 texture PNGs, preview.png and result.json from the same reconstruction (``core.export``; it
 needs OpenCV, while the photo itself is decoded by Blender when OpenCV is missing).
 Progress is printed, as timers do not run in background mode.
@@ -75,6 +77,13 @@ def build_parser():
                         help="the .blend file to write (a folder for a folder of photos)")
     parser.add_argument("--export-dir", help="also write head.obj, textures, preview.png and "
                                              "result.json here")
+    parser.add_argument("--glb", action="store_true",
+                        help="also write the head as glTF binary beside the .blend (<name>.glb: "
+                             "mesh, textures, the 53 ARKit shape keys as morph targets, weighted "
+                             "as fitted), for game engines and the web")
+    parser.add_argument("--fbx", action="store_true",
+                        help="also write it as FBX beside the .blend (<name>.fbx, textures "
+                             "embedded, shape keys as blend shapes)")
     parser.add_argument("--preset", default="balanced",
                         help="fast, balanced (default) or quality (presets/*.json)")
     parser.add_argument("--keep-lighting", action="store_true",
@@ -150,6 +159,26 @@ def run(args):
     output.parent.mkdir(parents=True, exist_ok=True)
     bpy.ops.wm.save_as_mainfile(filepath=str(output), check_existing=False)
     written = {"blend": output}
+    if args.glb:
+        written["glb"] = output.with_suffix(".glb")
+        bpy.ops.export_scene.gltf(filepath=str(written["glb"]), export_format='GLB',
+                                  use_selection=True, export_morph=True,
+                                  export_morph_normal=False, export_apply=False)
+    if args.fbx:
+        written["fbx"] = output.with_suffix(".fbx")
+        made = []
+        try:                       # the exported object keeps the head's name
+            obj.name = f"{obj.name} (all parts)"
+            copy = scene.visible_copy(obj, bpy.context.scene.collection, made)
+            copy.name = scene.OBJECT_NAME
+            obj.select_set(False)
+            copy.select_set(True)
+            bpy.ops.export_scene.fbx(filepath=str(written["fbx"]), use_selection=True,
+                                     object_types={'MESH'}, use_mesh_modifiers=False,
+                                     path_mode='COPY', embed_textures=True)
+        finally:
+            scene.remove_blocks(made)
+            obj.name = scene.OBJECT_NAME
     if args.export_dir:
         written.update(export.write_outputs(result, args.export_dir))
     return written, result

@@ -22,7 +22,8 @@ import numpy as np
 
 import bpy
 
-__all__ = ["build_head", "to_blender_axes", "image_from_array", "remove_blocks", "OBJECT_NAME"]
+__all__ = ["build_head", "visible_copy", "to_blender_axes", "image_from_array", "remove_blocks",
+           "OBJECT_NAME"]
 
 OBJECT_NAME = "Likeness Head"
 UV_MAP_NAME = "UVMap"
@@ -200,3 +201,30 @@ def build_head(result, collection=None, name=OBJECT_NAME):
         remove_blocks(created)
         raise
     return obj
+
+
+def visible_copy(obj, collection, created):
+    """A copy of a built head without the faces of its invisible materials (alpha 0: the
+    eyes' occlusion, tear and blend shells and the lash cards), linked to ``collection``, its
+    object and mesh appended to ``created`` (remove them with :func:`remove_blocks`).  For
+    formats that cannot carry a fully transparent material: FBX, which Blender's importer
+    and game engines take as opaque, so the black occlusion shell covered the eyes.  Shape
+    keys, UVs and the other materials are kept."""
+    import bmesh
+    mesh = obj.data.copy()
+    created.append(mesh)
+    copy = obj.copy()
+    copy.data = mesh
+    created.append(copy)
+    hidden = {i for i, m in enumerate(mesh.materials)
+              if m is not None and m.diffuse_color[3] == 0.0}
+    bm = bmesh.new()
+    try:
+        bm.from_mesh(mesh)
+        bmesh.ops.delete(bm, geom=[f for f in bm.faces if f.material_index in hidden],
+                         context='FACES')
+        bm.to_mesh(mesh)
+    finally:
+        bm.free()
+    collection.objects.link(copy)
+    return copy

@@ -4,6 +4,7 @@ import subprocess
 import sys
 
 import bpy
+import numpy as np
 import pytest
 
 from addon_helpers import ROOT, SMOKE, check_head
@@ -100,3 +101,53 @@ def test_batch_over_a_folder_goes_on_past_a_failed_photo(clean, model, tmp_path)
     # A folder of photos needs a folder to write to.
     bad = _batch("--input", photos, "--output", tmp_path / "head.blend")
     assert bad.returncode == 2 and "--output must be a folder" in bad.stderr
+
+
+def _glb_json(path):
+    """The JSON chunk of a binary glTF file."""
+    import json
+    import struct
+    raw = path.read_bytes()
+    assert raw[:4] == b"glTF"
+    (length,) = struct.unpack_from("<I", raw, 12)
+    return json.loads(raw[20:20 + length])
+
+
+def test_game_engine_exports_carry_the_shape_keys_and_textures(clean, model, tmp_path):
+    """--glb and --fbx beside the .blend: the 53 ARKit shapes as morph targets / blend shapes
+    at the fitted weights (an open-mouthed photo: jawOpen > 0), the textures inside the file;
+    the FBX leaves out the invisible eye shells (FBX has no fully transparent material: they
+    came back opaque, the black occlusion shell over the eyes)."""
+    photo = SMOKE.parent / "faces68" / "images" / "train_Emmy_Rossum_50.jpg"
+    out = _batch("--input", photo, "--preset", "fast", "--output", tmp_path / "emmy.blend",
+                 "--glb", "--fbx")
+    assert out.returncode == 0, out.stdout + out.stderr
+    bpy.ops.wm.open_mainfile(filepath=str(tmp_path / "emmy.blend"))
+    head = bpy.data.objects["Likeness Head"]
+    fitted = {k.name: k.value for k in head.data.shape_keys.key_blocks[1:]}
+    vertices = len(head.data.vertices)
+    assert fitted["jawOpen"] > 0.25
+    assert [o.name for o in bpy.data.objects] == ["Likeness Head"]   # the FBX copy is gone
+
+    doc = _glb_json(tmp_path / "emmy.glb")
+    (mesh,) = doc["meshes"]
+    assert mesh["extras"]["targetNames"] == list(model.expression_names)
+    assert all(len(p["targets"]) == 53 for p in mesh["primitives"])
+    np.testing.assert_allclose(mesh["weights"], [fitted[n] for n in model.expression_names],
+                               atol=1e-6)
+    assert len(doc["images"]) == 4 and all("bufferView" in i for i in doc["images"])
+
+    bpy.ops.wm.read_homefile(use_empty=True)
+    bpy.ops.import_scene.fbx(filepath=str(tmp_path / "emmy.fbx"))
+    (fbx,) = [o for o in bpy.data.objects if o.type == 'MESH']
+    assert fbx.name == "Likeness Head"
+    keys = {k.name: k.value for k in fbx.data.shape_keys.key_blocks[1:]}
+    assert list(keys) == list(model.expression_names)
+    assert keys["jawOpen"] == pytest.approx(fitted["jawOpen"], abs=1e-3)
+    index = np.empty(len(fbx.data.polygons), np.int32)
+    fbx.data.polygons.foreach_get("material_index", index)
+    used = {fbx.data.materials[i].name for i in np.unique(index)}
+    assert {"M_Face", "M_BackHead", "M_IrisLeft"} <= used
+    assert not used & {"M_EyeOcclusion", "M_LacrimalFluid", "M_EyeBlend", "M_EyeLashes"}
+    assert len(fbx.data.vertices) < vertices
+    assert sorted(tuple(i.size) for i in bpy.data.images if i.size[0])[-1] == (512, 512)
