@@ -17,7 +17,7 @@ from ..core.imageio import check_image, read_image
 from ..core.morphable_model import load_model
 from ..core.pipeline import find_points, reconstruct
 from ..core.presets import load_preset
-from ..core.video import VIDEO_SUFFIXES
+from ..core.video import VIDEO_SUFFIXES, read_frame
 
 __all__ = ["ReconstructionJob", "find_landmarks", "print_progress", "is_user_error"]
 
@@ -35,7 +35,8 @@ class ReconstructionJob:
     (fast, balanced, quality); correct_lighting: the texture's illumination correction on or
     off (``core.illumination``); fit_expression: fit the photo's expression with the face
     (``ReconstructionConfig.fit_expression``); model_path: an explicit model .npz (batch
-    ``--model``) or None; model_preference: the add-on preference's model file or None.
+    ``--model``) or None; model_preference: the add-on preference's model file or None;
+    frame: for a video, the frame to reconstruct (None: the best one, found).
     The model is found as the core documents: explicit path, LIKENESS_MODEL, the
     preference, the default copy."""
 
@@ -47,6 +48,7 @@ class ReconstructionJob:
     fit_expression: bool = True
     model_path: str = None
     model_preference: str = None
+    frame: int = None
     # State, written by the worker and read by the UI (plain attribute writes: GIL-atomic).
     fraction: float = 0.0
     message: str = "Starting"
@@ -82,6 +84,9 @@ class ReconstructionJob:
             config.texture.illumination, correct=bool(self.correct_lighting)))
         config = dataclasses.replace(config, model_path=self.model_path, texture=texture,
                                      fit_expression=bool(self.fit_expression))
+        if self.frame is not None:
+            config = dataclasses.replace(config, video=dataclasses.replace(config.video,
+                                                                           frame=int(self.frame)))
         model = load_model(config.model_path, preference=self.model_preference)
         result = reconstruct(self.image, self.landmarks, config=config,
                              progress=self._progress, cancel=self._cancel.is_set, model=model)
@@ -98,24 +103,26 @@ class ReconstructionJob:
             self.error_traceback = traceback.format_exc()
 
 
-def find_landmarks(image, preset="balanced"):
+def find_landmarks(image, preset="balanced", frame=None):
     """The points of a photo's most confident face, found as a reconstruction finds them
     (the preset's detection and corner settings): (the inner points (51, 2) px in
-    ``core.descent.POINTS`` order, the Detection, the photo's (w, h)).  image: a path, or
-    its decoded (H, W, 3) uint8 pixels.  Raises the core's errors (NoFaceFound, ...); a
-    video is refused (markers are drawn on one photo; a clip's frame is chosen when it is
-    reconstructed)."""
+    ``core.descent.POINTS`` order, the Detection, the pixels (H, W, 3) uint8 they were found
+    in).  image: a path, or its decoded (H, W, 3) uint8 pixels; for a video ``frame`` is
+    the frame to use (the clip is not searched: markers are set on one chosen frame).
+    Raises the core's errors (NoFaceFound, ...)."""
     if isinstance(image, (str, bytes)) or hasattr(image, "__fspath__"):
         if str(image).lower().endswith(VIDEO_SUFFIXES):
-            raise InvalidInput("Landmark markers are made on a photo, not a video: reconstruct "
-                               "the clip directly (its best frame is chosen), or export that "
-                               "frame as a photo first.")
-        pixels = read_image(image)
+            if frame is None:
+                raise InvalidInput("Choose the video's frame first (Video Frame): landmark "
+                                   "markers are set on one frame of a clip.")
+            pixels = read_frame(image, frame)
+        else:
+            pixels = read_image(image)
     else:
         pixels = check_image(image)
     config, _ = load_preset(preset)
     _, inner, detection = find_points(pixels, config)
-    return inner, detection, (pixels.shape[1], pixels.shape[0])
+    return inner, detection, pixels
 
 
 def is_user_error(exc):

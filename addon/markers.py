@@ -42,6 +42,8 @@ NAMED_RADIUS, OTHER_RADIUS = 0.05, 0.025
 #: Custom properties: on the image empty the photo's path and size, on a marker its index
 #: into core.descent.POINTS.
 SOURCE_KEY, SIZE_KEY, POINT_KEY = "likeness_markers_photo", "likeness_image_size", "likeness_point"
+#: On the image empty of a video's markers: the frame they were set on.
+FRAME_KEY = "likeness_frame"
 
 
 def _same_photo(a, b):
@@ -51,10 +53,12 @@ def _same_photo(a, b):
         return False
 
 
-def find_rig(scene, photo):
-    """The image empty of the markers made for ``photo`` in ``scene``, or None."""
+def find_rig(scene, photo, frame=None):
+    """The image empty of the markers made for ``photo`` (for a video: on its ``frame``) in
+    ``scene``, or None."""
     for obj in scene.objects:
-        if SOURCE_KEY in obj and _same_photo(obj[SOURCE_KEY], photo):
+        if (SOURCE_KEY in obj and _same_photo(obj[SOURCE_KEY], photo)
+                and obj.get(FRAME_KEY, -1) == (-1 if frame is None else frame)):
             return obj
     return None
 
@@ -81,16 +85,21 @@ def _local_to_pixels(rig, local):
                      (1.0 - (y / scale[1] - offset[1])) * h - 0.5], axis=1)
 
 
-def build_markers(photo, image_size, inner, collection):
-    """The image empty of ``photo`` (its pixels are ``image_size`` = (w, h)) with one marker
-    per inner point (``inner`` (51, 2) photo px, ``core.descent.POINTS`` order), linked to
-    ``collection``.  On any error every data-block made here is removed first."""
-    from .scene import remove_blocks
+def build_markers(photo, pixels, inner, collection, frame=None):
+    """The image empty of ``photo`` with one marker per inner point (``inner`` (51, 2) px,
+    ``core.descent.POINTS`` order) found in its ``pixels`` (H, W, 3) uint8, linked to
+    ``collection``.  A photo's image is its file; a video's ``frame`` is packed into the
+    .blend.  On any error every data-block made here is removed first."""
+    from .scene import image_from_array, remove_blocks
     inner = np.asarray(inner, np.float64)
+    image_size = (pixels.shape[1], pixels.shape[0])
     created = []
     try:
-        image = bpy.data.images.load(str(photo), check_existing=False)
-        created.append(image)
+        if frame is None:
+            image = bpy.data.images.load(str(photo), check_existing=False)
+            created.append(image)
+        else:
+            image = image_from_array(f"{Path(photo).name} frame {frame}", pixels, created)
         rig = bpy.data.objects.new(RIG_NAME, None)
         created.append(rig)
         rig.empty_display_type = 'IMAGE'
@@ -102,6 +111,8 @@ def build_markers(photo, image_size, inner, collection):
         rig.rotation_euler = (np.pi / 2, 0.0, 0.0)  # image x -> world x, image y -> world z
         rig[SOURCE_KEY] = str(photo)
         rig[SIZE_KEY] = [int(image_size[0]), int(image_size[1])]
+        if frame is not None:
+            rig[FRAME_KEY] = int(frame)
         collection.objects.link(rig)
 
         local = _pixels_to_local(rig, inner)

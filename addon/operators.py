@@ -98,11 +98,12 @@ class LIKENESS_OT_reconstruct(bpy.types.Operator):
         in the scene, else the landmarks file, else found automatically."""
         settings = context.scene.likeness
         image = properties.abspath(settings.image_path)
-        rig = markers.find_rig(context.scene, image)
+        frame = properties.chosen_frame(settings)
+        rig = markers.find_rig(context.scene, image, frame)
         landmarks = (markers.read_markers(rig) if rig is not None
                      else properties.abspath(settings.landmarks_path))
         return jobs.ReconstructionJob(image=images.photo_for_core(image), source=image,
-                                      landmarks=landmarks,
+                                      landmarks=landmarks, frame=frame,
                                       preset=settings.preset,
                                       correct_lighting=settings.correct_lighting,
                                       fit_expression=settings.fit_expression,
@@ -197,10 +198,12 @@ class LIKENESS_OT_find_landmarks(bpy.types.Operator):
         settings = context.scene.likeness
         photo = properties.abspath(settings.image_path)
         try:
-            inner, detection, size = jobs.find_landmarks(images.photo_for_core(photo),
-                                                         settings.preset)
-            old = markers.find_rig(context.scene, photo)
-            rig = markers.build_markers(photo, size, inner, context.collection)
+            frame = properties.chosen_frame(settings)
+            inner, detection, pixels = jobs.find_landmarks(
+                photo if properties.is_video(photo) else images.photo_for_core(photo),
+                settings.preset, frame)
+            old = markers.find_rig(context.scene, photo, frame)
+            rig = markers.build_markers(photo, pixels, inner, context.collection, frame)
         except Exception as exc:
             return _failed(self, exc, traceback.format_exc())
         for other in context.view_layer.objects.selected:

@@ -20,8 +20,11 @@ class VIEW3D_PT_likeness(bpy.types.Panel):
         layout.use_property_decorate = False
         settings = context.scene.likeness
         layout.prop(settings, "image_path")
+        if properties.is_video(settings.image_path):
+            layout.prop(settings, "video_frame")
         layout.prop(settings, "landmarks_path")
-        rig = (markers.find_rig(context.scene, properties.abspath(settings.image_path))
+        rig = (markers.find_rig(context.scene, properties.abspath(settings.image_path),
+                                properties.chosen_frame(settings))
                if settings.image_path else None)
         row = layout.row()
         row.operator(LIKENESS_OT_find_landmarks.bl_idname, icon='EMPTY_DATA')

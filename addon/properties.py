@@ -4,7 +4,7 @@ import bpy
 
 from ..core.presets import load_preset, preset_names
 
-__all__ = ["LikenessSettings", "abspath"]
+__all__ = ["LikenessSettings", "abspath", "chosen_frame", "is_video"]
 
 
 def _preset_items():
@@ -27,6 +27,12 @@ class LikenessSettings(bpy.types.PropertyGroup):
                      "pixels of the photo; empty: detect them automatically"),
         subtype="FILE_PATH",
     )
+    video_frame: bpy.props.IntProperty(
+        name="Video Frame",
+        description=("For a video: the frame to reconstruct (0 is the first); -1: the most "
+                     "confident, most frontal face of the clip, found automatically"),
+        default=-1, min=-1,
+    )
     preset: bpy.props.EnumProperty(
         name="Preset",
         description="Named settings of the reconstruction (presets/*.json)",
@@ -47,6 +53,18 @@ class LikenessSettings(bpy.types.PropertyGroup):
                      "they are"),
         default=True,
     )
+
+
+def is_video(path):
+    """True when the path names a video (by its suffix, as the core decides)."""
+    from ..core.video import VIDEO_SUFFIXES
+    return bool(path) and str(path).lower().endswith(VIDEO_SUFFIXES)
+
+
+def chosen_frame(settings):
+    """The panel's video frame for the core: None for a photo or for automatic (-1)."""
+    return (settings.video_frame if is_video(settings.image_path) and settings.video_frame >= 0
+            else None)
 
 
 def abspath(path):

@@ -24,6 +24,8 @@ def cmd_reconstruct(args):
         config = replace(config, texture=texture)
     if args.neutral:
         config = replace(config, fit_expression=False)
+    if args.frame is not None:
+        config = replace(config, video=replace(config.video, frame=args.frame))
     t = time.perf_counter()
     result = reconstruct(args.image, args.landmarks, config=config, progress=_progress)
     written = write_outputs(result, args.out)
@@ -38,7 +40,7 @@ def build_parser():
     parser = argparse.ArgumentParser(prog="python -m core", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("reconstruct", help="a textured head from a photo")
-    p.add_argument("image", help="the photo (jpg, png, ...)")
+    p.add_argument("image", help="the photo (jpg, png, ...) or video (mp4, mov, ...)")
     p.add_argument("--landmarks", help="POINTS.json (or a 68-point .pts) in image pixels")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--preset", default="balanced", help="fast, balanced (default) or quality")
@@ -48,6 +50,9 @@ def build_parser():
     p.add_argument("--neutral", action="store_true",
                    help="fit no expression: the face alone explains the points (default: the "
                         "photo's expression is fitted, result.json lists it)")
+    p.add_argument("--frame", type=int, default=None,
+                   help="for a video: reconstruct this frame (0-based) instead of the most "
+                        "confident, most frontal one")
     p.set_defaults(func=cmd_reconstruct)
     cli_detect.add_parser(sub)          # detect: faces of an image or a video as JSON
     cli_landmarks.add_parser(sub)       # landmarks: the seven points of every face as JSON

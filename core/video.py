@@ -49,6 +49,8 @@ class VideoConfig:
       the frame as it is (no turned or mirrored copies, ``DetectionConfig.roll_angles`` and
       ``mirror``): they would triple the time per frame, and the frame chosen is the most
       confident, most frontal face anyway.
+    frame: use this frame (0-based) and no other, the user's choice (a blink or motion
+      blur in the automatic one); None: search the clip.
     """
 
     stride: int = 1
@@ -56,10 +58,14 @@ class VideoConfig:
     detection: DetectionConfig = field(
         default_factory=lambda: DetectionConfig(min_face_fraction=VIDEO_MIN_FACE_FRACTION,
                                                 roll_angles=(), mirror=False))
+    frame: int = None
 
     def __post_init__(self):
         if not (isinstance(self.stride, int) and self.stride >= 1):
             raise InvalidInput(f"stride must be a whole number of frames >= 1; got {self.stride}.")
+        if self.frame is not None and not (isinstance(self.frame, int) and self.frame >= 0):
+            raise InvalidInput(f"frame must be a frame number >= 0 (or None: search the clip); "
+                               f"got {self.frame!r}.")
         if not 0.0 < self.tie_tolerance <= 1.0:
             raise InvalidInput(f"tie_tolerance must be in (0, 1]; got {self.tie_tolerance}.")
 
@@ -133,8 +139,9 @@ def read_frame(path, index):
 
 
 def best_frame(path, config=VideoConfig(), progress=None, cancel=None, detector=None):
-    """Detect faces in every ``config.stride``-th frame of the video at ``path`` and return
-    the :class:`BestFrame` with the most confident face (ties: most frontal).
+    """Detect faces in every ``config.stride``-th frame of the video at ``path`` (or in
+    ``config.frame`` alone) and return the :class:`BestFrame` with the most confident face
+    (ties: most frontal).
 
     progress(fraction 0..1, message) is called as frames are processed; cancel() -> bool is
     checked at every frame and raises core.errors.Cancelled when true.  A frame without a
@@ -151,7 +158,9 @@ def best_frame(path, config=VideoConfig(), progress=None, cancel=None, detector=
         while True:
             if cancel is not None and cancel():
                 raise Cancelled(f"Face detection in {name} was cancelled at frame {index}.")
-            if index % config.stride:
+            if config.frame is not None and index > config.frame:
+                break
+            if (index % config.stride if config.frame is None else index != config.frame):
                 if not cap.grab():
                     break
                 index += 1
@@ -176,6 +185,12 @@ def best_frame(path, config=VideoConfig(), progress=None, cancel=None, detector=
             index += 1
     finally:
         cap.release()
+    if config.frame is not None and examined == 0 and index > 0:
+        raise UnreadableVideo(f"{name} has {index} frames (0 to {index - 1}); there is no frame "
+                              f"{config.frame}.")
+    if config.frame is not None and best is None:
+        raise NoFaceFound(f"No face was found in frame {config.frame} of {name}. Choose another "
+                          "frame, or leave the frame out to search the clip.")
     if examined == 0:
         raise UnreadableVideo(f"{name} contains no frames OpenCV can decode: the file is empty, "
                               "truncated or in an unsupported codec. Convert it to H.264 MP4 "

@@ -103,7 +103,7 @@ def test_reconstruct_fits_the_moved_markers(clean, found, model):
 
 @pytest.mark.parametrize("case, message", [
     ("blank", "No face was found"),
-    ("video", "not a video"),
+    ("video", "Choose the video's frame first"),
     ("missing", "does not exist|not found|No such"),
 ])
 def test_find_landmarks_fails_cleanly(clean, tmp_path, case, message):
@@ -121,3 +121,26 @@ def test_find_landmarks_fails_cleanly(clean, tmp_path, case, message):
     with pytest.raises(RuntimeError, match=message):
         bpy.ops.likeness.find_landmarks()
     assert data_counts() == before
+
+
+def test_markers_on_a_chosen_video_frame(clean, model):
+    """A video: markers are set on the frame chosen in the panel (its pixels packed into the
+    file), and Reconstruct Face fits them in that frame; another frame has none."""
+    from addon_helpers import ROOT
+    markers = _markers_module(clean)
+    clip = ROOT.parent / "shared" / "data" / "videos" / "franck.mp4"
+    settings = _use_photo(clip)
+    settings.video_frame = 1234
+    before = data_counts()
+    assert bpy.ops.likeness.find_landmarks() == {"FINISHED"}
+    rig = markers.find_rig(bpy.context.scene, str(clip), 1234)
+    assert rig is not None and rig["likeness_frame"] == 1234
+    assert tuple(rig.data.size) == (360, 288) and rig.data.packed_file is not None
+    assert data_counts()["images"] == before["images"] + 1
+    job = bpy.types.LIKENESS_OT_reconstruct._job(bpy.context)
+    assert job.frame == 1234 and job.landmarks.shape == (51, 2)
+    assert bpy.ops.likeness.reconstruct() == {"FINISHED"}
+    assert bpy.context.view_layer.objects.active["likeness_frame"] == 1234
+    settings.video_frame = 100
+    job = bpy.types.LIKENESS_OT_reconstruct._job(bpy.context)
+    assert job.frame == 100 and job.landmarks is None

@@ -51,3 +51,23 @@ def test_the_panel_shows_the_fit_quality_of_a_likeness_head(clean, scene_module,
     bpy.types.VIEW3D_PT_likeness.draw(SimpleNamespace(layout=FakeLayout(drawn)), context)
     labels = [text for kind, text in drawn if kind == "label"]
     assert any("landmark error 0.0 px" in t for t in labels), labels
+
+
+def test_a_video_gets_its_frame_field(clean):
+    """The Video Frame field shows for a video only; the core gets None for -1 (automatic)."""
+    import importlib
+    cls = bpy.types.VIEW3D_PT_likeness
+    settings = bpy.context.scene.likeness
+    props = importlib.import_module(clean.__name__ + ".addon.properties")
+    for path, shown in (("clip.mp4", True), ("photo.jpg", False)):
+        settings.image_path = path
+        drawn = []
+        cls.draw(SimpleNamespace(layout=FakeLayout(drawn)),
+                 SimpleNamespace(scene=bpy.context.scene, active_object=None))
+        assert (("prop", "video_frame") in drawn) == shown
+    settings.image_path = "clip.mp4"
+    assert settings.video_frame == -1 and props.chosen_frame(settings) is None
+    settings.video_frame = 7
+    assert props.chosen_frame(settings) == 7
+    settings.image_path = "photo.jpg"
+    assert props.chosen_frame(settings) is None

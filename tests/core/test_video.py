@@ -115,3 +115,18 @@ def test_two_people_the_most_confident_wins_consistently(tmp_path):
     assert result["faces"][0]["frame"] == default.frame_index
     assert result["faces"][0]["box"] == [round(v, 2) for v in default.detection.box]
     assert len(result["faces"]) == len(default.detections)
+
+
+def test_a_chosen_frame_is_used_alone():
+    """VideoConfig.frame: that frame and no other (the user's choice); past the end, or not a
+    frame number, a plain error."""
+    from core.errors import InvalidInput
+    from core.video import read_frame
+    chosen = best_frame(FRANCK, VideoConfig(frame=1234))
+    assert chosen.frame_index == 1234 and chosen.detection.frame == 1234
+    assert chosen.frames_examined == 1 and chosen.frames_with_face == 1
+    np.testing.assert_array_equal(chosen.image, read_frame(FRANCK, 1234))
+    with pytest.raises(UnreadableVideo, match="there is no frame 99999"):
+        best_frame(FRANCK, VideoConfig(frame=99999))
+    with pytest.raises(InvalidInput, match="frame must be"):
+        VideoConfig(frame=-1)
