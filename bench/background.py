@@ -4,8 +4,9 @@ on backgrounds of different colours.
     .venv/bin/python bench/background.py [--yaws 0,30] [--size 640] [--save DIR]
 
 The scan ``../shared/data/scans/james`` is rendered as bench/shape.py renders it (its soft
-light), once on each background: grey (bench/shape.py's 128), a chroma-key blue, green, and
-white.  Each render is reconstructed from the scan's seven landmarks projected into it, so
+light), once on each background: grey (bench/shape.py's 128), a chroma-key blue, green,
+white, black, orange and beige (the check cannot judge the last three: black is darker
+than its chromaticity can be trusted, orange and beige are as warm as skin).  Each render is reconstructed from the scan's seven landmarks projected into it, so
 the fitted head is the same whatever the background; the fitted head reaches past the scan
 beside the jaw, at the ears and down the neck, where the photo shows background.  With the
 texture's skin check off and on (``TextureConfig.skin_check``), printed per yaw: how much the
@@ -13,8 +14,8 @@ face and head tiles (M_Face, M_BackHead) change with the background (the mean ab
 difference of each background's texture from the others', 8-bit levels, over all covered
 texels, and the share of texels that differ by more than 16 levels; 0 would be a texture that
 does not depend on the background at all), and how much the check changes the front of the
-face (bench/texture.py's region, grey background: it should not).  ``--save`` writes the
-face tiles.
+face (bench/texture.py's region, grey background: it should not), and the background
+whose texture differs most from the grey one's.  ``--save`` writes the face tiles.
 """
 
 import argparse
@@ -37,7 +38,8 @@ from shape import load_scan, render_scan  # noqa: E402
 from texture import TEXTURE_SIZE, front_mask  # noqa: E402
 
 BACKGROUNDS = {"grey": (128, 128, 128), "blue": (40, 90, 220), "green": (60, 170, 60),
-               "white": (245, 245, 245)}
+               "white": (245, 245, 245), "black": (12, 12, 12), "orange": (200, 120, 50),
+               "beige": (215, 190, 160)}
 TILES = ("M_Face", "M_BackHead")
 
 
@@ -53,7 +55,7 @@ def main():
     checks = {"off": replace(base, texture=replace(base.texture, skin_check=None)),
               "on": base}
     print(f"{'yaw':>4s} {'skin check':10s} {'diff levels':>11s} {'share >16':>9s} "
-          f"{'front change':>12s}")
+          f"{'front change':>12s}  {'worst background vs grey':>24s}")
     for yaw in (float(y) for y in args.yaws.split(",")):
         textures = {}
         for bg, colour in BACKGROUNDS.items():
@@ -73,10 +75,15 @@ def main():
                     for t in TILES])
                 diffs.append(d.mean())
                 shares.append((d > 16).mean())
-            on, off = (textures["grey", c].textures["M_Face"][m][front].astype(float)
-                       for c in ("on", "off"))
+            this, off = (textures["grey", c].textures["M_Face"][m][front].astype(float)
+                         for c in (check, "off"))
+            worst = max((np.concatenate([
+                np.abs(textures[bg, check].textures[t][covered[t]].astype(float)
+                       - textures["grey", check].textures[t][covered[t]]).max(axis=1)
+                for t in TILES]).mean(), bg) for bg in BACKGROUNDS if bg != "grey")
             print(f"{yaw:4.0f} {check:10s} {np.mean(diffs):11.2f} {100 * np.mean(shares):8.1f}% "
-                  f"{np.abs(on - off).mean() if check == 'on' else 0.0:12.2f}", flush=True)
+                  f"{np.abs(this - off).mean():12.2f}  {worst[1]:>16s} {worst[0]:7.2f}",
+                  flush=True)
         if args.save:
             import cv2
             Path(args.save).mkdir(parents=True, exist_ok=True)
