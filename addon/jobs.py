@@ -36,7 +36,8 @@ class ReconstructionJob:
     off (``core.illumination``); fit_expression: fit the photo's expression with the face
     (``ReconstructionConfig.fit_expression``); model_path: an explicit model .npz (batch
     ``--model``) or None; model_preference: the add-on preference's model file or None;
-    frame: for a video, the frame to reconstruct (None: the best one, found).
+    frame: for a video, the frame to reconstruct (None: the best one, found); face: for a
+    photo, which face by confidence (``ReconstructionConfig.face``).
     The model is found as the core documents: explicit path, LIKENESS_MODEL, the
     preference, the default copy."""
 
@@ -49,6 +50,7 @@ class ReconstructionJob:
     model_path: str = None
     model_preference: str = None
     frame: int = None
+    face: int = 0
     # State, written by the worker and read by the UI (plain attribute writes: GIL-atomic).
     fraction: float = 0.0
     message: str = "Starting"
@@ -87,6 +89,8 @@ class ReconstructionJob:
         if self.frame is not None:
             config = dataclasses.replace(config, video=dataclasses.replace(config.video,
                                                                            frame=int(self.frame)))
+        if self.face:
+            config = dataclasses.replace(config, face=int(self.face))
         model = load_model(config.model_path, preference=self.model_preference)
         result = reconstruct(self.image, self.landmarks, config=config,
                              progress=self._progress, cancel=self._cancel.is_set, model=model)
@@ -103,12 +107,13 @@ class ReconstructionJob:
             self.error_traceback = traceback.format_exc()
 
 
-def find_landmarks(image, preset="balanced", frame=None):
+def find_landmarks(image, preset="balanced", frame=None, face=0):
     """The points of a photo's most confident face, found as a reconstruction finds them
     (the preset's detection and corner settings): (the inner points (51, 2) px in
     ``core.descent.POINTS`` order, the Detection, the pixels (H, W, 3) uint8 they were found
     in).  image: a path, or its decoded (H, W, 3) uint8 pixels; for a video ``frame`` is
-    the frame to use (the clip is not searched: markers are set on one chosen frame).
+    the frame to use (the clip is not searched: markers are set on one chosen frame); for a
+    photo ``face`` the face by confidence rank (``ReconstructionConfig.face``).
     Raises the core's errors (NoFaceFound, ...)."""
     if isinstance(image, (str, bytes)) or hasattr(image, "__fspath__"):
         if str(image).lower().endswith(VIDEO_SUFFIXES):
@@ -121,6 +126,8 @@ def find_landmarks(image, preset="balanced", frame=None):
     else:
         pixels = check_image(image)
     config, _ = load_preset(preset)
+    if face and frame is None:
+        config = dataclasses.replace(config, face=int(face))
     _, inner, detection = find_points(pixels, config)
     return inner, detection, pixels
 

@@ -104,6 +104,7 @@ class LIKENESS_OT_reconstruct(bpy.types.Operator):
                      else properties.abspath(settings.landmarks_path))
         return jobs.ReconstructionJob(image=images.photo_for_core(image), source=image,
                                       landmarks=landmarks, frame=frame,
+                                      face=0 if properties.is_video(image) else settings.face,
                                       preset=settings.preset,
                                       correct_lighting=settings.correct_lighting,
                                       fit_expression=settings.fit_expression,
@@ -201,7 +202,7 @@ class LIKENESS_OT_find_landmarks(bpy.types.Operator):
             frame = properties.chosen_frame(settings)
             inner, detection, pixels = jobs.find_landmarks(
                 photo if properties.is_video(photo) else images.photo_for_core(photo),
-                settings.preset, frame)
+                settings.preset, frame, 0 if properties.is_video(photo) else settings.face)
             old = markers.find_rig(context.scene, photo, frame)
             rig = markers.build_markers(photo, pixels, inner, context.collection, frame)
         except Exception as exc:

@@ -27,6 +27,12 @@ class LikenessSettings(bpy.types.PropertyGroup):
                      "pixels of the photo; empty: detect them automatically"),
         subtype="FILE_PATH",
     )
+    face: bpy.props.IntProperty(
+        name="Face",
+        description=("Which face of the photo, by confidence: 0 is the most confident, 1 the "
+                     "next, ... (another person of a group photo; Find Landmarks shows which)"),
+        default=0, min=0,
+    )
     video_frame: bpy.props.IntProperty(
         name="Video Frame",
         description=("For a video: the frame to reconstruct (0 is the first); -1: the most "

@@ -26,6 +26,8 @@ def cmd_reconstruct(args):
         config = replace(config, fit_expression=False)
     if args.frame is not None:
         config = replace(config, video=replace(config.video, frame=args.frame))
+    if args.face:
+        config = replace(config, face=args.face)
     t = time.perf_counter()
     result = reconstruct(args.image, args.landmarks, config=config, progress=_progress)
     written = write_outputs(result, args.out)
@@ -50,6 +52,9 @@ def build_parser():
     p.add_argument("--neutral", action="store_true",
                    help="fit no expression: the face alone explains the points (default: the "
                         "photo's expression is fitted, result.json lists it)")
+    p.add_argument("--face", type=int, default=0,
+                   help="which face of a photo, by confidence: 0 the most confident "
+                        "(default), 1 the next, ... (python -m core detect lists them)")
     p.add_argument("--frame", type=int, default=None,
                    help="for a video: reconstruct this frame (0-based) instead of the most "
                         "confident, most frontal one")

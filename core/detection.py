@@ -718,15 +718,21 @@ def detect_faces(image, config=DetectionConfig(), detector=None):
     return detector.detect(image, config)
 
 
-def best_face(image, config=DetectionConfig(), detector=None):
-    """The most confident face of ``image`` (the paper keeps only that one, Section 2.1);
-    raises core.errors.NoFaceFound when there is none."""
+def best_face(image, config=DetectionConfig(), detector=None, rank=0):
+    """The most confident face of ``image`` (the paper keeps only that one, Section 2.1), or
+    with ``rank`` the face of that rank (0 the most confident, 1 the next, ...: another
+    person of a group photo); raises core.errors.NoFaceFound when there is none (or fewer
+    faces than the rank asks)."""
     found = detect_faces(image, config, detector)
     if not found:
         raise NoFaceFound(
             "No face was found in the image. Use a photo with a face seen from the front, "
             f"at least {config.min_face:g} px tall; or give the landmarks by hand.")
-    return found[0]
+    if not 0 <= rank < len(found):
+        raise NoFaceFound(f"Face {rank} was asked for, but the image shows {len(found)} "
+                          f"face{'s' if len(found) > 1 else ''} (0 to {len(found) - 1}, the "
+                          "most confident first).")
+    return found[rank]
 
 
 def crop_face(image, detection, detector=None, size=REFERENCE_SIZE):

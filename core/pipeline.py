@@ -52,7 +52,10 @@ class ReconstructionConfig:
     the points can tell, ``core.fitting.OBSERVABLE_EXPRESSIONS``): the head is the person's
     neutral face (the shape keys' Basis) and the weights make it smile or open its jaw as
     in the photo; the texture is taken through the posed head.  Five given points cannot
-    tell an expression from a face, so given named points fit the identity alone."""
+    tell an expression from a face, so given named points fit the identity alone;
+    face: which face of a photo, by confidence (0 the most confident, as the paper; 1 the
+    next, ...: another person of a group photo; ``python -m core detect`` lists them).  A
+    video's face is the most confident of its frames."""
 
     detection: DetectionConfig = field(default_factory=DetectionConfig)
     video: VideoConfig = field(default_factory=VideoConfig)
@@ -64,6 +67,7 @@ class ReconstructionConfig:
     model_path: str = None
     min_face_score: float = 0.3
     fit_expression: bool = True
+    face: int = 0
 
 
 def _inner_array(landmarks):
@@ -110,7 +114,7 @@ def find_points(pixels, config=None, detection=None, crop=None):
     video's chosen face (else the photo is searched).  Raises NoFaceFound below
     ``config.min_face_score``."""
     config = config or ReconstructionConfig()
-    detection = detection or best_face(pixels, config.detection)
+    detection = detection or best_face(pixels, config.detection, rank=config.face)
     if detection.score < config.min_face_score:
         raise NoFaceFound(
             f"No confident face: the most likely one has a confidence of "
@@ -145,6 +149,9 @@ def reconstruct(image, landmarks=None, config=None, progress=None, cancel=None, 
     source = str(image) if isinstance(image, (str, Path)) else ""
     frame, detection, crop = -1, None, None
     if source and Path(source).suffix.lower() in VIDEO_SUFFIXES:
+        if config.face:
+            raise InvalidInput("Choosing a face by its rank is for photos; a video's face is "
+                               "the most confident of its frames (choose the frame instead).")
         _stage(marks, "video", progress, 0.0, cancel)
         sub = None if progress is None else (lambda f, m: progress(0.3 * f, m))
         chosen = best_frame(source, config.video, sub, cancel)
@@ -161,7 +168,7 @@ def reconstruct(image, landmarks=None, config=None, progress=None, cancel=None, 
     else:
         if detection is None:
             _stage(marks, "detection", progress, 0.3, cancel)
-            detection = best_face(pixels, config.detection)
+            detection = best_face(pixels, config.detection, rank=config.face)
         _stage(marks, "corners", progress, 0.4, cancel)
         points, inner, detection = find_points(pixels, config, detection, crop)
         if config.inner_points_eta is None:

@@ -144,3 +144,20 @@ def test_markers_on_a_chosen_video_frame(clean, model):
     settings.video_frame = 100
     job = bpy.types.LIKENESS_OT_reconstruct._job(bpy.context)
     assert job.frame == 100 and job.landmarks is None
+
+
+def test_markers_of_the_second_face_of_a_group_photo(clean):
+    """The panel's Face picks another person: the markers land in that face's box, and
+    Reconstruct Face gets the same choice."""
+    from core.detection import detect_faces
+    from core.imageio import read_image
+    markers = _markers_module(clean)
+    photo = SMOKE / "dlib_examples_faces" / "2008_001009.jpg"
+    second = detect_faces(read_image(photo))[1]
+    settings = _use_photo(photo)
+    settings.face = 1
+    assert bpy.ops.likeness.find_landmarks() == {"FINISHED"}
+    points = markers.read_markers(markers.find_rig(bpy.context.scene, str(photo)))
+    x, y, w, h = second.box
+    assert np.all((points[:7] >= (x, y)) & (points[:7] <= (x + w, y + h)))
+    assert bpy.types.LIKENESS_OT_reconstruct._job(bpy.context).face == 1

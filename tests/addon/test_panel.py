@@ -35,7 +35,7 @@ def test_the_panel_draws_the_inputs_and_the_button(clean):
     panel = SimpleNamespace(layout=FakeLayout(drawn))
     context = SimpleNamespace(scene=bpy.context.scene, active_object=None)
     cls.draw(panel, context)
-    assert drawn == [("prop", "image_path"), ("prop", "landmarks_path"),
+    assert drawn == [("prop", "image_path"), ("prop", "face"), ("prop", "landmarks_path"),
                      ("operator", "likeness.find_landmarks"),
                      ("label", "Points: found automatically"), ("prop", "preset"),
                      ("prop", "correct_lighting"), ("prop", "fit_expression"),
@@ -65,6 +65,7 @@ def test_a_video_gets_its_frame_field(clean):
         cls.draw(SimpleNamespace(layout=FakeLayout(drawn)),
                  SimpleNamespace(scene=bpy.context.scene, active_object=None))
         assert (("prop", "video_frame") in drawn) == shown
+        assert (("prop", "face") in drawn) != shown
     settings.image_path = "clip.mp4"
     assert settings.video_frame == -1 and props.chosen_frame(settings) is None
     settings.video_frame = 7

@@ -290,6 +290,29 @@ def test_inner_points_given_back_fit_as_found(model):
         reconstruct(PHOTO, bad, model=model)
 
 
+def test_another_face_of_a_group_photo(model):
+    """ReconstructionConfig.face picks a face by confidence rank: the second person of a
+    two-person photo is reconstructed in their own box; a rank past the faces shown, or a
+    rank for a video, is refused plainly."""
+    from dataclasses import replace
+    from core.detection import detect_faces
+    from core.imageio import read_image
+    from core.pipeline import ReconstructionConfig
+    photo = SMOKE / "dlib_examples_faces" / "2008_001009.jpg"
+    faces = detect_faces(read_image(photo))
+    assert len(faces) == 2
+    cfg = replace(ReconstructionConfig(), face=1)
+    second = reconstruct(photo, None, cfg, model=model)
+    assert second.detection_box == pytest.approx(faces[1].box)
+    x, y, w, h = faces[1].box
+    for name, (px, py) in second.landmarks.items():
+        assert x <= px <= x + w and y <= py <= y + h, name
+    with pytest.raises(NoFaceFound, match="shows 2 faces"):
+        reconstruct(photo, None, replace(cfg, face=2), model=model)
+    with pytest.raises(InvalidInput, match="for photos"):
+        reconstruct(DATA / "videos" / "franck.mp4", None, cfg, model=model)
+
+
 def test_the_photos_expression_is_fitted(model):
     """A faces68 validation frame whose mouth stands open: found automatically, the fit opens
     the jaw (the head's Basis stays the neutral face, ``posed_vertices`` is the photo's) and
