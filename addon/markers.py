@@ -128,6 +128,7 @@ def build_markers(photo, pixels, inner, collection, frame=None):
             marker.location = (x, y, 0.0)        # the image's own axes
             marker.lock_location[2] = True       # stays on the photo's plane
             marker.show_in_front = True
+            marker.show_name = named              # the seven named points say which they are
             marker[POINT_KEY] = k
             collection.objects.link(marker)
     except BaseException:

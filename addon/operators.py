@@ -17,7 +17,8 @@ import bpy
 from . import images, jobs, markers, preferences, properties, scene
 from ..core.errors import Cancelled
 
-__all__ = ["LIKENESS_OT_reconstruct", "LIKENESS_OT_find_landmarks"]
+__all__ = ["LIKENESS_OT_reconstruct", "LIKENESS_OT_find_landmarks",
+           "LIKENESS_OT_remove_landmarks"]
 
 
 #: Jobs running on worker threads (at most one: poll refuses a second while one runs).
@@ -222,5 +223,39 @@ class LIKENESS_OT_find_landmarks(bpy.types.Operator):
         return {'FINISHED'}
 
 
-classes = (LIKENESS_OT_reconstruct, LIKENESS_OT_find_landmarks)
+class LIKENESS_OT_remove_landmarks(bpy.types.Operator):
+    """Delete the photo's landmark markers (and the photo's reference image): Reconstruct Face
+    then uses the landmarks file, or finds the points again"""
+
+    bl_idname = "likeness.remove_landmarks"
+    bl_label = "Remove Landmarks"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    @staticmethod
+    def _rig(context):
+        settings = getattr(context.scene, "likeness", None)
+        if settings is None or not settings.image_path:
+            return None
+        return markers.find_rig(context.scene, properties.abspath(settings.image_path),
+                                properties.chosen_frame(settings))
+
+    @classmethod
+    def poll(cls, context):
+        if context.mode != 'OBJECT':
+            cls.poll_message_set("Switch to Object Mode first")
+            return False
+        if cls._rig(context) is None:
+            cls.poll_message_set("This photo has no landmark markers")
+            return False
+        return True
+
+    def execute(self, context):
+        rig = self._rig(context)
+        name = rig.name
+        markers.remove_rig(rig)
+        self.report({'INFO'}, f"Removed {name!r} and its markers.")
+        return {'FINISHED'}
+
+
+classes = (LIKENESS_OT_reconstruct, LIKENESS_OT_find_landmarks, LIKENESS_OT_remove_landmarks)
 register, unregister = bpy.utils.register_classes_factory(classes)

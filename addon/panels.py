@@ -3,7 +3,8 @@
 import bpy
 
 from . import markers, properties
-from .operators import LIKENESS_OT_find_landmarks, LIKENESS_OT_reconstruct
+from .operators import (LIKENESS_OT_find_landmarks, LIKENESS_OT_reconstruct,
+                        LIKENESS_OT_remove_landmarks)
 
 __all__ = ["VIEW3D_PT_likeness"]
 
@@ -31,6 +32,7 @@ class VIEW3D_PT_likeness(bpy.types.Panel):
         row = layout.row()
         row.operator(LIKENESS_OT_find_landmarks.bl_idname, icon='EMPTY_DATA')
         if rig is not None:
+            row.operator(LIKENESS_OT_remove_landmarks.bl_idname, text="", icon='X')
             layout.label(text=f"Points: the markers of {rig.name!r}", icon='CHECKMARK')
         elif settings.landmarks_path:
             layout.label(text="Points: the landmarks file", icon='FILE')

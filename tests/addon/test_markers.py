@@ -65,10 +65,17 @@ def test_markers_stand_on_the_photo_where_the_points_are(clean, found):
     assert sorted(c.name for c in named) == sorted(f"Likeness {n}" for n in (
         "right_eye_outer", "right_eye_inner", "left_eye_inner", "left_eye_outer",
         "mouth_right", "mouth_left", "nose_tip"))
+    assert [c.show_name for c in named] == [True] * 7
+    assert not any(c.show_name for c in rig.children if c["likeness_point"] >= 7)
     # Finding again replaces the set (one per photo), it does not add a second.
     assert bpy.ops.likeness.find_landmarks() == {"FINISHED"}
     assert data_counts() == after
     assert len([o for o in bpy.data.objects if "likeness_markers_photo" in o]) == 1
+    # Remove Landmarks takes the set and its photo image away; then there is nothing to remove.
+    assert {"REGISTER", "UNDO"} <= set(bpy.types.LIKENESS_OT_remove_landmarks.bl_options)
+    assert bpy.ops.likeness.remove_landmarks() == {"FINISHED"}
+    assert data_counts() == before
+    assert not bpy.ops.likeness.remove_landmarks.poll()
 
 
 def test_reconstruct_fits_the_moved_markers(clean, found, model):

@@ -72,3 +72,16 @@ def test_a_video_gets_its_frame_field(clean):
     assert props.chosen_frame(settings) == 7
     settings.image_path = "photo.jpg"
     assert props.chosen_frame(settings) is None
+
+
+def test_the_panel_says_the_markers_are_used_and_offers_to_remove_them(clean):
+    from addon_helpers import SMOKE
+    settings = bpy.context.scene.likeness
+    settings.image_path = str(SMOKE / "eos_lfpw" / "image_0010.png")
+    settings.preset = "fast"
+    assert bpy.ops.likeness.find_landmarks() == {"FINISHED"}
+    drawn = []
+    bpy.types.VIEW3D_PT_likeness.draw(SimpleNamespace(layout=FakeLayout(drawn)),
+                                      SimpleNamespace(scene=bpy.context.scene, active_object=None))
+    assert ("operator", "likeness.remove_landmarks") in drawn
+    assert ("label", "Points: the markers of 'Likeness Landmarks'") in drawn
