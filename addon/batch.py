@@ -11,9 +11,10 @@ Both ways run the same code:
 arguments follow ``--``).  The .blend holds the "Likeness Head" object (metres, z up,
 facing -y, textures packed into the file); ``--glb`` / ``--fbx`` write the same object
 beside it as head.glb / head.fbx through Blender's own exporters (for game engines: the
-ARKit shape keys become morph targets / blend shapes, at the fitted weights); ``--export-dir`` also writes head.obj/.mtl, the
-texture PNGs, preview.png and result.json from the same reconstruction (``core.export``; it
-needs OpenCV, while the photo itself is decoded by Blender when OpenCV is missing).
+ARKit shape keys become morph targets / blend shapes, at the fitted weights);
+``--export-dir`` also writes head.obj/.mtl, the texture PNGs, preview.png and result.json
+from the same reconstruction (``core.export``; it needs OpenCV, while the photo itself is
+decoded by Blender when OpenCV is missing).
 Progress is printed, as timers do not run in background mode.
 
 ``--input`` may also be a folder: every photo and video in it (sorted by name) becomes

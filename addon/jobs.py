@@ -126,7 +126,7 @@ def find_landmarks(image, preset="balanced", frame=None, face=0):
     else:
         pixels = check_image(image)
     config, _ = load_preset(preset)
-    if face and frame is None:
+    if face:
         config = dataclasses.replace(config, face=int(face))
     _, inner, detection = find_points(pixels, config)
     return inner, detection, pixels

@@ -151,9 +151,9 @@ def read_markers(rig):
     if len(missing):
         names = [NAMES[k] if k < len(NAMES) else f"point {POINTS[k]}" for k in missing[:5]]
         raise InvalidInput(f"{len(missing)} of the landmark markers of {rig.name!r} are gone "
-                         f"({', '.join(names)}{', ...' if len(missing) > 5 else ''}): run Find "
-                         "Landmarks again, or delete the markers to find the points "
-                         "automatically.")
+                           f"({', '.join(names)}{', ...' if len(missing) > 5 else ''}): run "
+                           "Find Landmarks again, or Remove Landmarks to find the points "
+                           "automatically.")
     return _local_to_pixels(rig, local)
 
 
