@@ -21,7 +21,8 @@ Progress is printed, as timers do not run in background mode.
 ``--output``/<name>.blend (``--output`` is then a folder), with ``--export-dir``/<name>/
 and, when ``--landmarks`` is a folder too, the points of its <name>.json or <name>.pts
 where there is one; a photo that fails is reported and the rest go on, and a summary line
-ends the run.
+ends the run (with ``--export-dir``, also overview.png there: every preview, or that the
+photo failed, with its name).
 
 Exit codes: 0 done, 2 a Likeness error (one line on stderr saying what to do; for a folder:
 some photo failed so), 1 a bug (with its traceback).
@@ -202,41 +203,58 @@ def main(argv=None):
 
 def _run_one(args, errors):
     """One photo: 0 done, 2 a Likeness error (reported), 1 a bug (traceback printed)."""
+    return _run_reported(args, errors)[0]
+
+
+def _run_reported(args, errors):
+    """One photo: (exit code as ``_run_one``, a line saying how it went, the files written)."""
     try:
         written, result = run(args)
     except errors.LikenessError as exc:
         print(f"likeness: error: {exc}", file=sys.stderr)
-        return 2
+        return 2, "failed: " + str(exc).split(".")[0].split(":")[0], {}
     except Exception:
         traceback.print_exc()
         print("likeness: this is a bug; please report it with the traceback above.",
               file=sys.stderr)
-        return 1
+        return 1, "failed on a bug (see the log)", {}
     print(f"likeness: reconstructed {args.input}: {len(result.vertices)} vertices, landmark "
           f"error {result.residual_px:.2f} px, ||c|| {result.mahalanobis:.2f}")
     for name, path in written.items():
         print(f"  {name:14s} {path}")
-    return 0
+    return 0, f"landmark error {result.residual_px:.1f} px", written
 
 
 def _run_folder(args, errors):
-    """Every photo of the folder in turn; the worst exit code of them (1 before 2 before 0)."""
+    """Every photo of the folder in turn; the worst exit code of them (1 before 2 before 0).
+    With ``--export-dir``, overview.png there shows every photo's preview (or that it
+    failed) with its name, to look the run over at a glance."""
     try:
         jobs = folder_jobs(args)
     except errors.LikenessError as exc:
         print(f"likeness: error: {exc}", file=sys.stderr)
         return 2
-    codes, failed = [], []
+    codes, failed, tiles = [], [], []
     for photo, given, blend, export in jobs:
         one = argparse.Namespace(**{**vars(args), "input": photo, "landmarks": given,
                                     "output": str(blend), "export_dir": export})
         print(f"likeness: {len(codes) + 1} of {len(jobs)}: {photo}", flush=True)
-        codes.append(_run_one(one, errors))
-        if codes[-1]:
+        code, how, written = _run_reported(one, errors)
+        codes.append(code)
+        if code:
             failed.append(Path(photo).name)
+        tiles.append((written.get("preview"), f"{Path(photo).name}: {how}"))
     done = codes.count(0)
     print(f"likeness: {done} of {len(jobs)} reconstructed into {args.output}"
           + (f"; failed: {', '.join(failed)}" if failed else ""))
+    if args.export_dir:
+        core_io = importlib.import_module(f"{PACKAGE}.core.imageio")
+        export = importlib.import_module(f"{PACKAGE}.core.export")
+        sheet = Path(args.export_dir) / "overview.png"
+        sheet.parent.mkdir(parents=True, exist_ok=True)
+        core_io.write_image(sheet, export.contact_sheet(
+            [(None if p is None else core_io.read_image(p), text) for p, text in tiles]))
+        print(f"likeness: every result at a glance: {sheet}")
     return 1 if 1 in codes else (2 if failed else 0)
 
 

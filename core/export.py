@@ -14,7 +14,7 @@ from .imageio import read_image, write_image
 from .preview import render_preview
 from .video import read_frame
 
-__all__ = ["write_obj", "write_outputs"]
+__all__ = ["write_obj", "write_outputs", "contact_sheet"]
 
 
 def _texture_name(material):
@@ -82,3 +82,31 @@ def write_outputs(result, out_dir, image=None):
     written["json"] = out / "result.json"
     written["json"].write_text(json.dumps(summary, indent=1) + "\n")
     return written
+
+
+def contact_sheet(tiles, columns=4, width=384):
+    """One picture of many results, to look over a folder's run at a glance: ``tiles`` is a
+    list of (preview image (H,W,3) uint8 RGB or None for a failed photo, caption); each
+    preview is scaled to ``width`` px wide with its caption under it (a failed one is a
+    dark tile saying so), ``columns`` to a row.  Returns (H,W,3) uint8 RGB."""
+    import cv2
+    height = width // 2
+    caption = 28
+    sheet_tiles = []
+    for image, text in tiles:
+        tile = np.full((height + caption, width, 3), 32, np.uint8)
+        if image is not None:
+            tile[:height] = cv2.resize(np.asarray(image), (width, height),
+                                       interpolation=cv2.INTER_AREA)
+        else:
+            tile[:height] = 64
+        cv2.putText(tile, str(text)[:60], (6, height + 19), cv2.FONT_HERSHEY_SIMPLEX, 0.45,
+                    (235, 235, 235) if image is not None else (255, 140, 120), 1, cv2.LINE_AA)
+        sheet_tiles.append(tile)
+    if not sheet_tiles:
+        raise ValueError("contact_sheet needs at least one tile")
+    rows = -(-len(sheet_tiles) // columns)
+    blank = np.full_like(sheet_tiles[0], 20)
+    sheet_tiles += [blank] * (rows * columns - len(sheet_tiles))
+    return np.vstack([np.hstack(sheet_tiles[r * columns:(r + 1) * columns])
+                      for r in range(rows)])

@@ -96,6 +96,14 @@ def test_batch_over_a_folder_goes_on_past_a_failed_photo(clean, model, tmp_path)
     assert (tmp_path / "export" / "anna" / "result.json").is_file()
     assert "No face was found" in out.stderr
     assert "1 of 2 reconstructed" in out.stdout and "failed: blank.png" in out.stdout
+    # One picture of the whole run: the good photo's preview and a tile for the failed one.
+    from core.imageio import read_image
+    sheet = read_image(tmp_path / "export" / "overview.png")
+    preview = read_image(tmp_path / "export" / "anna" / "preview.png")
+    assert sheet.shape == (192 + 28, 4 * 384, 3)           # one row of four
+    assert sheet[:192, :384].std() > 20                       # anna's preview, not blank
+    assert abs(sheet[:192, :384].mean() - preview.mean()) < 8
+    assert np.abs(sheet[:192, 384:768].astype(int) - 64).max() == 0   # the failed tile
     bpy.ops.wm.open_mainfile(filepath=str(tmp_path / "blends" / "anna.blend"))
     check_head(bpy.data.objects["Likeness Head"], model)
     # A folder of photos needs a folder to write to.
