@@ -129,6 +129,12 @@ def folder_jobs(args):
     return jobs
 
 
+def _addon_enabled(module):
+    """True when the Blender add-on ``module`` (a bundled exporter) is enabled."""
+    import addon_utils
+    return bool(addon_utils.check(module)[1])
+
+
 def run(args):
     """Reconstruct, build the scene, save, export.
 
@@ -145,6 +151,11 @@ def run(args):
     if output.suffix.lower() != ".blend":
         raise errors.InvalidInput(f"--output must name a .blend file; got {args.output}.")
 
+    for flag, module, label in (("glb", "io_scene_gltf2", "glTF"), ("fbx", "io_scene_fbx", "FBX")):
+        if getattr(args, flag) and not _addon_enabled(module):
+            raise errors.InvalidInput(f"--{flag} needs Blender's {label} exporter, which is not "
+                                      f"enabled here ({module}): enable it in Edit > Preferences "
+                                      f"> Add-ons, or leave --{flag} out.")
     if args.export_dir and not images.have_opencv():
         raise errors.InvalidInput("--export-dir writes PNG files with OpenCV, which this Python "
                                   "lacks: install opencv-python-headless or leave it out.")

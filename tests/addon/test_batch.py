@@ -159,3 +159,18 @@ def test_game_engine_exports_carry_the_shape_keys_and_textures(clean, model, tmp
     assert not used & {"M_EyeOcclusion", "M_LacrimalFluid", "M_EyeBlend", "M_EyeLashes"}
     assert len(fbx.data.vertices) < vertices
     assert sorted(tuple(i.size) for i in bpy.data.images if i.size[0])[-1] == (512, 512)
+
+
+def test_an_exporter_that_is_off_is_reported_before_any_work(tmp_path):
+    """--glb with Blender's glTF add-on disabled: one clear line naming it, exit code 2, and
+    nothing written (checked before the reconstruction, not after it)."""
+    code = ("import sys, runpy, bpy, addon_utils; addon_utils.disable('io_scene_gltf2'); "
+            f"sys.argv = ['batch.py', '--input', {str(PHOTO)!r}, '--glb', '--output', "
+            f"{str(tmp_path / 'head.blend')!r}]; runpy.run_path({str(SCRIPT)!r}, "
+            "run_name='__main__')")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=300, cwd="/")
+    assert out.returncode == 2, out.stdout + out.stderr
+    assert "needs Blender's glTF exporter" in out.stderr and "io_scene_gltf2" in out.stderr
+    assert "likeness:   0.0%" not in out.stdout
+    assert not list(tmp_path.iterdir())
