@@ -133,7 +133,9 @@ class LIKENESS_OT_reconstruct(bpy.types.Operator):
         obj.select_set(True)
         context.view_layer.objects.active = obj
         r = job.result
-        self.report({'INFO'}, f"Built {obj.name!r}: {len(r.vertices)} vertices, landmark "
+        frame = (f" from frame {r.frame} (Video Frame {r.frame} places landmark markers on it)"
+                 if r.frame >= 0 else "")
+        self.report({'INFO'}, f"Built {obj.name!r}{frame}: {len(r.vertices)} vertices, landmark "
                               f"error {r.residual_px:.1f} px")
         return {'FINISHED'}
 

@@ -130,7 +130,7 @@ def test_find_landmarks_fails_cleanly(clean, tmp_path, case, message):
     assert data_counts() == before
 
 
-def test_markers_on_a_chosen_video_frame(clean, model):
+def test_markers_on_a_chosen_video_frame(clean, model, capsys):
     """A video: markers are set on the frame chosen in the panel (its pixels packed into the
     file), and Reconstruct Face fits them in that frame; another frame has none."""
     from addon_helpers import ROOT
@@ -148,6 +148,7 @@ def test_markers_on_a_chosen_video_frame(clean, model):
     assert job.frame == 1234 and job.landmarks.shape == (51, 2)
     assert bpy.ops.likeness.reconstruct() == {"FINISHED"}
     assert bpy.context.view_layer.objects.active["likeness_frame"] == 1234
+    assert "from frame 1234" in capsys.readouterr().out       # the report says which frame
     settings.video_frame = 100
     job = bpy.types.LIKENESS_OT_reconstruct._job(bpy.context)
     assert job.frame == 100 and job.landmarks is None

@@ -44,7 +44,6 @@ def interactive(clean, monkeypatch):
     op._job = cls._job
     op._finish = lambda context, job: cls._finish(op, context, job)
     op._end = lambda context: cls._end(op, context)
-    op._failed = lambda exc, trace: cls._failed(op, exc, trace)
     c = bpy.context
     context = SimpleNamespace(scene=c.scene, collection=c.collection, view_layer=c.view_layer,
                               preferences=c.preferences, window=c.window,
