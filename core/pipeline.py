@@ -116,8 +116,9 @@ def find_points(pixels, config=None, detection=None, crop=None):
     config = config or ReconstructionConfig()
     detection = detection or best_face(pixels, config.detection, rank=config.face)
     if detection.score < config.min_face_score:
+        which = f"face {config.face}" if config.face else "the most likely one"
         raise NoFaceFound(
-            f"No confident face: the most likely one has a confidence of "
+            f"No confident face: {which} has a confidence of "
             f"{detection.score:.2f}, below {config.min_face_score:.2f}. Use a photo with a "
             "clearer, more frontal face, give the landmarks by hand, or lower the minimum "
             "face confidence.")
