@@ -1,9 +1,11 @@
-"""One reconstruction run: its inputs, the ONE core call, and its progress/cancel state.
+"""Runs of the core for the add-on: their inputs, the ONE core call, and progress/cancel state.
 
-The operator (synchronously in ``execute``, or on a worker thread under a modal timer in the
-UI) and the batch script both run reconstructions through :class:`ReconstructionJob`.  The
-work here is pure core (numpy, files): it never touches ``bpy`` data, so it may run on a
-thread; the caller hands the result to ``scene.build_head`` on Blender's main thread.
+The operators (synchronously in ``execute``, or on a worker thread under a modal timer in the
+UI) and the batch script run reconstructions through :class:`ReconstructionJob`; Find
+Landmarks searches a photo or a clip through :class:`LandmarksJob`.  The work here is pure
+core (numpy, files): it never touches ``bpy`` data, so it may run on a thread; the caller
+hands the result to ``scene.build_head`` (or ``markers.build_markers``) on Blender's main
+thread.
 """
 
 import dataclasses
@@ -12,14 +14,15 @@ import threading
 import traceback
 from dataclasses import dataclass, field
 
-from ..core.errors import Cancelled, InvalidInput, LikenessError
+from ..core.errors import Cancelled, LikenessError
 from ..core.imageio import check_image, read_image
 from ..core.morphable_model import load_model
 from ..core.pipeline import find_points, reconstruct
 from ..core.presets import load_preset
-from ..core.video import VIDEO_SUFFIXES, read_frame
+from ..core.video import VIDEO_SUFFIXES, best_frame
 
-__all__ = ["ReconstructionJob", "find_landmarks", "print_progress", "is_user_error"]
+__all__ = ["Job", "ReconstructionJob", "LandmarksJob", "FoundLandmarks", "print_progress",
+           "is_user_error"]
 
 
 def print_progress(fraction, message, stream=None):
@@ -27,8 +30,45 @@ def print_progress(fraction, message, stream=None):
     print(f"likeness: {100.0 * fraction:5.1f}%  {message}", file=stream or sys.stdout, flush=True)
 
 
-@dataclass(eq=False)  # jobs are compared by identity
-class ReconstructionJob:
+@dataclass(eq=False, kw_only=True)  # jobs are compared by identity
+class Job:
+    """What a run on a worker thread shares with the UI that follows it: progress (fraction,
+    message), cancelling, and the result or the error.  Subclasses define ``run(progress)``
+    and call ``self._progress`` from it; ``cancelled`` is what the core polls."""
+
+    # State, written by the worker and read by the UI (plain attribute writes: GIL-atomic).
+    fraction: float = 0.0
+    message: str = "Starting"
+    result: object = None
+    error: BaseException = None
+    error_traceback: str = ""
+    _cancel: threading.Event = field(default_factory=threading.Event, repr=False)
+    _forward: object = field(default=None, repr=False)  # the caller's progress(fraction, msg)
+
+    def cancel(self):
+        """Ask a running job to stop at its next progress check (raises Cancelled there)."""
+        self._cancel.set()
+
+    @property
+    def cancelled(self):
+        return self._cancel.is_set()
+
+    def _progress(self, fraction, message):
+        self.fraction, self.message = float(fraction), str(message)
+        if self._forward is not None:
+            self._forward(fraction, message)
+
+    def run_captured(self, progress=None):
+        """Thread target: like ``run`` but stores the result or the error instead."""
+        try:
+            self.result = self.run(progress)
+        except BaseException as exc:  # handed to the main thread, which reports it
+            self.error = exc
+            self.error_traceback = traceback.format_exc()
+
+
+@dataclass(eq=False)
+class ReconstructionJob(Job):
     """image: path (or (H,W,3) uint8 RGB array); landmarks: POINTS.json / .pts path, a dict of
     named points in image pixels, or None (detect); source: the photo's path when ``image``
     is its decoded pixels (recorded in the result); preset: a name of ``presets/*.json``
@@ -51,27 +91,6 @@ class ReconstructionJob:
     model_preference: str = None
     frame: int = None
     face: int = 0
-    # State, written by the worker and read by the UI (plain attribute writes: GIL-atomic).
-    fraction: float = 0.0
-    message: str = "Starting"
-    result: object = None
-    error: BaseException = None
-    error_traceback: str = ""
-    _cancel: threading.Event = field(default_factory=threading.Event, repr=False)
-    _forward: object = field(default=None, repr=False)  # the caller's progress(fraction, msg)
-
-    def cancel(self):
-        """Ask a running job to stop at its next progress check (raises Cancelled there)."""
-        self._cancel.set()
-
-    @property
-    def cancelled(self):
-        return self._cancel.is_set()
-
-    def _progress(self, fraction, message):
-        self.fraction, self.message = float(fraction), str(message)
-        if self._forward is not None:
-            self._forward(fraction, message)
 
     def run(self, progress=None):
         """Reconstruct: build the config from the preset, load the model, run the pipeline.
@@ -98,38 +117,60 @@ class ReconstructionJob:
             result = dataclasses.replace(result, source=str(self.source))
         return result
 
-    def run_captured(self, progress=None):
-        """Thread target: like :meth:`run` but stores the result or the error instead."""
-        try:
-            self.result = self.run(progress)
-        except BaseException as exc:  # handed to the main thread, which reports it
-            self.error = exc
-            self.error_traceback = traceback.format_exc()
+
+@dataclass(frozen=True, eq=False)
+class FoundLandmarks:
+    """What ``LandmarksJob`` finds: the inner points (51, 2) px in ``core.descent.POINTS``
+    order, the Detection, the pixels (H, W, 3) uint8 they were found in, and for a video the
+    frame (else None)."""
+
+    inner: object
+    detection: object
+    pixels: object
+    frame: int = None
 
 
-def find_landmarks(image, preset="balanced", frame=None, face=0):
-    """The points of a photo's most confident face, found as a reconstruction finds them
-    (the preset's detection and corner settings): (the inner points (51, 2) px in
-    ``core.descent.POINTS`` order, the Detection, the pixels (H, W, 3) uint8 they were found
-    in).  image: a path, or its decoded (H, W, 3) uint8 pixels; for a video ``frame`` is
-    the frame to use (the clip is not searched: markers are set on one chosen frame); for a
-    photo ``face`` the face by confidence rank (``ReconstructionConfig.face``).
-    Raises the core's errors (NoFaceFound, ...)."""
-    if isinstance(image, (str, bytes)) or hasattr(image, "__fspath__"):
-        if str(image).lower().endswith(VIDEO_SUFFIXES):
-            if frame is None:
-                raise InvalidInput("Choose the video's frame first (Video Frame): landmark "
-                                   "markers are set on one frame of a clip.")
-            pixels = read_frame(image, frame)
+@dataclass(eq=False)
+class LandmarksJob(Job):
+    """The points of one face, found as a reconstruction finds them (the preset's detection
+    and corner settings), for the add-on's landmark markers.  image: a path, or its decoded
+    (H, W, 3) uint8 pixels; preset; for a video ``frame`` (None: the clip is searched for the
+    most confident, most frontal face, as a reconstruction does, with progress and cancel);
+    for a photo ``face`` (``ReconstructionConfig.face``).  ``run`` returns FoundLandmarks
+    and raises the core's errors (NoFaceFound, ...)."""
+
+    image: object
+    preset: str = "balanced"
+    frame: int = None
+    face: int = 0
+
+    def run(self, progress=None):
+        self._forward = progress
+        config, _ = load_preset(self.preset)
+        if self.face:
+            config = dataclasses.replace(config, face=int(self.face))
+        detection = crop = None
+        frame = self.frame
+        if isinstance(self.image, (str, bytes)) or hasattr(self.image, "__fspath__"):
+            if str(self.image).lower().endswith(VIDEO_SUFFIXES):
+                video = dataclasses.replace(config.video, frame=frame)
+                chosen = best_frame(self.image, video, lambda f, m: self._progress(0.8 * f, m),
+                                    self._cancel.is_set)
+                pixels, frame = chosen.image, chosen.frame_index
+                detection, crop = chosen.detection, chosen.crop
+            else:
+                self._progress(0.0, "Reading the photo")
+                pixels = read_image(self.image)
         else:
-            pixels = read_image(image)
-    else:
-        pixels = check_image(image)
-    config, _ = load_preset(preset)
-    if face:
-        config = dataclasses.replace(config, face=int(face))
-    _, inner, detection = find_points(pixels, config)
-    return inner, detection, pixels
+            pixels = check_image(self.image)
+        if self.cancelled:
+            raise Cancelled("Finding the landmarks was cancelled.")
+        self._progress(0.8, "Finding the face's points")
+        _, inner, detection = find_points(pixels, config, detection, crop)
+        if self.cancelled:
+            raise Cancelled("Finding the landmarks was cancelled.")
+        self._progress(1.0, "done")
+        return FoundLandmarks(inner, detection, pixels, frame)
 
 
 def is_user_error(exc):

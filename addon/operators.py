@@ -1,11 +1,14 @@
-"""``LIKENESS_OT_reconstruct``: photo (+ optional landmarks) in, "Likeness Head" object out.
+"""The panel's operators: ``LIKENESS_OT_reconstruct`` (photo + optional landmarks in, "Likeness
+Head" object out), ``LIKENESS_OT_find_landmarks`` (the points as markers to correct) and
+``LIKENESS_OT_remove_landmarks``.
 
-Thin (STYLE.md, habit 12): read the properties, make a :class:`jobs.ReconstructionJob`, run
-the core, hand the result to :func:`scene.build_head`, report.  Core errors
-(``LikenessError``) are reported as they are; anything else is a bug, reported with its
-traceback.  From the UI (``invoke``) the core runs on a worker thread while a modal timer
-draws progress and Esc cancels; ``execute`` (scripts, ``blender -b``, where timers do not
-run) runs the same work synchronously and prints progress in background mode.
+Thin (STYLE.md, habit 12): read the properties, make a job (``jobs.ReconstructionJob``,
+``jobs.LandmarksJob``), run the core, hand the result to :func:`scene.build_head` or
+:func:`markers.build_markers`, report.  Core errors (``LikenessError``) are reported as they
+are; anything else is a bug, reported with its traceback.  From the UI (``invoke``) the core
+runs on a worker thread while a modal timer draws progress and Esc cancels (``_Worker``);
+``execute`` (scripts, ``blender -b``, where timers do not run) runs the same work
+synchronously and prints progress in background mode.
 """
 
 import sys
@@ -81,7 +84,58 @@ def _failed(operator, exc, trace):
     return {'CANCELLED'}
 
 
-class LIKENESS_OT_reconstruct(bpy.types.Operator):
+class _Worker:
+    """The interactive path both long-running operators share: ``invoke`` runs the job of
+    ``self._job(context)`` (a ``jobs.Job``) on a worker thread while a modal timer draws its
+    progress and Esc cancels it; ``self._finish(context, job)`` then builds what it found on
+    the main thread.  Without a window (scripts, ``blender -b``) ``invoke`` is ``execute``."""
+
+    def invoke(self, context, event):
+        if not _interactive(context):
+            return self.execute(context)
+        try:
+            self._job_state = self._job(context)
+        except Exception as exc:
+            return _failed(self, exc, traceback.format_exc())
+        _running.append(self._job_state)
+        self._thread = threading.Thread(target=self._job_state.run_captured,
+                                        name="likeness-worker", daemon=True)
+        wm = context.window_manager
+        self._timer = wm.event_timer_add(0.1, window=context.window)
+        wm.progress_begin(0.0, 1.0)
+        wm.modal_handler_add(self)
+        self._thread.start()
+        return {'RUNNING_MODAL'}
+
+    def modal(self, context, event):
+        job = self._job_state
+        if event.type == 'ESC' and event.value == 'PRESS':
+            job.cancel()
+        if event.type != 'TIMER':
+            return {'RUNNING_MODAL'} if event.type == 'ESC' else {'PASS_THROUGH'}
+        wm = context.window_manager
+        wm.progress_update(min(max(job.fraction, 0.0), 1.0))
+        context.workspace.status_text_set(
+            f"Likeness: {job.message} ({100 * job.fraction:.0f}%), Esc to cancel")
+        if self._thread.is_alive():
+            return {'RUNNING_MODAL'}
+        self._end(context)
+        return self._finish(context, job)
+
+    def _end(self, context):
+        context.window_manager.event_timer_remove(self._timer)
+        context.window_manager.progress_end()
+        context.workspace.status_text_set(None)
+        if self._job_state in _running:
+            _running.remove(self._job_state)
+
+    def cancel(self, context):
+        # Blender ends the modal operator (file load, quit): stop the worker and clean up.
+        self._job_state.cancel()
+        self._end(context)
+
+
+class LIKENESS_OT_reconstruct(_Worker, bpy.types.Operator):
     """Reconstruct a textured 3D head from the photo chosen in the Likeness panel"""
 
     bl_idname = "likeness.reconstruct"
@@ -139,54 +193,7 @@ class LIKENESS_OT_reconstruct(bpy.types.Operator):
                               f"error {r.residual_px:.1f} px")
         return {'FINISHED'}
 
-    # The interactive path: a worker thread for the core, a timer to follow and cancel it.
-
-    def invoke(self, context, event):
-        if not _interactive(context):
-            return self.execute(context)
-        try:
-            self._job_state = self._job(context)
-        except Exception as exc:
-            return _failed(self, exc, traceback.format_exc())
-        _running.append(self._job_state)
-        self._thread = threading.Thread(target=self._job_state.run_captured,
-                                        name="likeness-reconstruct", daemon=True)
-        wm = context.window_manager
-        self._timer = wm.event_timer_add(0.1, window=context.window)
-        wm.progress_begin(0.0, 1.0)
-        wm.modal_handler_add(self)
-        self._thread.start()
-        return {'RUNNING_MODAL'}
-
-    def modal(self, context, event):
-        job = self._job_state
-        if event.type == 'ESC' and event.value == 'PRESS':
-            job.cancel()
-        if event.type != 'TIMER':
-            return {'RUNNING_MODAL'} if event.type == 'ESC' else {'PASS_THROUGH'}
-        wm = context.window_manager
-        wm.progress_update(min(max(job.fraction, 0.0), 1.0))
-        context.workspace.status_text_set(
-            f"Likeness: {job.message} ({100 * job.fraction:.0f}%), Esc to cancel")
-        if self._thread.is_alive():
-            return {'RUNNING_MODAL'}
-        self._end(context)
-        return self._finish(context, job)
-
-    def _end(self, context):
-        context.window_manager.event_timer_remove(self._timer)
-        context.window_manager.progress_end()
-        context.workspace.status_text_set(None)
-        if self._job_state in _running:
-            _running.remove(self._job_state)
-
-    def cancel(self, context):
-        # Blender ends the modal operator (file load, quit): stop the worker and clean up.
-        self._job_state.cancel()
-        self._end(context)
-
-
-class LIKENESS_OT_find_landmarks(bpy.types.Operator):
+class LIKENESS_OT_find_landmarks(_Worker, bpy.types.Operator):
     """Find the face's points in the photo and put them beside the head as markers to correct
     (move them in the front view); Reconstruct Face then fits them"""
 
@@ -198,16 +205,39 @@ class LIKENESS_OT_find_landmarks(bpy.types.Operator):
     def poll(cls, context):
         return _can_run(cls, context)
 
-    def execute(self, context):
+    @staticmethod
+    def _job(context):
+        """The search the panel describes: for a video its Video Frame (-1: the clip is
+        searched, as a reconstruction does), for a photo its Face."""
         settings = context.scene.likeness
         photo = properties.abspath(settings.image_path)
+        video = properties.is_video(photo)
+        return jobs.LandmarksJob(image=photo if video else images.photo_for_core(photo),
+                                 preset=settings.preset,
+                                 frame=properties.chosen_frame(settings),
+                                 face=0 if video else settings.face)
+
+    def execute(self, context):
         try:
-            frame = properties.chosen_frame(settings)
-            inner, detection, pixels = jobs.find_landmarks(
-                photo if properties.is_video(photo) else images.photo_for_core(photo),
-                settings.preset, frame, 0 if properties.is_video(photo) else settings.face)
-            old = markers.find_rig(context.scene, photo, frame)
-            rig = markers.build_markers(photo, pixels, inner, context.collection, frame)
+            job = self._job(context)
+            with _Progress(context) as progress:
+                job.result = job.run(progress)
+        except Exception as exc:
+            return _failed(self, exc, traceback.format_exc())
+        return self._finish(context, job)
+
+    def _finish(self, context, job):
+        """Markers from a finished search (on the main thread), replacing the photo's (or
+        that frame's) earlier ones; a video's panel is set to the frame they are on."""
+        if job.error is not None:
+            return _failed(self, job.error, job.error_traceback)
+        settings = context.scene.likeness
+        photo = properties.abspath(settings.image_path)
+        found = job.result
+        try:
+            old = markers.find_rig(context.scene, photo, found.frame)
+            rig = markers.build_markers(photo, found.pixels, found.inner, context.collection,
+                                        found.frame)
         except Exception as exc:
             return _failed(self, exc, traceback.format_exc())
         for other in context.view_layer.objects.selected:
@@ -217,8 +247,12 @@ class LIKENESS_OT_find_landmarks(bpy.types.Operator):
             markers.remove_rig(old)
         rig.select_set(True)
         context.view_layer.objects.active = rig
-        self.report({'INFO'}, f"Face found (confidence {detection.score:.2f}): {len(inner)} "
-                              f"markers on {rig.name!r}"
+        chosen = ""
+        if found.frame is not None and settings.video_frame != found.frame:
+            settings.video_frame = found.frame
+            chosen = f" (frame {found.frame}, now the panel's Video Frame)"
+        self.report({'INFO'}, f"Face found{chosen}, confidence {found.detection.score:.2f}: "
+                              f"{len(found.inner)} markers on {rig.name!r}"
                               + (", replacing the earlier ones (Ctrl+Z brings them back)"
                                  if replaced else "")
                               + ". Move them in the front view, then Reconstruct Face.")

@@ -110,7 +110,7 @@ def test_reconstruct_fits_the_moved_markers(clean, found, model):
 
 @pytest.mark.parametrize("case, message", [
     ("blank", "No face was found"),
-    ("video", "Choose the video's frame first"),
+    ("video", "could not be opened|no frames"),
     ("missing", "does not exist|not found|No such"),
 ])
 def test_find_landmarks_fails_cleanly(clean, tmp_path, case, message):
@@ -169,3 +169,33 @@ def test_markers_of_the_second_face_of_a_group_photo(clean):
     x, y, w, h = second.box
     assert np.all((points[:7] >= (x, y)) & (points[:7] <= (x + w, y + h)))
     assert bpy.types.LIKENESS_OT_reconstruct._job(bpy.context).face == 1
+
+
+def _short_clip(path, frames=8):
+    """A short clip of the smoke photo, shifted a little from frame to frame (MJPG .avi)."""
+    import cv2
+    from core.imageio import read_image
+    photo = cv2.resize(read_image(PHOTO), (400, 320), interpolation=cv2.INTER_AREA)
+    out = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 10, (400, 320))
+    assert out.isOpened()
+    for k in range(frames):
+        out.write(np.ascontiguousarray(np.roll(photo, 2 * k, axis=1)[:, :, ::-1]))
+    out.release()
+    return path
+
+
+def test_markers_on_a_video_whose_frame_is_found(clean, tmp_path):
+    """Video Frame -1: Find Landmarks searches the clip as a reconstruction would, sets the
+    panel's Video Frame to the frame it chose, and Reconstruct Face then uses those markers."""
+    from core.video import best_frame
+    markers = _markers_module(clean)
+    clip = _short_clip(tmp_path / "clip.avi")
+    settings = _use_photo(clip)
+    assert settings.video_frame == -1
+    assert bpy.ops.likeness.find_landmarks() == {"FINISHED"}
+    chosen = best_frame(clip).frame_index
+    assert settings.video_frame == chosen
+    rig = markers.find_rig(bpy.context.scene, str(clip), chosen)
+    assert rig is not None and tuple(rig.data.size) == (400, 320)
+    job = bpy.types.LIKENESS_OT_reconstruct._job(bpy.context)
+    assert job.frame == chosen and job.landmarks.shape == (51, 2)

@@ -128,3 +128,27 @@ def test_the_panels_expression_switch_reaches_the_core(interactive):
         assert bool(result.expression[jaw] > 0.25) is fit
         assert bool(result.expression.any()) is fit
 
+
+
+def test_find_landmarks_runs_on_the_worker_too(interactive):
+    """Find Landmarks' interactive path: the search on a thread, progress, the markers built
+    on the timer; Esc leaves nothing."""
+    operators = importlib.import_module(f"{PACKAGE}.addon.operators")
+    cls = operators.LIKENESS_OT_find_landmarks
+    _, op, context = interactive
+    op._job = cls._job
+    op._finish = lambda context, job: cls._finish(op, context, job)
+    before = data_counts()
+    assert cls.invoke(op, context, None) == {"RUNNING_MODAL"}
+    assert _drive(cls, op, context) == {"FINISHED"}
+    assert data_counts()["objects"] == before["objects"] + 52
+    assert "progress_update" in [name for name, _ in context.window_manager.calls]
+    assert "markers on 'Likeness Landmarks'" in op.reports[-1][1]
+    for o in [o for o in bpy.data.objects if o.name.startswith("Likeness")]:
+        bpy.data.objects.remove(o)
+    for image in list(bpy.data.images):
+        bpy.data.images.remove(image)
+    before = data_counts()
+    assert cls.invoke(op, context, None) == {"RUNNING_MODAL"}
+    assert _drive(cls, op, context, first_event="ESC") == {"CANCELLED"}
+    assert data_counts() == before
