@@ -88,7 +88,21 @@ class _Worker:
     """The interactive path both long-running operators share: ``invoke`` runs the job of
     ``self._job(context)`` (a ``jobs.Job``) on a worker thread while a modal timer draws its
     progress and Esc cancels it; ``self._finish(context, job)`` then builds what it found on
-    the main thread.  Without a window (scripts, ``blender -b``) ``invoke`` is ``execute``."""
+    the main thread.  Without a window (scripts, ``blender -b``) ``invoke`` is ``execute``,
+    the same work synchronously.  Both run when ``_can_run``."""
+
+    @classmethod
+    def poll(cls, context):
+        return _can_run(cls, context)
+
+    def execute(self, context):
+        try:
+            job = self._job(context)
+            with _Progress(context) as progress:
+                job.result = job.run(progress)
+        except Exception as exc:
+            return _failed(self, exc, traceback.format_exc())
+        return self._finish(context, job)
 
     def invoke(self, context, event):
         if not _interactive(context):
@@ -142,10 +156,6 @@ class LIKENESS_OT_reconstruct(_Worker, bpy.types.Operator):
     bl_label = "Reconstruct Face"
     bl_options = {'REGISTER', 'UNDO'}
 
-    @classmethod
-    def poll(cls, context):
-        return _can_run(cls, context)
-
     @staticmethod
     def _job(context):
         """The run the panel describes (main thread: the photo may be decoded by Blender, the
@@ -164,15 +174,6 @@ class LIKENESS_OT_reconstruct(_Worker, bpy.types.Operator):
                                       correct_lighting=settings.correct_lighting,
                                       fit_expression=settings.fit_expression,
                                       model_preference=preferences.model_path(context))
-
-    def execute(self, context):
-        try:
-            job = self._job(context)
-            with _Progress(context) as progress:
-                job.result = job.run(progress)
-        except Exception as exc:
-            return _failed(self, exc, traceback.format_exc())
-        return self._finish(context, job)
 
     def _finish(self, context, job):
         """Build the object from a finished job (on the main thread) and report."""
@@ -201,10 +202,6 @@ class LIKENESS_OT_find_landmarks(_Worker, bpy.types.Operator):
     bl_label = "Find Landmarks"
     bl_options = {'REGISTER', 'UNDO'}
 
-    @classmethod
-    def poll(cls, context):
-        return _can_run(cls, context)
-
     @staticmethod
     def _job(context):
         """The search the panel describes: for a video its Video Frame (-1: the clip is
@@ -216,15 +213,6 @@ class LIKENESS_OT_find_landmarks(_Worker, bpy.types.Operator):
                                  preset=settings.preset,
                                  frame=properties.chosen_frame(settings),
                                  face=0 if video else settings.face)
-
-    def execute(self, context):
-        try:
-            job = self._job(context)
-            with _Progress(context) as progress:
-                job.result = job.run(progress)
-        except Exception as exc:
-            return _failed(self, exc, traceback.format_exc())
-        return self._finish(context, job)
 
     def _finish(self, context, job):
         """Markers from a finished search (on the main thread), replacing the photo's (or
