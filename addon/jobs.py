@@ -30,6 +30,18 @@ def print_progress(fraction, message, stream=None):
     print(f"likeness: {100.0 * fraction:5.1f}%  {message}", file=stream or sys.stdout, flush=True)
 
 
+def _configured(preset, frame=None, face=0):
+    """The preset's ReconstructionConfig with the panel's choices: a video's frame (None:
+    searched) and a photo's face by confidence rank."""
+    config, _ = load_preset(preset)
+    if frame is not None:
+        config = dataclasses.replace(config, video=dataclasses.replace(config.video,
+                                                                       frame=int(frame)))
+    if face:
+        config = dataclasses.replace(config, face=int(face))
+    return config
+
+
 @dataclass(eq=False, kw_only=True)  # jobs are compared by identity
 class Job:
     """What a run on a worker thread shares with the UI that follows it: progress (fraction,
@@ -100,16 +112,11 @@ class ReconstructionJob(Job):
         self._forward = progress
         if self.cancelled:
             raise Cancelled("Reconstruction cancelled.")
-        config, _ = load_preset(self.preset)
+        config = _configured(self.preset, self.frame, self.face)
         texture = dataclasses.replace(config.texture, illumination=dataclasses.replace(
             config.texture.illumination, correct=bool(self.correct_lighting)))
         config = dataclasses.replace(config, model_path=self.model_path, texture=texture,
                                      fit_expression=bool(self.fit_expression))
-        if self.frame is not None:
-            config = dataclasses.replace(config, video=dataclasses.replace(config.video,
-                                                                           frame=int(self.frame)))
-        if self.face:
-            config = dataclasses.replace(config, face=int(self.face))
         model = load_model(config.model_path, preference=self.model_preference)
         result = reconstruct(self.image, self.landmarks, config=config,
                              progress=self._progress, cancel=self._cancel.is_set, model=model)
@@ -146,16 +153,13 @@ class LandmarksJob(Job):
 
     def run(self, progress=None):
         self._forward = progress
-        config, _ = load_preset(self.preset)
-        if self.face:
-            config = dataclasses.replace(config, face=int(self.face))
+        config = _configured(self.preset, self.frame, self.face)
         detection = crop = None
         frame = self.frame
         if isinstance(self.image, (str, bytes)) or hasattr(self.image, "__fspath__"):
             if str(self.image).lower().endswith(VIDEO_SUFFIXES):
-                video = dataclasses.replace(config.video, frame=frame)
-                chosen = best_frame(self.image, video, lambda f, m: self._progress(0.8 * f, m),
-                                    self._cancel.is_set)
+                chosen = best_frame(self.image, config.video,
+                                    lambda f, m: self._progress(0.8 * f, m), self._cancel.is_set)
                 pixels, frame = chosen.image, chosen.frame_index
                 detection, crop = chosen.detection, chosen.crop
             else:

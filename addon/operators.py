@@ -59,7 +59,7 @@ class _Progress:
 def _can_run(cls, context):
     """Both operators' poll: no run going, Object Mode, a photo chosen."""
     if _running:
-        cls.poll_message_set("A reconstruction is running (Esc cancels it)")
+        cls.poll_message_set("Likeness is working (Esc cancels it)")
         return False
     if context.mode != 'OBJECT':
         cls.poll_message_set("Switch to Object Mode first")
