@@ -13,7 +13,7 @@ facing -y, textures packed into the file); ``--glb`` / ``--fbx`` write the same 
 beside it as head.glb / head.fbx through Blender's own exporters (for game engines: the
 ARKit shape keys become morph targets / blend shapes, at the fitted weights);
 ``--export-dir`` also writes head.obj/.mtl, the texture PNGs, preview.png and result.json
-from the same reconstruction (``core.export``; it needs OpenCV, while the photo itself is
+from the same reconstruction (``core.io.export``; it needs OpenCV, while the photo itself is
 decoded by Blender when OpenCV is missing).
 Progress is printed, as timers do not run in background mode.
 
@@ -90,7 +90,7 @@ def build_parser():
                         help="fast, balanced (default) or quality (presets/*.json)")
     parser.add_argument("--keep-lighting", action="store_true",
                         help="leave the photo's light and shadow in the texture (default: "
-                             "divided out, core.illumination)")
+                             "divided out, core.texture.illumination)")
     parser.add_argument("--neutral", action="store_true",
                         help="fit no expression: the face alone explains the points (default: "
                              "the photo's expression is fitted and set on the shape keys)")
@@ -102,8 +102,8 @@ def build_parser():
 def folder_jobs(args):
     """For ``--input`` a folder: (photo, landmarks or None, .blend, export dir or None) per
     photo or video in it, sorted by name."""
-    core_io = importlib.import_module(f"{PACKAGE}.core.imageio")
-    video = importlib.import_module(f"{PACKAGE}.core.video")
+    core_io = importlib.import_module(f"{PACKAGE}.core.io.images")
+    video = importlib.import_module(f"{PACKAGE}.core.detection.video")
     errors = importlib.import_module(f"{PACKAGE}.core.errors")
     folder, out = Path(args.input), Path(args.output)
     if out.suffix.lower() == ".blend":
@@ -144,7 +144,7 @@ def run(args):
     jobs = importlib.import_module(f"{PACKAGE}.addon.jobs")
     images = importlib.import_module(f"{PACKAGE}.addon.images")
     scene = importlib.import_module(f"{PACKAGE}.addon.scene")
-    export = importlib.import_module(f"{PACKAGE}.core.export")
+    export = importlib.import_module(f"{PACKAGE}.core.io.export")
     errors = importlib.import_module(f"{PACKAGE}.core.errors")
 
     output = Path(args.output).resolve()
@@ -259,8 +259,8 @@ def _run_folder(args, errors):
     print(f"likeness: {done} of {len(jobs)} reconstructed into {args.output}"
           + (f"; failed: {', '.join(failed)}" if failed else ""))
     if args.export_dir:
-        core_io = importlib.import_module(f"{PACKAGE}.core.imageio")
-        export = importlib.import_module(f"{PACKAGE}.core.export")
+        core_io = importlib.import_module(f"{PACKAGE}.core.io.images")
+        export = importlib.import_module(f"{PACKAGE}.core.io.export")
         sheet = Path(args.export_dir) / "overview.png"
         sheet.parent.mkdir(parents=True, exist_ok=True)
         core_io.write_image(sheet, export.contact_sheet(

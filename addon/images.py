@@ -1,6 +1,6 @@
 """Photos for the core when OpenCV is not installed (a stock Blender has numpy, not cv2).
 
-The core decodes image files with OpenCV (``core.imageio``).  Blender ships without it, so
+The core decodes image files with OpenCV (``core.io.images``).  Blender ships without it, so
 when ``cv2`` cannot be imported the add-on decodes the photo with Blender's own image reader
 and hands the core an (H, W, 3) uint8 RGB array (row 0 at the top), which
 ``core.pipeline.reconstruct`` accepts in place of a path and validates (``check_image``).
@@ -12,7 +12,7 @@ import numpy as np
 
 import bpy
 
-from ..core.imageio import check_image_path, corrupt_image
+from ..core.io.images import check_image_path, corrupt_image
 
 __all__ = ["have_opencv", "photo_for_core"]
 

@@ -15,11 +15,11 @@ import traceback
 from dataclasses import dataclass, field
 
 from ..core.errors import Cancelled, LikenessError
-from ..core.imageio import check_image, read_image
-from ..core.morphable_model import load_model
+from ..core.io.images import check_image, read_image
+from ..core.model.morphable_model import load_model
 from ..core.pipeline import find_points, reconstruct
 from ..core.presets import load_preset
-from ..core.video import VIDEO_SUFFIXES, best_frame
+from ..core.detection.video import VIDEO_SUFFIXES, best_frame
 
 __all__ = ["Job", "ReconstructionJob", "LandmarksJob", "FoundLandmarks", "print_progress",
            "is_user_error"]
@@ -85,7 +85,7 @@ class ReconstructionJob(Job):
     named points in image pixels, or None (detect); source: the photo's path when ``image``
     is its decoded pixels (recorded in the result); preset: a name of ``presets/*.json``
     (fast, balanced, quality); correct_lighting: the texture's illumination correction on or
-    off (``core.illumination``); fit_expression: fit the photo's expression with the face
+    off (``core.texture.illumination``); fit_expression: fit the photo's expression with the face
     (``ReconstructionConfig.fit_expression``); model_path: an explicit model .npz (batch
     ``--model``) or None; model_preference: the add-on preference's model file or None;
     frame: for a video, the frame to reconstruct (None: the best one, found); face: for a
@@ -127,7 +127,7 @@ class ReconstructionJob(Job):
 
 @dataclass(frozen=True, eq=False)
 class FoundLandmarks:
-    """What ``LandmarksJob`` finds: the inner points (51, 2) px in ``core.descent.POINTS``
+    """What ``LandmarksJob`` finds: the inner points (51, 2) px in ``core.landmarks.descent.POINTS``
     order, the Detection, the pixels (H, W, 3) uint8 they were found in, and for a video the
     frame (else None)."""
 

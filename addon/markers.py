@@ -2,7 +2,7 @@
 
 ``build_markers`` puts the photo into the scene as a reference image (an image empty,
 "Likeness Landmarks", standing in the XZ plane so the front view, numpad 1, looks at it) and
-one small sphere empty per inner point of the face (``core.descent.POINTS``: the seven named
+one small sphere empty per inner point of the face (``core.landmarks.descent.POINTS``: the seven named
 points, larger, and the 44 other inner points of the iBUG annotation), parented to it.
 ``read_markers`` turns where the markers are now back into photo pixels; the reconstruct
 operator fits those instead of finding the points again.  The markers' depth is locked, so
@@ -26,9 +26,9 @@ import numpy as np
 
 import bpy
 
-from ..core.descent import POINTS
+from ..core.landmarks.descent import POINTS
 from ..core.errors import InvalidInput
-from ..core.landmarks import NAMES
+from ..core.landmarks.points import NAMES
 
 __all__ = ["build_markers", "find_rig", "read_markers", "remove_rig", "RIG_NAME"]
 
@@ -40,7 +40,7 @@ PHOTO_LOCATION = (0.35, 0.0, 0.0)
 #: Marker radius as a share of the distance between the outer eye corners.
 NAMED_RADIUS, OTHER_RADIUS = 0.05, 0.025
 #: Custom properties: on the image empty the photo's path and size, on a marker its index
-#: into core.descent.POINTS.
+#: into core.landmarks.descent.POINTS.
 SOURCE_KEY, SIZE_KEY, POINT_KEY = "likeness_markers_photo", "likeness_image_size", "likeness_point"
 #: On the image empty of a video's markers: the frame they were set on.
 FRAME_KEY = "likeness_frame"
@@ -87,7 +87,7 @@ def _local_to_pixels(rig, local):
 
 def build_markers(photo, pixels, inner, collection, frame=None):
     """The image empty of ``photo`` with one marker per inner point (``inner`` (51, 2) px,
-    ``core.descent.POINTS`` order) found in its ``pixels`` (H, W, 3) uint8, linked to
+    ``core.landmarks.descent.POINTS`` order) found in its ``pixels`` (H, W, 3) uint8, linked to
     ``collection``.  A photo's image is its file; a video's ``frame`` is packed into the
     .blend.  On any error every data-block made here is removed first."""
     from .scene import image_from_array, remove_blocks
@@ -138,7 +138,7 @@ def build_markers(photo, pixels, inner, collection, frame=None):
 
 
 def read_markers(rig):
-    """Where the rig's markers are now: (51, 2) photo px in ``core.descent.POINTS`` order.
+    """Where the rig's markers are now: (51, 2) photo px in ``core.landmarks.descent.POINTS`` order.
     Raises InvalidInput naming the markers that were deleted."""
     inverse = rig.matrix_world.inverted()
     local = np.full((len(POINTS), 2), np.nan)

@@ -63,7 +63,7 @@ class LikenessSettings(bpy.types.PropertyGroup):
 
 def is_video(path):
     """True when the path names a video (by its suffix, as the core decides)."""
-    from ..core.video import VIDEO_SUFFIXES
+    from ..core.detection.video import VIDEO_SUFFIXES
     return bool(path) and str(path).lower().endswith(VIDEO_SUFFIXES)
 
 

@@ -32,8 +32,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from core.imageio import read_image  # noqa: E402
-from core.imageops import to_grey  # noqa: E402
+from core.io.images import read_image  # noqa: E402
+from core.io.imageops import to_grey  # noqa: E402
 from core.training.datasets import faces68  # noqa: E402
 
 #: iBUG-68 indices of each registered region, and the corners (of our six) inside it.

@@ -30,10 +30,10 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
 
-from core.landmarks import NAMES  # noqa: E402
-from core.morphable_model import load_model  # noqa: E402
+from core.landmarks.points import NAMES  # noqa: E402
+from core.model.morphable_model import load_model  # noqa: E402
 from core.pipeline import ReconstructionConfig, reconstruct  # noqa: E402
-from core.texture import texel_map  # noqa: E402
+from core.texture.extraction import texel_map  # noqa: E402
 from shape import load_scan, render_scan  # noqa: E402
 from texture import TEXTURE_SIZE, front_mask  # noqa: E402
 

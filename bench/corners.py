@@ -13,7 +13,7 @@ Methods: regression alone (Sec. 2.2), classification alone (SVMs searched in 61x
 the mean training position + Eq. 1: footnote 3), regression + refinement + configuration
 ("full", the paper's three stages), the same followed by the supervised descent steps
 ("descent", core/descent.py: the shipped default, run as the reconstruction runs it,
-``core.corners.locate_in_image``: once more in the square of the corners found, turned
+``core.landmarks.locating.locate_in_image``: once more in the square of the corners found, turned
 upright by their roll; scored in the first crop's pixels), and
 dlib's 68-point shape predictor on its own detector's box (the box nearest the annotated
 face; upsampled once; when dlib finds no face, a box from the annotated points scaled like
@@ -34,14 +34,14 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from core.corners import (CornerConfig, load_corner_models, locate_corners,  # noqa: E402
+from core.landmarks.locating import (CornerConfig, load_corner_models, locate_corners,  # noqa: E402
                           locate_in_image)
-from core.descent import DescentConfig  # noqa: E402
-from core.crop import crop_square  # noqa: E402
-from core.detection import crop_face, detect_faces  # noqa: E402
+from core.landmarks.descent import DescentConfig  # noqa: E402
+from core.detection.crop import crop_square  # noqa: E402
+from core.detection.detection import crop_face, detect_faces  # noqa: E402
 from core.training.face_boxes import matching_detection  # noqa: E402
-from core.imageio import read_image  # noqa: E402
-from core.landmarks import NAMES  # noqa: E402
+from core.io.images import read_image  # noqa: E402
+from core.landmarks.points import NAMES  # noqa: E402
 from core.training.corner_data import FACES68_OFFSET, reference_square  # noqa: E402
 from core.training.datasets import faces68, person_split, smoke_faces  # noqa: E402
 

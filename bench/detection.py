@@ -37,9 +37,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
-from core.detection import DetectionConfig, load_detector  # noqa: E402
-from core.video import VideoConfig  # noqa: E402
-from core.imageio import read_image  # noqa: E402
+from core.detection.detection import DetectionConfig, load_detector  # noqa: E402
+from core.detection.video import VideoConfig  # noqa: E402
+from core.io.images import read_image  # noqa: E402
 from core.training.datasets import (cbcl19, data_dir, faces68, person_split,  # noqa: E402
                                     smoke_faces)
 

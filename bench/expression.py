@@ -8,7 +8,7 @@ Each face: identity coefficients c ~ N(0, 1) (all 100 modes), a scaled orthograp
 the 200x200 crop), and, for half of the faces, an expression: one to three of the common
 ones (a smile, an open jaw, raised or lowered brows, closed eyes, a pucker, a frown, a wide
 mouth), each at a weight uniform in 0.2..0.8.  The 51 points of the automatic fit
-(``core.descent.POINTS``) are projected and moved by Gaussian noise of ``--noise`` px per
+(``core.landmarks.descent.POINTS``) are projected and moved by Gaussian noise of ``--noise`` px per
 coordinate (2.6: a mean distance of 3.3 px, the corner stages' error on faces68's
 validation people), then fitted as the pipeline fits them (eta 0.36) without expressions
 and with the observable ones (``core.fitting.OBSERVABLE_EXPRESSIONS``) at several means of
@@ -30,10 +30,10 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from core.camera import Pose, rotation_from_euler  # noqa: E402
-from core.descent import POINTS  # noqa: E402
+from core.model.camera import Pose, rotation_from_euler  # noqa: E402
+from core.landmarks.descent import POINTS  # noqa: E402
 from core.fitting import OBSERVABLE_EXPRESSIONS, LandmarkFitConfig, fit_landmarks  # noqa: E402
-from core.morphable_model import load_model  # noqa: E402
+from core.model.morphable_model import load_model  # noqa: E402
 
 #: The expressions drawn (each a list of shapes moved together).
 COMMON = [("mouthSmile_L", "mouthSmile_R"), ("jawOpen",), ("browInnerUp_L", "browInnerUp_R"),

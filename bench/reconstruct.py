@@ -16,10 +16,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from core.morphable_model import load_model  # noqa: E402
+from core.model.morphable_model import load_model  # noqa: E402
 from core.pipeline import reconstruct  # noqa: E402
-from core.preview import render_preview  # noqa: E402
-from core.imageio import read_image  # noqa: E402
+from core.io.preview import render_preview  # noqa: E402
+from core.io.images import read_image  # noqa: E402
 
 SMOKE = ROOT.parent / "shared" / "data" / "smoke"
 CASES = [("lfpw 1280x1024, points", SMOKE / "eos_lfpw" / "image_0010.png",

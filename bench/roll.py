@@ -27,10 +27,10 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from core.corners import load_corner_models, locate_in_image  # noqa: E402
-from core.crop import rotation  # noqa: E402
-from core.detection import DetectionConfig, crop_face, detect_faces  # noqa: E402
-from core.imageio import read_image  # noqa: E402
+from core.landmarks.locating import load_corner_models, locate_in_image  # noqa: E402
+from core.detection.crop import rotation  # noqa: E402
+from core.detection.detection import DetectionConfig, crop_face, detect_faces  # noqa: E402
+from core.io.images import read_image  # noqa: E402
 from core.training.datasets import faces68, person_split  # noqa: E402
 from core.training.face_boxes import matching_detection  # noqa: E402
 

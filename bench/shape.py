@@ -37,11 +37,11 @@ from scipy.spatial import cKDTree
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from core.camera import Pose, euler_from_rotation, rotation_from_euler  # noqa: E402
-from core.landmarks import NAMES  # noqa: E402
-from core.morphable_model import load_model  # noqa: E402
+from core.model.camera import Pose, euler_from_rotation, rotation_from_euler  # noqa: E402
+from core.landmarks.points import NAMES  # noqa: E402
+from core.model.morphable_model import load_model  # noqa: E402
 from core.pipeline import reconstruct  # noqa: E402
-from core.rendering import rasterize, sample_texture, shade, vertex_normals  # noqa: E402
+from core.texture.rendering import rasterize, sample_texture, shade, vertex_normals  # noqa: E402
 from core.training.datasets import data_dir  # noqa: E402
 
 #: Our seven points among the scan's LJSON landmarks (its README), in NAMES order.

@@ -3,17 +3,17 @@
 from .errors import (Cancelled, InvalidInput, InvalidModelFile, LikenessError,
                      MissingModelFile, NoFaceFound, UnreadableImage, UnreadableVideo,
                      UnsupportedVersion)
-from .morphable_model import MorphableModel, load_model
-from .camera import Pose
+from .model.morphable_model import MorphableModel, load_model
+from .model.camera import Pose
 from .result import Reconstruction
-from .detection import (Detection, DetectionConfig, best_face, crop_face, detect_faces,
+from .detection.detection import (Detection, DetectionConfig, best_face, crop_face, detect_faces,
                         load_detector)
-from .video import BestFrame, VideoConfig, best_frame
-from .regression import CORNERS, RegressionConfig, RegressionResult, regress_corners
-from .refinement import RefinementConfig, RefinementResult, refine_corners
-from .configuration import ConfigurationConfig, ConfigurationResult, choose_configuration
-from .nose import NoseConfig, NoseResult, nose_candidates
-from .corners import CornerConfig, CornerResult, load_corner_models, locate_corners
+from .detection.video import BestFrame, VideoConfig, best_frame
+from .landmarks.regression import CORNERS, RegressionConfig, RegressionResult, regress_corners
+from .landmarks.refinement import RefinementConfig, RefinementResult, refine_corners
+from .landmarks.configuration import ConfigurationConfig, ConfigurationResult, choose_configuration
+from .landmarks.nose import NoseConfig, NoseResult, nose_candidates
+from .landmarks.locating import CornerConfig, CornerResult, load_corner_models, locate_corners
 
 __all__ = [
     "LikenessError", "InvalidInput", "UnreadableImage", "UnreadableVideo", "NoFaceFound",

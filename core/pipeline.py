@@ -16,17 +16,17 @@ from pathlib import Path
 
 import numpy as np
 
-from . import landmarks as lm
-from .corners import CornerConfig, locate_in_image
-from .descent import POINTS
-from .detection import DetectionConfig, best_face, crop_face
+from .landmarks import points as lm
+from .landmarks.locating import CornerConfig, locate_in_image
+from .landmarks.descent import POINTS
+from .detection.detection import DetectionConfig, best_face, crop_face
 from .errors import Cancelled, InvalidInput, NoFaceFound
 from .fitting import OBSERVABLE_EXPRESSIONS, LandmarkFitConfig, fit_landmarks
-from .imageio import check_image, read_image
-from .morphable_model import load_model
+from .io.images import check_image, read_image
+from .model.morphable_model import load_model
 from .result import Reconstruction
-from .texture import TextureConfig, extract_texture
-from .video import VIDEO_SUFFIXES, VideoConfig, best_frame
+from .texture.extraction import TextureConfig, extract_texture
+from .detection.video import VIDEO_SUFFIXES, VideoConfig, best_frame
 
 __all__ = ["ReconstructionConfig", "reconstruct", "find_points", "load_landmarks"]
 
@@ -39,7 +39,7 @@ class ReconstructionConfig:
     paper's five by default);
     inner_points_eta: when the points are found automatically, or given as a 68-point iBUG
     .pts file, the shape is fitted to all the inner points (the seven named ones and the
-    other 44 inner points of the iBUG annotation, ``core.descent.POINTS``) with this
+    other 44 inner points of the iBUG annotation, ``core.landmarks.descent.POINTS``) with this
     sigma_N^2 (cm^2, Eq. 21; 0.36: 6 mm, the automatic points' scatter plus the difference
     between the model's landmark vertices and where annotators put the points); None: the
     named ``fit_points`` only;
@@ -71,14 +71,14 @@ class ReconstructionConfig:
 
 
 def _inner_array(landmarks):
-    """Landmarks given as an array: the inner points (51, 2) px in ``core.descent.POINTS``
+    """Landmarks given as an array: the inner points (51, 2) px in ``core.landmarks.descent.POINTS``
     order (what ``Reconstruction.fit_points`` holds), validated as an array; else None."""
     if isinstance(landmarks, (str, Path, dict)):
         return None
     inner = np.asarray(landmarks, dtype=np.float64)
     if inner.shape != (len(POINTS), 2):
         raise InvalidInput(f"Landmarks given as an array must be the {len(POINTS)} inner points "
-                           f"({len(POINTS)}, 2) in core.descent.POINTS order; got shape "
+                           f"({len(POINTS)}, 2) in core.landmarks.descent.POINTS order; got shape "
                            f"{inner.shape}.")
     if not np.all(np.isfinite(inner)):
         raise InvalidInput("Landmarks given as an array hold points that are not finite.")
@@ -97,7 +97,7 @@ def load_landmarks(landmarks, image_size):
 
 
 def _given_inner_points(landmarks, config):
-    """The inner points (``core.descent.POINTS`` order, (51, 2) px) of landmarks given as a
+    """The inner points (``core.landmarks.descent.POINTS`` order, (51, 2) px) of landmarks given as a
     68-point iBUG .pts file or as that array, when the config fits inner points; else None."""
     if config.inner_points_eta is None:
         return None
@@ -109,7 +109,7 @@ def _given_inner_points(landmarks, config):
 
 def find_points(pixels, config=None, detection=None, crop=None):
     """The feature points of the most confident face of a photo, found automatically:
-    (named points {name: [x, y]}, the inner points (51, 2) in ``core.descent.POINTS`` order,
+    (named points {name: [x, y]}, the inner points (51, 2) in ``core.landmarks.descent.POINTS`` order,
     the Detection), original px.  ``detection`` / ``crop``: a
     video's chosen face (else the photo is searched).  Raises NoFaceFound below
     ``config.min_face_score``."""
@@ -139,7 +139,7 @@ def reconstruct(image, landmarks=None, config=None, progress=None, cancel=None, 
 
     image: a path to a photo or a video, or an (H,W,3) uint8 RGB array; landmarks: dict
     name -> [x, y] (original image pixels, x right, y down), a POINTS.json / .pts path, the
-    inner points (51, 2) in ``core.descent.POINTS`` order (as ``find_points`` gives them and
+    inner points (51, 2) in ``core.landmarks.descent.POINTS`` order (as ``find_points`` gives them and
     ``Reconstruction.fit_points`` holds them, e.g. corrected by hand), or None to find them
     automatically (the chosen frame's pixels for a video); config:
     ``ReconstructionConfig``; model: an already loaded ``MorphableModel`` (else loaded).

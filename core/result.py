@@ -4,7 +4,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .camera import Pose
+from .model.camera import Pose
 
 __all__ = ["Reconstruction"]
 
@@ -34,8 +34,8 @@ class Reconstruction:
     the box is turned about its centre, the head's roll; ``core.detection``) when the face
     was found automatically (None when the landmarks were given); fit_points (n, 2) image px and
     fit_vertices (n,) model vertices: what the shape was fitted to when that was more than
-    the named landmarks (the 51 automatic points of ``core.descent.POINTS``; else None);
-    lighting: the ``core.illumination.Lighting`` estimated on the face and divided out of
+    the named landmarks (the 51 automatic points of ``core.landmarks.descent.POINTS``; else None);
+    lighting: the ``core.texture.illumination.Lighting`` estimated on the face and divided out of
     the textures (None when the correction was off or found too little skin).
     """
 

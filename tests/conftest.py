@@ -14,7 +14,7 @@ SMOKE = DATA / "smoke"
 
 @pytest.fixture(scope="session")
 def model():
-    from core.morphable_model import load_model
+    from core.model.morphable_model import load_model
     return load_model()
 
 

@@ -5,7 +5,7 @@
 Runs Blender's own extension tool (``blender_ext.py build``, shipped inside the bpy wheel;
 what ``blender --command extension build`` runs) on the repository, then adds the ICT Face
 Model Light and its MIT LICENSE as ``models/`` inside the zip, where
-``core.morphable_model`` looks for a bundled copy.  The research-use face data is never
+``core.model.morphable_model`` looks for a bundled copy.  The research-use face data is never
 packaged.  Prints the zip's path and size.
 """
 
@@ -26,7 +26,7 @@ def extension_tool():
 
 
 def main():
-    from core.morphable_model import DEFAULT_MODEL_PATH
+    from core.model.morphable_model import DEFAULT_MODEL_PATH
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--model", type=Path, default=DEFAULT_MODEL_PATH)
     ap.add_argument("--output-dir", type=Path, default=ROOT / "dist")

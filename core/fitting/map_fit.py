@@ -1,7 +1,7 @@
 """MAP fit of shape and pose to 2D feature points (paper, Section 4, Eq. 20-22).
 
 Given image points q_j (pixels, x right, y down) of model vertices k_j, find identity
-coefficients c and a scaled orthographic pose (``core.camera.Pose``) maximising the posterior
+coefficients c and a scaled orthographic pose (``core.model.camera.Pose``) maximising the posterior
 
     E = || Q c + P p - y ||^2 + eta ||c||^2                                  (Eq. 21)
 
@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..camera import Pose, rodrigues
+from ..model.camera import Pose, rodrigues
 
 __all__ = ["LandmarkFitConfig", "LandmarkFit", "fit_landmarks", "map_solve",
            "OBSERVABLE_EXPRESSIONS"]

@@ -17,10 +17,10 @@ import hashlib
 
 import numpy as np
 
-from ..crop import CENTRE_SHIFT, REFERENCE_SIZE, SIDE_FACTOR, crop_square, face_square
-from ..imageio import read_image
-from ..imageops import to_grey
-from ..landmarks import NAMES
+from ..detection.crop import CENTRE_SHIFT, REFERENCE_SIZE, SIDE_FACTOR, crop_square, face_square
+from ..io.images import read_image
+from ..io.imageops import to_grey
+from ..landmarks.points import NAMES
 
 __all__ = ["reference_square", "detector_square", "MIRROR", "SIDE_FACTOR", "CENTRE_SHIFT", "FACES68_OFFSET",
            "build_crops", "mirror_crops", "square_points"]
@@ -42,7 +42,7 @@ def reference_square(points, rng=None, position_jitter=0.05, scale_jitter=0.10):
     centre moves uniformly by up to ``position_jitter`` x side in x and y and the side
     scales by up to ``scale_jitter`` (so the regressors learn to tolerate a detector).
     """
-    centre, side = face_square(points)      # SIDE_FACTOR, CENTRE_SHIFT of core.crop
+    centre, side = face_square(points)      # SIDE_FACTOR, CENTRE_SHIFT of core.detection.crop
     if rng is not None:
         centre = centre + rng.uniform(-position_jitter, position_jitter, 2) * side
         side = side * (1 + rng.uniform(-scale_jitter, scale_jitter))
@@ -51,7 +51,7 @@ def reference_square(points, rng=None, position_jitter=0.05, scale_jitter=0.10):
 
 def mirror_crops(grey, points, mirror=MIRROR):
     """Flip crops (n, S, S) and their crop-pixel points (n, K, 2) horizontally; ``mirror``:
-    where each point goes (the seven NAMES: MIRROR; all 68: core.landmarks.IBUG68_MIRROR)."""
+    where each point goes (the seven NAMES: MIRROR; all 68: core.landmarks.points.IBUG68_MIRROR)."""
     size = grey.shape[-1]
     flipped = points[:, list(mirror)].copy()
     flipped[..., 0] = size - 1 - flipped[..., 0]
@@ -61,7 +61,7 @@ def mirror_crops(grey, points, mirror=MIRROR):
 def detector_square(box, rng=None, jitter=DETECTOR_JITTER):
     """The square (centre (2,), side) of ``core.detection.crop_face`` for a box (x, y, w, h),
     optionally jittered by up to jitter = (position share of the side, scale)."""
-    from ..detection import load_detector
+    from ..detection.detection import load_detector
     cx, cy, k = load_detector().crop_rule_
     x, y, w, _ = box
     centre, side = np.array([x + cx * w, y + cy * w]), k * w
@@ -77,7 +77,7 @@ def build_crops(records, rng=None, offset=None, cache_dir="/tmp/likeness_corner_
     misses the face): (grey (n,200,200) uint8, points (n,7,2) crop px, squares (n,3) = cx,
     cy, side in original px).  ``offset`` (2,) is added to the points first.  Cached on disk
     outside the repository (the images are research-use only)."""
-    from ..storage import WEIGHTS_DIR
+    from ..io.storage import WEIGHTS_DIR
     from .face_boxes import face_boxes
     boxes = face_boxes(records)
     detector = hashlib.sha256((WEIGHTS_DIR / "detector.json").read_bytes()).hexdigest()

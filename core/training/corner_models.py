@@ -8,9 +8,9 @@ scikit-learn and scipy are used here only (STYLE.md, habit 5).
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve
 
-from ..crop import REFERENCE_SIZE
-from ..regression import RegressionModel, downscale, rbf, window_offsets, windows
-from ..refinement import ClassifierModel
+from ..detection.crop import REFERENCE_SIZE
+from ..landmarks.regression import RegressionModel, downscale, rbf, window_offsets, windows
+from ..landmarks.refinement import ClassifierModel
 
 __all__ = ["RegressorArrays", "CornerClassifier", "fit_gaussian"]
 

@@ -17,12 +17,12 @@ import time
 
 import numpy as np
 
-from ..configuration import normalise_configurations
-from ..corners import WEIGHTS_NAME, WEIGHTS_VERSION
-from ..landmarks import IBUG68_MIRROR
-from ..refinement import REFERENCE, window_patches
-from ..regression import RegressionConfig, regress_corners
-from ..storage import WEIGHTS_DIR, save_weights
+from ..landmarks.configuration import normalise_configurations
+from ..landmarks.locating import WEIGHTS_NAME, WEIGHTS_VERSION
+from ..landmarks.points import IBUG68_MIRROR
+from ..landmarks.refinement import REFERENCE, window_patches
+from ..landmarks.regression import RegressionConfig, regress_corners
+from ..io.storage import WEIGHTS_DIR, save_weights
 from .corner_data import (FACES68_OFFSET, MIRROR, build_crops, cover_eye, mirror_crops,
                           square_points)
 from .corner_models import CornerClassifier, RegressorArrays, fit_gaussian
@@ -187,8 +187,8 @@ def train_classifiers(grey, points, C=1.0, gamma_scale=1.0, seed=12, log=None,
 def pipeline_estimates(grey, reg_model, classifiers, prior, alpha=4.0):
     """The six corners (n, 6, 2) crop px by regression + refinement + configuration, with
     SVM estimators ``classifiers`` ({corner: CornerClassifier})."""
-    from ..configuration import ConfigurationConfig, choose_configuration
-    from ..refinement import refine_corners
+    from ..landmarks.configuration import ConfigurationConfig, choose_configuration
+    from ..landmarks.refinement import refine_corners
     models = {c: e.model(REFERENCE[c]) for c, e in classifiers.items()}
     cfg = ConfigurationConfig(alpha=alpha)
     est = []
@@ -209,7 +209,7 @@ def pipeline_error(grey, points, reg_model, classifiers, prior, alpha=4.0):
 def _holdout(grey, points, people, reg_hp, held_out):
     """The person-wise hold-out of the pipeline CVs (fold 0): training and held-out indices,
     a regression model fitted on 1200 training faces and the configuration prior."""
-    from ..configuration import ConfigurationPrior
+    from ..landmarks.configuration import ConfigurationPrior
     fold = person_folds(people)
     tr = np.nonzero(fold != 0)[0]
     te = np.nonzero(fold == 0)[0]
@@ -242,8 +242,8 @@ def cv_svm(grey, points, people, reg_hp, log=print, faces=600, held_out=120):
 def cv_configuration(grey, points, people, log=print, held_out=150):
     """Person-wise hold-out (fold 0) of Eq. 1's alpha and of ConfigurationConfig.average
     (run-time settings: they need no retraining), with the chosen hyper-parameters."""
-    from ..configuration import ConfigurationConfig, choose_configuration
-    from ..refinement import refine_corners
+    from ..landmarks.configuration import ConfigurationConfig, choose_configuration
+    from ..landmarks.refinement import refine_corners
     tr, te, reg, prior = _holdout(grey, points, people, REGRESSION, held_out)
     str_ = tr[subsample(len(tr), 600, 3)]
     clfs = train_classifiers(grey[str_], points[str_], SVM["C"], SVM["gamma_scale"])

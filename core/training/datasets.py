@@ -1,7 +1,7 @@
 """Readers for the research-use face data in ``../shared/data`` (see its README).
 
 Nothing here copies data into the repository; everything is read in place.  Points are
-image pixels, x right, y down, 0-based; the seven named points follow ``core.landmarks``.
+image pixels, x right, y down, 0-based; the seven named points follow ``core.landmarks.points``.
 """
 
 import csv
@@ -14,12 +14,12 @@ from pathlib import Path
 
 import numpy as np
 
-from ..landmarks import NAMES, from_ibug68, read_pts
+from ..landmarks.points import NAMES, from_ibug68, read_pts
 
 __all__ = ["FaceRecord", "data_dir", "faces68", "person_split", "smoke_faces", "cbcl19",
            "read_pts", "AFLW21_SEVEN"]
 
-#: AFLW 21-point indices (0-based) of the seven names, in the order of core.landmarks.NAMES.
+#: AFLW 21-point indices (0-based) of the seven names, in the order of core.landmarks.points.NAMES.
 AFLW21_SEVEN = (6, 8, 9, 11, 17, 19, 14)
 
 

@@ -3,7 +3,7 @@
 The same training crops as the corner stages (``core.training.corners.training_set``: the
 training people of faces68 through the shipped detector's crops, twice, the second copy
 mirrored, the annotation bias removed), with the 51 inner points of their iBUG annotation
-(``core.descent.POINTS``), and once more each, changed (``augment``: turned,
+(``core.landmarks.descent.POINTS``), and once more each, changed (``augment``: turned,
 scaled and shifted, its brightness, contrast and gamma varied, sometimes blurred, with a
 little noise): the faces68 people are few, and a step that has seen them under other
 geometry and light generalises a little better.  Each crop is used ``SAMPLES_PER_FACE``
@@ -36,9 +36,9 @@ import time
 
 import numpy as np
 
-from ..descent import (POINTS, WEIGHTS_NAME, WEIGHTS_VERSION, DescentModel, PointPrior, descend,
+from ..landmarks.descent import (POINTS, WEIGHTS_NAME, WEIGHTS_VERSION, DescentModel, PointPrior, descend,
                        descriptors)
-from ..storage import WEIGHTS_DIR, save_weights
+from ..io.storage import WEIGHTS_DIR, save_weights
 from .corner_models import fit_gaussian
 from .corners import person_folds, training_set
 
@@ -189,7 +189,7 @@ class DescentSteps:
     fit(grey (n, 200, 200), points (n, P, 2) crop px): all P points are described and moved.
     With a ``prior`` (a core PointPrior over the P points) the displaced starts of the points
     after the first six are replaced by their conditional mean given the displaced six, as
-    ``core.descent.FaceDescent`` starts them at run time.
+    ``core.landmarks.descent.FaceDescent`` starts them at run time.
     """
 
     def __init__(self, cells=CELLS, ridge=RIDGE, sigma=SIGMA, copies=SAMPLES_PER_FACE, seed=0,
@@ -235,7 +235,7 @@ class DescentSteps:
         return DescentModel(self.cells, np.array(self.weights_), np.array(self.offsets_))
 
     def predict(self, grey, starts):
-        """The core's descent (``core.descent.descend``) from starts (n, P, 2) on each crop
+        """The core's descent (``core.landmarks.descent.descend``) from starts (n, P, 2) on each crop
         of grey (n, 200, 200): (n, P, 2)."""
         model = self.model()
         return np.array([descend(g.astype(np.float32), s, model).positions
@@ -244,7 +244,7 @@ class DescentSteps:
 
 def point_set():
     """The training crops with the descent's points: grey (n, 200, 200), points (n, P, 2)
-    in ``core.descent.POINTS`` order, person ids (n,)."""
+    in ``core.landmarks.descent.POINTS`` order, person ids (n,)."""
     grey, points, people = training_set(ibug68=True)
     return grey, points[:, list(POINTS)], people
 
@@ -252,7 +252,7 @@ def point_set():
 def realistic_starts(grey, points, people, held_out=700):
     """Held-out indices (fold 0) and the paper's stages' six corners there (fitted on the
     other folds; Eq. 1 with the shipped settings): (te, corners (n, 6, 2))."""
-    from ..configuration import ConfigurationConfig
+    from ..landmarks.configuration import ConfigurationConfig
     from .corners import (REGRESSION, SVM, _holdout, pipeline_estimates, subsample,
                           train_classifiers)
     points = points[:, :7]                   # the seven NAMES, what the paper's stages use

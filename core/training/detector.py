@@ -22,12 +22,12 @@ import time
 
 import numpy as np
 
-from ..crop import REFERENCE_SIZE
-from ..detection import FORMAT_VERSION, REMAKE, WINDOW, DetectionConfig, Detector, rbf_features
-from ..detection import normalise_windows as normalise
-from ..imageio import read_image
-from ..imageops import bilinear_sample, block_reduce, to_grey
-from ..storage import save_weights
+from ..detection.crop import REFERENCE_SIZE
+from ..detection.detection import FORMAT_VERSION, REMAKE, WINDOW, DetectionConfig, Detector, rbf_features
+from ..detection.detection import normalise_windows as normalise
+from ..io.images import read_image
+from ..io.imageops import bilinear_sample, block_reduce, to_grey
+from ..io.storage import save_weights
 from .datasets import cbcl19, data_dir, faces68, person_split
 
 #: Where the eye centres and the mouth centre sit in the 19x19 window (pixel centres 0..18),
@@ -190,7 +190,7 @@ def fit_haar_rule(faces):
     """(r, ox, oy): median over faces of face window side / Haar side and of the window
     centre's offset from the Haar box centre in Haar sides, for the Haar box nearest the
     face window's centre (of side 0.5..2 times the window's)."""
-    from ..detection import HAAR_NEIGHBOURS, _haar_cascade
+    from ..detection.detection import HAAR_NEIGHBOURS, _haar_cascade
     cc = _haar_cascade()
     rule = []
     for grey, _, (x0, y0, side) in faces:

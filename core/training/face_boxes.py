@@ -13,9 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..detection import DetectionConfig, detect_faces
-from ..imageio import read_image
-from ..landmarks import NAMES
+from ..detection.detection import DetectionConfig, detect_faces
+from ..io.images import read_image
+from ..landmarks.points import NAMES
 
 __all__ = ["matching_detection", "face_boxes"]
 
@@ -40,7 +40,7 @@ def face_boxes(records, config=DetectionConfig(roll_angles=(), mirror=False),
     (upright search: the stages after it are trained on the faces' own roll).
 
     Cached per image and annotated face, for the shipped detector weights and ``config``."""
-    from ..storage import WEIGHTS_DIR
+    from ..io.storage import WEIGHTS_DIR
     weights = hashlib.sha256((WEIGHTS_DIR / "detector.npz").read_bytes()).hexdigest()[:12]
     key = hashlib.sha256((weights + repr(config)).encode()).hexdigest()[:16]
     cache = CACHE / f"{key}.json"

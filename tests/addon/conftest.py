@@ -66,7 +66,7 @@ def scene_module(likeness):
 def reconstruction(model):
     """A Reconstruction made from the model itself: the mean head in metres, the model's faces
     and UVs, generated textures for M_Face and M_BackHead, the model's expressions."""
-    from core.camera import Pose
+    from core.model.camera import Pose
     from core.result import Reconstruction
 
     textured = ("M_Face", "M_BackHead")

@@ -53,7 +53,7 @@ def test_batch_in_blender_style_writes_the_blend_and_the_exports(clean, model, t
 def test_batch_fails_with_one_clear_line(tmp_path, args, message, runner):
     if "BLANK" in args:
         import numpy as np
-        from core.imageio import write_image
+        from core.io.images import write_image
         blank = tmp_path / "blank.png"
         write_image(blank, np.full((240, 320, 3), 128, np.uint8))
         args = tuple(blank if a == "BLANK" else a for a in args)
@@ -81,7 +81,7 @@ def test_batch_over_a_folder_goes_on_past_a_failed_photo(clean, model, tmp_path)
     them, the photo without a face reported and skipped, a summary, exit code 2."""
     import shutil
     import numpy as np
-    from core.imageio import write_image
+    from core.io.images import write_image
     photos, marks = tmp_path / "photos", tmp_path / "marks"
     photos.mkdir()
     marks.mkdir()
@@ -97,7 +97,7 @@ def test_batch_over_a_folder_goes_on_past_a_failed_photo(clean, model, tmp_path)
     assert "No face was found" in out.stderr
     assert "1 of 2 reconstructed" in out.stdout and "failed: blank.png" in out.stdout
     # One picture of the whole run: the good photo's preview and a tile for the failed one.
-    from core.imageio import read_image
+    from core.io.images import read_image
     sheet = read_image(tmp_path / "export" / "overview.png")
     preview = read_image(tmp_path / "export" / "anna" / "preview.png")
     assert sheet.shape == (192 + 28, 4 * 384, 3)           # one row of four

@@ -28,7 +28,7 @@ def test_with_opencv_the_core_decodes_the_path(images):
 
 
 def test_blender_decodes_like_opencv(images, monkeypatch):
-    from core.imageio import read_image
+    from core.io.images import read_image
     expected = read_image(PHOTO)
     monkeypatch.setitem(sys.modules, "cv2", None)
     before = data_counts()

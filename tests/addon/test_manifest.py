@@ -22,7 +22,7 @@ def test_built_package_holds_the_addon_but_not_the_development_files(tmp_path):
     (archive,) = tmp_path.glob("likeness-*.zip")
     names = zipfile.ZipFile(archive).namelist()
     for needed in ("blender_manifest.toml", "__init__.py", "addon/__init__.py",
-                   "addon/scene.py", "core/__init__.py", "core/morphable_model.py"):
+                   "addon/scene.py", "core/__init__.py", "core/model/morphable_model.py"):
         assert needed in names
     for name in names:
         assert not name.startswith(("tests/", "bench/", ".venv", "out/", "core/training/",

@@ -21,7 +21,7 @@ def _use_photo(photo, landmarks=""):
 @pytest.fixture(scope="module")
 def found():
     """The core's own points of the photo (what the markers must hold)."""
-    from core.imageio import read_image
+    from core.io.images import read_image
     from core.pipeline import find_points
     pixels = read_image(PHOTO)
     _, inner, _ = find_points(pixels)
@@ -157,8 +157,8 @@ def test_markers_on_a_chosen_video_frame(clean, model, capsys):
 def test_markers_of_the_second_face_of_a_group_photo(clean):
     """The panel's Face picks another person: the markers land in that face's box, and
     Reconstruct Face gets the same choice."""
-    from core.detection import detect_faces
-    from core.imageio import read_image
+    from core.detection.detection import detect_faces
+    from core.io.images import read_image
     markers = _markers_module(clean)
     photo = SMOKE / "dlib_examples_faces" / "2008_001009.jpg"
     second = detect_faces(read_image(photo))[1]
@@ -174,7 +174,7 @@ def test_markers_of_the_second_face_of_a_group_photo(clean):
 def _short_clip(path, frames=8):
     """A short clip of the smoke photo, shifted a little from frame to frame (MJPG .avi)."""
     import cv2
-    from core.imageio import read_image
+    from core.io.images import read_image
     photo = cv2.resize(read_image(PHOTO), (400, 320), interpolation=cv2.INTER_AREA)
     out = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 10, (400, 320))
     assert out.isOpened()
@@ -187,7 +187,7 @@ def _short_clip(path, frames=8):
 def test_markers_on_a_video_whose_frame_is_found(clean, tmp_path):
     """Video Frame -1: Find Landmarks searches the clip as a reconstruction would, sets the
     panel's Video Frame to the frame it chose, and Reconstruct Face then uses those markers."""
-    from core.video import best_frame
+    from core.detection.video import best_frame
     markers = _markers_module(clean)
     clip = _short_clip(tmp_path / "clip.avi")
     settings = _use_photo(clip)

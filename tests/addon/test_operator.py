@@ -101,7 +101,7 @@ def test_a_failed_run_reports_and_leaves_nothing(prefs, tmp_path, case, message)
         landmarks = tmp_path / "nobody.json"
     elif case == "no face":                    # no landmarks given, and no face to find
         import numpy as np
-        from core.imageio import write_image
+        from core.io.images import write_image
         image = tmp_path / "blank.png"
         write_image(image, np.full((240, 320, 3), 128, np.uint8))
         landmarks = ""

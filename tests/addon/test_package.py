@@ -20,7 +20,7 @@ def test_package_bundles_the_model(tmp_path):
     out = tmp_path / "installed"
     zipfile.ZipFile(archive).extractall(out)
     env = {k: v for k, v in os.environ.items() if k != "LIKENESS_MODEL"}
-    code = ("from core.morphable_model import load_model\n"
+    code = ("from core.model.morphable_model import load_model\n"
             "m = load_model()\nprint(m.path)")
     found = subprocess.run([sys.executable, "-c", code], cwd=out, env=env,
                            capture_output=True, text=True)

@@ -9,7 +9,7 @@ import pytest
 
 from conftest import DATA, ROOT, SMOKE
 from core.errors import InvalidInput, NoFaceFound, UnreadableImage
-from core.export import write_outputs
+from core.io.export import write_outputs
 from core.pipeline import reconstruct
 
 PHOTO = SMOKE / "eos_lfpw" / "image_0010.png"
@@ -47,7 +47,7 @@ def test_texture_has_no_holes_or_seams(model):
 
 def test_texture_takes_colour_from_the_photo(result, model):
     # The nose tip texel must carry the photo's colour at the nose tip.
-    from core.imageio import read_image
+    from core.io.images import read_image
     image = read_image(PHOTO).astype(float)
     x, y = np.round(result.landmarks["nose_tip"]).astype(int)
     photo = image[y - 2:y + 3, x - 2:x + 3].reshape(-1, 3).mean(0)
@@ -67,10 +67,10 @@ def test_the_background_beside_the_face_stays_out_of_the_texture(model):
     face tile the check covers: below and beside the eyes; the forehead and scalp keep what
     the photo shows, hair or not)."""
     from dataclasses import replace
-    from core.imageio import read_image
-    from core.landmarks import read_pts
+    from core.io.images import read_image
+    from core.landmarks.points import read_pts
     from core.pipeline import ReconstructionConfig
-    from core.texture import _checked_area, texel_map
+    from core.texture.extraction import _checked_area, texel_map
     image = read_image(PHOTO).copy()
     p68 = read_pts(POINTS)
     centre = p68[:, :2].mean(0)
@@ -123,7 +123,7 @@ def _left_right_imbalance(result, model):
 def test_the_photos_side_light_is_taken_out_of_the_texture(result, model):
     # The smoke photo is lit from the subject's right (image left).
     from dataclasses import replace
-    from core.illumination import IlluminationConfig
+    from core.texture.illumination import IlluminationConfig
     from core.pipeline import ReconstructionConfig
     base = ReconstructionConfig()
     off = reconstruct(PHOTO, POINTS, model=model, config=replace(base, texture=replace(
@@ -197,7 +197,7 @@ def test_command_line(tmp_path):
 def test_fully_automatic_photo(model):
     """No landmarks: detection, crop, corners and nose, then the fit; the outer eye and
     mouth corners land within 10% of the eye distance of the annotation."""
-    from core.landmarks import FIT_NAMES, from_ibug68, read_pts
+    from core.landmarks.points import FIT_NAMES, from_ibug68, read_pts
     auto = reconstruct(PHOTO, None, model=model)
     truth = from_ibug68(read_pts(POINTS))
     iod = np.linalg.norm(np.subtract(truth["left_eye_outer"], truth["right_eye_outer"]))
@@ -211,10 +211,10 @@ def test_a_rolled_head_is_found_and_fitted(model):
     """The smoke photo turned by 40 degrees in its plane (beyond what the upright detector
     finds): the face is found in a turned copy, and the points and the fitted roll follow."""
     import cv2
-    from core.camera import euler_from_rotation
-    from core.crop import rotation
-    from core.imageio import read_image
-    from core.landmarks import FIT_NAMES, from_ibug68, read_pts
+    from core.model.camera import euler_from_rotation
+    from core.detection.crop import rotation
+    from core.io.images import read_image
+    from core.landmarks.points import FIT_NAMES, from_ibug68, read_pts
     image = read_image(PHOTO)
     truth = from_ibug68(read_pts(POINTS))
     upright = reconstruct(image, None, model=model)
@@ -241,8 +241,8 @@ def test_automatic_fit_uses_the_inner_points(model):
     68-point annotation (a wrong vertex for a point would put it far off); with
     ``inner_points_eta=None`` the fit takes the paper's five named points."""
     from dataclasses import replace
-    from core.descent import POINTS as INNER
-    from core.landmarks import FIT_NAMES, NAMES, read_pts
+    from core.landmarks.descent import POINTS as INNER
+    from core.landmarks.points import FIT_NAMES, NAMES, read_pts
     from core.pipeline import ReconstructionConfig
     truth = read_pts(POINTS)[list(INNER)]
     iod = np.linalg.norm(truth[3] - truth[0])
@@ -265,8 +265,8 @@ def test_inner_points_given_back_fit_as_found(model):
     """``find_points``' inner points (what the Blender markers hold), given back as the
     landmarks, fit exactly as the automatic run does; a point moved by hand moves the fit;
     an array of the wrong shape or with a NaN is refused plainly."""
-    from core.imageio import read_image
-    from core.landmarks import NAMES
+    from core.io.images import read_image
+    from core.landmarks.points import NAMES
     from core.pipeline import find_points
     pixels = read_image(PHOTO)
     named, inner, detection = find_points(pixels)
@@ -295,8 +295,8 @@ def test_another_face_of_a_group_photo(model):
     two-person photo is reconstructed in their own box; a rank past the faces shown, or a
     rank for a video, is refused plainly."""
     from dataclasses import replace
-    from core.detection import detect_faces
-    from core.imageio import read_image
+    from core.detection.detection import detect_faces
+    from core.io.images import read_image
     from core.pipeline import ReconstructionConfig
     photo = SMOKE / "dlib_examples_faces" / "2008_001009.jpg"
     faces = detect_faces(read_image(photo))
@@ -333,7 +333,7 @@ def test_the_photos_expression_is_fitted(model):
     lower_lip = model.landmarks68[57]
     drop = (posed.vertices - posed.posed_vertices())[lower_lip, 1] * 1000
     assert drop > 2.0, drop                                               # mm
-    from core.landmarks import FIT_NAMES, from_ibug68, read_pts
+    from core.landmarks.points import FIT_NAMES, from_ibug68, read_pts
     named = {n: p for n, p in from_ibug68(read_pts(POINTS)).items() if n in FIT_NAMES}
     given = reconstruct(PHOTO, named, model=model)
     assert not given.expression.any() and given.fit_points is None
@@ -342,8 +342,8 @@ def test_the_photos_expression_is_fitted(model):
 def test_a_68_point_file_fits_all_its_inner_points(result, model):
     """Given as a 68-point .pts, the shape is fitted to the file's 51 inner points as the
     automatic ones are (their projected model vertices lie near them), not just to five."""
-    from core.descent import POINTS as INNER
-    from core.landmarks import NAMES, read_pts
+    from core.landmarks.descent import POINTS as INNER
+    from core.landmarks.points import NAMES, read_pts
     truth = read_pts(POINTS)[list(INNER)]
     assert list(result.landmarks) == list(NAMES)
     np.testing.assert_allclose(result.fit_points, truth)
@@ -369,8 +369,8 @@ def test_fully_automatic_video(model, tmp_path):
     lv = res.landmark_vertices
     d = np.linalg.norm(res.vertices[lv["right_eye_outer"]] - res.vertices[lv["left_eye_outer"]])
     assert 0.08 <= d <= 0.11
-    from core.imageio import read_image
-    from core.video import read_frame
+    from core.io.images import read_image
+    from core.detection.video import read_frame
     written = write_outputs(res, tmp_path)           # the preview needs the chosen frame
     assert read_image(written["preview"]).shape == (512, 1024, 3)
     assert json.loads(written["json"].read_text())["frame"] == res.frame
@@ -394,7 +394,7 @@ def test_automatic_run_needs_no_training_packages():
 def test_automatic_run_without_opencv_as_in_a_stock_blender():
     """A stock Blender has numpy but not cv2: the photo is decoded by Blender (here before
     cv2 is taken away) and the face is found by the pure-numpy proposals ("auto")."""
-    code = ("import sys\nfrom core.imageio import read_image\n"
+    code = ("import sys\nfrom core.io.images import read_image\n"
             f"image = read_image({str(PHOTO)!r})\n"
             "for m in ('cv2', 'sklearn', 'scipy', 'core.training'): sys.modules[m] = None\n"
             "from core.detection import DetectionConfig, load_detector\n"

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 from scipy.optimize import least_squares
 
-from core.camera import Pose, rodrigues, rotation_from_euler
+from core.model.camera import Pose, rodrigues, rotation_from_euler
 from core.fitting import LandmarkFitConfig, fit_landmarks, map_solve
-from core.landmarks import FIT_NAMES
+from core.landmarks.points import FIT_NAMES
 
 
 def test_map_solve_tends_to_least_squares(rng):
@@ -102,7 +102,7 @@ def test_box_qp_matches_a_bounded_least_squares_solver(rng):
 
 
 def _inner_ids(model):
-    from core.descent import POINTS
+    from core.landmarks.descent import POINTS
     return model.landmarks68[list(POINTS)]
 
 

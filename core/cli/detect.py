@@ -1,0 +1,104 @@
+"""``python -m core detect PATH --json OUT.json``: faces of an image or a video as JSON.
+
+Writes ``{"image_size": [w, h], "faces": [{"box": [x, y, w, h], "score": p, "angle": a,
+"frame": n}, ...]}``, best first: boxes in original pixels (x right, y down, origin
+top-left), turned by ``angle`` degrees about their centre for a rolled head (0: upright;
+core.detection.crop's convention), score = calibrated probability (core.detection); ``frame`` (0-based) only for a video, whose faces
+are those of every examined frame in the ranking of core.detection.video.best_frame.
+"""
+
+import json
+import sys
+from pathlib import Path
+
+from ..detection.detection import DetectionConfig, detect_faces
+from ..errors import LikenessError, NoFaceFound
+from ..io.images import read_image
+from ..detection.video import VIDEO_MIN_FACE_FRACTION, VIDEO_SUFFIXES, VideoConfig, best_frame
+
+__all__ = ["add_parser", "run_detect", "detect_file"]
+
+
+def add_parser(subparsers):
+    """Register the ``detect`` subcommand on an argparse subparsers object."""
+    p = subparsers.add_parser("detect", help="find faces in an image or a video",
+                              description=__doc__.split("\n")[0])
+    p.add_argument("path", help="an image (.jpg, .png, ...) or a video (.mp4, .avi, ...)")
+    p.add_argument("--json", dest="json_out", help="write the result here (default: stdout)")
+    p.add_argument("--min-face", type=float, default=DetectionConfig.min_face,
+                   help="smallest face box side searched, px (default %(default)s)")
+    p.add_argument("--min-face-fraction", type=float, default=None,
+                   help="smallest face as a fraction of the shorter side (default "
+                        f"{DetectionConfig.min_face_fraction} for images, "
+                        f"{VIDEO_MIN_FACE_FRACTION} for videos)")
+    p.add_argument("--threshold", type=float, default=DetectionConfig.threshold,
+                   help="smallest probability reported (default %(default)s)")
+    p.add_argument("--proposals", choices=("auto", "haar", "cascade"), default="auto",
+                   help="candidate windows from OpenCV's Haar cascade (haar), the pure-numpy "
+                        "cascade, or auto (default): haar where OpenCV is installed")
+    p.add_argument("--stride", type=int, default=1, help="video: examine every n-th frame")
+    # exit codes: 0 faces found, 1 no face (the JSON lists none), 2 unreadable input
+    p.set_defaults(func=run_detect)
+    return p
+
+
+def detect_file(path, detection=DetectionConfig(), stride=1, progress=None):
+    """The JSON-ready dict for an image or a video file."""
+    path = Path(path)
+    if path.suffix.lower() in VIDEO_SUFFIXES:
+        result = best_frame(path, VideoConfig(stride=stride, detection=detection),
+                            progress=progress)
+        h, w = result.image.shape[:2]
+        faces = [{"box": [round(v, 2) for v in d.box], "score": d.score, "angle": d.angle,
+                  "frame": d.frame} for d in result.detections]
+    else:
+        image = read_image(path)
+        h, w = image.shape[:2]
+        faces = [{"box": [round(v, 2) for v in d.box], "score": d.score, "angle": d.angle}
+                 for d in detect_faces(image, detection)]
+    return {"image_size": [w, h], "faces": faces}
+
+
+def run_detect(args):
+    """The ``detect`` subcommand; returns the process exit code."""
+    code = 0
+    try:
+        video = Path(args.path).suffix.lower() in VIDEO_SUFFIXES
+        fraction = args.min_face_fraction if args.min_face_fraction is not None else (
+            VIDEO_MIN_FACE_FRACTION if video else DetectionConfig.min_face_fraction)
+        detection = DetectionConfig(min_face=args.min_face, min_face_fraction=fraction,
+                                    threshold=args.threshold, proposals=args.proposals)
+        progress = (lambda f, msg: print(f"{100 * f:5.1f}%  {msg}", file=sys.stderr)) \
+            if args.json_out else None
+        out = detect_file(args.path, detection, args.stride, progress)
+        if not out["faces"]:
+            raise NoFaceFound("No face was found in the image. Use a photo with a face seen "
+                              f"from the front, at least {args.min_face:g} px tall.")
+    except NoFaceFound as exc:
+        # Not finding a face is an answer: the JSON says so (exit code 1).
+        print(f"likeness detect: {exc}", file=sys.stderr)
+        out = {"image_size": _size(args.path), "faces": []}
+        code = 1
+    except LikenessError as exc:
+        print(f"likeness detect: {exc}", file=sys.stderr)
+        return 2
+    text = json.dumps(out, indent=1)
+    if args.json_out:
+        Path(args.json_out).write_text(text + "\n")
+        print(f"{len(out['faces'])} face(s) -> {args.json_out}", file=sys.stderr)
+    else:
+        print(text)
+    return code
+
+
+def _size(path):
+    """[w, h] of an image or of a video's frames (for the JSON of a face-free input)."""
+    path = Path(path)
+    if path.suffix.lower() in VIDEO_SUFFIXES:
+        import cv2
+        cap = cv2.VideoCapture(str(path))
+        size = [int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)), int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT))]
+        cap.release()
+        return size
+    image = read_image(path)
+    return [image.shape[1], image.shape[0]]

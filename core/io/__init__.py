@@ -1,0 +1,1 @@
+"""Files in and out: images, the weights' storage, exports and preview pictures."""

@@ -1,0 +1,112 @@
+"""Files from a Reconstruction: OBJ + MTL + texture PNGs, preview.png and result.json.
+
+OBJ coordinates are metres, y up, the face looking along +z (the OBJ convention; Blender's
+importer turns y up into z up).  UVs keep the model's tiles (u in [k, k+1) for material
+tile k): each textured material has its own image, and viewers repeat the texture.
+"""
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from .images import read_image, write_image
+from .preview import render_preview
+from ..detection.video import read_frame
+
+__all__ = ["write_obj", "write_outputs", "contact_sheet"]
+
+
+def _texture_name(material):
+    return "texture.png" if material == "M_Face" else f"texture_{material[2:].lower()}.png"
+
+
+def write_obj(result, path):
+    """Write ``path`` (.obj) and the .mtl and texture images beside it; return the paths."""
+    path = Path(path)
+    mtl = path.with_suffix(".mtl")
+    v = result.vertices
+    lines = [f"# Likeness head: {len(v)} vertices, metres, y up, face along +z; the neutral "
+             "face (the expression fitted to the photo is in result.json)",
+             f"mtllib {mtl.name}", "o LikenessHead"]
+    lines += [f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in v.tolist()]
+    lines += [f"vt {u:.6f} {w:.6f}" for u, w in result.uv.tolist()]
+    sizes = result.face_sizes.astype(np.int64)
+    starts = np.concatenate([[0], np.cumsum(sizes[:-1])])
+    corners = result.face_corners + 1
+    uvs = result.face_corner_uv + 1
+    for k, name in enumerate(result.material_names):
+        faces = np.flatnonzero(result.face_material == k)
+        if not len(faces):
+            continue
+        lines += [f"usemtl {name}", "s 1"]
+        for f in faces.tolist():
+            s, n = starts[f], sizes[f]
+            lines.append("f " + " ".join(f"{corners[i]}/{uvs[i]}" for i in range(s, s + n)))
+    path.write_text("\n".join(lines) + "\n")
+    written = {"obj": path, "mtl": mtl}
+    m = []
+    for name in result.material_names:
+        m.append(f"newmtl {name}")
+        if name in result.textures:
+            tex = path.parent / _texture_name(name)
+            write_image(tex, result.textures[name])
+            written[name] = tex
+            m += ["Kd 1.000 1.000 1.000", f"map_Kd {tex.name}"]
+        else:
+            r, g, b, a = result.material_colors.get(name, (0.8, 0.8, 0.8, 1.0))
+            m += [f"Kd {r:.3f} {g:.3f} {b:.3f}", f"d {a:.3f}"]
+        m += ["Ks 0.000 0.000 0.000", "illum 1", ""]
+    mtl.write_text("\n".join(m))
+    return written
+
+
+def write_outputs(result, out_dir, image=None):
+    """head.obj, head.mtl, the textures, preview.png and result.json in ``out_dir``.
+
+    image: the photo (H,W,3) uint8 for the preview; read from ``result.source`` if None
+    (for a video, its chosen frame ``result.frame``).
+    Returns name -> path of everything written.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    written = write_obj(result, out / "head.obj")
+    if image is None and result.source:
+        image = (read_frame(result.source, result.frame) if result.frame >= 0
+                 else read_image(result.source))
+    if image is not None:
+        written["preview"] = out / "preview.png"
+        write_image(written["preview"], render_preview(result, image))
+    summary = result.summary()
+    summary["files"] = {k: Path(p).name for k, p in written.items()}
+    written["json"] = out / "result.json"
+    written["json"].write_text(json.dumps(summary, indent=1) + "\n")
+    return written
+
+
+def contact_sheet(tiles, columns=4, width=384):
+    """One picture of many results, to look over a folder's run at a glance: ``tiles`` is a
+    list of (preview image (H,W,3) uint8 RGB or None for a failed photo, caption); each
+    preview is scaled to ``width`` px wide with its caption under it (a failed one is a
+    dark tile saying so), ``columns`` to a row.  Returns (H,W,3) uint8 RGB."""
+    import cv2
+    height = width // 2
+    caption = 28
+    sheet_tiles = []
+    for image, text in tiles:
+        tile = np.full((height + caption, width, 3), 32, np.uint8)
+        if image is not None:
+            tile[:height] = cv2.resize(np.asarray(image), (width, height),
+                                       interpolation=cv2.INTER_AREA)
+        else:
+            tile[:height] = 64
+        cv2.putText(tile, str(text)[:60], (6, height + 19), cv2.FONT_HERSHEY_SIMPLEX, 0.45,
+                    (235, 235, 235) if image is not None else (255, 140, 120), 1, cv2.LINE_AA)
+        sheet_tiles.append(tile)
+    if not sheet_tiles:
+        raise ValueError("contact_sheet needs at least one tile")
+    rows = -(-len(sheet_tiles) // columns)
+    blank = np.full_like(sheet_tiles[0], 20)
+    sheet_tiles += [blank] * (rows * columns - len(sheet_tiles))
+    return np.vstack([np.hstack(sheet_tiles[r * columns:(r + 1) * columns])
+                      for r in range(rows)])

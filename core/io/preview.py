@@ -1,0 +1,127 @@
+"""The preview picture: the fitted mesh over the photo, beside a three-quarter view of the
+textured head.  Rendered by the core's own rasteriser (no Blender needed)."""
+
+import numpy as np
+
+from ..model.camera import Pose, rotation_from_euler
+from .imageops import bilinear_sample
+from ..model.morphable_model import triangulate
+from ..texture.rendering import rasterize, sample_texture, shade, vertex_normals
+
+__all__ = ["render_view", "render_overlay", "render_preview"]
+
+#: Helper meshes that are transparent in the model (not drawn).
+HIDDEN = ("M_LacrimalFluid", "M_EyeBlend", "M_EyeOcclusion", "M_EyeLashes")
+BACKGROUND = np.array([58, 60, 66], np.float32)
+
+
+def _geometry(result):
+    tri = triangulate(result.face_corners, result.face_sizes)
+    tuv = triangulate(result.face_corner_uv, result.face_sizes)
+    quads = np.flatnonzero(result.face_sizes == 4)
+    tri_face = np.concatenate([np.arange(len(result.face_sizes)), quads])
+    tri_mat = result.face_material[tri_face]
+    hidden = [result.material_names.index(n) for n in HIDDEN if n in result.material_names]
+    keep = ~np.isin(tri_mat, hidden)
+    return tri[keep], tuv[keep], tri_mat[keep]
+
+
+def _posed_cm(result):
+    """(N,3) float64 cm: the head as the photo shows it (``Reconstruction.posed_vertices``)."""
+    return result.posed_vertices().astype(np.float64) * 100.0
+
+
+def _shade_pixels(result, verts, raster, tri, tuv, tri_mat, rotation, textured=True):
+    """(H,W,3) float colour of the covered pixels of a raster of the result's mesh, whose
+    vertices are ``verts`` (N,3) cm."""
+    normals = vertex_normals(verts, tri) @ rotation.T
+    m = raster.mask
+    out = np.zeros(raster.triangle.shape + (3,), np.float32)
+    t = raster.triangle[m]
+    b = raster.bary[m]
+    n = np.einsum("nk,nkd->nd", b, normals[tri[t]])
+    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-9)
+    light = shade(n)[:, None]
+    colour = np.full((len(t), 3), 200.0, np.float32)
+    if textured:
+        mats = tri_mat[t]
+        uv = np.einsum("nk,nkd->nd", b, result.uv[tuv[t]])
+        for k, name in enumerate(result.material_names):
+            sel = mats == k
+            if not sel.any():
+                continue
+            if name in result.textures:
+                colour[sel] = sample_texture(result.textures[name].astype(np.float32), uv[sel])
+            elif name in result.material_colors:
+                colour[sel] = np.asarray(result.material_colors[name][:3], np.float32) * 255
+    out[m] = colour * light
+    return out
+
+
+def render_view(result, size=512, yaw=35.0, pitch=-5.0, textured=True):
+    """(size,size,3) uint8: the head from a turned camera (degrees; yaw > 0 shows the
+    subject's right cheek), framed on the head."""
+    verts = _posed_cm(result)
+    R = rotation_from_euler(pitch, yaw, 0.0)
+    extent = 30.0                                  # cm shown across the picture
+    scale = size / extent
+    centre = verts.mean(0)
+    rc = R @ centre
+    pose = Pose(R, scale, np.array([size / 2 - scale * rc[0], size / 2 + scale * rc[1]]))
+    tri, tuv, tri_mat = _geometry(result)
+    raster = rasterize(pose.transform(verts), tri, size, size)
+    colour = _shade_pixels(result, verts, raster, tri, tuv, tri_mat, R, textured)
+    out = np.where(raster.mask[..., None], colour, BACKGROUND)
+    return np.clip(out + 0.5, 0, 255).astype(np.uint8)
+
+
+def _disc(canvas, centre, radius, colour):
+    h, w = canvas.shape[:2]
+    x0, y0 = int(centre[0] - radius - 1), int(centre[1] - radius - 1)
+    ys, xs = np.mgrid[max(y0, 0):min(y0 + 2 * radius + 3, h), max(x0, 0):min(x0 + 2 * radius + 3, w)]
+    m = (xs - centre[0]) ** 2 + (ys - centre[1]) ** 2 <= radius ** 2
+    canvas[ys[m], xs[m]] = colour
+
+
+def render_overlay(result, image, size=512, alpha=0.55):
+    """(size,size,3) uint8: the photo around the face with the fitted mesh shaded over it
+    (half transparent), the given landmarks in green and the fitted ones in red (the other
+    points the shape was fitted to, when there are, as smaller dots)."""
+    verts = _posed_cm(result)
+    pose = result.pose
+    pts = np.array(list(result.landmarks.values()))
+    lo, hi = pts.min(0), pts.max(0)
+    side = max(hi - lo) * 3.2
+    centre = (lo + hi) / 2
+    origin = centre - side / 2
+    zoom = size / side
+    grid = origin[None] + np.arange(size)[:, None] / zoom
+    X, Y = np.meshgrid(grid[:, 0], grid[:, 1])
+    photo = bilinear_sample(image, X, Y)
+    view = Pose(pose.rotation, pose.scale * zoom, (pose.translation - origin) * zoom)
+    tri, tuv, tri_mat = _geometry(result)
+    face = [result.material_names.index(n) for n in ("M_Face",)]
+    sel = np.isin(tri_mat, face)
+    raster = rasterize(view.transform(verts), tri[sel], size, size)
+    colour = _shade_pixels(result, verts, raster, tri[sel], tuv[sel], tri_mat[sel],
+                           pose.rotation, textured=False)
+    out = photo.copy()
+    m = raster.mask
+    out[m] = (1 - alpha) * photo[m] + alpha * colour[m] * np.array([0.75, 0.85, 1.0])
+    out = np.clip(out + 0.5, 0, 255).astype(np.uint8)
+    r = max(2, size // 160)
+    if result.fit_points is not None:
+        fitted = view.project(verts[np.asarray(result.fit_vertices)])
+        for p, q in zip(result.fit_points, fitted):
+            _disc(out, (np.asarray(p) - origin) * zoom, max(r - 1, 1), (40, 230, 60))
+            _disc(out, q, 1, (240, 40, 40))
+    for name, p in result.landmarks.items():
+        _disc(out, (np.asarray(p) - origin) * zoom, r + 1, (40, 230, 60))
+        v = result.landmark_vertices[name]
+        _disc(out, view.project(verts[v][None])[0], r - 1 if r > 2 else 1, (240, 40, 40))
+    return out
+
+
+def render_preview(result, image, size=512):
+    """(size, 2*size, 3) uint8: :func:`render_overlay` beside :func:`render_view`."""
+    return np.concatenate([render_overlay(result, image, size), render_view(result, size)], 1)

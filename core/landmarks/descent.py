@@ -1,0 +1,219 @@
+"""Supervised descent on the face's inner points: learned linear steps after Eq. 1 (beyond the paper).
+
+The configuration chosen by Eq. 1 (``core.landmarks.configuration``) is a plausible set of six blob
+pixels, but each blob point was judged by a 31x31 window alone, and the nose tip of
+``core.landmarks.nose`` is the conditional-Gaussian mean given the corners, which never looks at the
+image.  This stage looks again at the crop around the points and moves them together, the
+way the Supervised Descent Method does (Xiong and De la Torre, CVPR 2013): at the current
+points x_k it reads a descriptor phi(x_k) of the image and steps
+
+    x_{k+1} = x_k + W_k phi(x_k) + b_k,
+
+with W_k and b_k learned by ridge regression from training crops whose points were
+displaced from the annotation (a random similarity transform, a common shift and per-point
+noise, a quarter of them much further; ``core.training.descent``), each step trained on
+where the previous ones leave those samples.  One linear map for all coordinates: the step
+of one point may use what the others see.
+
+The points (``POINTS``): the seven named points of ``core.landmarks.points`` and, with them, every
+other inner point of the iBUG 68 annotation (brows, nose, eyelids, lips; not the jaw line),
+51 in all.  Only the seven are reported; the others are there because they are evidence
+(a lip line tells where the mouth corners can be, the nostrils where the tip is).  The six
+corners start where Eq. 1 put them, the other 45 at their conditional-Gaussian mean given
+the six (``PointPrior``, fitted on the training annotation).  Measured on held-out training
+people (``python -m core.training.descent --cv``): the six corners 3.43 -> 3.33 px and the
+nose tip 4.63 -> 3.76 px against the earlier design of two models (the six corners alone,
+then the nose tip alone).
+
+Descriptor: per point and per step a 4 x 4 grid of cells (cell side c_k crop px, at two
+scales c and c/2) around the point; per cell eight orientation bins of the crop's gradient
+(unsigned, magnitude-weighted, soft-assigned to the two nearest bins), averaged over the
+cell; each point's histogram L2-normalised, clipped at 0.2 and normalised again (as SIFT
+does).  Then the shape itself: the points minus their mean, over SHAPE_SCALE px, so a step
+can tell an implausible shape.  F = P x (2 x 4 x 4 x 8 + 2).  The cells shrink from step to
+step (coarse to fine).
+
+Coordinates: crop pixels of the 200x200 reference frame, x right, y down, integer pixel
+centres (``core.detection.crop``).  Plain numpy.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InvalidInput, InvalidModelFile
+from ..io.imageops import bilinear_sample
+from .points import IBUG68, NAMES
+from ..io.storage import WEIGHTS_DIR, load_weights
+
+__all__ = ["BINS", "GRID", "POINTS", "DescentConfig", "DescentModel", "DescentResult",
+           "PointPrior", "FaceDescent", "descriptors", "descend", "load_descent_model",
+           "WEIGHTS_NAME", "WEIGHTS_VERSION"]
+
+WEIGHTS_NAME = "descent"
+WEIGHTS_VERSION = 2
+REMAKE = "python -m core.training.descent"
+#: The points of the shipped steps, as iBUG 68 indices: the seven NAMES first (in their
+#: order), then the other inner points (17-67) in index order.
+POINTS = tuple(IBUG68[n] for n in NAMES) + tuple(i for i in range(17, 68)
+                                                if i not in IBUG68.values())
+
+#: Orientation bins over 0..pi (unsigned gradient direction).
+BINS = 8
+#: Cells per side of each corner's descriptor grid.
+GRID = 4
+#: Each corner's histogram is clipped at this value after the first normalisation.
+CLIP = 0.2
+#: The shape part of the descriptor: point coordinates minus their mean, over this (px).
+SHAPE_SCALE = 50.0
+
+
+@dataclass(frozen=True)
+class DescentConfig:
+    """How many of the learned steps to take (None: all of them; 0: the stage is off)."""
+
+    steps: int = None
+
+
+@dataclass(frozen=True, eq=False)
+class DescentModel:
+    """The learned steps over P points: cells (k,) the coarse cell side of each step, crop
+    px (its second scale is half of it); weights (k, F, 2P) float32; offsets (k, 2P)
+    float32 (crop px, x and y of each point)."""
+
+    cells: tuple
+    weights: np.ndarray
+    offsets: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class PointPrior:
+    """Joint Gaussian of the P points (crop px): mean (P, 2), and gain (2 (P - 6), 12), the
+    map from the six corners' deviation from their mean (x, y per point) to the conditional
+    mean of the other points."""
+
+    mean: np.ndarray
+    gain: np.ndarray
+
+    def start(self, corners):
+        """Six corners (..., 6, 2) -> all P points (..., P, 2): the corners as given, the
+        others at their conditional mean."""
+        corners = np.asarray(corners, np.float64)
+        d = (corners - self.mean[:6]).reshape(*corners.shape[:-2], 12)
+        others = self.mean[6:] + (d @ self.gain.T).reshape(*corners.shape[:-2], -1, 2)
+        return np.concatenate([corners, others], axis=-2)
+
+
+@dataclass(frozen=True, eq=False)
+class DescentResult:
+    """positions: (P, 2) crop px after the last step; path: (steps + 1, P, 2), the start
+    and every step's points."""
+
+    positions: np.ndarray
+    path: np.ndarray
+
+
+def _orientation_channels(grey):
+    """(H, W, BINS) float32: gradient magnitude soft-assigned to orientation bins."""
+    gy, gx = np.gradient(np.asarray(grey, np.float32))
+    mag = np.hypot(gx, gy)
+    b = (np.arctan2(gy, gx) % np.pi) * (BINS / np.pi)
+    b0 = np.floor(b)
+    w1 = (b - b0).ravel()
+    b0 = b0.astype(np.int64).ravel() % BINS
+    h, w = mag.shape
+    mag = mag.ravel()
+    pixel = np.arange(h * w)
+    ch = np.zeros((h * w, BINS), np.float32)
+    ch[pixel, b0] = mag * (1 - w1)
+    ch[pixel, (b0 + 1) % BINS] += mag * w1
+    return ch.reshape(h, w, BINS)
+
+
+def _cell_means(channels, cell):
+    """Mean of each channel over the cell x cell square around every pixel (borders
+    clipped: the square's part inside the image, over the full area)."""
+    h, w = channels.shape[:2]
+    c = np.pad(channels, ((1, 0), (1, 0), (0, 0))).cumsum(0).cumsum(1)
+    lo = np.arange(max(h, w)) - cell // 2
+    ys, ye = np.clip(lo[:h], 0, h), np.clip(lo[:h] + cell, 0, h)
+    xs, xe = np.clip(lo[:w], 0, w), np.clip(lo[:w] + cell, 0, w)
+    s = c[ye][:, xe] - c[ys][:, xe] - c[ye][:, xs] + c[ys][:, xs]
+    return s / np.float32(cell * cell)
+
+
+class _Descriptor:
+    """The cell-mean maps of one crop, cached per cell size."""
+
+    def __init__(self, grey):
+        self.channels = _orientation_channels(grey)
+        self.maps = {}
+
+    def __call__(self, shapes, cell):
+        """shapes (m, P, 2) crop px -> (m, F) float32: the appearance at cells ``cell``
+        and ``cell // 2``, then the shape (centred, over SHAPE_SCALE)."""
+        shapes = np.asarray(shapes, np.float32)
+        parts = []
+        for c in (cell, max(cell // 2, 1)):
+            if c not in self.maps:
+                self.maps[c] = _cell_means(self.channels, c)
+            o = (np.arange(GRID, dtype=np.float32) - (GRID - 1) / 2) * c
+            ox, oy = np.meshgrid(o, o)
+            x = shapes[..., 0, None] + ox.ravel()
+            y = shapes[..., 1, None] + oy.ravel()
+            d = bilinear_sample(self.maps[c], x, y).reshape(*shapes.shape[:2], -1)
+            d /= np.linalg.norm(d, axis=-1, keepdims=True) + 1e-3
+            np.minimum(d, CLIP, out=d)
+            d /= np.linalg.norm(d, axis=-1, keepdims=True) + 1e-3
+            parts.append(d)
+        parts.append((shapes - shapes.mean(axis=1, keepdims=True)) / SHAPE_SCALE)
+        return np.concatenate(parts, axis=-1).reshape(len(shapes), -1)
+
+
+def descriptors(grey, shapes, cell):
+    """Descriptors (m, F) float32 of one grey crop (200, 200) at point sets shapes
+    (m, P, 2) crop px, with coarse cell side ``cell`` px (training uses this too)."""
+    return _Descriptor(grey)(shapes, cell)
+
+
+def descend(grey, points, model, config=DescentConfig()):
+    """Move the points (P, 2) crop px by the learned steps of ``model`` on the grey crop
+    (200, 200); returns a DescentResult."""
+    points = np.asarray(points, np.float64).reshape(-1, 2)
+    steps = len(model.cells) if config.steps is None else min(config.steps, len(model.cells))
+    describe = _Descriptor(grey)
+    path = [points]
+    for k in range(steps):
+        phi = describe(path[-1][None], model.cells[k])[0]
+        path.append(path[-1] + (phi @ model.weights[k] + model.offsets[k]).reshape(-1, 2))
+    return DescentResult(path[-1], np.array(path))
+
+
+@dataclass(frozen=True, eq=False)
+class FaceDescent:
+    """The shipped stage: steps over the points ``POINTS`` and the prior their start comes
+    from."""
+
+    steps: DescentModel
+    prior: PointPrior
+
+    def run(self, grey, corners, config=DescentConfig()):
+        """From six corners (6, 2) crop px on the grey crop: a DescentResult over all the
+        points (the first seven in NAMES order)."""
+        corners = np.asarray(corners, np.float64)
+        if corners.shape != (6, 2) or not np.all(np.isfinite(corners)):
+            raise InvalidInput(f"The descent needs six finite corners (6, 2); got "
+                               f"{corners.shape}.")
+        return descend(grey, self.prior.start(corners), self.steps, config)
+
+
+def load_descent_model(directory=None):
+    """Read descent.npz/.json as a FaceDescent.  Raises MissingModelFile, UnsupportedVersion,
+    or InvalidModelFile (also when the file's points are not ``POINTS``)."""
+    a, _ = load_weights(WEIGHTS_NAME, {WEIGHTS_VERSION}, directory or WEIGHTS_DIR, REMAKE)
+    if tuple(int(i) for i in a["ibug"]) != POINTS:
+        raise InvalidModelFile(f"descent.npz was trained for other points than this Likeness "
+                               f"uses (core.landmarks.descent.POINTS). Rebuild it with `{REMAKE}`.")
+    steps = DescentModel(tuple(int(c) for c in a["cells"]), a["weights"].astype(np.float32),
+                         a["offsets"].astype(np.float32))
+    return FaceDescent(steps, PointPrior(a["prior_mean"], a["prior_gain"]))

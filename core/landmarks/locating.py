@@ -1,0 +1,190 @@
+"""Eye and mouth corners (and a first nose tip) in a 200x200 face crop: the pipeline of
+Sections 2.2-2.3, composed from ``regression``, ``refinement``, ``configuration``, ``nose``,
+and then ``descent`` (learned steps on the whole configuration and the face's other inner
+points; beyond the paper).
+
+``locate_corners(crop, config)`` takes a :class:`core.detection.crop.FaceCrop` (the square around a
+detected face, resampled to 200x200) and returns a :class:`CornerResult`: the seven named
+points in crop pixels and in original pixels, with the blobs and candidates for display.
+``locate_in_image(image, crop, config)`` does the same and then once more in the square of
+what it found (the training crops' framing of those corners, ``core.detection.crop.face_square``),
+turned upright by the roll it found (beyond the paper).
+
+Which crop: the pipeline's own, ``core.detection.crop_face`` of the shipped detector's box;
+the weights were trained on exactly those crops (``core.training.corner_data.build_crops``;
+outer eye corners about 80 px apart, the six corners centred near (100, 105)).
+"""
+
+from dataclasses import dataclass
+from functools import lru_cache
+import time
+
+import numpy as np
+
+from .configuration import (ConfigurationConfig, ConfigurationPrior, ConfigurationResult,
+                            choose_configuration)
+from ..detection.crop import REFERENCE_SIZE, FaceCrop, crop_square, face_square
+from .descent import DescentConfig, DescentResult, FaceDescent, load_descent_model
+from ..errors import InvalidInput
+from ..io.imageops import to_grey
+from .points import NAMES
+from .nose import NoseConfig, NoseModel, NoseResult, nose_candidates
+from .refinement import (ClassifierModel, RefinementConfig, RefinementResult, REFERENCE,
+                         refine_corners)
+from .regression import RegressionConfig, RegressionModel, RegressionResult, regress_corners
+from ..io.storage import WEIGHTS_DIR, load_weights
+
+__all__ = ["CornerConfig", "CornerModels", "CornerResult", "locate_corners", "locate_in_image",
+           "roll_in_crop", "load_corner_models", "WEIGHTS_NAME", "WEIGHTS_VERSION"]
+
+WEIGHTS_NAME = "corners"
+WEIGHTS_VERSION = 1
+REMAKE = "python -m core.training.corners"
+
+
+@dataclass(frozen=True)
+class CornerConfig:
+    """All settings of the corner pipeline.  ``stages``: "regression" (Sec. 2.2 alone),
+    "classification" (SVMs searched around the mean training position, no regression:
+    the paper's footnote 3) or "full" (regression + refinement + configuration).  The
+    supervised descent steps (``core.landmarks.descent``) then start from that stage's corners;
+    ``descent=DescentConfig(steps=0)`` leaves the paper's stages alone."""
+
+    stages: str = "full"
+    regression: RegressionConfig = RegressionConfig()
+    refinement: RefinementConfig = RefinementConfig()
+    configuration: ConfigurationConfig = ConfigurationConfig()
+    descent: DescentConfig = DescentConfig()
+    nose: NoseConfig = NoseConfig()
+    #: Side of the search window of "classification" (crop px): the SVMs alone.
+    classification_search: int = 61
+    #: Directory of corners.npz/.json (None: core/weights).
+    weights_dir: str = None
+    #: locate_in_image: run the stages a second time, in the square of the corners found,
+    #: turned upright (False: the first crop's result as it is).
+    second_pass: bool = True
+
+
+@dataclass(frozen=True, eq=False)
+class CornerModels:
+    regression: RegressionModel
+    classifiers: dict
+    prior: ConfigurationPrior
+    nose: NoseModel
+    descent: FaceDescent
+    meta: dict
+
+
+@lru_cache(maxsize=4)
+def load_corner_models(directory=None):
+    """Read corners.npz/.json and descent.npz/.json (cached).  Raises MissingModelFile /
+    InvalidModelFile."""
+    a, meta = load_weights(WEIGHTS_NAME, {WEIGHTS_VERSION}, directory or WEIGHTS_DIR, REMAKE)
+    r = meta["regression"]
+    reg = RegressionModel(a["regression_images"].astype(np.float32),
+                          a["regression_dual_coef_q"] * a["regression_dual_coef_scale"],
+                          a["regression_target_mean"], float(r["gamma"]), int(r["window"]),
+                          float(r["scale"]))
+    clf = {c: ClassifierModel(a[f"svm{c}_mean"].astype(np.float32),
+                              a[f"svm{c}_basis"].astype(np.float32),
+                              a[f"svm{c}_support_vectors"].astype(np.float32),
+                              a[f"svm{c}_dual_coef"].astype(np.float32),
+                              float(a[f"svm{c}_intercept"]), float(a[f"svm{c}_gamma"]),
+                              REFERENCE[c])
+           for c in (0, 1, 4)}
+    prior = ConfigurationPrior(a["configuration_mean"], a["configuration_cov"])
+    nose = NoseModel(a["nose_joint_mean"], a["nose_joint_cov"])
+    return CornerModels(reg, clf, prior, nose, load_descent_model(directory), meta)
+
+
+@dataclass(frozen=True, eq=False)
+class CornerResult:
+    """The seven points and what led to them.
+
+    points: (7, 2) crop px in NAMES order (the descent's first seven points);
+    points_original: (7, 2) original image px; regression / refinement / configuration /
+    descent / nose: the stage results (refinement and configuration None for
+    stages="regression"; descent: all its points, ``core.landmarks.descent.POINTS``, and their path,
+    one entry when it is off; nose: the paper's candidates given the corners); timings:
+    seconds per stage, as ((name, seconds), ...).
+    """
+
+    points: np.ndarray
+    points_original: np.ndarray
+    regression: RegressionResult
+    refinement: RefinementResult
+    configuration: ConfigurationResult
+    descent: DescentResult
+    nose: NoseResult
+    timings: tuple = ()
+
+    def landmarks(self):
+        """Name -> [x, y] original px, the format of core.landmarks.points."""
+        return {n: [float(x), float(y)] for n, (x, y) in zip(NAMES, self.points_original)}
+
+
+def locate_corners(crop, config=CornerConfig(), models=None):
+    """Eye and mouth corners and a nose tip in a FaceCrop (200x200), Sections 2.2-2.3."""
+    if not isinstance(crop, FaceCrop) or crop.image.shape[:2] != (REFERENCE_SIZE,) * 2:
+        raise InvalidInput("locate_corners needs a 200x200 FaceCrop from core.detection.crop.crop_square.")
+    if config.stages not in ("regression", "classification", "full"):
+        raise InvalidInput(f"CornerConfig.stages must be 'regression', 'classification' or "
+                           f"'full', not {config.stages!r}.")
+    models = models or load_corner_models(config.weights_dir)
+    grey = to_grey(crop.image)
+    timings = []
+    t = time.perf_counter()
+    reg = regress_corners(grey, models.regression, config.regression)
+    timings.append(("regression", time.perf_counter() - t))
+    refinement = configuration = None
+    corners = reg.positions
+    if config.stages != "regression":
+        t = time.perf_counter()
+        if config.stages == "classification":
+            centres = models.regression.target_mean.reshape(6, 2)
+            rcfg = RefinementConfig(config.classification_search, config.refinement.threshold,
+                                    config.refinement.min_blob)
+        else:
+            centres, rcfg = reg.positions, config.refinement
+        refinement = refine_corners(grey, centres, models.classifiers, rcfg)
+        timings.append(("refinement", time.perf_counter() - t))
+        t = time.perf_counter()
+        configuration = choose_configuration([refinement.blob_points(c) for c in range(6)],
+                                             models.prior, config.configuration)
+        timings.append(("configuration", time.perf_counter() - t))
+        corners = configuration.positions
+    t = time.perf_counter()
+    descent = models.descent.run(grey, corners, config.descent)
+    timings.append(("descent", time.perf_counter() - t))
+    points = descent.positions[:len(NAMES)]
+    nose = nose_candidates(points[:6], models.nose, config.nose)
+    return CornerResult(points, crop.to_original(points), reg, refinement, configuration,
+                        descent, nose, tuple(timings))
+
+
+
+def roll_in_crop(points):
+    """Degrees the face stands rolled in its crop: the angle of the line from the right to
+    the left outer eye corner (points (>=4, 2) crop px, NAMES order; y down: positive is
+    clockwise on screen)."""
+    d = np.asarray(points, np.float64)[3] - np.asarray(points, np.float64)[0]
+    return float(np.degrees(np.arctan2(d[1], d[0])))
+
+
+def locate_in_image(image, crop, config=CornerConfig(), models=None):
+    """``locate_corners`` on ``crop``, a FaceCrop cut from ``image`` (H, W, 3) uint8, then
+    (``config.second_pass``) once more in the square that the corners found define as the
+    training crops framed theirs (``core.detection.crop.face_square``), turned by the roll they show:
+    the face centred, scaled and upright as the models know faces, whatever the detector's
+    box was (a head rolled 25 degrees, or one found in a turned copy, is seen upright).
+    Measured on faces68's validation people, six corners with the annotation bias removed:
+    3.36 px from the detector's crop alone, 3.31 when only faces rolled more than 10
+    degrees were turned, 3.26 so.  Returns (the crop used, its CornerResult)."""
+    models = models or load_corner_models(config.weights_dir)
+    found = locate_corners(crop, config, models)
+    if not config.second_pass:
+        return crop, found
+    angle = crop.angle + roll_in_crop(found.points)
+    centre, side = face_square(found.points_original, angle)
+    again = crop_square(image, centre, side, crop.size, angle)
+    return again, locate_corners(again, config, models)

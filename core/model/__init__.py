@@ -1,0 +1,1 @@
+"""The morphable model (ICT Face Model Light) and the camera."""

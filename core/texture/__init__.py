@@ -1,0 +1,1 @@
+"""Stage 7's texture: rendering, extraction from the photo, illumination correction."""

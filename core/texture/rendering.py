@@ -1,0 +1,119 @@
+"""A small numpy rasteriser: z-buffer visibility, texture lookup and the preview picture.
+
+Screen coordinates: x right, y down, pixel centres at integers; depth grows towards the
+viewer (as ``core.model.camera.Pose.transform`` returns it).  Triangles are (T,3) vertex indices.
+No OpenCV: this runs inside Blender too.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["Raster", "rasterize", "vertex_normals", "sample_texture", "shade"]
+
+_CHUNK = 4_000_000          # candidate (triangle, pixel) pairs handled at once
+
+
+@dataclass(frozen=True, eq=False)
+class Raster:
+    """triangle (H,W) int64, -1 where empty; bary (H,W,3) float32; depth (H,W) float32
+    (-inf where empty)."""
+
+    triangle: np.ndarray
+    bary: np.ndarray
+    depth: np.ndarray
+
+    @property
+    def mask(self):
+        return self.triangle >= 0
+
+
+def rasterize(screen, triangles, width, height, cull_backfaces=False):
+    """Rasterise triangles with a z-buffer.
+
+    screen (N,3): x px, y px, depth (larger is nearer); triangles (T,3) int.
+    cull_backfaces: drop triangles wound clockwise on screen (y down), i.e. facing away
+    when the mesh is wound counter-clockwise seen from outside.
+    """
+    screen = np.asarray(screen, np.float64)
+    tri = np.asarray(triangles, np.int64)
+    p0, p1, p2 = screen[tri[:, 0]], screen[tri[:, 1]], screen[tri[:, 2]]
+    # Signed doubled area in a y-down frame; counter-clockwise in y-up is negative here.
+    area = (p1[:, 0] - p0[:, 0]) * (p2[:, 1] - p0[:, 1]) - (p2[:, 0] - p0[:, 0]) * (p1[:, 1] - p0[:, 1])
+    keep = np.abs(area) > 1e-12
+    if cull_backfaces:
+        keep &= area < 0
+    xs = np.stack([p0[:, 0], p1[:, 0], p2[:, 0]], 1)
+    ys = np.stack([p0[:, 1], p1[:, 1], p2[:, 1]], 1)
+    x0 = np.maximum(np.ceil(xs.min(1)), 0).astype(np.int64)
+    x1 = np.minimum(np.floor(xs.max(1)), width - 1).astype(np.int64)
+    y0 = np.maximum(np.ceil(ys.min(1)), 0).astype(np.int64)
+    y1 = np.minimum(np.floor(ys.max(1)), height - 1).astype(np.int64)
+    keep &= (x1 >= x0) & (y1 >= y0)
+    ids = np.flatnonzero(keep)
+    bw, bh = (x1 - x0 + 1)[ids], (y1 - y0 + 1)[ids]
+    counts = bw * bh
+    depth = np.full(height * width, -np.inf)
+    best_tri = np.full(height * width, -1, np.int64)
+    best_bary = np.zeros((height * width, 3), np.float32)
+    # Inverse edge matrices for barycentrics: w1, w2 from (p - p0).
+    e1x, e1y = (p1 - p0)[:, 0], (p1 - p0)[:, 1]
+    e2x, e2y = (p2 - p0)[:, 0], (p2 - p0)[:, 1]
+    ends = np.cumsum(counts)
+    start = 0
+    while start < len(ids):
+        stop = int(np.searchsorted(ends, (ends[start - 1] if start else 0) + _CHUNK, "right"))
+        stop = max(stop, start + 1)
+        sel = ids[start:stop]
+        cnt = counts[start:stop]
+        t = np.repeat(sel, cnt)
+        local = np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+        w_ = np.repeat(bw[start:stop], cnt)
+        px = x0[t] + local % w_
+        py = y0[t] + local // w_
+        dx, dy = px - p0[t, 0], py - p0[t, 1]
+        inv = 1.0 / area[t]
+        b1 = (dx * e2y[t] - dy * e2x[t]) * inv
+        b2 = (e1x[t] * dy - e1y[t] * dx) * inv
+        b0 = 1.0 - b1 - b2
+        eps = -1e-9
+        inside = (b0 >= eps) & (b1 >= eps) & (b2 >= eps)
+        t, px, py, b0, b1, b2 = t[inside], px[inside], py[inside], b0[inside], b1[inside], b2[inside]
+        z = b0 * p0[t, 2] + b1 * p1[t, 2] + b2 * p2[t, 2]
+        pix = py * width + px
+        # Nearest fragment per pixel: keep the largest depth, then one fragment that has it.
+        np.maximum.at(depth, pix, z)
+        win = np.flatnonzero(z >= depth[pix])
+        wp = pix[win]
+        best_tri[wp] = t[win]
+        best_bary[wp] = np.stack([b0[win], b1[win], b2[win]], 1)
+        start = stop
+    return Raster(best_tri.reshape(height, width), best_bary.reshape(height, width, 3),
+                  depth.reshape(height, width).astype(np.float32))
+
+
+def vertex_normals(vertices, triangles):
+    """(N,3) unit area-weighted vertex normals (outward for counter-clockwise triangles)."""
+    v = np.asarray(vertices, np.float64)
+    t = np.asarray(triangles, np.int64)
+    fn = np.cross(v[t[:, 1]] - v[t[:, 0]], v[t[:, 2]] - v[t[:, 0]])
+    n = np.zeros_like(v)
+    for k in range(3):
+        np.add.at(n, t[:, k], fn)
+    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
+
+
+def sample_texture(texture, uv):
+    """Bilinear lookup of (H,W,3) texture at uv (...,2) in [0,1] (v up): float32 (...,3)."""
+    from ..io.imageops import bilinear_sample
+    h, w = texture.shape[:2]
+    u = (uv[..., 0] % 1.0) * w - 0.5
+    v = (1.0 - uv[..., 1] % 1.0) * h - 0.5
+    return bilinear_sample(texture, u, v)
+
+
+def shade(normals, light=(0.3, 0.4, 1.0), ambient=0.35):
+    """Lambert + ambient intensity (...,) for view-space normals (...,3)."""
+    light = np.asarray(light, np.float64)
+    light = light / np.linalg.norm(light)
+    return ambient + (1 - ambient) * np.clip(normals @ light, 0, 1)

@@ -1,0 +1,209 @@
+"""The supervised descent steps of the face's points: descriptor pieces on hand-made images,
+the ridge solve against scikit-learn, the start prior, a synthetic round trip, and the shipped
+steps on real faces."""
+
+import numpy as np
+import pytest
+
+from core.landmarks.descent import (BINS, POINTS, DescentConfig, _cell_means, _orientation_channels,
+                          descend, descriptors)
+from core.landmarks.points import IBUG68, NAMES
+from core.training.descent import (AUGMENT, DescentSteps, augment, displace, fit_prior,
+                                   fit_ridge)
+
+
+def test_orientation_channels_split_the_gradient_magnitude():
+    x = np.arange(40, dtype=np.float32)
+    ramp = np.tile(3.0 * x, (30, 1))                 # d/dx = 3, d/dy = 0: angle 0
+    ch = _orientation_channels(ramp)
+    assert ch.shape == (30, 40, BINS)
+    np.testing.assert_allclose(ch.sum(axis=-1), 3.0, atol=1e-5)
+    np.testing.assert_allclose(ch[..., 0], 3.0, atol=1e-5)
+    diag = np.add.outer(np.arange(30.0), np.arange(40.0)).astype(np.float32)  # angle pi/4
+    ch = _orientation_channels(diag)[5:-5, 5:-5]
+    np.testing.assert_allclose(ch[..., 2], np.sqrt(2), atol=1e-4)   # bin 2 = pi/4 exactly
+    assert np.abs(np.delete(ch, 2, axis=-1)).max() < 1e-4
+
+
+def test_cell_means_equal_a_brute_force_box_mean():
+    rng = np.random.default_rng(0)
+    img = rng.random((23, 31, 2)).astype(np.float32)
+    for cell in (4, 5):
+        got = _cell_means(img, cell)
+        for y, x in ((0, 0), (11, 17), (22, 30), (3, 29)):
+            y0, x0 = max(y - cell // 2, 0), max(x - cell // 2, 0)
+            block = img[y0:y - cell // 2 + cell, x0:x - cell // 2 + cell]
+            np.testing.assert_allclose(got[y, x], block.sum(axis=(0, 1)) / cell ** 2, rtol=1e-4)
+
+
+def test_descriptors_move_with_the_image():
+    rng = np.random.default_rng(1)
+    img = rng.random((200, 200)).astype(np.float32) * 255
+    shapes = 70 + rng.random((3, 6, 2)) * 60
+    shifted = np.roll(img, (7, -5), axis=(0, 1))
+    a = descriptors(img, shapes, 12)
+    b = descriptors(shifted, shapes + [-5, 7], 12)
+    assert a.shape == (3, 6 * (2 * 4 * 4 * BINS + 2))
+    np.testing.assert_allclose(a, b, atol=1e-4)
+    appearance = a.reshape(3, 6, -1)[..., :-2].reshape(3, 6, 2, -1)     # point, scale, cells
+    np.testing.assert_allclose(np.linalg.norm(appearance, axis=-1), 1.0, atol=2e-3)
+
+
+def test_augmented_points_stay_on_what_they_marked():
+    """Bright dots at the points: after augment (geometry only, then with the photometric
+    changes too) the brightest pixel near each moved point is within a pixel of it."""
+    rng = np.random.default_rng(3)
+    pts = np.array([[[60.0, 80.0], [140.0, 70.0], [100.0, 150.0]]] * 4)
+    grey = np.full((4, 200, 200), 40, np.uint8)
+    yy, xx = np.mgrid[:200, :200]
+    for p in pts[0]:
+        grey[:, (yy - p[1]) ** 2 + (xx - p[0]) ** 2 <= 4] = 250
+    still = dict(AUGMENT, gamma=0.0, gain=0.0, offset=0.0, blurred=0.0, noise=0.0)
+    for settings in (still, AUGMENT):
+        out, moved = augment(grey, pts, rng, settings)
+        assert out.shape == grey.shape and out.dtype == np.uint8
+        assert not np.allclose(moved, pts)                 # it did move them
+        for g, ps in zip(out, moved):
+            for x, y in ps:
+                x0, y0 = int(round(x)) - 6, int(round(y)) - 6
+                win = g[y0:y0 + 13, x0:x0 + 13].astype(float)
+                wy, wx = np.mgrid[:13, :13]
+                w = np.clip(win - np.median(g), 0, None)
+                centre = np.array([(w * wx).sum(), (w * wy).sum()]) / w.sum() + [x0, y0]
+                assert np.linalg.norm(centre - [x, y]) < 1.0
+
+
+def test_fit_ridge_equals_scikit_learn():
+    from sklearn.linear_model import Ridge
+    rng = np.random.default_rng(2)
+    x = rng.normal(size=(300, 20))
+    y = x @ rng.normal(size=(20, 3)) + 5 + rng.normal(0, 0.1, (300, 3))
+    ref = Ridge(alpha=0.01 * 300).fit(x, y)
+    for chunk in (4096, 7):                  # one block, and sums over uneven blocks
+        w, b = fit_ridge(x, y, 0.01, chunk=chunk)
+        np.testing.assert_allclose(w, ref.coef_.T, rtol=1e-8, atol=1e-10)
+        np.testing.assert_allclose(b, ref.intercept_, rtol=1e-8)
+
+
+def test_points_are_the_seven_names_then_the_other_inner_points():
+    assert POINTS[:7] == tuple(IBUG68[n] for n in NAMES)
+    assert sorted(POINTS) == list(range(17, 68))
+
+
+def test_prior_starts_the_other_points_at_their_conditional_mean():
+    """Other points that are an exact linear function of the six corners (plus a constant)
+    are recovered exactly from new corners; the corners themselves are passed through."""
+    rng = np.random.default_rng(6)
+    corners = rng.normal(100, 5, (500, 6, 2))
+    mix = rng.normal(0, 0.3, (12, 8))
+    others = (corners.reshape(500, 12) @ mix + 40).reshape(500, 4, 2)
+    prior = fit_prior(np.concatenate([corners, others], axis=1))
+    new = rng.normal(100, 5, (3, 6, 2))
+    start = prior.start(new)
+    assert start.shape == (3, 10, 2)
+    np.testing.assert_array_equal(start[:, :6], new)
+    np.testing.assert_allclose(start[:, 6:], (new.reshape(3, 12) @ mix + 40).reshape(3, 4, 2),
+                               atol=1e-6)
+    np.testing.assert_allclose(prior.start(new[0]), start[0])      # one face, no batch axis
+
+
+def _spots(corners, rng):
+    """A 200x200 grey crop with a dark Gaussian spot at each of the six corners."""
+    yy, xx = np.mgrid[:200, :200]
+    img = np.full((200, 200), 200.0) + rng.normal(0, 3, (200, 200))
+    for x, y in corners:
+        img -= 120 * np.exp(-((xx - x) ** 2 + (yy - y) ** 2) / (2 * 3.0 ** 2))
+    return img.astype(np.float32)
+
+
+def test_learned_steps_find_synthetic_corners():
+    """Round trip: spots drawn at known corners; steps trained on displaced copies bring
+    displaced starts on new images much closer (SDM, core/descent.py)."""
+    rng = np.random.default_rng(3)
+    mean = np.array([[60, 80], [88, 80], [112, 80], [140, 80], [75, 150], [125, 150]], float)
+
+    def draw(n):
+        corners = mean + rng.normal(0, 4, (n, 6, 2))
+        return np.array([_spots(c, rng) for c in corners]), corners
+
+    grey, corners = draw(120)
+    steps = DescentSteps(cells=(12, 8), copies=3).fit(grey, corners)
+    model = steps.model()
+    test_grey, test_corners = draw(20)
+    start = displace(test_corners, 1, rng)[:, 0]
+    end = np.array([descend(g, s, model).positions for g, s in zip(test_grey, start)])
+    before = np.linalg.norm(start - test_corners, axis=-1).mean()
+    after = np.linalg.norm(end - test_corners, axis=-1).mean()
+    assert after < 0.5 * before, (before, after)
+    same = descend(test_grey[0], start[0], model, DescentConfig(steps=0))
+    np.testing.assert_array_equal(same.positions, start[0])
+    assert same.path.shape == (1, 6, 2)
+    assert descend(test_grey[0], start[0], model).path.shape == (3, 6, 2)
+
+
+def test_steps_from_the_prior_start_find_a_point_the_corners_do_not_fix():
+    """A seventh spot that moves independently of the six: its start (the conditional mean)
+    is off by its own scatter, and steps trained from such starts (``prior``) bring it
+    closer, as the shipped model does for the nose tip."""
+    rng = np.random.default_rng(5)
+    mean = np.array([[60, 80], [88, 80], [112, 80], [140, 80], [75, 150], [125, 150],
+                     [100, 115]], float)
+
+    def draw(n):
+        pts = mean + rng.normal(0, 4, (n, 7, 2))
+        return np.array([_spots(c, rng) for c in pts]), pts
+
+    grey, pts = draw(150)
+    prior = fit_prior(pts)
+    model = DescentSteps(cells=(16, 8), copies=3, prior=prior).fit(grey, pts).model()
+    test_grey, test_pts = draw(20)
+    start = prior.start(test_pts[:, :6])
+    end = np.array([descend(g, s, model).positions for g, s in zip(test_grey, start)])
+    before = np.linalg.norm(start[:, 6] - test_pts[:, 6], axis=-1).mean()
+    after = np.linalg.norm(end[:, 6] - test_pts[:, 6], axis=-1).mean()
+    assert after < 0.6 * before, (before, after)
+
+
+def test_shipped_steps_improve_displaced_corners_on_validation_faces():
+    from core.landmarks.locating import load_corner_models
+    from core.errors import MissingModelFile
+    from core.training.corner_data import FACES68_OFFSET, build_crops
+    from core.training.datasets import data_dir, faces68, person_split
+    if not (data_dir() / "faces68" / "landmarks.csv").is_file():
+        pytest.skip("faces68 data not available")
+    try:
+        model = load_corner_models().descent
+    except MissingModelFile as exc:
+        pytest.skip(str(exc))
+    _, val = person_split(faces68())
+    # Held-out people, the annotation in the convention the steps were trained in.
+    grey, points, _ = build_crops(val[::25], offset=FACES68_OFFSET, tag="test_descent")
+    truth = points[:, :6]
+    start = displace(truth, 1, np.random.default_rng(4))[:, 0]
+    end = np.array([model.run(g.astype(np.float32), s).positions for g, s in zip(grey, start)])
+    assert end.shape == (len(grey), len(POINTS), 2)
+    before = np.linalg.norm(start - truth, axis=-1).mean()
+    after = np.linalg.norm(end[:, :6] - truth, axis=-1).mean()
+    assert after < 0.75 * before, (before, after)
+    # The nose tip, which starts at the prior's conditional mean, ends nearer the annotation.
+    nose_start = model.prior.start(start)[:, 6]
+    assert (np.linalg.norm(end[:, 6] - points[:, 6], axis=-1).mean()
+            < 0.75 * np.linalg.norm(nose_start - points[:, 6], axis=-1).mean())
+
+
+def test_weights_for_other_points_are_refused(tmp_path):
+    from core.landmarks.descent import WEIGHTS_NAME, WEIGHTS_VERSION, load_descent_model
+    from core.errors import InvalidModelFile
+    from core.io.storage import save_weights
+    n = len(POINTS)
+    arrays = {"cells": np.array([8]), "ibug": np.array(POINTS[::-1]),
+              "weights": np.zeros((1, n * (2 * 4 * 4 * BINS + 2), 2 * n), np.float16),
+              "offsets": np.zeros((1, 2 * n), np.float32), "prior_mean": np.zeros((n, 2)),
+              "prior_gain": np.zeros((2 * (n - 6), 12))}
+    meta = {"format_version": WEIGHTS_VERSION, "data": "none", "command": "test", "metrics": {}}
+    save_weights(WEIGHTS_NAME, arrays, meta, tmp_path)
+    with pytest.raises(InvalidModelFile, match="other points"):
+        load_descent_model(tmp_path)
+    save_weights(WEIGHTS_NAME, dict(arrays, ibug=np.array(POINTS)), meta, tmp_path)
+    assert load_descent_model(tmp_path).steps.weights.shape[-1] == 2 * n
+
