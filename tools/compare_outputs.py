@@ -38,6 +38,7 @@ def make(out):
 def _result(path):
     data = json.loads(path.read_text())
     data.pop("timings", None)
+    data["source"] = Path(data.get("source", "")).name   # checkouts live in other folders
     return data
 
 
