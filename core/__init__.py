@@ -11,7 +11,7 @@ from .detection.detection import (Detection, DetectionConfig, best_face, crop_fa
 from .detection.video import BestFrame, VideoConfig, best_frame
 from .landmarks.regression import CORNERS, RegressionConfig, RegressionResult, regress_corners
 from .landmarks.refinement import RefinementConfig, RefinementResult, refine_corners
-from .landmarks.configuration import ConfigurationConfig, ConfigurationResult, choose_configuration
+from .landmarks.plausibility import PlausibilityConfig, PlausibilityResult, choose_configuration
 from .landmarks.nose import NoseConfig, NoseResult, nose_candidates
 from .landmarks.locating import CornerConfig, CornerResult, load_corner_models, locate_corners
 
@@ -23,7 +23,7 @@ __all__ = [
     "VideoConfig", "BestFrame", "best_frame",
     "CORNERS", "RegressionConfig", "RegressionResult", "regress_corners",
     "RefinementConfig", "RefinementResult", "refine_corners",
-    "ConfigurationConfig", "ConfigurationResult", "choose_configuration",
+    "PlausibilityConfig", "PlausibilityResult", "choose_configuration",
     "NoseConfig", "NoseResult", "nose_candidates",
     "CornerConfig", "CornerResult", "load_corner_models", "locate_corners",
 ]

@@ -1,6 +1,6 @@
 """Supervised descent on the face's inner points: learned linear steps after Eq. 1 (beyond the paper).
 
-The configuration chosen by Eq. 1 (``core.landmarks.configuration``) is a plausible set of six blob
+The configuration chosen by Eq. 1 (``core.landmarks.plausibility``) is a plausible set of six blob
 pixels, but each blob point was judged by a 31x31 window alone, and the nose tip of
 ``core.landmarks.nose`` is the conditional-Gaussian mean given the corners, which never looks at the
 image.  This stage looks again at the crop around the points and moves them together, the

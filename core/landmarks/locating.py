@@ -1,5 +1,5 @@
 """Eye and mouth corners (and a first nose tip) in a 200x200 face crop: the pipeline of
-Sections 2.2-2.3, composed from ``regression``, ``refinement``, ``configuration``, ``nose``,
+Sections 2.2-2.3, composed from ``regression``, ``refinement``, ``plausibility`` (Eq. 1), ``nose``,
 and then ``descent`` (learned steps on the whole configuration and the face's other inner
 points; beyond the paper).
 
@@ -21,7 +21,7 @@ import time
 
 import numpy as np
 
-from .configuration import (ConfigurationConfig, ConfigurationPrior, ConfigurationResult,
+from .plausibility import (PlausibilityConfig, CornerPrior, PlausibilityResult,
                             choose_configuration)
 from ..detection.crop import REFERENCE_SIZE, FaceCrop, crop_square, face_square
 from .descent import DescentConfig, DescentResult, FaceDescent, load_descent_model
@@ -53,7 +53,7 @@ class CornerConfig:
     stages: str = "full"
     regression: RegressionConfig = RegressionConfig()
     refinement: RefinementConfig = RefinementConfig()
-    configuration: ConfigurationConfig = ConfigurationConfig()
+    plausibility: PlausibilityConfig = PlausibilityConfig()
     descent: DescentConfig = DescentConfig()
     nose: NoseConfig = NoseConfig()
     #: Side of the search window of "classification" (crop px): the SVMs alone.
@@ -69,7 +69,7 @@ class CornerConfig:
 class CornerModels:
     regression: RegressionModel
     classifiers: dict
-    prior: ConfigurationPrior
+    prior: CornerPrior
     nose: NoseModel
     descent: FaceDescent
     meta: dict
@@ -92,7 +92,7 @@ def load_corner_models(directory=None):
                               float(a[f"svm{c}_intercept"]), float(a[f"svm{c}_gamma"]),
                               REFERENCE[c])
            for c in (0, 1, 4)}
-    prior = ConfigurationPrior(a["configuration_mean"], a["configuration_cov"])
+    prior = CornerPrior(a["configuration_mean"], a["configuration_cov"])
     nose = NoseModel(a["nose_joint_mean"], a["nose_joint_cov"])
     return CornerModels(reg, clf, prior, nose, load_descent_model(directory), meta)
 
@@ -113,7 +113,7 @@ class CornerResult:
     points_original: np.ndarray
     regression: RegressionResult
     refinement: RefinementResult
-    configuration: ConfigurationResult
+    configuration: PlausibilityResult
     descent: DescentResult
     nose: NoseResult
     timings: tuple = ()
@@ -150,7 +150,7 @@ def locate_corners(crop, config=CornerConfig(), models=None):
         timings.append(("refinement", time.perf_counter() - t))
         t = time.perf_counter()
         configuration = choose_configuration([refinement.blob_points(c) for c in range(6)],
-                                             models.prior, config.configuration)
+                                             models.prior, config.plausibility)
         timings.append(("configuration", time.perf_counter() - t))
         corners = configuration.positions
     t = time.perf_counter()

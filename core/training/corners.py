@@ -17,7 +17,7 @@ import time
 
 import numpy as np
 
-from ..landmarks.configuration import normalise_configurations
+from ..landmarks.plausibility import normalise_configurations
 from ..landmarks.locating import WEIGHTS_NAME, WEIGHTS_VERSION
 from ..landmarks.points import IBUG68_MIRROR
 from ..landmarks.refinement import REFERENCE, window_patches
@@ -187,10 +187,10 @@ def train_classifiers(grey, points, C=1.0, gamma_scale=1.0, seed=12, log=None,
 def pipeline_estimates(grey, reg_model, classifiers, prior, alpha=4.0):
     """The six corners (n, 6, 2) crop px by regression + refinement + configuration, with
     SVM estimators ``classifiers`` ({corner: CornerClassifier})."""
-    from ..landmarks.configuration import ConfigurationConfig, choose_configuration
+    from ..landmarks.plausibility import PlausibilityConfig, choose_configuration
     from ..landmarks.refinement import refine_corners
     models = {c: e.model(REFERENCE[c]) for c, e in classifiers.items()}
-    cfg = ConfigurationConfig(alpha=alpha)
+    cfg = PlausibilityConfig(alpha=alpha)
     est = []
     for g in grey:
         r = regress_corners(g, reg_model).positions
@@ -209,14 +209,14 @@ def pipeline_error(grey, points, reg_model, classifiers, prior, alpha=4.0):
 def _holdout(grey, points, people, reg_hp, held_out):
     """The person-wise hold-out of the pipeline CVs (fold 0): training and held-out indices,
     a regression model fitted on 1200 training faces and the configuration prior."""
-    from ..landmarks.configuration import ConfigurationPrior
+    from ..landmarks.plausibility import CornerPrior
     fold = person_folds(people)
     tr = np.nonzero(fold != 0)[0]
     te = np.nonzero(fold == 0)[0]
     te = te[subsample(len(te), held_out, 4)]
     rtr = tr[subsample(len(tr), 1200, 1)]
     reg = RegressorArrays(**reg_hp).fit(grey[rtr], points[rtr, :6]).model()
-    prior = ConfigurationPrior(*fit_gaussian(normalise_configurations(points[tr, :6])))
+    prior = CornerPrior(*fit_gaussian(normalise_configurations(points[tr, :6])))
     return tr, te, reg, prior
 
 
@@ -240,9 +240,9 @@ def cv_svm(grey, points, people, reg_hp, log=print, faces=600, held_out=120):
 
 
 def cv_configuration(grey, points, people, log=print, held_out=150):
-    """Person-wise hold-out (fold 0) of Eq. 1's alpha and of ConfigurationConfig.average
+    """Person-wise hold-out (fold 0) of Eq. 1's alpha and of PlausibilityConfig.average
     (run-time settings: they need no retraining), with the chosen hyper-parameters."""
-    from ..landmarks.configuration import ConfigurationConfig, choose_configuration
+    from ..landmarks.plausibility import PlausibilityConfig, choose_configuration
     from ..landmarks.refinement import refine_corners
     tr, te, reg, prior = _holdout(grey, points, people, REGRESSION, held_out)
     str_ = tr[subsample(len(tr), 600, 3)]
@@ -254,7 +254,7 @@ def cv_configuration(grey, points, people, log=print, held_out=150):
         ref = refine_corners(g, regress_corners(g, reg).positions, models)
         blobs = [ref.blob_points(c) for c in range(6)]
         for i, (a, k) in enumerate(settings):
-            h = choose_configuration(blobs, prior, ConfigurationConfig(alpha=a, average=k))
+            h = choose_configuration(blobs, prior, PlausibilityConfig(alpha=a, average=k))
             err[i] += np.linalg.norm(h.positions - p[:6], axis=1).mean() / len(te)
     rows = [dict(alpha=a, average=k, pipeline_px=float(e)) for (a, k), e in zip(settings, err)]
     for r in rows:

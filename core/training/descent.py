@@ -252,7 +252,7 @@ def point_set():
 def realistic_starts(grey, points, people, held_out=700):
     """Held-out indices (fold 0) and the paper's stages' six corners there (fitted on the
     other folds; Eq. 1 with the shipped settings): (te, corners (n, 6, 2))."""
-    from ..landmarks.configuration import ConfigurationConfig
+    from ..landmarks.plausibility import PlausibilityConfig
     from .corners import (REGRESSION, SVM, _holdout, pipeline_estimates, subsample,
                           train_classifiers)
     points = points[:, :7]                   # the seven NAMES, what the paper's stages use
@@ -260,7 +260,7 @@ def realistic_starts(grey, points, people, held_out=700):
     str_ = tr[subsample(len(tr), 600, 3)]
     svms = train_classifiers(grey[str_], points[str_], SVM["C"], SVM["gamma_scale"])
     corners = pipeline_estimates(grey[te].astype(np.float32), reg, svms, prior,
-                                 ConfigurationConfig().alpha)
+                                 PlausibilityConfig().alpha)
     return te, corners
 
 

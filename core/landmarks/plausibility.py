@@ -26,7 +26,7 @@ import numpy as np
 from ..errors import InvalidInput
 from .regression import CORNERS
 
-__all__ = ["ConfigurationConfig", "ConfigurationPrior", "ConfigurationResult",
+__all__ = ["PlausibilityConfig", "CornerPrior", "PlausibilityResult",
            "choose_configuration", "normalise_configurations"]
 
 #: Index in CORNERS of the corner used as origin (the paper's outer corner of the left eye).
@@ -34,7 +34,7 @@ ORIGIN = 0
 
 
 @dataclass(frozen=True)
-class ConfigurationConfig:
+class PlausibilityConfig:
     """Sampling and weighting of Eq. 1."""
 
     #: Number of configurations drawn from the blobs (paper: 100,000).
@@ -55,7 +55,7 @@ class ConfigurationConfig:
 
 
 @dataclass(frozen=True, eq=False)
-class ConfigurationPrior:
+class CornerPrior:
     """Gaussian of normalised training configurations: mean (10,), cov (10, 10)."""
 
     mean: np.ndarray
@@ -85,7 +85,7 @@ def log_sigmoid(g):
 
 
 @dataclass(frozen=True, eq=False)
-class ConfigurationResult:
+class PlausibilityResult:
     """positions: (6, 2) crop px, the best configuration (or the mean of the
     ``average`` best); score: the best C(H);
     candidates: (k, 6, 2) the best distinct configurations drawn, best first, with
@@ -97,11 +97,11 @@ class ConfigurationResult:
     candidate_scores: np.ndarray
 
 
-def choose_configuration(blobs, prior, config=ConfigurationConfig()):
+def choose_configuration(blobs, prior, config=PlausibilityConfig()):
     """Eq. 1 over configurations drawn from six blobs.
 
     blobs: six pairs (points (n_i, 2) crop px, svm_outputs (n_i,)), in CORNERS order
-    (``RefinementResult.blob_points``).  Returns a :class:`ConfigurationResult`.
+    (``RefinementResult.blob_points``).  Returns a :class:`PlausibilityResult`.
     """
     if len(blobs) != len(CORNERS) or any(len(p) == 0 or len(p) != len(s) for p, s in blobs):
         raise InvalidInput("choose_configuration needs six non-empty blobs of points with one "
@@ -117,4 +117,4 @@ def choose_configuration(blobs, prior, config=ConfigurationConfig()):
     best = order[np.sort(first)]
     keep = best[: config.keep]
     positions = h[best[: max(1, config.average)]].mean(axis=0)
-    return ConfigurationResult(positions, float(score[best[0]]), h[keep], score[keep])
+    return PlausibilityResult(positions, float(score[best[0]]), h[keep], score[keep])
