@@ -35,6 +35,8 @@ weights: $(STAMP)
 	OMP_NUM_THREADS=1 $(PY) -m core.training.corners
 	OMP_NUM_THREADS=1 $(PY) -m core.training.descent
 
+# dist/likeness-<version>-<platform>.zip for each platform of blender_manifest.toml, each with
+# its pinned OpenCV wheel (fetched once into the git-ignored wheels/) and the face model.
 extension: $(STAMP)
 	$(PY) tools/package_extension.py --output-dir dist
 

@@ -14,6 +14,7 @@ synchronously and prints progress in background mode.
 import sys
 import threading
 import traceback
+from dataclasses import dataclass
 
 import bpy
 
@@ -194,6 +195,13 @@ class LIKENESS_OT_reconstruct(_Worker, bpy.types.Operator):
                               f"error {r.residual_px:.1f} px")
         return {'FINISHED'}
 
+@dataclass(eq=False)
+class _MarkersJob(jobs.LandmarksJob):
+    """A LandmarksJob that remembers the photo (or video) path the markers are for."""
+
+    photo: str = ""
+
+
 class LIKENESS_OT_find_landmarks(_Worker, bpy.types.Operator):
     """Find the face's points in the photo and put them beside the head as markers to correct
     (move them in the front view); Reconstruct Face then fits them"""
@@ -205,14 +213,15 @@ class LIKENESS_OT_find_landmarks(_Worker, bpy.types.Operator):
     @staticmethod
     def _job(context):
         """The search the panel describes: for a video its Video Frame (-1: the clip is
-        searched, as a reconstruction does), for a photo its Face."""
+        searched, as a reconstruction does), for a photo its Face.  The photo's path is
+        taken now and travels with the job: the panel may name another photo by the time
+        the search ends."""
         settings = context.scene.likeness
         photo = properties.abspath(settings.image_path)
         video = properties.is_video(photo)
-        return jobs.LandmarksJob(image=photo if video else images.photo_for_core(photo),
-                                 preset=settings.preset,
-                                 frame=properties.chosen_frame(settings),
-                                 face=0 if video else settings.face)
+        return _MarkersJob(image=images.photo_for_core(photo), photo=photo,
+                           preset=settings.preset, frame=properties.chosen_frame(settings),
+                           face=0 if video else settings.face)
 
     def _finish(self, context, job):
         """Markers from a finished search (on the main thread), replacing the photo's (or
@@ -220,7 +229,7 @@ class LIKENESS_OT_find_landmarks(_Worker, bpy.types.Operator):
         if job.error is not None:
             return _failed(self, job.error, job.error_traceback)
         settings = context.scene.likeness
-        photo = properties.abspath(settings.image_path)
+        photo = job.photo
         found = job.result
         try:
             old = markers.find_rig(context.scene, photo, found.frame)
@@ -236,7 +245,8 @@ class LIKENESS_OT_find_landmarks(_Worker, bpy.types.Operator):
         rig.select_set(True)
         context.view_layer.objects.active = rig
         chosen = ""
-        if found.frame is not None and settings.video_frame != found.frame:
+        if (found.frame is not None and settings.video_frame != found.frame
+                and properties.abspath(settings.image_path) == photo):  # still that clip
             settings.video_frame = found.frame
             chosen = f" (frame {found.frame}, now the panel's Video Frame)"
         self.report({'INFO'}, f"Face found{chosen}, confidence {found.detection.score:.2f}: "

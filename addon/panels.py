@@ -1,8 +1,13 @@
-"""``VIEW3D_PT_likeness``: the sidebar panel (N panel, tab "Likeness") of the 3D viewport."""
+"""``VIEW3D_PT_likeness``: the sidebar panel (N panel, tab "Likeness") of the 3D viewport.
+
+It says which points a reconstruction will fit and which face detector runs: OpenCV's
+proposals scored by the SVM (the default, with the wheel the extension carries), or the
+pure-numpy cascade where OpenCV cannot be imported (weaker, and no video).
+"""
 
 import bpy
 
-from . import markers, properties
+from . import images, markers, properties
 from .operators import (LIKENESS_OT_find_landmarks, LIKENESS_OT_reconstruct,
                         LIKENESS_OT_remove_landmarks)
 
@@ -38,6 +43,11 @@ class VIEW3D_PT_likeness(bpy.types.Panel):
             layout.label(text="Points: the landmarks file", icon='FILE')
         else:
             layout.label(text="Points: found automatically", icon='VIEWZOOM')
+        if images.have_opencv():
+            layout.label(text="Detector: OpenCV proposals + SVM", icon='CHECKMARK')
+        else:
+            layout.label(text="Detector: numpy only (no OpenCV: weaker, no video)",
+                         icon='ERROR')
         layout.prop(settings, "preset")
         layout.prop(settings, "correct_lighting")
         layout.prop(settings, "fit_expression")

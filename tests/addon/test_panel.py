@@ -37,7 +37,8 @@ def test_the_panel_draws_the_inputs_and_the_button(clean):
     cls.draw(panel, context)
     assert drawn == [("prop", "image_path"), ("prop", "face"), ("prop", "landmarks_path"),
                      ("operator", "likeness.find_landmarks"),
-                     ("label", "Points: found automatically"), ("prop", "preset"),
+                     ("label", "Points: found automatically"),
+                     ("label", "Detector: OpenCV proposals + SVM"), ("prop", "preset"),
                      ("prop", "correct_lighting"), ("prop", "fit_expression"),
                      ("operator", "likeness.reconstruct")]
     assert (cls.bl_space_type, cls.bl_region_type, cls.bl_category) == ("VIEW_3D", "UI",
