@@ -223,7 +223,7 @@ def _run_reported(args, errors):
         written, result = run(args)
     except errors.LikenessError as exc:
         print(f"likeness: error: {exc}", file=sys.stderr)
-        return 2, "failed: " + str(exc).split(".")[0].split(":")[0], {}
+        return 2, f"failed: {exc}", {}
     except Exception:
         traceback.print_exc()
         print("likeness: this is a bug; please report it with the traceback above.",

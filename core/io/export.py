@@ -88,7 +88,10 @@ def contact_sheet(tiles, columns=4, width=384):
     """One picture of many results, to look over a folder's run at a glance: ``tiles`` is a
     list of (preview image (H,W,3) uint8 RGB or None for a failed photo, caption); each
     preview is scaled to ``width`` px wide with its caption under it (a failed one is a
-    dark tile saying so), ``columns`` to a row.  Returns (H,W,3) uint8 RGB."""
+    dark tile with the whole caption, why it failed, wrapped over it), ``columns`` to a row.
+    Returns (H,W,3) uint8 RGB."""
+    import textwrap
+
     import cv2
     height = width // 2
     caption = 28
@@ -98,10 +101,14 @@ def contact_sheet(tiles, columns=4, width=384):
         if image is not None:
             tile[:height] = cv2.resize(np.asarray(image), (width, height),
                                        interpolation=cv2.INTER_AREA)
+            cv2.putText(tile, str(text)[:60], (6, height + 19), cv2.FONT_HERSHEY_SIMPLEX, 0.45,
+                        (235, 235, 235), 1, cv2.LINE_AA)
         else:
             tile[:height] = 64
-        cv2.putText(tile, str(text)[:60], (6, height + 19), cv2.FONT_HERSHEY_SIMPLEX, 0.45,
-                    (235, 235, 235) if image is not None else (255, 140, 120), 1, cv2.LINE_AA)
+            lines = textwrap.wrap(str(text), width * 60 // 384) or [""]
+            for k, line in enumerate(lines[:(height + caption - 10) // 18]):
+                cv2.putText(tile, line, (6, 19 + 18 * k), cv2.FONT_HERSHEY_SIMPLEX, 0.45,
+                            (255, 140, 120), 1, cv2.LINE_AA)
         sheet_tiles.append(tile)
     if not sheet_tiles:
         raise ValueError("contact_sheet needs at least one tile")

@@ -103,7 +103,10 @@ def test_batch_over_a_folder_goes_on_past_a_failed_photo(clean, model, tmp_path)
     assert sheet.shape == (192 + 28, 4 * 384, 3)           # one row of four
     assert sheet[:192, :384].std() > 20                       # anna's preview, not blank
     assert abs(sheet[:192, :384].mean() - preview.mean()) < 8
-    assert np.abs(sheet[:192, 384:768].astype(int) - 64).max() == 0   # the failed tile
+    failed = sheet[:192, 384:768].astype(int)             # the failed tile: why, written on it
+    assert np.median(failed) == 64
+    text_rows = np.flatnonzero((failed[..., 0] - failed[..., 2] > 60).any(1))
+    assert len(text_rows) and text_rows.max() - text_rows.min() > 18   # more than one line
     bpy.ops.wm.open_mainfile(filepath=str(tmp_path / "blends" / "anna.blend"))
     check_head(bpy.data.objects["Likeness Head"], model)
     # A folder of photos needs a folder to write to.
