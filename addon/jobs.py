@@ -18,7 +18,7 @@ from ..core.errors import Cancelled, LikenessError
 from ..core.io.images import check_image, read_image
 from ..core.model.morphable_model import load_model
 from ..core.pipeline import find_points, reconstruct
-from ..core.presets import load_preset
+from ..core.presets import user_config
 from ..core.detection.video import VIDEO_SUFFIXES, best_frame
 
 __all__ = ["Job", "ReconstructionJob", "LandmarksJob", "FoundLandmarks", "print_progress",
@@ -28,18 +28,6 @@ __all__ = ["Job", "ReconstructionJob", "LandmarksJob", "FoundLandmarks", "print_
 def print_progress(fraction, message, stream=None):
     """Progress for ``blender -b`` and the batch script, where no progress bar is drawn."""
     print(f"likeness: {100.0 * fraction:5.1f}%  {message}", file=stream or sys.stdout, flush=True)
-
-
-def _configured(preset, frame=None, face=0):
-    """The preset's ReconstructionConfig with the panel's choices: a video's frame (None:
-    searched) and a photo's face by confidence rank."""
-    config, _ = load_preset(preset)
-    if frame is not None:
-        config = dataclasses.replace(config, video=dataclasses.replace(config.video,
-                                                                       frame=int(frame)))
-    if face:
-        config = dataclasses.replace(config, face=int(face))
-    return config
 
 
 @dataclass(eq=False, kw_only=True)  # jobs are compared by identity
@@ -86,7 +74,7 @@ class ReconstructionJob(Job):
     is its decoded pixels (recorded in the result); preset: a name of ``presets/*.json``
     (fast, balanced, quality); correct_lighting: the texture's illumination correction on or
     off (``core.texture.illumination``); fit_expression: fit the photo's expression with the face
-    (``ReconstructionConfig.fit_expression``); model_path: an explicit model .npz (batch
+    (False: ``ReconstructionConfig.fit.expressions`` empty); model_path: an explicit model .npz (batch
     ``--model``) or None; model_preference: the add-on preference's model file or None;
     frame: for a video, the frame to reconstruct (None: the best one, found); face: for a
     photo, which face by confidence (``ReconstructionConfig.face``).
@@ -112,11 +100,9 @@ class ReconstructionJob(Job):
         self._forward = progress
         if self.cancelled:
             raise Cancelled("Reconstruction cancelled.")
-        config = _configured(self.preset, self.frame, self.face)
-        texture = dataclasses.replace(config.texture, illumination=dataclasses.replace(
-            config.texture.illumination, correct=bool(self.correct_lighting)))
-        config = dataclasses.replace(config, model_path=self.model_path, texture=texture,
-                                     fit_expression=bool(self.fit_expression))
+        config = user_config(self.preset, correct_lighting=self.correct_lighting,
+                             fit_expression=self.fit_expression, face=self.face,
+                             frame=self.frame, model_path=self.model_path)
         model = load_model(config.model_path, preference=self.model_preference)
         result = reconstruct(self.image, self.landmarks, config=config,
                              progress=self._progress, cancel=self._cancel.is_set, model=model)
@@ -153,7 +139,7 @@ class LandmarksJob(Job):
 
     def run(self, progress=None):
         self._forward = progress
-        config = _configured(self.preset, self.frame, self.face)
+        config = user_config(self.preset, face=self.face, frame=self.frame)
         detection = crop = None
         frame = self.frame
         if isinstance(self.image, (str, bytes)) or hasattr(self.image, "__fspath__"):

@@ -31,7 +31,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from core.model.camera import Pose, rotation_from_euler  # noqa: E402
-from core.landmarks.descent import POINTS  # noqa: E402
+from core.landmarks.points import POINTS  # noqa: E402
 from core.fitting import OBSERVABLE_EXPRESSIONS, LandmarkFitConfig, fit_landmarks  # noqa: E402
 from core.model.morphable_model import load_model  # noqa: E402
 

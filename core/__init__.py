@@ -6,10 +6,10 @@ from .errors import (Cancelled, InvalidInput, InvalidModelFile, LikenessError,
 from .model.morphable_model import MorphableModel, load_model
 from .model.camera import Pose
 from .result import Reconstruction
-from .detection.detection import (Detection, DetectionConfig, best_face, crop_face, detect_faces,
-                        load_detector)
-from .detection.video import BestFrame, VideoConfig, best_frame
-from .landmarks.regression import CORNERS, RegressionConfig, RegressionResult, regress_corners
+from .detection import (BestFrame, Detection, DetectionConfig, VideoConfig, best_face, best_frame,
+                        crop_face, detect_faces, load_detector)
+from .landmarks.points import CORNERS
+from .landmarks.regression import RegressionConfig, RegressionResult, regress_corners
 from .landmarks.refinement import RefinementConfig, RefinementResult, refine_corners
 from .landmarks.plausibility import PlausibilityConfig, PlausibilityResult, choose_configuration
 from .landmarks.nose import NoseConfig, NoseResult, nose_candidates

@@ -18,7 +18,6 @@ import numpy as np
 
 from .landmarks import points as lm
 from .landmarks.locating import CornerConfig, locate_in_image
-from .landmarks.descent import POINTS
 from .detection.detection import DetectionConfig, best_face, crop_face
 from .errors import Cancelled, InvalidInput, NoFaceFound
 from .fitting import OBSERVABLE_EXPRESSIONS, LandmarkFitConfig, fit_landmarks
@@ -28,31 +27,42 @@ from .result import Reconstruction
 from .texture.extraction import TextureConfig, extract_texture
 from .detection.video import VIDEO_SUFFIXES, VideoConfig, best_frame
 
-__all__ = ["ReconstructionConfig", "reconstruct", "find_points", "load_landmarks"]
+__all__ = ["ReconstructionConfig", "INNER_FIT", "reconstruct", "find_points"]
+
+
+#: The fit to the inner points: their scatter (eta = sigma_N^2 = 0.36 cm^2, Eq. 21: 6 mm, the
+#: automatic points' scatter plus the difference between the model's landmark vertices and
+#: where annotators put the points) and the photo's expression.
+INNER_FIT = LandmarkFitConfig(eta=0.36, expressions=OBSERVABLE_EXPRESSIONS)
 
 
 @dataclass(frozen=True)
 class ReconstructionConfig:
     """All settings of a run, one frozen dataclass per stage (presets serialise this).
 
-    fit_points: the named points the shape is fitted to when named points are given (the
-    paper's five by default);
-    inner_points_eta: when the points are found automatically, or given as a 68-point iBUG
-    .pts file, the shape is fitted to all the inner points (the seven named ones and the
-    other 44 inner points of the iBUG annotation, ``core.landmarks.descent.POINTS``) with this
-    sigma_N^2 (cm^2, Eq. 21; 0.36: 6 mm, the automatic points' scatter plus the difference
-    between the model's landmark vertices and where annotators put the points); None: the
-    named ``fit_points`` only;
+    Every setting has one field; ``core.presets.user_config`` turns a user's choices into
+    this value for every front end.
+
+    detection: the detector's settings, for a photo and for each frame of a video (whose
+    own differences are ``video.min_face_fraction`` and ``video.copies``);
+    video: the choice of a video's frame; corners: the corner stages and the descent;
+    fit: the MAP fit to the face's inner points (the seven named ones and the other 44 inner
+    points of the iBUG annotation, ``core.landmarks.points.POINTS``), found automatically or
+    given as a 68-point .pts or that array: its ``eta`` and ``expressions`` (the ARKit shapes
+    fitted with the face; ``()`` fits the identity alone, a neutral face);
+    named_fit: the MAP fit when only named points are given (a POINTS.json, or with
+    ``inner_points`` off): the paper's fit, to ``fit_points``.  Five points cannot tell an
+    expression from a face, so its ``expressions`` are empty by default;
+    inner_points: fit the inner points where there are any (False: the named ``fit_points``
+    only, the paper's way);
+    fit_points: the named points of ``named_fit`` (the paper's five by default; at least the
+    four that fix a pose);
+    texture: the texture's settings;
     model_path: the ICT Face Model Light .npz (None: LIKENESS_MODEL, then the default);
     min_face_score: the least detection probability a face needs to be reconstructed
-    automatically (the detector reports faces from 0.1 on; at 0.3 about 1% of the true
-    faces of faces68's validation people are refused, and einstein.jpg's false face on the
-    wall, 0.23, is too);
-    fit_expression: with the inner points, also fit the expression (the ARKit shapes
-    the points can tell, ``core.fitting.OBSERVABLE_EXPRESSIONS``): the head is the person's
-    neutral face (the shape keys' Basis) and the weights make it smile or open its jaw as
-    in the photo; the texture is taken through the posed head.  Five given points cannot
-    tell an expression from a face, so given named points fit the identity alone;
+    automatically (the detector reports faces from ``detection.threshold`` on; at 0.3 about 1%
+    of the true faces of faces68's validation people are refused, and einstein.jpg's false
+    face on the wall, 0.23, is too);
     face: which face of a photo, by confidence (0 the most confident, as the paper; 1 the
     next, ...: another person of a group photo; ``python -m core detect`` lists them).  A
     video's face is the most confident of its frames."""
@@ -60,56 +70,31 @@ class ReconstructionConfig:
     detection: DetectionConfig = field(default_factory=DetectionConfig)
     video: VideoConfig = field(default_factory=VideoConfig)
     corners: CornerConfig = field(default_factory=CornerConfig)
-    fit: LandmarkFitConfig = field(default_factory=LandmarkFitConfig)
-    texture: TextureConfig = field(default_factory=TextureConfig)
+    fit: LandmarkFitConfig = INNER_FIT
+    named_fit: LandmarkFitConfig = field(default_factory=LandmarkFitConfig)
+    inner_points: bool = True
     fit_points: tuple = lm.FIT_NAMES
-    inner_points_eta: float = 0.36
+    texture: TextureConfig = field(default_factory=TextureConfig)
     model_path: str = None
     min_face_score: float = 0.3
-    fit_expression: bool = True
     face: int = 0
 
-
-def _inner_array(landmarks):
-    """Landmarks given as an array: the inner points (51, 2) px in ``core.landmarks.descent.POINTS``
-    order (what ``Reconstruction.fit_points`` holds), validated as an array; else None."""
-    if isinstance(landmarks, (str, Path, dict)):
-        return None
-    inner = np.asarray(landmarks, dtype=np.float64)
-    if inner.shape != (len(POINTS), 2):
-        raise InvalidInput(f"Landmarks given as an array must be the {len(POINTS)} inner points "
-                           f"({len(POINTS)}, 2) in core.landmarks.descent.POINTS order; got shape "
-                           f"{inner.shape}.")
-    if not np.all(np.isfinite(inner)):
-        raise InvalidInput("Landmarks given as an array hold points that are not finite.")
-    return inner
-
-
-def load_landmarks(landmarks, image_size):
-    """Named points from a dict, a POINTS.json path, an iBUG-68 .pts path or the inner points
-    (51, 2) (their first seven are the named ones); validated."""
-    if isinstance(landmarks, (str, Path)):
-        return lm.load_points(landmarks, image_size)
-    inner = _inner_array(landmarks)
-    if inner is not None:
-        return lm.validate_points(lm.points_dict(inner[:len(lm.NAMES)]), image_size)
-    return lm.validate_points(dict(landmarks), image_size)
-
-
-def _given_inner_points(landmarks, config):
-    """The inner points (``core.landmarks.descent.POINTS`` order, (51, 2) px) of landmarks given as a
-    68-point iBUG .pts file or as that array, when the config fits inner points; else None."""
-    if config.inner_points_eta is None:
-        return None
-    if isinstance(landmarks, (str, Path)):
-        return (lm.read_pts(landmarks)[list(POINTS)] if Path(landmarks).suffix.lower() == ".pts"
-                else None)
-    return _inner_array(landmarks)
+    def __post_init__(self):
+        unknown = [n for n in self.fit_points if n not in lm.NAMES]
+        if unknown or len(set(self.fit_points)) < 4:
+            raise InvalidInput("fit_points must name at least four different points of "
+                               f"{', '.join(lm.NAMES)} (four fix a pose); got "
+                               f"{', '.join(self.fit_points) or 'none'}.")
+        if not 0.0 <= self.min_face_score < 1.0:
+            raise InvalidInput("min_face_score is a probability in [0, 1); got "
+                               f"{self.min_face_score}.")
+        if not (isinstance(self.face, int) and self.face >= 0):
+            raise InvalidInput(f"face is a rank by confidence, 0 or more; got {self.face!r}.")
 
 
 def find_points(pixels, config=None, detection=None, crop=None):
     """The feature points of the most confident face of a photo, found automatically:
-    (named points {name: [x, y]}, the inner points (51, 2) in ``core.landmarks.descent.POINTS`` order,
+    (named points {name: [x, y]}, the inner points (51, 2) in ``core.landmarks.points.POINTS`` order,
     the Detection), original px.  ``detection`` / ``crop``: a
     video's chosen face (else the photo is searched).  Raises NoFaceFound below
     ``config.min_face_score``."""
@@ -139,9 +124,9 @@ def reconstruct(image, landmarks=None, config=None, progress=None, cancel=None, 
 
     image: a path to a photo or a video, or an (H,W,3) uint8 RGB array; landmarks: dict
     name -> [x, y] (original image pixels, x right, y down), a POINTS.json / .pts path, the
-    inner points (51, 2) in ``core.landmarks.descent.POINTS`` order (as ``find_points`` gives them and
-    ``Reconstruction.fit_points`` holds them, e.g. corrected by hand), or None to find them
-    automatically (the chosen frame's pixels for a video); config:
+    inner points (51, 2) in ``core.landmarks.points.POINTS`` order (as ``find_points`` gives
+    them and ``Reconstruction.fit_points`` holds them, e.g. corrected by hand), read once by
+    ``core.landmarks.points.parse_landmarks``, or None to find them automatically (the chosen frame's pixels for a video); config:
     ``ReconstructionConfig``; model: an already loaded ``MorphableModel`` (else loaded).
     """
     config = config or ReconstructionConfig()
@@ -162,34 +147,28 @@ def reconstruct(image, landmarks=None, config=None, progress=None, cancel=None, 
         pixels = read_image(image) if source else check_image(image)
     h, w = pixels.shape[:2]
     model = model or load_model(config.model_path)
-    inner = None                   # the inner points (P, 2) original px: found, or from a .pts
     if landmarks is not None:
-        points = load_landmarks(landmarks, (w, h))
-        inner = _given_inner_points(landmarks, config)
+        given = lm.parse_landmarks(landmarks, (w, h), config.fit_points)
+        points, inner = given.named, given.inner
     else:
         if detection is None:
             _stage(marks, "detection", progress, 0.3, cancel)
             detection = best_face(pixels, config.detection, rank=config.face)
         _stage(marks, "corners", progress, 0.4, cancel)
         points, inner, detection = find_points(pixels, config, detection, crop)
-        if config.inner_points_eta is None:
-            inner = None
+    if not config.inner_points:
+        inner = None
 
     _stage(marks, "fit", progress, 0.5, cancel)
-    inner_vertices = None if inner is None else model.landmarks68[list(POINTS)]
     if inner is not None:
         names = list(lm.NAMES)
-        expressions = OBSERVABLE_EXPRESSIONS if config.fit_expression else ()
-        fit = fit_landmarks(inner, inner_vertices, model,
-                            replace(config.fit, eta=config.inner_points_eta,
-                                    expressions=expressions))
+        inner_vertices = model.landmarks68[list(lm.POINTS)]
+        fit = fit_landmarks(inner, inner_vertices, model, config.fit)
     else:
-        names = [n for n in config.fit_points if n in points]
-        if len(names) < 4:
-            raise InvalidInput(f"At least four of {', '.join(config.fit_points)} are needed "
-                               f"to fit the head; got {', '.join(names) or 'none'}.")
+        names, inner_vertices = list(config.fit_points), None
         fit = fit_landmarks(lm.points_array(points, names),
-                            [model.landmark_vertices[n] for n in names], model, config.fit)
+                            [model.landmark_vertices[n] for n in names], model,
+                            config.named_fit)
     vertices = model.shape(fit.identity)
 
     _stage(marks, "texture", progress, 0.55, cancel)

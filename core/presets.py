@@ -8,7 +8,8 @@ from pathlib import Path
 
 from .errors import InvalidInput
 
-__all__ = ["PRESETS_DIR", "preset_names", "load_preset", "config_to_dict", "config_from_dict"]
+__all__ = ["PRESETS_DIR", "preset_names", "load_preset", "user_config", "config_to_dict",
+           "config_from_dict"]
 
 PRESETS_DIR = Path(__file__).resolve().parent.parent / "presets"
 
@@ -23,8 +24,10 @@ def config_to_dict(config):
     return out
 
 
-def config_from_dict(cls, data, where="config"):
-    """Build dataclass ``cls`` from (partial) JSON data; unknown keys are refused by name."""
+def config_from_dict(cls, data, where="config", base=None):
+    """Build dataclass ``cls`` from (partial) JSON data over ``base`` (default ``cls()``):
+    a nested stage's keys change that stage's default in ``base`` (not its class's bare
+    default); unknown keys are refused by name."""
     if not isinstance(data, dict):
         raise InvalidInput(f"{where} must be a JSON object, got {type(data).__name__}.")
     fields = {f.name: f for f in dataclasses.fields(cls)}
@@ -33,11 +36,11 @@ def config_from_dict(cls, data, where="config"):
         raise InvalidInput(f"{where} has unknown settings {', '.join(unknown)}; known: "
                            f"{', '.join(fields)}.")
     kwargs = {}
-    defaults = cls()
+    defaults = cls() if base is None else base
     for name, value in data.items():
         current = getattr(defaults, name)
         if dataclasses.is_dataclass(current):
-            kwargs[name] = config_from_dict(type(current), value, f"{where}.{name}")
+            kwargs[name] = config_from_dict(type(current), value, f"{where}.{name}", current)
         elif isinstance(current, tuple):
             kwargs[name] = tuple(value)
         else:
@@ -59,3 +62,25 @@ def load_preset(name, directory=PRESETS_DIR):
     data = json.loads(path.read_text())
     return (config_from_dict(ReconstructionConfig, data.get("config", {}), f"preset {name}"),
             data.get("description", ""))
+
+
+def user_config(preset="balanced", *, correct_lighting=True, fit_expression=True, face=0,
+                frame=None, model_path=None, directory=PRESETS_DIR):
+    """The ReconstructionConfig of a user's choices, for every front end (``python -m core``,
+    the Blender panel, the batch script): the preset's settings, then
+
+    correct_lighting: divide the photo's light out of the texture
+    (``texture.illumination.correct``); fit_expression: fit the photo's expression with the
+    face (False: ``fit.expressions`` empty, a neutral face); face: which face of a photo by
+    confidence rank (``face``); frame: a video's frame to use (``video.frame``; None: the
+    clip is searched); model_path: an explicit model .npz (None: found as
+    ``core.model.morphable_model.resolve_model_path`` says).  Validated as the config is made.
+    """
+    config, _ = load_preset(preset, directory)
+    replace = dataclasses.replace
+    texture = replace(config.texture, illumination=replace(config.texture.illumination,
+                                                           correct=bool(correct_lighting)))
+    fit = config.fit if fit_expression else replace(config.fit, expressions=())
+    video = replace(config.video, frame=None if frame is None else int(frame))
+    return replace(config, texture=texture, fit=fit, video=video, face=int(face),
+                   model_path=None if model_path is None else str(model_path))

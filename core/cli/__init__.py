@@ -13,21 +13,11 @@ def _progress(fraction, message):
 
 
 def cmd_reconstruct(args):
-    from dataclasses import replace
     from ..io.export import write_outputs
     from ..pipeline import reconstruct
-    from ..presets import load_preset
-    config, _ = load_preset(args.preset)
-    if args.keep_lighting:
-        texture = replace(config.texture, illumination=replace(config.texture.illumination,
-                                                               correct=False))
-        config = replace(config, texture=texture)
-    if args.neutral:
-        config = replace(config, fit_expression=False)
-    if args.frame is not None:
-        config = replace(config, video=replace(config.video, frame=args.frame))
-    if args.face:
-        config = replace(config, face=args.face)
+    from ..presets import user_config
+    config = user_config(args.preset, correct_lighting=not args.keep_lighting,
+                         fit_expression=not args.neutral, face=args.face, frame=args.frame)
     t = time.perf_counter()
     result = reconstruct(args.image, args.landmarks, config=config, progress=_progress)
     written = write_outputs(result, args.out)

@@ -43,21 +43,16 @@ import numpy as np
 
 from ..errors import InvalidInput, InvalidModelFile
 from ..io.imageops import bilinear_sample
-from .points import IBUG68, NAMES
+from .points import NAMES, POINTS
 from ..io.storage import WEIGHTS_DIR, load_weights
 
-__all__ = ["BINS", "GRID", "POINTS", "DescentConfig", "DescentModel", "DescentResult",
+__all__ = ["BINS", "GRID", "DescentConfig", "DescentModel", "DescentResult",
            "PointPrior", "FaceDescent", "descriptors", "descend", "load_descent_model",
            "WEIGHTS_NAME", "WEIGHTS_VERSION"]
 
 WEIGHTS_NAME = "descent"
 WEIGHTS_VERSION = 2
 REMAKE = "python -m core.training.descent"
-#: The points of the shipped steps, as iBUG 68 indices: the seven NAMES first (in their
-#: order), then the other inner points (17-67) in index order.
-POINTS = tuple(IBUG68[n] for n in NAMES) + tuple(i for i in range(17, 68)
-                                                if i not in IBUG68.values())
-
 #: Orientation bins over 0..pi (unsigned gradient direction).
 BINS = 8
 #: Cells per side of each corner's descriptor grid.

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InvalidInput
-from .regression import CORNERS
+from .points import CORNERS
 
 __all__ = ["PlausibilityConfig", "CornerPrior", "PlausibilityResult",
            "choose_configuration", "normalise_configurations"]

@@ -9,14 +9,16 @@ POINTS.json is ``{"right_eye_outer": [x, y], ..., "nose_tip": [x, y]}`` with the
 
 import json
 import math
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import InvalidInput
 
-__all__ = ["NAMES", "IBUG68", "IBUG68_MIRROR", "FIT_NAMES", "load_points", "save_points",
-           "points_array", "points_dict", "from_ibug68", "read_pts", "validate_points"]
+__all__ = ["NAMES", "CORNERS", "IBUG68", "IBUG68_CORNERS", "IBUG68_MIRROR", "POINTS",
+           "FIT_NAMES", "GivenPoints", "parse_landmarks", "load_points", "points_array",
+           "points_dict", "from_ibug68", "read_pts", "validate_points"]
 
 NAMES = ("right_eye_outer", "right_eye_inner", "left_eye_inner", "left_eye_outer",
          "mouth_right", "mouth_left", "nose_tip")
@@ -24,6 +26,18 @@ NAMES = ("right_eye_outer", "right_eye_inner", "left_eye_inner", "left_eye_outer
 #: iBUG / Multi-PIE 68-point index (0-based) of each named point.
 IBUG68 = {"right_eye_outer": 36, "right_eye_inner": 39, "left_eye_inner": 42,
           "left_eye_outer": 45, "mouth_right": 48, "mouth_left": 54, "nose_tip": 30}
+
+#: The six eye and mouth corners (the nose tip is not a corner), in the order of NAMES.
+CORNERS = NAMES[:6]
+
+#: iBUG 68-point indices of the six corners, in the order of CORNERS.
+IBUG68_CORNERS = tuple(IBUG68[n] for n in CORNERS)
+
+#: The face's inner points that the descent locates and the fit uses, as iBUG 68-point
+#: indices: the seven named points first (in NAMES order), then the other 44 of 17..67
+#: (brows, nose, eyes, lips) in index order; the jaw line 0..16 is not among them.
+POINTS = tuple(IBUG68[n] for n in NAMES) + tuple(i for i in range(17, 68)
+                                                if i not in IBUG68.values())
 
 #: The iBUG index each iBUG point goes to when the face is mirrored left to right.
 IBUG68_MIRROR = (tuple(range(16, -1, -1)) + tuple(range(26, 16, -1)) + (27, 28, 29, 30)
@@ -90,27 +104,71 @@ def validate_points(points, image_size=None, required=FIT_NAMES):
     return out
 
 
-def load_points(path, image_size=None):
+def load_points(path, image_size=None, required=FIT_NAMES):
     """Read and validate a POINTS.json file (or a 68-point iBUG .pts); return the dict of
     named points."""
     path = Path(path)
     if path.suffix.lower() == ".pts":
-        try:
-            pts = read_pts(path)
-        except (OSError, ValueError, IndexError) as exc:
-            raise InvalidInput(f"{path} is not a readable .pts landmarks file ({exc}).")
-        if len(pts) != 68:
-            raise InvalidInput(f"{path} has {len(pts)} points; a .pts file must hold the "
-                               "68 iBUG points.")
-        return validate_points(from_ibug68(pts), image_size)
+        return validate_points(from_ibug68(_read_pts68(path)), image_size, required)
     try:
         data = json.loads(path.read_text())
     except FileNotFoundError:
         raise InvalidInput(f"Landmarks file {path} does not exist.")
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise InvalidInput(f"Landmarks file {path} is not readable JSON ({exc}).")
-    return validate_points(data, image_size)
+    return validate_points(data, image_size, required)
 
 
-def save_points(points, path):
-    Path(path).write_text(json.dumps(points_dict(points_array(points)), indent=1) + "\n")
+@dataclass(frozen=True, eq=False)
+class GivenPoints:
+    """Feature points given by the user, parsed once: ``named`` {name: [x, y]} (validated;
+    the names of NAMES it holds) and ``inner`` (51, 2) float64 in :data:`POINTS` order where
+    the input holds all the inner points (a 68-point .pts, or that array), else None.
+    Original image px, x right, y down."""
+
+    named: dict
+    inner: np.ndarray = None
+
+
+def parse_landmarks(landmarks, image_size=None, required=FIT_NAMES):
+    """Landmarks as a user gives them, as one :class:`GivenPoints`.
+
+    landmarks: a dict {name: [x, y]}; a path to a POINTS.json or an iBUG 68-point .pts file;
+    or the inner points (51, 2) in :data:`POINTS` order (as ``core.pipeline.find_points``
+    finds them and ``Reconstruction.fit_points`` holds them, e.g. corrected by hand).
+    image_size: (w, h) px, to check that the points lie inside the image; required: the
+    names that must be present.  Raises InvalidInput naming the rule broken.
+    """
+    if isinstance(landmarks, GivenPoints):
+        return landmarks
+    if isinstance(landmarks, (str, Path)):
+        path = Path(landmarks)
+        if path.suffix.lower() == ".pts":
+            pts = _read_pts68(path)
+            return GivenPoints(validate_points(from_ibug68(pts), image_size, required),
+                               pts[list(POINTS)])
+        return GivenPoints(load_points(path, image_size, required))
+    if isinstance(landmarks, dict):
+        return GivenPoints(validate_points(landmarks, image_size, required))
+    inner = np.asarray(landmarks, dtype=np.float64)
+    if inner.shape != (len(POINTS), 2):
+        raise InvalidInput(f"Landmarks given as an array must be the {len(POINTS)} inner points "
+                           f"({len(POINTS)}, 2) in core.landmarks.points.POINTS order; got "
+                           f"shape {inner.shape}.")
+    if not np.all(np.isfinite(inner)):
+        raise InvalidInput("Landmarks given as an array hold points that are not finite.")
+    return GivenPoints(validate_points(points_dict(inner[:len(NAMES)]), image_size, required),
+                       inner)
+
+
+def _read_pts68(path):
+    try:
+        pts = read_pts(path)
+    except FileNotFoundError:
+        raise InvalidInput(f"Landmarks file {path} does not exist.")
+    except (OSError, ValueError, IndexError) as exc:
+        raise InvalidInput(f"{path} is not a readable .pts landmarks file ({exc}).")
+    if len(pts) != 68:
+        raise InvalidInput(f"{path} has {len(pts)} points; a .pts file must hold the "
+                           "68 iBUG points.")
+    return pts

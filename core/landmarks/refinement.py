@@ -25,7 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InvalidInput
-from .regression import CORNERS, normalise, rbf
+from .points import CORNERS
+from .regression import normalise, rbf
 
 __all__ = ["WINDOW", "REFERENCE", "SVM_SOURCE", "RefinementConfig", "ClassifierModel",
            "RefinementResult", "refine_corners"]

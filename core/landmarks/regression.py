@@ -26,13 +26,10 @@ from functools import cached_property
 import numpy as np
 
 from ..errors import InvalidInput
-from .points import NAMES
+from .points import CORNERS, NAMES
 
-__all__ = ["CORNERS", "RegressionConfig", "RegressionModel", "RegressionResult",
+__all__ = ["RegressionConfig", "RegressionModel", "RegressionResult",
            "regress_corners"]
-
-#: The six corners, in the order of core.landmarks.points.NAMES (the nose is not a corner).
-CORNERS = NAMES[:6]
 
 GRID = 12
 

@@ -36,8 +36,9 @@ import time
 
 import numpy as np
 
-from ..landmarks.descent import (POINTS, WEIGHTS_NAME, WEIGHTS_VERSION, DescentModel, PointPrior, descend,
-                       descriptors)
+from ..landmarks.descent import (WEIGHTS_NAME, WEIGHTS_VERSION, DescentModel, PointPrior,
+                                 descend, descriptors)
+from ..landmarks.points import POINTS
 from ..io.storage import WEIGHTS_DIR, save_weights
 from .corner_models import fit_gaussian
 from .corners import person_folds, training_set

@@ -239,9 +239,9 @@ def test_automatic_fit_uses_the_inner_points(model):
     """Found automatically, the shape is fitted to all 51 points of the descent: the model's
     landmark vertices of those points, projected by the fitted pose, lie near the photo's
     68-point annotation (a wrong vertex for a point would put it far off); with
-    ``inner_points_eta=None`` the fit takes the paper's five named points."""
+    ``inner_points=False`` the fit takes the paper's five named points."""
     from dataclasses import replace
-    from core.landmarks.descent import POINTS as INNER
+    from core.landmarks.points import POINTS as INNER
     from core.landmarks.points import FIT_NAMES, NAMES, read_pts
     from core.pipeline import ReconstructionConfig
     truth = read_pts(POINTS)[list(INNER)]
@@ -254,7 +254,7 @@ def test_automatic_fit_uses_the_inner_points(model):
     assert inner.fit_points.shape == (len(INNER), 2)
     assert inner.summary()["fit_points"]["vertices"] == [int(v) for v in
                                                           model.landmarks68[list(INNER)]]
-    five = reconstruct(PHOTO, None, replace(ReconstructionConfig(), inner_points_eta=None),
+    five = reconstruct(PHOTO, None, replace(ReconstructionConfig(), inner_points=False),
                        model=model)
     assert list(five.landmarks) == list(FIT_NAMES)
     assert five.fit_points is None and five.summary()["fit_points"] is None
@@ -321,7 +321,7 @@ def test_the_photos_expression_is_fitted(model):
     from core.pipeline import ReconstructionConfig
     photo = DATA / "faces68" / "images" / "train_Emmy_Rossum_50.jpg"
     posed = reconstruct(photo, None, model=model)
-    plain = reconstruct(photo, None, replace(ReconstructionConfig(), fit_expression=False),
+    plain = reconstruct(photo, None, replace(ReconstructionConfig(), fit=replace(ReconstructionConfig().fit, expressions=())),
                         model=model)
     jaw = model.expression_names.index("jawOpen")
     assert posed.expression[jaw] > 0.25, posed.expression[jaw]
@@ -342,7 +342,7 @@ def test_the_photos_expression_is_fitted(model):
 def test_a_68_point_file_fits_all_its_inner_points(result, model):
     """Given as a 68-point .pts, the shape is fitted to the file's 51 inner points as the
     automatic ones are (their projected model vertices lie near them), not just to five."""
-    from core.landmarks.descent import POINTS as INNER
+    from core.landmarks.points import POINTS as INNER
     from core.landmarks.points import NAMES, read_pts
     truth = read_pts(POINTS)[list(INNER)]
     assert list(result.landmarks) == list(NAMES)

@@ -19,3 +19,38 @@ def test_round_trip_and_unknown_keys():
         config_from_dict(ReconstructionConfig, {"textur": {}})
     with pytest.raises(InvalidInput, match="no preset"):
         load_preset("ultra")
+
+
+def test_a_preset_changes_a_stage_over_the_configs_own_default():
+    """A preset's ``fit`` keys change the reconstruction's inner-point fit (eta 0.36, the
+    expressions), not the bare LandmarkFitConfig: one source for each setting."""
+    from core.pipeline import INNER_FIT
+    fast, _ = load_preset("fast")
+    assert fast.fit.passes == 4 and fast.named_fit.passes == 4
+    assert fast.fit.eta == INNER_FIT.eta and fast.fit.expressions == INNER_FIT.expressions
+    eta = config_from_dict(ReconstructionConfig, {"fit": {"eta": 0.2}})
+    assert eta.fit.eta == 0.2 and eta.fit.expressions == INNER_FIT.expressions
+
+
+def test_user_config_is_the_one_way_from_choices_to_a_config():
+    from core.presets import user_config
+    assert user_config() == ReconstructionConfig()
+    c = user_config("quality", correct_lighting=False, fit_expression=False, face=2, frame=7,
+                    model_path="/m/ict.npz")
+    quality, _ = load_preset("quality")
+    assert c.texture.size == quality.texture.size and c.fit.passes == quality.fit.passes
+    assert c.texture.illumination.correct is False and c.fit.expressions == ()
+    assert c.face == 2 and c.video.frame == 7 and c.model_path == "/m/ict.npz"
+    assert c.fit.eta == quality.fit.eta
+    with pytest.raises(InvalidInput, match="face"):
+        user_config(face=-1)
+    with pytest.raises(InvalidInput, match="frame"):
+        user_config(frame=-3)
+
+
+def test_reconstruction_config_validates_where_it_is_made():
+    from dataclasses import replace
+    with pytest.raises(InvalidInput, match="fit_points"):
+        replace(ReconstructionConfig(), fit_points=("nose_tip", "mouth_left"))
+    with pytest.raises(InvalidInput, match="min_face_score"):
+        ReconstructionConfig(min_face_score=1.5)

@@ -102,7 +102,7 @@ def test_box_qp_matches_a_bounded_least_squares_solver(rng):
 
 
 def _inner_ids(model):
-    from core.landmarks.descent import POINTS
+    from core.landmarks.points import POINTS
     return model.landmarks68[list(POINTS)]
 
 

@@ -5,7 +5,8 @@ import pytest
 from sklearn.kernel_ridge import KernelRidge
 
 from core.errors import InvalidInput
-from core.landmarks.regression import (CORNERS, RegressionConfig, downscale, predict_windows,
+from core.landmarks.points import CORNERS
+from core.landmarks.regression import (RegressionConfig, downscale, predict_windows,
                              regress_corners, vote, window_offsets, windows)
 from core.training.corner_models import RegressorArrays
 
