@@ -28,9 +28,11 @@ u in [j/S, (j+1)/S) + tile, v in [1-(i+1)/S, 1-i/S).
 """
 
 from dataclasses import dataclass
+from numbers import Integral
 
 import numpy as np
 
+from ..errors import InvalidInput
 from .illumination import IlluminationConfig, correct_colours, fit_lighting
 from ..io.imageops import bilinear_sample
 from .rendering import rasterize, vertex_normals
@@ -41,6 +43,8 @@ __all__ = ["TextureConfig", "TextureResult", "extract_texture", "pull_push"]
 #: The eyeballs' outer shells (sclera) take the photo too: that is where the iris shows.
 TEXTURED = ("M_Face", "M_BackHead", "M_ScleraLeft", "M_ScleraRight")
 EYES = ("M_ScleraLeft", "M_ScleraRight")
+#: Materials whose skin the skin check covers (``_checked_area``).
+SKIN_CHECKED = ("M_Face", "M_BackHead")
 #: Parts that hide what lies behind them in the photo (transparent helper meshes do not).
 OCCLUDERS = ("M_Face", "M_BackHead", "M_Teeth", "M_GumsTongue", "M_ScleraLeft",
              "M_IrisLeft", "M_ScleraRight", "M_IrisRight")
@@ -60,10 +64,29 @@ DEFAULT_COLORS = {
 
 @dataclass(frozen=True)
 class TextureConfig:
-    """size: texels per side of the face and head tiles; eye_size: of each eyeball; min_cos: surfaces seen more obliquely than this
-    cosine are not taken from the photo; full_cos: from this cosine on the photo is trusted
-    fully; depth_tolerance: cm a point may lie behind the z-buffer and still count as seen;
-    zbuffer_pixels: the z-buffer's resolution, in pixels across the head."""
+    """How the photo's colours are taken into the UV tiles (``extract_texture``).
+
+    size: texels per side of the face and head tiles; eye_size: of each eyeball's tile;
+    min_cos: surfaces seen more obliquely than this cosine (of the normal with the view
+    direction) are not taken from the photo; full_cos: from this cosine on the photo is
+    trusted fully; depth_tolerance: cm a point may lie behind the z-buffer and still count
+    as seen; zbuffer_pixels: the z-buffer's resolution, in pixels across the head;
+    zbuffer_head_cm: the head's extent in cm that ``zbuffer_pixels`` span (the z-buffer is
+    never finer than the photo); mirror: take what the photo does not see from the mirror
+    point across the face's symmetry plane; illumination: the light divided out
+    (``core.texture.illumination``).
+
+    skin_check: below and beside the eyes, colours cooler than the coolest 5% of the cheeks
+    and nose by more than this many spreads (``skin_spread`` at least, in log chromaticity)
+    count less, not at all from twice it (None: every colour counts; ``_skin_likeness``);
+    skin_min_texels: fewer well-seen cheek and nose texels than this and the skin check is
+    off for the photo.  well_seen: the weight in (0, 1] (photo and mirror together) from
+    which a face texel counts in the skin tone (the median colour of the cheeks and nose);
+    fallback_skin: the skin tone, sRGB 0..255, when no texel is that well seen;
+    prior_weight: the weight in (0, 1) of the skin tone (the eyes' plain colour on their
+    tiles) added to every texel before the fill, so that far from what the photo shows the
+    fill tends to it.  iris_min_vertices: fewer well-seen iris vertices than this and the
+    iris keeps its plain colour (``DEFAULT_COLORS``)."""
 
     size: int = 1024
     eye_size: int = 256
@@ -71,13 +94,50 @@ class TextureConfig:
     full_cos: float = 0.55
     depth_tolerance: float = 0.6
     zbuffer_pixels: int = 640
+    zbuffer_head_cm: float = 25.0
     mirror: bool = True
     illumination: IlluminationConfig = IlluminationConfig()
-    #: Below and beside the eyes, colours cooler than the coolest 5% of the cheeks and nose
-    #: by more than this many spreads (``skin_spread`` at least) count less, not at all
-    #: from twice it (None: every colour counts; ``_skin_likeness``).
     skin_check: float = 2.0
     skin_spread: float = 0.04
+    skin_min_texels: int = 50
+    well_seen: float = 0.9
+    fallback_skin: tuple = (180.0, 140.0, 120.0)
+    prior_weight: float = 0.01
+    iris_min_vertices: int = 5
+
+    def __post_init__(self):
+        for name in ("size", "eye_size", "zbuffer_pixels", "skin_min_texels",
+                     "iris_min_vertices"):
+            value = getattr(self, name)
+            if not (isinstance(value, Integral) and not isinstance(value, bool) and value >= 1):
+                raise InvalidInput(f"texture {name} must be a whole number >= 1; got {value!r}.")
+        if not 0.0 <= self.min_cos < self.full_cos <= 1.0:
+            raise InvalidInput("texture min_cos and full_cos must be cosines with "
+                               f"0 <= min_cos < full_cos <= 1; got {self.min_cos}, "
+                               f"{self.full_cos}.")
+        if not self.depth_tolerance >= 0.0:
+            raise InvalidInput("texture depth_tolerance must be >= 0 cm; got "
+                               f"{self.depth_tolerance}.")
+        if not self.zbuffer_head_cm > 0.0:
+            raise InvalidInput("texture zbuffer_head_cm must be > 0 cm; got "
+                               f"{self.zbuffer_head_cm}.")
+        if not isinstance(self.illumination, IlluminationConfig):
+            raise InvalidInput("texture illumination must be an IlluminationConfig; got "
+                               f"{type(self.illumination).__name__}.")
+        if self.skin_check is not None and not self.skin_check > 0.0:
+            raise InvalidInput("texture skin_check must be > 0 spreads, or None to keep every "
+                               f"colour; got {self.skin_check}.")
+        if not self.skin_spread > 0.0:
+            raise InvalidInput(f"texture skin_spread must be > 0; got {self.skin_spread}.")
+        if not 0.0 < self.well_seen <= 1.0:
+            raise InvalidInput(f"texture well_seen must be in (0, 1]; got {self.well_seen}.")
+        skin = np.asarray(self.fallback_skin, np.float64)
+        if skin.shape != (3,) or not np.all((skin >= 0) & (skin <= 255)):
+            raise InvalidInput("texture fallback_skin must be three sRGB values in 0..255; "
+                               f"got {self.fallback_skin!r}.")
+        if not 0.0 < self.prior_weight < 1.0:
+            raise InvalidInput("texture prior_weight must be in (0, 1) (0 would leave unseen "
+                               f"texels undefined); got {self.prior_weight}.")
 
 
 @dataclass(frozen=True, eq=False)
@@ -255,125 +315,208 @@ def _texel_places(model, material, size):
 
 
 def extract_texture(image, vertices, pose, model, config=TextureConfig()):
-    """Texture tiles for the fitted head.
+    """Texture tiles for the fitted head (see the module's docstring for the rule).
 
-    image (H,W,3) uint8; vertices (N,3) cm, model axes (the fitted shape); pose the
-    ``core.model.camera.Pose`` of the fit (model cm -> image px).
+    image (H,W,3) uint8 RGB, y down; vertices (N,3) cm, model axes (the fitted shape); pose
+    the ``core.model.camera.Pose`` of the fit (model cm -> image px).  The face tile is
+    looked at first, by name: its cheeks and nose give the light, the skin check's reference
+    and the skin tone used by every tile.
     """
-    h, w = image.shape[:2]
-    image = np.asarray(image, np.float32)
-    names = model.material_names
-    tri = model.triangles
-    tri_mat = model.face_material[model.triangle_face]
-    normals = vertex_normals(vertices, tri)
+    photo = _photo(image, vertices, pose, model, config)
+    normals = vertex_normals(vertices, model.triangles)
+    surfaces = {name: _surface(model, name, vertices, normals,
+                               config.eye_size if name in EYES else config.size)
+                for name in TEXTURED}
+    face = surfaces["M_Face"]
+    face_weight, face_colour = photo.seen(face.points, face.normals)
+    face_skin = _skin_area(face.on_mean, model)
+    lighting = _face_lighting(photo, face, face_weight, face_colour, model, config)
+    face_colour = photo.corrected(face_colour, face.normals, face_weight, lighting)
+    skin_chroma = _skin_reference(face_colour[face_skin & (face_weight > 0.5)], config)
 
-    # Z-buffer of the head in the image, at a resolution set by the head's size.
-    zoom = min(1.0, config.zbuffer_pixels / max(pose.scale * 25.0, 1.0))
-    screen = pose.transform(vertices)
-    zs = screen.copy()
-    zs[:, :2] = (zs[:, :2] + 0.5) * zoom - 0.5
-    occ = np.isin(tri_mat, [names.index(n) for n in OCCLUDERS])
-    zw, zh = max(int(np.ceil(w * zoom)), 1), max(int(np.ceil(h * zoom)), 1)
-    zbuf = rasterize(zs, tri[occ], zw, zh).depth
+    tiles = {}
+    for name, surface in surfaces.items():
+        observed = ((face_weight, face_colour) if name == "M_Face"
+                    else photo.seen(surface.points, surface.normals, lighting))
+        checked = skin_chroma is not None and name in SKIN_CHECKED
+        tiles[name] = _blend(photo, surface, *observed, lighting,
+                             skin_chroma if checked else None, config)
 
-    lighting = None
+    skin = _skin_tone(*tiles["M_Face"], face_skin, config)
+    textures, coverage = {}, {}
+    for name, (weight, colour) in tiles.items():
+        base = np.asarray(DEFAULT_COLORS[name][:3]) * 255 if name in EYES else skin
+        textures[name] = _fill(surfaces[name].mask, weight, colour, base, config)
+        coverage[name] = float((weight > 0.5).sum() / max(surfaces[name].mask.sum(), 1))
+    colors = dict(DEFAULT_COLORS, **_iris_colours(photo, vertices, normals, model, lighting,
+                                                 config))
+    return TextureResult(textures, coverage, colors, np.clip(skin, 0, 255).astype(np.uint8),
+                         lighting)
 
-    def seen(points, normals_):
-        """Weight in [0,1] that the photo shows each point, and its colour there (with the
-        shading divided out once ``lighting`` is known)."""
+
+@dataclass(frozen=True, eq=False)
+class _Photo:
+    """The photo as the fitted head sees it: image (H,W,3) float32; the fit's pose; depth
+    (h,w) float32, the z-buffer of the head's occluding parts (``OCCLUDERS``) at ``zoom``
+    times the photo's resolution (-inf where empty)."""
+
+    image: np.ndarray
+    pose: object
+    depth: np.ndarray
+    zoom: float
+    config: TextureConfig
+
+    def seen(self, points, normals, lighting=None):
+        """Weight (n,) in [0,1] that the photo shows each point (n,3) with unit normal (n,3),
+        model axes, and its colour (n,3) float sRGB 0..255 there (with ``lighting``'s
+        shading divided out when given; 0 where the weight is 0)."""
+        config, pose, zoom = self.config, self.pose, self.zoom
+        h, w = self.image.shape[:2]
+        zh, zw = self.depth.shape
         s = pose.transform(points)
-        cos = normals_ @ pose.rotation[2]
+        cos = normals @ pose.rotation[2]
         zx = np.clip(np.round((s[:, 0] + 0.5) * zoom - 0.5).astype(np.int64), 0, zw - 1)
         zy = np.clip(np.round((s[:, 1] + 0.5) * zoom - 0.5).astype(np.int64), 0, zh - 1)
         inside = (s[:, 0] >= 0) & (s[:, 0] <= w - 1) & (s[:, 1] >= 0) & (s[:, 1] <= h - 1)
-        visible = inside & (s[:, 2] >= zbuf[zy, zx] - config.depth_tolerance)
+        visible = inside & (s[:, 2] >= self.depth[zy, zx] - config.depth_tolerance)
         weight = _smoothstep((cos - config.min_cos) / (config.full_cos - config.min_cos))
         weight = np.where(visible, weight, 0.0)
         colour = np.zeros((len(points), 3), np.float32)
         some = weight > 0
-        colour[some] = bilinear_sample(image, s[some, 0], s[some, 1])
+        colour[some] = bilinear_sample(self.image, s[some, 0], s[some, 1])
+        return weight, self.corrected(colour, normals, weight, lighting)
+
+    def corrected(self, colour, normals, weight, lighting):
+        """``colour`` (n,3) with ``lighting``'s shading at the (model-axes) normals (n,3)
+        divided out where ``weight`` (n,) > 0, in place; unchanged when lighting is None."""
         if lighting is not None:
-            colour[some] = correct_colours(colour[some], normals_[some] @ pose.rotation.T,
-                                           lighting, config.illumination)
-        return weight, colour
+            some = weight > 0
+            colour[some] = correct_colours(colour[some], normals[some] @ self.pose.rotation.T,
+                                           lighting, self.config.illumination)
+        return colour
 
-    tiles = {}
-    skin_chroma = None                       # the face's skin chromaticity (_skin_chroma)
-    for name in TEXTURED:
-        S = config.eye_size if name in EYES else config.size
-        m, t, b = texel_map(model, name, S)
-        corners = tri[t]
-        P = np.einsum("nk,nkd->nd", b, vertices[corners])
-        N = np.einsum("nk,nkd->nd", b, normals[corners])
-        N /= np.maximum(np.linalg.norm(N, axis=1, keepdims=True), 1e-12)
-        on_mean, skin_place = _texel_places(model, name, S)
-        if name == "M_Face":
-            skin_area = _skin_area(on_mean, model)
-        w_o, c_o = seen(P, N)
-        if name == "M_Face" and config.illumination.correct:
-            # The light, from the skin the photo sees squarely; then this tile's colours
-            # corrected, and every later one as it is seen.
-            fit = np.flatnonzero(_lighting_area(on_mean, model) & (w_o > 0.5))
-            w_f, c_f = seen(P[fit] * FLIP, N[fit] * FLIP)
-            pair = w_f > 0.5
-            fit, w_f, c_f = fit[pair], w_f[pair], c_f[pair]
-            lighting = fit_lighting(c_o[fit], N[fit] @ pose.rotation.T, c_f,
-                                    (N[fit] * FLIP) @ pose.rotation.T, w_o[fit] * w_f,
-                                    config.illumination)
-            if lighting is not None:
-                some = w_o > 0
-                c_o[some] = correct_colours(c_o[some], N[some] @ pose.rotation.T, lighting,
-                                            config.illumination)
-        if name == "M_Face" and config.skin_check is not None:
-            sure = skin_area & (w_o > 0.5)
-            skin_chroma = _skin_chroma(c_o[sure], config) if sure.sum() >= 50 else None
-        checked = (skin_place if skin_chroma is not None and name in ("M_Face", "M_BackHead")
-                   else np.zeros(len(P), bool))
-        if checked.any():
-            w_o[checked] *= _skin_likeness(c_o[checked], skin_chroma, config)
-        w_m, c_m = np.zeros_like(w_o), np.zeros_like(c_o)
-        need = w_o < 1
-        if config.mirror and need.any():
-            w_m[need], c_m[need] = seen(P[need] * FLIP, N[need] * FLIP)
-            mc = checked[need]
-            if mc.any():
-                w_m[np.flatnonzero(need)[mc]] *= _skin_likeness(c_m[need][mc], skin_chroma,
-                                                                config)
-            w_m *= 1 - w_o
-        tiles[name] = (m, w_o + w_m, (w_o[:, None] * c_o + w_m[:, None] * c_m))
-        if name == "M_Face":
-            face_seen = (w_o + w_m) > 0.9
 
-    # Skin tone: the median colour of well-seen cheek and nose texels (no hair, no eyes).
-    m, wt, num = tiles["M_Face"]
-    good = face_seen & skin_area
-    skin = np.median(num[good] / wt[good, None], axis=0) if good.any() else np.array([180., 140, 120])
+def _photo(image, vertices, pose, model, config):
+    """The ``_Photo`` of image (H,W,3) uint8 and the head's vertices (N,3) cm in ``pose``: its
+    z-buffer has ``config.zbuffer_pixels`` across ``config.zbuffer_head_cm`` of the head, at
+    most the photo's own resolution."""
+    h, w = image.shape[:2]
+    names = model.material_names
+    tri = model.triangles
+    tri_mat = model.face_material[model.triangle_face]
+    zoom = min(1.0, config.zbuffer_pixels / max(pose.scale * config.zbuffer_head_cm, 1.0))
+    zs = pose.transform(vertices)
+    zs[:, :2] = (zs[:, :2] + 0.5) * zoom - 0.5
+    occ = np.isin(tri_mat, [names.index(n) for n in OCCLUDERS])
+    zw, zh = max(int(np.ceil(w * zoom)), 1), max(int(np.ceil(h * zoom)), 1)
+    depth = rasterize(zs, tri[occ], zw, zh).depth
+    return _Photo(np.asarray(image, np.float32), pose, depth, zoom, config)
 
-    textures, coverage = {}, {}
-    for name, (m, wt, num) in tiles.items():
-        S = m.shape[0]
-        base = np.asarray(DEFAULT_COLORS[name][:3]) * 255 if name in EYES else skin
-        colour = np.zeros((S, S, 3))
-        weight = np.zeros((S, S))
-        colour[m] = num / np.maximum(wt, 1e-12)[:, None]
-        weight[m] = wt
-        # A weak skin-tone prior everywhere: far from what the photo shows, the fill
-        # converges to the skin tone instead of to whatever lies at the silhouette.
-        prior = 0.01
-        colour = (colour * weight[..., None] + prior * base) / (weight + prior)[..., None]
-        weight = np.minimum(weight + prior, 1.0)
-        filled = pull_push(colour, weight)
-        textures[name] = np.clip(filled + 0.5, 0, 255).astype(np.uint8)
-        coverage[name] = float((wt > 0.5).sum() / max(m.sum(), 1))
 
-    colors = dict(DEFAULT_COLORS)
-    # Eye colour from the photo: the median colour of the seen iris vertices.
+@dataclass(frozen=True, eq=False)
+class _Surface:
+    """A material's covered texels (``texel_map``): mask (S,S) bool of its tile; for the n
+    covered texels their points (n,3) cm and unit normals (n,3) on the fitted head, their
+    points on the mean head (n,3) and the mask (n,) of those the skin check covers."""
+
+    mask: np.ndarray
+    points: np.ndarray
+    normals: np.ndarray
+    on_mean: np.ndarray
+    checked: np.ndarray
+
+
+def _surface(model, name, vertices, normals, size):
+    """The ``_Surface`` of material ``name`` on the fitted head, vertices and vertex normals
+    (N,3), in a tile of ``size`` texels."""
+    mask, triangle, bary = texel_map(model, name, size)
+    corners = model.triangles[triangle]
+    points = np.einsum("nk,nkd->nd", bary, vertices[corners])
+    at = np.einsum("nk,nkd->nd", bary, normals[corners])
+    at /= np.maximum(np.linalg.norm(at, axis=1, keepdims=True), 1e-12)
+    on_mean, checked = _texel_places(model, name, size)
+    return _Surface(mask, points, at, on_mean, checked)
+
+
+def _face_lighting(photo, face, weight, colour, model, config):
+    """The photo's ``Lighting`` from the face's skin texels the photo sees squarely (weight
+    (n,) > 0.5, ``_lighting_area``) paired with their mirror points seen as squarely (colour
+    (n,3) as seen, uncorrected); None when correction is off or too few pairs remain."""
+    if not config.illumination.correct:
+        return None
+    rotation = photo.pose.rotation
+    fit = np.flatnonzero(_lighting_area(face.on_mean, model) & (weight > 0.5))
+    w_f, c_f = photo.seen(face.points[fit] * FLIP, face.normals[fit] * FLIP)
+    pair = w_f > 0.5
+    fit, w_f, c_f = fit[pair], w_f[pair], c_f[pair]
+    normals = face.normals[fit]
+    return fit_lighting(colour[fit], normals @ rotation.T, c_f, (normals * FLIP) @ rotation.T,
+                        weight[fit] * w_f, config.illumination)
+
+
+def _skin_reference(colours, config):
+    """The skin check's reference (``_skin_chroma``) from the well-seen cheek and nose
+    colours (n,3); None when the check is off or fewer than ``config.skin_min_texels``."""
+    if config.skin_check is None or len(colours) < config.skin_min_texels:
+        return None
+    return _skin_chroma(colours, config)
+
+
+def _blend(photo, surface, weight, colour, lighting, skin_chroma, config):
+    """A tile's weight (n,) and weighted colour (n,3): its texels as the photo sees them
+    (weight, colour), where that is less than fully the mirror points for the rest; colours
+    cooler than ``skin_chroma`` count less where the skin check covers (None: no check)."""
+    checked = surface.checked if skin_chroma is not None else np.zeros(len(weight), bool)
+    if checked.any():
+        weight[checked] *= _skin_likeness(colour[checked], skin_chroma, config)
+    w_m, c_m = np.zeros_like(weight), np.zeros_like(colour)
+    need = weight < 1
+    if config.mirror and need.any():
+        w_m[need], c_m[need] = photo.seen(surface.points[need] * FLIP,
+                                          surface.normals[need] * FLIP, lighting)
+        mc = checked[need]
+        if mc.any():
+            w_m[np.flatnonzero(need)[mc]] *= _skin_likeness(c_m[need][mc], skin_chroma, config)
+        w_m *= 1 - weight
+    return weight + w_m, weight[:, None] * colour + w_m[:, None] * c_m
+
+
+def _skin_tone(weight, colour, skin, config):
+    """The face's skin tone (3,) float sRGB: the median colour of the face texels seen at
+    least ``config.well_seen`` in the cheek and nose mask ``skin`` (n,); weight (n,) and
+    weighted colour (n,3) as ``_blend`` gives them; ``config.fallback_skin`` if none is."""
+    good = (weight > config.well_seen) & skin
+    if not good.any():
+        return np.asarray(config.fallback_skin, np.float64)
+    return np.median(colour[good] / weight[good, None], axis=0)
+
+
+def _fill(mask, weight, colour, base, config):
+    """The (S,S,3) uint8 tile of a material's covered texels (``mask`` (S,S)), their weight
+    (n,) and weighted colour (n,3), with the rest pulled and pushed towards ``base`` (3,)
+    sRGB: a weak prior of it everywhere (``config.prior_weight``), so far from what the
+    photo shows the fill converges to it instead of to whatever lies at the silhouette."""
+    S = mask.shape[0]
+    full = np.zeros((S, S, 3))
+    weights = np.zeros((S, S))
+    full[mask] = colour / np.maximum(weight, 1e-12)[:, None]
+    weights[mask] = weight
+    prior = config.prior_weight
+    full = (full * weights[..., None] + prior * base) / (weights + prior)[..., None]
+    weights = np.minimum(weights + prior, 1.0)
+    return np.clip(pull_push(full, weights) + 0.5, 0, 255).astype(np.uint8)
+
+
+def _iris_colours(photo, vertices, normals, model, lighting, config):
+    """Material -> (r,g,b,1) in [0,1] for each iris the photo shows: the median colour of
+    its well-seen vertices (at least ``config.iris_min_vertices``)."""
+    tri = model.triangles
+    tri_mat = model.face_material[model.triangle_face]
+    colours = {}
     for iris in ("M_IrisLeft", "M_IrisRight"):
-        k = names.index(iris)
-        verts = np.unique(tri[tri_mat == k])
-        wv, cv = seen(vertices[verts], normals[verts])
-        if (wv > 0.5).sum() >= 5:
+        verts = np.unique(tri[tri_mat == model.material_names.index(iris)])
+        wv, cv = photo.seen(vertices[verts], normals[verts], lighting)
+        if (wv > 0.5).sum() >= config.iris_min_vertices:
             rgb = np.median(cv[wv > 0.5], axis=0) / 255.0
-            colors[iris] = (*[float(x) for x in rgb], 1.0)
-    return TextureResult(textures, coverage, colors, np.clip(skin, 0, 255).astype(np.uint8),
-                         lighting)
+            colours[iris] = (*[float(x) for x in rgb], 1.0)
+    return colours

@@ -34,8 +34,11 @@ colours (n, 3) sRGB 0..255 float.  Plain numpy.
 """
 
 from dataclasses import dataclass
+from numbers import Integral
 
 import numpy as np
+
+from ..errors import InvalidInput
 
 __all__ = ["IlluminationConfig", "Lighting", "fit_lighting", "correct_colours"]
 
@@ -58,6 +61,24 @@ class IlluminationConfig:
     iterations: int = 8
     outlier_scale: float = 2.5
     ridge: float = 0.05
+
+    def __post_init__(self):
+        if not isinstance(self.correct, bool):
+            raise InvalidInput("illumination correct must be true or false; got "
+                               f"{self.correct!r}.")
+        if not 0.0 < self.min_shading <= 1.0:
+            raise InvalidInput("illumination min_shading must be in (0, 1] (1: nothing is "
+                               f"brightened); got {self.min_shading}.")
+        for name in ("min_points", "iterations"):
+            value = getattr(self, name)
+            if not (isinstance(value, Integral) and not isinstance(value, bool) and value >= 1):
+                raise InvalidInput(f"illumination {name} must be a whole number >= 1; got "
+                                   f"{value!r}.")
+        if not self.outlier_scale > 0.0:
+            raise InvalidInput("illumination outlier_scale must be > 0 robust sigmas; got "
+                               f"{self.outlier_scale}.")
+        if not self.ridge >= 0.0:
+            raise InvalidInput(f"illumination ridge must be >= 0; got {self.ridge}.")
 
 
 @dataclass(frozen=True, eq=False)
