@@ -32,6 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import InvalidInput
 from ..model.camera import Pose, rodrigues
 
 __all__ = ["LandmarkFitConfig", "LandmarkFit", "fit_landmarks", "map_solve",
@@ -70,6 +71,23 @@ class LandmarkFitConfig:
     tolerance: float = 1e-5
     expressions: tuple = ()
     expression_mean: float = 0.3
+
+    def __post_init__(self):
+        if not self.eta > 0:
+            raise InvalidInput(f"LandmarkFitConfig.eta is a variance in cm^2, above 0; got "
+                               f"{self.eta}.")
+        if not (isinstance(self.n_identity, int) and self.n_identity >= 0):
+            raise InvalidInput("LandmarkFitConfig.n_identity is a number of identity modes, 0 "
+                               f"or more; got {self.n_identity!r}.")
+        if not (isinstance(self.passes, int) and self.passes >= 1):
+            raise InvalidInput(f"LandmarkFitConfig.passes must be at least 1; got "
+                               f"{self.passes!r}.")
+        if not self.tolerance > 0:
+            raise InvalidInput(f"LandmarkFitConfig.tolerance must be positive; got "
+                               f"{self.tolerance}.")
+        if not self.expression_mean > 0:
+            raise InvalidInput("LandmarkFitConfig.expression_mean is the mean of an exponential "
+                               f"prior, above 0; got {self.expression_mean}.")
 
 
 @dataclass(frozen=True, eq=False)

@@ -69,6 +69,11 @@ class DescentConfig:
 
     steps: int = None
 
+    def __post_init__(self):
+        if self.steps is not None and not (isinstance(self.steps, int) and self.steps >= 0):
+            raise InvalidInput("DescentConfig.steps is a number of steps, 0 or more (None: all "
+                               f"of them); got {self.steps!r}.")
+
 
 @dataclass(frozen=True, eq=False)
 class DescentModel:

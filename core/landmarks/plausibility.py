@@ -53,6 +53,19 @@ class PlausibilityConfig:
     #: away the 1-pixel grid and the sampling noise).
     average: int = 20
 
+    def __post_init__(self):
+        for name in ("samples", "keep", "average"):
+            value = getattr(self, name)
+            if not (isinstance(value, int) and value >= 1):
+                raise InvalidInput(f"PlausibilityConfig.{name} must be a whole number >= 1; got "
+                                   f"{value!r}.")
+        if self.average > self.samples:
+            raise InvalidInput("PlausibilityConfig.average cannot exceed the configurations "
+                               f"drawn ({self.samples}); got {self.average}.")
+        if not (self.alpha >= 0 and self.box_width > 0):
+            raise InvalidInput("PlausibilityConfig.alpha must be >= 0 and box_width > 0 crop px; "
+                               f"got {self.alpha}, {self.box_width}.")
+
 
 @dataclass(frozen=True, eq=False)
 class CornerPrior:

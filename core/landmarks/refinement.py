@@ -51,6 +51,14 @@ class RefinementConfig:
     #: Smallest blob, in pixels (paper: r = 25).
     min_blob: int = 25
 
+    def __post_init__(self):
+        if not (isinstance(self.search, int) and self.search >= 3):
+            raise InvalidInput("RefinementConfig.search is the side of the square searched, at "
+                               f"least 3 crop px; got {self.search!r}.")
+        if not (isinstance(self.min_blob, int) and self.min_blob >= 1):
+            raise InvalidInput(f"RefinementConfig.min_blob must be at least 1 pixel; got "
+                               f"{self.min_blob!r}.")
+
 
 @dataclass(frozen=True, eq=False)
 class ClassifierModel:

@@ -43,6 +43,14 @@ class RegressionConfig:
     #: Bin width in crop pixels (paper: 1).
     bin_size: float = 1.0
 
+    def __post_init__(self):
+        if self.vote not in ("bin", "median"):
+            raise InvalidInput(f"RegressionConfig.vote must be 'bin' or 'median', not "
+                               f"{self.vote!r}.")
+        if not self.bin_size > 0:
+            raise InvalidInput(f"RegressionConfig.bin_size must be positive crop px; got "
+                               f"{self.bin_size}.")
+
 
 @dataclass(frozen=True, eq=False)
 class RegressionModel:
@@ -193,9 +201,7 @@ def regress_corners(grey, model, config=RegressionConfig()):
     if config.vote == "median":
         pos = np.median(pred, axis=0)
         votes = np.full(len(CORNERS), GRID * GRID)
-    elif config.vote == "bin":
+    else:
         pos, votes = zip(*(vote(pred[:, c], config.bin_size) for c in range(len(CORNERS))))
         pos, votes = np.array(pos), np.array(votes)
-    else:
-        raise InvalidInput(f"RegressionConfig.vote must be 'bin' or 'median', not {config.vote!r}.")
     return RegressionResult(np.asarray(pos, np.float64), np.asarray(votes), pred, model.centres)

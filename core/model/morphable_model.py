@@ -23,8 +23,7 @@ import numpy as np
 from ..errors import InvalidModelFile, MissingModelFile
 from ..landmarks.points import IBUG68
 
-__all__ = ["MorphableModel", "load_model", "default_model_path", "resolve_model_path",
-           "triangulate"]
+__all__ = ["MorphableModel", "load_model", "resolve_model_path", "triangulate"]
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 #: Where a packaged extension carries the model (``make extension`` puts it there).
@@ -50,13 +49,10 @@ def triangulate(corner_values, face_sizes):
     return np.concatenate([first, second]).astype(np.int64)
 
 
-def default_model_path():
-    return DEFAULT_MODEL_PATH
-
-
 def resolve_model_path(path=None, preference=None):
     """The model file to use and the list of places considered, in order: the explicit
-    argument, LIKENESS_MODEL, the add-on preference, the default beside the repository."""
+    argument, LIKENESS_MODEL, the add-on preference, the copy bundled with the extension
+    (``models/`` beside the add-on), the default beside the repository."""
     candidates = []
     if path:
         candidates.append(("argument", Path(path)))
