@@ -16,16 +16,19 @@ import numpy as np
 
 from ..errors import InvalidInput
 
-__all__ = ["NAMES", "CORNERS", "IBUG68", "IBUG68_CORNERS", "IBUG68_MIRROR", "POINTS",
+__all__ = ["NAMES", "CORNERS", "IBUG68", "IBUG68_CORNERS", "IBUG68_MIRROR", "AFLW21_NAMED", "POINTS",
            "FIT_NAMES", "GivenPoints", "parse_landmarks", "load_points", "points_array",
            "points_dict", "from_ibug68", "read_pts", "validate_points"]
 
 NAMES = ("right_eye_outer", "right_eye_inner", "left_eye_inner", "left_eye_outer",
          "mouth_right", "mouth_left", "nose_tip")
 
+#: The index tables as data (core/model/tables/README.md says what and where from; 0-based).
+TABLES = json.loads((Path(__file__).resolve().parents[1] / "model" / "tables" /
+                     "landmarks.json").read_text())
+
 #: iBUG / Multi-PIE 68-point index (0-based) of each named point.
-IBUG68 = {"right_eye_outer": 36, "right_eye_inner": 39, "left_eye_inner": 42,
-          "left_eye_outer": 45, "mouth_right": 48, "mouth_left": 54, "nose_tip": 30}
+IBUG68 = {n: int(TABLES["ibug68_named"][n]) for n in NAMES}
 
 #: The six eye and mouth corners (the nose tip is not a corner), in the order of NAMES.
 CORNERS = NAMES[:6]
@@ -40,10 +43,10 @@ POINTS = tuple(IBUG68[n] for n in NAMES) + tuple(i for i in range(17, 68)
                                                 if i not in IBUG68.values())
 
 #: The iBUG index each iBUG point goes to when the face is mirrored left to right.
-IBUG68_MIRROR = (tuple(range(16, -1, -1)) + tuple(range(26, 16, -1)) + (27, 28, 29, 30)
-                 + (35, 34, 33, 32, 31) + (45, 44, 43, 42, 47, 46) + (39, 38, 37, 36, 41, 40)
-                 + (54, 53, 52, 51, 50, 49, 48, 59, 58, 57, 56, 55)
-                 + (64, 63, 62, 61, 60, 67, 66, 65))
+IBUG68_MIRROR = tuple(int(i) for i in TABLES["ibug68_mirror"])
+
+#: AFLW 21-point index (0-based) of each named point, in NAMES order.
+AFLW21_NAMED = tuple(int(TABLES["aflw21_named"][n]) for n in NAMES)
 
 #: The five points the paper fits the model to (Section 4): inner eye corners are dispensable.
 FIT_NAMES = ("right_eye_outer", "left_eye_outer", "mouth_right", "mouth_left", "nose_tip")

@@ -14,13 +14,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..landmarks.points import NAMES, from_ibug68, read_pts
+from ..landmarks.points import AFLW21_NAMED, NAMES, from_ibug68, read_pts
 
 __all__ = ["FaceRecord", "data_dir", "faces68", "person_split", "smoke_faces", "cbcl19",
-           "read_pts", "AFLW21_SEVEN"]
+           "read_pts"]
 
-#: AFLW 21-point indices (0-based) of the seven names, in the order of core.landmarks.points.NAMES.
-AFLW21_SEVEN = (6, 8, 9, 11, 17, 19, 14)
 
 
 @dataclass(frozen=True)
@@ -102,7 +100,7 @@ def smoke_faces(root=None):
             pt2d = loadmat(mat)["pt2d"].T                # (21, 2), x, y
             # AFLW marks a point it could not see with -1: such names are left out.
             seven = {n: [float(pt2d[i, 0]), float(pt2d[i, 1])]
-                     for n, i in zip(NAMES, AFLW21_SEVEN) if pt2d[i, 0] >= 0}
+                     for n, i in zip(NAMES, AFLW21_NAMED) if pt2d[i, 0] >= 0}
             out.append(FaceRecord(mat.with_suffix(".jpg"), seven, None, mat.stem, "aflw2000"))
     return out
 

@@ -63,3 +63,12 @@ def test_refusals_say_the_rule(tmp_path, points68):
         parse_landmarks({"nose_tip": [1, 2]})
     with pytest.raises(InvalidInput, match="outside"):
         parse_landmarks(points68[list(POINTS)] + 500, (100, 100))
+
+
+def test_the_mirror_table_is_an_involution_that_swaps_the_named_sides():
+    from core.landmarks.points import IBUG68_MIRROR
+    m = np.array(IBUG68_MIRROR)
+    assert sorted(m) == list(range(68)) and np.array_equal(m[m], np.arange(68))
+    assert m[IBUG68["right_eye_outer"]] == IBUG68["left_eye_outer"]
+    assert m[IBUG68["mouth_right"]] == IBUG68["mouth_left"]
+    assert m[IBUG68["nose_tip"]] == IBUG68["nose_tip"]
