@@ -9,7 +9,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Raster", "rasterize", "vertex_normals", "sample_texture", "shade"]
+__all__ = ["Raster", "rasterize", "vertex_normals", "sample_texture", "shade", "visible_vertices",
+           "render_lit"]
 
 _CHUNK = 4_000_000          # candidate (triangle, pixel) pairs handled at once
 
@@ -117,3 +118,55 @@ def shade(normals, light=(0.3, 0.4, 1.0), ambient=0.35):
     light = np.asarray(light, np.float64)
     light = light / np.linalg.norm(light)
     return ambient + (1 - ambient) * np.clip(normals @ light, 0, 1)
+
+
+# ---------------------------------------------------------------------------------------
+# Rendering with light: the analysis-by-synthesis fit's image model (core.fitting.synthesis)
+# ---------------------------------------------------------------------------------------
+
+def visible_vertices(screen, triangles, width, height, vertex_ids=None, tolerance=0.3,
+                     zoom=1.0):
+    """(n,) bool: which vertices the z-buffer of ``triangles`` shows (not hidden behind
+    another part of the mesh, inside the picture).
+
+    screen (N,3): x px, y px, depth (larger is nearer; the depth in the units of
+    ``tolerance``, cm for ``core.model.camera.Pose.transform``); vertex_ids (n,) the
+    vertices asked about (None: all N); tolerance: how far behind the nearest surface at
+    its pixel a vertex may lie and still count as seen; zoom: the z-buffer's resolution
+    relative to the picture's (0.5: half as many pixels across, faster).
+    """
+    s = np.asarray(screen, np.float64)
+    ids = np.arange(len(s)) if vertex_ids is None else np.asarray(vertex_ids, np.int64)
+    zs = s.copy()
+    zs[:, :2] = (zs[:, :2] + 0.5) * zoom - 0.5
+    zw, zh = max(int(np.ceil(width * zoom)), 1), max(int(np.ceil(height * zoom)), 1)
+    depth = rasterize(zs, triangles, zw, zh).depth
+    p = zs[ids]
+    inside = (p[:, 0] >= 0) & (p[:, 0] <= zw - 1) & (p[:, 1] >= 0) & (p[:, 1] <= zh - 1)
+    x = np.clip(np.round(p[:, 0]).astype(np.int64), 0, zw - 1)
+    y = np.clip(np.round(p[:, 1]).astype(np.int64), 0, zh - 1)
+    return inside & (p[:, 2] >= depth[y, x] - tolerance)
+
+
+def render_lit(screen, triangles, normals, albedo, lighting, width, height, background=0.0):
+    """The picture of a mesh of Lambertian albedo under spherical-harmonics light.
+
+    screen (N,3) x px, y px, depth (larger is nearer); triangles (T,3); normals (N,3)
+    camera space (x right, y up, z towards the viewer), unit; albedo (N,3) linear RGB;
+    lighting (9,3) second-order spherical-harmonics coefficients per channel
+    (``core.texture.shading``).  Normals and albedo are interpolated across each triangle
+    and the shading is evaluated per pixel, ``albedo * (B(n) @ lighting)``.  Returns
+    (image (H,W,3) float64 linear RGB, ``background`` where nothing is drawn; Raster).
+    """
+    from .shading import shading
+    raster = rasterize(screen, triangles, width, height)
+    m = raster.mask
+    tri = np.asarray(triangles, np.int64)[raster.triangle[m]]
+    b = raster.bary[m].astype(np.float64)
+    n = np.einsum("nk,nkd->nd", b, np.asarray(normals, np.float64)[tri])
+    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
+    a = np.einsum("nk,nkd->nd", b, np.asarray(albedo, np.float64)[tri])
+    out = np.empty((height, width, 3))
+    out[:] = background
+    out[m] = a * shading(n, lighting)
+    return out, raster

@@ -1,0 +1,63 @@
+"""The renderer on scenes small enough to compute by hand."""
+
+import numpy as np
+
+from core.texture.rendering import rasterize, render_lit, visible_vertices
+from core.texture.shading import sh_basis
+
+
+def _triangle():
+    # Right triangle with legs of 10 px from (2, 2); depth 1 everywhere; facing the camera.
+    screen = np.array([[2.0, 2.0, 1.0], [12.0, 2.0, 1.0], [2.0, 12.0, 1.0]])
+    return screen, np.array([[0, 1, 2]])
+
+
+def test_one_lit_triangle():
+    screen, tri = _triangle()
+    normals = np.tile([0.0, 0.0, 1.0], (3, 1))
+    albedo = np.tile([0.5, 0.4, 0.2], (3, 1))
+    L = np.zeros((9, 3))
+    L[0] = [0.6, 0.7, 0.8]          # ambient per channel
+    L[3] = [0.2, 0.1, 0.4]          # light from the viewer (z)
+    L[8] = [0.05, 0.0, 0.0]         # 3 z^2 - 1 = 2 for n = z
+    image, raster = render_lit(screen, tri, normals, albedo, L, 16, 16, background=-1.0)
+    # Pixel centres (x, y) with x, y >= 2 and (x - 2) + (y - 2) <= 10: 1 + 2 + ... + 11.
+    assert raster.mask.sum() == 66
+    expected = np.array([0.5 * (0.6 + 0.2 + 0.1), 0.4 * (0.7 + 0.1), 0.2 * (0.8 + 0.4)])
+    np.testing.assert_allclose(image[3, 3], expected, atol=1e-6)
+    np.testing.assert_allclose(image[raster.mask], np.tile(expected, (66, 1)), atol=1e-6)
+    assert (image[11, 11] == -1.0).all() and (image[1, 5] == -1.0).all()
+
+
+def test_shading_varies_with_the_normal_per_pixel():
+    screen, tri = _triangle()
+    normals = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    L = np.zeros((9, 3))
+    L[1] = 1.0                      # light from the right (x)
+    image, raster = render_lit(screen, tri, normals, np.ones((3, 3)), L, 16, 16)
+    # At the first vertex the normal is z: no x light; halfway to the second it is (1,0,1)/|.|.
+    assert abs(image[2, 2, 0]) < 1e-6
+    n = np.array([0.5, 0.0, 0.5]) / np.linalg.norm([0.5, 0.0, 0.5])
+    np.testing.assert_allclose(image[2, 7, 0], sh_basis(n) @ L[:, 0], atol=1e-6)
+
+
+def test_visibility_behind_a_nearer_triangle():
+    screen, tri = _triangle()
+    # A second, larger triangle in front (depth 5) covering the first one's corner (2, 2).
+    front = np.array([[0.0, 0.0, 5.0], [8.0, 0.0, 5.0], [0.0, 8.0, 5.0]])
+    allv = np.concatenate([screen, front])
+    tris = np.array([[0, 1, 2], [3, 4, 5]])
+    seen = visible_vertices(allv, tris, 16, 16, vertex_ids=[0, 1, 2], tolerance=0.1)
+    assert seen.tolist() == [False, True, True]
+    # Outside the picture is not seen.
+    moved = allv.copy()
+    moved[1, 0] = 40.0
+    assert not visible_vertices(moved, tris, 16, 16, vertex_ids=[1])[0]
+
+
+def test_rasterize_keeps_the_nearest_fragment():
+    screen, tri = _triangle()
+    far = screen.copy()
+    far[:, 2] = -3.0
+    r = rasterize(np.concatenate([far, screen]), np.array([[0, 1, 2], [3, 4, 5]]), 16, 16)
+    assert (r.triangle[r.mask] == 1).all()
