@@ -166,15 +166,11 @@ def test_steps_from_the_prior_start_find_a_point_the_corners_do_not_fix():
 
 def test_shipped_steps_improve_displaced_corners_on_validation_faces():
     from core.landmarks.locating import load_corner_models
-    from core.errors import MissingModelFile
     from core.training.corner_data import FACES68_OFFSET, build_crops
     from core.training.datasets import data_dir, faces68, person_split
+    model = load_corner_models().descent      # committed: a missing file fails, not skips
     if not (data_dir() / "faces68" / "landmarks.csv").is_file():
         pytest.skip("faces68 data not available")
-    try:
-        model = load_corner_models().descent
-    except MissingModelFile as exc:
-        pytest.skip(str(exc))
     _, val = person_split(faces68())
     # Held-out people, the annotation in the convention the steps were trained in.
     grey, points, _ = build_crops(val[::25], offset=FACES68_OFFSET, tag="test_descent")

@@ -1,12 +1,12 @@
 """The corner pipeline on real faces with the shipped weights: occlusion robustness (paper,
-Fig. 1), output shapes and frames, weight size.  Skipped when the data or weights are absent."""
+Fig. 1), output shapes and frames, weight size.  Skipped when the faces68 data is absent; the
+weights are committed, so without them (or with a damaged file) the tests fail."""
 
 import numpy as np
 import pytest
 
 from core.landmarks.locating import CornerConfig, load_corner_models, locate_corners
 from core.detection.crop import FaceCrop, crop_square
-from core.errors import MissingModelFile
 from core.io.images import read_image
 from core.landmarks.points import NAMES
 from core.io.storage import WEIGHTS_DIR
@@ -16,10 +16,8 @@ from core.training.datasets import data_dir, faces68, person_split
 
 @pytest.fixture(scope="module")
 def models():
-    try:
-        return load_corner_models()
-    except MissingModelFile as exc:
-        pytest.skip(str(exc))
+    # The weights are committed: a missing, damaged or foreign file fails here, not skips.
+    return load_corner_models()
 
 
 @pytest.fixture(scope="module")
