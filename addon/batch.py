@@ -94,8 +94,10 @@ def build_parser():
     parser.add_argument("--neutral", action="store_true",
                         help="fit no expression: the face alone explains the points (default: "
                              "the photo's expression is fitted and set on the shape keys)")
-    parser.add_argument("--model", help="the face model .npz (default: LIKENESS_MODEL, then "
-                                        "../shared/models/ict-face-light/ict_face_light.npz)")
+    parser.add_argument("--model", help="the face model .npz (default: LIKENESS_MODEL, then the "
+                                        "add-on preference, the copy bundled with the "
+                                        "extension, ../shared/models/ict-face-light/"
+                                        "ict_face_light.npz)")
     return parser
 
 

@@ -38,7 +38,7 @@ def build_parser():
     p.add_argument("--preset", default="balanced", help="fast, balanced (default) or quality")
     p.add_argument("--keep-lighting", action="store_true",
                    help="leave the photo's light and shadow in the texture (default: divided "
-                        "out, core.illumination)")
+                        "out, core.texture.illumination)")
     p.add_argument("--neutral", action="store_true",
                    help="fit no expression: the face alone explains the points (default: the "
                         "photo's expression is fitted, result.json lists it)")
