@@ -1,5 +1,6 @@
 """Constants and checks shared by the add-on tests (conftest.py holds the fixtures)."""
 
+import importlib
 from pathlib import Path
 
 import numpy as np
@@ -16,6 +17,13 @@ TOOL = Path(bpy.utils.system_resource("SCRIPTS")) / "addons_core" / "bl_pkg" / "
 
 #: The data-block kinds a failed run must not leave behind.
 KINDS = ("objects", "meshes", "materials", "images", "textures", "shape_keys", "node_groups")
+
+
+def addon_core(module):
+    """The add-on's own copy of ``core.<module>`` (``addon_core("result").Reconstruction``):
+    the modules the enabled add-on runs, so that what a test builds or raises is of the
+    add-on's classes, not of the development ``core`` on ``sys.path``."""
+    return importlib.import_module(f"{PACKAGE}.core.{module}")
 
 
 def data_counts():

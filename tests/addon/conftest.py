@@ -18,7 +18,7 @@ bpy = pytest.importorskip("bpy")
 
 # For `from addon_helpers import ...`; appended, so `conftest` still names tests/conftest.py.
 sys.path.append(str(Path(__file__).resolve().parent))
-from addon_helpers import PACKAGE, REPO_MODULE, ROOT, checker_texture  # noqa: E402
+from addon_helpers import PACKAGE, REPO_MODULE, ROOT, addon_core, checker_texture  # noqa: E402
 
 
 @pytest.fixture(scope="session")
@@ -63,11 +63,20 @@ def scene_module(likeness):
 
 
 @pytest.fixture(scope="session")
+def model(extension_repo):
+    """The morphable model as the add-on's own core loads it (the object its jobs are given
+    again while the file is unchanged); tests/conftest.py's ``model`` is the development
+    core's."""
+    return addon_core("model.morphable_model").load_model()
+
+
+@pytest.fixture(scope="session")
 def reconstruction(model):
-    """A Reconstruction made from the model itself: the mean head in metres, the model's faces
-    and UVs, generated textures for M_Face and M_BackHead, the model's expressions."""
-    from core.model.camera import Pose
-    from core.result import Reconstruction
+    """A Reconstruction (the add-on's core's class) made from the model itself: the mean head
+    in metres, the model's faces and UVs, generated textures for M_Face and M_BackHead, the
+    model's expressions."""
+    Pose = addon_core("model.camera").Pose
+    Reconstruction = addon_core("result").Reconstruction
 
     textured = ("M_Face", "M_BackHead")
     return Reconstruction(
