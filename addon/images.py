@@ -20,19 +20,12 @@ import numpy as np
 
 import bpy
 
-from ..core.detection.video import VIDEO_SUFFIXES
+from ..core.detection.video import is_video
 from ..core.errors import UnreadableVideo
 from ..core.io.images import check_image_path, corrupt_image
+from ..core.io.opencv import have_opencv
 
 __all__ = ["have_opencv", "photo_for_core", "video_without_opencv"]
-
-
-def have_opencv():
-    try:
-        import cv2  # noqa: F401
-    except ImportError:
-        return False
-    return True
 
 
 def video_without_opencv(path):
@@ -55,7 +48,7 @@ def photo_for_core(path):
     """
     if have_opencv():
         return path
-    if str(path).lower().endswith(VIDEO_SUFFIXES):
+    if is_video(path):
         if not Path(path).is_file():
             raise UnreadableVideo(f"The video {path} does not exist.")
         raise video_without_opencv(path)

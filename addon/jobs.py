@@ -19,7 +19,7 @@ from ..core.io.images import check_image, read_image
 from ..core.model.morphable_model import load_model
 from ..core.pipeline import find_points, reconstruct
 from ..core.presets import user_config
-from ..core.detection.video import VIDEO_SUFFIXES, best_frame
+from ..core.detection.video import best_frame, is_video
 
 __all__ = ["Job", "ReconstructionJob", "LandmarksJob", "FoundLandmarks", "print_progress",
            "is_user_error"]
@@ -143,7 +143,7 @@ class LandmarksJob(Job):
         detection = crop = None
         frame = self.frame
         if isinstance(self.image, (str, bytes)) or hasattr(self.image, "__fspath__"):
-            if str(self.image).lower().endswith(VIDEO_SUFFIXES):
+            if is_video(self.image):
                 chosen = best_frame(self.image, config.video,
                                     lambda f, m: self._progress(0.8 * f, m), self._cancel.is_set)
                 pixels, frame = chosen.image, chosen.frame_index

@@ -2,6 +2,7 @@
 
 import bpy
 
+from ..core.detection.video import is_video
 from ..core.presets import load_preset, preset_names
 
 __all__ = ["LikenessSettings", "abspath", "chosen_frame", "is_video"]
@@ -59,12 +60,6 @@ class LikenessSettings(bpy.types.PropertyGroup):
                      "they are"),
         default=True,
     )
-
-
-def is_video(path):
-    """True when the path names a video (by its suffix, as the core decides)."""
-    from ..core.detection.video import VIDEO_SUFFIXES
-    return bool(path) and str(path).lower().endswith(VIDEO_SUFFIXES)
 
 
 def chosen_frame(settings):

@@ -25,7 +25,7 @@ from .io.images import check_image, read_image
 from .model.morphable_model import load_model
 from .result import Reconstruction
 from .texture.extraction import TextureConfig, extract_texture
-from .detection.video import VIDEO_SUFFIXES, VideoConfig, best_frame
+from .detection.video import VideoConfig, best_frame, is_video
 
 __all__ = ["ReconstructionConfig", "INNER_FIT", "reconstruct", "find_points"]
 
@@ -134,7 +134,7 @@ def reconstruct(image, landmarks=None, config=None, progress=None, cancel=None, 
     marks = {}
     source = str(image) if isinstance(image, (str, Path)) else ""
     frame, detection, crop = -1, None, None
-    if source and Path(source).suffix.lower() in VIDEO_SUFFIXES:
+    if is_video(source):
         if config.face:
             raise InvalidInput("Choosing a face by its rank is for photos; a video's face is "
                                "the most confident of its frames (choose the frame instead).")

@@ -14,7 +14,7 @@ from pathlib import Path
 from ..detection.detection import DetectionConfig, detect_faces
 from ..errors import LikenessError, NoFaceFound
 from ..io.images import read_image
-from ..detection.video import VIDEO_MIN_FACE_FRACTION, VIDEO_SUFFIXES, VideoConfig, best_frame
+from ..detection.video import VIDEO_MIN_FACE_FRACTION, VideoConfig, best_frame, is_video
 
 __all__ = ["add_parser", "run_detect", "detect_file"]
 
@@ -45,7 +45,7 @@ def add_parser(subparsers):
 def detect_file(path, detection=DetectionConfig(), stride=1, progress=None):
     """The JSON-ready dict for an image or a video file."""
     path = Path(path)
-    if path.suffix.lower() in VIDEO_SUFFIXES:
+    if is_video(path):
         result = best_frame(path, VideoConfig(stride=stride, detection=detection),
                             progress=progress)
         h, w = result.image.shape[:2]
@@ -63,7 +63,7 @@ def run_detect(args):
     """The ``detect`` subcommand; returns the process exit code."""
     code = 0
     try:
-        video = Path(args.path).suffix.lower() in VIDEO_SUFFIXES
+        video = is_video(args.path)
         fraction = args.min_face_fraction if args.min_face_fraction is not None else (
             VIDEO_MIN_FACE_FRACTION if video else DetectionConfig.min_face_fraction)
         detection = DetectionConfig(min_face=args.min_face, min_face_fraction=fraction,
@@ -94,7 +94,7 @@ def run_detect(args):
 def _size(path):
     """[w, h] of an image or of a video's frames (for the JSON of a face-free input)."""
     path = Path(path)
-    if path.suffix.lower() in VIDEO_SUFFIXES:
+    if is_video(path):
         import cv2
         cap = cv2.VideoCapture(str(path))
         size = [int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)), int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT))]

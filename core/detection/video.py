@@ -16,6 +16,7 @@ Frames are decoded with OpenCV (the only OpenCV use besides image decoding); ima
 """
 
 import math
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -26,13 +27,20 @@ from .detection import DetectionConfig, crop_face, load_detector
 from ..errors import Cancelled, InvalidInput, NoFaceFound, UnreadableVideo
 from ..io.imageops import to_grey
 
-__all__ = ["VideoConfig", "BestFrame", "best_frame", "read_frame", "frontality", "VIDEO_SUFFIXES"]
+__all__ = ["VideoConfig", "BestFrame", "best_frame", "read_frame", "frontality", "is_video",
+           "VIDEO_SUFFIXES"]
 
 #: Default smallest face in a video frame, as a fraction of the frame's shorter side.
 VIDEO_MIN_FACE_FRACTION = 0.15
 
 VIDEO_SUFFIXES = (".mp4", ".m4v", ".mov", ".avi", ".mkv", ".webm", ".mpg", ".mpeg", ".wmv",
                   ".ogv", ".flv")
+
+
+def is_video(path):
+    """Whether ``path`` (str, bytes or Path) names a video: its suffix, in any case, is one
+    of VIDEO_SUFFIXES.  None and "" are not videos."""
+    return bool(path) and Path(os.fsdecode(path)).suffix.lower() in VIDEO_SUFFIXES
 
 
 @dataclass(frozen=True)

@@ -8,7 +8,7 @@ import pytest
 from conftest import DATA, SMOKE
 from core.errors import Cancelled, NoFaceFound, UnreadableVideo
 from core.io.images import read_image
-from core.detection.video import VideoConfig, best_frame
+from core.detection.video import VideoConfig, best_frame, is_video
 
 FRANCK = DATA / "videos" / "franck.mp4"
 
@@ -130,3 +130,10 @@ def test_a_chosen_frame_is_used_alone():
         best_frame(FRANCK, VideoConfig(frame=99999))
     with pytest.raises(InvalidInput, match="frame must be"):
         VideoConfig(frame=-1)
+
+
+def test_a_video_is_told_by_its_suffix_in_any_case():
+    from pathlib import Path
+    assert is_video("clip.mp4") and is_video(Path("x/Clip.MOV")) and is_video(b"a.webm")
+    assert is_video(FRANCK)
+    assert not any(is_video(p) for p in (None, "", "photo.jpg", Path("mp4"), "clip.mp4.png"))
