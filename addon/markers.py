@@ -18,6 +18,23 @@ as in the core) sits at
 
 Markers are read through the image object's current matrix, size and offset, so moving,
 turning or scaling the whole set keeps the points where they are on the photo.
+
+Beside the markers, on the same photo plane (a child of the image empty, not selectable, not
+rendered), ``build_markers`` draws what the corner stages considered (``core.landmarks.locating``):
+one mesh, "Likeness Candidates", of small squares in four layers (:func:`candidate_layers`,
+bottom to top: blobs, regression, configurations, nose),
+each with its own material (its colour in Solid view) and a "Score" colour attribute (the
+colours below, shown in Material Preview, Rendered, or Solid with Color ▸ Attribute):
+
+- "blobs": the pixels of each corner's SVM blob (Sec. 2.3), coloured by SVM score (dark
+  blue to yellow, per corner from its blob's lowest score to its best);
+- "regression": every window regressor's estimate of each corner (Sec. 2.2), one hue per
+  corner, and the voted position of each as a larger ring of that hue;
+- "configurations": the corners of the best configurations drawn (Eq. 1), coloured by their
+  plausibility C(H) (best yellow), the chosen one as rings;
+- "nose": the nose-tip candidates (the paper's Figure 3, left) coloured by the model's score
+  (``NoseChoice`` when the preset scores them with the morphable model, else the conditional
+  Gaussian's Mahalanobis distance given the corners; best yellow), the tip used as a ring.
 """
 
 from pathlib import Path
@@ -30,9 +47,11 @@ from ..core.landmarks.descent import POINTS
 from ..core.errors import InvalidInput
 from ..core.landmarks.points import NAMES
 
-__all__ = ["build_markers", "find_rig", "read_markers", "remove_rig", "RIG_NAME"]
+__all__ = ["build_markers", "find_rig", "read_markers", "remove_rig", "candidates_of",
+           "candidate_layers", "RIG_NAME", "CANDIDATES_NAME"]
 
 RIG_NAME = "Likeness Landmarks"
+CANDIDATES_NAME = "Likeness Candidates"
 #: The photo's larger side in the scene (metres), and where it stands: beside the head
 #: (which is built at the origin, facing -y), on the viewer's right in the front view.
 PHOTO_SIZE = 0.3
@@ -44,6 +63,21 @@ NAMED_RADIUS, OTHER_RADIUS = 0.05, 0.025
 SOURCE_KEY, SIZE_KEY, POINT_KEY = "likeness_markers_photo", "likeness_image_size", "likeness_point"
 #: On the image empty of a video's markers: the frame they were set on.
 FRAME_KEY = "likeness_frame"
+#: On the candidates object: what coloured the nose candidates ("morphable model: <measure>"
+#: or "nose model: Mahalanobis distance").
+CANDIDATES_KEY = "likeness_candidates"
+#: The candidates' layers, bottom to top, with their Solid-view colour (RGBA).
+LAYERS = (("blobs", (0.2, 0.75, 0.9, 1.0)), ("regression", (0.95, 0.55, 0.15, 1.0)),
+          ("configurations", (0.95, 0.3, 0.75, 1.0)), ("nose", (0.45, 0.95, 0.35, 1.0)))
+#: Half sides of the squares and rings (crop px: 200 across the face), the rings' widths
+#: (crop px), and the layers' spacing in front of the photo (metres, along its normal).
+HALF_ESTIMATE, HALF_PIXEL, HALF_NOSE = 0.35, 0.5, 1.2
+HALF_CONFIGURATION, CONFIGURATION_WIDTH = 1.0, 0.35
+HALF_RING, HALF_VOTE, RING_WIDTH = 3.0, 4.2, 0.8
+LAYER_STEP = 1e-4
+#: One hue per corner of core.landmarks.points.NAMES[:6] (none on the score ramp).
+CORNER_HUES = ((1.0, 0.2, 0.2), (1.0, 0.5, 0.0), (1.0, 0.3, 0.8), (0.6, 1.0, 0.3),
+               (1.0, 0.6, 0.6), (0.85, 0.4, 1.0))
 
 
 def _same_photo(a, b):
@@ -85,11 +119,13 @@ def _local_to_pixels(rig, local):
                      (1.0 - (y / scale[1] - offset[1])) * h - 0.5], axis=1)
 
 
-def build_markers(photo, pixels, inner, collection, frame=None):
+def build_markers(photo, pixels, inner, collection, frame=None, candidates=None):
     """The image empty of ``photo`` with one marker per inner point (``inner`` (51, 2) px,
     ``core.landmarks.descent.POINTS`` order) found in its ``pixels`` (H, W, 3) uint8, linked to
     ``collection``.  A photo's image is its file; a video's ``frame`` is packed into the
-    .blend.  On any error every data-block made here is removed first."""
+    .blend.  ``candidates``: (FaceCrop, CornerResult) of the locating pass that found the
+    points (``core.landmarks.locating.locate_in_image``): drawn as "Likeness Candidates"
+    (:func:`build_candidates`).  On any error every data-block made here is removed first."""
     from .scene import image_from_array, remove_blocks
     inner = np.asarray(inner, np.float64)
     image_size = (pixels.shape[1], pixels.shape[0])
@@ -131,6 +167,8 @@ def build_markers(photo, pixels, inner, collection, frame=None):
             marker.show_name = named              # the seven named points say which they are
             marker[POINT_KEY] = k
             collection.objects.link(marker)
+        if candidates is not None:
+            build_candidates(rig, *candidates, collection, created)
     except BaseException:
         remove_blocks(created)
         raise
@@ -158,11 +196,188 @@ def read_markers(rig):
 
 
 def remove_rig(rig):
-    """Delete a set of markers: the image empty, its markers, and its photo's image when
-    nothing else uses it."""
+    """Delete a set of markers: the image empty, its markers, its candidates (their mesh
+    and materials), and its photo's image when nothing else uses it."""
     image = rig.data
     for child in list(rig.children):
-        bpy.data.objects.remove(child)
+        _remove_object(child)
     bpy.data.objects.remove(rig)
     if image is not None and image.users == 0:
         bpy.data.images.remove(image)
+
+
+def _remove_object(obj):
+    """Delete an object, and its mesh and the mesh's materials when nothing else uses them."""
+    mesh = obj.data if isinstance(obj.data, bpy.types.Mesh) else None
+    materials = [m for m in mesh.materials if m is not None] if mesh is not None else []
+    bpy.data.objects.remove(obj)
+    if mesh is not None and mesh.users == 0:
+        bpy.data.meshes.remove(mesh)
+    for material in materials:
+        if material.users == 0:
+            bpy.data.materials.remove(material)
+
+
+# ---------------------------------------------------------------------------------------
+# The candidates: what the corner stages considered, drawn on the photo.
+
+def candidates_of(rig):
+    """The "Likeness Candidates" object of a set of markers, or None."""
+    return next((c for c in rig.children if CANDIDATES_KEY in c), None)
+
+
+def _ramp(t):
+    """(n,) values 0..1 -> (n, 3) RGB from dark blue (0) through teal to yellow (1)."""
+    stops = np.array([[0.15, 0.05, 0.45], [0.1, 0.55, 0.6], [1.0, 0.9, 0.1]])
+    t = np.clip(np.nan_to_num(np.asarray(t, np.float64)), 0.0, 1.0) * (len(stops) - 1)
+    k = np.minimum(t.astype(int), len(stops) - 2)
+    f = (t - k)[:, None]
+    return stops[k] * (1 - f) + stops[k + 1] * f
+
+
+def _unit(values, higher_is_better=True):
+    """Values scaled to 0..1 over their range (1 the best; all 1 when they are equal)."""
+    v = np.asarray(values, np.float64)
+    finite = np.isfinite(v)
+    if not finite.any():
+        return np.ones(len(v))
+    lo, hi = v[finite].min(), v[finite].max()
+    t = (v - lo) / (hi - lo) if hi > lo else np.ones(len(v))
+    t = np.where(finite, t, 0.0 if higher_is_better else 1.0)
+    return t if higher_is_better else 1.0 - t
+
+
+def _nose_scores(nose):
+    """The nose candidates' (n,) scores (higher is better) and what gave them."""
+    choice = nose.choice
+    if choice is not None and choice.measure != "descent":
+        score = np.asarray(choice.scores(), np.float64)[:len(nose.candidates)]
+        return _unit(score, higher_is_better=False), f"morphable model: {choice.measure}"
+    d = nose.candidates - nose.mean
+    distance = np.einsum("ni,ij,nj->n", d, np.linalg.inv(nose.cov), d)
+    return _unit(distance, higher_is_better=False), "nose model: Mahalanobis distance"
+
+
+def candidate_layers(crop, corners):
+    """What the corner stages of one locating pass considered, for display.
+
+    crop: the FaceCrop the pass ran in; corners: its CornerResult (crop px, 200 across the
+    face).  Returns ([(layer name, squares), ...] in ``LAYERS`` order, the nose score's
+    source), squares being a list of (centres (n, 2) original px, half sides (n,) original
+    px, colours (n, 3) 0..1, ring: None for filled squares, else the ring's width, original
+    px).  Layers the preset did not run (refinement and configuration for
+    stages="regression") are empty.
+    """
+    px = 1.0 / crop.zoom                      # original px per crop px
+    ring = RING_WIDTH * px
+    reg = corners.regression
+    hues = np.asarray(CORNER_HUES)
+    n_windows = reg.predictions.shape[0]
+    estimates = [(crop.to_original(reg.predictions.reshape(-1, 2)),
+                  np.full(n_windows * 6, HALF_ESTIMATE * px), np.tile(hues, (n_windows, 1)),
+                  None),
+                 (crop.to_original(reg.positions), np.full(6, HALF_VOTE * px), hues, ring)]
+    blobs, configurations = [], []
+    if corners.refinement is not None:
+        for c in range(6):
+            points, score = corners.refinement.blob_points(c)
+            if len(points):
+                t = _unit(score)
+                blobs.append((crop.to_original(points), np.full(len(points), HALF_PIXEL * px),
+                              _ramp(t), None))
+    if corners.configuration is not None:
+        conf = corners.configuration
+        k = len(conf.candidates)
+        t = np.repeat(_unit(conf.candidate_scores), 6)
+        configurations = [(crop.to_original(conf.candidates.reshape(-1, 2)),
+                           np.full(6 * k, HALF_CONFIGURATION * px), _ramp(t),
+                           CONFIGURATION_WIDTH * px),
+                          (crop.to_original(conf.positions), np.full(6, HALF_RING * px),
+                           _ramp(np.ones(6)), ring)]
+    t, source = _nose_scores(corners.nose)
+    nose = [(crop.to_original(corners.nose.candidates), np.full(len(t), HALF_NOSE * px),
+             _ramp(t), None),
+            (crop.to_original(corners.points[6:7]), np.full(1, HALF_RING * px),
+             np.ones((1, 3)), ring)]
+    layers = dict(blobs=blobs, regression=estimates, configurations=configurations, nose=nose)
+    return [(name, layers[name]) for name, _ in LAYERS], source
+
+
+def _quads(centre, half, ring):
+    """(4m, 2) corners px and m: one filled square per centre (``ring`` None), or a ring of
+    four bars (top, bottom, left, right) ``ring`` px wide."""
+    c = np.asarray(centre, np.float64)[:, None, :]
+    h = np.asarray(half, np.float64)[:, None, None]
+    if ring is None:
+        square = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], np.float64)
+        return (c + h * square).reshape(-1, 2), len(centre)
+    w = np.minimum(ring / h[:, 0, 0], 1.0)              # (n,) bar width in half sides
+    one = np.ones(len(centre))
+    rects = [(-one, -one, one, -1 + w), (-one, 1 - w, one, one),          # (x0, y0, x1, y1)
+             (-one, -1 + w, -1 + w, 1 - w), (1 - w, -1 + w, one, 1 - w)]
+    bars = np.stack([np.stack([np.stack([x0, y0], -1), np.stack([x1, y0], -1),
+                               np.stack([x1, y1], -1), np.stack([x0, y1], -1)], 1)
+                     for x0, y0, x1, y1 in rects], 1)                     # (n, 4, 4, 2)
+    return (c[:, None] + h[:, None] * bars).reshape(-1, 2), 4 * len(centre)
+
+
+def build_candidates(rig, crop, corners, collection, created):
+    """The "Likeness Candidates" mesh of one locating pass (:func:`candidate_layers`) as a
+    child of ``rig``, on its photo plane; every new data-block is appended to ``created``."""
+    layers, source = candidate_layers(crop, corners)
+    vertices, colours, material_index = [], [], []
+    for k, (name, squares) in enumerate(layers):
+        for centre, half, colour, ring in squares:
+            corners_px, m = _quads(centre, half, ring)
+            local = _pixels_to_local(rig, corners_px)
+            vertices.append(np.column_stack([local, np.full(len(local), (k + 1) * LAYER_STEP)]))
+            per_quad = np.repeat(colour, 1 if ring is None else 4, axis=0)
+            colours.append(np.repeat(per_quad, 4, axis=0))
+            material_index.append(np.full(m, k))
+    co = np.concatenate(vertices)
+    n = len(co) // 4
+    mesh = bpy.data.meshes.new(CANDIDATES_NAME)
+    created.append(mesh)
+    mesh.vertices.add(len(co))
+    mesh.vertices.foreach_set("co", co.astype(np.float32).ravel())
+    mesh.loops.add(len(co))
+    mesh.loops.foreach_set("vertex_index", np.arange(len(co), dtype=np.int32))
+    mesh.polygons.add(n)
+    mesh.polygons.foreach_set("loop_start", np.arange(0, len(co), 4, dtype=np.int32))
+    mesh.polygons.foreach_set("material_index",
+                              np.concatenate(material_index).astype(np.int32))
+    mesh.update()
+    score = mesh.color_attributes.new("Score", 'FLOAT_COLOR', 'POINT')
+    rgba = np.ones((len(co), 4), np.float32)
+    rgba[:, :3] = np.concatenate(colours)
+    score.data.foreach_set("color", rgba.ravel())
+    mesh.color_attributes.active_color = score
+    for name, solid in LAYERS:
+        mesh.materials.append(_candidates_material(f"{CANDIDATES_NAME} {name}", solid, created))
+    obj = bpy.data.objects.new(CANDIDATES_NAME, mesh)
+    created.append(obj)
+    obj.parent = rig                      # identity parent inverse: the image's own axes
+    obj[CANDIDATES_KEY] = source
+    obj.hide_select = True                # clicks go to the markers above it
+    obj.hide_render = True                # a guide, like the reference photo
+    collection.objects.link(obj)
+    return obj
+
+
+def _candidates_material(name, solid, created):
+    """Emits the "Score" colour attribute; ``solid`` (RGBA) is its colour in Solid view."""
+    material = bpy.data.materials.new(name)
+    created.append(material)
+    material.diffuse_color = solid
+    if bpy.app.version < (5, 0, 0):       # node trees are always on from 5.0
+        material.use_nodes = True
+    nodes, links = material.node_tree.nodes, material.node_tree.links
+    nodes.clear()
+    attribute = nodes.new("ShaderNodeVertexColor")
+    attribute.layer_name = "Score"
+    emission = nodes.new("ShaderNodeEmission")
+    output = nodes.new("ShaderNodeOutputMaterial")
+    links.new(attribute.outputs["Color"], emission.inputs["Color"])
+    links.new(emission.outputs["Emission"], output.inputs["Surface"])
+    attribute.location, emission.location = (-400, 0), (-180, 0)
+    return material

@@ -197,9 +197,34 @@ class LIKENESS_OT_reconstruct(_Worker, bpy.types.Operator):
 
 @dataclass(eq=False)
 class _MarkersJob(jobs.LandmarksJob):
-    """A LandmarksJob that remembers the photo (or video) path the markers are for."""
+    """A LandmarksJob that remembers the photo (or video) path the markers are for, and
+    also gives ``candidates``: (FaceCrop, CornerResult) of the locating pass, for
+    ``markers.build_candidates``.  The pass is run again on the worker thread from the found
+    face (the same crop ``core.pipeline.find_points`` used: ``crop_face`` of the detection;
+    deterministic, so the same result), as FoundLandmarks does not carry it."""
 
     photo: str = ""
+    candidates: tuple = None
+    _share: float = 1.0   # the part of the progress bar the search takes
+
+    def _progress(self, fraction, message):
+        super()._progress(self._share * fraction, message)
+
+    def run(self, progress=None):
+        from ..core.detection.detection import crop_face
+        from ..core.landmarks.locating import locate_in_image
+        from ..core.presets import load_preset
+        self._share = 0.8
+        found = super().run(progress)
+        self._share = 1.0
+        self._progress(0.8, "Drawing the candidates")
+        corners_config = load_preset(self.preset)[0].corners
+        self.candidates = locate_in_image(found.pixels, crop_face(found.pixels, found.detection),
+                                          corners_config)
+        if self.cancelled:
+            raise Cancelled("Finding the landmarks was cancelled.")
+        self._progress(1.0, "done")
+        return found
 
 
 class LIKENESS_OT_find_landmarks(_Worker, bpy.types.Operator):
@@ -234,7 +259,7 @@ class LIKENESS_OT_find_landmarks(_Worker, bpy.types.Operator):
         try:
             old = markers.find_rig(context.scene, photo, found.frame)
             rig = markers.build_markers(photo, found.pixels, found.inner, context.collection,
-                                        found.frame)
+                                        found.frame, job.candidates)
         except Exception as exc:
             return _failed(self, exc, traceback.format_exc())
         for other in context.view_layer.objects.selected:
@@ -253,12 +278,14 @@ class LIKENESS_OT_find_landmarks(_Worker, bpy.types.Operator):
                               f"{len(found.inner)} markers on {rig.name!r}"
                               + (", replacing the earlier ones (Ctrl+Z brings them back)"
                                  if replaced else "")
-                              + ". Move them in the front view, then Reconstruct Face.")
+                              + f". Move them in the front view, then Reconstruct Face "
+                              f"({markers.CANDIDATES_NAME!r} shows what the search considered; "
+                              "Show Candidates in the panel hides it).")
         return {'FINISHED'}
 
 
 class LIKENESS_OT_remove_landmarks(bpy.types.Operator):
-    """Delete the photo's landmark markers (and the photo's reference image): Reconstruct Face
+    """Delete the photo's landmark markers and candidates (and the photo's reference image): Reconstruct Face
     then uses the landmarks file, or finds the points again"""
 
     bl_idname = "likeness.remove_landmarks"
@@ -287,7 +314,7 @@ class LIKENESS_OT_remove_landmarks(bpy.types.Operator):
         rig = self._rig(context)
         name = rig.name
         markers.remove_rig(rig)
-        self.report({'INFO'}, f"Removed {name!r} and its markers.")
+        self.report({'INFO'}, f"Removed {name!r}, its markers and candidates.")
         return {'FINISHED'}
 
 

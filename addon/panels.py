@@ -39,6 +39,10 @@ class VIEW3D_PT_likeness(bpy.types.Panel):
         if rig is not None:
             row.operator(LIKENESS_OT_remove_landmarks.bl_idname, text="", icon='X')
             layout.label(text=f"Points: the markers of {rig.name!r}", icon='CHECKMARK')
+            candidates = markers.candidates_of(rig)
+            if candidates is not None:
+                layout.prop(candidates, "hide_viewport", text="Show Candidates",
+                            invert_checkbox=True)
         elif settings.landmarks_path:
             layout.label(text="Points: the landmarks file", icon='FILE')
         else:

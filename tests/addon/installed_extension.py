@@ -84,7 +84,8 @@ def main(archive, photo, clip, frame):
         head = bpy.ops.likeness.reconstruct()
         obj = bpy.context.view_layer.objects.active
         runs.append({"path": path, "find_landmarks": sorted(landmarks),
-                     "markers": len(rig.children), "reconstruct": sorted(head),
+                     "markers": len([c for c in rig.children if "likeness_point" in c]),
+                     "candidates": sorted(c.name for c in rig.children if "likeness_point" not in c), "reconstruct": sorted(head),
                      "head": obj.name, "vertices": len(obj.data.vertices),
                      "residual_px": obj["likeness_residual_px"],
                      "frame": obj.get("likeness_frame", -1)})

@@ -44,11 +44,12 @@ def test_markers_stand_on_the_photo_where_the_points_are(clean, found):
     before = data_counts()
     assert bpy.ops.likeness.find_landmarks() == {"FINISHED"}
     after = data_counts()
-    assert after["objects"] == before["objects"] + 52 and after["images"] == before["images"] + 1
+    # The image empty, 51 markers and "Likeness Candidates" (tests/addon/test_find_landmarks.py).
+    assert after["objects"] == before["objects"] + 53 and after["images"] == before["images"] + 1
     rig = markers.find_rig(bpy.context.scene, str(PHOTO))
     assert rig is not None and bpy.context.view_layer.objects.active == rig
     assert rig.empty_display_type == 'IMAGE' and tuple(rig.data.size) == (w, h)
-    assert len(rig.children) == 51
+    assert len([c for c in rig.children if "likeness_point" in c]) == 51
     np.testing.assert_allclose(markers.read_markers(rig), inner, atol=1e-3)
     # Independently of the module's own mapping: Blender draws an image empty with its larger
     # side = display size S, centred (offset -0.5), in the object's XY plane; the rig stands
@@ -56,17 +57,17 @@ def test_markers_stand_on_the_photo_where_the_points_are(clean, found):
     # location + S / max(w, h) * (u + 0.5 - w / 2, 0, h / 2 - v - 0.5).
     bpy.context.view_layer.update()
     scale = rig.empty_display_size / max(w, h)
-    for child in rig.children:
+    for child in [c for c in rig.children if "likeness_point" in c]:
         u, v = inner[child["likeness_point"]]
         expect = np.array(rig.location) + scale * np.array([u + 0.5 - w / 2, 0.0,
                                                             h / 2 - v - 0.5])
         np.testing.assert_allclose(np.array(child.matrix_world.translation), expect, atol=1e-6)
-    named = [c for c in rig.children if c["likeness_point"] < 7]
+    named = [c for c in rig.children if c.get("likeness_point", 99) < 7]
     assert sorted(c.name for c in named) == sorted(f"Likeness {n}" for n in (
         "right_eye_outer", "right_eye_inner", "left_eye_inner", "left_eye_outer",
         "mouth_right", "mouth_left", "nose_tip"))
     assert [c.show_name for c in named] == [True] * 7
-    assert not any(c.show_name for c in rig.children if c["likeness_point"] >= 7)
+    assert not any(c.show_name for c in rig.children if c.get("likeness_point", -1) >= 7)
     # Finding again replaces the set (one per photo), it does not add a second.
     assert bpy.ops.likeness.find_landmarks() == {"FINISHED"}
     assert data_counts() == after
