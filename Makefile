@@ -34,6 +34,7 @@ weights: $(STAMP)
 	OMP_NUM_THREADS=1 $(PY) -m core.training.detector
 	OMP_NUM_THREADS=1 $(PY) -m core.training.corners
 	OMP_NUM_THREADS=1 $(PY) -m core.training.descent
+	OMP_NUM_THREADS=1 $(PY) -m core.training.colour
 
 # dist/likeness-<version>-<platform>.zip for each platform of blender_manifest.toml, each with
 # its pinned OpenCV wheel (fetched once into the git-ignored wheels/) and the face model.
