@@ -34,7 +34,6 @@ import numpy as np
 
 from ..errors import InvalidInput
 from .illumination import IlluminationConfig, correct_colours, fit_lighting
-from ..io.imageops import bilinear_sample
 from .rendering import rasterize, vertex_normals
 
 __all__ = ["TextureConfig", "TextureResult", "extract_texture", "pull_push"]
@@ -86,7 +85,9 @@ class TextureConfig:
     prior_weight: the weight in (0, 1) of the skin tone (the eyes' plain colour on their
     tiles) added to every texel before the fill, so that far from what the photo shows the
     fill tends to it.  iris_min_vertices: fewer well-seen iris vertices than this and the
-    iris keeps its plain colour (``DEFAULT_COLORS``)."""
+    iris keeps its plain colour (``DEFAULT_COLORS``).  seam_power: where a texel and its
+    mirror point are both seen, each colour counts as its weight to this power (``_blend``;
+    1 averages them by weight)."""
 
     size: int = 1024
     eye_size: int = 256
@@ -104,6 +105,7 @@ class TextureConfig:
     fallback_skin: tuple = (180.0, 140.0, 120.0)
     prior_weight: float = 0.01
     iris_min_vertices: int = 5
+    seam_power: float = 4.0
 
     def __post_init__(self):
         for name in ("size", "eye_size", "zbuffer_pixels", "skin_min_texels",
@@ -135,6 +137,9 @@ class TextureConfig:
         if skin.shape != (3,) or not np.all((skin >= 0) & (skin <= 255)):
             raise InvalidInput("texture fallback_skin must be three sRGB values in 0..255; "
                                f"got {self.fallback_skin!r}.")
+        if not self.seam_power >= 1.0:
+            raise InvalidInput("texture seam_power must be >= 1 (1 averages a texel and its "
+                               f"mirror point by weight); got {self.seam_power}.")
         if not 0.0 < self.prior_weight < 1.0:
             raise InvalidInput("texture prior_weight must be in (0, 1) (0 would leave unseen "
                                f"texels undefined); got {self.prior_weight}.")
@@ -157,10 +162,10 @@ def pull_push(colour, weight, levels=None):
     """Fill (H,W,C) ``colour`` where (H,W) ``weight`` in [0,1] is low, by pull-push.
 
     Weights are pooled down a pyramid (clipped at 1) and colours pushed back up with
-    bilinear upsampling: a smooth membrane that keeps the known texels.
+    bilinear upsampling: a smooth membrane that keeps the known texels.  Float32 (H,W,C).
     """
-    c = colour.astype(np.float64) * weight[..., None]
-    w = weight.astype(np.float64)
+    c = colour.astype(np.float32) * weight[..., None]
+    w = weight.astype(np.float32)
     pyramid = [(c, w)]
     while min(c.shape[:2]) > 1 and (levels is None or len(pyramid) <= levels):
         h, wd = c.shape[0] // 2 * 2, c.shape[1] // 2 * 2
@@ -356,11 +361,13 @@ def extract_texture(image, vertices, pose, model, config=TextureConfig()):
 
 @dataclass(frozen=True, eq=False)
 class _Photo:
-    """The photo as the fitted head sees it: image (H,W,3) float32; the fit's pose; depth
-    (h,w) float32, the z-buffer of the head's occluding parts (``OCCLUDERS``) at ``zoom``
-    times the photo's resolution (-inf where empty)."""
+    """The photo as the fitted head sees it: image (H,W,3) uint8 and its channels as planes
+    (3, H*W) float32; the fit's pose; depth (h,w) float32, the z-buffer of the head's
+    occluding parts (``OCCLUDERS``) at ``zoom`` times the photo's resolution (-inf where
+    empty)."""
 
     image: np.ndarray
+    planes: np.ndarray
     pose: object
     depth: np.ndarray
     zoom: float
@@ -368,23 +375,46 @@ class _Photo:
 
     def seen(self, points, normals, lighting=None):
         """Weight (n,) in [0,1] that the photo shows each point (n,3) with unit normal (n,3),
-        model axes, and its colour (n,3) float sRGB 0..255 there (with ``lighting``'s
-        shading divided out when given; 0 where the weight is 0)."""
+        model axes, and its colour (n,3) float32 sRGB 0..255 there (with ``lighting``'s
+        shading divided out when given; 0 where the weight is 0).  Only the points facing
+        the camera more than ``config.min_cos`` are projected and looked up."""
         config, pose, zoom = self.config, self.pose, self.zoom
         h, w = self.image.shape[:2]
         zh, zw = self.depth.shape
-        s = pose.transform(points)
-        cos = normals @ pose.rotation[2]
+        weight = np.zeros(len(points), np.float32)
+        colour = np.zeros((len(points), 3), np.float32)
+        cos = normals @ pose.rotation[2].astype(np.float32)
+        front = np.flatnonzero(cos > config.min_cos)
+        s = pose.transform(points[front])
         zx = np.clip(np.round((s[:, 0] + 0.5) * zoom - 0.5).astype(np.int64), 0, zw - 1)
         zy = np.clip(np.round((s[:, 1] + 0.5) * zoom - 0.5).astype(np.int64), 0, zh - 1)
         inside = (s[:, 0] >= 0) & (s[:, 0] <= w - 1) & (s[:, 1] >= 0) & (s[:, 1] <= h - 1)
         visible = inside & (s[:, 2] >= self.depth[zy, zx] - config.depth_tolerance)
-        weight = _smoothstep((cos - config.min_cos) / (config.full_cos - config.min_cos))
-        weight = np.where(visible, weight, 0.0)
-        colour = np.zeros((len(points), 3), np.float32)
-        some = weight > 0
-        colour[some] = bilinear_sample(self.image, s[some, 0], s[some, 1])
+        some, s = front[visible], s[visible]
+        weight[some] = _smoothstep((cos[some] - config.min_cos)
+                                   / (config.full_cos - config.min_cos))
+        colour[some] = self.sample(s[:, 0], s[:, 1])
         return weight, self.corrected(colour, normals, weight, lighting)
+
+    def sample(self, x, y):
+        """(n,3) float32: the photo bilinearly at pixel coordinates x, y (n,) inside it
+        (pixel centres at integers), one channel at a time from ``planes``."""
+        h, w = self.image.shape[:2]
+        x = np.asarray(x, np.float32)
+        y = np.asarray(y, np.float32)
+        x0 = np.minimum(x.astype(np.int32), max(w - 2, 0))
+        y0 = np.minimum(y.astype(np.int32), max(h - 2, 0))
+        fx, fy = x - x0, y - y0
+        i = y0 * w + x0
+        dx, dy = (1 if w > 1 else 0), (w if h > 1 else 0)
+        out = np.empty((len(x), 3), np.float32)
+        for c, plane in enumerate(self.planes):
+            a, b = plane[i], plane[i + dx]
+            top = a + fx * (b - a)
+            a, b = plane[i + dy], plane[i + dy + dx]
+            bottom = a + fx * (b - a)
+            out[:, c] = top + fy * (bottom - top)
+        return out
 
     def corrected(self, colour, normals, weight, lighting):
         """``colour`` (n,3) with ``lighting``'s shading at the (model-axes) normals (n,3)
@@ -410,7 +440,9 @@ def _photo(image, vertices, pose, model, config):
     occ = np.isin(tri_mat, [names.index(n) for n in OCCLUDERS])
     zw, zh = max(int(np.ceil(w * zoom)), 1), max(int(np.ceil(h * zoom)), 1)
     depth = rasterize(zs, tri[occ], zw, zh).depth
-    return _Photo(np.asarray(image, np.float32), pose, depth, zoom, config)
+    planes = np.ascontiguousarray(np.moveaxis(np.asarray(image), 2, 0).reshape(3, -1),
+                                  np.float32)
+    return _Photo(image, planes, pose, depth, zoom, config)
 
 
 @dataclass(frozen=True, eq=False)
@@ -429,13 +461,35 @@ class _Surface:
 def _surface(model, name, vertices, normals, size):
     """The ``_Surface`` of material ``name`` on the fitted head, vertices and vertex normals
     (N,3), in a tile of ``size`` texels."""
-    mask, triangle, bary = texel_map(model, name, size)
-    corners = model.triangles[triangle]
-    points = np.einsum("nk,nkd->nd", bary, vertices[corners])
-    at = np.einsum("nk,nkd->nd", bary, normals[corners])
-    at /= np.maximum(np.linalg.norm(at, axis=1, keepdims=True), 1e-12)
+    mask, corners, bary = _texel_corners(model, name, size)
+    points = _interpolate(corners, bary, vertices)
+    at = _interpolate(corners, bary, normals)
+    at /= np.maximum(np.sqrt(np.einsum("nd,nd->n", at, at)), 1e-12)[:, None]
     on_mean, checked = _texel_places(model, name, size)
     return _Surface(mask, points, at, on_mean, checked)
+
+
+def _texel_corners(model, material, size):
+    """``texel_map`` as mask (S,S), the corner vertices (3,n) int32 and the barycentric
+    weights (3,n) float32 of each covered texel (row-wise, for ``_interpolate``); cached."""
+    key = ("texel_corners", material, size)
+    if key not in model.cache:
+        mask, triangle, bary = texel_map(model, material, size)
+        model.cache[key] = (mask, np.ascontiguousarray(model.triangles[triangle].T, np.int32),
+                            np.ascontiguousarray(bary.T, np.float32))
+    return model.cache[key]
+
+
+def _interpolate(corners, bary, values):
+    """(n,3) float32: per-vertex ``values`` (N,3) interpolated at the texels of corners and
+    bary (3,n) (``_texel_corners``), one coordinate at a time (a third of the memory
+    traffic of gathering (n,3,3))."""
+    columns = np.ascontiguousarray(np.asarray(values, np.float32).T)
+    out = np.empty((corners.shape[1], 3), np.float32)
+    for d in range(3):
+        v = columns[d]
+        out[:, d] = bary[0] * v[corners[0]] + bary[1] * v[corners[1]] + bary[2] * v[corners[2]]
+    return out
 
 
 def _face_lighting(photo, face, weight, colour, model, config):
@@ -465,20 +519,39 @@ def _skin_reference(colours, config):
 def _blend(photo, surface, weight, colour, lighting, skin_chroma, config):
     """A tile's weight (n,) and weighted colour (n,3): its texels as the photo sees them
     (weight, colour), where that is less than fully the mirror points for the rest; colours
-    cooler than ``skin_chroma`` count less where the skin check covers (None: no check)."""
-    checked = surface.checked if skin_chroma is not None else np.zeros(len(weight), bool)
-    if checked.any():
-        weight[checked] *= _skin_likeness(colour[checked], skin_chroma, config)
-    w_m, c_m = np.zeros_like(weight), np.zeros_like(colour)
-    need = weight < 1
-    if config.mirror and need.any():
-        w_m[need], c_m[need] = photo.seen(surface.points[need] * FLIP,
-                                          surface.normals[need] * FLIP, lighting)
-        mc = checked[need]
-        if mc.any():
-            w_m[np.flatnonzero(need)[mc]] *= _skin_likeness(c_m[need][mc], skin_chroma, config)
-        w_m *= 1 - weight
-    return weight + w_m, weight[:, None] * colour + w_m[:, None] * c_m
+    cooler than ``skin_chroma`` count less where the skin check covers (None: no check).
+
+    Where both a texel and its mirror point are seen, their colours are blended by view
+    angle: each in proportion to its weight to the power ``config.seam_power``, so across
+    the seam of a turned face the better-seen side takes over within a narrow band instead
+    of the two being averaged (a ghost).  The weight is that of either being seen,
+    w + (1 - w) w_mirror."""
+    checked = surface.checked if skin_chroma is not None else None
+    if checked is not None:
+        _check_skin(weight, colour, checked, skin_chroma, config)
+    out = weight[:, None] * colour
+    need = np.flatnonzero(weight < 1)
+    if not config.mirror or not len(need):
+        return weight, out
+    w_m, c_m = photo.seen(surface.points[need] * FLIP, surface.normals[need] * FLIP, lighting)
+    if checked is not None:
+        _check_skin(w_m, c_m, checked[need], skin_chroma, config)
+    w_d = weight[need]
+    a, b = w_d ** config.seam_power, w_m ** config.seam_power
+    share = np.where(a + b > 0, a / np.maximum(a + b, 1e-12), 1.0)[:, None]
+    total = w_d + (1 - w_d) * w_m
+    weight = weight.copy()
+    weight[need] = total
+    out[need] = total[:, None] * (share * colour[need] + (1 - share) * c_m)
+    return weight, out
+
+
+def _check_skin(weight, colour, checked, skin_chroma, config):
+    """``weight`` (n,) times ``_skin_likeness`` of ``colour`` (n,3) where ``checked`` (n,)
+    and the weight is > 0, in place."""
+    some = np.flatnonzero(checked & (weight > 0))
+    if len(some):
+        weight[some] *= _skin_likeness(colour[some], skin_chroma, config)
 
 
 def _skin_tone(weight, colour, skin, config):
@@ -497,14 +570,16 @@ def _fill(mask, weight, colour, base, config):
     sRGB: a weak prior of it everywhere (``config.prior_weight``), so far from what the
     photo shows the fill converges to it instead of to whatever lies at the silhouette."""
     S = mask.shape[0]
-    full = np.zeros((S, S, 3))
-    weights = np.zeros((S, S))
-    full[mask] = colour / np.maximum(weight, 1e-12)[:, None]
-    weights[mask] = weight
     prior = config.prior_weight
-    full = (full * weights[..., None] + prior * base) / (weights + prior)[..., None]
-    weights = np.minimum(weights + prior, 1.0)
-    return np.clip(pull_push(full, weights) + 0.5, 0, 255).astype(np.uint8)
+    base = np.asarray(base, np.float32)
+    full = np.empty((S, S, 3), np.float32)
+    full[:] = base
+    weights = np.full((S, S), prior, np.float32)
+    full[mask] = (colour + prior * base) / (weight + prior)[:, None]
+    weights[mask] = np.minimum(weight + prior, 1.0)
+    filled = pull_push(full, weights)
+    filled += 0.5
+    return np.clip(filled, 0, 255, out=filled).astype(np.uint8)
 
 
 def _iris_colours(photo, vertices, normals, model, lighting, config):
