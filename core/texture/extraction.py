@@ -169,8 +169,8 @@ def pull_push(colour, weight, levels=None):
     pyramid = [(c, w)]
     while min(c.shape[:2]) > 1 and (levels is None or len(pyramid) <= levels):
         h, wd = c.shape[0] // 2 * 2, c.shape[1] // 2 * 2
-        c = c[:h, :wd].reshape(h // 2, 2, wd // 2, 2, -1).sum((1, 3))
-        w = w[:h, :wd].reshape(h // 2, 2, wd // 2, 2).sum((1, 3))
+        c = c[0:h:2, 0:wd:2] + c[1:h:2, 0:wd:2] + c[0:h:2, 1:wd:2] + c[1:h:2, 1:wd:2]
+        w = w[0:h:2, 0:wd:2] + w[1:h:2, 0:wd:2] + w[0:h:2, 1:wd:2] + w[1:h:2, 1:wd:2]
         scale = np.where(w > 1, 1 / np.maximum(w, 1e-12), 1.0)
         c, w = c * scale[..., None], np.minimum(w, 1.0)
         pyramid.append((c, w))
@@ -537,12 +537,18 @@ def _blend(photo, surface, weight, colour, lighting, skin_chroma, config):
     if checked is not None:
         _check_skin(w_m, c_m, checked[need], skin_chroma, config)
     w_d = weight[need]
-    a, b = w_d ** config.seam_power, w_m ** config.seam_power
-    share = np.where(a + b > 0, a / np.maximum(a + b, 1e-12), 1.0)[:, None]
     total = w_d + (1 - w_d) * w_m
     weight = weight.copy()
     weight[need] = total
-    out[need] = total[:, None] * (share * colour[need] + (1 - share) * c_m)
+    mirrored = w_m > 0
+    alone = mirrored & (w_d == 0)                      # only the mirror point is seen
+    out[need[alone]] = total[alone, None] * c_m[alone]
+    both = np.flatnonzero(mirrored & (w_d > 0))
+    if len(both):
+        a, b = (np.power(x[both], config.seam_power) for x in (w_d, w_m))
+        share = (a / np.maximum(a + b, 1e-12))[:, None]
+        at = need[both]
+        out[at] = total[both, None] * (share * colour[at] + (1 - share) * c_m[both])
     return weight, out
 
 
