@@ -34,6 +34,7 @@ import numpy as np
 
 from ..errors import InvalidInput
 from .illumination import IlluminationConfig, correct_colours, fit_lighting
+from .segmentation import SKIN, BlankPhoto, SegmentationConfig, segment_photo
 from .rendering import rasterize, vertex_normals
 
 __all__ = ["TextureConfig", "TextureResult", "extract_texture", "pull_push"]
@@ -87,7 +88,8 @@ class TextureConfig:
     fill tends to it.  iris_min_vertices: fewer well-seen iris vertices than this and the
     iris keeps its plain colour (``DEFAULT_COLORS``).  seam_power: where a texel and its
     mirror point are both seen, each colour counts as its weight to this power (``_blend``;
-    1 averages them by weight)."""
+    1 averages them by weight).  segmentation: which photo pixels are the person's
+    (``core.texture.segmentation``); only those are taken (``enabled`` False: all)."""
 
     size: int = 1024
     eye_size: int = 256
@@ -106,6 +108,7 @@ class TextureConfig:
     prior_weight: float = 0.01
     iris_min_vertices: int = 5
     seam_power: float = 4.0
+    segmentation: SegmentationConfig = SegmentationConfig()
 
     def __post_init__(self):
         for name in ("size", "eye_size", "zbuffer_pixels", "skin_min_texels",
@@ -123,6 +126,9 @@ class TextureConfig:
         if not self.zbuffer_head_cm > 0.0:
             raise InvalidInput("texture zbuffer_head_cm must be > 0 cm; got "
                                f"{self.zbuffer_head_cm}.")
+        if not isinstance(self.segmentation, SegmentationConfig):
+            raise InvalidInput("texture segmentation must be a SegmentationConfig; got "
+                               f"{type(self.segmentation).__name__}.")
         if not isinstance(self.illumination, IlluminationConfig):
             raise InvalidInput("texture illumination must be an IlluminationConfig; got "
                                f"{type(self.illumination).__name__}.")
@@ -149,13 +155,16 @@ class TextureConfig:
 class TextureResult:
     """textures: material -> (S,S,3) uint8; coverage: material -> share of texels seen
     (directly or mirrored); material_colors: material -> (r,g,b,a); skin (3,) uint8;
-    lighting: the ``core.texture.illumination.Lighting`` divided out (None: not estimated)."""
+    lighting: the ``core.texture.illumination.Lighting`` divided out (None: not estimated);
+    segmentation: the photo's ``core.texture.segmentation.Segmentation`` (None: not
+    segmented, or the photo is blank)."""
 
     textures: dict
     coverage: dict
     material_colors: dict
     skin: np.ndarray
     lighting: object = None
+    segmentation: object = None
 
 
 def pull_push(colour, weight, levels=None):
@@ -250,6 +259,29 @@ def _checked_area(points, model, material):
     return ((y < eye_y - 0.5) & ~mouth & ~nose) | beside
 
 
+def _ear_area(points, model):
+    """Mask of mean-shape points (n,3) on the ears: beside the jaw's top (iBUG points 0 and
+    16) by more than 2.5 mm, from 6.7 cm below it up to the brows, behind the cheek."""
+    lv = model.landmarks68
+    mean = model.mean
+    top = mean[lv[16]]
+    brow_y = mean[lv[17:27], 1].max()
+    x, y, z = points[:, 0], points[:, 1], points[:, 2]
+    return (np.abs(x) > top[0] + 0.25) & (y > top[1] - 6.7) & (y < brow_y - 0.75) \
+        & (z < top[2] - 1.2)
+
+
+def _scalp_share(points, model):
+    """(n,) in [0,1]: how far mean-shape points (n,3) of the back of the head lie in the
+    hair: 1 from 2 cm above the outer eye corners up, falling smoothly to 0 at the mouth's
+    height (the neck)."""
+    lv = model.landmarks68
+    mean = model.mean
+    eye_y = mean[lv[[36, 45]], 1].mean()
+    mouth_y = mean[lv[[48, 54]], 1].mean()
+    return _smoothstep((points[:, 1] - mouth_y) / (eye_y + 2.0 - mouth_y))
+
+
 def _chroma(colours):
     """(n,3) RGB -> (n,2) log(R/G), log(B/G) (brightness-free), and luma (n,)."""
     c = np.maximum(np.asarray(colours, np.float64), 1.0)
@@ -319,21 +351,24 @@ def _texel_places(model, material, size):
     return model.cache[key]
 
 
-def extract_texture(image, vertices, pose, model, config=TextureConfig()):
+def extract_texture(image, vertices, pose, model, config=TextureConfig(), points=None):
     """Texture tiles for the fitted head (see the module's docstring for the rule).
 
     image (H,W,3) uint8 RGB, y down; vertices (N,3) cm, model axes (the fitted shape); pose
-    the ``core.model.camera.Pose`` of the fit (model cm -> image px).  The face tile is
-    looked at first, by name: its cheeks and nose give the light, the skin check's reference
-    and the skin tone used by every tile.
+    the ``core.model.camera.Pose`` of the fit (model cm -> image px); points: the face's
+    inner points found in or given for the photo (k,2) px (the 51 of
+    ``core.landmarks.points.POINTS``), the certain face of the segmentation (None: the
+    fitted head's own inner landmarks, projected).  The face tile is looked at first, by
+    name: its cheeks and nose give the light, the skin check's reference and the skin tone
+    used by every tile.
     """
-    photo = _photo(image, vertices, pose, model, config)
+    photo = _photo(image, vertices, pose, model, config, points)
     normals = vertex_normals(vertices, model.triangles)
     surfaces = {name: _surface(model, name, vertices, normals,
                                config.eye_size if name in EYES else config.size)
                 for name in TEXTURED}
     face = surfaces["M_Face"]
-    face_weight, face_colour = photo.seen(face.points, face.normals)
+    face_weight, face_colour = photo.seen(face.points, face.normals, skin_only=face.ear)
     face_skin = _skin_area(face.on_mean, model)
     lighting = _face_lighting(photo, face, face_weight, face_colour, model, config)
     face_colour = photo.corrected(face_colour, face.normals, face_weight, lighting)
@@ -342,21 +377,26 @@ def extract_texture(image, vertices, pose, model, config=TextureConfig()):
     tiles = {}
     for name, surface in surfaces.items():
         observed = ((face_weight, face_colour) if name == "M_Face"
-                    else photo.seen(surface.points, surface.normals, lighting))
+                    else photo.seen(surface.points, surface.normals, lighting, surface.ear))
         checked = skin_chroma is not None and name in SKIN_CHECKED
         tiles[name] = _blend(photo, surface, *observed, lighting,
                              skin_chroma if checked else None, config)
 
     skin = _skin_tone(*tiles["M_Face"], face_skin, config)
+    hair = None if photo.segmentation is None else photo.segmentation.hair
     textures, coverage = {}, {}
     for name, (weight, colour) in tiles.items():
-        base = np.asarray(DEFAULT_COLORS[name][:3]) * 255 if name in EYES else skin
-        textures[name] = _fill(surfaces[name].mask, weight, colour, base, config)
         coverage[name] = float((weight > 0.5).sum() / max(surfaces[name].mask.sum(), 1))
+        if name in EYES:
+            base, prior = np.asarray(DEFAULT_COLORS[name][:3]) * 255, config.prior_weight
+        else:
+            base, prior = _skin_and_hair(surfaces[name], name, weight, skin, hair, model,
+                                         config)
+        textures[name] = _fill(surfaces[name].mask, weight, colour, base, config, prior)
     colors = dict(DEFAULT_COLORS, **_iris_colours(photo, vertices, normals, model, lighting,
                                                  config))
     return TextureResult(textures, coverage, colors, np.clip(skin, 0, 255).astype(np.uint8),
-                         lighting)
+                         lighting, photo.segmentation)
 
 
 @dataclass(frozen=True, eq=False)
@@ -364,7 +404,7 @@ class _Photo:
     """The photo as the fitted head sees it: image (H,W,3) uint8 and its channels as planes
     (3, H*W) float32; the fit's pose; depth (h,w) float32, the z-buffer of the head's
     occluding parts (``OCCLUDERS``) at ``zoom`` times the photo's resolution (-inf where
-    empty)."""
+    empty); segmentation: the photo's ``Segmentation`` (None: every pixel counts)."""
 
     image: np.ndarray
     planes: np.ndarray
@@ -372,12 +412,15 @@ class _Photo:
     depth: np.ndarray
     zoom: float
     config: TextureConfig
+    segmentation: object = None
 
-    def seen(self, points, normals, lighting=None):
+    def seen(self, points, normals, lighting=None, skin_only=None):
         """Weight (n,) in [0,1] that the photo shows each point (n,3) with unit normal (n,3),
         model axes, and its colour (n,3) float32 sRGB 0..255 there (with ``lighting``'s
         shading divided out when given; 0 where the weight is 0).  Only the points facing
-        the camera more than ``config.min_cos`` are projected and looked up."""
+        the camera more than ``config.min_cos`` are projected and looked up; the weight is
+        the segmentation's ``keep`` there (0 on background, clothing, occluders), and where
+        ``skin_only`` (n,) bool, 0 unless the photo shows skin there (hair over an ear)."""
         config, pose, zoom = self.config, self.pose, self.zoom
         h, w = self.image.shape[:2]
         zh, zw = self.depth.shape
@@ -393,6 +436,12 @@ class _Photo:
         some, s = front[visible], s[visible]
         weight[some] = _smoothstep((cos[some] - config.min_cos)
                                    / (config.full_cos - config.min_cos))
+        if self.segmentation is not None:
+            weight[some] *= self.segmentation.keep_at(s[:, 0], s[:, 1])
+            if skin_only is not None:
+                only = skin_only[some]
+                weight[some[only]] *= self.segmentation.labels_at(s[only, 0],
+                                                                  s[only, 1]) == SKIN
         colour[some] = self.sample(s[:, 0], s[:, 1])
         return weight, self.corrected(colour, normals, weight, lighting)
 
@@ -426,10 +475,11 @@ class _Photo:
         return colour
 
 
-def _photo(image, vertices, pose, model, config):
+def _photo(image, vertices, pose, model, config, points=None):
     """The ``_Photo`` of image (H,W,3) uint8 and the head's vertices (N,3) cm in ``pose``: its
     z-buffer has ``config.zbuffer_pixels`` across ``config.zbuffer_head_cm`` of the head, at
-    most the photo's own resolution."""
+    most the photo's own resolution; its segmentation (``_segmentation``) seeded by the
+    z-buffer's silhouette and the face's inner points (k,2) px (None: the fitted ones)."""
     h, w = image.shape[:2]
     names = model.material_names
     tri = model.triangles
@@ -442,20 +492,39 @@ def _photo(image, vertices, pose, model, config):
     depth = rasterize(zs, tri[occ], zw, zh).depth
     planes = np.ascontiguousarray(np.moveaxis(np.asarray(image), 2, 0).reshape(3, -1),
                                   np.float32)
-    return _Photo(image, planes, pose, depth, zoom, config)
+    segmentation = _segmentation(image, depth, vertices, pose, model, config, points)
+    return _Photo(image, planes, pose, depth, zoom, config, segmentation)
+
+
+def _segmentation(image, depth, vertices, pose, model, config, points):
+    """The photo's ``Segmentation`` (``core.texture.segmentation.segment_photo``): the head's
+    silhouette from the z-buffer ``depth`` (h,w), the certain face the convex hull of
+    ``points`` (k,2) px or, when None, of the fitted head's 51 inner landmarks; the head's up
+    from the pose.  None when segmentation is off or the photo is blank."""
+    if not config.segmentation.enabled:
+        return None
+    face = (pose.project(vertices[model.landmarks68[17:68]]) if points is None
+            else np.asarray(points, np.float64))
+    up = (pose.rotation[0, 1], -pose.rotation[1, 1])
+    try:
+        return segment_photo(image, np.isfinite(depth), face, config.segmentation, up)
+    except BlankPhoto:
+        return None
 
 
 @dataclass(frozen=True, eq=False)
 class _Surface:
     """A material's covered texels (``texel_map``): mask (S,S) bool of its tile; for the n
     covered texels their points (n,3) cm and unit normals (n,3) on the fitted head, their
-    points on the mean head (n,3) and the mask (n,) of those the skin check covers."""
+    points on the mean head (n,3), the mask (n,) of those the skin check covers and that
+    (n,) of the ears (``_ear_area``; M_Face only)."""
 
     mask: np.ndarray
     points: np.ndarray
     normals: np.ndarray
     on_mean: np.ndarray
     checked: np.ndarray
+    ear: np.ndarray
 
 
 def _surface(model, name, vertices, normals, size):
@@ -466,7 +535,11 @@ def _surface(model, name, vertices, normals, size):
     at = _interpolate(corners, bary, normals)
     at /= np.maximum(np.sqrt(np.einsum("nd,nd->n", at, at)), 1e-12)[:, None]
     on_mean, checked = _texel_places(model, name, size)
-    return _Surface(mask, points, at, on_mean, checked)
+    key = ("texel_ears", name, size)
+    if key not in model.cache:
+        model.cache[key] = (_ear_area(on_mean, model) if name == "M_Face"
+                            else np.zeros(len(on_mean), bool))
+    return _Surface(mask, points, at, on_mean, checked, model.cache[key])
 
 
 def _texel_corners(model, material, size):
@@ -533,7 +606,8 @@ def _blend(photo, surface, weight, colour, lighting, skin_chroma, config):
     need = np.flatnonzero(weight < 1)
     if not config.mirror or not len(need):
         return weight, out
-    w_m, c_m = photo.seen(surface.points[need] * FLIP, surface.normals[need] * FLIP, lighting)
+    w_m, c_m = photo.seen(surface.points[need] * FLIP, surface.normals[need] * FLIP, lighting,
+                          surface.ear[need])
     if checked is not None:
         _check_skin(w_m, c_m, checked[need], skin_chroma, config)
     w_d = weight[need]
@@ -570,18 +644,40 @@ def _skin_tone(weight, colour, skin, config):
     return np.median(colour[good] / weight[good, None], axis=0)
 
 
-def _fill(mask, weight, colour, base, config):
+def _skin_and_hair(surface, name, weight, skin, hair, model, config):
+    """What a skin tile's texels tend to where the photo does not show them: base (n,3) sRGB
+    and its prior weight (n,).  The skin tone (3,) everywhere at ``config.prior_weight``;
+    on the ears (``_ear_area``) the skin tone in proportion to how little they are seen
+    (1 - weight (n,)), so an ear seen edge-on or under hair is the face's own skin; on the
+    back of the head, the hair colour ``hair`` (3,) (None: not seen) over the scalp
+    (``_scalp_share``), fading to the skin tone towards the neck."""
+    n = len(weight)
+    base = np.broadcast_to(np.asarray(skin, np.float32), (n, 3)).copy()
+    prior = np.full(n, config.prior_weight, np.float32)
+    if name == "M_Face":
+        ear = surface.ear
+        prior[ear] = np.maximum(prior[ear], 1.0 - weight[ear])
+    elif name == "M_BackHead" and hair is not None:
+        share = _scalp_share(surface.on_mean, model).astype(np.float32)[:, None]
+        base = (1 - share) * base + share * np.asarray(hair, np.float32)
+    return base, prior
+
+
+def _fill(mask, weight, colour, base, config, prior=None):
     """The (S,S,3) uint8 tile of a material's covered texels (``mask`` (S,S)), their weight
-    (n,) and weighted colour (n,3), with the rest pulled and pushed towards ``base`` (3,)
-    sRGB: a weak prior of it everywhere (``config.prior_weight``), so far from what the
-    photo shows the fill converges to it instead of to whatever lies at the silhouette."""
+    (n,) and weighted colour (n,3), with the rest pulled and pushed towards ``base`` sRGB,
+    (3,) or per covered texel (n,3): a prior of it everywhere (weight ``prior``, a number
+    or (n,); None: ``config.prior_weight``; the uncovered texels take the mean base at that
+    weight), so far from what the photo shows the fill converges to it instead of to
+    whatever lies at the silhouette."""
     S = mask.shape[0]
-    prior = config.prior_weight
-    base = np.asarray(base, np.float32)
+    prior = config.prior_weight if prior is None else prior
+    prior = np.broadcast_to(np.asarray(prior, np.float32), weight.shape)
+    base = np.broadcast_to(np.asarray(base, np.float32), colour.shape)
     full = np.empty((S, S, 3), np.float32)
-    full[:] = base
-    weights = np.full((S, S), prior, np.float32)
-    full[mask] = (colour + prior * base) / (weight + prior)[:, None]
+    full[:] = base.mean(axis=0) if len(base) else 0.0
+    weights = np.full((S, S), config.prior_weight, np.float32)
+    full[mask] = (colour + prior[:, None] * base) / (weight + prior)[:, None]
     weights[mask] = np.minimum(weight + prior, 1.0)
     filled = pull_push(full, weights)
     filled += 0.5

@@ -1,0 +1,406 @@
+"""Which pixels of the photo are the person's: face skin, hair, background, clothing (and
+occluders), so that the texture takes only the person's colours (``core.texture.extraction``).
+
+Seeded by what the fit knows: the inner face polygon (the convex hull of the face's inner
+points, brows to lower lip) is certainly face; the fitted head's projected silhouette is
+probably the person; a ring of ``SegmentationConfig.margin`` head sizes beyond it probably
+background, and everything farther certainly background.  On a crop around the head,
+reduced to about ``SegmentationConfig.megapixels``, a graph cut on colour models
+(OpenCV's ``cv2.grabCut`` initialised with that mask) decides the uncertain pixels; where
+OpenCV cannot be imported (a stock Blender), a numpy fallback decides them from colour
+histograms of the certain regions and a prior from the silhouette, smoothed over a small
+neighbourhood (no graph cut: weaker where the background's colours are the person's).
+
+The person's pixels are then split by colour: skin within ``skin_distance`` (a Mahalanobis
+distance) of the colours inside the face polygon, and everything in the polygon, is face
+skin; the rest of the person is hair (a beard too).  Pixels not the person's below the
+face, farther than ``clothing_below`` face heights under its lowest inner point, are
+clothing; the rest background.  Occluders (hands, glasses frames) are not told apart: a
+hand in front of the face is skin-coloured and counts as skin.
+
+The result keeps the labels at the working resolution with the mapping to the photo; the
+soft ``keep`` map (the person, feathered over ``feather`` head sizes) is what the texture
+samples, bilinearly, so the mask is upscaled smoothly and its edge falls off before the
+boundary; ``full_labels`` upscales the labels to the photo for pictures, the person's edge
+placed where the upscaled soft map crosses one half.
+
+Images are (H,W,3) uint8 RGB, y down, pixel centres at integers.
+"""
+
+from dataclasses import dataclass
+from numbers import Integral
+
+import numpy as np
+
+from ..errors import InvalidInput
+from ..io.opencv import have_opencv
+
+__all__ = ["SegmentationConfig", "Segmentation", "segment_photo", "BlankPhoto", "CLASSES",
+           "CLASS_COLOURS", "BACKGROUND", "SKIN", "HAIR", "CLOTHING", "OCCLUDER"]
+
+BACKGROUND, SKIN, HAIR, CLOTHING, OCCLUDER = range(5)
+#: Class names by label value.
+CLASSES = ("background", "skin", "hair", "clothing", "occluder")
+#: A colour per class (sRGB uint8) for pictures of a segmentation.
+CLASS_COLOURS = np.array([[40, 40, 48], [235, 170, 140], [120, 70, 30], [60, 110, 200],
+                          [230, 60, 200]], np.uint8)
+METHODS = ("auto", "grabcut", "numpy")
+
+
+class BlankPhoto(InvalidInput):
+    """The photo around the head is one flat colour: nothing to segment."""
+
+
+@dataclass(frozen=True)
+class SegmentationConfig:
+    """How the photo is segmented (``segment_photo``).
+
+    enabled: segment at all (False: the texture takes every pixel the head covers);
+    method: "grabcut" (OpenCV's graph cut), "numpy" (the fallback) or "auto" (grabcut where
+    OpenCV imports); megapixels: the working size of the crop (millions of pixels; smaller
+    photos are not enlarged); context: the crop is the head's bounding box grown by this
+    many head sizes on each side (a head size: the square root of the silhouette's area);
+    margin: head sizes beyond the silhouette that are only probably background (farther is
+    certainly background); iterations: of the graph cut; skin_distance: a person's pixel is
+    skin within this Mahalanobis distance of the face polygon's colours; clothing_below:
+    face heights (of the inner points) under the face's lowest inner point from which a
+    pixel that is not the person's is clothing; feather: head sizes over which the ``keep``
+    map falls from 1 inside the person to 0 at its edge; min_contrast: 8-bit levels of
+    spread (standard deviation) the crop needs, below which the photo is refused as blank;
+    min_hair: the hair above the brows must cover this share of the face polygon's area for
+    its colour to be the person's hair colour (``Segmentation.hair``).
+    """
+
+    enabled: bool = True
+    method: str = "auto"
+    megapixels: float = 0.1
+    context: float = 0.3
+    margin: float = 0.12
+    iterations: int = 2
+    skin_distance: float = 3.0
+    clothing_below: float = 0.7
+    feather: float = 0.02
+    min_contrast: float = 2.0
+    min_hair: float = 0.15
+
+    def __post_init__(self):
+        if self.method not in METHODS:
+            raise InvalidInput(f"segmentation method must be one of {', '.join(METHODS)}; got "
+                               f"{self.method!r}.")
+        if not (isinstance(self.iterations, Integral) and not isinstance(self.iterations, bool)
+                and self.iterations >= 1):
+            raise InvalidInput("segmentation iterations must be a whole number >= 1; got "
+                               f"{self.iterations!r}.")
+        for name in ("megapixels", "context", "margin", "skin_distance", "feather"):
+            if not getattr(self, name) > 0:
+                raise InvalidInput(f"segmentation {name} must be > 0; got "
+                                   f"{getattr(self, name)!r}.")
+        for name in ("clothing_below", "min_contrast", "min_hair"):
+            if not getattr(self, name) >= 0:
+                raise InvalidInput(f"segmentation {name} must be >= 0; got "
+                                   f"{getattr(self, name)!r}.")
+
+
+@dataclass(frozen=True, eq=False)
+class Segmentation:
+    """labels (h,w) uint8 (``CLASSES``) and keep (h,w) float32 in [0,1] (the person's
+    pixels, feathered) on the working grid, which maps the photo's pixel (x, y) to
+    ((x - origin[0]) * scale, (y - origin[1]) * scale); photo_shape (H, W); method the one
+    used ("grabcut" or "numpy"); skin (3,) float, the face polygon's median colour; hair
+    (3,) float, the median colour of the hair above the brows (None: less of it seen than
+    ``SegmentationConfig.min_hair``)."""
+
+    labels: np.ndarray
+    keep: np.ndarray
+    origin: tuple
+    scale: float
+    photo_shape: tuple
+    method: str
+    skin: np.ndarray
+    hair: np.ndarray = None
+
+    def _grid(self, x, y):
+        return ((np.asarray(x, np.float32) - self.origin[0]) * self.scale,
+                (np.asarray(y, np.float32) - self.origin[1]) * self.scale)
+
+    def keep_at(self, x, y):
+        """(n,) float32 in [0,1]: the keep map bilinearly at photo pixels x, y (n,); 0
+        outside the crop."""
+        gx, gy = self._grid(x, y)
+        h, w = self.keep.shape
+        inside = (gx >= 0) & (gx <= w - 1) & (gy >= 0) & (gy <= h - 1)
+        out = np.zeros(len(gx), np.float32)
+        gx, gy = gx[inside], gy[inside]
+        x0 = np.minimum(gx.astype(np.int32), max(w - 2, 0))
+        y0 = np.minimum(gy.astype(np.int32), max(h - 2, 0))
+        fx, fy = gx - x0, gy - y0
+        k = self.keep
+        x1, y1 = np.minimum(x0 + 1, w - 1), np.minimum(y0 + 1, h - 1)
+        top = k[y0, x0] + fx * (k[y0, x1] - k[y0, x0])
+        bottom = k[y1, x0] + fx * (k[y1, x1] - k[y1, x0])
+        out[inside] = top + fy * (bottom - top)
+        return out
+
+    def labels_at(self, x, y):
+        """(n,) uint8: the label of the working pixel nearest each photo pixel x, y (n,);
+        background outside the crop."""
+        gx, gy = self._grid(x, y)
+        h, w = self.labels.shape
+        ix, iy = np.round(gx).astype(np.int64), np.round(gy).astype(np.int64)
+        inside = (ix >= 0) & (ix < w) & (iy >= 0) & (iy < h)
+        out = np.full(len(ix), BACKGROUND, np.uint8)
+        out[inside] = self.labels[iy[inside], ix[inside]]
+        return out
+
+    def full_labels(self):
+        """(H,W) uint8: the labels at the photo's resolution (nearest working pixel), with the
+        person's edge where the bilinearly upscaled person mask crosses one half."""
+        H, W = self.photo_shape
+        ys, xs = np.mgrid[0:H, 0:W]
+        x, y = xs.ravel().astype(np.float32), ys.ravel().astype(np.float32)
+        labels = self.labels_at(x, y)
+        person = np.isin(self.labels, (SKIN, HAIR, OCCLUDER)).astype(np.float32)
+        soft = Segmentation(self.labels, person, self.origin, self.scale, self.photo_shape,
+                            self.method, self.skin).keep_at(x, y) >= 0.5
+        was = np.isin(labels, (SKIN, HAIR, OCCLUDER))
+        # Where the smooth edge adds a pixel to the person, it takes the person class of its
+        # nearest working pixel inside (approximated by skin); where it removes one, the
+        # class of the surroundings (background).
+        labels[soft & ~was] = SKIN
+        labels[~soft & was] = BACKGROUND
+        return labels.reshape(H, W)
+
+    def picture(self, image=None, alpha=0.6):
+        """(H,W,3) uint8: the labels in ``CLASS_COLOURS``, over ``image`` (H,W,3) uint8 at
+        ``alpha`` when given."""
+        colours = CLASS_COLOURS[self.full_labels()].astype(np.float32)
+        if image is not None:
+            colours = alpha * colours + (1 - alpha) * np.asarray(image, np.float32)
+        return np.clip(colours + 0.5, 0, 255).astype(np.uint8)
+
+
+def segment_photo(image, head, face, config=SegmentationConfig(), up=(0.0, -1.0)):
+    """The ``Segmentation`` of a photo around its fitted head.
+
+    image (H,W,3) uint8 RGB; head (h,w) bool: the pixels the fitted head covers, at the
+    photo's resolution or a uniform fraction z of it (shape (ceil(H z), ceil(W z))); face
+    (k,2) float px, k >= 3: the face's inner points (brows, eyes, nose, mouth), whose
+    convex hull is certainly face; up (2,): the image direction of the head's up (y down:
+    (0, -1) for an upright head).  Raises InvalidInput when the shapes break these rules,
+    when the head covers nothing, and ``BlankPhoto`` (an InvalidInput) when the photo around
+    the head is blank (its colours spread less than ``config.min_contrast`` levels: nothing
+    tells the person from the background).
+    """
+    image = np.asarray(image)
+    if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
+        raise InvalidInput(f"segment_photo needs an (H,W,3) uint8 RGB photo; got "
+                           f"{image.dtype} {image.shape}.")
+    head = np.asarray(head, bool)
+    face = np.asarray(face, np.float64)
+    if head.ndim != 2 or not head.any():
+        raise InvalidInput("segment_photo needs the head's silhouette as an (h,w) bool mask "
+                           "covering at least one pixel.")
+    if face.ndim != 2 or face.shape[1] != 2 or len(face) < 3 or not np.isfinite(face).all():
+        raise InvalidInput(f"segment_photo needs at least three face points (k,2) px; got "
+                           f"shape {face.shape}.")
+    up = np.asarray(up, np.float64)
+    up = up / max(np.linalg.norm(up), 1e-12)
+    H, W = image.shape[:2]
+    zoom = head.shape[1] / W
+
+    # The crop: the head's box grown by ``context`` head sizes, then the working scale.
+    ys, xs = np.nonzero(head)
+    size = np.sqrt(head.sum()) / zoom
+    lo = np.array([xs.min(), ys.min()]) / zoom - config.context * size
+    hi = np.array([xs.max() + 1, ys.max() + 1]) / zoom + config.context * size
+    x0, y0 = (int(max(np.floor(v), 0)) for v in lo)
+    x1, y1 = int(min(np.ceil(hi[0]), W)), int(min(np.ceil(hi[1]), H))
+    scale = min(1.0, np.sqrt(config.megapixels * 1e6 / max((x1 - x0) * (y1 - y0), 1)))
+    w, h = max(int(round((x1 - x0) * scale)), 8), max(int(round((y1 - y0) * scale)), 8)
+    sx, sy = w / (x1 - x0), h / (y1 - y0)
+    scale = float(np.sqrt(sx * sy))
+    small = _resized(image[y0:y1, x0:x1], w, h)
+    if small.reshape(-1, 3).astype(np.float32).std(axis=0).max() < config.min_contrast:
+        raise BlankPhoto("The photo is one flat colour around the head: nothing tells the "
+                           "person from the background (segmentation refused).")
+
+    # Seeds on the working grid.
+    gy, gx = np.mgrid[0:h, 0:w]
+    px, py = gx / sx + x0, gy / sy + y0                      # each working pixel in the photo
+    hx = np.clip(np.round((px + 0.5) * zoom - 0.5).astype(np.int64), 0, head.shape[1] - 1)
+    hy = np.clip(np.round((py + 0.5) * zoom - 0.5).astype(np.int64), 0, head.shape[0] - 1)
+    silhouette = head[hy, hx]
+    polygon = _inside_polygon(_convex_hull((face - [x0, y0]) * [sx, sy]), gx, gy)
+    ring = _dilate(silhouette, max(int(round(config.margin * size * scale)), 1))
+    seeds = np.where(ring, 2, 0).astype(np.uint8)               # cv2.GC_PR_BGD / GC_BGD
+    seeds[silhouette] = 3                                       # cv2.GC_PR_FGD
+    seeds[polygon] = 1                                          # cv2.GC_FGD
+
+    method = config.method
+    if method == "auto":
+        method = "grabcut" if have_opencv() else "numpy"
+    if method == "grabcut":
+        person = _grabcut(small, seeds, config)
+    else:
+        person = _histogram_cut(small, seeds, size * scale)
+    person |= polygon
+
+    # Skin, hair, clothing, background.
+    pixels = small.reshape(-1, 3).astype(np.float64)
+    mean, inverse, skin = _skin_model(pixels[polygon.ravel()])
+    d = pixels - mean
+    distance = np.sqrt(np.maximum(np.einsum("nd,de,ne->n", d, inverse, d), 0)).reshape(h, w)
+    labels = np.full((h, w), BACKGROUND, np.uint8)
+    labels[person] = HAIR
+    labels[person & ((distance <= config.skin_distance) | polygon)] = SKIN
+    height = face @ up                                           # higher is larger
+    along = px * up[0] + py * up[1]                              # the same, per pixel
+    across = px * -up[1] + py * up[0]
+    face_height = max(height.max() - height.min(), 1.0)
+    centre = np.median(face @ np.array([-up[1], up[0]]))
+    below = ((along < height.min() - config.clothing_below * face_height)
+             & (np.abs(across - centre) < size))
+    labels[~person & below] = CLOTHING
+    hair_here = (labels == HAIR) & (along > height.max())        # above the brows
+    enough = hair_here.sum() >= config.min_hair * polygon.sum()
+    hair = np.median(pixels[hair_here.ravel()], axis=0) if enough else None
+    keep = _feathered(person, max(config.feather * size * scale, 0.5))
+    return Segmentation(labels, keep, (float(x0), float(y0)), scale, (H, W), method, skin, hair)
+
+
+def _resized(image, w, h):
+    """(h,w,3) uint8: ``image`` resized by area averaging (OpenCV's when it imports)."""
+    if image.shape[1] == w and image.shape[0] == h:
+        return np.ascontiguousarray(image)
+    if have_opencv():
+        import cv2
+        return cv2.resize(np.ascontiguousarray(image), (w, h), interpolation=cv2.INTER_AREA)
+    H, W = image.shape[:2]
+    ys = np.minimum(((np.arange(h) + 0.5) * H / h).astype(np.int64), H - 1)
+    xs = np.minimum(((np.arange(w) + 0.5) * W / w).astype(np.int64), W - 1)
+    step = max(int(np.floor(min(H / h, W / w))), 1)
+    if step == 1:
+        return np.ascontiguousarray(image[ys][:, xs])
+    # A box of step x step source pixels around each sample (summed area table).
+    c = np.zeros((H + 1, W + 1, 3))
+    c[1:, 1:] = np.asarray(image, np.float64).cumsum(0).cumsum(1)
+    ya, yb = np.clip(ys - step // 2, 0, H), np.clip(ys - step // 2 + step, 0, H)
+    xa, xb = np.clip(xs - step // 2, 0, W), np.clip(xs - step // 2 + step, 0, W)
+    box = c[yb][:, xb] - c[ya][:, xb] - c[yb][:, xa] + c[ya][:, xa]
+    area = ((yb - ya)[:, None] * (xb - xa)[None, :])[..., None]
+    return np.clip(box / np.maximum(area, 1) + 0.5, 0, 255).astype(np.uint8)
+
+
+def _convex_hull(points):
+    """(m,2) the convex hull of points (k,2), counter-clockwise (monotone chain)."""
+    pts = sorted(map(tuple, np.asarray(points, np.float64)))
+    if len(pts) < 3:
+        return np.asarray(pts)
+
+    def half(seq):
+        out = []
+        for p in seq:
+            while len(out) >= 2 and ((out[-1][0] - out[-2][0]) * (p[1] - out[-2][1])
+                                     - (out[-1][1] - out[-2][1]) * (p[0] - out[-2][0])) <= 0:
+                out.pop()
+            out.append(p)
+        return out
+    lower, upper = half(pts), half(reversed(pts))
+    return np.asarray(lower[:-1] + upper[:-1])
+
+
+def _inside_polygon(polygon, x, y):
+    """Bool mask of the points x, y (any equal shapes) inside a convex polygon (m,2) given in
+    either winding."""
+    if len(polygon) < 3:
+        return np.zeros(np.shape(x), bool)
+    inside_pos = np.ones(np.shape(x), bool)
+    inside_neg = np.ones(np.shape(x), bool)
+    for a, b in zip(polygon, np.roll(polygon, -1, axis=0)):
+        cross = (b[0] - a[0]) * (y - a[1]) - (b[1] - a[1]) * (x - a[0])
+        inside_pos &= cross >= 0
+        inside_neg &= cross <= 0
+    return inside_pos | inside_neg
+
+
+def _box(a, r):
+    """Mean of (h,w) float ``a`` over (2r+1)^2 boxes (edges clamped), by cumulative sums."""
+    r = int(r)
+    if r < 1:
+        return a.astype(np.float32)
+    h, w = a.shape
+    p = np.pad(a.astype(np.float64), r, mode="edge")
+    c = np.zeros((p.shape[0] + 1, p.shape[1] + 1))
+    c[1:, 1:] = p.cumsum(0).cumsum(1)
+    k = 2 * r + 1
+    s = c[k:k + h, k:k + w] - c[:h, k:k + w] - c[k:k + h, :w] + c[:h, :w]
+    return (s / (k * k)).astype(np.float32)
+
+
+def _dilate(mask, r):
+    """(h,w) bool: ``mask`` grown by a (2r+1)-pixel square."""
+    return _box(mask.astype(np.float32), r) > 1e-6
+
+
+def _feathered(person, radius):
+    """(h,w) float32 in [0,1]: 1 inside the person farther than ``radius`` working pixels
+    from its edge, falling smoothly to 0 at the edge (a box-blurred mask's inner half)."""
+    blurred = _box(person.astype(np.float32), max(int(round(radius)), 1))
+    x = np.clip((blurred - 0.5) * 2.0, 0.0, 1.0)
+    return (x * x * (3 - 2 * x)).astype(np.float32)
+
+
+def _grabcut(small, seeds, config):
+    """(h,w) bool, the person: OpenCV's graph cut on the seeds (h,w) uint8 (cv2.GC_*)."""
+    import cv2
+    mask = seeds.copy()
+    if not np.isin(mask, (0, 2)).any() or not np.isin(mask, (1, 3)).any():
+        return np.isin(mask, (1, 3))
+    bgd, fgd = np.zeros((1, 65)), np.zeros((1, 65))
+    cv2.grabCut(np.ascontiguousarray(small[..., ::-1]), mask, None, bgd, fgd,
+                config.iterations, cv2.GC_INIT_WITH_MASK)
+    return np.isin(mask, (cv2.GC_FGD, cv2.GC_PR_FGD))
+
+
+def _histogram_cut(small, seeds, head_px):
+    """(h,w) bool, the person without OpenCV: colour histograms (16 levels per channel,
+    smoothed) of the certain face (seed 1) and the certain background (seed 0); each
+    uncertain pixel's posterior from their likelihood ratio and a prior (0.7 in the
+    silhouette, 0.3 in the ring), averaged over a neighbourhood of 1.5% of the head and
+    taken from one half."""
+    bins = (small.astype(np.int64) // 16)
+    index = (bins[..., 0] * 16 + bins[..., 1]) * 16 + bins[..., 2]
+    face = np.bincount(index[seeds == 1], minlength=4096).astype(np.float64)
+    back = np.bincount(index[seeds == 0], minlength=4096).astype(np.float64)
+    if back.sum() == 0:
+        return np.isin(seeds, (1, 3))
+    face, back = (_smooth_histogram(hist) for hist in (face, back))
+    ratio = face[index] / np.maximum(back[index], 1e-12)
+    prior = np.where(seeds == 3, 0.7, 0.3)
+    odds = ratio * prior / (1 - prior)
+    posterior = odds / (1 + odds)
+    posterior[seeds == 1], posterior[seeds == 0] = 1.0, 0.0
+    smoothed = _box(posterior, max(int(round(0.015 * head_px)), 1))
+    return (smoothed > 0.5) & (seeds != 0)
+
+
+def _smooth_histogram(hist):
+    """A (4096,) count histogram of 16^3 colour bins as a density: blurred by one bin along
+    each channel, with a floor of one count spread over all bins."""
+    h = hist.reshape(16, 16, 16)
+    for axis in range(3):
+        h = 0.5 * h + 0.25 * (np.roll(h, 1, axis) + np.roll(h, -1, axis))
+    h = h.ravel() + 1.0 / 4096
+    return h / h.sum()
+
+
+def _skin_model(pixels):
+    """The face polygon's colours (n,3) float: mean (3,), inverse covariance (3,3) of the 70%
+    nearest its median (eyes, brows, lips and nostrils left out), and the median (3,)."""
+    median = np.median(pixels, axis=0)
+    d = np.linalg.norm(pixels - median, axis=1)
+    core = pixels[d <= np.percentile(d, 70)] if len(pixels) > 10 else pixels
+    mean = core.mean(axis=0)
+    cov = np.cov(core.T) if len(core) > 3 else np.eye(3)
+    cov = cov + np.eye(3) * 4.0                                  # at least 2 levels of spread
+    return mean, np.linalg.inv(cov), median

@@ -1,0 +1,122 @@
+"""The photo's segmentation (core.texture.segmentation) on synthetic photos: a textured
+skin-coloured 'head' with dark 'hair' on top, on backgrounds the colour test could not tell
+apart (black, beige, skin), by the graph cut and by the numpy fallback; a blank photo is
+refused; the config's refusals; the mapping between the working grid and the photo."""
+
+import numpy as np
+import pytest
+
+import core.texture.segmentation as segmentation
+from core.errors import InvalidInput
+from core.texture.segmentation import (BACKGROUND, CLOTHING, HAIR, SKIN, BlankPhoto,
+                                       SegmentationConfig, segment_photo)
+
+SKIN_RGB = (205, 150, 125)
+HAIR_RGB = (60, 40, 25)
+SHAPE = (360, 320)
+
+
+def _scene(background, rng):
+    """(H,W,3) uint8 photo, the person's mask (H,W), the head's silhouette as a slightly
+    too large fitted head would give it (H,W), the face's inner points (k,2) and the hair
+    mask.  The person: an ellipse of skin with a cap of hair, a shirt below."""
+    h, w = SHAPE
+    y, x = np.mgrid[0:h, 0:w]
+    head = ((x - 160) / 70.0) ** 2 + ((y - 170) / 95.0) ** 2 <= 1
+    hair = head & (y < 110)
+    shirt = (y > 300) & (np.abs(x - 160) < 140)
+    image = np.empty((h, w, 3), np.float64)
+    image[:] = background
+    image[head] = SKIN_RGB
+    image[hair] = HAIR_RGB
+    image[shirt] = (40, 60, 150)
+    image += rng.normal(0, 4, image.shape)
+    fitted = ((x - 160) / 78.0) ** 2 + ((y - 172) / 102.0) ** 2 <= 1     # reaches past
+    t = np.linspace(0, 2 * np.pi, 24, endpoint=False)
+    face = np.stack([160 + 40 * np.cos(t), 185 + 50 * np.sin(t)], 1)
+    return np.clip(image, 0, 255).astype(np.uint8), head, fitted, face, hair
+
+
+@pytest.mark.parametrize("method", ["grabcut", "numpy"])
+@pytest.mark.parametrize("background", [(12, 12, 12), (215, 190, 160), (128, 128, 128)])
+def test_the_person_is_told_from_the_background(method, background, rng):
+    image, head, fitted, face, hair = _scene(background, rng)
+    seg = segment_photo(image, fitted, face, SegmentationConfig(method=method))
+    labels = seg.full_labels()
+    assert labels.shape == SHAPE and seg.method == method
+    person = np.isin(labels, (SKIN, HAIR))
+    iou = (person & head).sum() / (person | head).sum()
+    # The ring the fitted head adds beyond the person is background again.
+    ring = fitted & ~head
+    assert iou > 0.9, iou
+    assert (person[ring]).mean() < 0.25, person[ring].mean()
+    inner = segmentation._inside_polygon(segmentation._convex_hull(face),
+                                         *np.mgrid[0:SHAPE[0], 0:SHAPE[1]][::-1])
+    assert (labels[inner] == SKIN).all()
+
+
+def test_skin_hair_and_clothing_classes(rng):
+    image, head, fitted, face, hair = _scene((12, 12, 12), rng)
+    seg = segment_photo(image, fitted, face, SegmentationConfig(method="grabcut"))
+    labels = seg.full_labels()
+    assert (labels[hair] == HAIR).mean() > 0.8
+    assert (labels[head & ~hair] == SKIN).mean() > 0.9
+    assert (labels[308:318, 100:220] == CLOTHING).mean() > 0.9   # within the crop
+    assert np.abs(seg.hair - HAIR_RGB).max() < 12
+    assert np.abs(seg.skin - SKIN_RGB).max() < 8
+
+
+def test_a_bald_head_has_no_hair_colour(rng):
+    image, head, fitted, face, hair = _scene((12, 12, 12), rng)
+    image[hair] = SKIN_RGB
+    seg = segment_photo(image, fitted, face)
+    assert seg.hair is None
+
+
+def test_without_opencv_the_numpy_fallback_runs(monkeypatch, rng):
+    image, head, fitted, face, _ = _scene((12, 12, 12), rng)
+    monkeypatch.setattr(segmentation, "have_opencv", lambda: False)
+    seg = segment_photo(image, fitted, face)
+    assert seg.method == "numpy"
+    person = np.isin(seg.full_labels(), (SKIN, HAIR))
+    assert (person & head).sum() / (person | head).sum() > 0.9
+
+
+def test_a_silhouette_at_a_fraction_of_the_photo_and_the_keep_map(rng):
+    image, head, fitted, face, _ = _scene((215, 190, 160), rng)
+    half = fitted[::2, ::2]
+    seg = segment_photo(image, half, face)
+    keep = seg.keep_at(np.array([160.0, 160.0, 5.0, 1000.0]), np.array([180.0, 5.0, 5.0, 5.0]))
+    assert keep[0] == pytest.approx(1.0) and keep[1] == 0 and keep[2] == 0 and keep[3] == 0
+    labels = seg.labels_at(np.array([160.0, 5.0]), np.array([180.0, 5.0]))
+    assert list(labels) == [SKIN, BACKGROUND]
+
+
+def test_a_blank_photo_is_refused_plainly():
+    image = np.full(SHAPE + (3,), 128, np.uint8)
+    h, w = SHAPE
+    y, x = np.mgrid[0:h, 0:w]
+    fitted = ((x - 160) / 78.0) ** 2 + ((y - 172) / 102.0) ** 2 <= 1
+    face = np.array([[140.0, 160], [180, 160], [160, 220]])
+    with pytest.raises(BlankPhoto, match="flat colour"):
+        segment_photo(image, fitted, face)
+
+
+def test_bad_inputs_are_refused():
+    image = np.zeros(SHAPE + (3,), np.uint8)
+    face = np.array([[140.0, 160], [180, 160], [160, 220]])
+    with pytest.raises(InvalidInput, match="silhouette"):
+        segment_photo(image, np.zeros(SHAPE, bool), face)
+    with pytest.raises(InvalidInput, match="three face points"):
+        segment_photo(image, np.ones(SHAPE, bool), face[:2])
+    with pytest.raises(InvalidInput, match="uint8"):
+        segment_photo(image.astype(np.float32), np.ones(SHAPE, bool), face)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"method": "magic"}, "method"), ({"iterations": 0}, "iterations"),
+    ({"megapixels": 0}, "megapixels"), ({"margin": -1}, "margin"),
+    ({"min_hair": -0.1}, "min_hair")])
+def test_config_refusals(kwargs, match):
+    with pytest.raises(InvalidInput, match=match):
+        SegmentationConfig(**kwargs)
