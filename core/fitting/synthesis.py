@@ -1,0 +1,741 @@
+"""Analysis-by-synthesis: the head whose rendering reproduces the photo (paper, Section 5,
+Eq. 25).
+
+From the landmark fit (``core.fitting.map_fit``), identity c (all modes), the sparse ARKit
+expression weights e, the colour model's coefficients b (``core.model.colour``), the light
+L and the scaled orthographic camera (R, s, t) are refined together to minimise
+
+    E = E_I + E_F + ||c||^2 + ||b||^2 + (2 / expression_mean) sum(e)                (Eq. 25)
+
+    E_I = (image_weight / n) sum_i rho(||I(p_i) - a_i * (B(R n_i) @ L)|| / image_sigma)
+    E_F = sum_j ||q_j - p_j||^2 / (s0^2 eta) + sum_k ||o_k - p_k||^2 / (s0^2 outline_eta)
+
+The image term E_I runs over n vertices sampled among the face's visible skin (its eyes,
+brows, nostrils and mouth opening left out by the model's landmarks): p_i the vertex's
+projection, I the photo in linear RGB (sRGB decoded) sampled there, a_i the colour model's
+albedo, B the second-order spherical harmonics of the camera-space normal
+(``core.texture.shading``) and L (9,3) their coefficients per channel (which carry the
+camera's gains).  rho is a truncated Huber norm on each vertex's colour residual (quadratic
+up to ``huber`` sigmas, linear to ``outlier`` sigmas, constant beyond: hair, a beard, a
+specular highlight, anything the colour model explains badly stops pulling).  E_F holds the
+51 inner points q_j on their model vertices and, when given, the 17 outline points o_k on the
+model's current occluding contour (``core.fitting.outline``: dynamic correspondence), in cm
+through the start's scale s0 (px/cm); its
+weight falls level by level (``point_weights``) as the image term takes over.  The priors
+are those of the landmark fit (Eq. 21-22 divided by eta), and the expression weights e are
+also held near the landmark fit's e0 by a Gaussian, ||e - e0||^2 / expression_sd^2, added
+to the E above (the photo's colours alone would rather be explained by expressions).  The
+colour coefficients and light are fitted alone first (``appearance_iterations``).
+
+Deviations, said plainly: the paper's stochastic Newton on random triangles is replaced by
+Levenberg-Marquardt with analytic Jacobians on a deterministic sample of visible vertices
+(the same vertices while the visibility does not change), coarse to fine (the photo blurred
+by ``blur_cm`` of face per level); within an iteration the vertices' model-space normals are
+held fixed (their rotation is differentiated, their change with the shape is not) and the
+visibility, samples and outline correspondences are refreshed between iterations.  The
+light is spherical harmonics rather than the paper's Phong model.  The camera is the
+landmark fit's weak perspective.  The result is the iterate of least total cost E measured
+on the finest level, never worse than the start.
+
+Coordinates: model cm (y up, +z front); image px (x right, y down).  Plain numpy.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import Cancelled, InvalidInput, LikenessError
+from ..model.camera import Pose, rodrigues
+from ..texture.rendering import vertex_normals, visible_vertices
+from ..texture.shading import N_SH, fit_lighting_sh, sh_basis, srgb_to_linear
+from .map_fit import OBSERVABLE_EXPRESSIONS
+from .outline import outline_vertices
+
+__all__ = ["SynthesisConfig", "SynthesisFit", "fit_synthesis", "skin_vertices",
+           "colour_model_or_standin", "StandInColour"]
+
+_J = np.array([[1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])     # model (y up) -> image (y down)
+#: Levenberg-Marquardt's first damping, relative to the diagonal (Marquardt).
+_MU0 = 1e-3
+
+#: Regions kept out of the image term, as (iBUG 68 indices, radius cm on the mean face):
+#: brows, eyes (lids and lashes), nostrils, the mouth's opening (inside the inner lips).
+_EXCLUDED = ((tuple(range(17, 27)), 0.9), (tuple(range(36, 48)), 0.8),
+             ((31, 32, 33, 34, 35), 0.45), (tuple(range(60, 68)), 0.35))
+
+
+@dataclass(frozen=True)
+class SynthesisConfig:
+    """enabled: run the stage (False: the landmark fit alone, the *fast* preset);
+    image: use the image term E_I (False: the points and outline only); outline: use the 17
+    outline points when they are given; samples: visible skin vertices in E_I per iteration;
+    blur_cm: per level, the Gaussian blur of the photo (its sigma in cm of face; 0 the photo
+    itself), coarse to fine; iterations: Levenberg-Marquardt iterations per level (as many
+    entries as ``blur_cm``); appearance_iterations: iterations first, on the coarsest level,
+    of the colour coefficients and the light alone (the shape held: a face whose albedo is
+    still the mean one would otherwise bend to explain its colours); point_weights: per level, the factor on E_F (falls as the image
+    term takes over); image_weight: E_I's weight (the number of independent colour
+    residuals it counts as, whatever ``samples`` is); image_sigma: the residual's scale,
+    linear RGB; huber, outlier: the robust norm's corners, in image_sigmas; eta: the inner
+    points' variance, cm^2 (Eq. 21); outline_eta: the outline points' (looser: a silhouette
+    slides along itself); expression_mean: the mean of the expression weights' exponential
+    prior (as ``LandmarkFitConfig``); expression_sd: how far (a standard deviation) the weights
+    may move from the landmark fit's (the image term alone would rather explain the
+    photo's colours by expressions); n_colour: colour modes fitted (None: all);
+    min_cos: a vertex seen more obliquely than this cosine stays out of E_I; seed: of the
+    vertex sample's order."""
+
+    enabled: bool = True
+    image: bool = True
+    outline: bool = True
+    samples: int = 1000
+    blur_cm: tuple = (0.1, 0.0)
+    iterations: tuple = (5, 5)
+    appearance_iterations: int = 2
+    point_weights: tuple = (1.0, 0.5)
+    image_weight: float = 1000.0
+    image_sigma: float = 0.03
+    huber: float = 1.5
+    outlier: float = 5.0
+    eta: float = 0.36
+    outline_eta: float = 0.5
+    expression_mean: float = 0.3
+    expression_sd: float = 0.1
+    n_colour: int = None
+    min_cos: float = 0.25
+    seed: int = 0
+
+    def __post_init__(self):
+        def fail(rule, value):
+            raise InvalidInput(f"SynthesisConfig.{rule}; got {value!r}.")
+        for name in ("enabled", "image", "outline"):
+            if not isinstance(getattr(self, name), bool):
+                fail(f"{name} is true or false", getattr(self, name))
+        if not (isinstance(self.samples, int) and self.samples >= 50):
+            fail("samples is a whole number of vertices, at least 50", self.samples)
+        levels = len(self.blur_cm)
+        if levels < 1 or any(not b >= 0 for b in self.blur_cm):
+            fail("blur_cm is one blur (cm, >= 0) per level, at least one level", self.blur_cm)
+        if len(self.iterations) != levels or any(
+                not (isinstance(i, int) and i >= 0) for i in self.iterations):
+            fail(f"iterations is one whole number >= 0 per level ({levels})", self.iterations)
+        if len(self.point_weights) != levels or any(not w > 0 for w in self.point_weights):
+            fail(f"point_weights is one factor > 0 per level ({levels})", self.point_weights)
+        for name in ("image_weight", "image_sigma", "eta", "outline_eta", "expression_mean",
+                     "expression_sd"):
+            if not getattr(self, name) > 0:
+                fail(f"{name} must be above 0", getattr(self, name))
+        if not 0 < self.huber < self.outlier:
+            fail("huber and outlier are sigmas with 0 < huber < outlier",
+                 (self.huber, self.outlier))
+        if self.n_colour is not None and not (isinstance(self.n_colour, int)
+                                              and self.n_colour >= 0):
+            fail("n_colour is a number of colour modes (or null for all)", self.n_colour)
+        if not 0 <= self.min_cos < 1:
+            fail("min_cos is a cosine in [0, 1)", self.min_cos)
+
+
+@dataclass(frozen=True, eq=False)
+class SynthesisFit:
+    """identity (K,); expression (E,) weights over all the model's shapes (zero where not
+    fitted); colour (k,) the colour model's coefficients; lighting (9,3) spherical harmonics
+    per channel, linear RGB (``core.texture.shading``); pose; cost_start, cost: the total E
+    (finest level) at the start and of the result; iterations run; accepted: of them, the
+    steps that lowered the cost; photometric_rms: RMS colour residual (linear RGB, per
+    channel) over the sampled skin the robust norm keeps; samples (n,) the image term's
+    vertices at the end; outline (17,) the outline's vertices at the end (None: no outline);
+    albedo: the (N,3) linear albedo of every model vertex."""
+
+    identity: np.ndarray
+    expression: np.ndarray
+    colour: np.ndarray
+    lighting: np.ndarray
+    pose: Pose
+    cost_start: float
+    cost: float
+    iterations: int
+    accepted: int
+    photometric_rms: float
+    samples: np.ndarray
+    outline: np.ndarray = None
+    albedo: np.ndarray = None
+
+
+@dataclass(frozen=True, eq=False)
+class StandInColour:
+    """A colour model with a mean only (one skin tone everywhere, no modes): the interface of
+    ``core.model.colour.ColourModel`` used here, for when no colour model is installed."""
+
+    vertices: np.ndarray
+    mean: np.ndarray
+    modes: np.ndarray
+    skin: np.ndarray
+
+    @property
+    def n_modes(self):
+        return self.modes.shape[0]
+
+    def head_albedo(self, n_vertices, coefficients=None):
+        out = np.tile(self.skin.astype(np.float64), (n_vertices, 1))
+        a = self.mean.astype(np.float64).copy()
+        if coefficients is not None and len(coefficients):
+            a += np.tensordot(np.asarray(coefficients, np.float64),
+                              self.modes[:len(coefficients)], 1)
+        out[self.vertices] = a
+        return out
+
+
+#: The stand-in's skin tone: sRGB (200, 155, 130), linear.
+STANDIN_SKIN = srgb_to_linear(np.array([200.0, 155.0, 130.0]) / 255.0)
+
+
+def colour_model_or_standin(model):
+    """``core.model.colour.load_colour_model()`` when it is installed, else a
+    ``StandInColour`` over the face region (the constant skin tone ``STANDIN_SKIN``)."""
+    try:
+        from ..model.colour import load_colour_model
+        return load_colour_model()
+    except (ImportError, LikenessError, OSError):
+        a, b = model.regions["face"]
+        v = np.arange(a, b)
+        return StandInColour(v, np.tile(STANDIN_SKIN, (len(v), 1)).astype(np.float32),
+                             np.zeros((0, len(v), 3), np.float32),
+                             STANDIN_SKIN.astype(np.float32))
+
+
+def skin_vertices(model):
+    """(m,) int64: the vertices the image term may use: the narrow face (no ears, neck or
+    scalp) without brows, eyes, nostrils and the mouth's opening (``_EXCLUDED``).  Cached."""
+    key = "synthesis_skin"
+    if key not in model.cache:
+        a, b = model.regions.get("narrow_face", model.regions["face"])
+        ids = np.arange(a, b)
+        X = model.mean[ids].astype(np.float64)
+        keep = np.ones(len(ids), bool)
+        for marks, radius in _EXCLUDED:
+            for j in marks:
+                keep &= np.linalg.norm(X - model.mean[model.landmarks68[j]], axis=1) >= radius
+        model.cache[key] = ids[keep]
+    return model.cache[key]
+
+
+def _face_mesh(model):
+    """(face vertex count, face triangles (T,3) with all corners in the face region)."""
+    key = "synthesis_face_mesh"
+    if key not in model.cache:
+        a, b = model.regions["face"]
+        tri = model.triangles
+        model.cache[key] = (b, tri[(tri < b).all(1) & (tri >= a).all(1)])
+    return model.cache[key]
+
+
+def _skew(X):
+    """(n,3) -> (n,3,3): -[X]x per row (d(R [w]x X)/dw = R (-[X]x))."""
+    n = len(X)
+    S = np.zeros((n, 3, 3))
+    S[:, 0, 1], S[:, 0, 2] = X[:, 2], -X[:, 1]
+    S[:, 1, 0], S[:, 1, 2] = -X[:, 2], X[:, 0]
+    S[:, 2, 0], S[:, 2, 1] = X[:, 1], -X[:, 0]
+    return S
+
+
+def _dbasis(n):
+    """(n,3) normals -> (n,9,3) the derivative of ``sh_basis`` with respect to the normal."""
+    x, y, z = n[:, 0], n[:, 1], n[:, 2]
+    d = np.zeros((len(n), N_SH, 3))
+    d[:, 1, 0] = d[:, 2, 1] = d[:, 3, 2] = 1.0
+    d[:, 4, 0], d[:, 4, 1] = y, x
+    d[:, 5, 0], d[:, 5, 2] = z, x
+    d[:, 6, 1], d[:, 6, 2] = z, y
+    d[:, 7, 0], d[:, 7, 1] = 2 * x, -2 * y
+    d[:, 8, 2] = 6 * z
+    return d
+
+
+def _blur(image, sigma):
+    """Separable Gaussian blur of (H,W,C) float32 by sigma px (edges repeated)."""
+    if sigma < 0.3:
+        return image
+    r = int(np.ceil(3 * sigma))
+    k = np.exp(-0.5 * (np.arange(-r, r + 1) / sigma) ** 2)
+    k /= k.sum()
+    out = np.pad(image, ((0, 0), (r, r), (0, 0)), mode="edge")
+    out = sum(w * out[:, i:i + image.shape[1]] for i, w in enumerate(k))
+    out = np.pad(out, ((r, r), (0, 0), (0, 0)), mode="edge")
+    return sum(w * out[i:i + image.shape[0]] for i, w in enumerate(k)).astype(np.float32)
+
+
+class _Level:
+    """The photo at one level: a crop of it in linear RGB, blurred, sampled bilinearly at
+    original-image pixel coordinates, with the interpolant's exact derivative."""
+
+    def __init__(self, crop, origin, sigma):
+        self.image = _blur(crop, sigma).astype(np.float64)
+        self.origin = np.asarray(origin, np.float64)
+
+    def sample(self, p, gradient=True):
+        """Colours (n,3) at p (n,2) px and, if asked, their derivative (n,3,2) by x, y."""
+        img = self.image
+        h, w = img.shape[:2]
+        x = np.clip(p[:, 0] - self.origin[0], 0, w - 1)
+        y = np.clip(p[:, 1] - self.origin[1], 0, h - 1)
+        x0 = np.minimum(np.floor(x).astype(np.int64), w - 2)
+        y0 = np.minimum(np.floor(y).astype(np.int64), h - 2)
+        fx, fy = (x - x0)[:, None], (y - y0)[:, None]
+        i00, i01 = img[y0, x0], img[y0, x0 + 1]
+        i10, i11 = img[y0 + 1, x0], img[y0 + 1, x0 + 1]
+        top = i00 + fx * (i01 - i00)
+        bottom = i10 + fx * (i11 - i10)
+        colour = top + fy * (bottom - top)
+        if not gradient:
+            return colour, None
+        gx = (1 - fy) * (i01 - i00) + fy * (i11 - i10)
+        gy = bottom - top
+        return colour, np.stack([gx, gy], -1)
+
+
+@dataclass
+class _State:
+    c: np.ndarray
+    e: np.ndarray
+    b: np.ndarray
+    pose: Pose
+    L: np.ndarray
+
+    def copy(self):
+        return _State(self.c.copy(), self.e.copy(), self.b.copy(), self.pose, self.L.copy())
+
+
+class _Problem:
+    """The cost's fixed parts: model bases at the vertices involved, the points, the config."""
+
+    def __init__(self, model, colour, points, point_ids, outline, config, chosen, width,
+                 height, point_scale):
+        self.model, self.colour, self.config = model, colour, config
+        self.K = model.n_identity
+        self.chosen = np.asarray(chosen, np.int64)
+        self.points = np.asarray(points, np.float64)
+        self.point_ids = np.asarray(point_ids, np.int64)
+        self.outline = None if outline is None else np.asarray(outline, np.float64)
+        self.width, self.height = width, height
+        self.point_scale = float(point_scale)       # px/cm: point residuals in cm
+        self.n_face, self.face_tri = _face_mesh(model)
+        self.incident = _incidence(model, self.n_face, self.face_tri)
+        self.skin = skin_vertices(model)
+        rng = np.random.default_rng(config.seed)
+        self.order = self.skin[rng.permutation(len(self.skin))]
+        self.Kb = colour.n_modes if config.n_colour is None else min(config.n_colour,
+                                                                       colour.n_modes)
+        rows = np.full(model.n_vertices, -1, np.int64)
+        rows[colour.vertices] = np.arange(len(colour.vertices))
+        self.rows = rows
+        F = self.n_face
+        self.id_face = model.identity_matrix[:3 * F]
+        self.ex_face = np.ascontiguousarray(model.expression_matrix[:3 * F][:, self.chosen])
+        self.mean_face = model.mean[:F].reshape(-1)
+        n = len(self.chosen)
+        self.sizes = (self.K, n, self.Kb, 3, 1, 2, 3 * N_SH)
+        self.offsets = np.concatenate([[0], np.cumsum(self.sizes)])
+        self.e0 = np.zeros(n)                      # the expression weights anchored to
+        self._cached = None
+
+    def face_shape(self, st):
+        """(F,3) float64 cm: the face region of state st."""
+        flat = (self.mean_face + self.id_face @ st.c.astype(np.float32)
+                + self.ex_face @ st.e.astype(np.float32))
+        return flat.reshape(-1, 3).astype(np.float64)
+
+    # -- refresh: what is held fixed during an iteration ---------------------------------
+    def refresh(self, st, level_weight):
+        """The iteration's fixed terms for state st: the sampled skin vertices (seen, not
+        grazing), their incident triangles, the outline's vertices, and the model's bases
+        and albedo at every vertex these involve."""
+        X = self.face_shape(st)
+        pose = st.pose
+        normals = vertex_normals(X, self.face_tri)
+        zoom = min(1.0, 128.0 / max(pose.scale * 16.0, 1.0))
+        seen = visible_vertices(pose.transform(X), self.face_tri, self.width, self.height,
+                                None, tolerance=0.3, zoom=zoom)
+        ok = seen[self.order] & (normals[self.order] @ pose.rotation[2] > self.config.min_cos)
+        samples = self.order[ok][:self.config.samples] if self.config.image else self.order[:0]
+        outline = None
+        if self.outline is not None and self.config.outline:
+            outline = outline_vertices(self.outline, X, normals, pose, self.model, seen)
+        key = (samples.tobytes(), None if outline is None else outline.tobytes())
+        if self._cached is not None and self._cached[0] == key:
+            return dict(self._cached[1], point_weight=level_weight)
+        fixed = self._fixed(samples, outline)
+        self._cached = (key, fixed)
+        return dict(fixed, point_weight=level_weight)
+
+    def _fixed(self, samples, outline):
+        """The model's bases, albedo and the normals' structure at the vertices that the
+        samples (and the points) involve."""
+        indptr, tris = self.incident
+        counts = indptr[samples + 1] - indptr[samples]
+        owner = np.repeat(np.arange(len(samples)), counts)
+        first = np.repeat(indptr[samples] - np.cumsum(counts) + counts, counts)
+        ring_tri = self.face_tri[tris[first + np.arange(counts.sum())]]         # (T,3)
+        parts = [samples, ring_tri.reshape(-1), self.point_ids]
+        if outline is not None:
+            parts.append(outline)
+        involved, inverse = np.unique(np.concatenate(parts), return_inverse=True)
+        sizes = np.cumsum([len(p) for p in parts])
+        local = np.split(inverse, sizes[:-1])
+        B = np.transpose(self.model.identity[:, involved, :], (1, 2, 0)).astype(np.float64)
+        D = np.transpose(self.model.expression[self.chosen][:, involved, :], (1, 2, 0)).astype(
+            np.float64)
+        a, U = self._albedo_rows(samples)
+        starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
+        # The (sample, vertex) pairs of the ring's corners, sorted by sample.
+        ring_local = local[1].reshape(-1, 3)
+        keys = np.repeat(owner, 3) * len(involved) + ring_local.reshape(-1)
+        uniq, pair_of = np.unique(keys, return_inverse=True)
+        pairs = np.stack([uniq // len(involved), uniq % len(involved)], 1)
+        pair_starts = np.flatnonzero(np.r_[True, pairs[1:, 0] != pairs[:-1, 0]]) if len(
+            pairs) else np.zeros(0, np.int64)
+        per = np.diff(np.r_[pair_starts, len(pairs)]) if len(pairs) else np.zeros(0, np.int64)
+        slot = np.full((len(samples), max(int(per.max(initial=1)), 1)), len(pairs), np.int64)
+        rank = np.arange(len(pairs)) - np.repeat(pair_starts, per)
+        slot[pairs[:, 0], rank] = np.arange(len(pairs))
+        M = np.concatenate([B, D], 2).astype(np.float32)
+        Mz = np.concatenate([M, np.zeros((1,) + M.shape[1:], np.float32)])
+        pv = np.r_[pairs[:, 1], len(M)][slot]                               # (n,R) vertex
+        M_pad = Mz[pv].reshape(len(samples), 3 * slot.shape[1], M.shape[2])  # (n,3R,Ps)
+        return dict(samples=samples, outline=outline,
+                    involved=involved, mean=self.model.mean[involved].astype(np.float64),
+                    B=B, D=D, at_samples=local[0], ring=local[1].reshape(-1, 3),
+                    owner=owner, starts=starts, at_points=local[2],
+                    at_outline=local[3] if outline is not None else None,
+                    albedo_mean=a, albedo_modes=U, pairs=pairs, pair_of=pair_of,
+                    pair_slot=slot, M_pad=M_pad)
+
+    def _albedo_rows(self, ids):
+        """(n,3) mean albedo and (n,3,Kb) its modes at model vertices ids."""
+        r = self.rows[ids]
+        inside = r >= 0
+        a = np.tile(np.asarray(self.colour.skin, np.float64), (len(ids), 1))
+        U = np.zeros((len(ids), 3, self.Kb))
+        a[inside] = self.colour.mean[r[inside]]
+        if self.Kb:
+            U[inside] = np.transpose(self.colour.modes[:self.Kb, r[inside]], (1, 2, 0))
+        return a, U
+
+    # -- residuals and Jacobians ----------------------------------------------------------
+    def terms(self, st, fixed, level, jacobian=True):
+        """Residual blocks [(r (m,), weight (m,), J (m,P) or None[, robust cost])] and the
+        prior's cost, for state st with the iteration's fixed parts."""
+        cfg = self.config
+        pose = st.pose
+        JR = _J @ pose.rotation
+        X = fixed["mean"] + fixed["B"] @ st.c + fixed["D"] @ st.e            # (n_inv,3)
+        blocks = []
+
+        def point_block(q, at, eta):
+            p = pose.project(X[at])
+            scale = 1.0 / (self.point_scale * np.sqrt(eta))
+            r = ((q - p) * scale).reshape(-1)
+            Jm = None
+            if jacobian:
+                Jm = (self._dp(fixed["B"][at], fixed["D"][at], X[at], JR, pose.scale)
+                      * scale).reshape(len(r), -1)
+            return r, np.full(len(r), fixed["point_weight"]), Jm
+
+        blocks.append(point_block(self.points, fixed["at_points"], cfg.eta))
+        if fixed["outline"] is not None:
+            blocks.append(point_block(self.outline, fixed["at_outline"], cfg.outline_eta))
+        if cfg.image and len(fixed["samples"]):
+            blocks.append(self._image_block(st, fixed, level, X, JR, jacobian))
+        de = (st.e - self.e0) / cfg.expression_sd
+        prior = float(st.c @ st.c + st.b @ st.b + 2.0 / cfg.expression_mean * st.e.sum()
+                      + de @ de)
+        return blocks, prior
+
+    def _dp(self, B, D, X, JR, s):
+        """(n,2,P) derivative of the projections of points X (n,3) with bases B, D."""
+        o, P = self.offsets, self.offsets[-1]
+        Jp = np.zeros((len(X), 2, P))
+        Jp[:, :, o[0]:o[1]] = s * np.einsum("ij,njk->nik", JR, B)
+        Jp[:, :, o[1]:o[2]] = s * np.einsum("ij,njk->nik", JR, D)
+        Jp[:, :, o[3]:o[4]] = s * np.einsum("ij,njk->nik", JR, _skew(X))
+        Jp[:, :, o[4]] = X @ JR.T
+        Jp[:, :, o[5]:o[6]] = np.eye(2)
+        return Jp
+
+    def _normals(self, X, fixed, jacobian):
+        """Unit normals (n,3), model axes, of the sampled vertices (area-weighted over their
+        incident triangles, as ``vertex_normals``) and, if asked, their derivative by the
+        shape's coefficients (n,3,K+E')."""
+        ring, starts = fixed["ring"], fixed["starts"]
+        v0, v1, v2 = X[ring[:, 0]], X[ring[:, 1]], X[ring[:, 2]]
+        e1, e2 = v1 - v0, v2 - v0
+        N = np.add.reduceat(np.cross(e1, e2), starts, axis=0)
+        length = np.maximum(np.linalg.norm(N, axis=1), 1e-12)
+        n = N / length[:, None]
+        if not jacobian:
+            return n, None
+        # dN of a triangle = [e2 - e1]x d0 - [e2]x d1 + [e1]x d2 (d: a corner's displacement),
+        # summed per (sample, vertex) pair, then applied to the vertices' bases.
+        A = np.stack([_skew_matrix(e2 - e1), -_skew_matrix(e2), _skew_matrix(e1)], 1)
+        pairs, pair_of = fixed["pairs"], fixed["pair_of"]
+        Ap = np.zeros((len(pairs), 9))
+        flat = A.reshape(-1, 9)
+        for k in range(9):
+            Ap[:, k] = np.bincount(pair_of, flat[:, k], len(pairs))
+        # Per sample its pairs side by side (padded with a zero pair): one batched product.
+        slot = fixed["pair_slot"]                                           # (n,R) pair or -1
+        Ap = np.concatenate([Ap, np.zeros((1, 9))])[slot].reshape(len(slot), -1, 3, 3)
+        Ap = np.transpose(Ap, (0, 2, 1, 3)).reshape(len(slot), 3, -1)     # (n,3,3R)
+        dN = np.matmul(Ap.astype(np.float32), fixed["M_pad"]).astype(np.float64)  # (n,3,Ps)
+        dn = (dN - n[:, :, None] * np.einsum("nj,njp->np", n, dN)[:, None]) / length[:, None,
+                                                                                    None]
+        return n, dn
+
+    def _image_block(self, st, fixed, level, X, JR, jacobian):
+        cfg = self.config
+        pose = st.pose
+        R, s = pose.rotation, pose.scale
+        at = fixed["at_samples"]
+        Xs = X[at]
+        p = pose.project(Xs)
+        n_model, dn = self._normals(X, fixed, jacobian)
+        n_cam = n_model @ R.T
+        basis = sh_basis(n_cam)                                           # (n,9)
+        shading = basis @ st.L                                            # (n,3)
+        U = fixed["albedo_modes"]
+        a = fixed["albedo_mean"] + (U @ st.b if self.Kb else 0.0)
+        colour, grad = level.sample(p, jacobian)
+        resid = (colour - a * shading) / cfg.image_sigma                  # (n,3)
+        norm = np.linalg.norm(resid, axis=1)
+        k, cut = cfg.huber, cfg.outlier
+        # IRLS weights of the truncated Huber norm, per vertex (shared by its channels).
+        wv = np.where(norm <= k, 1.0, np.where(norm <= cut, k / np.maximum(norm, 1e-12), 0.0))
+        scale = cfg.image_weight / len(at)
+        rho = np.where(norm <= k, norm ** 2, np.where(norm <= cut, 2 * k * norm - k * k,
+                                                      2 * k * cut - k * k))
+        Jm = None
+        if jacobian:
+            o, P = self.offsets, self.offsets[-1]
+            n = len(at)
+            Jp = self._dp(fixed["B"][at], fixed["D"][at], Xs, JR, s)      # (n,2,P)
+            Jr = np.einsum("ncj,njp->ncp", grad, Jp)                      # (n,3,P): dI
+            db_dn = _dbasis(n_cam)                                        # (n,9,3)
+            dS = np.einsum("ic,nij->ncj", st.L, db_dn)                    # (n,3,3) d shade/dn
+            # The normals turn with the camera and change with the shape.
+            dn_dw = np.einsum("ij,njk->nik", R, _skew(n_model))           # (n,3,3)
+            Jr[:, :, o[3]:o[4]] -= a[:, :, None] * np.einsum("ncj,njk->nck", dS, dn_dw)
+            dn_cam = np.einsum("ij,njp->nip", R, dn)                      # (n,3,Ps)
+            Jr[:, :, o[0]:o[2]] -= a[:, :, None] * np.einsum("ncj,njp->ncp", dS, dn_cam)
+            for ch in range(3):
+                Jr[:, ch, o[6] + ch * N_SH:o[6] + (ch + 1) * N_SH] -= a[:, ch, None] * basis
+            if self.Kb:
+                Jr[:, :, o[2]:o[3]] -= U * shading[:, :, None]
+            Jm = -(Jr / cfg.image_sigma).reshape(3 * n, P)
+        return resid.reshape(-1), np.repeat(wv * scale, 3), Jm, float(rho.sum() * scale)
+
+    def cost(self, st, fixed, level):
+        blocks, prior = self.terms(st, fixed, level, jacobian=False)
+        return _total(blocks, prior)
+
+    def colours(self, st, fixed, level):
+        """(observed (n,3), modelled (n,3)) linear RGB at the sampled vertices."""
+        X = fixed["mean"] + fixed["B"] @ st.c + fixed["D"] @ st.e
+        n_model, _ = self._normals(X, fixed, False)
+        colour, _ = level.sample(st.pose.project(X[fixed["at_samples"]]), gradient=False)
+        a = fixed["albedo_mean"] + (fixed["albedo_modes"] @ st.b if self.Kb else 0.0)
+        return colour, a * (sh_basis(n_model @ st.pose.rotation.T) @ st.L)
+
+    def light(self, st, fixed, level):
+        """The least-squares light (9,3) for state st (the worst tenth of the vertices left
+        out: hair, brows the mask missed, highlights)."""
+        X = fixed["mean"] + fixed["B"] @ st.c + fixed["D"] @ st.e
+        n_cam = self._normals(X, fixed, False)[0] @ st.pose.rotation.T
+        colour, _ = level.sample(st.pose.project(X[fixed["at_samples"]]), gradient=False)
+        a = fixed["albedo_mean"] + (fixed["albedo_modes"] @ st.b if self.Kb else 0.0)
+        L = fit_lighting_sh(colour, a, n_cam)
+        err = np.linalg.norm(colour - a * (sh_basis(n_cam) @ L), axis=1)
+        return fit_lighting_sh(colour, a, n_cam, (err <= np.percentile(err, 90)).astype(float))
+
+
+def _skew_matrix(a):
+    """(T,3) -> (T,3,3): [a]x, the matrix of the cross product a x ."""
+    out = np.zeros(a.shape[:-1] + (3, 3))
+    out[..., 0, 1], out[..., 0, 2] = -a[..., 2], a[..., 1]
+    out[..., 1, 0], out[..., 1, 2] = a[..., 2], -a[..., 0]
+    out[..., 2, 0], out[..., 2, 1] = -a[..., 1], a[..., 0]
+    return out
+
+
+def _incidence(model, n_face, face_tri):
+    """(indptr (F+1,), triangle ids): the face triangles incident to each face vertex."""
+    key = "synthesis_incidence"
+    if key not in model.cache:
+        vert = face_tri.reshape(-1)
+        tri = np.repeat(np.arange(len(face_tri)), 3)
+        order = np.argsort(vert, kind="stable")
+        indptr = np.concatenate([[0], np.cumsum(np.bincount(vert, minlength=n_face))])
+        model.cache[key] = (indptr, tri[order])
+    return model.cache[key]
+
+
+def _total(blocks, prior):
+    total = prior
+    for blk in blocks:
+        if len(blk) == 4:
+            total += blk[3]
+        else:
+            r, w, _ = blk
+            total += float((w * r * r).sum())
+    return float(total)
+
+
+def _step(problem, st, delta):
+    o = problem.offsets
+    w = delta[o[3]:o[4]]
+    pose = Pose(st.pose.rotation @ rodrigues(w), st.pose.scale + delta[o[4]],
+                st.pose.translation + delta[o[5]:o[6]])
+    return _State(st.c + delta[o[0]:o[1]], np.clip(st.e + delta[o[1]:o[2]], 0.0, 1.0),
+                  st.b + delta[o[2]:o[3]], pose,
+                  st.L + delta[o[6]:o[7]].reshape(3, N_SH).T)
+
+
+def _normal_equations(problem, st, blocks):
+    """H (P,P), g (P,) of the Gauss-Newton step: (H + damping) delta = g."""
+    P = problem.offsets[-1]
+    o = problem.offsets
+    H = np.zeros((P, P))
+    g = np.zeros(P)
+    for blk in blocks:
+        r, w, Jm = blk[0], blk[1], blk[2]
+        Jw = Jm * w[:, None]
+        H += Jm.T @ Jw
+        g += Jw.T @ r
+    # The priors: ||c||^2, ||b||^2 (Hessian 1 each), the expressions' linear term.
+    idx = np.r_[o[0]:o[1], o[2]:o[3]]
+    H[idx, idx] += 1.0
+    g[o[0]:o[1]] -= st.c
+    g[o[2]:o[3]] -= st.b
+    sd = problem.config.expression_sd
+    g[o[1]:o[2]] -= 1.0 / problem.config.expression_mean + (st.e - problem.e0) / sd ** 2
+    H[np.arange(o[1], o[2]), np.arange(o[1], o[2])] += 1.0 / sd ** 2
+    return H, g
+
+
+def fit_synthesis(pixels, start, points, point_vertices, model, config=SynthesisConfig(),
+                  outline=None, expressions=OBSERVABLE_EXPRESSIONS, colour=None,
+                  progress=None, cancel=None):
+    """Refine a landmark fit by analysis-by-synthesis (the module docstring's Eq. 25).
+
+    pixels (H,W,3) uint8 RGB, sRGB; start: the ``core.fitting.LandmarkFit`` to start from
+    (its identity, expression weights over all the model's shapes and pose); points (n,2) px
+    and point_vertices (n,) its points and their model vertices; outline (17,2) px, the iBUG
+    jaw-line points, or None; expressions: the names of the expression shapes refined (as
+    the start's ``LandmarkFitConfig.expressions``; the others stay 0); colour: a colour model (None:
+    ``colour_model_or_standin``); progress(fraction in [0,1], message) and cancel() are
+    called every iteration (cancel() true raises ``Cancelled``).  Returns a SynthesisFit.
+    """
+    img = np.asarray(pixels)
+    if img.ndim != 3 or img.shape[2] != 3:
+        raise InvalidInput(f"fit_synthesis needs an (H, W, 3) RGB photo; got shape {img.shape}.")
+    q = np.asarray(points, np.float64).reshape(-1, 2)
+    if outline is not None:
+        outline = np.asarray(outline, np.float64)
+        if outline.shape != (17, 2) or not np.isfinite(outline).all():
+            raise InvalidInput("The outline is the 17 jaw-line points of the iBUG 68, (17, 2) "
+                               f"pixels; got shape {outline.shape}.")
+    h, w = img.shape[:2]
+    colour = colour if colour is not None else colour_model_or_standin(model)
+    names = list(model.expression_names)
+    start_e = np.zeros(len(names)) if start.expression is None else np.asarray(start.expression)
+    unknown = [n for n in expressions if n not in names]
+    if unknown:
+        raise InvalidInput(f"fit_synthesis: the model has no expression shapes "
+                           f"{', '.join(unknown)}.")
+    problem = _Problem(model, colour, q, point_vertices, outline, config,
+                       [names.index(n) for n in expressions], w, h, start.pose.scale)
+    problem.e0 = start_e[problem.chosen].astype(np.float64)
+    c0 = np.zeros(problem.K)
+    c0[:len(start.identity)] = start.identity
+    st = _State(c0, start_e[problem.chosen].astype(np.float64), np.zeros(problem.Kb),
+                start.pose, np.zeros((N_SH, 3)))
+    # The crop of the photo around the face, in linear RGB.
+    X = problem.face_shape(st)
+    p = st.pose.project(X)
+    margin = 0.25 * (p.max(0) - p.min(0)) + 8
+    lo = np.maximum(np.floor(p.min(0) - margin), 0).astype(int)
+    hi = np.minimum(np.ceil(p.max(0) + margin), [w - 1, h - 1]).astype(int)
+    crop = srgb_to_linear(img[lo[1]:hi[1] + 1, lo[0]:hi[0] + 1] / 255.0).astype(np.float32)
+    levels = [_Level(crop, lo, b * st.pose.scale) for b in config.blur_cm]
+    finest = levels[-1]
+    last_weight = config.point_weights[-1]
+
+    def true_cost(state):
+        fixed = problem.refresh(state, last_weight)
+        return problem.cost(state, fixed, finest), fixed
+
+    fixed = problem.refresh(st, last_weight)
+    if config.image and len(fixed["samples"]) >= 50:
+        st.L = problem.light(st, fixed, finest)
+    cost_start, fixed = true_cost(st)
+    start_state = st.copy()
+    best, best_cost, best_fixed = start_state, cost_start, fixed
+    total = config.image or problem.outline is not None
+    done = accepted = 0
+    o = problem.offsets
+    appearance = np.r_[o[2]:o[3], o[6]:o[7]]          # the colour coefficients and the light
+    schedule = [(levels[0], config.point_weights[0], appearance)] * (
+        config.appearance_iterations if config.image else 0)
+    for level, iters, pw in zip(levels, config.iterations, config.point_weights):
+        schedule += [(level, pw, None)] * (iters if total else 0)
+    total = len(schedule)
+    mu, previous = _MU0, None
+    for level, pw, free in schedule:
+        if level is not previous:
+            mu, previous = _MU0, level
+        if cancel is not None and cancel():
+            raise Cancelled("Reconstruction cancelled.")
+        fixed = problem.refresh(st, pw)
+        blocks, prior = problem.terms(st, fixed, level)
+        current = _total(blocks, prior)
+        if level is finest and current < best_cost:      # the total cost E of st
+            best, best_cost, best_fixed = st, current, fixed
+        H, g = _normal_equations(problem, st, blocks)
+        if free is not None:                       # the others held: their rows out
+            keep = np.zeros(len(g), bool)
+            keep[free] = True
+            H = np.where(keep[:, None] & keep[None, :], H, np.diag(np.where(keep, 0, 1.0)))
+            g = np.where(keep, g, 0.0)
+        diag = np.maximum(np.diag(H), 1e-9)
+        for _try in range(6):
+            trial = _step(problem, st, np.linalg.solve(H + mu * np.diag(diag), g))
+            if problem.cost(trial, fixed, level) < current:
+                st, mu = trial, max(mu / 3, 1e-7)
+                accepted += 1
+                break
+            mu *= 10
+        done += 1
+        if progress is not None:
+            progress(done / total, f"analysis by synthesis {done}/{total}")
+    if done:
+        final_cost, fixed = true_cost(st)
+        if final_cost < best_cost:
+            best, best_cost, best_fixed = st, final_cost, fixed
+    fixed = best_fixed
+    rms = _photometric_rms(problem, best, fixed, finest)
+    expression = np.zeros(len(names))
+    expression[problem.chosen] = best.e
+    albedo = colour.head_albedo(model.n_vertices, best.b) if hasattr(colour, "head_albedo") \
+        else None
+    return SynthesisFit(best.c, expression, best.b, best.L, best.pose, float(cost_start),
+                        float(best_cost), done, accepted, rms, fixed["samples"],
+                        fixed["outline"], albedo)
+
+
+def _photometric_rms(problem, st, fixed, level):
+    """RMS colour residual (linear RGB, per channel) over the samples the robust norm keeps."""
+    if not len(fixed["samples"]):
+        return float("nan")
+    observed, modelled = problem.colours(st, fixed, level)
+    r = observed - modelled
+    keep = np.linalg.norm(r, axis=1) <= problem.config.outlier * problem.config.image_sigma
+    return float(np.sqrt((r[keep] ** 2).mean())) if keep.any() else float("nan")
