@@ -7,9 +7,12 @@ The scan ``../shared/data/scans/james`` is rendered as bench/shape.py renders it
 light), once on each background: grey (bench/shape.py's 128), a chroma-key blue, green,
 white, black, orange and beige (the check cannot judge the last three: black is darker
 than its chromaticity can be trusted, orange and beige are as warm as skin).  Each render is reconstructed from the scan's seven landmarks projected into it, so
-the fitted head is the same whatever the background; the fitted head reaches past the scan
-beside the jaw, at the ears and down the neck, where the photo shows background.  With the
-texture's skin check off and on (``TextureConfig.skin_check``), printed per yaw: how much the
+the fitted head is the same whatever the background (the fit to the photo's pixels, when
+the pipeline has one, is off here: it would move the head with the background); the fitted
+head reaches past the scan beside the jaw, at the ears and down the neck, where the photo
+shows background.  With the texture's skin check (``TextureConfig.skin_check``) and its
+segmentation of the photo (``TextureConfig.segmentation``, ``core.texture.segmentation``)
+off and on ("off": neither; "check": the skin check alone; "segmented": both, the default), printed per yaw: how much the
 face and head tiles (M_Face, M_BackHead) change with the background (the mean absolute
 difference of each background's texture from the others', 8-bit levels, over all covered
 texels, and the share of texels that differ by more than 16 levels; 0 would be a texture that
@@ -21,7 +24,7 @@ whose texture differs most from the grey one's.  ``--save`` writes the face tile
 import argparse
 import itertools
 import sys
-from dataclasses import replace
+from dataclasses import fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -51,10 +54,15 @@ def main():
     args = ap.parse_args()
     scan, model = load_scan(), load_model()
     base = ReconstructionConfig()
+    if "synthesis" in {f.name for f in fields(base)}:
+        base = replace(base, synthesis=replace(base.synthesis, enabled=False))
     base = replace(base, texture=replace(base.texture, size=TEXTURE_SIZE))
-    checks = {"off": replace(base, texture=replace(base.texture, skin_check=None)),
-              "on": base}
-    print(f"{'yaw':>4s} {'skin check':10s} {'diff levels':>11s} {'share >16':>9s} "
+    unsegmented = replace(base.texture.segmentation, enabled=False)
+    checks = {"off": replace(base, texture=replace(base.texture, skin_check=None,
+                                                   segmentation=unsegmented)),
+              "check": replace(base, texture=replace(base.texture, segmentation=unsegmented)),
+              "segmented": base}
+    print(f"{'yaw':>4s} {'texture':10s} {'diff levels':>11s} {'share >16':>9s} "
           f"{'front change':>12s}  {'worst background vs grey':>24s}")
     for yaw in (float(y) for y in args.yaws.split(",")):
         textures = {}

@@ -1,9 +1,15 @@
 """Texture extraction on its own (core.texture.extraction): synthetic photos of the model's
 mean head rendered with a known pose, whose colours the texture must hold where the photo
-sees the face, and fill without holes where it does not; the fill; the config's refusals."""
+sees the face, and fill without holes where it does not; the fill; the config's refusals;
+a flat grey photo; the james scan rendered on backgrounds a colour test cannot judge (black,
+beige, skin-coloured), whose ears and neck must not take the background."""
+
+import sys
 
 import numpy as np
 import pytest
+
+from conftest import ROOT
 
 from core.errors import InvalidInput
 from core.model.camera import Pose, rotation_from_euler
@@ -119,3 +125,67 @@ def test_a_setting_out_of_range_is_refused_by_name(settings, words):
 def test_an_illumination_setting_out_of_range_is_refused_by_name(settings, words):
     with pytest.raises(InvalidInput, match=words):
         IlluminationConfig(**settings)
+
+
+def test_a_flat_grey_photo_gives_a_texture_without_holes(model):
+    # Nothing to segment (the segmentation refuses a blank photo): every texel is grey,
+    # seen, mirrored or filled.
+    pose = Pose(rotation_from_euler(0, 25, 0), 12.0, np.array([200.0, 220.0]))
+    photo = np.full((440, 400, 3), 128, np.uint8)
+    result = extract_texture(photo, model.mean, pose, model, SMALL)
+    assert result.segmentation is None
+    for name in ("M_Face", "M_BackHead"):
+        mask = texel_map(model, name, 128)[0]
+        off = np.abs(result.textures[name][mask].astype(int) - 128).max(axis=1)
+        assert off.max() <= 2, (name, off.max())
+
+
+def _james(background):
+    """The james scan rendered (bench/shape.py) on ``background``, its seven landmarks."""
+    from conftest import DATA
+    if not (DATA / "scans" / "james").exists():
+        pytest.skip("the james scan (../shared/data/scans/james) is not there")
+    sys.path.insert(0, str(ROOT / "bench"))
+    from shape import load_scan, render_scan
+    return render_scan(load_scan(), 0.0, 480, background=background)
+
+
+def test_the_ears_and_neck_take_no_background_colour(model):
+    # The james render on black, beige and skin-coloured backgrounds, fitted to its seven
+    # landmarks (the same head whatever the background): the fitted head reaches past the
+    # scan at the ears and down the neck, where the photo shows background.  Those texels
+    # must not change with the background, and not one may be the black backdrop.
+    from core.fitting import LandmarkFitConfig, fit_landmarks
+    from core.landmarks import points as lm
+    from core.texture.extraction import _ear_area, _texel_places
+    config = TextureConfig(size=256, eye_size=32)
+    textures = {}
+    for name, background in {"black": (12, 12, 12), "beige": (215, 190, 160),
+                             "skin": (205, 150, 125)}.items():
+        image, marks = _james(background)
+        points = dict(zip(lm.NAMES, marks.tolist()))
+        fit = fit_landmarks(lm.points_array(points, lm.FIT_NAMES),
+                            [model.landmark_vertices[n] for n in lm.FIT_NAMES], model,
+                            LandmarkFitConfig())
+        result = extract_texture(image, model.shape(fit.identity, fit.expression), fit.pose,
+                                 model, config)
+        assert result.segmentation is not None
+        textures[name] = result.textures
+    face_points = _texel_places(model, "M_Face", 256)[0]
+    back_points = _texel_places(model, "M_BackHead", 256)[0]
+    mouth_y = model.mean[model.landmarks68[[48, 54]], 1].mean()
+    chin_y = model.mean[model.landmarks68[8], 1]
+    areas = {"M_Face": _ear_area(face_points, model) | (face_points[:, 1] < chin_y),
+             "M_BackHead": back_points[:, 1] < mouth_y}
+    luma = np.array([0.2126, 0.7152, 0.0722])
+    for tile, area in areas.items():
+        mask = texel_map(model, tile, 256)[0]
+        colours = {k: t[tile][mask][area].astype(float) for k, t in textures.items()}
+        # Dark on the black backdrop where the skin-coloured one gives no dark texel (his
+        # hair is dark on both): the backdrop taken in.
+        backdrop = (colours["black"] @ luma < 40) & (colours["skin"] @ luma > 60)
+        assert backdrop.mean() < 0.002, (tile, backdrop.mean())
+        for a, b in (("black", "beige"), ("black", "skin"), ("beige", "skin")):
+            d = np.abs(colours[a] - colours[b]).max(axis=1)
+            assert d.mean() < 2.0 and (d > 16).mean() < 0.01, (tile, a, b, d.mean(),
+                                                              (d > 16).mean())
