@@ -3,7 +3,7 @@
 Prints one table (ours vs ``haarcascade_frontalface_alt2``, both single-threaded):
 - detection rate on the held-out (validation) people of faces68 (person_split): a face
   counts when some box contains its eye corners and mouth corners and is not more than three
-  times their extent; "top-1" when the best box does;
+  times their extent (``core.training.face_boxes.box_holds``); "top-1" when the best box does;
 - the same rate on the annotated faces of ``smoke/``;
 - false positives per face-free picture: the largest face-free rectangle of each held-out
   faces68 photo (away from the face by a margin), and each 19x19 non-face patch of the
@@ -37,22 +37,16 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
-from core.detection.detection import DetectionConfig, load_detector  # noqa: E402
+from core.detection import DetectionConfig, load_detector  # noqa: E402
+from core.detection.scoring import normalise_windows  # noqa: E402
 from core.detection.video import VideoConfig  # noqa: E402
 from core.io.images import read_image  # noqa: E402
 from core.training.datasets import (cbcl19, data_dir, faces68, person_split,  # noqa: E402
                                     smoke_faces)
+from core.training.face_boxes import box_holds  # noqa: E402
 
 CORNER_NAMES = ("right_eye_outer", "right_eye_inner", "left_eye_inner", "left_eye_outer",
                 "mouth_right", "mouth_left")
-
-
-def hit(box, corners):
-    x, y, w, h = box
-    inside = ((corners[:, 0] >= x) & (corners[:, 0] <= x + w) &
-              (corners[:, 1] >= y) & (corners[:, 1] <= y + h)).all()
-    extent = (corners.max(0) - corners.min(0)).max()
-    return bool(inside and max(w, h) <= 3 * extent)
 
 
 def corners_of(record):
@@ -73,8 +67,7 @@ class Ours:
                                                self.config)]
 
     def patch_scores(self, patches):
-        from core.training.detector import normalise
-        x = normalise(patches)
+        x = normalise_windows(patches)
         full = self.det.final_decision(x)
         # The cascade's verdict on the patch as one window.
         lin = np.ones(len(x), bool)
@@ -208,7 +201,7 @@ def main(argv=None):
         for im, rec in zip(images, val):
             boxes = m.boxes(im)
             c = corners_of(rec)
-            ok = [hit(b, c) for b in boxes]
+            ok = [box_holds(b, c) for b in boxes]
             hits += any(ok)
             top += bool(ok) and ok[0]
             fp_in += sum(not o for o in ok)
@@ -223,7 +216,7 @@ def main(argv=None):
                 if len(c) < 2:
                     continue
                 n += 1
-                sh += any(hit(b, c) for b in boxes)
+                sh += any(box_holds(b, c) for b in boxes)
         r["smoke rate"] = f"{100 * sh / n:.1f}% ({sh}/{n})"
         fp = sum(len(m.boxes(c)) for c in free)
         r["FP per face-free faces68 crop"] = f"{fp / len(free):.3f} ({fp}/{len(free)})"

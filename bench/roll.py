@@ -8,7 +8,7 @@ of it, the rest mid-grey), its annotation turned with it.  For the detector's se
 the image alone (``DetectionConfig(roll_angles=(), mirror=False)``, the paper's way) and
 with the search of copies (the default: the mirror image and copies turned by -30 and +30
 degrees, when the image itself holds no face of 0.9): the share of faces found (a box
-that holds the six annotated corners, ``core.training.face_boxes.matching_detection``, at
+that holds the six annotated corners, ``core.training.face_boxes.box_holds``, at
 the detection's own angle), and, over the faces found, the six corners' NME (mean distance
 over the annotated outer-eye-corner distance, against the annotation as is) after the
 whole corner pipeline (``locate_in_image`` on ``crop_face``, as the reconstruction runs
@@ -29,10 +29,10 @@ sys.path.insert(0, str(ROOT))
 
 from core.landmarks.locating import load_corner_models, locate_in_image  # noqa: E402
 from core.detection.crop import rotation  # noqa: E402
-from core.detection.detection import DetectionConfig, crop_face, detect_faces  # noqa: E402
+from core.detection import DetectionConfig, crop_face, detect_faces  # noqa: E402
 from core.io.images import read_image  # noqa: E402
 from core.training.datasets import faces68, person_split  # noqa: E402
-from core.training.face_boxes import matching_detection  # noqa: E402
+from core.training.face_boxes import box_holds  # noqa: E402
 
 SIX = [36, 39, 42, 45, 48, 54]
 
@@ -55,12 +55,12 @@ def turn(image, points, angle):
 
 
 def holds(detection, points):
-    """Whether the detection (turned by its angle) holds the points, as matching_detection
-    judges an upright one."""
+    """Whether the detection (turned by its angle) holds the points, as box_holds judges an
+    upright one."""
     x, y, w, h = detection.box
     centre = np.array([x + w / 2, y + h / 2])
     upright = (np.asarray(points) - centre) @ rotation(detection.angle) + centre
-    return matching_detection([type(detection)(detection.box, 1.0, 0.0)], upright) is not None
+    return box_holds(detection.box, upright)
 
 
 def main():

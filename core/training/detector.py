@@ -23,12 +23,15 @@ import time
 import numpy as np
 
 from ..detection.crop import REFERENCE_SIZE
-from ..detection.detection import FORMAT_VERSION, REMAKE, WINDOW, DetectionConfig, Detector, rbf_features
-from ..detection.detection import normalise_windows as normalise
+from ..detection.detection import DetectionConfig, Detector
+from ..detection.proposals import HAAR_NEIGHBOURS, Pyramid, box_overlap, haar_cascade
+from ..detection.scoring import FORMAT_VERSION, REMAKE, WINDOW, rbf_features
+from ..detection.scoring import normalise_windows as normalise
 from ..io.images import read_image
-from ..io.imageops import bilinear_sample, block_reduce, to_grey
+from ..io.imageops import to_grey
 from ..io.storage import save_weights
 from .datasets import cbcl19, data_dir, faces68, person_split
+from .face_boxes import box_holds
 
 #: Where the eye centres and the mouth centre sit in the 19x19 window (pixel centres 0..18),
 #: read off the mean CBCL face (rows 4 and 15; columns 4.5, 14 and 9.25).
@@ -65,41 +68,6 @@ def face_window(p68):
     S = 1.0 / a
     x0, y0 = 0.5 - (c + 0.5) * S
     return float(x0), float(y0), float(S)
-
-
-class Pyramid:
-    """Block-reduced copies of a grey image (factors 1, 2, 4, ...) to cut windows from
-    exactly as the detector samples them (bilinear on the power-of-two base below S)."""
-
-    def __init__(self, grey):
-        self.bases = {1: grey.astype(np.float32)}
-
-    def window(self, x0, y0, S, angle=0.0):
-        """The (19,19) window with top-left corner (x0, y0) and S original px per window px,
-        optionally rotated by ``angle`` radians about its centre."""
-        m = 1
-        while m * 2 <= S:
-            m *= 2
-        while m not in self.bases:
-            k = max(b for b in self.bases if b < m)
-            self.bases[k * 2] = block_reduce(self.bases[k], 2)
-        u = (np.arange(WINDOW) + 0.5) * S
-        X, Y = np.meshgrid(u, u)
-        if angle:
-            c = WINDOW * S / 2
-            ca, sa = np.cos(angle), np.sin(angle)
-            X, Y = c + ca * (X - c) - sa * (Y - c), c + sa * (X - c) + ca * (Y - c)
-        X = (x0 + X - 0.5 - (m - 1) / 2) / m
-        Y = (y0 + Y - 0.5 - (m - 1) / 2) / m
-        return bilinear_sample(self.bases[m], X, Y)
-
-
-def iou(a, b):
-    """IoU of square windows a (n,3) = (x0, y0, side) and one b (3,)."""
-    ix = np.clip(np.minimum(a[:, 0] + a[:, 2], b[0] + b[2]) - np.maximum(a[:, 0], b[0]), 0, None)
-    iy = np.clip(np.minimum(a[:, 1] + a[:, 2], b[1] + b[2]) - np.maximum(a[:, 1], b[1]), 0, None)
-    inter = ix * iy
-    return inter / (a[:, 2] ** 2 + b[2] ** 2 - inter)
 
 
 def load_faces(records):
@@ -145,7 +113,7 @@ def random_negatives(faces, rng, per_image, min_side):
                 break
             side = np.exp(rng.uniform(np.log(min_side), np.log(min(h, w))))
             x0, y0 = rng.uniform(0, w - side), rng.uniform(0, h - side)
-            if iou(np.array([[x0, y0, side]]), face)[0] >= 0.3:
+            if box_overlap(np.r_[face, face[2]], [[x0, y0, side, side]])[0][0] >= 0.3:
                 continue
             out.append(pyr.window(x0, y0, side / WINDOW))
             got += 1
@@ -190,8 +158,7 @@ def fit_haar_rule(faces):
     """(r, ox, oy): median over faces of face window side / Haar side and of the window
     centre's offset from the Haar box centre in Haar sides, for the Haar box nearest the
     face window's centre (of side 0.5..2 times the window's)."""
-    from ..detection.detection import HAAR_NEIGHBOURS, _haar_cascade
-    cc = _haar_cascade()
+    cc = haar_cascade()
     rule = []
     for grey, _, (x0, y0, side) in faces:
         img = np.clip(grey + 0.5, 0, 255).astype(np.uint8)
@@ -216,7 +183,7 @@ def calibration_sweep(det, faces, config, thresholds=(0.1, 0.2, 0.3, 0.5, 0.7)):
     loose = DetectionConfig(**{**config.__dict__, "threshold": 0.0})
     for grey, p68, _ in faces:
         dets = det.detect(grey, loose)
-        ok = [_hit(dd.box, p68[CORNERS]) for dd in dets]
+        ok = [box_holds(dd.box, p68[CORNERS]) for dd in dets]
         for t, a in acc.items():
             a[0] += any(o for o, dd in zip(ok, dets) if dd.score >= t)
             a[1] += sum(1 for o, dd in zip(ok, dets) if not o and dd.score >= t)
@@ -245,7 +212,7 @@ def mine(det, faces, rng, limit, config, min_decision=None):
         x, boxes, d = scan(det, grey, config)
         if not len(x):
             continue
-        bad = iou(boxes[:, [0, 1, 2]], face) < 0.3
+        bad = box_overlap(np.r_[face, face[2]], boxes)[0] < 0.3
         if min_decision is not None:
             bad &= d >= min_decision
         out.append(x[bad])
@@ -405,7 +372,7 @@ def main(argv=None):
         corners = p68[CORNERS]
         for k, dd in enumerate(dets):
             x, y, s, _ = dd.box
-            ok = _hit(dd.box, corners)
+            ok = box_holds(dd.box, corners)
             d_list.append([dd.decision, np.log(dd.windows)])
             y_list.append(ok)
             if ok and k == 0:
@@ -425,7 +392,7 @@ def main(argv=None):
                                                   proposals="haar"))
         for dd in dets:
             hd.append([dd.decision, np.log(dd.windows)])
-            hy.append(_hit(dd.box, p68[CORNERS]))
+            hy.append(box_holds(dd.box, p68[CORNERS]))
     platt_haar = fit_platt(np.array(hd), hy)
     log(f"Platt (Haar proposals): {np.round(platt_haar, 3).tolist()}")
 
@@ -435,7 +402,7 @@ def main(argv=None):
     for grey, p68, face in calib_faces:
         dets = det_h.detect(grey, DetectionConfig(roll_angles=(), mirror=False, threshold=0.0))
         corners = p68[CORNERS]
-        if dets and _hit(dets[0].box, corners):
+        if dets and box_holds(dets[0].box, corners):
             x, y, s, _ = dets[0].box
             c = corners.mean(0)
             eyes = np.linalg.norm(p68[45] - p68[36])
@@ -458,7 +425,7 @@ def main(argv=None):
     for grey, p68, face in calib_faces:
         dets = det.detect(grey, DetectionConfig(roll_angles=(), mirror=False, threshold=0.0))
         corners = p68[CORNERS]
-        ok = [_hit(dd.box, corners) for dd in dets]
+        ok = [box_holds(dd.box, corners) for dd in dets]
         for t, acc in sweep.items():
             acc[0] += any(o for o, dd in zip(ok, dets) if dd.score >= t)
             acc[1] += sum(1 for o, dd in zip(ok, dets) if not o and dd.score >= t)
@@ -510,16 +477,6 @@ def main(argv=None):
     log(f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB) in {train_time:.0f} s")
     log(json.dumps(metrics, indent=1))
     return 0
-
-
-def _hit(box, corners):
-    """The benchmark's rule: the box contains the eye and mouth corners and is not more
-    than three times their extent."""
-    x, y, w, h = box
-    inside = ((corners[:, 0] >= x) & (corners[:, 0] <= x + w) &
-              (corners[:, 1] >= y) & (corners[:, 1] <= y + h)).all()
-    extent = (corners.max(0) - corners.min(0)).max()
-    return bool(inside and max(w, h) <= 3 * extent)
 
 
 if __name__ == "__main__":

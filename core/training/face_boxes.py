@@ -3,7 +3,7 @@
 Stages trained on the 200x200 reference frame (corners, nose) must see the crops that
 ``core.detection.crop_face`` makes from the shipped detector's boxes.  For each annotated
 face this finds the most confident detection whose box contains the annotated eye and mouth
-corners and is at most three times their extent (the rule of ``bench/detection.py``), and
+corners and is at most three times their extent (:func:`box_holds`), and
 caches the boxes outside the repository (the images are research-use only).
 """
 
@@ -13,25 +13,33 @@ from pathlib import Path
 
 import numpy as np
 
-from ..detection.detection import DetectionConfig, detect_faces
+from ..detection import DetectionConfig, detect_faces
 from ..io.images import read_image
 from ..landmarks.points import NAMES
 
-__all__ = ["matching_detection", "face_boxes"]
+__all__ = ["box_holds", "matching_detection", "face_boxes"]
 
 CACHE = Path("/tmp/likeness_face_boxes")
 
 
-def matching_detection(detections, points):
-    """The first (most confident) detection that holds the six corners (n>=6, 2), or None."""
-    p = np.asarray(points, np.float64)[:6]
+def box_holds(box, points):
+    """Whether a detection box (x, y, w, h), original px, counts as finding the face whose
+    annotated eye and mouth corners are ``points`` (n, 2): it contains them all (edges
+    included) and its longer side is at most three times their extent (the larger side of
+    their bounding box).  The rule of every detection rate here (bench/detection.py, the
+    detector's calibration in core.training.detector, the tests)."""
+    p = np.asarray(points, np.float64)
     lo, hi = p.min(0), p.max(0)
-    extent = max(hi - lo)
-    for d in detections:
-        x, y, w, h = d.box
-        if x <= lo[0] and y <= lo[1] and x + w >= hi[0] and y + h >= hi[1] and w <= 3 * extent:
-            return d
-    return None
+    x, y, w, h = box
+    return bool(x <= lo[0] and y <= lo[1] and x + w >= hi[0] and y + h >= hi[1]
+                and max(w, h) <= 3 * max(hi - lo))
+
+
+def matching_detection(detections, points):
+    """The first (most confident) detection whose box holds the six corners (the first six
+    rows of points (n>=6, 2); :func:`box_holds`), or None."""
+    six = np.asarray(points, np.float64)[:6]
+    return next((d for d in detections if box_holds(d.box, six)), None)
 
 
 def face_boxes(records, config=DetectionConfig(roll_angles=(), mirror=False),

@@ -7,21 +7,14 @@ import numpy as np
 import pytest
 
 from conftest import SMOKE
-from core.detection.detection import (DetectionConfig, Detector, best_face, crop_face, detect_faces,
-                            load_detector, rbf_features)
+from core.detection import DetectionConfig, best_face, crop_face, detect_faces, load_detector
+from core.detection.scoring import platt_probability, rbf_decision, rbf_features
 from core.errors import InvalidInput, NoFaceFound, UnreadableImage
 from core.io.images import read_image
+from core.training.face_boxes import box_holds
 
 CORNERS = ("right_eye_outer", "right_eye_inner", "left_eye_inner", "left_eye_outer",
            "mouth_right", "mouth_left")
-
-
-def hit(box, corners):
-    """The benchmark's rule: the box holds the eye and mouth corners, side <= 3x extent."""
-    x, y, w, h = box
-    c = np.asarray(corners)
-    inside = ((c[:, 0] >= x) & (c[:, 0] <= x + w) & (c[:, 1] >= y) & (c[:, 1] <= y + h)).all()
-    return bool(inside and max(w, h) <= 3 * (c.max(0) - c.min(0)).max())
 
 
 @pytest.fixture(scope="module")
@@ -41,9 +34,9 @@ def test_rbf_decision_equals_scikit_learn(cbcl, rng):
     clf = SVC(C=3.0, gamma=gamma).fit(X, y)
     test = rbf_features(normalise(cbcl["test_faces"][:40])).astype(np.float64)
     sv = clf.support_vectors_.astype(np.float32)
-    ours = Detector.rbf_decision(test, sv, np.einsum("ij,ij->i", sv, sv),
-                                 clf.dual_coef_.ravel().astype(np.float32),
-                                 float(clf.intercept_[0]), gamma)
+    ours = rbf_decision(test, sv, np.einsum("ij,ij->i", sv, sv),
+                        clf.dual_coef_.ravel().astype(np.float32), float(clf.intercept_[0]),
+                        gamma)
     np.testing.assert_allclose(ours, clf.decision_function(test), atol=2e-4)
 
 
@@ -75,6 +68,26 @@ def test_platt_fit_recovers_a_known_sigmoid(rng):
     assert C == pytest.approx(-0.4, abs=0.1)
 
 
+def test_both_proposal_stages_score_with_one_platt_sigmoid():
+    # Every reported probability is Platt's sigmoid of the face's decision and evidence
+    # count, with the Haar proposals' coefficients or the numpy cascade's.
+    det = load_detector()
+    assert det.platt_haar_ != det.platt_
+    image = read_image(SMOKE / "dlib_examples_faces" / "2008_002506.jpg")
+    for proposals, (A, B, C) in (("haar", det.platt_haar_), ("cascade", det.platt_)):
+        config = DetectionConfig(proposals=proposals, roll_angles=(), mirror=False,
+                                 threshold=0.0)
+        dets = detect_faces(image, config)
+        assert len(dets) >= 2
+        for d in dets:
+            hand = 1.0 / (1.0 + np.exp(A * d.decision + C * np.log(d.windows) + B))
+            assert d.score == pytest.approx(hand, rel=1e-12, abs=1e-15)
+    d, n = np.array([-3.0, 0.0, 2.5, 1e3]), np.array([1, 4, 9, 2])
+    np.testing.assert_allclose(platt_probability((-2.0, 0.5, -0.3), d, n),
+                               1 / (1 + np.exp(np.clip(-2.0 * d - 0.3 * np.log(n) + 0.5, -50, 50))),
+                               rtol=1e-15)
+
+
 def test_shipped_weights_say_how_they_were_made():
     meta = load_detector().meta
     assert meta["command"].startswith("python -m core.training.detector")
@@ -100,7 +113,7 @@ def test_detector_finds_the_faces_of_the_smoke_photos():
         boxes = [d.box for d in detect_faces(read_image(path))]
         for c in faces:
             total += 1
-            ok = any(hit(b, c) for b in boxes)
+            ok = any(box_holds(b, c) for b in boxes)
             found += ok
             if not ok:
                 misses.append(path.name)
@@ -118,7 +131,16 @@ def test_pure_numpy_cascade_finds_a_face_without_opencv_proposals():
     from core.training.datasets import read_pts
     p68 = read_pts(SMOKE / "eos_lfpw" / "image_0010.pts")
     dets = detect_faces(image, DetectionConfig(proposals="cascade"))
-    assert dets and hit(dets[0].box, p68[[36, 39, 42, 45, 48, 54]])
+    assert dets and box_holds(dets[0].box, p68[[36, 39, 42, 45, 48, 54]])
+
+
+def test_pure_numpy_cascade_searches_a_large_photo():
+    # 1800 px high: the smallest face searched (6% of it) starts the pyramid at 4 original
+    # px per level px, whose block-reduced base is made from the 2x one (the cascade once
+    # asked for that base before making it).
+    image = np.full((1800, 2400, 3), 128, np.uint8)
+    assert detect_faces(image, DetectionConfig(proposals="cascade", roll_angles=(),
+                                               mirror=False)) == []
 
 
 def test_detections_are_best_first_probabilities_in_original_pixels():
@@ -171,7 +193,7 @@ def test_a_rolled_head_is_found_in_a_turned_copy_and_cropped_upright():
     turned = cv2.warpAffine(image, m, image.shape[1::-1], flags=cv2.INTER_LINEAR)
     moved = (six - c) @ R.T + c
     alone = DetectionConfig(roll_angles=(), mirror=False)
-    assert not any(hit(d.box, moved) for d in detect_faces(turned, alone))
+    assert not any(box_holds(d.box, moved) for d in detect_faces(turned, alone))
     best = best_face(turned)
     assert best.angle == 30.0 and best.score > 0.5
     crop = crop_face(turned, best)
@@ -197,11 +219,11 @@ def test_a_face_only_its_mirror_image_shows_is_found():
     alone = DetectionConfig(roll_angles=(), mirror=False)
     faces = [np.array([r.points[n] for n in NAMES[:6]]) for r in smoke_faces()
              if r.image == path and all(n in r.points for n in NAMES[:6])]
-    missed = [c for c in faces if not any(hit(d.box, c) for d in detect_faces(image, alone))]
+    missed = [c for c in faces if not any(box_holds(d.box, c) for d in detect_faces(image, alone))]
     assert len(missed) == 1
-    assert not any(hit(d.box, missed[0]) for d in detect_faces(image))
+    assert not any(box_holds(d.box, missed[0]) for d in detect_faces(image))
     always = DetectionConfig(roll_angles=(), copies_below=1.01, copies_threshold=0.3)
-    found = [d for d in detect_faces(image, always) if hit(d.box, missed[0])]
+    found = [d for d in detect_faces(image, always) if box_holds(d.box, missed[0])]
     assert found and found[0].angle == 0.0 and found[0].score >= 0.3
 
 
