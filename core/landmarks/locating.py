@@ -15,7 +15,7 @@ the weights were trained on exactly those crops (``core.training.corner_data.bui
 outer eye corners about 80 px apart, the six corners centred near (100, 105)).
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 import time
 
@@ -28,7 +28,8 @@ from .descent import DescentConfig, DescentResult, FaceDescent, load_descent_mod
 from ..errors import InvalidInput
 from ..io.imageops import to_grey
 from .points import NAMES
-from .nose import NoseConfig, NoseModel, NoseResult, nose_candidates
+from .nose import (NoseChoiceConfig, NoseConfig, NoseModel, NoseResult, choose_nose,
+                   nose_candidates)
 from .refinement import (ClassifierModel, RefinementConfig, RefinementResult, REFERENCE,
                          refine_corners)
 from .regression import RegressionConfig, RegressionModel, RegressionResult, regress_corners
@@ -56,6 +57,9 @@ class CornerConfig:
     plausibility: PlausibilityConfig = PlausibilityConfig()
     descent: DescentConfig = DescentConfig()
     nose: NoseConfig = NoseConfig()
+    #: How the nose tip is chosen among the candidates (``core.landmarks.nose.choose_nose``);
+    #: measure "descent" keeps the descent's nose tip and does not score them.
+    nose_choice: NoseChoiceConfig = NoseChoiceConfig()
     #: Side of the search window of "classification" (crop px): the SVMs alone.
     classification_search: int = 61
     #: Directory of corners.npz/.json (None: core/weights).
@@ -105,7 +109,8 @@ class CornerResult:
     points_original: (7, 2) original image px; regression / refinement / configuration /
     descent / nose: the stage results (refinement and configuration None for
     stages="regression"; descent: all its points, ``core.landmarks.descent.POINTS``, and their path,
-    one entry when it is off; nose: the paper's candidates given the corners); timings:
+    one entry when it is off; nose: the paper's candidates given the corners, with their
+    scores by the model in ``nose.choice`` unless ``nose_choice.measure`` is "descent"); timings:
     seconds per stage, as ((name, seconds), ...).
     """
 
@@ -158,6 +163,16 @@ def locate_corners(crop, config=CornerConfig(), models=None):
     timings.append(("descent", time.perf_counter() - t))
     points = descent.positions[:len(NAMES)]
     nose = nose_candidates(points[:6], models.nose, config.nose)
+    if config.nose_choice.measure != "descent":
+        t = time.perf_counter()
+        choice = choose_nose(crop.image, points[:6], points[6], nose.candidates,
+                             config.nose_choice)
+        nose = replace(nose, choice=choice)
+        moved = descent.positions.copy()
+        moved[6] = choice.position
+        descent = DescentResult(moved, descent.path)
+        points = moved[:len(NAMES)]
+        timings.append(("nose", time.perf_counter() - t))
     return CornerResult(points, crop.to_original(points), reg, refinement, configuration,
                         descent, nose, tuple(timings))
 
