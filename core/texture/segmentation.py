@@ -4,7 +4,8 @@ occluders), so that the texture takes only the person's colours (``core.texture.
 Seeded by what the fit knows: the inner face polygon (the convex hull of the face's inner
 points, brows to lower lip) is certainly face; the fitted head's projected silhouette is
 probably the person; a ring of ``SegmentationConfig.margin`` head sizes beyond it probably
-background, and everything farther certainly background.  On a crop around the head,
+background, and everything farther certainly background; above the brows, the fitted skull less an ``inset`` is the person
+(hair or scalp) whatever its colour.  On a crop around the head,
 reduced to about ``SegmentationConfig.megapixels``, a graph cut on colour models
 (OpenCV's ``cv2.grabCut`` initialised with that mask) decides the uncertain pixels; where
 OpenCV cannot be imported (a stock Blender), a numpy fallback decides them from colour
@@ -13,9 +14,9 @@ neighbourhood (no graph cut: weaker where the background's colours are the perso
 
 The person's pixels are then split by colour: skin within ``skin_distance`` (a Mahalanobis
 distance) of the colours inside the face polygon, and everything in the polygon, is face
-skin; the rest of the person is hair (a beard too).  Pixels not the person's below the
-face, farther than ``clothing_below`` face heights under its lowest inner point, are
-clothing; the rest background.  Occluders (hands, glasses frames) are not told apart: a
+skin; the rest of the person is hair (a beard too).  Below the face, farther than
+``clothing_below`` face heights under its lowest inner point, what is not skin is
+clothing (a collar the graph cut took for the person too); the rest background.  Occluders (hands, glasses frames) are not told apart: a
 hand in front of the face is skin-coloured and counts as skin.
 
 The result keeps the labels at the working resolution with the mapping to the photo; the
@@ -68,7 +69,9 @@ class SegmentationConfig:
     map falls from 1 inside the person to 0 at its edge; min_contrast: 8-bit levels of
     spread (standard deviation) the crop needs, below which the photo is refused as blank;
     min_hair: the hair above the brows must cover this share of the face polygon's area for
-    its colour to be the person's hair colour (``Segmentation.hair``).
+    its colour to be the person's hair colour (``Segmentation.hair``); inset: head sizes
+    inside the silhouette's edge from which, above the brows, every pixel is the person's
+    (the fitted skull: hair or scalp).
     """
 
     enabled: bool = True
@@ -82,6 +85,7 @@ class SegmentationConfig:
     feather: float = 0.02
     min_contrast: float = 2.0
     min_hair: float = 0.15
+    inset: float = 0.06
 
     def __post_init__(self):
         if self.method not in METHODS:
@@ -91,7 +95,7 @@ class SegmentationConfig:
                 and self.iterations >= 1):
             raise InvalidInput("segmentation iterations must be a whole number >= 1; got "
                                f"{self.iterations!r}.")
-        for name in ("megapixels", "context", "margin", "skin_distance", "feather"):
+        for name in ("megapixels", "context", "margin", "skin_distance", "feather", "inset"):
             if not getattr(self, name) > 0:
                 raise InvalidInput(f"segmentation {name} must be > 0; got "
                                    f"{getattr(self, name)!r}.")
@@ -107,8 +111,8 @@ class Segmentation:
     pixels, feathered) on the working grid, which maps the photo's pixel (x, y) to
     ((x - origin[0]) * scale, (y - origin[1]) * scale); photo_shape (H, W); method the one
     used ("grabcut" or "numpy"); skin (3,) float, the face polygon's median colour; hair
-    (3,) float, the median colour of the hair above the brows (None: less of it seen than
-    ``SegmentationConfig.min_hair``)."""
+    (3,) float, the median colour of the hair above the brows inside the fitted skull
+    (None: less of it seen than ``SegmentationConfig.min_hair``)."""
 
     labels: np.ndarray
     keep: np.ndarray
@@ -244,6 +248,14 @@ def segment_photo(image, head, face, config=SegmentationConfig(), up=(0.0, -1.0)
     else:
         person = _histogram_cut(small, seeds, size * scale)
     person |= polygon
+    # Above the brows, inside the fitted skull (less an inset for the fit's error), is the
+    # person's hair or scalp, whatever its colour: dark hair on a black backdrop is as
+    # like the backdrop as the backdrop itself.
+    height = face @ up                                           # higher is larger
+    along = px * up[0] + py * up[1]                              # the same, per pixel
+    inset = max(int(round(config.inset * size * scale)), 1)
+    skull = (_box(silhouette.astype(np.float32), inset) > 1 - 1e-6) & (along > height.max())
+    person |= skull
 
     # Skin, hair, clothing, background.
     pixels = small.reshape(-1, 3).astype(np.float64)
@@ -253,18 +265,16 @@ def segment_photo(image, head, face, config=SegmentationConfig(), up=(0.0, -1.0)
     labels = np.full((h, w), BACKGROUND, np.uint8)
     labels[person] = HAIR
     labels[person & ((distance <= config.skin_distance) | polygon)] = SKIN
-    height = face @ up                                           # higher is larger
-    along = px * up[0] + py * up[1]                              # the same, per pixel
     across = px * -up[1] + py * up[0]
     face_height = max(height.max() - height.min(), 1.0)
     centre = np.median(face @ np.array([-up[1], up[0]]))
     below = ((along < height.min() - config.clothing_below * face_height)
              & (np.abs(across - centre) < size))
-    labels[~person & below] = CLOTHING
-    hair_here = (labels == HAIR) & (along > height.max())        # above the brows
+    labels[below & (labels != SKIN)] = CLOTHING                # a collar, a shirt
+    hair_here = (labels == HAIR) & skull                          # above the brows
     enough = hair_here.sum() >= config.min_hair * polygon.sum()
     hair = np.median(pixels[hair_here.ravel()], axis=0) if enough else None
-    keep = _feathered(person, max(config.feather * size * scale, 0.5))
+    keep = _feathered(np.isin(labels, (SKIN, HAIR)), max(config.feather * size * scale, 0.5))
     return Segmentation(labels, keep, (float(x0), float(y0)), scale, (H, W), method, skin, hair)
 
 
