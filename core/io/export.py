@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from .images import read_image, write_image
-from .preview import render_preview
+from .preview import render_preview, render_segmentation, with_segmentation
 from ..detection.video import read_frame
 
 __all__ = ["write_obj", "write_outputs", "contact_sheet"]
@@ -64,8 +64,9 @@ def write_obj(result, path):
 def write_outputs(result, out_dir, image=None):
     """head.obj, head.mtl, the textures, preview.png and result.json in ``out_dir``.
 
-    image: the photo (H,W,3) uint8 for the preview; read from ``result.source`` if None
-    (for a video, its chosen frame ``result.frame``).
+    image: the photo (H,W,3) uint8 for the preview (the photo's segmentation set into its
+    corner); read from ``result.source`` if None (for a video, its chosen frame
+    ``result.frame``).
     Returns name -> path of everything written.
     """
     out = Path(out_dir)
@@ -76,7 +77,8 @@ def write_outputs(result, out_dir, image=None):
                  else read_image(result.source))
     if image is not None:
         written["preview"] = out / "preview.png"
-        write_image(written["preview"], render_preview(result, image))
+        write_image(written["preview"], with_segmentation(
+            render_preview(result, image), render_segmentation(result, image, height=170)))
     summary = result.summary()
     summary["files"] = {k: Path(p).name for k, p in written.items()}
     written["json"] = out / "result.json"
@@ -87,20 +89,23 @@ def write_outputs(result, out_dir, image=None):
 def contact_sheet(tiles, columns=4, width=384):
     """One picture of many results, to look over a folder's run at a glance: ``tiles`` is a
     list of (preview image (H,W,3) uint8 RGB or None for a failed photo, caption); each
-    preview is scaled to ``width`` px wide with its caption under it (a failed one is a
+    preview (with its segmentation panel, ``write_outputs``) is scaled to ``width`` px wide,
+    keeping the shape of the tallest preview, with its caption under it (a failed one is a
     dark tile with the whole caption, why it failed, wrapped over it), ``columns`` to a row.
     Returns (H,W,3) uint8 RGB."""
     import textwrap
 
     import cv2
-    height = width // 2
+    shapes = [np.shape(image)[:2] for image, _ in tiles if image is not None]
+    height = max([width // 2] + [int(round(width * h / max(w, 1))) for h, w in shapes])
     caption = 28
     sheet_tiles = []
     for image, text in tiles:
         tile = np.full((height + caption, width, 3), 32, np.uint8)
         if image is not None:
-            tile[:height] = cv2.resize(np.asarray(image), (width, height),
-                                       interpolation=cv2.INTER_AREA)
+            image = np.asarray(image)
+            h = min(int(round(width * image.shape[0] / max(image.shape[1], 1))), height)
+            tile[:h] = cv2.resize(image, (width, h), interpolation=cv2.INTER_AREA)
             cv2.putText(tile, str(text)[:60], (6, height + 19), cv2.FONT_HERSHEY_SIMPLEX, 0.45,
                         (235, 235, 235), 1, cv2.LINE_AA)
         else:

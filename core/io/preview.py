@@ -8,7 +8,8 @@ from .imageops import bilinear_sample
 from ..model.morphable_model import triangulate
 from ..texture.rendering import rasterize, sample_texture, shade, vertex_normals
 
-__all__ = ["render_view", "render_overlay", "render_preview"]
+__all__ = ["render_view", "render_overlay", "render_preview", "render_segmentation",
+           "with_segmentation"]
 
 #: Helper meshes that are transparent in the model (not drawn).
 HIDDEN = ("M_LacrimalFluid", "M_EyeBlend", "M_EyeOcclusion", "M_EyeLashes")
@@ -125,3 +126,58 @@ def render_overlay(result, image, size=512, alpha=0.55):
 def render_preview(result, image, size=512):
     """(size, 2*size, 3) uint8: :func:`render_overlay` beside :func:`render_view`."""
     return np.concatenate([render_overlay(result, image, size), render_view(result, size)], 1)
+
+
+def render_segmentation(result, image, height=None):
+    """(h,w,3) uint8: the photo's segmentation around the head (``core.texture.segmentation``,
+    its default settings) in its class colours (``CLASS_COLOURS``: background dark grey, skin
+    pink, hair brown, clothing blue), half over the photo, at its working resolution or
+    scaled to ``height`` px; None when the photo is blank.  Seeded as the texture seeds it:
+    the result's head projected into the photo (every drawn part) and its fitted inner
+    points (else its named ones)."""
+    from ..texture.segmentation import BlankPhoto, segment_photo
+    image = np.asarray(image)
+    h, w = image.shape[:2]
+    pose = result.pose
+    zoom = min(1.0, 640.0 / max(pose.scale * 25.0, 1.0))
+    screen = pose.transform(_posed_cm(result))
+    screen[:, :2] = (screen[:, :2] + 0.5) * zoom - 0.5
+    tri, _, _ = _geometry(result)
+    head = rasterize(screen, tri, max(int(np.ceil(w * zoom)), 1),
+                     max(int(np.ceil(h * zoom)), 1)).mask
+    face = (np.asarray(result.fit_points, np.float64) if result.fit_points is not None
+            else np.array(list(result.landmarks.values()), np.float64))
+    up = (pose.rotation[0, 1], -pose.rotation[1, 1])
+    try:
+        seg = segment_photo(image, head, face, up=up)
+    except BlankPhoto:
+        return None
+    from ..texture.segmentation import CLASS_COLOURS
+    x0, y0 = (int(v) for v in seg.origin)
+    lh, lw = seg.labels.shape
+    ys = np.clip((np.arange(lh) + 0.5) / seg.scale - 0.5 + y0, 0, h - 1)
+    xs = np.clip((np.arange(lw) + 0.5) / seg.scale - 0.5 + x0, 0, w - 1)
+    X, Y = np.meshgrid(xs, ys)
+    photo = bilinear_sample(image, X, Y)
+    panel = 0.65 * CLASS_COLOURS[seg.labels].astype(np.float32) + 0.35 * photo
+    if height is not None and height != lh:
+        rows = np.minimum((np.arange(height) * lh / height).astype(np.int64), lh - 1)
+        width = max(int(round(lw * height / lh)), 1)
+        cols = np.minimum((np.arange(width) * lw / width).astype(np.int64), lw - 1)
+        panel = panel[rows][:, cols]
+    return np.clip(panel + 0.5, 0, 255).astype(np.uint8)
+
+
+def with_segmentation(picture, panel, size=512):
+    """``picture`` (the preview, (H,W,3) uint8) with the segmentation ``panel`` (h,w,3) set
+    into the bottom-left corner of its first ``size`` x ``size`` tile, framed in white;
+    the picture unchanged when panel is None."""
+    if panel is None:
+        return picture
+    out = picture.copy()
+    h, w = panel.shape[:2]
+    h, w = min(h, size - 8), min(w, size - 8)
+    top = size - h - 4
+    out[top - 2:top + h + 2, 2:w + 6] = 255
+    out[top:top + h, 4:4 + w] = panel[:h, :w]
+    return out
