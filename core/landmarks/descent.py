@@ -25,6 +25,21 @@ people (``python -m core.training.descent --cv``): the six corners 3.43 -> 3.33 
 nose tip 4.63 -> 3.76 px against the earlier design of two models (the six corners alone,
 then the nose tip alone).
 
+The outline (``OUTLINE``, the 17 jaw-line points, weights version 3): after the inner
+points, a second set of learned steps of the same kind moves the jaw line, started at its
+conditional-Gaussian mean given the 51 inner points where the descent left them
+(``OutlinePrior``); its descriptor is the same, over the 17 points.  The outline is an
+addition: ``DescentResult.positions`` stay the 51 inner points, ``DescentResult.outline``
+holds the jaw line (None with version-2 weights, which have no outline).
+
+Convention: the weights' metadata names the convention their points follow (``convention``;
+``core.training.convention``: the iBUG / 300-W convention of the model's landmark vertices).
+Steps trained on faces68's annotation as it is (version 2, and the inner steps of the
+shipped version 3) find faces68's annotators' habit; version-3 weights then carry a
+correction (``correction``, per inner point an offset in the face's own eye frame, units of
+the outer-eye-corner distance, ``to_convention``) that moves the found points to the model's
+convention.  The outline is not corrected (its offset was not measurable).
+
 Descriptor: per point and per step a 4 x 4 grid of cells (cell side c_k crop px, at two
 scales c and c/2) around the point; per cell eight orientation bins of the crop's gradient
 (unsigned, magnitude-weighted, soft-assigned to the two nearest bins), averaged over the
@@ -43,15 +58,17 @@ import numpy as np
 
 from ..errors import InvalidInput, InvalidModelFile
 from ..io.imageops import bilinear_sample
-from .points import NAMES, POINTS
+from .points import NAMES, OUTLINE, POINTS
 from ..io.storage import WEIGHTS_DIR, load_weights
 
 __all__ = ["BINS", "GRID", "DescentConfig", "DescentModel", "DescentResult",
-           "PointPrior", "FaceDescent", "descriptors", "descend", "load_descent_model",
+           "PointPrior", "OutlinePrior", "FaceDescent", "to_convention", "descriptors", "descend", "load_descent_model",
            "WEIGHTS_NAME", "WEIGHTS_VERSION"]
 
 WEIGHTS_NAME = "descent"
-WEIGHTS_VERSION = 2
+WEIGHTS_VERSION = 3
+#: Versions this Likeness reads: 2 (the inner points only), 3 (and the outline).
+READABLE_VERSIONS = {2, 3}
 REMAKE = "python -m core.training.descent"
 #: Orientation bins over 0..pi (unsigned gradient direction).
 BINS = 8
@@ -105,12 +122,34 @@ class PointPrior:
 
 
 @dataclass(frozen=True, eq=False)
+class OutlinePrior:
+    """Joint Gaussian of the inner points and the outline (crop px): inner_mean (P, 2) of the
+    P inner points (``POINTS``), mean (Q, 2) of the Q outline points (``OUTLINE``), and gain
+    (2Q, 2P), the map from the inner points' deviation from their mean to the outline's
+    conditional mean."""
+
+    inner_mean: np.ndarray
+    mean: np.ndarray
+    gain: np.ndarray
+
+    def start(self, inner):
+        """Inner points (..., P, 2) -> the outline's conditional mean (..., Q, 2)."""
+        inner = np.asarray(inner, np.float64)
+        d = (inner - self.inner_mean).reshape(*inner.shape[:-2], -1)
+        return self.mean + (d @ self.gain.T).reshape(*inner.shape[:-2], -1, 2)
+
+
+@dataclass(frozen=True, eq=False)
 class DescentResult:
-    """positions: (P, 2) crop px after the last step; path: (steps + 1, P, 2), the start
-    and every step's points."""
+    """positions: (P, 2) crop px after the last step (the inner points, ``POINTS`` order);
+    path: (steps + 1, P, 2), the start and every step's points; outline: (Q, 2) crop px,
+    the jaw line in ``OUTLINE`` order after its own steps (None when the weights have no
+    outline).  A stage that changes ``positions`` should keep the outline
+    (``dataclasses.replace(result, positions=...)``)."""
 
     positions: np.ndarray
     path: np.ndarray
+    outline: np.ndarray = None
 
 
 def _orientation_channels(grey):
@@ -176,12 +215,27 @@ def descriptors(grey, shapes, cell):
     return _Descriptor(grey)(shapes, cell)
 
 
-def descend(grey, points, model, config=DescentConfig()):
+def to_convention(points, offsets, right_outer=0, left_outer=3):
+    """Points (..., K, 2) image or crop px moved by minus ``offsets`` (K, 2): per point, x
+    along the unit eye axis u (from row ``right_outer`` to row ``left_outer``, the outer eye
+    corners; 0 and 3 in ``POINTS`` order) and y along v = (-u_y, u_x) (down the face), in
+    units of that outer-eye-corner distance.  Commutes with any similarity transform."""
+    p = np.asarray(points, np.float64)
+    axis = p[..., left_outer, :] - p[..., right_outer, :]
+    d = np.linalg.norm(axis, axis=-1)
+    u = axis / d[..., None]
+    v = np.stack([-u[..., 1], u[..., 0]], axis=-1)
+    o = np.asarray(offsets, np.float64)
+    return p - d[..., None, None] * (o[..., :1] * u[..., None, :] + o[..., 1:] * v[..., None, :])
+
+
+def descend(grey, points, model, config=DescentConfig(), describe=None):
     """Move the points (P, 2) crop px by the learned steps of ``model`` on the grey crop
-    (200, 200); returns a DescentResult."""
+    (200, 200); returns a DescentResult (no outline).  ``describe``: the crop's cached
+    descriptor maps, when another descent on the same crop made them."""
     points = np.asarray(points, np.float64).reshape(-1, 2)
     steps = len(model.cells) if config.steps is None else min(config.steps, len(model.cells))
-    describe = _Descriptor(grey)
+    describe = describe or _Descriptor(grey)
     path = [points]
     for k in range(steps):
         phi = describe(path[-1][None], model.cells[k])[0]
@@ -192,28 +246,61 @@ def descend(grey, points, model, config=DescentConfig()):
 @dataclass(frozen=True, eq=False)
 class FaceDescent:
     """The shipped stage: steps over the points ``POINTS`` and the prior their start comes
-    from."""
+    from; with version-3 weights also the outline's steps (``OUTLINE``) and its prior, and
+    the correction (P, 2) eye-frame units (``to_convention``) that moves the found inner
+    points to ``convention``, the name of the convention they follow (the weights'
+    metadata; None: no correction).  The outline starts from the uncorrected inner points
+    (as it was trained)."""
 
     steps: DescentModel
     prior: PointPrior
+    outline_steps: DescentModel = None
+    outline_prior: OutlinePrior = None
+    convention: str = "faces68"
+    correction: np.ndarray = None
 
     def run(self, grey, corners, config=DescentConfig()):
         """From six corners (6, 2) crop px on the grey crop: a DescentResult over all the
-        points (the first seven in NAMES order)."""
+        inner points (the first seven in NAMES order) and, with an outline model, the jaw
+        line after as many of its steps as the config takes."""
         corners = np.asarray(corners, np.float64)
         if corners.shape != (6, 2) or not np.all(np.isfinite(corners)):
             raise InvalidInput(f"The descent needs six finite corners (6, 2); got "
                                f"{corners.shape}.")
-        return descend(grey, self.prior.start(corners), self.steps, config)
+        describe = _Descriptor(grey)
+        inner = descend(grey, self.prior.start(corners), self.steps, config, describe)
+        positions = inner.positions
+        if self.correction is not None and (config.steps is None or config.steps > 0):
+            positions = to_convention(positions, self.correction)
+        if self.outline_steps is None:
+            return DescentResult(positions, inner.path)
+        start = self.outline_prior.start(inner.positions)
+        outline = descend(grey, start, self.outline_steps, config, describe)
+        return DescentResult(positions, inner.path, outline.positions)
 
 
 def load_descent_model(directory=None):
     """Read descent.npz/.json as a FaceDescent.  Raises MissingModelFile, UnsupportedVersion,
     or InvalidModelFile (also when the file's points are not ``POINTS``)."""
-    a, _ = load_weights(WEIGHTS_NAME, {WEIGHTS_VERSION}, directory or WEIGHTS_DIR, REMAKE)
+    a, meta = load_weights(WEIGHTS_NAME, READABLE_VERSIONS, directory or WEIGHTS_DIR, REMAKE)
     if tuple(int(i) for i in a["ibug"]) != POINTS:
         raise InvalidModelFile(f"descent.npz was trained for other points than this Likeness "
                                f"uses (core.landmarks.descent.POINTS). Rebuild it with `{REMAKE}`.")
     steps = DescentModel(tuple(int(c) for c in a["cells"]), a["weights"].astype(np.float32),
                          a["offsets"].astype(np.float32))
-    return FaceDescent(steps, PointPrior(a["prior_mean"], a["prior_gain"]))
+    prior = PointPrior(a["prior_mean"], a["prior_gain"])
+    if int(meta["format_version"]) < 3:
+        return FaceDescent(steps, prior)
+    if tuple(int(i) for i in a["outline_ibug"]) != OUTLINE:
+        raise InvalidModelFile(f"descent.npz's outline is not the points this Likeness uses "
+                               f"(core.landmarks.points.OUTLINE). Rebuild it with `{REMAKE}`.")
+    outline = DescentModel(tuple(int(c) for c in a["outline_cells"]),
+                           a["outline_weights"].astype(np.float32),
+                           a["outline_offsets"].astype(np.float32))
+    correction = a.get("convention_correction")
+    if correction is not None and correction.shape != (len(POINTS), 2):
+        raise InvalidModelFile(f"descent.npz's convention correction is not one offset per "
+                               f"point. Rebuild it with `{REMAKE}`.")
+    return FaceDescent(steps, prior, outline,
+                       OutlinePrior(a["prior_mean"], a["outline_mean"], a["outline_gain"]),
+                       str(meta.get("convention", "faces68")), correction)

@@ -16,7 +16,7 @@ import numpy as np
 
 from ..errors import InvalidInput
 
-__all__ = ["NAMES", "CORNERS", "IBUG68", "IBUG68_CORNERS", "IBUG68_MIRROR", "AFLW21_NAMED", "POINTS",
+__all__ = ["NAMES", "CORNERS", "IBUG68", "IBUG68_CORNERS", "IBUG68_MIRROR", "AFLW21_NAMED", "POINTS", "OUTLINE",
            "FIT_NAMES", "GivenPoints", "parse_landmarks", "load_points", "points_array",
            "points_dict", "from_ibug68", "read_pts", "validate_points"]
 
@@ -41,6 +41,11 @@ IBUG68_CORNERS = tuple(IBUG68[n] for n in CORNERS)
 #: (brows, nose, eyes, lips) in index order; the jaw line 0..16 is not among them.
 POINTS = tuple(IBUG68[n] for n in NAMES) + tuple(i for i in range(17, 68)
                                                 if i not in IBUG68.values())
+
+#: The face's outline, the jaw line from the subject's right ear (image left) over the chin
+#: to the left ear, as iBUG 68-point indices (0..16): located by the descent after the inner
+#: points, for the fit's contour; the inner points above are what the point fit uses.
+OUTLINE = tuple(range(17))
 
 #: The iBUG index each iBUG point goes to when the face is mirrored left to right.
 IBUG68_MIRROR = tuple(int(i) for i in TABLES["ibug68_mirror"])

@@ -37,16 +37,21 @@ SVM = dict(components=64, C=10.0, gamma_scale=0.5)
 SVM_FACES = 1200
 
 
-def training_set(seed=0, ibug68=False):
+def training_set(seed=0, ibug68=False, convention=False):
     """Grey crops (n, 200, 200) uint8, points (n, 7, 2) crop px, person ids (n,) of the
     training people: every face twice, jittered, the second copy mirrored.  With ``ibug68``
-    the points are all 68 of the iBUG annotation (n, 68, 2) instead of the seven."""
+    the points are all 68 of the iBUG annotation (n, 68, 2) instead of the seven; with
+    ``convention`` too, those 68 are moved to the model's convention
+    (``core.training.convention.to_model_convention``; the crops stay the same)."""
     train, _ = person_split(faces68())
     ga, pa, sa = build_crops(train, np.random.default_rng(seed), FACES68_OFFSET, tag="A")
     gb, pb, sb = build_crops(train, np.random.default_rng(seed + 1), FACES68_OFFSET, tag="B")
     mirror = MIRROR
     if ibug68:
         p68 = np.array([r.points68 for r in train], np.float64) + FACES68_OFFSET
+        if convention:
+            from .convention import to_model_convention
+            p68 = to_model_convention(p68)
         pa, pb, mirror = square_points(p68, sa), square_points(p68, sb), IBUG68_MIRROR
     gb, pb = mirror_crops(gb, pb, mirror)
     people = np.array([r.person for r in train])

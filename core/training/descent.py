@@ -1,12 +1,21 @@
-"""Train the supervised-descent steps of the face's inner points: ``python -m core.training.descent [--cv]``.
+"""Train the supervised-descent steps of the face's inner points and outline: ``python -m core.training.descent [--cv]``.
 
 The same training crops as the corner stages (``core.training.corners.training_set``: the
 training people of faces68 through the shipped detector's crops, twice, the second copy
-mirrored, the annotation bias removed), with the 51 inner points of their iBUG annotation
-(``core.landmarks.descent.POINTS``), and once more each, changed (``augment``: turned,
-scaled and shifted, its brightness, contrast and gamma varied, sometimes blurred, with a
-little noise): the faces68 people are few, and a step that has seen them under other
-geometry and light generalises a little better.  Each crop is used ``SAMPLES_PER_FACE``
+mirrored, the annotation bias removed), with all 68 points of their iBUG annotation moved
+to the model's convention (``core.training.convention.to_model_convention``): the 51 inner
+points (``core.landmarks.descent.POINTS``) and the 17 of the jaw line
+(``core.landmarks.points.OUTLINE``); and once more each, changed (``augment``: turned,
+scaled and shifted, its brightness, contrast and gamma varied, for a share a hard side
+light (a shadow edge across the face, as studio lights cast) and for a share sharpened
+(large sharp faces) or else blurred, with a little noise): the faces68 people are few,
+small and softly lit, and a step that has seen them under other geometry and light
+generalises a little better.
+
+The outline gets steps of its own, trained the same way after the inner ones: its starts
+are its conditional mean given displaced inner points (``OutlinePrior``, the joint Gaussian
+of the training annotation), as at run time it starts given the inner points the descent
+found.  Each crop is used ``SAMPLES_PER_FACE``
 times with its points displaced from the annotation (``displace``): a similarity about their
 mean (rotation sigma 3 deg, scale sigma 5%), a common shift and per-point noise (both sigma
 ``SIGMA`` px), and for a quarter of the copies a further shift (3 x SIGMA) and noise
@@ -36,9 +45,9 @@ import time
 
 import numpy as np
 
-from ..landmarks.descent import (WEIGHTS_NAME, WEIGHTS_VERSION, DescentModel, PointPrior,
-                                 descend, descriptors)
-from ..landmarks.points import POINTS
+from ..landmarks.descent import (WEIGHTS_NAME, WEIGHTS_VERSION, DescentModel, OutlinePrior,
+                                 PointPrior, descend, descriptors)
+from ..landmarks.points import OUTLINE, POINTS
 from ..io.storage import WEIGHTS_DIR, save_weights
 from .corner_models import fit_gaussian
 from .corners import person_folds, training_set
@@ -58,9 +67,15 @@ ROTATION, SCALE = np.radians(3.0), 0.05
 #: Ridge strength, relative to the number of samples (chosen with --cv).
 RIDGE = 2e-2
 #: The augmented copy of each crop: rotation (deg), log-scale and shift (px) sigmas; log
-#: gamma, log gain and offset (share of white) sigmas; the share blurred (its Gaussian sigma
-#: uniform in ``blur`` px); the noise sigma (share of white).
+#: gamma, log gain and offset (share of white) sigmas; the share under a hard side light
+#: (``side``: the darkening on the shadow side uniform in ``side_depth``, the shadow edge's
+#: half width uniform in ``side_edge`` px, its direction within ``side_angle`` deg sigma of
+#: vertical, its place sigma ``side_place`` px about the crop centre); the share sharpened
+#: (unsharp mask of sigma 1 px, amount uniform in ``sharpen``); of the others, the share
+#: blurred (its Gaussian sigma uniform in ``blur`` px); the noise sigma (share of white).
 AUGMENT = dict(rotation=6.0, scale=0.05, shift=3.0, gamma=0.25, gain=0.2, offset=0.1,
+               side=0.5, side_depth=(0.3, 0.8), side_edge=(3.0, 25.0), side_angle=20.0,
+               side_place=15.0, sharpened=0.3, sharpen=(0.5, 1.5),
                blurred=0.3, blur=(0.5, 1.5), noise=0.01)
 
 #: What --cv found while the design was chosen (held-out training people, realistic starts
@@ -126,10 +141,25 @@ def displace(points, copies, rng, sigma=SIGMA):
     return out
 
 
+def side_light(shape, rng, settings=AUGMENT):
+    """A hard side light's shading (H, W) float32 in (0, 1]: 1 on the lit side, darker by
+    up to ``side_depth`` across a shadow edge of half width ``side_edge`` px, the edge near
+    vertical (``side_angle``) about the crop centre (``side_place``), lit from either side."""
+    a = settings
+    h, w = shape
+    angle = np.radians(rng.normal(0, a["side_angle"])) + np.pi * (rng.random() < 0.5)
+    yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
+    t = ((xx - (w - 1) / 2) * np.cos(angle) + (yy - (h - 1) / 2) * np.sin(angle)
+         - rng.normal(0, a["side_place"]))
+    depth = rng.uniform(*a["side_depth"])
+    return (1 - depth * 0.5 * (1 - np.tanh(t / rng.uniform(*a["side_edge"])))).astype(np.float32)
+
+
 def augment(grey, points, rng, settings=AUGMENT):
     """One changed copy of each crop (n, 200, 200) uint8 and its points (n, P, 2) crop px:
     a random similarity about the crop centre (``settings``: rotation, scale, shift), then
-    gamma, gain and offset, for a share a Gaussian blur, and noise."""
+    gamma, gain and offset, for a share a hard side light (``side_light``), for a share
+    sharpening or else, for a share, a Gaussian blur, and noise."""
     import cv2
     a = settings
     out, moved = np.empty_like(grey), np.empty_like(points)
@@ -142,7 +172,12 @@ def augment(grey, points, rng, settings=AUGMENT):
                            borderMode=cv2.BORDER_REFLECT).astype(np.float32) / 255
         g = np.clip(g ** np.exp(rng.normal(0, a["gamma"])) * np.exp(rng.normal(0, a["gain"]))
                     + rng.normal(0, a["offset"]), 0, 1)
-        if rng.random() < a["blurred"]:
+        if rng.random() < a["side"]:
+            g = g * side_light(g.shape, rng, a)
+        if rng.random() < a["sharpened"]:
+            g = np.clip(g + rng.uniform(*a["sharpen"]) * (g - cv2.GaussianBlur(g, (0, 0), 1.0)),
+                        0, 1)
+        elif rng.random() < a["blurred"]:
             g = cv2.GaussianBlur(g, (0, 0), rng.uniform(*a["blur"]))
         out[i] = (np.clip(g + rng.normal(0, a["noise"], g.shape), 0, 1) * 255).astype(np.uint8)
         moved[i] = points[i] @ m[:, :2].T + m[:, 2]
@@ -176,6 +211,19 @@ def fit_ridge(x, y, ridge, chunk=4096):
     return w, my - mx @ w
 
 
+def fit_outline_prior(inner, outline, ridge=1e-3):
+    """The joint Gaussian of inner points (n, P, 2) and outline points (n, Q, 2), crop px, as
+    a core OutlinePrior: the outline's conditional mean given the inner points.  ``ridge``
+    (px^2, times the mean variance) keeps the inner covariance well conditioned."""
+    n = len(inner)
+    x = np.concatenate([np.asarray(inner).reshape(n, -1), np.asarray(outline).reshape(n, -1)], 1)
+    mean, cov = fit_gaussian(x)
+    p = inner.shape[1] * 2
+    cii = cov[:p, :p] + np.eye(p) * ridge * np.trace(cov[:p, :p]) / p
+    gain = np.linalg.solve(cii, cov[:p, p:]).T
+    return OutlinePrior(mean[:p].reshape(-1, 2), mean[p:].reshape(-1, 2), gain)
+
+
 def fit_prior(points):
     """The joint Gaussian of training points (n, P, 2) crop px as a core PointPrior: the
     other points' conditional mean given the first six."""
@@ -190,7 +238,10 @@ class DescentSteps:
     fit(grey (n, 200, 200), points (n, P, 2) crop px): all P points are described and moved.
     With a ``prior`` (a core PointPrior over the P points) the displaced starts of the points
     after the first six are replaced by their conditional mean given the displaced six, as
-    ``core.landmarks.descent.FaceDescent`` starts them at run time.
+    ``core.landmarks.descent.FaceDescent`` starts them at run time.  ``starts`` (n, copies,
+    P, 2), when given, are the starts instead (the outline's, given displaced inner points).
+    ``error`` reports the first six points' mean distance (the corners; for the outline, its
+    first six).
     """
 
     def __init__(self, cells=CELLS, ridge=RIDGE, sigma=SIGMA, copies=SAMPLES_PER_FACE, seed=0,
@@ -202,10 +253,14 @@ class DescentSteps:
         self.seed = seed
         self.prior = prior
 
-    def fit(self, grey, points, log=None):
+    def fit(self, grey, points, log=None, starts=None, name="the six corners"):
         truth = np.asarray(points, np.float64)
-        shapes = displace(truth, self.copies, np.random.default_rng(self.seed), self.sigma)
-        if self.prior is not None:
+        if starts is not None:
+            shapes = np.array(starts, np.float64)
+            self.copies = shapes.shape[1]
+        else:
+            shapes = displace(truth, self.copies, np.random.default_rng(self.seed), self.sigma)
+        if self.prior is not None and starts is None:
             shapes = self.prior.start(shapes[:, :, :6])
         self.weights_, self.offsets_ = [], []
         self.train_px_ = [self.error(shapes, truth)]
@@ -221,9 +276,11 @@ class DescentSteps:
             self.weights_.append(w)
             self.offsets_.append(b)
             self.train_px_.append(self.error(shapes, truth))
+            self.train_all_px_ = float(np.linalg.norm(shapes - truth[:, None], axis=-1).mean())
             if log:
                 log(f"step cell {cell}: {len(shapes) * self.copies} samples, training error "
-                    f"of the six corners {self.train_px_[-1]:.2f} px ({time.time() - t:.0f} s)")
+                    f"of {name} {self.train_px_[-1]:.2f} px, of all points "
+                    f"{self.train_all_px_:.2f} px ({time.time() - t:.0f} s)")
         return self
 
     @staticmethod
@@ -243,11 +300,19 @@ class DescentSteps:
                          for g, s in zip(grey, starts)])
 
 
-def point_set():
+def point_set(convention=True):
     """The training crops with the descent's points: grey (n, 200, 200), points (n, P, 2)
-    in ``core.landmarks.descent.POINTS`` order, person ids (n,)."""
-    grey, points, people = training_set(ibug68=True)
+    in ``core.landmarks.descent.POINTS`` order, person ids (n,); with ``convention`` in the
+    model's convention (``core.training.convention``)."""
+    grey, points, people = training_set(ibug68=True, convention=convention)
     return grey, points[:, list(POINTS)], people
+
+
+def outline_set(convention=True):
+    """As ``point_set``, with all 68 points: grey, inner (n, P, 2) in POINTS order, outline
+    (n, Q, 2) in OUTLINE order, person ids."""
+    grey, points, people = training_set(ibug68=True, convention=convention)
+    return grey, points[:, list(POINTS)], points[:, list(OUTLINE)], people
 
 
 def realistic_starts(grey, points, people, held_out=700):
@@ -291,34 +356,121 @@ def cross_validate(grey, points, people, log=print):
     return rows
 
 
-def train(out_dir=WEIGHTS_DIR, cv=False, log=print):
+def outline_starts(inner, prior, copies=SAMPLES_PER_FACE, seed=1):
+    """Training starts of the outline (n, copies, Q, 2): its conditional mean (``prior``, a
+    core OutlinePrior) given inner points (n, P, 2) displaced as the inner steps' training
+    displaces them (``displace``), standing in for the inner points the descent finds."""
+    return prior.start(displace(np.asarray(inner, np.float64), copies,
+                                np.random.default_rng(seed)))
+
+
+#: Displaced copies of each crop for the outline's steps (``--keep-inner``; fewer than the
+#: inner steps' on a shared machine: 8 copies did not help the inner ones over 4).
+OUTLINE_COPIES = 3
+
+
+def train(out_dir=WEIGHTS_DIR, cv=False, log=print, keep_inner=None):
+    """Train and save the descent.  ``keep_inner``: a weights directory whose descent.npz
+    (version 2 or 3) gives the inner steps and prior unchanged; then only the outline is
+    trained, on the annotation as those steps learned it (faces68's convention), and the
+    convention correction (``core.training.convention.FACES68_FROM_IBUG``) is stored for run
+    time.  Without it the inner steps are trained on the annotation moved to the model's
+    convention (no correction is then needed)."""
+    from ..io.storage import load_weights
+    from ..landmarks.descent import READABLE_VERSIONS, REMAKE
+    from .convention import CONVENTION, FACES68_FROM_IBUG, MEASURED
     t0 = time.time()
-    grey, points, people = point_set()
-    log(f"{len(grey)} training crops, {points.shape[1]} points, in {time.time() - t0:.0f} s")
+    grey, points, outline, people = outline_set(convention=keep_inner is None)
+    log(f"{len(grey)} training crops, {points.shape[1]} inner points and {outline.shape[1]} "
+        f"of the outline, in {time.time() - t0:.0f} s")
     cv_rows = cross_validate(grey, points, people, log) if cv else []
-    prior = fit_prior(points)
-    steps = DescentSteps(prior=prior).fit(*with_augmented(grey, points), log)
-    model = steps.model()
-    arrays = {"cells": np.array(model.cells, np.int64), "ibug": np.array(POINTS, np.int64),
-              "weights": model.weights.astype(np.float16), "offsets": model.offsets,
-              "prior_mean": prior.mean, "prior_gain": prior.gain}
+    oprior = fit_outline_prior(points, outline)
+    ga, pa = with_augmented(grey, np.concatenate([points, outline], axis=1))
+    del grey
+    pa, oa = pa[:, :len(POINTS)], pa[:, len(POINTS):]
+    log(f"augmented in {time.time() - t0:.0f} s")
+    kept_meta = None
+    if keep_inner is None:
+        prior = fit_prior(points)
+        steps = DescentSteps(prior=prior).fit(ga, pa, log)
+        model = steps.model()
+        inner_arrays = {"cells": np.array(model.cells, np.int64),
+                        "ibug": np.array(POINTS, np.int64),
+                        "weights": model.weights.astype(np.float16), "offsets": model.offsets,
+                        "prior_mean": prior.mean, "prior_gain": prior.gain}
+        correction = None
+    else:
+        old, kept_meta = load_weights(WEIGHTS_NAME, READABLE_VERSIONS, keep_inner, REMAKE)
+        inner_arrays = {k: old[k] for k in ("cells", "ibug", "weights", "offsets",
+                                            "prior_mean", "prior_gain")}
+        correction = FACES68_FROM_IBUG[list(POINTS)]
+        log(f"inner steps kept from {keep_inner} (sha256 {kept_meta['sha256'][:12]})")
+    t1 = time.time()
+    copies = SAMPLES_PER_FACE if keep_inner is None else OUTLINE_COPIES
+    starts = outline_starts(pa, oprior, copies)
+    start_px = float(np.linalg.norm(starts - oa[:, None], axis=-1).mean())
+    log(f"outline starts: {start_px:.2f} px from the annotation")
+    osteps = DescentSteps().fit(ga, oa, log, starts=starts, name="the outline's first six")
+    omodel = osteps.model()
+    arrays = dict(inner_arrays, **{
+              "outline_cells": np.array(omodel.cells, np.int64),
+              "outline_ibug": np.array(OUTLINE, np.int64),
+              "outline_weights": omodel.weights.astype(np.float16),
+              "outline_offsets": omodel.offsets,
+              "outline_mean": oprior.mean, "outline_gain": oprior.gain})
+    if correction is not None:
+        arrays["convention_correction"] = correction
     meta = {
         "format_version": WEIGHTS_VERSION,
         "data": "the corner stages' training crops (core.training.corners.training_set: "
                 "faces68 training people of person_split, research use, annotation bias "
                 "removed, the shipped detector's crops, every face twice, once mirrored) with "
-                "the 51 inner points of their iBUG annotation, and one augmented copy of each "
-                f"(augment), each displaced {SAMPLES_PER_FACE} times",
-        "command": COMMAND + (" --cv" if cv else ""),
+                + ("all 68 points of their iBUG annotation moved to the model's convention "
+                   "(core.training.convention.to_model_convention): the 51 inner points and "
+                   "the 17 of the outline" if keep_inner is None else
+                   "the 51 inner points (the inner steps kept from the previous weights, "
+                   "faces68's annotation as it is) and the 17 of the outline") +
+                ", and one augmented copy of each (augment), each displaced "
+                f"{copies} times",
+        "command": COMMAND + (" --cv" if cv else "") + (" --keep-inner" if keep_inner else ""),
+        "convention": CONVENTION,
+        "convention_note": "the points follow the iBUG / 300-W 68-point convention of the ICT "
+                           "model's landmark vertices: " + (
+                               "faces68's annotation (plus its fixed offset) was moved by "
+                               "minus convention_offsets (per iBUG point, eye-frame units of "
+                               "the outer-eye-corner distance; core.training.convention) "
+                               "before training" if keep_inner is None else
+                               "the inner steps find faces68's convention; the array "
+                               "convention_correction (51, 2), convention_offsets at POINTS, "
+                               "moves the found inner points by minus it at run time "
+                               "(core.landmarks.descent.to_convention); the outline is not "
+                               "corrected"),
+        "convention_offsets": np.round(FACES68_FROM_IBUG, 5).tolist(),
+        "convention_measured": MEASURED,
         "steps": dict(cells=list(CELLS), ridge=RIDGE, sigma=SIGMA, far_share=HEAVY,
                       rotation_deg=float(np.degrees(ROTATION)), scale=SCALE,
                       copies=SAMPLES_PER_FACE, points_ibug=list(POINTS), augment=AUGMENT,
                       weights_dtype="float16"),
+        "outline": dict(cells=list(CELLS), ridge=RIDGE, points_ibug=list(OUTLINE),
+                        copies=copies,
+                        starts="the conditional mean given the inner points, displaced as "
+                               "the inner steps' samples (outline_starts)",
+                        prior_ridge=1e-3, weights_dtype="float16"),
         "metrics": {"training_seconds": round(time.time() - t0, 1),
-                    "training_corner_px_per_step": [round(e, 3) for e in steps.train_px_]},
+                    "outline_seconds": round(time.time() - t1, 1),
+                    "training_corner_px_per_step": ([round(e, 3) for e in steps.train_px_]
+                                                    if keep_inner is None else None),
+                    "training_outline_start_px": round(start_px, 3),
+                    "training_outline_first_six_px_per_step":
+                        [round(e, 3) for e in osteps.train_px_],
+                    "training_outline_px": round(osteps.train_all_px_, 3)},
         "design": DESIGN,
         "cross_validation": cv_rows,
     }
+    if kept_meta is not None:
+        meta["inner_steps_from"] = {k: kept_meta.get(k) for k in ("command", "data", "steps",
+                                                                  "metrics", "sha256")}
+        meta["cross_validation"] = kept_meta.get("cross_validation", [])
     npz = save_weights(WEIGHTS_NAME, arrays, meta, out_dir)
     log(f"wrote {npz} ({npz.stat().st_size / 1e6:.2f} MB) in {time.time() - t0:.0f} s")
     return npz
@@ -329,8 +481,11 @@ def main(argv=None):
     ap.add_argument("--cv", action="store_true",
                     help="compare ridge strengths on held-out training people first")
     ap.add_argument("--out", default=str(WEIGHTS_DIR), help="weights directory")
+    ap.add_argument("--keep-inner", nargs="?", const=str(WEIGHTS_DIR), default=None,
+                    metavar="DIR", help="keep the inner steps of DIR's descent.npz (default "
+                    "core/weights); train only the outline and store the convention correction")
     args = ap.parse_args(argv)
-    train(args.out, args.cv, lambda s: print(s, flush=True))
+    train(args.out, args.cv, lambda s: print(s, flush=True), args.keep_inner)
 
 
 if __name__ == "__main__":

@@ -7,9 +7,9 @@ import pytest
 
 from core.landmarks.descent import (BINS, POINTS, DescentConfig, _cell_means, _orientation_channels,
                           descend, descriptors)
-from core.landmarks.points import IBUG68, NAMES
-from core.training.descent import (AUGMENT, DescentSteps, augment, displace, fit_prior,
-                                   fit_ridge)
+from core.landmarks.points import IBUG68, NAMES, OUTLINE
+from core.training.descent import (AUGMENT, DescentSteps, augment, displace,
+                                   fit_outline_prior, fit_prior, fit_ridge, side_light)
 
 
 def test_orientation_channels_split_the_gradient_magnitude():
@@ -58,7 +58,8 @@ def test_augmented_points_stay_on_what_they_marked():
     yy, xx = np.mgrid[:200, :200]
     for p in pts[0]:
         grey[:, (yy - p[1]) ** 2 + (xx - p[0]) ** 2 <= 4] = 250
-    still = dict(AUGMENT, gamma=0.0, gain=0.0, offset=0.0, blurred=0.0, noise=0.0)
+    still = dict(AUGMENT, gamma=0.0, gain=0.0, offset=0.0, side=0.0, sharpened=0.0,
+                 blurred=0.0, noise=0.0)
     for settings in (still, AUGMENT):
         out, moved = augment(grey, pts, rng, settings)
         assert out.shape == grey.shape and out.dtype == np.uint8
@@ -166,25 +167,56 @@ def test_steps_from_the_prior_start_find_a_point_the_corners_do_not_fix():
 
 def test_shipped_steps_improve_displaced_corners_on_validation_faces():
     from core.landmarks.locating import load_corner_models
-    from core.training.corner_data import FACES68_OFFSET, build_crops
+    from core.training.convention import CONVENTION, to_model_convention
+    from core.training.corner_data import FACES68_OFFSET, build_crops, square_points
     from core.training.datasets import data_dir, faces68, person_split
     model = load_corner_models().descent      # committed: a missing file fails, not skips
     if not (data_dir() / "faces68" / "landmarks.csv").is_file():
         pytest.skip("faces68 data not available")
     _, val = person_split(faces68())
-    # Held-out people, the annotation in the convention the steps were trained in.
-    grey, points, _ = build_crops(val[::25], offset=FACES68_OFFSET, tag="test_descent")
-    truth = points[:, :6]
+    records = val[::25]
+    grey, _, squares = build_crops(records, offset=FACES68_OFFSET, tag="test_descent")
+    # Held-out people, the annotation in the convention the steps were trained in, and then
+    # in the one the shipped points follow (the correction moves them there).
+    p68 = square_points(np.array([r.points68 for r in records]) + FACES68_OFFSET, squares)
+    found68 = to_model_convention(p68) if model.convention == CONVENTION else p68
+    points, truth = p68[:, list(POINTS)], p68[:, list(POINTS)][:, :6]
     start = displace(truth, 1, np.random.default_rng(4))[:, 0]
-    end = np.array([model.run(g.astype(np.float32), s).positions for g, s in zip(grey, start)])
+    runs = [model.run(g.astype(np.float32), s) for g, s in zip(grey, start)]
+    end = np.array([r.positions for r in runs])
     assert end.shape == (len(grey), len(POINTS), 2)
     before = np.linalg.norm(start - truth, axis=-1).mean()
-    after = np.linalg.norm(end[:, :6] - truth, axis=-1).mean()
+    after = np.linalg.norm(end[:, :6] - found68[:, list(POINTS)][:, :6], axis=-1).mean()
     assert after < 0.75 * before, (before, after)
     # The nose tip, which starts at the prior's conditional mean, ends nearer the annotation.
     nose_start = model.prior.start(start)[:, 6]
-    assert (np.linalg.norm(end[:, 6] - points[:, 6], axis=-1).mean()
+    nose = found68[:, POINTS[6]]
+    assert (np.linalg.norm(end[:, 6] - nose, axis=-1).mean()
             < 0.75 * np.linalg.norm(nose_start - points[:, 6], axis=-1).mean())
+    if model.outline_steps is not None:
+        # The outline ends nearer its annotation than it starts (its conditional mean given
+        # the inner points the descent found).
+        outline = p68[:, list(OUTLINE)]
+        got = np.array([r.outline for r in runs])
+        assert got.shape == (len(grey), len(OUTLINE), 2)
+        ostart = model.outline_prior.start(np.array([r.path[-1] for r in runs]))
+        assert (np.linalg.norm(got - outline, axis=-1).mean()
+                < 0.9 * np.linalg.norm(ostart - outline, axis=-1).mean())
+
+
+def _zero_arrays(ibug=POINTS, outline=OUTLINE):
+    n, q = len(POINTS), len(OUTLINE)
+    arrays = {"cells": np.array([8]), "ibug": np.array(ibug),
+              "weights": np.zeros((1, n * (2 * 4 * 4 * BINS + 2), 2 * n), np.float16),
+              "offsets": np.zeros((1, 2 * n), np.float32), "prior_mean": np.zeros((n, 2)),
+              "prior_gain": np.zeros((2 * (n - 6), 12))}
+    if outline is not None:
+        arrays.update(outline_cells=np.array([8]), outline_ibug=np.array(outline),
+                      outline_weights=np.zeros((1, q * (2 * 4 * 4 * BINS + 2), 2 * q),
+                                               np.float16),
+                      outline_offsets=np.zeros((1, 2 * q), np.float32),
+                      outline_mean=np.full((q, 2), 100.0), outline_gain=np.zeros((2 * q, 2 * n)))
+    return arrays
 
 
 def test_weights_for_other_points_are_refused(tmp_path):
@@ -192,14 +224,107 @@ def test_weights_for_other_points_are_refused(tmp_path):
     from core.errors import InvalidModelFile
     from core.io.storage import save_weights
     n = len(POINTS)
-    arrays = {"cells": np.array([8]), "ibug": np.array(POINTS[::-1]),
-              "weights": np.zeros((1, n * (2 * 4 * 4 * BINS + 2), 2 * n), np.float16),
-              "offsets": np.zeros((1, 2 * n), np.float32), "prior_mean": np.zeros((n, 2)),
-              "prior_gain": np.zeros((2 * (n - 6), 12))}
-    meta = {"format_version": WEIGHTS_VERSION, "data": "none", "command": "test", "metrics": {}}
-    save_weights(WEIGHTS_NAME, arrays, meta, tmp_path)
+    meta = {"format_version": WEIGHTS_VERSION, "data": "none", "command": "test", "metrics": {},
+            "convention": "ibug68-300w"}
+    save_weights(WEIGHTS_NAME, _zero_arrays(POINTS[::-1]), meta, tmp_path)
     with pytest.raises(InvalidModelFile, match="other points"):
         load_descent_model(tmp_path)
-    save_weights(WEIGHTS_NAME, dict(arrays, ibug=np.array(POINTS)), meta, tmp_path)
-    assert load_descent_model(tmp_path).steps.weights.shape[-1] == 2 * n
+    save_weights(WEIGHTS_NAME, _zero_arrays(outline=OUTLINE[::-1]), meta, tmp_path)
+    with pytest.raises(InvalidModelFile, match="outline"):
+        load_descent_model(tmp_path)
+    save_weights(WEIGHTS_NAME, _zero_arrays(), meta, tmp_path)
+    loaded = load_descent_model(tmp_path)
+    assert loaded.steps.weights.shape[-1] == 2 * n
+    assert loaded.convention == "ibug68-300w"
+
+
+def test_version_2_weights_are_read_without_an_outline(tmp_path):
+    """Every format version written is read: version 2 (inner points only, faces68's own
+    convention) gives results without an outline; version 3 with one (17, 2)."""
+    from core.landmarks.descent import WEIGHTS_NAME, load_descent_model
+    from core.io.storage import save_weights
+    meta = {"format_version": 2, "data": "none", "command": "test", "metrics": {}}
+    save_weights(WEIGHTS_NAME, _zero_arrays(outline=None), meta, tmp_path)
+    old = load_descent_model(tmp_path)
+    assert old.outline_steps is None and old.convention == "faces68"
+    grey = np.zeros((200, 200), np.float32)
+    corners = np.array([[60, 80], [88, 80], [112, 80], [140, 80], [75, 150], [125, 150]], float)
+    assert old.run(grey, corners).outline is None
+    save_weights(WEIGHTS_NAME, _zero_arrays(), dict(meta, format_version=3), tmp_path)
+    new = load_descent_model(tmp_path).run(grey, corners)
+    assert new.positions.shape == (len(POINTS), 2)
+    np.testing.assert_allclose(new.outline, 100.0)          # zero steps from its mean
+    # A convention correction moves the found inner points (here the nose tip, 5% of the
+    # 80 px eye distance up the face) and nothing else; with the steps off it is not applied.
+    correction = np.zeros((len(POINTS), 2))
+    correction[6] = (0.0, 0.05)
+    save_weights(WEIGHTS_NAME, dict(_zero_arrays(), convention_correction=correction),
+                 dict(meta, format_version=3), tmp_path)
+    corrected = load_descent_model(tmp_path)
+    moved = corrected.run(grey, corners)
+    np.testing.assert_allclose(moved.positions[6] - new.positions[6], [0.0, -4.0], atol=1e-9)
+    np.testing.assert_array_equal(np.delete(moved.positions, 6, 0),
+                                  np.delete(new.positions, 6, 0))
+    np.testing.assert_array_equal(moved.outline, new.outline)
+    off = corrected.run(grey, corners, DescentConfig(steps=0))
+    np.testing.assert_array_equal(off.positions, off.path[0])
+
+
+def test_outline_prior_recovers_a_linear_outline():
+    """An outline that is an exact linear function of the inner points (plus a constant)
+    is recovered from new inner points (the prior's ridge is tiny against the scatter)."""
+    rng = np.random.default_rng(8)
+    inner = rng.normal(100, 5, (2000, 10, 2))
+    mix = rng.normal(0, 0.2, (20, 6))
+    outline = (inner.reshape(2000, 20) @ mix - 30).reshape(2000, 3, 2)
+    prior = fit_outline_prior(inner, outline, ridge=1e-9)
+    new = rng.normal(100, 5, (4, 10, 2))
+    np.testing.assert_allclose(prior.start(new), (new.reshape(4, 20) @ mix - 30).reshape(4, 3, 2),
+                               atol=1e-4)
+    assert prior.start(new[0]).shape == (3, 2)
+
+
+def test_side_light_darkens_one_side_across_a_sharp_edge():
+    rng = np.random.default_rng(9)
+    settings = dict(AUGMENT, side_angle=0.0, side_place=0.0, side_edge=(3.0, 3.0),
+                    side_depth=(0.6, 0.6))
+    for _ in range(4):
+        s = side_light((200, 200), rng, settings)
+        assert s.dtype == np.float32 and s.max() <= 1.0 and s.min() > 0.35
+        left, right = s[:, :80].mean(), s[:, 120:].mean()
+        assert abs(left - right) > 0.55                   # one side lit, one in shadow
+        assert min(left, right) == pytest.approx(0.4, abs=0.01)
+        np.testing.assert_allclose(s[:, 120:].std(), 0, atol=1e-3)   # flat away from the edge
+
+
+def test_outline_steps_find_a_synthetic_jaw_line():
+    """Round trip for the outline: spots at six inner points and at four outline points that
+    move on their own; outline steps trained from the conditional mean given displaced inner
+    points (as ``core.training.descent.train`` makes them) bring the outline closer on new
+    images, run through FaceDescent as the pipeline runs it."""
+    from core.landmarks.descent import FaceDescent
+    rng = np.random.default_rng(10)
+    inner_mean = np.array([[60, 80], [88, 80], [112, 80], [140, 80], [75, 150], [125, 150]],
+                          float)
+    jaw_mean = np.array([[35, 120], [60, 170], [140, 170], [165, 120]], float)
+
+    def draw(n):
+        inner = inner_mean + rng.normal(0, 3, (n, 6, 2))
+        jaw = jaw_mean + rng.normal(0, 5, (n, 4, 2))
+        return (np.array([_spots(np.concatenate([a, b]), rng) for a, b in zip(inner, jaw)]),
+                inner, jaw)
+
+    grey, inner, jaw = draw(150)
+    prior = fit_prior(inner)
+    oprior = fit_outline_prior(inner, jaw)
+    steps = DescentSteps(cells=(16, 8), copies=2, prior=prior).fit(grey, inner).model()
+    starts = oprior.start(displace(inner, 3, rng))
+    osteps = DescentSteps(cells=(16, 8)).fit(grey, jaw, starts=starts).model()
+    stage = FaceDescent(steps, prior, osteps, oprior, "test")
+    tg, ti, tj = draw(20)
+    found = [stage.run(g, c) for g, c in zip(tg, ti)]
+    before = np.linalg.norm(oprior.start(ti) - tj, axis=-1).mean()
+    after = np.linalg.norm(np.array([f.outline for f in found]) - tj, axis=-1).mean()
+    assert after < 0.6 * before, (before, after)
+    assert found[0].positions.shape == (6, 2) and found[0].outline.shape == (4, 2)
 

@@ -1,0 +1,355 @@
+"""Which convention the landmarks follow, and faces68's annotation moved to it: ``python -m core.training.convention``.
+
+The fit (``core.fitting.map_fit``) matches located points to the ICT model's landmark
+vertices, which were placed on the iBUG / 300-W 68-point convention (the same one LFPW,
+menpo and AFLW2000-3D follow, and dlib's shape predictor learned).  faces68's annotators
+placed some points elsewhere (the inner eye corners further out towards the ears, among
+others); a model trained on faces68 as it is learns their habit and the fit then reads
+eyes set wider apart than they are.  This module measures that habit per point and moves
+faces68's annotation to the model's convention before training (``to_model_convention``).
+
+Measurement: a common reference predicts the points on faces68's validation people and on
+the iBUG-convention smoke sets (LFPW, menpo, AFLW2000-3D's 68 points of ``pt3d_68``, and the
+dlib examples, whose points dlib's own model made); the reference's mean residual
+``annotation - reference`` on each set, in the eye frame (below), differs between the sets
+only by their annotation conventions (where the reference behaves alike on both).  The
+offset of faces68 from the iBUG convention at each point is the faces68 mean residual
+minus the iBUG sets' mean residual.  Two references: the shipped pipeline's own 51 inner
+points (``core.landmarks.locating.locate_in_image``, as the reconstruction runs it), and
+dlib's 68-point predictor (all 68 points; where dlib is installed).  faces68 points are
+taken with ``core.training.corner_data.FACES68_OFFSET`` added, as training takes them, so
+the offsets are what remains after that fixed shift.
+
+Eye frame: origin anywhere, x along the line from the outer corner of the subject's right
+eye (iBUG 36, image left) to that of the left eye (45), y perpendicular to it pointing down
+the face (image y when the face is upright), both in units of that outer-eye-corner
+distance.  An offset (dx, dy) of a point moves it by dx * d * u + dy * d * v in image px
+(u the unit eye axis, v = (-u_y, u_x), d the eye distance).
+
+The offsets are made mirror-symmetric (a point's and its mirror partner's, x negated,
+averaged): the descent trains on mirrored copies as well, so it can learn only the
+symmetric part, and averaging halves the noise.  The table used in training is
+``FACES68_FROM_IBUG`` (68, 2), from the run recorded in ``MEASURED``.
+"""
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..landmarks.descent import to_convention
+from ..landmarks.points import IBUG68_MIRROR, POINTS
+
+__all__ = ["CONVENTION", "FACES68_FROM_IBUG", "to_convention", "eye_frame", "to_eye_frame", "from_eye_frame",
+           "symmetrise", "to_model_convention", "measure"]
+
+COMMAND = "python -m core.training.convention"
+
+#: The name of the convention the shipped landmarks follow (recorded in weights' metadata).
+CONVENTION = "ibug68-300w"
+
+#: Outer eye corners of the subject's right (image left) and left eye, iBUG 0-based.
+RIGHT_OUTER, LEFT_OUTER = 36, 45
+
+
+def eye_frame(points68):
+    """(..., 68, 2) image px -> unit eye axis u (..., 2), its normal v (..., 2) (pointing
+    down the face) and the outer-eye-corner distance d (...,) px."""
+    p = np.asarray(points68, np.float64)
+    axis = p[..., LEFT_OUTER, :] - p[..., RIGHT_OUTER, :]
+    d = np.linalg.norm(axis, axis=-1)
+    u = axis / d[..., None]
+    v = np.stack([-u[..., 1], u[..., 0]], axis=-1)
+    return u, v, d
+
+
+def to_eye_frame(delta, points68):
+    """Displacements (..., K, 2) image px of faces with points (..., 68, 2) -> (..., K, 2)
+    in eye-distance units of the eye frame (x along the eye axis, y down the face)."""
+    u, v, d = eye_frame(points68)
+    delta = np.asarray(delta, np.float64)
+    return np.stack([(delta * u[..., None, :]).sum(-1),
+                     (delta * v[..., None, :]).sum(-1)], axis=-1) / d[..., None, None]
+
+
+def from_eye_frame(offsets, points68):
+    """Offsets (K, 2) or (..., K, 2) eye-frame units -> image px displacements (..., K, 2)
+    for faces with points (..., 68, 2)."""
+    u, v, d = eye_frame(points68)
+    o = np.asarray(offsets, np.float64)
+    return d[..., None, None] * (o[..., :1] * u[..., None, :] + o[..., 1:] * v[..., None, :])
+
+
+def symmetrise(offsets, mirror=IBUG68_MIRROR):
+    """(68, 2) eye-frame offsets -> their mirror-symmetric part: each point's offset and its
+    mirror partner's with x negated, averaged (NaN where either is NaN)."""
+    o = np.asarray(offsets, np.float64)
+    m = o[list(mirror)] * [-1.0, 1.0]
+    return (o + m) / 2
+
+
+#: faces68's annotation (with FACES68_OFFSET added) minus the iBUG convention, per iBUG point
+#: (68, 2) in iBUG order, eye-frame units: the mean of the two references' offsets (the
+#: pipeline's own points and dlib's), made symmetric (``symmetrise``), each component kept
+#: only where it is at least twice its standard error; the jaw line (0..16) is zero: only
+#: dlib gives it, on 18 faces whose jaw conventions differ (AFLW2000-3D's is the 3D model's
+#: contour), and its standard error (2-5%) is as large as the offsets.  From the run of
+#: ``MEASURED``.
+FACES68_FROM_IBUG = np.array([
+    (+0.0000, +0.0000), (+0.0000, +0.0000), (+0.0000, +0.0000), (+0.0000, +0.0000),
+    (+0.0000, +0.0000), (+0.0000, +0.0000), (+0.0000, +0.0000), (+0.0000, +0.0000),
+    (+0.0000, +0.0000), (+0.0000, +0.0000), (+0.0000, +0.0000), (+0.0000, +0.0000),
+    (+0.0000, +0.0000), (+0.0000, +0.0000), (+0.0000, +0.0000), (+0.0000, +0.0000),
+    (+0.0000, +0.0000), (-0.0292, -0.0398), (-0.0155, -0.0281), (-0.0142, -0.0232),
+    (-0.0208, -0.0194), (-0.0344, -0.0299), (+0.0344, -0.0299), (+0.0208, -0.0194),
+    (+0.0142, -0.0232), (+0.0155, -0.0281), (+0.0292, -0.0398), (+0.0000, +0.0287),
+    (+0.0000, +0.0463), (+0.0000, +0.0527), (+0.0000, +0.0360), (+0.0170, +0.0277),
+    (+0.0000, +0.0232), (+0.0000, +0.0196), (+0.0000, +0.0232), (-0.0170, +0.0277),
+    (-0.0235, -0.0125), (-0.0182, +0.0000), (-0.0121, +0.0000), (-0.0080, +0.0000),
+    (-0.0085, +0.0000), (-0.0143, +0.0000), (+0.0080, +0.0000), (+0.0121, +0.0000),
+    (+0.0182, +0.0000), (+0.0235, -0.0125), (+0.0143, +0.0000), (+0.0085, +0.0000),
+    (+0.0000, +0.0188), (+0.0000, +0.0247), (+0.0105, +0.0164), (+0.0000, +0.0139),
+    (-0.0105, +0.0164), (+0.0000, +0.0247), (+0.0000, +0.0188), (-0.0107, +0.0142),
+    (+0.0000, +0.0222), (+0.0000, +0.0228), (+0.0000, +0.0222), (+0.0107, +0.0142),
+    (-0.0085, +0.0130), (+0.0000, +0.0221), (+0.0000, +0.0170), (+0.0000, +0.0221),
+    (+0.0085, +0.0130), (+0.0000, +0.0099), (+0.0000, +0.0080), (+0.0000, +0.0099)])
+
+#: The measurement the table above comes from.
+MEASURED = {
+    "command": COMMAND + " --every 5",
+    "faces": {"faces68 validation people (every 5th)": 118, "dlib_examples": 43, "aflw2000": 16,
+              "menpo": 4, "lfpw": 1},
+    "pooled iBUG faces": {"pipeline reference": 61, "dlib reference (not the dlib-made set)": 18},
+    "references": "the shipped pipeline (version-2 descent, faces68's convention) and dlib 20.0 "
+                  "(face_recognition_models' 68-point predictor)",
+    "standard error": "0.3-0.6% of the eye distance per component (inner points)",
+}
+
+
+def to_model_convention(points68, offsets=None):
+    """faces68 points (..., 68, 2) image px -> the same faces' points in the model's (iBUG)
+    convention: each point moved by minus its offset (``FACES68_FROM_IBUG``, eye-frame units)
+    in the face's own eye frame.  Any similarity transform of the input commutes with this."""
+    offsets = FACES68_FROM_IBUG if offsets is None else np.asarray(offsets, np.float64)
+    p = np.asarray(points68, np.float64)
+    return p - from_eye_frame(offsets, p)
+
+
+# --- the measurement -------------------------------------------------------------------------
+
+def aflw2000_68(root=None):
+    """AFLW2000-3D's smoke faces with their 68 ``pt3d_68`` points (x, y): FaceRecords."""
+    from scipy.io import loadmat
+    from .datasets import FaceRecord, data_dir
+    from ..landmarks.points import from_ibug68
+    out = []
+    for mat in sorted((Path(root or data_dir()) / "smoke" / "prnet_aflw2000").glob("*.mat")):
+        p = loadmat(mat)["pt3d_68"][:2].T.astype(np.float64)
+        out.append(FaceRecord(mat.with_suffix(".jpg"), from_ibug68(p), p, mat.stem, "aflw2000"))
+    return out
+
+
+def ibug_sets():
+    """The iBUG-convention smoke faces with 68 points: FaceRecords (source names the set)."""
+    from .datasets import smoke_faces
+    return [r for r in smoke_faces() if r.points68 is not None] + aflw2000_68()
+
+
+def reference_points(records, use_dlib=True, log=None):
+    """Per record: the annotation (68, 2), the pipeline's 51 inner points (51, 2) in POINTS
+    order and dlib's 68 (68, 2) (NaN without dlib), all original px."""
+    from ..detection.crop import crop_square
+    from ..detection.detection import crop_face, detect_faces
+    from ..io.images import read_image
+    from ..landmarks.locating import CornerConfig, load_corner_models, locate_in_image
+    from .corner_data import reference_square
+    from .face_boxes import matching_detection
+    models = load_corner_models()
+    dl = None
+    if use_dlib:
+        try:
+            import dlib
+            import face_recognition_models as frm
+            dl = (dlib, dlib.get_frontal_face_detector(),
+                  dlib.shape_predictor(frm.pose_predictor_model_location()))
+        except ImportError:
+            dl = None
+    ann, ours, theirs = [], [], []
+    t = time.time()
+    for k, rec in enumerate(records):
+        truth = np.asarray(rec.points68, np.float64)
+        image = read_image(rec.image)
+        six = truth[[36, 39, 42, 45, 48, 54]]
+        det = matching_detection(detect_faces(image), six)
+        crop = crop_face(image, det) if det is not None else crop_square(image, *reference_square(six))
+        again, found = locate_in_image(image, crop, CornerConfig(), models)
+        ann.append(truth)
+        ours.append(again.to_original(found.descent.positions))
+        if dl is not None:
+            theirs.append(_dlib68(dl, image, truth))
+        else:
+            theirs.append(np.full((68, 2), np.nan))
+        if log and (k + 1) % 100 == 0:
+            log(f"  {k + 1}/{len(records)} ({time.time() - t:.0f} s)")
+    return np.array(ann), np.array(ours), np.array(theirs)
+
+
+def _dlib68(dl, image, truth):
+    """dlib's 68 points (68, 2) original px on its detector's box nearest the annotated face
+    (upsampled once); without one, a box from the annotation (as bench/corners.py does)."""
+    from .corner_data import reference_square
+    dlib, detector, predictor = dl
+    centre = truth[[36, 39, 42, 45, 48, 54]].mean(axis=0)
+    dets = [b for b in detector(image, 1)
+            if b.left() <= centre[0] <= b.right() and b.top() <= centre[1] <= b.bottom()]
+    if dets:
+        box = min(dets, key=lambda b: (b.center().x - centre[0]) ** 2 + (b.center().y - centre[1]) ** 2)
+    else:
+        c, side = reference_square(truth[[36, 39, 42, 45, 48, 54]])
+        side = side / 2.4 * 2.0
+        c = centre + [0, 0.2 * side / 2.0]
+        box = dlib.rectangle(int(c[0] - side / 2), int(c[1] - side / 2),
+                             int(c[0] + side / 2), int(c[1] + side / 2))
+    shape = predictor(image, box)
+    return np.array([[shape.part(i).x, shape.part(i).y] for i in range(68)], float)
+
+
+#: A face whose reference misses by more than this (median over the points, eye-distance
+#: units) is left out of the means: a failed detection, not a convention.
+FAILED = 0.10
+
+
+def face_residuals(ann, ref, idx):
+    """(annotation - reference) at iBUG points ``idx`` in eye-frame units (m, K, 2), for the
+    faces where the reference is finite and did not fail (``FAILED``)."""
+    r = to_eye_frame(ann[:, idx] - ref, ann)
+    ok = np.isfinite(r).all(axis=(1, 2))
+    r = r[ok]
+    return r[np.median(np.linalg.norm(r, axis=-1), axis=1) < FAILED]
+
+
+def residuals(ann, ref, idx):
+    """Mean and standard error of (annotation - reference) at iBUG points ``idx`` in eye-frame
+    units: ref (n, len(idx), 2) at those points; returns ((K, 2), (K, 2))."""
+    r = face_residuals(ann, ref, idx)
+    return r.mean(axis=0), r.std(axis=0) / np.sqrt(max(len(r), 1))
+
+
+def collect(every=2, use_dlib=True, which=("faces68", "ibug"), raw_dir=None, log=print):
+    """The annotation and both references per set ({name: (ann, ours, theirs)}, original
+    px; faces68's annotation with FACES68_OFFSET added); saved per set to ``raw_dir``."""
+    from .corner_data import FACES68_OFFSET
+    from .datasets import faces68, person_split
+    sets = {}
+    if "faces68" in which:
+        _, val = person_split(faces68())
+        sets["faces68"] = val[::every]
+    if "ibug" in which:
+        for r in ibug_sets():
+            sets.setdefault(r.source, []).append(r)
+    out = {}
+    for name, records in sets.items():
+        log(f"{name}: {len(records)} faces")
+        ann, ours, theirs = reference_points(records, use_dlib, log)
+        if name == "faces68":
+            ann = ann + FACES68_OFFSET
+        out[name] = (ann, ours, theirs)
+        if raw_dir:
+            Path(raw_dir).mkdir(parents=True, exist_ok=True)
+            np.savez(Path(raw_dir) / f"{name}.npz", ann=ann, ours=ours, theirs=theirs)
+    return out
+
+
+def load_raw(raw_dir):
+    """What ``collect`` saved: {name: (ann, ours, theirs)}."""
+    out = {}
+    for f in sorted(Path(raw_dir).glob("*.npz")):
+        with np.load(f) as d:
+            out[f.stem] = (d["ann"], d["ours"], d["theirs"])
+    return out
+
+
+def measure(raw):
+    """Per-point residual means (68, 2) per set and reference, and faces68's offsets from the
+    iBUG sets (pooled, the dlib-made set excluded for the dlib reference); a dict.  ``raw``:
+    what ``collect`` returns."""
+    out = {"sets": {}, "counts": {}}
+    pooled = {"ours": [], "dlib": []}
+    for name, (ann, ours, theirs) in raw.items():
+        out["counts"][name] = len(ann)
+        res = {}
+        for ref, pts, idx in (("ours", ours, list(POINTS)), ("dlib", theirs, list(range(68)))):
+            m, se = residuals(ann, pts, idx)
+            full = np.full((68, 2), np.nan)
+            full_se = np.full((68, 2), np.nan)
+            full[idx], full_se[idx] = m, se
+            res[ref] = (full, full_se)
+            if name != "faces68":
+                if ref == "dlib" and name == "dlib_examples":
+                    continue
+                r = face_residuals(ann, pts, idx)
+                big = np.full((len(r), 68, 2), np.nan)
+                big[:, idx] = r
+                pooled[ref].append(big)
+        out["sets"][name] = res
+    out["offsets"] = {}
+    for ref in ("ours", "dlib"):
+        if not pooled[ref]:
+            continue
+        ib = np.concatenate(pooled[ref])
+        if not len(ib):
+            continue
+        f68 = out["sets"]["faces68"][ref][0]
+        out["offsets"][ref] = f68 - ib.mean(axis=0)
+        out["offsets"][ref + "_se"] = np.hypot(out["sets"]["faces68"][ref][1],
+                                               ib.std(axis=0) / np.sqrt(len(ib)))
+        out["counts"]["ibug_" + ref] = len(ib)
+    return out
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog=COMMAND, description=__doc__.splitlines()[0])
+    ap.add_argument("--every", type=int, default=2, help="every n-th faces68 validation face")
+    ap.add_argument("--no-dlib", action="store_true")
+    ap.add_argument("--out", default="/tmp/likeness_convention.npz")
+    ap.add_argument("--sets", default="faces68,ibug", help="faces68, ibug (the smoke sets)")
+    ap.add_argument("--raw", default="/tmp/likeness_convention_raw",
+                    help="folder of the per-set predictions (made, or read with --measure-only)")
+    ap.add_argument("--measure-only", action="store_true",
+                    help="only combine the per-set predictions already in --raw")
+    args = ap.parse_args(argv)
+    if not args.measure_only:
+        collect(args.every, not args.no_dlib, args.sets.split(","), args.raw,
+                lambda s: print(s, flush=True))
+        if args.sets != "faces68,ibug":
+            return
+    res = measure(load_raw(args.raw))
+    flat = {}
+    for name, refs in res["sets"].items():
+        for ref, (m, se) in refs.items():
+            flat[f"{name}/{ref}"] = m
+            flat[f"{name}/{ref}_se"] = se
+    for k, v in res["offsets"].items():
+        flat[f"offset/{k}"] = v
+    np.savez(args.out, **flat, counts=json.dumps(res["counts"]))
+    print(json.dumps(res["counts"]))
+    for ref in ("ours", "dlib"):
+        if ref not in res["offsets"]:
+            continue
+        o, se = res["offsets"][ref], res["offsets"][ref + "_se"]
+        s = symmetrise(o)
+        print(f"\nfaces68 minus iBUG, reference {ref} (eye-distance units x100): "
+              "point  dx  dy  (se)  symmetric dx dy")
+        for i in range(68):
+            if np.isfinite(o[i]).all():
+                print(f"  {i:2d} {100 * o[i, 0]:6.2f} {100 * o[i, 1]:6.2f}  "
+                      f"({100 * se[i, 0]:4.2f} {100 * se[i, 1]:4.2f})  "
+                      f"{100 * s[i, 0]:6.2f} {100 * s[i, 1]:6.2f}")
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
