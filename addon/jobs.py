@@ -145,7 +145,8 @@ class LandmarksJob(Job):
         if isinstance(self.image, (str, bytes)) or hasattr(self.image, "__fspath__"):
             if is_video(self.image):
                 chosen = best_frame(self.image, config.video,
-                                    lambda f, m: self._progress(0.8 * f, m), self._cancel.is_set)
+                                    lambda f, m: self._progress(0.8 * f, m), self._cancel.is_set,
+                                    detection=config.detection)
                 pixels, frame = chosen.image, chosen.frame_index
                 detection, crop = chosen.detection, chosen.crop
             else:

@@ -158,7 +158,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     cv2.setNumThreads(1)
     config = DetectionConfig()
-    video_config = VideoConfig().detection
+    video_config = VideoConfig().frame_detection(config)
     methods = [Ours(config, video_config),
                Ours(dataclasses.replace(config, roll_angles=(), mirror=False), video_config),
                Ours(DetectionConfig(proposals="cascade"),

@@ -140,7 +140,7 @@ def reconstruct(image, landmarks=None, config=None, progress=None, cancel=None, 
                                "the most confident of its frames (choose the frame instead).")
         _stage(marks, "video", progress, 0.0, cancel)
         sub = None if progress is None else (lambda f, m: progress(0.3 * f, m))
-        chosen = best_frame(source, config.video, sub, cancel)
+        chosen = best_frame(source, config.video, sub, cancel, detection=config.detection)
         pixels, frame, detection, crop = chosen.image, chosen.frame_index, chosen.detection, chosen.crop
     else:
         _stage(marks, "load", progress, 0.0, cancel)

@@ -46,8 +46,9 @@ def detect_file(path, detection=DetectionConfig(), stride=1, progress=None):
     """The JSON-ready dict for an image or a video file."""
     path = Path(path)
     if is_video(path):
-        result = best_frame(path, VideoConfig(stride=stride, detection=detection),
-                            progress=progress)
+        result = best_frame(path, VideoConfig(stride=stride,
+                                              min_face_fraction=detection.min_face_fraction),
+                            progress=progress, detection=detection)
         h, w = result.image.shape[:2]
         faces = [{"box": [round(v, 2) for v in d.box], "score": d.score, "angle": d.angle,
                   "frame": d.frame} for d in result.detections]
@@ -68,6 +69,7 @@ def run_detect(args):
             VIDEO_MIN_FACE_FRACTION if video else DetectionConfig.min_face_fraction)
         detection = DetectionConfig(min_face=args.min_face, min_face_fraction=fraction,
                                     threshold=args.threshold, proposals=args.proposals)
+        # A clip is searched as a reconstruction searches it (VideoConfig.frame_detection).
         progress = (lambda f, msg: print(f"{100 * f:5.1f}%  {msg}", file=sys.stderr)) \
             if args.json_out else None
         out = detect_file(args.path, detection, args.stride, progress)

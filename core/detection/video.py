@@ -17,7 +17,7 @@ Frames are decoded with OpenCV (the only OpenCV use besides image decoding); ima
 
 import math
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -50,22 +50,24 @@ class VideoConfig:
     stride: examine every stride-th frame (1 = all; raise it for long clips).
     tie_tolerance: width of the probability bins (0..1) within which confidences tie and the
       more frontal face wins.
-    detection: the detector's settings for every frame.  Its default searches faces of at
-      least 15% of the frame's shorter side (43 px in a 360x288 frame): the frame chosen
-      feeds a 3D reconstruction, so smaller faces are useless, and it makes a frame faster
-      to scan than the still-image default (measured in bench/detection.py); and it searches
-      the frame as it is (no turned or mirrored copies, ``DetectionConfig.roll_angles`` and
-      ``mirror``): they would triple the time per frame, and the frame chosen is the most
-      confident, most frontal face anyway.
+    The detector's settings are the one ``DetectionConfig`` of the run (``best_frame``'s
+    ``detection``); a frame differs from a photo in two, which are this config's own fields
+    (``frame_detection`` applies them):
+    min_face_fraction: the smallest face searched in a frame, as a fraction of its shorter
+      side (in place of ``DetectionConfig.min_face_fraction``): 0.15 is 43 px in a 360x288
+      frame; the frame chosen feeds a 3D reconstruction, so smaller faces are useless, and it
+      makes a frame faster to scan than the still-image default (bench/detection.py).
+    copies: also search each frame's turned and mirrored copies (``DetectionConfig.
+      roll_angles`` and ``mirror``); off by default: they would triple the time per frame,
+      and the frame chosen is the most confident, most frontal face anyway.
     frame: use this frame (0-based) and no other, the user's choice (a blink or motion
       blur in the automatic one); None: search the clip.
     """
 
     stride: int = 1
     tie_tolerance: float = 0.02
-    detection: DetectionConfig = field(
-        default_factory=lambda: DetectionConfig(min_face_fraction=VIDEO_MIN_FACE_FRACTION,
-                                                roll_angles=(), mirror=False))
+    min_face_fraction: float = VIDEO_MIN_FACE_FRACTION
+    copies: bool = False
     frame: int = None
 
     def __post_init__(self):
@@ -76,6 +78,15 @@ class VideoConfig:
                                f"got {self.frame!r}.")
         if not 0.0 < self.tie_tolerance <= 1.0:
             raise InvalidInput(f"tie_tolerance must be in (0, 1]; got {self.tie_tolerance}.")
+        if not 0.0 <= self.min_face_fraction <= 0.5:
+            raise InvalidInput("min_face_fraction must be in [0, 0.5]; got "
+                               f"{self.min_face_fraction}.")
+
+    def frame_detection(self, detection):
+        """The DetectionConfig a frame is searched with: ``detection`` with this config's
+        ``min_face_fraction`` and, unless ``copies``, no turned or mirrored copies."""
+        return replace(detection, min_face_fraction=self.min_face_fraction,
+                       **({} if self.copies else {"roll_angles": (), "mirror": False}))
 
 
 @dataclass(frozen=True, eq=False)
@@ -146,10 +157,11 @@ def read_frame(path, index):
     return np.ascontiguousarray(frame[:, :, ::-1])
 
 
-def best_frame(path, config=VideoConfig(), progress=None, cancel=None, detector=None):
+def best_frame(path, config=VideoConfig(), progress=None, cancel=None, detector=None, *,
+               detection=DetectionConfig()):
     """Detect faces in every ``config.stride``-th frame of the video at ``path`` (or in
-    ``config.frame`` alone) and return the :class:`BestFrame` with the most confident face
-    (ties: most frontal).
+    ``config.frame`` alone) with ``config.frame_detection(detection)`` and return the
+    :class:`BestFrame` with the most confident face (ties: most frontal).
 
     progress(fraction 0..1, message) is called as frames are processed; cancel() -> bool is
     checked at every frame and raises core.errors.Cancelled when true.  A frame without a
@@ -157,6 +169,7 @@ def best_frame(path, config=VideoConfig(), progress=None, cancel=None, detector=
     a missing, empty or undecodable file raises UnreadableVideo.  Paper, Section 2.1.
     """
     detector = detector or load_detector()
+    detection = config.frame_detection(detection)
     cap, count = _open(path)
     name = Path(path).name
     best, best_key, best_image = None, None, None
@@ -178,7 +191,7 @@ def best_frame(path, config=VideoConfig(), progress=None, cancel=None, detector=
                 break
             image = np.ascontiguousarray(frame[:, :, ::-1])
             examined += 1
-            faces = detector.detect(image, config.detection, frame=index)
+            faces = detector.detect(image, detection, frame=index)
             if faces:
                 with_face += 1
             for det in faces:
@@ -206,7 +219,7 @@ def best_frame(path, config=VideoConfig(), progress=None, cancel=None, detector=
     if best is None:
         raise NoFaceFound(f"No face was found in any of the {examined} frames examined of "
                           f"{name}. Use a clip where a face is visible, at least "
-                          f"{config.detection.min_face:g} px tall, or lower the detection "
+                          f"{detection.min_face:g} px tall, or lower the detection "
                           "threshold.")
     if progress is not None:
         progress(1.0, f"Best face in frame {best.frame} of {name} (p = {best.score:.3f}).")

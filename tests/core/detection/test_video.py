@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from conftest import DATA, SMOKE
-from core.errors import Cancelled, NoFaceFound, UnreadableVideo
+from core.errors import Cancelled, InvalidInput, NoFaceFound, UnreadableVideo
 from core.io.images import read_image
 from core.detection.video import VideoConfig, best_frame, is_video
 
@@ -137,3 +137,19 @@ def test_a_video_is_told_by_its_suffix_in_any_case():
     assert is_video("clip.mp4") and is_video(Path("x/Clip.MOV")) and is_video(b"a.webm")
     assert is_video(FRANCK)
     assert not any(is_video(p) for p in (None, "", "photo.jpg", Path("mp4"), "clip.mp4.png"))
+
+
+def test_a_frame_is_searched_with_the_runs_one_detection_config():
+    """One source: a clip's frames use the run's DetectionConfig (its threshold, proposals,
+    ...), with the video's own two differences, said in VideoConfig."""
+    from core.detection import DetectionConfig
+    run = DetectionConfig(threshold=0.4, proposals="cascade", min_face_fraction=0.02)
+    frame = VideoConfig().frame_detection(run)
+    assert frame.threshold == 0.4 and frame.proposals == "cascade"
+    assert frame.min_face_fraction == VideoConfig().min_face_fraction
+    assert frame.roll_angles == () and frame.mirror is False
+    both = VideoConfig(copies=True, min_face_fraction=0.1).frame_detection(run)
+    assert both.roll_angles == run.roll_angles and both.mirror == run.mirror
+    assert both.min_face_fraction == 0.1
+    with pytest.raises(InvalidInput, match="min_face_fraction"):
+        VideoConfig(min_face_fraction=0.9)
