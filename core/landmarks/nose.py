@@ -16,11 +16,17 @@ the shape term alone, or the descent's estimate as it is (the candidates only sc
 Coordinates: crop pixels, x right, y down.
 """
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..errors import InvalidInput
+from ..io.imageops import bilinear_sample
+from ..model.colour import fit_colour, load_colour_model
+from ..model.morphable_model import load_model
+from ..texture.shading import srgb_to_linear
+from .points import FIT_NAMES, NAMES
 
 __all__ = ["NoseConfig", "NoseModel", "NoseResult", "nose_candidates", "NoseChoiceConfig",
            "NoseChoice", "choose_nose", "fit_five_batched", "MEASURES"]
@@ -263,13 +269,6 @@ def choose_nose(crop_image, corners, descent_nose, candidates, config=NoseChoice
     picks the lowest score.  model / colour_model: default ones when None.
     Returns a NoseChoice.
     """
-    import time
-    from ..model.colour import fit_colour, load_colour_model
-    from ..model.morphable_model import load_model
-    from ..texture.shading import srgb_to_linear
-    from ..io.imageops import bilinear_sample
-    from .points import FIT_NAMES, NAMES
-
     corners = np.asarray(corners, np.float64)
     cand = np.concatenate([np.asarray(candidates, np.float64).reshape(-1, 2),
                            np.asarray(descent_nose, np.float64).reshape(1, 2)])
