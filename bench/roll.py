@@ -33,8 +33,9 @@ from core.detection import DetectionConfig, crop_face, detect_faces  # noqa: E40
 from core.io.images import read_image  # noqa: E402
 from core.training.datasets import faces68, person_split  # noqa: E402
 from core.training.face_boxes import box_holds  # noqa: E402
+from core.landmarks.points import IBUG68_CORNERS  # noqa: E402
 
-SIX = [36, 39, 42, 45, 48, 54]
+SIX = list(IBUG68_CORNERS)
 
 
 def turn(image, points, angle):

@@ -30,6 +30,7 @@ from ..detection.scoring import normalise_windows as normalise
 from ..io.images import read_image
 from ..io.imageops import to_grey
 from ..io.storage import save_weights
+from ..landmarks.points import IBUG68_CORNERS
 from .datasets import cbcl19, data_dir, faces68, person_split
 from .face_boxes import box_holds
 
@@ -39,8 +40,8 @@ WINDOW_POINTS = np.array([[4.5, 4.0], [14.0, 4.0], [9.25, 15.0]])
 #: Reported box = scan window scaled by 1.4 about its centre moved 0.1 side down: about
 #: brow to chin (the window itself spans brows to just below the mouth).
 BOX_RULE = (0.0, 0.1, 1.4)
-#: Eye and mouth corners (iBUG 68, 0-based): 36, 39, 42, 45, 48, 54.
-CORNERS = [36, 39, 42, 45, 48, 54]
+#: Eye and mouth corners (iBUG 68, 0-based), as an index list.
+CORNERS = list(IBUG68_CORNERS)
 #: In the 200x200 crop the centre of the six corners is put at (100, 105) and the outer
 #: eye-corner distance at 80 px (so the whole head with some hair and chin fits).
 CROP_TARGET_CENTER = (100.0, 105.0)

@@ -11,10 +11,9 @@ from core.detection import DetectionConfig, best_face, crop_face, detect_faces, 
 from core.detection.scoring import platt_probability, rbf_decision, rbf_features
 from core.errors import InvalidInput, NoFaceFound, UnreadableImage
 from core.io.images import read_image
+from core.landmarks.points import CORNERS, IBUG68_CORNERS
 from core.training.face_boxes import box_holds
 
-CORNERS = ("right_eye_outer", "right_eye_inner", "left_eye_inner", "left_eye_outer",
-           "mouth_right", "mouth_left")
 
 
 @pytest.fixture(scope="module")
@@ -131,7 +130,7 @@ def test_pure_numpy_cascade_finds_a_face_without_opencv_proposals():
     from core.training.datasets import read_pts
     p68 = read_pts(SMOKE / "eos_lfpw" / "image_0010.pts")
     dets = detect_faces(image, DetectionConfig(proposals="cascade"))
-    assert dets and box_holds(dets[0].box, p68[[36, 39, 42, 45, 48, 54]])
+    assert dets and box_holds(dets[0].box, p68[list(IBUG68_CORNERS)])
 
 
 def test_pure_numpy_cascade_searches_a_large_photo():
@@ -169,8 +168,8 @@ def test_crop_puts_eyes_and_mouth_at_the_documented_places():
     p68 = read_pts(SMOKE / "eos_lfpw" / "image_0010.pts")
     crop = crop_face(image, best_face(image))
     assert crop.image.shape == (200, 200, 3) and crop.image.dtype == np.uint8
-    c = crop.from_original(p68[[36, 39, 42, 45, 48, 54]])
-    assert np.allclose(crop.to_original(c), p68[[36, 39, 42, 45, 48, 54]])
+    c = crop.from_original(p68[list(IBUG68_CORNERS)])
+    assert np.allclose(crop.to_original(c), p68[list(IBUG68_CORNERS)])
     # The rule puts the corners' centre at (100, 105) and the outer eye corners 80 px apart
     # on average over the calibration people; one face lands within a margin of that.
     assert np.abs(c.mean(0) - [100, 105]).max() < 15
@@ -184,7 +183,7 @@ def test_a_rolled_head_is_found_in_a_turned_copy_and_cropped_upright():
     from core.training.datasets import read_pts
     image = read_image(SMOKE / "eos_lfpw" / "image_0010.png")
     p68 = read_pts(SMOKE / "eos_lfpw" / "image_0010.pts")
-    six = p68[[36, 39, 42, 45, 48, 54]]
+    six = p68[list(IBUG68_CORNERS)]
     upright = crop_face(image, best_face(image)).from_original(six)
     # The photo turned by 40 degrees about the face: the head is rolled 40 degrees more.
     c = six.mean(0)
