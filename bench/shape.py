@@ -1,7 +1,7 @@
 """How close the reconstructed face surface comes to a real face: renders of a textured 3D
 scan whose geometry is known.
 
-    .venv/bin/python bench/shape.py [--yaws 0,20,40] [--size 640]
+    .venv/bin/python bench/shape.py [--yaws 0,20,40] [--size 640] [--backgrounds grey,blue]
 
 The scan is ``../shared/data/scans/james`` (menpo3d, BSD; mm, y up, z towards the viewer).
 For each yaw, a photo is made by the core's rasteriser: the scan, turned about its vertical
@@ -13,6 +13,12 @@ corner error; the paper's five of them are fitted), the same with all 68 of its 
 given as an iBUG .pts file (the 51 inner ones are fitted, with the expression, as the
 automatic points are), and, for reference, the ICT model's mean face (no fit at all) and five random
 faces of the model at one standard deviation (what the measure gives for a wrong person).
+"automatic" and "given all 68" run the default preset (the analysis-by-synthesis fit,
+``core.fitting.synthesis``, on the render's pixels; with the 68 the 17 outline points too);
+beside them, from the same 68 points: "51 points (fast)" the point fit alone (the fast
+preset's fit, no image term), "outline only" the analysis-by-synthesis with the image term
+off (the 51 points and the outline), "image term only" with the image term and without the
+outline.  ``--backgrounds`` renders on other colours of ``bench/background.py``.
 
 Each result is aligned to the scan by a similarity (the seven landmark vertices onto the
 scan's seven landmarks, then iterated closest points with scale over the face) and scored
@@ -25,10 +31,12 @@ faces about 6 degrees to its left, so a yaw-0 render fits about 5 degrees).
 """
 
 import argparse
+import itertools
 import json
 import sys
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -40,7 +48,7 @@ sys.path.insert(0, str(ROOT))
 from core.model.camera import Pose, euler_from_rotation, rotation_from_euler  # noqa: E402
 from core.landmarks.points import NAMES  # noqa: E402
 from core.model.morphable_model import load_model  # noqa: E402
-from core.pipeline import reconstruct  # noqa: E402
+from core.pipeline import ReconstructionConfig, reconstruct  # noqa: E402
 from core.texture.rendering import rasterize, sample_texture, shade, vertex_normals  # noqa: E402
 from core.training.datasets import data_dir  # noqa: E402
 
@@ -159,7 +167,13 @@ def main():
     ap.add_argument("--yaws", default="0,20,40", help="degrees the scan is turned (comma list)")
     ap.add_argument("--size", type=int, default=640, help="render size (px)")
     ap.add_argument("--save", default=None, help="directory to write the renders to")
+    ap.add_argument("--backgrounds", default="grey",
+                    help="comma list of bench/background.py's colours (grey: 128)")
+    ap.add_argument("--methods", default=None,
+                    help="comma list of the methods to run (default: all)")
     args = ap.parse_args()
+    sys.path.insert(0, str(ROOT / "bench"))
+    from background import BACKGROUNDS
     scan = load_scan()
     marks68 = load_scan_points68()
     v, f, _, _, _, marks = scan
@@ -182,22 +196,36 @@ def main():
     means = [e.mean() for e in random]
     print(f"{'-':>4s} {'random faces (1 sd)':24s} {np.median(means):8.2f} "
           f"{'':7s} {'':6s}   (means {min(means):.2f} .. {max(means):.2f})")
-    for yaw in [float(y) for y in args.yaws.split(",")]:
-        image, truth = render_scan(scan, yaw, args.size)
+    default = ReconstructionConfig()
+    synthesis = default.synthesis
+    configs = {
+        "51 points (fast)": replace(default, synthesis=replace(synthesis, enabled=False)),
+        "outline only": replace(default, synthesis=replace(synthesis, image=False)),
+        "image term only": replace(default, synthesis=replace(synthesis, outline=False)),
+    }
+    for bg, yaw in itertools.product(args.backgrounds.split(","),
+                                     [float(y) for y in args.yaws.split(",")]):
+        image, truth = render_scan(scan, yaw, args.size, background=BACKGROUNDS[bg])
+        if bg != "grey":
+            print(f"{'':4s} background {bg}")
         if args.save:
             import cv2
             Path(args.save).mkdir(parents=True, exist_ok=True)
-            cv2.imwrite(str(Path(args.save) / f"james_yaw{yaw:+.0f}.png"), image[..., ::-1])
+            cv2.imwrite(str(Path(args.save) / f"james_yaw{yaw:+.0f}_{bg}.png"), image[..., ::-1])
         given = {n: [float(x), float(y)] for n, (x, y) in zip(NAMES, truth)}
         pts = Path(tempfile.mkdtemp()) / f"james_yaw{yaw:+.0f}.pts"
         p68 = render_pose(scan, yaw, args.size).project(marks68)
         pts.write_text("version: 1\nn_points: 68\n{\n"
                        + "".join(f"{x:.3f} {y:.3f}\n" for x, y in p68) + "}\n")
-        for name, marks_in in (("automatic", None), ("given scan landmarks", given),
-                               ("given all 68 (.pts)", pts)):
+        methods = (("automatic", None), ("given scan landmarks", given),
+                   ("given all 68 (.pts)", pts), ("51 points (fast)", pts),
+                   ("outline only", pts), ("image term only", pts))
+        for name, marks_in in methods:
+            if args.methods and name not in args.methods.split(","):
+                continue
             t = time.perf_counter()
             try:
-                r = reconstruct(image, marks_in, model=model)
+                r = reconstruct(image, marks_in, configs.get(name), model=model)
             except Exception as exc:           # a bench reports, it does not stop
                 print(f"{yaw:4.0f} {name:24s} failed: {exc}")
                 continue

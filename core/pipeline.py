@@ -4,7 +4,9 @@
 most frontal face is chosen, Section 2.1); when no feature points are given, find them: the
 most confident face (Section 2.1), its 200x200 crop, the eye and mouth corners and a nose
 tip in it (Sections 2.2-2.4), with the face's other inner points; fit shape and pose to the
-points (Section 4: the given named points, or all the automatic ones); take the texture
+points (Section 4: the given named points, or all the automatic ones); refine shape,
+expression, pose and light until the head's rendering reproduces the photo
+(analysis-by-synthesis, Section 5, Eq. 25; with the face's outline when given); take the texture
 from the photo (Section 5); and package one ``Reconstruction``.  Progress is reported as
 ``progress(fraction, message)``; ``cancel()`` is polled between stages and raises
 ``Cancelled`` when it returns true.
@@ -21,10 +23,13 @@ from .landmarks.locating import CornerConfig, locate_in_image
 from .detection.detection import DetectionConfig, best_face, crop_face
 from .errors import Cancelled, InvalidInput, NoFaceFound
 from .fitting import OBSERVABLE_EXPRESSIONS, LandmarkFitConfig, fit_landmarks
+from .fitting.synthesis import SynthesisConfig, fit_synthesis
 from .io.images import check_image, read_image
 from .model.morphable_model import load_model
 from .result import Reconstruction
 from .texture.extraction import TextureConfig, extract_texture
+from .texture.relighting import fitted_lighting
+from .texture.rendering import vertex_normals
 from .detection.video import VideoConfig, best_frame, is_video
 
 __all__ = ["ReconstructionConfig", "INNER_FIT", "reconstruct", "find_points"]
@@ -57,6 +62,8 @@ class ReconstructionConfig:
     only, the paper's way);
     fit_points: the named points of ``named_fit`` (the paper's five by default; at least the
     four that fix a pose);
+    synthesis: the analysis-by-synthesis fit that refines the point fit on the photo's
+    pixels (``synthesis.enabled`` False: the point fit alone, the *fast* preset);
     texture: the texture's settings;
     model_path: the ICT Face Model Light .npz (None: LIKENESS_MODEL, then the default);
     min_face_score: the least detection probability a face needs to be reconstructed
@@ -74,6 +81,7 @@ class ReconstructionConfig:
     named_fit: LandmarkFitConfig = field(default_factory=LandmarkFitConfig)
     inner_points: bool = True
     fit_points: tuple = lm.FIT_NAMES
+    synthesis: SynthesisConfig = field(default_factory=SynthesisConfig)
     texture: TextureConfig = field(default_factory=TextureConfig)
     model_path: str = None
     min_face_score: float = 0.3
@@ -119,7 +127,8 @@ def _stage(timings, name, progress, fraction, cancel):
     timings[name] = time.perf_counter()
 
 
-def reconstruct(image, landmarks=None, config=None, progress=None, cancel=None, model=None):
+def reconstruct(image, landmarks=None, config=None, progress=None, cancel=None, model=None,
+                outline=None):
     """A textured head from one photo and its feature points.
 
     image: a path to a photo or a video, or an (H,W,3) uint8 RGB array; landmarks: dict
@@ -127,7 +136,9 @@ def reconstruct(image, landmarks=None, config=None, progress=None, cancel=None, 
     inner points (51, 2) in ``core.landmarks.points.POINTS`` order (as ``find_points`` gives
     them and ``Reconstruction.fit_points`` holds them, e.g. corrected by hand), read once by
     ``core.landmarks.points.parse_landmarks``, or None to find them automatically (the chosen frame's pixels for a video); config:
-    ``ReconstructionConfig``; model: an already loaded ``MorphableModel`` (else loaded).
+    ``ReconstructionConfig``; model: an already loaded ``MorphableModel`` (else loaded);
+    outline: the face's 17 jaw-line points (17, 2) px in iBUG order, for the
+    analysis-by-synthesis fit (None: those of a given 68-point .pts, else none).
     """
     config = config or ReconstructionConfig()
     t0 = time.perf_counter()
@@ -158,6 +169,9 @@ def reconstruct(image, landmarks=None, config=None, progress=None, cancel=None, 
         points, inner, detection = find_points(pixels, config, detection, crop)
     if not config.inner_points:
         inner = None
+    if outline is None and isinstance(landmarks, (str, Path)) and \
+            Path(landmarks).suffix.lower() == ".pts":
+        outline = lm.read_pts(landmarks)[:17]
 
     _stage(marks, "fit", progress, 0.5, cancel)
     if inner is not None:
@@ -169,11 +183,33 @@ def reconstruct(image, landmarks=None, config=None, progress=None, cancel=None, 
         fit = fit_landmarks(lm.points_array(points, names),
                             [model.landmark_vertices[n] for n in names], model,
                             config.named_fit)
-    vertices = model.shape(fit.identity)
+    fit_points = inner if inner is not None else lm.points_array(points, names)
+    fit_ids = inner_vertices if inner is not None else [model.landmark_vertices[n] for n in names]
+    synthesis = None
+    if config.synthesis.enabled:
+        _stage(marks, "synthesis", progress, 0.52, cancel)
+        sub = None if progress is None else (lambda f, m: progress(0.52 + 0.3 * f, m))
+        expressions = config.fit.expressions if inner is not None else config.named_fit.expressions
+        synthesis = fit_synthesis(pixels, fit, fit_points, fit_ids, model, config.synthesis,
+                                  outline=outline, expressions=expressions, progress=sub,
+                                  cancel=cancel)
+        identity, expression, pose = synthesis.identity, synthesis.expression, synthesis.pose
+    else:
+        identity, expression, pose = fit.identity, fit.expression, fit.pose
+    vertices = model.shape(identity)
+    posed = model.shape(identity, expression)
+    residual, mahalanobis = fit.residual_px, fit.mahalanobis
+    if synthesis is not None:
+        residual = float(np.sqrt(((pose.project(posed[np.asarray(fit_ids)]) - fit_points) ** 2)
+                                 .sum(1).mean()))
+        mahalanobis = float(np.linalg.norm(identity))
 
-    _stage(marks, "texture", progress, 0.55, cancel)
-    tex = extract_texture(pixels, model.shape(fit.identity, fit.expression), fit.pose, model,
-                          config.texture)
+    _stage(marks, "texture", progress, 0.85, cancel)
+    light = None
+    if synthesis is not None and config.synthesis.texture_light and len(synthesis.samples):
+        normals = vertex_normals(posed, model.triangles)[synthesis.samples] @ pose.rotation.T
+        light = fitted_lighting(synthesis, normals)
+    tex = extract_texture(pixels, posed, pose, model, config.texture, lighting=light)
 
     _stage(marks, "package", progress, 0.9, cancel)
     result_marks = dict(marks)
@@ -192,14 +228,15 @@ def reconstruct(image, landmarks=None, config=None, progress=None, cancel=None, 
         expression_deltas=model.expression / 100.0,
         landmarks={n: points[n] for n in names},
         landmark_vertices=dict(model.landmark_vertices),
-        pose=fit.pose, identity=fit.identity.astype(np.float32),
-        expression=fit.expression.astype(np.float32),
-        image_size=(w, h), residual_px=fit.residual_px, mahalanobis=fit.mahalanobis,
+        pose=pose, identity=np.asarray(identity, np.float32),
+        expression=np.asarray(expression, np.float32),
+        image_size=(w, h), residual_px=residual, mahalanobis=mahalanobis,
         timings=timings, source=source, frame=frame,
         detection_box=None if detection is None else tuple(float(v) for v in detection.box),
         detection_score=None if detection is None else float(detection.score),
         detection_angle=None if detection is None else float(detection.angle),
-        fit_points=inner, fit_vertices=inner_vertices, lighting=tex.lighting)
+        fit_points=inner, fit_vertices=inner_vertices, lighting=tex.lighting,
+        synthesis=synthesis)
     if progress is not None:
         progress(1.0, "done")
     return result

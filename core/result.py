@@ -36,7 +36,9 @@ class Reconstruction:
     fit_vertices (n,) model vertices: what the shape was fitted to when that was more than
     the named landmarks (the 51 automatic points of ``core.landmarks.descent.POINTS``; else None);
     lighting: the ``core.texture.illumination.Lighting`` estimated on the face and divided out of
-    the textures (None when the correction was off or found too little skin).
+    the textures (None when the correction was off or found too little skin);
+    synthesis: the ``core.fitting.synthesis.SynthesisFit`` of the analysis-by-synthesis
+    stage (its light, albedo and costs; None when the stage did not run).
     """
 
     vertices: np.ndarray
@@ -67,6 +69,7 @@ class Reconstruction:
     fit_points: np.ndarray = None
     fit_vertices: np.ndarray = None
     lighting: object = None
+    synthesis: object = None
 
     def posed_vertices(self):
         """(N,3) float32 m: the fitted identity with the fitted expression applied (what

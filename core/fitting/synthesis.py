@@ -83,7 +83,9 @@ class SynthesisConfig:
     may move from the landmark fit's (the image term alone would rather explain the
     photo's colours by expressions); n_colour: colour modes fitted (None: all);
     min_cos: a vertex seen more obliquely than this cosine stays out of E_I; seed: of the
-    vertex sample's order."""
+    vertex sample's order; texture_light: divide this fit's light out of the texture
+    (``core.texture.relighting``) instead of the light the texture estimates from mirror
+    pairs (``core.texture.illumination``)."""
 
     enabled: bool = True
     image: bool = True
@@ -104,11 +106,12 @@ class SynthesisConfig:
     n_colour: int = None
     min_cos: float = 0.25
     seed: int = 0
+    texture_light: bool = False
 
     def __post_init__(self):
         def fail(rule, value):
             raise InvalidInput(f"SynthesisConfig.{rule}; got {value!r}.")
-        for name in ("enabled", "image", "outline"):
+        for name in ("enabled", "image", "outline", "texture_light"):
             if not isinstance(getattr(self, name), bool):
                 fail(f"{name} is true or false", getattr(self, name))
         if not (isinstance(self.samples, int) and self.samples >= 50):

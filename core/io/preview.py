@@ -1,15 +1,18 @@
 """The preview picture: the fitted mesh over the photo, beside a three-quarter view of the
-textured head.  Rendered by the core's own rasteriser (no Blender needed)."""
+textured head; when the analysis-by-synthesis fit ran, a second row: the fitted head
+rendered with the fitted light and albedo over the photo, and the colour residual.
+Rendered by the core's own rasteriser (no Blender needed)."""
 
 import numpy as np
 
 from ..model.camera import Pose, rotation_from_euler
 from .imageops import bilinear_sample
 from ..model.morphable_model import triangulate
-from ..texture.rendering import rasterize, sample_texture, shade, vertex_normals
+from ..texture.rendering import rasterize, render_lit, sample_texture, shade, vertex_normals
+from ..texture.shading import linear_to_srgb
 
-__all__ = ["render_view", "render_overlay", "render_preview", "render_segmentation",
-           "with_segmentation"]
+__all__ = ["render_view", "render_overlay", "render_synthesis", "render_preview",
+           "render_segmentation", "with_segmentation"]
 
 #: Helper meshes that are transparent in the model (not drawn).
 HIDDEN = ("M_LacrimalFluid", "M_EyeBlend", "M_EyeOcclusion", "M_EyeLashes")
@@ -84,11 +87,9 @@ def _disc(canvas, centre, radius, colour):
     canvas[ys[m], xs[m]] = colour
 
 
-def render_overlay(result, image, size=512, alpha=0.55):
-    """(size,size,3) uint8: the photo around the face with the fitted mesh shaded over it
-    (half transparent), the given landmarks in green and the fitted ones in red (the other
-    points the shape was fitted to, when there are, as smaller dots)."""
-    verts = _posed_cm(result)
+def _face_window(result, image, size):
+    """The photo around the face (size,size,3) float32, the fit's camera into that window,
+    its origin (2,) px in the photo and its zoom (window px per photo px)."""
     pose = result.pose
     pts = np.array(list(result.landmarks.values()))
     lo, hi = pts.min(0), pts.max(0)
@@ -100,6 +101,16 @@ def render_overlay(result, image, size=512, alpha=0.55):
     X, Y = np.meshgrid(grid[:, 0], grid[:, 1])
     photo = bilinear_sample(image, X, Y)
     view = Pose(pose.rotation, pose.scale * zoom, (pose.translation - origin) * zoom)
+    return photo, view, origin, zoom
+
+
+def render_overlay(result, image, size=512, alpha=0.55):
+    """(size,size,3) uint8: the photo around the face with the fitted mesh shaded over it
+    (half transparent), the given landmarks in green and the fitted ones in red (the other
+    points the shape was fitted to, when there are, as smaller dots)."""
+    verts = _posed_cm(result)
+    pose = result.pose
+    photo, view, origin, zoom = _face_window(result, image, size)
     tri, tuv, tri_mat = _geometry(result)
     face = [result.material_names.index(n) for n in ("M_Face",)]
     sel = np.isin(tri_mat, face)
@@ -123,9 +134,46 @@ def render_overlay(result, image, size=512, alpha=0.55):
     return out
 
 
+def render_synthesis(result, image, size=512, scale=60.0):
+    """((size,size,3), (size,size,3)) uint8: the head of the analysis-by-synthesis fit
+    (``result.synthesis``) rendered with its light and albedo (``core.texture.rendering.
+    render_lit``) over the photo around the face; and the residual there, |photo - render|
+    per pixel (sRGB levels, the channels' Euclidean norm; black 0, red ``scale``/2, yellow
+    ``scale`` and more) over the photo in grey, on the face's skin (``M_Face``)."""
+    fit = result.synthesis
+    photo, view, _, _ = _face_window(result, image, size)
+    verts = _posed_cm(result)
+    tri, _, tri_mat = _geometry(result)
+    drawn = [result.material_names.index(n) for n in ("M_Face", "M_BackHead")
+             if n in result.material_names]
+    sel = np.isin(tri_mat, drawn)
+    normals = vertex_normals(verts, tri[sel]) @ view.rotation.T
+    linear, raster = render_lit(view.transform(verts), tri[sel], normals, fit.albedo,
+                                fit.lighting, size, size)
+    render = (linear_to_srgb(linear) * 255.0).astype(np.float32)
+    m = raster.mask
+    over = photo.copy()
+    over[m] = render[m]
+    face = m & np.isin(tri_mat[sel][np.maximum(raster.triangle, 0)],
+                       [result.material_names.index("M_Face")])
+    err = np.linalg.norm(photo - render, axis=-1)
+    grey = photo.mean(-1, keepdims=True) * 0.5 * np.ones(3, np.float32)
+    heat = np.stack([np.clip(err / (scale / 2), 0, 1), np.clip(err / scale * 2 - 1, 0, 1),
+                     np.zeros_like(err)], -1) * 255.0
+    residual = np.where(face[..., None], heat, grey)
+    return (np.clip(over + 0.5, 0, 255).astype(np.uint8),
+            np.clip(residual + 0.5, 0, 255).astype(np.uint8))
+
+
 def render_preview(result, image, size=512):
-    """(size, 2*size, 3) uint8: :func:`render_overlay` beside :func:`render_view`."""
-    return np.concatenate([render_overlay(result, image, size), render_view(result, size)], 1)
+    """(size, 2*size, 3) uint8: :func:`render_overlay` beside :func:`render_view`; with an
+    analysis-by-synthesis fit (``result.synthesis``) (2*size, 2*size, 3): below them
+    :func:`render_synthesis`'s render over the photo and its residual."""
+    top = np.concatenate([render_overlay(result, image, size), render_view(result, size)], 1)
+    fit = getattr(result, "synthesis", None)
+    if fit is None or fit.albedo is None:
+        return top
+    return np.concatenate([top, np.concatenate(render_synthesis(result, image, size), 1)], 0)
 
 
 def render_segmentation(result, image, height=None):

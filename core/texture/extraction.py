@@ -351,14 +351,18 @@ def _texel_places(model, material, size):
     return model.cache[key]
 
 
-def extract_texture(image, vertices, pose, model, config=TextureConfig(), points=None):
+def extract_texture(image, vertices, pose, model, config=TextureConfig(), points=None,
+                    lighting=None):
     """Texture tiles for the fitted head (see the module's docstring for the rule).
 
     image (H,W,3) uint8 RGB, y down; vertices (N,3) cm, model axes (the fitted shape); pose
     the ``core.model.camera.Pose`` of the fit (model cm -> image px); points: the face's
     inner points found in or given for the photo (k,2) px (the 51 of
     ``core.landmarks.points.POINTS``), the certain face of the segmentation (None: the
-    fitted head's own inner landmarks, projected).  The face tile is looked at first, by
+    fitted head's own inner landmarks, projected); lighting: the light to divide out, any
+    object with ``shading(camera normals (n,3)) -> relative shading (n,3)`` and ``to_dict``
+    (``core.texture.relighting.FittedLighting``, the analysis-by-synthesis fit's; None: the
+    mirror-pair light estimated here, ``core.texture.illumination``).  The face tile is looked at first, by
     name: its cheeks and nose give the light, the skin check's reference and the skin tone
     used by every tile.
     """
@@ -370,7 +374,9 @@ def extract_texture(image, vertices, pose, model, config=TextureConfig(), points
     face = surfaces["M_Face"]
     face_weight, face_colour = photo.seen(face.points, face.normals, skin_only=face.ear)
     face_skin = _skin_area(face.on_mean, model)
-    lighting = _face_lighting(photo, face, face_weight, face_colour, model, config)
+    # Hook for the analysis-by-synthesis fit: its light, when given, is the one divided out.
+    if lighting is None or not config.illumination.correct:
+        lighting = _face_lighting(photo, face, face_weight, face_colour, model, config)
     face_colour = photo.corrected(face_colour, face.normals, face_weight, lighting)
     skin_chroma = _skin_reference(face_colour[face_skin & (face_weight > 0.5)], config)
 

@@ -372,7 +372,9 @@ def test_fully_automatic_video(model, tmp_path):
     from core.io.images import read_image
     from core.detection.video import read_frame
     written = write_outputs(res, tmp_path)           # the preview needs the chosen frame
-    assert read_image(written["preview"]).shape == (512, 1024, 3)
+    # Two rows when the analysis-by-synthesis ran (its render and residual below).
+    rows = 2 if res.synthesis is not None else 1
+    assert read_image(written["preview"]).shape == (512 * rows, 1024, 3)
     assert json.loads(written["json"].read_text())["frame"] == res.frame
     frame = read_frame(DATA / "videos" / "franck.mp4", res.frame)
     assert frame.shape == (288, 360, 3) and frame.dtype == np.uint8

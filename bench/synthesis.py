@@ -1,0 +1,102 @@
+"""Analysis-by-synthesis on synthetic photos whose shape is known.
+
+    .venv/bin/python bench/synthesis.py [--faces 10] [--seed 0] [--preset balanced]
+
+Faces are drawn by ``core.fitting.synthetic.synthetic_face``: identity from the ICT model's
+space (c ~ N(0, 1), all modes), an albedo from the colour model (its mean and modes,
+b ~ N(0, 1); the stand-in's skin tone when none is installed), three observable ARKit
+shapes at weights up to 0.5, a yaw up to 30 degrees (pitch 10, roll 8), a random light
+(ambient gains, a directed part, a mild second order; coloured), rendered at 640x480 with
+Gaussian noise (2 levels of 255), and the 68 points projected with 1.5 px of noise (the
+outline's on the occluding contour).  For each face: the model's mean face, the landmark
+fit (the pipeline's: the 51 inner points, eta 0.36 and the observable expressions) and the
+analysis-by-synthesis fit of the preset from it, with the 17 outline points and without.
+Printed: the shape error (mm: distance of each face-region vertex from the truth after the
+similarity that aligns them best; the median over the face, then the median and 90th
+percentile over the faces), the photometric residual (RMS linear RGB over the sampled
+skin), the cost before and after, and the time per stage (median over the faces).
+"""
+
+import argparse
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from core.fitting import fit_landmarks  # noqa: E402
+from core.fitting.synthesis import colour_model_or_standin, fit_synthesis  # noqa: E402
+from core.fitting.synthetic import similarity_error_mm, synthetic_face  # noqa: E402
+from core.landmarks import points as lm  # noqa: E402
+from core.model.morphable_model import load_model  # noqa: E402
+from core.presets import load_preset  # noqa: E402
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--faces", type=int, default=10)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--preset", default="balanced", help="whose synthesis settings to use")
+    args = ap.parse_args()
+    config, _ = load_preset(args.preset)
+    synthesis = replace(config.synthesis, enabled=True)
+    model = load_model()
+    colour = colour_model_or_standin(model)
+    region = model.region_vertices("face")
+    inner = list(lm.POINTS)
+    ids = model.landmarks68[inner]
+    rng = np.random.default_rng(args.seed)
+    rows = {k: [] for k in ("mean face", "landmark fit", "synthesis, no outline",
+                            "synthesis + outline")}
+    rms, times, costs = {"synthesis, no outline": [], "synthesis + outline": []}, \
+        {"landmark fit": [], "synthesis, no outline": [], "synthesis + outline": []}, []
+    print(f"colour model: {type(colour).__name__} ({colour.n_modes} modes); preset "
+          f"{args.preset}; {args.faces} faces, seed {args.seed}")
+    for k in range(args.faces):
+        face = synthetic_face(model, colour, rng)
+        q = face.points68[inner]
+
+        def err(identity, expression):
+            return np.median(similarity_error_mm(model.shape(identity, expression),
+                                                 face.vertices, region))
+
+        rows["mean face"].append(err(None, None))
+        t = time.perf_counter()
+        start = fit_landmarks(q, ids, model, config.fit)
+        times["landmark fit"].append(time.perf_counter() - t)
+        rows["landmark fit"].append(err(start.identity, start.expression))
+        line = [f"face {k:2d}: mean {rows['mean face'][-1]:.2f} landmark "
+                f"{rows['landmark fit'][-1]:.2f}"]
+        for name, outline in (("synthesis, no outline", None),
+                              ("synthesis + outline", face.points68[:17])):
+            t = time.perf_counter()
+            fit = fit_synthesis(face.image, start, q, ids, model, synthesis, outline=outline,
+                                expressions=config.fit.expressions, colour=colour)
+            times[name].append(time.perf_counter() - t)
+            rows[name].append(err(fit.identity, fit.expression))
+            rms[name].append(fit.photometric_rms)
+            if outline is not None:
+                costs.append((fit.cost_start, fit.cost))
+            line.append(f"{name} {rows[name][-1]:.2f}")
+        print("  " + ", ".join(line), flush=True)
+    print(f"\n{'method':24s} {'median mm':>9s} {'p90 mm':>7s} {'photometric':>11s} "
+          f"{'s (median)':>10s}")
+    for name, errs in rows.items():
+        ph = f"{np.median(rms[name]):.4f}" if name in rms else "-"
+        ts = f"{np.median(times[name]):.2f}" if name in times else "-"
+        print(f"{name:24s} {np.median(errs):9.2f} {np.percentile(errs, 90):7.2f} {ph:>11s} "
+              f"{ts:>10s}")
+    base = np.median(rows["landmark fit"])
+    for name in ("synthesis, no outline", "synthesis + outline"):
+        print(f"{name}: {100 * (1 - np.median(rows[name]) / base):.0f}% under the landmark "
+              "fit (medians)")
+    c = np.array(costs)
+    print(f"total cost never above the start: {bool((c[:, 1] <= c[:, 0]).all())}")
+
+
+if __name__ == "__main__":
+    main()
