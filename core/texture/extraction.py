@@ -23,6 +23,15 @@ mirror point or the fill (the skin tone) takes their place; warmer colours (skin
 shadow, a blush), dark pixels (their chromaticity is noise) and skin-coloured ones (stubble)
 are kept.  A background as warm as skin (orange, wood) cannot be told apart this way.
 
+Before any of that, the photo is segmented (``core.texture.segmentation``, seeded by the
+head's z-buffer silhouette and the face's inner points): a texel counts only as far as its
+photo pixel is the person's (skin or hair; not background, clothing or an occluder), so the
+mirror point or the fill takes the place of the rest.  The ears take skin pixels only, and
+the face's skin tone as far as they are not seen well; the back of the head fills towards
+the hair colour seen above the brows, fading to the skin tone towards the neck.  Where a
+texel and its mirror point are both seen, the better-seen one takes over within a narrow
+band (``TextureConfig.seam_power``).
+
 Images are (H,W,3) uint8 RGB, y down; UV v is up; texel (i, j) of a tile covers
 u in [j/S, (j+1)/S) + tile, v in [1-(i+1)/S, 1-i/S).
 """
