@@ -209,7 +209,8 @@ def reconstruct(image, landmarks=None, config=None, progress=None, cancel=None, 
     if synthesis is not None and config.synthesis.texture_light and len(synthesis.samples):
         normals = vertex_normals(posed, model.triangles)[synthesis.samples] @ pose.rotation.T
         light = fitted_lighting(synthesis, normals)
-    tex = extract_texture(pixels, posed, pose, model, config.texture, lighting=light)
+    tex = extract_texture(pixels, posed, pose, model, config.texture, lighting=light,
+                          points=inner)
 
     _stage(marks, "package", progress, 0.9, cancel)
     result_marks = dict(marks)
