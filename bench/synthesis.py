@@ -1,6 +1,9 @@
 """Analysis-by-synthesis on synthetic photos whose shape is known.
 
     .venv/bin/python bench/synthesis.py [--faces 10] [--seed 0] [--preset balanced]
+    .venv/bin/python bench/synthesis.py --photos 40
+
+(``--photos``: real photos with the jaw held out, see ``photos``.)
 
 Faces are drawn by ``core.fitting.synthetic.synthetic_face``: identity from the ICT model's
 space (c ~ N(0, 1), all modes), an albedo from the colour model (its mean and modes,
@@ -98,5 +101,61 @@ def main():
     print(f"total cost never above the start: {bool((c[:, 1] <= c[:, 0]).all())}")
 
 
+def photos(count, weights):
+    """Real photos, the jaw held out: faces68 validation people (one photo each, first
+    ``count`` of them), the point fit to the 51 inner points and the analysis-by-synthesis
+    without the outline at each image weight; scored by the 17 annotated jaw-line points'
+    distance from the fitted head's outline (each matched to its nearest occluding-contour
+    vertex, ``core.fitting.outline``), in units of the outer-eye-corner distance, and the
+    inner points' RMS error (px)."""
+    from core.fitting.outline import outline_vertices
+    from core.io.images import read_image
+    from core.texture.rendering import vertex_normals
+    from core.training.datasets import faces68, person_split
+    config, _ = load_preset("balanced")
+    model = load_model()
+    colour = colour_model_or_standin(model)
+    _, val = person_split(faces68())
+    seen, records = set(), []
+    for r in val:
+        if r.person not in seen:
+            seen.add(r.person)
+            records.append(r)
+    records = records[:count]
+    inner = list(lm.POINTS)
+    ids = model.landmarks68[inner]
+    scores = {w: [] for w in weights}
+    for r in records:
+        image = read_image(r.image)
+        p68 = np.asarray(r.points68, np.float64)
+        q = p68[inner]
+        eyes = np.linalg.norm(p68[36] - p68[45])
+        start = fit_landmarks(q, ids, model, config.fit)
+        for w in weights:
+            if w == 0:
+                identity, expression, pose = start.identity, start.expression, start.pose
+            else:
+                fit = fit_synthesis(image, start, q, ids, model,
+                                    replace(config.synthesis, image_weight=float(w)),
+                                    expressions=config.fit.expressions, colour=colour)
+                identity, expression, pose = fit.identity, fit.expression, fit.pose
+            X = model.shape(identity, expression).astype(np.float64)
+            normals = vertex_normals(X, model.triangles)
+            jaw = outline_vertices(p68[:17], X, normals, pose, model)
+            d = np.linalg.norm(pose.project(X[jaw]) - p68[:17], axis=1) / eyes
+            px = np.sqrt(((pose.project(X[ids]) - q) ** 2).sum(1).mean())
+            scores[w].append((np.mean(d), px))
+    print(f"faces68 validation, {len(records)} people (one photo each); jaw points held out")
+    print(f"{'image weight':>12s} {'jaw / eyes':>10s} {'p90':>6s} {'inner px':>8s}")
+    for w in weights:
+        a = np.array(scores[w])
+        print(f"{('fast' if w == 0 else w):>12} {np.median(a[:, 0]):10.3f} "
+              f"{np.percentile(a[:, 0], 90):6.3f} {np.median(a[:, 1]):8.2f}")
+
+
 if __name__ == "__main__":
-    main()
+    if "--photos" in sys.argv:
+        k = sys.argv.index("--photos")
+        photos(int(sys.argv[k + 1]), [0, 300, 1000, 3000])
+    else:
+        main()
