@@ -28,8 +28,12 @@ distance.  An offset (dx, dy) of a point moves it by dx * d * u + dy * d * v in 
 
 The offsets are made mirror-symmetric (a point's and its mirror partner's, x negated,
 averaged): the descent trains on mirrored copies as well, so it can learn only the
-symmetric part, and averaging halves the noise.  The table used in training is
-``FACES68_FROM_IBUG`` (68, 2), from the run recorded in ``MEASURED``.
+symmetric part, and averaging halves the noise.  The measured table is ``MEASURED_OFFSETS``
+(68, 2), from the run recorded in ``MEASURED``; what is applied, ``FACES68_FROM_IBUG``, is
+its inner eye corners only (``APPLIED`` says why): the rest did not pay on faces the
+measurement never saw.  The shipped descent applies it at run time to the points its steps
+find (``core.landmarks.descent.to_convention``; ``python -m core.training.descent
+--keep-inner``); a full retraining moves the training annotation by it instead.
 """
 
 import argparse
@@ -43,7 +47,7 @@ import numpy as np
 from ..landmarks.descent import to_convention
 from ..landmarks.points import IBUG68_MIRROR, POINTS
 
-__all__ = ["CONVENTION", "FACES68_FROM_IBUG", "to_convention", "eye_frame", "to_eye_frame", "from_eye_frame",
+__all__ = ["CONVENTION", "FACES68_FROM_IBUG", "MEASURED_OFFSETS", "APPLIED", "to_convention", "eye_frame", "to_eye_frame", "from_eye_frame",
            "symmetrise", "to_model_convention", "measure"]
 
 COMMAND = "python -m core.training.convention"
@@ -91,14 +95,14 @@ def symmetrise(offsets, mirror=IBUG68_MIRROR):
     return (o + m) / 2
 
 
-#: faces68's annotation (with FACES68_OFFSET added) minus the iBUG convention, per iBUG point
-#: (68, 2) in iBUG order, eye-frame units: the mean of the two references' offsets (the
+#: faces68's annotation (with FACES68_OFFSET added) minus the iBUG convention as measured, per
+#: iBUG point (68, 2) in iBUG order, eye-frame units: the mean of the two references' offsets (the
 #: pipeline's own points and dlib's), made symmetric (``symmetrise``), each component kept
 #: only where it is at least twice its standard error; the jaw line (0..16) is zero: only
 #: dlib gives it, on 18 faces whose jaw conventions differ (AFLW2000-3D's is the 3D model's
 #: contour), and its standard error (2-5%) is as large as the offsets.  From the run of
 #: ``MEASURED``.
-FACES68_FROM_IBUG = np.array([
+MEASURED_OFFSETS = np.array([
     (+0.0000, +0.0000), (+0.0000, +0.0000), (+0.0000, +0.0000), (+0.0000, +0.0000),
     (+0.0000, +0.0000), (+0.0000, +0.0000), (+0.0000, +0.0000), (+0.0000, +0.0000),
     (+0.0000, +0.0000), (+0.0000, +0.0000), (+0.0000, +0.0000), (+0.0000, +0.0000),
@@ -117,6 +121,20 @@ FACES68_FROM_IBUG = np.array([
     (-0.0085, +0.0130), (+0.0000, +0.0221), (+0.0000, +0.0170), (+0.0000, +0.0221),
     (+0.0085, +0.0130), (+0.0000, +0.0099), (+0.0000, +0.0080), (+0.0000, +0.0099)])
 
+#: The points whose measured offset is applied (``FACES68_FROM_IBUG``): the inner eye corners
+#: only, the issue's point (both references agree there: 0.86% and 0.73% of the eye distance
+#: further out).  The whole table was tried on faces the measurement did not use (the four
+#: hand-annotated smoke faces, six renders of the james scan whose landmarks are exact) and
+#: did not pay for the six corners and the nose tip (six-corner NME 0.0486 -> 0.0513 and
+#: 0.0329 -> 0.0334, nose tip 6.4 -> 8.2 and 1.5 -> 3.7 px; the 51 points' NME did improve,
+#: 0.0498 -> 0.0489 and 0.0487 -> 0.0468); moving the outer corners in (2.4%) made them
+#: worse on both (0.0513, 0.0363); the inner corners alone: 0.0483 and 0.0316.
+APPLIED = (39, 42)
+
+#: The offsets applied (68, 2): MEASURED_OFFSETS at APPLIED, zero elsewhere.
+FACES68_FROM_IBUG = np.zeros((68, 2))
+FACES68_FROM_IBUG[list(APPLIED)] = MEASURED_OFFSETS[list(APPLIED)]
+
 #: The measurement the table above comes from.
 MEASURED = {
     "command": COMMAND + " --every 5",
@@ -126,6 +144,8 @@ MEASURED = {
     "references": "the shipped pipeline (version-2 descent, faces68's convention) and dlib 20.0 "
                   "(face_recognition_models' 68-point predictor)",
     "standard error": "0.3-0.6% of the eye distance per component (inner points)",
+    "applied": "the inner eye corners (iBUG 39, 42) only; the whole measured table is "
+               "MEASURED_OFFSETS (see APPLIED for why)",
 }
 
 

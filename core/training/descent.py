@@ -378,7 +378,7 @@ def train(out_dir=WEIGHTS_DIR, cv=False, log=print, keep_inner=None):
     convention (no correction is then needed)."""
     from ..io.storage import load_weights
     from ..landmarks.descent import READABLE_VERSIONS, REMAKE
-    from .convention import CONVENTION, FACES68_FROM_IBUG, MEASURED
+    from .convention import APPLIED, CONVENTION, FACES68_FROM_IBUG, MEASURED
     t0 = time.time()
     grey, points, outline, people = outline_set(convention=keep_inner is None)
     log(f"{len(grey)} training crops, {points.shape[1]} inner points and {outline.shape[1]} "
@@ -446,6 +446,7 @@ def train(out_dir=WEIGHTS_DIR, cv=False, log=print, keep_inner=None):
                                "(core.landmarks.descent.to_convention); the outline is not "
                                "corrected"),
         "convention_offsets": np.round(FACES68_FROM_IBUG, 5).tolist(),
+        "convention_applied_ibug": list(APPLIED),
         "convention_measured": MEASURED,
         "steps": dict(cells=list(CELLS), ridge=RIDGE, sigma=SIGMA, far_share=HEAVY,
                       rotation_deg=float(np.degrees(ROTATION)), scale=SCALE,
@@ -476,6 +477,27 @@ def train(out_dir=WEIGHTS_DIR, cv=False, log=print, keep_inner=None):
     return npz
 
 
+def store_correction(out_dir=WEIGHTS_DIR, log=print):
+    """Rewrite the convention correction of ``out_dir``'s version-3 descent.npz (trained with
+    ``--keep-inner``) from ``core.training.convention.FACES68_FROM_IBUG``, the steps unchanged;
+    the metadata records the offsets and that this command set them."""
+    from ..io.storage import load_weights
+    from ..landmarks.descent import REMAKE
+    from .convention import APPLIED, FACES68_FROM_IBUG
+    arrays, meta = load_weights(WEIGHTS_NAME, {WEIGHTS_VERSION}, out_dir, REMAKE)
+    if "convention_correction" not in arrays:
+        raise SystemExit("this descent.npz was trained on the converted annotation: it has no "
+                         "correction to rewrite")
+    arrays["convention_correction"] = FACES68_FROM_IBUG[list(POINTS)]
+    meta = {k: v for k, v in meta.items() if k not in ("sha256", "arrays", "format")}
+    meta["convention_offsets"] = np.round(FACES68_FROM_IBUG, 5).tolist()
+    meta["convention_applied_ibug"] = list(APPLIED)
+    meta["correction_command"] = COMMAND + " --correction-only"
+    npz = save_weights(WEIGHTS_NAME, arrays, meta, out_dir)
+    log(f"rewrote the correction of {npz}: iBUG points {list(APPLIED)}")
+    return npz
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(prog=COMMAND, description=__doc__.splitlines()[0])
     ap.add_argument("--cv", action="store_true",
@@ -484,7 +506,12 @@ def main(argv=None):
     ap.add_argument("--keep-inner", nargs="?", const=str(WEIGHTS_DIR), default=None,
                     metavar="DIR", help="keep the inner steps of DIR's descent.npz (default "
                     "core/weights); train only the outline and store the convention correction")
+    ap.add_argument("--correction-only", action="store_true",
+                    help="only rewrite the convention correction of --out's descent.npz")
     args = ap.parse_args(argv)
+    if args.correction_only:
+        store_correction(args.out)
+        return
     train(args.out, args.cv, lambda s: print(s, flush=True), args.keep_inner)
 
 

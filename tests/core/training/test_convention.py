@@ -5,8 +5,9 @@ import numpy as np
 
 from core.landmarks.descent import to_convention
 from core.landmarks.points import IBUG68_MIRROR, POINTS
-from core.training.convention import (FACES68_FROM_IBUG, from_eye_frame, symmetrise,
-                                      to_eye_frame, to_model_convention)
+from core.training.convention import (APPLIED, FACES68_FROM_IBUG, MEASURED_OFFSETS,
+                                      from_eye_frame, symmetrise, to_eye_frame,
+                                      to_model_convention)
 
 
 def _face(angle_deg=0.0, scale=1.0, shift=(0.0, 0.0), seed=0):
@@ -69,9 +70,15 @@ def test_symmetrise_keeps_the_mirror_symmetric_part():
 
 
 def test_the_shipped_table_is_symmetric_and_small():
-    assert FACES68_FROM_IBUG.shape == (68, 2)
-    np.testing.assert_allclose(symmetrise(FACES68_FROM_IBUG), FACES68_FROM_IBUG, atol=1e-12)
-    assert np.abs(FACES68_FROM_IBUG).max() < 0.1      # a habit of annotators, not a new face
+    for table in (FACES68_FROM_IBUG, MEASURED_OFFSETS):
+        assert table.shape == (68, 2)
+        np.testing.assert_allclose(symmetrise(table), table, atol=1e-12)
+        assert np.abs(table).max() < 0.1      # a habit of annotators, not a new face
+    # Applied: the measured offsets at APPLIED, nothing elsewhere; the inner eye corners
+    # move inwards (the finding: faces68 marks them further out).
+    np.testing.assert_array_equal(FACES68_FROM_IBUG[list(APPLIED)], MEASURED_OFFSETS[list(APPLIED)])
+    assert not np.delete(FACES68_FROM_IBUG, list(APPLIED), 0).any()
+    assert FACES68_FROM_IBUG[39, 0] < 0 < FACES68_FROM_IBUG[42, 0]
 
 
 def test_the_run_time_correction_equals_the_training_one_on_the_inner_points():
