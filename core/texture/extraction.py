@@ -96,8 +96,8 @@ class TextureConfig:
     tiles) added to every texel before the fill, so that far from what the photo shows the
     fill tends to it.  iris_min_vertices: fewer well-seen iris vertices than this and the
     iris keeps its plain colour (``DEFAULT_COLORS``).  seam_power: where a texel and its
-    mirror point are both seen, each colour counts as its weight to this power (``_blend``;
-    1 averages them by weight).  segmentation: which photo pixels are the person's
+    mirror point are both seen, each colour counts as its share to this power (``_blend``;
+    1: the texel's weight and the rest for the mirror point).  segmentation: which photo pixels are the person's
     (``core.texture.segmentation``); only those are taken (``enabled`` False: all)."""
 
     size: int = 1024
@@ -513,13 +513,18 @@ def _photo(image, vertices, pose, model, config, points=None):
 
 def _segmentation(image, depth, vertices, pose, model, config, points):
     """The photo's ``Segmentation`` (``core.texture.segmentation.segment_photo``): the head's
-    silhouette from the z-buffer ``depth`` (h,w), the certain face the convex hull of
-    ``points`` (k,2) px or, when None, of the fitted head's 51 inner landmarks; the head's up
-    from the pose.  None when segmentation is off or the photo is blank."""
+    silhouette from the z-buffer ``depth`` (h,w); the certain face the convex hull of
+    ``points`` (k,2) px (or, when None, of the fitted head's 51 inner landmarks) and of the
+    fitted head's jaw-line landmarks pulled in by ``jaw_inset``; the head's up from the
+    pose.  None when segmentation is off or the photo is blank."""
     if not config.segmentation.enabled:
         return None
-    face = (pose.project(vertices[model.landmarks68[17:68]]) if points is None
-            else np.asarray(points, np.float64))
+    inner = (pose.project(vertices[model.landmarks68[17:68]]) if points is None
+             else np.asarray(points, np.float64))
+    centre = inner.mean(axis=0)
+    jaw = pose.project(vertices[model.landmarks68[:17]])
+    face = np.concatenate([inner, centre + (1.0 - config.segmentation.jaw_inset)
+                           * (jaw - centre)])
     up = (pose.rotation[0, 1], -pose.rotation[1, 1])
     try:
         return segment_photo(image, np.isfinite(depth), face, config.segmentation, up)
@@ -609,11 +614,13 @@ def _blend(photo, surface, weight, colour, lighting, skin_chroma, config):
     (weight, colour), where that is less than fully the mirror points for the rest; colours
     cooler than ``skin_chroma`` count less where the skin check covers (None: no check).
 
-    Where both a texel and its mirror point are seen, their colours are blended by view
-    angle: each in proportion to its weight to the power ``config.seam_power``, so across
-    the seam of a turned face the better-seen side takes over within a narrow band instead
-    of the two being averaged (a ghost).  The weight is that of either being seen,
-    w + (1 - w) w_mirror."""
+    Where both a texel and its mirror point are seen, the texel's own colour comes first:
+    it has its weight w and the mirror point what is left of it, (1 - w) w_mirror (the
+    weight of either being seen, w + (1 - w) w_mirror, is the texel's); the two shares are
+    raised to the power ``config.seam_power`` before they are normalised, so across the seam
+    of a turned face the better-seen side takes over within a narrow band instead of the two
+    being averaged (a ghost), and a texel the photo sees well keeps its own colour (its
+    light and its marks), however well its mirror point is seen."""
     checked = surface.checked if skin_chroma is not None else None
     if checked is not None:
         _check_skin(weight, colour, checked, skin_chroma, config)
@@ -634,11 +641,18 @@ def _blend(photo, surface, weight, colour, lighting, skin_chroma, config):
     out[need[alone]] = total[alone, None] * c_m[alone]
     both = np.flatnonzero(mirrored & (w_d > 0))
     if len(both):
-        a, b = (np.power(x[both], config.seam_power) for x in (w_d, w_m))
-        share = (a / np.maximum(a + b, 1e-12))[:, None]
+        share = own_share(w_d[both], w_m[both], config.seam_power)[:, None]
         at = need[both]
         out[at] = total[both, None] * (share * colour[at] + (1 - share) * c_m[both])
     return weight, out
+
+
+def own_share(weight, mirror_weight, power):
+    """The share (n,) of a texel's own colour where it and its mirror point are both seen
+    (weights (n,) in (0, 1]): w^p / (w^p + ((1 - w) w_mirror)^p) (``_blend``)."""
+    a = np.power(weight, power)
+    b = np.power((1 - weight) * mirror_weight, power)
+    return a / np.maximum(a + b, 1e-12)
 
 
 def _check_skin(weight, colour, checked, skin_chroma, config):

@@ -71,7 +71,10 @@ class SegmentationConfig:
     min_hair: the hair above the brows must cover this share of the face polygon's area for
     its colour to be the person's hair colour (``Segmentation.hair``); inset: head sizes
     inside the silhouette's edge from which, above the brows, every pixel is the person's
-    (the fitted skull: hair or scalp).
+    (the fitted skull: hair or scalp); jaw_inset: the fitted head's 17 jaw-line points,
+    pulled this share of the way to the inner points' centre, close the certain face with
+    the inner points (cheeks and chin, the 68-point face polygon less the fit's error):
+    a cheek in hard shadow or highlight is as much the face as its lit side.
     """
 
     enabled: bool = True
@@ -86,6 +89,7 @@ class SegmentationConfig:
     min_contrast: float = 2.0
     min_hair: float = 0.15
     inset: float = 0.06
+    jaw_inset: float = 0.2
 
     def __post_init__(self):
         if self.method not in METHODS:
@@ -95,6 +99,9 @@ class SegmentationConfig:
                 and self.iterations >= 1):
             raise InvalidInput("segmentation iterations must be a whole number >= 1; got "
                                f"{self.iterations!r}.")
+        if not 0.0 <= self.jaw_inset <= 1.0:
+            raise InvalidInput(f"segmentation jaw_inset is a share in [0, 1]; got "
+                               f"{self.jaw_inset}.")
         for name in ("megapixels", "context", "margin", "skin_distance", "feather", "inset"):
             if not getattr(self, name) > 0:
                 raise InvalidInput(f"segmentation {name} must be > 0; got "

@@ -189,3 +189,19 @@ def test_the_ears_and_neck_take_no_background_colour(model):
             d = np.abs(colours[a] - colours[b]).max(axis=1)
             assert d.mean() < 2.0 and (d > 16).mean() < 0.01, (tile, a, b, d.mean(),
                                                               (d > 16).mean())
+
+
+def test_a_well_seen_texel_keeps_its_own_colour_and_the_seam_is_narrow():
+    """Where a texel and its mirror point are both seen, the texel's own colour comes first
+    (a lit cheek is not replaced by its shadowed mirror side because that side faces the
+    camera a little more); the mirror takes over only where the texel is seen poorly, and
+    with seam_power > 1 the change happens within a narrow band of weights."""
+    from core.texture.extraction import own_share
+    mirror = np.ones(5)
+    w = np.array([0.95, 0.8, 0.5, 0.2, 0.05])
+    sharp, plain = own_share(w, mirror, 4.0), own_share(w, mirror, 1.0)
+    assert np.all(np.diff(sharp) < 0)
+    assert sharp[0] > 0.999 and sharp[1] > 0.99 and sharp[3] < 0.01
+    assert abs(sharp[2] - 0.5) < 1e-9                 # the seam: w equals what is left of it
+    assert np.allclose(plain, w / (w + (1 - w) * mirror))
+    assert np.all(sharp[:2] > plain[:2]) and np.all(sharp[3:] < plain[3:])
