@@ -101,13 +101,13 @@ def main():
     print(f"total cost never above the start: {bool((c[:, 1] <= c[:, 0]).all())}")
 
 
-def photos(count, weights):
+def photos(count, weights, **overrides):
     """Real photos, the jaw held out: faces68 validation people (one photo each, first
     ``count`` of them), the point fit to the 51 inner points and the analysis-by-synthesis
     without the outline at each image weight; scored by the 17 annotated jaw-line points'
     distance from the fitted head's outline (each matched to its nearest occluding-contour
     vertex, ``core.fitting.outline``), in units of the outer-eye-corner distance, and the
-    inner points' RMS error (px)."""
+    inner points' RMS error (px).  ``overrides``: other SynthesisConfig fields."""
     from core.fitting.outline import outline_vertices
     from core.io.images import read_image
     from core.texture.rendering import vertex_normals
@@ -136,7 +136,8 @@ def photos(count, weights):
                 identity, expression, pose = start.identity, start.expression, start.pose
             else:
                 fit = fit_synthesis(image, start, q, ids, model,
-                                    replace(config.synthesis, image_weight=float(w)),
+                                    replace(config.synthesis, image_weight=float(w),
+                                            **overrides),
                                     expressions=config.fit.expressions, colour=colour)
                 identity, expression, pose = fit.identity, fit.expression, fit.pose
             X = model.shape(identity, expression).astype(np.float64)
