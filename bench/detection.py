@@ -14,11 +14,17 @@ Prints one table (ours vs ``haarcascade_frontalface_alt2``, both single-threaded
   videos/franck.mp4 (360x288), with the video default (faces >= 15% of the frame's shorter
   side) and with the still-image default (>= 24 px and >= 6% of the shorter side).
 
+- the same rates on the held-out faces turned in the image plane by 25 degrees
+  (alternately clockwise and anticlockwise, as ``bench/roll.py`` turns them);
+
 Columns: ours with Haar proposals (the default: when the image holds no face of 0.9, also
 searching its mirror image and copies turned by -30 and +30 degrees for rolled heads), the
-same on the image only (``roll_angles=(), mirror=False``, the paper's way), ours as a
-pure-numpy cascade (proposals="cascade"), and OpenCV's Haar cascade alone (minNeighbors=3,
-same smallest face).
+same on the image only (``roll_angles=(), mirror=False``, the paper's way), ours with the
+numpy HOG proposals (proposals="hog", ``core.detection.hog``; with the copies, and on the
+image only), ours as a pure-numpy cascade (proposals="cascade"), and OpenCV's Haar cascade
+alone (minNeighbors=3, same smallest face).  For a 19x19 patch the HOG column asks the HOG
+filters about the patch enlarged to the scan window in a mid-grey square (the training's
+CBCL negatives' framing), then the SVM as for the other columns.
 
 Data is read in place from ../shared/data (research use) and nothing is written.
 """
@@ -37,13 +43,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
-from core.detection import DetectionConfig, load_detector  # noqa: E402
+from core.detection import Detection, DetectionConfig, load_detector  # noqa: E402
 from core.detection.scoring import normalise_windows  # noqa: E402
 from core.detection.video import VideoConfig  # noqa: E402
 from core.io.images import read_image  # noqa: E402
 from core.training.datasets import (cbcl19, data_dir, faces68, person_split,  # noqa: E402
                                     smoke_faces)
 from core.training.face_boxes import box_holds  # noqa: E402
+from roll import SIX, holds, turn  # noqa: E402  (bench/roll.py)
 
 CORNER_NAMES = ("right_eye_outer", "right_eye_inner", "left_eye_inner", "left_eye_outer",
                 "mouth_right", "mouth_left")
@@ -58,9 +65,13 @@ class Ours:
         self.det = load_detector()
         self.config = config
         self.video_config = video_config
-        self.name = ("ours: Haar boxes + SVM" if self.det.proposals(config) == "haar" else
-                     "ours: numpy SVM cascade") + (
+        self.stage = self.det.proposals(config)
+        self.name = {"haar": "ours: Haar boxes + SVM", "hog": "ours: numpy HOG + SVM",
+                     "cascade": "ours: numpy SVM cascade"}[self.stage] + (
             "" if config.roll_angles or config.mirror else ", image only")
+
+    def detections(self, image):
+        return self.det.detect(image, self.config)
 
     def boxes(self, image, video=False):
         return [d.box for d in self.det.detect(image, self.video_config if video else
@@ -69,6 +80,8 @@ class Ours:
     def patch_scores(self, patches):
         x = normalise_windows(patches)
         full = self.det.final_decision(x)
+        if self.stage == "hog":
+            return self._hog_patch_scores(patches, x, full)
         # The cascade's verdict on the patch as one window.
         lin = np.ones(len(x), bool)
         for w, bb, t in zip(self.det.linear_w_.reshape(len(self.det.linear_w_), -1),
@@ -80,6 +93,18 @@ class Ours:
         return full, face
 
 
+    def _hog_patch_scores(self, patches, x, full):
+        from core.training.hog_detector import cbcl_negatives
+        F = cbcl_negatives(patches)
+        # the filters' responses at the anchor of the square (cbcl_negatives' blocks)
+        r = np.einsum("nabc,pabc->np", F, self.det.hog_filters_) + self.det.hog_biases_
+        passed = r.max(1) >= self.det.hog_t_
+        d = np.full(len(x), -np.inf)
+        d[passed] = self.det.score_windows(x[passed])
+        face = self.det.probability(d, 1, hog=True) >= self.config.threshold
+        return np.where(passed, full, -1e9), face
+
+
 class Haar:
     name = "OpenCV Haar alt2"
 
@@ -87,6 +112,9 @@ class Haar:
         self.cc = cv2.CascadeClassifier(cv2.data.haarcascades +
                                         "haarcascade_frontalface_alt2.xml")
         self.config, self.video_config = config, video_config
+
+    def detections(self, image):
+        return [Detection(b, 1.0, 0.0) for b in self.boxes(image)]
 
     def boxes(self, image, video=False):
         grey = cv2.cvtColor(image, cv2.COLOR_RGB2GRAY)
@@ -155,20 +183,31 @@ def main(argv=None):
     ap.add_argument("--runs", type=int, default=7, help="timing runs per image (median)")
     ap.add_argument("--frames", type=int, default=150, help="video frames timed")
     ap.add_argument("--every", type=int, default=1, help="use every n-th held-out face")
+    ap.add_argument("--only", default="", help="comma-separated parts of column names to run")
+    ap.add_argument("--roll", type=float, default=25.0, help="degrees of the turned rows")
     args = ap.parse_args(argv)
     cv2.setNumThreads(1)
     config = DetectionConfig()
     video_config = VideoConfig().frame_detection(config)
-    methods = [Ours(config, video_config),
-               Ours(dataclasses.replace(config, roll_angles=(), mirror=False), video_config),
+    image_only = dict(roll_angles=(), mirror=False)
+    haar, hog = DetectionConfig(proposals="haar"), DetectionConfig(proposals="hog")
+    methods = [Ours(haar, dataclasses.replace(video_config, proposals="haar")),
+               Ours(dataclasses.replace(haar, **image_only), video_config),
+               Ours(hog, dataclasses.replace(video_config, proposals="hog")),
+               Ours(dataclasses.replace(hog, **image_only),
+                    dataclasses.replace(video_config, proposals="hog")),
                Ours(DetectionConfig(proposals="cascade"),
                     dataclasses.replace(video_config, proposals="cascade")),
                Haar(config, video_config)]
+    if args.only:
+        methods = [m for m in methods if any(o in m.name for o in args.only.split(","))]
     root = data_dir()
 
     _, val = person_split(faces68())
     val = val[::args.every]
     images = [read_image(r.image) for r in val]
+    turned = [turn(im, r.points68, args.roll if i % 2 == 0 else -args.roll)
+              for i, (im, r) in enumerate(zip(images, val))]
     smoke = smoke_faces()
     smoke_images = {}
     for r in smoke:
@@ -208,16 +247,26 @@ def main(argv=None):
         r["faces68 held-out rate"] = f"{100 * hits / len(val):.1f}% ({hits}/{len(val)})"
         r["faces68 held-out top-1"] = f"{100 * top / len(val):.1f}%"
         r["FP per held-out photo (non-matching boxes)"] = f"{fp_in / len(val):.3f}"
-        sh = n = 0
+        hits = top = 0
+        for (im, pts), rec in zip(turned, val):
+            dets = m.detections(im)
+            ok = [holds(d, pts[SIX]) for d in dets]
+            hits += any(ok)
+            top += bool(ok) and ok[0]
+        r[f"held-out turned {args.roll:g} deg rate"] = f"{100 * hits / len(val):.1f}%"
+        r[f"held-out turned {args.roll:g} deg top-1"] = f"{100 * top / len(val):.1f}%"
+        sh = n = best = photos = 0
         for path, recs in smoke_images.items():
             boxes = m.boxes(read_image(path))
-            for rec in recs:
-                c = corners_of(rec)
-                if len(c) < 2:
-                    continue
+            cs = [c for c in (corners_of(rec) for rec in recs) if len(c) >= 2]
+            for c in cs:
                 n += 1
                 sh += any(box_holds(b, c) for b in boxes)
+            if cs:
+                photos += 1
+                best += bool(boxes) and any(box_holds(boxes[0], c) for c in cs)
         r["smoke rate"] = f"{100 * sh / n:.1f}% ({sh}/{n})"
+        r["smoke photos whose best box is a face"] = f"{100 * best / photos:.1f}% ({best}/{photos})"
         fp = sum(len(m.boxes(c)) for c in free)
         r["FP per face-free faces68 crop"] = f"{fp / len(free):.3f} ({fp}/{len(free)})"
         s_pos, f_pos = m.patch_scores(cb["test_faces"])

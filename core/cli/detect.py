@@ -11,7 +11,7 @@ import json
 import sys
 from pathlib import Path
 
-from ..detection.detection import DetectionConfig, detect_faces
+from ..detection.detection import PROPOSALS, DetectionConfig, detect_faces
 from ..errors import LikenessError, NoFaceFound
 from ..io.images import read_image
 from ..detection.video import VIDEO_MIN_FACE_FRACTION, VideoConfig, best_frame, is_video
@@ -33,9 +33,10 @@ def add_parser(subparsers):
                         f"{VIDEO_MIN_FACE_FRACTION} for videos)")
     p.add_argument("--threshold", type=float, default=DetectionConfig.threshold,
                    help="smallest probability reported (default %(default)s)")
-    p.add_argument("--proposals", choices=("auto", "haar", "cascade"), default="auto",
+    p.add_argument("--proposals", choices=PROPOSALS, default=DetectionConfig.proposals,
                    help="candidate windows from OpenCV's Haar cascade (haar), the pure-numpy "
-                        "cascade, or auto (default): haar where OpenCV is installed")
+                        "cascade, the numpy HOG filters (hog), or auto: haar where OpenCV is "
+                        "installed (default %(default)s)")
     p.add_argument("--stride", type=int, default=1, help="video: examine every n-th frame")
     # exit codes: 0 faces found, 1 no face (the JSON lists none), 2 unreadable input
     p.set_defaults(func=run_detect)

@@ -33,14 +33,17 @@ import numpy as np
 
 from .crop import REFERENCE_SIZE, crop_square, rotation
 from .proposals import Scanner, box_overlap, nms
-from .scoring import FORMAT_VERSION, REMAKE
+from .scoring import READ_VERSIONS, REMAKE
 from ..errors import InvalidInput, NoFaceFound
 from ..io.images import check_image
 from ..io.imageops import to_grey
 from ..io.storage import load_weights
 
 __all__ = ["Detection", "DetectionConfig", "Detector", "detect_faces", "best_face", "crop_face",
-           "load_detector"]
+           "load_detector", "PROPOSALS"]
+
+#: The proposal stages DetectionConfig.proposals names.
+PROPOSALS = ("auto", "haar", "cascade", "hog")
 
 
 @dataclass(frozen=True)
@@ -65,8 +68,10 @@ class DetectionConfig:
     proposals: where candidate windows come from: "haar" = OpenCV's Haar cascade
       (haarcascade_frontalface_alt2, needs cv2 at run time), whose boxes the SVM then scores
       over a small neighbourhood of positions and scales; "cascade" = the pure-numpy
-      linear + RBF cascade over the whole pyramid (no cv2); "auto" = "haar" when cv2 can be
-      imported (and the weights have the Haar stage), else "cascade".
+      linear + RBF cascade over the whole pyramid (no cv2); "hog" = numpy HOG pose
+      filters over the pyramid (``core.detection.hog``, no cv2) proposing boxes that the
+      SVM scores as it scores Haar boxes; "auto" = "haar" when cv2 can be imported (and
+      the weights have the Haar stage), else "cascade".
     Copies of the image searched as well (beyond the paper), one face found in several
     keeping its most confident detection:
     roll_angles: degrees at which the image is also searched turned: the detector, like the
@@ -104,8 +109,8 @@ class DetectionConfig:
     copies_threshold: float = 0.5
 
     def __post_init__(self):
-        if self.proposals not in ("auto", "haar", "cascade"):
-            raise InvalidInput('proposals must be "auto", "haar" or "cascade"; got '
+        if self.proposals not in PROPOSALS:
+            raise InvalidInput('proposals must be "auto", "haar", "cascade" or "hog"; got '
                                f'{self.proposals!r}.')
         if not self.min_face >= 8:
             raise InvalidInput(f"min_face must be at least 8 px; got {self.min_face}.")
@@ -181,7 +186,8 @@ class Detector(Scanner):
                        threshold=max(config.threshold, config.copies_threshold))
         copies = [(0.0, np.ascontiguousarray(grey[:, ::-1]),
                    lambda q: np.column_stack([w - 1 - q[:, 0], q[:, 1]]))] if config.mirror else []
-        copies += [(float(a), *_turned(grey, a)) for a in config.roll_angles]
+        numpy_only = self.proposals(config) != "haar"
+        copies += [(float(a), *_turned(grey, a, numpy_only)) for a in config.roll_angles]
         found = []
         for angle, canvas, to_original in copies:
             for d in self._search(canvas, copy, frame):
@@ -193,8 +199,11 @@ class Detector(Scanner):
 
     def _search(self, grey, config, frame):
         """The faces of ``grey`` as it is (upright), best first, one per place."""
-        if self.proposals(config) == "haar":
-            return self._haar_faces(grey, config, frame)
+        stage = self.proposals(config)
+        if stage == "haar":
+            return self._boxed_faces(self.haar_candidates(grey, config), frame, config, False)
+        if stage == "hog":
+            return self._boxed_faces(self.hog_candidates(grey, config), frame, config, True)
         return self._cascade_faces(grey, config, frame)
 
     def _cascade_faces(self, grey, config, frame):
@@ -219,19 +228,25 @@ class Detector(Scanner):
         # Best first by probability (the count can reorder the NMS order), then decision.
         return _best_first(out)
 
-    def _haar_faces(self, grey, config, frame):
-        x, windows, group, counts = self.haar_candidates(grey, config)
+    def _boxed_faces(self, candidates, frame, config, hog):
+        """Faces from proposed boxes (Haar's, or with ``hog`` the HOG filters'): each box's
+        best-scoring window, Platt's probability with the stage's coefficients."""
+        x, windows, group, counts = candidates
         if not len(x):
             return []
-        d = self.final_decision(x)
+        # HOG proposals are more (up to HOG_MAX a photo): the small RBF stage first rejects
+        # windows the full one need not see (-inf), as in the numpy cascade.
+        d = self.score_windows(x) if hog else self.final_decision(x)
         boxes = self.report_box(windows)
         out = []
         for k in range(len(counts)):
             # Each Haar box's best-scoring window stands for it.
             idx = np.nonzero(group == k)[0]
             i = idx[np.argmax(d[idx])]
+            if not np.isfinite(d[i]):
+                continue
             n = max(counts[k], 1.0)
-            p = float(self.probability(d[i], n, haar=True))
+            p = float(self.probability(d[i], n, haar=not hog, hog=hog))
             if p >= config.threshold:
                 out.append(Detection(tuple(float(v) for v in boxes[i]), p, float(d[i]), frame,
                                      int(n)))
@@ -254,10 +269,12 @@ def _one_per_face(found, overlap):
     return kept
 
 
-def _turned(grey, angle):
+def _turned(grey, angle, numpy_only=False):
     """grey (H, W) float turned by ``angle`` degrees about its centre, on a canvas that holds
     all of it (the rest mid-grey), and the map (n, 2) canvas px -> original px: a face
-    upright on the canvas is rolled by ``angle`` in the photo (``core.detection.crop``'s convention)."""
+    upright on the canvas is rolled by ``angle`` in the photo (``core.detection.crop``'s
+    convention).  OpenCV turns it where it imports, unless ``numpy_only`` (the numpy
+    proposal stages: the same boxes with and without OpenCV)."""
     h, w = grey.shape
     R = rotation(angle)
     cw = int(np.ceil(abs(w * R[0, 0]) + abs(h * R[0, 1])))
@@ -270,6 +287,8 @@ def _turned(grey, angle):
     # canvas q samples original R (q - c_can) + c_img
     m = np.concatenate([R, (c_img - R @ c_can)[:, None]], axis=1)
     try:
+        if numpy_only:
+            raise ImportError("numpy only")
         import cv2
         canvas = cv2.warpAffine(np.asarray(grey, np.float32), m, (cw, ch),
                                 flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
@@ -287,7 +306,7 @@ def _turned(grey, angle):
 @lru_cache(maxsize=1)
 def load_detector():
     """The shipped detector from core/weights/detector.npz (+ .json)."""
-    arrays, meta = load_weights("detector", {FORMAT_VERSION}, remake=REMAKE)
+    arrays, meta = load_weights("detector", set(READ_VERSIONS), remake=REMAKE)
     return Detector(arrays, meta)
 
 

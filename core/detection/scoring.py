@@ -12,13 +12,16 @@ compare across images and video frames.  Training is ``core.training.detector``.
 
 import numpy as np
 
-__all__ = ["Scorer", "WINDOW", "FORMAT_VERSION", "REMAKE", "MIRROR_FROM", "FEATURE_MASK",
+__all__ = ["Scorer", "WINDOW", "FORMAT_VERSION", "READ_VERSIONS", "REMAKE", "MIRROR_FROM", "FEATURE_MASK",
            "normalise_windows", "rbf_features", "rbf_decision", "platt_probability"]
 
 #: Side of the classifier's window in pyramid pixels (the CBCL patch size).
 WINDOW = 19
-#: The version of core/weights/detector.npz this code reads.
-FORMAT_VERSION = 1
+#: The version of core/weights/detector.npz this code writes (2: version 1 and the HOG
+#: proposal stage's arrays).
+FORMAT_VERSION = 2
+#: The versions it reads (a version 1 file has no HOG stage).
+READ_VERSIONS = (1, 2)
 #: The command that rebuilds the detector weights.
 REMAKE = "python -m core.training.detector"
 #: Final decisions above this are averaged with the mirrored window's (see score_windows).
@@ -92,6 +95,10 @@ class Scorer:
     ``haar_rule`` (3,) = (r, ox, oy): a Haar box (x, y, s, s) proposes the scan window of
     side r s centred at (x + (0.5 + ox) s, y + (0.5 + oy) s); ``platt_haar`` (3,) = Platt's
     (A, B, C) for Haar proposals, C on the log of the Haar box's raw neighbour count.
+    Format 2 adds the HOG proposals (``core.detection.hog``): ``hog_w`` (P, 6, 6, 9) pose
+    filters, ``hog_b`` (P,) biases, ``hog_mirror`` (P,) uint8 (1: also run mirrored),
+    ``hog_t`` () response threshold, ``hog_rule`` (3,) as haar_rule for a HOG box, and
+    ``platt_hog`` (3,), C on the log of the number of filter maxima merged into the box.
 
     The scanning (``core.detection.proposals.Scanner``) and the search
     (``core.detection.detection.Detector``) build on this class.
@@ -125,12 +132,24 @@ class Scorer:
         self.haar_rule_ = tuple(float(v) for v in a["haar_rule"]) if "haar_rule" in a else None
         self.platt_haar_ = tuple(float(v) for v in a["platt_haar"]) if "platt_haar" in a \
             else self.platt_
+        #: HOG proposals (format 2; None in a version 1 file): the pose filters with the
+        #: mirrored copies of the turned ones, their biases, threshold, rule and Platt.
+        self.hog_rule_ = tuple(float(v) for v in a["hog_rule"]) if "hog_rule" in a else None
+        if self.hog_rule_ is not None:
+            w = a["hog_w"].astype(np.float32)
+            b = a["hog_b"].astype(np.float32)
+            turned = np.nonzero(a["hog_mirror"])[0]
+            self.hog_filters_ = np.concatenate([w, w[turned][:, :, ::-1, ::-1]])
+            self.hog_biases_ = np.concatenate([b, b[turned]])
+            self.hog_t_ = float(a["hog_t"])
+            self.platt_hog_ = tuple(float(v) for v in a["platt_hog"])
 
-    def probability(self, decision, count=1, haar=False):
+    def probability(self, decision, count=1, haar=False, hog=False):
         """The calibrated probability (0..1, float64) of final decisions and their evidence
         counts: :func:`platt_probability` with the numpy cascade's coefficients, or with
-        ``haar`` the Haar proposals'."""
-        return platt_probability(self.platt_haar_ if haar else self.platt_, decision, count)
+        ``haar`` the Haar proposals', with ``hog`` the HOG proposals'."""
+        coefficients = self.platt_hog_ if hog else self.platt_haar_ if haar else self.platt_
+        return platt_probability(coefficients, decision, count)
 
     def score_windows(self, windows):
         """Final decision for normalised windows (n, 361) that passed the linear stages;

@@ -33,6 +33,8 @@ from ..io.storage import save_weights
 from ..landmarks.points import IBUG68_CORNERS
 from .datasets import cbcl19, data_dir, faces68, person_split
 from .face_boxes import box_holds
+from .hog_detector import COMMAND as HOG_COMMAND, train_hog
+from ..detection import hog
 
 #: Where the eye centres and the mouth centre sit in the 19x19 window (pixel centres 0..18),
 #: read off the mean CBCL face (rows 4 and 15; columns 4.5, 14 and 9.25).
@@ -415,6 +417,12 @@ def main(argv=None):
     cy = m[1] + (REFERENCE_SIZE / 2 - CROP_TARGET_CENTER[1]) / REFERENCE_SIZE * side_factor
     crop_rule = (float(cx), float(cy), float(side_factor))
     det, arrays = make_detector(linear, stages, (A, B, Cn), crop_rule, haar_rule, platt_haar)
+    # The HOG proposal stage (core.training.hog_detector) on the same people, scored by
+    # these SVMs.
+    hog_arrays, hog_metrics = train_hog(fit_faces, calib_faces, arrays, args.seed,
+                                        quick=args.quick, say=log)
+    arrays.update(hog_arrays)
+    det = Detector(arrays)
     sweep_cascade = calibration_sweep(det, calib_faces,
                                       DetectionConfig(roll_angles=(), mirror=False,
                                                       proposals="cascade"))
@@ -472,6 +480,10 @@ def main(argv=None):
                                  "(x, y, w, h); resampled to 200x200"},
         "stages": ["linear"] * len(linear) + [f"rbf on {args.pca} PCA dims", "rbf on 361 px"],
         "arguments": vars(args),
+        "hog": {"command": HOG_COMMAND + " --seed 0 (or as part of this command)",
+                "metrics": hog_metrics, "cell": hog.CELL, "stride": hog.STRIDE,
+                "bins": hog.BINS, "template": hog.TEMPLATE, "context": hog.CONTEXT,
+                "step": hog.STEP},
     }
     kwargs = {"directory": args.out} if args.out else {}
     path = save_weights("detector", arrays, meta, **kwargs)

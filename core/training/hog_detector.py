@@ -1,0 +1,330 @@
+"""Train the detector's HOG proposal stage (``core.detection.hog``) and add it to
+core/weights/detector.npz: ``python -m core.training.hog_detector --seed 0``.
+
+The SVM stages, the Haar rule and both Platt sigmoids of the shipped file are kept as they are
+(bit for bit); this adds the format-2 arrays hog_w, hog_b, hog_mirror, hog_t, hog_rule and
+platt_hog.  ``python -m core.training.detector`` calls :func:`train_hog` too, so that a full
+rebuild holds the stage.
+
+Data (read in place from ../shared/data, never copied): the faces68 training people of
+``person_split`` split again into SVM-training and calibration people exactly as
+``core.training.detector`` splits them (the validation people are never seen):
+
+- positives: each training face's filter square (the reported face box grown by
+  hog.CONTEXT), jittered in scale (x [1/1.1, 1.1]) and position (+-1 cell stride), and its
+  mirror image; split by pose (the nose tip's offset from the eyes' midpoint along the eye
+  line, in eye distances): frontal (|offset| < POSE_SPLIT), turned (the others, mirrored so
+  that all turn one way; the filter is run mirrored as well at run time);
+- negatives: random squares of the training photos away from the face (IoU < 0.3 to its
+  box, any scale), the CBCL train non-faces enlarged to the filter's square, and hard
+  negatives: windows of the training photos scoring above -1 away from the face, mined in
+  two rounds (bootstrapping);
+- calibration people: the response threshold (so that a RECALL share of their faces keeps a
+  proposal), the rule from a HOG box to the SVM's scan window, Platt's sigmoid on (SVM
+  decision, log merged maxima), a calibration sweep.
+
+One linear SVM (LinearSVC) per pose.  Seeded; single-threaded; about a few minutes.
+"""
+
+import argparse
+import json
+import sys
+import time
+
+import numpy as np
+
+from ..detection import hog
+from ..detection.detection import DetectionConfig, Detector
+from ..detection.proposals import box_overlap
+from ..detection.scoring import FORMAT_VERSION, READ_VERSIONS, REMAKE
+from ..io.imageops import bilinear_sample
+from ..io.storage import load_weights, save_weights
+from .datasets import cbcl19, faces68, person_split
+from .face_boxes import box_holds
+
+#: This module's command.
+COMMAND = "python -m core.training.hog_detector"
+#: Frontal faces: the nose tip within this many eye distances of the eyes' midpoint.
+POSE_SPLIT = 0.1
+#: Share of the calibration faces that must keep a proposal above the threshold.
+RECALL = 0.997
+#: Level px around the filter's square sampled with it (its cells' blocks lie inside).
+MARGIN = 8
+#: Eye and mouth corners of iBUG 68 (0-based).
+CORNERS = [36, 39, 42, 45, 48, 54]
+
+
+def log(*args):
+    print(f"[{time.strftime('%H:%M:%S')}]", *args, flush=True)
+
+
+def face_box(window):
+    """The reported face box (x, y, side) of a face window (x0, y0, side) by
+    core.training.detector.BOX_RULE."""
+    from .detector import BOX_RULE
+    x0, y0, side = window
+    dx, dy, k = BOX_RULE
+    cx, cy = x0 + side * (0.5 + dx), y0 + side * (0.5 + dy)
+    return np.array([cx - k * side / 2, cy - k * side / 2, k * side])
+
+
+def patch_features(grey_pyramid, cx, cy, box, mirror=False):
+    """The (TEMPLATE, TEMPLATE, BINS) features of the filter square of a face box of side
+    ``box`` centred at (cx, cy), original px: the square and MARGIN level px around it
+    resampled as the pyramid levels are (level px u at original x0 + (u + 0.5) s - 0.5,
+    from the base block-reduced by the largest power of two <= s)."""
+    T = hog.template_side()
+    s = box * hog.CONTEXT / T
+    n = T + 2 * MARGIN
+    m, base = grey_pyramid.base(s)
+    u = (np.arange(n) + 0.5) * s - 0.5
+    X, Y = np.meshgrid(cx - (T / 2 + MARGIN) * s + u, cy - (T / 2 + MARGIN) * s + u)
+    patch = bilinear_sample(base, (X - (m - 1) / 2) / m, (Y - (m - 1) / 2) / m)
+    return block_at(hog.hog_features(patch[:, ::-1] if mirror else patch),
+                    MARGIN // hog.STRIDE, MARGIN // hog.STRIDE)
+
+
+def block_at(F, i, j):
+    """The filter-sized block (TEMPLATE, TEMPLATE, BINS) of features F at anchor (i, j)."""
+    k = hog.CELL // hog.STRIDE
+    return F[i:i + hog.TEMPLATE * k:k, j:j + hog.TEMPLATE * k:k]
+
+
+def yaw(p68):
+    """The nose tip's offset from the eyes' midpoint along the eye line, eye distances."""
+    e = p68[45] - p68[36]
+    return float(np.dot(p68[30] - (p68[45] + p68[36]) / 2, e) / np.dot(e, e))
+
+
+def positives(faces, rng, copies=3):
+    """{pose: (n, TEMPLATE, TEMPLATE, BINS)} for poses "frontal" and "turned"."""
+    from ..detection.proposals import Pyramid
+    out = {"frontal": [], "turned": []}
+    for grey, p68, window in faces:
+        pyr = Pyramid(grey)
+        x, y, side = face_box(window)
+        turned = abs(yaw(p68)) >= POSE_SPLIT
+        for c in range(copies):
+            k = np.exp(rng.uniform(-np.log(1.1), np.log(1.1))) if c else 1.0
+            step = hog.STRIDE * side * hog.CONTEXT / hog.template_side()
+            dx, dy = rng.uniform(-1, 1, 2) * step if c else (0.0, 0.0)
+            args = (pyr, x + side / 2 + dx, y + side / 2 + dy, side * k)
+            if turned:      # all turned one way: the nose towards image right
+                out["turned"].append(patch_features(*args, mirror=yaw(p68) < 0))
+            else:
+                out["frontal"] += [patch_features(*args), patch_features(*args, mirror=True)]
+    return {k: np.array(v) for k, v in out.items()}
+
+
+def random_negatives(faces, rng, per_image):
+    """Features of random squares (log-uniform side >= 24 px) with IoU < 0.3 to the face."""
+    from ..detection.proposals import Pyramid
+    out = []
+    for grey, _, window in faces:
+        h, w = grey.shape
+        pyr = Pyramid(grey)
+        fb = face_box(window)
+        top = min(h, w) / hog.CONTEXT
+        got = 0
+        for _ in range(per_image * 20):
+            if got >= per_image or top <= 24:
+                break
+            side = np.exp(rng.uniform(np.log(24), np.log(top)))
+            x0, y0 = rng.uniform(0, w - side), rng.uniform(0, h - side)
+            if box_overlap(np.r_[fb, fb[2]], [[x0, y0, side, side]])[0][0] >= 0.3:
+                continue
+            out.append(patch_features(pyr, x0 + side / 2, y0 + side / 2, side,
+                                      mirror=bool(rng.integers(2))))
+            got += 1
+    return np.array(out)
+
+
+def cbcl_negatives(patches):
+    """Features of the CBCL 19x19 non-faces, each enlarged so that it spans the scan window
+    (1 / BOX_RULE scale of the box) and set in mid grey."""
+    from .detector import BOX_RULE
+    out = []
+    T = hog.template_side()
+    n = T + 2 * MARGIN
+    for p in patches:
+        side = T / hog.CONTEXT / BOX_RULE[2]        # scan window, level px
+        canvas = np.full((n, n), 128.0, np.float32)
+        u = (np.arange(n) - (n - side) / 2 + 0.5) * 19 / side - 0.5
+        X, Y = np.meshgrid(u, u + BOX_RULE[1] * 19)
+        inside = (X >= -0.5) & (X <= 18.5) & (Y >= -0.5) & (Y <= 18.5)
+        canvas[inside] = bilinear_sample(p.astype(np.float32), X, Y)[inside]
+        out.append(block_at(hog.hog_features(canvas), MARGIN // hog.STRIDE,
+                            MARGIN // hog.STRIDE))
+    return np.array(out)
+
+
+def scan(det, grey, config, min_response):
+    """Every anchor of every level whose best response is >= min_response: [(level
+    features, anchors (n, 2) iy, ix, reported boxes (n, 4) original px, responses (n,))]."""
+    out = []
+    for s, level in det.hog_levels(grey, config):
+        F = hog.hog_features(level)
+        R = hog.responses(F, det.hog_filters_, det.hog_biases_)
+        if R.size == 0:
+            continue
+        R = R.max(0)
+        iy, ix = np.nonzero(R >= min_response)
+        out.append((F, np.stack([iy, ix], 1), hog.level_boxes(iy, ix, s), R[iy, ix]))
+    return out
+
+
+def mine(det, faces, config, limit, rng):
+    """Hard negatives: anchors scoring >= -1 whose box has IoU < 0.3 with the face box, at
+    most limit / len(faces) of each photo (a random choice, the best one always)."""
+    out = []
+    per = max(1, limit // max(len(faces), 1))
+    for grey, _, window in faces:
+        fb = face_box(window)
+        cand = []
+        for F, anchors, boxes, resp in scan(det, grey, config, -1.0):
+            bad = np.nonzero(box_overlap(np.r_[fb, fb[2]], boxes)[0] < 0.3)[0]
+            cand += [(resp[i], F, anchors[i]) for i in bad]
+        if not cand:
+            continue
+        best = max(range(len(cand)), key=lambda i: cand[i][0])
+        pick = {best} | set(rng.choice(len(cand), min(per, len(cand)), replace=False).tolist())
+        out += [block_at(cand[i][1], *cand[i][2]) for i in sorted(pick)]
+    return np.array(out) if out else np.zeros((0, hog.TEMPLATE, hog.TEMPLATE, hog.BINS))
+
+
+def fit_filters(pos, neg, seed, C):
+    """One LinearSVC per pose: (hog_w (P, TEMPLATE, TEMPLATE, BINS), hog_b (P,))."""
+    from sklearn.svm import LinearSVC
+    ws, bs = [], []
+    N = neg.reshape(len(neg), -1)
+    for pose in ("frontal", "turned"):
+        P = pos[pose].reshape(len(pos[pose]), -1)
+        clf = LinearSVC(C=C, class_weight="balanced", random_state=seed, max_iter=10000,
+                        dual=True).fit(np.concatenate([P, N]), np.r_[np.ones(len(P)),
+                                                                     np.zeros(len(N))])
+        ws.append(clf.coef_.reshape(hog.TEMPLATE, hog.TEMPLATE, hog.BINS))
+        bs.append(float(clf.intercept_[0]))
+    return np.array(ws, np.float32), np.array(bs, np.float32)
+
+
+def with_hog(arrays, w, b, t=-1.0, rule=(0.7, 0.0, 0.0), platt=(-1e-3, 0.0, 0.0)):
+    """A copy of the detector arrays with the HOG stage's, and its Detector."""
+    out = dict(arrays)
+    out.update({"hog_w": np.asarray(w, np.float32), "hog_b": np.asarray(b, np.float32),
+                "hog_mirror": np.array([0, 1], np.uint8), "hog_t": np.float32(t),
+                "hog_rule": np.array(rule, np.float32), "platt_hog": np.array(platt, np.float32)})
+    return Detector(out), out
+
+
+def fit_rule(det, faces, config):
+    """(r, ox, oy): the median over faces of face window side / HOG box side and of the
+    window centre's offset from the box centre in box sides, for the proposal nearest the
+    face window's centre (of side ratio 0.5..2)."""
+    rule = []
+    for grey, _, (x0, y0, side) in faces:
+        rects, _ = det.hog_boxes(grey, config)
+        wc = np.array([x0 + side / 2, y0 + side / 2])
+        best = None
+        for x, y, hs, _ in rects:
+            c = np.array([x + hs / 2, y + hs / 2])
+            if 0.5 <= side / hs <= 2 and np.abs(wc - c).max() < hs / 2:
+                dist = np.linalg.norm(wc - c)
+                if best is None or dist < best[0]:
+                    best = (dist, [side / hs, (wc[0] - c[0]) / hs, (wc[1] - c[1]) / hs])
+        if best:
+            rule.append(best[1])
+    return tuple(float(v) for v in np.median(np.array(rule), 0))
+
+
+def train_hog(fit_faces, calib_faces, base_arrays, seed=0, C=0.01, quick=False, say=log):
+    """The HOG stage's arrays (dict) and metrics (dict), trained on fit_faces and calibrated
+    on calib_faces ([(grey, p68, face window)], core.training.detector.load_faces), added to
+    the detector arrays ``base_arrays`` (whose SVM scores the proposals)."""
+    from .detector import calibration_sweep, fit_platt
+    rng = np.random.default_rng(seed)
+    config = DetectionConfig(roll_angles=(), mirror=False, proposals="hog")
+    pos = positives(fit_faces, rng)
+    cb = cbcl19()["train_nonfaces"]
+    neg = np.concatenate([random_negatives(fit_faces, rng, 6),
+                          cbcl_negatives(cb[rng.choice(len(cb), 200 if quick else 1500,
+                                                       replace=False)])])
+    say(f"HOG positives: {len(pos['frontal'])} frontal, {len(pos['turned'])} turned; "
+        f"negatives {len(neg)}")
+    w, b = fit_filters(pos, neg, seed, C)
+    quarters = [fit_faces[i::3] for i in range(3)]
+    for r in range(2):
+        det, _ = with_hog(base_arrays, w, b)
+        hard = mine(det, quarters[r], config, 4000 if quick else 20000, rng)
+        say(f"HOG round {r + 1}: mined {len(hard)} windows scoring >= -1 away from the face")
+        neg = np.concatenate([neg, hard])
+        w, b = fit_filters(pos, neg, seed, C)
+    # Threshold: the best response of a box holding each calibration face's corners.
+    det, _ = with_hog(base_arrays, w, b)
+    best = []
+    for grey, p68, window in calib_faces:
+        fb = face_box(window)
+        top = -np.inf
+        for _, _, boxes, resp in scan(det, grey, config, -3.0):
+            near = np.nonzero(box_overlap(np.r_[fb, fb[2]], boxes)[0] > 0.15)[0]
+            held = [resp[i] for i in near if box_holds(boxes[i], p68[CORNERS])]
+            top = max([top] + held)
+        best.append(top)
+    best = np.array(best)
+    t = float(np.quantile(best[np.isfinite(best)], 1 - RECALL))
+    say(f"HOG threshold {t:.3f}: {np.mean(best >= t):.4f} of calibration faces above it")
+    det, _ = with_hog(base_arrays, w, b, t)
+    rule = fit_rule(det, calib_faces, config)
+    say(f"HOG rule (side ratio, dx, dy): {np.round(rule, 3).tolist()}")
+    det, _ = with_hog(base_arrays, w, b, t, rule)
+    F, y = [], []
+    for grey, p68, _ in calib_faces:
+        for dd in det.detect(grey, DetectionConfig(roll_angles=(), mirror=False, threshold=0.0,
+                                                   proposals="hog")):
+            F.append([dd.decision, np.log(dd.windows)])
+            y.append(box_holds(dd.box, p68[CORNERS]))
+    platt = fit_platt(np.array(F), y)
+    say(f"Platt (HOG proposals): {np.round(platt, 3).tolist()}")
+    det, arrays = with_hog(base_arrays, w, b, t, rule, platt)
+    sweep = calibration_sweep(det, calib_faces, config)
+    metrics = {"positives": {k: int(len(v)) for k, v in pos.items()},
+               "negatives": int(len(neg)), "threshold": t,
+               "calibration_faces_above_threshold": float(np.mean(best >= t)),
+               "rule": list(rule), "platt": list(platt), "calibration_sweep": sweep}
+    return {k: v for k, v in arrays.items() if k not in base_arrays}, metrics
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog=COMMAND, description=__doc__.split("\n")[0])
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--C", type=float, default=0.01, help="C of the linear SVMs")
+    ap.add_argument("--out", default=None, help="weights directory (default core/weights)")
+    ap.add_argument("--quick", action="store_true", help="a small run for testing the script")
+    args = ap.parse_args(argv)
+    from .detector import load_faces
+    t0 = time.time()
+    kwargs = {"directory": args.out} if args.out else {}
+    arrays, meta = load_weights("detector", set(READ_VERSIONS), remake=REMAKE, **kwargs)
+    base = {k: v for k, v in arrays.items() if not (k.startswith("hog_") or k == "platt_hog")}
+    train, _ = person_split(faces68())
+    fit_people, calib = person_split(train, validation_fraction=0.15, salt="likeness-calibration")
+    if args.quick:
+        fit_people, calib = fit_people[:200], calib[:60]
+    log(f"faces68: {len(fit_people)} training, {len(calib)} calibration faces "
+        "(validation people unused)")
+    added, metrics = train_hog(load_faces(fit_people), load_faces(calib), base, args.seed,
+                               args.C, args.quick)
+    metrics["training_seconds"] = round(time.time() - t0, 1)
+    meta = {k: v for k, v in meta.items() if k not in ("sha256", "arrays")}
+    meta["format_version"] = FORMAT_VERSION
+    meta["hog"] = {"command": COMMAND + (" --quick" if args.quick else "") +
+                   f" --seed {args.seed} --C {args.C}", "metrics": metrics,
+                   "cell": hog.CELL, "stride": hog.STRIDE, "bins": hog.BINS,
+                   "template": hog.TEMPLATE, "context": hog.CONTEXT, "step": hog.STEP}
+    path = save_weights("detector", {**base, **added}, meta, **kwargs)
+    log(f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB)")
+    log(json.dumps(metrics, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
