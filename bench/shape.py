@@ -13,12 +13,10 @@ corner error; the paper's five of them are fitted), the same with all 68 of its 
 given as an iBUG .pts file (the 51 inner ones are fitted, with the expression, as the
 automatic points are), and, for reference, the ICT model's mean face (no fit at all) and five random
 faces of the model at one standard deviation (what the measure gives for a wrong person).
-"automatic" and "given all 68" run the default preset (the analysis-by-synthesis fit,
-``core.fitting.synthesis``, on the render's pixels; with the 68 the 17 outline points too);
-beside them, from the same 68 points: "51 points (fast)" the point fit alone (the fast
-preset's fit, no image term), "outline only" the analysis-by-synthesis with the image term
-off (the 51 points and the outline), "image term only" with the image term and without the
-outline.  ``--backgrounds`` renders on other colours of ``bench/background.py``.
+"automatic" and "given all 68" run the default preset; beside them, from the same 68
+points: "51 points (fast)" the point fit alone, "outline only" the analysis-by-synthesis
+(``core.fitting.synthesis``, off by default) with the image term off (the 51 points and the
+outline), "image term only" with the image term and without the outline, "both" with both.  ``--backgrounds`` renders on other colours of ``bench/background.py``.
 
 Each result is aligned to the scan by a similarity (the seven landmark vertices onto the
 scan's seven landmarks, then iterated closest points with scale over the face) and scored
@@ -200,8 +198,11 @@ def main():
     synthesis = default.synthesis
     configs = {
         "51 points (fast)": replace(default, synthesis=replace(synthesis, enabled=False)),
-        "outline only": replace(default, synthesis=replace(synthesis, image=False)),
-        "image term only": replace(default, synthesis=replace(synthesis, outline=False)),
+        "outline only": replace(default, synthesis=replace(synthesis, enabled=True,
+                                                           image=False)),
+        "image term only": replace(default, synthesis=replace(synthesis, enabled=True,
+                                                              outline=False)),
+        "both": replace(default, synthesis=replace(synthesis, enabled=True)),
     }
     for bg, yaw in itertools.product(args.backgrounds.split(","),
                                      [float(y) for y in args.yaws.split(",")]):

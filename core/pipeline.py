@@ -63,7 +63,7 @@ class ReconstructionConfig:
     fit_points: the named points of ``named_fit`` (the paper's five by default; at least the
     four that fix a pose);
     synthesis: the analysis-by-synthesis fit that refines the point fit on the photo's
-    pixels (``synthesis.enabled`` False: the point fit alone, the *fast* preset);
+    pixels (``synthesis.enabled``; off by default: the point fit alone);
     texture: the texture's settings;
     model_path: the ICT Face Model Light .npz (None: LIKENESS_MODEL, then the default);
     min_face_score: the least detection probability a face needs to be reconstructed

@@ -66,7 +66,8 @@ _EXCLUDED = ((tuple(range(17, 27)), 0.9), (tuple(range(36, 48)), 0.8),
 
 @dataclass(frozen=True)
 class SynthesisConfig:
-    """enabled: run the stage (False: the landmark fit alone, the *fast* preset);
+    """enabled: run the stage (False, the default: the landmark fit alone; on real photos the
+    stage does not yet beat it, docs/accuracy.md);
     image: use the image term E_I (False: the points and outline only); outline: use the 17
     outline points when they are given; samples: visible skin vertices in E_I per iteration;
     blur_cm: per level, the Gaussian blur of the photo (its sigma in cm of face; 0 the photo
@@ -87,7 +88,7 @@ class SynthesisConfig:
     (``core.texture.relighting``) instead of the light the texture estimates from mirror
     pairs (``core.texture.illumination``)."""
 
-    enabled: bool = True
+    enabled: bool = False
     image: bool = True
     outline: bool = True
     samples: int = 1000

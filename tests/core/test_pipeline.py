@@ -62,10 +62,10 @@ def test_texture_takes_colour_from_the_photo(result, model):
 
 def test_the_background_beside_the_face_stays_out_of_the_texture(model):
     """The smoke photo with everything outside an ellipse about the face painted chroma-key
-    blue: the fitted head reaches past the face (jaw, ears, neck), and without the skin
-    check that blue lands in its texture there; with it, next to none does (the part of the
-    face tile the check covers: below and beside the eyes; the forehead and scalp keep what
-    the photo shows, hair or not)."""
+    blue: the fitted head reaches past the face (jaw, ears, neck), and with neither the skin
+    check nor the segmentation that blue lands in its texture there; with the skin check
+    alone, and with the default (the segmentation too), next to none does (measured on the
+    part of the face tile the check covers: below and beside the eyes)."""
     from dataclasses import replace
     from core.io.images import read_image
     from core.landmarks.points import read_pts
@@ -82,16 +82,23 @@ def test_the_background_beside_the_face_stays_out_of_the_texture(model):
     m, tri, bary = texel_map(model, "M_Face", 256)
     on_mean = np.einsum("nk,nkd->nd", bary, model.mean[model.triangles[tri]])
     checked = _checked_area(on_mean, model, "M_Face")
+    from core.texture.segmentation import SegmentationConfig
+    unsegmented = SegmentationConfig(enabled=False)
     share = {}
-    for check in (None, 2.0):
-        cfg = replace(base, texture=replace(base.texture, size=256, skin_check=check))
+    for name, check, segmentation in (("off", None, unsegmented),
+                                      ("check", 2.0, unsegmented),
+                                      ("default", base.texture.skin_check,
+                                       base.texture.segmentation)):
+        cfg = replace(base, texture=replace(base.texture, size=256, skin_check=check,
+                                            segmentation=segmentation))
         r = reconstruct(image, POINTS, cfg, model=model)
         t = r.textures["M_Face"][m][checked].astype(int)
-        share[check] = np.mean((t[:, 2] > t[:, 0] + 40) & (t[:, 2] > t[:, 1] + 20))
-    print("blue share below and beside the eyes: off {:.2%}, on {:.2%}".format(share[None],
-                                                                            share[2.0]))
-    assert share[None] > 0.03
-    assert share[2.0] < 0.1 * share[None]
+        share[name] = np.mean((t[:, 2] > t[:, 0] + 40) & (t[:, 2] > t[:, 1] + 20))
+    print("blue share below and beside the eyes: " + ", ".join(f"{k} {v:.2%}"
+                                                                for k, v in share.items()))
+    assert share["off"] > 0.03
+    assert share["check"] < 0.1 * share["off"]
+    assert share["default"] < 0.1 * share["off"]
 
 
 def _left_right_imbalance(result, model):
@@ -410,3 +417,22 @@ def test_automatic_run_without_opencv_as_in_a_stock_blender():
     assert proposals == "cascade"
     score, names = found.split()
     assert float(score) >= 0.3 and names == "7"
+
+
+def test_the_analysis_by_synthesis_stage_runs_when_asked(model):
+    """Off by default (on real photos it does not yet beat the point fit: docs/accuracy.md);
+    turned on, the stage runs between the point fit and the texture, reports its progress,
+    and never ends at a higher total cost than the point fit it starts from."""
+    from dataclasses import replace
+    from core.pipeline import ReconstructionConfig
+    base = ReconstructionConfig()
+    assert base.synthesis.enabled is False
+    small = replace(base.synthesis, enabled=True, samples=300, iterations=(2, 2))
+    cfg = replace(base, synthesis=small, texture=replace(base.texture, size=256))
+    seen = []
+    r = reconstruct(PHOTO, POINTS, cfg, model=model, progress=lambda f, m: seen.append(m))
+    assert r.synthesis is not None and "synthesis" in r.timings
+    assert r.synthesis.cost <= r.synthesis.cost_start
+    assert any("synthesis" in m.lower() or "analysis" in m.lower() for m in seen)
+    assert reconstruct(PHOTO, POINTS, replace(base, texture=cfg.texture),
+                       model=model).synthesis is None
