@@ -37,12 +37,8 @@ from core.landmarks.points import NAMES  # noqa: E402
 from core.model.morphable_model import load_model  # noqa: E402
 from core.pipeline import ReconstructionConfig, reconstruct  # noqa: E402
 from core.texture.extraction import texel_map  # noqa: E402
-from shape import load_scan, render_scan  # noqa: E402
+from shape import BACKGROUNDS, load_scan, render_scan  # noqa: E402
 from texture import TEXTURE_SIZE, front_mask  # noqa: E402
-
-BACKGROUNDS = {"grey": (128, 128, 128), "blue": (40, 90, 220), "green": (60, 170, 60),
-               "white": (245, 245, 245), "black": (12, 12, 12), "orange": (200, 120, 50),
-               "beige": (215, 190, 160)}
 TILES = ("M_Face", "M_BackHead")
 
 

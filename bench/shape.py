@@ -50,6 +50,12 @@ from core.pipeline import ReconstructionConfig, reconstruct  # noqa: E402
 from core.texture.rendering import rasterize, sample_texture, shade, vertex_normals  # noqa: E402
 from core.training.datasets import data_dir  # noqa: E402
 
+#: The backgrounds the scan is rendered on (RGB): bench/shape.py's grey, and those of
+#: bench/background.py.
+BACKGROUNDS = {"grey": (128, 128, 128), "blue": (40, 90, 220), "green": (60, 170, 60),
+               "white": (245, 245, 245), "black": (12, 12, 12), "orange": (200, 120, 50),
+               "beige": (215, 190, 160)}
+
 #: Our seven points among the scan's LJSON landmarks (its README), in NAMES order.
 SCAN_SEVEN = [17, 20, 23, 26, 48, 54, 37]
 #: The scan's 68 LJSON landmarks (menpo's groups: jaw, right eye, left eye, right brow, nose,
@@ -171,7 +177,6 @@ def main():
                     help="comma list of the methods to run (default: all)")
     args = ap.parse_args()
     sys.path.insert(0, str(ROOT / "bench"))
-    from background import BACKGROUNDS
     scan = load_scan()
     marks68 = load_scan_points68()
     v, f, _, _, _, marks = scan
