@@ -3,8 +3,13 @@
 Writes ``{"image_size": [w, h], "faces": [{"box": [x, y, w, h], "score": p, "angle": a,
 "frame": n}, ...]}``, best first: boxes in original pixels (x right, y down, origin
 top-left), turned by ``angle`` degrees about their centre for a rolled head (0: upright;
-core.detection.crop's convention), score = calibrated probability (core.detection); ``frame`` (0-based) only for a video, whose faces
-are those of every examined frame in the ranking of core.detection.video.best_frame.
+core.detection.crop's convention), score = calibrated probability (core.detection).
+For a video, each face also has its ``frame`` (0-based), ``track`` (the person it belongs to,
+0 = the clip's subject) and ``frontality`` / ``sharpness`` / ``size`` (core.detection.video),
+the faces are those of every examined frame in the ranking of
+core.detection.video.best_frame (the chosen face first), and the JSON adds ``"frame"`` and
+``"track"`` (the choice) and ``"tracks"``: [{"track", "frames": [first, last], "faces",
+"size", "sharpness", "weight", "best_frame"}, ...], subject first.
 """
 
 import json
@@ -52,7 +57,16 @@ def detect_file(path, detection=DetectionConfig(), stride=1, progress=None):
                             progress=progress, detection=detection)
         h, w = result.image.shape[:2]
         faces = [{"box": [round(v, 2) for v in d.box], "score": d.score, "angle": d.angle,
-                  "frame": d.frame} for d in result.detections]
+                  "frame": d.frame, "track": t, "frontality": round(m[0], 4),
+                  "sharpness": round(m[1], 4), "size": round(m[2], 4)}
+                 for d, t, m in zip(result.detections, result.detection_tracks,
+                                    result.measures)]
+        tracks = [{"track": t.index, "frames": list(t.frames), "faces": len(t.detections),
+                   "size": round(t.size, 4), "sharpness": round(t.sharpness, 4),
+                   "weight": round(t.weight, 4), "best_frame": t.best.frame}
+                  for t in result.tracks]
+        return {"image_size": [w, h], "frame": result.frame_index, "track": result.track,
+                "tracks": tracks, "faces": faces}
     else:
         image = read_image(path)
         h, w = image.shape[:2]
