@@ -189,8 +189,9 @@ class LIKENESS_OT_reconstruct(_Worker, bpy.types.Operator):
         obj.select_set(True)
         context.view_layer.objects.active = obj
         r = job.result
-        frame = (f" from frame {r.frame} (Video Frame {r.frame} places landmark markers on it)"
-                 if r.frame >= 0 else "")
+        track = f" (track {r.track})" if r.track >= 0 else ""
+        frame = (f" from frame {r.frame}{track} (Video Frame {r.frame} places landmark markers "
+                 "on it)" if r.frame >= 0 else "")
         self.report({'INFO'}, f"Built {obj.name!r}{frame}: {len(r.vertices)} vertices, landmark "
                               f"error {r.residual_px:.1f} px")
         return {'FINISHED'}

@@ -29,7 +29,9 @@ class Reconstruction:
     expression (E,) weights, the expression fitted to the photo (zero where none was;
     ``posed_vertices``: the head as the photo shows it); image_size (w, h); residual_px:
     RMS reprojection error of the points fitted to; mahalanobis: ||c|| of the identity coefficients (the paper's confidence measure, Section 4); timings: stage -> seconds;
-    source: the input file; frame: the chosen video frame (-1 for a photo);
+    source: the input file; frame: the chosen video frame (-1 for a photo); track: the
+    chosen face's track in the clip (``core.detection.video``: 0 = the clip's subject; -1 for
+    a photo);
     detection_box (x, y, w, h) px, detection_score (probability) and detection_angle (degrees
     the box is turned about its centre, the head's roll; ``core.detection``) when the face
     was found automatically (None when the landmarks were given); fit_points (n, 2) image px and
@@ -63,6 +65,7 @@ class Reconstruction:
     timings: dict = field(default_factory=dict)
     source: str = ""
     frame: int = -1
+    track: int = -1
     detection_box: tuple = None
     detection_score: float = None
     detection_angle: float = None
@@ -87,6 +90,7 @@ class Reconstruction:
             "axes": "y up, face looks along +z, +x is the subject's left",
             "source": self.source,
             "frame": self.frame,
+            "track": self.track,
             "detection": (None if self.detection_box is None else
                           {"box": list(self.detection_box), "score": self.detection_score,
                            "angle": self.detection_angle}),
