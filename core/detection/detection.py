@@ -14,7 +14,9 @@ best frame of a video.  The detector is three layers, one module each:
   cv2): OpenCV's Haar cascade (Viola & Jones, [14]) whose boxes the SVM scores over a small
   neighbourhood, or a pure-numpy linear + RBF cascade over an image pyramid (after Romdhani
   et al. [11] and Kienzle et al. [13]; slower and less accurate than "haar" here,
-  bench/detection.py, kept as the OpenCV-free path);
+  bench/detection.py, kept as the OpenCV-free path), or ``"hog"``: numpy HOG pose filters
+  over the pyramid (``core.detection.hog``, after Dalal & Triggs and Felzenszwalb et al.)
+  whose boxes the SVM scores as it scores Haar boxes, then hill-climbs;
 - this module: the search (the image, and beyond the paper its mirror image and turned
   copies), one face per place, and the public functions.
 
@@ -32,8 +34,9 @@ from functools import lru_cache
 import numpy as np
 
 from .crop import REFERENCE_SIZE, crop_square, rotation
-from .proposals import Scanner, box_overlap, nms
-from .scoring import READ_VERSIONS, REMAKE
+from .hog_proposals import CLIMB_FROM, HogScanner
+from .proposals import Pyramid, box_overlap, nms
+from .scoring import READ_VERSIONS, REMAKE, WINDOW
 from ..errors import InvalidInput, NoFaceFound
 from ..io.images import check_image
 from ..io.imageops import to_grey
@@ -63,7 +66,8 @@ class DetectionConfig:
       fewer than 0.05 wrong boxes per photo ("calibration_sweep" in
       core/weights/detector.json; Haar proposals with minNeighbors 1).
     overlap: intersection-over-union (0..1) above which two boxes are one face.
-    scale_step applies to the numpy cascade only (the Haar proposals use OpenCV's 1.1).
+    scale_step applies to the numpy cascade only (the Haar proposals use OpenCV's 1.1, the
+      HOG proposals core.detection.hog.STEP).
     max_faces: at most this many faces are returned (best first); 0 = all.
     proposals: where candidate windows come from: "haar" = OpenCV's Haar cascade
       (haarcascade_frontalface_alt2, needs cv2 at run time), whose boxes the SVM then scores
@@ -159,9 +163,10 @@ class Detection:
         return (x + w / 2.0, y + h / 2.0)
 
 
-class Detector(Scanner):
+class Detector(HogScanner):
     """The trained detector: its arrays and decisions (``core.detection.scoring.Scorer``),
-    the scan for candidate windows (``core.detection.proposals.Scanner``) and the search
+    the scan for candidate windows (``core.detection.proposals.Scanner``, with the HOG
+    proposals ``core.detection.hog_proposals.HogScanner``) and the search
     of an image for faces (:meth:`detect`).  Made by :func:`load_detector` or, in
     training, from arrays."""
 
@@ -203,7 +208,9 @@ class Detector(Scanner):
         if stage == "haar":
             return self._boxed_faces(self.haar_candidates(grey, config), frame, config, False)
         if stage == "hog":
-            return self._boxed_faces(self.hog_candidates(grey, config), frame, config, True)
+            pyramid = Pyramid(grey)
+            return self._boxed_faces(self.hog_candidates(grey, config, pyramid), frame, config,
+                                     True, pyramid)
         return self._cascade_faces(grey, config, frame)
 
     def _cascade_faces(self, grey, config, frame):
@@ -228,9 +235,10 @@ class Detector(Scanner):
         # Best first by probability (the count can reorder the NMS order), then decision.
         return _best_first(out)
 
-    def _boxed_faces(self, candidates, frame, config, hog):
+    def _boxed_faces(self, candidates, frame, config, hog, pyramid=None):
         """Faces from proposed boxes (Haar's, or with ``hog`` the HOG filters'): each box's
-        best-scoring window, Platt's probability with the stage's coefficients."""
+        best-scoring window (for HOG boxes then hill-climbed on ``pyramid``,
+        :meth:`climb`), Platt's probability with the stage's coefficients."""
         x, windows, group, counts = candidates
         if not len(x):
             return []
@@ -245,11 +253,15 @@ class Detector(Scanner):
             i = idx[np.argmax(d[idx])]
             if not np.isfinite(d[i]):
                 continue
+            box, di = boxes[i], d[i]
+            if hog and di > CLIMB_FROM:
+                w = windows[i]
+                (x0, y0, S), di = self.climb(pyramid, (w[0], w[1], w[2] / WINDOW), di)
+                box = self.report_box(np.array([[x0, y0, S * WINDOW, S * WINDOW]]))[0]
             n = max(counts[k], 1.0)
-            p = float(self.probability(d[i], n, haar=not hog, hog=hog))
+            p = float(self.probability(di, n, haar=not hog, hog=hog))
             if p >= config.threshold:
-                out.append(Detection(tuple(float(v) for v in boxes[i]), p, float(d[i]), frame,
-                                     int(n)))
+                out.append(Detection(tuple(float(v) for v in box), p, float(di), frame, int(n)))
         # Two Haar boxes may land on one face: keep the better.
         return _one_per_face(out, config.overlap)
 

@@ -88,7 +88,7 @@ def hog_features(level):
     E = e[:-k, :-k] + e[:-k, k:] + e[k:, :-k] + e[k:, k:]           # (hc - k, wc - k)
     # Cell (i, j) lies in the blocks with top-left (i - k or i, j - k or j); at the border
     # the nearest block stands in for a missing one.
-    Ep = np.pad(E, ((k, k), (k, k)), mode="edge")
+    Ep = E[np.clip(np.arange(-k, hc), 0, hc - k - 1)][:, np.clip(np.arange(-k, wc), 0, wc - k - 1)]
     F = np.zeros_like(C)
     for oy in (0, k):
         for ox in (0, k):

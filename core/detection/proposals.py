@@ -13,7 +13,11 @@ Two proposal stages (``DetectionConfig.proposals``):
   (:meth:`Scanner.candidates`); the RBF stages then score them and overlapping windows are
   merged (:func:`nms`).
 
-Both sample windows from one :class:`Pyramid`.  Coordinates: original image pixels, x
+- ``"hog"``: pure numpy: HOG pose filters over a pyramid (``core.detection.hog``) propose
+  boxes, scored like Haar boxes over a wider neighbourhood, the best window then
+  hill-climbed (``core.detection.hog_proposals.HogScanner``).
+
+All sample windows from one :class:`Pyramid`.  Coordinates: original image pixels, x
 right, y down, origin top-left, pixel centres at integer coordinates; a window or box
 (x, y, w, h) spans [x, x + w) x [y, y + h).
 """
@@ -22,25 +26,18 @@ from functools import lru_cache
 
 import numpy as np
 
-from . import hog
 from .scoring import WINDOW, REMAKE, Scorer, normalise_windows
 from ..errors import InvalidInput
 from ..io.imageops import bilinear_sample, block_reduce
 from ..io.opencv import have_opencv
 
-__all__ = ["Scanner", "Pyramid", "HAAR_NEIGHBOURS", "HAAR_MIN_SIZE", "HOG_MAX", "haar_cascade",
+__all__ = ["Scanner", "Pyramid", "HAAR_NEIGHBOURS", "HAAR_MIN_SIZE", "haar_cascade",
            "sample_windows", "window_stats", "box_overlap", "nms"]
 
 #: Haar boxes need this many raw neighbours to be proposed (OpenCV's minNeighbors).
 HAAR_NEIGHBOURS = 1
 #: The Haar cascade runs on a copy of the image in which the smallest face is this many px.
 HAAR_MIN_SIZE = 24
-#: At most this many HOG proposals (the best groups) per image go to the SVM.
-HOG_MAX = 30
-#: HOG boxes overlapping a better one by more than this IoU are merged into it.
-HOG_OVERLAP = 0.5
-#: The SVM scores a HOG box's window shifted by up to this many window px (Haar's: 1).
-HOG_REACH = 1
 
 
 class Pyramid:
@@ -78,6 +75,24 @@ class Pyramid:
         X = (x0 + X - 0.5 - (m - 1) / 2) / m
         Y = (y0 + Y - 0.5 - (m - 1) / 2) / m
         return bilinear_sample(base, X, Y)
+
+
+    def windows(self, wins):
+        """(n,19,19) float32 windows (x0, y0, S) rows of wins (n, 3), as :meth:`window`
+        samples them (no rotation), all of one base in one bilinear_sample call."""
+        wins = np.asarray(wins, np.float64).reshape(-1, 3)
+        out = np.zeros((len(wins), WINDOW, WINDOW), np.float32)
+        u = np.arange(WINDOW) + 0.5
+        ms = np.array([self.base(S)[0] for S in wins[:, 2]])
+        for m in np.unique(ms):
+            k = np.nonzero(ms == m)[0]
+            _, base = self.base(m)
+            x0, y0, S = wins[k, 0, None], wins[k, 1, None], wins[k, 2, None]
+            X = (x0 + u[None] * S - 0.5 - (m - 1) / 2) / m          # (n, 19)
+            Y = (y0 + u[None] * S - 0.5 - (m - 1) / 2) / m
+            out[k] = bilinear_sample(base, np.broadcast_to(X[:, None, :], (len(k), WINDOW, WINDOW)),
+                                     np.broadcast_to(Y[:, :, None], (len(k), WINDOW, WINDOW)))
+        return out
 
 
 def sample_windows(grey, wins):
@@ -297,10 +312,11 @@ class Scanner(Scorer):
         rects, counts = self._haar_boxes(grey, config)
         return self._rule_windows(grey, rects, counts, self.haar_rule_)
 
-    def _rule_windows(self, grey, rects, counts, rule, reach=1):
+    def _rule_windows(self, grey, rects, counts, rule, reach=1, pyramid=None):
         """The windows the SVM scores around proposed boxes (m, 4) with raw counts (m,):
         see :meth:`haar_candidates`; ``rule`` = (r, ox, oy) maps a box to a scan window,
-        shifted by -reach..reach window px at scale 1."""
+        shifted by -reach..reach window px at scale 1; sampled from ``pyramid`` in one
+        batch where given (else window by window, as the Haar path always has)."""
         if len(rects) == 0:
             return (np.zeros((0, WINDOW * WINDOW), np.float32), np.zeros((0, 4)),
                     np.zeros(0, int), np.zeros(0))
@@ -316,7 +332,7 @@ class Scanner(Scorer):
                 for i, j in shifts:
                     wins.append((cx + i * S - ws * f / 2, cy + j * S - ws * f / 2, S, k))
         wins = np.array(wins)
-        x = sample_windows(grey, wins[:, :3])
+        x = sample_windows(grey, wins[:, :3]) if pyramid is None else pyramid.windows(wins[:, :3])
         boxes = np.stack([wins[:, 0], wins[:, 1], wins[:, 2] * WINDOW, wins[:, 2] * WINDOW], 1)
         return normalise_windows(x), boxes, wins[:, 3].astype(int), np.asarray(counts, np.float64)
 
@@ -343,94 +359,3 @@ class Scanner(Scorer):
             img, scaleFactor=1.1, minNeighbors=HAAR_NEIGHBOURS, minSize=(ms, ms),
             maxSize=(int(big / f), int(big / f)))
         return np.asarray(rects, np.float64).reshape(-1, 4) * f, counts
-
-    # -- HOG proposals (numpy) ---------------------------------------------------------
-
-    def hog_candidates(self, grey, config):
-        """As :meth:`haar_candidates`, the boxes proposed by the numpy HOG filters
-        (:meth:`hog_boxes`) mapped to scan windows by hog_rule; counts are the number of
-        filter maxima merged into each box.  No OpenCV."""
-        if self.hog_rule_ is None:
-            raise InvalidInput("These detector weights have no HOG proposal stage; use "
-                               f'DetectionConfig(proposals="cascade") or `{REMAKE}`.')
-        rects, counts = self.hog_boxes(grey, config)
-        return self._rule_windows(grey, rects, counts, self.hog_rule_, HOG_REACH)
-
-    def hog_scales(self, shape, config):
-        """The HOG pyramid's scales (original px per level px), smallest first, from the
-        smallest face ``config`` searches to the largest the image holds, hog.STEP apart."""
-        h, w = shape
-        side = hog.template_side()
-        smallest = max(config.min_face, config.min_face_fraction * min(h, w))
-        largest = min(h, w) if config.max_face == 0 else min(config.max_face, min(h, w))
-        s, out = smallest * hog.CONTEXT / side, []
-        while side * s <= min(h, w) * hog.CONTEXT and s / hog.CONTEXT * side <= largest * 1.0001:
-            out.append(s)
-            s *= hog.STEP
-        return out
-
-    def hog_levels(self, grey, config):
-        """[(s, level image float32)] of :meth:`hog_scales`, resampled from one Pyramid."""
-        h, w = grey.shape
-        pyramid = Pyramid(grey)
-        out = []
-        for s in self.hog_scales((h, w), config):
-            m, base = pyramid.base(s)
-            out.append((s, _resample(base, s / m, int(w / s), int(h / s), m)))
-        return out
-
-    def hog_maps(self, level):
-        """The best pose filter's response at every anchor of a level: (nh, nw) float32."""
-        r = hog.responses(hog.hog_features(level), self.hog_filters_, self.hog_biases_)
-        return r.max(0) if len(r) else r
-
-    def hog_boxes(self, grey, config):
-        """Proposed face boxes (m, 4), original px, and their counts of merged filter maxima
-        (m,): the 3x3 local maxima of the best response at or above hog_t on every level,
-        each suppressing the worse ones it overlaps (IoU > HOG_OVERLAP), the HOG_MAX best."""
-        boxes, scores = [], []
-        for s, level in self.hog_levels(grey, config):
-            R = self.hog_maps(level)
-            if R.size == 0:
-                continue
-            iy, ix = _local_maxima(R, self.hog_t_)
-            if len(iy):
-                boxes.append(hog.level_boxes(iy, ix, s))
-                scores.append(R[iy, ix].astype(np.float64))
-        if not boxes:
-            return np.zeros((0, 4)), np.zeros(0)
-        boxes, scores = np.concatenate(boxes), np.concatenate(scores)
-        # Greedy, best first: a box suppresses those overlapping it by IoU > HOG_OVERLAP
-        # (kept as they are: averaging boxes, or suppressing boxes that one contains,
-        # lost 4-10% of the calibration faces' proposals).
-        order = np.argsort(-scores, kind="stable")
-        alive = np.ones(len(boxes), bool)
-        rects, counts = [], []
-        for i in order:
-            if not alive[i]:
-                continue
-            near = alive & (box_overlap(boxes[i], boxes)[0] > HOG_OVERLAP)
-            alive[near] = False
-            rects.append(boxes[i])
-            counts.append(max(int(near.sum()), 1))
-            if len(rects) == HOG_MAX:
-                break
-        return np.array(rects), np.array(counts, np.float64)
-
-
-def _local_maxima(R, threshold):
-    """(iy, ix) of the entries of R (h, w) at or above threshold that are 3x3 local maxima
-    (ties go to the first in raster order)."""
-    ok = R >= threshold
-    iy, ix = np.nonzero(ok)
-    if not len(iy):
-        return iy, ix
-    P = np.pad(np.where(ok, R, -np.inf), 1, constant_values=-np.inf)
-    v = P[iy + 1, ix + 1]
-    keep = np.ones(len(iy), bool)
-    for dy in (-1, 0, 1):
-        for dx in (-1, 0, 1):
-            if dy or dx:
-                nb = P[iy + 1 + dy, ix + 1 + dx]
-                keep &= (v > nb) if (dy, dx) < (0, 0) else (v >= nb)
-    return iy[keep], ix[keep]

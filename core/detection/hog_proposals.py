@@ -1,0 +1,157 @@
+"""The numpy HOG proposal stage (``DetectionConfig(proposals="hog")``): the HOG pose filters
+(``core.detection.hog``) over an image pyramid propose face boxes (:meth:`HogScanner.hog_boxes`),
+each mapped to a scan window by the trained hog_rule and scored by the SVM over a
+neighbourhood of shifts and scales as Haar boxes are (:meth:`HogScanner.hog_candidates`),
+its best window then hill-climbed (:meth:`HogScanner.climb`).  No OpenCV.
+
+Coordinates: original image pixels, x right, y down, origin top-left; a window (x0, y0, S)
+has its top-left corner at (x0, y0) and S original px per window px (``Pyramid.window``).
+"""
+
+import numpy as np
+
+from . import hog
+from .proposals import Pyramid, Scanner, _resample, box_overlap
+from .scoring import REMAKE, WINDOW, normalise_windows, rbf_features
+from ..errors import InvalidInput
+
+__all__ = ["HogScanner", "HOG_MAX", "HOG_OVERLAP", "HOG_REACH", "HOG_CLIMB", "CLIMB_FROM"]
+
+#: At most this many HOG proposals (the best groups) per image go to the SVM.
+HOG_MAX = 30
+#: HOG boxes overlapping a better one by more than this IoU are merged into it.
+HOG_OVERLAP = 0.5
+#: The SVM scores a HOG box's window shifted by up to this many window px (Haar's: 1).
+HOG_REACH = 2
+#: At most this many hill-climbing steps move a HOG box's best window (Scanner.climb).
+HOG_CLIMB = 4
+#: Only windows of a final decision above this are climbed (far below it no step makes a
+#: face of them: the Platt threshold 0.1 asks for about 0 to 0.6).
+CLIMB_FROM = -1.5
+
+
+class HogScanner(Scanner):
+    """:class:`core.detection.proposals.Scanner` and the HOG proposals."""
+
+    def hog_candidates(self, grey, config, pyramid=None):
+        """As :meth:`haar_candidates`, the boxes proposed by the numpy HOG filters
+        (:meth:`hog_boxes`) mapped to scan windows by hog_rule, shifted by up to HOG_REACH
+        window px; counts are the number of filter maxima merged into each box.  No
+        OpenCV.  ``pyramid``: the image's Pyramid (made here if not given)."""
+        if self.hog_rule_ is None:
+            raise InvalidInput("These detector weights have no HOG proposal stage; use "
+                               f'DetectionConfig(proposals="cascade") or `{REMAKE}`.')
+        rects, counts = self.hog_boxes(grey, config)
+        return self._rule_windows(grey, rects, counts, self.hog_rule_, HOG_REACH,
+                                  pyramid or Pyramid(grey))
+
+    def climb(self, pyramid, window, decision, steps=HOG_CLIMB):
+        """Hill-climb a scan window (x0, y0, S) of final decision ``decision``: move it to
+        the best of its 3x3 neighbours one window px apart and its two neighbours 1.1 times
+        larger and smaller (same centre) while the small RBF stage scores that better, at
+        most ``steps`` times; then the window of the better final decision, the start or
+        the end (:meth:`final_decision`).  HOG boxes sit looser on a face than Haar boxes,
+        and the SVM needs its window within about a window px.  Returns (window,
+        decision)."""
+        proj, sv, sv_sq, coef, b, gamma, _ = self.rbf_[0]
+
+        def small(w):
+            f = rbf_features(normalise_windows(pyramid.windows(w)))
+            return self.rbf_decision(f if proj is None else f @ proj, sv, sv_sq, coef, b, gamma)
+
+        start = cur = tuple(window)
+        best = small([cur])[0]
+        for _ in range(steps):
+            x0, y0, S = cur
+            c = WINDOW * S / 2
+            cand = [(x0 + i * S, y0 + j * S, S) for i in (-1, 0, 1) for j in (-1, 0, 1)
+                    if i or j]
+            cand += [(x0 + c - c * f, y0 + c - c * f, S * f) for f in (1 / 1.1, 1.1)]
+            d = small(cand)
+            k = int(np.argmax(d))
+            if not d[k] > best:
+                break
+            cur, best = cand[k], float(d[k])
+        if cur == start:
+            return start, decision
+        end = float(self.final_decision(normalise_windows(pyramid.windows([cur])))[0])
+        return (cur, end) if end > decision else (start, decision)
+
+    def hog_scales(self, shape, config):
+        """The HOG pyramid's scales (original px per level px), smallest first, from the
+        smallest face ``config`` searches to the largest the image holds, hog.STEP apart."""
+        h, w = shape
+        side = hog.template_side()
+        smallest = max(config.min_face, config.min_face_fraction * min(h, w))
+        largest = min(h, w) if config.max_face == 0 else min(config.max_face, min(h, w))
+        s, out = smallest * hog.CONTEXT / side, []
+        while side * s <= min(h, w) * hog.CONTEXT and s / hog.CONTEXT * side <= largest * 1.0001:
+            out.append(s)
+            s *= hog.STEP
+        return out
+
+    def hog_levels(self, grey, config):
+        """[(s, level image float32)] of :meth:`hog_scales`, resampled from one Pyramid."""
+        h, w = grey.shape
+        pyramid = Pyramid(grey)
+        out = []
+        for s in self.hog_scales((h, w), config):
+            m, base = pyramid.base(s)
+            out.append((s, _resample(base, s / m, int(w / s), int(h / s), m)))
+        return out
+
+    def hog_maps(self, level):
+        """The best pose filter's response at every anchor of a level: (nh, nw) float32."""
+        r = hog.responses(hog.hog_features(level), self.hog_filters_, self.hog_biases_)
+        return r.max(0) if len(r) else r
+
+    def hog_boxes(self, grey, config):
+        """Proposed face boxes (m, 4), original px, and their counts of merged filter maxima
+        (m,): the 3x3 local maxima of the best response at or above hog_t on every level,
+        each suppressing the worse ones it overlaps (IoU > HOG_OVERLAP), the HOG_MAX best."""
+        boxes, scores = [], []
+        for s, level in self.hog_levels(grey, config):
+            R = self.hog_maps(level)
+            if R.size == 0:
+                continue
+            iy, ix = _local_maxima(R, self.hog_t_)
+            if len(iy):
+                boxes.append(hog.level_boxes(iy, ix, s))
+                scores.append(R[iy, ix].astype(np.float64))
+        if not boxes:
+            return np.zeros((0, 4)), np.zeros(0)
+        boxes, scores = np.concatenate(boxes), np.concatenate(scores)
+        # Greedy, best first: a box suppresses those overlapping it by IoU > HOG_OVERLAP
+        # (kept as they are: averaging boxes, or suppressing boxes that one contains,
+        # lost 4-10% of the calibration faces' proposals).
+        order = np.argsort(-scores, kind="stable")
+        alive = np.ones(len(boxes), bool)
+        rects, counts = [], []
+        for i in order:
+            if not alive[i]:
+                continue
+            near = alive & (box_overlap(boxes[i], boxes)[0] > HOG_OVERLAP)
+            alive[near] = False
+            rects.append(boxes[i])
+            counts.append(max(int(near.sum()), 1))
+            if len(rects) == HOG_MAX:
+                break
+        return np.array(rects), np.array(counts, np.float64)
+
+
+def _local_maxima(R, threshold):
+    """(iy, ix) of the entries of R (h, w) at or above threshold that are 3x3 local maxima
+    (ties go to the first in raster order)."""
+    ok = R >= threshold
+    iy, ix = np.nonzero(ok)
+    if not len(iy):
+        return iy, ix
+    P = np.pad(np.where(ok, R, -np.inf), 1, constant_values=-np.inf)
+    v = P[iy + 1, ix + 1]
+    keep = np.ones(len(iy), bool)
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            if dy or dx:
+                nb = P[iy + 1 + dy, ix + 1 + dx]
+                keep &= (v > nb) if (dy, dx) < (0, 0) else (v >= nb)
+    return iy[keep], ix[keep]
