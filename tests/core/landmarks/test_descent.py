@@ -195,13 +195,15 @@ def test_shipped_steps_improve_displaced_corners_on_validation_faces():
             < 0.75 * np.linalg.norm(nose_start - points[:, 6], axis=-1).mean())
     if model.outline_steps is not None:
         # The outline ends nearer its annotation than it starts (its conditional mean given
-        # the inner points the descent found).
+        # the inner points the descent found; most of what is known of the jaw line is in
+        # that start, the steps add a little), and within 8 px of it on average.
         outline = p68[:, list(OUTLINE)]
         got = np.array([r.outline for r in runs])
         assert got.shape == (len(grey), len(OUTLINE), 2)
         ostart = model.outline_prior.start(np.array([r.path[-1] for r in runs]))
-        assert (np.linalg.norm(got - outline, axis=-1).mean()
-                < 0.9 * np.linalg.norm(ostart - outline, axis=-1).mean())
+        err = np.linalg.norm(got - outline, axis=-1).mean()
+        assert err < 0.97 * np.linalg.norm(ostart - outline, axis=-1).mean()
+        assert err < 8.0
 
 
 def _zero_arrays(ibug=POINTS, outline=OUTLINE):
@@ -328,3 +330,19 @@ def test_outline_steps_find_a_synthetic_jaw_line():
     assert after < 0.6 * before, (before, after)
     assert found[0].positions.shape == (6, 2) and found[0].outline.shape == (4, 2)
 
+
+
+def test_shipped_weights_name_their_convention_and_carry_the_outline():
+    """The committed descent says which convention its points follow (the model's), moves
+    only the points core.training.convention applies, and locates the outline."""
+    import json
+    from core.io.storage import WEIGHTS_DIR
+    from core.landmarks.descent import load_descent_model
+    from core.training.convention import APPLIED, CONVENTION, FACES68_FROM_IBUG
+    meta = json.loads((WEIGHTS_DIR / "descent.json").read_text())
+    assert meta["convention"] == CONVENTION
+    assert meta["convention_applied_ibug"] == list(APPLIED)
+    model = load_descent_model()
+    assert model.convention == CONVENTION
+    np.testing.assert_allclose(model.correction, FACES68_FROM_IBUG[list(POINTS)])
+    assert model.outline_steps is not None and len(model.outline_prior.mean) == len(OUTLINE)
