@@ -1,6 +1,6 @@
 """Rolled heads: detection rate and corner accuracy when the photo is turned in its plane.
 
-    OMP_NUM_THREADS=1 .venv/bin/python bench/roll.py [--every 4] [--angles 0,15,25,35,45]
+    OMP_NUM_THREADS=1 .venv/bin/python bench/roll.py [--every 4] [--angles 0,15,25,35,45] [--proposals hog]
 
 The validation people of faces68 (never trained on), each photo turned about the face's
 centre by each angle (alternately clockwise and anticlockwise; on a canvas that holds all
@@ -68,12 +68,15 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--every", type=int, default=4, help="use every n-th validation face")
     ap.add_argument("--angles", default="0,15,25,35,45", help="degrees the photos are turned")
+    ap.add_argument("--proposals", default=DetectionConfig.proposals,
+                    help="DetectionConfig.proposals: auto, haar, hog or cascade")
     args = ap.parse_args()
     _, val = person_split(faces68())
     val = val[::args.every]
     models = load_corner_models()
-    configs = {"upright only": DetectionConfig(roll_angles=(), mirror=False),
-               "with turned copies": DetectionConfig()}
+    configs = {"upright only": DetectionConfig(roll_angles=(), mirror=False,
+                                               proposals=args.proposals),
+               "with turned copies": DetectionConfig(proposals=args.proposals)}
     print(f"faces68 validation people: {len(val)} faces, every {args.every}-th\n")
     print(f"{'turned':>6s} {'search':20s} {'found':>6s} {'NME':>7s} {'NME>0.10':>9s} "
           f"{'detect s':>9s}")
