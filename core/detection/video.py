@@ -7,8 +7,8 @@ face the detector responds to also suits the later stages best.  A clip with mor
 person needs one step more, which the paper does not take: which person the clip is about.
 Here the faces are first linked into tracks across the examined frames (a face continues
 a track when its box overlaps the track's last box by at least ``track_overlap`` (IoU)
-and it looks the same, the correlation of the two boxes' normalised grey pixels at least
-``track_likeness``; a track ends after ``track_gap`` examined frames without its face).
+and it looks the same, the correlation of the two boxes' grey pixels at least
+``track_likeness`` (the best over shifts of up to 16% of the box side); a track ends after ``track_gap`` examined frames without its face).
 The tracks are ranked by their weight, the sum over their faces of the face's size (box
 side over the frame's shorter side) times its sharpness (:func:`sharpness`): the person
 seen largest, longest and sharpest is track 0, the clip's subject, and a small, soft
@@ -50,6 +50,9 @@ VIDEO_SUFFIXES = (".mp4", ".m4v", ".mov", ".avi", ".mkv", ".webm", ".mpg", ".mpe
 #: Frame images kept per track while the clip is read (its best faces by the rule without
 #: the sharpness gate); the chosen frame is read again only when it is not among them.
 _KEEP = 6
+#: The shift (px of a 32-px appearance patch, 1.25 box sides) over which two faces are
+#: compared: 4 px is 16% of the box side.
+_SHIFT = 4
 
 
 def is_video(path):
@@ -79,7 +82,8 @@ class VideoConfig:
       blur in the automatic one); None: search the clip.
     The tracks (module docstring):
     track_overlap: smallest IoU (0..1) of a face's box with a track's last box to continue it.
-    track_likeness: smallest correlation (-1..1) of their normalised grey pixels.
+    track_likeness: smallest correlation (-1..1) of their grey pixels (the best over small
+      shifts).
     track_gap: examined frames a track may miss its face and still continue (0: none).
     sharp_fraction: within a track, a frame at least this fraction (0..1) as sharp as the
       track's median comes before a softer one of the same confidence bin.
@@ -192,15 +196,29 @@ def sharpness(image, detection, size=64):
 
 
 def _patch_measures(image, detection, size=32):
-    """(frontality, appearance): the mirror correlation and the box's zero-mean, unit-norm
-    grey pixels (size*size,) for the likeness of two faces."""
+    """(frontality, appearance): :func:`frontality` and the grey pixels of the box enlarged
+    by 1.25, resampled to size x size, for :func:`_likeness`."""
     x, y, w, h = detection.box
-    patch = to_grey(crop_square(image, (x + w / 2, y + h / 2), w, size, detection.angle).image)
+    centre = (x + w / 2, y + h / 2)
+    patch = to_grey(crop_square(image, centre, w, size, detection.angle).image)
     patch = patch - patch.mean()
     mirror = patch[:, ::-1]
-    norm = math.sqrt(float((patch * patch).sum()))
     denom = math.sqrt(float((patch * patch).sum() * (mirror * mirror).sum())) or 1.0
-    return float((patch * mirror).sum() / denom), (patch / (norm or 1.0)).ravel()
+    wide = to_grey(crop_square(image, centre, 1.25 * w, size, detection.angle).image)
+    return float((patch * mirror).sum() / denom), wide
+
+
+def _likeness(a, b, shift=_SHIFT):
+    """Whether two faces look the same: the largest correlation (-1..1) of the centre of
+    appearance ``a`` with the windows of ``b`` shifted by up to ``shift`` px each way (a
+    detector's box moves by a few percent of its side from frame to frame)."""
+    n = a.shape[0] - 2 * shift
+    centre = a[shift:shift + n, shift:shift + n].ravel()
+    centre = centre - centre.mean()
+    windows = np.lib.stride_tricks.sliding_window_view(b, (n, n)).reshape(-1, n * n)
+    windows = windows - windows.mean(1, keepdims=True)
+    norms = np.sqrt((windows * windows).sum(1) * float(centre @ centre))
+    return float(np.max((windows @ centre) / np.maximum(norms, 1e-9)))
 
 
 def _iou(a, b):
@@ -247,7 +265,7 @@ def _link(tracks, faces, examined, image, config):
     for i, t in enumerate(live):
         for j, (face, appearance) in enumerate(faces):
             iou = _iou(t.box, face[0].box)
-            like = float(t.appearance @ appearance)
+            like = _likeness(t.appearance, appearance)
             if iou >= config.track_overlap and like >= config.track_likeness:
                 pairs.append((iou + like, i, j))
     used_t, used_f = set(), set()
