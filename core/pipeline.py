@@ -106,6 +106,13 @@ def find_points(pixels, config=None, detection=None, crop=None):
     the Detection), original px.  ``detection`` / ``crop``: a
     video's chosen face (else the photo is searched).  Raises NoFaceFound below
     ``config.min_face_score``."""
+    named, inner, _, detection = _locate(pixels, config, detection, crop)
+    return named, inner, detection
+
+
+def _locate(pixels, config, detection, crop):
+    """find_points' search, with the outline: (named points, inner (51, 2), outline (17, 2)
+    or None (weights without one), the Detection), original px."""
     config = config or ReconstructionConfig()
     detection = detection or best_face(pixels, config.detection, rank=config.face)
     if detection.score < config.min_face_score:
@@ -116,7 +123,9 @@ def find_points(pixels, config=None, detection=None, crop=None):
             "clearer, more frontal face, give the landmarks by hand, or lower the minimum "
             "face confidence.")
     crop, found = locate_in_image(pixels, crop or crop_face(pixels, detection), config.corners)
-    return found.landmarks(), crop.to_original(found.descent.positions), detection
+    outline = found.descent.outline
+    return (found.landmarks(), crop.to_original(found.descent.positions),
+            None if outline is None else crop.to_original(outline), detection)
 
 
 def _stage(timings, name, progress, fraction, cancel):
@@ -135,10 +144,11 @@ def reconstruct(image, landmarks=None, config=None, progress=None, cancel=None, 
     name -> [x, y] (original image pixels, x right, y down), a POINTS.json / .pts path, the
     inner points (51, 2) in ``core.landmarks.points.POINTS`` order (as ``find_points`` gives
     them and ``Reconstruction.fit_points`` holds them, e.g. corrected by hand), read once by
-    ``core.landmarks.points.parse_landmarks``, or None to find them automatically (the chosen frame's pixels for a video); config:
-    ``ReconstructionConfig``; model: an already loaded ``MorphableModel`` (else loaded);
-    outline: the face's 17 jaw-line points (17, 2) px in iBUG order, for the
-    analysis-by-synthesis fit (None: those of a given 68-point .pts, else none).
+    ``core.landmarks.points.parse_landmarks``, or None to find them automatically (the
+    chosen frame's pixels for a video); config: ``ReconstructionConfig``; model: an already
+    loaded ``MorphableModel`` (else loaded); outline: the face's 17 jaw-line points (17, 2)
+    px in iBUG order, for the analysis-by-synthesis fit (None: those of a given 68-point
+    .pts, or those the descent locates with the automatic points, else none).
     """
     config = config or ReconstructionConfig()
     t0 = time.perf_counter()
@@ -161,17 +171,16 @@ def reconstruct(image, landmarks=None, config=None, progress=None, cancel=None, 
     if landmarks is not None:
         given = lm.parse_landmarks(landmarks, (w, h), config.fit_points)
         points, inner = given.named, given.inner
+        outline = given.outline if outline is None else outline
     else:
         if detection is None:
             _stage(marks, "detection", progress, 0.3, cancel)
             detection = best_face(pixels, config.detection, rank=config.face)
         _stage(marks, "corners", progress, 0.4, cancel)
-        points, inner, detection = find_points(pixels, config, detection, crop)
+        points, inner, found_outline, detection = _locate(pixels, config, detection, crop)
+        outline = found_outline if outline is None else outline
     if not config.inner_points:
         inner = None
-    if outline is None and isinstance(landmarks, (str, Path)) and \
-            Path(landmarks).suffix.lower() == ".pts":
-        outline = lm.read_pts(landmarks)[:17]
 
     _stage(marks, "fit", progress, 0.5, cancel)
     if inner is not None:

@@ -131,11 +131,13 @@ def load_points(path, image_size=None, required=FIT_NAMES):
 class GivenPoints:
     """Feature points given by the user, parsed once: ``named`` {name: [x, y]} (validated;
     the names of NAMES it holds) and ``inner`` (51, 2) float64 in :data:`POINTS` order where
-    the input holds all the inner points (a 68-point .pts, or that array), else None.
-    Original image px, x right, y down."""
+    the input holds all the inner points (a 68-point .pts, or that array), else None;
+    ``outline`` (17, 2) the jaw line (:data:`OUTLINE`) where the input holds it (a 68-point
+    .pts), else None.  Original image px, x right, y down."""
 
     named: dict
     inner: np.ndarray = None
+    outline: np.ndarray = None
 
 
 def parse_landmarks(landmarks, image_size=None, required=FIT_NAMES):
@@ -154,7 +156,7 @@ def parse_landmarks(landmarks, image_size=None, required=FIT_NAMES):
         if path.suffix.lower() == ".pts":
             pts = _read_pts68(path)
             return GivenPoints(validate_points(from_ibug68(pts), image_size, required),
-                               pts[list(POINTS)])
+                               pts[list(POINTS)], pts[list(OUTLINE)])
         return GivenPoints(load_points(path, image_size, required))
     if isinstance(landmarks, dict):
         return GivenPoints(validate_points(landmarks, image_size, required))

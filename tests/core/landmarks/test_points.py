@@ -33,13 +33,14 @@ def test_a_pts_file_gives_the_named_and_the_inner_points(tmp_path, points68):
     assert isinstance(given, GivenPoints)
     assert np.allclose(given.inner, points68[list(POINTS)], atol=1e-3)
     assert np.allclose(given.named["nose_tip"], points68[30], atol=1e-3)
+    assert np.allclose(given.outline, points68[:17], atol=1e-3)     # the jaw line, read once
 
 
 def test_a_json_file_and_a_dict_give_named_points_only(tmp_path, points68):
     named = {n: [float(points68[i, 0]), float(points68[i, 1])] for n, i in IBUG68.items()}
     (tmp_path / "p.json").write_text(json.dumps(named))
     for given in (parse_landmarks(tmp_path / "p.json"), parse_landmarks(named)):
-        assert given.inner is None and given.named == named
+        assert given.inner is None and given.outline is None and given.named == named
 
 
 def test_an_array_is_the_inner_points(points68):
