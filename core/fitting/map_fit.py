@@ -36,7 +36,7 @@ from ..errors import InvalidInput
 from ..model.camera import Pose, rodrigues
 
 __all__ = ["LandmarkFitConfig", "LandmarkFit", "fit_landmarks", "map_solve",
-           "OBSERVABLE_EXPRESSIONS"]
+           "OBSERVABLE_EXPRESSIONS", "skew_columns"]
 
 _J = np.array([[1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])     # model (y up) -> image (y down)
 
@@ -141,7 +141,7 @@ def _map_solve_with_expression(Q, D, y, eta, mean, e):
     return map_solve(Q, y - D @ e, eta), e
 
 
-def _skew_columns(X):
+def skew_columns(X):
     """(n,3) -> (n,3,3): d(R [w]x X)/dw = -R [X]x, returned as -[X]x per point."""
     n = len(X)
     S = np.zeros((n, 3, 3))
@@ -192,7 +192,7 @@ def fit_landmarks(points, vertex_ids, model, config=LandmarkFitConfig(), pose=No
         D = (s * np.einsum("ij,njk->nik", JR, Dx)).reshape(2 * n, len(chosen))
         y = (q - (X0 @ JR.T * s + t)).reshape(2 * n)
         P = np.empty((n, 2, 6))
-        P[:, :, 0:3] = s * np.einsum("ij,njk->nik", JR, _skew_columns(X))
+        P[:, :, 0:3] = s * np.einsum("ij,njk->nik", JR, skew_columns(X))
         P[:, :, 3] = X @ JR.T
         P[:, :, 4:6] = np.eye(2)
         P = P.reshape(2 * n, 6)

@@ -48,7 +48,7 @@ from ..errors import Cancelled, InvalidInput, LikenessError
 from ..model.camera import Pose, rodrigues
 from ..texture.rendering import vertex_normals, visible_vertices
 from ..texture.shading import N_SH, fit_lighting_sh, sh_basis, srgb_to_linear
-from .map_fit import OBSERVABLE_EXPRESSIONS
+from .map_fit import OBSERVABLE_EXPRESSIONS, skew_columns
 from .outline import outline_vertices
 
 __all__ = ["SynthesisConfig", "SynthesisFit", "fit_synthesis", "skin_vertices",
@@ -231,16 +231,6 @@ def _face_mesh(model):
         tri = model.triangles
         model.cache[key] = (b, tri[(tri < b).all(1) & (tri >= a).all(1)])
     return model.cache[key]
-
-
-def _skew(X):
-    """(n,3) -> (n,3,3): -[X]x per row (d(R [w]x X)/dw = R (-[X]x))."""
-    n = len(X)
-    S = np.zeros((n, 3, 3))
-    S[:, 0, 1], S[:, 0, 2] = X[:, 2], -X[:, 1]
-    S[:, 1, 0], S[:, 1, 2] = -X[:, 2], X[:, 0]
-    S[:, 2, 0], S[:, 2, 1] = X[:, 1], -X[:, 0]
-    return S
 
 
 def _dbasis(n):
@@ -461,7 +451,7 @@ class _Problem:
         Jp = np.zeros((len(X), 2, P))
         Jp[:, :, o[0]:o[1]] = s * np.einsum("ij,njk->nik", JR, B)
         Jp[:, :, o[1]:o[2]] = s * np.einsum("ij,njk->nik", JR, D)
-        Jp[:, :, o[3]:o[4]] = s * np.einsum("ij,njk->nik", JR, _skew(X))
+        Jp[:, :, o[3]:o[4]] = s * np.einsum("ij,njk->nik", JR, skew_columns(X))
         Jp[:, :, o[4]] = X @ JR.T
         Jp[:, :, o[5]:o[6]] = np.eye(2)
         return Jp
@@ -526,7 +516,7 @@ class _Problem:
             db_dn = _dbasis(n_cam)                                        # (n,9,3)
             dS = np.einsum("ic,nij->ncj", st.L, db_dn)                    # (n,3,3) d shade/dn
             # The normals turn with the camera and change with the shape.
-            dn_dw = np.einsum("ij,njk->nik", R, _skew(n_model))           # (n,3,3)
+            dn_dw = np.einsum("ij,njk->nik", R, skew_columns(n_model))           # (n,3,3)
             Jr[:, :, o[3]:o[4]] -= a[:, :, None] * np.einsum("ncj,njk->nck", dS, dn_dw)
             dn_cam = np.einsum("ij,njp->nip", R, dn)                      # (n,3,Ps)
             Jr[:, :, o[0]:o[2]] -= a[:, :, None] * np.einsum("ncj,njp->ncp", dS, dn_cam)
