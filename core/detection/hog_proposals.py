@@ -123,7 +123,7 @@ class HogScanner(Scanner):
         boxes, scores = np.concatenate(boxes), np.concatenate(scores)
         # Greedy, best first: a box suppresses those overlapping it by IoU > HOG_OVERLAP
         # (kept as they are: averaging boxes, or suppressing boxes that one contains,
-        # lost 4-10% of the calibration faces' proposals).
+        # lost calibration faces' proposals; docs/detection.md).
         order = np.argsort(-scores, kind="stable")
         alive = np.ones(len(boxes), bool)
         rects, counts = [], []
