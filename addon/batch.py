@@ -86,14 +86,9 @@ def build_parser():
     parser.add_argument("--fbx", action="store_true",
                         help="also write it as FBX beside the .blend (<name>.fbx, textures "
                              "embedded, shape keys as blend shapes)")
-    parser.add_argument("--preset", default="balanced",
-                        help="fast, balanced (default) or quality (presets/*.json)")
-    parser.add_argument("--keep-lighting", action="store_true",
-                        help="leave the photo's light and shadow in the texture (default: "
-                             "divided out, core.texture.illumination)")
-    parser.add_argument("--neutral", action="store_true",
-                        help="fit no expression: the face alone explains the points (default: "
-                             "the photo's expression is fitted and set on the shape keys)")
+    # --preset, --keep-lighting, --neutral: the choices every command line shares.
+    importlib.import_module(f"{import_package().__name__}.core.presets").add_choice_arguments(
+        parser)
     parser.add_argument("--model", help="the face model .npz (default: LIKENESS_MODEL, then the "
                                         "add-on preference, the copy bundled with the "
                                         "extension, ../shared/models/ict-face-light/"

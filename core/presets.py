@@ -8,8 +8,8 @@ from pathlib import Path
 
 from .errors import InvalidInput
 
-__all__ = ["PRESETS_DIR", "preset_names", "load_preset", "user_config", "config_to_dict",
-           "config_from_dict"]
+__all__ = ["PRESETS_DIR", "preset_names", "load_preset", "user_config",
+           "add_choice_arguments", "config_to_dict", "config_from_dict"]
 
 PRESETS_DIR = Path(__file__).resolve().parent.parent / "presets"
 
@@ -62,6 +62,21 @@ def load_preset(name, directory=PRESETS_DIR):
     data = json.loads(path.read_text())
     return (config_from_dict(ReconstructionConfig, data.get("config", {}), f"preset {name}"),
             data.get("description", ""))
+
+
+def add_choice_arguments(parser):
+    """The user's choices that every command line shares (``user_config``'s preset,
+    correct_lighting and fit_expression), as argparse flags: --preset, --keep-lighting,
+    --neutral."""
+    parser.add_argument("--preset", default="balanced",
+                        help=f"{', '.join(preset_names())} (presets/*.json; default balanced)")
+    parser.add_argument("--keep-lighting", action="store_true",
+                        help="leave the photo's light and shadow in the texture (default: "
+                             "divided out, core.texture.illumination)")
+    parser.add_argument("--neutral", action="store_true",
+                        help="fit no expression: the face alone explains the points (default: "
+                             "the photo's expression is fitted, result.json and the shape "
+                             "keys hold it)")
 
 
 def user_config(preset="balanced", *, correct_lighting=True, fit_expression=True, face=0,

@@ -6,6 +6,7 @@ import time
 
 from . import detect, landmarks
 from ..errors import LikenessError
+from ..presets import add_choice_arguments
 
 
 def _progress(fraction, message):
@@ -35,13 +36,7 @@ def build_parser():
     p.add_argument("image", help="the photo (jpg, png, ...) or video (mp4, mov, ...)")
     p.add_argument("--landmarks", help="POINTS.json (or a 68-point .pts) in image pixels")
     p.add_argument("--out", required=True, help="output folder")
-    p.add_argument("--preset", default="balanced", help="fast, balanced (default) or quality")
-    p.add_argument("--keep-lighting", action="store_true",
-                   help="leave the photo's light and shadow in the texture (default: divided "
-                        "out, core.texture.illumination)")
-    p.add_argument("--neutral", action="store_true",
-                   help="fit no expression: the face alone explains the points (default: the "
-                        "photo's expression is fitted, result.json lists it)")
+    add_choice_arguments(p)                 # --preset, --keep-lighting, --neutral
     p.add_argument("--face", type=int, default=0,
                    help="which face of a photo, by confidence: 0 the most confident "
                         "(default), 1 the next, ... (python -m core detect lists them)")
