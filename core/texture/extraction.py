@@ -42,9 +42,13 @@ from numbers import Integral
 import numpy as np
 
 from ..errors import InvalidInput
-from .illumination import IlluminationConfig, correct_colours, fit_lighting
-from .segmentation import SKIN, BlankPhoto, SegmentationConfig, segment_photo
+from .fill import _fill, _iris_colours, _skin_and_hair, _skin_tone, pull_push
+from .illumination import IlluminationConfig, fit_lighting
+from .photo import OCCLUDERS, _photo  # noqa: F401 (OCCLUDERS importable from here)
+from .segmentation import SegmentationConfig
 from .rendering import rasterize, vertex_normals
+from .skin import (_check_skin, _checked_area, _ear_area, _lighting_area, _skin_area,
+                   _skin_reference)
 
 __all__ = ["TextureConfig", "TextureResult", "extract_texture", "pull_push"]
 
@@ -54,9 +58,6 @@ TEXTURED = ("M_Face", "M_BackHead", "M_ScleraLeft", "M_ScleraRight")
 EYES = ("M_ScleraLeft", "M_ScleraRight")
 #: Materials whose skin the skin check covers (``_checked_area``).
 SKIN_CHECKED = ("M_Face", "M_BackHead")
-#: Parts that hide what lies behind them in the photo (transparent helper meshes do not).
-OCCLUDERS = ("M_Face", "M_BackHead", "M_Teeth", "M_GumsTongue", "M_ScleraLeft",
-             "M_IrisLeft", "M_ScleraRight", "M_IrisRight")
 #: The face's mirror symmetry in model space (x -> -x).
 FLIP = np.array([-1.0, 1.0, 1.0])
 #: Plain colours (sRGB in [0,1], alpha) of the parts the photo cannot texture.  The
@@ -176,157 +177,6 @@ class TextureResult:
     segmentation: object = None
 
 
-def pull_push(colour, weight, levels=None):
-    """Fill (H,W,C) ``colour`` where (H,W) ``weight`` in [0,1] is low, by pull-push.
-
-    Weights are pooled down a pyramid (clipped at 1) and colours pushed back up with
-    bilinear upsampling: a smooth membrane that keeps the known texels.  Float32 (H,W,C).
-    """
-    c = colour.astype(np.float32) * weight[..., None]
-    w = weight.astype(np.float32)
-    pyramid = [(c, w)]
-    while min(c.shape[:2]) > 1 and (levels is None or len(pyramid) <= levels):
-        h, wd = c.shape[0] // 2 * 2, c.shape[1] // 2 * 2
-        c = c[0:h:2, 0:wd:2] + c[1:h:2, 0:wd:2] + c[0:h:2, 1:wd:2] + c[1:h:2, 1:wd:2]
-        w = w[0:h:2, 0:wd:2] + w[1:h:2, 0:wd:2] + w[0:h:2, 1:wd:2] + w[1:h:2, 1:wd:2]
-        scale = np.where(w > 1, 1 / np.maximum(w, 1e-12), 1.0)
-        c, w = c * scale[..., None], np.minimum(w, 1.0)
-        pyramid.append((c, w))
-    c, w = pyramid[-1]
-    filled = c / np.maximum(w, 1e-12)[..., None]
-    for c, w in reversed(pyramid[:-1]):
-        up = _upsample2(filled, w.shape)
-        filled = c + (1 - w)[..., None] * up
-    return filled
-
-
-def _upsample2(a, shape):
-    """Bilinear 2x upsampling of (h,w,C) to ``shape`` (2h or 2h+1, ...), edges repeated."""
-    def axis(a, n, ax):
-        prev = np.concatenate([a.take([0], ax), a.take(np.arange(a.shape[ax] - 1), ax)], ax)
-        nxt = np.concatenate([a.take(np.arange(1, a.shape[ax]), ax), a.take([-1], ax)], ax)
-        even, odd = 0.75 * a + 0.25 * prev, 0.75 * a + 0.25 * nxt
-        out = np.stack([even, odd], ax + 1).reshape(a.shape[:ax] + (-1,) + a.shape[ax + 1:])
-        if out.shape[ax] < n:                       # odd size: repeat the last row
-            out = np.concatenate([out, out.take([-1], ax)], ax)
-        return out
-    return axis(axis(a, shape[0], 0), shape[1], 1)
-
-
-def _smoothstep(x):
-    x = np.clip(x, 0.0, 1.0)
-    return x * x * (3 - 2 * x)
-
-
-def _skin_area(points, model):
-    """Mask of mean-shape points (n,3) on the cheeks and nose: between eye and mouth height,
-    within the outer eye corners, excluding the eyes themselves."""
-    lv = model.landmark_vertices
-    mean = model.mean
-    eye_y = mean[[lv["right_eye_outer"], lv["left_eye_outer"]], 1].mean()
-    mouth_y = mean[[lv["mouth_right"], lv["mouth_left"]], 1].mean()
-    half = abs(mean[lv["left_eye_outer"], 0])
-    x, y = points[:, 0], points[:, 1]
-    return (y < eye_y - 0.25 * (eye_y - mouth_y)) & (y > mouth_y + 0.2 * (eye_y - mouth_y)) \
-        & (np.abs(x) < 1.05 * half) & (points[:, 2] > mean[:, 2].max() - 6.0)
-
-
-def _lighting_area(points, model):
-    """Mask of mean-shape points (n,3) whose colour is skin on most faces, where a point and
-    its mirror image are most alike: the cheeks and nose of ``_skin_area``, the forehead
-    between the brows and the hairline, and the chin (the light is fitted on their pairs)."""
-    lv = model.landmarks68
-    mean = model.mean
-    brow_y = mean[lv[17:27], 1].max()
-    chin_y, lip_y = mean[lv[8], 1], mean[lv[57], 1]
-    half_brow = abs(mean[lv[19], 0])
-    half_mouth = abs(mean[lv[54], 0])
-    x, y = points[:, 0], points[:, 1]
-    forehead = (y > brow_y + 0.7) & (y < brow_y + 3.5) & (np.abs(x) < 1.05 * half_brow)
-    chin = (y < lip_y - 0.8) & (y > chin_y + 0.4) & (np.abs(x) < 0.9 * half_mouth)
-    front = points[:, 2] > mean[:, 2].max() - 7.0
-    return _skin_area(points, model) | ((forehead | chin) & front)
-
-
-def _checked_area(points, model, material):
-    """Mask of mean-shape points (n,3) of a material whose colour should be skin on every
-    face.  M_Face: below the eyes (cheeks, jaw, chin, neck) except the mouth and the
-    nostrils, and beside the eyes from a centimetre past their outer corners (temples,
-    ears) up to the brows; M_BackHead: below the eyes (the neck)."""
-    lv = model.landmarks68
-    mean = model.mean
-    eye_y = mean[lv[[36, 45]], 1].mean()
-    x, y = points[:, 0], points[:, 1]
-    if material == "M_BackHead":
-        return y < eye_y
-    half_mouth = abs(mean[lv[54], 0])
-    nose_y, chin_y = mean[lv[33], 1], mean[lv[8], 1]
-    brow_y, half_eyes = mean[lv[17:27], 1].max(), abs(mean[lv[45], 0])
-    mouth = (np.abs(x) < 1.4 * half_mouth) & (y < nose_y + 0.3) & (y > chin_y + 1.0)
-    nose = (np.abs(x) < 0.8 * half_mouth) & (y < eye_y) & (y > nose_y - 0.2)
-    beside = (np.abs(x) > half_eyes + 1.0) & (y < brow_y)
-    return ((y < eye_y - 0.5) & ~mouth & ~nose) | beside
-
-
-def _ear_area(points, model):
-    """Mask of mean-shape points (n,3) on the ears: beside the jaw's top (iBUG points 0 and
-    16) by more than 2.5 mm, from 6.7 cm below it up to the brows, behind the cheek."""
-    lv = model.landmarks68
-    mean = model.mean
-    top = mean[lv[16]]
-    brow_y = mean[lv[17:27], 1].max()
-    x, y, z = points[:, 0], points[:, 1], points[:, 2]
-    return (np.abs(x) > top[0] + 0.25) & (y > top[1] - 6.7) & (y < brow_y - 0.75) \
-        & (z < top[2] - 1.2)
-
-
-def _scalp_share(points, model):
-    """(n,) in [0,1]: how far mean-shape points (n,3) of the back of the head lie in the
-    hair: 1 from 2 cm above the outer eye corners up, falling smoothly to 0 at the mouth's
-    height (the neck)."""
-    lv = model.landmarks68
-    mean = model.mean
-    eye_y = mean[lv[[36, 45]], 1].mean()
-    mouth_y = mean[lv[[48, 54]], 1].mean()
-    return _smoothstep((points[:, 1] - mouth_y) / (eye_y + 2.0 - mouth_y))
-
-
-def _chroma(colours):
-    """(n,3) RGB -> (n,2) log(R/G), log(B/G) (brightness-free), and luma (n,)."""
-    c = np.maximum(np.asarray(colours, np.float64), 1.0)
-    return (np.stack([np.log(c[:, 0] / c[:, 1]), np.log(c[:, 2] / c[:, 1])], 1),
-            c @ np.array([0.2126, 0.7152, 0.0722]))
-
-
-def _skin_likeness(colours, skin, config):
-    """Weight factor in [0,1] per colour (n,3) from how much cooler it is than the coolest
-    of the face's skin (``skin`` from ``_skin_chroma``): less red or more blue, relative to
-    green, than 95% of the cheeks and nose, in units of their spread; 1 within
-    ``config.skin_check`` of that, 0 from twice it.  Warmer colours (skin in shadow, lips,
-    a blush) keep 1, and so do colours darker than a quarter of the skin's luma (their
-    chromaticity is noise)."""
-    coolest, spread, luma = skin
-    ch, y = _chroma(colours)
-    cooler = np.stack([np.minimum(ch[:, 0] - coolest[0], 0),
-                       np.maximum(ch[:, 1] - coolest[1], 0)], 1) / spread
-    d = np.linalg.norm(cooler, axis=1)
-    k = config.skin_check
-    return np.where(y < 0.25 * luma, 1.0, _smoothstep((2 * k - d) / k))
-
-
-def _skin_chroma(colours, config):
-    """The coolest chromaticity of skin colours (n,3): (the 5th percentile of log R/G and
-    the 95th of log B/G (2,), their spread (2,): 1.4826 x the median absolute deviation,
-    floored at ``config.skin_spread``, and the median luma), over the colours not darker
-    than a quarter of the median luma (a shadow's chromaticity is noise)."""
-    ch, y = _chroma(colours)
-    ch = ch[y >= 0.25 * np.median(y)]
-    spread = np.maximum(1.4826 * np.median(np.abs(ch - np.median(ch, axis=0)), axis=0),
-                        config.skin_spread)
-    coolest = np.array([np.percentile(ch[:, 0], 5), np.percentile(ch[:, 1], 95)])
-    return coolest, spread, float(np.median(y))
-
-
 def texel_map(model, material, size):
     """Which triangle and barycentric weights each texel of a material's tile lies on.
 
@@ -415,124 +265,6 @@ def extract_texture(image, vertices, pose, model, config=TextureConfig(), points
 
 
 @dataclass(frozen=True, eq=False)
-class _Photo:
-    """The photo as the fitted head sees it: image (H,W,3) uint8 and its channels as planes
-    (3, H*W) float32; the fit's pose; depth (h,w) float32, the z-buffer of the head's
-    occluding parts (``OCCLUDERS``) at ``zoom`` times the photo's resolution (-inf where
-    empty); segmentation: the photo's ``Segmentation`` (None: every pixel counts)."""
-
-    image: np.ndarray
-    planes: np.ndarray
-    pose: object
-    depth: np.ndarray
-    zoom: float
-    config: TextureConfig
-    segmentation: object = None
-
-    def seen(self, points, normals, lighting=None, skin_only=None):
-        """Weight (n,) in [0,1] that the photo shows each point (n,3) with unit normal (n,3),
-        model axes, and its colour (n,3) float32 sRGB 0..255 there (with ``lighting``'s
-        shading divided out when given; 0 where the weight is 0).  Only the points facing
-        the camera more than ``config.min_cos`` are projected and looked up; the weight is
-        the segmentation's ``keep`` there (0 on background, clothing, occluders), and where
-        ``skin_only`` (n,) bool, 0 unless the photo shows skin there (hair over an ear)."""
-        config, pose, zoom = self.config, self.pose, self.zoom
-        h, w = self.image.shape[:2]
-        zh, zw = self.depth.shape
-        weight = np.zeros(len(points), np.float32)
-        colour = np.zeros((len(points), 3), np.float32)
-        cos = normals @ pose.rotation[2].astype(np.float32)
-        front = np.flatnonzero(cos > config.min_cos)
-        s = pose.transform(points[front])
-        zx = np.clip(np.round((s[:, 0] + 0.5) * zoom - 0.5).astype(np.int64), 0, zw - 1)
-        zy = np.clip(np.round((s[:, 1] + 0.5) * zoom - 0.5).astype(np.int64), 0, zh - 1)
-        inside = (s[:, 0] >= 0) & (s[:, 0] <= w - 1) & (s[:, 1] >= 0) & (s[:, 1] <= h - 1)
-        visible = inside & (s[:, 2] >= self.depth[zy, zx] - config.depth_tolerance)
-        some, s = front[visible], s[visible]
-        weight[some] = _smoothstep((cos[some] - config.min_cos)
-                                   / (config.full_cos - config.min_cos))
-        if self.segmentation is not None:
-            weight[some] *= self.segmentation.keep_at(s[:, 0], s[:, 1])
-            if skin_only is not None:
-                only = skin_only[some]
-                weight[some[only]] *= self.segmentation.labels_at(s[only, 0],
-                                                                  s[only, 1]) == SKIN
-        colour[some] = self.sample(s[:, 0], s[:, 1])
-        return weight, self.corrected(colour, normals, weight, lighting)
-
-    def sample(self, x, y):
-        """(n,3) float32: the photo bilinearly at pixel coordinates x, y (n,) inside it
-        (pixel centres at integers), one channel at a time from ``planes``."""
-        h, w = self.image.shape[:2]
-        x = np.asarray(x, np.float32)
-        y = np.asarray(y, np.float32)
-        x0 = np.minimum(x.astype(np.int32), max(w - 2, 0))
-        y0 = np.minimum(y.astype(np.int32), max(h - 2, 0))
-        fx, fy = x - x0, y - y0
-        i = y0 * w + x0
-        dx, dy = (1 if w > 1 else 0), (w if h > 1 else 0)
-        out = np.empty((len(x), 3), np.float32)
-        for c, plane in enumerate(self.planes):
-            a, b = plane[i], plane[i + dx]
-            top = a + fx * (b - a)
-            a, b = plane[i + dy], plane[i + dy + dx]
-            bottom = a + fx * (b - a)
-            out[:, c] = top + fy * (bottom - top)
-        return out
-
-    def corrected(self, colour, normals, weight, lighting):
-        """``colour`` (n,3) with ``lighting``'s shading at the (model-axes) normals (n,3)
-        divided out where ``weight`` (n,) > 0, in place; unchanged when lighting is None."""
-        if lighting is not None:
-            some = weight > 0
-            colour[some] = correct_colours(colour[some], normals[some] @ self.pose.rotation.T,
-                                           lighting, self.config.illumination)
-        return colour
-
-
-def _photo(image, vertices, pose, model, config, points=None):
-    """The ``_Photo`` of image (H,W,3) uint8 and the head's vertices (N,3) cm in ``pose``: its
-    z-buffer has ``config.zbuffer_pixels`` across ``config.zbuffer_head_cm`` of the head, at
-    most the photo's own resolution; its segmentation (``_segmentation``) seeded by the
-    z-buffer's silhouette and the face's inner points (k,2) px (None: the fitted ones)."""
-    h, w = image.shape[:2]
-    names = model.material_names
-    tri = model.triangles
-    tri_mat = model.face_material[model.triangle_face]
-    zoom = min(1.0, config.zbuffer_pixels / max(pose.scale * config.zbuffer_head_cm, 1.0))
-    zs = pose.transform(vertices)
-    zs[:, :2] = (zs[:, :2] + 0.5) * zoom - 0.5
-    occ = np.isin(tri_mat, [names.index(n) for n in OCCLUDERS])
-    zw, zh = max(int(np.ceil(w * zoom)), 1), max(int(np.ceil(h * zoom)), 1)
-    depth = rasterize(zs, tri[occ], zw, zh).depth
-    planes = np.ascontiguousarray(np.moveaxis(np.asarray(image), 2, 0).reshape(3, -1),
-                                  np.float32)
-    segmentation = _segmentation(image, depth, vertices, pose, model, config, points)
-    return _Photo(image, planes, pose, depth, zoom, config, segmentation)
-
-
-def _segmentation(image, depth, vertices, pose, model, config, points):
-    """The photo's ``Segmentation`` (``core.texture.segmentation.segment_photo``): the head's
-    silhouette from the z-buffer ``depth`` (h,w); the certain face the convex hull of
-    ``points`` (k,2) px (or, when None, of the fitted head's 51 inner landmarks) and of the
-    fitted head's jaw-line landmarks pulled in by ``jaw_inset``; the head's up from the
-    pose.  None when segmentation is off or the photo is blank."""
-    if not config.segmentation.enabled:
-        return None
-    inner = (pose.project(vertices[model.landmarks68[17:68]]) if points is None
-             else np.asarray(points, np.float64))
-    centre = inner.mean(axis=0)
-    jaw = pose.project(vertices[model.landmarks68[:17]])
-    face = np.concatenate([inner, centre + (1.0 - config.segmentation.jaw_inset)
-                           * (jaw - centre)])
-    up = (pose.rotation[0, 1], -pose.rotation[1, 1])
-    try:
-        return segment_photo(image, np.isfinite(depth), face, config.segmentation, up)
-    except BlankPhoto:
-        return None
-
-
-@dataclass(frozen=True, eq=False)
 class _Surface:
     """A material's covered texels (``texel_map``): mask (S,S) bool of its tile; for the n
     covered texels their points (n,3) cm and unit normals (n,3) on the fitted head, their
@@ -601,14 +333,6 @@ def _face_lighting(photo, face, weight, colour, model, config):
                         weight[fit] * w_f, config.illumination)
 
 
-def _skin_reference(colours, config):
-    """The skin check's reference (``_skin_chroma``) from the well-seen cheek and nose
-    colours (n,3); None when the check is off or fewer than ``config.skin_min_texels``."""
-    if config.skin_check is None or len(colours) < config.skin_min_texels:
-        return None
-    return _skin_chroma(colours, config)
-
-
 def _blend(photo, surface, weight, colour, lighting, skin_chroma, config):
     """A tile's weight (n,) and weighted colour (n,3): its texels as the photo sees them
     (weight, colour), where that is less than fully the mirror points for the rest; colours
@@ -653,76 +377,3 @@ def own_share(weight, mirror_weight, power):
     a = np.power(weight, power)
     b = np.power((1 - weight) * mirror_weight, power)
     return a / np.maximum(a + b, 1e-12)
-
-
-def _check_skin(weight, colour, checked, skin_chroma, config):
-    """``weight`` (n,) times ``_skin_likeness`` of ``colour`` (n,3) where ``checked`` (n,)
-    and the weight is > 0, in place."""
-    some = np.flatnonzero(checked & (weight > 0))
-    if len(some):
-        weight[some] *= _skin_likeness(colour[some], skin_chroma, config)
-
-
-def _skin_tone(weight, colour, skin, config):
-    """The face's skin tone (3,) float sRGB: the median colour of the face texels seen at
-    least ``config.well_seen`` in the cheek and nose mask ``skin`` (n,); weight (n,) and
-    weighted colour (n,3) as ``_blend`` gives them; ``config.fallback_skin`` if none is."""
-    good = (weight > config.well_seen) & skin
-    if not good.any():
-        return np.asarray(config.fallback_skin, np.float64)
-    return np.median(colour[good] / weight[good, None], axis=0)
-
-
-def _skin_and_hair(surface, name, weight, skin, hair, model, config):
-    """What a skin tile's texels tend to where the photo does not show them: base (n,3) sRGB
-    and its prior weight (n,).  The skin tone (3,) everywhere at ``config.prior_weight``;
-    on the ears (``_ear_area``) the skin tone in proportion to how little they are seen
-    (1 - weight (n,)), so an ear seen edge-on or under hair is the face's own skin; on the
-    back of the head, the hair colour ``hair`` (3,) (None: not seen) over the scalp
-    (``_scalp_share``), fading to the skin tone towards the neck."""
-    n = len(weight)
-    base = np.broadcast_to(np.asarray(skin, np.float32), (n, 3)).copy()
-    prior = np.full(n, config.prior_weight, np.float32)
-    if name == "M_Face":
-        ear = surface.ear
-        prior[ear] = np.maximum(prior[ear], 1.0 - weight[ear])
-    elif name == "M_BackHead" and hair is not None:
-        share = _scalp_share(surface.on_mean, model).astype(np.float32)[:, None]
-        base = (1 - share) * base + share * np.asarray(hair, np.float32)
-    return base, prior
-
-
-def _fill(mask, weight, colour, base, config, prior=None):
-    """The (S,S,3) uint8 tile of a material's covered texels (``mask`` (S,S)), their weight
-    (n,) and weighted colour (n,3), with the rest pulled and pushed towards ``base`` sRGB,
-    (3,) or per covered texel (n,3): a prior of it everywhere (weight ``prior``, a number
-    or (n,); None: ``config.prior_weight``; the uncovered texels take the mean base at that
-    weight), so far from what the photo shows the fill converges to it instead of to
-    whatever lies at the silhouette."""
-    S = mask.shape[0]
-    prior = config.prior_weight if prior is None else prior
-    prior = np.broadcast_to(np.asarray(prior, np.float32), weight.shape)
-    base = np.broadcast_to(np.asarray(base, np.float32), colour.shape)
-    full = np.empty((S, S, 3), np.float32)
-    full[:] = base.mean(axis=0) if len(base) else 0.0
-    weights = np.full((S, S), config.prior_weight, np.float32)
-    full[mask] = (colour + prior[:, None] * base) / (weight + prior)[:, None]
-    weights[mask] = np.minimum(weight + prior, 1.0)
-    filled = pull_push(full, weights)
-    filled += 0.5
-    return np.clip(filled, 0, 255, out=filled).astype(np.uint8)
-
-
-def _iris_colours(photo, vertices, normals, model, lighting, config):
-    """Material -> (r,g,b,1) in [0,1] for each iris the photo shows: the median colour of
-    its well-seen vertices (at least ``config.iris_min_vertices``)."""
-    tri = model.triangles
-    tri_mat = model.face_material[model.triangle_face]
-    colours = {}
-    for iris in ("M_IrisLeft", "M_IrisRight"):
-        verts = np.unique(tri[tri_mat == model.material_names.index(iris)])
-        wv, cv = photo.seen(vertices[verts], normals[verts], lighting)
-        if (wv > 0.5).sum() >= config.iris_min_vertices:
-            rgb = np.median(cv[wv > 0.5], axis=0) / 255.0
-            colours[iris] = (*[float(x) for x in rgb], 1.0)
-    return colours

@@ -70,7 +70,8 @@ def test_the_background_beside_the_face_stays_out_of_the_texture(model):
     from core.io.images import read_image
     from core.landmarks.points import read_pts
     from core.pipeline import ReconstructionConfig
-    from core.texture.extraction import _checked_area, texel_map
+    from core.texture.extraction import texel_map
+    from core.texture.skin import _checked_area
     image = read_image(PHOTO).copy()
     p68 = read_pts(POINTS)
     centre = p68[:, :2].mean(0)

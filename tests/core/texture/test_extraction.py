@@ -157,7 +157,8 @@ def test_the_ears_and_neck_take_no_background_colour(model):
     # must not change with the background, and not one may be the black backdrop.
     from core.fitting import LandmarkFitConfig, fit_landmarks
     from core.landmarks import points as lm
-    from core.texture.extraction import _ear_area, _texel_places
+    from core.texture.extraction import _texel_places
+    from core.texture.skin import _ear_area
     config = TextureConfig(size=256, eye_size=32)
     textures = {}
     for name, background in {"black": (12, 12, 12), "beige": (215, 190, 160),

@@ -1,0 +1,113 @@
+"""The texture's fills (``core.texture.extraction``): pull-push interpolation of a tile's
+unseen texels towards a prior, the face's skin tone, what a skin tile tends to where the
+photo does not show it (skin, or hair on the back of the head) and the irises' colours.
+
+Colours are sRGB 0..255 (float while weighted, (S,S,3) uint8 tiles); material colours
+(r,g,b,a) in [0,1].
+"""
+
+import numpy as np
+
+from .skin import _scalp_share
+
+
+def pull_push(colour, weight, levels=None):
+    """Fill (H,W,C) ``colour`` where (H,W) ``weight`` in [0,1] is low, by pull-push.
+
+    Weights are pooled down a pyramid (clipped at 1) and colours pushed back up with
+    bilinear upsampling: a smooth membrane that keeps the known texels.  Float32 (H,W,C).
+    """
+    c = colour.astype(np.float32) * weight[..., None]
+    w = weight.astype(np.float32)
+    pyramid = [(c, w)]
+    while min(c.shape[:2]) > 1 and (levels is None or len(pyramid) <= levels):
+        h, wd = c.shape[0] // 2 * 2, c.shape[1] // 2 * 2
+        c = c[0:h:2, 0:wd:2] + c[1:h:2, 0:wd:2] + c[0:h:2, 1:wd:2] + c[1:h:2, 1:wd:2]
+        w = w[0:h:2, 0:wd:2] + w[1:h:2, 0:wd:2] + w[0:h:2, 1:wd:2] + w[1:h:2, 1:wd:2]
+        scale = np.where(w > 1, 1 / np.maximum(w, 1e-12), 1.0)
+        c, w = c * scale[..., None], np.minimum(w, 1.0)
+        pyramid.append((c, w))
+    c, w = pyramid[-1]
+    filled = c / np.maximum(w, 1e-12)[..., None]
+    for c, w in reversed(pyramid[:-1]):
+        up = _upsample2(filled, w.shape)
+        filled = c + (1 - w)[..., None] * up
+    return filled
+
+
+def _upsample2(a, shape):
+    """Bilinear 2x upsampling of (h,w,C) to ``shape`` (2h or 2h+1, ...), edges repeated."""
+    def axis(a, n, ax):
+        prev = np.concatenate([a.take([0], ax), a.take(np.arange(a.shape[ax] - 1), ax)], ax)
+        nxt = np.concatenate([a.take(np.arange(1, a.shape[ax]), ax), a.take([-1], ax)], ax)
+        even, odd = 0.75 * a + 0.25 * prev, 0.75 * a + 0.25 * nxt
+        out = np.stack([even, odd], ax + 1).reshape(a.shape[:ax] + (-1,) + a.shape[ax + 1:])
+        if out.shape[ax] < n:                       # odd size: repeat the last row
+            out = np.concatenate([out, out.take([-1], ax)], ax)
+        return out
+    return axis(axis(a, shape[0], 0), shape[1], 1)
+
+
+def _skin_tone(weight, colour, skin, config):
+    """The face's skin tone (3,) float sRGB: the median colour of the face texels seen at
+    least ``config.well_seen`` in the cheek and nose mask ``skin`` (n,); weight (n,) and
+    weighted colour (n,3) as ``_blend`` gives them; ``config.fallback_skin`` if none is."""
+    good = (weight > config.well_seen) & skin
+    if not good.any():
+        return np.asarray(config.fallback_skin, np.float64)
+    return np.median(colour[good] / weight[good, None], axis=0)
+
+
+def _skin_and_hair(surface, name, weight, skin, hair, model, config):
+    """What a skin tile's texels tend to where the photo does not show them: base (n,3) sRGB
+    and its prior weight (n,).  The skin tone (3,) everywhere at ``config.prior_weight``;
+    on the ears (``_ear_area``) the skin tone in proportion to how little they are seen
+    (1 - weight (n,)), so an ear seen edge-on or under hair is the face's own skin; on the
+    back of the head, the hair colour ``hair`` (3,) (None: not seen) over the scalp
+    (``_scalp_share``), fading to the skin tone towards the neck."""
+    n = len(weight)
+    base = np.broadcast_to(np.asarray(skin, np.float32), (n, 3)).copy()
+    prior = np.full(n, config.prior_weight, np.float32)
+    if name == "M_Face":
+        ear = surface.ear
+        prior[ear] = np.maximum(prior[ear], 1.0 - weight[ear])
+    elif name == "M_BackHead" and hair is not None:
+        share = _scalp_share(surface.on_mean, model).astype(np.float32)[:, None]
+        base = (1 - share) * base + share * np.asarray(hair, np.float32)
+    return base, prior
+
+
+def _fill(mask, weight, colour, base, config, prior=None):
+    """The (S,S,3) uint8 tile of a material's covered texels (``mask`` (S,S)), their weight
+    (n,) and weighted colour (n,3), with the rest pulled and pushed towards ``base`` sRGB,
+    (3,) or per covered texel (n,3): a prior of it everywhere (weight ``prior``, a number
+    or (n,); None: ``config.prior_weight``; the uncovered texels take the mean base at that
+    weight), so far from what the photo shows the fill converges to it instead of to
+    whatever lies at the silhouette."""
+    S = mask.shape[0]
+    prior = config.prior_weight if prior is None else prior
+    prior = np.broadcast_to(np.asarray(prior, np.float32), weight.shape)
+    base = np.broadcast_to(np.asarray(base, np.float32), colour.shape)
+    full = np.empty((S, S, 3), np.float32)
+    full[:] = base.mean(axis=0) if len(base) else 0.0
+    weights = np.full((S, S), config.prior_weight, np.float32)
+    full[mask] = (colour + prior[:, None] * base) / (weight + prior)[:, None]
+    weights[mask] = np.minimum(weight + prior, 1.0)
+    filled = pull_push(full, weights)
+    filled += 0.5
+    return np.clip(filled, 0, 255, out=filled).astype(np.uint8)
+
+
+def _iris_colours(photo, vertices, normals, model, lighting, config):
+    """Material -> (r,g,b,1) in [0,1] for each iris the photo shows: the median colour of
+    its well-seen vertices (at least ``config.iris_min_vertices``)."""
+    tri = model.triangles
+    tri_mat = model.face_material[model.triangle_face]
+    colours = {}
+    for iris in ("M_IrisLeft", "M_IrisRight"):
+        verts = np.unique(tri[tri_mat == model.material_names.index(iris)])
+        wv, cv = photo.seen(vertices[verts], normals[verts], lighting)
+        if (wv > 0.5).sum() >= config.iris_min_vertices:
+            rgb = np.median(cv[wv > 0.5], axis=0) / 255.0
+            colours[iris] = (*[float(x) for x in rgb], 1.0)
+    return colours
