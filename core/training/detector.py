@@ -158,15 +158,25 @@ def make_detector(linear, rbfs, platt=(-1.0, 0.0, 0.0), crop_rule=(0.5, 0.5, 2.0
 
 
 def fit_haar_rule(faces):
-    """(r, ox, oy): median over faces of face window side / Haar side and of the window
-    centre's offset from the Haar box centre in Haar sides, for the Haar box nearest the
-    face window's centre (of side 0.5..2 times the window's)."""
+    """The Haar proposals' rule (``fit_proposal_rule``) on the Haar cascade's boxes."""
     cc = haar_cascade()
-    rule = []
-    for grey, _, (x0, y0, side) in faces:
+
+    def boxes(grey):
         img = np.clip(grey + 0.5, 0, 255).astype(np.uint8)
         rects, _ = cc.detectMultiScale2(img, scaleFactor=1.1, minNeighbors=HAAR_NEIGHBOURS,
                                         minSize=(20, 20))
+        return rects
+    return fit_proposal_rule(faces, boxes)
+
+
+def fit_proposal_rule(faces, boxes):
+    """(r, ox, oy): median over faces of face window side / box side and of the window
+    centre's offset from the box centre in box sides, for the proposed box nearest the face
+    window's centre (of side 0.5..2 times the window's); ``boxes(grey)`` gives a proposal
+    stage's boxes (n, 4) (x, y, side, side) of a face's grey image."""
+    rule = []
+    for grey, _, (x0, y0, side) in faces:
+        rects = boxes(grey)
         wc = np.array([x0 + side / 2, y0 + side / 2])
         best = None
         for x, y, hs, _ in np.asarray(rects, np.float64).reshape(-1, 4):

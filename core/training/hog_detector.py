@@ -217,23 +217,10 @@ def with_hog(arrays, w, b, t=-1.0, rule=(0.7, 0.0, 0.0), platt=(-1e-3, 0.0, 0.0)
 
 
 def fit_rule(det, faces, config):
-    """(r, ox, oy): the median over faces of face window side / HOG box side and of the
-    window centre's offset from the box centre in box sides, for the proposal nearest the
-    face window's centre (of side ratio 0.5..2)."""
-    rule = []
-    for grey, _, (x0, y0, side) in faces:
-        rects, _ = det.hog_boxes(grey, config)
-        wc = np.array([x0 + side / 2, y0 + side / 2])
-        best = None
-        for x, y, hs, _ in rects:
-            c = np.array([x + hs / 2, y + hs / 2])
-            if 0.5 <= side / hs <= 2 and np.abs(wc - c).max() < hs / 2:
-                dist = np.linalg.norm(wc - c)
-                if best is None or dist < best[0]:
-                    best = (dist, [side / hs, (wc[0] - c[0]) / hs, (wc[1] - c[1]) / hs])
-        if best:
-            rule.append(best[1])
-    return tuple(float(v) for v in np.median(np.array(rule), 0))
+    """The HOG proposals' rule (``core.training.detector.fit_proposal_rule``) on the HOG
+    boxes."""
+    from .detector import fit_proposal_rule
+    return fit_proposal_rule(faces, lambda grey: det.hog_boxes(grey, config)[0])
 
 
 def train_hog(fit_faces, calib_faces, base_arrays, seed=0, C=0.01, quick=False, say=log):
