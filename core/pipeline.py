@@ -24,7 +24,7 @@ from .detection.detection import DetectionConfig, best_face, crop_face
 from .errors import Cancelled, InvalidInput, NoFaceFound
 from .fitting import OBSERVABLE_EXPRESSIONS, LandmarkFitConfig, fit_landmarks
 from .fitting.synthesis import SynthesisConfig, fit_synthesis
-from .io.images import check_image, read_image
+from .io.images import check_image, decode_scale, image_size, read_image
 from .model.morphable_model import load_model
 from .result import Reconstruction
 from .texture.extraction import TextureConfig, extract_texture
@@ -71,8 +71,8 @@ class ReconstructionConfig:
     of the true faces of faces68's validation people are refused, and einstein.jpg's false
     face on the wall, 0.23, is too);
     face: which face of a photo, by confidence (0 the most confident, as the paper; 1 the
-    next, ...: another person of a group photo; ``python -m core detect`` lists them).  A
-    video's face is the most confident of its frames."""
+    next, ...: another person of a group photo; ``python -m core detect`` lists them); of a
+    clip, which track (0 the clip's subject, ``core.detection.video``)."""
 
     detection: DetectionConfig = field(default_factory=DetectionConfig)
     video: VideoConfig = field(default_factory=VideoConfig)
@@ -128,6 +128,18 @@ def _locate(pixels, config, detection, crop):
             None if outline is None else crop.to_original(outline), detection)
 
 
+def _decoded(given, scale):
+    """GivenPoints in a photo's px -> in the px of its image decoded reduced by ``scale``
+    (``core.io.images.decode_scale``: photo px = scale x decoded px + (scale - 1) / 2)."""
+    if scale == 1:
+        return given
+
+    def down(p):
+        return None if p is None else (np.asarray(p, np.float64) - (scale - 1) / 2) / scale
+    named = {n: [float(v) for v in down(p)] for n, p in given.named.items()}
+    return lm.GivenPoints(named, down(given.inner), down(given.outline))
+
+
 def _stage(timings, name, progress, fraction, cancel):
     if cancel is not None and cancel():
         raise Cancelled("Reconstruction cancelled.")
@@ -154,22 +166,24 @@ def reconstruct(image, landmarks=None, config=None, progress=None, cancel=None, 
     t0 = time.perf_counter()
     marks = {}
     source = str(image) if isinstance(image, (str, Path)) else ""
-    frame, detection, crop = -1, None, None
+    frame, track, detection, crop, scale = -1, -1, None, None, 1
     if is_video(source):
-        if config.face:
-            raise InvalidInput("Choosing a face by its rank is for photos; a video's face is "
-                               "the most confident of its frames (choose the frame instead).")
         _stage(marks, "video", progress, 0.0, cancel)
         sub = None if progress is None else (lambda f, m: progress(0.3 * f, m))
-        chosen = best_frame(source, config.video, sub, cancel, detection=config.detection)
+        chosen = best_frame(source, config.video, sub, cancel, detection=config.detection,
+                            track=config.face)
         pixels, frame, detection, crop = chosen.image, chosen.frame_index, chosen.detection, chosen.crop
+        track = chosen.track
     else:
         _stage(marks, "load", progress, 0.0, cancel)
         pixels = read_image(image) if source else check_image(image)
+        scale = decode_scale(source) if source else 1
     h, w = pixels.shape[:2]
     model = model or load_model(config.model_path)
     if landmarks is not None:
-        given = lm.parse_landmarks(landmarks, (w, h), config.fit_points)
+        # Given points are the photo's pixels; a big photo is decoded reduced (by ``scale``).
+        full = (image_size(source) or (w * scale, h * scale)) if scale > 1 else (w, h)
+        given = _decoded(lm.parse_landmarks(landmarks, full, config.fit_points), scale)
         points, inner = given.named, given.inner
         outline = given.outline if outline is None else outline
     else:
@@ -241,7 +255,7 @@ def reconstruct(image, landmarks=None, config=None, progress=None, cancel=None, 
         pose=pose, identity=np.asarray(identity, np.float32),
         expression=np.asarray(expression, np.float32),
         image_size=(w, h), residual_px=residual, mahalanobis=mahalanobis,
-        timings=timings, source=source, frame=frame,
+        timings=timings, source=source, frame=frame, track=track, image_scale=scale,
         detection_box=None if detection is None else tuple(float(v) for v in detection.box),
         detection_score=None if detection is None else float(detection.score),
         detection_angle=None if detection is None else float(detection.angle),

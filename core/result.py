@@ -31,12 +31,14 @@ class Reconstruction:
     RMS reprojection error of the points fitted to; mahalanobis: ||c|| of the identity coefficients (the paper's confidence measure, Section 4); timings: stage -> seconds;
     source: the input file; frame: the chosen video frame (-1 for a photo); track: the
     chosen face's track in the clip (``core.detection.video``: 0 = the clip's subject; -1 for
-    a photo);
+    a photo); image_scale: photo px per px of the decoded image (1; 2, 4 or 8 for a photo
+    beyond ``core.io.images.MAX_PIXELS``, decoded reduced): image_size, landmarks, pose and
+    fit_points are in decoded px (photo px = image_scale x decoded px + (image_scale - 1) / 2);
     detection_box (x, y, w, h) px, detection_score (probability) and detection_angle (degrees
     the box is turned about its centre, the head's roll; ``core.detection``) when the face
     was found automatically (None when the landmarks were given); fit_points (n, 2) image px and
     fit_vertices (n,) model vertices: what the shape was fitted to when that was more than
-    the named landmarks (the 51 automatic points of ``core.landmarks.descent.POINTS``; else None);
+    the named landmarks (the 51 automatic points of ``core.landmarks.points.POINTS``; else None);
     lighting: the ``core.texture.illumination.Lighting`` estimated on the face and divided out of
     the textures (None when the correction was off or found too little skin);
     synthesis: the ``core.fitting.synthesis.SynthesisFit`` of the analysis-by-synthesis
@@ -66,6 +68,7 @@ class Reconstruction:
     source: str = ""
     frame: int = -1
     track: int = -1
+    image_scale: int = 1
     detection_box: tuple = None
     detection_score: float = None
     detection_angle: float = None
@@ -91,6 +94,7 @@ class Reconstruction:
             "source": self.source,
             "frame": self.frame,
             "track": self.track,
+            "image_scale": self.image_scale,
             "detection": (None if self.detection_box is None else
                           {"box": list(self.detection_box), "score": self.detection_score,
                            "angle": self.detection_angle}),

@@ -39,7 +39,8 @@ def build_parser():
     add_choice_arguments(p)                 # --preset, --keep-lighting, --neutral
     p.add_argument("--face", type=int, default=0,
                    help="which face of a photo, by confidence: 0 the most confident "
-                        "(default), 1 the next, ... (python -m core detect lists them)")
+                        "(default), 1 the next, ...; of a video, which track: 0 the clip's "
+                        "subject (python -m core detect lists them)")
     p.add_argument("--frame", type=int, default=None,
                    help="for a video: reconstruct this frame (0-based) instead of the most "
                         "confident, most frontal one")

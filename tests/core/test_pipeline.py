@@ -300,8 +300,8 @@ def test_inner_points_given_back_fit_as_found(model):
 
 def test_another_face_of_a_group_photo(model):
     """ReconstructionConfig.face picks a face by confidence rank: the second person of a
-    two-person photo is reconstructed in their own box; a rank past the faces shown, or a
-    rank for a video, is refused plainly."""
+    two-person photo is reconstructed in their own box; a rank past the faces shown, or past
+    a clip's tracks (a clip's face is its track), is refused plainly."""
     from dataclasses import replace
     from core.detection.detection import detect_faces
     from core.io.images import read_image
@@ -317,8 +317,9 @@ def test_another_face_of_a_group_photo(model):
         assert x <= px <= x + w and y <= py <= y + h, name
     with pytest.raises(NoFaceFound, match="shows 2 faces"):
         reconstruct(photo, None, replace(cfg, face=2), model=model)
-    with pytest.raises(InvalidInput, match="for photos"):
-        reconstruct(DATA / "videos" / "franck.mp4", None, cfg, model=model)
+    sparse = replace(cfg, video=replace(cfg.video, stride=400))   # franck.mp4: one person
+    with pytest.raises(NoFaceFound, match="track"):
+        reconstruct(DATA / "videos" / "franck.mp4", None, sparse, model=model)
 
 
 def test_the_photos_expression_is_fitted(model):
@@ -437,3 +438,31 @@ def test_the_analysis_by_synthesis_stage_runs_when_asked(model):
     assert any("synthesis" in m.lower() or "analysis" in m.lower() for m in seen)
     assert reconstruct(PHOTO, POINTS, replace(base, texture=cfg.texture),
                        model=model).synthesis is None
+
+
+def test_a_big_photos_given_points_are_its_own_pixels(tmp_path, model):
+    """A photo beyond MAX_PIXELS is decoded reduced; points given in the photo's own pixels
+    are taken into the decoded image's, and the result says the scale."""
+    from dataclasses import replace
+    import cv2
+    from core.io.images import MAX_PIXELS, read_image
+    from core.landmarks.points import read_pts
+    from core.pipeline import ReconstructionConfig
+    image = read_image(PHOTO)
+    h, w = image.shape[:2]
+    k = int(np.ceil(np.sqrt(MAX_PIXELS / (w * h)))) + 1          # past the limit
+    big = cv2.resize(image, (w * k, h * k), interpolation=cv2.INTER_NEAREST)
+    path = tmp_path / "big.jpg"
+    cv2.imwrite(str(path), big[..., ::-1], [cv2.IMWRITE_JPEG_QUALITY, 80])
+    pts = (read_pts(POINTS) + 0.5) * k - 0.5                       # the same points, big px
+    body = "\n".join(f"{x:.3f} {y:.3f}" for x, y in pts)
+    (tmp_path / "big.pts").write_text(f"version: 1\nn_points: 68\n{{\n{body}\n}}\n")
+    base = ReconstructionConfig()
+    cfg = replace(base, texture=replace(base.texture, size=256))
+    r = reconstruct(str(path), tmp_path / "big.pts", cfg, model=model)
+    assert r.image_scale in (2, 4, 8)
+    assert r.summary()["image_scale"] == r.image_scale
+    small = reconstruct(PHOTO, POINTS, cfg, model=model)
+    # Decoded at 1/scale of k times the photo: the points land where k / scale puts them.
+    f = k / r.image_scale
+    assert np.allclose(np.array(r.fit_points) / f, small.fit_points, atol=1.0)
