@@ -170,7 +170,7 @@ def locate_corners(crop, config=CornerConfig(), models=None):
         nose = replace(nose, choice=choice)
         moved = descent.positions.copy()
         moved[6] = choice.position
-        descent = DescentResult(moved, descent.path)
+        descent = replace(descent, positions=moved)       # the outline stays
         points = moved[:len(NAMES)]
         timings.append(("nose", time.perf_counter() - t))
     return CornerResult(points, crop.to_original(points), reg, refinement, configuration,
