@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 from ..core.errors import Cancelled, LikenessError
 from ..core.io.images import check_image, read_image
 from ..core.model.morphable_model import load_model
-from ..core.pipeline import find_points, reconstruct
+from ..core.pipeline import locate_points, reconstruct
 from ..core.presets import user_config
 from ..core.detection.video import best_frame, is_video
 
@@ -114,13 +114,15 @@ class ReconstructionJob(Job):
 @dataclass(frozen=True, eq=False)
 class FoundLandmarks:
     """What ``LandmarksJob`` finds: the inner points (51, 2) px in ``core.landmarks.descent.POINTS``
-    order, the Detection, the pixels (H, W, 3) uint8 they were found in, and for a video the
-    frame (else None)."""
+    order, the Detection, the pixels (H, W, 3) uint8 they were found in, for a video the
+    frame (else None), and stages: (FaceCrop, CornerResult) of the locating pass (every
+    stage's candidates, for ``markers.build_candidates``)."""
 
     inner: object
     detection: object
     pixels: object
     frame: int = None
+    stages: tuple = None
 
 
 @dataclass(eq=False)
@@ -157,11 +159,12 @@ class LandmarksJob(Job):
         if self.cancelled:
             raise Cancelled("Finding the landmarks was cancelled.")
         self._progress(0.8, "Finding the face's points")
-        _, inner, detection = find_points(pixels, config, detection, crop)
+        found = locate_points(pixels, config, detection, crop)
         if self.cancelled:
             raise Cancelled("Finding the landmarks was cancelled.")
         self._progress(1.0, "done")
-        return FoundLandmarks(inner, detection, pixels, frame)
+        return FoundLandmarks(found.inner, found.detection, pixels, frame,
+                              (found.crop, found.corners))
 
 
 def is_user_error(exc):

@@ -199,32 +199,15 @@ class LIKENESS_OT_reconstruct(_Worker, bpy.types.Operator):
 @dataclass(eq=False)
 class _MarkersJob(jobs.LandmarksJob):
     """A LandmarksJob that remembers the photo (or video) path the markers are for, and
-    also gives ``candidates``: (FaceCrop, CornerResult) of the locating pass, for
-    ``markers.build_candidates``.  The pass is run again on the worker thread from the found
-    face (the same crop ``core.pipeline.find_points`` used: ``crop_face`` of the detection;
-    deterministic, so the same result), as FoundLandmarks does not carry it."""
+    gives ``candidates``: (FaceCrop, CornerResult) of its locating pass (FoundLandmarks.stages),
+    for ``markers.build_candidates``."""
 
     photo: str = ""
     candidates: tuple = None
-    _share: float = 1.0   # the part of the progress bar the search takes
-
-    def _progress(self, fraction, message):
-        super()._progress(self._share * fraction, message)
 
     def run(self, progress=None):
-        from ..core.detection.detection import crop_face
-        from ..core.landmarks.locating import locate_in_image
-        from ..core.presets import load_preset
-        self._share = 0.8
         found = super().run(progress)
-        self._share = 1.0
-        self._progress(0.8, "Drawing the candidates")
-        corners_config = load_preset(self.preset)[0].corners
-        self.candidates = locate_in_image(found.pixels, crop_face(found.pixels, found.detection),
-                                          corners_config)
-        if self.cancelled:
-            raise Cancelled("Finding the landmarks was cancelled.")
-        self._progress(1.0, "done")
+        self.candidates = found.stages
         return found
 
 

@@ -32,7 +32,8 @@ from .texture.relighting import fitted_lighting
 from .texture.rendering import vertex_normals
 from .detection.video import VideoConfig, best_frame, is_video
 
-__all__ = ["ReconstructionConfig", "INNER_FIT", "reconstruct", "find_points"]
+__all__ = ["ReconstructionConfig", "INNER_FIT", "reconstruct", "find_points", "locate_points",
+           "FoundPoints"]
 
 
 #: The fit to the inner points: their scatter (eta = sigma_N^2 = 0.36 cm^2, Eq. 21: 6 mm, the
@@ -106,13 +107,28 @@ def find_points(pixels, config=None, detection=None, crop=None):
     the Detection), original px.  ``detection`` / ``crop``: a
     video's chosen face (else the photo is searched).  Raises NoFaceFound below
     ``config.min_face_score``."""
-    named, inner, _, detection = _locate(pixels, config, detection, crop)
-    return named, inner, detection
+    found = locate_points(pixels, config, detection, crop)
+    return found.named, found.inner, found.detection
 
 
-def _locate(pixels, config, detection, crop):
-    """find_points' search, with the outline: (named points, inner (51, 2), outline (17, 2)
-    or None (weights without one), the Detection), original px."""
+@dataclass(frozen=True, eq=False)
+class FoundPoints:
+    """What ``locate_points`` finds: named points {name: [x, y]}, inner (51, 2), outline
+    (17, 2) or None (descent weights without one), original px; the Detection; and the
+    locating pass itself, crop (``FaceCrop``) and corners (``CornerResult``, crop px: every
+    stage's estimates, blobs, configurations and nose candidates)."""
+
+    named: dict
+    inner: np.ndarray
+    outline: np.ndarray
+    detection: object
+    crop: object
+    corners: object
+
+
+def locate_points(pixels, config=None, detection=None, crop=None):
+    """``find_points``' search, with the outline and the locating pass's stage results, as
+    one ``FoundPoints``."""
     config = config or ReconstructionConfig()
     detection = detection or best_face(pixels, config.detection, rank=config.face)
     if detection.score < config.min_face_score:
@@ -124,8 +140,9 @@ def _locate(pixels, config, detection, crop):
             "face confidence.")
     crop, found = locate_in_image(pixels, crop or crop_face(pixels, detection), config.corners)
     outline = found.descent.outline
-    return (found.landmarks(), crop.to_original(found.descent.positions),
-            None if outline is None else crop.to_original(outline), detection)
+    return FoundPoints(found.landmarks(), crop.to_original(found.descent.positions),
+                       None if outline is None else crop.to_original(outline), detection,
+                       crop, found)
 
 
 def _decoded(given, scale):
@@ -191,8 +208,9 @@ def reconstruct(image, landmarks=None, config=None, progress=None, cancel=None, 
             _stage(marks, "detection", progress, 0.3, cancel)
             detection = best_face(pixels, config.detection, rank=config.face)
         _stage(marks, "corners", progress, 0.4, cancel)
-        points, inner, found_outline, detection = _locate(pixels, config, detection, crop)
-        outline = found_outline if outline is None else outline
+        found = locate_points(pixels, config, detection, crop)
+        points, inner, detection = found.named, found.inner, found.detection
+        outline = found.outline if outline is None else outline
     if not config.inner_points:
         inner = None
 

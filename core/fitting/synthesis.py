@@ -40,7 +40,7 @@ on the finest level, never worse than the start.
 Coordinates: model cm (y up, +z front); image px (x right, y down).  Plain numpy.
 """
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 

@@ -151,12 +151,13 @@ def test_a_failed_run_leaves_no_candidates_behind(clean, monkeypatch):
         bpy.ops.likeness.find_landmarks()
     assert len(made) == 3 and data_counts() == before
     monkeypatch.setattr(markers, "_candidates_material", original)
-    locating = importlib.import_module(clean.__name__ + ".core.landmarks.locating")
+    # The locating pass runs once, in the core's pipeline (its stages travel with the job).
+    pipeline = importlib.import_module(clean.__name__ + ".core.pipeline")
 
     def broken(*args, **kwargs):
         raise RuntimeError("simulated failure in the locating pass")
 
-    monkeypatch.setattr(locating, "locate_in_image", broken)
+    monkeypatch.setattr(pipeline, "locate_in_image", broken)
     with pytest.raises(RuntimeError, match="simulated failure in the locating pass"):
         bpy.ops.likeness.find_landmarks()
     assert data_counts() == before
