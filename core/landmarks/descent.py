@@ -66,9 +66,10 @@ __all__ = ["BINS", "GRID", "DescentConfig", "DescentModel", "DescentResult",
            "WEIGHTS_NAME", "WEIGHTS_VERSION"]
 
 WEIGHTS_NAME = "descent"
-WEIGHTS_VERSION = 3
-#: Versions this Likeness reads: 2 (the inner points only), 3 (and the outline).
-READABLE_VERSIONS = {2, 3}
+WEIGHTS_VERSION = 4
+#: Versions this Likeness reads: 2 (the inner points only), 3 (and the outline), 4 (the
+#: same with the steps' weights as int8 per feature row, ``dequantised``).
+READABLE_VERSIONS = {2, 3, 4}
 REMAKE = "python -m core.training.descent"
 #: Orientation bins over 0..pi (unsigned gradient direction).
 BINS = 8
@@ -279,6 +280,20 @@ class FaceDescent:
         return DescentResult(positions, inner.path, outline.positions)
 
 
+def dequantised(arrays, key):
+    """The step weights ``arrays[key]`` as float32: stored as float16 (versions 2, 3), or as
+    int8 with one scale per feature row in ``arrays[key + "_scale"]`` (version 4; weights
+    (k, F, 2P) = int8 (k, F, 2P) x scale (k, F, 1))."""
+    w = arrays[key].astype(np.float32)
+    scale = arrays.get(key + "_scale")
+    if scale is None:
+        return w
+    if scale.shape != w.shape[:-1]:
+        raise InvalidModelFile(f"descent.npz's {key}_scale does not fit {key}. Rebuild it "
+                               f"with `{REMAKE}`.")
+    return w * scale[..., None].astype(np.float32)
+
+
 def load_descent_model(directory=None):
     """Read descent.npz/.json as a FaceDescent.  Raises MissingModelFile, UnsupportedVersion,
     or InvalidModelFile (also when the file's points are not ``POINTS``)."""
@@ -286,7 +301,7 @@ def load_descent_model(directory=None):
     if tuple(int(i) for i in a["ibug"]) != POINTS:
         raise InvalidModelFile(f"descent.npz was trained for other points than this Likeness "
                                f"uses (core.landmarks.descent.POINTS). Rebuild it with `{REMAKE}`.")
-    steps = DescentModel(tuple(int(c) for c in a["cells"]), a["weights"].astype(np.float32),
+    steps = DescentModel(tuple(int(c) for c in a["cells"]), dequantised(a, "weights"),
                          a["offsets"].astype(np.float32))
     prior = PointPrior(a["prior_mean"], a["prior_gain"])
     if int(meta["format_version"]) < 3:
@@ -295,7 +310,7 @@ def load_descent_model(directory=None):
         raise InvalidModelFile(f"descent.npz's outline is not the points this Likeness uses "
                                f"(core.landmarks.points.OUTLINE). Rebuild it with `{REMAKE}`.")
     outline = DescentModel(tuple(int(c) for c in a["outline_cells"]),
-                           a["outline_weights"].astype(np.float32),
+                           dequantised(a, "outline_weights"),
                            a["outline_offsets"].astype(np.float32))
     correction = a.get("convention_correction")
     if correction is not None and correction.shape != (len(POINTS), 2):

@@ -24,7 +24,9 @@ corners then start, as at run time, at their conditional mean given the displace
 (``fit_prior``, the joint Gaussian of the training annotation).  Step k is a ridge
 regression from the descriptors at the current points to the remaining displacement of all
 points; the samples then take that step and step k+1 is fitted where they land (SDM's
-training).  The weights are stored as float16 (8 MB instead of 16).
+training).  Each step is rounded to float16 while training (later steps learn where the
+stored ones land) and stored as int8 with one scale per feature row (``quantised``, weights
+version 4; about half the float16 file, no measured change in the points).
 
 Makes ``core/weights/descent.npz`` + ``.json``, in about 15 minutes here with one thread
 (about 40 with ``--cv`` and two threads; the weights come out the same bit for bit).
@@ -190,6 +192,17 @@ def with_augmented(grey, points, seed=7):
     return np.concatenate([grey, ga]), np.concatenate([points, pa])
 
 
+def quantised(weights, name="weights"):
+    """Step weights (k, F, 2P) -> {name: int8 (k, F, 2P), name + "_scale": (k, F) float32}:
+    each feature row's largest magnitude maps to 127 (``core.landmarks.descent.dequantised``
+    reads it back)."""
+    w = np.asarray(weights, np.float32)
+    scale = np.abs(w).max(axis=-1) / 127
+    scale[scale == 0] = 1.0
+    return {name: np.round(w / scale[..., None]).astype(np.int8),
+            name + "_scale": scale.astype(np.float32)}
+
+
 def sample_descriptors(grey, shapes, cell):
     """grey (n, 200, 200), shapes (n, m, P, 2) -> (n * m, F) float32."""
     return np.concatenate([descriptors(g.astype(np.float32), s, cell)
@@ -269,7 +282,8 @@ class DescentSteps:
             x = sample_descriptors(grey, shapes, cell)
             y = (truth[:, None] - shapes).reshape(len(x), -1)
             w, b = fit_ridge(x, y, self.ridge)
-            # Rounded as stored (float16), so later steps learn where the shipped ones land.
+            # Rounded to float16 (the stored precision before version 4), so later steps learn
+            # where the stored ones land; the int8 storage (quantised) moves them less again.
             w, b = w.astype(np.float16).astype(np.float32), b.astype(np.float32)
             shapes += (x @ w + b).reshape(shapes.shape)
             del x
@@ -377,7 +391,7 @@ def train(out_dir=WEIGHTS_DIR, cv=False, log=print, keep_inner=None):
     time.  Without it the inner steps are trained on the annotation moved to the model's
     convention (no correction is then needed)."""
     from ..io.storage import load_weights
-    from ..landmarks.descent import READABLE_VERSIONS, REMAKE
+    from ..landmarks.descent import READABLE_VERSIONS, REMAKE, dequantised
     from .convention import APPLIED, CONVENTION, FACES68_FROM_IBUG, MEASURED
     t0 = time.time()
     grey, points, outline, people = outline_set(convention=keep_inner is None)
@@ -395,14 +409,15 @@ def train(out_dir=WEIGHTS_DIR, cv=False, log=print, keep_inner=None):
         steps = DescentSteps(prior=prior).fit(ga, pa, log)
         model = steps.model()
         inner_arrays = {"cells": np.array(model.cells, np.int64),
-                        "ibug": np.array(POINTS, np.int64),
-                        "weights": model.weights.astype(np.float16), "offsets": model.offsets,
-                        "prior_mean": prior.mean, "prior_gain": prior.gain}
+                        "ibug": np.array(POINTS, np.int64), "offsets": model.offsets,
+                        "prior_mean": prior.mean, "prior_gain": prior.gain,
+                        **quantised(model.weights.astype(np.float16))}
         correction = None
     else:
         old, kept_meta = load_weights(WEIGHTS_NAME, READABLE_VERSIONS, keep_inner, REMAKE)
-        inner_arrays = {k: old[k] for k in ("cells", "ibug", "weights", "offsets",
-                                            "prior_mean", "prior_gain")}
+        inner_arrays = {k: old[k] for k in ("cells", "ibug", "offsets", "prior_mean",
+                                            "prior_gain")}
+        inner_arrays.update(quantised(dequantised(old, "weights")))
         correction = FACES68_FROM_IBUG[list(POINTS)]
         log(f"inner steps kept from {keep_inner} (sha256 {kept_meta['sha256'][:12]})")
     t1 = time.time()
@@ -415,7 +430,7 @@ def train(out_dir=WEIGHTS_DIR, cv=False, log=print, keep_inner=None):
     arrays = dict(inner_arrays, **{
               "outline_cells": np.array(omodel.cells, np.int64),
               "outline_ibug": np.array(OUTLINE, np.int64),
-              "outline_weights": omodel.weights.astype(np.float16),
+              **quantised(omodel.weights.astype(np.float16), "outline_weights"),
               "outline_offsets": omodel.offsets,
               "outline_mean": oprior.mean, "outline_gain": oprior.gain})
     if correction is not None:
@@ -451,12 +466,13 @@ def train(out_dir=WEIGHTS_DIR, cv=False, log=print, keep_inner=None):
         "steps": dict(cells=list(CELLS), ridge=RIDGE, sigma=SIGMA, far_share=HEAVY,
                       rotation_deg=float(np.degrees(ROTATION)), scale=SCALE,
                       copies=SAMPLES_PER_FACE, points_ibug=list(POINTS), augment=AUGMENT,
-                      weights_dtype="float16"),
+                      weights_dtype="int8 per feature row (rounded to float16 first)"),
         "outline": dict(cells=list(CELLS), ridge=RIDGE, points_ibug=list(OUTLINE),
                         copies=copies,
                         starts="the conditional mean given the inner points, displaced as "
                                "the inner steps' samples (outline_starts)",
-                        prior_ridge=1e-3, weights_dtype="float16"),
+                        prior_ridge=1e-3,
+                        weights_dtype="int8 per feature row (rounded to float16 first)"),
         "metrics": {"training_seconds": round(time.time() - t0, 1),
                     "outline_seconds": round(time.time() - t1, 1),
                     "training_corner_px_per_step": ([round(e, 3) for e in steps.train_px_]

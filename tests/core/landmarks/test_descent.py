@@ -346,3 +346,35 @@ def test_shipped_weights_name_their_convention_and_carry_the_outline():
     assert model.convention == CONVENTION
     np.testing.assert_allclose(model.correction, FACES68_FROM_IBUG[list(POINTS)])
     assert model.outline_steps is not None and len(model.outline_prior.mean) == len(OUTLINE)
+
+
+def test_version_4_int8_weights_read_back_as_the_float_steps(tmp_path):
+    """Version 4 stores each step's weights as int8 with one scale per feature row
+    (core.training.descent.quantised); read back they lie within half a step of the scale of
+    the float weights, a zero row stays zero, the row's largest weight is exact, and a scale
+    that does not fit the weights is refused."""
+    from core.errors import InvalidModelFile
+    from core.landmarks.descent import WEIGHTS_NAME, dequantised, load_descent_model
+    from core.io.storage import save_weights
+    from core.training.descent import quantised
+    rng = np.random.default_rng(3)
+    arrays = _zero_arrays()
+    w = rng.normal(0, 1e-3, arrays["weights"].shape).astype(np.float32)
+    w[0, 5] = 0.0
+    w[0, 7, 3] = 0.05                                    # one large weight in a row
+    del arrays["weights"]
+    arrays.update(quantised(w))
+    assert arrays["weights"].dtype == np.int8 and arrays["weights_scale"].shape == w.shape[:2]
+    back = dequantised(arrays, "weights")
+    step = arrays["weights_scale"][..., None]
+    assert np.all(np.abs(back - w) <= 0.5 * step + 1e-9)
+    assert np.all(back[0, 5] == 0) and back[0, 7, 3] == pytest.approx(0.05, rel=1e-6)
+    meta = {"format_version": 4, "data": "none", "command": "test", "metrics": {},
+            "convention": "ibug68-300w"}
+    save_weights(WEIGHTS_NAME, arrays, meta, tmp_path)
+    model = load_descent_model(tmp_path)
+    np.testing.assert_allclose(model.steps.weights, back)
+    arrays["weights_scale"] = arrays["weights_scale"][:, :-1]
+    save_weights(WEIGHTS_NAME, arrays, meta, tmp_path)
+    with pytest.raises(InvalidModelFile, match="scale"):
+        load_descent_model(tmp_path)
