@@ -148,7 +148,7 @@ class LandmarksJob(Job):
             if is_video(self.image):
                 chosen = best_frame(self.image, config.video,
                                     lambda f, m: self._progress(0.8 * f, m), self._cancel.is_set,
-                                    detection=config.detection)
+                                    detection=config.detection, track=config.face)
                 pixels, frame = chosen.image, chosen.frame_index
                 detection, crop = chosen.detection, chosen.crop
             else:

@@ -170,7 +170,7 @@ class LIKENESS_OT_reconstruct(_Worker, bpy.types.Operator):
                      else properties.abspath(settings.landmarks_path))
         return jobs.ReconstructionJob(image=images.photo_for_core(image), source=image,
                                       landmarks=landmarks, frame=frame,
-                                      face=0 if properties.is_video(image) else settings.face,
+                                      face=settings.face,
                                       preset=settings.preset,
                                       correct_lighting=settings.correct_lighting,
                                       fit_expression=settings.fit_expression,
@@ -221,16 +221,15 @@ class LIKENESS_OT_find_landmarks(_Worker, bpy.types.Operator):
 
     @staticmethod
     def _job(context):
-        """The search the panel describes: for a video its Video Frame (-1: the clip is
-        searched, as a reconstruction does), for a photo its Face.  The photo's path is
-        taken now and travels with the job: the panel may name another photo by the time
-        the search ends."""
+        """The search the panel describes: its Face (in a clip the person's track), for a
+        video its Video Frame (-1: the clip is searched, as a reconstruction does).  The
+        photo's path is taken now and travels with the job: the panel may name another
+        photo by the time the search ends."""
         settings = context.scene.likeness
         photo = properties.abspath(settings.image_path)
-        video = properties.is_video(photo)
         return _MarkersJob(image=images.photo_for_core(photo), photo=photo,
                            preset=settings.preset, frame=properties.chosen_frame(settings),
-                           face=0 if video else settings.face)
+                           face=settings.face)
 
     def _finish(self, context, job):
         """Markers from a finished search (on the main thread), replacing the photo's (or

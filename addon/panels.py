@@ -28,8 +28,7 @@ class VIEW3D_PT_likeness(bpy.types.Panel):
         layout.prop(settings, "image_path")
         if properties.is_video(settings.image_path):
             layout.prop(settings, "video_frame")
-        else:
-            layout.prop(settings, "face")
+        layout.prop(settings, "face")
         layout.prop(settings, "landmarks_path")
         rig = (markers.find_rig(context.scene, properties.abspath(settings.image_path),
                                 properties.chosen_frame(settings))

@@ -30,8 +30,10 @@ class LikenessSettings(bpy.types.PropertyGroup):
     )
     face: bpy.props.IntProperty(
         name="Face",
-        description=("Which face of the photo, by confidence: 0 is the most confident, 1 the "
-                     "next, ... (another person of a group photo; Find Landmarks shows which)"),
+        description=("Which face: in a photo by confidence (0 the most confident, 1 the next, "
+                     "...: another person of a group photo; Find Landmarks shows which); in a "
+                     "clip, which person followed through it (0 the clip's subject, seen "
+                     "largest and longest; 1 the next, ...)"),
         default=0, min=0,
     )
     video_frame: bpy.props.IntProperty(

@@ -55,7 +55,8 @@ def test_the_panel_shows_the_fit_quality_of_a_likeness_head(clean, scene_module,
 
 
 def test_a_video_gets_its_frame_field(clean):
-    """The Video Frame field shows for a video only; the core gets None for -1 (automatic)."""
+    """The Video Frame field shows for a video only (Face for both: in a clip it picks the
+    person's track); the core gets None for -1 (automatic)."""
     import importlib
     cls = bpy.types.VIEW3D_PT_likeness
     settings = bpy.context.scene.likeness
@@ -66,7 +67,7 @@ def test_a_video_gets_its_frame_field(clean):
         cls.draw(SimpleNamespace(layout=FakeLayout(drawn)),
                  SimpleNamespace(scene=bpy.context.scene, active_object=None))
         assert (("prop", "video_frame") in drawn) == shown
-        assert (("prop", "face") in drawn) != shown
+        assert ("prop", "face") in drawn
     settings.image_path = "clip.mp4"
     assert settings.video_frame == -1 and props.chosen_frame(settings) is None
     settings.video_frame = 7
