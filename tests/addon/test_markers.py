@@ -200,13 +200,14 @@ def test_markers_on_a_video_whose_frame_is_found(clean, tmp_path):
     assert rig is not None and tuple(rig.data.size) == (400, 320)
     job = bpy.types.LIKENESS_OT_reconstruct._job(bpy.context)
     assert job.frame == chosen and job.landmarks.shape == (51, 2)
-    # The clip's Face picks its track: both jobs carry it; this clip has one person, so a
-    # search for a second is refused plainly and adds nothing.
+    # The clip's Face picks its track: both jobs carry it; this clip has one person (its
+    # second track is a weak false box), so a search for a second is refused plainly and
+    # adds nothing.
     settings.face = 1
     assert bpy.types.LIKENESS_OT_reconstruct._job(bpy.context).face == 1
     settings.video_frame = -1
     assert bpy.types.LIKENESS_OT_find_landmarks._job(bpy.context).face == 1
     before = data_counts()
-    with pytest.raises(RuntimeError, match="there is no track 1"):
+    with pytest.raises(RuntimeError, match="No confident face: face 1|there is no track 1"):
         bpy.ops.likeness.find_landmarks()
     assert data_counts() == before
