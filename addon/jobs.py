@@ -15,7 +15,7 @@ import traceback
 from dataclasses import dataclass, field
 
 from ..core.errors import Cancelled, LikenessError
-from ..core.io.images import check_image, read_image
+from ..core.io.images import check_image, decode_scale, read_image
 from ..core.model.morphable_model import load_model
 from ..core.pipeline import locate_points, reconstruct
 from ..core.presets import user_config
@@ -115,14 +115,16 @@ class ReconstructionJob(Job):
 class FoundLandmarks:
     """What ``LandmarksJob`` finds: the inner points (51, 2) px in ``core.landmarks.descent.POINTS``
     order, the Detection, the pixels (H, W, 3) uint8 they were found in, for a video the
-    frame (else None), and stages: (FaceCrop, CornerResult) of the locating pass (every
-    stage's candidates, for ``markers.build_candidates``)."""
+    frame (else None), stages: (FaceCrop, CornerResult) of the locating pass (every
+    stage's candidates, for ``markers.build_candidates``), and scale: photo px per px of
+    ``pixels`` (a photo beyond ``core.io.images.MAX_PIXELS`` is decoded reduced)."""
 
     inner: object
     detection: object
     pixels: object
     frame: int = None
     stages: tuple = None
+    scale: int = 1
 
 
 @dataclass(eq=False)
@@ -143,7 +145,7 @@ class LandmarksJob(Job):
         self._forward = progress
         config = user_config(self.preset, face=self.face, frame=self.frame)
         detection = crop = None
-        frame = self.frame
+        frame, scale = self.frame, 1
         if isinstance(self.image, (str, bytes)) or hasattr(self.image, "__fspath__"):
             if is_video(self.image):
                 chosen = best_frame(self.image, config.video,
@@ -153,7 +155,7 @@ class LandmarksJob(Job):
                 detection, crop = chosen.detection, chosen.crop
             else:
                 self._progress(0.0, "Reading the photo")
-                pixels = read_image(self.image)
+                pixels, scale = read_image(self.image), decode_scale(self.image)
         else:
             pixels = check_image(self.image)
         if self.cancelled:
@@ -164,7 +166,7 @@ class LandmarksJob(Job):
             raise Cancelled("Finding the landmarks was cancelled.")
         self._progress(1.0, "done")
         return FoundLandmarks(found.inner, found.detection, pixels, frame,
-                              (found.crop, found.corners))
+                              (found.crop, found.corners), scale)
 
 
 def is_user_error(exc):

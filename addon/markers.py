@@ -63,6 +63,10 @@ NAMED_RADIUS, OTHER_RADIUS = 0.05, 0.025
 SOURCE_KEY, SIZE_KEY, POINT_KEY = "likeness_markers_photo", "likeness_image_size", "likeness_point"
 #: On the image empty of a video's markers: the frame they were set on.
 FRAME_KEY = "likeness_frame"
+#: On the image empty of a photo decoded reduced (``core.io.images.decode_scale``, beyond
+#: MAX_PIXELS): photo px per decoded px.  The rig is drawn in the decoded image's px;
+#: ``read_markers`` answers in the photo's own, as a landmarks file is read.
+SCALE_KEY = "likeness_decode_scale"
 #: On the candidates object: what coloured the nose candidates ("morphable model: <measure>"
 #: or "nose model: Mahalanobis distance").
 CANDIDATES_KEY = "likeness_candidates"
@@ -119,13 +123,15 @@ def _local_to_pixels(rig, local):
                      (1.0 - (y / scale[1] - offset[1])) * h - 0.5], axis=1)
 
 
-def build_markers(photo, pixels, inner, collection, frame=None, candidates=None):
+def build_markers(photo, pixels, inner, collection, frame=None, candidates=None, scale=1):
     """The image empty of ``photo`` with one marker per inner point (``inner`` (51, 2) px,
     ``core.landmarks.descent.POINTS`` order) found in its ``pixels`` (H, W, 3) uint8, linked to
     ``collection``.  A photo's image is its file; a video's ``frame`` is packed into the
     .blend.  ``candidates``: (FaceCrop, CornerResult) of the locating pass that found the
     points (``core.landmarks.locating.locate_in_image``): drawn as "Likeness Candidates"
-    (:func:`build_candidates`).  On any error every data-block made here is removed first."""
+    (:func:`build_candidates`).  ``scale``: photo px per px of ``pixels`` (a big photo
+    decoded reduced; ``inner`` and the candidates are in the decoded px).  On any error every
+    data-block made here is removed first."""
     from .scene import image_from_array, remove_blocks
     inner = np.asarray(inner, np.float64)
     image_size = (pixels.shape[1], pixels.shape[0])
@@ -149,6 +155,8 @@ def build_markers(photo, pixels, inner, collection, frame=None, candidates=None)
         rig[SIZE_KEY] = [int(image_size[0]), int(image_size[1])]
         if frame is not None:
             rig[FRAME_KEY] = int(frame)
+        if scale != 1:
+            rig[SCALE_KEY] = int(scale)
         collection.objects.link(rig)
 
         local = _pixels_to_local(rig, inner)
@@ -176,8 +184,9 @@ def build_markers(photo, pixels, inner, collection, frame=None, candidates=None)
 
 
 def read_markers(rig):
-    """Where the rig's markers are now: (51, 2) photo px in ``core.landmarks.descent.POINTS`` order.
-    Raises InvalidInput naming the markers that were deleted."""
+    """Where the rig's markers are now: (51, 2) photo px in ``core.landmarks.descent.POINTS``
+    order (the photo's own px also where it was decoded reduced: ``SCALE_KEY``).  Raises
+    InvalidInput naming the markers that were deleted."""
     inverse = rig.matrix_world.inverted()
     local = np.full((len(POINTS), 2), np.nan)
     for child in rig.children:
@@ -192,7 +201,8 @@ def read_markers(rig):
                            f"({', '.join(names)}{', ...' if len(missing) > 5 else ''}): run "
                            "Find Landmarks again, or Remove Landmarks to find the points "
                            "automatically.")
-    return _local_to_pixels(rig, local)
+    scale = int(rig.get(SCALE_KEY, 1))
+    return scale * _local_to_pixels(rig, local) + (scale - 1) / 2
 
 
 def remove_rig(rig):

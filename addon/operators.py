@@ -242,7 +242,7 @@ class LIKENESS_OT_find_landmarks(_Worker, bpy.types.Operator):
         try:
             old = markers.find_rig(context.scene, photo, found.frame)
             rig = markers.build_markers(photo, found.pixels, found.inner, context.collection,
-                                        found.frame, job.candidates)
+                                        found.frame, job.candidates, found.scale)
         except Exception as exc:
             return _failed(self, exc, traceback.format_exc())
         for other in context.view_layer.objects.selected:

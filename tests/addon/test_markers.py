@@ -211,3 +211,20 @@ def test_markers_on_a_video_whose_frame_is_found(clean, tmp_path):
     with pytest.raises(RuntimeError, match="No confident face: face 1|there is no track 1"):
         bpy.ops.likeness.find_landmarks()
     assert data_counts() == before
+
+
+def test_markers_of_a_photo_decoded_reduced_answer_in_its_own_pixels(clean, found):
+    """A photo beyond MAX_PIXELS is decoded reduced (core.io.images.decode_scale): its
+    markers are drawn on the decoded pixels and read back in the photo's own, as a
+    landmarks file gives them and Reconstruct Face takes them; a scale-1 rig reads back as
+    drawn."""
+    from core.io.images import read_image
+    markers = _markers_module(clean)
+    inner, _ = found
+    pixels = read_image(PHOTO)
+    for scale in (1, 4):
+        rig = markers.build_markers(PHOTO, pixels, inner, bpy.context.collection, scale=scale)
+        bpy.context.view_layer.update()            # the markers' world matrices
+        back = markers.read_markers(rig)
+        np.testing.assert_allclose(back, scale * inner + (scale - 1) / 2, atol=1e-3)
+        markers.remove_rig(rig)
