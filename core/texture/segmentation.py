@@ -2,22 +2,26 @@
 occluders), so that the texture takes only the person's colours (``core.texture.extraction``).
 
 Seeded by what the fit knows: the inner face polygon (the convex hull of the face's inner
-points, brows to lower lip) is certainly face; the fitted head's projected silhouette is
-probably the person; a ring of ``SegmentationConfig.margin`` head sizes beyond it probably
-background, and everything farther certainly background; above the brows, the fitted skull less an ``inset`` is the person
-(hair or scalp) whatever its colour.  On a crop around the head,
-reduced to about ``SegmentationConfig.megapixels``, a graph cut on colour models
-(OpenCV's ``cv2.grabCut`` initialised with that mask) decides the uncertain pixels; where
-OpenCV cannot be imported (a stock Blender), a numpy fallback decides them from colour
-histograms of the certain regions and a prior from the silhouette, smoothed over a small
-neighbourhood (no graph cut: weaker where the background's colours are the person's).
+points, brows to lower lip) and, above the brows, the fitted skull less an ``inset`` (hair
+or scalp, whatever its colour) are certainly the person; the rest of the fitted head's
+projected silhouette is probably the person; a ring of ``SegmentationConfig.margin`` head
+sizes beyond it probably background, and everything farther certainly background.  On a
+crop around the head, reduced to about ``SegmentationConfig.megapixels``, a graph cut on
+colour models (OpenCV's ``cv2.grabCut`` with that mask, its two colour models started from
+the certain regions' colours alone, without randomness, ``_colour_model``) decides the
+uncertain pixels; where OpenCV cannot be imported (a stock Blender), a numpy fallback
+decides them from colour histograms of the certain regions and a prior from the
+silhouette, smoothed over a small neighbourhood (no graph cut: weaker where the
+background's colours are the person's).
 
 The person's pixels are then split by colour: skin within ``skin_distance`` (a Mahalanobis
 distance) of the colours inside the face polygon, and everything in the polygon, is face
-skin; the rest of the person is hair (a beard too).  Below the face, farther than
-``clothing_below`` face heights under its lowest inner point, what is not skin is
-clothing (a collar the graph cut took for the person too); the rest background.  Occluders (hands, glasses frames) are not told apart: a
-hand in front of the face is skin-coloured and counts as skin.
+skin; the rest of the person is hair (a beard too).  Below the chin (``clothing_below``
+face heights under the face's lowest seed point), what is not skin by colour, not skin by
+hue (``_cooler_than_skin``: the neck in shadow or light) and not the colour of the hair
+seen above the brows is clothing (a collar the graph cut took for the person, a shirt);
+the rest background.  Occluders (hands, glasses frames) are not told apart: a hand in
+front of the face is skin-coloured and counts as skin.
 
 The result keeps the labels at the working resolution with the mapping to the photo; the
 soft ``keep`` map (the person, feathered over ``feather`` head sizes) is what the texture
@@ -46,6 +50,8 @@ CLASSES = ("background", "skin", "hair", "clothing", "occluder")
 CLASS_COLOURS = np.array([[40, 40, 48], [235, 170, 140], [120, 70, 30], [60, 110, 200],
                           [230, 60, 200]], np.uint8)
 METHODS = ("auto", "grabcut", "numpy")
+#: Fewer certain pixels of a class than this and its colour model takes the probable ones too.
+MIN_SAMPLES = 50
 
 
 class BlankPhoto(InvalidInput):
@@ -64,8 +70,10 @@ class SegmentationConfig:
     margin: head sizes beyond the silhouette that are only probably background (farther is
     certainly background); iterations: of the graph cut; skin_distance: a person's pixel is
     skin within this Mahalanobis distance of the face polygon's colours; clothing_below:
-    face heights (of the inner points) under the face's lowest inner point from which a
-    pixel that is not the person's is clothing; feather: head sizes over which the ``keep``
+    face heights (of the seed points) under the face's lowest seed point (the chin pulled
+    in by ``jaw_inset``) from which a pixel that is neither skin (by colour or hue, within
+    ``skin_distance``) nor hair-coloured (within ``skin_distance`` of the hair above the
+    brows) is clothing; feather: head sizes over which the ``keep``
     map falls from 1 inside the person to 0 at its edge; min_contrast: 8-bit levels of
     spread (standard deviation) the crop needs, below which the photo is refused as blank;
     min_hair: the hair above the brows must cover this share of the face polygon's area for
@@ -84,7 +92,7 @@ class SegmentationConfig:
     margin: float = 0.12
     iterations: int = 2
     skin_distance: float = 3.0
-    clothing_below: float = 0.7
+    clothing_below: float = 0.15
     feather: float = 0.02
     min_contrast: float = 2.0
     min_hair: float = 0.15
@@ -246,6 +254,14 @@ def segment_photo(image, head, face, config=SegmentationConfig(), up=(0.0, -1.0)
     seeds = np.where(ring, 2, 0).astype(np.uint8)               # cv2.GC_PR_BGD / GC_BGD
     seeds[silhouette] = 3                                       # cv2.GC_PR_FGD
     seeds[polygon] = 1                                          # cv2.GC_FGD
+    # Above the brows, inside the fitted skull (less an inset for the fit's error), is the
+    # person's hair or scalp, whatever its colour: dark hair on a black backdrop is as
+    # like the backdrop as the backdrop itself.
+    height = face @ up                                           # higher is larger
+    along = px * up[0] + py * up[1]                              # the same, per pixel
+    inset = max(int(round(config.inset * size * scale)), 1)
+    skull = (_box(silhouette.astype(np.float32), inset) > 1 - 1e-6) & (along > height.max())
+    seeds[skull] = 1
 
     method = config.method
     if method == "auto":
@@ -254,33 +270,33 @@ def segment_photo(image, head, face, config=SegmentationConfig(), up=(0.0, -1.0)
         person = _grabcut(small, seeds, config)
     else:
         person = _histogram_cut(small, seeds, size * scale)
-    person |= polygon
-    # Above the brows, inside the fitted skull (less an inset for the fit's error), is the
-    # person's hair or scalp, whatever its colour: dark hair on a black backdrop is as
-    # like the backdrop as the backdrop itself.
-    height = face @ up                                           # higher is larger
-    along = px * up[0] + py * up[1]                              # the same, per pixel
-    inset = max(int(round(config.inset * size * scale)), 1)
-    skull = (_box(silhouette.astype(np.float32), inset) > 1 - 1e-6) & (along > height.max())
-    person |= skull
+    person |= polygon | skull
 
     # Skin, hair, clothing, background.
     pixels = small.reshape(-1, 3).astype(np.float64)
     mean, inverse, skin = _skin_model(pixels[polygon.ravel()])
-    d = pixels - mean
-    distance = np.sqrt(np.maximum(np.einsum("nd,de,ne->n", d, inverse, d), 0)).reshape(h, w)
+    distance = _distance(pixels, mean, inverse).reshape(h, w)
     labels = np.full((h, w), BACKGROUND, np.uint8)
     labels[person] = HAIR
     labels[person & ((distance <= config.skin_distance) | polygon)] = SKIN
+    hair_here = (labels == HAIR) & skull                          # above the brows
+    enough = hair_here.sum() >= config.min_hair * polygon.sum()
+    hair = np.median(pixels[hair_here.ravel()], axis=0) if enough else None
+    # Below the chin, what is neither skin (by colour, or by hue: the neck in shadow or
+    # light) nor the colour of the hair above the brows is clothing (a collar the graph
+    # cut took for the person, a shirt beside the neck).
     across = px * -up[1] + py * up[0]
     face_height = max(height.max() - height.min(), 1.0)
     centre = np.median(face @ np.array([-up[1], up[0]]))
     below = ((along < height.min() - config.clothing_below * face_height)
-             & (np.abs(across - centre) < size))
-    labels[below & (labels != SKIN)] = CLOTHING                # a collar, a shirt
-    hair_here = (labels == HAIR) & skull                          # above the brows
-    enough = hair_here.sum() >= config.min_hair * polygon.sum()
-    hair = np.median(pixels[hair_here.ravel()], axis=0) if enough else None
+             & (np.abs(across - centre) < size) & (labels != SKIN))
+    below &= _cooler_than_skin(pixels, pixels[polygon.ravel()]).reshape(h, w) \
+        > config.skin_distance
+    if enough:
+        hair_mean, hair_inverse, _ = _skin_model(pixels[hair_here.ravel()])
+        like_hair = _distance(pixels, hair_mean, hair_inverse).reshape(h, w)
+        below &= like_hair > config.skin_distance
+    labels[below] = CLOTHING
     keep = _feathered(np.isin(labels, (SKIN, HAIR)), max(config.feather * size * scale, 0.5))
     return Segmentation(labels, keep, (float(x0), float(y0)), scale, (H, W), method, skin, hair)
 
@@ -368,15 +384,57 @@ def _feathered(person, radius):
 
 
 def _grabcut(small, seeds, config):
-    """(h,w) bool, the person: OpenCV's graph cut on the seeds (h,w) uint8 (cv2.GC_*)."""
+    """(h,w) bool, the person: OpenCV's graph cut on the seeds (h,w) uint8 (cv2.GC_*), its
+    colour models started from the certain regions' colours (``_colour_model``: the certain
+    face, seed 1, and the certain background, seed 0, or with fewer than ``MIN_SAMPLES``
+    pixels there the probable ones too) and re-learnt from its own cut each iteration
+    (``cv2.GC_EVAL``).  OpenCV's own start (``cv2.GC_INIT_WITH_MASK``) clusters the probable
+    regions' colours with k-means from its global random state: its cut then depends on
+    what ran before in the process, and the probable background, where hair reaches past
+    the fitted head, teaches the background model the hair's colours."""
     import cv2
     mask = seeds.copy()
     if not np.isin(mask, (0, 2)).any() or not np.isin(mask, (1, 3)).any():
         return np.isin(mask, (1, 3))
-    bgd, fgd = np.zeros((1, 65)), np.zeros((1, 65))
-    cv2.grabCut(np.ascontiguousarray(small[..., ::-1]), mask, None, bgd, fgd,
-                config.iterations, cv2.GC_INIT_WITH_MASK)
+    bgr = np.ascontiguousarray(small[..., ::-1])
+    pixels = bgr.reshape(-1, 3)
+    models = []
+    for certain, probable in ((0, 2), (1, 3)):
+        chosen = mask.ravel() == certain
+        if chosen.sum() < MIN_SAMPLES:
+            chosen |= mask.ravel() == probable
+        models.append(_colour_model(pixels[chosen]))
+    cv2.grabCut(bgr, mask, None, models[0], models[1], config.iterations, cv2.GC_EVAL)
     return np.isin(mask, (cv2.GC_FGD, cv2.GC_PR_FGD))
+
+
+def _colour_model(pixels, k=5, rounds=10, most=20000):
+    """(1, 13 k) float64: a Gaussian mixture of the colours (n,3) in OpenCV's grabCut layout
+    (k weights, k means (3,), k covariances (3,3), row-major), from k-means started on k
+    equal groups along the colours' first principal axis (no randomness; at most ``most``
+    colours, evenly spaced, are clustered); covariances get 4 levels^2 on the diagonal (a
+    flat backdrop's colours spread by nothing), clusters of fewer than 4 colours weigh 0."""
+    x = np.asarray(pixels, np.float64)
+    if len(x) > most:
+        x = x[np.linspace(0, len(x) - 1, most).astype(np.int64)]
+    centre = x.mean(axis=0)
+    _, _, axes = np.linalg.svd(x - centre, full_matrices=False)
+    groups = np.array_split(np.argsort((x - centre) @ axes[0], kind="stable"), k)
+    means = np.array([x[g].mean(axis=0) if len(g) else centre for g in groups])
+    for _ in range(rounds):
+        label = (((x[:, None, :] - means[None]) ** 2).sum(axis=2)).argmin(axis=1)
+        for j in range(k):
+            if (label == j).any():
+                means[j] = x[label == j].mean(axis=0)
+    model = np.zeros(13 * k)
+    for j in range(k):
+        member = x[label == j]
+        if len(member) < 4:
+            continue
+        model[j] = len(member) / len(x)
+        model[k + 3 * j:k + 3 * j + 3] = member.mean(axis=0)
+        model[4 * k + 9 * j:4 * k + 9 * j + 9] = (np.cov(member.T) + 4.0 * np.eye(3)).ravel()
+    return model[None]
 
 
 def _histogram_cut(small, seeds, head_px):
@@ -409,6 +467,29 @@ def _smooth_histogram(hist):
         h = 0.5 * h + 0.25 * (np.roll(h, 1, axis) + np.roll(h, -1, axis))
     h = h.ravel() + 1.0 / 4096
     return h / h.sum()
+
+
+def _cooler_than_skin(pixels, skin):
+    """(n,) how much cooler colours (n,3) are than the coolest of the face's skin colours
+    (m,3), brightness aside: in log R/G below its 5th percentile and log B/G above its 95th,
+    in spreads of the skin's (1.4826 median absolute deviations, at least 0.04); 0 for
+    colours darker than a quarter of the skin's median luma (their hue is noise)."""
+    def chroma(c):
+        c = np.maximum(c, 1.0)
+        return np.log(c[:, 0] / c[:, 1]), np.log(c[:, 2] / c[:, 1]), c @ [0.2126, 0.7152, 0.0722]
+    red, blue, luma = chroma(skin)
+    spread = [max(1.4826 * np.median(np.abs(v - np.median(v))), 0.04) for v in (red, blue)]
+    r, b, y = chroma(pixels)
+    cooler = np.hypot(np.minimum(r - np.percentile(red, 5), 0) / spread[0],
+                      np.maximum(b - np.percentile(blue, 95), 0) / spread[1])
+    return np.where(y < 0.25 * np.median(luma), 0.0, cooler)
+
+
+def _distance(pixels, mean, inverse):
+    """(n,) the Mahalanobis distances of colours (n,3) from a model's mean (3,) and inverse
+    covariance (3,3) (``_skin_model``)."""
+    d = pixels - mean
+    return np.sqrt(np.maximum(np.einsum("nd,de,ne->n", d, inverse, d), 0))
 
 
 def _skin_model(pixels):

@@ -120,3 +120,62 @@ def test_bad_inputs_are_refused():
 def test_config_refusals(kwargs, match):
     with pytest.raises(InvalidInput, match=match):
         SegmentationConfig(**kwargs)
+
+
+def _james_segmentation(model, background, seed=None):
+    """The james scan rendered at yaw 0 (bench/shape.py) on ``background``, fitted to its
+    seven landmarks, and segmented as the texture segments it: (photo, Segmentation).  With
+    ``seed``, OpenCV's random state is set to it (and advanced) first."""
+    import sys
+    from conftest import DATA, ROOT
+    if not (DATA / "scans" / "james").exists():
+        pytest.skip("the james scan (../shared/data/scans/james) is not there")
+    sys.path.insert(0, str(ROOT / "bench"))
+    from shape import load_scan, render_scan
+    from core.fitting import LandmarkFitConfig, fit_landmarks
+    from core.landmarks import points as lm
+    from core.texture.extraction import TextureConfig, extract_texture
+    image, marks = render_scan(load_scan(), 0.0, 480, background=background)
+    points = dict(zip(lm.NAMES, marks.tolist()))
+    fit = fit_landmarks(lm.points_array(points, lm.FIT_NAMES),
+                        [model.landmark_vertices[n] for n in lm.FIT_NAMES], model,
+                        LandmarkFitConfig())
+    if seed is not None:
+        import cv2
+        cv2.setRNGSeed(seed)
+        cv2.randu(np.zeros((seed + 1, 3)), 0, 1)
+    result = extract_texture(image, model.shape(fit.identity, fit.expression), fit.pose,
+                             model, TextureConfig(size=32, eye_size=8))
+    return image, result.segmentation
+
+
+def test_the_graph_cut_does_not_depend_on_what_ran_before(model):
+    # OpenCV's own start of grabCut draws from its global random state; ours does not.
+    pytest.importorskip("cv2")
+    labels = [_james_segmentation(model, (12, 12, 12), seed)[1].labels for seed in (1, 2, 5)]
+    for other in labels[1:]:
+        assert (other != labels[0]).sum() == 0
+
+
+def test_dark_hair_on_a_black_backdrop_is_the_person(model):
+    # His dark hair reaches past the fitted head beside the temples: on black it must be
+    # the person as much as on grey (colour models from the certain regions only).
+    pytest.importorskip("cv2")
+    person = {}
+    for name, background in {"grey": (128, 128, 128), "black": (12, 12, 12)}.items():
+        image, seg = _james_segmentation(model, background)
+        person[name] = np.isin(seg.labels, (SKIN, HAIR))
+    a, b = person["grey"], person["black"]
+    assert (a & b).sum() / (a | b).sum() > 0.97, (a & b).sum() / (a | b).sum()
+
+
+def test_a_white_collar_below_the_chin_is_not_the_person(model):
+    # His white shirt collar (bright and without skin's hue) is clothing or background,
+    # not the person, on a black backdrop (where the graph cut takes it for the person).
+    image, seg = _james_segmentation(model, (12, 12, 12))
+    photo = image.astype(float)
+    white = (photo.min(axis=2) > 150) & (photo.max(axis=2) - photo.min(axis=2) < 40)
+    ys, xs = np.nonzero(white)
+    labels = seg.labels_at(xs.astype(np.float32), ys.astype(np.float32))
+    assert white.sum() > 500
+    assert np.isin(labels, (CLOTHING, BACKGROUND)).mean() > 0.9
