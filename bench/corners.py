@@ -17,8 +17,15 @@ the mean training position + Eq. 1: footnote 3), regression + refinement + confi
 upright by their roll; scored in the first crop's pixels), and
 dlib's 68-point shape predictor on its own detector's box (the box nearest the annotated
 face; upsampled once; when dlib finds no face, a box from the annotated points scaled like
-dlib's median box).  Time: seconds per face, median, all stages together
-(dlib: detection + prediction; the models are loaded once and not counted).
+dlib's median box), and MediaPipe's Face Mesh (``--methods ...,mediapipe``: read from the
+cache ``--mediapipe-points`` that bench/mediapipe_points.py makes under its own interpreter,
+below: its six corners and nose tip, vertices 33, 133, 362, 263, 61, 291, 1 of its mesh; found
+by its own detector, the face nearest the annotated one among those that are nearer to it
+than to the photo's other annotated faces and whose mesh's box holds its centre; where there
+is none, Face Mesh on a crop around the annotated face, counted as a miss like dlib's).
+Time: seconds per face, median, all stages together (dlib: detection + prediction;
+MediaPipe: detection + mesh, as its script timed them, per photo; the models are loaded
+once and not counted).
 
 Per source (``--sets``; ``james`` too: renders of the menpo3d scan by ``bench/shape.py``,
 turned by ``--james-yaws`` degrees, under its soft light and under a light from one side, with
@@ -31,12 +38,25 @@ error over the 51 inner points (``core.landmarks.points.POINTS``) and the 17 of 
 (``OUTLINE``; the descent's where its weights have one), crop px and NME; and a third the
 per-point mean offset (estimate minus annotation, x along the eye axis and y down the face,
 in eye-distance units x 100: ``core.training.convention.to_eye_frame``) of the six corners
-and the nose tip, ours beside dlib's.
+and the nose tip, ours beside dlib's (and MediaPipe's).
 
 dlib is a benchmark-only dependency:  .venv/bin/pip install dlib-bin face-recognition-models
+
+MediaPipe (0.10.14, the last wheels with the legacy Face Mesh model) lives in its own venv,
+never in .venv (its opencv-contrib-python clashes with opencv-python-headless); three steps:
+
+    .venv/bin/python bench/corners.py --sets faces68,smoke --mediapipe-faces bench/out/mediapipe_faces.json
+    OMP_NUM_THREADS=1 /tmp/mpvenv/bin/python bench/mediapipe_points.py \
+        bench/out/mediapipe_faces.json bench/out/mediapipe_points.json
+    OMP_NUM_THREADS=1 .venv/bin/python bench/corners.py --every 4 --methods descent,dlib,mediapipe \
+        --mediapipe-points bench/out/mediapipe_points.json
+
+(the faces file lists every face of ``--sets`` at ``--every``: make it with ``--every 1`` and
+one cache serves every later run; the james renders are not cached, their files are temporary.)
 """
 
 import argparse
+import json
 import statistics
 import sys
 import time
@@ -62,6 +82,9 @@ from core.training.datasets import faces68, person_split, smoke_faces  # noqa: E
 
 IBUG_SEVEN = [36, 39, 42, 45, 48, 54, 30]      # the six corners, then the nose tip
 METHODS = ("regression", "classification", "full", "descent", "dlib")
+#: Methods that give the six corners and the nose tip in original px from outside (all68
+#: holds only those seven of their 68).
+EXTERNAL = ("mediapipe",)
 
 
 def load_dlib():
@@ -98,12 +121,68 @@ def dlib_corners(dl, image, truth):
     return np.array([[shape.part(i).x, shape.part(i).y] for i in range(68)], float), found
 
 
+def mediapipe_key(record):
+    """The key of one annotated face in the MediaPipe cache: its image path and the mean of
+    its six annotated corners (original px, 0.1 px), which tells apart faces of one photo."""
+    truth = np.array([record.points[n] for n in NAMES[:6]], float)
+    cx, cy = truth.mean(axis=0)
+    return f"{record.image}@{cx:.1f},{cy:.1f}"
+
+
+def write_mediapipe_faces(records, path):
+    """The faces file bench/mediapipe_points.py reads: per face its key, image path, decoded
+    size [w, h] and the annotated face's ``reference_square`` [cx, cy, side], original px
+    (to pick the annotated face among those MediaPipe finds)."""
+    faces, sizes = [], {}
+    for rec in records:
+        if rec.image not in sizes:
+            h, w = read_image(rec.image).shape[:2]
+            sizes[rec.image] = [w, h]
+        truth = np.array([rec.points[n] for n in NAMES[:6]], float)
+        centre, side = reference_square(truth)
+        faces.append({"key": mediapipe_key(rec), "image": str(rec.image),
+                      "size": sizes[rec.image],
+                      "square": [float(centre[0]), float(centre[1]), float(side)]})
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    Path(path).write_text(json.dumps({"faces": faces}, indent=1))
+    print(f"wrote {len(faces)} faces ({len(sizes)} images) to {path}; now:\n"
+          f"  OMP_NUM_THREADS=1 /tmp/mpvenv/bin/python bench/mediapipe_points.py {path} "
+          "bench/out/mediapipe_points.json")
+
+
+def load_mediapipe(path):
+    """The cache of bench/mediapipe_points.py: {key: {"seven", "found", "seconds"}}."""
+    if path is None:
+        sys.exit("--methods mediapipe reads MediaPipe's points from a cache: give "
+                 "--mediapipe-points FILE (the module docstring says how it is made).")
+    data = json.loads(Path(path).read_text())
+    if data.get("format") != "likeness-mediapipe-points 1":
+        sys.exit(f"{path} is not a cache of bench/mediapipe_points.py (format "
+                 f"{data.get('format')!r}); make it again as the module docstring says.")
+    print(f"mediapipe {data['mediapipe']}: {data['model']}")
+    return data["points"]
+
+
+def mediapipe_corners(cache, record):
+    """MediaPipe's seven points (7, 2) original px for one face (NAMES order), whether its
+    detector found the face in the whole image, and its seconds; NaN points where Face Mesh
+    found it nowhere."""
+    key = mediapipe_key(record)
+    if key not in cache:
+        sys.exit(f"{key} is not in the MediaPipe cache: write the faces of these --sets with "
+                 "--mediapipe-faces and run bench/mediapipe_points.py again.")
+    hit = cache[key]
+    seven = np.full((7, 2), np.nan) if hit["seven"] is None else np.array(hit["seven"], float)
+    return seven, hit["found"] == "image", hit["seconds"]
+
+
 class Evaluation:
     """What ``evaluate`` returns: results {method: (estimates (n, 7, 2) crop px, seconds
-    (n,))}, truth (n, 7, 2) crop px, zoom (n,), misses (dlib's detector), truth68 (n, 68, 2)
-    crop px (NaN where the face has no 68 points), all68 {method: (n, 68, 2) crop px, NaN
-    where the method does not give the point} for "descent" and "dlib", crops (the first
-    crop of each face, for moving further truths into its pixels)."""
+    (n,))}, truth (n, 7, 2) crop px, zoom (n,), misses (dlib's detector), missed {method:
+    faces its own detector missed} for dlib and mediapipe, truth68 (n, 68, 2) crop px (NaN
+    where the face has no 68 points), all68 {method: (n, 68, 2) crop px, NaN where the method
+    does not give the point} for "descent", "dlib" and "mediapipe" (its seven only), crops
+    (the first crop of each face, for moving further truths into its pixels)."""
 
     def __init__(self, **kw):
         self.__dict__.update(kw)
@@ -112,13 +191,15 @@ class Evaluation:
         return iter((self.results, self.truth, self.zoom, self.misses))
 
 
-def evaluate(records, methods, dl, models, rng=None):
+def evaluate(records, methods, dl, models, rng=None, mediapipe=None):
     """Per method: estimates (n, 7, 2) crop px and seconds (n,); plus the true corners
-    (n, 7, 2) crop px, the crops' zoom (n,) and how often dlib's detector missed; and the
-    68-point truth and estimates (``Evaluation``)."""
+    (n, 7, 2) crop px, the crops' zoom (n,) and how often dlib's and MediaPipe's detectors
+    missed; and the 68-point truth and estimates (``Evaluation``).  ``mediapipe``: the cache
+    of ``load_mediapipe`` when "mediapipe" is among the methods."""
     est = {m: [] for m in methods}
     secs = {m: [] for m in methods}
-    all68 = {m: [] for m in methods if m in ("descent", "dlib")}
+    all68 = {m: [] for m in methods if m in ("descent", "dlib") + EXTERNAL}
+    missed = {m: 0 for m in methods if m in ("dlib",) + EXTERNAL}
     truths, zooms, misses, ours_missed = [], [], 0, 0
     truth68, crops = [], []
     off = DescentConfig(steps=0)
@@ -145,8 +226,15 @@ def evaluate(records, methods, dl, models, rng=None):
             if m == "dlib":
                 e68, found = dlib_corners(dl, image, truth[:6])
                 misses += not found
+                missed[m] += not found
                 e68 = crop.from_original(e68)
                 e = e68[IBUG_SEVEN]
+            elif m == "mediapipe":         # precomputed: its own timing replaces ours
+                seven, found, seconds = mediapipe_corners(mediapipe, rec)
+                missed[m] += not found
+                e = crop.from_original(seven)
+                e68 = np.full((68, 2), np.nan)
+                e68[IBUG_SEVEN] = e
             elif m == "descent":           # as the reconstruction runs it (upright re-crop)
                 again, found = locate_in_image(image, crop, configs[m], models)
                 e = crop.from_original(found.points_original)
@@ -157,14 +245,14 @@ def evaluate(records, methods, dl, models, rng=None):
                         again.to_original(found.descent.outline))
             else:
                 e = locate_corners(crop, configs[m], models).points
-            secs[m].append(time.perf_counter() - t)
+            secs[m].append(seconds if m == "mediapipe" else time.perf_counter() - t)
             est[m].append(e)
             if m in all68:
                 all68[m].append(e68)
     if ours_missed:
         print(f"(our detector missed {ours_missed} of {len(records)} faces: reference squares)")
     return Evaluation(results={m: (np.array(est[m]), np.array(secs[m])) for m in methods},
-                      truth=np.array(truths), zoom=np.array(zooms), misses=misses,
+                      truth=np.array(truths), zoom=np.array(zooms), misses=misses, missed=missed,
                       truth68=np.array(truth68), crops=crops,
                       all68={m: np.array(v) for m, v in all68.items()})
 
@@ -187,6 +275,8 @@ def point_tables(name, ev, truth68, select=None):
         for idx in (list(POINTS), list(OUTLINE)):
             d = np.linalg.norm(e[:, idx] - t[:, idx], axis=-1).mean(axis=1)
             row += [np.nanmean(d), np.nanmean(d / iod)] if np.isfinite(d).any() else [np.nan] * 2
+        if m in EXTERNAL:              # only the seven points: no inner or outline errors
+            continue
         print(f"  {'':{len(name) + len(str(has.sum())) + 22}s}{m:8s} {row[0]:8.2f} {row[1]:9.4f} "
               f"{row[2]:10.2f} {row[3]:11.4f}")
     print(f"  mean offset, estimate - annotation, eye-distance units x 100 (x along the eye "
@@ -199,11 +289,16 @@ def point_tables(name, ev, truth68, select=None):
 
 
 def table(name, results, truth, misses=0, select=None):
+    """One set's six-corner rows per method; ``misses``: dlib's detector's misses, or
+    {method: misses} (``Evaluation.missed``)."""
     select = np.ones(len(truth), bool) if select is None else np.asarray(select)
     truth = truth[select]
     iod = np.linalg.norm(truth[:, 3] - truth[:, 0], axis=1)
-    print(f"\n{name}: {len(truth)} faces" + (f" (dlib's detector missed {misses}; those use "
-                                            "a box from the annotated points)" if misses else ""))
+    if not isinstance(misses, dict):
+        misses = {"dlib": misses}
+    note = {"dlib": "a box from the annotated points", "mediapipe": "Face Mesh in a crop around them"}
+    said = "; ".join(f"{m}'s detector missed {n}: {note[m]}" for m, n in misses.items() if n)
+    print(f"\n{name}: {len(truth)} faces" + (f" ({said})" if said else ""))
     print(f"{'method':16s} {'mean px':>8s} {'median px':>9s} {'mean NME':>9s} "
           f"{'median NME':>10s} {'NME>0.10':>9s} {'nose px':>8s} {'s/face':>7s}")
     for m, (est, secs) in results.items():
@@ -220,7 +315,8 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--every", type=int, default=1, help="use every n-th face (faster)")
     ap.add_argument("--sets", default="faces68,smoke")
-    ap.add_argument("--methods", default=",".join(METHODS))
+    ap.add_argument("--methods", default=",".join(METHODS),
+                    help=f"of {', '.join(METHODS + EXTERNAL)} (mediapipe needs --mediapipe-points)")
     ap.add_argument("--jitter", type=int, default=None, metavar="SEED",
                     help="jitter the crops like training (+-5%% position, +-10%% scale) to "
                          "imitate a detector's variation")
@@ -229,7 +325,15 @@ def main():
                     help="yaws (degrees) of the james renders (--sets james)")
     ap.add_argument("--save", default=None, metavar="NPZ",
                     help="also save every set's estimates and truths (crop px) to this file")
+    ap.add_argument("--mediapipe-points", default=None, metavar="JSON",
+                    help="MediaPipe's points, the cache of bench/mediapipe_points.py")
+    ap.add_argument("--mediapipe-faces", default=None, metavar="JSON",
+                    help="only write the faces of --sets (at --every) for "
+                         "bench/mediapipe_points.py, and stop")
     args = ap.parse_args()
+    if args.mediapipe_faces:
+        write_mediapipe_faces(bench_records(args.sets.split(","), args.every), args.mediapipe_faces)
+        return
     saved = {}
     methods = [m for m in args.methods.split(",") if m]
     dl = None
@@ -238,6 +342,10 @@ def main():
         if dl is None:
             print(why)
             methods.remove("dlib")
+    if "mediapipe" in methods and "james" in args.sets.split(","):
+        sys.exit("mediapipe is not cached for the james renders (their files are temporary): "
+                 "leave james out of --sets, or mediapipe out of --methods.")
+    mediapipe = load_mediapipe(args.mediapipe_points) if "mediapipe" in methods else None
     models = load_corner_models(args.weights)
     print(f"corner weights: {models.meta.get('command')}; data: {models.meta.get('data')[:60]}...")
     sets = args.sets.split(",")
@@ -248,12 +356,11 @@ def main():
     print(f"descent: convention {descent_meta.convention!r}, outline "
           f"{'yes' if descent_meta.outline_steps is not None else 'no'}")
     if "faces68" in sets:
-        _, val = person_split(faces68())
-        val = val[::args.every]
-        ev = evaluate(val, methods, dl, models, rng)
+        val = bench_records(["faces68"], args.every)
+        ev = evaluate(val, methods, dl, models, rng, mediapipe)
         res, truth, zoom, misses = ev
         table("faces68 validation people (truth: the faces68 annotation as is)", res, truth,
-              misses)
+              ev.missed)
         # The same estimates against the annotation moved by the README's bias (crop px).
         table("faces68 validation people (truth moved by the annotation bias "
               f"{FACES68_OFFSET.tolist()} original px)", res,
@@ -269,17 +376,10 @@ def main():
         point_tables("faces68, model's convention", ev, model68)
         saved.update(_arrays("faces68", ev, model68=model68))
     if "smoke" in sets:
-        smoke = [r for r in smoke_faces() if all(n in r.points for n in NAMES[:6])]
-        # AFLW2000's 68 points (pt3d_68) for the 68-point tables; its six-corner rows keep
-        # the 21-point AFLW annotation.
-        aflw = {r.image: r.points68 for r in aflw2000_68()}
-        smoke = [r if r.points68 is not None or r.image not in aflw
-                 else type(r)(r.image, r.points, aflw[r.image], r.person, r.source)
-                 for r in smoke]
-        smoke = smoke[::args.every]
-        ev = evaluate(smoke, methods, dl, models, rng)
+        smoke = bench_records(["smoke"], args.every)
+        ev = evaluate(smoke, methods, dl, models, rng, mediapipe)
         res, truth, _, misses = ev
-        table("smoke (all annotated faces with six corners)", res, truth, misses)
+        table("smoke (all annotated faces with six corners)", res, truth, ev.missed)
         sources = np.array([r.source for r in smoke])
         for source in sorted(set(sources)):
             note = " (points made by dlib's own predictor)" if source == "dlib_examples" else ""
@@ -292,7 +392,7 @@ def main():
         recs = james_records([float(y) for y in args.james_yaws.split(",")])
         ev = evaluate(recs, methods, dl, models, rng)
         res, truth, _, misses = ev
-        table("james renders (the scan's landmarks projected: exact)", res, truth, misses)
+        table("james renders (the scan's landmarks projected: exact)", res, truth, ev.missed)
         sources = np.array([r.source for r in recs])
         for source in sorted(set(sources)):
             table(f"  {source}", res, truth, select=sources == source)
@@ -301,6 +401,25 @@ def main():
     if args.save:
         np.savez(args.save, **saved)
         print(f"saved {args.save}")
+
+
+def bench_records(sets, every):
+    """The FaceRecords of the sets "faces68" (its validation people) and "smoke" (the faces
+    with six annotated corners; AFLW2000's with its 68 pt3d_68 points for the 68-point
+    tables, its six-corner rows keep the 21-point AFLW annotation), every ``every``-th of
+    each, in that order."""
+    out = []
+    if "faces68" in sets:
+        _, val = person_split(faces68())
+        out += val[::every]
+    if "smoke" in sets:
+        smoke = [r for r in smoke_faces() if all(n in r.points for n in NAMES[:6])]
+        aflw = {r.image: r.points68 for r in aflw2000_68()}
+        smoke = [r if r.points68 is not None or r.image not in aflw
+                 else type(r)(r.image, r.points, aflw[r.image], r.person, r.source)
+                 for r in smoke]
+        out += smoke[::every]
+    return out
 
 
 def james_records(yaws, size=640):
