@@ -210,6 +210,15 @@ def _texel_places(model, material, size):
     return model.cache[key]
 
 
+def _texel_area(model, material, size, area):
+    """``area(points, model)`` (a mask or share per point, ``core.texture.skin``) of a
+    material's covered texels on the mean head (``_texel_places``); cached on the model."""
+    key = ("texel_area", area.__name__, material, size)
+    if key not in model.cache:
+        model.cache[key] = area(_texel_places(model, material, size)[0], model)
+    return model.cache[key]
+
+
 def extract_texture(image, vertices, pose, model, config=TextureConfig(), points=None,
                     lighting=None):
     """Texture tiles for the fitted head (see the module's docstring for the rule).
@@ -232,7 +241,7 @@ def extract_texture(image, vertices, pose, model, config=TextureConfig(), points
                 for name in TEXTURED}
     face = surfaces["M_Face"]
     face_weight, face_colour = photo.seen(face.points, face.normals, skin_only=face.ear)
-    face_skin = _skin_area(face.on_mean, model)
+    face_skin = _texel_area(model, "M_Face", config.size, _skin_area)
     # Hook for the analysis-by-synthesis fit: its light, when given, is the one divided out.
     if lighting is None or not config.illumination.correct:
         lighting = _face_lighting(photo, face, face_weight, face_colour, model, config)
@@ -324,7 +333,8 @@ def _face_lighting(photo, face, weight, colour, model, config):
     if not config.illumination.correct:
         return None
     rotation = photo.pose.rotation
-    fit = np.flatnonzero(_lighting_area(face.on_mean, model) & (weight > 0.5))
+    fit = np.flatnonzero(_texel_area(model, "M_Face", len(face.mask), _lighting_area)
+                         & (weight > 0.5))
     w_f, c_f = photo.seen(face.points[fit] * FLIP, face.normals[fit] * FLIP)
     pair = w_f > 0.5
     fit, w_f, c_f = fit[pair], w_f[pair], c_f[pair]

@@ -37,15 +37,30 @@ def pull_push(colour, weight, levels=None):
 
 def _upsample2(a, shape):
     """Bilinear 2x upsampling of (h,w,C) to ``shape`` (2h or 2h+1, ...), edges repeated."""
-    def axis(a, n, ax):
-        prev = np.concatenate([a.take([0], ax), a.take(np.arange(a.shape[ax] - 1), ax)], ax)
-        nxt = np.concatenate([a.take(np.arange(1, a.shape[ax]), ax), a.take([-1], ax)], ax)
-        even, odd = 0.75 * a + 0.25 * prev, 0.75 * a + 0.25 * nxt
-        out = np.stack([even, odd], ax + 1).reshape(a.shape[:ax] + (-1,) + a.shape[ax + 1:])
-        if out.shape[ax] < n:                       # odd size: repeat the last row
-            out = np.concatenate([out, out.take([-1], ax)], ax)
-        return out
-    return axis(axis(a, shape[0], 0), shape[1], 1)
+    return _upsample_axis(_upsample_axis(a, shape[0], 0), shape[1], 1)
+
+
+def _upsample_axis(a, n, ax):
+    """``a`` doubled along axis ``ax`` (0 or 1) to length n (2m or 2m + 1): each sample
+    0.75 of itself and 0.25 of its neighbour on that side (the edge its own), the last one
+    repeated for an odd n."""
+    m = a.shape[ax]
+    shape = list(a.shape)
+    shape[ax] = max(n, 2 * m)
+    out = np.empty(shape, a.dtype)
+
+    def at(index):
+        return (slice(None),) * ax + (index,)
+    even, odd = out[at(slice(0, 2 * m, 2))], out[at(slice(1, 2 * m, 2))]
+    np.multiply(a, 0.75, out=even)
+    odd[...] = even
+    even[at(slice(1, None))] += 0.25 * a[at(slice(None, -1))]
+    even[at(slice(0, 1))] += 0.25 * a[at(slice(0, 1))]
+    odd[at(slice(None, -1))] += 0.25 * a[at(slice(1, None))]
+    odd[at(slice(-1, None))] += 0.25 * a[at(slice(-1, None))]
+    if shape[ax] > 2 * m:
+        out[at(slice(2 * m, None))] = out[at(slice(2 * m - 1, 2 * m))]
+    return out
 
 
 def _skin_tone(weight, colour, skin, config):
@@ -72,7 +87,10 @@ def _skin_and_hair(surface, name, weight, skin, hair, model, config):
         ear = surface.ear
         prior[ear] = np.maximum(prior[ear], 1.0 - weight[ear])
     elif name == "M_BackHead" and hair is not None:
-        share = _scalp_share(surface.on_mean, model).astype(np.float32)[:, None]
+        key = ("scalp_share", name, surface.mask.shape[0])
+        if key not in model.cache:
+            model.cache[key] = _scalp_share(surface.on_mean, model).astype(np.float32)[:, None]
+        share = model.cache[key]
         base = (1 - share) * base + share * np.asarray(hair, np.float32)
     return base, prior
 

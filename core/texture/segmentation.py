@@ -421,11 +421,12 @@ def _colour_model(pixels, k=5, rounds=10, most=20000):
     _, _, axes = np.linalg.svd(x - centre, full_matrices=False)
     groups = np.array_split(np.argsort((x - centre) @ axes[0], kind="stable"), k)
     means = np.array([x[g].mean(axis=0) if len(g) else centre for g in groups])
+    square = np.einsum("nd,nd->n", x, x)[:, None]
     for _ in range(rounds):
-        label = (((x[:, None, :] - means[None]) ** 2).sum(axis=2)).argmin(axis=1)
-        for j in range(k):
-            if (label == j).any():
-                means[j] = x[label == j].mean(axis=0)
+        label = (square - 2 * x @ means.T + (means * means).sum(axis=1)).argmin(axis=1)
+        count = np.bincount(label, minlength=k)
+        sums = np.stack([np.bincount(label, x[:, d], minlength=k) for d in range(3)], 1)
+        means = np.where(count[:, None] > 0, sums / np.maximum(count, 1)[:, None], means)
     model = np.zeros(13 * k)
     for j in range(k):
         member = x[label == j]
