@@ -13,7 +13,7 @@ project's .venv: it brings opencv-contrib-python, which clashes with opencv-pyth
         --mediapipe-points bench/out/mediapipe_points.json ...
 
 This script imports nothing of ``core/`` (the project's packages live in the other venv); the
-faces file that bench/corners.py writes names the images and the annotated points.
+faces file that bench/corners.py writes names the images and squares around the annotated faces.
 
 Input, the faces file: ``{"faces": [{"key", "image", "size": [w, h], "square": [cx, cy,
 side]}, ...]}``, original image px (x right, y down, origin top-left); ``square`` is
