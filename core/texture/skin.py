@@ -64,13 +64,22 @@ def _checked_area(points, model, material):
 
 def _ear_area(points, model):
     """Mask of mean-shape points (n,3) on the ears: beside the jaw's top (iBUG points 0 and
-    16) by more than 2.5 mm, from 6.7 cm below it up to the brows, behind the cheek."""
+    16) by more than 2.5 mm, from 6.7 cm below it up to the top of the pinna (the highest
+    mean-head vertex standing 1 cm or more out beside the jaw's top, or the brows when
+    none does), behind the cheek.  Above the pinna the head's side is hair as often as
+    skin."""
     lv = model.landmarks68
     mean = model.mean
     top = mean[lv[16]]
     brow_y = mean[lv[17:27], 1].max()
+    key = "pinna_top"
+    if key not in model.cache:
+        out = (np.abs(mean[:, 0]) > top[0] + 1.0) & (mean[:, 1] > top[1] - 6.7) \
+            & (mean[:, 1] < brow_y) & (mean[:, 2] < top[2] - 1.2)
+        model.cache[key] = min(mean[out, 1].max() + 0.25, brow_y - 0.75) if out.any() \
+            else brow_y - 0.75
     x, y, z = points[:, 0], points[:, 1], points[:, 2]
-    return (np.abs(x) > top[0] + 0.25) & (y > top[1] - 6.7) & (y < brow_y - 0.75) \
+    return (np.abs(x) > top[0] + 0.25) & (y > top[1] - 6.7) & (y < model.cache[key]) \
         & (z < top[2] - 1.2)
 
 

@@ -206,3 +206,39 @@ def test_a_well_seen_texel_keeps_its_own_colour_and_the_seam_is_narrow():
     assert abs(sharp[2] - 0.5) < 1e-9                 # the seam: w equals what is left of it
     assert np.allclose(plain, w / (w + (1 - w) * mirror))
     assert np.all(sharp[:2] > plain[:2]) and np.all(sharp[3:] < plain[3:])
+
+
+def test_hair_above_the_ear_stays_hair(model):
+    # A head turned 50 degrees with hair beside the face from just above the eyes' height
+    # up: the side of the head above the pinna, which the photo shows well, takes the hair,
+    # not the skin tone the ears fall back to (the ears are the pinna, not the temple).
+    from core.texture.extraction import _texel_places
+    pose = Pose(rotation_from_euler(0, 50, 0), 12.0, np.array([200.0, 220.0]))
+    hair = np.array([70, 45, 30])
+    lv = model.landmarks68
+    eyes_y = pose.project(model.mean[lv[[36, 45]]])[:, 1].mean()
+    nose_x = pose.project(model.mean[lv[[30]]])[0, 0]
+    jaw_x = pose.project(model.mean[lv[[0, 16]]])[:, 0]
+    side = jaw_x[np.argmax(np.abs(jaw_x - nose_x))]        # the jaw's top on the seen side
+    sign = np.sign(side - nose_x)
+
+    def colour_at(x, y):
+        beside = (y < eyes_y - 6) & ((x - side) * sign > -12)
+        return np.where(beside[:, None], hair, SKIN)
+    photo = _photo(model, pose, colour_at)
+    texture = extract_texture(photo, model.mean, pose, model, SMALL).textures["M_Face"]
+    mask, triangle, bary = texel_map(model, "M_Face", 128)
+    points = _texel_places(model, "M_Face", 128)[0]
+    normals = np.einsum("nk,nkd->nd", bary,
+                        vertex_normals(model.mean, model.triangles)[model.triangles[triangle]])
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    seen = pose.project(points)
+    top = model.mean[lv[16]]
+    brow_y = model.mean[lv[17:27], 1].max()
+    temple = ((np.abs(points[:, 0]) > top[0] + 0.25) & (points[:, 1] < brow_y - 0.75)
+              & (points[:, 1] > top[1] + 1.0) & (points[:, 2] < top[2] - 1.2)
+              & (normals @ pose.rotation[2] > 0.5) & (seen[:, 1] < eyes_y - 12)
+              & ((seen[:, 0] - side) * sign > -6))
+    assert temple.sum() > 20, temple.sum()
+    colours = texture[mask][temple].astype(int)
+    assert (np.abs(colours - hair).max(axis=1) <= 12).mean() > 0.9
