@@ -97,11 +97,11 @@ class Ours:
         from core.training.hog_detector import cbcl_negatives
         F = cbcl_negatives(patches)
         # the filters' responses at the anchor of the square (cbcl_negatives' blocks)
-        r = np.einsum("nabc,pabc->np", F, self.det.hog_filters_) + self.det.hog_biases_
-        passed = r.max(1) >= self.det.hog_t_
+        r = (np.einsum("nabc,pabc->np", F, self.det.hog_filters_) + self.det.hog_biases_).max(1)
+        passed = r >= self.det.hog_t_
         d = np.full(len(x), -np.inf)
         d[passed] = self.det.score_windows(x[passed])
-        face = self.det.probability(d, 1, hog=True) >= self.config.threshold
+        face = self.det.hog_probability(d, 1, r) >= self.config.threshold
         return np.where(passed, full, -1e9), face
 
 

@@ -34,9 +34,9 @@ from functools import lru_cache
 import numpy as np
 
 from .crop import REFERENCE_SIZE, crop_square, rotation
-from .hog_proposals import CLIMB_FROM, HogScanner
-from .proposals import Pyramid, box_overlap, nms
-from .scoring import READ_VERSIONS, REMAKE, WINDOW
+from .hog_proposals import HogScanner
+from .proposals import box_overlap, nms
+from .scoring import READ_VERSIONS, REMAKE
 from ..errors import InvalidInput, NoFaceFound
 from ..io.images import check_image
 from ..io.imageops import to_grey
@@ -206,11 +206,12 @@ class Detector(HogScanner):
         """The faces of ``grey`` as it is (upright), best first, one per place."""
         stage = self.proposals(config)
         if stage == "haar":
-            return self._boxed_faces(self.haar_candidates(grey, config), frame, config, False)
+            return self._boxed_faces(self.haar_candidates(grey, config), frame, config)
         if stage == "hog":
-            pyramid = Pyramid(grey)
-            return self._boxed_faces(self.hog_candidates(grey, config, pyramid), frame, config,
-                                     True, pyramid)
+            found = [Detection(tuple(float(v) for v in box), p, d, frame, int(n))
+                     for box, d, n, _, p in self.hog_scored(grey, config)
+                     if p >= config.threshold]
+            return _one_per_face(found, config.overlap)
         return self._cascade_faces(grey, config, frame)
 
     def _cascade_faces(self, grey, config, frame):
@@ -235,16 +236,13 @@ class Detector(HogScanner):
         # Best first by probability (the count can reorder the NMS order), then decision.
         return _best_first(out)
 
-    def _boxed_faces(self, candidates, frame, config, hog, pyramid=None):
-        """Faces from proposed boxes (Haar's, or with ``hog`` the HOG filters'): each box's
-        best-scoring window (for HOG boxes then hill-climbed on ``pyramid``,
-        :meth:`climb`), Platt's probability with the stage's coefficients."""
+    def _boxed_faces(self, candidates, frame, config):
+        """Faces from proposed Haar boxes: each box's best-scoring window, Platt's
+        probability with the Haar proposals' coefficients."""
         x, windows, group, counts = candidates
         if not len(x):
             return []
-        # HOG proposals are more (up to HOG_MAX a photo): the small RBF stage first rejects
-        # windows the full one need not see (-inf), as in the numpy cascade.
-        d = self.score_windows(x) if hog else self.final_decision(x)
+        d = self.final_decision(x)
         boxes = self.report_box(windows)
         out = []
         for k in range(len(counts)):
@@ -254,12 +252,8 @@ class Detector(HogScanner):
             if not np.isfinite(d[i]):
                 continue
             box, di = boxes[i], d[i]
-            if hog and di > CLIMB_FROM:
-                w = windows[i]
-                (x0, y0, S), di = self.climb(pyramid, (w[0], w[1], w[2] / WINDOW), di)
-                box = self.report_box(np.array([[x0, y0, S * WINDOW, S * WINDOW]]))[0]
             n = max(counts[k], 1.0)
-            p = float(self.probability(di, n, haar=not hog, hog=hog))
+            p = float(self.probability(di, n, haar=True))
             if p >= config.threshold:
                 out.append(Detection(tuple(float(v) for v in box), p, float(di), frame, int(n)))
         # Two Haar boxes may land on one face: keep the better.

@@ -2,7 +2,9 @@
 (``core.detection.hog``) over an image pyramid propose face boxes (:meth:`HogScanner.hog_boxes`),
 each mapped to a scan window by the trained hog_rule and scored by the SVM over a
 neighbourhood of shifts and scales as Haar boxes are (:meth:`HogScanner.hog_candidates`),
-its best window then hill-climbed (:meth:`HogScanner.climb`).  No OpenCV.
+its best window then hill-climbed (:meth:`HogScanner.climb`), and its probability taken from
+the SVM decision, the count of merged filter maxima and the box's filter response
+(:meth:`HogScanner.hog_scored`, :meth:`HogScanner.hog_probability`).  No OpenCV.
 
 Coordinates: original image pixels, x right, y down, origin top-left; a window (x0, y0, S)
 has its top-left corner at (x0, y0) and S original px per window px (``Pyramid.window``).
@@ -12,7 +14,7 @@ import numpy as np
 
 from . import hog
 from .proposals import Pyramid, Scanner, _resample, box_overlap
-from .scoring import REMAKE, WINDOW, normalise_windows, rbf_features
+from .scoring import REMAKE, WINDOW, normalise_windows, platt_probability, rbf_features
 from ..errors import InvalidInput
 
 __all__ = ["HogScanner", "HOG_MAX", "HOG_OVERLAP", "HOG_REACH", "HOG_CLIMB", "CLIMB_FROM"]
@@ -31,7 +33,61 @@ CLIMB_FROM = -1.5
 
 
 class HogScanner(Scanner):
-    """:class:`core.detection.proposals.Scanner` and the HOG proposals."""
+    """:class:`core.detection.proposals.Scanner` and the HOG proposals.
+
+    ``platt_hog`` holds (A, B, C) or, from format 3 on, (A, B, C, D): p = 1 / (1 + exp(A d +
+    C log n + D r + B)) with d the final SVM decision, n the filter maxima merged into the
+    box and r its best filter response (format 2: D = 0)."""
+
+    def __init__(self, arrays, meta=None):
+        super().__init__(arrays, meta)
+        if self.hog_rule_ is not None:
+            platt = [float(v) for v in np.atleast_1d(self.arrays["platt_hog"])]
+            #: Platt's (A, B, C) of the HOG proposals and D, on the box's filter response.
+            self.platt_hog_ = tuple(platt[:3])
+            self.platt_hog_response_ = platt[3] if len(platt) > 3 else 0.0
+
+    def hog_probability(self, decision, count, response):
+        """The calibrated probability (float64) of HOG faces: final decisions, counts of
+        merged filter maxima and filter responses (equal shapes or scalars)."""
+        a, b, c = self.platt_hog_
+        b = b + self.platt_hog_response_ * np.asarray(response, np.float64)
+        return platt_probability((a, b, c), decision, count)
+
+    def hog_scored(self, grey, config, pyramid=None):
+        """Every HOG proposal of ``grey`` (at most HOG_MAX) scored: [(reported box (4,)
+        original px, final decision, count of merged filter maxima, filter response,
+        probability)], proposals the small RBF stage rejects left out; the SVM scores each
+        box's windows (:meth:`hog_candidates`), the best one is hill-climbed
+        (:meth:`climb`) when its decision is above CLIMB_FROM."""
+        if self.hog_rule_ is None:
+            raise InvalidInput("These detector weights have no HOG proposal stage; use "
+                               f'DetectionConfig(proposals="cascade") or `{REMAKE}`.')
+        pyramid = pyramid or Pyramid(grey)
+        rects, counts, resp = self.hog_boxes(grey, config)
+        x, windows, group, counts = self._rule_windows(grey, rects, counts, self.hog_rule_,
+                                                       HOG_REACH, pyramid)
+        if not len(x):
+            return []
+        # Up to HOG_MAX boxes a photo: the small RBF stage first rejects windows the full
+        # one need not see (-inf), as in the numpy cascade.
+        d = self.score_windows(x)
+        boxes = self.report_box(windows)
+        out = []
+        for k in range(len(counts)):
+            idx = np.nonzero(group == k)[0]
+            i = idx[np.argmax(d[idx])]
+            if not np.isfinite(d[i]):
+                continue
+            box, di = boxes[i], float(d[i])
+            if di > CLIMB_FROM:
+                w = windows[i]
+                (x0, y0, S), di = self.climb(pyramid, (w[0], w[1], w[2] / WINDOW), di)
+                box = self.report_box(np.array([[x0, y0, S * WINDOW, S * WINDOW]]))[0]
+            n = max(float(counts[k]), 1.0)
+            out.append((box, di, n, float(resp[k]),
+                        float(self.hog_probability(di, n, resp[k]))))
+        return out
 
     def hog_candidates(self, grey, config, pyramid=None):
         """As :meth:`haar_candidates`, the boxes proposed by the numpy HOG filters
@@ -41,7 +97,7 @@ class HogScanner(Scanner):
         if self.hog_rule_ is None:
             raise InvalidInput("These detector weights have no HOG proposal stage; use "
                                f'DetectionConfig(proposals="cascade") or `{REMAKE}`.')
-        rects, counts = self.hog_boxes(grey, config)
+        rects, counts, _ = self.hog_boxes(grey, config)
         return self._rule_windows(grey, rects, counts, self.hog_rule_, HOG_REACH,
                                   pyramid or Pyramid(grey))
 
@@ -106,8 +162,8 @@ class HogScanner(Scanner):
         return r.max(0) if len(r) else r
 
     def hog_boxes(self, grey, config):
-        """Proposed face boxes (m, 4), original px, and their counts of merged filter maxima
-        (m,): the 3x3 local maxima of the best response at or above hog_t on every level,
+        """Proposed face boxes (m, 4), original px, their counts of merged filter maxima
+        (m,) and their filter responses (m,): the 3x3 local maxima of the best response at or above hog_t on every level,
         each suppressing the worse ones it overlaps (IoU > HOG_OVERLAP), the HOG_MAX best."""
         boxes, scores = [], []
         for s, level in self.hog_levels(grey, config):
@@ -119,14 +175,14 @@ class HogScanner(Scanner):
                 boxes.append(hog.level_boxes(iy, ix, s))
                 scores.append(R[iy, ix].astype(np.float64))
         if not boxes:
-            return np.zeros((0, 4)), np.zeros(0)
+            return np.zeros((0, 4)), np.zeros(0), np.zeros(0)
         boxes, scores = np.concatenate(boxes), np.concatenate(scores)
         # Greedy, best first: a box suppresses those overlapping it by IoU > HOG_OVERLAP
         # (kept as they are: averaging boxes, or suppressing boxes that one contains,
         # lost calibration faces' proposals; docs/detection.md).
         order = np.argsort(-scores, kind="stable")
         alive = np.ones(len(boxes), bool)
-        rects, counts = [], []
+        rects, counts, resp = [], [], []
         for i in order:
             if not alive[i]:
                 continue
@@ -134,9 +190,10 @@ class HogScanner(Scanner):
             alive[near] = False
             rects.append(boxes[i])
             counts.append(max(int(near.sum()), 1))
+            resp.append(scores[i])
             if len(rects) == HOG_MAX:
                 break
-        return np.array(rects), np.array(counts, np.float64)
+        return np.array(rects), np.array(counts, np.float64), np.array(resp)
 
 
 def _local_maxima(R, threshold):

@@ -18,10 +18,10 @@ __all__ = ["Scorer", "WINDOW", "FORMAT_VERSION", "READ_VERSIONS", "REMAKE", "MIR
 #: Side of the classifier's window in pyramid pixels (the CBCL patch size).
 WINDOW = 19
 #: The version of core/weights/detector.npz this code writes (2: version 1 and the HOG
-#: proposal stage's arrays).
-FORMAT_VERSION = 2
+#: proposal stage's arrays; 3: platt_hog gains D, on the HOG box's filter response).
+FORMAT_VERSION = 3
 #: The versions it reads (a version 1 file has no HOG stage).
-READ_VERSIONS = (1, 2)
+READ_VERSIONS = (1, 2, 3)
 #: The command that rebuilds the detector weights.
 REMAKE = "python -m core.training.detector"
 #: Final decisions above this are averaged with the mirrored window's (see score_windows).
@@ -98,7 +98,9 @@ class Scorer:
     Format 2 adds the HOG proposals (``core.detection.hog``): ``hog_w`` (P, 6, 6, 9) pose
     filters, ``hog_b`` (P,) biases, ``hog_mirror`` (P,) uint8 (1: also run mirrored),
     ``hog_t`` () response threshold, ``hog_rule`` (3,) as haar_rule for a HOG box, and
-    ``platt_hog`` (3,), C on the log of the number of filter maxima merged into the box.
+    ``platt_hog`` (3,), C on the log of the number of filter maxima merged into the box;
+    format 3: ``platt_hog`` (4,), D on the box's filter response (read by
+    ``core.detection.hog_proposals.HogScanner``, whose ``hog_probability`` uses all four).
 
     The scanning (``core.detection.proposals.Scanner``) and the search
     (``core.detection.detection.Detector``) build on this class.

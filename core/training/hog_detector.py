@@ -50,6 +50,10 @@ POSE_SPLIT = 0.1
 RECALL = 0.997
 #: Level px around the filter's square sampled with it (its cells' blocks lie inside).
 MARGIN = 8
+#: Badly cut face squares per training face among the negatives (displaced_negatives).
+DISPLACED = 4
+#: Rounds of hard-negative mining (bootstrapping).
+ROUNDS = 3
 #: Eye and mouth corners of iBUG 68 (0-based).
 CORNERS = [36, 39, 42, 45, 48, 54]
 
@@ -139,6 +143,39 @@ def random_negatives(faces, rng, per_image):
     return np.array(out)
 
 
+def displaced_negatives(faces, rng, per_face):
+    """Features of squares that cut a face badly: the filter square moved by 0.35-0.6 of its
+    side, or 1.5-2 times larger or smaller about the face, and the face upside down (each
+    kept with IoU < 0.35 to the face box); the filter then peaks on the face itself rather
+    than on a part of it or on a head and its surroundings."""
+    from ..detection.proposals import Pyramid
+    out = []
+    for grey, _, window in faces:
+        pyr = Pyramid(grey)
+        x, y, side = face_box(window)
+        fb = np.r_[x, y, side, side]
+        cx, cy = x + side / 2, y + side / 2
+        # upside down: turned by 180 degrees, cells reversed both ways (orientations stay)
+        out.append(patch_features(pyr, cx, cy, side)[::-1, ::-1])
+        got = 0
+        for _ in range(per_face * 10):
+            if got >= per_face:
+                break
+            kind = rng.integers(2)
+            if kind == 0:
+                a = rng.uniform(0, 2 * np.pi)
+                d = rng.uniform(0.35, 0.6) * side
+                c2, s2 = (cx + d * np.cos(a), cy + d * np.sin(a)), side
+            else:
+                c2 = (cx, cy)
+                s2 = side * np.exp(rng.choice([-1, 1]) * rng.uniform(np.log(1.5), np.log(2)))
+            if box_overlap(fb, [[c2[0] - s2 / 2, c2[1] - s2 / 2, s2, s2]])[0][0] >= 0.35:
+                continue
+            out.append(patch_features(pyr, c2[0], c2[1], s2, mirror=bool(rng.integers(2))))
+            got += 1
+    return np.array(out)
+
+
 def cbcl_negatives(patches):
     """Features of the CBCL 19x19 non-faces, each enlarged so that it spans the scan window
     (1 / BOX_RULE scale of the box) and set in mid grey."""
@@ -207,13 +244,49 @@ def fit_filters(pos, neg, seed, C):
     return np.array(ws, np.float32), np.array(bs, np.float32)
 
 
-def with_hog(arrays, w, b, t=-1.0, rule=(0.7, 0.0, 0.0), platt=(-1e-3, 0.0, 0.0)):
+def with_hog(arrays, w, b, t=-1.0, rule=(0.7, 0.0, 0.0), platt=(-1e-3, 0.0, 0.0, 0.0)):
     """A copy of the detector arrays with the HOG stage's, and its Detector."""
     out = dict(arrays)
     out.update({"hog_w": np.asarray(w, np.float32), "hog_b": np.asarray(b, np.float32),
                 "hog_mirror": np.array([0, 1], np.uint8), "hog_t": np.float32(t),
                 "hog_rule": np.array(rule, np.float32), "platt_hog": np.array(platt, np.float32)})
     return Detector(out), out
+
+
+def fit_hog_platt(det, faces, config):
+    """Platt's (A, B, C, D) of the HOG proposals (``HogScanner.hog_probability``) on the
+    scored proposals of ``faces``, one per place as the detector keeps them (the better
+    decision first): a proposal is a face when its box holds the face's corners."""
+    F, y = [], []
+    for grey, p68, _ in faces:
+        kept = []
+        for box, d, n, r, _ in sorted(det.hog_scored(grey, config), key=lambda q: -q[1]):
+            if all(box_overlap(box, [k])[0][0] <= config.overlap for k in kept):
+                kept.append(box)
+                F.append([d, np.log(n), r])
+                y.append(box_holds(box, p68[CORNERS]))
+    return fit_platt_features(np.array(F), y)
+
+
+def fit_platt_features(F, y):
+    """Platt's sigmoid p = 1 / (1 + exp(A f0 + B + C f1 + D f2 ...)) on features F (n, k)
+    (the decision first), by Newton's method with Platt's (1999) regularised targets, as
+    ``core.training.detector.fit_platt`` fits (A, B, C).  Returns (A, B, C, D, ...)."""
+    F = np.asarray(F, np.float64).reshape(len(y), -1)
+    y = np.asarray(y, np.float64)
+    X = np.column_stack([F[:, 0], np.ones(len(y)), F[:, 1:]])
+    n1, n0 = y.sum(), len(y) - y.sum()
+    t = np.where(y > 0, (n1 + 1) / (n1 + 2), 1 / (n0 + 2))
+    theta = np.zeros(X.shape[1])
+    theta[1] = np.log((n0 + 1) / (n1 + 1))
+    for _ in range(200):
+        p = 1 / (1 + np.exp(np.clip(X @ theta, -50, 50)))
+        H = (X * (p * (1 - p))[:, None]).T @ X + 1e-9 * np.eye(len(theta))
+        step = np.linalg.solve(H, X.T @ (t - p))
+        theta -= step
+        if np.abs(step).max() < 1e-10:
+            break
+    return tuple(float(v) for v in theta)
 
 
 def fit_rule(det, faces, config):
@@ -223,25 +296,30 @@ def fit_rule(det, faces, config):
     return fit_proposal_rule(faces, lambda grey: det.hog_boxes(grey, config)[0])
 
 
-def train_hog(fit_faces, calib_faces, base_arrays, seed=0, C=0.01, quick=False, say=log):
+def train_hog(fit_faces, calib_faces, base_arrays, seed=0, C=0.01, quick=False, say=log,
+              displaced=DISPLACED, rounds=ROUNDS):
     """The HOG stage's arrays (dict) and metrics (dict), trained on fit_faces and calibrated
     on calib_faces ([(grey, p68, face window)], core.training.detector.load_faces), added to
-    the detector arrays ``base_arrays`` (whose SVM scores the proposals)."""
-    from .detector import calibration_sweep, fit_platt
+    the detector arrays ``base_arrays`` (whose SVM scores the proposals).  ``displaced``:
+    badly cut face squares per face (:func:`displaced_negatives`, 0 = none); ``rounds``:
+    rounds of hard negatives, each on its own share of fit_faces."""
+    from .detector import calibration_sweep
     rng = np.random.default_rng(seed)
     config = DetectionConfig(roll_angles=(), mirror=False, proposals="hog")
     pos = positives(fit_faces, rng)
     cb = cbcl19()["train_nonfaces"]
-    neg = np.concatenate([random_negatives(fit_faces, rng, 6),
-                          cbcl_negatives(cb[rng.choice(len(cb), 200 if quick else 1500,
-                                                       replace=False)])])
+    neg = [random_negatives(fit_faces, rng, 6),
+           cbcl_negatives(cb[rng.choice(len(cb), 200 if quick else 1500, replace=False)])]
+    if displaced:
+        neg.append(displaced_negatives(fit_faces, rng, displaced))
+    neg = np.concatenate(neg)
     say(f"HOG positives: {len(pos['frontal'])} frontal, {len(pos['turned'])} turned; "
         f"negatives {len(neg)}")
     w, b = fit_filters(pos, neg, seed, C)
-    quarters = [fit_faces[i::3] for i in range(3)]
-    for r in range(2):
+    shares = [fit_faces[i::rounds] for i in range(rounds)]
+    for r in range(rounds):
         det, _ = with_hog(base_arrays, w, b)
-        hard = mine(det, quarters[r], config, 4000 if quick else 20000, rng)
+        hard = mine(det, shares[r], config, (4000 if quick else 20000) * 2 // rounds, rng)
         say(f"HOG round {r + 1}: mined {len(hard)} windows scoring >= -1 away from the face")
         neg = np.concatenate([neg, hard])
         w, b = fit_filters(pos, neg, seed, C)
@@ -263,13 +341,7 @@ def train_hog(fit_faces, calib_faces, base_arrays, seed=0, C=0.01, quick=False, 
     rule = fit_rule(det, calib_faces, config)
     say(f"HOG rule (side ratio, dx, dy): {np.round(rule, 3).tolist()}")
     det, _ = with_hog(base_arrays, w, b, t, rule)
-    F, y = [], []
-    for grey, p68, _ in calib_faces:
-        for dd in det.detect(grey, DetectionConfig(roll_angles=(), mirror=False, threshold=0.0,
-                                                   proposals="hog")):
-            F.append([dd.decision, np.log(dd.windows)])
-            y.append(box_holds(dd.box, p68[CORNERS]))
-    platt = fit_platt(np.array(F), y)
+    platt = fit_hog_platt(det, calib_faces, config)
     say(f"Platt (HOG proposals): {np.round(platt, 3).tolist()}")
     det, arrays = with_hog(base_arrays, w, b, t, rule, platt)
     sweep = calibration_sweep(det, calib_faces, config)

@@ -101,8 +101,35 @@ def test_shipped_hog_stage_finds_the_smoke_faces():
     image = read_image(SMOKE / "eos_lfpw" / "image_0010.png")
     found = det.detect(image, DetectionConfig(proposals="hog", roll_angles=(), mirror=False))
     assert found and found[0].score > 0.5
-    rects, counts = det.hog_boxes(image[..., 1].astype(np.float32), DetectionConfig())
-    assert len(rects) and (counts >= 1).all()
+    rects, counts, responses = det.hog_boxes(image[..., 1].astype(np.float32), DetectionConfig())
+    assert len(rects) and (counts >= 1).all() and (responses >= det.hog_t_).all()
+    assert (np.diff(responses) <= 0).all()          # best first
+
+
+def test_platt_with_the_filter_response_recovers_known_coefficients(rng):
+    """fit_platt_features on labels drawn from a known sigmoid of (decision, log count,
+    response) gives its coefficients back, and hog_probability is that sigmoid."""
+    from core.training.hog_detector import fit_platt_features
+    n = 40000
+    F = np.column_stack([rng.normal(0, 1, n), np.log(rng.integers(1, 9, n)),
+                         rng.normal(1, 0.5, n)])
+    A, B, C, D = -3.0, 1.5, -0.8, -2.0
+    p = 1 / (1 + np.exp(A * F[:, 0] + B + C * F[:, 1] + D * F[:, 2]))
+    y = rng.uniform(0, 1, n) < p
+    got = fit_platt_features(F, y)
+    np.testing.assert_allclose(got, (A, B, C, D), atol=0.15)
+    det = load_detector()
+    if det.hog_rule_ is None:
+        pytest.skip("the shipped detector has no HOG stage")
+    arrays = dict(det.arrays, platt_hog=np.array([A, B, C, D], np.float32))
+    d4 = Detector(arrays, det.meta)
+    np.testing.assert_allclose(d4.hog_probability(F[:50, 0], np.exp(F[:50, 1]), F[:50, 2]),
+                               p[:50], rtol=1e-5)
+    # A format 2 file's three coefficients: no response term.
+    d3 = Detector(dict(det.arrays, platt_hog=np.array([A, B, C], np.float32)), det.meta)
+    assert d3.platt_hog_response_ == 0.0
+    np.testing.assert_allclose(d3.hog_probability(F[:50, 0], np.exp(F[:50, 1]), F[:50, 2]),
+                               1 / (1 + np.exp(A * F[:50, 0] + B + C * F[:50, 1])), rtol=1e-5)
 
 
 def test_training_is_reproducible(tmp_path):
@@ -165,3 +192,21 @@ def test_version_1_file_still_loads_and_refuses_hog(tmp_path):
     config = DetectionConfig(proposals="haar")
     assert det1.detect(image, config) == det2.detect(image, config)
     assert meta["format_version"] in READ_VERSIONS
+
+
+def test_version_2_file_still_loads(tmp_path):
+    """A format 2 file (Platt's three HOG coefficients, no response term) loads and its HOG
+    path scores with D = 0."""
+    arrays, meta = load_weights("detector", set(READ_VERSIONS), directory=WEIGHTS_DIR)
+    if "platt_hog" not in arrays:
+        pytest.skip("the shipped detector has no HOG stage")
+    v2 = dict(arrays, platt_hog=np.asarray(arrays["platt_hog"])[:3])
+    meta2 = {k: v for k, v in meta.items() if k not in ("sha256", "arrays")}
+    meta2["format_version"] = 2
+    save_weights("detector", v2, meta2, directory=tmp_path)
+    a2, m2 = load_weights("detector", set(READ_VERSIONS), directory=tmp_path)
+    det2 = Detector(a2, m2)
+    assert m2["format_version"] == 2 and det2.platt_hog_response_ == 0.0
+    image = read_image(SMOKE / "eos_lfpw" / "image_0010.png")
+    found = det2.detect(image, DetectionConfig(proposals="hog", roll_angles=(), mirror=False))
+    assert found and all(0.0 <= d.score <= 1.0 for d in found)
