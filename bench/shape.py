@@ -2,6 +2,7 @@
 scan whose geometry is known.
 
     .venv/bin/python bench/shape.py [--yaws 0,20,40] [--size 640] [--backgrounds grey,blue]
+        [--methods "51 points (fast),both"] [--set lips_cm=1.2 ...]
 
 The scan is ``../shared/data/scans/james`` (menpo3d, BSD; mm, y up, z towards the viewer).
 For each yaw, a photo is made by the core's rasteriser: the scan, turned about its vertical
@@ -16,7 +17,9 @@ faces of the model at one standard deviation (what the measure gives for a wrong
 "automatic" and "given all 68" run the default preset; beside them, from the same 68
 points: "51 points (fast)" the point fit alone, "outline only" the analysis-by-synthesis
 (``core.fitting.synthesis``, off by default) with the image term off (the 51 points and the
-outline), "image term only" with the image term and without the outline, "both" with both.  ``--backgrounds`` renders on other colours of ``bench/background.py``.
+outline), "image term only" with the image term and without the outline, "both" with both
+(``--set``: a ``SynthesisConfig`` field for these rows).  ``--backgrounds`` renders on
+other colours of ``bench/background.py``.
 
 Each result is aligned to the scan by a similarity (the seven landmark vertices onto the
 scan's seven landmarks, then iterated closest points with scale over the face) and scored
@@ -175,7 +178,15 @@ def main():
                     help="comma list of bench/background.py's colours (grey: 128)")
     ap.add_argument("--methods", default=None,
                     help="comma list of the methods to run (default: all)")
+    ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                    help="a SynthesisConfig field (a Python literal) for the analysis-by-"
+                         "synthesis rows, repeatable")
     args = ap.parse_args()
+    import ast
+    overrides = {}
+    for item in args.set:
+        name, _, value = item.partition("=")
+        overrides[name] = ast.literal_eval(value)
     sys.path.insert(0, str(ROOT / "bench"))
     scan = load_scan()
     marks68 = load_scan_points68()
@@ -200,7 +211,9 @@ def main():
     print(f"{'-':>4s} {'random faces (1 sd)':24s} {np.median(means):8.2f} "
           f"{'':7s} {'':6s}   (means {min(means):.2f} .. {max(means):.2f})")
     default = ReconstructionConfig()
-    synthesis = default.synthesis
+    synthesis = replace(default.synthesis, **overrides)
+    if overrides:
+        print(f"analysis-by-synthesis settings: {overrides}")
     configs = {
         "51 points (fast)": replace(default, synthesis=replace(synthesis, enabled=False)),
         "outline only": replace(default, synthesis=replace(synthesis, enabled=True,
@@ -225,7 +238,7 @@ def main():
                        + "".join(f"{x:.3f} {y:.3f}\n" for x, y in p68) + "}\n")
         methods = (("automatic", None), ("given scan landmarks", given),
                    ("given all 68 (.pts)", pts), ("51 points (fast)", pts),
-                   ("outline only", pts), ("image term only", pts))
+                   ("outline only", pts), ("image term only", pts), ("both", pts))
         for name, marks_in in methods:
             if args.methods and name not in args.methods.split(","):
                 continue

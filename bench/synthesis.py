@@ -1,9 +1,13 @@
 """Analysis-by-synthesis on synthetic photos whose shape is known.
 
     .venv/bin/python bench/synthesis.py [--faces 10] [--seed 0] [--preset balanced]
-    .venv/bin/python bench/synthesis.py --photos 40
+    .venv/bin/python bench/synthesis.py --photos 40 [--people validation|calibration]
+        [--weights 0,300,1000,3000] [--set name=value ...]
 
-(``--photos``: real photos with the jaw held out, see ``photos``.)
+(``--photos``: real photos with the jaw held out, see ``photos``; ``--people calibration``
+the faces68 training people kept out of the colour model's fit, to choose settings on;
+``--people smoke`` the smoke photos with 68 points, larger faces;
+``--set`` a SynthesisConfig field over the balanced preset's, e.g. ``--set samples=500``.)
 
 Faces are drawn by ``core.fitting.synthetic.synthetic_face``: identity from the ICT model's
 space (c ~ N(0, 1), all modes), an albedo from the colour model (its mean and modes,
@@ -101,9 +105,11 @@ def main():
     print(f"total cost never above the start: {bool((c[:, 1] <= c[:, 0]).all())}")
 
 
-def photos(count, weights, **overrides):
-    """Real photos, the jaw held out: faces68 validation people (one photo each, first
-    ``count`` of them), the point fit to the 51 inner points and the analysis-by-synthesis
+def photos(count, weights, people="validation", **overrides):
+    """Real photos, the jaw held out: faces68 validation people (or, ``people=
+    "calibration"``, the training people the colour model's fit kept out; one photo each,
+    first ``count`` of them; or ``"smoke"``, the larger photos of ``../shared/data/smoke``
+    with 68 points, dlib's predictor's on its examples), the point fit to the 51 inner points and the analysis-by-synthesis
     without the outline at each image weight; scored by the 17 annotated jaw-line points'
     distance from the fitted head's outline (each matched to its nearest occluding-contour
     vertex, ``core.fitting.outline``), in units of the outer-eye-corner distance, and the
@@ -111,11 +117,16 @@ def photos(count, weights, **overrides):
     from core.fitting.outline import outline_vertices
     from core.io.images import read_image
     from core.texture.rendering import vertex_normals
-    from core.training.datasets import faces68, person_split
+    from core.training.datasets import faces68, person_split, smoke_faces
     config, _ = load_preset("balanced")
     model = load_model()
     colour = colour_model_or_standin(model)
-    _, val = person_split(faces68())
+    train, val = person_split(faces68())
+    if people == "calibration":
+        val = person_split(train, validation_fraction=0.15, salt="likeness-calibration")[1]
+    elif people == "smoke":
+        val = [replace(r, person=f"{r.image}:{k}")       # every face its own person
+               for k, r in enumerate(smoke_faces()) if r.points68 is not None]
     seen, records = set(), []
     for r in val:
         if r.person not in seen:
@@ -124,14 +135,14 @@ def photos(count, weights, **overrides):
     records = records[:count]
     inner = list(lm.POINTS)
     ids = model.landmarks68[inner]
-    scores = {w: [] for w in weights}
+    scores = {w: [] for w in [0] + [w for w in weights if w != 0]}
     for r in records:
         image = read_image(r.image)
         p68 = np.asarray(r.points68, np.float64)
         q = p68[inner]
         eyes = np.linalg.norm(p68[36] - p68[45])
         start = fit_landmarks(q, ids, model, config.fit)
-        for w in weights:
+        for w in scores:
             if w == 0:
                 identity, expression, pose = start.identity, start.expression, start.pose
             else:
@@ -145,18 +156,46 @@ def photos(count, weights, **overrides):
             jaw = outline_vertices(p68[:17], X, normals, pose, model)
             d = np.linalg.norm(pose.project(X[jaw]) - p68[:17], axis=1) / eyes
             px = np.sqrt(((pose.project(X[ids]) - q) ** 2).sum(1).mean())
-            scores[w].append((np.mean(d), px))
-    print(f"faces68 validation, {len(records)} people (one photo each); jaw points held out")
-    print(f"{'image weight':>12s} {'jaw / eyes':>10s} {'p90':>6s} {'inner px':>8s}")
-    for w in weights:
+            scores[w].append((np.mean(d), px, np.linalg.norm(identity)))
+    what = "smoke photos, 68 points" if people == "smoke" else f"faces68 {people}"
+    print(f"{what}, {len(records)} {'faces' if people == 'smoke' else 'people (one photo each)'}"
+          "; jaw points held out"
+          + (f"; {overrides}" if overrides else ""))
+    print(f"{'image weight':>12s} {'jaw / eyes':>10s} {'p90':>6s} {'inner px':>8s} "
+          f"{'jaw better':>10s} {'jaw change':>10s} {'||c||':>6s}")
+    base = np.array(scores[0])
+    for w in scores:
         a = np.array(scores[w])
-        print(f"{('fast' if w == 0 else w):>12} {np.median(a[:, 0]):10.3f} "
-              f"{np.percentile(a[:, 0], 90):6.3f} {np.median(a[:, 1]):8.2f}")
+        label = "fast" if w == 0 else f"{w:g}"
+        change = a[:, 0] - base[:, 0]
+        print(f"{label:>12} {np.median(a[:, 0]):10.3f} {np.percentile(a[:, 0], 90):6.3f} "
+              f"{np.median(a[:, 1]):8.2f} {np.mean(change < 0):10.2f} {np.median(change):+10.4f} "
+              f"{np.median(a[:, 2]):6.2f}")
+    print("jaw better: the share of photos whose jaw lies nearer than the point fit's; jaw "
+          "change: the median of that difference (eye distances); ||c||: the identity's "
+          "Mahalanobis norm, median")
+
+
+def photos_main():
+    ap = argparse.ArgumentParser(description=photos.__doc__.splitlines()[0])
+    ap.add_argument("--photos", type=int, required=True)
+    ap.add_argument("--people", choices=("validation", "calibration", "smoke"),
+                    default="validation")
+    ap.add_argument("--weights", default="0,300,1000,3000",
+                    help="image weights, comma separated (0: the point fit alone)")
+    ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                    help="a SynthesisConfig field (a Python literal), repeatable")
+    args = ap.parse_args()
+    import ast
+    overrides = {}
+    for item in args.set:
+        name, _, value = item.partition("=")
+        overrides[name] = ast.literal_eval(value)
+    photos(args.photos, [float(w) for w in args.weights.split(",")], args.people, **overrides)
 
 
 if __name__ == "__main__":
     if "--photos" in sys.argv:
-        k = sys.argv.index("--photos")
-        photos(int(sys.argv[k + 1]), [0, 300, 1000, 3000])
+        photos_main()
     else:
         main()
