@@ -126,3 +126,25 @@ def test_a_face_rolled_in_its_crop_is_located_again_upright(models):
     # Off (second_pass False): the first crop's result as it is.
     used, found = locate_in_image(turned, crop, CornerConfig(second_pass=False), models)
     assert used is crop and np.allclose(found.points, first.points)
+
+
+def test_a_rendered_scans_exact_landmarks_are_found_within_2_px():
+    """The james 3D scan rendered frontally under soft light (bench/shape.py): its landmarks
+    are exact by construction (the scan's own 68, projected).  The automatic six corners
+    lie within 2 crop px of them on average, the nose tip too (issue 18)."""
+    import sys
+    from conftest import DATA, ROOT
+    from core.landmarks.points import POINTS
+    from core.pipeline import locate_points
+    if not (DATA / "scans" / "james").exists():
+        pytest.skip("the james scan (../shared/data/scans/james) is not there")
+    sys.path.insert(0, str(ROOT / "bench"))
+    from shape import load_scan, load_scan_points68, render_pose, render_scan
+    scan = load_scan()
+    truth = render_pose(scan, 0.0, 640).project(load_scan_points68())[list(POINTS)]
+    image, _ = render_scan(scan, 0.0, 640)
+    found = locate_points(image)
+    error = np.linalg.norm(found.crop.from_original(found.inner)
+                           - found.crop.from_original(truth), axis=1)
+    assert error[:6].mean() < 2.0, error[:6]
+    assert error[6] < 2.0
