@@ -2,7 +2,7 @@
 scan whose geometry is known.
 
     .venv/bin/python bench/shape.py [--yaws 0,20,40] [--size 640] [--backgrounds grey,blue]
-        [--methods "51 points (fast),both"] [--set lips_cm=1.2 ...]
+        [--methods "51 points (fast),both"] [--set min_cos=0.5 ...]
 
 The scan is ``../shared/data/scans/james`` (menpo3d, BSD; mm, y up, z towards the viewer).
 For each yaw, a photo is made by the core's rasteriser: the scan, turned about its vertical

@@ -79,19 +79,7 @@ class SynthesisConfig:
     min_cos: a vertex seen more obliquely than this cosine stays out of E_I; seed: of the
     vertex sample's order; texture_light: divide this fit's light out of the texture
     (``core.texture.relighting``) instead of the light the texture estimates from mirror
-    pairs (``core.texture.illumination``).
-
-    What keeps the image term to what the colour model explains (all off by default; the
-    measured effect of each is in docs/accuracy.md): skin_mask: sample only vertices whose
-    projection the photo's segmentation (``core.texture.segmentation``, made once around the
-    start's head) calls skin; albedo_noise: each vertex's residual scale is the photo's
-    (``image_sigma``) and what the colour model leaves unexplained there (its noise
-    variance, spread over the vertices as its modes' variance is, under the start's median
-    shading), so the robust norm's corners follow how well the model knows each place;
-    shape_sd: a standard deviation (Mahalanobis units) that holds the identity near the
-    landmark fit's, ||c - c_start||^2 / shape_sd^2 added to E (None: no such term);
-    lips_cm: vertices within this radius (cm on the mean face) of the 12 outer-lip points
-    stay out of E_I (0: only the mouth's opening)."""
+    pairs (``core.texture.illumination``)."""
 
     enabled: bool = False
     image: bool = True
@@ -113,16 +101,11 @@ class SynthesisConfig:
     min_cos: float = 0.25
     seed: int = 0
     texture_light: bool = False
-    skin_mask: bool = False
-    albedo_noise: bool = False
-    shape_sd: float = None
-    lips_cm: float = 0.0
 
     def __post_init__(self):
         def fail(rule, value):
             raise InvalidInput(f"SynthesisConfig.{rule}; got {value!r}.")
-        for name in ("enabled", "image", "outline", "texture_light", "skin_mask",
-                     "albedo_noise"):
+        for name in ("enabled", "image", "outline", "texture_light"):
             if not isinstance(getattr(self, name), bool):
                 fail(f"{name} is true or false", getattr(self, name))
         if not (isinstance(self.samples, int) and self.samples >= 50):
@@ -147,10 +130,6 @@ class SynthesisConfig:
             fail("n_colour is a number of colour modes (or null for all)", self.n_colour)
         if not 0 <= self.min_cos < 1:
             fail("min_cos is a cosine in [0, 1)", self.min_cos)
-        if not self.lips_cm >= 0:
-            fail("lips_cm is a radius in cm >= 0", self.lips_cm)
-        if self.shape_sd is not None and not self.shape_sd > 0:
-            fail("shape_sd is a standard deviation > 0 (or null for none)", self.shape_sd)
 
 
 @dataclass(frozen=True, eq=False)
@@ -292,10 +271,6 @@ def _normal_equations(problem, st, blocks):
     sd = problem.config.expression_sd
     g[o[1]:o[2]] -= 1.0 / problem.config.expression_mean + (st.e - problem.e0) / sd ** 2
     H[np.arange(o[1], o[2]), np.arange(o[1], o[2])] += 1.0 / sd ** 2
-    if problem.config.shape_sd is not None:
-        k = np.arange(o[0], o[1])
-        H[k, k] += 1.0 / problem.config.shape_sd ** 2
-        g[o[0]:o[1]] -= (st.c - problem.c0) / problem.config.shape_sd ** 2
     return H, g
 
 
@@ -334,7 +309,6 @@ def fit_synthesis(pixels, start, points, point_vertices, model, config=Synthesis
     problem.e0 = start_e[problem.chosen].astype(np.float64)
     c0 = np.zeros(problem.K)
     c0[:len(start.identity)] = start.identity
-    problem.c0 = c0.copy()
     st = _State(c0, start_e[problem.chosen].astype(np.float64), np.zeros(problem.Kb),
                 start.pose, np.zeros((N_SH, 3)))
     # The crop of the photo around the face, in linear RGB.
@@ -352,14 +326,9 @@ def fit_synthesis(pixels, start, points, point_vertices, model, config=Synthesis
         fixed = problem.refresh(state, last_weight)
         return problem.cost(state, fixed, finest), fixed
 
-    if config.image and config.skin_mask:
-        problem.segmentation = _segmentation(img, problem, st, q)
     fixed = problem.refresh(st, last_weight)
     if config.image and len(fixed["samples"]) >= 50:
         st.L = problem.light(st, fixed, finest)
-        if config.albedo_noise:
-            problem.set_albedo_noise(st, fixed)
-            problem._cached = None
     cost_start, fixed = true_cost(st)
     start_state = st.copy()
     best, best_cost, best_fixed = start_state, cost_start, fixed
@@ -415,33 +384,11 @@ def fit_synthesis(pixels, start, points, point_vertices, model, config=Synthesis
                         fixed["outline"], albedo)
 
 
-def _segmentation(img, problem, st, points):
-    """The photo's ``core.texture.segmentation`` around the start's head, or None when the
-    photo is blank."""
-    from ..texture.rendering import rasterize
-    from ..texture.segmentation import BlankPhoto, segment_photo
-    model, pose = problem.model, st.pose
-    h, w = img.shape[:2]
-    zoom = min(1.0, 640.0 / max(pose.scale * 25.0, 1.0))
-    e = np.zeros(len(model.expression_names))
-    e[problem.chosen] = st.e
-    X = model.shape(st.c, e).astype(np.float64)
-    screen = pose.transform(X)
-    screen[:, :2] = (screen[:, :2] + 0.5) * zoom - 0.5
-    head = rasterize(screen, model.triangles, max(int(np.ceil(w * zoom)), 1),
-                     max(int(np.ceil(h * zoom)), 1)).mask
-    up = (pose.rotation[0, 1], -pose.rotation[1, 1])
-    try:
-        return segment_photo(img, head, points, up=up)
-    except BlankPhoto:
-        return None
-
-
 def _photometric_rms(problem, st, fixed, level):
     """RMS colour residual (linear RGB, per channel) over the samples the robust norm keeps."""
     if not len(fixed["samples"]):
         return float("nan")
     observed, modelled = problem.colours(st, fixed, level)
     r = observed - modelled
-    keep = np.linalg.norm(r, axis=1) <= problem.config.outlier * fixed["sigma"]
+    keep = np.linalg.norm(r, axis=1) <= problem.config.outlier * problem.config.image_sigma
     return float(np.sqrt((r[keep] ** 2).mean())) if keep.any() else float("nan")

@@ -97,11 +97,6 @@ class _Problem:
         self.n_face, self.face_tri = _face_mesh(model)
         self.incident = _incidence(model, self.n_face, self.face_tri)
         self.skin = skin_vertices(model)
-        if config.lips_cm > 0:
-            X = model.mean[self.skin].astype(np.float64)
-            near = np.min([np.linalg.norm(X - model.mean[model.landmarks68[j]], axis=1)
-                           for j in range(48, 60)], 0)
-            self.skin = self.skin[near >= config.lips_cm]
         rng = np.random.default_rng(config.seed)
         self.order = self.skin[rng.permutation(len(self.skin))]
         self.Kb = colour.n_modes if config.n_colour is None else min(config.n_colour,
@@ -117,9 +112,6 @@ class _Problem:
         self.sizes = (self.K, n, self.Kb, 3, 1, 2, 3 * N_SH)
         self.offsets = np.concatenate([[0], np.cumsum(self.sizes)])
         self.e0 = np.zeros(n)                      # the expression weights anchored to
-        self.c0 = np.zeros(self.K)                 # the identity anchored to (shape_sd)
-        self.segmentation = None                   # the photo's (skin_mask)
-        self.sigma = np.full(model.n_vertices, config.image_sigma)   # per vertex residual scale
         self._cached = None
 
     def face_shape(self, st):
@@ -140,10 +132,6 @@ class _Problem:
         seen = visible_vertices(pose.transform(X), self.face_tri, self.width, self.height,
                                 None, tolerance=0.3, zoom=zoom)
         ok = seen[self.order] & (normals[self.order] @ pose.rotation[2] > self.config.min_cos)
-        if self.segmentation is not None:
-            from ..texture.segmentation import SKIN
-            p = pose.project(X[self.order])
-            ok &= self.segmentation.labels_at(p[:, 0], p[:, 1]) == SKIN
         samples = self.order[ok][:self.config.samples] if self.config.image else self.order[:0]
         outline = None
         if self.outline is not None and self.config.outline:
@@ -189,28 +177,13 @@ class _Problem:
         Mz = np.concatenate([M, np.zeros((1,) + M.shape[1:], np.float32)])
         pv = np.r_[pairs[:, 1], len(M)][slot]                               # (n,R) vertex
         M_pad = Mz[pv].reshape(len(samples), 3 * slot.shape[1], M.shape[2])  # (n,3R,Ps)
-        return dict(samples=samples, outline=outline, sigma=self.sigma[samples],
+        return dict(samples=samples, outline=outline,
                     involved=involved, mean=self.model.mean[involved].astype(np.float64),
                     B=B, D=D, at_samples=local[0], ring=local[1].reshape(-1, 3),
                     owner=owner, starts=starts, at_points=local[2],
                     at_outline=local[3] if outline is not None else None,
                     albedo_mean=a, albedo_modes=U, pairs=pairs, pair_of=pair_of,
                     pair_slot=slot, M_pad=M_pad)
-
-    def set_albedo_noise(self, st, fixed):
-        """Per vertex residual scale: the photo's (image_sigma) and what the colour model
-        leaves unexplained there (its noise variance, spread over the vertices as the
-        modes' variance is), under the state's median shading."""
-        noise = float(getattr(self.colour, "noise_variance", 0.0) or 0.0)
-        if not noise or not self.colour.n_modes:
-            return
-        var = (np.asarray(self.colour.modes, np.float64) ** 2).sum(0).mean(-1)
-        ratio = np.full(self.model.n_vertices, np.percentile(var, 95) / var.mean())
-        ratio[self.colour.vertices] = var / var.mean()
-        X = fixed["mean"] + fixed["B"] @ st.c + fixed["D"] @ st.e
-        n_cam = self._normals(X, fixed, False)[0] @ st.pose.rotation.T
-        shade = float(np.median(sh_basis(n_cam) @ st.L))
-        self.sigma = np.sqrt(self.config.image_sigma ** 2 + noise * ratio * shade ** 2)
 
     def _albedo_rows(self, ids):
         """(n,3) mean albedo and (n,3,Kb) its modes at model vertices ids."""
@@ -251,9 +224,6 @@ class _Problem:
         de = (st.e - self.e0) / cfg.expression_sd
         prior = float(st.c @ st.c + st.b @ st.b + 2.0 / cfg.expression_mean * st.e.sum()
                       + de @ de)
-        if cfg.shape_sd is not None:
-            dc = (st.c - self.c0) / cfg.shape_sd
-            prior += float(dc @ dc)
         return blocks, prior
 
     def _dp(self, B, D, X, JR, s):
@@ -310,8 +280,7 @@ class _Problem:
         U = fixed["albedo_modes"]
         a = fixed["albedo_mean"] + (U @ st.b if self.Kb else 0.0)
         colour, grad = level.sample(p, jacobian)
-        sigma = fixed["sigma"][:, None]
-        resid = (colour - a * shading) / sigma                            # (n,3)
+        resid = (colour - a * shading) / cfg.image_sigma                  # (n,3)
         norm = np.linalg.norm(resid, axis=1)
         k, cut = cfg.huber, cfg.outlier
         # IRLS weights of the truncated Huber norm, per vertex (shared by its channels).
@@ -336,7 +305,7 @@ class _Problem:
                 Jr[:, ch, o[6] + ch * N_SH:o[6] + (ch + 1) * N_SH] -= a[:, ch, None] * basis
             if self.Kb:
                 Jr[:, :, o[2]:o[3]] -= U * shading[:, :, None]
-            Jm = -(Jr / sigma[:, :, None]).reshape(3 * n, P)
+            Jm = -(Jr / cfg.image_sigma).reshape(3 * n, P)
         return resid.reshape(-1), np.repeat(wv * scale, 3), Jm, float(rho.sum() * scale)
 
     def cost(self, st, fixed, level):

@@ -50,13 +50,12 @@ def test_config_is_validated():
         S.SynthesisConfig(samples=10)
 
 
-@pytest.mark.parametrize("options", [{}, {"shape_sd": 0.7, "albedo_noise": True}])
-def test_analytic_gradient_matches_finite_differences(model, colour, options):
+def test_analytic_gradient_matches_finite_differences(model, colour):
     face = _face(model, colour, 5)
     q, ids = _inner(model, face)
     names = list(model.expression_names)
     chosen = [names.index(n) for n in OBSERVABLE_EXPRESSIONS]
-    cfg = S.SynthesisConfig(samples=200, **options)
+    cfg = S.SynthesisConfig(samples=200)
     problem = S._Problem(model, colour, q, ids, face.points68[:17], cfg, chosen, 640, 480,
                          face.pose.scale)
     rng = np.random.default_rng(1)
@@ -69,13 +68,6 @@ def test_analytic_gradient_matches_finite_differences(model, colour, options):
     fixed = problem.refresh(st, 0.7)
     st.L = problem.light(st, fixed, level)
     problem.e0 = np.full(len(chosen), 0.2)
-    problem.c0 = rng.normal(0, 0.5, problem.K)            # the shape_sd prior's anchor
-    if cfg.albedo_noise:
-        problem.set_albedo_noise(st, fixed)
-        problem._cached = None
-        fixed = problem.refresh(st, 0.7)
-        if problem.Kb:                                 # the colour model's own noise
-            assert np.ptp(fixed["sigma"]) > 0 and fixed["sigma"].min() >= cfg.image_sigma
     blocks, prior = problem.terms(st, fixed, level)
     _, g = S._normal_equations(problem, st, blocks)
     gradient = -2.0 * g                            # g is minus half the cost's gradient
@@ -196,41 +188,6 @@ def test_cancel_and_progress_every_iteration(model, colour):
     with pytest.raises(Cancelled):
         S.fit_synthesis(face.image, start, q, ids, model, S.SynthesisConfig(**SMALL),
                         colour=colour, cancel=lambda: calls.append(1) or len(calls) > 2)
-
-
-def test_sample_selection_options(model, colour):
-    """lips_cm keeps the image term off the lips; skin_mask keeps it on the photo's skin."""
-    face = _face(model, colour, 51)
-    q, ids = _inner(model, face)
-    start = fit_landmarks(q, ids, model, LandmarkFitConfig(eta=0.36,
-                                                           expressions=OBSERVABLE_EXPRESSIONS))
-    plain = S.fit_synthesis(face.image, start, q, ids, model, S.SynthesisConfig(**SMALL),
-                            colour=colour)
-    lips = S.fit_synthesis(face.image, start, q, ids, model,
-                           S.SynthesisConfig(**SMALL, lips_cm=1.0), colour=colour)
-    X = model.mean.astype(np.float64)
-    mouth = model.landmarks68[48:60]
-
-    def near_lips(v):
-        return np.min(np.linalg.norm(X[v][:, None] - X[mouth][None], axis=2), 1) < 1.0
-
-    assert near_lips(plain.samples).mean() > 0.05
-    assert not near_lips(lips.samples).any()
-    # A photo whose chin, below the inner points (whose hull is certainly face), is covered
-    # by a flat grey "background": the skin mask keeps the samples off it (the plain fit
-    # samples the chin).
-    image = face.image.copy()
-    cut = int(q[:, 1].max()) + 3
-    image[cut:] = 128
-    for mask in (False, True):
-        fit = S.fit_synthesis(image, start, q, ids, model,
-                              S.SynthesisConfig(**SMALL, skin_mask=mask), colour=colour)
-        on_grey = (fit.pose.project(model.shape(fit.identity, fit.expression)[fit.samples])
-                   [:, 1] > cut + 3).mean()
-        if mask:
-            assert on_grey < 0.01
-        else:
-            assert on_grey > 0.05
 
 
 def test_outline_follows_the_occluding_contour(model):
