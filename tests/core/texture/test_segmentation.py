@@ -179,3 +179,4 @@ def test_a_white_collar_below_the_chin_is_not_the_person(model):
     labels = seg.labels_at(xs.astype(np.float32), ys.astype(np.float32))
     assert white.sum() > 500
     assert np.isin(labels, (CLOTHING, BACKGROUND)).mean() > 0.9
+
