@@ -1,7 +1,7 @@
 """Analysis-by-synthesis on synthetic photos whose shape is known.
 
     .venv/bin/python bench/synthesis.py [--faces 10] [--seed 0] [--preset balanced]
-    .venv/bin/python bench/synthesis.py --photos 40 [--people validation|calibration]
+    .venv/bin/python bench/synthesis.py --photos 40 [--people validation|calibration|smoke]
         [--weights 0,300,1000,3000] [--set name=value ...]
 
 (``--photos``: real photos with the jaw held out, see ``photos``; ``--people calibration``
@@ -109,8 +109,8 @@ def photos(count, weights, people="validation", **overrides):
     """Real photos, the jaw held out: faces68 validation people (or, ``people=
     "calibration"``, the training people the colour model's fit kept out; one photo each,
     first ``count`` of them; or ``"smoke"``, the larger photos of ``../shared/data/smoke``
-    with 68 points, dlib's predictor's on its examples), the point fit to the 51 inner points and the analysis-by-synthesis
-    without the outline at each image weight; scored by the 17 annotated jaw-line points'
+    with 68 points, dlib's predictor's on its examples), the point fit to the 51 inner
+    points and the analysis-by-synthesis without the outline at each image weight; scored by the 17 annotated jaw-line points'
     distance from the fitted head's outline (each matched to its nearest occluding-contour
     vertex, ``core.fitting.outline``), in units of the outer-eye-corner distance, and the
     inner points' RMS error (px).  ``overrides``: other SynthesisConfig fields."""
