@@ -110,10 +110,12 @@ def photos(count, weights, people="validation", **overrides):
     "calibration"``, the training people the colour model's fit kept out; one photo each,
     first ``count`` of them; or ``"smoke"``, the larger photos of ``../shared/data/smoke``
     with 68 points, dlib's predictor's on its examples), the point fit to the 51 inner
-    points and the analysis-by-synthesis without the outline at each image weight; scored by the 17 annotated jaw-line points'
-    distance from the fitted head's outline (each matched to its nearest occluding-contour
-    vertex, ``core.fitting.outline``), in units of the outer-eye-corner distance, and the
-    inner points' RMS error (px).  ``overrides``: other SynthesisConfig fields."""
+    points and the analysis-by-synthesis without the outline at each image weight; scored
+    by the 17 annotated jaw-line points' distance from the fitted head's outline (each
+    matched to its nearest occluding-contour vertex, ``core.fitting.outline``), in units of
+    the outer-eye-corner distance, and the inner points' RMS error (px); beside each, the
+    share of photos whose jaw beats the point fit's and the median change.  ``overrides``:
+    other SynthesisConfig fields."""
     from core.fitting.outline import outline_vertices
     from core.io.images import read_image
     from core.texture.rendering import vertex_normals
