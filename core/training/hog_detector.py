@@ -357,6 +357,9 @@ def main(argv=None):
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--C", type=float, default=0.01, help="C of the linear SVMs")
     ap.add_argument("--out", default=None, help="weights directory (default core/weights)")
+    ap.add_argument("--displaced", type=int, default=DISPLACED,
+                    help="badly cut face squares per face among the negatives")
+    ap.add_argument("--rounds", type=int, default=ROUNDS, help="rounds of hard negatives")
     ap.add_argument("--quick", action="store_true", help="a small run for testing the script")
     args = ap.parse_args(argv)
     from .detector import load_faces
@@ -371,12 +374,14 @@ def main(argv=None):
     log(f"faces68: {len(fit_people)} training, {len(calib)} calibration faces "
         "(validation people unused)")
     added, metrics = train_hog(load_faces(fit_people), load_faces(calib), base, args.seed,
-                               args.C, args.quick)
+                               args.C, args.quick, displaced=args.displaced,
+                               rounds=args.rounds)
     metrics["training_seconds"] = round(time.time() - t0, 1)
     meta = {k: v for k, v in meta.items() if k not in ("sha256", "arrays")}
     meta["format_version"] = FORMAT_VERSION
     meta["hog"] = {"command": COMMAND + (" --quick" if args.quick else "") +
-                   f" --seed {args.seed} --C {args.C}", "metrics": metrics,
+                   f" --seed {args.seed} --C {args.C} --displaced {args.displaced} "
+                   f"--rounds {args.rounds}", "metrics": metrics,
                    "cell": hog.CELL, "stride": hog.STRIDE, "bins": hog.BINS,
                    "template": hog.TEMPLATE, "context": hog.CONTEXT, "step": hog.STEP}
     path = save_weights("detector", {**base, **added}, meta, **kwargs)
