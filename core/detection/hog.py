@@ -1,7 +1,7 @@
 """Numpy HOG proposals: histograms of oriented gradients over an image pyramid scored by a
 few linear pose filters (after Dalal & Triggs 2005 and Felzenszwalb et al. 2010, the design
 dlib's face detector ships), the OpenCV-free stage that proposes boxes for the SVM to score
-(``DetectionConfig(proposals="hog")``; :meth:`core.detection.proposals.Scanner.hog_candidates`).
+(``DetectionConfig(proposals="hog")``; :meth:`core.detection.hog_proposals.HogScanner.hog_scored`).
 
 Features of a level image (float32 grey, level px): central-difference gradients, their
 magnitude binned by unsigned orientation into ``BINS`` bins of 180/BINS degrees (hard

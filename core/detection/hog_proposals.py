@@ -1,10 +1,10 @@
 """The numpy HOG proposal stage (``DetectionConfig(proposals="hog")``): the HOG pose filters
 (``core.detection.hog``) over an image pyramid propose face boxes (:meth:`HogScanner.hog_boxes`),
 each mapped to a scan window by the trained hog_rule and scored by the SVM over a
-neighbourhood of shifts and scales as Haar boxes are (:meth:`HogScanner.hog_candidates`),
-its best window then hill-climbed (:meth:`HogScanner.climb`), and its probability taken from
-the SVM decision, the count of merged filter maxima and the box's filter response
-(:meth:`HogScanner.hog_scored`, :meth:`HogScanner.hog_probability`).  No OpenCV.
+neighbourhood of shifts and scales as Haar boxes are, its best window then hill-climbed
+(:meth:`HogScanner.climb`), and its probability taken from the SVM decision, the count of
+merged filter maxima and the box's filter response (:meth:`HogScanner.hog_scored`,
+:meth:`HogScanner.hog_probability`).  No OpenCV.
 
 Coordinates: original image pixels, x right, y down, origin top-left; a window (x0, y0, S)
 has its top-left corner at (x0, y0) and S original px per window px (``Pyramid.window``).
@@ -57,9 +57,12 @@ class HogScanner(Scanner):
     def hog_scored(self, grey, config, pyramid=None):
         """Every HOG proposal of ``grey`` (at most HOG_MAX) scored: [(reported box (4,)
         original px, final decision, count of merged filter maxima, filter response,
-        probability)], proposals the small RBF stage rejects left out; the SVM scores each
-        box's windows (:meth:`hog_candidates`), the best one is hill-climbed
-        (:meth:`climb`) when its decision is above CLIMB_FROM."""
+        probability)], proposals the small RBF stage rejects left out.  Each box is mapped
+        to a scan window by hog_rule and the SVM scores it shifted by up to HOG_REACH window
+        px and at 1/1.1 and 1.1 times its scale (as Haar boxes, ``Scanner._rule_windows``);
+        the best window is hill-climbed (:meth:`climb`) when its decision is above
+        CLIMB_FROM.  No OpenCV.  ``pyramid``: the image's Pyramid (made here if not
+        given)."""
         if self.hog_rule_ is None:
             raise InvalidInput("These detector weights have no HOG proposal stage; use "
                                f'DetectionConfig(proposals="cascade") or `{REMAKE}`.')
@@ -88,18 +91,6 @@ class HogScanner(Scanner):
             out.append((box, di, n, float(resp[k]),
                         float(self.hog_probability(di, n, resp[k]))))
         return out
-
-    def hog_candidates(self, grey, config, pyramid=None):
-        """As :meth:`haar_candidates`, the boxes proposed by the numpy HOG filters
-        (:meth:`hog_boxes`) mapped to scan windows by hog_rule, shifted by up to HOG_REACH
-        window px; counts are the number of filter maxima merged into each box.  No
-        OpenCV.  ``pyramid``: the image's Pyramid (made here if not given)."""
-        if self.hog_rule_ is None:
-            raise InvalidInput("These detector weights have no HOG proposal stage; use "
-                               f'DetectionConfig(proposals="cascade") or `{REMAKE}`.')
-        rects, counts, _ = self.hog_boxes(grey, config)
-        return self._rule_windows(grey, rects, counts, self.hog_rule_, HOG_REACH,
-                                  pyramid or Pyramid(grey))
 
     def climb(self, pyramid, window, decision, steps=HOG_CLIMB):
         """Hill-climb a scan window (x0, y0, S) of final decision ``decision``: move it to

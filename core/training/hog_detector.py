@@ -2,8 +2,8 @@
 core/weights/detector.npz: ``python -m core.training.hog_detector --seed 0``.
 
 The SVM stages, the Haar rule and both Platt sigmoids of the shipped file are kept as they are
-(bit for bit); this adds the format-2 arrays hog_w, hog_b, hog_mirror, hog_t, hog_rule and
-platt_hog.  ``python -m core.training.detector`` calls :func:`train_hog` too, so that a full
+(bit for bit); this adds the arrays hog_w, hog_b, hog_mirror, hog_t, hog_rule and platt_hog
+(format 3: Platt's four coefficients).  ``python -m core.training.detector`` calls :func:`train_hog` too, so that a full
 rebuild holds the stage.
 
 Data (read in place from ../shared/data, never copied): the faces68 training people of
@@ -16,12 +16,14 @@ Data (read in place from ../shared/data, never copied): the faces68 training peo
   line, in eye distances): frontal (|offset| < POSE_SPLIT), turned (the others, mirrored so
   that all turn one way; the filter is run mirrored as well at run time);
 - negatives: random squares of the training photos away from the face (IoU < 0.3 to its
-  box, any scale), the CBCL train non-faces enlarged to the filter's square, and hard
-  negatives: windows of the training photos scoring above -1 away from the face, mined in
-  two rounds (bootstrapping);
+  box, any scale), the CBCL train non-faces enlarged to the filter's square, squares that
+  cut each face badly (moved by 0.35-0.6 of the side, 1.5-2 times larger or smaller, the
+  face upside down; :func:`displaced_negatives`), and hard negatives: windows of the
+  training photos scoring above -1 away from the face, mined at every level of the whole
+  photo in ROUNDS rounds (bootstrapping), each on its own share of the photos;
 - calibration people: the response threshold (so that a RECALL share of their faces keeps a
   proposal), the rule from a HOG box to the SVM's scan window, Platt's sigmoid on (SVM
-  decision, log merged maxima), a calibration sweep.
+  decision, log merged maxima, filter response), a calibration sweep.
 
 One linear SVM (LinearSVC) per pose.  Seeded; single-threaded; about a few minutes.
 """
