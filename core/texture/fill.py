@@ -17,8 +17,8 @@ def pull_push(colour, weight, levels=None):
     Weights are pooled down a pyramid (clipped at 1) and colours pushed back up with
     bilinear upsampling: a smooth membrane that keeps the known texels.  Float32 (H,W,C).
     """
-    c = colour.astype(np.float32) * weight[..., None]
-    w = weight.astype(np.float32)
+    c = np.asarray(colour, np.float32) * weight[..., None]
+    w = np.asarray(weight, np.float32)
     pyramid = [(c, w)]
     while min(c.shape[:2]) > 1 and (levels is None or len(pyramid) <= levels):
         h, wd = c.shape[0] // 2 * 2, c.shape[1] // 2 * 2
@@ -43,23 +43,20 @@ def _upsample2(a, shape):
 def _upsample_axis(a, n, ax):
     """``a`` doubled along axis ``ax`` (0 or 1) to length n (2m or 2m + 1): each sample
     0.75 of itself and 0.25 of its neighbour on that side (the edge its own), the last one
-    repeated for an odd n."""
+    repeated for an odd n.  The even and odd samples are made whole and interleaved once."""
     m = a.shape[ax]
-    shape = list(a.shape)
-    shape[ax] = max(n, 2 * m)
-    out = np.empty(shape, a.dtype)
 
     def at(index):
         return (slice(None),) * ax + (index,)
-    even, odd = out[at(slice(0, 2 * m, 2))], out[at(slice(1, 2 * m, 2))]
-    np.multiply(a, 0.75, out=even)
-    odd[...] = even
-    even[at(slice(1, None))] += 0.25 * a[at(slice(None, -1))]
-    even[at(slice(0, 1))] += 0.25 * a[at(slice(0, 1))]
-    odd[at(slice(None, -1))] += 0.25 * a[at(slice(1, None))]
-    odd[at(slice(-1, None))] += 0.25 * a[at(slice(-1, None))]
-    if shape[ax] > 2 * m:
-        out[at(slice(2 * m, None))] = out[at(slice(2 * m - 1, 2 * m))]
+    near, quarter = np.multiply(a, 0.75), np.multiply(a, 0.25)
+    even, odd = np.empty_like(a), np.empty_like(a)
+    np.add(near[at(slice(1, None))], quarter[at(slice(None, -1))], out=even[at(slice(1, None))])
+    np.add(near[at(slice(0, 1))], quarter[at(slice(0, 1))], out=even[at(slice(0, 1))])
+    np.add(near[at(slice(None, -1))], quarter[at(slice(1, None))], out=odd[at(slice(None, -1))])
+    np.add(near[at(slice(-1, None))], quarter[at(slice(-1, None))], out=odd[at(slice(-1, None))])
+    out = np.stack([even, odd], axis=ax + 1).reshape(a.shape[:ax] + (2 * m,) + a.shape[ax + 1:])
+    if n > 2 * m:
+        out = np.concatenate([out, out[at(slice(2 * m - 1, 2 * m))]], axis=ax)
     return out
 
 

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .illumination import correct_colours
-from .rendering import rasterize
+from .rendering import depth_buffer
 from .segmentation import SKIN, BlankPhoto, segment_photo
 
 
@@ -116,7 +116,7 @@ def _photo(image, vertices, pose, model, config, points=None):
     zs[:, :2] = (zs[:, :2] + 0.5) * zoom - 0.5
     occ = np.isin(tri_mat, [names.index(n) for n in OCCLUDERS])
     zw, zh = max(int(np.ceil(w * zoom)), 1), max(int(np.ceil(h * zoom)), 1)
-    depth = rasterize(zs, tri[occ], zw, zh).depth
+    depth = depth_buffer(zs, tri[occ], zw, zh)
     planes = np.ascontiguousarray(np.moveaxis(np.asarray(image), 2, 0).reshape(3, -1),
                                   np.float32)
     segmentation = _segmentation(image, depth, vertices, pose, model, config, points)

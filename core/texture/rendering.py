@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Raster", "rasterize", "vertex_normals", "sample_texture", "shade", "visible_vertices",
+__all__ = ["Raster", "rasterize", "depth_buffer", "vertex_normals", "sample_texture", "shade", "visible_vertices",
            "render_lit"]
 
 _CHUNK = 4_000_000          # candidate (triangle, pixel) pairs handled at once
@@ -36,6 +36,34 @@ def rasterize(screen, triangles, width, height, cull_backfaces=False):
     cull_backfaces: drop triangles wound clockwise on screen (y down), i.e. facing away
     when the mesh is wound counter-clockwise seen from outside.
     """
+    best_tri = np.full(height * width, -1, np.int64)
+    best_bary = np.zeros((height * width, 3), np.float32)
+    depth = np.full(height * width, -np.inf)
+    for t, pix, z, b0, b1, b2 in _fragments(screen, triangles, width, height, cull_backfaces):
+        # Nearest fragment per pixel: keep the largest depth, then one fragment that has it.
+        np.maximum.at(depth, pix, z)
+        win = np.flatnonzero(z >= depth[pix])
+        wp = pix[win]
+        best_tri[wp] = t[win]
+        best_bary[wp] = np.stack([b0[win], b1[win], b2[win]], 1)
+    return Raster(best_tri.reshape(height, width), best_bary.reshape(height, width, 3),
+                  depth.reshape(height, width).astype(np.float32))
+
+
+def depth_buffer(screen, triangles, width, height):
+    """(H,W) float32: the z-buffer alone (``rasterize(...).depth``, the same values, -inf
+    where empty), without the triangle and barycentric maps."""
+    depth = np.full(height * width, -np.inf)
+    for _, pix, z, _, _, _ in _fragments(screen, triangles, width, height, False,
+                                         weights=False):
+        np.maximum.at(depth, pix, z)
+    return depth.reshape(height, width).astype(np.float32)
+
+
+def _fragments(screen, triangles, width, height, cull_backfaces, weights=True):
+    """The triangles' fragments inside the picture, in chunks of at most about ``_CHUNK``
+    candidate pixels: (triangle (m,), pixel y * width + x (m,), depth (m,), barycentric
+    weights b0, b1, b2 (m,) each, None when ``weights`` is False) per chunk."""
     screen = np.asarray(screen, np.float64)
     tri = np.asarray(triangles, np.int64)
     p0, p1, p2 = screen[tri[:, 0]], screen[tri[:, 1]], screen[tri[:, 2]]
@@ -54,9 +82,6 @@ def rasterize(screen, triangles, width, height, cull_backfaces=False):
     ids = np.flatnonzero(keep)
     bw, bh = (x1 - x0 + 1)[ids], (y1 - y0 + 1)[ids]
     counts = bw * bh
-    depth = np.full(height * width, -np.inf)
-    best_tri = np.full(height * width, -1, np.int64)
-    best_bary = np.zeros((height * width, 3), np.float32)
     # Inverse edge matrices for barycentrics: w1, w2 from (p - p0).
     e1x, e1y = (p1 - p0)[:, 0], (p1 - p0)[:, 1]
     e2x, e2y = (p2 - p0)[:, 0], (p2 - p0)[:, 1]
@@ -81,16 +106,11 @@ def rasterize(screen, triangles, width, height, cull_backfaces=False):
         inside = (b0 >= eps) & (b1 >= eps) & (b2 >= eps)
         t, px, py, b0, b1, b2 = t[inside], px[inside], py[inside], b0[inside], b1[inside], b2[inside]
         z = b0 * p0[t, 2] + b1 * p1[t, 2] + b2 * p2[t, 2]
-        pix = py * width + px
-        # Nearest fragment per pixel: keep the largest depth, then one fragment that has it.
-        np.maximum.at(depth, pix, z)
-        win = np.flatnonzero(z >= depth[pix])
-        wp = pix[win]
-        best_tri[wp] = t[win]
-        best_bary[wp] = np.stack([b0[win], b1[win], b2[win]], 1)
+        if weights:
+            yield t, py * width + px, z, b0, b1, b2
+        else:
+            yield t, py * width + px, z, None, None, None
         start = stop
-    return Raster(best_tri.reshape(height, width), best_bary.reshape(height, width, 3),
-                  depth.reshape(height, width).astype(np.float32))
 
 
 def vertex_normals(vertices, triangles):
@@ -140,7 +160,7 @@ def visible_vertices(screen, triangles, width, height, vertex_ids=None, toleranc
     zs = s.copy()
     zs[:, :2] = (zs[:, :2] + 0.5) * zoom - 0.5
     zw, zh = max(int(np.ceil(width * zoom)), 1), max(int(np.ceil(height * zoom)), 1)
-    depth = rasterize(zs, triangles, zw, zh).depth
+    depth = depth_buffer(zs, triangles, zw, zh)
     p = zs[ids]
     inside = (p[:, 0] >= 0) & (p[:, 0] <= zw - 1) & (p[:, 1] >= 0) & (p[:, 1] <= zh - 1)
     x = np.clip(np.round(p[:, 0]).astype(np.int64), 0, zw - 1)
