@@ -44,7 +44,7 @@ import numpy as np
 from ..errors import InvalidInput
 from .fill import _fill, _iris_colours, _skin_and_hair, _skin_tone, pull_push
 from .illumination import IlluminationConfig, fit_lighting
-from .photo import OCCLUDERS, _photo  # noqa: F401 (OCCLUDERS importable from here)
+from .photo import OCCLUDERS, _photo, _put_rows  # noqa: F401 (OCCLUDERS importable from here)
 from .segmentation import SegmentationConfig
 from .rendering import rasterize, vertex_normals
 from .skin import (_check_skin, _checked_area, _ear_area, _lighting_area, _skin_area,
@@ -335,11 +335,13 @@ def _face_lighting(photo, face, weight, colour, model, config):
     rotation = photo.pose.rotation
     fit = np.flatnonzero(_texel_area(model, "M_Face", len(face.mask), _lighting_area)
                          & (weight > 0.5))
-    w_f, c_f = photo.seen(face.points[fit] * FLIP, face.normals[fit] * FLIP)
-    pair = w_f > 0.5
-    fit, w_f, c_f = fit[pair], w_f[pair], c_f[pair]
-    normals = face.normals[fit]
-    return fit_lighting(colour[fit], normals @ rotation.T, c_f, (normals * FLIP) @ rotation.T,
+    w_f, c_f = photo.seen(np.take(face.points, fit, axis=0) * FLIP,
+                          np.take(face.normals, fit, axis=0) * FLIP)
+    pair = np.flatnonzero(w_f > 0.5)
+    fit, w_f, c_f = fit[pair], w_f[pair], np.take(c_f, pair, axis=0)
+    normals = np.take(face.normals, fit, axis=0)
+    return fit_lighting(np.take(colour, fit, axis=0), normals @ rotation.T, c_f,
+                        (normals * FLIP) @ rotation.T,
                         weight[fit] * w_f, config.illumination)
 
 
@@ -362,7 +364,8 @@ def _blend(photo, surface, weight, colour, lighting, skin_chroma, config):
     need = np.flatnonzero(weight < 1)
     if not config.mirror or not len(need):
         return weight, out
-    w_m, c_m = photo.seen(surface.points[need] * FLIP, surface.normals[need] * FLIP, lighting,
+    w_m, c_m = photo.seen(np.take(surface.points, need, axis=0) * FLIP,
+                          np.take(surface.normals, need, axis=0) * FLIP, lighting,
                           surface.ear[need])
     if checked is not None:
         _check_skin(w_m, c_m, checked[need], skin_chroma, config)
@@ -371,13 +374,14 @@ def _blend(photo, surface, weight, colour, lighting, skin_chroma, config):
     weight = weight.copy()
     weight[need] = total
     mirrored = w_m > 0
-    alone = mirrored & (w_d == 0)                      # only the mirror point is seen
-    out[need[alone]] = total[alone, None] * c_m[alone]
+    alone = np.flatnonzero(mirrored & (w_d == 0))      # only the mirror point is seen
+    _put_rows(out, need[alone], total[alone, None] * np.take(c_m, alone, axis=0))
     both = np.flatnonzero(mirrored & (w_d > 0))
     if len(both):
         share = own_share(w_d[both], w_m[both], config.seam_power)[:, None]
         at = need[both]
-        out[at] = total[both, None] * (share * colour[at] + (1 - share) * c_m[both])
+        _put_rows(out, at, total[both, None] * (share * np.take(colour, at, axis=0)
+                                                + (1 - share) * np.take(c_m, both, axis=0)))
     return weight, out
 
 

@@ -8,6 +8,7 @@ Colours are sRGB 0..255 (float while weighted, (S,S,3) uint8 tiles); material co
 
 import numpy as np
 
+from .photo import _put_rows
 from .skin import _scalp_share
 
 
@@ -106,8 +107,10 @@ def _fill(mask, weight, colour, base, config, prior=None):
     full = np.empty((S, S, 3), np.float32)
     full[:] = base.mean(axis=0) if len(base) else 0.0
     weights = np.full((S, S), config.prior_weight, np.float32)
-    full[mask] = (colour + prior[:, None] * base) / (weight + prior)[:, None]
-    weights[mask] = np.minimum(weight + prior, 1.0)
+    covered = np.flatnonzero(mask)                  # row-major, as mask orders the texels
+    _put_rows(full.reshape(-1, 3), covered,
+              (colour + prior[:, None] * base) / (weight + prior)[:, None])
+    weights.reshape(-1)[covered] = np.minimum(weight + prior, 1.0)
     filled = pull_push(full, weights)
     filled += 0.5
     return np.clip(filled, 0, 255, out=filled).astype(np.uint8)

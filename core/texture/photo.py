@@ -21,6 +21,14 @@ OCCLUDERS = ("M_Face", "M_BackHead", "M_Teeth", "M_GumsTongue", "M_ScleraLeft",
              "M_IrisLeft", "M_ScleraRight", "M_IrisRight")
 
 
+def _put_rows(array, index, values):
+    """``array[index] = values`` for an (n,k) ``array``, index (m,) int and values (m,k), one
+column at a time (the same values, cast as the assignment casts them; faster than numpy's
+row scatter)."""
+    for k in range(array.shape[1]):
+        array[:, k][index] = values[:, k]
+
+
 def _smoothstep(x):
     x = np.clip(x, 0.0, 1.0)
     return x * x * (3 - 2 * x)
@@ -55,12 +63,13 @@ class _Photo:
         colour = np.zeros((len(points), 3), np.float32)
         cos = normals @ pose.rotation[2].astype(np.float32)
         front = np.flatnonzero(cos > config.min_cos)
-        s = pose.transform(points[front])
+        s = pose.transform(np.take(points, front, axis=0))
         zx = np.clip(np.round((s[:, 0] + 0.5) * zoom - 0.5).astype(np.int64), 0, zw - 1)
         zy = np.clip(np.round((s[:, 1] + 0.5) * zoom - 0.5).astype(np.int64), 0, zh - 1)
         inside = (s[:, 0] >= 0) & (s[:, 0] <= w - 1) & (s[:, 1] >= 0) & (s[:, 1] <= h - 1)
         visible = inside & (s[:, 2] >= self.depth[zy, zx] - config.depth_tolerance)
-        some, s = front[visible], s[visible]
+        visible = np.flatnonzero(visible)
+        some, s = front[visible], np.take(s, visible, axis=0)
         weight[some] = _smoothstep((cos[some] - config.min_cos)
                                    / (config.full_cos - config.min_cos))
         if self.segmentation is not None:
@@ -69,7 +78,7 @@ class _Photo:
                 only = skin_only[some]
                 weight[some[only]] *= self.segmentation.labels_at(s[only, 0],
                                                                   s[only, 1]) == SKIN
-        colour[some] = self.sample(s[:, 0], s[:, 1])
+        _put_rows(colour, some, self.sample(s[:, 0], s[:, 1]))
         return weight, self.corrected(colour, normals, weight, lighting)
 
     def sample(self, x, y):
@@ -96,9 +105,11 @@ class _Photo:
         """``colour`` (n,3) with ``lighting``'s shading at the (model-axes) normals (n,3)
         divided out where ``weight`` (n,) > 0, in place; unchanged when lighting is None."""
         if lighting is not None:
-            some = weight > 0
-            colour[some] = correct_colours(colour[some], normals[some] @ self.pose.rotation.T,
-                                           lighting, self.config.illumination)
+            some = np.flatnonzero(weight > 0)
+            _put_rows(colour, some, correct_colours(
+                np.take(colour, some, axis=0),
+                np.take(normals, some, axis=0) @ self.pose.rotation.T, lighting,
+                self.config.illumination))
         return colour
 
 

@@ -152,10 +152,12 @@ class Segmentation:
         x0 = np.minimum(gx.astype(np.int32), max(w - 2, 0))
         y0 = np.minimum(gy.astype(np.int32), max(h - 2, 0))
         fx, fy = gx - x0, gy - y0
-        k = self.keep
-        x1, y1 = np.minimum(x0 + 1, w - 1), np.minimum(y0 + 1, h - 1)
-        top = k[y0, x0] + fx * (k[y0, x1] - k[y0, x0])
-        bottom = k[y1, x0] + fx * (k[y1, x1] - k[y1, x0])
+        k = self.keep.reshape(-1)                        # flat indices: faster gathers
+        i = y0 * w + x0
+        dx = np.minimum(x0 + 1, w - 1) - x0              # 1 (0 on a one-pixel grid)
+        dy = (np.minimum(y0 + 1, h - 1) - y0) * w
+        top = k[i] + fx * (k[i + dx] - k[i])
+        bottom = k[i + dy] + fx * (k[i + dy + dx] - k[i + dy])
         out[inside] = top + fy * (bottom - top)
         return out
 

@@ -143,4 +143,4 @@ def _check_skin(weight, colour, checked, skin_chroma, config):
     and the weight is > 0, in place."""
     some = np.flatnonzero(checked & (weight > 0))
     if len(some):
-        weight[some] *= _skin_likeness(colour[some], skin_chroma, config)
+        weight[some] *= _skin_likeness(np.take(colour, some, axis=0), skin_chroma, config)
