@@ -252,9 +252,10 @@ def fit_rbf(pos, neg, C, gamma):
     return clf
 
 
-def fit_platt(F, y):
-    """Platt's sigmoid p = 1/(1+exp(A d + C log n + B)) on features F = (d, log n) (n,2),
-    by Newton's method with Platt's (1999) regularised targets.  Returns (A, B, C)."""
+def fit_platt_features(F, y):
+    """Platt's sigmoid p = 1 / (1 + exp(A f0 + B + C f1 + D f2 ...)) on features F (n, k)
+    (the decision first), by Newton's method with Platt's (1999) regularised targets.
+    Returns (A, B, C, D, ...)."""
     F = np.asarray(F, np.float64).reshape(len(y), -1)
     y = np.asarray(y, np.float64)
     X = np.column_stack([F[:, 0], np.ones(len(y)), F[:, 1:]])
@@ -270,8 +271,14 @@ def fit_platt(F, y):
         theta -= step
         if np.abs(step).max() < 1e-10:
             break
-    theta = list(theta) + [0.0] * (3 - len(theta))
-    return float(theta[0]), float(theta[1]), float(theta[2])
+    return tuple(float(v) for v in theta)
+
+
+def fit_platt(F, y):
+    """Platt's sigmoid p = 1/(1+exp(A d + C log n + B)) on features F = (d, log n) (n,2)
+    (``fit_platt_features``; C = 0 when F is the decision alone).  Returns (A, B, C)."""
+    theta = list(fit_platt_features(F, y)) + [0.0, 0.0]
+    return theta[0], theta[1], theta[2]
 
 
 def main(argv=None):

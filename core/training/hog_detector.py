@@ -259,6 +259,7 @@ def fit_hog_platt(det, faces, config):
     """Platt's (A, B, C, D) of the HOG proposals (``HogScanner.hog_probability``) on the
     scored proposals of ``faces``, one per place as the detector keeps them (the better
     decision first): a proposal is a face when its box holds the face's corners."""
+    from .detector import fit_platt_features         # detector.py imports this module
     F, y = [], []
     for grey, p68, _ in faces:
         kept = []
@@ -268,27 +269,6 @@ def fit_hog_platt(det, faces, config):
                 F.append([d, np.log(n), r])
                 y.append(box_holds(box, p68[CORNERS]))
     return fit_platt_features(np.array(F), y)
-
-
-def fit_platt_features(F, y):
-    """Platt's sigmoid p = 1 / (1 + exp(A f0 + B + C f1 + D f2 ...)) on features F (n, k)
-    (the decision first), by Newton's method with Platt's (1999) regularised targets, as
-    ``core.training.detector.fit_platt`` fits (A, B, C).  Returns (A, B, C, D, ...)."""
-    F = np.asarray(F, np.float64).reshape(len(y), -1)
-    y = np.asarray(y, np.float64)
-    X = np.column_stack([F[:, 0], np.ones(len(y)), F[:, 1:]])
-    n1, n0 = y.sum(), len(y) - y.sum()
-    t = np.where(y > 0, (n1 + 1) / (n1 + 2), 1 / (n0 + 2))
-    theta = np.zeros(X.shape[1])
-    theta[1] = np.log((n0 + 1) / (n1 + 1))
-    for _ in range(200):
-        p = 1 / (1 + np.exp(np.clip(X @ theta, -50, 50)))
-        H = (X * (p * (1 - p))[:, None]).T @ X + 1e-9 * np.eye(len(theta))
-        step = np.linalg.solve(H, X.T @ (t - p))
-        theta -= step
-        if np.abs(step).max() < 1e-10:
-            break
-    return tuple(float(v) for v in theta)
 
 
 def fit_rule(det, faces, config):

@@ -109,7 +109,7 @@ def test_shipped_hog_stage_finds_the_smoke_faces():
 def test_platt_with_the_filter_response_recovers_known_coefficients(rng):
     """fit_platt_features on labels drawn from a known sigmoid of (decision, log count,
     response) gives its coefficients back, and hog_probability is that sigmoid."""
-    from core.training.hog_detector import fit_platt_features
+    from core.training.detector import fit_platt_features
     n = 40000
     F = np.column_stack([rng.normal(0, 1, n), np.log(rng.integers(1, 9, n)),
                          rng.normal(1, 0.5, n)])
