@@ -304,12 +304,12 @@ def _surface(model, name, vertices, normals, size):
 
 
 def _texel_corners(model, material, size):
-    """``texel_map`` as mask (S,S), the corner vertices (3,n) int32 and the barycentric
+    """``texel_map`` as mask (S,S), the corner vertices (3,n) int64 and the barycentric
     weights (3,n) float32 of each covered texel (row-wise, for ``_interpolate``); cached."""
     key = ("texel_corners", material, size)
     if key not in model.cache:
         mask, triangle, bary = texel_map(model, material, size)
-        model.cache[key] = (mask, np.ascontiguousarray(model.triangles[triangle].T, np.int32),
+        model.cache[key] = (mask, np.ascontiguousarray(model.triangles[triangle].T, np.int64),
                             np.ascontiguousarray(bary.T, np.float32))
     return model.cache[key]
 

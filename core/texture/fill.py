@@ -23,17 +23,26 @@ def pull_push(colour, weight, levels=None):
     pyramid = [(c, w)]
     while min(c.shape[:2]) > 1 and (levels is None or len(pyramid) <= levels):
         h, wd = c.shape[0] // 2 * 2, c.shape[1] // 2 * 2
-        c = c[0:h:2, 0:wd:2] + c[1:h:2, 0:wd:2] + c[0:h:2, 1:wd:2] + c[1:h:2, 1:wd:2]
-        w = w[0:h:2, 0:wd:2] + w[1:h:2, 0:wd:2] + w[0:h:2, 1:wd:2] + w[1:h:2, 1:wd:2]
+        c, w = _pooled(c, h, wd), _pooled(w, h, wd)
         scale = np.where(w > 1, 1 / np.maximum(w, 1e-12), 1.0)
-        c, w = c * scale[..., None], np.minimum(w, 1.0)
+        c *= scale[..., None]
+        w = np.minimum(w, 1.0)
         pyramid.append((c, w))
     c, w = pyramid[-1]
     filled = c / np.maximum(w, 1e-12)[..., None]
     for c, w in reversed(pyramid[:-1]):
-        up = _upsample2(filled, w.shape)
-        filled = c + (1 - w)[..., None] * up
+        filled = _upsample2(filled, w.shape)        # c + (1 - w) up, in place
+        filled *= (1 - w)[..., None]
+        filled += c
     return filled
+
+
+def _pooled(a, h, w):
+    """The sums of 2x2 blocks of (h,w,...) ``a`` (h, w even), a new array."""
+    out = np.add(a[0:h:2, 0:w:2], a[1:h:2, 0:w:2])
+    out += a[0:h:2, 1:w:2]
+    out += a[1:h:2, 1:w:2]
+    return out
 
 
 def _upsample2(a, shape):

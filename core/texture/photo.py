@@ -90,7 +90,7 @@ class _Photo:
         x0 = np.minimum(x.astype(np.int32), max(w - 2, 0))
         y0 = np.minimum(y.astype(np.int32), max(h - 2, 0))
         fx, fy = x - x0, y - y0
-        i = y0 * w + x0
+        i = (y0 * w + x0).astype(np.int64)           # numpy gathers fastest by int64
         dx, dy = (1 if w > 1 else 0), (w if h > 1 else 0)
         out = np.empty((len(x), 3), np.float32)
         for c, plane in enumerate(self.planes):

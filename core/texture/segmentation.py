@@ -153,7 +153,7 @@ class Segmentation:
         y0 = np.minimum(gy.astype(np.int32), max(h - 2, 0))
         fx, fy = gx - x0, gy - y0
         k = self.keep.reshape(-1)                        # flat indices: faster gathers
-        i = y0 * w + x0
+        i = (y0 * w + x0).astype(np.int64)
         dx = np.minimum(x0 + 1, w - 1) - x0              # 1 (0 on a one-pixel grid)
         dy = (np.minimum(y0 + 1, h - 1) - y0) * w
         top = k[i] + fx * (k[i + dx] - k[i])
