@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from core.texture.rendering import rasterize, render_lit, visible_vertices
+from core.texture.rendering import depth_buffer, rasterize, render_lit, visible_vertices
 from core.texture.shading import sh_basis
 
 
@@ -61,3 +61,13 @@ def test_rasterize_keeps_the_nearest_fragment():
     far[:, 2] = -3.0
     r = rasterize(np.concatenate([far, screen]), np.array([[0, 1, 2], [3, 4, 5]]), 16, 16)
     assert (r.triangle[r.mask] == 1).all()
+
+
+def test_the_depth_buffer_is_the_rasterisers_depth():
+    rng = np.random.default_rng(5)
+    screen = np.column_stack([rng.random((60, 2)) * 40 - 4, rng.random(60) * 10])
+    tri = rng.integers(0, 60, (40, 3))
+    depth = depth_buffer(screen, tri, 32, 24)
+    assert depth.dtype == np.float32 and depth.shape == (24, 32)
+    assert np.array_equal(depth, rasterize(screen, tri, 32, 24).depth)
+    assert np.isfinite(depth).any() and np.isinf(depth).any()
