@@ -190,5 +190,8 @@ def correct_colours(colours, normals, lighting, config=IlluminationConfig()):
     if lighting is None or not config.correct or len(colours) == 0:
         return colours
     shading = np.maximum(lighting.shading(normals), config.min_shading)
-    # to_srgb(to_linear(c) / s) = c * s ** (-1 / GAMMA): one power per shading value.
-    return np.clip(colours * shading ** (-1.0 / GAMMA), 0, 255)
+    # to_srgb(to_linear(c) / s) = c * s ** (-1 / GAMMA): one power per shading value
+    # (computed in place: the same values without three (n,3) temporaries).
+    np.power(shading, -1.0 / GAMMA, out=shading)
+    shading *= colours
+    return np.clip(shading, 0, 255, out=shading)
