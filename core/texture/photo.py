@@ -22,9 +22,9 @@ OCCLUDERS = ("M_Face", "M_BackHead", "M_Teeth", "M_GumsTongue", "M_ScleraLeft",
 
 
 def _put_rows(array, index, values):
-    """``array[index] = values`` for an (n,k) ``array``, index (m,) int and values (m,k), one
-column at a time (the same values, cast as the assignment casts them; faster than numpy's
-row scatter)."""
+    """``array[index] = values`` for an (n,k) ``array``, index (m,) int and values (m,k),
+    one column at a time (the same values, cast as the assignment casts them; faster than
+    numpy's row scatter)."""
     for k in range(array.shape[1]):
         array[:, k][index] = values[:, k]
 

@@ -9,8 +9,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Raster", "rasterize", "depth_buffer", "vertex_normals", "sample_texture", "shade", "visible_vertices",
-           "render_lit"]
+__all__ = ["Raster", "rasterize", "depth_buffer", "vertex_normals", "sample_texture", "shade",
+           "visible_vertices", "render_lit"]
 
 _CHUNK = 4_000_000          # candidate (triangle, pixel) pairs handled at once
 
