@@ -34,8 +34,9 @@ holds the jaw line (None with version-2 weights, which have no outline).
 
 Convention: the weights' metadata names the convention their points follow (``convention``;
 ``core.training.convention``: the iBUG / 300-W convention of the model's landmark vertices).
-Steps trained on faces68's annotation as it is (version 2, and the inner steps of the
-shipped version 3) find faces68's annotators' habit; version-3 weights then carry a
+The shipped steps (version 4) were trained on the annotation moved to that convention, so
+they find it directly.  Steps trained on faces68's annotation as it is (version 2, and
+version 3's inner steps) find faces68's annotators' habit; version-3 weights then carry a
 correction (``correction``, per inner point an offset in the face's own eye frame, units of
 the outer-eye-corner distance, ``to_convention``) that moves the found points to the model's
 convention.  The outline is not corrected (its offset was not measurable).

@@ -28,8 +28,9 @@ training).  Each step is rounded to float16 while training (later steps learn wh
 stored ones land) and stored as int8 with one scale per feature row (``quantised``, weights
 version 4; about half the float16 file, no measured change in the points).
 
-Makes ``core/weights/descent.npz`` + ``.json``, in about 15 minutes here with one thread
-(about 40 with ``--cv`` and two threads; the weights come out the same bit for bit).
+Makes ``core/weights/descent.npz`` + ``.json``: about 80 minutes with one thread on this
+2-core machine shared with other jobs (load 5-10; the metadata's training_seconds), less on a
+quiet one; with ``--cv`` longer; the weights come out the same bit for bit.
 
 ``--cv`` measures on held-out training people (person-wise fold 0 of 3; the validation
 people of faces68 are never used here, ``bench/corners.py`` scores them) from realistic

@@ -333,8 +333,9 @@ def test_outline_steps_find_a_synthetic_jaw_line():
 
 
 def test_shipped_weights_name_their_convention_and_carry_the_outline():
-    """The committed descent says which convention its points follow (the model's), moves
-    only the points core.training.convention applies, and locates the outline."""
+    """The committed descent says which convention its points follow (the model's) and which
+    points core.training.convention moved; it was trained on the annotation moved to that
+    convention (no correction at run time), and it locates the outline."""
     import json
     from core.io.storage import WEIGHTS_DIR
     from core.landmarks.descent import load_descent_model
@@ -344,7 +345,8 @@ def test_shipped_weights_name_their_convention_and_carry_the_outline():
     assert meta["convention_applied_ibug"] == list(APPLIED)
     model = load_descent_model()
     assert model.convention == CONVENTION
-    np.testing.assert_allclose(model.correction, FACES68_FROM_IBUG[list(POINTS)])
+    assert model.correction is None and "--keep-inner" not in meta["command"]
+    np.testing.assert_allclose(meta["convention_offsets"], np.round(FACES68_FROM_IBUG, 5))
     assert model.outline_steps is not None and len(model.outline_prior.mean) == len(OUTLINE)
 
 
