@@ -8,9 +8,11 @@ The photo defaults to ``make demo``'s (``../shared/data/smoke/eos_lfpw/image_001
 1280x1024) with its .pts.  ``reconstruct`` runs once with the default configuration; the
 arguments it hands to ``extract_texture`` are kept, and the call is then repeated
 ``--runs`` times with the segmentation on (the default) and off.  Printed: the median and
-range of the wall and CPU seconds (``time.perf_counter``, ``time.process_time``), the peak
-resident memory (``resource``) and the load average before and after (the machine is
-shared: CPU seconds are the steadier figure).  ``--profile N`` prints cProfile's N
+range of the wall seconds (``time.perf_counter``), the median CPU seconds of the process
+(``time.process_time``: every thread, so it includes BLAS threads still spinning after
+``reconstruct``'s work) and of the calling thread alone (``time.thread_time``: the steadier
+figure on a shared machine), the peak resident memory (``resource``) and the load average
+before and after.  ``--profile N`` prints cProfile's N
 costliest functions (cumulative) of one more call with the segmentation.
 """
 
@@ -52,14 +54,14 @@ def prepared(photo, pts):
 
 
 def timed(args, kwargs, runs):
-    """(wall seconds (runs,), CPU seconds (runs,)) of ``extract_texture(*args, **kwargs)``."""
-    wall, cpu = [], []
+    """Wall, process CPU and thread CPU seconds (3, runs) of
+    ``extract_texture(*args, **kwargs)``."""
+    out = []
     for _ in range(runs):
-        t, c = time.perf_counter(), time.process_time()
+        t, c, s = time.perf_counter(), time.process_time(), time.thread_time()
         extract_texture(*args, **kwargs)
-        cpu.append(time.process_time() - c)
-        wall.append(time.perf_counter() - t)
-    return np.array(wall), np.array(cpu)
+        out.append((time.perf_counter() - t, time.process_time() - c, time.thread_time() - s))
+    return np.array(out).T
 
 
 def main():
@@ -82,15 +84,16 @@ def main():
     print(f"photo {photo.name} {image.shape[1]}x{image.shape[0]}, points "
           f"{Path(pts).name if pts else 'found'}, texture size {texture.size}, "
           f"{args.runs} runs, {os.cpu_count()} cores")
-    print(f"{'texture stage':22s} {'wall s median':>13s} {'(min-max)':>13s} "
-          f"{'CPU s median':>12s} {'(min-max)':>13s} {'load before':>11s} {'after':>5s}")
+    print(f"{'texture stage':22s} {'wall s median':>13s} {'(min-max)':>11s} "
+          f"{'process CPU s':>13s} {'thread CPU s':>12s} {'(min-max)':>11s} "
+          f"{'load before':>11s} {'after':>5s}")
     for name, row in rows.items():
         before = os.getloadavg()[0]
-        wall, cpu = timed(row, kwargs, args.runs)
+        wall, cpu, thread = timed(row, kwargs, args.runs)
         after = os.getloadavg()[0]
-        print(f"{name:22s} {np.median(wall):13.2f} {f'{wall.min():.2f}-{wall.max():.2f}':>13s} "
-              f"{np.median(cpu):12.2f} {f'{cpu.min():.2f}-{cpu.max():.2f}':>13s} "
-              f"{before:11.2f} {after:5.2f}")
+        print(f"{name:22s} {np.median(wall):13.2f} {f'{wall.min():.2f}-{wall.max():.2f}':>11s} "
+              f"{np.median(cpu):13.2f} {np.median(thread):12.2f} "
+              f"{f'{thread.min():.2f}-{thread.max():.2f}':>11s} {before:11.2f} {after:5.2f}")
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"peak resident memory {peak:.0f} MB (the whole process, reconstruct included)")
     if args.profile:
