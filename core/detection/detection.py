@@ -35,7 +35,7 @@ import numpy as np
 
 from .crop import REFERENCE_SIZE, crop_square, rotation
 from .hog_proposals import HogScanner
-from .proposals import box_overlap, nms
+from .proposals import best_windows, box_overlap, nms
 from .scoring import READ_VERSIONS, REMAKE
 from ..errors import InvalidInput, NoFaceFound
 from ..io.images import check_image
@@ -245,12 +245,7 @@ class Detector(HogScanner):
         d = self.final_decision(x)
         boxes = self.report_box(windows)
         out = []
-        for k in range(len(counts)):
-            # Each Haar box's best-scoring window stands for it.
-            idx = np.nonzero(group == k)[0]
-            i = idx[np.argmax(d[idx])]
-            if not np.isfinite(d[i]):
-                continue
+        for k, i in best_windows(d, group, len(counts)):   # each box's best window for it
             box, di = boxes[i], d[i]
             n = max(counts[k], 1.0)
             p = float(self.probability(di, n, haar=True))

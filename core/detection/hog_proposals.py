@@ -13,7 +13,7 @@ has its top-left corner at (x0, y0) and S original px per window px (``Pyramid.w
 import numpy as np
 
 from . import hog
-from .proposals import Pyramid, Scanner, _resample, box_overlap
+from .proposals import Pyramid, Scanner, _resample, best_windows, box_overlap
 from .scoring import REMAKE, WINDOW, normalise_windows, platt_probability, rbf_features
 from ..errors import InvalidInput
 
@@ -77,11 +77,7 @@ class HogScanner(Scanner):
         d = self.score_windows(x)
         boxes = self.report_box(windows)
         out = []
-        for k in range(len(counts)):
-            idx = np.nonzero(group == k)[0]
-            i = idx[np.argmax(d[idx])]
-            if not np.isfinite(d[i]):
-                continue
+        for k, i in best_windows(d, group, len(counts)):
             box, di = boxes[i], float(d[i])
             if di > CLIMB_FROM:
                 w = windows[i]

@@ -32,7 +32,7 @@ from ..io.imageops import bilinear_sample, block_reduce
 from ..io.opencv import have_opencv
 
 __all__ = ["Scanner", "Pyramid", "HAAR_NEIGHBOURS", "HAAR_MIN_SIZE", "haar_cascade",
-           "sample_windows", "window_stats", "box_overlap", "nms"]
+           "sample_windows", "window_stats", "box_overlap", "best_windows", "nms"]
 
 #: Haar boxes need this many raw neighbours to be proposed (OpenCV's minNeighbors).
 HAAR_NEIGHBOURS = 1
@@ -163,6 +163,19 @@ def box_overlap(box, boxes):
                  np.maximum(box[1], boxes[:, 1]), 0, None)
     inter = iw * ih
     return inter / (box[2] * box[3] + boxes[:, 2] * boxes[:, 3] - inter), inter
+
+
+def best_windows(decisions, group, n):
+    """Each proposal's best-scoring window: [(k, i)] for proposals k < n in order, i the
+    index into ``decisions`` (windows, ``group`` naming each one's proposal) of proposal k's
+    highest decision; proposals whose windows were all rejected (-inf) are left out."""
+    out = []
+    for k in range(n):
+        idx = np.nonzero(group == k)[0]
+        i = idx[np.argmax(decisions[idx])]
+        if np.isfinite(decisions[i]):
+            out.append((k, i))
+    return out
 
 
 def nms(boxes, scores, overlap):
