@@ -47,8 +47,8 @@ from .illumination import IlluminationConfig, fit_lighting
 from .photo import OCCLUDERS, _photo, _put_rows  # noqa: F401 (OCCLUDERS importable from here)
 from .segmentation import SegmentationConfig
 from .rendering import rasterize, vertex_normals
-from .skin import (_check_skin, _checked_area, _ear_area, _lighting_area, _skin_area,
-                   _skin_reference)
+from .skin import (_check_skin, _checked_area, _ear_area, _lighting_area, _scalp_share,
+                   _skin_area, _skin_reference)
 
 __all__ = ["TextureConfig", "TextureResult", "extract_texture", "pull_push"]
 
@@ -264,8 +264,7 @@ def extract_texture(image, vertices, pose, model, config=TextureConfig(), points
         if name in EYES:
             base, prior = np.asarray(DEFAULT_COLORS[name][:3]) * 255, config.prior_weight
         else:
-            base, prior = _skin_and_hair(surfaces[name], name, weight, skin, hair, model,
-                                         config)
+            base, prior = _skin_and_hair(surfaces[name], name, weight, skin, hair, config)
         textures[name] = _fill(surfaces[name].mask, weight, colour, base, config, prior)
     colors = dict(DEFAULT_COLORS, **_iris_colours(photo, vertices, normals, model, lighting,
                                                  config))
@@ -277,15 +276,16 @@ def extract_texture(image, vertices, pose, model, config=TextureConfig(), points
 class _Surface:
     """A material's covered texels (``texel_map``): mask (S,S) bool of its tile; for the n
     covered texels their points (n,3) cm and unit normals (n,3) on the fitted head, their
-    points on the mean head (n,3), the mask (n,) of those the skin check covers and that
-    (n,) of the ears (``_ear_area``; M_Face only)."""
+    the mask (n,) of those the skin check covers, that (n,) of the ears (``_ear_area``;
+    M_Face only) and their share (n,) float32 of the scalp (``_scalp_share``; M_BackHead
+    only, else None), the last three from their points on the mean head."""
 
     mask: np.ndarray
     points: np.ndarray
     normals: np.ndarray
-    on_mean: np.ndarray
     checked: np.ndarray
     ear: np.ndarray
+    scalp: np.ndarray = None
 
 
 def _surface(model, name, vertices, normals, size):
@@ -295,12 +295,12 @@ def _surface(model, name, vertices, normals, size):
     points = _interpolate(corners, bary, vertices)
     at = _interpolate(corners, bary, normals)
     at /= np.maximum(np.sqrt(np.einsum("nd,nd->n", at, at)), 1e-12)[:, None]
-    on_mean, checked = _texel_places(model, name, size)
-    key = ("texel_ears", name, size)
-    if key not in model.cache:
-        model.cache[key] = (_ear_area(on_mean, model) if name == "M_Face"
-                            else np.zeros(len(on_mean), bool))
-    return _Surface(mask, points, at, on_mean, checked, model.cache[key])
+    checked = _texel_places(model, name, size)[1]
+    ear = (_texel_area(model, name, size, _ear_area) if name == "M_Face"
+           else np.zeros(len(checked), bool))
+    scalp = (_texel_area(model, name, size, _scalp_share).astype(np.float32)
+             if name == "M_BackHead" else None)
+    return _Surface(mask, points, at, checked, ear, scalp)
 
 
 def _texel_corners(model, material, size):

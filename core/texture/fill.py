@@ -9,7 +9,6 @@ Colours are sRGB 0..255 (float while weighted, (S,S,3) uint8 tiles); material co
 import numpy as np
 
 from .photo import _put_rows
-from .skin import _scalp_share
 
 
 def pull_push(colour, weight, levels=None):
@@ -80,13 +79,13 @@ def _skin_tone(weight, colour, skin, config):
     return np.median(colour[good] / weight[good, None], axis=0)
 
 
-def _skin_and_hair(surface, name, weight, skin, hair, model, config):
+def _skin_and_hair(surface, name, weight, skin, hair, config):
     """What a skin tile's texels tend to where the photo does not show them: base (n,3) sRGB
     and its prior weight (n,).  The skin tone (3,) everywhere at ``config.prior_weight``;
     on the ears (``_ear_area``) the skin tone in proportion to how little they are seen
     (1 - weight (n,)), so an ear seen edge-on or under hair is the face's own skin; on the
     back of the head, the hair colour ``hair`` (3,) (None: not seen) over the scalp
-    (``_scalp_share``), fading to the skin tone towards the neck."""
+    (``surface.scalp``, ``core.texture.skin._scalp_share``), fading to the skin tone towards the neck."""
     n = len(weight)
     base = np.broadcast_to(np.asarray(skin, np.float32), (n, 3)).copy()
     prior = np.full(n, config.prior_weight, np.float32)
@@ -94,10 +93,7 @@ def _skin_and_hair(surface, name, weight, skin, hair, model, config):
         ear = surface.ear
         prior[ear] = np.maximum(prior[ear], 1.0 - weight[ear])
     elif name == "M_BackHead" and hair is not None:
-        key = ("scalp_share", name, surface.mask.shape[0])
-        if key not in model.cache:
-            model.cache[key] = _scalp_share(surface.on_mean, model).astype(np.float32)[:, None]
-        share = model.cache[key]
+        share = surface.scalp[:, None]
         base = (1 - share) * base + share * np.asarray(hair, np.float32)
     return base, prior
 
