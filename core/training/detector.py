@@ -27,60 +27,19 @@ from ..detection.detection import DetectionConfig, Detector
 from ..detection.proposals import HAAR_NEIGHBOURS, Pyramid, box_overlap, haar_cascade
 from ..detection.scoring import FORMAT_VERSION, REMAKE, WINDOW, rbf_features
 from ..detection.scoring import normalise_windows as normalise
-from ..io.images import read_image
-from ..io.imageops import to_grey
 from ..io.storage import save_weights
-from ..landmarks.points import IBUG68_CORNERS
 from .datasets import cbcl19, data_dir, faces68, person_split
+from .detector_common import (BOX_RULE, CORNERS, WINDOW_POINTS, calibration_sweep,  # noqa: F401
+                              face_window, fit_platt, fit_platt_features, fit_proposal_rule,
+                              key_points, load_faces, log)
 from .face_boxes import box_holds
 from .hog_detector import COMMAND as HOG_COMMAND, train_hog
 from ..detection import hog
 
-#: Where the eye centres and the mouth centre sit in the 19x19 window (pixel centres 0..18),
-#: read off the mean CBCL face (rows 4 and 15; columns 4.5, 14 and 9.25).
-WINDOW_POINTS = np.array([[4.5, 4.0], [14.0, 4.0], [9.25, 15.0]])
-#: Reported box = scan window scaled by 1.4 about its centre moved 0.1 side down: about
-#: brow to chin (the window itself spans brows to just below the mouth).
-BOX_RULE = (0.0, 0.1, 1.4)
-#: Eye and mouth corners (iBUG 68, 0-based), as an index list.
-CORNERS = list(IBUG68_CORNERS)
 #: In the 200x200 crop the centre of the six corners is put at (100, 105) and the outer
 #: eye-corner distance at 80 px (so the whole head with some hair and chin fits).
 CROP_TARGET_CENTER = (100.0, 105.0)
 CROP_TARGET_EYES = 80.0
-
-
-def log(*args):
-    print(f"[{time.strftime('%H:%M:%S')}]", *args, flush=True)
-
-
-def key_points(p68):
-    """(3,2): right eye centre, left eye centre, mouth centre (image px)."""
-    p = np.asarray(p68)
-    return np.array([(p[36] + p[39]) / 2, (p[42] + p[45]) / 2, (p[48] + p[54]) / 2])
-
-
-def face_window(p68):
-    """The scan window (x0, y0, S) of a face: top-left corner and original px per window px,
-    fitting scale + translation from key_points to WINDOW_POINTS (window pixel u has its
-    centre at original x0 + (u + 0.5) S - 0.5)."""
-    p = key_points(p68)
-    pc, tc = p - p.mean(0), WINDOW_POINTS - WINDOW_POINTS.mean(0)
-    a = (pc * tc).sum() / (pc * pc).sum()
-    c = WINDOW_POINTS.mean(0) - a * p.mean(0)
-    S = 1.0 / a
-    x0, y0 = 0.5 - (c + 0.5) * S
-    return float(x0), float(y0), float(S)
-
-
-def load_faces(records):
-    """[(grey image, p68, face window (x0, y0, side))] for records."""
-    out = []
-    for r in records:
-        grey = to_grey(read_image(r.image))
-        x0, y0, S = face_window(r.points68)
-        out.append((grey, r.points68, np.array([x0, y0, WINDOW * S])))
-    return out
 
 
 def positives(faces, rng, copies=2, max_roll=0.0):
@@ -169,42 +128,6 @@ def fit_haar_rule(faces):
     return fit_proposal_rule(faces, boxes)
 
 
-def fit_proposal_rule(faces, boxes):
-    """(r, ox, oy): median over faces of face window side / box side and of the window
-    centre's offset from the box centre in box sides, for the proposed box nearest the face
-    window's centre (of side 0.5..2 times the window's); ``boxes(grey)`` gives a proposal
-    stage's boxes (n, 4) (x, y, side, side) of a face's grey image."""
-    rule = []
-    for grey, _, (x0, y0, side) in faces:
-        rects = boxes(grey)
-        wc = np.array([x0 + side / 2, y0 + side / 2])
-        best = None
-        for x, y, hs, _ in np.asarray(rects, np.float64).reshape(-1, 4):
-            c = np.array([x + hs / 2, y + hs / 2])
-            if 0.5 <= side / hs <= 2 and np.abs(wc - c).max() < hs / 2:
-                dist = np.linalg.norm(wc - c)
-                if best is None or dist < best[0]:
-                    best = (dist, [side / hs, (wc[0] - c[0]) / hs, (wc[1] - c[1]) / hs])
-        if best:
-            rule.append(best[1])
-    return tuple(float(v) for v in np.median(np.array(rule), 0))
-
-
-def calibration_sweep(det, faces, config, thresholds=(0.1, 0.2, 0.3, 0.5, 0.7)):
-    """{threshold: {detection_rate, false_positives_per_image}} on annotated faces."""
-    acc = {t: [0, 0] for t in thresholds}
-    loose = DetectionConfig(**{**config.__dict__, "threshold": 0.0})
-    for grey, p68, _ in faces:
-        dets = det.detect(grey, loose)
-        ok = [box_holds(dd.box, p68[CORNERS]) for dd in dets]
-        for t, a in acc.items():
-            a[0] += any(o for o, dd in zip(ok, dets) if dd.score >= t)
-            a[1] += sum(1 for o, dd in zip(ok, dets) if not o and dd.score >= t)
-    return {str(t): {"detection_rate": round(h / len(faces), 4),
-                     "false_positives_per_image": round(f / len(faces), 4)}
-            for t, (h, f) in acc.items()}
-
-
 def pass_rate(det, faces, config):
     """Fraction of all scanned windows that pass det's linear stages (and local maxima)."""
     n_win = n_pass = 0
@@ -250,35 +173,6 @@ def fit_rbf(pos, neg, C, gamma):
     y = np.r_[np.ones(len(pos)), np.zeros(len(neg))]
     clf = SVC(C=C, gamma=gamma, kernel="rbf", cache_size=1000).fit(X, y)
     return clf
-
-
-def fit_platt_features(F, y):
-    """Platt's sigmoid p = 1 / (1 + exp(A f0 + B + C f1 + D f2 ...)) on features F (n, k)
-    (the decision first), by Newton's method with Platt's (1999) regularised targets.
-    Returns (A, B, C, D, ...)."""
-    F = np.asarray(F, np.float64).reshape(len(y), -1)
-    y = np.asarray(y, np.float64)
-    X = np.column_stack([F[:, 0], np.ones(len(y)), F[:, 1:]])
-    n1, n0 = y.sum(), len(y) - y.sum()
-    t = np.where(y > 0, (n1 + 1) / (n1 + 2), 1 / (n0 + 2))
-    theta = np.zeros(X.shape[1])
-    theta[1] = np.log((n0 + 1) / (n1 + 1))
-    for _ in range(200):
-        p = 1 / (1 + np.exp(np.clip(X @ theta, -50, 50)))
-        g = X.T @ (t - p)                          # gradient of the negative log-likelihood
-        H = (X * (p * (1 - p))[:, None]).T @ X + 1e-9 * np.eye(len(theta))
-        step = np.linalg.solve(H, g)
-        theta -= step
-        if np.abs(step).max() < 1e-10:
-            break
-    return tuple(float(v) for v in theta)
-
-
-def fit_platt(F, y):
-    """Platt's sigmoid p = 1/(1+exp(A d + C log n + B)) on features F = (d, log n) (n,2)
-    (``fit_platt_features``; C = 0 when F is the decision alone).  Returns (A, B, C)."""
-    theta = list(fit_platt_features(F, y)) + [0.0, 0.0]
-    return theta[0], theta[1], theta[2]
 
 
 def main(argv=None):

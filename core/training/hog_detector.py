@@ -42,6 +42,8 @@ from ..detection.scoring import FORMAT_VERSION, READ_VERSIONS, REMAKE
 from ..io.imageops import bilinear_sample
 from ..io.storage import load_weights, save_weights
 from .datasets import cbcl19, faces68, person_split
+from .detector_common import (BOX_RULE, CORNERS, calibration_sweep, fit_platt_features,
+                              fit_proposal_rule, load_faces, log)
 from .face_boxes import box_holds
 
 #: This module's command.
@@ -56,18 +58,10 @@ MARGIN = 8
 DISPLACED = 4
 #: Rounds of hard-negative mining (bootstrapping).
 ROUNDS = 3
-#: Eye and mouth corners of iBUG 68 (0-based).
-CORNERS = [36, 39, 42, 45, 48, 54]
-
-
-def log(*args):
-    print(f"[{time.strftime('%H:%M:%S')}]", *args, flush=True)
-
 
 def face_box(window):
     """The reported face box (x, y, side) of a face window (x0, y0, side) by
-    core.training.detector.BOX_RULE."""
-    from .detector import BOX_RULE
+    core.training.detector_common.BOX_RULE."""
     x0, y0, side = window
     dx, dy, k = BOX_RULE
     cx, cy = x0 + side * (0.5 + dx), y0 + side * (0.5 + dy)
@@ -181,7 +175,6 @@ def displaced_negatives(faces, rng, per_face):
 def cbcl_negatives(patches):
     """Features of the CBCL 19x19 non-faces, each enlarged so that it spans the scan window
     (1 / BOX_RULE scale of the box) and set in mid grey."""
-    from .detector import BOX_RULE
     out = []
     T = hog.template_side()
     n = T + 2 * MARGIN
@@ -259,7 +252,6 @@ def fit_hog_platt(det, faces, config):
     """Platt's (A, B, C, D) of the HOG proposals (``HogScanner.hog_probability``) on the
     scored proposals of ``faces``, one per place as the detector keeps them (the better
     decision first): a proposal is a face when its box holds the face's corners."""
-    from .detector import fit_platt_features         # detector.py imports this module
     F, y = [], []
     for grey, p68, _ in faces:
         kept = []
@@ -272,20 +264,18 @@ def fit_hog_platt(det, faces, config):
 
 
 def fit_rule(det, faces, config):
-    """The HOG proposals' rule (``core.training.detector.fit_proposal_rule``) on the HOG
+    """The HOG proposals' rule (``core.training.detector_common.fit_proposal_rule``) on the HOG
     boxes."""
-    from .detector import fit_proposal_rule
     return fit_proposal_rule(faces, lambda grey: det.hog_boxes(grey, config)[0])
 
 
 def train_hog(fit_faces, calib_faces, base_arrays, seed=0, C=0.01, quick=False, say=log,
               displaced=DISPLACED, rounds=ROUNDS):
     """The HOG stage's arrays (dict) and metrics (dict), trained on fit_faces and calibrated
-    on calib_faces ([(grey, p68, face window)], core.training.detector.load_faces), added to
+    on calib_faces ([(grey, p68, face window)], core.training.detector_common.load_faces), added to
     the detector arrays ``base_arrays`` (whose SVM scores the proposals).  ``displaced``:
     badly cut face squares per face (:func:`displaced_negatives`, 0 = none); ``rounds``:
     rounds of hard negatives, each on its own share of fit_faces."""
-    from .detector import calibration_sweep
     rng = np.random.default_rng(seed)
     config = DetectionConfig(roll_angles=(), mirror=False, proposals="hog")
     pos = positives(fit_faces, rng)
@@ -344,7 +334,6 @@ def main(argv=None):
     ap.add_argument("--rounds", type=int, default=ROUNDS, help="rounds of hard negatives")
     ap.add_argument("--quick", action="store_true", help="a small run for testing the script")
     args = ap.parse_args(argv)
-    from .detector import load_faces
     t0 = time.time()
     kwargs = {"directory": args.out} if args.out else {}
     arrays, meta = load_weights("detector", set(READ_VERSIONS), remake=REMAKE, **kwargs)

@@ -109,7 +109,7 @@ def test_shipped_hog_stage_finds_the_smoke_faces():
 def test_platt_with_the_filter_response_recovers_known_coefficients(rng):
     """fit_platt_features on labels drawn from a known sigmoid of (decision, log count,
     response) gives its coefficients back, and hog_probability is that sigmoid."""
-    from core.training.detector import fit_platt_features
+    from core.training.detector_common import fit_platt_features
     n = 40000
     F = np.column_stack([rng.normal(0, 1, n), np.log(rng.integers(1, 9, n)),
                          rng.normal(1, 0.5, n)])
@@ -135,7 +135,7 @@ def test_platt_with_the_filter_response_recovers_known_coefficients(rng):
 def test_training_is_reproducible(tmp_path):
     """Two runs of the training with one seed on a few faces give the same arrays."""
     from core.training.datasets import faces68, person_split
-    from core.training.detector import load_faces
+    from core.training.detector_common import load_faces
     from core.training.hog_detector import train_hog
     train, _ = person_split(faces68())
     fit, calib = person_split(train, validation_fraction=0.15, salt="likeness-calibration")
@@ -210,3 +210,20 @@ def test_version_2_file_still_loads(tmp_path):
     image = read_image(SMOKE / "eos_lfpw" / "image_0010.png")
     found = det2.detect(image, DetectionConfig(proposals="hog", roll_angles=(), mirror=False))
     assert found and all(0.0 <= d.score <= 1.0 for d in found)
+
+
+def test_training_modules_import_without_a_circle():
+    """core.training.hog_detector imports the shared helpers (detector_common), never the
+    SVM cascade's training (detector), which imports it: a fresh interpreter importing
+    hog_detector loads no core.training.detector, and detector re-exports the same helpers."""
+    script = (
+        "import sys\n"
+        f"sys.path.insert(0, {str(ROOT)!r})\n"
+        "import core.training.hog_detector as h\n"
+        "assert 'core.training.detector' not in sys.modules\n"
+        "import core.training.detector as d, core.training.detector_common as c\n"
+        "assert d.load_faces is c.load_faces is h.load_faces\n"
+        "assert d.BOX_RULE is c.BOX_RULE is h.BOX_RULE\n")
+    run = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                         cwd=ROOT, timeout=120)
+    assert run.returncode == 0, run.stderr
