@@ -176,8 +176,9 @@ def reconstruct(image, landmarks=None, config=None, progress=None, cancel=None, 
     ``core.landmarks.points.parse_landmarks``, or None to find them automatically (the
     chosen frame's pixels for a video); config: ``ReconstructionConfig``; model: an already
     loaded ``MorphableModel`` (else loaded); outline: the face's 17 jaw-line points (17, 2)
-    px in iBUG order, for the analysis-by-synthesis fit (None: those of a given 68-point
-    .pts, or those the descent locates with the automatic points, else none).
+    px in iBUG order, for the fit to the inner points (as ``config.fit.outline`` says) and
+    the analysis-by-synthesis fit (None: those of a given 68-point .pts, or those the
+    descent locates with the automatic points, else none).
     """
     config = config or ReconstructionConfig()
     t0 = time.perf_counter()
@@ -218,7 +219,7 @@ def reconstruct(image, landmarks=None, config=None, progress=None, cancel=None, 
     if inner is not None:
         names = list(lm.NAMES)
         inner_vertices = model.landmarks68[list(lm.POINTS)]
-        fit = fit_landmarks(inner, inner_vertices, model, config.fit)
+        fit = fit_landmarks(inner, inner_vertices, model, config.fit, outline=outline)
     else:
         names, inner_vertices = list(config.fit_points), None
         fit = fit_landmarks(lm.points_array(points, names),

@@ -26,17 +26,42 @@ where that is more probable than by a wider mouth of the person.  Per pass the i
 eliminated exactly (for fixed e it is Eq. 22 of the rest), leaving a small box-constrained
 quadratic in e, solved by accelerated projected gradient (``_box_qp``).  With no
 expressions the fit is the paper's, unchanged.
+
+Each point's own noise (beyond the paper, whose sigma_N is one for all points): with
+``point_variance`` v_j (relative, dimensionless) the data term of Eq. 21 becomes
+sum_j ||r_j||^2 / v_j, so point j's noise variance is eta v_j cm^2; eta stays the prior's
+scale and all v_j = 1 (the default, empty) is the paper's fit exactly.
+
+The face's outline (beyond the paper): the 17 jaw-line points o_k of the iBUG 68, when
+given and ``outline`` is "dynamic", enter the same linear system as the points, each on the
+vertex of its stretch of the jaw that lies on the current shape's occluding contour and
+projects nearest to it (``core.fitting.outline.outline_vertices``: dynamic correspondence,
+as eos does), matched anew every pass from the second on (the first pass's frontal start
+has no contour worth matching); their residuals weigh 1 / ``outline_variance``.  No z-buffer
+here: every contour vertex of a stretch counts as seen.  "fixed" puts them on the model's
+fixed outline vertices (``model.landmarks68[:17]``), for comparison.  The fit stops when the
+update is negligible and the correspondences no longer change.
 """
 
+import json
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
 from ..errors import InvalidInput
 from ..model.camera import Pose, rodrigues
+from ..texture.rendering import vertex_normals
+from .outline import OUTLINE, contour_patch, outline_vertices
 
 __all__ = ["LandmarkFitConfig", "LandmarkFit", "fit_landmarks", "map_solve",
-           "OBSERVABLE_EXPRESSIONS", "skew_columns"]
+           "OBSERVABLE_EXPRESSIONS", "OUTLINE_MODES", "skew_columns", "measured_variance"]
+
+#: The automatic points' measured noise (``python -m core.training.point_noise``).
+POINT_NOISE = Path(__file__).resolve().parent.parent / "model" / "tables" / "point_noise.json"
+
+#: How the outline's points are matched to the model (``LandmarkFitConfig.outline``).
+OUTLINE_MODES = ("off", "dynamic", "fixed")
 
 _J = np.array([[1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])     # model (y up) -> image (y down)
 
@@ -55,6 +80,20 @@ OBSERVABLE_EXPRESSIONS = (
     "mouthUpperUp_L", "mouthUpperUp_R", "noseSneer_L", "noseSneer_R")
 
 
+def measured_variance(path=POINT_NOISE):
+    """The automatic points' noise variances relative to eta, as ``LandmarkFitConfig`` takes
+    them: (inner (51,) in ``core.landmarks.points.POINTS`` order, outline (17,)) tuples of
+    floats, from ``core/model/tables/point_noise.json`` (its ``relative`` entries: each
+    point's measured variance over the inner points' mean; the file says how they were
+    measured)."""
+    data = json.loads(Path(path).read_text())
+    if data.get("format") != 1:
+        raise InvalidInput(f"{path} has format {data.get('format')!r}; this version reads "
+                           "format 1. Remake it: python -m core.training.point_noise.")
+    rel = data["relative"]
+    return tuple(float(v) for v in rel["inner"]), tuple(float(v) for v in rel["outline"])
+
+
 @dataclass(frozen=True)
 class LandmarkFitConfig:
     """eta: sigma_N^2 of the feature points in cm^2 (Eq. 21; 0.09 = 3 mm noise);
@@ -63,7 +102,13 @@ class LandmarkFitConfig:
     expressions: names of the model's expression shapes fitted too (empty: none, the
     paper's fit); expression_mean: the mean of each weight's prior, an exponential on
     [0, 1] (most shapes are off in a face: the prior keeps them at 0 unless the points ask;
-    0.3 chosen on synthetic faces, ``bench/expression.py --seed 0``)."""
+    0.3 chosen on synthetic faces, ``bench/expression.py --seed 0``);
+    outline: how the 17 outline points are used when they are given: "off" (not at all),
+    "dynamic" (on the current occluding contour, re-matched every pass) or "fixed" (on the
+    model's fixed outline vertices, for comparison);
+    point_variance: each fitted point's noise variance relative to eta (n,) in the points'
+    order (empty: 1 for all, the paper's fit);
+    outline_variance: the same for the 17 outline points (empty: 1 for all)."""
 
     eta: float = 0.09
     n_identity: int = 100
@@ -71,6 +116,9 @@ class LandmarkFitConfig:
     tolerance: float = 1e-5
     expressions: tuple = ()
     expression_mean: float = 0.3
+    outline: str = "off"
+    point_variance: tuple = ()
+    outline_variance: tuple = ()
 
     def __post_init__(self):
         if not self.eta > 0:
@@ -88,6 +136,19 @@ class LandmarkFitConfig:
         if not self.expression_mean > 0:
             raise InvalidInput("LandmarkFitConfig.expression_mean is the mean of an exponential "
                                f"prior, above 0; got {self.expression_mean}.")
+        if self.outline not in OUTLINE_MODES:
+            raise InvalidInput(f"LandmarkFitConfig.outline is one of {', '.join(OUTLINE_MODES)}; "
+                               f"got {self.outline!r}.")
+        for name in ("point_variance", "outline_variance"):
+            v = getattr(self, name)
+            if not isinstance(v, tuple) or not all(
+                    isinstance(x, (int, float)) and np.isfinite(x) and x > 0 for x in v):
+                raise InvalidInput(f"LandmarkFitConfig.{name} is a tuple of relative variances, "
+                                   f"each above 0 (empty: 1 for all); got {v!r}.")
+        if self.outline_variance and len(self.outline_variance) != len(OUTLINE):
+            raise InvalidInput("LandmarkFitConfig.outline_variance has one entry per outline "
+                               f"point ({len(OUTLINE)}) or none; got "
+                               f"{len(self.outline_variance)}.")
 
 
 @dataclass(frozen=True, eq=False)
@@ -95,7 +156,9 @@ class LandmarkFit:
     """identity (K,) coefficients; pose; residual_px: RMS point error in pixels;
     mahalanobis: ||c|| (the paper's confidence measure); passes used;
     projected (n,2) fitted point positions in pixels; expression (E,) weights in [0, 1]
-    over all the model's expression shapes (zero where not fitted)."""
+    over all the model's expression shapes (zero where not fitted); outline (17,) int64 the
+    model vertices the outline's points were matched to at the end (None: no outline used);
+    outline_px: their RMS error in pixels (None without)."""
 
     identity: np.ndarray
     pose: Pose
@@ -104,6 +167,8 @@ class LandmarkFit:
     passes: int
     projected: np.ndarray
     expression: np.ndarray = None
+    outline: np.ndarray = None
+    outline_px: float = None
 
 
 def map_solve(Q, y, eta):
@@ -161,36 +226,99 @@ def _initial_pose(X, q):
     return Pose(np.eye(3), s, qm - s * xm)
 
 
-def fit_landmarks(points, vertex_ids, model, config=LandmarkFitConfig(), pose=None):
+class _Contour:
+    """The outline candidates' patch of the face mesh (``contour_patch``) with the model's
+    bases there, for ``outline_vertices`` on the current shape."""
+
+    def __init__(self, model, K, chosen):
+        self.model = model
+        self.vertices, self.triangles = contour_patch(model)
+        key = ("outline_patch_bases", K, tuple(chosen))
+        if key not in model.cache:
+            v = self.vertices
+            model.cache[key] = (
+                model.mean[v].astype(np.float64).reshape(-1),
+                model.identity[:K, v, :].reshape(K, -1).T.astype(np.float64),       # (3m,K)
+                model.expression[:, v, :][chosen].reshape(len(chosen), 3 * len(v)).T.astype(
+                    np.float64))
+        self.mean, self.B, self.D = model.cache[key]
+
+    def match(self, outline, c, e, pose):
+        """(17,) vertices of the outline's points on the current occluding contour."""
+        X = (self.mean + self.B @ c + self.D @ e).reshape(-1, 3)
+        full = np.zeros((self.model.n_vertices, 3))
+        normals = np.zeros((self.model.n_vertices, 3))
+        full[self.vertices] = X
+        normals[self.vertices] = vertex_normals(X, self.triangles)
+        return outline_vertices(outline, full, normals, pose, self.model)
+
+
+def fit_landmarks(points, vertex_ids, model, config=LandmarkFitConfig(), pose=None,
+                  outline=None):
     """Fit identity and pose to ``points`` (n,2) px of model vertices ``vertex_ids`` (n,).
 
     Works with the five points of the paper or any larger set (all 68).  ``pose`` is an
-    optional starting camera (default: frontal, least-squares scale and shift).
+    optional starting camera (default: frontal, least-squares scale and shift); outline
+    (17,2) px: the iBUG 68's jaw-line points (subject's right ear to left), used as
+    ``config.outline`` says (None: none).
     """
     q = np.asarray(points, np.float64).reshape(-1, 2)
     ids = np.asarray(vertex_ids, np.int64)
+    n_points = len(q)
+    if config.point_variance and len(config.point_variance) != n_points:
+        raise InvalidInput(f"LandmarkFitConfig.point_variance has {len(config.point_variance)} "
+                           f"entries for {n_points} points; give one per point or none.")
+    use_outline = outline is not None and config.outline != "off"
+    if use_outline:
+        outline = np.asarray(outline, np.float64)
+        if outline.shape != (len(OUTLINE), 2) or not np.isfinite(outline).all():
+            raise InvalidInput("The outline is the 17 jaw-line points of the iBUG 68, (17, 2) "
+                               f"pixels; got shape {outline.shape}.")
     K = min(config.n_identity, model.n_identity)
-    X0 = model.mean[ids].astype(np.float64)                      # (n,3)
-    B = model.identity[:K, ids, :].astype(np.float64)            # (K,n,3)
-    B = np.transpose(B, (1, 2, 0))                               # (n,3,K)
     names = list(model.expression_names)
     try:
         chosen = [names.index(n) for n in config.expressions]
     except ValueError as exc:
         raise ValueError(f"LandmarkFitConfig.expressions: {exc}; the model's shapes are "
                          f"{', '.join(names)}.") from None
-    Dx = np.transpose(model.expression[chosen][:, ids, :].astype(np.float64), (1, 2, 0))
+
+    def bases(v):
+        X0 = model.mean[v].astype(np.float64)                                  # (n,3)
+        B = np.transpose(model.identity[:K, v, :].astype(np.float64), (1, 2, 0))  # (n,3,K)
+        Dx = np.transpose(model.expression[:, v, :][chosen].astype(np.float64), (1, 2, 0))
+        return X0, B, Dx
+
+    X0_in, B_in, Dx_in = bases(ids)
+    weights_in = (None if not config.point_variance
+                  else 1.0 / np.asarray(config.point_variance, np.float64))
+    weights_out = (np.ones(len(OUTLINE)) if not config.outline_variance
+                   else 1.0 / np.asarray(config.outline_variance, np.float64))
+    contour = _Contour(model, K, chosen) if use_outline and config.outline == "dynamic" else None
     c, e = np.zeros(K), np.zeros(len(chosen))
-    pose = pose or _initial_pose(X0, q)
-    n = len(q)
+    pose = pose or _initial_pose(X0_in, q)
     used = 0
+    matched = previous = None
     for used in range(1, config.passes + 1):
         R, s, t = pose.rotation, pose.scale, pose.translation
+        if use_outline and config.outline == "fixed":
+            matched = np.array([model.landmarks68[j] for j in OUTLINE], np.int64)
+        elif use_outline and used > 1:
+            matched = contour.match(outline, c, e, pose)
+        if matched is None:
+            X0, B, Dx, qa, weights = X0_in, B_in, Dx_in, q, weights_in
+        else:
+            X0o, Bo, Dxo = bases(matched)
+            X0, B, Dx = (np.concatenate([X0_in, X0o]), np.concatenate([B_in, Bo]),
+                         np.concatenate([Dx_in, Dxo]))
+            qa = np.concatenate([q, outline])
+            weights = np.concatenate([np.ones(n_points) if weights_in is None else weights_in,
+                                      weights_out])
+        n = len(qa)
         JR = _J @ R                                                # (2,3)
         X = X0 + B @ c + Dx @ e                                    # current shape at points
         Q = (s * np.einsum("ij,njk->nik", JR, B)).reshape(2 * n, K)
         D = (s * np.einsum("ij,njk->nik", JR, Dx)).reshape(2 * n, len(chosen))
-        y = (q - (X0 @ JR.T * s + t)).reshape(2 * n)
+        y = (qa - (X0 @ JR.T * s + t)).reshape(2 * n)
         P = np.empty((n, 2, 6))
         P[:, :, 0:3] = s * np.einsum("ij,njk->nik", JR, skew_columns(X))
         P[:, :, 3] = X @ JR.T
@@ -198,6 +326,9 @@ def fit_landmarks(points, vertex_ids, model, config=LandmarkFitConfig(), pose=No
         P = P.reshape(2 * n, 6)
         # Residuals in cm, so that eta is sigma_N^2 in cm^2.
         Q, D, P, y = Q / s, D / s, P / s, y / s
+        if weights is not None:                    # each residual by 1 / sqrt(v_j)
+            root = np.repeat(np.sqrt(weights), 2)
+            Q, D, P, y = Q * root[:, None], D * root[:, None], P * root[:, None], y * root
         Pp = np.linalg.pinv(P)
         M = np.eye(2 * n) - P @ Pp
         if chosen:
@@ -208,12 +339,21 @@ def fit_landmarks(points, vertex_ids, model, config=LandmarkFitConfig(), pose=No
         p = Pp @ (y - Q @ c - D @ e)
         w, ds, dt = p[:3], p[3], p[4:6]
         pose = Pose(R @ rodrigues(w), s + ds, t + dt)
-        if (np.linalg.norm(w) < config.tolerance and abs(ds) < config.tolerance * s
+        settled = (not use_outline or config.outline == "fixed"
+                   or (previous is not None and np.array_equal(previous, matched)))
+        previous = matched
+        if (settled and np.linalg.norm(w) < config.tolerance and abs(ds) < config.tolerance * s
                 and np.linalg.norm(dt) < config.tolerance * s):
             break
-    X = X0 + B @ c + Dx @ e
+    X = X0_in + B_in @ c + Dx_in @ e
     projected = pose.project(X)
     residual = float(np.sqrt(((projected - q) ** 2).sum(1).mean()))
     weights = np.zeros(len(names))
     weights[chosen] = e
-    return LandmarkFit(c, pose, residual, float(np.linalg.norm(c)), used, projected, weights)
+    outline_px = None
+    if matched is not None:
+        X0o, Bo, Dxo = bases(matched)
+        po = pose.project(X0o + Bo @ c + Dxo @ e)
+        outline_px = float(np.sqrt(((po - outline) ** 2).sum(1).mean()))
+    return LandmarkFit(c, pose, residual, float(np.linalg.norm(c)), used, projected, weights,
+                       matched, outline_px)

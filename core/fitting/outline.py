@@ -12,7 +12,7 @@ Coordinates: model cm (y up, +z front), image px (x right, y down).  Plain numpy
 
 import numpy as np
 
-__all__ = ["OUTLINE", "outline_candidates", "outline_vertices"]
+__all__ = ["OUTLINE", "outline_candidates", "outline_vertices", "contour_patch"]
 
 #: The iBUG 68 indices of the outline (jaw-line) points, subject's right ear to left ear.
 OUTLINE = tuple(range(17))
@@ -38,6 +38,25 @@ def outline_candidates(model, radius=_RADIUS_CM):
             d = np.linalg.norm(face - model.mean[v], axis=1)
             out.append(a + np.flatnonzero(d < radius))
         model.cache[key] = tuple(out)
+    return model.cache[key]
+
+
+def contour_patch(model, radius=_RADIUS_CM):
+    """The part of the face mesh that decides the outline candidates' normals: (vertices
+    (m,) int64, model ids, sorted; triangles (T,3) int64 indices into them), every face
+    triangle with a corner among the candidates of ``outline_candidates``.  Normals computed
+    on the patch (``core.texture.rendering.vertex_normals``) equal the face mesh's at the
+    candidates.  Cached on the model."""
+    key = ("outline_patch", float(radius))
+    if key not in model.cache:
+        a, b = model.regions["face"]
+        tri = model.triangles
+        tri = tri[(tri >= a).all(1) & (tri < b).all(1)]
+        wanted = np.zeros(model.n_vertices, bool)
+        wanted[np.concatenate(outline_candidates(model, radius))] = True
+        tri = tri[wanted[tri].any(1)]
+        vertices, local = np.unique(tri, return_inverse=True)
+        model.cache[key] = (vertices.astype(np.int64), local.reshape(-1, 3).astype(np.int64))
     return model.cache[key]
 
 

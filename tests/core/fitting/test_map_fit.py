@@ -150,3 +150,125 @@ def test_a_neutral_face_keeps_a_neutral_expression(model):
                                               for n in OBSERVABLE_EXPRESSIONS]] == 0))
     print("summed weights", np.round(totals, 3), "share at 0", np.round(zeros, 2))
     assert np.mean(totals) < 0.3 and np.mean(zeros) > 0.8, (totals, zeros)
+
+
+# -- the outline and each point's noise ---------------------------------------------------
+
+def _true_outline(model, X, pose):
+    """The 17 outline points of shape X (N,3) seen by pose: its occluding contour's vertices
+    nearest the fixed outline vertices' projections (as the synthetic faces make them)."""
+    from core.fitting.outline import outline_vertices
+    from core.texture.rendering import vertex_normals
+    normals = vertex_normals(X, model.triangles)
+    ids = outline_vertices(pose.project(X[model.landmarks68[:17]]), X, normals, pose, model)
+    return pose.project(X[ids])
+
+
+def _wide_jaw(model, inner_ids, K=100):
+    """Identity coefficients (K,) of a face whose jaw is wider or narrower than the mean's
+    while its 51 inner points barely move: the identity direction of least inner-point motion
+    (x, y) per sideways motion of the fixed outline vertices (a generalised eigenvector), at
+    ||c|| = 2."""
+    import scipy.linalg
+    Bi = model.identity[:K, inner_ids, :2].reshape(K, -1).astype(np.float64)
+    Bj = model.identity[:K, model.landmarks68[:17], :1].reshape(K, -1).astype(np.float64)
+    _, vectors = scipy.linalg.eigh(Bi @ Bi.T + 1e-6 * np.eye(K), Bj @ Bj.T + 1e-6 * np.eye(K))
+    c = vectors[:, 0]
+    return 2.0 * c / np.linalg.norm(c)
+
+
+def test_equal_point_variances_give_exactly_todays_fit(model, rng):
+    """Per-point variances all 1, and an outline given to a fit whose outline is off, change
+    nothing: bit for bit the paper's fit (with the expressions)."""
+    from dataclasses import replace
+    from core.fitting import OBSERVABLE_EXPRESSIONS
+    c, pose, S = _synthetic(model, rng)
+    ids = _inner_ids(model)
+    q = pose.project(S[ids]) + rng.normal(0, 1.0, (len(ids), 2))
+    base = LandmarkFitConfig(eta=0.36, expressions=OBSERVABLE_EXPRESSIONS)
+    plain = fit_landmarks(q, ids, model, base)
+    ones = fit_landmarks(q, ids, model, replace(base, point_variance=(1.0,) * len(ids)),
+                         outline=_true_outline(model, S, pose))
+    assert np.array_equal(plain.identity, ones.identity)
+    assert np.array_equal(plain.expression, ones.expression)
+    assert np.array_equal(plain.pose.rotation, ones.pose.rotation)
+    assert plain.passes == ones.passes and ones.outline is None
+
+
+def test_a_point_of_large_variance_is_followed_less(model, rng):
+    """One point displaced by 15 px: the fit follows it less when its variance is large."""
+    from dataclasses import replace
+    c, pose, S = _synthetic(model, rng)
+    ids = _inner_ids(model)
+    q = pose.project(S[ids])
+    q[10] += [15.0, 0.0]
+    base = LandmarkFitConfig(eta=0.01)
+    v = np.ones(len(ids))
+    v[10] = 25.0
+    equal = fit_landmarks(q, ids, model, base)
+    loose = fit_landmarks(q, ids, model, replace(base, point_variance=tuple(v)))
+    assert (np.linalg.norm(loose.projected[10] - q[10])
+            > np.linalg.norm(equal.projected[10] - q[10]) + 3.0)
+
+
+@pytest.mark.parametrize("yaw", [0.0, 30.0])
+def test_the_outline_pulls_the_width_the_inner_points_cannot(model, yaw):
+    """A face whose jaw differs from the mean's while its inner points hardly do, turned by
+    ``yaw``: the inner points alone leave the jaw near the mean's; with the outline matched
+    to the occluding contour each pass, the fitted contour lands on the true projected
+    contour and the jaw's shape comes closer to the truth than without it."""
+    from dataclasses import replace
+    ids = _inner_ids(model)
+    c = _wide_jaw(model, ids)
+    S = model.shape(c).astype(np.float64)
+    pose = Pose(rotation_from_euler(5.0, yaw, 3.0), 9.0, np.array([320.0, 240.0]))
+    q = pose.project(S[ids])
+    outline = _true_outline(model, S, pose)
+    base = LandmarkFitConfig(eta=0.09)
+    inner = fit_landmarks(q, ids, model, base)
+    fit = fit_landmarks(q, ids, model, replace(base, outline="dynamic"), outline=outline)
+    X = model.shape(fit.identity).astype(np.float64)
+    fitted_contour = fit.pose.project(X[fit.outline])
+    contour_px = np.linalg.norm(fitted_contour - outline, axis=1).mean()
+    inner_contour = _true_outline(model, model.shape(inner.identity).astype(np.float64),
+                                  inner.pose)
+    inner_px = np.linalg.norm(inner_contour - outline, axis=1).mean()
+    from core.fitting.outline import outline_candidates
+    jaw = np.unique(np.concatenate(outline_candidates(model)))      # the jaw's stretches
+    err = lambda cc: np.linalg.norm(model.shape(cc).astype(np.float64)[jaw] - S[jaw],
+                                    axis=1).mean()
+    width = lambda p: np.linalg.norm(p[14] - p[2]) - np.linalg.norm(outline[14] - outline[2])
+    print(f"yaw {yaw}: contour {contour_px:.2f} px with the outline, {inner_px:.2f} without; "
+          f"jaw {err(fit.identity):.3f} / {err(inner.identity):.3f} cm; width error "
+          f"{width(fitted_contour):+.1f} / {width(inner_contour):+.1f} px")
+    assert contour_px < 0.5 and contour_px < 0.3 * inner_px and fit.outline_px < 0.5
+    assert err(fit.identity) < 0.7 * err(inner.identity)
+    assert abs(width(fitted_contour)) < 0.5 * abs(width(inner_contour))
+
+
+def test_fixed_outline_uses_the_models_outline_vertices(model, rng):
+    from dataclasses import replace
+    c, pose, S = _synthetic(model, rng)
+    ids = _inner_ids(model)
+    q = pose.project(S[ids])
+    outline = pose.project(S[model.landmarks68[:17]])
+    fit = fit_landmarks(q, ids, model, replace(LandmarkFitConfig(eta=1e-3), outline="fixed"),
+                        outline=outline)
+    assert np.array_equal(fit.outline, model.landmarks68[:17])
+    assert fit.outline_px < 0.5
+
+
+def test_outline_and_variance_settings_are_checked(model):
+    from core.errors import InvalidInput
+    with pytest.raises(InvalidInput, match="outline is one of"):
+        LandmarkFitConfig(outline="silhouette")
+    with pytest.raises(InvalidInput, match="relative variances"):
+        LandmarkFitConfig(point_variance=(1.0, 0.0))
+    with pytest.raises(InvalidInput, match="one entry per outline point"):
+        LandmarkFitConfig(outline_variance=(1.0,) * 5)
+    ids = _inner_ids(model)
+    with pytest.raises(InvalidInput, match="entries for 51 points"):
+        fit_landmarks(np.zeros((51, 2)), ids, model, LandmarkFitConfig(point_variance=(1.0,) * 5))
+    with pytest.raises(InvalidInput, match="17 jaw-line points"):
+        fit_landmarks(np.zeros((51, 2)), ids, model, LandmarkFitConfig(outline="dynamic"),
+                      outline=np.zeros((16, 2)))
