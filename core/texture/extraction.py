@@ -44,7 +44,7 @@ import numpy as np
 from ..errors import InvalidInput
 from .fill import _fill, _iris_colours, _skin_and_hair, _skin_tone, pull_push
 from .illumination import IlluminationConfig, fit_lighting
-from .photo import OCCLUDERS, _photo, _put_rows  # noqa: F401 (OCCLUDERS importable from here)
+from .photo import OCCLUDERS, _photo, _spans  # noqa: F401 (OCCLUDERS importable from here)
 from .segmentation import SegmentationConfig
 from .rendering import rasterize, vertex_normals
 from .skin import (_check_skin, _checked_area, _ear_area, _lighting_area, _scalp_share,
@@ -236,24 +236,30 @@ def extract_texture(image, vertices, pose, model, config=TextureConfig(), points
     """
     photo = _photo(image, vertices, pose, model, config, points)
     normals = vertex_normals(vertices, model.triangles)
-    surfaces = {name: _surface(model, name, vertices, normals,
-                               config.eye_size if name in EYES else config.size)
+    head = _Head.of(vertices, normals, pose)
+    surfaces = {name: _surface(model, name, config.eye_size if name in EYES else config.size)
                 for name in TEXTURED}
     face = surfaces["M_Face"]
-    face_weight, face_colour = photo.seen(face.points, face.normals, skin_only=face.ear)
+    face_screen, face_normals = head.at(face)
+    face_weight, face_colour = photo.seen(face_screen, face_normals, skin_only=face.ear)
     face_skin = _texel_area(model, "M_Face", config.size, _skin_area)
     # Hook for the analysis-by-synthesis fit: its light, when given, is the one divided out.
     if lighting is None or not config.illumination.correct:
-        lighting = _face_lighting(photo, face, face_weight, face_colour, model, config)
-    face_colour = photo.corrected(face_colour, face.normals, face_weight, lighting)
-    skin_chroma = _skin_reference(face_colour[face_skin & (face_weight > 0.5)], config)
+        lighting = _face_lighting(photo, head, face, face_weight, face_colour, face_normals,
+                                  model, config)
+    face_colour = photo.corrected(face_colour, face_normals, lighting)
+    del face_screen, face_normals
+    skin_chroma = _skin_reference(face_colour[:, face_skin & (face_weight > 0.5)].T, config)
 
     tiles = {}
     for name, surface in surfaces.items():
-        observed = ((face_weight, face_colour) if name == "M_Face"
-                    else photo.seen(surface.points, surface.normals, lighting, surface.ear))
+        if name == "M_Face":
+            observed = (face_weight, face_colour)
+        else:
+            observed = photo.seen(*head.at(surface), lighting,
+                                  surface.ear if surface.ear.any() else None)
         checked = skin_chroma is not None and name in SKIN_CHECKED
-        tiles[name] = _blend(photo, surface, *observed, lighting,
+        tiles[name] = _blend(photo, head, surface, *observed, lighting,
                              skin_chroma if checked else None, config)
 
     skin = _skin_tone(*tiles["M_Face"], face_skin, config)
@@ -266,89 +272,118 @@ def extract_texture(image, vertices, pose, model, config=TextureConfig(), points
         else:
             base, prior = _skin_and_hair(surfaces[name], name, weight, skin, hair, config)
         textures[name] = _fill(surfaces[name].mask, weight, colour, base, config, prior)
-    colors = dict(DEFAULT_COLORS, **_iris_colours(photo, vertices, normals, model, lighting,
-                                                 config))
+    colors = dict(DEFAULT_COLORS, **_iris_colours(photo, head, model, lighting, config))
     return TextureResult(textures, coverage, colors, np.clip(skin, 0, 255).astype(np.uint8),
                          lighting, photo.segmentation)
 
 
 @dataclass(frozen=True, eq=False)
 class _Surface:
-    """A material's covered texels (``texel_map``): mask (S,S) bool of its tile; for the n
-    covered texels their points (n,3) cm and unit normals (n,3) on the fitted head, their
-    the mask (n,) of those the skin check covers, that (n,) of the ears (``_ear_area``;
-    M_Face only) and their share (n,) float32 of the scalp (``_scalp_share``; M_BackHead
-    only, else None), the last three from their points on the mean head."""
+    """A material's covered texels (``texel_map``), what of them does not depend on the
+    photo (kept on the model, ``_surface``): mask (S,S) bool of its tile; corners (3,n)
+    int64, the vertices of each covered texel's triangle, and bary (3,n) float32 its
+    barycentric weights (row-major texel order, as the mask orders them); the mask (n,) of
+    those the skin check covers, that (n,) of the ears (``_ear_area``; M_Face only) and
+    their share (n,) float32 of the scalp (``_scalp_share``; M_BackHead only, else None),
+    the last three from their points on the mean head."""
 
     mask: np.ndarray
-    points: np.ndarray
-    normals: np.ndarray
+    corners: np.ndarray
+    bary: np.ndarray
     checked: np.ndarray
     ear: np.ndarray
     scalp: np.ndarray = None
 
 
-def _surface(model, name, vertices, normals, size):
-    """The ``_Surface`` of material ``name`` on the fitted head, vertices and vertex normals
-    (N,3), in a tile of ``size`` texels."""
-    mask, corners, bary = _texel_corners(model, name, size)
-    points = _interpolate(corners, bary, vertices)
-    at = _interpolate(corners, bary, normals)
-    at /= np.maximum(np.sqrt(np.einsum("nd,nd->n", at, at)), 1e-12)[:, None]
-    checked = _texel_places(model, name, size)[1]
-    ear = (_texel_area(model, name, size, _ear_area) if name == "M_Face"
-           else np.zeros(len(checked), bool))
-    scalp = (_texel_area(model, name, size, _scalp_share).astype(np.float32)
-             if name == "M_BackHead" else None)
-    return _Surface(mask, points, at, checked, ear, scalp)
-
-
-def _texel_corners(model, material, size):
-    """``texel_map`` as mask (S,S), the corner vertices (3,n) int64 and the barycentric
-    weights (3,n) float32 of each covered texel (row-wise, for ``_interpolate``); cached."""
-    key = ("texel_corners", material, size)
+def _surface(model, name, size):
+    """The ``_Surface`` of material ``name`` in a tile of ``size`` texels; cached."""
+    key = ("texture_surface", name, size)
     if key not in model.cache:
-        mask, triangle, bary = texel_map(model, material, size)
-        model.cache[key] = (mask, np.ascontiguousarray(model.triangles[triangle].T, np.int64),
-                            np.ascontiguousarray(bary.T, np.float32))
+        mask, triangle, bary = texel_map(model, name, size)
+        corners = np.ascontiguousarray(model.triangles[triangle].T, np.int64)
+        bary = np.ascontiguousarray(bary.T, np.float32)
+        checked = _texel_places(model, name, size)[1]
+        ear = (_texel_area(model, name, size, _ear_area) if name == "M_Face"
+               else np.zeros(len(checked), bool))
+        scalp = (_texel_area(model, name, size, _scalp_share).astype(np.float32)
+                 if name == "M_BackHead" else None)
+        model.cache[key] = _Surface(mask, corners, bary, checked, ear, scalp)
     return model.cache[key]
 
 
-def _interpolate(corners, bary, values):
-    """(n,3) float32: per-vertex ``values`` (N,3) interpolated at the texels of corners and
-    bary (3,n) (``_texel_corners``), one coordinate at a time (a third of the memory
-    traffic of gathering (n,3,3))."""
-    columns = np.ascontiguousarray(np.asarray(values, np.float32).T)
-    out = np.empty((corners.shape[1], 3), np.float32)
-    for d in range(3):
-        v = columns[d]
-        out[:, d] = bary[0] * v[corners[0]] + bary[1] * v[corners[1]] + bary[2] * v[corners[2]]
-    return out
+@dataclass(frozen=True, eq=False)
+class _Head:
+    """The fitted head as the photo's camera sees it, per vertex: rows (12,N) float32, the
+    screen x px, y px, depth cm (``Pose.transform``) and the camera-space unit normal of
+    each vertex (rows 0-5), then the same of its mirror point across the face's symmetry
+    plane (x -> -x in model space; rows 6-11).  The screen position of a point inside a
+    triangle is its barycentric mix of the corners' (the camera is affine), so texels are
+    projected by interpolation (``at``)."""
+
+    rows: np.ndarray
+
+    @classmethod
+    def of(cls, vertices, normals, pose):
+        """From vertices and unit vertex normals (N,3), model axes, and the fit's pose."""
+        rows = np.empty((12, len(vertices)), np.float32)
+        for k, flip in enumerate((1.0, FLIP)):
+            rows[6 * k:6 * k + 3] = pose.transform(vertices * flip).T
+            rows[6 * k + 3:6 * k + 6] = pose.rotation @ (normals * flip).T
+        return cls(rows)
+
+    def vertices(self, index):
+        """screen (3,m) and normals (3,m) of vertices ``index`` (m,)."""
+        rows = np.take(self.rows[:6], index, axis=1)
+        return rows[:3], rows[3:]
+
+    def at(self, surface, index=None, mirrored=False):
+        """screen (3,m) and unit camera-space normals (3,m) float32 of a ``_Surface``'s
+        covered texels (``index`` (m,) of them; None: all), or of their mirror points."""
+        rows = self.rows[6:] if mirrored else self.rows[:6]
+        m = surface.corners.shape[1] if index is None else len(index)
+        out = np.empty((6, m), np.float32)
+        for part in _spans(m):
+            if index is None:
+                corners, bary = surface.corners[:, part], surface.bary[:, part]
+            else:
+                corners = np.take(surface.corners, index[part], axis=1)
+                bary = np.take(surface.bary, index[part], axis=1)
+            o = out[:, part]
+            for d in range(6):
+                v = rows[d]
+                np.multiply(bary[0], np.take(v, corners[0]), out=o[d])
+                o[d] += bary[1] * np.take(v, corners[1])
+                o[d] += bary[2] * np.take(v, corners[2])
+            normals = o[3:]
+            length = np.sqrt(np.maximum(np.einsum("dn,dn->n", normals, normals),
+                                        np.float32(1e-24)))
+            normals /= length
+        return out[:3], out[3:]
 
 
-def _face_lighting(photo, face, weight, colour, model, config):
+def _face_lighting(photo, head, face, weight, colour, normals, model, config):
     """The photo's ``Lighting`` from the face's skin texels the photo sees squarely (weight
     (n,) > 0.5, ``_lighting_area``) paired with their mirror points seen as squarely (colour
-    (n,3) as seen, uncorrected); None when correction is off or too few pairs remain."""
+    (3,n) as seen, uncorrected; normals (3,n) camera space); None when correction is off or
+    too few pairs remain."""
     if not config.illumination.correct:
         return None
-    rotation = photo.pose.rotation
     fit = np.flatnonzero(_texel_area(model, "M_Face", len(face.mask), _lighting_area)
                          & (weight > 0.5))
-    w_f, c_f = photo.seen(np.take(face.points, fit, axis=0) * FLIP,
-                          np.take(face.normals, fit, axis=0) * FLIP)
+    mirror_screen, mirror_normals = head.at(face, fit, mirrored=True)
+    w_f, c_f = photo.seen(mirror_screen, mirror_normals)
     pair = np.flatnonzero(w_f > 0.5)
-    fit, w_f, c_f = fit[pair], w_f[pair], np.take(c_f, pair, axis=0)
-    normals = np.take(face.normals, fit, axis=0)
-    return fit_lighting(np.take(colour, fit, axis=0), normals @ rotation.T, c_f,
-                        (normals * FLIP) @ rotation.T,
-                        weight[fit] * w_f, config.illumination)
+    fit = fit[pair]
+    return fit_lighting(np.take(colour, fit, axis=1).T, np.take(normals, fit, axis=1).T,
+                        np.take(c_f, pair, axis=1).T, np.take(mirror_normals, pair, axis=1).T,
+                        weight[fit] * w_f[pair], config.illumination)
 
 
-def _blend(photo, surface, weight, colour, lighting, skin_chroma, config):
-    """A tile's weight (n,) and weighted colour (n,3): its texels as the photo sees them
-    (weight, colour), where that is less than fully the mirror points for the rest; colours
-    cooler than ``skin_chroma`` count less where the skin check covers (None: no check).
+def _blend(photo, head, surface, weight, colour, lighting, skin_chroma, config):
+    """A tile's weight (n,) and weighted colour (3,n): its texels as the photo sees them
+    (weight, colour (3,n)), where that is less than fully the mirror points for the rest;
+    colours cooler than ``skin_chroma`` count less where the skin check covers (None: no
+    check).
 
     Where both a texel and its mirror point are seen, the texel's own colour comes first:
     it has its weight w and the mirror point what is left of it, (1 - w) w_mirror (the
@@ -360,28 +395,32 @@ def _blend(photo, surface, weight, colour, lighting, skin_chroma, config):
     checked = surface.checked if skin_chroma is not None else None
     if checked is not None:
         _check_skin(weight, colour, checked, skin_chroma, config)
-    out = weight[:, None] * colour
+    out = colour * weight
     need = np.flatnonzero(weight < 1)
     if not config.mirror or not len(need):
         return weight, out
-    w_m, c_m = photo.seen(np.take(surface.points, need, axis=0) * FLIP,
-                          np.take(surface.normals, need, axis=0) * FLIP, lighting,
-                          surface.ear[need])
+    ear = np.take(surface.ear, need)
+    w_m, c_m = photo.seen(*head.at(surface, need, mirrored=True), lighting,
+                          ear if ear.any() else None)
     if checked is not None:
-        _check_skin(w_m, c_m, checked[need], skin_chroma, config)
+        _check_skin(w_m, c_m, np.take(checked, need), skin_chroma, config)
     w_d = weight[need]
     total = w_d + (1 - w_d) * w_m
     weight = weight.copy()
     weight[need] = total
     mirrored = w_m > 0
     alone = np.flatnonzero(mirrored & (w_d == 0))      # only the mirror point is seen
-    _put_rows(out, need[alone], total[alone, None] * np.take(c_m, alone, axis=0))
+    at = need[alone]
+    for c in range(3):
+        out[c][at] = total[alone] * c_m[c][alone]
     both = np.flatnonzero(mirrored & (w_d > 0))
     if len(both):
-        share = own_share(w_d[both], w_m[both], config.seam_power)[:, None]
+        share = own_share(w_d[both], w_m[both], config.seam_power)
         at = need[both]
-        _put_rows(out, at, total[both, None] * (share * np.take(colour, at, axis=0)
-                                                + (1 - share) * np.take(c_m, both, axis=0)))
+        t = total[both]
+        for c in range(3):
+            own, other = colour[c][at], c_m[c][both]
+            out[c][at] = t * (other + share * (own - other))
     return weight, out
 
 

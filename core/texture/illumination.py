@@ -40,7 +40,8 @@ import numpy as np
 
 from ..errors import InvalidInput
 
-__all__ = ["IlluminationConfig", "Lighting", "fit_lighting", "correct_colours"]
+__all__ = ["IlluminationConfig", "Lighting", "fit_lighting", "correct_colours",
+           "correction_factors"]
 
 GAMMA = 2.2
 
@@ -195,3 +196,26 @@ def correct_colours(colours, normals, lighting, config=IlluminationConfig()):
     np.power(shading, -1.0 / GAMMA, out=shading)
     shading *= colours
     return np.clip(shading, 0, 255, out=shading)
+
+
+def correction_factors(lighting, normals, config=IlluminationConfig()):
+    """(3,n) float32: what colours seen at camera-space unit normals (3,n) float32 are
+    multiplied by to divide ``lighting``'s shading out (``correct_colours`` in float32, a
+    row per channel): the relative shading floored at ``config.min_shading``, to the power
+    -1 / ``GAMMA`` (exp and log: float32's own power is slower); ones when correction is
+    off.  ``lighting`` is a ``Lighting`` or any object with ``shading((n,3)) -> (n,3)``."""
+    if not config.correct:
+        return np.ones(normals.shape, np.float32)
+    if isinstance(lighting, Lighting):
+        c = lighting.coefficients.astype(np.float32)
+        s = np.empty(normals.shape, np.float32)
+        for ch in range(3):
+            s[ch] = c[ch, 0] + c[ch, 1] * normals[0] + c[ch, 2] * normals[1] \
+                + c[ch, 3] * normals[2]
+    else:
+        s = np.ascontiguousarray(lighting.shading(np.asarray(normals, np.float64).T).T,
+                                 np.float32)
+    np.maximum(s, np.float32(config.min_shading), out=s)
+    np.log(s, out=s)
+    s *= np.float32(-1.0 / GAMMA)
+    return np.exp(s, out=s)

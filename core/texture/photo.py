@@ -1,32 +1,38 @@
 """The photo as the fitted head sees it, for the texture (``core.texture.extraction``):
-``_Photo`` (the photo's channels, the head's z-buffer and the segmentation) says how well
-the photo shows a point of the head and samples its colour there, with the estimated light
-divided out; ``_photo`` builds it and ``_segmentation`` seeds the photo's segmentation
-(``core.texture.segmentation``) from the z-buffer's silhouette and the face's points.
+``_Photo`` (the photo's pixels, the head's z-buffer and the segmentation's keep map) says
+how well the photo shows a point of the head and samples its colour there, with the
+estimated light divided out; ``_photo`` builds it and ``_segmentation`` seeds the photo's
+segmentation (``core.texture.segmentation``) from the z-buffer's silhouette and the face's
+points.
 
-Images are (H,W,3) uint8 RGB, y down; points and normals model axes, cm; image px.
+Points are given as they project: screen (3,n) float32 rows x px, y px (image: y down,
+pixel centres at integers) and depth cm (larger is nearer, ``core.model.camera.Pose``),
+with unit normals (3,n) float32 in camera space (x right, y up, z towards the viewer).
+Colours (3,n) float32 sRGB 0..255, a row per channel; the image (H,W,3) uint8 RGB.
 """
 
 from dataclasses import dataclass
 
 import numpy as np
 
-from .illumination import correct_colours
-from .rendering import depth_buffer
+from .illumination import correction_factors
+from .rendering import scanline_depth_buffer
 from .segmentation import SKIN, BlankPhoto, segment_photo
+
+
+#: Points handled at once by the per-texel stages: their temporaries stay in the caches
+#: (and in memory already mapped) instead of a fresh array of every point per step.
+CHUNK = 32768
+
+
+def _spans(n):
+    """Slices of at most ``CHUNK`` covering range(n)."""
+    return [slice(a, min(a + CHUNK, n)) for a in range(0, n, CHUNK)]
 
 
 #: Parts that hide what lies behind them in the photo (transparent helper meshes do not).
 OCCLUDERS = ("M_Face", "M_BackHead", "M_Teeth", "M_GumsTongue", "M_ScleraLeft",
              "M_IrisLeft", "M_ScleraRight", "M_IrisRight")
-
-
-def _put_rows(array, index, values):
-    """``array[index] = values`` for an (n,k) ``array``, index (m,) int and values (m,k),
-    one column at a time (the same values, cast as the assignment casts them; faster than
-    numpy's row scatter)."""
-    for k in range(array.shape[1]):
-        array[:, k][index] = values[:, k]
 
 
 def _smoothstep(x):
@@ -36,80 +42,118 @@ def _smoothstep(x):
 
 @dataclass(frozen=True, eq=False)
 class _Photo:
-    """The photo as the fitted head sees it: image (H,W,3) uint8 and its channels as planes
-    (3, H*W) float32; the fit's pose; depth (h,w) float32, the z-buffer of the head's
-    occluding parts (``OCCLUDERS``) at ``zoom`` times the photo's resolution (-inf where
-    empty); segmentation: the photo's ``Segmentation`` (None: every pixel counts)."""
+    """The photo as the fitted head sees it: image (H,W,3) uint8; pixels (H*W,) uint32, each
+    pixel's R, G, B and its keep byte (the segmentation's ``keep`` map at the pixel, 0..255;
+    255 everywhere without a segmentation) packed in memory order, so one gather reads all
+    four; the fit's pose; depth (h*w,) float32, the z-buffer of the head's occluding parts
+    (``OCCLUDERS``) at ``zoom`` times the photo's resolution, (h, w) = ``depth_shape``
+    (-inf where empty); segmentation: the photo's ``Segmentation`` (None: every pixel
+    counts)."""
 
     image: np.ndarray
-    planes: np.ndarray
+    pixels: np.ndarray
     pose: object
     depth: np.ndarray
+    depth_shape: tuple
     zoom: float
     config: object                  # the TextureConfig (core.texture.extraction)
     segmentation: object = None
 
-    def seen(self, points, normals, lighting=None, skin_only=None):
-        """Weight (n,) in [0,1] that the photo shows each point (n,3) with unit normal (n,3),
-        model axes, and its colour (n,3) float32 sRGB 0..255 there (with ``lighting``'s
-        shading divided out when given; 0 where the weight is 0).  Only the points facing
-        the camera more than ``config.min_cos`` are projected and looked up; the weight is
-        the segmentation's ``keep`` there (0 on background, clothing, occluders), and where
-        ``skin_only`` (n,) bool, 0 unless the photo shows skin there (hair over an ear)."""
-        config, pose, zoom = self.config, self.pose, self.zoom
+    def seen(self, screen, normals, lighting=None, skin_only=None):
+        """Weight (n,) float32 in [0,1] that the photo shows each point (screen (3,n), unit
+        camera-space normals (3,n), as the module says), and its colour (3,n) float32 sRGB
+        0..255 there (with ``lighting``'s shading divided out when given; 0 where the weight
+        is 0).  A point counts when it faces the camera more than ``config.min_cos``, lies
+        inside the photo and no nearer than ``config.depth_tolerance`` behind the z-buffer;
+        its weight rises smoothly to 1 at ``config.full_cos`` and is multiplied by the
+        segmentation's ``keep`` there (0 on background, clothing, occluders) and, where
+        ``skin_only`` (n,) bool, by whether the photo shows skin there (hair over an
+        ear)."""
+        n = screen.shape[1]
+        weight = np.zeros(n, np.float32)
+        colour = np.zeros((3, n), np.float32)
+        for part in _spans(n):
+            self._seen(screen[:, part], normals[:, part], lighting,
+                       None if skin_only is None else skin_only[part], weight[part],
+                       colour[:, part])
+        return weight, colour
+
+    def _seen(self, screen, normals, lighting, skin_only, weight, colour):
+        """``seen`` for one chunk, into weight (n,) and colour (3,n) (zeros)."""
+        config, zoom = self.config, self.zoom
         h, w = self.image.shape[:2]
-        zh, zw = self.depth.shape
-        weight = np.zeros(len(points), np.float32)
-        colour = np.zeros((len(points), 3), np.float32)
-        cos = normals @ pose.rotation[2].astype(np.float32)
-        front = np.flatnonzero(cos > config.min_cos)
-        s = pose.transform(np.take(points, front, axis=0))
-        zx = np.clip(np.round((s[:, 0] + 0.5) * zoom - 0.5).astype(np.int64), 0, zw - 1)
-        zy = np.clip(np.round((s[:, 1] + 0.5) * zoom - 0.5).astype(np.int64), 0, zh - 1)
-        inside = (s[:, 0] >= 0) & (s[:, 0] <= w - 1) & (s[:, 1] >= 0) & (s[:, 1] <= h - 1)
-        visible = inside & (s[:, 2] >= self.depth[zy, zx] - config.depth_tolerance)
-        visible = np.flatnonzero(visible)
-        some, s = front[visible], np.take(s, visible, axis=0)
-        weight[some] = _smoothstep((cos[some] - config.min_cos)
-                                   / (config.full_cos - config.min_cos))
+        zh, zw = self.depth_shape
+        x, y, z = screen
+        cos = normals[2]
+        ok = (cos > config.min_cos) & (x >= 0) & (x <= w - 1) & (y >= 0) & (y <= h - 1)
+        if zoom == 1.0:
+            zx, zy = np.rint(x), np.rint(y)
+        else:
+            zx, zy = np.rint((x + 0.5) * zoom - 0.5), np.rint((y + 0.5) * zoom - 0.5)
+        np.clip(zx, 0, zw - 1, out=zx)
+        np.clip(zy, 0, zh - 1, out=zy)
+        at = zy.astype(np.int64)
+        at *= zw
+        at += zx.astype(np.int64)
+        ok &= z >= np.take(self.depth, at) - np.float32(config.depth_tolerance)
+        some = np.flatnonzero(ok)
+        xs, ys = np.take(x, some), np.take(y, some)
+        rgbk = self.sample(xs, ys)
+        seen = _smoothstep((np.take(cos, some) - np.float32(config.min_cos))
+                           / np.float32(config.full_cos - config.min_cos))
         if self.segmentation is not None:
-            weight[some] *= self.segmentation.keep_at(s[:, 0], s[:, 1])
+            seen *= rgbk[3]
+            seen /= np.float32(255)
             if skin_only is not None:
-                only = skin_only[some]
-                weight[some[only]] *= self.segmentation.labels_at(s[only, 0],
-                                                                  s[only, 1]) == SKIN
-        _put_rows(colour, some, self.sample(s[:, 0], s[:, 1]))
-        return weight, self.corrected(colour, normals, weight, lighting)
+                only = np.flatnonzero(np.take(skin_only, some))
+                if len(only):
+                    seen[only] *= self.segmentation.labels_at(xs[only], ys[only]) == SKIN
+        weight[some] = seen
+        values = rgbk[:3]
+        if lighting is not None:
+            values *= correction_factors(lighting, np.take(normals, some, axis=1),
+                                         config.illumination)
+            np.clip(values, 0, 255, out=values)
+        for c in range(3):
+            colour[c][some] = values[c]
 
     def sample(self, x, y):
-        """(n,3) float32: the photo bilinearly at pixel coordinates x, y (n,) inside it
-        (pixel centres at integers), one channel at a time from ``planes``."""
+        """(4,n) float32: the photo's R, G, B and keep byte bilinearly at pixel coordinates
+        x, y (n,) float32 inside it (pixel centres at integers)."""
         h, w = self.image.shape[:2]
-        x = np.asarray(x, np.float32)
-        y = np.asarray(y, np.float32)
         x0 = np.minimum(x.astype(np.int32), max(w - 2, 0))
         y0 = np.minimum(y.astype(np.int32), max(h - 2, 0))
-        fx, fy = x - x0, y - y0
-        i = (y0 * w + x0).astype(np.int64)           # numpy gathers fastest by int64
+        fx, fy = x - x0.astype(np.float32), y - y0.astype(np.float32)
+        i = y0.astype(np.int64)
+        i *= w
+        i += x0
         dx, dy = (1 if w > 1 else 0), (w if h > 1 else 0)
-        out = np.empty((len(x), 3), np.float32)
-        for c, plane in enumerate(self.planes):
-            a, b = plane[i], plane[i + dx]
-            top = a + fx * (b - a)
-            a, b = plane[i + dy], plane[i + dy + dx]
-            bottom = a + fx * (b - a)
-            out[:, c] = top + fy * (bottom - top)
+        corners = [np.take(self.pixels, i + k).view(np.uint8).reshape(-1, 4)
+                   for k in (0, dx, dy, dy + dx)]
+        out = np.empty((4, len(x)), np.float32)
+        for c in range(4):
+            a, top = (q[:, c].astype(np.float32) for q in corners[:2])
+            top -= a
+            top *= fx
+            top += a
+            a, bottom = (q[:, c].astype(np.float32) for q in corners[2:])
+            bottom -= a
+            bottom *= fx
+            bottom += a
+            bottom -= top
+            bottom *= fy
+            np.add(bottom, top, out=out[c])
         return out
 
-    def corrected(self, colour, normals, weight, lighting):
-        """``colour`` (n,3) with ``lighting``'s shading at the (model-axes) normals (n,3)
-        divided out where ``weight`` (n,) > 0, in place; unchanged when lighting is None."""
+    def corrected(self, colour, normals, lighting):
+        """``colour`` (3,n) seen at camera-space normals (3,n), with ``lighting``'s shading
+        divided out, in place (colours of 0, the unseen points', stay 0); unchanged when
+        lighting is None."""
         if lighting is not None:
-            some = np.flatnonzero(weight > 0)
-            _put_rows(colour, some, correct_colours(
-                np.take(colour, some, axis=0),
-                np.take(normals, some, axis=0) @ self.pose.rotation.T, lighting,
-                self.config.illumination))
+            for part in _spans(colour.shape[1]):
+                c = colour[:, part]
+                c *= correction_factors(lighting, normals[:, part], self.config.illumination)
+                np.clip(c, 0, 255, out=c)
         return colour
 
 
@@ -127,11 +171,13 @@ def _photo(image, vertices, pose, model, config, points=None):
     zs[:, :2] = (zs[:, :2] + 0.5) * zoom - 0.5
     occ = np.isin(tri_mat, [names.index(n) for n in OCCLUDERS])
     zw, zh = max(int(np.ceil(w * zoom)), 1), max(int(np.ceil(h * zoom)), 1)
-    depth = depth_buffer(zs, tri[occ], zw, zh)
-    planes = np.ascontiguousarray(np.moveaxis(np.asarray(image), 2, 0).reshape(3, -1),
-                                  np.float32)
+    depth = scanline_depth_buffer(zs, tri[occ], zw, zh)
     segmentation = _segmentation(image, depth, vertices, pose, model, config, points)
-    return _Photo(image, planes, pose, depth, zoom, config, segmentation)
+    packed = np.empty((h, w, 4), np.uint8)
+    packed[..., :3] = image
+    packed[..., 3] = 255 if segmentation is None else segmentation.keep_image()
+    return _Photo(image, packed.reshape(-1).view(np.uint32), pose, depth.reshape(-1),
+                  (zh, zw), float(zoom), config, segmentation)
 
 
 def _segmentation(image, depth, vertices, pose, model, config, points):

@@ -9,10 +9,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Raster", "rasterize", "depth_buffer", "vertex_normals", "sample_texture", "shade",
-           "visible_vertices", "render_lit"]
+__all__ = ["Raster", "rasterize", "depth_buffer", "scanline_depth_buffer", "vertex_normals",
+           "sample_texture", "shade", "visible_vertices", "render_lit"]
 
 _CHUNK = 4_000_000          # candidate (triangle, pixel) pairs handled at once
+_ROWS = 16_384              # triangle rows handled at once (scanline_depth_buffer)
 
 
 @dataclass(frozen=True, eq=False)
@@ -57,6 +58,71 @@ def depth_buffer(screen, triangles, width, height):
     for _, pix, z, _, _, _ in _fragments(screen, triangles, width, height, False,
                                          weights=False):
         np.maximum.at(depth, pix, z)
+    return depth.reshape(height, width).astype(np.float32)
+
+
+def scanline_depth_buffer(screen, triangles, width, height):
+    """(H,W) float32: the z-buffer of triangles (the nearest depth at each pixel centre,
+    -inf where empty), as ``depth_buffer`` gives it but drawn row by row: each triangle's
+    pixels in a row are the run where its three barycentric weights are all >= -1e-9 (an
+    interval, as each is affine along the row), and the depth is affine along it too, so
+    only the pixels inside are visited (``depth_buffer`` tests every pixel of each
+    triangle's bounding box).  Pixels exactly on an edge may fall to the other side of
+    it; elsewhere the depths are the same up to rounding."""
+    screen = np.asarray(screen, np.float64)
+    tri = np.asarray(triangles, np.int64)
+    depth = np.full(height * width, -np.inf)
+    p0, p1, p2 = screen[tri[:, 0]], screen[tri[:, 1]], screen[tri[:, 2]]
+    e1, e2 = p1 - p0, p2 - p0
+    area = e1[:, 0] * e2[:, 1] - e2[:, 0] * e1[:, 1]
+    ys = np.stack([p0[:, 1], p1[:, 1], p2[:, 1]], 1)
+    xs = np.stack([p0[:, 0], p1[:, 0], p2[:, 0]], 1)
+    y0 = np.maximum(np.ceil(ys.min(1)), 0)
+    y1 = np.minimum(np.floor(ys.max(1)), height - 1)
+    x0 = np.maximum(np.ceil(xs.min(1)), 0)
+    x1 = np.minimum(np.floor(xs.max(1)), width - 1)
+    keep = np.flatnonzero((np.abs(area) > 1e-12) & (y1 >= y0) & (x1 >= x0))
+    if not len(keep):
+        return depth.reshape(height, width).astype(np.float32)
+    p0, e1, e2, area = p0[keep], e1[keep], e2[keep], area[keep]
+    y0, y1, x0, x1 = y0[keep], y1[keep], x0[keep], x1[keep]
+    z = np.stack([p0[:, 2], p0[:, 2] + e1[:, 2], p0[:, 2] + e2[:, 2]], 1)
+    # Barycentric weight k at pixel (x, y): a[k] x + c[k] + d[k] y.
+    inv = 1.0 / area
+    a1, d1 = e2[:, 1] * inv, -e2[:, 0] * inv
+    c1 = -(p0[:, 0] * a1 + p0[:, 1] * d1)
+    a2, d2 = -e1[:, 1] * inv, e1[:, 0] * inv
+    c2 = -(p0[:, 0] * a2 + p0[:, 1] * d2)
+    a = np.stack([-(a1 + a2), a1, a2], 1)
+    c = np.stack([1.0 - c1 - c2, c1, c2], 1)
+    d = np.stack([-(d1 + d2), d1, d2], 1)
+    za, zc, zd = (np.einsum("tk,tk->t", q, z) for q in (a, c, d))
+    rows = (y1 - y0 + 1).astype(np.int64)
+    ends = np.cumsum(rows)
+    start = 0
+    while start < len(keep):
+        stop = max(int(np.searchsorted(ends, (ends[start - 1] if start else 0) + _ROWS,
+                                       "right")), start + 1)
+        n = rows[start:stop]
+        t = np.repeat(np.arange(start, stop), n)
+        y = y0[t] + (np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n))
+        lo, hi = x0[t].copy(), x1[t].copy()
+        for k in range(3):
+            ak = a[t, k]
+            bound = (-1e-9 - c[t, k] - d[t, k] * y) / np.where(ak == 0, 1.0, ak)
+            up = ak > 0
+            np.maximum(lo, np.where(up, np.ceil(bound), lo), out=lo)
+            np.minimum(hi, np.where(ak < 0, np.floor(bound), hi), out=hi)
+            flat = ak == 0
+            hi[flat & (c[t, k] + d[t, k] * y < -1e-9)] = -1.0
+        count = np.maximum(hi - lo + 1, 0).astype(np.int64)
+        r = np.repeat(np.arange(len(t)), count)
+        x = lo[r] + (np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count))
+        yr = y[r]
+        tr = t[r]
+        np.maximum.at(depth, (yr * width + x).astype(np.int64),
+                      za[tr] * x + zc[tr] + zd[tr] * yr)
+        start = stop
     return depth.reshape(height, width).astype(np.float32)
 
 

@@ -161,6 +161,37 @@ class Segmentation:
         out[inside] = top + fy * (bottom - top)
         return out
 
+    def keep_image(self):
+        """(H,W) uint8: the keep map at every photo pixel, bilinearly as ``keep_at`` (one
+        axis, then the other), times 255 and rounded; 0 outside the crop."""
+        H, W = self.photo_shape
+        h, w = self.keep.shape
+        out = np.zeros((H, W), np.uint8)
+
+        def axis(origin, photo, grid):
+            # The photo pixels whose grid coordinate lies in [0, grid - 1], their lower grid
+            # sample and the fraction beyond it.
+            lo = max(int(np.ceil(origin)), 0)
+            hi = min(int(np.floor(origin + (grid - 1) / self.scale)), photo - 1)
+            g = (np.arange(lo, hi + 1, dtype=np.float32) - np.float32(origin)) \
+                * np.float32(self.scale)
+            keep = (g >= 0) & (g <= grid - 1)
+            g = np.clip(g, 0, grid - 1)
+            g0 = np.minimum(g.astype(np.int64), max(grid - 2, 0))
+            return lo, keep, g0, np.minimum(g0 + 1, grid - 1), (g - g0).astype(np.float32)
+        xa, xin, x0, x1, fx = axis(self.origin[0], W, w)
+        ya, yin, y0, y1, fy = axis(self.origin[1], H, h)
+        if not len(fx) or not len(fy):
+            return out
+        k = self.keep
+        rows = k[:, x0] + fx * (k[:, x1] - k[:, x0])                   # (h, nx)
+        a = rows[y0]
+        a += fy[:, None] * (rows[y1] - a)                              # (ny, nx)
+        a *= np.float32(255)
+        a *= yin[:, None] & xin[None, :]
+        out[ya:ya + len(fy), xa:xa + len(fx)] = np.rint(a)
+        return out
+
     def labels_at(self, x, y):
         """(n,) uint8: the label of the working pixel nearest each photo pixel x, y (n,);
         background outside the crop."""

@@ -102,19 +102,26 @@ def _chroma(colours):
 
 
 def _skin_likeness(colours, skin, config):
-    """Weight factor in [0,1] per colour (n,3) from how much cooler it is than the coolest
-    of the face's skin (``skin`` from ``_skin_chroma``): less red or more blue, relative to
-    green, than 95% of the cheeks and nose, in units of their spread; 1 within
+    """Weight factor (m,) float32 in [0,1] per colour (3,m) from how much cooler it is than
+    the coolest of the face's skin (``skin`` from ``_skin_chroma``): less red or more blue,
+    relative to green, than 95% of the cheeks and nose, in units of their spread; 1 within
     ``config.skin_check`` of that, 0 from twice it.  Warmer colours (skin in shadow, lips,
     a blush) keep 1, and so do colours darker than a quarter of the skin's luma (their
     chromaticity is noise)."""
     coolest, spread, luma = skin
-    ch, y = _chroma(colours)
-    cooler = np.stack([np.minimum(ch[:, 0] - coolest[0], 0),
-                       np.maximum(ch[:, 1] - coolest[1], 0)], 1) / spread
-    d = np.linalg.norm(cooler, axis=1)
+    c = np.maximum(colours, np.float32(1.0))
+    log = np.log(c)
+    red = (log[0] - log[1]) - np.float32(coolest[0])
+    np.minimum(red, 0, out=red)
+    red /= np.float32(spread[0])
+    blue = (log[2] - log[1]) - np.float32(coolest[1])
+    np.maximum(blue, 0, out=blue)
+    blue /= np.float32(spread[1])
+    d = np.sqrt(red * red + blue * blue)
     k = config.skin_check
-    return np.where(y < 0.25 * luma, 1.0, _smoothstep((2 * k - d) / k))
+    y = np.float32(0.2126) * c[0] + np.float32(0.7152) * c[1] + np.float32(0.0722) * c[2]
+    return np.where(y < np.float32(0.25 * luma), np.float32(1.0),
+                    _smoothstep((np.float32(2 * k) - d) / np.float32(k)))
 
 
 def _skin_chroma(colours, config):
@@ -139,8 +146,8 @@ def _skin_reference(colours, config):
 
 
 def _check_skin(weight, colour, checked, skin_chroma, config):
-    """``weight`` (n,) times ``_skin_likeness`` of ``colour`` (n,3) where ``checked`` (n,)
+    """``weight`` (n,) times ``_skin_likeness`` of ``colour`` (3,n) where ``checked`` (n,)
     and the weight is > 0, in place."""
     some = np.flatnonzero(checked & (weight > 0))
     if len(some):
-        weight[some] *= _skin_likeness(np.take(colour, some, axis=0), skin_chroma, config)
+        weight[some] *= _skin_likeness(np.take(colour, some, axis=1), skin_chroma, config)

@@ -2,7 +2,8 @@
 
 import numpy as np
 
-from core.texture.rendering import depth_buffer, rasterize, render_lit, visible_vertices
+from core.texture.rendering import (depth_buffer, rasterize, render_lit, scanline_depth_buffer,
+                                    visible_vertices)
 from core.texture.shading import sh_basis
 
 
@@ -71,3 +72,26 @@ def test_the_depth_buffer_is_the_rasterisers_depth():
     assert depth.dtype == np.float32 and depth.shape == (24, 32)
     assert np.array_equal(depth, rasterize(screen, tri, 32, 24).depth)
     assert np.isfinite(depth).any() and np.isinf(depth).any()
+
+
+def test_the_scanline_depth_buffer_is_the_depth_buffer():
+    # Random triangles (some degenerate, some reaching past the picture, some wound either
+    # way) and the fitted-head-sized case of many small ones: the same depths, pixel for
+    # pixel, within float32 rounding.
+    rng = np.random.default_rng(6)
+    screen = np.column_stack([rng.random((90, 2)) * 50 - 8, rng.random(90) * 10])
+    tri = rng.integers(0, 90, (70, 3))
+    tri[:3, 1] = tri[:3, 0]                                  # degenerate
+    small = np.column_stack([rng.random((3000, 2)) * 38, rng.random(3000) * 5])
+    small_tri = np.arange(3000).reshape(-1, 3)
+    small[small_tri[:, 1]] = small[small_tri[:, 0]] + rng.normal(0, 1.5, (1000, 3))
+    small[small_tri[:, 2]] = small[small_tri[:, 0]] + rng.normal(0, 1.5, (1000, 3))
+    for s, t in ((screen, tri), (small, small_tri)):
+        want = depth_buffer(s, t, 40, 30)
+        got = scanline_depth_buffer(s, t, 40, 30)
+        assert got.dtype == np.float32 and got.shape == (30, 40)
+        assert np.array_equal(np.isfinite(got), np.isfinite(want))
+        seen = np.isfinite(want)
+        assert seen.sum() > 50
+        np.testing.assert_allclose(got[seen], want[seen], rtol=0, atol=1e-5)
+    assert np.isinf(scanline_depth_buffer(screen, tri[:0], 8, 8)).all()
