@@ -37,7 +37,9 @@ given and ``outline`` is "dynamic", enter the same linear system as the points, 
 vertex of its stretch of the jaw that lies on the current shape's occluding contour and
 projects nearest to it (``core.fitting.outline.outline_vertices``: dynamic correspondence,
 as eos does), matched anew every pass from the second on (the first pass's frontal start
-has no contour worth matching); their residuals weigh 1 / ``outline_variance``.  No z-buffer
+has no contour worth matching); their residuals weigh 1 / ``outline_variance``, and, with
+``outline_huber``, less where a point lies far from the current contour (Huber's norm,
+reweighted each pass).  No z-buffer
 here: every contour vertex of a stretch counts as seen.  "fixed" puts them on the model's
 fixed outline vertices (``model.landmarks68[:17]``), for comparison.  The fit stops when the
 update is negligible and the correspondences no longer change.
@@ -108,7 +110,10 @@ class LandmarkFitConfig:
     model's fixed outline vertices, for comparison);
     point_variance: each fitted point's noise variance relative to eta (n,) in the points'
     order (empty: 1 for all, the paper's fit);
-    outline_variance: the same for the 17 outline points (empty: 1 for all)."""
+    outline_variance: the same for the 17 outline points (empty: 1 for all);
+    outline_huber: an outline point whose residual (cm, at the pass's start) exceeds this
+    weighs huber / residual of its weight (Huber's norm by reweighting: a jaw point the
+    descent put off the face pulls less); None: plain least squares."""
 
     eta: float = 0.09
     n_identity: int = 100
@@ -119,6 +124,7 @@ class LandmarkFitConfig:
     outline: str = "off"
     point_variance: tuple = ()
     outline_variance: tuple = ()
+    outline_huber: float = None
 
     def __post_init__(self):
         if not self.eta > 0:
@@ -145,6 +151,9 @@ class LandmarkFitConfig:
                     isinstance(x, (int, float)) and np.isfinite(x) and x > 0 for x in v):
                 raise InvalidInput(f"LandmarkFitConfig.{name} is a tuple of relative variances, "
                                    f"each above 0 (empty: 1 for all); got {v!r}.")
+        if self.outline_huber is not None and not self.outline_huber > 0:
+            raise InvalidInput("LandmarkFitConfig.outline_huber is a residual in cm, above 0, "
+                               f"or None; got {self.outline_huber!r}.")
         if self.outline_variance and len(self.outline_variance) != len(OUTLINE):
             raise InvalidInput("LandmarkFitConfig.outline_variance has one entry per outline "
                                f"point ({len(OUTLINE)}) or none; got "
@@ -311,8 +320,12 @@ def fit_landmarks(points, vertex_ids, model, config=LandmarkFitConfig(), pose=No
             X0, B, Dx = (np.concatenate([X0_in, X0o]), np.concatenate([B_in, Bo]),
                          np.concatenate([Dx_in, Dxo]))
             qa = np.concatenate([q, outline])
+            w_out = weights_out
+            if config.outline_huber is not None:
+                r = np.linalg.norm(pose.project(X0o + Bo @ c + Dxo @ e) - outline, axis=1) / s
+                w_out = w_out * np.minimum(1.0, config.outline_huber / np.maximum(r, 1e-12))
             weights = np.concatenate([np.ones(n_points) if weights_in is None else weights_in,
-                                      weights_out])
+                                      w_out])
         n = len(qa)
         JR = _J @ R                                                # (2,3)
         X = X0 + B @ c + Dx @ e                                    # current shape at points

@@ -272,3 +272,37 @@ def test_outline_and_variance_settings_are_checked(model):
     with pytest.raises(InvalidInput, match="17 jaw-line points"):
         fit_landmarks(np.zeros((51, 2)), ids, model, LandmarkFitConfig(outline="dynamic"),
                       outline=np.zeros((16, 2)))
+
+
+def test_huber_outline_lets_a_far_point_pull_less(model):
+    """Three outline points put 5 cm off the face (as a descent may on a turned face's far
+    side): with Huber's norm the other points' contour stays nearer the truth, and the far
+    points are followed less."""
+    from dataclasses import replace
+    ids = _inner_ids(model)
+    S = model.shape(_wide_jaw(model, ids)).astype(np.float64)
+    pose = Pose(rotation_from_euler(0.0, 20.0, 0.0), 9.0, np.array([320.0, 240.0]))
+    q = pose.project(S[ids])
+    truth = _true_outline(model, S, pose)
+    outline = truth.copy()
+    outline[13:16, 0] += 5.0 * 9.0
+    base = LandmarkFitConfig(eta=0.09, outline="dynamic")
+    others, far = [], []
+    for cfg in (base, replace(base, outline_huber=0.3)):
+        fit = fit_landmarks(q, ids, model, cfg, outline=outline)
+        d = np.linalg.norm(fit.pose.project(model.shape(fit.identity).astype(np.float64)
+                                            [fit.outline]) - truth, axis=1)
+        others.append(np.r_[d[:13], d[16:]].mean())
+        far.append(d[13:16].mean())
+    print("contour error at the other points, plain / Huber:", np.round(others, 2),
+          "at the far ones:", np.round(far, 2))
+    assert others[1] < 0.8 * others[0] and far[1] < far[0]
+
+
+def test_the_measured_variances_are_shipped():
+    from core.fitting.map_fit import measured_variance
+    inner, outline = measured_variance()
+    assert len(inner) == 51 and len(outline) == 17
+    assert np.mean(inner) == pytest.approx(1.0, abs=1e-3)
+    assert all(v > 0 for v in inner + outline)
+    LandmarkFitConfig(point_variance=inner, outline_variance=outline)   # a valid config
