@@ -2,7 +2,7 @@
 scan whose geometry is known.
 
     .venv/bin/python bench/shape.py [--yaws 0,20,40] [--size 640] [--backgrounds grey,blue]
-        [--methods "51 points (fast),both"] [--set min_cos=0.5 ...]
+        [--methods "51 points (fast),both"] [--set min_cos=0.5 ...] [--fit outline=dynamic ...]
 
 The scan is ``../shared/data/scans/james`` (menpo3d, BSD; mm, y up, z towards the viewer).
 For each yaw, a photo is made by the core's rasteriser: the scan, turned about its vertical
@@ -10,7 +10,15 @@ axis, textured with its own photo texture (its lighting is baked in) and shaded 
 light, on a grey background, the outer eye corners about 160 px apart.  Then, for each
 method: the automatic reconstruction (``core.pipeline.reconstruct`` as the add-on runs it),
 the same fit to the scan's own seven landmarks projected into the render (no detection or
-corner error; the paper's five of them are fitted), the same with all 68 of its landmarks
+corner error; the paper's five of them are fitted), the automatic points (found once per
+render, ``automatic_points``) fitted five ways, the default preset otherwise: "auto 51
+points" the 51 inner points alone, every point of one noise (the default fit), "auto +
+outline" with the descent's 17 outline points on the current occluding contour
+(``LandmarkFitConfig.outline`` "dynamic"), "auto + outline fixed" the same points on the
+model's fixed outline vertices, "auto 51 per-point" the 51 points with their measured
+relative noise (``core.fitting.map_fit.measured_variance``) and "auto + outline per-point"
+the outline and the measured noise of all 68 (``--fit``: a ``LandmarkFitConfig`` field for
+these rows and "automatic"); the same with all 68 of its landmarks
 given as an iBUG .pts file (the 51 inner ones are fitted, with the expression, as the
 automatic points are), and, for reference, the ICT model's mean face (no fit at all) and five random
 faces of the model at one standard deviation (what the measure gives for a wrong person).
@@ -47,6 +55,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from core.model.camera import Pose, euler_from_rotation, rotation_from_euler  # noqa: E402
+from core.fitting.map_fit import POINT_NOISE as MEASURED, measured_variance  # noqa: E402
 from core.landmarks.points import NAMES  # noqa: E402
 from core.model.morphable_model import load_model  # noqa: E402
 from core.pipeline import ReconstructionConfig, reconstruct  # noqa: E402
@@ -169,6 +178,28 @@ def surface_error(vertices, landmark_idx, face_idx, scan_face, scan_marks, round
     return cKDTree(moved).query(scan_face)[0]
 
 
+def automatic_points(image, truth, config):
+    """The automatic inner (51,2) and outline (17,2) points of a render, px, as
+    ``core.pipeline.locate_points`` finds them, and how the face was found: by the detector,
+    or (where it finds none: the james renders turned 40 degrees) the corner stages and the
+    descent run in the square the scan's own seven projected points define (as
+    ``core.training.corner_data.reference_square`` imitates a detection), so that the fit's
+    variants are still compared on automatic points."""
+    from core.detection.crop import crop_square
+    from core.errors import NoFaceFound
+    from core.landmarks.locating import locate_in_image
+    from core.pipeline import locate_points
+    from core.training.corner_data import reference_square
+    try:
+        found = locate_points(image, config)
+        return found.inner, found.outline, "detector"
+    except NoFaceFound:
+        crop = crop_square(image, *reference_square(truth))
+        crop, found = locate_in_image(image, crop, config.corners)
+        return (crop.to_original(found.descent.positions),
+                crop.to_original(found.descent.outline), "no face found: the scan points' square")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--yaws", default="0,20,40", help="degrees the scan is turned (comma list)")
@@ -181,12 +212,25 @@ def main():
     ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                     help="a SynthesisConfig field (a Python literal) for the analysis-by-"
                          "synthesis rows, repeatable")
+    ap.add_argument("--fit", action="append", default=[], metavar="NAME=VALUE",
+                    help="a LandmarkFitConfig field (a Python literal, or a bare word for a "
+                         "string) for the automatic rows, repeatable")
     args = ap.parse_args()
     import ast
+
+    def literal(value):
+        try:
+            return ast.literal_eval(value)
+        except (ValueError, SyntaxError):
+            return value
     overrides = {}
     for item in args.set:
         name, _, value = item.partition("=")
-        overrides[name] = ast.literal_eval(value)
+        overrides[name] = literal(value)
+    fit_overrides = {}
+    for item in args.fit:
+        name, _, value = item.partition("=")
+        fit_overrides[name] = literal(value)
     sys.path.insert(0, str(ROOT / "bench"))
     scan = load_scan()
     marks68 = load_scan_points68()
@@ -214,7 +258,21 @@ def main():
     synthesis = replace(default.synthesis, **overrides)
     if overrides:
         print(f"analysis-by-synthesis settings: {overrides}")
+    if fit_overrides:
+        print(f"point fit settings of the automatic rows: {fit_overrides}")
+    auto = replace(default.fit, **fit_overrides)
+    measured = measured_variance() if MEASURED.is_file() else ((), ())
     configs = {
+        "automatic": replace(default, fit=auto),
+        "auto 51 points": replace(default, fit=replace(
+            auto, outline="off", point_variance=(), outline_variance=())),
+        "auto + outline": replace(default, fit=replace(auto, outline="dynamic")),
+        "auto + outline fixed": replace(default, fit=replace(auto, outline="fixed")),
+        "auto 51 per-point": replace(default, fit=replace(
+            auto, outline="off", point_variance=measured[0])),
+        "auto + outline per-point": replace(default, fit=replace(
+            auto, outline="dynamic", point_variance=measured[0],
+            outline_variance=measured[1])),
         "51 points (fast)": replace(default, synthesis=replace(synthesis, enabled=False)),
         "outline only": replace(default, synthesis=replace(synthesis, enabled=True,
                                                            image=False)),
@@ -236,22 +294,34 @@ def main():
         p68 = render_pose(scan, yaw, args.size).project(marks68)
         pts.write_text("version: 1\nn_points: 68\n{\n"
                        + "".join(f"{x:.3f} {y:.3f}\n" for x, y in p68) + "}\n")
-        methods = (("automatic", None), ("given scan landmarks", given),
+        found = None
+        names = args.methods.split(",") if args.methods else list(configs)
+        if any(n.startswith("auto ") for n in names):
+            found = automatic_points(image, truth, default)
+            print(f"{yaw:4.0f} automatic points: {found[2]}")
+        methods = (("automatic", None), ("auto 51 points", found),
+                   ("auto + outline", found), ("auto + outline fixed", found),
+                   ("auto 51 per-point", found),
+                   ("auto + outline per-point", found), ("given scan landmarks", given),
                    ("given all 68 (.pts)", pts), ("51 points (fast)", pts),
                    ("outline only", pts), ("image term only", pts), ("both", pts))
         for name, marks_in in methods:
             if args.methods and name not in args.methods.split(","):
                 continue
             t = time.perf_counter()
+            outline = None
+            if name.startswith("auto "):
+                marks_in, outline = marks_in[:2]
             try:
-                r = reconstruct(image, marks_in, configs.get(name), model=model)
+                r = reconstruct(image, marks_in, configs.get(name), model=model, outline=outline)
             except Exception as exc:           # a bench reports, it does not stop
                 print(f"{yaw:4.0f} {name:24s} failed: {exc}")
                 continue
             secs = time.perf_counter() - t
             err = surface_error(r.vertices.astype(np.float64) * 100, lm_idx, face_idx,
                                 scan_face, marks)
-            px = "-" if marks_in else "{:.2f}".format(np.mean(
+            automatic = marks_in is None or name.startswith("auto ")
+            px = "-" if not automatic else "{:.2f}".format(np.mean(
                 [np.linalg.norm(np.subtract(r.landmarks[n], given[n])) for n in r.landmarks]))
             fyaw = euler_from_rotation(r.pose.rotation)[1]
             print(f"{yaw:4.0f} {name:24s} {err.mean():8.2f} {np.median(err):7.2f} "

@@ -1,13 +1,15 @@
 """Analysis-by-synthesis on synthetic photos whose shape is known.
 
-    .venv/bin/python bench/synthesis.py [--faces 10] [--seed 0] [--preset balanced]
+    .venv/bin/python bench/synthesis.py [--faces 10] [--seed 0] [--preset balanced] [--points-only]
     .venv/bin/python bench/synthesis.py --photos 40 [--people validation|calibration|smoke]
         [--weights 0,300,1000,3000] [--set name=value ...]
+    .venv/bin/python bench/synthesis.py --photos 40 --automatic [--people calibration]
 
 (``--photos``: real photos with the jaw held out, see ``photos``; ``--people calibration``
 the faces68 training people kept out of the colour model's fit, to choose settings on;
 ``--people smoke`` the smoke photos with 68 points, larger faces;
-``--set`` a SynthesisConfig field over the balanced preset's, e.g. ``--set samples=500``.)
+``--set`` a SynthesisConfig field over the balanced preset's, e.g. ``--set samples=500``;
+``--automatic``: the point fit's variants on the automatic points, ``jaw_photos``.)
 
 Faces are drawn by ``core.fitting.synthetic.synthetic_face``: identity from the ICT model's
 space (c ~ N(0, 1), all modes), an albedo from the colour model (its mean and modes,
@@ -16,8 +18,15 @@ shapes at weights up to 0.5, a yaw up to 30 degrees (pitch 10, roll 8), a random
 (ambient gains, a directed part, a mild second order; coloured), rendered at 640x480 with
 Gaussian noise (2 levels of 255), and the 68 points projected with 1.5 px of noise (the
 outline's on the occluding contour).  For each face: the model's mean face, the landmark
-fit (the pipeline's: the 51 inner points, eta 0.36 and the observable expressions) and the
-analysis-by-synthesis fit of the preset from it, with the 17 outline points and without.
+fit (the preset's ``fit``: the 51 inner points, with the observable expressions) with the
+outline off and every point of one noise ("landmark fit, 51 points"), with the 17 outline
+points on the current occluding contour ("+ outline", ``LandmarkFitConfig.outline``
+"dynamic") or on fixed vertices ("+ outline fixed"), the 51 points with their measured
+relative noise ("51 per-point", ``core.fitting.map_fit.measured_variance``; the synthetic
+points' noise is the same for all, so this measures the cost of weights a real photo needs),
+with the outline too ("+ outline per-pt"), the preset's own point fit ("landmark fit
+(preset)"), and the analysis-by-synthesis fit of the preset from the preset's point fit,
+with the 17 outline points and without (``--points-only``: not those).
 Printed: the shape error (mm: distance of each face-region vertex from the truth after the
 similarity that aligns them best; the median over the face, then the median and 90th
 percentile over the faces), the photometric residual (RMS linear RGB over the sampled
@@ -36,6 +45,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from core.fitting import fit_landmarks  # noqa: E402
+from core.fitting.map_fit import measured_variance  # noqa: E402
 from core.fitting.synthesis import colour_model_or_standin, fit_synthesis  # noqa: E402
 from core.fitting.synthetic import similarity_error_mm, synthetic_face  # noqa: E402
 from core.landmarks import points as lm  # noqa: E402
@@ -48,6 +58,8 @@ def main():
     ap.add_argument("--faces", type=int, default=10)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--preset", default="balanced", help="whose synthesis settings to use")
+    ap.add_argument("--points-only", action="store_true",
+                    help="the point fits only (no analysis-by-synthesis rows)")
     args = ap.parse_args()
     config, _ = load_preset(args.preset)
     synthesis = replace(config.synthesis, enabled=True)
@@ -57,10 +69,20 @@ def main():
     inner = list(lm.POINTS)
     ids = model.landmarks68[inner]
     rng = np.random.default_rng(args.seed)
-    rows = {k: [] for k in ("mean face", "landmark fit", "synthesis, no outline",
-                            "synthesis + outline")}
-    rms, times, costs = {"synthesis, no outline": [], "synthesis + outline": []}, \
-        {"landmark fit": [], "synthesis, no outline": [], "synthesis + outline": []}, []
+    plain = replace(config.fit, outline="off", point_variance=(), outline_variance=())
+    v_in, v_out = measured_variance()
+    point_fits = {"landmark fit, 51 points": plain,
+                  "landmark fit + outline": replace(plain, outline="dynamic"),
+                  "landmark fit + outline fixed": replace(plain, outline="fixed"),
+                  "landmark fit, 51 per-point": replace(plain, point_variance=v_in),
+                  "landmark fit + outline per-pt": replace(plain, outline="dynamic",
+                                                           point_variance=v_in,
+                                                           outline_variance=v_out),
+                  "landmark fit (preset)": config.fit}
+    synth = () if args.points_only else ("synthesis, no outline", "synthesis + outline")
+    rows = {k: [] for k in ("mean face",) + tuple(point_fits) + synth}
+    rms = {k: [] for k in synth}
+    times, costs = {k: [] for k in tuple(point_fits) + synth}, []
     print(f"colour model: {type(colour).__name__} ({colour.n_modes} modes); preset "
           f"{args.preset}; {args.faces} faces, seed {args.seed}")
     for k in range(args.faces):
@@ -72,14 +94,17 @@ def main():
                                                  face.vertices, region))
 
         rows["mean face"].append(err(None, None))
-        t = time.perf_counter()
-        start = fit_landmarks(q, ids, model, config.fit)
-        times["landmark fit"].append(time.perf_counter() - t)
-        rows["landmark fit"].append(err(start.identity, start.expression))
-        line = [f"face {k:2d}: mean {rows['mean face'][-1]:.2f} landmark "
-                f"{rows['landmark fit'][-1]:.2f}"]
+        line = [f"face {k:2d}: mean {rows['mean face'][-1]:.2f}"]
+        for name, cfg in point_fits.items():
+            t = time.perf_counter()
+            fit = fit_landmarks(q, ids, model, cfg, outline=face.points68[:17])
+            times[name].append(time.perf_counter() - t)
+            rows[name].append(err(fit.identity, fit.expression))
+            line.append(f"{name.replace('landmark fit', 'fit')} {rows[name][-1]:.2f}")
+            if name == "landmark fit (preset)":
+                start = fit
         for name, outline in (("synthesis, no outline", None),
-                              ("synthesis + outline", face.points68[:17])):
+                              ("synthesis + outline", face.points68[:17]))[:len(synth)]:
             t = time.perf_counter()
             fit = fit_synthesis(face.image, start, q, ids, model, synthesis, outline=outline,
                                 expressions=config.fit.expressions, colour=colour)
@@ -90,19 +115,20 @@ def main():
                 costs.append((fit.cost_start, fit.cost))
             line.append(f"{name} {rows[name][-1]:.2f}")
         print("  " + ", ".join(line), flush=True)
-    print(f"\n{'method':24s} {'median mm':>9s} {'p90 mm':>7s} {'photometric':>11s} "
+    print(f"\n{'method':30s} {'median mm':>9s} {'p90 mm':>7s} {'photometric':>11s} "
           f"{'s (median)':>10s}")
     for name, errs in rows.items():
         ph = f"{np.median(rms[name]):.4f}" if name in rms else "-"
         ts = f"{np.median(times[name]):.2f}" if name in times else "-"
-        print(f"{name:24s} {np.median(errs):9.2f} {np.percentile(errs, 90):7.2f} {ph:>11s} "
+        print(f"{name:30s} {np.median(errs):9.2f} {np.percentile(errs, 90):7.2f} {ph:>11s} "
               f"{ts:>10s}")
-    base = np.median(rows["landmark fit"])
-    for name in ("synthesis, no outline", "synthesis + outline"):
-        print(f"{name}: {100 * (1 - np.median(rows[name]) / base):.0f}% under the landmark "
+    base = np.median(rows["landmark fit, 51 points"])
+    for name in [n for n in rows if n not in ("mean face", "landmark fit, 51 points")]:
+        print(f"{name}: {100 * (1 - np.median(rows[name]) / base):.0f}% under the 51-point "
               "fit (medians)")
-    c = np.array(costs)
-    print(f"total cost never above the start: {bool((c[:, 1] <= c[:, 0]).all())}")
+    if costs:
+        c = np.array(costs)
+        print(f"total cost never above the start: {bool((c[:, 1] <= c[:, 0]).all())}")
 
 
 def photos(count, weights, people="validation", **overrides):
@@ -178,16 +204,99 @@ def photos(count, weights, people="validation", **overrides):
           "Mahalanobis norm, median")
 
 
+def jaw_photos(count, people="validation", fits=None):
+    """Real photos, the point fit to the AUTOMATIC points: faces68 validation people (or
+    ``people="calibration"``, to choose on), one photo each, the first ``count``; each
+    searched as ``python -m core reconstruct`` searches it (``core.pipeline.locate_points``:
+    the 51 inner and 17 outline points; a photo without a confident face is left out and
+    counted), then the preset's point fit in five variants (the 51 points alone, every point
+    of one noise; with the outline on the occluding contour; on fixed vertices; the 51 with
+    their measured noise; the outline and the measured noise, ``measured_variance``).
+    Scored against the annotation (moved to the model's convention as the descent learned
+    it): the 17 annotated jaw points' mean distance from the fitted head's outline (each
+    matched to its nearest occluding-contour vertex) in outer-eye-corner distances, and the
+    fitted inner vertices' RMS distance from the annotated inner points (px); beside each,
+    the share of photos whose jaw lies nearer than the 51-point fit's, and the median change.
+    ``fits``: {name: LandmarkFitConfig} to run instead (the first is the reference)."""
+    from core.errors import NoFaceFound
+    from core.fitting.map_fit import measured_variance
+    from core.fitting.outline import outline_vertices
+    from core.io.images import read_image
+    from core.pipeline import locate_points
+    from core.texture.rendering import vertex_normals
+    from core.training.convention import to_model_convention
+    from core.training.corner_data import FACES68_OFFSET
+    from core.training.datasets import faces68, person_split
+    config, _ = load_preset("balanced")
+    model = load_model()
+    train, val = person_split(faces68())
+    if people == "calibration":
+        val = person_split(train, validation_fraction=0.15, salt="likeness-calibration")[1]
+    seen, records = set(), []
+    for r in val:
+        if r.person not in seen:
+            seen.add(r.person)
+            records.append(r)
+    records = records[:count]
+    inner = list(lm.POINTS)
+    ids = model.landmarks68[inner]
+    v_in, v_out = measured_variance()
+    plain = replace(config.fit, outline="off", point_variance=(), outline_variance=())
+    fits = {"51 points": plain, "+ outline": replace(plain, outline="dynamic"),
+            "+ outline fixed": replace(plain, outline="fixed"),
+            "51 per-point": replace(plain, point_variance=v_in),
+            "+ outline per-point": replace(plain, outline="dynamic", point_variance=v_in,
+                                           outline_variance=v_out),
+            "preset": config.fit} if fits is None else fits
+    scores = {k: [] for k in fits}
+    missed = 0
+    for r in records:
+        image = read_image(r.image)
+        try:
+            found = locate_points(image)
+        except NoFaceFound:
+            missed += 1
+            continue
+        truth = to_model_convention(np.asarray(r.points68, np.float64) + FACES68_OFFSET)
+        eyes = np.linalg.norm(truth[36] - truth[45])
+        for name, cfg in fits.items():
+            fit = fit_landmarks(found.inner, ids, model, cfg, outline=found.outline)
+            X = model.shape(fit.identity, fit.expression).astype(np.float64)
+            normals = vertex_normals(X, model.triangles)
+            jaw = outline_vertices(truth[:17], X, normals, fit.pose, model)
+            d = np.linalg.norm(fit.pose.project(X[jaw]) - truth[:17], axis=1) / eyes
+            px = np.sqrt(((fit.pose.project(X[ids]) - truth[inner]) ** 2).sum(1).mean())
+            scores[name].append((np.mean(d), px, np.linalg.norm(fit.identity)))
+    print(f"faces68 {people}, {len(records)} people (one photo each), {missed} without a "
+          "confident face; the AUTOMATIC points fitted, scored against the annotation")
+    print(f"{'point fit':>20s} {'jaw / eyes':>10s} {'p90':>6s} {'inner px':>8s} "
+          f"{'jaw better':>10s} {'jaw change':>10s} {'||c||':>6s}")
+    base = np.array(scores[next(iter(fits))])
+    for name in fits:
+        a = np.array(scores[name])
+        change = a[:, 0] - base[:, 0]
+        print(f"{name:>20s} {np.median(a[:, 0]):10.4f} {np.percentile(a[:, 0], 90):6.3f} "
+              f"{np.median(a[:, 1]):8.2f} {np.mean(change < 0):10.2f} {np.median(change):+10.4f} "
+              f"{np.median(a[:, 2]):6.2f}")
+
+
 def photos_main():
     ap = argparse.ArgumentParser(description=photos.__doc__.splitlines()[0])
     ap.add_argument("--photos", type=int, required=True)
     ap.add_argument("--people", choices=("validation", "calibration", "smoke"),
                     default="validation")
+    ap.add_argument("--automatic", action="store_true",
+                    help="the point fits to the automatic points (jaw_photos), not the "
+                         "analysis-by-synthesis weights")
     ap.add_argument("--weights", default="0,300,1000,3000",
                     help="image weights, comma separated (0: the point fit alone)")
     ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                     help="a SynthesisConfig field (a Python literal), repeatable")
     args = ap.parse_args()
+    if args.automatic:
+        if args.people == "smoke":
+            ap.error("--automatic runs on faces68's validation or calibration people")
+        return jaw_photos(args.photos, args.people)
     import ast
     overrides = {}
     for item in args.set:
