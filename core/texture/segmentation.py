@@ -16,12 +16,17 @@ background's colours are the person's).
 
 The person's pixels are then split by colour: skin within ``skin_distance`` (a Mahalanobis
 distance) of the colours inside the face polygon, and everything in the polygon, is face
-skin; the rest of the person is hair (a beard too).  Below the chin (``clothing_below``
-face heights under the face's lowest seed point), what is not skin by colour, not skin by
-hue (``_cooler_than_skin``: the neck in shadow or light) and not the colour of the hair
-seen above the brows is clothing (a collar the graph cut took for the person, a shirt);
-the rest background.  Occluders (hands, glasses frames) are not told apart: a hand in
-front of the face is skin-coloured and counts as skin.
+skin; the rest of the person is hair (a beard too), whatever its hue or brightness, and
+so is, above the brows, whatever of the person stands out past the fitted head (the
+forehead lies inside it: grey or white hair as bright as the lit face is told from it
+there by where it is, not by its colour).  The person's hair colour is the median of the
+hair above the brows, inside and past the fitted skull (which is often mostly forehead),
+away from the person's edge (where the background mixes into its pixels).  Below the chin
+(``clothing_below`` face heights under the face's lowest seed point), what is not skin by
+colour, not skin by hue (``_cooler_than_skin``: the neck in shadow or light) and not the
+colour of the hair seen above the brows is clothing (a collar the graph cut took for the
+person, a shirt); the rest background.  Occluders (hands, glasses frames) are not told
+apart: a hand in front of the face is skin-coloured and counts as skin.
 
 The result keeps the labels at the working resolution with the mapping to the photo; the
 soft ``keep`` map (the person, feathered over ``feather`` head sizes) is what the texture
@@ -125,7 +130,7 @@ class Segmentation:
     pixels, feathered) on the working grid, which maps the photo's pixel (x, y) to
     ((x - origin[0]) * scale, (y - origin[1]) * scale); photo_shape (H, W); method the one
     used ("grabcut" or "numpy"); skin (3,) float, the face polygon's median colour; hair
-    (3,) float, the median colour of the hair above the brows inside the fitted skull
+    (3,) float, the median colour of the hair above the brows, away from the person's edge
     (None: less of it seen than ``SegmentationConfig.min_hair``)."""
 
     labels: np.ndarray
@@ -311,7 +316,12 @@ def segment_photo(image, head, face, config=SegmentationConfig(), up=(0.0, -1.0)
     labels = np.full((h, w), BACKGROUND, np.uint8)
     labels[person] = HAIR
     labels[person & ((distance <= config.skin_distance) | polygon)] = SKIN
-    hair_here = (labels == HAIR) & skull                          # above the brows
+    above = along > height.max()                                   # above the brows
+    labels[person & above & ~silhouette] = HAIR
+    # The hair colour from the hair away from the person's edge (where the background
+    # mixes into its pixels).
+    inside = _box(person.astype(np.float32), max(int(round(config.feather * size * scale)), 1))
+    hair_here = (labels == HAIR) & above & (inside > 1 - 1e-6)
     enough = hair_here.sum() >= config.min_hair * polygon.sum()
     hair = np.median(pixels[hair_here.ravel()], axis=0) if enough else None
     # Below the chin, what is neither skin (by colour, or by hue: the neck in shadow or

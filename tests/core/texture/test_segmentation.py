@@ -73,6 +73,33 @@ def test_a_bald_head_has_no_hair_colour(rng):
     assert seg.hair is None
 
 
+def test_grey_hair_past_the_fitted_skull_is_hair_and_gives_the_hair_colour(rng):
+    # A grey photo: light grey hair, as bright as the lit face and so no different from it
+    # by colour, stands out above a fitted head that covers the forehead only.  Above the
+    # brows, what of the person reaches past the fitted skull is hair, and the hair colour
+    # is measured there (the skull itself is forehead, skin).
+    h, w = SHAPE
+    y, x = np.mgrid[0:h, 0:w]
+    face_grey, hair_grey = 150, 158
+    head = ((x - 160) / 70.0) ** 2 + ((y - 190) / 95.0) ** 2 <= 1
+    hair = (((x - 160) / 80.0) ** 2 + ((y - 150) / 66.0) ** 2 <= 1) & (y < 150)
+    fitted = ((x - 160) / 72.0) ** 2 + ((y - 192) / 97.0) ** 2 <= 1
+    image = np.full((h, w, 3), 30.0)
+    image[hair] = hair_grey
+    image[head] = face_grey
+    image += rng.normal(0, 6, (h, w, 1))                     # grey: the same in R, G, B
+    image = np.clip(image, 0, 255).astype(np.uint8)
+    t = np.linspace(0, 2 * np.pi, 24, endpoint=False)
+    face = np.stack([160 + 40 * np.cos(t), 205 + 50 * np.sin(t)], 1)
+    seg = segment_photo(image, fitted, face, SegmentationConfig(method="grabcut"))
+    labels = seg.full_labels()
+    past = hair & ~fitted
+    assert past.sum() > 1000
+    assert (labels[past] == HAIR).mean() > 0.8
+    assert seg.hair is not None and np.abs(seg.hair - hair_grey).max() < 10
+    assert (labels[head & (y > 150)] == SKIN).mean() > 0.95
+
+
 def test_without_opencv_the_numpy_fallback_runs(monkeypatch, rng):
     image, head, fitted, face, _ = _scene((12, 12, 12), rng)
     monkeypatch.setattr(segmentation, "have_opencv", lambda: False)
