@@ -13,7 +13,8 @@ range of the wall seconds (``time.perf_counter``), the median CPU seconds of the
 ``reconstruct``'s work) and of the calling thread alone (``time.thread_time``: the steadier
 figure on a shared machine), the peak resident memory (``resource``) and the load average
 before and after.  ``--profile N`` prints cProfile's N
-costliest functions (cumulative) of one more call with the segmentation.
+costliest functions (cumulative; the calling thread's CPU seconds) of one more call with the
+segmentation.
 """
 
 import argparse
@@ -97,7 +98,7 @@ def main():
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"peak resident memory {peak:.0f} MB (the whole process, reconstruct included)")
     if args.profile:
-        profile = cProfile.Profile()
+        profile = cProfile.Profile(time.thread_time)
         profile.runcall(extract_texture, *call, **kwargs)
         pstats.Stats(profile).sort_stats("cumulative").print_stats(args.profile)
 
