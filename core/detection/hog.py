@@ -13,10 +13,11 @@ features, :func:`mirror_filter`), summed over cells of ``CELL`` x ``CELL`` px pl
 blocks of 2x2 cells (neighbouring cells ``CELL`` px apart) it belongs to, clipped at
 ``CLIP`` and averaged over the four (:func:`hog_features`, (hc, wc, BINS) float32).
 
-A pose filter is ``TEMPLATE`` x ``TEMPLATE`` cells CELL px apart: (TEMPLATE, TEMPLATE,
-BINS) weights and a bias.  Its response at anchor (i, j) is
+A pose filter is T x T cells CELL px apart: (T, T, BINS) weights and a bias (T =
+``TEMPLATE`` for filters trained now; a weights file's filters carry their own T, read from
+their shape).  Its response at anchor (i, j) is
 sum_{a,b} F[i + a k, j + b k] . W[a, b] + bias with k = CELL / STRIDE (:func:`responses`);
-the template then spans level px [STRIDE i, STRIDE i + TEMPLATE CELL).  A turned pose's
+the template then spans level px [STRIDE i, STRIDE i + T CELL).  A turned pose's
 filter is also run mirrored (:func:`mirror_filter`).  The template's square is the
 reported face box grown by ``CONTEXT`` about its centre (some of the head's outline).
 """
@@ -32,8 +33,9 @@ CELL = 4
 STRIDE = 2
 #: Unsigned orientation bins.
 BINS = 9
-#: Filter side, cells.
-TEMPLATE = 6
+#: Filter side of the filters trained now, cells (a weights file's filters may have another:
+#: detector format 3 has 6).
+TEMPLATE = 8
 #: The filter's square is the reported face box grown by this factor about its centre.
 CONTEXT = 1.2
 #: Normalised cell values are clipped here (Dalal & Triggs' 0.2).
@@ -49,9 +51,9 @@ EPS = 4 * (CELL * CELL * 2.0) ** 2
 _COS_EDGES = np.cos(np.arange(1, BINS) * np.pi / BINS).astype(np.float32)
 
 
-def template_side():
-    """The filter's square, level px."""
-    return TEMPLATE * CELL
+def template_side(template=TEMPLATE):
+    """The square of a filter of ``template`` cells, level px."""
+    return template * CELL
 
 
 def hog_features(level):
@@ -98,37 +100,37 @@ def hog_features(level):
 
 
 def responses(features, filters, biases):
-    """Responses of P filters (P, TEMPLATE, TEMPLATE, BINS) with biases (P,) at every anchor
-    of features (hc, wc, BINS): (P, hc - (TEMPLATE - 1) k, wc - (TEMPLATE - 1) k) float32,
-    k = CELL / STRIDE (empty when the level is smaller than a template)."""
+    """Responses of P filters (P, T, T, BINS) with biases (P,) at every anchor of features
+    (hc, wc, BINS): (P, hc - (T - 1) k, wc - (T - 1) k) float32, k = CELL / STRIDE (empty
+    when the level is smaller than a template)."""
     k = CELL // STRIDE
     hc, wc, _ = features.shape
-    span = (TEMPLATE - 1) * k
-    P = len(filters)
+    P, T = len(filters), np.shape(filters)[1]
+    span = (T - 1) * k
     nh, nw = hc - span, wc - span
     if nh <= 0 or nw <= 0:
         return np.zeros((P, max(nh, 0), max(nw, 0)), np.float32)
-    Wf = np.asarray(filters, np.float32).reshape(P, TEMPLATE * TEMPLATE, BINS)
+    Wf = np.asarray(filters, np.float32).reshape(P, T * T, BINS)
     # One product per filter tap, each a contiguous (hc, wc) map, then the shifted sums.
-    G = (Wf.reshape(-1, BINS) @ features.reshape(-1, BINS).T).reshape(P, TEMPLATE, TEMPLATE,
-                                                                        hc, wc)
+    G = (Wf.reshape(-1, BINS) @ features.reshape(-1, BINS).T).reshape(P, T, T, hc, wc)
     out = np.zeros((P, nh, nw), np.float32)
-    for a in range(TEMPLATE):
-        for b in range(TEMPLATE):
+    for a in range(T):
+        for b in range(T):
             out += G[:, a, b, a * k:a * k + nh, b * k:b * k + nw]
     return out + np.asarray(biases, np.float32)[:, None, None]
 
 
 def mirror_filter(W):
-    """The filter (TEMPLATE, TEMPLATE, BINS) for the mirror image: columns reversed and each
+    """The filter (T, T, BINS) for the mirror image: columns reversed and each
     orientation bin b swapped with BINS - 1 - b (an angle t becomes 180 - t)."""
     return np.asarray(W)[:, ::-1, ::-1]
 
 
-def level_boxes(iy, ix, s):
+def level_boxes(iy, ix, s, template=TEMPLATE):
     """Reported face boxes (n, 4) in original px of anchors (iy, ix) on a level of s
-    original px per level px (the filter's square shrunk by CONTEXT about its centre)."""
-    side = template_side() * s
+    original px per level px (the square of a filter of ``template`` cells shrunk by
+    CONTEXT about its centre)."""
+    side = template_side(template) * s
     box = side / CONTEXT
     x = (np.asarray(ix) * STRIDE) * s + (side - box) / 2
     y = (np.asarray(iy) * STRIDE) * s + (side - box) / 2

@@ -46,6 +46,8 @@ class HogScanner(Scanner):
             #: Platt's (A, B, C) of the HOG proposals and D, on the box's filter response.
             self.platt_hog_ = tuple(platt[:3])
             self.platt_hog_response_ = platt[3] if len(platt) > 3 else 0.0
+            #: The pose filters' side, cells (format 3: 6; from format 4 on: hog.TEMPLATE).
+            self.hog_template_ = int(self.hog_filters_.shape[1])
 
     def hog_probability(self, decision, count, response):
         """The calibrated probability (float64) of HOG faces: final decisions, counts of
@@ -124,7 +126,7 @@ class HogScanner(Scanner):
         """The HOG pyramid's scales (original px per level px), smallest first, from the
         smallest face ``config`` searches to the largest the image holds, hog.STEP apart."""
         h, w = shape
-        side = hog.template_side()
+        side = hog.template_side(self.hog_template_)
         smallest = max(config.min_face, config.min_face_fraction * min(h, w))
         largest = min(h, w) if config.max_face == 0 else min(config.max_face, min(h, w))
         s, out = smallest * hog.CONTEXT / side, []
@@ -159,7 +161,7 @@ class HogScanner(Scanner):
                 continue
             iy, ix = _local_maxima(R, self.hog_t_)
             if len(iy):
-                boxes.append(hog.level_boxes(iy, ix, s))
+                boxes.append(hog.level_boxes(iy, ix, s, self.hog_template_))
                 scores.append(R[iy, ix].astype(np.float64))
         if not boxes:
             return np.zeros((0, 4)), np.zeros(0), np.zeros(0)

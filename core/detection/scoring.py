@@ -18,10 +18,11 @@ __all__ = ["Scorer", "WINDOW", "FORMAT_VERSION", "READ_VERSIONS", "REMAKE", "MIR
 #: Side of the classifier's window in pyramid pixels (the CBCL patch size).
 WINDOW = 19
 #: The version of core/weights/detector.npz this code writes (2: version 1 and the HOG
-#: proposal stage's arrays; 3: platt_hog gains D, on the HOG box's filter response).
-FORMAT_VERSION = 3
+#: proposal stage's arrays; 3: platt_hog gains D, on the HOG box's filter response; 4: the HOG
+#: filters 8x8 cells).
+FORMAT_VERSION = 4
 #: The versions it reads (a version 1 file has no HOG stage).
-READ_VERSIONS = (1, 2, 3)
+READ_VERSIONS = (1, 2, 3, 4)
 #: The command that rebuilds the detector weights.
 REMAKE = "python -m core.training.detector"
 #: Final decisions above this are averaged with the mirrored window's (see score_windows).
@@ -100,7 +101,8 @@ class Scorer:
     ``hog_t`` () response threshold, ``hog_rule`` (3,) as haar_rule for a HOG box, and
     ``platt_hog`` (3,), C on the log of the number of filter maxima merged into the box;
     format 3: ``platt_hog`` (4,), D on the box's filter response (read by
-    ``core.detection.hog_proposals.HogScanner``, whose ``hog_probability`` uses all four).
+    ``core.detection.hog_proposals.HogScanner``, whose ``hog_probability`` uses all four);
+    format 4: ``hog_w`` (P, 8, 8, 9) (the filters' side is read from their shape).
 
     The scanning (``core.detection.proposals.Scanner``) and the search
     (``core.detection.detection.Detector``) build on this class.

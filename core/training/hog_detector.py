@@ -3,8 +3,9 @@ core/weights/detector.npz: ``python -m core.training.hog_detector --seed 0``.
 
 The SVM stages, the Haar rule and both Platt sigmoids of the shipped file are kept as they are
 (bit for bit); this adds the arrays hog_w, hog_b, hog_mirror, hog_t, hog_rule and platt_hog
-(format 3: Platt's four coefficients).  ``python -m core.training.detector`` calls :func:`train_hog` too, so that a full
-rebuild holds the stage.
+(format 4: filters of hog.TEMPLATE cells, Platt's four coefficients).
+``python -m core.training.detector`` calls :func:`train_hog` too, so that a full rebuild
+holds the stage.
 
 Data (read in place from ../shared/data, never copied): the faces68 training people of
 ``person_split`` split again into SVM-training and calibration people exactly as
@@ -14,7 +15,9 @@ Data (read in place from ../shared/data, never copied): the faces68 training peo
   hog.CONTEXT), jittered in scale (x [1/1.1, 1.1]) and position (+-1 cell stride), and its
   mirror image; split by pose (the nose tip's offset from the eyes' midpoint along the eye
   line, in eye distances): frontal (|offset| < POSE_SPLIT), turned (the others, mirrored so
-  that all turn one way; the filter is run mirrored as well at run time);
+  that all turn one way; the filter is run mirrored as well at run time); with
+  ``--roll-split`` also tilted (frontal faces rolled that many degrees or more, all one way,
+  run mirrored too; off by default, :func:`pose_of`);
 - negatives: random squares of the training photos away from the face (IoU < 0.3 to its
   box, any scale), the CBCL train non-faces enlarged to the filter's square, squares that
   cut each face badly (moved by 0.35-0.6 of the side, 1.5-2 times larger or smaller, the
@@ -58,6 +61,8 @@ MARGIN = 8
 DISPLACED = 4
 #: Rounds of hard-negative mining (bootstrapping).
 ROUNDS = 3
+#: Faces (not turned) rolled at least this many degrees get a pose filter of their own.
+ROLL_SPLIT = 0.0
 
 def face_box(window):
     """The reported face box (x, y, side) of a face window (x0, y0, side) by
@@ -96,23 +101,51 @@ def yaw(p68):
     return float(np.dot(p68[30] - (p68[45] + p68[36]) / 2, e) / np.dot(e, e))
 
 
-def positives(faces, rng, copies=3):
-    """{pose: (n, TEMPLATE, TEMPLATE, BINS)} for poses "frontal" and "turned"."""
+def roll(p68):
+    """The eye line's angle from +x (outer right eye corner to outer left), degrees (y down:
+    positive when the face's left eye, on image right, sits lower)."""
+    e = p68[45] - p68[36]
+    return float(np.degrees(np.arctan2(e[1], e[0])))
+
+
+def pose_of(p68, roll_split=0.0):
+    """(pose, mirror) of an annotated face: "turned" when |yaw| >= POSE_SPLIT (mirror: its
+    nose points to image left, so that all turned faces turn one way), else "tilted" when
+    roll_split > 0 and |roll| >= roll_split (mirror: rolled the negative way), else
+    "frontal" (mirror None: both the face and its mirror image)."""
+    y = yaw(p68)
+    if abs(y) >= POSE_SPLIT:
+        return "turned", y < 0
+    if roll_split > 0 and abs(roll(p68)) >= roll_split:
+        return "tilted", roll(p68) < 0
+    return "frontal", None
+
+
+def poses(roll_split=0.0):
+    """The pose filters' names in their order in hog_w, and hog_mirror (1: also run
+    mirrored)."""
+    names = ("frontal", "tilted", "turned") if roll_split > 0 else ("frontal", "turned")
+    return names, np.array([name != "frontal" for name in names], np.uint8)
+
+
+def positives(faces, rng, copies=3, roll_split=0.0):
+    """{pose: (n, TEMPLATE, TEMPLATE, BINS)} for the poses of :func:`poses` (the face
+    split by :func:`pose_of`)."""
     from ..detection.proposals import Pyramid
-    out = {"frontal": [], "turned": []}
+    out = {name: [] for name in poses(roll_split)[0]}
     for grey, p68, window in faces:
         pyr = Pyramid(grey)
         x, y, side = face_box(window)
-        turned = abs(yaw(p68)) >= POSE_SPLIT
+        pose, mirror = pose_of(p68, roll_split)
         for c in range(copies):
             k = np.exp(rng.uniform(-np.log(1.1), np.log(1.1))) if c else 1.0
             step = hog.STRIDE * side * hog.CONTEXT / hog.template_side()
             dx, dy = rng.uniform(-1, 1, 2) * step if c else (0.0, 0.0)
             args = (pyr, x + side / 2 + dx, y + side / 2 + dy, side * k)
-            if turned:      # all turned one way: the nose towards image right
-                out["turned"].append(patch_features(*args, mirror=yaw(p68) < 0))
+            if mirror is None:
+                out[pose] += [patch_features(*args), patch_features(*args, mirror=True)]
             else:
-                out["frontal"] += [patch_features(*args), patch_features(*args, mirror=True)]
+                out[pose].append(patch_features(*args, mirror=mirror))
     return {k: np.array(v) for k, v in out.items()}
 
 
@@ -201,7 +234,7 @@ def scan(det, grey, config, min_response):
             continue
         R = R.max(0)
         iy, ix = np.nonzero(R >= min_response)
-        out.append((F, np.stack([iy, ix], 1), hog.level_boxes(iy, ix, s), R[iy, ix]))
+        out.append((F, np.stack([iy, ix], 1), hog.level_boxes(iy, ix, s, det.hog_template_), R[iy, ix]))
     return out
 
 
@@ -225,11 +258,12 @@ def mine(det, faces, config, limit, rng):
 
 
 def fit_filters(pos, neg, seed, C):
-    """One LinearSVC per pose: (hog_w (P, TEMPLATE, TEMPLATE, BINS), hog_b (P,))."""
+    """One LinearSVC per pose of ``pos`` (in its order): (hog_w (P, TEMPLATE, TEMPLATE,
+    BINS), hog_b (P,))."""
     from sklearn.svm import LinearSVC
     ws, bs = [], []
     N = neg.reshape(len(neg), -1)
-    for pose in ("frontal", "turned"):
+    for pose in pos:
         P = pos[pose].reshape(len(pos[pose]), -1)
         clf = LinearSVC(C=C, class_weight="balanced", random_state=seed, max_iter=10000,
                         dual=True).fit(np.concatenate([P, N]), np.r_[np.ones(len(P)),
@@ -239,11 +273,12 @@ def fit_filters(pos, neg, seed, C):
     return np.array(ws, np.float32), np.array(bs, np.float32)
 
 
-def with_hog(arrays, w, b, t=-1.0, rule=(0.7, 0.0, 0.0), platt=(-1e-3, 0.0, 0.0, 0.0)):
+def with_hog(arrays, w, b, t=-1.0, rule=(0.7, 0.0, 0.0), platt=(-1e-3, 0.0, 0.0, 0.0),
+             mirror=(0, 1)):
     """A copy of the detector arrays with the HOG stage's, and its Detector."""
     out = dict(arrays)
     out.update({"hog_w": np.asarray(w, np.float32), "hog_b": np.asarray(b, np.float32),
-                "hog_mirror": np.array([0, 1], np.uint8), "hog_t": np.float32(t),
+                "hog_mirror": np.array(mirror, np.uint8), "hog_t": np.float32(t),
                 "hog_rule": np.array(rule, np.float32), "platt_hog": np.array(platt, np.float32)})
     return Detector(out), out
 
@@ -270,33 +305,36 @@ def fit_rule(det, faces, config):
 
 
 def train_hog(fit_faces, calib_faces, base_arrays, seed=0, C=0.01, quick=False, say=log,
-              displaced=DISPLACED, rounds=ROUNDS):
+              displaced=DISPLACED, rounds=ROUNDS, roll_split=ROLL_SPLIT):
     """The HOG stage's arrays (dict) and metrics (dict), trained on fit_faces and calibrated
     on calib_faces ([(grey, p68, face window)], core.training.detector_common.load_faces), added to
     the detector arrays ``base_arrays`` (whose SVM scores the proposals).  ``displaced``:
     badly cut face squares per face (:func:`displaced_negatives`, 0 = none); ``rounds``:
-    rounds of hard negatives, each on its own share of fit_faces."""
+    rounds of hard negatives, each on its own share of fit_faces; ``roll_split``: faces
+    rolled at least this many degrees (and not turned) get a pose filter of their own
+    (:func:`pose_of`; 0 = none)."""
     rng = np.random.default_rng(seed)
     config = DetectionConfig(roll_angles=(), mirror=False, proposals="hog")
-    pos = positives(fit_faces, rng)
+    _, mirror = poses(roll_split)
+    pos = positives(fit_faces, rng, roll_split=roll_split)
     cb = cbcl19()["train_nonfaces"]
     neg = [random_negatives(fit_faces, rng, 6),
            cbcl_negatives(cb[rng.choice(len(cb), 200 if quick else 1500, replace=False)])]
     if displaced:
         neg.append(displaced_negatives(fit_faces, rng, displaced))
     neg = np.concatenate(neg)
-    say(f"HOG positives: {len(pos['frontal'])} frontal, {len(pos['turned'])} turned; "
-        f"negatives {len(neg)}")
+    say("HOG positives: " + ", ".join(f"{len(v)} {k}" for k, v in pos.items()) +
+        f"; negatives {len(neg)}")
     w, b = fit_filters(pos, neg, seed, C)
     shares = [fit_faces[i::rounds] for i in range(rounds)]
     for r in range(rounds):
-        det, _ = with_hog(base_arrays, w, b)
+        det, _ = with_hog(base_arrays, w, b, mirror=mirror)
         hard = mine(det, shares[r], config, (4000 if quick else 20000) * 2 // rounds, rng)
         say(f"HOG round {r + 1}: mined {len(hard)} windows scoring >= -1 away from the face")
         neg = np.concatenate([neg, hard])
         w, b = fit_filters(pos, neg, seed, C)
     # Threshold: the best response of a box holding each calibration face's corners.
-    det, _ = with_hog(base_arrays, w, b)
+    det, _ = with_hog(base_arrays, w, b, mirror=mirror)
     best = []
     for grey, p68, window in calib_faces:
         fb = face_box(window)
@@ -309,13 +347,13 @@ def train_hog(fit_faces, calib_faces, base_arrays, seed=0, C=0.01, quick=False, 
     best = np.array(best)
     t = float(np.quantile(best[np.isfinite(best)], 1 - RECALL))
     say(f"HOG threshold {t:.3f}: {np.mean(best >= t):.4f} of calibration faces above it")
-    det, _ = with_hog(base_arrays, w, b, t)
+    det, _ = with_hog(base_arrays, w, b, t, mirror=mirror)
     rule = fit_rule(det, calib_faces, config)
     say(f"HOG rule (side ratio, dx, dy): {np.round(rule, 3).tolist()}")
-    det, _ = with_hog(base_arrays, w, b, t, rule)
+    det, _ = with_hog(base_arrays, w, b, t, rule, mirror=mirror)
     platt = fit_hog_platt(det, calib_faces, config)
     say(f"Platt (HOG proposals): {np.round(platt, 3).tolist()}")
-    det, arrays = with_hog(base_arrays, w, b, t, rule, platt)
+    det, arrays = with_hog(base_arrays, w, b, t, rule, platt, mirror=mirror)
     sweep = calibration_sweep(det, calib_faces, config)
     metrics = {"positives": {k: int(len(v)) for k, v in pos.items()},
                "negatives": int(len(neg)), "threshold": t,
@@ -332,6 +370,8 @@ def main(argv=None):
     ap.add_argument("--displaced", type=int, default=DISPLACED,
                     help="badly cut face squares per face among the negatives")
     ap.add_argument("--rounds", type=int, default=ROUNDS, help="rounds of hard negatives")
+    ap.add_argument("--roll-split", type=float, default=ROLL_SPLIT,
+                    help="degrees of roll from which a face has the tilted pose filter (0: none)")
     ap.add_argument("--quick", action="store_true", help="a small run for testing the script")
     args = ap.parse_args(argv)
     t0 = time.time()
@@ -346,13 +386,14 @@ def main(argv=None):
         "(validation people unused)")
     added, metrics = train_hog(load_faces(fit_people), load_faces(calib), base, args.seed,
                                args.C, args.quick, displaced=args.displaced,
-                               rounds=args.rounds)
+                               rounds=args.rounds, roll_split=args.roll_split)
     metrics["training_seconds"] = round(time.time() - t0, 1)
     meta = {k: v for k, v in meta.items() if k not in ("sha256", "arrays")}
     meta["format_version"] = FORMAT_VERSION
     meta["hog"] = {"command": COMMAND + (" --quick" if args.quick else "") +
                    f" --seed {args.seed} --C {args.C} --displaced {args.displaced} "
-                   f"--rounds {args.rounds}", "metrics": metrics,
+                   f"--rounds {args.rounds} --roll-split {args.roll_split}",
+                   "poses": list(poses(args.roll_split)[0]), "metrics": metrics,
                    "cell": hog.CELL, "stride": hog.STRIDE, "bins": hog.BINS,
                    "template": hog.TEMPLATE, "context": hog.CONTEXT, "step": hog.STEP}
     path = save_weights("detector", {**base, **added}, meta, **kwargs)

@@ -60,19 +60,22 @@ def test_hog_features_equal_a_direct_computation(rng):
     np.testing.assert_allclose(hog.hog_features(level), slow_features(level), atol=2e-5)
 
 
-def test_filter_responses_equal_a_direct_correlation(rng):
+@pytest.mark.parametrize("T", [6, hog.TEMPLATE])
+def test_filter_responses_equal_a_direct_correlation(rng, T):
+    """Filters of either side (format 3's 6 cells, today's hog.TEMPLATE) respond as a direct
+    correlation."""
     F = rng.uniform(0, 0.2, (31, 36, hog.BINS)).astype(np.float32)
-    W = rng.normal(0, 1, (3, hog.TEMPLATE, hog.TEMPLATE, hog.BINS)).astype(np.float32)
+    W = rng.normal(0, 1, (3, T, T, hog.BINS)).astype(np.float32)
     b = rng.normal(0, 1, 3)
     R = hog.responses(F, W, b)
     k = hog.CELL // hog.STRIDE
-    span = (hog.TEMPLATE - 1) * k
+    span = (T - 1) * k
     assert R.shape == (3, 31 - span, 36 - span)
     for p in range(3):
         for i in range(R.shape[1]):
             for j in range(R.shape[2]):
                 direct = sum(F[i + a * k, j + c * k] @ W[p, a, c]
-                             for a in range(hog.TEMPLATE) for c in range(hog.TEMPLATE))
+                             for a in range(T) for c in range(T))
                 assert abs(R[p, i, j] - (direct + b[p])) < 1e-4
     # A level smaller than the filter has no anchors.
     assert hog.responses(F[:span, :span], W, b).shape == (3, 0, 0)
@@ -86,9 +89,10 @@ def test_mirrored_filter_scores_the_mirror_image(rng):
     np.testing.assert_allclose(Rm[:, ::-1], R, atol=1e-4)
 
 
-def test_level_boxes_are_the_filter_square_shrunk_by_the_context():
-    box = hog.level_boxes(np.array([3]), np.array([5]), 2.0)[0]
-    side = hog.template_side() * 2.0
+@pytest.mark.parametrize("T", [6, hog.TEMPLATE])
+def test_level_boxes_are_the_filter_square_shrunk_by_the_context(T):
+    box = hog.level_boxes(np.array([3]), np.array([5]), 2.0, T)[0]
+    side = hog.template_side(T) * 2.0
     assert box[2] == box[3] == pytest.approx(side / hog.CONTEXT)
     assert box[0] + box[2] / 2 == pytest.approx(5 * hog.STRIDE * 2.0 + side / 2)
     assert box[1] + box[3] / 2 == pytest.approx(3 * hog.STRIDE * 2.0 + side / 2)
@@ -227,3 +231,57 @@ def test_training_modules_import_without_a_circle():
     run = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
                          cwd=ROOT, timeout=120)
     assert run.returncode == 0, run.stderr
+
+
+def test_version_3_file_still_loads(tmp_path):
+    """A format 3 file (pose filters of 6x6 cells) loads and its HOG path runs with its own
+    filter side: boxes of the 6-cell square's size."""
+    arrays, meta = load_weights("detector", set(READ_VERSIONS), directory=WEIGHTS_DIR)
+    if "hog_w" not in arrays:
+        pytest.skip("the shipped detector has no HOG stage")
+    w = np.asarray(arrays["hog_w"])
+    c = (w.shape[1] - 6) // 2
+    v3 = dict(arrays, hog_w=w[:, c:c + 6, c:c + 6])      # 6x6 filters of the right layout
+    meta3 = {k: v for k, v in meta.items() if k not in ("sha256", "arrays")}
+    meta3["format_version"] = 3
+    save_weights("detector", v3, meta3, directory=tmp_path)
+    a3, m3 = load_weights("detector", set(READ_VERSIONS), directory=tmp_path)
+    det3 = Detector(a3, m3)
+    assert m3["format_version"] == 3 and det3.hog_template_ == 6
+    image = read_image(SMOKE / "eos_lfpw" / "image_0010.png")
+    grey = image[..., 1].astype(np.float32)
+    config = DetectionConfig(proposals="hog", roll_angles=(), mirror=False)
+    rects, _, _ = det3.hog_boxes(grey, config)
+    sides = [hog.template_side(6) * s / hog.CONTEXT for s in det3.hog_scales(grey.shape, config)]
+    assert len(rects) and all(np.isclose(sides, r[2]).any() for r in rects)
+    assert all(0.0 <= d.score <= 1.0 for d in det3.detect(image, config))
+
+
+def test_pose_split_by_yaw_and_roll():
+    """pose_of: a face turned (nose off the eyes' midpoint) is "turned", mirrored when its
+    nose points left; a rolled frontal face is "tilted" (with roll_split), mirrored when
+    rolled the negative way; the mirror image of a face has the opposite roll."""
+    from core.training.hog_detector import pose_of, poses, roll
+    p = np.zeros((68, 2))
+    p[36], p[45], p[30] = (40, 50), (80, 50), (60, 70)
+
+    def turn(q, deg):
+        a = np.radians(deg)
+        R = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+        return (q - (60, 60)) @ R.T + (60, 60)
+
+    assert pose_of(p) == ("frontal", None) and pose_of(p, 8.0) == ("frontal", None)
+    for deg in (12, -12):
+        q = turn(p, deg)
+        assert roll(q) == pytest.approx(deg)
+        assert pose_of(q) == ("frontal", None)
+        assert pose_of(q, 8.0) == ("tilted", deg < 0)
+        mirrored = q * (-1, 1)
+        mirrored[[36, 45]] = mirrored[[45, 36]]          # the eyes swap names
+        assert roll(mirrored) == pytest.approx(-deg)
+    q = p.copy()
+    q[30, 0] += 8                                         # nose 0.2 eye distances right
+    assert pose_of(q, 8.0) == ("turned", False)
+    q[30, 0] -= 16
+    assert pose_of(q, 8.0) == ("turned", True)
+    assert poses(0.0)[0] == ("frontal", "turned") and list(poses(8.0)[1]) == [0, 1, 1]
