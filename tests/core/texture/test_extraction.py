@@ -242,3 +242,28 @@ def test_hair_above_the_ear_stays_hair(model):
     assert temple.sum() > 20, temple.sum()
     colours = texture[mask][temple].astype(int)
     assert (np.abs(colours - hair).max(axis=1) <= 12).mean() > 0.9
+
+
+def test_a_texels_projection_is_its_corners_projections_mixed(model):
+    # The camera is affine, so the texture projects texels by mixing their triangle's
+    # corners' screen positions and camera-space normals (extraction._Head): the same as
+    # projecting each texel's 3D point and rotating its normal, for the mirror points too.
+    from core.texture.extraction import FLIP, _Head, _surface
+    pose = Pose(rotation_from_euler(8, -25, 4), 14.0, np.array([210.0, 230.0]))
+    normals = vertex_normals(model.mean, model.triangles)
+    head = _Head.of(model.mean, normals, pose)
+    surface = _surface(model, "M_Face", 128)
+    mask, triangle, bary = texel_map(model, "M_Face", 128)
+    corners = model.triangles[triangle]
+    index = np.arange(0, len(triangle), 7)
+    for flip, mirrored in ((np.ones(3), False), (FLIP, True)):
+        points = np.einsum("nk,nkd->nd", bary, model.mean[corners] * flip)
+        turned = np.einsum("nk,nkd->nd", bary, normals[corners] * flip) @ pose.rotation.T
+        turned /= np.linalg.norm(turned, axis=1, keepdims=True)
+        screen, cam = head.at(surface, mirrored=mirrored)
+        assert screen.dtype == np.float32 and screen.shape == (3, len(triangle))
+        np.testing.assert_allclose(screen.T, pose.transform(points), atol=2e-3)
+        np.testing.assert_allclose(cam.T, turned, atol=1e-5)
+        some_screen, some_cam = head.at(surface, index, mirrored=mirrored)
+        np.testing.assert_array_equal(some_screen, screen[:, index])
+        np.testing.assert_array_equal(some_cam, cam[:, index])

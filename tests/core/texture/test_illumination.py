@@ -2,8 +2,9 @@
 
 import numpy as np
 
-from core.texture.illumination import (IlluminationConfig, correct_colours, fit_lighting, to_linear,
-                               to_srgb)
+from core.texture.illumination import (IlluminationConfig, correct_colours, correction_factors,
+                                       fit_lighting, to_linear, to_srgb)
+from core.texture.relighting import FittedLighting
 
 
 def _pairs(rng, n=2000):
@@ -89,3 +90,24 @@ def test_too_few_points_or_correction_off_leave_the_colours():
     # The deepest shadow is lifted at most 1 / min_shading times (linear light).
     lifted = to_linear(correct_colours(c, n, lighting)) / np.maximum(to_linear(c), 1e-9)
     assert lifted.max() <= 1 / IlluminationConfig().min_shading + 1e-6
+
+
+def test_the_float32_correction_factors_are_correct_colours():
+    # The texture multiplies its (3,n) float32 colours by correction_factors: the same
+    # division in linear light as correct_colours (float64), for the mirror-pair light and
+    # for any light with a shading method (the analysis-by-synthesis fit's), floor included.
+    rng = np.random.default_rng(5)
+    n, m, albedo = _pairs(rng)
+    c = _photo(albedo, n, (-0.8, 0.2, 0.6), 0.2)
+    cm = _photo(albedo, m, (-0.8, 0.2, 0.6), 0.2)
+    sh = np.zeros((9, 3))
+    sh[0], sh[1], sh[3] = 1.0, -0.7, 0.3
+    for lighting in (fit_lighting(c, n, cm, m), FittedLighting(sh, np.ones(3), 100)):
+        want = correct_colours(c, n, lighting)
+        factors = correction_factors(lighting, np.ascontiguousarray(n.T, np.float32))
+        assert factors.dtype == np.float32 and factors.shape == (3, len(n))
+        got = np.clip(c.T.astype(np.float32) * factors, 0, 255).T
+        assert np.abs(got - want).max() < 0.01
+        assert factors.max() <= (1 / IlluminationConfig().min_shading) ** (1 / 2.2) + 1e-5
+    off = correction_factors(lighting, n.T.astype(np.float32), IlluminationConfig(correct=False))
+    assert np.array_equal(off, np.ones((3, len(n)), np.float32))

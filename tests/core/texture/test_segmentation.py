@@ -119,6 +119,19 @@ def test_a_silhouette_at_a_fraction_of_the_photo_and_the_keep_map(rng):
     assert list(labels) == [SKIN, BACKGROUND]
 
 
+def test_the_keep_image_is_the_keep_map_at_every_pixel(rng):
+    # The texture reads the keep map as an 8-bit plane of the photo (Segmentation.keep_image):
+    # keep_at at every pixel, times 255, rounded; 0 outside the crop.
+    image, head, fitted, face, _ = _scene((215, 190, 160), rng)
+    seg = segment_photo(image, fitted[::2, ::2], face)
+    plane = seg.keep_image()
+    assert plane.shape == SHAPE and plane.dtype == np.uint8
+    y, x = np.mgrid[0:SHAPE[0], 0:SHAPE[1]]
+    keep = seg.keep_at(x.ravel().astype(np.float32), y.ravel().astype(np.float32))
+    assert np.abs(plane.ravel().astype(float) - keep * 255).max() <= 0.5 + 1e-3
+    assert plane.max() == 255 and plane.min() == 0
+
+
 def test_a_blank_photo_is_refused_plainly():
     image = np.full(SHAPE + (3,), 128, np.uint8)
     h, w = SHAPE
