@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .illumination import correction_factors
-from .rendering import scanline_depth_buffer
+from .rendering import depth_buffer
 from .segmentation import SKIN, BlankPhoto, segment_photo
 
 
@@ -171,7 +171,7 @@ def _photo(image, vertices, pose, model, config, points=None):
     zs[:, :2] = (zs[:, :2] + 0.5) * zoom - 0.5
     occ = np.isin(tri_mat, [names.index(n) for n in OCCLUDERS])
     zw, zh = max(int(np.ceil(w * zoom)), 1), max(int(np.ceil(h * zoom)), 1)
-    depth = scanline_depth_buffer(zs, tri[occ], zw, zh)
+    depth = depth_buffer(zs, tri[occ], zw, zh)
     segmentation = _segmentation(image, depth, vertices, pose, model, config, points)
     packed = np.empty((h, w, 4), np.uint8)
     packed[..., :3] = image

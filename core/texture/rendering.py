@@ -9,11 +9,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Raster", "rasterize", "depth_buffer", "scanline_depth_buffer", "vertex_normals",
+__all__ = ["Raster", "rasterize", "depth_buffer", "vertex_normals",
            "sample_texture", "shade", "visible_vertices", "render_lit"]
 
 _CHUNK = 4_000_000          # candidate (triangle, pixel) pairs handled at once
-_ROWS = 16_384              # triangle rows handled at once (scanline_depth_buffer)
+_ROWS = 16_384              # triangle rows handled at once (depth_buffer)
 
 
 @dataclass(frozen=True, eq=False)
@@ -52,23 +52,15 @@ def rasterize(screen, triangles, width, height, cull_backfaces=False):
 
 
 def depth_buffer(screen, triangles, width, height):
-    """(H,W) float32: the z-buffer alone (``rasterize(...).depth``, the same values, -inf
-    where empty), without the triangle and barycentric maps."""
-    depth = np.full(height * width, -np.inf)
-    for _, pix, z, _, _, _ in _fragments(screen, triangles, width, height, False,
-                                         weights=False):
-        np.maximum.at(depth, pix, z)
-    return depth.reshape(height, width).astype(np.float32)
+    """(H,W) float32: the z-buffer of triangles alone, without the triangle and
+    barycentric maps: the nearest depth at each pixel centre, -inf where empty.
 
-
-def scanline_depth_buffer(screen, triangles, width, height):
-    """(H,W) float32: the z-buffer of triangles (the nearest depth at each pixel centre,
-    -inf where empty), as ``depth_buffer`` gives it but drawn row by row: each triangle's
-    pixels in a row are the run where its three barycentric weights are all >= -1e-9 (an
-    interval, as each is affine along the row), and the depth is affine along it too, so
-    only the pixels inside are visited (``depth_buffer`` tests every pixel of each
-    triangle's bounding box).  Pixels exactly on an edge may fall to the other side of
-    it; elsewhere the depths are the same up to rounding."""
+    screen (N,3): x px, y px, depth (larger is nearer); triangles (T,3) int, either
+    winding.  Drawn row by row: each triangle's pixels in a row are the run where its
+    three barycentric weights are all >= -1e-9 (an interval, as each is affine along the
+    row), and the depth is affine along it too, so only the pixels inside are visited.
+    The values are ``rasterize(...).depth``'s up to rounding, except that a pixel centre
+    exactly on an edge may fall to the other side of it."""
     screen = np.asarray(screen, np.float64)
     tri = np.asarray(triangles, np.int64)
     depth = np.full(height * width, -np.inf)
@@ -126,10 +118,10 @@ def scanline_depth_buffer(screen, triangles, width, height):
     return depth.reshape(height, width).astype(np.float32)
 
 
-def _fragments(screen, triangles, width, height, cull_backfaces, weights=True):
+def _fragments(screen, triangles, width, height, cull_backfaces):
     """The triangles' fragments inside the picture, in chunks of at most about ``_CHUNK``
     candidate pixels: (triangle (m,), pixel y * width + x (m,), depth (m,), barycentric
-    weights b0, b1, b2 (m,) each, None when ``weights`` is False) per chunk."""
+    weights b0, b1, b2 (m,) each) per chunk."""
     screen = np.asarray(screen, np.float64)
     tri = np.asarray(triangles, np.int64)
     p0, p1, p2 = screen[tri[:, 0]], screen[tri[:, 1]], screen[tri[:, 2]]
@@ -172,10 +164,7 @@ def _fragments(screen, triangles, width, height, cull_backfaces, weights=True):
         inside = (b0 >= eps) & (b1 >= eps) & (b2 >= eps)
         t, px, py, b0, b1, b2 = t[inside], px[inside], py[inside], b0[inside], b1[inside], b2[inside]
         z = b0 * p0[t, 2] + b1 * p1[t, 2] + b2 * p2[t, 2]
-        if weights:
-            yield t, py * width + px, z, b0, b1, b2
-        else:
-            yield t, py * width + px, z, None, None, None
+        yield t, py * width + px, z, b0, b1, b2
         start = stop
 
 

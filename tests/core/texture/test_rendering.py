@@ -2,8 +2,7 @@
 
 import numpy as np
 
-from core.texture.rendering import (depth_buffer, rasterize, render_lit, scanline_depth_buffer,
-                                    visible_vertices)
+from core.texture.rendering import depth_buffer, rasterize, render_lit, visible_vertices
 from core.texture.shading import sh_basis
 
 
@@ -64,20 +63,31 @@ def test_rasterize_keeps_the_nearest_fragment():
     assert (r.triangle[r.mask] == 1).all()
 
 
-def test_the_depth_buffer_is_the_rasterisers_depth():
-    rng = np.random.default_rng(5)
-    screen = np.column_stack([rng.random((60, 2)) * 40 - 4, rng.random(60) * 10])
-    tri = rng.integers(0, 60, (40, 3))
-    depth = depth_buffer(screen, tri, 32, 24)
-    assert depth.dtype == np.float32 and depth.shape == (24, 32)
-    assert np.array_equal(depth, rasterize(screen, tri, 32, 24).depth)
-    assert np.isfinite(depth).any() and np.isinf(depth).any()
+def _box_depth_buffer(screen, triangles, width, height):
+    """The plain reference: every pixel centre of each triangle's bounding box tested
+    with its barycentric weights (all >= -1e-9), the largest depth kept."""
+    depth = np.full((height, width), -np.inf)
+    for i0, i1, i2 in np.asarray(triangles):
+        p0, p1, p2 = screen[i0], screen[i1], screen[i2]
+        area = (p1[0] - p0[0]) * (p2[1] - p0[1]) - (p2[0] - p0[0]) * (p1[1] - p0[1])
+        if abs(area) <= 1e-12:
+            continue
+        xs, ys = (p0[0], p1[0], p2[0]), (p0[1], p1[1], p2[1])
+        for y in range(max(int(np.ceil(min(ys))), 0), min(int(np.floor(max(ys))), height - 1) + 1):
+            for x in range(max(int(np.ceil(min(xs))), 0), min(int(np.floor(max(xs))), width - 1) + 1):
+                dx, dy = x - p0[0], y - p0[1]
+                b1 = (dx * (p2[1] - p0[1]) - dy * (p2[0] - p0[0])) / area
+                b2 = ((p1[0] - p0[0]) * dy - (p1[1] - p0[1]) * dx) / area
+                b0 = 1.0 - b1 - b2
+                if min(b0, b1, b2) >= -1e-9:
+                    depth[y, x] = max(depth[y, x], b0 * p0[2] + b1 * p1[2] + b2 * p2[2])
+    return depth.astype(np.float32)
 
 
-def test_the_scanline_depth_buffer_is_the_depth_buffer():
+def test_the_depth_buffer_is_the_per_box_reference_and_the_rasterisers_depth():
     # Random triangles (some degenerate, some reaching past the picture, some wound either
     # way) and the fitted-head-sized case of many small ones: the same depths, pixel for
-    # pixel, within float32 rounding.
+    # pixel, within float32 rounding, as the per-box reference and as rasterize's.
     rng = np.random.default_rng(6)
     screen = np.column_stack([rng.random((90, 2)) * 50 - 8, rng.random(90) * 10])
     tri = rng.integers(0, 90, (70, 3))
@@ -87,11 +97,13 @@ def test_the_scanline_depth_buffer_is_the_depth_buffer():
     small[small_tri[:, 1]] = small[small_tri[:, 0]] + rng.normal(0, 1.5, (1000, 3))
     small[small_tri[:, 2]] = small[small_tri[:, 0]] + rng.normal(0, 1.5, (1000, 3))
     for s, t in ((screen, tri), (small, small_tri)):
-        want = depth_buffer(s, t, 40, 30)
-        got = scanline_depth_buffer(s, t, 40, 30)
+        want = _box_depth_buffer(s, t, 40, 30)
+        got = depth_buffer(s, t, 40, 30)
         assert got.dtype == np.float32 and got.shape == (30, 40)
         assert np.array_equal(np.isfinite(got), np.isfinite(want))
         seen = np.isfinite(want)
-        assert seen.sum() > 50
+        assert seen.sum() > 50 and (~seen).sum() > 10
         np.testing.assert_allclose(got[seen], want[seen], rtol=0, atol=1e-5)
-    assert np.isinf(scanline_depth_buffer(screen, tri[:0], 8, 8)).all()
+        np.testing.assert_allclose(rasterize(s, t, 40, 30).depth[seen], want[seen],
+                                   rtol=0, atol=1e-5)
+    assert np.isinf(depth_buffer(screen, tri[:0], 8, 8)).all()
