@@ -14,7 +14,10 @@ the mean training position + Eq. 1: footnote 3), regression + refinement + confi
 ("full", the paper's three stages), the same followed by the supervised descent steps
 ("descent", core/descent.py: the shipped default, run as the reconstruction runs it,
 ``core.landmarks.locating.locate_in_image``: once more in the square of the corners found, turned
-upright by their roll; scored in the first crop's pixels), and
+upright by their roll, and there averaged with the same stages on the flipped crop,
+``CornerConfig.mirror``, the descent's last step taken twice, ``DescentConfig.repeat_last``;
+scored in the first crop's pixels; ``VARIANTS`` leave out one or both of those; the paper's
+rows run without the mirror), and
 dlib's 68-point shape predictor on its own detector's box (the box nearest the annotated
 face; upsampled once; when dlib finds no face, a box from the annotated points scaled like
 dlib's median box), and MediaPipe's Face Mesh (``--methods ...,mediapipe``: read from the
@@ -82,6 +85,10 @@ from core.training.datasets import faces68, person_split, smoke_faces  # noqa: E
 
 IBUG_SEVEN = [36, 39, 42, 45, 48, 54, 30]      # the six corners, then the nose tip
 METHODS = ("regression", "classification", "full", "descent", "dlib")
+#: Also runnable: the descent as "descent" runs it without the test-time mirror averaging
+#: (``CornerConfig.mirror``: "unmirrored"), without the last step's repeat
+#: (``DescentConfig.repeat_last``: "once"), or without either (as before session 10: "plain").
+VARIANTS = ("unmirrored", "once", "plain")
 #: Methods that give the six corners and the nose tip in original px from outside (all68
 #: holds only those seven of their 68).
 EXTERNAL = ("mediapipe",)
@@ -198,15 +205,20 @@ def evaluate(records, methods, dl, models, rng=None, mediapipe=None):
     of ``load_mediapipe`` when "mediapipe" is among the methods."""
     est = {m: [] for m in methods}
     secs = {m: [] for m in methods}
-    all68 = {m: [] for m in methods if m in ("descent", "dlib") + EXTERNAL}
+    all68 = {m: [] for m in methods if m in ("descent", "dlib") + VARIANTS + EXTERNAL}
     missed = {m: 0 for m in methods if m in ("dlib",) + EXTERNAL}
     truths, zooms, misses, ours_missed = [], [], 0, 0
     truth68, crops = [], []
     off = DescentConfig(steps=0)
-    configs = {"regression": CornerConfig(stages="regression", descent=off),
-               "classification": CornerConfig(stages="classification", descent=off),
-               "full": CornerConfig(stages="full", descent=off),
-               "descent": CornerConfig(stages="full")}
+    configs = {"regression": CornerConfig(stages="regression", descent=off, mirror=False),
+               "classification": CornerConfig(stages="classification", descent=off,
+                                              mirror=False),
+               "full": CornerConfig(stages="full", descent=off, mirror=False),
+               "descent": CornerConfig(stages="full"),
+               "unmirrored": CornerConfig(stages="full", mirror=False),
+               "once": CornerConfig(stages="full", descent=DescentConfig(repeat_last=0)),
+               "plain": CornerConfig(stages="full", mirror=False,
+                                     descent=DescentConfig(repeat_last=0))}
     for rec in records:
         truth = np.array([rec.points.get(n, (np.nan, np.nan)) for n in NAMES], float)
         image = read_image(rec.image)
@@ -235,7 +247,7 @@ def evaluate(records, methods, dl, models, rng=None, mediapipe=None):
                 e = crop.from_original(seven)
                 e68 = np.full((68, 2), np.nan)
                 e68[IBUG_SEVEN] = e
-            elif m == "descent":           # as the reconstruction runs it (upright re-crop)
+            elif m in ("descent",) + VARIANTS:  # as the reconstruction runs it (upright re-crop)
                 again, found = locate_in_image(image, crop, configs[m], models)
                 e = crop.from_original(found.points_original)
                 e68 = np.full((68, 2), np.nan)
@@ -316,7 +328,8 @@ def main():
     ap.add_argument("--every", type=int, default=1, help="use every n-th face (faster)")
     ap.add_argument("--sets", default="faces68,smoke")
     ap.add_argument("--methods", default=",".join(METHODS),
-                    help=f"of {', '.join(METHODS + EXTERNAL)} (mediapipe needs --mediapipe-points)")
+                    help=f"of {', '.join(METHODS + VARIANTS + EXTERNAL)} (mediapipe needs "
+                         "--mediapipe-points)")
     ap.add_argument("--jitter", type=int, default=None, metavar="SEED",
                     help="jitter the crops like training (+-5%% position, +-10%% scale) to "
                          "imitate a detector's variation")

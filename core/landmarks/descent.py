@@ -53,7 +53,7 @@ Coordinates: crop pixels of the 200x200 reference frame, x right, y down, intege
 centres (``core.detection.crop``).  Plain numpy.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -84,14 +84,22 @@ SHAPE_SCALE = 50.0
 
 @dataclass(frozen=True)
 class DescentConfig:
-    """How many of the learned steps to take (None: all of them; 0: the stage is off)."""
+    """How many of the learned steps to take (``steps``; None: all of them; 0: the stage is
+    off), and how many times more the last step taken is taken again on the inner points
+    (``repeat_last``; 0: each step once, as trained).  A learned step, a ridge regression,
+    falls short of the remaining displacement; taking it again from where it left the
+    points closes part of the rest (the outline's steps are taken once each)."""
 
     steps: int = None
+    repeat_last: int = 1
 
     def __post_init__(self):
         if self.steps is not None and not (isinstance(self.steps, int) and self.steps >= 0):
             raise InvalidInput("DescentConfig.steps is a number of steps, 0 or more (None: all "
                                f"of them); got {self.steps!r}.")
+        if not (isinstance(self.repeat_last, int) and 0 <= self.repeat_last <= 5):
+            raise InvalidInput("DescentConfig.repeat_last is how many times more the last step "
+                               f"is taken, 0 to 5; got {self.repeat_last!r}.")
 
 
 @dataclass(frozen=True, eq=False)
@@ -144,7 +152,7 @@ class OutlinePrior:
 @dataclass(frozen=True, eq=False)
 class DescentResult:
     """positions: (P, 2) crop px after the last step (the inner points, ``POINTS`` order);
-    path: (steps + 1, P, 2), the start and every step's points; outline: (Q, 2) crop px,
+    path: (steps taken + 1, P, 2), the start and every step's points; outline: (Q, 2) crop px,
     the jaw line in ``OUTLINE`` order after its own steps (None when the weights have no
     outline).  A stage that changes ``positions`` should keep the outline
     (``dataclasses.replace(result, positions=...)``)."""
@@ -233,13 +241,15 @@ def to_convention(points, offsets, right_outer=0, left_outer=3):
 
 def descend(grey, points, model, config=DescentConfig(), describe=None):
     """Move the points (P, 2) crop px by the learned steps of ``model`` on the grey crop
-    (200, 200); returns a DescentResult (no outline).  ``describe``: the crop's cached
+    (200, 200), the last one ``config.repeat_last`` times more; returns a DescentResult (no
+    outline; its path has one entry per step taken).  ``describe``: the crop's cached
     descriptor maps, when another descent on the same crop made them."""
     points = np.asarray(points, np.float64).reshape(-1, 2)
     steps = len(model.cells) if config.steps is None else min(config.steps, len(model.cells))
     describe = describe or _Descriptor(grey)
     path = [points]
-    for k in range(steps):
+    order = list(range(steps)) + [steps - 1] * (config.repeat_last if steps else 0)
+    for k in order:
         phi = describe(path[-1][None], model.cells[k])[0]
         path.append(path[-1] + (phi @ model.weights[k] + model.offsets[k]).reshape(-1, 2))
     return DescentResult(path[-1], np.array(path))
@@ -277,7 +287,8 @@ class FaceDescent:
         if self.outline_steps is None:
             return DescentResult(positions, inner.path)
         start = self.outline_prior.start(inner.positions)
-        outline = descend(grey, start, self.outline_steps, config, describe)
+        outline = descend(grey, start, self.outline_steps, replace(config, repeat_last=0),
+                          describe)
         return DescentResult(positions, inner.path, outline.positions)
 
 

@@ -27,7 +27,7 @@ from ..detection.crop import REFERENCE_SIZE, FaceCrop, crop_square, face_square
 from .descent import DescentConfig, DescentResult, FaceDescent, load_descent_model
 from ..errors import InvalidInput
 from ..io.imageops import to_grey
-from .points import NAMES
+from .points import NAMES, OUTLINE_MIRROR, POINTS_MIRROR
 from .nose import (NoseChoiceConfig, NoseConfig, NoseModel, NoseResult, choose_nose,
                    nose_candidates)
 from .refinement import (ClassifierModel, RefinementConfig, RefinementResult, REFERENCE,
@@ -67,6 +67,18 @@ class CornerConfig:
     #: locate_in_image: run the stages a second time, in the square of the corners found,
     #: turned upright (False: the first crop's result as it is).
     second_pass: bool = True
+    #: Test-time mirror averaging: the stages (regression to descent) run again on the crop
+    #: flipped left to right, their points are flipped back (each point to its mirror
+    #: partner, ``core.landmarks.points.POINTS_MIRROR``), and the two sets are averaged; about
+    #: twice the corner stages' time.  ``locate_in_image`` uses it in its last pass only (the
+    #: first pass just frames the second).  The result is then exactly mirror-symmetric: the
+    #: same face flipped gives the same points flipped.
+    mirror: bool = True
+
+    def __post_init__(self):
+        if not isinstance(self.mirror, bool) or not isinstance(self.second_pass, bool):
+            raise InvalidInput("CornerConfig.mirror and CornerConfig.second_pass are True or "
+                               f"False; got {self.mirror!r} and {self.second_pass!r}.")
 
 
 @dataclass(frozen=True, eq=False)
@@ -109,7 +121,9 @@ class CornerResult:
     points_original: (7, 2) original image px; regression / refinement / configuration /
     descent / nose: the stage results (refinement and configuration None for
     stages="regression"; descent: all its points, ``core.landmarks.descent.POINTS``, and their path,
-    one entry when it is off; nose: the paper's candidates given the corners, with their
+    one entry when it is off; with ``CornerConfig.mirror`` its positions and outline are the
+    average of the crop's and the flipped crop's, the other stages and the path the crop's
+    alone; nose: the paper's candidates given the corners, with their
     scores by the model in ``nose.choice`` unless ``nose_choice.measure`` is "descent"); timings:
     seconds per stage, as ((name, seconds), ...).
     """
@@ -128,16 +142,9 @@ class CornerResult:
         return {n: [float(x), float(y)] for n, (x, y) in zip(NAMES, self.points_original)}
 
 
-def locate_corners(crop, config=CornerConfig(), models=None):
-    """Eye and mouth corners and a nose tip in a FaceCrop (200x200), Sections 2.2-2.3."""
-    if not isinstance(crop, FaceCrop) or crop.image.shape[:2] != (REFERENCE_SIZE,) * 2:
-        raise InvalidInput("locate_corners needs a 200x200 FaceCrop from core.detection.crop.crop_square.")
-    if config.stages not in ("regression", "classification", "full"):
-        raise InvalidInput(f"CornerConfig.stages must be 'regression', 'classification' or "
-                           f"'full', not {config.stages!r}.")
-    models = models or load_corner_models(config.weights_dir)
-    grey = to_grey(crop.image)
-    timings = []
+def _stages(grey, config, models, timings):
+    """The stages up to the descent on one grey crop (200, 200): (regression, refinement,
+    configuration, descent) results, each stage's seconds appended to ``timings``."""
     t = time.perf_counter()
     reg = regress_corners(grey, models.regression, config.regression)
     timings.append(("regression", time.perf_counter() - t))
@@ -161,6 +168,45 @@ def locate_corners(crop, config=CornerConfig(), models=None):
     t = time.perf_counter()
     descent = models.descent.run(grey, corners, config.descent)
     timings.append(("descent", time.perf_counter() - t))
+    return reg, refinement, configuration, descent
+
+
+def _flipped_back(points, mirror, size):
+    """Points (..., K, 2) found in a crop flipped left to right -> the crop's own pixels:
+    x -> size - 1 - x (pixel centres), each point taken from its mirror partner's row."""
+    p = np.asarray(points, np.float64)[..., list(mirror), :].copy()
+    p[..., 0] = size - 1 - p[..., 0]
+    return p
+
+
+def _mirror_average(descent, flipped, size):
+    """The DescentResult of a crop averaged with that of the crop flipped left to right
+    (``flipped``, in the flipped crop's pixels): positions and outline the mean of the two;
+    path the crop's own."""
+    positions = (descent.positions + _flipped_back(flipped.positions, POINTS_MIRROR, size)) / 2
+    outline = descent.outline
+    if outline is not None:
+        outline = (outline + _flipped_back(flipped.outline, OUTLINE_MIRROR, size)) / 2
+    return replace(descent, positions=positions, outline=outline)
+
+
+def locate_corners(crop, config=CornerConfig(), models=None):
+    """Eye and mouth corners and a nose tip in a FaceCrop (200x200), Sections 2.2-2.3 (and
+    with ``config.mirror`` the same on the crop flipped left to right, averaged)."""
+    if not isinstance(crop, FaceCrop) or crop.image.shape[:2] != (REFERENCE_SIZE,) * 2:
+        raise InvalidInput("locate_corners needs a 200x200 FaceCrop from core.detection.crop.crop_square.")
+    if config.stages not in ("regression", "classification", "full"):
+        raise InvalidInput(f"CornerConfig.stages must be 'regression', 'classification' or "
+                           f"'full', not {config.stages!r}.")
+    models = models or load_corner_models(config.weights_dir)
+    grey = to_grey(crop.image)
+    timings = []
+    reg, refinement, configuration, descent = _stages(grey, config, models, timings)
+    if config.mirror:
+        t = time.perf_counter()
+        flipped = _stages(np.ascontiguousarray(grey[:, ::-1]), config, models, [])[3]
+        descent = _mirror_average(descent, flipped, grey.shape[1])
+        timings.append(("mirror", time.perf_counter() - t))
     points = descent.positions[:len(NAMES)]
     nose = nose_candidates(points[:6], models.nose, config.nose)
     if config.nose_choice.measure != "descent":
@@ -194,11 +240,12 @@ def locate_in_image(image, crop, config=CornerConfig(), models=None):
     box was (a head rolled 25 degrees, or one found in a turned copy, is seen upright).
     Measured on faces68's validation people, six corners with the annotation bias removed:
     3.36 px from the detector's crop alone, 3.31 when only faces rolled more than 10
-    degrees were turned, 3.26 so.  Returns (the crop used, its CornerResult)."""
+    degrees were turned, 3.26 so.  ``config.mirror`` applies to the last pass only.  Returns
+    (the crop used, its CornerResult)."""
     models = models or load_corner_models(config.weights_dir)
-    found = locate_corners(crop, config, models)
     if not config.second_pass:
-        return crop, found
+        return crop, locate_corners(crop, config, models)
+    found = locate_corners(crop, replace(config, mirror=False), models)
     angle = crop.angle + roll_in_crop(found.points)
     centre, side = face_square(found.points_original, angle)
     again = crop_square(image, centre, side, crop.size, angle)

@@ -17,6 +17,7 @@ import numpy as np
 from ..errors import InvalidInput
 
 __all__ = ["NAMES", "CORNERS", "IBUG68", "IBUG68_CORNERS", "IBUG68_MIRROR", "AFLW21_NAMED", "POINTS", "OUTLINE",
+           "POINTS_MIRROR", "OUTLINE_MIRROR",
            "FIT_NAMES", "GivenPoints", "parse_landmarks", "load_points", "points_array",
            "points_dict", "from_ibug68", "read_pts", "validate_points"]
 
@@ -49,6 +50,13 @@ OUTLINE = tuple(range(17))
 
 #: The iBUG index each iBUG point goes to when the face is mirrored left to right.
 IBUG68_MIRROR = tuple(int(i) for i in TABLES["ibug68_mirror"])
+
+#: Mirror partners within the descent's point sets: ``POINTS_MIRROR[j]`` is the position in
+#: ``POINTS`` of the point that ``POINTS[j]`` becomes when the face is mirrored left to right
+#: (from ``IBUG68_MIRROR``; the nose tip and the other midline points are their own
+#: partners); ``OUTLINE_MIRROR`` the same within ``OUTLINE`` (the jaw line reversed).
+POINTS_MIRROR = tuple(POINTS.index(IBUG68_MIRROR[i]) for i in POINTS)
+OUTLINE_MIRROR = tuple(OUTLINE.index(IBUG68_MIRROR[i]) for i in OUTLINE)
 
 #: AFLW 21-point index (0-based) of each named point, in NAMES order.
 AFLW21_NAMED = tuple(int(TABLES["aflw21_named"][n]) for n in NAMES)

@@ -7,6 +7,7 @@ import pytest
 
 from core.landmarks.descent import (BINS, POINTS, DescentConfig, _cell_means, _orientation_channels,
                           descend, descriptors)
+from core.errors import InvalidInput
 from core.landmarks.points import IBUG68, NAMES, OUTLINE
 from core.training.descent import (AUGMENT, DescentSteps, augment, displace,
                                    fit_outline_prior, fit_prior, fit_ridge, side_light)
@@ -139,7 +140,16 @@ def test_learned_steps_find_synthetic_corners():
     same = descend(test_grey[0], start[0], model, DescentConfig(steps=0))
     np.testing.assert_array_equal(same.positions, start[0])
     assert same.path.shape == (1, 6, 2)
-    assert descend(test_grey[0], start[0], model).path.shape == (3, 6, 2)
+    once = descend(test_grey[0], start[0], model, DescentConfig(repeat_last=0))
+    assert once.path.shape == (3, 6, 2)
+    twice = descend(test_grey[0], start[0], model, DescentConfig(repeat_last=1))
+    assert twice.path.shape == (4, 6, 2)                 # the last step taken again
+    np.testing.assert_array_equal(twice.path[:3], once.path)
+    again = twice.path[2] + (descriptors(test_grey[0], twice.path[2][None], 8)[0]
+                             @ model.weights[1] + model.offsets[1]).reshape(-1, 2)
+    np.testing.assert_allclose(twice.positions, again, atol=1e-4)
+    with pytest.raises(InvalidInput, match="repeat_last"):
+        DescentConfig(repeat_last=-1)
 
 
 def test_steps_from_the_prior_start_find_a_point_the_corners_do_not_fix():

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from core.landmarks.locating import CornerConfig, load_corner_models, locate_corners
-from core.detection.crop import FaceCrop, crop_square
+from core.detection.crop import REFERENCE_SIZE as REFERENCE, FaceCrop, crop_square
 from core.io.images import read_image
 from core.landmarks.points import NAMES
 from core.io.storage import WEIGHTS_DIR
@@ -87,7 +87,7 @@ def test_landmarks_cli(models, tmp_path):
         assert np.linalg.norm(est - truth, axis=1).mean() < 0.15 * iod
         assert set(face["candidates"]["blobs"]) == set(NAMES[:6])
         assert len(face["candidates"]["configurations"]) > 0
-        steps = len(models.descent.steps.cells)
+        steps = len(models.descent.steps.cells) + CornerConfig().descent.repeat_last
         assert len(face["candidates"]["descent"]) == steps
     assert main(["landmarks", str(rec.image), "--json", str(out), "--box", "1,2,3"]) == 2
 
@@ -112,7 +112,7 @@ def test_a_face_rolled_in_its_crop_is_located_again_upright(models):
                                 borderMode=cv2.BORDER_REPLICATE)
         moved = (truth - c) @ R.T + c
         crop = crop_square(turned, *reference_square(moved))
-        first = locate_corners(crop, models=models)
+        first = locate_corners(crop, CornerConfig(mirror=False), models)   # as the first pass
         used, found = locate_in_image(turned, crop, models=models)
         roll = roll_in_crop(first.points)
         assert abs(used.angle - roll) < 1e-9                        # turned by what was found
@@ -125,7 +125,40 @@ def test_a_face_rolled_in_its_crop_is_located_again_upright(models):
     assert np.mean(again) < 0.92 * np.mean(once)     # NME 0.056 -> 0.049 when written
     # Off (second_pass False): the first crop's result as it is.
     used, found = locate_in_image(turned, crop, CornerConfig(second_pass=False), models)
-    assert used is crop and np.allclose(found.points, first.points)
+    assert used is crop
+    assert np.allclose(found.points, locate_corners(crop, CornerConfig(), models).points)
+
+
+def test_the_mirrored_pass_on_a_mirrored_crop_gives_the_mirrored_points(models, faces):
+    """CornerConfig.mirror: the stages on the crop and on its left-right flip, averaged.  The
+    same crop flipped then gives the same points flipped (x -> 199 - x, each point its
+    mirror partner), all 51 inner points and the outline; the stages alone do not."""
+    from core.landmarks.points import OUTLINE_MIRROR, POINTS_MIRROR
+
+    def flipped(p, table):
+        p = np.asarray(p)[list(table)].copy()
+        p[:, 0] = REFERENCE - 1 - p[:, 0]
+        return p
+
+    asymmetry = []
+    for crop, _ in faces[:3]:
+        mirror = FaceCrop(crop.image[:, ::-1].copy(), crop.origin, crop.side)
+        for config, tol in ((CornerConfig(), 1e-3), (CornerConfig(mirror=False), None)):
+            a = locate_corners(crop, config, models).descent
+            b = locate_corners(mirror, config, models).descent
+            gap = max(np.abs(flipped(b.positions, POINTS_MIRROR) - a.positions).max(),
+                      np.abs(flipped(b.outline, OUTLINE_MIRROR) - a.outline).max())
+            if tol is not None:
+                assert gap < tol, gap
+            else:
+                asymmetry.append(gap)
+    assert max(asymmetry) > 0.1          # without the mirror the stages are not symmetric
+
+
+def test_corner_config_refuses_a_mirror_that_is_not_a_bool():
+    from core.errors import InvalidInput
+    with pytest.raises(InvalidInput, match="mirror"):
+        CornerConfig(mirror="yes")
 
 
 def test_a_rendered_scans_exact_landmarks_are_found_within_2_px():

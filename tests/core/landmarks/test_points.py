@@ -73,3 +73,15 @@ def test_the_mirror_table_is_an_involution_that_swaps_the_named_sides():
     assert m[IBUG68["right_eye_outer"]] == IBUG68["left_eye_outer"]
     assert m[IBUG68["mouth_right"]] == IBUG68["mouth_left"]
     assert m[IBUG68["nose_tip"]] == IBUG68["nose_tip"]
+
+
+def test_the_descents_mirror_tables_follow_the_68_point_table():
+    """POINTS_MIRROR / OUTLINE_MIRROR: positions within POINTS / OUTLINE of each point's
+    mirror partner; involutions, the seven names swapped side for side, the jaw reversed."""
+    from core.landmarks.points import IBUG68_MIRROR, OUTLINE, OUTLINE_MIRROR, POINTS_MIRROR
+    for table, ids in ((POINTS_MIRROR, POINTS), (OUTLINE_MIRROR, OUTLINE)):
+        m = np.array(table)
+        assert np.array_equal(m[m], np.arange(len(ids)))
+        assert [ids[j] for j in m] == [IBUG68_MIRROR[i] for i in ids]
+    assert POINTS_MIRROR[:7] == (3, 2, 1, 0, 5, 4, 6)
+    assert OUTLINE_MIRROR == tuple(range(16, -1, -1))
