@@ -14,6 +14,8 @@ Prints one table (ours vs ``haarcascade_frontalface_alt2``, both single-threaded
   videos/franck.mp4 (360x288), with the video default (faces >= 15% of the frame's shorter
   side) and with the still-image default (>= 24 px and >= 6% of the shorter side).
 
+- with ``--interleaved [DIR ...]`` only the times instead, the Haar and HOG paths (and the
+  HOG path of the detector weights in each DIR) back to back, which a busy machine needs;
 - the same rates on the held-out faces turned in the image plane by 25 degrees
   (alternately clockwise and anticlockwise, as ``bench/roll.py`` turns them);
 
@@ -178,6 +180,43 @@ def median_time(fn, runs):
     return float(np.median(times))
 
 
+def interleaved(weights, sizes, frames, runs):
+    """Back-to-back times (``--interleaved``): the Haar path, then the HOG path of the shipped
+    weights and of each extra weights directory, in turn, ``runs`` times; each turn times
+    every image once and its share of ``frames`` (video config), all with the default copies.
+    Prints the median of each and the load average."""
+    from core.detection.detection import Detector
+    from core.detection.scoring import READ_VERSIONS
+    from core.io.storage import load_weights
+    paths = [("Haar", None, "haar"), ("HOG", None, "hog")]
+    paths += [(f"HOG {d}", d, "hog") for d in weights]
+    dets = []
+    for name, directory, proposals in paths:
+        kwargs = {"directory": directory} if directory else {}
+        arrays, meta = load_weights("detector", set(READ_VERSIONS), **kwargs)
+        config = DetectionConfig(proposals=proposals)
+        dets.append((name, Detector(arrays, meta), config,
+                     VideoConfig().frame_detection(config)))
+    times = {name: {key: [] for key in ["frame", *sizes]} for name, *_ in dets}
+    loads = [os.getloadavg()[0]]
+    share = max(len(frames) // runs, 1)
+    for r in range(runs):
+        for name, det, config, video in dets:
+            for f in frames[r * share:(r + 1) * share]:
+                t = time.perf_counter()
+                det.detect(f, video)
+                times[name]["frame"].append(time.perf_counter() - t)
+            for key, im in sizes.items():
+                t = time.perf_counter()
+                det.detect(im, config)
+                times[name][key].append(time.perf_counter() - t)
+        loads.append(os.getloadavg()[0])
+    print(f"load average (1 min) during the runs: {min(loads):.1f}-{max(loads):.1f}")
+    for name, t in times.items():
+        print(f"{name}: franck.mp4 frame, video config {1000 * np.median(t['frame']):.1f} ms; "
+              + "; ".join(f"{key} {1000 * np.median(t[key]):.0f} ms" for key in sizes))
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--runs", type=int, default=7, help="timing runs per image (median)")
@@ -185,6 +224,9 @@ def main(argv=None):
     ap.add_argument("--every", type=int, default=1, help="use every n-th held-out face")
     ap.add_argument("--only", default="", help="comma-separated parts of column names to run")
     ap.add_argument("--roll", type=float, default=25.0, help="degrees of the turned rows")
+    ap.add_argument("--interleaved", nargs="*", default=None, metavar="DIR",
+                    help="only the times, Haar and HOG paths back to back (and the HOG path "
+                         "of detector weights in each DIR)")
     args = ap.parse_args(argv)
     cv2.setNumThreads(1)
     config = DetectionConfig()
@@ -232,6 +274,9 @@ def main(argv=None):
             break
         frames.append(np.ascontiguousarray(f[:, :, ::-1]))
     cap.release()
+    if args.interleaved is not None:
+        interleaved(args.interleaved, sizes, frames, args.runs)
+        return
 
     rows = {}
     for m in methods:
