@@ -10,8 +10,10 @@ is fitted to the 51 annotated inner points as the pipeline fits a given .pts
 points (the convex hull of the jaw line and the brows, larger than the seed: the cheeks,
 jaw and chin beyond the inner points are the segmentation's to find): the intersection over
 union of that polygon with the segmentation's face skin, the share of the polygon labelled
-background (or clothing), and the segmentation's time per face (CPU seconds).  Printed:
-medians and the 10th percentile of the overlap, the mean background share, the time.
+background (or clothing), the share labelled occluder (glasses frames, sought with the
+annotated brows and eyes; most of these people wear none), and the segmentation's time per
+face (CPU seconds).  Printed: medians and the 10th percentile of the overlap, the mean
+background share, the occluder share, the time.
 """
 
 import argparse
@@ -32,8 +34,10 @@ from core.model.morphable_model import load_model  # noqa: E402
 from core.pipeline import INNER_FIT  # noqa: E402
 from core.texture.extraction import OCCLUDERS  # noqa: E402
 from core.texture.rendering import rasterize  # noqa: E402
-from core.texture.segmentation import (BACKGROUND, CLOTHING, SKIN, SegmentationConfig,  # noqa: E402
-                                       _convex_hull, _inside_polygon, segment_photo)
+from core.texture.photo import EYES  # noqa: E402
+from core.texture.segmentation import (BACKGROUND, CLOTHING, OCCLUDER, SKIN,  # noqa: E402
+                                       SegmentationConfig, _convex_hull, _inside_polygon,
+                                       segment_photo)
 from core.training.datasets import faces68, person_split  # noqa: E402
 
 
@@ -49,7 +53,7 @@ def main():
     tri_mat = model.face_material[model.triangle_face]
     occ = model.triangles[np.isin(tri_mat, [model.material_names.index(n) for n in OCCLUDERS])]
     inner_ids = model.landmarks68[list(lm.POINTS)]
-    ious, backs, times, methods = [], [], [], set()
+    ious, backs, occluded, times, methods = [], [], [], [], set()
     for record in val:
         image = read_image(record.image)
         h, w = image.shape[:2]
@@ -60,7 +64,7 @@ def main():
                          w, h).mask
         up = (fit.pose.rotation[0, 1], -fit.pose.rotation[1, 1])
         t = time.process_time()
-        seg = segment_photo(image, head, inner, config, up)
+        seg = segment_photo(image, head, inner, config, up, p68[list(EYES)])
         times.append(time.process_time() - t)
         methods.add(seg.method)
         labels = seg.full_labels()
@@ -69,13 +73,17 @@ def main():
         face = labels == SKIN
         ious.append((face & region).sum() / max((face | region).sum(), 1))
         backs.append(np.isin(labels[region], (BACKGROUND, CLOTHING)).mean())
-    ious, backs = np.array(ious), np.array(backs)
+        occluded.append((labels[region] == OCCLUDER).mean())
+    ious, backs, occluded = np.array(ious), np.array(backs), np.array(occluded)
     print(f"faces68 validation faces: {len(ious)} (every {args.every}th), method "
           f"{', '.join(sorted(methods))}")
     print(f"face polygon (68 points) vs the face-skin class: IoU median {np.median(ious):.3f}, "
           f"10th percentile {np.percentile(ious, 10):.3f}, mean {ious.mean():.3f}")
     print(f"share of the polygon labelled background or clothing: mean {100 * backs.mean():.1f}%, "
           f"worst {100 * backs.max():.1f}%")
+    print(f"share of the polygon labelled occluder (glasses frames): mean "
+          f"{100 * occluded.mean():.2f}%, worst {100 * occluded.max():.1f}%, faces with any "
+          f"{(occluded > 0).sum()} of {len(occluded)}")
     print(f"segmentation time per face: median {np.median(times):.3f} s CPU, "
           f"max {np.max(times):.3f} s")
 

@@ -179,10 +179,12 @@ def render_preview(result, image, size=512):
 def render_segmentation(result, image, height=None):
     """(h,w,3) uint8: the photo's segmentation around the head (``core.texture.segmentation``,
     its default settings) in its class colours (``CLASS_COLOURS``: background dark grey, skin
-    pink, hair brown, clothing blue), half over the photo, at its working resolution or
-    scaled to ``height`` px; None when the photo is blank.  Seeded as the texture seeds it:
-    the result's head projected into the photo (every drawn part) and its fitted inner
-    points (else its named ones)."""
+    pink, hair brown, clothing blue, occluder magenta), half over the photo, at its working
+    resolution or scaled to ``height`` px; None when the photo is blank.  Seeded as the
+    texture seeds it: the result's head projected into the photo (every drawn part) and its
+    fitted inner points (else its named ones), their brows and eyes for glasses frames."""
+    from ..landmarks.points import POINTS
+    from ..texture.photo import EYES
     from ..texture.segmentation import BlankPhoto, segment_photo
     image = np.asarray(image)
     h, w = image.shape[:2]
@@ -196,8 +198,9 @@ def render_segmentation(result, image, height=None):
     face = (np.asarray(result.fit_points, np.float64) if result.fit_points is not None
             else np.array(list(result.landmarks.values()), np.float64))
     up = (pose.rotation[0, 1], -pose.rotation[1, 1])
+    eyes = (face[[POINTS.index(i) for i in EYES]] if len(face) == len(POINTS) else None)
     try:
-        seg = segment_photo(image, head, face, up=up)
+        seg = segment_photo(image, head, face, up=up, eyes=eyes)
     except BlankPhoto:
         return None
     from ..texture.segmentation import CLASS_COLOURS

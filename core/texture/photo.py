@@ -17,6 +17,7 @@ import numpy as np
 
 from .illumination import correction_factors
 from .rendering import depth_buffer
+from ..landmarks.points import POINTS
 from .segmentation import SKIN, BlankPhoto, segment_photo
 
 
@@ -29,6 +30,9 @@ def _spans(n):
     """Slices of at most ``CHUNK`` covering range(n)."""
     return [slice(a, min(a + CHUNK, n)) for a in range(0, n, CHUNK)]
 
+
+#: The brows' and eyes' iBUG 68-point indices (``segment_photo``'s eyes: glasses frames).
+EYES = tuple(range(17, 27)) + tuple(range(36, 48))
 
 #: Parts that hide what lies behind them in the photo (transparent helper meshes do not).
 OCCLUDERS = ("M_Face", "M_BackHead", "M_Teeth", "M_GumsTongue", "M_ScleraLeft",
@@ -185,7 +189,9 @@ def _segmentation(image, depth, vertices, pose, model, config, points):
     silhouette from the z-buffer ``depth`` (h,w); the certain face the convex hull of
     ``points`` (k,2) px (or, when None, of the fitted head's 51 inner landmarks) and of the
     fitted head's jaw-line landmarks pulled in by ``jaw_inset``; the head's up from the
-    pose.  None when segmentation is off or the photo is blank."""
+    pose; the brows and eyes (glasses frames) those of ``points`` (the 51 of
+    ``core.landmarks.points.POINTS``) or the fitted head's.  None when segmentation is off
+    or the photo is blank."""
     if not config.segmentation.enabled:
         return None
     inner = (pose.project(vertices[model.landmarks68[17:68]]) if points is None
@@ -195,7 +201,10 @@ def _segmentation(image, depth, vertices, pose, model, config, points):
     face = np.concatenate([inner, centre + (1.0 - config.segmentation.jaw_inset)
                            * (jaw - centre)])
     up = (pose.rotation[0, 1], -pose.rotation[1, 1])
+    eyes = (inner[[POINTS.index(i) for i in EYES]] if points is not None
+            and len(inner) == len(POINTS)
+            else pose.project(vertices[model.landmarks68[list(EYES)]]))
     try:
-        return segment_photo(image, np.isfinite(depth), face, config.segmentation, up)
+        return segment_photo(image, np.isfinite(depth), face, config.segmentation, up, eyes)
     except BlankPhoto:
         return None

@@ -25,14 +25,18 @@ away from the person's edge (where the background mixes into its pixels).  Below
 (``clothing_below`` face heights under the face's lowest seed point), what is not skin by
 colour, not skin by hue (``_cooler_than_skin``: the neck in shadow or light) and not the
 colour of the hair seen above the brows is clothing (a collar the graph cut took for the
-person, a shirt); the rest background.  Occluders (hands, glasses frames) are not told
-apart: a hand in front of the face is skin-coloured and counts as skin.
+person, a shirt); the rest background.  Occluders: glasses frames, found around the eyes
+(given their and the brows' points) as thin structures darker than the skin either side of
+them (a morphological black-hat of the luma), in connected pieces long enough to be a rim
+and only when one crosses the bridge of the nose, where a face alone has no thin dark line
+(``_frames``; with OpenCV).  Other occluders are not told apart: a hand in
+front of the face is skin-coloured and counts as skin.
 
 The result keeps the labels at the working resolution with the mapping to the photo; the
-soft ``keep`` map (the person, feathered over ``feather`` head sizes) is what the texture
-samples, bilinearly, so the mask is upscaled smoothly and its edge falls off before the
-boundary; ``full_labels`` upscales the labels to the photo for pictures, the person's edge
-placed where the upscaled soft map crosses one half.
+soft ``keep`` map (the person, feathered over ``feather`` head sizes; 0 on occluders) is
+what the texture samples, bilinearly, so the mask is upscaled smoothly and its edge falls off
+before the boundary; ``full_labels`` upscales the labels to the photo for pictures, the
+person's edge placed where the upscaled soft map crosses one half.
 
 Images are (H,W,3) uint8 RGB, y down, pixel centres at integers.
 """
@@ -86,7 +90,13 @@ class SegmentationConfig:
     (the fitted skull: hair or scalp); jaw_inset: the fitted head's 17 jaw-line points,
     pulled this share of the way to the inner points' centre, close the certain face with
     the inner points (cheeks and chin, the 68-point face polygon less the fit's error):
-    a cheek in hard shadow or highlight is as much the face as its lit side.
+    a cheek in hard shadow or highlight is as much the face as its lit side; frames: look
+    for glasses frames around the eyes (needs the eyes' and brows' points and OpenCV, for
+    the connected pieces; otherwise none are sought); frame_width: the widest frame bar, a
+    share of the distance between the eyes' centres (the black-hat's radius); frame_contrast:
+    8-bit levels of luma a frame bar is darker than the skin either side of it;
+    frame_length: a dark thin piece counts as a frame when it reaches this share of the
+    eyes' distance (shorter ones are wrinkles, lashes, eye corners).
     """
 
     enabled: bool = True
@@ -102,6 +112,10 @@ class SegmentationConfig:
     min_hair: float = 0.15
     inset: float = 0.06
     jaw_inset: float = 0.2
+    frames: bool = True
+    frame_width: float = 0.05
+    frame_contrast: float = 15.0
+    frame_length: float = 0.35
 
     def __post_init__(self):
         if self.method not in METHODS:
@@ -114,7 +128,8 @@ class SegmentationConfig:
         if not 0.0 <= self.jaw_inset <= 1.0:
             raise InvalidInput(f"segmentation jaw_inset is a share in [0, 1]; got "
                                f"{self.jaw_inset}.")
-        for name in ("megapixels", "context", "margin", "skin_distance", "feather", "inset"):
+        for name in ("megapixels", "context", "margin", "skin_distance", "feather", "inset",
+                     "frame_width", "frame_contrast", "frame_length"):
             if not getattr(self, name) > 0:
                 raise InvalidInput(f"segmentation {name} must be > 0; got "
                                    f"{getattr(self, name)!r}.")
@@ -235,17 +250,18 @@ class Segmentation:
         return np.clip(colours + 0.5, 0, 255).astype(np.uint8)
 
 
-def segment_photo(image, head, face, config=SegmentationConfig(), up=(0.0, -1.0)):
+def segment_photo(image, head, face, config=SegmentationConfig(), up=(0.0, -1.0), eyes=None):
     """The ``Segmentation`` of a photo around its fitted head.
 
     image (H,W,3) uint8 RGB; head (h,w) bool: the pixels the fitted head covers, at the
     photo's resolution or a uniform fraction z of it (shape (ceil(H z), ceil(W z))); face
     (k,2) float px, k >= 3: the face's inner points (brows, eyes, nose, mouth), whose
     convex hull is certainly face; up (2,): the image direction of the head's up (y down:
-    (0, -1) for an upright head).  Raises InvalidInput when the shapes break these rules,
-    when the head covers nothing, and ``BlankPhoto`` (an InvalidInput) when the photo around
-    the head is blank (its colours spread less than ``config.min_contrast`` levels: nothing
-    tells the person from the background).
+    (0, -1) for an upright head); eyes (22,2) float px: the brows' and the eyes' points,
+    iBUG 17-26 then 36-47 (None: no glasses frames are sought).  Raises InvalidInput when the
+    shapes break these rules, when the head covers nothing, and ``BlankPhoto`` (an
+    InvalidInput) when the photo around the head is blank (its colours spread less than
+    ``config.min_contrast`` levels: nothing tells the person from the background).
     """
     image = np.asarray(image)
     if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
@@ -259,6 +275,11 @@ def segment_photo(image, head, face, config=SegmentationConfig(), up=(0.0, -1.0)
     if face.ndim != 2 or face.shape[1] != 2 or len(face) < 3 or not np.isfinite(face).all():
         raise InvalidInput(f"segment_photo needs at least three face points (k,2) px; got "
                            f"shape {face.shape}.")
+    if eyes is not None:
+        eyes = np.asarray(eyes, np.float64)
+        if eyes.shape != (22, 2) or not np.isfinite(eyes).all():
+            raise InvalidInput(f"segment_photo's eyes are the 22 brow and eye points (22,2) "
+                               f"px, iBUG 17-26 then 36-47; got shape {eyes.shape}.")
     up = np.asarray(up, np.float64)
     up = up / max(np.linalg.norm(up), 1e-12)
     H, W = image.shape[:2]
@@ -339,8 +360,72 @@ def segment_photo(image, head, face, config=SegmentationConfig(), up=(0.0, -1.0)
         like_hair = _distance(pixels, hair_mean, hair_inverse).reshape(h, w)
         below &= like_hair > config.skin_distance
     labels[below] = CLOTHING
+    if eyes is not None and config.frames and have_opencv():
+        labels[_frames(small, (eyes - [x0, y0]) * [sx, sy], config) & person] = OCCLUDER
     keep = _feathered(np.isin(labels, (SKIN, HAIR)), max(config.feather * size * scale, 0.5))
+    keep[labels == OCCLUDER] = 0.0                   # thinner than the feather: none at all
     return Segmentation(labels, keep, (float(x0), float(y0)), scale, (H, W), method, skin, hair)
+
+
+def _frames(small, eyes, config):
+    """(h,w) bool: glasses frames on the working image small (h,w,3) uint8, from the brows'
+    and eyes' points (22,2) on its grid (``segment_photo``'s eyes).  Around the eyes (within
+    one eye distance d, between the eyes' centres, of their midpoint across, from 0.45 d
+    above their line to 0.55 d below), away from the eyes and the brows themselves (0.1 d
+    of their points), what is darker than the skin either side of it by
+    ``frame_contrast`` levels and thinner than ``frame_width`` d (the black-hat of the
+    luma: its closing by a square of that radius less the luma) is a frame where its
+    connected piece reaches ``frame_length`` d, when one such piece crosses the bridge of
+    the nose (within 0.1 d of the eyes' midpoint across, from 0.3 d above their line to
+    0.15 d below) and reaches on towards both eyes (0.25 d either side; none does: no
+    glasses); the frame pieces grown by one pixel (their edge mixes frame and skin)."""
+    import cv2
+    h, w = small.shape[:2]
+    right, left = eyes[10:16].mean(axis=0), eyes[16:22].mean(axis=0)
+    d = float(np.linalg.norm(left - right))
+    if d < 4.0:
+        return np.zeros((h, w), bool)
+    u = (left - right) / d
+    v = np.array([-u[1], u[0]])                                   # down the face
+    mid = (left + right) / 2
+    gy, gx = np.mgrid[0:h, 0:w].astype(np.float32)
+    a = ((gx - mid[0]) * u[0] + (gy - mid[1]) * u[1]) / d
+    b = ((gx - mid[0]) * v[0] + (gy - mid[1]) * v[1]) / d
+    region = (np.abs(a) < 1.0) & (b > -0.45) & (b < 0.55)
+    features = np.zeros((h, w), bool)
+    for eye in (eyes[10:16], eyes[16:22]):
+        features |= _inside_polygon(_convex_hull(eye), gx, gy)
+        features |= _near_polyline(np.vstack([eye, eye[:1]]), gx, gy, 0.1 * d)
+    for brow in (eyes[0:5], eyes[5:10]):
+        features |= _near_polyline(brow, gx, gy, 0.1 * d)
+    luma = small.astype(np.float32) @ np.array([0.2126, 0.7152, 0.0722], np.float32)
+    r = max(int(round(config.frame_width * d)), 1)
+    square = np.ones((2 * r + 1, 2 * r + 1), np.uint8)
+    dark = cv2.morphologyEx(luma, cv2.MORPH_CLOSE, square, borderType=cv2.BORDER_REPLICATE) \
+        - luma
+    candidate = (region & ~features & (dark > config.frame_contrast)).astype(np.uint8)
+    _, pieces, stats, _ = cv2.connectedComponentsWithStats(candidate, connectivity=8)
+    reach = np.hypot(stats[:, cv2.CC_STAT_WIDTH], stats[:, cv2.CC_STAT_HEIGHT])
+    long = reach >= config.frame_length * d
+    long[0] = False                                               # the rest
+    # Glasses have a bridge: a long piece crosses the nose between the eyes, where a face
+    # alone has no thin dark line (brows, lids, folds and shadows lie elsewhere).
+    bridge = (np.abs(a) < 0.1) & (b > -0.3) & (b < 0.15)
+    if not any(long[k] and a[pieces == k].min() < -0.25 and a[pieces == k].max() > 0.25
+               for k in np.unique(pieces[bridge])):
+        return np.zeros((h, w), bool)
+    return _dilate(long[pieces], 1)
+
+
+def _near_polyline(points, x, y, radius):
+    """Bool mask of the points x, y (any equal shapes) within ``radius`` of the polyline
+    through points (m,2)."""
+    out = np.zeros(np.shape(x), bool)
+    for p, q in zip(points[:-1], points[1:]):
+        e = q - p
+        t = np.clip(((x - p[0]) * e[0] + (y - p[1]) * e[1]) / max(e @ e, 1e-12), 0.0, 1.0)
+        out |= np.hypot(x - p[0] - t * e[0], y - p[1] - t * e[1]) < radius
+    return out
 
 
 def _resized(image, w, h):

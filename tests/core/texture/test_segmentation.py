@@ -8,7 +8,7 @@ import pytest
 
 import core.texture.segmentation as segmentation
 from core.errors import InvalidInput
-from core.texture.segmentation import (BACKGROUND, CLOTHING, HAIR, SKIN, BlankPhoto,
+from core.texture.segmentation import (BACKGROUND, CLOTHING, HAIR, OCCLUDER, SKIN, BlankPhoto,
                                        SegmentationConfig, segment_photo)
 
 SKIN_RGB = (205, 150, 125)
@@ -156,7 +156,8 @@ def test_bad_inputs_are_refused():
 @pytest.mark.parametrize("kwargs, match", [
     ({"method": "magic"}, "method"), ({"iterations": 0}, "iterations"),
     ({"megapixels": 0}, "megapixels"), ({"margin": -1}, "margin"),
-    ({"min_hair": -0.1}, "min_hair")])
+    ({"min_hair": -0.1}, "min_hair"), ({"frame_width": 0}, "frame_width"),
+    ({"frame_length": -1}, "frame_length")])
 def test_config_refusals(kwargs, match):
     with pytest.raises(InvalidInput, match=match):
         SegmentationConfig(**kwargs)
@@ -220,3 +221,64 @@ def test_a_white_collar_below_the_chin_is_not_the_person(model):
     assert white.sum() > 500
     assert np.isin(labels, (CLOTHING, BACKGROUND)).mean() > 0.9
 
+
+
+def _eyes_scene(rng, glasses):
+    """``_scene`` on grey with dark eyes and brows drawn, and with ``glasses`` a dark thin
+    frame (two rims and the bridge across the nose); the 22 brow and eye points (iBUG 17-26,
+    36-47) and the frame's mask."""
+    image, head, fitted, face, _ = _scene((128, 128, 128), rng)
+    y, x = np.mgrid[0:SHAPE[0], 0:SHAPE[1]]
+    t = np.linspace(np.pi, -np.pi, 6, endpoint=False)            # from the outer corner
+    eyes, brows = [], []
+    frame = np.zeros(SHAPE, bool)
+    for cx, side in ((135.0, -1.0), (185.0, 1.0)):
+        eyes.append(np.stack([cx - side * 10 * np.cos(t), 160 + 4 * np.sin(t)], 1))
+        brows.append(np.stack([np.linspace(cx - 14, cx + 14, 5), np.full(5, 140.0)], 1))
+        image[((x - cx) / 10.0) ** 2 + ((y - 160) / 4.0) ** 2 <= 1] = (40, 30, 30)
+        image[(np.abs(x - cx) <= 14) & (np.abs(y - 140) <= 2)] = (70, 45, 30)
+        box = (np.abs(x - cx) <= 20) & (y >= 146) & (y <= 178)
+        frame |= box & ~((np.abs(x - cx) <= 17) & (y >= 149) & (y <= 175))
+    frame |= (np.abs(x - 160) <= 5) & (np.abs(y - 156) <= 1)
+    if glasses:
+        image[frame] = (25, 25, 28)
+    points = np.concatenate([brows[0], brows[1], eyes[0], eyes[1]])
+    return image, fitted, face, points, frame
+
+
+def test_a_dark_thin_frame_over_the_eyes_is_an_occluder_and_not_taken(rng):
+    image, fitted, face, points, frame = _eyes_scene(rng, glasses=True)
+    seg = segment_photo(image, fitted, face, SegmentationConfig(method="grabcut"), eyes=points)
+    labels = seg.full_labels()
+    y, x = np.mgrid[0:SHAPE[0], 0:SHAPE[1]]
+    # The bridge and the rims' lower bars (away from the eyes and brows themselves).
+    bridge = frame & (np.abs(x - 160) <= 3)
+    lower = frame & (y >= 176) & ((np.abs(x - 135) <= 12) | (np.abs(x - 185) <= 12))
+    for part in (bridge, lower):
+        assert (labels[part] == OCCLUDER).mean() > 0.9, (labels[part] == OCCLUDER).mean()
+        assert seg.keep_at(x[part].astype(np.float32), y[part].astype(np.float32)).max() < 0.05
+    # Only the frame and its edge: the cheeks below it and the forehead are skin.
+    assert (labels == OCCLUDER).sum() < 2.0 * frame.sum()
+    assert (labels[(np.abs(x - 160) <= 30) & (np.abs(y - 205) <= 5)] == SKIN).all()
+    # Without the eyes' points no frames are sought.
+    plain = segment_photo(image, fitted, face, SegmentationConfig(method="grabcut"))
+    assert not (plain.labels == OCCLUDER).any()
+
+
+def test_a_face_without_glasses_has_no_occluder(rng):
+    # The same eyes and brows, and a thin dark line under one eye (a fold, a lash shadow)
+    # that crosses no bridge: no frame.
+    image, fitted, face, points, frame = _eyes_scene(rng, glasses=False)
+    y, x = np.mgrid[0:SHAPE[0], 0:SHAPE[1]]
+    image[(np.abs(x - 135) <= 14) & (np.abs(y - 170) <= 1)] = (110, 80, 70)
+    seg = segment_photo(image, fitted, face, SegmentationConfig(method="grabcut"), eyes=points)
+    assert not (seg.labels == OCCLUDER).any()
+    off = segment_photo(image, fitted, face, SegmentationConfig(method="grabcut", frames=False),
+                        eyes=points)
+    assert np.array_equal(off.labels, seg.labels)
+
+
+def test_the_eyes_points_are_checked(rng):
+    image, fitted, face, points, _ = _eyes_scene(rng, glasses=True)
+    with pytest.raises(InvalidInput, match="22 brow and eye points"):
+        segment_photo(image, fitted, face, eyes=points[:12])
