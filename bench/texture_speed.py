@@ -7,7 +7,8 @@ inputs prepared once as ``reconstruct`` gives them.
 The photo defaults to ``make demo``'s (``../shared/data/smoke/eos_lfpw/image_0010.png``,
 1280x1024) with its .pts.  ``reconstruct`` runs once with the default configuration; the
 arguments it hands to ``extract_texture`` are kept, and the call is then repeated
-``--runs`` times with the segmentation on (the default) and off.  Printed: the median and
+``--runs`` times with the segmentation on (the default), on without the glasses frames
+(``SegmentationConfig.frames``) and off.  Printed: the median and
 range of the wall seconds (``time.perf_counter``), the median CPU seconds of the process
 (``time.process_time``: every thread, so it includes BLAS threads still spinning after
 ``reconstruct``'s work) and of the calling thread alone (``time.thread_time``: the steadier
@@ -80,6 +81,8 @@ def main():
     image, texture = call[0], call[4]
     extract_texture(*call, **kwargs)                  # warm the model's texel caches
     rows = {"with segmentation": call,
+            "segmentation, no frames": call[:4] + (replace(texture, segmentation=replace(
+                texture.segmentation, frames=False)),) + call[5:],
             "without segmentation": call[:4] + (replace(
                 texture, segmentation=SegmentationConfig(enabled=False)),) + call[5:]}
     print(f"photo {photo.name} {image.shape[1]}x{image.shape[0]}, points "
