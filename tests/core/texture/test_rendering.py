@@ -73,8 +73,10 @@ def _box_depth_buffer(screen, triangles, width, height):
         if abs(area) <= 1e-12:
             continue
         xs, ys = (p0[0], p1[0], p2[0]), (p0[1], p1[1], p2[1])
-        for y in range(max(int(np.ceil(min(ys))), 0), min(int(np.floor(max(ys))), height - 1) + 1):
-            for x in range(max(int(np.ceil(min(xs))), 0), min(int(np.floor(max(xs))), width - 1) + 1):
+        y0, y1 = max(int(np.ceil(min(ys))), 0), min(int(np.floor(max(ys))), height - 1)
+        x0, x1 = max(int(np.ceil(min(xs))), 0), min(int(np.floor(max(xs))), width - 1)
+        for y in range(y0, y1 + 1):
+            for x in range(x0, x1 + 1):
                 dx, dy = x - p0[0], y - p0[1]
                 b1 = (dx * (p2[1] - p0[1]) - dy * (p2[0] - p0[0])) / area
                 b2 = ((p1[0] - p0[0]) * dy - (p1[1] - p0[1]) * dx) / area
