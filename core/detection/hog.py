@@ -34,8 +34,8 @@ STRIDE = 2
 #: Unsigned orientation bins.
 BINS = 9
 #: Filter side of the filters trained now, cells (a weights file's filters may have another:
-#: detector format 3 has 6).
-TEMPLATE = 8
+#: detector format 3 has 6, the first format 4 file 8).
+TEMPLATE = 10
 #: The filter's square is the reported face box grown by this factor about its centre.
 CONTEXT = 1.2
 #: Normalised cell values are clipped here (Dalal & Triggs' 0.2).

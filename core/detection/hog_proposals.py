@@ -46,7 +46,7 @@ class HogScanner(Scanner):
             #: Platt's (A, B, C) of the HOG proposals and D, on the box's filter response.
             self.platt_hog_ = tuple(platt[:3])
             self.platt_hog_response_ = platt[3] if len(platt) > 3 else 0.0
-            #: The pose filters' side, cells (read from their shape: format 3 has 6, format 4 8).
+            #: The pose filters' side, cells (read from their shape: format 3 has 6, format 4 more).
             self.hog_template_ = int(self.hog_filters_.shape[1])
 
     def hog_probability(self, decision, count, response):

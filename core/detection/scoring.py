@@ -18,8 +18,8 @@ __all__ = ["Scorer", "WINDOW", "FORMAT_VERSION", "READ_VERSIONS", "REMAKE", "MIR
 #: Side of the classifier's window in pyramid pixels (the CBCL patch size).
 WINDOW = 19
 #: The version of core/weights/detector.npz this code writes (2: version 1 and the HOG
-#: proposal stage's arrays; 3: platt_hog gains D, on the HOG box's filter response; 4: the HOG
-#: filters 8x8 cells).
+#: proposal stage's arrays; 3: platt_hog gains D, on the HOG box's filter response; 4: HOG
+#: filters of any side, read from their shape: 8x8 or 10x10 cells).
 FORMAT_VERSION = 4
 #: The versions it reads (a version 1 file has no HOG stage).
 READ_VERSIONS = (1, 2, 3, 4)
@@ -102,7 +102,7 @@ class Scorer:
     ``platt_hog`` (3,), C on the log of the number of filter maxima merged into the box;
     format 3: ``platt_hog`` (4,), D on the box's filter response (read by
     ``core.detection.hog_proposals.HogScanner``, whose ``hog_probability`` uses all four);
-    format 4: ``hog_w`` (P, 8, 8, 9) (the filters' side is read from their shape).
+    format 4: ``hog_w`` (P, T, T, 9), T > 6 (10 shipped; the side is read from the shape).
 
     The scanning (``core.detection.proposals.Scanner``) and the search
     (``core.detection.detection.Detector``) build on this class.
