@@ -2,7 +2,7 @@
 
 It says which points a reconstruction will fit and which face detector runs: OpenCV's
 proposals scored by the SVM (the default, with the wheel the extension carries), or the
-pure-numpy cascade where OpenCV cannot be imported (weaker, and no video).
+pure-numpy HOG proposals where OpenCV cannot be imported (weaker, and no video).
 """
 
 import bpy

@@ -10,8 +10,7 @@ best frame of a video.  The detector is three layers, one module each:
   scores compare across images and video frames;
 - ``core.detection.proposals``: the candidate windows, from one of two proposal stages
   (``DetectionConfig.proposals``; the default, ``"auto"``, takes "haar" where OpenCV can be
-  imported and "cascade" where it cannot, as in a stock Blender, which ships numpy but not
-  cv2): OpenCV's Haar cascade (Viola & Jones, [14]) whose boxes the SVM scores over a small
+  imported and "hog" where it cannot, as in a stock Blender, which ships numpy but not cv2): OpenCV's Haar cascade (Viola & Jones, [14]) whose boxes the SVM scores over a small
   neighbourhood, or a pure-numpy linear + RBF cascade over an image pyramid (after Romdhani
   et al. [11] and Kienzle et al. [13]; slower and less accurate than "haar" here,
   bench/detection.py, kept as the OpenCV-free path), or ``"hog"``: numpy HOG pose filters
@@ -75,7 +74,7 @@ class DetectionConfig:
       linear + RBF cascade over the whole pyramid (no cv2); "hog" = numpy HOG pose
       filters over the pyramid (``core.detection.hog``, no cv2) proposing boxes that the
       SVM scores as it scores Haar boxes; "auto" = "haar" when cv2 can be imported (and
-      the weights have the Haar stage), else "cascade".
+      the weights have the Haar stage), else "hog" (else "cascade" for weights without it).
     Copies of the image searched as well (beyond the paper), one face found in several
     keeping its most confident detection:
     roll_angles: degrees at which the image is also searched turned: the detector, like the

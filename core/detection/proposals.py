@@ -220,11 +220,14 @@ class Scanner(Scorer):
     scan of an image for candidate windows, both proposal stages."""
 
     def proposals(self, config):
-        """The proposal stage ``config`` asks for, with "auto" resolved: "haar" or
-        "cascade"."""
+        """The proposal stage ``config`` asks for, with "auto" resolved: "haar" where the
+        weights have it and OpenCV imports, else "hog" where the weights have the HOG
+        stage (more accurate than the cascade, docs/detection.md), else "cascade"."""
         if config.proposals != "auto":
             return config.proposals
-        return "haar" if self.haar_rule_ is not None and have_opencv() else "cascade"
+        if self.haar_rule_ is not None and have_opencv():
+            return "haar"
+        return "hog" if self.hog_rule_ is not None else "cascade"
 
     # -- the numpy cascade -------------------------------------------------------------
 

@@ -404,7 +404,7 @@ def test_automatic_run_needs_no_training_packages():
 
 def test_automatic_run_without_opencv_as_in_a_stock_blender():
     """A stock Blender has numpy but not cv2: the photo is decoded by Blender (here before
-    cv2 is taken away) and the face is found by the pure-numpy proposals ("auto")."""
+    cv2 is taken away) and the face is found by the pure-numpy HOG proposals ("auto")."""
     code = ("import sys\nfrom core.io.images import read_image\n"
             f"image = read_image({str(PHOTO)!r})\n"
             "for m in ('cv2', 'sklearn', 'scipy', 'core.training'): sys.modules[m] = None\n"
@@ -416,7 +416,7 @@ def test_automatic_run_without_opencv_as_in_a_stock_blender():
     run = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
     assert run.returncode == 0, run.stderr
     proposals, found = run.stdout.strip().splitlines()
-    assert proposals == "cascade"
+    assert proposals == "hog"
     score, names = found.split()
     assert float(score) >= 0.3 and names == "7"
 
