@@ -131,6 +131,24 @@ def main():
         print(f"total cost never above the start: {bool((c[:, 1] <= c[:, 0]).all())}")
 
 
+def _one_photo_a_person(people, count):
+    """The first ``count`` records, one photo a person, of faces68's "validation" or
+    "calibration" people, or of the smoke sets' 68-point faces ("smoke": each its own)."""
+    from core.training.datasets import faces68, person_split, smoke_faces
+    train, val = person_split(faces68())
+    if people == "calibration":
+        val = person_split(train, validation_fraction=0.15, salt="likeness-calibration")[1]
+    elif people == "smoke":
+        val = [replace(r, person=f"{r.image}:{k}")       # every face its own person
+               for k, r in enumerate(smoke_faces()) if r.points68 is not None]
+    seen, records = set(), []
+    for r in val:
+        if r.person not in seen:
+            seen.add(r.person)
+            records.append(r)
+    return records[:count]
+
+
 def photos(count, weights, people="validation", **overrides):
     """Real photos, the jaw held out: faces68 validation people (or, ``people=
     "calibration"``, the training people the colour model's fit kept out; one photo each,
@@ -145,22 +163,10 @@ def photos(count, weights, people="validation", **overrides):
     from core.fitting.outline import outline_vertices
     from core.io.images import read_image
     from core.texture.rendering import vertex_normals
-    from core.training.datasets import faces68, person_split, smoke_faces
     config, _ = load_preset("balanced")
     model = load_model()
     colour = colour_model_or_standin(model)
-    train, val = person_split(faces68())
-    if people == "calibration":
-        val = person_split(train, validation_fraction=0.15, salt="likeness-calibration")[1]
-    elif people == "smoke":
-        val = [replace(r, person=f"{r.image}:{k}")       # every face its own person
-               for k, r in enumerate(smoke_faces()) if r.points68 is not None]
-    seen, records = set(), []
-    for r in val:
-        if r.person not in seen:
-            seen.add(r.person)
-            records.append(r)
-    records = records[:count]
+    records = _one_photo_a_person(people, count)
     inner = list(lm.POINTS)
     ids = model.landmarks68[inner]
     scores = {w: [] for w in [0] + [w for w in weights if w != 0]}
@@ -226,18 +232,9 @@ def jaw_photos(count, people="validation", fits=None):
     from core.texture.rendering import vertex_normals
     from core.training.convention import to_model_convention
     from core.training.corner_data import FACES68_OFFSET
-    from core.training.datasets import faces68, person_split
     config, _ = load_preset("balanced")
     model = load_model()
-    train, val = person_split(faces68())
-    if people == "calibration":
-        val = person_split(train, validation_fraction=0.15, salt="likeness-calibration")[1]
-    seen, records = set(), []
-    for r in val:
-        if r.person not in seen:
-            seen.add(r.person)
-            records.append(r)
-    records = records[:count]
+    records = _one_photo_a_person(people, count)
     inner = list(lm.POINTS)
     ids = model.landmarks68[inner]
     v_in, v_out = measured_variance()
