@@ -198,18 +198,24 @@ def test_version_1_file_still_loads_and_refuses_hog(tmp_path):
     assert meta["format_version"] in READ_VERSIONS
 
 
+def _saved_as(directory, version, arrays, meta, **replaced):
+    """(Detector, metadata) of the shipped ``arrays``/``meta`` with ``replaced`` arrays,
+    saved as a format ``version`` file in ``directory`` and loaded back."""
+    old = {k: v for k, v in meta.items() if k not in ("sha256", "arrays")}
+    old["format_version"] = version
+    save_weights("detector", dict(arrays, **replaced), old, directory=directory)
+    loaded, loaded_meta = load_weights("detector", set(READ_VERSIONS), directory=directory)
+    return Detector(loaded, loaded_meta), loaded_meta
+
+
 def test_version_2_file_still_loads(tmp_path):
     """A format 2 file (Platt's three HOG coefficients, no response term) loads and its HOG
     path scores with D = 0."""
     arrays, meta = load_weights("detector", set(READ_VERSIONS), directory=WEIGHTS_DIR)
     if "platt_hog" not in arrays:
         pytest.skip("the shipped detector has no HOG stage")
-    v2 = dict(arrays, platt_hog=np.asarray(arrays["platt_hog"])[:3])
-    meta2 = {k: v for k, v in meta.items() if k not in ("sha256", "arrays")}
-    meta2["format_version"] = 2
-    save_weights("detector", v2, meta2, directory=tmp_path)
-    a2, m2 = load_weights("detector", set(READ_VERSIONS), directory=tmp_path)
-    det2 = Detector(a2, m2)
+    det2, m2 = _saved_as(tmp_path, 2, arrays, meta,
+                         platt_hog=np.asarray(arrays["platt_hog"])[:3])
     assert m2["format_version"] == 2 and det2.platt_hog_response_ == 0.0
     image = read_image(SMOKE / "eos_lfpw" / "image_0010.png")
     found = det2.detect(image, DetectionConfig(proposals="hog", roll_angles=(), mirror=False))
@@ -241,12 +247,8 @@ def test_version_3_file_still_loads(tmp_path):
         pytest.skip("the shipped detector has no HOG stage")
     w = np.asarray(arrays["hog_w"])
     c = (w.shape[1] - 6) // 2
-    v3 = dict(arrays, hog_w=w[:, c:c + 6, c:c + 6])      # 6x6 filters of the right layout
-    meta3 = {k: v for k, v in meta.items() if k not in ("sha256", "arrays")}
-    meta3["format_version"] = 3
-    save_weights("detector", v3, meta3, directory=tmp_path)
-    a3, m3 = load_weights("detector", set(READ_VERSIONS), directory=tmp_path)
-    det3 = Detector(a3, m3)
+    det3, m3 = _saved_as(tmp_path, 3, arrays, meta,
+                         hog_w=w[:, c:c + 6, c:c + 6])      # 6x6 filters of the right layout
     assert m3["format_version"] == 3 and det3.hog_template_ == 6
     image = read_image(SMOKE / "eos_lfpw" / "image_0010.png")
     grey = image[..., 1].astype(np.float32)
