@@ -237,11 +237,9 @@ def locate_in_image(image, crop, config=CornerConfig(), models=None):
     (``config.second_pass``) once more in the square that the corners found define as the
     training crops framed theirs (``core.detection.crop.face_square``), turned by the roll they show:
     the face centred, scaled and upright as the models know faces, whatever the detector's
-    box was (a head rolled 25 degrees, or one found in a turned copy, is seen upright).
-    Measured on faces68's validation people, six corners with the annotation bias removed:
-    3.36 px from the detector's crop alone, 3.31 when only faces rolled more than 10
-    degrees were turned, 3.26 so.  ``config.mirror`` applies to the last pass only.  Returns
-    (the crop used, its CornerResult)."""
+    box was (a head rolled 25 degrees, or one found in a turned copy, is seen upright;
+    docs/accuracy.md measures the second pass).  ``config.mirror`` applies to the last pass
+    only.  Returns (the crop used, its CornerResult)."""
     models = models or load_corner_models(config.weights_dir)
     if not config.second_pass:
         return crop, locate_corners(crop, config, models)
