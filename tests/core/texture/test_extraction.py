@@ -107,6 +107,7 @@ def test_pull_push_keeps_what_is_known_and_fills_between():
     ({"well_seen": 1.5}, "well_seen must be in"),
     ({"fallback_skin": (300, 0, 0)}, "fallback_skin must be three sRGB values"),
     ({"prior_weight": 0.0}, "prior_weight must be in"),
+    ({"seam_fade_cm": -1.0}, "seam_fade_cm must be >= 0"),
     ({"illumination": {"correct": False}}, "illumination must be an IlluminationConfig"),
 ])
 def test_a_setting_out_of_range_is_refused_by_name(settings, words):
@@ -242,6 +243,59 @@ def test_hair_above_the_ear_stays_hair(model):
     assert temple.sum() > 20, temple.sum()
     colours = texture[mask][temple].astype(int)
     assert (np.abs(colours - hair).max(axis=1) <= 12).mean() > 0.9
+
+
+def _seam_colours(model, result):
+    """(k,3) int colours of the face tile and of the back of the head's tile at the seam
+    vertices between them (each tile's texel at the vertex's UV there), and the vertices."""
+    tri_mat = model.face_material[model.triangle_face]
+    out = []
+    on = {name: tri_mat == model.material_names.index(name)
+          for name in ("M_Face", "M_BackHead")}
+    seam = np.intersect1d(*(np.unique(model.triangles[m]) for m in on.values()))
+    for name, m in on.items():
+        vertex, uv = model.triangles[m].ravel(), model.triangle_uvs[m].ravel()
+        first = np.unique(vertex, return_index=True)
+        at = model.uv[uv[first[1][np.searchsorted(first[0], seam)]]]
+        texture = result.textures[name]
+        S = texture.shape[0]
+        j = np.clip((at[:, 0] % 1.0 * S).astype(int), 0, S - 1)
+        i = np.clip(((1.0 - at[:, 1]) * S).astype(int), 0, S - 1)
+        out.append(texture[i, j].astype(int))
+    return out[0], out[1], seam
+
+
+def test_the_back_of_the_head_continues_the_face_tile_across_their_seam(model):
+    # A photo whose head is dark above and light below, turned 30 degrees: the face tile
+    # holds the photo's colours at its edge where the photo sees them and its fill where it
+    # does not, the back of the head its own fill; with the face tile's colour carried across
+    # the seam and faded into the back's fill (seam_fade_cm), the two tiles meet without a
+    # step, and far from the seam the back's fill is what it was.
+    pose = Pose(rotation_from_euler(0, 30, 0), 12.0, np.array([200.0, 220.0]))
+    top = pose.project(model.mean[model.landmarks68[[19, 24]]])[:, 1].mean()
+
+    def colour_at(x, y):
+        light = np.clip((y - top + 40) / 120.0, 0, 1)[:, None]
+        return (np.array([60, 40, 30]) + light * (SKIN - [60, 40, 30])).astype(np.uint8)
+    photo = _photo(model, pose, colour_at)
+    apart = extract_texture(photo, model.mean, pose, model,
+                            TextureConfig(size=128, eye_size=32, zbuffer_pixels=200,
+                                          seam_fade_cm=0.0))
+    joined = extract_texture(photo, model.mean, pose, model, SMALL)
+    face, back, seam = _seam_colours(model, apart)
+    step_apart = np.abs(face - back).max(axis=1)
+    face, back, _ = _seam_colours(model, joined)
+    step_joined = np.abs(face - back).max(axis=1)
+    assert np.percentile(step_apart, 90) > 15, np.percentile(step_apart, 90)
+    assert np.percentile(step_joined, 90) < 0.35 * np.percentile(step_apart, 90), (
+        np.percentile(step_joined, 90), np.percentile(step_apart, 90))
+    from core.texture.extraction import _texel_places
+    mask = texel_map(model, "M_BackHead", 128)[0]
+    points = _texel_places(model, "M_BackHead", 128)[0]
+    far = np.min(np.linalg.norm(points[:, None] - model.mean[seam][None], axis=2), axis=1) > 6
+    change = np.abs(joined.textures["M_BackHead"][mask][far].astype(int)
+                    - apart.textures["M_BackHead"][mask][far]).max(axis=1)
+    assert far.sum() > 100 and np.percentile(change, 95) <= 3, np.percentile(change, 95)
 
 
 def test_a_texels_projection_is_its_corners_projections_mixed(model):
