@@ -36,7 +36,7 @@ The face tile and the back of the head's tile meet at a seam on the scalp, the t
 the neck, and each tile is filled on its own; the finished face tile's colour at the seam
 (the photo's hair at the side of the head, or the face tile's fill) is carried across onto
 the back of the head and fades into that tile's fill (the hair colour, the skin tone) over
-``TextureConfig.seam_fade_cm`` of the surface (``_across_seam``), so it does not end in a
+``TextureConfig.seam_fade_cm`` of the surface (``core.texture.seam``), so it does not end in a
 hard edge at the seam.
 
 Images are (H,W,3) uint8 RGB, y down; UV v is up; texel (i, j) of a tile covers
@@ -52,6 +52,7 @@ from ..errors import InvalidInput
 from .fill import _fill, _iris_colours, _skin_and_hair, _skin_tone, pull_push
 from .illumination import IlluminationConfig, fit_lighting
 from .photo import OCCLUDERS, _photo, _spans  # noqa: F401 (OCCLUDERS importable from here)
+from .seam import across_seam, own_share
 from .segmentation import SegmentationConfig
 from .rendering import rasterize, vertex_normals
 from .skin import (_check_skin, _checked_area, _ear_area, _lighting_area, _scalp_share,
@@ -107,7 +108,7 @@ class TextureConfig:
     mirror point are both seen, each colour counts as its share to this power (``_blend``;
     1: the texel's weight and the rest for the mirror point).  seam_fade_cm: over this many
     cm of the back of the head (on the mean head) the face tile's colour at the seam between
-    the two tiles fades into the back's fill (``_across_seam``; 0: the tiles are filled
+    the two tiles fades into the back's fill (``core.texture.seam``; 0: the tiles are filled
     apart).  segmentation: which photo pixels are the person's
     (``core.texture.segmentation``); only those are taken (``enabled`` False: all)."""
 
@@ -286,7 +287,7 @@ def extract_texture(image, vertices, pose, model, config=TextureConfig(), points
         else:
             base, prior = _skin_and_hair(surfaces[name], name, weight, skin, hair, config)
             if name == "M_BackHead" and config.seam_fade_cm > 0:
-                base, prior = _across_seam(model, textures["M_Face"], surfaces[name],
+                base, prior = across_seam(model, textures["M_Face"], surfaces[name],
                                            weight, base, prior, config)
         textures[name] = _fill(surfaces[name].mask, weight, colour, base, config, prior)
     colors = dict(DEFAULT_COLORS, **_iris_colours(photo, head, model, lighting, config))
@@ -439,70 +440,3 @@ def _blend(photo, head, surface, weight, colour, lighting, skin_chroma, config):
             own, other = colour[c][at], c_m[c][both]
             out[c][at] = t * (other + share * (own - other))
     return weight, out
-
-
-def _seam(model, fade_cm):
-    """The seam between the face tile and the back of the head's (``_across_seam``): its
-    vertices (k,) int64, their face-tile UVs (k,2), and per back-of-the-head vertex (m,)
-    int64 within ``fade_cm`` of the seam on the mean head its nearest seam vertex (m,) int64
-    (into the k) and its distance (m,) cm; cached on the model."""
-    key = ("texture_seam", fade_cm)
-    if key not in model.cache:
-        names, tri = model.material_names, model.triangles
-        tri_mat = model.face_material[model.triangle_face]
-        on_face = tri_mat == names.index("M_Face")
-        back = np.unique(tri[tri_mat == names.index("M_BackHead")])
-        corner_vertex = tri[on_face].ravel()
-        seam = np.intersect1d(np.unique(corner_vertex), back)
-        first = np.unique(corner_vertex, return_index=True)
-        seam_uv = model.uv[model.triangle_uvs[on_face].ravel()[
-            first[1][np.searchsorted(first[0], seam)]]]
-        d2 = ((model.mean[back, None, :] - model.mean[None, seam, :]) ** 2).sum(-1)
-        nearest = d2.argmin(axis=1)
-        distance = np.sqrt(d2[np.arange(len(back)), nearest])
-        near = distance < fade_cm
-        model.cache[key] = (seam, seam_uv, back[near], nearest[near], distance[near])
-    return model.cache[key]
-
-
-def _across_seam(model, face_texture, surface, weight, base, prior, config):
-    """The back of the head's fill base (3,n) and prior weight (n,) with the face tile's
-    colour carried across the seam between the two tiles: a back-of-the-head vertex within
-    ``config.seam_fade_cm`` of the seam (on the mean head) takes its nearest seam vertex's
-    colour in the finished face tile ``face_texture`` (S,S,3) uint8 (the photo's where it
-    sees the seam, else the face tile's fill) at a weight a of one minus a smoothstep of its
-    distance over ``seam_fade_cm``; texels interpolate their triangle's corners.  a sets the
-    base to (1 - a) base + a face colour and the prior to at least a (1 - weight) (weight
-    (n,) the texels' own from the photo, which keeps what the photo sees there), so the
-    face tile's colour does not end at the seam in a hard edge but fades into the back's
-    fill (the hair colour, the skin tone towards the neck) over a few cm."""
-    seam, seam_uv, near, nearest, distance = _seam(model, config.seam_fade_cm)
-    if not len(near):
-        return base, prior
-    S = face_texture.shape[0]
-    j = np.clip(np.floor(seam_uv[:, 0] % 1.0 * S), 0, S - 1).astype(np.int64)
-    i = np.clip(np.floor((1.0 - seam_uv[:, 1]) * S), 0, S - 1).astype(np.int64)
-    seam_colour = face_texture[i, j].astype(np.float32)                  # (k,3)
-    x = np.clip(distance / config.seam_fade_cm, 0.0, 1.0)
-    a_v = np.zeros(len(model.mean), np.float32)
-    a_v[near] = 1.0 - x * x * (3 - 2 * x)
-    c_v = np.zeros((3, len(model.mean)), np.float32)
-    c_v[:, near] = (a_v[near, None] * seam_colour[nearest]).T
-    a = np.zeros(len(weight), np.float32)
-    ac = np.zeros((3, len(weight)), np.float32)
-    for k in range(3):
-        corner, bary = surface.corners[k], surface.bary[k]
-        a += bary * np.take(a_v, corner)
-        for c in range(3):
-            ac[c] += bary * np.take(c_v[c], corner)
-    base = np.asarray(base, np.float32).reshape(3, -1) * (1.0 - a) + ac
-    prior = np.maximum(prior, a * (1.0 - weight))
-    return base, prior
-
-
-def own_share(weight, mirror_weight, power):
-    """The share (n,) of a texel's own colour where it and its mirror point are both seen
-    (weights (n,) in (0, 1]): w^p / (w^p + ((1 - w) w_mirror)^p) (``_blend``)."""
-    a = np.power(weight, power)
-    b = np.power((1 - weight) * mirror_weight, power)
-    return a / np.maximum(a + b, 1e-12)

@@ -29,7 +29,7 @@ person, a shirt); the rest background.  Occluders: glasses frames, found around 
 (given their and the brows' points) as thin structures darker than the skin either side of
 them (a morphological black-hat of the luma), in connected pieces long enough to be a rim
 and only when one crosses the bridge of the nose, where a face alone has no thin dark line
-(``_frames``; with OpenCV).  Other occluders are not told apart: a hand in
+(``core.texture.frames``; with OpenCV).  Other occluders are not told apart: a hand in
 front of the face is skin-coloured and counts as skin.
 
 The result keeps the labels at the working resolution with the mapping to the photo; the
@@ -49,6 +49,8 @@ import numpy as np
 from ..errors import InvalidInput
 from ..io.opencv import have_opencv
 from .cut import _box, _cooler_than_skin, _distance, _grabcut, _histogram_cut, _skin_model
+from .frames import glasses_frames
+from .masks import _convex_hull, _dilate, _feathered, _inside_polygon
 
 __all__ = ["SegmentationConfig", "Segmentation", "segment_photo", "BlankPhoto", "CLASSES",
            "CLASS_COLOURS", "BACKGROUND", "SKIN", "HAIR", "CLOTHING", "OCCLUDER"]
@@ -361,71 +363,10 @@ def segment_photo(image, head, face, config=SegmentationConfig(), up=(0.0, -1.0)
         below &= like_hair > config.skin_distance
     labels[below] = CLOTHING
     if eyes is not None and config.frames and have_opencv():
-        labels[_frames(small, (eyes - [x0, y0]) * [sx, sy], config) & person] = OCCLUDER
+        labels[glasses_frames(small, (eyes - [x0, y0]) * [sx, sy], config) & person] = OCCLUDER
     keep = _feathered(np.isin(labels, (SKIN, HAIR)), max(config.feather * size * scale, 0.5))
     keep[labels == OCCLUDER] = 0.0                   # thinner than the feather: none at all
     return Segmentation(labels, keep, (float(x0), float(y0)), scale, (H, W), method, skin, hair)
-
-
-def _frames(small, eyes, config):
-    """(h,w) bool: glasses frames on the working image small (h,w,3) uint8, from the brows'
-    and eyes' points (22,2) on its grid (``segment_photo``'s eyes).  Around the eyes (within
-    one eye distance d, between the eyes' centres, of their midpoint across, from 0.45 d
-    above their line to 0.55 d below), away from the eyes and the brows themselves (0.1 d
-    of their points), what is darker than the skin either side of it by
-    ``frame_contrast`` levels and thinner than ``frame_width`` d (the black-hat of the
-    luma: its closing by a square of that radius less the luma) is a frame where its
-    connected piece reaches ``frame_length`` d, when one such piece crosses the bridge of
-    the nose (within 0.1 d of the eyes' midpoint across, from 0.3 d above their line to
-    0.15 d below) and reaches on towards both eyes (0.25 d either side; none does: no
-    glasses); the frame pieces grown by one pixel (their edge mixes frame and skin)."""
-    import cv2
-    h, w = small.shape[:2]
-    right, left = eyes[10:16].mean(axis=0), eyes[16:22].mean(axis=0)
-    d = float(np.linalg.norm(left - right))
-    if d < 4.0:
-        return np.zeros((h, w), bool)
-    u = (left - right) / d
-    v = np.array([-u[1], u[0]])                                   # down the face
-    mid = (left + right) / 2
-    gy, gx = np.mgrid[0:h, 0:w].astype(np.float32)
-    a = ((gx - mid[0]) * u[0] + (gy - mid[1]) * u[1]) / d
-    b = ((gx - mid[0]) * v[0] + (gy - mid[1]) * v[1]) / d
-    region = (np.abs(a) < 1.0) & (b > -0.45) & (b < 0.55)
-    features = np.zeros((h, w), bool)
-    for eye in (eyes[10:16], eyes[16:22]):
-        features |= _inside_polygon(_convex_hull(eye), gx, gy)
-        features |= _near_polyline(np.vstack([eye, eye[:1]]), gx, gy, 0.1 * d)
-    for brow in (eyes[0:5], eyes[5:10]):
-        features |= _near_polyline(brow, gx, gy, 0.1 * d)
-    luma = small.astype(np.float32) @ np.array([0.2126, 0.7152, 0.0722], np.float32)
-    r = max(int(round(config.frame_width * d)), 1)
-    square = np.ones((2 * r + 1, 2 * r + 1), np.uint8)
-    dark = cv2.morphologyEx(luma, cv2.MORPH_CLOSE, square, borderType=cv2.BORDER_REPLICATE) \
-        - luma
-    candidate = (region & ~features & (dark > config.frame_contrast)).astype(np.uint8)
-    _, pieces, stats, _ = cv2.connectedComponentsWithStats(candidate, connectivity=8)
-    reach = np.hypot(stats[:, cv2.CC_STAT_WIDTH], stats[:, cv2.CC_STAT_HEIGHT])
-    long = reach >= config.frame_length * d
-    long[0] = False                                               # the rest
-    # Glasses have a bridge: a long piece crosses the nose between the eyes, where a face
-    # alone has no thin dark line (brows, lids, folds and shadows lie elsewhere).
-    bridge = (np.abs(a) < 0.1) & (b > -0.3) & (b < 0.15)
-    if not any(long[k] and a[pieces == k].min() < -0.25 and a[pieces == k].max() > 0.25
-               for k in np.unique(pieces[bridge])):
-        return np.zeros((h, w), bool)
-    return _dilate(long[pieces], 1)
-
-
-def _near_polyline(points, x, y, radius):
-    """Bool mask of the points x, y (any equal shapes) within ``radius`` of the polyline
-    through points (m,2)."""
-    out = np.zeros(np.shape(x), bool)
-    for p, q in zip(points[:-1], points[1:]):
-        e = q - p
-        t = np.clip(((x - p[0]) * e[0] + (y - p[1]) * e[1]) / max(e @ e, 1e-12), 0.0, 1.0)
-        out |= np.hypot(x - p[0] - t * e[0], y - p[1] - t * e[1]) < radius
-    return out
 
 
 def _resized(image, w, h):
@@ -449,48 +390,3 @@ def _resized(image, w, h):
     box = c[yb][:, xb] - c[ya][:, xb] - c[yb][:, xa] + c[ya][:, xa]
     area = ((yb - ya)[:, None] * (xb - xa)[None, :])[..., None]
     return np.clip(box / np.maximum(area, 1) + 0.5, 0, 255).astype(np.uint8)
-
-
-def _convex_hull(points):
-    """(m,2) the convex hull of points (k,2), counter-clockwise (monotone chain)."""
-    pts = sorted(map(tuple, np.asarray(points, np.float64)))
-    if len(pts) < 3:
-        return np.asarray(pts)
-
-    def half(seq):
-        out = []
-        for p in seq:
-            while len(out) >= 2 and ((out[-1][0] - out[-2][0]) * (p[1] - out[-2][1])
-                                     - (out[-1][1] - out[-2][1]) * (p[0] - out[-2][0])) <= 0:
-                out.pop()
-            out.append(p)
-        return out
-    lower, upper = half(pts), half(reversed(pts))
-    return np.asarray(lower[:-1] + upper[:-1])
-
-
-def _inside_polygon(polygon, x, y):
-    """Bool mask of the points x, y (any equal shapes) inside a convex polygon (m,2) given in
-    either winding."""
-    if len(polygon) < 3:
-        return np.zeros(np.shape(x), bool)
-    inside_pos = np.ones(np.shape(x), bool)
-    inside_neg = np.ones(np.shape(x), bool)
-    for a, b in zip(polygon, np.roll(polygon, -1, axis=0)):
-        cross = (b[0] - a[0]) * (y - a[1]) - (b[1] - a[1]) * (x - a[0])
-        inside_pos &= cross >= 0
-        inside_neg &= cross <= 0
-    return inside_pos | inside_neg
-
-
-def _dilate(mask, r):
-    """(h,w) bool: ``mask`` grown by a (2r+1)-pixel square."""
-    return _box(mask.astype(np.float32), r) > 1e-6
-
-
-def _feathered(person, radius):
-    """(h,w) float32 in [0,1]: 1 inside the person farther than ``radius`` working pixels
-    from its edge, falling smoothly to 0 at the edge (a box-blurred mask's inner half)."""
-    blurred = _box(person.astype(np.float32), max(int(round(radius)), 1))
-    x = np.clip((blurred - 0.5) * 2.0, 0.0, 1.0)
-    return (x * x * (3 - 2 * x)).astype(np.float32)
