@@ -8,14 +8,15 @@ best frame of a video.  The detector is three layers, one module each:
   19x19 normalised grey patch scored by an RBF SVM (STYLE.md, habit 5), its decision mapped
   to a probability by Platt's sigmoid fitted on people kept out of SVM training, so that
   scores compare across images and video frames;
-- ``core.detection.proposals``: the candidate windows, from one of two proposal stages
+- ``core.detection.proposals``: the candidate windows, from one of three proposal stages
   (``DetectionConfig.proposals``; the default, ``"auto"``, takes "haar" where OpenCV can be
-  imported and "hog" where it cannot, as in a stock Blender, which ships numpy but not cv2): OpenCV's Haar cascade (Viola & Jones, [14]) whose boxes the SVM scores over a small
-  neighbourhood, or a pure-numpy linear + RBF cascade over an image pyramid (after Romdhani
-  et al. [11] and Kienzle et al. [13]; slower and less accurate than "haar" here,
-  bench/detection.py, kept as the OpenCV-free path), or ``"hog"``: numpy HOG pose filters
-  over the pyramid (``core.detection.hog``, after Dalal & Triggs and Felzenszwalb et al.)
-  whose boxes the SVM scores as it scores Haar boxes, then hill-climbs;
+  imported and "hog" where it cannot, as in a stock Blender, which ships numpy but not
+  cv2): OpenCV's Haar cascade (Viola & Jones, [14]) whose boxes the SVM scores over a small
+  neighbourhood; ``"hog"``: numpy HOG pose filters over the pyramid (``core.detection.hog``,
+  after Dalal & Triggs and Felzenszwalb et al.) whose boxes the SVM scores as it scores Haar
+  boxes, then hill-climbs (the OpenCV-free path); or a pure-numpy linear + RBF cascade over
+  an image pyramid (after Romdhani et al. [11] and Kienzle et al. [13]; less accurate than
+  both here, bench/detection.py, kept for weights without the HOG stage);
 - this module: the search (the image, and beyond the paper its mirror image and turned
   copies), one face per place, and the public functions.
 

@@ -71,7 +71,8 @@ def across_seam(model, face_texture, surface, weight, base, prior, config):
 
 def own_share(weight, mirror_weight, power):
     """The share (n,) of a texel's own colour where it and its mirror point are both seen
-    (weights (n,) in (0, 1]): w^p / (w^p + ((1 - w) w_mirror)^p) (``core.texture.extraction``'s blend)."""
+    (weights (n,) in (0, 1]): w^p / (w^p + ((1 - w) w_mirror)^p) (the texture's blend,
+    ``core.texture.extraction``)."""
     a = np.power(weight, power)
     b = np.power((1 - weight) * mirror_weight, power)
     return a / np.maximum(a + b, 1e-12)
