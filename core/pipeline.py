@@ -279,7 +279,7 @@ def reconstruct(image, landmarks=None, config=None, progress=None, cancel=None, 
         detection_score=None if detection is None else float(detection.score),
         detection_angle=None if detection is None else float(detection.angle),
         fit_points=inner, fit_vertices=inner_vertices, lighting=tex.lighting,
-        synthesis=synthesis)
+        synthesis=synthesis, segmentation=tex.segmentation)
     if progress is not None:
         progress(1.0, "done")
     return result

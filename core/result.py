@@ -42,7 +42,10 @@ class Reconstruction:
     lighting: the ``core.texture.illumination.Lighting`` estimated on the face and divided out of
     the textures (None when the correction was off or found too little skin);
     synthesis: the ``core.fitting.synthesis.SynthesisFit`` of the analysis-by-synthesis
-    stage (its light, albedo and costs; None when the stage did not run).
+    stage (its light, albedo and costs; None when the stage did not run);
+    segmentation: the photo's ``core.texture.segmentation.Segmentation`` the texture was
+    taken with (which pixels are the person's; None when segmentation was off or the photo
+    blank), for pictures of it (``core.io.preview.render_segmentation``).
     """
 
     vertices: np.ndarray
@@ -76,6 +79,7 @@ class Reconstruction:
     fit_vertices: np.ndarray = None
     lighting: object = None
     synthesis: object = None
+    segmentation: object = None
 
     def posed_vertices(self):
         """(N,3) float32 m: the fitted identity with the fitted expression applied (what

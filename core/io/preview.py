@@ -9,6 +9,7 @@ from ..model.camera import Pose, rotation_from_euler
 from .imageops import bilinear_sample
 from ..model.morphable_model import triangulate
 from ..texture.rendering import rasterize, render_lit, sample_texture, shade, vertex_normals
+from ..texture.segmentation import CLASS_COLOURS
 from ..texture.shading import linear_to_srgb
 
 __all__ = ["render_view", "render_overlay", "render_synthesis", "render_preview",
@@ -177,33 +178,17 @@ def render_preview(result, image, size=512):
 
 
 def render_segmentation(result, image, height=None):
-    """(h,w,3) uint8: the photo's segmentation around the head (``core.texture.segmentation``,
-    its default settings) in its class colours (``CLASS_COLOURS``: background dark grey, skin
-    pink, hair brown, clothing blue, occluder magenta), half over the photo, at its working
-    resolution or scaled to ``height`` px; None when the photo is blank.  Seeded as the
-    texture seeds it: the result's head projected into the photo (every drawn part) and its
-    fitted inner points (else its named ones), their brows and eyes for glasses frames."""
-    from ..landmarks.points import POINTS
-    from ..texture.photo import EYES
-    from ..texture.segmentation import BlankPhoto, segment_photo
+    """(h,w,3) uint8: the photo's segmentation around the head in its class colours
+    (``core.texture.segmentation.CLASS_COLOURS``: background dark grey, skin pink, hair
+    brown, clothing blue, occluder magenta), half over the photo, at its working resolution
+    or scaled to ``height`` px; None when the result has none (``result.segmentation``:
+    the one the texture was taken with; None when segmentation was off or the photo blank).
+    image: the photo (H,W,3) uint8 the result was made from."""
+    seg = getattr(result, "segmentation", None)
+    if seg is None:
+        return None
     image = np.asarray(image)
     h, w = image.shape[:2]
-    pose = result.pose
-    zoom = min(1.0, 640.0 / max(pose.scale * 25.0, 1.0))
-    screen = pose.transform(_posed_cm(result))
-    screen[:, :2] = (screen[:, :2] + 0.5) * zoom - 0.5
-    tri, _, _ = _geometry(result)
-    head = rasterize(screen, tri, max(int(np.ceil(w * zoom)), 1),
-                     max(int(np.ceil(h * zoom)), 1)).mask
-    face = (np.asarray(result.fit_points, np.float64) if result.fit_points is not None
-            else np.array(list(result.landmarks.values()), np.float64))
-    up = (pose.rotation[0, 1], -pose.rotation[1, 1])
-    eyes = (face[[POINTS.index(i) for i in EYES]] if len(face) == len(POINTS) else None)
-    try:
-        seg = segment_photo(image, head, face, up=up, eyes=eyes)
-    except BlankPhoto:
-        return None
-    from ..texture.segmentation import CLASS_COLOURS
     x0, y0 = (int(v) for v in seg.origin)
     lh, lw = seg.labels.shape
     ys = np.clip((np.arange(lh) + 0.5) / seg.scale - 0.5 + y0, 0, h - 1)

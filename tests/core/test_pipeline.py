@@ -466,3 +466,31 @@ def test_a_big_photos_given_points_are_its_own_pixels(tmp_path, model):
     # Decoded at 1/scale of k times the photo: the points land where k / scale puts them.
     f = k / r.image_scale
     assert np.allclose(np.array(r.fit_points) / f, small.fit_points, atol=1.0)
+
+
+def test_the_preview_shows_the_textures_segmentation_without_segmenting_again(
+        result, tmp_path, monkeypatch):
+    """write_outputs sets the texture's own segmentation (result.segmentation) into the
+    preview: the photo is not segmented a second time."""
+    import dataclasses
+
+    import core.texture.cut
+    import core.texture.photo
+    import core.texture.segmentation
+    from core.io.images import read_image
+    from core.io.preview import render_segmentation
+
+    def segmented_again(*args, **kwargs):
+        raise AssertionError("the photo was segmented again")
+    for module, name in ((core.texture.segmentation, "segment_photo"),
+                         (core.texture.photo, "segment_photo"),
+                         (core.texture.cut, "_grabcut")):
+        monkeypatch.setattr(module, name, segmented_again)
+    assert result.segmentation is not None
+    preview = read_image(write_outputs(result, tmp_path / "with")["preview"])
+    plain = read_image(write_outputs(dataclasses.replace(result, segmentation=None),
+                                     tmp_path / "without")["preview"])
+    panel = render_segmentation(result, read_image(PHOTO), height=170)
+    h, w = panel.shape[:2]
+    assert np.array_equal(preview[512 - h - 4:512 - 4, 4:4 + w], panel)
+    assert np.array_equal(preview[:, 512:], plain[:, 512:])     # the rest is unchanged
