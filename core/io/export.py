@@ -26,24 +26,25 @@ def write_obj(result, path):
     path = Path(path)
     mtl = path.with_suffix(".mtl")
     v = result.vertices
-    lines = [f"# Likeness head: {len(v)} vertices, metres, y up, face along +z; the neutral "
-             "face (the expression fitted to the photo is in result.json)",
-             f"mtllib {mtl.name}", "o LikenessHead"]
-    lines += [f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in v.tolist()]
-    lines += [f"vt {u:.6f} {w:.6f}" for u, w in result.uv.tolist()]
+    header = [f"# Likeness head: {len(v)} vertices, metres, y up, face along +z; the neutral "
+              "face (the expression fitted to the photo is in result.json)",
+              f"mtllib {mtl.name}", "o LikenessHead", ""]
+    parts = ["\n".join(header),
+             ("v %.6f %.6f %.6f\n" * len(v)) % tuple(v.ravel().tolist()),
+             ("vt %.6f %.6f\n" * len(result.uv)) % tuple(result.uv.ravel().tolist())]
     sizes = result.face_sizes.astype(np.int64)
     starts = np.concatenate([[0], np.cumsum(sizes[:-1])])
-    corners = result.face_corners + 1
-    uvs = result.face_corner_uv + 1
+    pairs = np.stack([result.face_corners + 1, result.face_corner_uv + 1], 1).astype(np.int64)
+    line = {n: "f" + " %d/%d" * n + "\n" for n in np.unique(sizes).tolist()}
     for k, name in enumerate(result.material_names):
         faces = np.flatnonzero(result.face_material == k)
         if not len(faces):
             continue
-        lines += [f"usemtl {name}", "s 1"]
-        for f in faces.tolist():
-            s, n = starts[f], sizes[f]
-            lines.append("f " + " ".join(f"{corners[i]}/{uvs[i]}" for i in range(s, s + n)))
-    path.write_text("\n".join(lines) + "\n")
+        n = sizes[faces]
+        corners = np.repeat(starts[faces] - np.cumsum(n) + n, n) + np.arange(n.sum())
+        body = "".join(line[c] for c in n.tolist()) % tuple(pairs[corners].ravel().tolist())
+        parts.append(f"usemtl {name}\ns 1\n" + body)
+    path.write_text("".join(parts))
     written = {"obj": path, "mtl": mtl}
     m = []
     for name in result.material_names:
@@ -64,9 +65,9 @@ def write_obj(result, path):
 def write_outputs(result, out_dir, image=None):
     """head.obj, head.mtl, the textures, preview.png and result.json in ``out_dir``.
 
-    image: the photo (H,W,3) uint8 for the preview (the photo's segmentation set into its
-    corner); read from ``result.source`` if None (for a video, its chosen frame
-    ``result.frame``).
+    image: the photo (H,W,3) uint8 for the preview (the segmentation the texture was taken
+    with, ``result.segmentation``, set into its corner); read from ``result.source`` if None
+    (for a video, its chosen frame ``result.frame``).
     Returns name -> path of everything written.
     """
     out = Path(out_dir)
