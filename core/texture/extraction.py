@@ -28,7 +28,9 @@ head's z-buffer silhouette and the face's inner points): a texel counts only as 
 photo pixel is the person's (skin or hair; not background, clothing or an occluder), so the
 mirror point or the fill takes the place of the rest.  The ears take skin pixels only, and
 the face's skin tone as far as they are not seen well; the back of the head fills towards
-the hair colour seen above the brows, fading to the skin tone towards the neck.  Where a
+the hair colour seen above the brows, fading to the skin tone towards the neck, and so do
+the face tile's temples and scalp where the photo does not show them, as far as it shows
+hair near them (``TextureConfig.scalp_hair``).  Where a
 texel and its mirror point are both seen, the better-seen one takes over within a narrow
 band (``TextureConfig.seam_power``).
 
@@ -109,7 +111,9 @@ class TextureConfig:
     1: the texel's weight and the rest for the mirror point).  seam_fade_cm: over this many
     cm of the back of the head (on the mean head) the face tile's colour at the seam between
     the two tiles fades into the back's fill (``core.texture.seam``; 0: the tiles are filled
-    apart).  segmentation: which photo pixels are the person's
+    apart).  scalp_hair: the face tile's temples and scalp, where the photo does not show
+    them, take the hair colour as far as it shows hair near them (``fill._skin_and_hair``;
+    False: the skin tone).  segmentation: which photo pixels are the person's
     (``core.texture.segmentation``); only those are taken (``enabled`` False: all)."""
 
     size: int = 1024
@@ -130,6 +134,7 @@ class TextureConfig:
     iris_min_vertices: int = 5
     seam_power: float = 4.0
     seam_fade_cm: float = 3.0
+    scalp_hair: bool = True
     segmentation: SegmentationConfig = SegmentationConfig()
 
     def __post_init__(self):
@@ -215,6 +220,7 @@ def extract_texture(image, vertices, pose, model, config=TextureConfig(), points
     face = surfaces["M_Face"]
     face_screen, face_normals = head.at(face)
     face_weight, face_colour = photo.seen(face_screen, face_normals, skin_only=face.ear)
+    face_seen = (face_weight.copy(), photo.hair_seen(face_screen, face_weight, face.scalp > 0))
     face_skin = _texel_area(model, "M_Face", config.size, _skin_area)
     # Hook for the analysis-by-synthesis fit: its light, when given, is the one divided out.
     if lighting is None or not config.illumination.correct:
@@ -243,7 +249,8 @@ def extract_texture(image, vertices, pose, model, config=TextureConfig(), points
         if name in EYES:
             base, prior = np.asarray(DEFAULT_COLORS[name][:3]) * 255, config.prior_weight
         else:
-            base, prior = _skin_and_hair(surfaces[name], name, weight, skin, hair, config)
+            base, prior = _skin_and_hair(surfaces[name], name, weight, skin, hair, config,
+                                         face_seen if name == "M_Face" else None)
             if name == "M_BackHead" and config.seam_fade_cm > 0:
                 base, prior = across_seam(model, textures["M_Face"], surfaces[name],
                                            weight, base, prior, config)

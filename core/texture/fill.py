@@ -107,25 +107,65 @@ def _skin_tone(weight, colour, skin, config):
     return np.median(np.take(colour, good, axis=1) / weight[good], axis=1)
 
 
-def _skin_and_hair(surface, name, weight, skin, hair, config):
+def _skin_and_hair(surface, name, weight, skin, hair, config, seen=None):
     """What a skin tile's texels tend to where the photo does not show them: base, (3,) or
     (3,n) sRGB, and its prior weight (n,).  The skin tone (3,) everywhere at
     ``config.prior_weight``; on the ears (``_ear_area``) the skin tone in proportion to how
     little they are seen (1 - weight (n,)), so an ear seen edge-on or under hair is the
-    face's own skin; on the back of the head, the hair colour ``hair`` (3,) (None: not seen)
-    over the scalp (``surface.scalp``, ``core.texture.skin._scalp_share``), fading to the
-    skin tone towards the neck."""
+    face's own skin; where the tile lies in the hair (``surface.scalp``: the back of the
+    head, ``core.texture.skin._scalp_share``, fading to the skin tone towards the neck; on
+    the face tile its temples and the scalp above the brows, ``_face_scalp_share``) the hair
+    colour ``hair`` (3,) (None: not seen) by that share.  On the face tile only as far as
+    the photo shows hair near the texel (``_hair_nearby`` of ``seen``: the face's own weight
+    (n,) from the photo and that of its hair, ``_Photo.hair_seen``; None or
+    ``config.scalp_hair`` False: not at all), and there as firmly as the texel is not seen
+    (prior 1 - weight, as on the ears): a temple whose hair ends where the photo stops
+    seeing it goes on in the hair colour, not in the skin tone."""
     n = len(weight)
     base = np.asarray(skin, np.float32)
     prior = np.full(n, config.prior_weight, np.float32)
     if name == "M_Face":
         ear = surface.ear
         prior[ear] = np.maximum(prior[ear], 1.0 - weight[ear])
+        if hair is None or seen is None or not config.scalp_hair:
+            return base, prior
+        share = surface.scalp * _hair_nearby(surface.mask, seen[0] * (surface.scalp > 0),
+                                             seen[1])
+        prior = np.maximum(prior, share * (1.0 - weight))
     elif name == "M_BackHead" and hair is not None:
         share = surface.scalp
-        hair = np.asarray(hair, np.float32)
-        base = base[:, None] + share * (hair - base)[:, None]
-    return base, prior
+    else:
+        return base, prior
+    hair = np.asarray(hair, np.float32)
+    return base[:, None] + share * (hair - base)[:, None], prior
+
+
+def _hair_nearby(mask, seen, hair, cell=8):
+    """(n,) float32 in [0,1]: the share of hair among what the photo shows near each covered
+    texel of a tile (``mask`` (S,S)): seen (n,), how well each texel is seen (0 where it
+    does not count), hair (n,) that weight where it shows hair; summed over cells of
+    ``cell`` x ``cell`` texels, the hair's share pulled and pushed over the unseen cells
+    (``pull_push``) and read back bilinearly at each texel."""
+    S = mask.shape[0]
+    k = max(-(-S // cell), 1)
+    sums = np.zeros((2, k * cell, k * cell), np.float32)
+    covered = np.flatnonzero(mask)
+    for plane, value in zip(sums, (seen, hair)):
+        flat = np.zeros(S * S, np.float32)
+        flat[covered] = value
+        plane[:S, :S] = flat.reshape(S, S)
+    sums = sums.reshape(2, k, cell, k, cell).sum(axis=(2, 4))
+    share = _pull_push((sums[1] / np.maximum(sums[0], 1e-6))[None], np.minimum(sums[0], 1.0))[0]
+    rows, cols = np.divmod(covered, S)
+    y = np.clip((rows + 0.5) / cell - 0.5, 0, k - 1)
+    x = np.clip((cols + 0.5) / cell - 0.5, 0, k - 1)
+    y0, x0 = np.minimum(y.astype(np.int64), max(k - 2, 0)), np.minimum(x.astype(np.int64),
+                                                                          max(k - 2, 0))
+    fy, fx = (y - y0).astype(np.float32), (x - x0).astype(np.float32)
+    y1, x1 = np.minimum(y0 + 1, k - 1), np.minimum(x0 + 1, k - 1)
+    top = share[y0, x0] + fx * (share[y0, x1] - share[y0, x0])
+    bottom = share[y1, x0] + fx * (share[y1, x1] - share[y1, x0])
+    return np.clip(top + fy * (bottom - top), 0.0, 1.0)
 
 
 def _fill(mask, weight, colour, base, config, prior=None):

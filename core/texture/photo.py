@@ -18,7 +18,7 @@ import numpy as np
 from .illumination import correction_factors
 from .rendering import depth_buffer
 from ..landmarks.points import POINTS
-from .segmentation import SKIN, BlankPhoto, segment_photo
+from .segmentation import HAIR, SKIN, BlankPhoto, segment_photo
 
 
 #: Points handled at once by the per-texel stages: their temporaries stay in the caches
@@ -120,6 +120,18 @@ class _Photo:
             np.clip(values, 0, 255, out=values)
         for c in range(3):
             colour[c][some] = values[c]
+
+    def hair_seen(self, screen, weight, where):
+        """(n,) float32: ``weight`` (n,), how well the photo shows each point (``seen``), where
+        ``where`` (n,) bool and the segmentation labels the photo's pixel at the point (screen
+        (3,n)) hair; 0 elsewhere, and everywhere without a segmentation."""
+        out = np.zeros(len(weight), np.float32)
+        if self.segmentation is None:
+            return out
+        some = np.flatnonzero(where & (weight > 0))
+        labels = self.segmentation.labels_at(np.take(screen[0], some), np.take(screen[1], some))
+        out[some] = np.take(weight, some) * (labels == HAIR)
+        return out
 
     def sample(self, x, y):
         """(4,n) float32: the photo's R, G, B and keep byte bilinearly at pixel coordinates

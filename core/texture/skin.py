@@ -94,6 +94,22 @@ def _scalp_share(points, model):
     return _smoothstep((points[:, 1] - mouth_y) / (eye_y + 2.0 - mouth_y))
 
 
+def _face_scalp_share(points, model):
+    """(n,) in [0,1]: how far mean-shape points (n,3) of the face tile lie in the hair where
+    it reaches the scalp: beside the eyes from a centimetre past their outer corners (the
+    temples, the side of the head above and behind the ear) and above the brows; 1 from 2 cm
+    above the outer eye corners up (as ``_scalp_share``), falling smoothly to 0 at their
+    height (the face's side below them is skin); 0 on the ears (``_ear_area``) and on the
+    rest of the face."""
+    lv = model.landmarks68
+    mean = model.mean
+    eye_y = mean[lv[[36, 45]], 1].mean()
+    brow_y, half_eyes = mean[lv[17:27], 1].max(), abs(mean[lv[45], 0])
+    scalp = (np.abs(points[:, 0]) > half_eyes + 1.0) | (points[:, 1] > brow_y)
+    return np.where(scalp & ~_ear_area(points, model),
+                    _smoothstep((points[:, 1] - eye_y) / 2.0), 0.0)
+
+
 def _chroma(colours):
     """(n,3) RGB -> (n,2) log(R/G), log(B/G) (brightness-free), and luma (n,)."""
     c = np.maximum(np.asarray(colours, np.float64), 1.0)

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .rendering import rasterize
-from .skin import _checked_area, _ear_area, _scalp_share
+from .skin import _checked_area, _ear_area, _face_scalp_share, _scalp_share
 
 __all__ = ["texel_map"]
 
@@ -65,8 +65,9 @@ class _Surface:
     int64, the vertices of each covered texel's triangle, and bary (3,n) float32 its
     barycentric weights (row-major texel order, as the mask orders them); the mask (n,) of
     those the skin check covers, that (n,) of the ears (``_ear_area``; M_Face only) and
-    their share (n,) float32 of the scalp (``_scalp_share``; M_BackHead only, else None),
-    the last three from their points on the mean head."""
+    their share (n,) float32 of the scalp (``_scalp_share`` on M_BackHead,
+    ``_face_scalp_share`` on M_Face, else None), the last three from their points on the
+    mean head."""
 
     mask: np.ndarray
     corners: np.ndarray
@@ -86,7 +87,7 @@ def _surface(model, name, size):
         checked = _texel_places(model, name, size)[1]
         ear = (_texel_area(model, name, size, _ear_area) if name == "M_Face"
                else np.zeros(len(checked), bool))
-        scalp = (_texel_area(model, name, size, _scalp_share).astype(np.float32)
-                 if name == "M_BackHead" else None)
+        area = {"M_Face": _face_scalp_share, "M_BackHead": _scalp_share}.get(name)
+        scalp = None if area is None else _texel_area(model, name, size, area).astype(np.float32)
         model.cache[key] = _Surface(mask, corners, bary, checked, ear, scalp)
     return model.cache[key]

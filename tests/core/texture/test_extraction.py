@@ -321,3 +321,38 @@ def test_a_texels_projection_is_its_corners_projections_mixed(model):
         some_screen, some_cam = head.at(surface, index, mirrored=mirrored)
         np.testing.assert_array_equal(some_screen, screen[:, index])
         np.testing.assert_array_equal(some_cam, cam[:, index])
+
+
+def test_the_unseen_temples_take_the_hair_colour_where_hair_is_seen_near_them(model):
+    # A frontal head whose hair covers the top of the forehead and the temples: the side of
+    # the head behind the temples, which the photo does not see (it faces sideways), goes on
+    # in the hair colour (TextureConfig.scalp_hair), not in the skin tone; a bald head's
+    # stays skin.
+    from dataclasses import replace
+    from core.texture.skin import _face_scalp_share
+    pose = Pose(rotation_from_euler(0, 0, 0), 12.0, np.array([200.0, 220.0]))
+    hair = np.array([70, 45, 30])
+    lv = model.landmarks68
+    brows = pose.project(model.mean[lv[17:27]])
+    eyes_y = pose.project(model.mean[lv[[36, 45]]])[:, 1].mean()
+    middle, half = brows[:, 0].mean(), np.abs(brows[:, 0] - brows[:, 0].mean()).max()
+
+    def haired_at(x, y):
+        top = (y < brows[:, 1].min() - 8) | ((y < eyes_y - 4) & (np.abs(x - middle) > half))
+        return np.where(top[:, None], hair, SKIN)
+    mask, triangle, bary = texel_map(model, "M_Face", 128)
+    points = np.einsum("nk,nkd->nd", bary, model.mean[model.triangles[triangle]])
+    normals = np.einsum("nk,nkd->nd", bary,
+                        vertex_normals(model.mean, model.triangles)[model.triangles[triangle]])
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    unseen = (_face_scalp_share(points, model) > 0.9) & (normals @ pose.rotation[2] < 0.1)
+    assert unseen.sum() > 50, unseen.sum()
+
+    def distance(photo, config):
+        texture = extract_texture(photo, model.mean, pose, model, config).textures["M_Face"]
+        return np.abs(texture[mask][unseen].astype(int) - hair).max(axis=1)
+    haired = _photo(model, pose, haired_at)
+    on, off = distance(haired, SMALL), distance(haired, replace(SMALL, scalp_hair=False))
+    assert np.median(on) <= 15 and np.median(off) > 60, (np.median(on), np.median(off))
+    bald = distance(_photo(model, pose, lambda x, y: SKIN + 0 * x[:, None]), SMALL)
+    assert np.median(bald) > 60, np.median(bald)
