@@ -1,6 +1,7 @@
 """How well the photo's segmentation finds the face: faces68's validation people.
 
     .venv/bin/python bench/segmentation.py [--every 10] [--method auto|grabcut|numpy]
+        [--iterations 2] [--megapixels 0.1] [--people validation|training]
 
 For every ``--every``-th validation face (``core.training.datasets.person_split``), the head
 is fitted to the 51 annotated inner points as the pipeline fits a given .pts
@@ -12,7 +13,9 @@ jaw and chin beyond the inner points are the segmentation's to find): the inters
 union of that polygon with the segmentation's face skin, the share of the polygon labelled
 background (or clothing), the share labelled occluder (glasses frames, sought with the
 annotated brows and eyes; most of these people wear none), and the segmentation's time per
-face (CPU seconds).  Printed: medians and the 10th percentile of the overlap, the mean
+face (CPU seconds).  ``--iterations`` / ``--megapixels`` set ``SegmentationConfig``'s (a
+preset's cheaper settings); ``--people training`` scores the training people instead, to
+choose settings on.  Printed: medians and the 10th percentile of the overlap, the mean
 background share, the occluder share, the time.
 """
 
@@ -45,10 +48,15 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--every", type=int, default=10)
     ap.add_argument("--method", default="auto")
+    ap.add_argument("--iterations", type=int, default=SegmentationConfig.iterations)
+    ap.add_argument("--megapixels", type=float, default=SegmentationConfig.megapixels)
+    ap.add_argument("--people", default="validation", choices=("validation", "training"))
     args = ap.parse_args()
     model = load_model()
-    config = replace(SegmentationConfig(), method=args.method)
-    _, val = person_split(faces68())
+    config = replace(SegmentationConfig(), method=args.method, iterations=args.iterations,
+                     megapixels=args.megapixels)
+    train, val = person_split(faces68())
+    val = train if args.people == "training" else val
     val = val[::args.every]
     tri_mat = model.face_material[model.triangle_face]
     occ = model.triangles[np.isin(tri_mat, [model.material_names.index(n) for n in OCCLUDERS])]
@@ -75,8 +83,9 @@ def main():
         backs.append(np.isin(labels[region], (BACKGROUND, CLOTHING)).mean())
         occluded.append((labels[region] == OCCLUDER).mean())
     ious, backs, occluded = np.array(ious), np.array(backs), np.array(occluded)
-    print(f"faces68 validation faces: {len(ious)} (every {args.every}th), method "
-          f"{', '.join(sorted(methods))}")
+    print(f"faces68 {args.people} faces: {len(ious)} (every {args.every}th), method "
+          f"{', '.join(sorted(methods))}, {config.iterations} iterations, "
+          f"{config.megapixels} megapixels")
     print(f"face polygon (68 points) vs the face-skin class: IoU median {np.median(ious):.3f}, "
           f"10th percentile {np.percentile(ious, 10):.3f}, mean {ious.mean():.3f}")
     print(f"share of the polygon labelled background or clothing: mean {100 * backs.mean():.1f}%, "
