@@ -1,6 +1,8 @@
 """Named settings (``presets/*.json`` at the repository / extension root) as serialised
-``ReconstructionConfig`` values: ``{"name": ..., "description": ..., "config": {...}}``
-where ``config`` holds only the fields that differ from the defaults, nested per stage."""
+``ReconstructionConfig`` values: ``{"name": ..., "description": ..., "config": {...},
+"outputs": {...}}`` where ``config`` holds only the fields that differ from the defaults,
+nested per stage, and the optional ``outputs`` those of ``core.io.export.OutputConfig``
+(what the files written beside the head look like: the preview's size)."""
 
 import dataclasses
 import json
@@ -8,7 +10,7 @@ from pathlib import Path
 
 from .errors import InvalidInput
 
-__all__ = ["PRESETS_DIR", "preset_names", "load_preset", "user_config",
+__all__ = ["PRESETS_DIR", "preset_names", "load_preset", "output_config", "user_config",
            "add_choice_arguments", "config_to_dict", "config_from_dict"]
 
 PRESETS_DIR = Path(__file__).resolve().parent.parent / "presets"
@@ -52,16 +54,28 @@ def preset_names(directory=PRESETS_DIR):
     return sorted(p.stem for p in Path(directory).glob("*.json"))
 
 
-def load_preset(name, directory=PRESETS_DIR):
-    """(ReconstructionConfig, description) of the preset ``name`` (file stem, any case)."""
-    from .pipeline import ReconstructionConfig
+def _preset_data(name, directory):
     path = Path(directory) / f"{name.lower()}.json"
     if not path.is_file():
         raise InvalidInput(f"There is no preset {name!r}; choose one of "
                            f"{', '.join(preset_names(directory))}.")
-    data = json.loads(path.read_text())
+    return json.loads(path.read_text())
+
+
+def load_preset(name, directory=PRESETS_DIR):
+    """(ReconstructionConfig, description) of the preset ``name`` (file stem, any case)."""
+    from .pipeline import ReconstructionConfig
+    data = _preset_data(name, directory)
     return (config_from_dict(ReconstructionConfig, data.get("config", {}), f"preset {name}"),
             data.get("description", ""))
+
+
+def output_config(name="balanced", directory=PRESETS_DIR):
+    """The ``core.io.export.OutputConfig`` of the preset ``name`` (its ``outputs``; the
+    defaults where it has none)."""
+    from .io.export import OutputConfig
+    return config_from_dict(OutputConfig, _preset_data(name, directory).get("outputs", {}),
+                            f"preset {name} outputs")
 
 
 def add_choice_arguments(parser):

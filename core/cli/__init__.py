@@ -16,12 +16,13 @@ def _progress(fraction, message):
 def cmd_reconstruct(args):
     from ..io.export import write_outputs
     from ..pipeline import reconstruct
-    from ..presets import user_config
+    from ..presets import output_config, user_config
     config = user_config(args.preset, correct_lighting=not args.keep_lighting,
                          fit_expression=not args.neutral, face=args.face, frame=args.frame)
+    outputs = output_config(args.preset)
     t = time.perf_counter()
     result = reconstruct(args.image, args.landmarks, config=config, progress=_progress)
-    written = write_outputs(result, args.out)
+    written = write_outputs(result, args.out, config=outputs)
     print(f"Reconstructed {args.image} in {time.perf_counter() - t:.2f} s "
           f"(landmark residual {result.residual_px:.2f} px, ||c|| {result.mahalanobis:.2f}).")
     for name, path in written.items():

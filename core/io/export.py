@@ -6,15 +6,35 @@ tile k): each textured material has its own image, and viewers repeat the textur
 """
 
 import json
+from dataclasses import dataclass
+from numbers import Integral
 from pathlib import Path
 
 import numpy as np
 
+from ..errors import InvalidInput
 from .images import read_image, write_image
 from .preview import render_preview, render_segmentation, with_segmentation
 from ..detection.video import read_frame
 
-__all__ = ["write_obj", "write_outputs", "contact_sheet"]
+__all__ = ["OutputConfig", "write_obj", "write_outputs", "contact_sheet"]
+
+
+@dataclass(frozen=True)
+class OutputConfig:
+    """What ``write_outputs`` writes beside the head (a preset's ``outputs``).
+
+    preview_size: the side of each of the preview's square tiles, px (the photo with the
+    fit over it beside the turned head; at least 128); its segmentation panel is a third
+    of it tall."""
+
+    preview_size: int = 512
+
+    def __post_init__(self):
+        if not (isinstance(self.preview_size, Integral) and not isinstance(self.preview_size, bool)
+                and self.preview_size >= 128):
+            raise InvalidInput("outputs preview_size is the preview's tile side in pixels, a "
+                               f"whole number of at least 128; got {self.preview_size!r}.")
 
 
 def _texture_name(material):
@@ -62,13 +82,13 @@ def write_obj(result, path):
     return written
 
 
-def write_outputs(result, out_dir, image=None):
+def write_outputs(result, out_dir, image=None, config=OutputConfig()):
     """head.obj, head.mtl, the textures, preview.png and result.json in ``out_dir``.
 
     image: the photo (H,W,3) uint8 for the preview (the segmentation the texture was taken
     with, ``result.segmentation``, set into its corner); read from ``result.source`` if None
-    (for a video, its chosen frame ``result.frame``).
-    Returns name -> path of everything written.
+    (for a video, its chosen frame ``result.frame``); config: ``OutputConfig`` (the preview's
+    size).  Returns name -> path of everything written.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -78,8 +98,10 @@ def write_outputs(result, out_dir, image=None):
                  else read_image(result.source))
     if image is not None:
         written["preview"] = out / "preview.png"
+        size = config.preview_size
         write_image(written["preview"], with_segmentation(
-            render_preview(result, image), render_segmentation(result, image, height=170)))
+            render_preview(result, image, size),
+            render_segmentation(result, image, height=size // 3), size))
     summary = result.summary()
     summary["files"] = {k: Path(p).name for k, p in written.items()}
     written["json"] = out / "result.json"

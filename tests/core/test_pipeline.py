@@ -490,7 +490,7 @@ def test_the_preview_shows_the_textures_segmentation_without_segmenting_again(
     preview = read_image(write_outputs(result, tmp_path / "with")["preview"])
     plain = read_image(write_outputs(dataclasses.replace(result, segmentation=None),
                                      tmp_path / "without")["preview"])
-    panel = render_segmentation(result, read_image(PHOTO), height=170)
+    panel = render_segmentation(result, read_image(PHOTO), height=512 // 3)
     h, w = panel.shape[:2]
     assert np.array_equal(preview[512 - h - 4:512 - 4, 4:4 + w], panel)
     assert np.array_equal(preview[:, 512:], plain[:, 512:])     # the rest is unchanged

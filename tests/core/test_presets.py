@@ -54,3 +54,37 @@ def test_reconstruction_config_validates_where_it_is_made():
         replace(ReconstructionConfig(), fit_points=("nose_tip", "mouth_left"))
     with pytest.raises(InvalidInput, match="min_face_score"):
         ReconstructionConfig(min_face_score=1.5)
+
+
+def test_a_presets_outputs_are_an_output_config():
+    """``outputs`` of a preset file is core.io.export.OutputConfig's, validated there; a
+    preset without it writes the defaults."""
+    import json
+
+    from core.io.export import OutputConfig
+    from core.presets import output_config
+    assert output_config("balanced") == OutputConfig()
+    assert output_config("fast").preview_size < OutputConfig().preview_size
+    assert config_from_dict(OutputConfig, {"preview_size": 256}).preview_size == 256
+    with pytest.raises(InvalidInput, match="preview_size"):
+        OutputConfig(preview_size=40)
+    with pytest.raises(InvalidInput, match="previewsize"):
+        config_from_dict(OutputConfig, {"previewsize": 256})
+
+
+def test_write_outputs_draws_the_preview_at_the_outputs_size(tmp_path, model):
+    """The preview's tiles are OutputConfig.preview_size square (two side by side), the
+    segmentation panel a third of it tall, framed in white, in the first tile's corner."""
+    from conftest import SMOKE
+    from core.io.export import OutputConfig, write_outputs
+    from core.io.images import read_image
+    from core.pipeline import reconstruct
+    photo = SMOKE / "eos_lfpw" / "image_0010.png"
+    result = reconstruct(photo, SMOKE / "eos_lfpw" / "image_0010.pts",
+                         config=load_preset("fast")[0], model=model)
+    written = write_outputs(result, tmp_path, config=OutputConfig(preview_size=256))
+    preview = read_image(written["preview"])
+    assert preview.shape == (256, 512, 3)
+    top = 256 - 256 // 3 - 4                                      # the panel's first row
+    assert (preview[top - 2, 2] == 255).all() and (preview[top - 1, 2:40] == 255).all()
+    assert not (preview[top + 10, 4:40] == 255).all()              # the panel inside
