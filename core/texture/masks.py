@@ -1,6 +1,6 @@
 """Masks on a pixel grid for the segmentation (``core.texture.segmentation``) and the glasses
 frames (``core.texture.frames``): a convex hull, inside a polygon, near a polyline, grown,
-feathered.  Coordinates x right, y down, in pixels."""
+feathered, reached from the bottom edge.  Coordinates x right, y down, in pixels."""
 
 import numpy as np
 
@@ -61,3 +61,29 @@ def _feathered(person, radius):
     blurred = _box(person.astype(np.float32), max(int(round(radius)), 1))
     x = np.clip((blurred - 0.5) * 2.0, 0.0, 1.0)
     return (x * x * (3 - 2 * x)).astype(np.float32)
+
+
+def _reached_from_bottom(mask):
+    """(h,w) bool: the pixels of ``mask`` (h,w) bool connected (8-neighbours) through ``mask``
+    to its bottom row (OpenCV's connected components where it imports; else grown row band by
+    row band until nothing changes)."""
+    from ..io.opencv import have_opencv
+    if not mask[-1].any():
+        return np.zeros_like(mask)
+    if have_opencv():
+        import cv2
+        _, pieces = cv2.connectedComponents(mask.astype(np.uint8), connectivity=8)
+        bottom = np.unique(pieces[-1][mask[-1]])
+        return np.isin(pieces, bottom) & mask
+    reached = np.zeros_like(mask)
+    reached[-1] = mask[-1]
+    while True:
+        grown = reached.copy()
+        grown[:-1] |= reached[1:]
+        grown[1:] |= reached[:-1]
+        grown[:, :-1] |= grown[:, 1:]
+        grown[:, 1:] |= grown[:, :-1]
+        grown &= mask
+        if (grown == reached).all():
+            return reached
+        reached = grown

@@ -25,12 +25,17 @@ away from the person's edge (where the background mixes into its pixels).  Below
 (``clothing_below`` face heights under the face's lowest seed point), what is not skin by
 colour, not skin by hue (``_cooler_than_skin``: the neck in shadow or light) and not the
 colour of the hair seen above the brows is clothing (a collar the graph cut took for the
-person, a shirt); the rest background.  Occluders: glasses frames, found around the eyes
-(given their and the brows' points) as thin structures darker than the skin either side of
-them (a morphological black-hat of the luma), in connected pieces long enough to be a rim
-and only when one crosses the bridge of the nose, where a face alone has no thin dark line
-(``core.texture.frames``; with OpenCV).  Other occluders are not told apart: a hand in
-front of the face is skin-coloured and counts as skin.
+person, a shirt); and so is, from there down, what is like neither the face's skin nor the
+throat's (the person's colours just under the chin; in a colour photo also skin's hue, not
+too dark) and reaches the bottom edge through such pixels (``_clothing_reach``: a dark
+collar, a white one in a grey photo, a suit as dark as the hair); the rest background.
+Occluders: glasses frames, found around the eyes (given their and the brows' points) as
+thin structures darker than the skin either side of them (a morphological black-hat of the
+luma), in connected pieces long enough to be a rim and only when one crosses the bridge of
+the nose, where a face alone has no thin dark line (``core.texture.frames``; with OpenCV).
+Other occluders are not told apart: a hand in front of the face is skin-coloured and
+counts as skin (in shadow below the chin, unlike the face and the throat, it can reach the
+bottom edge and be labelled clothing).
 
 The result keeps the labels at the working resolution with the mapping to the photo; the
 soft ``keep`` map (the person, feathered over ``feather`` head sizes; 0 on occluders) is
@@ -48,9 +53,10 @@ import numpy as np
 
 from ..errors import InvalidInput
 from ..io.opencv import have_opencv
-from .cut import _box, _cooler_than_skin, _distance, _grabcut, _histogram_cut, _skin_model
+from .cut import (MIN_SAMPLES, _box, _cooler_than_skin, _distance, _grabcut, _histogram_cut,
+                  _skin_model)
 from .frames import glasses_frames
-from .masks import _convex_hull, _dilate, _feathered, _inside_polygon
+from .masks import _convex_hull, _dilate, _feathered, _inside_polygon, _reached_from_bottom
 
 __all__ = ["SegmentationConfig", "Segmentation", "segment_photo", "BlankPhoto", "CLASSES",
            "CLASS_COLOURS", "BACKGROUND", "SKIN", "HAIR", "CLOTHING", "OCCLUDER"]
@@ -83,7 +89,9 @@ class SegmentationConfig:
     face heights (of the seed points) under the face's lowest seed point (the chin pulled
     in by ``jaw_inset``) from which a pixel that is neither skin (by colour or hue, within
     ``skin_distance``) nor hair-coloured (within ``skin_distance`` of the hair above the
-    brows) is clothing; feather: head sizes over which the ``keep``
+    brows) is clothing; clothing_reach: from there down, what is like neither the face's
+    skin nor the throat's and reaches the bottom edge through such pixels is clothing too
+    (``_clothing_reach``); feather: head sizes over which the ``keep``
     map falls from 1 inside the person to 0 at its edge; min_contrast: 8-bit levels of
     spread (standard deviation) the crop needs, below which the photo is refused as blank;
     min_hair: the hair above the brows must cover this share of the face polygon's area for
@@ -114,6 +122,7 @@ class SegmentationConfig:
     min_hair: float = 0.15
     inset: float = 0.06
     jaw_inset: float = 0.2
+    clothing_reach: bool = True
     frames: bool = True
     frame_width: float = 0.05
     frame_contrast: float = 15.0
@@ -362,11 +371,47 @@ def segment_photo(image, head, face, config=SegmentationConfig(), up=(0.0, -1.0)
         like_hair = _distance(pixels, hair_mean, hair_inverse).reshape(h, w)
         below &= like_hair > config.skin_distance
     labels[below] = CLOTHING
+    if config.clothing_reach:
+        labels[_clothing_reach(pixels, person, polygon, distance, along, across,
+                               height.min() - config.clothing_below * face_height,
+                               height.min(), centre, np.ptp(face @ np.array([-up[1], up[0]])),
+                               config)] = CLOTHING
     if eyes is not None and config.frames and have_opencv():
         labels[glasses_frames(small, (eyes - [x0, y0]) * [sx, sy], config) & person] = OCCLUDER
     keep = _feathered(np.isin(labels, (SKIN, HAIR)), max(config.feather * size * scale, 0.5))
     keep[labels == OCCLUDER] = 0.0                   # thinner than the feather: none at all
     return Segmentation(labels, keep, (float(x0), float(y0)), scale, (H, W), method, skin, hair)
+
+
+def _clothing_reach(pixels, person, polygon, distance, along, across, chin, lowest, centre,
+                    width, config):
+    """(h,w) bool: the person's pixels below ``chin`` (``along``, the working pixels' height
+    along the head's up, px, below it) that are like neither the face's skin (``distance``
+    (h,w) from its colours above ``config.skin_distance``, outside the face ``polygon``) nor
+    the throat's (``_skin_model`` of the person's pixels between ``chin`` and the ``lowest``
+    seed point's height, within a quarter of the face's ``width`` of its ``centre`` across:
+    the neck under the chin, in whatever light) nor, in a colour photo (the face's median
+    log R/G above 0.05), skin's hue (``_cooler_than_skin``) at half the face's median luma
+    or more, and that reach the grid's bottom edge through such pixels, whatever the
+    person's label there: a collar, a shirt or a suit, dark, white or coloured, below a neck
+    of skin (``_reached_from_bottom``).  pixels (h*w,3) float; person, polygon (h,w) bool;
+    along, across (h,w) px; chin, lowest, centre, width px."""
+    h, w = person.shape
+    under = along < chin
+    like_skin = (distance <= config.skin_distance) | polygon
+    throat = (person & ~polygon & ~under & (along < lowest)
+              & (np.abs(across - centre) < 0.25 * width))
+    if throat.sum() >= MIN_SAMPLES:
+        mean, inverse, _ = _skin_model(pixels[throat.ravel()])
+        like_skin |= _distance(pixels, mean, inverse).reshape(h, w) <= config.skin_distance
+    skin = pixels[polygon.ravel()]
+    luma = pixels @ [0.2126, 0.7152, 0.0722]
+    if np.median(np.log(np.maximum(skin[:, 0], 1) / np.maximum(skin[:, 1], 1))) > 0.05:
+        # A photo in colour: skin's hue in shadow or light, not too dark to have a hue.
+        hue = ((_cooler_than_skin(pixels, skin) <= config.skin_distance)
+               & (luma >= 0.5 * np.median(skin @ [0.2126, 0.7152, 0.0722])))
+        like_skin |= hue.reshape(h, w)
+    return _reached_from_bottom(under & ~like_skin) & person
 
 
 def _resized(image, w, h):

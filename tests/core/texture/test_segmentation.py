@@ -282,3 +282,36 @@ def test_the_eyes_points_are_checked(rng):
     image, fitted, face, points, _ = _eyes_scene(rng, glasses=True)
     with pytest.raises(InvalidInput, match="22 brow and eye points"):
         segment_photo(image, fitted, face, eyes=points[:12])
+
+
+@pytest.mark.parametrize("method", ["grabcut", "numpy"])
+def test_a_dark_collar_below_the_neck_is_clothing_and_not_taken(method, rng):
+    # A neck of skin under the chin, a dark collar band round its foot, a shirt below it
+    # down to the photo's bottom edge; the fitted head's neck reaches over the collar. The
+    # collar is as dark as no skin and has no hue to judge: only its reach to the bottom
+    # edge through what is like neither the face nor the throat tells it apart
+    # (SegmentationConfig.clothing_reach); the neck stays skin.
+    if method == "grabcut":
+        pytest.importorskip("cv2")
+    image, head, fitted, face, hair = _scene((128, 128, 128), rng)
+    y, x = np.mgrid[0:SHAPE[0], 0:SHAPE[1]]
+    neck = (y > 240) & (y < 300) & (np.abs(x - 160) < 40)
+    collar = (y >= 300) & (y < 316) & (np.abs(x - 160) < 60)
+    shirt = (y >= 316) & (np.abs(x - 160) < 140)
+    image[neck] = np.clip(np.array(SKIN_RGB) + rng.normal(0, 4, (neck.sum(), 3)), 0, 255)
+    image[collar] = np.clip(35 + rng.normal(0, 3, (collar.sum(), 3)), 0, 255)
+    image[shirt] = np.clip(np.array((40, 60, 150)) + rng.normal(0, 4, (shirt.sum(), 3)), 0, 255)
+    fitted = fitted | ((y > 240) & (y < 330) & (np.abs(x - 160) < 46))
+    labels = {}
+    for reach in (True, False):
+        seg = segment_photo(image, fitted, face,
+                            SegmentationConfig(method=method, clothing_reach=reach))
+        labels[reach] = seg.full_labels()
+        if reach:
+            keep = seg.keep_at(x[collar].astype(np.float32), y[collar].astype(np.float32))
+            assert np.median(keep) == 0.0, np.median(keep)
+    inner = collar & (np.abs(x - 160) < 40) & (y > 303) & (y < 313)
+    assert np.isin(labels[True][inner], (CLOTHING, BACKGROUND)).mean() > 0.9
+    assert np.isin(labels[False][inner], (SKIN, HAIR)).mean() > 0.5    # the rule is needed
+    throat = neck & (y > 250) & (y < 290) & (np.abs(x - 160) < 30)
+    assert (labels[True][throat] == SKIN).mean() > 0.9
