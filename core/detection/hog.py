@@ -20,12 +20,18 @@ sum_{a,b} F[i + a k, j + b k] . W[a, b] + bias with k = CELL / STRIDE (:func:`re
 the template then spans level px [STRIDE i, STRIDE i + T CELL).  A turned pose's
 filter is also run mirrored (:func:`mirror_filter`).  The template's square is the
 reported face box grown by ``CONTEXT`` about its centre (some of the head's outline).
+
+The responses are computed as a cascade (:func:`cascade_responses`): a first stage at every
+k-th anchor each way (:func:`coarse_responses`, a quarter of the anchors), then the full
+responses only around the anchors it passes (:func:`responses_at`); :func:`responses`
+gives them at every anchor.
 """
 
 import numpy as np
 
 __all__ = ["CELL", "STRIDE", "BINS", "TEMPLATE", "CONTEXT", "CLIP", "STEP", "hog_features",
-           "responses", "mirror_filter", "template_side", "level_boxes"]
+           "responses", "coarse_responses", "responses_at", "cascade_responses",
+           "mirror_filter", "template_side", "level_boxes"]
 
 #: Cell side, level px.
 CELL = 4
@@ -69,16 +75,20 @@ def hog_features(level):
     # The bin without arctan2 (the slowest step): the gradient turned into the half plane
     # y >= 0, its angle t from +x is at least bin k's lower edge where cos t <= cos(edge).
     c = np.where(gy < 0, -gx, gx) / np.maximum(mag, 1e-6)
-    b = np.zeros(L.shape, np.int64)
+    b = np.zeros(L.shape, np.uint8)
     for edge in _COS_EDGES:
         b += c <= edge
-    # Half cells: STRIDE x STRIDE px sums per bin, by one bincount.
+    # Half cells: STRIDE x STRIDE px sums per bin, one scatter per px of a half cell (each
+    # half cell once in a scatter).
     h2, w2 = h // STRIDE, w // STRIDE
-    rows = np.arange(h2 * STRIDE) // STRIDE
-    cols = np.arange(w2 * STRIDE) // STRIDE
-    cell = (rows[:, None] * w2 + cols[None, :]) * BINS + b[:h2 * STRIDE, :w2 * STRIDE]
-    half = np.bincount(cell.ravel(), mag[:h2 * STRIDE, :w2 * STRIDE].ravel(),
-                       h2 * w2 * BINS).reshape(h2, w2, BINS).astype(np.float32)
+    half = np.zeros((h2 * w2, BINS), np.float32)
+    at = np.arange(h2 * w2) * BINS
+    flat = half.reshape(-1)
+    for dy in range(STRIDE):
+        for dx in range(STRIDE):
+            px = np.s_[dy:h2 * STRIDE:STRIDE, dx:w2 * STRIDE:STRIDE]
+            flat[at + b[px].ravel()] += mag[px].ravel()
+    half = half.reshape(h2, w2, BINS)
     k = CELL // STRIDE
     hc, wc = h2 - k + 1, w2 - k + 1
     C = np.zeros((hc, wc, BINS), np.float32)
@@ -86,38 +96,141 @@ def hog_features(level):
         for dx in range(k):
             C += half[dy:dy + hc, dx:dx + wc]
     # Block energy: block (i, j) = cells (i, j), (i, j + k), (i + k, j), (i + k, j + k).
-    e = (C * C).sum(2)
+    e = np.einsum("ijk,ijk->ij", C, C)
     E = e[:-k, :-k] + e[:-k, k:] + e[k:, :-k] + e[k:, k:]           # (hc - k, wc - k)
     # Cell (i, j) lies in the blocks with top-left (i - k or i, j - k or j); at the border
     # the nearest block stands in for a missing one.
     Ep = E[np.clip(np.arange(-k, hc), 0, hc - k - 1)][:, np.clip(np.arange(-k, wc), 0, wc - k - 1)]
-    F = np.zeros_like(C)
-    for oy in (0, k):
-        for ox in (0, k):
-            n = 1.0 / np.sqrt(Ep[oy:oy + hc, ox:ox + wc] + EPS)
-            F += np.minimum(C * n[:, :, None], CLIP)
-    return F * 0.25
+    # min(C n, CLIP) summed over the four blocks' n: C times their sum where no block clips
+    # (C times the largest n stays within CLIP), the clipped sum elsewhere.
+    ns = [1.0 / np.sqrt(Ep[oy:oy + hc, ox:ox + wc] + EPS) for oy in (0, k) for ox in (0, k)]
+    F = C * (0.25 * (ns[0] + ns[1] + ns[2] + ns[3]))[:, :, None]
+    top = np.maximum(np.maximum(ns[0], ns[1]), np.maximum(ns[2], ns[3]))
+    clipped = np.flatnonzero(C * top[:, :, None] > CLIP)
+    c, cell = C.reshape(-1)[clipped], clipped // BINS
+    F.reshape(-1)[clipped] = 0.25 * sum(np.minimum(c * n.reshape(-1)[cell], CLIP) for n in ns)
+    return F
 
 
 def responses(features, filters, biases):
     """Responses of P filters (P, T, T, BINS) with biases (P,) at every anchor of features
     (hc, wc, BINS): (P, hc - (T - 1) k, wc - (T - 1) k) float32, k = CELL / STRIDE (empty
-    when the level is smaller than a template)."""
+    when the level is smaller than a template).  The anchors fall into k x k classes by
+    (i mod k, j mod k); on each class the filter is a dense correlation
+    (:func:`coarse_responses` is the class (0, 0))."""
     k = CELL // STRIDE
-    hc, wc, _ = features.shape
     P, T = len(filters), np.shape(filters)[1]
-    span = (T - 1) * k
-    nh, nw = hc - span, wc - span
+    nh, nw = (n - (T - 1) * k for n in features.shape[:2])
+    out = np.zeros((P, max(nh, 0), max(nw, 0)), np.float32)
     if nh <= 0 or nw <= 0:
-        return np.zeros((P, max(nh, 0), max(nw, 0)), np.float32)
-    Wf = np.asarray(filters, np.float32).reshape(P, T * T, BINS)
-    # One product per filter tap, each a contiguous (hc, wc) map, then the shifted sums.
-    G = (Wf.reshape(-1, BINS) @ features.reshape(-1, BINS).T).reshape(P, T, T, hc, wc)
-    out = np.zeros((P, nh, nw), np.float32)
-    for a in range(T):
-        for b in range(T):
-            out += G[:, a, b, a * k:a * k + nh, b * k:b * k + nw]
-    return out + np.asarray(biases, np.float32)[:, None, None]
+        return out
+    Wt, bias = _taps(filters, biases)
+    for py in range(min(k, nh)):
+        for px in range(min(k, nw)):
+            out[:, py::k, px::k] = _dense(features[py::k, px::k], Wt, T, P) + bias
+    return out
+
+
+def coarse_responses(features, filters, biases):
+    """The responses (P, ceil(nh / k), ceil(nw / k)) float32 at the anchors (k i, k j) only,
+    every k-th anchor each way (nh, nw as :func:`responses`'; a quarter of its work): the
+    first stage of :func:`cascade_responses`."""
+    k = CELL // STRIDE
+    P, T = len(filters), np.shape(filters)[1]
+    nh, nw = (n - (T - 1) * k for n in features.shape[:2])
+    if nh <= 0 or nw <= 0:
+        return np.zeros((P, max(-(-nh // k), 0), max(-(-nw // k), 0)), np.float32)
+    Wt, bias = _taps(filters, biases)
+    return _dense(features[::k, ::k], Wt, T, P) + bias
+
+
+def responses_at(features, filters, biases, iy, ix):
+    """The responses (P, n) float32 at the anchors (iy, ix) (n,) only (as :func:`responses`
+    gives them there).  A filter row's T taps read T BINS consecutive values of a copy of
+    the features with their columns sorted by j mod k; each such run that some anchor
+    needs is multiplied by all filter rows once (neighbouring anchors share most runs),
+    and each anchor sums its T rows' products."""
+    k = CELL // STRIDE
+    P, T = len(filters), np.shape(filters)[1]
+    hc, wc, bins = features.shape
+    iy, ix = np.asarray(iy), np.asarray(ix)
+    wq = -(-wc // k)
+    Fq = np.zeros((hc, k, wq, bins), np.float32)          # (y, x mod k, x // k, bin)
+    for p in range(k):
+        Fq[:, p, :len(range(p, wc, k))] = features[:, p::k]
+    flat = Fq.reshape(-1)
+    runs = np.lib.stride_tricks.as_strided(flat, (flat.size // bins - T + 1, T * bins),
+                                           (bins * flat.itemsize, flat.itemsize))
+    # run of anchor n's filter row a: features row iy + k a, columns ix + k b (b < T)
+    rows = ((iy[:, None] + k * np.arange(T)) * k + (ix % k)[:, None]) * wq + (ix // k)[:, None]
+    used = np.zeros(len(runs), bool)
+    used[rows] = True
+    needed = np.nonzero(used)[0]
+    at = np.zeros(len(runs), np.int64)
+    at[needed] = np.arange(len(needed))
+    W = np.asarray(filters, np.float32)                   # (p, a, b, c) -> ((b, c), (a, p))
+    D = (runs[needed] @ W.transpose(2, 3, 1, 0).reshape(T * bins, T * P)).reshape(-1, T, P)
+    out = D[at[rows], np.arange(T)].sum(1)                # (n, P)
+    return out.T + np.asarray(biases, np.float32)[:, None]
+
+
+def cascade_responses(features, filters, biases, first):
+    """The best filter's response (nh, nw) float32 (-inf where not evaluated) and the
+    anchors (nh, nw) bool whose 3x3 neighbourhood it holds in full.  The first stage
+    (:func:`coarse_responses`, every k-th anchor each way) passes the anchors whose best
+    response is at least ``first``; the responses are then evaluated at every anchor within
+    two anchors of a passed one (:func:`responses_at`), and the anchors within one of a
+    passed one are returned as complete: every anchor lies within one of some first-stage
+    anchor, so an anchor is left out only when all its first-stage neighbours are below
+    ``first``."""
+    k = CELL // STRIDE
+    T = np.shape(filters)[1]
+    nh, nw = (n - (T - 1) * k for n in features.shape[:2])
+    R = np.full((max(nh, 0), max(nw, 0)), -np.inf, np.float32)
+    if nh <= 0 or nw <= 0:
+        return R, np.zeros(R.shape, bool)
+    passed = np.zeros(R.shape, bool)
+    passed[::k, ::k] = coarse_responses(features, filters, biases).max(0) >= first
+    complete = _grown(passed)
+    iy, ix = np.nonzero(_grown(complete))
+    if len(iy):
+        R[iy, ix] = responses_at(features, filters, biases, iy, ix).max(0)
+    return R, complete
+
+
+def _grown(mask):
+    """mask (h, w) bool grown by one entry each way (3x3)."""
+    P = np.pad(mask, 1)
+    h, w = mask.shape
+    out = np.zeros_like(mask)
+    for dy in range(3):
+        for dx in range(3):
+            out |= P[dy:dy + h, dx:dx + w]
+    return out
+
+
+def _taps(filters, biases):
+    """The filters as one matrix (BINS T, T P), rows (bin, column b), columns (row a,
+    filter p), and the biases (P, 1, 1) float32."""
+    W = np.asarray(filters, np.float32)
+    P, T, _, bins = W.shape
+    Wt = np.ascontiguousarray(W.transpose(1, 0, 3, 2).reshape(T * P, bins * T))   # (a p, c b)
+    return Wt, np.asarray(biases, np.float32)[:, None, None]
+
+
+def _dense(F, Wt, T, P):
+    """The dense correlation of features F (h, w, BINS) with the filters (:func:`_taps`,
+    transposed: (T P, BINS T)): (P, h - T + 1, w - T + 1).  One matrix product for the
+    filters' rows (each row's T taps in a window of T columns), then T shifted sums."""
+    h, w, bins = F.shape
+    n, m = h - T + 1, w - T + 1
+    X = np.lib.stride_tricks.sliding_window_view(F, T, axis=1)           # (h, m, bins, T)
+    X = np.ascontiguousarray(X).reshape(h * m, bins * T)
+    Z = (Wt @ X.T).reshape(T, P, h, m)                                   # (a, p, y, x)
+    out = Z[0, :, :n].copy()
+    for a in range(1, T):
+        out += Z[a, :, a:a + n]
+    return out
 
 
 def mirror_filter(W):

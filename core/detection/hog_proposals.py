@@ -1,7 +1,9 @@
 """The numpy HOG proposal stage (``DetectionConfig(proposals="hog")``): the HOG pose filters
-(``core.detection.hog``) over an image pyramid propose face boxes (:meth:`HogScanner.hog_boxes`),
-each mapped to a scan window by the trained hog_rule and scored by the SVM over a
-neighbourhood of shifts and scales as Haar boxes are, its best window then hill-climbed
+(``core.detection.hog``, as a cascade: ``hog.cascade_responses``) over an image pyramid
+propose face boxes (:meth:`HogScanner.hog_boxes`), each mapped to a scan window by the
+trained hog_rule and scored by the SVM over a neighbourhood of shifts and scales as Haar
+boxes are (the full SVM only on each box's best windows by the small one,
+:meth:`HogScanner.hog_decisions`), its best window then hill-climbed
 (:meth:`HogScanner.climb`), and its probability taken from the SVM decision, the count of
 merged filter maxima and the box's filter response (:meth:`HogScanner.hog_scored`,
 :meth:`HogScanner.hog_probability`).  No OpenCV.
@@ -17,7 +19,8 @@ from .proposals import Pyramid, Scanner, _resample, best_windows, box_overlap
 from .scoring import REMAKE, WINDOW, normalise_windows, platt_probability, rbf_features
 from ..errors import InvalidInput
 
-__all__ = ["HogScanner", "HOG_MAX", "HOG_OVERLAP", "HOG_REACH", "HOG_CLIMB", "CLIMB_FROM"]
+__all__ = ["HogScanner", "HOG_MAX", "HOG_OVERLAP", "HOG_REACH", "HOG_CLIMB", "HOG_FIRST",
+           "HOG_FULL", "CLIMB_FROM"]
 
 #: At most this many HOG proposals (the best groups) per image go to the SVM.
 HOG_MAX = 30
@@ -27,6 +30,12 @@ HOG_OVERLAP = 0.5
 HOG_REACH = 2
 #: At most this many hill-climbing steps move a HOG box's best window (Scanner.climb).
 HOG_CLIMB = 4
+#: The cascade's first stage (every second anchor each way) passes anchors whose best filter
+#: response is at least hog_t minus this (None: every anchor evaluated in full).
+HOG_FIRST = 0.7
+#: Of each box's windows only this many, the best by the small RBF stage, reach the full SVM
+#: (None: every window the small stage passes).
+HOG_FULL = 8
 #: Only windows of a final decision above this are climbed (far below it no step makes a
 #: face of them: the Platt threshold 0.1 asks for about 0 to 0.6).
 CLIMB_FROM = -1.5
@@ -69,14 +78,12 @@ class HogScanner(Scanner):
             raise InvalidInput("These detector weights have no HOG proposal stage; use "
                                f'DetectionConfig(proposals="cascade") or `{REMAKE}`.')
         pyramid = pyramid or Pyramid(grey)
-        rects, counts, resp = self.hog_boxes(grey, config)
+        rects, counts, resp = self.hog_boxes(grey, config, pyramid)
         x, windows, group, counts = self._rule_windows(grey, rects, counts, self.hog_rule_,
                                                        HOG_REACH, pyramid)
         if not len(x):
             return []
-        # Up to HOG_MAX boxes a photo: the small RBF stage first rejects windows the full
-        # one need not see (-inf), as in the numpy cascade.
-        d = self.score_windows(x)
+        d = self.hog_decisions(x, group, len(counts))
         boxes = self.report_box(windows)
         out = []
         for k, i in best_windows(d, group, len(counts)):
@@ -89,6 +96,27 @@ class HogScanner(Scanner):
             out.append((box, di, n, float(resp[k]),
                         float(self.hog_probability(di, n, resp[k]))))
         return out
+
+    def hog_decisions(self, x, group, n):
+        """Final decisions (m,) float64 of the normalised windows x (m, 361) of n boxes
+        (``group`` (m,) naming each window's box), -inf where not scored: the small RBF
+        stage rejects windows below its threshold, as in the numpy cascade, and of each
+        box's others only its HOG_FULL best by the small stage reach the full SVM (all of
+        them with HOG_FULL None, or weights whose cascade is not two RBF stages)."""
+        if HOG_FULL is None or len(self.rbf_) != 2:
+            return self.score_windows(x)
+        proj, sv, sv_sq, coef, b, gamma, t = self.rbf_[0]
+        f = rbf_features(x)
+        small = self.rbf_decision(f if proj is None else f @ proj, sv, sv_sq, coef, b, gamma)
+        order = np.lexsort((-small, group))             # by box, best small decision first
+        rank = np.empty(len(order), np.int64)
+        start = np.searchsorted(group[order], np.arange(n))
+        rank[order] = np.arange(len(order)) - np.repeat(start, np.diff(np.r_[start, len(order)]))
+        chosen = np.nonzero((small >= t) & (rank < HOG_FULL))[0]
+        d = np.full(len(x), -np.inf)
+        if len(chosen):
+            d[chosen] = self.final_decision(x[chosen], f[chosen])
+        return d
 
     def climb(self, pyramid, window, decision, steps=HOG_CLIMB):
         """Hill-climb a scan window (x0, y0, S) of final decision ``decision``: move it to
@@ -135,10 +163,11 @@ class HogScanner(Scanner):
             s *= hog.STEP
         return out
 
-    def hog_levels(self, grey, config):
-        """[(s, level image float32)] of :meth:`hog_scales`, resampled from one Pyramid."""
+    def hog_levels(self, grey, config, pyramid=None):
+        """[(s, level image float32)] of :meth:`hog_scales`, resampled from one Pyramid
+        (``pyramid``, the image's, made here if not given)."""
         h, w = grey.shape
-        pyramid = Pyramid(grey)
+        pyramid = pyramid or Pyramid(grey)
         out = []
         for s in self.hog_scales((h, w), config):
             m, base = pyramid.base(s)
@@ -146,20 +175,27 @@ class HogScanner(Scanner):
         return out
 
     def hog_maps(self, level):
-        """The best pose filter's response at every anchor of a level: (nh, nw) float32."""
-        r = hog.responses(hog.hog_features(level), self.hog_filters_, self.hog_biases_)
-        return r.max(0) if len(r) else r
+        """The best pose filter's response at the anchors of a level (nh, nw) float32 (-inf
+        where the cascade does not evaluate it) and the anchors (nh, nw) bool whose 3x3
+        neighbourhood it holds (``hog.cascade_responses`` with the first stage passing
+        responses from hog_t - HOG_FIRST; HOG_FIRST None: every anchor)."""
+        F = hog.hog_features(level)
+        if HOG_FIRST is None:
+            r = hog.responses(F, self.hog_filters_, self.hog_biases_).max(0)
+            return r, np.ones(r.shape, bool)
+        return hog.cascade_responses(F, self.hog_filters_, self.hog_biases_,
+                                     self.hog_t_ - HOG_FIRST)
 
-    def hog_boxes(self, grey, config):
+    def hog_boxes(self, grey, config, pyramid=None):
         """Proposed face boxes (m, 4), original px, their counts of merged filter maxima
         (m,) and their filter responses (m,): the 3x3 local maxima of the best response at or above hog_t on every level,
         each suppressing the worse ones it overlaps (IoU > HOG_OVERLAP), the HOG_MAX best."""
         boxes, scores = [], []
-        for s, level in self.hog_levels(grey, config):
-            R = self.hog_maps(level)
+        for s, level in self.hog_levels(grey, config, pyramid):
+            R, complete = self.hog_maps(level)
             if R.size == 0:
                 continue
-            iy, ix = _local_maxima(R, self.hog_t_)
+            iy, ix = _local_maxima(R, self.hog_t_, complete)
             if len(iy):
                 boxes.append(hog.level_boxes(iy, ix, s, self.hog_template_))
                 scores.append(R[iy, ix].astype(np.float64))
@@ -185,11 +221,12 @@ class HogScanner(Scanner):
         return np.array(rects), np.array(counts, np.float64), np.array(resp)
 
 
-def _local_maxima(R, threshold):
+def _local_maxima(R, threshold, complete=None):
     """(iy, ix) of the entries of R (h, w) at or above threshold that are 3x3 local maxima
-    (ties go to the first in raster order)."""
+    (ties go to the first in raster order), among the ``complete`` ones (h, w) bool if
+    given."""
     ok = R >= threshold
-    iy, ix = np.nonzero(ok)
+    iy, ix = np.nonzero(ok if complete is None else ok & complete)
     if not len(iy):
         return iy, ix
     P = np.pad(np.where(ok, R, -np.inf), 1, constant_values=-np.inf)
