@@ -392,9 +392,9 @@ def _clothing_reach(pixels, person, polygon, distance, along, across, chin, lowe
     seed point's height, within a quarter of the face's ``width`` of its ``centre`` across:
     the neck under the chin, in whatever light) nor, in a colour photo (the face's median
     log R/G above 0.05), skin's hue (``_cooler_than_skin``) at half the face's median luma
-    or more, and that reach the grid's bottom edge through such pixels, whatever the
-    person's label there: a collar, a shirt or a suit, dark, white or coloured, below a neck
-    of skin (``_reached_from_bottom``).  pixels (h*w,3) float; person, polygon (h,w) bool;
+    or more, and that reach the grid's bottom edge through such pixels or the background
+    (whatever its colour), whatever the person's label there: a collar, a shirt or a suit,
+    dark, white or coloured, below a neck of skin (``_reached_from_bottom``).  pixels (h*w,3) float; person, polygon (h,w) bool;
     along, across (h,w) px; chin, lowest, centre, width px."""
     h, w = person.shape
     under = along < chin
@@ -411,7 +411,7 @@ def _clothing_reach(pixels, person, polygon, distance, along, across, chin, lowe
         hue = ((_cooler_than_skin(pixels, skin) <= config.skin_distance)
                & (luma >= 0.5 * np.median(skin @ [0.2126, 0.7152, 0.0722])))
         like_skin |= hue.reshape(h, w)
-    return _reached_from_bottom(under & ~like_skin) & person
+    return _reached_from_bottom(under & ~(like_skin & person)) & person
 
 
 def _resized(image, w, h):
