@@ -129,8 +129,8 @@ def _skin_and_hair(surface, name, weight, skin, hair, config, seen=None):
         prior[ear] = np.maximum(prior[ear], 1.0 - weight[ear])
         if hair is None or seen is None or not config.scalp_hair:
             return base, prior
-        share = surface.scalp * _hair_nearby(surface.mask, seen[0] * (surface.scalp > 0),
-                                             seen[1])
+        region = surface.scalp > 0
+        share = surface.scalp * _hair_nearby(surface.mask, seen[0] * region, seen[1], region)
         prior = np.maximum(prior, share * (1.0 - weight))
     elif name == "M_BackHead" and hair is not None:
         share = surface.scalp
@@ -140,32 +140,31 @@ def _skin_and_hair(surface, name, weight, skin, hair, config, seen=None):
     return base[:, None] + share * (hair - base)[:, None], prior
 
 
-def _hair_nearby(mask, seen, hair, cell=8):
+def _hair_nearby(mask, seen, hair, where, cell=8):
     """(n,) float32 in [0,1]: the share of hair among what the photo shows near each covered
-    texel of a tile (``mask`` (S,S)): seen (n,), how well each texel is seen (0 where it
-    does not count), hair (n,) that weight where it shows hair; summed over cells of
-    ``cell`` x ``cell`` texels, the hair's share pulled and pushed over the unseen cells
-    (``pull_push``) and read back bilinearly at each texel."""
+    texel of a tile (``mask`` (S,S)) where ``where`` (n,) bool (0 elsewhere): seen (n,), how
+    well each texel is seen (0 where it does not count), hair (n,) that weight where it
+    shows hair; summed over cells of ``cell`` x ``cell`` texels, the hair's share pulled and
+    pushed over the unseen cells (``pull_push``) and read back bilinearly."""
     S = mask.shape[0]
     k = max(-(-S // cell), 1)
-    sums = np.zeros((2, k * cell, k * cell), np.float32)
-    covered = np.flatnonzero(mask)
-    for plane, value in zip(sums, (seen, hair)):
-        flat = np.zeros(S * S, np.float32)
-        flat[covered] = value
-        plane[:S, :S] = flat.reshape(S, S)
-    sums = sums.reshape(2, k, cell, k, cell).sum(axis=(2, 4))
-    share = _pull_push((sums[1] / np.maximum(sums[0], 1e-6))[None], np.minimum(sums[0], 1.0))[0]
-    rows, cols = np.divmod(covered, S)
-    y = np.clip((rows + 0.5) / cell - 0.5, 0, k - 1)
-    x = np.clip((cols + 0.5) / cell - 0.5, 0, k - 1)
-    y0, x0 = np.minimum(y.astype(np.int64), max(k - 2, 0)), np.minimum(x.astype(np.int64),
-                                                                          max(k - 2, 0))
+    rows, cols = np.divmod(np.flatnonzero(mask), S)
+    at = (rows // cell) * k + cols // cell
+    sums = [np.bincount(at, weights=v, minlength=k * k).reshape(k, k) for v in (seen, hair)]
+    share = _pull_push((sums[1] / np.maximum(sums[0], 1e-6)).astype(np.float32)[None],
+                       np.minimum(sums[0], 1.0).astype(np.float32))[0]
+    out = np.zeros(len(seen), np.float32)
+    some = np.flatnonzero(where)
+    y = np.clip((rows[some] + 0.5) / cell - 0.5, 0, k - 1)
+    x = np.clip((cols[some] + 0.5) / cell - 0.5, 0, k - 1)
+    y0 = np.minimum(y.astype(np.int64), max(k - 2, 0))
+    x0 = np.minimum(x.astype(np.int64), max(k - 2, 0))
     fy, fx = (y - y0).astype(np.float32), (x - x0).astype(np.float32)
     y1, x1 = np.minimum(y0 + 1, k - 1), np.minimum(x0 + 1, k - 1)
     top = share[y0, x0] + fx * (share[y0, x1] - share[y0, x0])
     bottom = share[y1, x0] + fx * (share[y1, x1] - share[y1, x0])
-    return np.clip(top + fy * (bottom - top), 0.0, 1.0)
+    out[some] = np.clip(top + fy * (bottom - top), 0.0, 1.0)
+    return out
 
 
 def _fill(mask, weight, colour, base, config, prior=None):
