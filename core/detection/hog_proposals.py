@@ -35,7 +35,7 @@ HOG_CLIMB = 4
 HOG_FIRST = 0.7
 #: Of each box's windows only this many, the best by the small RBF stage, reach the full SVM
 #: (None: every window the small stage passes).
-HOG_FULL = 8
+HOG_FULL = 6
 #: Only windows of a final decision above this are climbed (far below it no step makes a
 #: face of them: the Platt threshold 0.1 asks for about 0 to 0.6).
 CLIMB_FROM = -1.5
