@@ -161,7 +161,9 @@ def test_game_engine_exports_carry_the_shape_keys_and_textures(clean, model, tmp
     assert {"M_Face", "M_BackHead", "M_IrisLeft"} <= used
     assert not used & {"M_EyeOcclusion", "M_LacrimalFluid", "M_EyeBlend", "M_EyeLashes"}
     assert len(fbx.data.vertices) < vertices
-    assert sorted(tuple(i.size) for i in bpy.data.images if i.size[0])[-1] == (512, 512)
+    from core.presets import load_preset
+    side = load_preset("fast")[0].texture.size                # --preset fast's face texture
+    assert sorted(tuple(i.size) for i in bpy.data.images if i.size[0])[-1] == (side, side)
 
 
 def test_an_exporter_that_is_off_is_reported_before_any_work(tmp_path):

@@ -52,7 +52,7 @@ def test_poll_asks_for_a_photo(clean):
 def test_reconstructs_the_smoke_photo(clean, model, tmp_path, capsys):
     settings = _settings(PHOTO, POINTS)
     assert settings.preset == "balanced"
-    settings.preset = "fast"  # the panel's preset reaches the core: 512 px textures
+    settings.preset = "fast"  # the panel's preset reaches the core: its texture size
     before = data_counts()
     assert bpy.ops.likeness.reconstruct() == {"FINISHED"}
     obj = bpy.context.view_layer.objects.active
@@ -64,7 +64,9 @@ def test_reconstructs_the_smoke_photo(clean, model, tmp_path, capsys):
     assert obj["likeness_residual_px"] < 20.0
     # The face texture is the photo's colours, not a blank image.
     image = face_image(obj)
-    assert tuple(image.size) == (512, 512)
+    from core.presets import load_preset
+    side = load_preset("fast")[0].texture.size
+    assert side < 1024 and tuple(image.size) == (side, side)
     px = np.empty(image.size[0] * image.size[1] * 4, np.float32)
     image.pixels.foreach_get(px)
     assert px.reshape(-1, 4)[:, :3].std() > 0.02

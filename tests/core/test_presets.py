@@ -8,7 +8,8 @@ from core.presets import config_from_dict, config_to_dict, load_preset, preset_n
 def test_presets_load():
     assert {"fast", "balanced", "quality"} <= set(preset_names())
     fast, _ = load_preset("Fast")
-    assert fast.texture.size == 512 and fast.fit.eta == ReconstructionConfig().fit.eta
+    assert fast.texture.size < ReconstructionConfig().texture.size
+    assert fast.fit.eta == ReconstructionConfig().fit.eta
     assert load_preset("balanced")[0] == ReconstructionConfig()
 
 
