@@ -2,7 +2,8 @@
 mean head rendered with a known pose, whose colours the texture must hold where the photo
 sees the face, and fill without holes where it does not; the fill; the config's refusals;
 a flat grey photo; the james scan rendered on backgrounds a colour test cannot judge (black,
-beige, skin-coloured), whose ears and neck must not take the background."""
+beige, skin-coloured), whose ears and neck must not take the background; unseen temples that
+take the hair seen near them; a neck that takes no colour of the dark collar below it."""
 
 import sys
 
@@ -356,3 +357,37 @@ def test_the_unseen_temples_take_the_hair_colour_where_hair_is_seen_near_them(mo
     assert np.median(on) <= 15 and np.median(off) > 60, (np.median(on), np.median(off))
     bald = distance(_photo(model, pose, lambda x, y: SKIN + 0 * x[:, None]), SMALL)
     assert np.median(bald) > 60, np.median(bald)
+
+
+def test_the_neck_takes_no_colour_of_a_dark_collar_below_it(model):
+    # A frontal head whose neck ends in a dark collar band joined to a shirt that reaches the
+    # photo's bottom edge: the neck's texels over the collar take the neck's skin, not the
+    # collar (SegmentationConfig.clothing_reach: the collar, dark and without a hue to
+    # judge, would be hair-labelled and taken without the rule).
+    from dataclasses import replace
+    pose = Pose(rotation_from_euler(0, 0, 0), 12.0, np.array([200.0, 170.0]))
+    collar, shirt = np.array([30, 30, 34]), np.array([40, 60, 150])
+    chin_y = pose.project(model.mean[model.landmarks68[[8]]])[0, 1]
+    top, bottom = chin_y + 60, chin_y + 75                   # the collar's rows, px
+
+    def colour_at(x, y):
+        return np.where(((y >= top) & (y < bottom))[:, None], collar,
+                        np.where((y >= bottom)[:, None], shirt, SKIN))
+    photo = _photo(model, pose, colour_at)
+    photo[int(np.ceil(bottom)):] = shirt                     # down to the bottom edge
+    mask, triangle, bary = texel_map(model, "M_Face", 128)
+    points = np.einsum("nk,nkd->nd", bary, model.mean[model.triangles[triangle]])
+    normals = np.einsum("nk,nkd->nd", bary,
+                        vertex_normals(model.mean, model.triangles)[model.triangles[triangle]])
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    screen = pose.project(points)
+    over = ((screen[:, 1] > top + 3) & (screen[:, 1] < bottom - 3)
+            & (np.abs(screen[:, 0] - 200) < 25) & (normals @ pose.rotation[2] > 0.6))
+    assert over.sum() > 10, over.sum()
+    dark = {}
+    for reach in (True, False):
+        config = replace(SMALL, segmentation=replace(SMALL.segmentation, clothing_reach=reach))
+        texture = extract_texture(photo, model.mean, pose, model, config).textures["M_Face"]
+        colours = texture[mask][over].astype(int)
+        dark[reach] = (np.abs(colours - collar).max(axis=1) < 40).mean()
+    assert dark[True] < 0.1 and dark[False] > 0.5, dark
