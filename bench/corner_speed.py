@@ -6,7 +6,9 @@
 faces68 calibration people (``person_split`` of the training people, 0.15, salt
 likeness-calibration; never the validation people) in the shipped detector's crops, for the
 default config, with the mirror off and the last step once (``CornerConfig.mirror``,
-``DescentConfig.repeat_last``: as before session 10) and with the mirror alone off.  Prints
+``DescentConfig.repeat_last``: as before session 10) and with the mirror alone off; and with
+the corner network after it (``CornerConfig.cnn``, weights from ``--cnn-weights``, default
+core/weights, when there are any).  Prints
 the median over ``--runs`` rounds of the calling thread's CPU seconds (less sensitive to the
 machine's load than wall time) and of the wall seconds, and the load average.  The models are
 loaded and one face run once before timing.
@@ -25,7 +27,9 @@ sys.path.insert(0, str(ROOT))
 
 from core.detection.detection import crop_face, detect_faces  # noqa: E402
 from core.io.images import read_image  # noqa: E402
+from core.landmarks.cnn import CnnConfig  # noqa: E402
 from core.landmarks.descent import DescentConfig  # noqa: E402
+from core.io.storage import WEIGHTS_DIR  # noqa: E402
 from core.landmarks.locating import CornerConfig, load_corner_models, locate_in_image  # noqa: E402
 from core.landmarks.points import NAMES  # noqa: E402
 from core.training.corner_data import reference_square  # noqa: E402
@@ -43,7 +47,12 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--faces", type=int, default=10)
     ap.add_argument("--runs", type=int, default=3)
+    ap.add_argument("--cnn-weights", default=None, metavar="DIR",
+                    help="directory of cnn.npz for the corner network's row")
     args = ap.parse_args()
+    if args.cnn_weights or (WEIGHTS_DIR / "cnn.npz").is_file():
+        CONFIGS["default + corner network"] = CornerConfig(
+            cnn=CnnConfig(enabled=True, weights_dir=args.cnn_weights))
     train, _ = person_split(faces68())
     _, calibration = person_split(train, validation_fraction=0.15, salt="likeness-calibration")
     models = load_corner_models()

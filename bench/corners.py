@@ -59,6 +59,7 @@ one cache serves every later run; the james renders are not cached, their files 
 """
 
 import argparse
+from dataclasses import replace
 import json
 import statistics
 import sys
@@ -73,6 +74,8 @@ sys.path.insert(0, str(ROOT))
 from core.landmarks.locating import (CornerConfig, load_corner_models, locate_corners,  # noqa: E402
                           locate_in_image)
 from core.landmarks.descent import DescentConfig  # noqa: E402
+from core.landmarks.cnn import CnnConfig  # noqa: E402
+from core.landmarks.locating import refined_by_cnn  # noqa: E402
 from core.detection.crop import crop_square  # noqa: E402
 from core.detection.detection import crop_face, detect_faces  # noqa: E402
 from core.training.face_boxes import matching_detection  # noqa: E402
@@ -87,11 +90,17 @@ IBUG_SEVEN = [36, 39, 42, 45, 48, 54, 30]      # the six corners, then the nose 
 METHODS = ("regression", "classification", "full", "descent", "dlib")
 #: Also runnable: the descent as "descent" runs it without the test-time mirror averaging
 #: (``CornerConfig.mirror``: "unmirrored"), without the last step's repeat
-#: (``DescentConfig.repeat_last``: "once"), or without either (as before session 10: "plain").
-VARIANTS = ("unmirrored", "once", "plain")
+#: (``DescentConfig.repeat_last``: "once"), or without either (as before session 10: "plain");
+#: or "descent" followed by the corner network (``core.landmarks.cnn``, ``CnnConfig`` as
+#: ``CNN`` sets it, weights from ``--cnn-weights``: "cnn"; where "descent" runs too, its result
+#: is refined, so the two share one run of the stages before); "cnn_alone" the same with
+#: the network's whole offset taken (``CnnConfig.blend`` 1).
+VARIANTS = ("unmirrored", "once", "plain", "cnn", "cnn_alone")
 #: Methods that give the six corners and the nose tip in original px from outside (all68
 #: holds only those seven of their 68).
 EXTERNAL = ("mediapipe",)
+#: The corner network's settings of "cnn" (its weights_dir from --cnn-weights).
+CNN = CnnConfig(enabled=True)
 
 
 def load_dlib():
@@ -198,7 +207,7 @@ class Evaluation:
         return iter((self.results, self.truth, self.zoom, self.misses))
 
 
-def evaluate(records, methods, dl, models, rng=None, mediapipe=None):
+def evaluate(records, methods, dl, models, rng=None, mediapipe=None, cnn=CNN):
     """Per method: estimates (n, 7, 2) crop px and seconds (n,); plus the true corners
     (n, 7, 2) crop px, the crops' zoom (n,) and how often dlib's and MediaPipe's detectors
     missed; and the 68-point truth and estimates (``Evaluation``).  ``mediapipe``: the cache
@@ -218,8 +227,11 @@ def evaluate(records, methods, dl, models, rng=None, mediapipe=None):
                "unmirrored": CornerConfig(stages="full", mirror=False),
                "once": CornerConfig(stages="full", descent=DescentConfig(repeat_last=0)),
                "plain": CornerConfig(stages="full", mirror=False,
-                                     descent=DescentConfig(repeat_last=0))}
+                                     descent=DescentConfig(repeat_last=0)),
+               "cnn": CornerConfig(stages="full", cnn=cnn),
+               "cnn_alone": CornerConfig(stages="full", cnn=replace(cnn, blend=1.0))}
     for rec in records:
+        shared = None
         truth = np.array([rec.points.get(n, (np.nan, np.nan)) for n in NAMES], float)
         image = read_image(rec.image)
         det = matching_detection(detect_faces(image), truth[:6])
@@ -248,7 +260,14 @@ def evaluate(records, methods, dl, models, rng=None, mediapipe=None):
                 e68 = np.full((68, 2), np.nan)
                 e68[IBUG_SEVEN] = e
             elif m in ("descent",) + VARIANTS:  # as the reconstruction runs it (upright re-crop)
-                again, found = locate_in_image(image, crop, configs[m], models)
+                if m.startswith("cnn") and shared is not None:  # the descent's run, refined
+                    again, found = shared[0], refined_by_cnn(shared[0], shared[1],
+                                                             configs[m].cnn)
+                    t -= shared[2]
+                else:
+                    again, found = locate_in_image(image, crop, configs[m], models)
+                if m == "descent":
+                    shared = (again, found, time.perf_counter() - t)
                 e = crop.from_original(found.points_original)
                 e68 = np.full((68, 2), np.nan)
                 e68[list(POINTS)] = crop.from_original(again.to_original(found.descent.positions))
@@ -336,6 +355,8 @@ def main():
     ap.add_argument("--weights", default=None, help="directory of corners.npz (default: core/weights)")
     ap.add_argument("--james-yaws", default="0,20,40",
                     help="yaws (degrees) of the james renders (--sets james)")
+    ap.add_argument("--cnn-weights", default=None, metavar="DIR",
+                    help="directory of cnn.npz for --methods ...,cnn (default: core/weights)")
     ap.add_argument("--save", default=None, metavar="NPZ",
                     help="also save every set's estimates and truths (crop px) to this file")
     ap.add_argument("--mediapipe-points", default=None, metavar="JSON",
@@ -359,6 +380,9 @@ def main():
         sys.exit("mediapipe is not cached for the james renders (their files are temporary): "
                  "leave james out of --sets, or mediapipe out of --methods.")
     mediapipe = load_mediapipe(args.mediapipe_points) if "mediapipe" in methods else None
+    cnn = CnnConfig(**{**CNN.__dict__, "weights_dir": args.cnn_weights})
+    if "descent" in methods:                  # the descent first: "cnn" refines its result
+        methods.sort(key=lambda m: m != "descent")
     models = load_corner_models(args.weights)
     print(f"corner weights: {models.meta.get('command')}; data: {models.meta.get('data')[:60]}...")
     sets = args.sets.split(",")
@@ -370,7 +394,7 @@ def main():
           f"{'yes' if descent_meta.outline_steps is not None else 'no'}")
     if "faces68" in sets:
         val = bench_records(["faces68"], args.every)
-        ev = evaluate(val, methods, dl, models, rng, mediapipe)
+        ev = evaluate(val, methods, dl, models, rng, mediapipe, cnn)
         res, truth, zoom, misses = ev
         table("faces68 validation people (truth: the faces68 annotation as is)", res, truth,
               ev.missed)
@@ -390,7 +414,7 @@ def main():
         saved.update(_arrays("faces68", ev, model68=model68))
     if "smoke" in sets:
         smoke = bench_records(["smoke"], args.every)
-        ev = evaluate(smoke, methods, dl, models, rng, mediapipe)
+        ev = evaluate(smoke, methods, dl, models, rng, mediapipe, cnn)
         res, truth, _, misses = ev
         table("smoke (all annotated faces with six corners)", res, truth, ev.missed)
         sources = np.array([r.source for r in smoke])
@@ -403,7 +427,7 @@ def main():
         saved.update(_arrays("smoke", ev, sources=sources))
     if "james" in sets:
         recs = james_records([float(y) for y in args.james_yaws.split(",")])
-        ev = evaluate(recs, methods, dl, models, rng)
+        ev = evaluate(recs, methods, dl, models, rng, cnn=cnn)
         res, truth, _, misses = ev
         table("james renders (the scan's landmarks projected: exact)", res, truth, ev.missed)
         sources = np.array([r.source for r in recs])

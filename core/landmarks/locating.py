@@ -24,6 +24,7 @@ import numpy as np
 from .plausibility import (PlausibilityConfig, CornerPrior, PlausibilityResult,
                             choose_configuration)
 from ..detection.crop import REFERENCE_SIZE, FaceCrop, crop_square, face_square
+from .cnn import CnnConfig, load_cnn_model, refine_with_cnn
 from .descent import DescentConfig, DescentResult, FaceDescent, load_descent_model
 from ..errors import InvalidInput
 from ..io.imageops import to_grey
@@ -36,7 +37,8 @@ from .regression import RegressionConfig, RegressionModel, RegressionResult, reg
 from ..io.storage import WEIGHTS_DIR, load_weights
 
 __all__ = ["CornerConfig", "CornerModels", "CornerResult", "locate_corners", "locate_in_image",
-           "roll_in_crop", "load_corner_models", "WEIGHTS_NAME", "WEIGHTS_VERSION"]
+           "roll_in_crop", "load_corner_models", "refined_by_cnn", "WEIGHTS_NAME",
+           "WEIGHTS_VERSION"]
 
 WEIGHTS_NAME = "corners"
 WEIGHTS_VERSION = 1
@@ -74,6 +76,9 @@ class CornerConfig:
     #: first pass just frames the second).  The result is then exactly mirror-symmetric: the
     #: same face flipped gives the same points flipped.
     mirror: bool = True
+    #: The corner network after the descent (``core.landmarks.cnn``; off unless enabled):
+    #: ``locate_in_image`` runs it on its last pass's result.
+    cnn: CnnConfig = CnnConfig()
 
     def __post_init__(self):
         if not isinstance(self.mirror, bool) or not isinstance(self.second_pass, bool):
@@ -239,12 +244,32 @@ def locate_in_image(image, crop, config=CornerConfig(), models=None):
     the face centred, scaled and upright as the models know faces, whatever the detector's
     box was (a head rolled 25 degrees, or one found in a turned copy, is seen upright;
     docs/accuracy.md measures the second pass).  ``config.mirror`` applies to the last pass
-    only.  Returns (the crop used, its CornerResult)."""
+    only, and so does ``config.cnn`` (the corner network, when enabled: ``refined_by_cnn``).
+    Returns (the crop used, its CornerResult)."""
     models = models or load_corner_models(config.weights_dir)
     if not config.second_pass:
-        return crop, locate_corners(crop, config, models)
-    found = locate_corners(crop, replace(config, mirror=False), models)
-    angle = crop.angle + roll_in_crop(found.points)
-    centre, side = face_square(found.points_original, angle)
-    again = crop_square(image, centre, side, crop.size, angle)
-    return again, locate_corners(again, config, models)
+        again = crop
+    else:
+        found = locate_corners(crop, replace(config, mirror=False), models)
+        angle = crop.angle + roll_in_crop(found.points)
+        centre, side = face_square(found.points_original, angle)
+        again = crop_square(image, centre, side, crop.size, angle)
+    found = locate_corners(again, config, models)
+    if config.cnn.enabled:
+        found = refined_by_cnn(again, found, config.cnn)
+    return again, found
+
+
+def refined_by_cnn(crop, found, config=CnnConfig(enabled=True)):
+    """A CornerResult of ``crop`` with its first ``config.points`` named points moved by the
+    corner network (``core.landmarks.cnn.refine_with_cnn``), in ``points``,
+    ``points_original`` and ``descent.positions`` alike; its seconds added as "cnn"."""
+    t = time.perf_counter()
+    model = load_cnn_model(config.weights_dir)
+    moved = refine_with_cnn(to_grey(crop.image), found.points, model, config).positions
+    positions = found.descent.positions.copy()
+    positions[:len(moved)] = moved
+    points = positions[:len(NAMES)]
+    return replace(found, points=points, points_original=crop.to_original(points),
+                   descent=replace(found.descent, positions=positions),
+                   timings=found.timings + (("cnn", time.perf_counter() - t),))

@@ -1,0 +1,322 @@
+"""Train the corner network of ``core.landmarks.cnn``: ``python -m core.training.cnn [--epochs 20]``.
+
+Data: faces68's training people less the calibration people (``person_split`` of the
+training people, 0.15, salt likeness-calibration; on them the run-time settings are chosen,
+``--evaluate``), the annotation's bias removed and moved to the model's convention as the
+descent's ``core.training.descent`` takes it; each face cropped twice as the network sees faces
+at run time, in the square that ``locate_in_image``'s last pass cuts around the corners found
+(``training_crops``), the second copy mirrored.  The validation people of faces68 are never
+read here.
+
+Each epoch draws new samples: a share ``AUGMENTED`` of the crops replaced by a changed copy
+(``core.training.descent.augment``: turned, scaled, shifted, gamma / gain / offset, for a share
+a hard side light, sharpened or blurred, noise), and per crop and named point a start displaced
+from the annotation as the descent's errors are (``START``: a mixture of Gaussians, crop px),
+the patch read there turned (``ROTATION`` deg sigma) and scaled (``SCALE`` log sigma) about
+the start; the target is the annotation's offset from the start in the patch's frame.  Loss:
+the Euclidean distance (the measure the bench scores); Adam, cosine learning rate, batch 256.
+
+Needs PyTorch (CPU) for training only; run time reads the arrays in numpy.  It lives in its own
+venv, never in .venv: ``python3.11 -m venv /tmp/torchvenv && /tmp/torchvenv/bin/pip install
+numpy==1.26.4 torch==2.13.0+cpu scipy opencv-python-headless`` and then
+``OMP_NUM_THREADS=1 PYTHONPATH=. /tmp/torchvenv/bin/python -m core.training.cnn``.
+"""
+
+import argparse
+import json
+import sys
+import time
+
+import numpy as np
+
+from ..landmarks.cnn import (KIND, MIRRORED, PATCH, REMAKE, WEIGHTS_NAME, WEIGHTS_VERSION,
+                             CnnConfig, CnnModel, forward, normalised, refine_with_cnn,
+                             sample_patches)
+from ..io.storage import WEIGHTS_DIR, save_weights
+
+COMMAND = "python -m core.training.cnn"
+#: The named points among the iBUG 68.
+IBUG_SEVEN = [36, 39, 42, 45, 48, 54, 30]
+#: Start displacement per axis: (share, sigma crop px) of a Gaussian mixture.
+START = ((0.45, 1.5), (0.4, 3.0), (0.15, 6.0))
+ROTATION, SCALE = 8.0, 0.08
+AUGMENTED = 0.6
+#: Jitter of the training crops' framing: centre (share of the side), log side, roll (deg).
+CROP_JITTER = (0.03, 0.05, 3.0)
+CHANNELS, HIDDEN = (16, 32, 64), 128
+#: Output units: crop px over this.
+OUT_SCALE = 4.0
+
+
+def fit_records():
+    """The faces68 training people less the calibration people (FaceRecords)."""
+    from .datasets import faces68, person_split
+    train, _ = person_split(faces68())
+    fit, _ = person_split(train, validation_fraction=0.15, salt="likeness-calibration")
+    return fit
+
+
+def training_crops(records, seed=0, cache_dir="/tmp/likeness_cnn_crops"):
+    """Grey crops (2n, 200, 200) uint8 and the seven named points (2n, 7, 2) crop px in the
+    model's convention: every face twice, framed as ``locate_in_image``'s last pass frames a
+    face (``core.detection.crop.face_square`` of its six corners, turned upright by their
+    roll), from the annotation jittered (``CROP_JITTER``: centre share of the side, log side,
+    roll deg, sigmas); the second copy mirrored.  Cached outside the repository."""
+    import hashlib
+    from pathlib import Path
+    from ..detection.crop import crop_square, face_square
+    from ..io.images import read_image
+    from ..io.imageops import to_grey
+    from .convention import to_model_convention
+    from .corner_data import FACES68_OFFSET, mirror_crops
+    key = hashlib.sha256((repr([str(r.image) for r in records]) + repr(CROP_JITTER)
+                          + repr(seed)).encode()).hexdigest()[:16]
+    cache = Path(cache_dir) / f"{key}.npz"
+    if cache.is_file():
+        with np.load(cache) as d:
+            return d["grey"], d["points"]
+    rng = np.random.default_rng(seed)
+    grey = np.empty((2, len(records), 200, 200), np.uint8)
+    seven = np.empty((2, len(records), 7, 2))
+    for i, rec in enumerate(records):
+        p = to_model_convention(rec.points68 + FACES68_OFFSET)[IBUG_SEVEN]
+        image = read_image(rec.image)
+        d = p[3] - p[0]
+        roll = np.degrees(np.arctan2(d[1], d[0]))
+        for copy in range(2):
+            angle = roll + rng.normal(0, CROP_JITTER[2])
+            centre, side = face_square(p, angle)
+            centre = centre + rng.normal(0, CROP_JITTER[0], 2) * side
+            side *= np.exp(rng.normal(0, CROP_JITTER[1]))
+            crop = crop_square(image, centre, side, angle=angle)
+            grey[copy, i] = np.clip(to_grey(crop.image) + 0.5, 0, 255).astype(np.uint8)
+            seven[copy, i] = crop.from_original(p)
+    gb, pb = mirror_crops(grey[1], seven[1])
+    grey, seven = np.concatenate([grey[0], gb]), np.concatenate([seven[0], pb])
+    cache.parent.mkdir(parents=True, exist_ok=True)
+    np.savez(cache, grey=grey, points=seven)
+    return grey, seven
+
+
+def draw(grey, seven, rng):
+    """One epoch's samples: normalised patches (n * 7, PATCH, PATCH) float32, kinds (n * 7,),
+    targets (n * 7, 2) patch px (flipped points' x already negated)."""
+    from .descent import augment
+    grey, seven = grey.copy(), seven.copy()
+    pick = np.nonzero(rng.random(len(grey)) < AUGMENTED)[0]
+    grey[pick], seven[pick] = augment(grey[pick], seven[pick], rng)
+    n, k = seven.shape[:2]
+    shares, sigmas = np.array([s for s, _ in START]), np.array([s for _, s in START])
+    sigma = sigmas[rng.choice(len(START), (n, k), p=shares / shares.sum())]
+    starts = seven + rng.normal(0, 1, (n, k, 2)) * sigma[..., None]
+    angles = np.radians(rng.normal(0, ROTATION, (n, k)))
+    scales = np.exp(rng.normal(0, SCALE, (n, k)))
+    patches = np.concatenate([sample_patches(g, s, a, c) for g, s, a, c
+                              in zip(grey, starts, angles, scales)])
+    d = (seven - starts).reshape(-1, 2)
+    a, s = angles.ravel(), scales.ravel()
+    local = np.stack([np.cos(a) * d[:, 0] + np.sin(a) * d[:, 1],
+                      -np.sin(a) * d[:, 0] + np.cos(a) * d[:, 1]], 1) / s[:, None]
+    flip = np.tile(np.array(MIRRORED), n)
+    patches[flip] = patches[flip][:, :, ::-1]
+    local[flip, 0] *= -1
+    return normalised(patches), np.tile(np.array(KIND), n), local.astype(np.float32)
+
+
+def network(channels=CHANNELS, hidden=HIDDEN):
+    """The torch network of ``core.landmarks.cnn.forward``: per entry of ``channels`` a 3x3
+    convolution (padding 1), ReLU and 2x2 max pooling; a hidden layer; 8 outputs."""
+    import torch.nn as nn
+    layers, cin = [], 1
+    for c in channels:
+        layers += [nn.Conv2d(cin, c, 3, padding=1), nn.ReLU(), nn.MaxPool2d(2)]
+        cin = c
+    side = PATCH // 2 ** len(channels)
+    layers += [nn.Flatten(), nn.Linear(cin * side * side, hidden), nn.ReLU(),
+               nn.Linear(hidden, 2 * 4)]
+    return nn.Sequential(*layers)
+
+
+def as_model(net, meta=None):
+    """The torch network's arrays as a core CnnModel."""
+    ps = [p.detach().numpy().astype(np.float32) for p in net.parameters()]
+    k = (len(ps) - 4) // 2
+    convs = tuple((ps[2 * i], ps[2 * i + 1]) for i in range(k))
+    return CnnModel(convs, (ps[2 * k], ps[2 * k + 1]), (ps[2 * k + 2], ps[2 * k + 3]),
+                    OUT_SCALE, meta or {})
+
+
+def train_network(grey, seven, epochs, seed=0, log=print, threads=1, checkpoint=None):
+    """The torch network trained ``epochs`` epochs, and its training loss per epoch (px);
+    ``checkpoint(net, epoch, history)`` is called after each epoch when given."""
+    import torch
+    torch.manual_seed(seed)
+    torch.set_num_threads(threads)
+    rng = np.random.default_rng(seed)
+    net = network()
+    opt = torch.optim.Adam(net.parameters(), lr=2e-3, weight_decay=1e-5)
+    n_batches = int(np.ceil(len(grey) * 7 / 256))
+    sched = torch.optim.lr_scheduler.OneCycleLR(opt, 2e-3, total_steps=epochs * n_batches,
+                                                pct_start=0.1)
+    history = []
+    for epoch in range(epochs):
+        t = time.time()
+        x, kind, y = draw(grey, seven, rng)
+        x, y = torch.from_numpy(x[:, None]), torch.from_numpy(y / OUT_SCALE)
+        kind = torch.from_numpy(kind.astype(np.int64))
+        order = torch.from_numpy(rng.permutation(len(x)))
+        total = 0.0
+        net.train()
+        for i in range(n_batches):
+            b = order[i * 256:(i + 1) * 256]
+            out = net(x[b]).view(-1, 4, 2)[torch.arange(len(b)), kind[b]]
+            loss = torch.sqrt(((out - y[b]) ** 2).sum(1) + 1e-6).mean()
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            sched.step()
+            total += float(loss) * len(b)
+        start_px = float(np.linalg.norm(y.numpy(), axis=1).mean()) * OUT_SCALE
+        history.append(round(total / len(x) * OUT_SCALE, 4))
+        log(f"epoch {epoch + 1}/{epochs}: training loss {history[-1]:.3f} px (starts "
+            f"{start_px:.2f} px), {time.time() - t:.0f} s")
+        if checkpoint is not None:
+            checkpoint(net, epoch + 1, history)
+    return net, history
+
+
+def check_arrays(net, grey, seven, rng):
+    """A few normalised patches (3, PATCH, PATCH) and the torch network's outputs (3, 8), for
+    the test that the numpy forward equals it."""
+    import torch
+    x, _, _ = draw(grey[:1], seven[:1], rng)
+    x = x[:3]
+    with torch.no_grad():
+        y = net(torch.from_numpy(x[:, None])).numpy()
+    return x, y
+
+
+def save(net, out_dir, grey, seven, seed, epochs, history, seconds, log=print):
+    """Write cnn.npz/.json of a torch network to ``out_dir``."""
+    model = as_model(net)
+    cx, cy = check_arrays(net, grey, seven, np.random.default_rng(seed + 1))
+    arrays = {}
+    for i, (w, b) in enumerate(model.convs):
+        arrays[f"conv{i}_weight"], arrays[f"conv{i}_bias"] = w, b
+    arrays.update(hidden_weight=model.hidden[0], hidden_bias=model.hidden[1],
+                  out_weight=model.out[0], out_bias=model.out[1],
+                  check_inputs=cx, check_outputs=cy)
+    meta = {
+        "format_version": WEIGHTS_VERSION,
+        "data": "faces68 training people of person_split (research use) less the "
+                "calibration people (person_split of those, 0.15, salt likeness-calibration), "
+                "annotation bias removed and moved to the model's convention, every face "
+                "twice in the square of its six corners turned upright (training_crops, "
+                f"jitter {list(CROP_JITTER)}), once mirrored; each epoch a share augmented "
+                "(core.training.descent.augment) and the seven named points' patches read "
+                "from displaced, turned and scaled starts",
+        "command": COMMAND + f" --epochs {epochs} --seed {seed}",
+        "package": "PyTorch (CPU) for training only, in its own venv; run time is numpy",
+        "convention": "ibug68-300w",
+        "network": {"patch": PATCH, "convs": len(CHANNELS), "channels": list(CHANNELS),
+                    "hidden": HIDDEN, "scale": OUT_SCALE, "kinds": list(KIND),
+                    "mirrored": list(MIRRORED)},
+        "training": {"start_mixture": [list(s) for s in START], "rotation_deg": ROTATION,
+                     "log_scale": SCALE, "augmented_share": AUGMENTED, "epochs": epochs,
+                     "seed": seed, "optimiser": "Adam, one-cycle lr 2e-3, batch 256, "
+                     "weight decay 1e-5", "loss": "Euclidean distance"},
+        "metrics": {"training_seconds": round(seconds, 1),
+                    "training_loss_px_per_epoch": history},
+    }
+    npz = save_weights(WEIGHTS_NAME, arrays, meta, out_dir)
+    log(f"wrote {npz} ({npz.stat().st_size / 1e6:.2f} MB)")
+    return npz
+
+
+
+def train(out_dir=WEIGHTS_DIR, epochs=20, seed=0, log=print, threads=1, every=0):
+    """Train and save cnn.npz/.json to ``out_dir`` (with ``every``, also the network after
+    every ``every``-th epoch to out_dir/epochN, for choosing on the calibration people)."""
+    from pathlib import Path
+    t0 = time.time()
+    grey, seven = training_crops(fit_records(), seed)
+    log(f"{len(grey)} training crops (calibration people left out), {time.time() - t0:.0f} s")
+
+    def checkpoint(net, epoch, history):
+        if every and epoch % every == 0 and epoch < epochs:
+            save(net, Path(out_dir) / f"epoch{epoch}", grey, seven, seed, epoch, history,
+                 time.time() - t0, log)
+    net, history = train_network(grey, seven, epochs, seed, log, threads, checkpoint)
+    return save(net, out_dir, grey, seven, seed, epochs, history, time.time() - t0, log)
+
+
+def reference_fixture(path, seed=0):
+    """A tiny network of the same layout (channels 2, 3, 4; hidden 6), PyTorch's default
+    initialisation, three random patches and PyTorch's outputs, as an npz for the test that
+    ``core.landmarks.cnn.forward`` computes what PyTorch does
+    (tests/core/landmarks/data/cnn_reference.npz)."""
+    import torch
+    torch.manual_seed(seed)
+    net = network((2, 3, 4), 6)
+    x = np.random.default_rng(seed).normal(size=(3, PATCH, PATCH)).astype(np.float32)
+    with torch.no_grad():
+        y = net(torch.from_numpy(x[:, None])).numpy()
+    model = as_model(net)
+    arrays = {f"conv{i}_{n}": a for i, wb in enumerate(model.convs) for n, a in zip(("weight", "bias"), wb)}
+    arrays.update(hidden_weight=model.hidden[0], hidden_bias=model.hidden[1],
+                  out_weight=model.out[0], out_bias=model.out[1], inputs=x, outputs=y,
+                  torch_version=np.array(torch.__version__))
+    np.savez_compressed(path, **arrays)
+
+
+def evaluate(cache, directory, log=print):
+    """Six-corner NME and nose px on the pipeline's last crops of the calibration people
+    (``cache``: an npz of grey (n, 200, 200), points (n, 7, 2) found by the shipped
+    pipeline there, truth (n, 7, 2) in the model's convention) for iterations and blends."""
+    from ..landmarks.cnn import load_cnn_model
+    a = np.load(cache)
+    model = load_cnn_model(directory)
+    truth, found = a["truth"], a["points"]
+    eye = np.linalg.norm(truth[:, 3] - truth[:, 0], axis=1)
+
+    def score(p):
+        e = np.linalg.norm(p - truth, axis=-1)
+        return e[:, :6].mean(1) / eye, e[:, 6]
+    base, nose = score(found)
+    log(f"{len(truth)} faces; pipeline: six-corner NME {base.mean():.5f}, nose {nose.mean():.2f} px")
+    for it in (1, 2, 3):
+        for blend in (0.5, 0.75, 1.0):
+            cfg = CnnConfig(enabled=True, iterations=it, blend=blend)
+            p = np.array([refine_with_cnn(g, f, model, cfg).positions
+                          for g, f in zip(a["grey"], found)])
+            nme, nz = score(p)
+            d = nme - base
+            log(f"iterations {it} blend {blend}: NME {nme.mean():.5f} (paired {d.mean():+.5f} "
+                f"se {d.std(ddof=1) / np.sqrt(len(d)):.5f}), nose {nz.mean():.2f} px")
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog=COMMAND, description=__doc__.splitlines()[0])
+    ap.add_argument("--epochs", type=int, default=20)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--checkpoints", type=int, default=0, metavar="K",
+                    help="also save the network every K epochs under --out/epochN")
+    ap.add_argument("--out", default=str(WEIGHTS_DIR), help="weights directory")
+    ap.add_argument("--reference-fixture", metavar="NPZ", default=None,
+                    help="only write the test fixture of a tiny network and its outputs")
+    ap.add_argument("--evaluate", metavar="NPZ", default=None,
+                    help="only score --out's network on a cache of the pipeline's points")
+    args = ap.parse_args(argv)
+    log = lambda s: print(s, flush=True)  # noqa: E731
+    if args.reference_fixture:
+        reference_fixture(args.reference_fixture)
+        return
+    if args.evaluate:
+        evaluate(args.evaluate, args.out, log)
+        return
+    train(args.out, args.epochs, args.seed, log, args.threads, args.checkpoints)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
