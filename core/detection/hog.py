@@ -199,13 +199,13 @@ def cascade_responses(features, filters, biases, first):
 
 
 def _grown(mask):
-    """mask (h, w) bool grown by one entry each way (3x3)."""
-    P = np.pad(mask, 1)
-    h, w = mask.shape
-    out = np.zeros_like(mask)
-    for dy in range(3):
-        for dx in range(3):
-            out |= P[dy:dy + h, dx:dx + w]
+    """mask (h, w) bool grown by one entry each way (3x3): along the rows, then the columns."""
+    rows = mask.copy()
+    rows[1:] |= mask[:-1]
+    rows[:-1] |= mask[1:]
+    out = rows.copy()
+    out[:, 1:] |= rows[:, :-1]
+    out[:, :-1] |= rows[:, 1:]
     return out
 
 
