@@ -20,7 +20,7 @@ from .scoring import REMAKE, WINDOW, normalise_windows, platt_probability, rbf_f
 from ..errors import InvalidInput
 
 __all__ = ["HogScanner", "HOG_MAX", "HOG_OVERLAP", "HOG_REACH", "HOG_CLIMB", "HOG_FIRST",
-           "HOG_FULL", "CLIMB_FROM"]
+           "HOG_FULL", "HOG_INSIDE", "CLIMB_FROM"]
 
 #: At most this many HOG proposals (the best groups) per image go to the SVM.
 HOG_MAX = 30
@@ -36,6 +36,9 @@ HOG_FIRST = 0.7
 #: Of each box's windows only this many, the best by the small RBF stage, reach the full SVM
 #: (None: every window the small stage passes).
 HOG_FULL = 6
+#: A scored proposal whose box has at least this share of its area inside a more probable
+#: one's box is left out (an eye or a nose found as a small face inside the face).
+HOG_INSIDE = 0.9
 #: Only windows of a final decision above this are climbed (far below it no step makes a
 #: face of them: the Platt threshold 0.1 asks for about 0 to 0.6).
 CLIMB_FROM = -1.5
@@ -72,8 +75,9 @@ class HogScanner(Scanner):
         to a scan window by hog_rule and the SVM scores it shifted by up to HOG_REACH window
         px and at 1/1.1 and 1.1 times its scale (as Haar boxes, ``Scanner._rule_windows``);
         the best window is hill-climbed (:meth:`climb`) when its decision is above
-        CLIMB_FROM.  No OpenCV.  ``pyramid``: the image's Pyramid (made here if not
-        given)."""
+        CLIMB_FROM.  A proposal whose box lies inside a more probable one's (HOG_INSIDE of
+        its area) is left out: a part of that face.  No OpenCV.  ``pyramid``: the image's
+        Pyramid (made here if not given)."""
         if self.hog_rule_ is None:
             raise InvalidInput("These detector weights have no HOG proposal stage; use "
                                f'DetectionConfig(proposals="cascade") or `{REMAKE}`.')
@@ -95,7 +99,7 @@ class HogScanner(Scanner):
             n = max(float(counts[k]), 1.0)
             out.append((box, di, n, float(resp[k]),
                         float(self.hog_probability(di, n, resp[k]))))
-        return out
+        return _outside_better(out)
 
     def hog_decisions(self, x, group, n):
         """Final decisions (m,) float64 of the normalised windows x (m, 361) of n boxes
@@ -219,6 +223,21 @@ class HogScanner(Scanner):
             if len(rects) == HOG_MAX:
                 break
         return np.array(rects), np.array(counts, np.float64), np.array(resp)
+
+
+def _outside_better(scored):
+    """The scored proposals [(box (x, y, w, h), ..., probability)] less those whose box has
+    at least HOG_INSIDE of its area inside the box of a more probable one kept (the more
+    probable first; ties by order); kept in their order."""
+    order = sorted(range(len(scored)), key=lambda i: -scored[i][-1])
+    kept = []
+    for i in order:
+        x, y, w, h = scored[i][0]
+        inside = [max(0.0, min(x + w, X + W) - max(x, X)) * max(0.0, min(y + h, Y + H) - max(y, Y))
+                  for X, Y, W, H in (scored[j][0] for j in kept)]
+        if not inside or max(inside) < HOG_INSIDE * w * h:
+            kept.append(i)
+    return [scored[i] for i in sorted(kept)]
 
 
 def _local_maxima(R, threshold, complete=None):

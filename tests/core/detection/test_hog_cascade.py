@@ -98,3 +98,15 @@ def test_each_box_sends_at_most_hog_full_windows_to_the_full_svm(level_features,
     assert (np.bincount(group[kept], minlength=len(counts)) <= 3).all()
     assert not kept[~np.isfinite(every)].any()
     assert np.isfinite(every[group == group[np.argmax(every)]]).sum() > 3 and kept.any()
+
+
+def test_a_box_inside_a_more_probable_one_is_left_out():
+    """An eye found as a small face inside the face is dropped; a box holding a more
+    probable one, or overlapping it only in part, is kept."""
+    face = ((100.0, 100.0, 80.0, 80.0), 1.0, 1.0, 1.0, 0.9)
+    eye = ((110.0, 120.0, 20.0, 20.0), 0.0, 1.0, 0.8, 0.3)          # inside the face
+    half = ((160.0, 100.0, 40.0, 40.0), 0.0, 1.0, 0.8, 0.3)         # half inside
+    head = ((60.0, 60.0, 160.0, 160.0), 0.0, 1.0, 0.8, 0.2)         # holds the face
+    assert hog_proposals._outside_better([eye, face, half, head]) == [face, half, head]
+    weak_face = face[:4] + (0.1,)
+    assert hog_proposals._outside_better([eye, weak_face]) == [eye, weak_face]
