@@ -10,16 +10,21 @@ left, one from above (ambient share 0.3, the rest Lambert, applied in linear lig
 camera sees it), one from the right in a warm colour, and bench/shape.py's own soft light.
 Each render is reconstructed from the scan's seven landmarks projected into it (so the fit
 is the same whatever the light and the detector plays no part), with the illumination
-correction off and on (``TextureConfig.illumination``).
+correction off ("off"), on ("on", the default: the left-right light of mirror pairs,
+``TextureConfig.illumination``) and with the analysis-by-synthesis fit's light divided out
+("fit": ``SynthesisConfig(enabled=True, shape=False, texture_light=True)``, the colour
+model's coefficients and a spherical-harmonics light fitted with the shape held).
 
-Scored on the face tile (M_Face) against the flat render's texture taken without
-correction, over the texels of the front of the face (forehead to chin, within the outer
-brows; what the flat render's fit sees squarely): the mean absolute difference in 8-bit
-levels after matching each channel's mean (the light's overall strength cannot be told from
-one photo), and the left-right imbalance: how much brighter the subject's right half is than
-his left, relative to the flat render's, in percent.  A perfect correction scores about the
-flat render's own difference from itself with correction on (the fit of a flat light is not
-exactly flat), and 0% imbalance.  ``--save`` writes the face tiles side by side.
+Scored on the face tile (M_Face) over the texels of the front of the face (forehead to chin,
+within the outer brows; what the flat render's fit sees squarely): the mean absolute
+difference in 8-bit levels after matching each channel's mean (the light's overall strength
+cannot be told from one photo), and the left-right imbalance: how much brighter the
+subject's right half is than his left, in percent; against two references: "own", the flat
+render's texture taken the same way (how well a light is taken out: what the method does to
+the flat render counts as zero), and "plain", the flat render's texture taken without
+correction (the scan's own texture: what a method adds to every photo counts too; the
+scan's texture has light of its own baked in, so no method scores 0 there).  ``--save``
+writes the face tiles side by side (rows: off, on, fit).
 """
 
 import argparse
@@ -96,42 +101,48 @@ def main():
     scan = load_scan()
     model = load_model()
     base = ReconstructionConfig()
+    modes = ("off", "on", "fit")
     configs = {}
-    for correct in (False, True):
+    for mode in modes:
         tex = replace(base.texture, size=TEXTURE_SIZE,
-                      illumination=IlluminationConfig(correct=correct))
-        configs[correct] = replace(base, texture=tex)
-    print(f"{'yaw':>4s} {'light':22s} {'correction':>10s} {'diff (levels)':>13s} "
-          f"{'imbalance %':>11s} {'light found (camera x, y, z; share)':>38s} {'s':>5s}")
+                      illumination=IlluminationConfig(correct=mode != "off"))
+        synthesis = replace(base.synthesis, enabled=mode == "fit", shape=False,
+                            texture_light=True)
+        configs[mode] = replace(base, texture=tex, synthesis=synthesis)
+    print(f"{'yaw':>4s} {'light':22s} {'correction':>10s} {'own: levels':>11s} {'imb. %':>7s} "
+          f"{'plain: levels':>13s} {'imb. %':>7s} {'light found (camera x, y, z; share)':>38s} "
+          f"{'s':>5s}")
     for yaw in [float(y) for y in args.yaws.split(",")]:
         rows, tiles = {}, []
         for name, light in LIGHTS.items():
             image, truth = render_scan(scan, yaw, args.size, light)
             given = {n: [float(x), float(y)] for n, (x, y) in zip(NAMES, truth)}
-            for correct in (False, True):
+            for mode in modes:
                 t = time.perf_counter()
-                r = reconstruct(image, given, configs[correct], model=model)
-                rows[name, correct] = (r, time.perf_counter() - t)
+                r = reconstruct(image, given, configs[mode], model=model)
+                rows[name, mode] = (r, time.perf_counter() - t)
             if args.save:
                 import cv2
                 Path(args.save).mkdir(parents=True, exist_ok=True)
                 cv2.imwrite(str(Path(args.save) / f"james_yaw{yaw:+.0f}_{name.split(',')[0]}"
                                 f".png".replace(" ", "_").replace("/", "_")), image[..., ::-1])
-        covered, mask, x = front_mask(model, rows["flat", False][0])
-        for (name, correct), (r, secs) in rows.items():
-            ref = rows["flat", correct][0].textures["M_Face"]
-            mad, imbalance = scores(r.textures["M_Face"], ref, covered, mask, x)
+        covered, mask, x = front_mask(model, rows["flat", "off"][0])
+        plain = rows["flat", "off"][0].textures["M_Face"]
+        for (name, mode), (r, secs) in rows.items():
+            own = scores(r.textures["M_Face"], rows["flat", mode][0].textures["M_Face"],
+                         covered, mask, x)
+            truth = scores(r.textures["M_Face"], plain, covered, mask, x)
             found = "-"
-            if r.lighting is not None and correct:
+            if r.lighting is not None and mode != "off":
                 d = r.lighting.direction
                 found = f"{d[0]:+.2f} {d[1]:+.2f} {d[2]:+.2f}; {r.lighting.directional_share:.2f}"
-            print(f"{yaw:4.0f} {name:22s} {'on' if correct else 'off':>10s} {mad:13.2f} "
-                  f"{imbalance:+11.1f} {found:>38s} {secs:5.1f}")
+            print(f"{yaw:4.0f} {name:22s} {mode:>10s} {own[0]:11.2f} {own[1]:+7.1f} "
+                  f"{truth[0]:13.2f} {truth[1]:+7.1f} {found:>38s} {secs:5.1f}")
             tiles.append(r.textures["M_Face"])
         if args.save:
             import cv2
             small = [cv2.resize(t, (256, 256), interpolation=cv2.INTER_AREA) for t in tiles]
-            grid = np.vstack([np.hstack(small[i::2]) for i in (0, 1)])   # rows: off, on
+            grid = np.vstack([np.hstack(small[i::len(modes)]) for i in range(len(modes))])
             cv2.imwrite(str(Path(args.save) / f"tiles_yaw{yaw:+.0f}.png"), grid[..., ::-1])
 
 

@@ -64,7 +64,8 @@ class ReconstructionConfig:
     fit_points: the named points of ``named_fit`` (the paper's five by default; at least the
     four that fix a pose);
     synthesis: the analysis-by-synthesis fit that refines the point fit on the photo's
-    pixels (``synthesis.enabled``; off by default: the point fit alone);
+    pixels (``synthesis.enabled``; off by default: the point fit alone; ``shape`` off: the
+    light alone, for the texture);
     texture: the texture's settings;
     model_path: the ICT Face Model Light .npz (None: LIKENESS_MODEL, then the default);
     min_face_score: the least detection probability a face needs to be reconstructed
@@ -228,7 +229,9 @@ def reconstruct(image, landmarks=None, config=None, progress=None, cancel=None, 
     fit_points = inner if inner is not None else lm.points_array(points, names)
     fit_ids = inner_vertices if inner is not None else [model.landmark_vertices[n] for n in names]
     synthesis = None
-    if config.synthesis.enabled:
+    # The light alone is fitted for the texture only: not when the texture keeps the light.
+    light_used = config.synthesis.shape or config.texture.illumination.correct
+    if config.synthesis.enabled and light_used:
         _stage(marks, "synthesis", progress, 0.52, cancel)
         sub = None if progress is None else (lambda f, m: progress(0.52 + 0.3 * f, m))
         expressions = config.fit.expressions if inner is not None else config.named_fit.expressions
@@ -241,7 +244,7 @@ def reconstruct(image, landmarks=None, config=None, progress=None, cancel=None, 
     vertices = model.shape(identity)
     posed = model.shape(identity, expression)
     residual, mahalanobis = fit.residual_px, fit.mahalanobis
-    if synthesis is not None:
+    if synthesis is not None and config.synthesis.shape:
         residual = float(np.sqrt(((pose.project(posed[np.asarray(fit_ids)]) - fit_points) ** 2)
                                  .sum(1).mean()))
         mahalanobis = float(np.linalg.norm(identity))

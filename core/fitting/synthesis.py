@@ -59,8 +59,13 @@ _MU0 = 1e-3
 
 @dataclass(frozen=True)
 class SynthesisConfig:
-    """enabled: run the stage (False, the default: the landmark fit alone; on real photos the
-    stage does not yet beat it, docs/accuracy.md);
+    """enabled: run the stage (False: the landmark fit alone, the texture's light the
+    left-right one of ``core.texture.illumination``);
+    shape: refine the shape, expression and camera too (Eq. 25 whole); False: only the
+    colour coefficients and the light are fitted (the appearance iterations) and the shape,
+    expression and camera stay the landmark fit's: the light for the texture
+    (``texture_light``) without the image term's pull on the shape (on real photos that
+    pull does not yet beat the point fit, docs/accuracy.md);
     image: use the image term E_I (False: the points and outline only); outline: use the 17
     outline points when they are given; samples: visible skin vertices in E_I per iteration;
     blur_cm: per level, the Gaussian blur of the photo (its sigma in cm of face; 0 the photo
@@ -82,6 +87,7 @@ class SynthesisConfig:
     pairs (``core.texture.illumination``)."""
 
     enabled: bool = False
+    shape: bool = True
     image: bool = True
     outline: bool = True
     samples: int = 1000
@@ -105,9 +111,11 @@ class SynthesisConfig:
     def __post_init__(self):
         def fail(rule, value):
             raise InvalidInput(f"SynthesisConfig.{rule}; got {value!r}.")
-        for name in ("enabled", "image", "outline", "texture_light"):
+        for name in ("enabled", "shape", "image", "outline", "texture_light"):
             if not isinstance(getattr(self, name), bool):
                 fail(f"{name} is true or false", getattr(self, name))
+        if not (self.shape or self.image):
+            fail("shape false (the light alone) needs the image term (image true)", self.image)
         if not (isinstance(self.samples, int) and self.samples >= 50):
             fail("samples is a whole number of vertices, at least 50", self.samples)
         levels = len(self.blur_cm)
@@ -339,7 +347,7 @@ def fit_synthesis(pixels, start, points, point_vertices, model, config=Synthesis
     schedule = [(levels[0], config.point_weights[0], appearance)] * (
         config.appearance_iterations if config.image else 0)
     for level, iters, pw in zip(levels, config.iterations, config.point_weights):
-        schedule += [(level, pw, None)] * (iters if total else 0)
+        schedule += [(level, pw, None)] * (iters if total and config.shape else 0)
     total = len(schedule)
     mu, previous = _MU0, None
     for level, pw, free in schedule:

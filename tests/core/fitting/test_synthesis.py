@@ -135,6 +135,32 @@ def test_the_fit_improves_on_the_landmark_fit(model, colour):
     assert fit.cost < fit.cost_start
 
 
+def test_the_light_alone_keeps_the_shape_and_finds_the_light(model, colour):
+    """shape=False: the identity, expression and camera are the landmark fit's exactly; the
+    light's shading of the face is found (within a few percent of the true one's, as the
+    whole fit finds it) and the cost does not rise."""
+    face = _face(model, colour, 11, point_noise=1.0)
+    q, ids = _inner(model, face)
+    start = fit_landmarks(q, ids, model, LandmarkFitConfig(eta=0.36,
+                                                           expressions=OBSERVABLE_EXPRESSIONS))
+    fit = S.fit_synthesis(face.image, start, q, ids, model,
+                          S.SynthesisConfig(shape=False, appearance_iterations=3), colour=colour)
+    np.testing.assert_array_equal(fit.identity[:len(start.identity)], start.identity)
+    assert not np.any(fit.identity[len(start.identity):])
+    np.testing.assert_array_equal(fit.expression, start.expression)
+    np.testing.assert_array_equal(fit.pose.rotation, start.pose.rotation)
+    np.testing.assert_array_equal(fit.pose.translation, start.pose.translation)
+    assert fit.iterations == 3 and fit.cost <= fit.cost_start
+    skin = S.skin_vertices(model)
+    normals = vertex_normals(face.vertices, model.triangles)[skin] @ face.pose.rotation.T
+    normals = normals[normals[:, 2] > 0.3]
+    error = np.abs(_relative_shading(fit.lighting, normals)
+                   - _relative_shading(face.lighting, normals))
+    assert np.percentile(error, 90) < 0.05
+    with pytest.raises(InvalidInput, match="image term"):
+        S.SynthesisConfig(shape=False, image=False)
+
+
 def _independent_cost(model, colour, image, q, ids, fitted, config):
     """The total cost E of a state, measured by a fresh problem (not the fit's own)."""
     names = list(model.expression_names)
