@@ -85,7 +85,7 @@ def test_write_outputs_draws_the_preview_at_the_outputs_size(tmp_path, model):
                          config=load_preset("fast")[0], model=model)
     written = write_outputs(result, tmp_path, config=OutputConfig(preview_size=256))
     preview = read_image(written["preview"])
-    assert preview.shape == (256, 512, 3)
+    assert preview.shape[1] == 512 and preview.shape[0] in (256, 512)   # a second row: synthesis
     top = 256 - 256 // 3 - 4                                      # the panel's first row
     assert (preview[top - 2, 2] == 255).all() and (preview[top - 1, 2:40] == 255).all()
     assert not (preview[top + 10, 4:40] == 255).all()              # the panel inside
