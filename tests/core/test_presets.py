@@ -60,8 +60,6 @@ def test_reconstruction_config_validates_where_it_is_made():
 def test_a_presets_outputs_are_an_output_config():
     """``outputs`` of a preset file is core.io.export.OutputConfig's, validated there; a
     preset without it writes the defaults."""
-    import json
-
     from core.io.export import OutputConfig
     from core.presets import output_config
     assert output_config("balanced") == OutputConfig()
