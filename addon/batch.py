@@ -190,7 +190,9 @@ def run(args):
             scene.remove_blocks(made)
             obj.name = scene.OBJECT_NAME
     if args.export_dir:
-        written.update(export.write_outputs(result, args.export_dir))
+        presets = importlib.import_module(f"{PACKAGE}.core.presets")
+        written.update(export.write_outputs(result, args.export_dir,
+                                            config=presets.output_config(args.preset)))
     return written, result
 
 

@@ -8,6 +8,8 @@ import numpy as np
 import pytest
 
 from addon_helpers import ROOT, SMOKE, check_head
+from core import presets
+from core.io.images import read_image
 
 SCRIPT = ROOT / "addon" / "batch.py"
 PHOTO = SMOKE / "eos_lfpw" / "image_0010.png"
@@ -40,6 +42,8 @@ def test_batch_in_blender_style_writes_the_blend_and_the_exports(clean, model, t
     for name in ("head.obj", "head.mtl", "texture.png", "preview.png", "result.json"):
         assert (tmp_path / "export" / name).is_file(), name
         assert name in out.stdout
+    size = presets.output_config("fast").preview_size     # the preset's preview, not 512
+    assert read_image(tmp_path / "export" / "preview.png").shape[:2] == (size, 2 * size)
     bpy.ops.wm.open_mainfile(filepath=str(tmp_path / "b" / "head.blend"))
     assert [o.name for o in bpy.data.objects] == ["Likeness Head"]  # nothing but the head
     check_head(bpy.data.objects["Likeness Head"], model)
