@@ -175,7 +175,7 @@ def train_network(grey, seven, epochs, seed=0, log=print, threads=1, checkpoint=
             loss.backward()
             opt.step()
             sched.step()
-            total += float(loss) * len(b)
+            total += loss.item() * len(b)
         start_px = float(np.linalg.norm(y.numpy(), axis=1).mean()) * OUT_SCALE
         history.append(round(total / len(x) * OUT_SCALE, 4))
         log(f"epoch {epoch + 1}/{epochs}: training loss {history[-1]:.3f} px (starts "
@@ -269,6 +269,42 @@ def reference_fixture(path, seed=0):
     np.savez_compressed(path, **arrays)
 
 
+def calibration_cache(path, every=2, log=print):
+    """Run the shipped corner pipeline (``locate_in_image``, default config) on every
+    ``every``-th face of the calibration people, in the shipped detector's crops (the
+    annotation's ``reference_square`` where it misses), and save its last crops and points
+    for ``evaluate``: an npz of grey (n, 200, 200), points (n, 7, 2) and truth (n, 7, 2) in
+    the model's convention, crop px of the last crop."""
+    from ..detection.crop import crop_square
+    from ..detection.detection import crop_face, detect_faces
+    from ..io.images import read_image
+    from ..io.imageops import to_grey
+    from ..landmarks.locating import CornerConfig, load_corner_models, locate_in_image
+    from ..landmarks.points import NAMES
+    from .convention import to_model_convention
+    from .corner_data import FACES68_OFFSET, reference_square
+    from .datasets import faces68, person_split
+    from .face_boxes import matching_detection
+    train, _ = person_split(faces68())
+    _, cal = person_split(train, validation_fraction=0.15, salt="likeness-calibration")
+    models, grey, points, truth = load_corner_models(), [], [], []
+    for i, rec in enumerate(cal[::every]):
+        image = read_image(rec.image)
+        six = np.array([rec.points[n] for n in NAMES[:6]])
+        det = matching_detection(detect_faces(image), six)
+        crop = (crop_face(image, det) if det is not None
+                else crop_square(image, *reference_square(six)))
+        again, found = locate_in_image(image, crop, CornerConfig(), models)
+        grey.append(to_grey(again.image))
+        points.append(found.descent.positions[:7])
+        truth.append(again.from_original(
+            to_model_convention(rec.points68 + FACES68_OFFSET)[IBUG_SEVEN]))
+        if i % 50 == 0:
+            log(f"calibration face {i + 1} of {len(cal[::every])}")
+    np.savez_compressed(path, grey=np.array(grey), points=np.array(points),
+                        truth=np.array(truth))
+
+
 def evaluate(cache, directory, log=print):
     """Six-corner NME and nose px on the pipeline's last crops of the calibration people
     (``cache``: an npz of grey (n, 200, 200), points (n, 7, 2) found by the shipped
@@ -305,12 +341,18 @@ def main(argv=None):
     ap.add_argument("--out", default=str(WEIGHTS_DIR), help="weights directory")
     ap.add_argument("--reference-fixture", metavar="NPZ", default=None,
                     help="only write the test fixture of a tiny network and its outputs")
+    ap.add_argument("--make-cache", metavar="NPZ", default=None,
+                    help="only run the shipped pipeline on the calibration people (every "
+                         "2nd face) and save its points for --evaluate")
     ap.add_argument("--evaluate", metavar="NPZ", default=None,
                     help="only score --out's network on a cache of the pipeline's points")
     args = ap.parse_args(argv)
     log = lambda s: print(s, flush=True)  # noqa: E731
     if args.reference_fixture:
         reference_fixture(args.reference_fixture)
+        return
+    if args.make_cache:
+        calibration_cache(args.make_cache, log=log)
         return
     if args.evaluate:
         evaluate(args.evaluate, args.out, log)

@@ -122,3 +122,37 @@ def test_trained_weights_reproduce_their_pytorch_outputs():
                                rtol=1e-4, atol=1e-5)
     assert "faces68" in model.meta["data"] and model.meta["command"].startswith(
         "python -m core.training.cnn")
+
+
+@pytest.mark.parametrize("eye", [0, 1])
+def test_with_the_network_covering_one_eye_barely_moves_the_other_corners(eye):
+    """test_locating's occlusion bound (a white rectangle over one eye; the other four corners'
+    mean error rises by less than 25%) with the shipped network after the stages."""
+    from core.detection.crop import FaceCrop, crop_square
+    from core.io.images import read_image
+    from core.io.storage import WEIGHTS_DIR
+    from core.landmarks.locating import (CornerConfig, load_corner_models, locate_corners,
+                                         refined_by_cnn)
+    from core.landmarks.points import NAMES
+    from core.training.corner_data import cover_eye, reference_square
+    from core.training.datasets import data_dir, faces68, person_split
+    if not (WEIGHTS_DIR / "cnn.npz").is_file():
+        pytest.skip("no corner network shipped in core/weights (python -m core.training.cnn)")
+    if not (data_dir() / "faces68" / "landmarks.csv").is_file():
+        pytest.skip("faces68 data not available")
+    models = load_corner_models()
+    others = [2, 3, 4, 5] if eye == 0 else [0, 1, 4, 5]
+    clean, covered = [], []
+    for rec in person_split(faces68())[1][::40][:12]:
+        six = np.array([rec.points[n] for n in NAMES[:6]])
+        crop = crop_square(read_image(rec.image), *reference_square(six))
+        truth = crop.from_original(six)
+
+        def err(image):
+            c = FaceCrop(image, crop.origin, crop.side)
+            found = refined_by_cnn(c, locate_corners(c, CornerConfig(), models))
+            return np.linalg.norm(found.points[others] - truth[others], axis=1).mean()
+        clean.append(err(crop.image))
+        covered.append(err(cover_eye(crop.image.transpose(2, 0, 1), truth[None].repeat(3, 0),
+                                     eye).transpose(1, 2, 0)))
+    assert np.mean(covered) < 1.25 * np.mean(clean), (np.mean(clean), np.mean(covered))
