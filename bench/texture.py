@@ -2,6 +2,7 @@
 textured 3D scan under known lights.
 
     .venv/bin/python bench/texture.py [--yaws 0,20] [--size 640] [--save DIR]
+        [--modes off,on,fit,above] [--threshold T] [--background grey]
 
 The scan is ``../shared/data/scans/james`` (bench/shape.py's renderer).  For each yaw, the
 scan is rendered once under flat light (every point lit the same: the photo is the scan's
@@ -13,7 +14,10 @@ is the same whatever the light and the detector plays no part), with the illumin
 correction off ("off"), on ("on", the default: the left-right light of mirror pairs,
 ``TextureConfig.illumination``) and with the analysis-by-synthesis fit's light divided out
 ("fit": ``SynthesisConfig(enabled=True, shape=False, texture_light=True)``, the colour
-model's coefficients and a spherical-harmonics light fitted with the shape held).
+model's coefficients and a spherical-harmonics light fitted with the shape held) and with
+the light from above and the front taken from that fit and left and right from the mirror
+pairs ("above": ``texture_light_whole`` off, ``relighting.AboveFrontLight``, shrunk by
+``--threshold``, default the config's ``light_threshold``).
 
 Scored on the face tile (M_Face) over the texels of the front of the face (forehead to chin,
 within the outer brows; what the flat render's fit sees squarely): the mean absolute
@@ -24,7 +28,8 @@ render's texture taken the same way (how well a light is taken out: what the met
 the flat render counts as zero), and "plain", the flat render's texture taken without
 correction (the scan's own texture: what a method adds to every photo counts too; the
 scan's texture has light of its own baked in, so no method scores 0 there).  ``--save``
-writes the face tiles side by side (rows: off, on, fit).
+writes the face tiles side by side (rows: the modes); ``--background`` renders on another
+of bench/shape.py's colours (default its grey).
 """
 
 import argparse
@@ -45,7 +50,7 @@ from core.model.morphable_model import load_model  # noqa: E402
 from core.pipeline import ReconstructionConfig, reconstruct  # noqa: E402
 from core.texture.rendering import vertex_normals  # noqa: E402
 from core.texture.extraction import texel_map  # noqa: E402
-from shape import load_scan, render_scan  # noqa: E402
+from shape import BACKGROUNDS, load_scan, render_scan  # noqa: E402
 
 #: name -> render_scan's light: (direction towards the light, camera space; ambient share;
 #: colour).  Image left is the subject's right.
@@ -97,17 +102,27 @@ def main():
     ap.add_argument("--yaws", default="0,20", help="degrees the scan is turned (comma list)")
     ap.add_argument("--size", type=int, default=640, help="render size (px)")
     ap.add_argument("--save", default=None, help="directory to write renders and tiles to")
+    ap.add_argument("--modes", default="off,on,fit,above",
+                    help="corrections to run (comma list of off, on, fit, above; off needed)")
+    ap.add_argument("--threshold", type=float, default=None,
+                    help="the above light's light_threshold (default: the config's)")
+    ap.add_argument("--background", default="grey", choices=sorted(BACKGROUNDS),
+                    help="the picture's colour around the head (bench/shape.py's)")
     args = ap.parse_args()
     scan = load_scan()
     model = load_model()
     base = ReconstructionConfig()
-    modes = ("off", "on", "fit")
+    modes = tuple(args.modes.split(","))
+    if "off" not in modes or not set(modes) <= {"off", "on", "fit", "above"}:
+        ap.error("--modes is a comma list of off, on, fit, above and holds off")
+    threshold = base.synthesis.light_threshold if args.threshold is None else args.threshold
     configs = {}
     for mode in modes:
         tex = replace(base.texture, size=TEXTURE_SIZE,
                       illumination=IlluminationConfig(correct=mode != "off"))
-        synthesis = replace(base.synthesis, enabled=mode == "fit", shape=False,
-                            texture_light=True)
+        synthesis = replace(base.synthesis, enabled=mode in ("fit", "above"), shape=False,
+                            texture_light=True, texture_light_whole=mode == "fit",
+                            light_threshold=threshold)
         configs[mode] = replace(base, texture=tex, synthesis=synthesis)
     print(f"{'yaw':>4s} {'light':22s} {'correction':>10s} {'own: levels':>11s} {'imb. %':>7s} "
           f"{'plain: levels':>13s} {'imb. %':>7s} {'light found (camera x, y, z; share)':>38s} "
@@ -115,7 +130,8 @@ def main():
     for yaw in [float(y) for y in args.yaws.split(",")]:
         rows, tiles = {}, []
         for name, light in LIGHTS.items():
-            image, truth = render_scan(scan, yaw, args.size, light)
+            image, truth = render_scan(scan, yaw, args.size, light,
+                                       BACKGROUNDS[args.background])
             given = {n: [float(x), float(y)] for n, (x, y) in zip(NAMES, truth)}
             for mode in modes:
                 t = time.perf_counter()

@@ -28,7 +28,7 @@ from .io.images import check_image, decode_scale, image_size, read_image
 from .model.morphable_model import load_model
 from .result import Reconstruction
 from .texture.extraction import TextureConfig, extract_texture
-from .texture.relighting import fitted_lighting
+from .texture.relighting import above_front_light, fitted_lighting
 from .texture.rendering import vertex_normals
 from .detection.video import VideoConfig, best_frame, is_video
 
@@ -253,7 +253,10 @@ def reconstruct(image, landmarks=None, config=None, progress=None, cancel=None, 
     light = None
     if synthesis is not None and config.synthesis.texture_light and len(synthesis.samples):
         normals = vertex_normals(posed, model.triangles)[synthesis.samples] @ pose.rotation.T
-        light = fitted_lighting(synthesis, normals)
+        light = fitted_lighting(synthesis, normals) if config.synthesis.texture_light_whole \
+            else above_front_light(synthesis, normals, pixels,
+                                   pose.project(posed[synthesis.samples]), pose.rotation,
+                                   config.synthesis.light_threshold)
     tex = extract_texture(pixels, posed, pose, model, config.texture, lighting=light,
                           points=inner)
 

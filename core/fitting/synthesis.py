@@ -84,7 +84,11 @@ class SynthesisConfig:
     min_cos: a vertex seen more obliquely than this cosine stays out of E_I; seed: of the
     vertex sample's order; texture_light: divide this fit's light out of the texture
     (``core.texture.relighting``) instead of the light the texture estimates from mirror
-    pairs (``core.texture.illumination``)."""
+    pairs (``core.texture.illumination``); texture_light_whole: that light is the fit's
+    whole spherical-harmonics light (``relighting.FittedLighting``); False: left and right
+    from the mirror pairs, above, below and the front from the fit, shrunk by
+    light_threshold (``relighting.AboveFrontLight``; the light's relative strength
+    |(b_y, b_z)| lost, >= 0)."""
 
     enabled: bool = False
     shape: bool = True
@@ -107,11 +111,14 @@ class SynthesisConfig:
     min_cos: float = 0.25
     seed: int = 0
     texture_light: bool = False
+    texture_light_whole: bool = False
+    light_threshold: float = 0.2
 
     def __post_init__(self):
         def fail(rule, value):
             raise InvalidInput(f"SynthesisConfig.{rule}; got {value!r}.")
-        for name in ("enabled", "shape", "image", "outline", "texture_light"):
+        for name in ("enabled", "shape", "image", "outline", "texture_light",
+                     "texture_light_whole"):
             if not isinstance(getattr(self, name), bool):
                 fail(f"{name} is true or false", getattr(self, name))
         if not (self.shape or self.image):
@@ -136,6 +143,8 @@ class SynthesisConfig:
         if self.n_colour is not None and not (isinstance(self.n_colour, int)
                                               and self.n_colour >= 0):
             fail("n_colour is a number of colour modes (or null for all)", self.n_colour)
+        if not self.light_threshold >= 0:
+            fail("light_threshold is a relative light strength >= 0", self.light_threshold)
         if not 0 <= self.min_cos < 1:
             fail("min_cos is a cosine in [0, 1)", self.min_cos)
 

@@ -223,9 +223,12 @@ def extract_texture(image, vertices, pose, model, config=TextureConfig(), points
     face_seen = (face_weight.copy(), photo.hair_seen(face_screen, face_weight, face.scalp > 0))
     face_skin = _texel_area(model, "M_Face", config.size, _skin_area)
     # Hook for the analysis-by-synthesis fit: its light, when given, is the one divided out.
-    if lighting is None or not config.illumination.correct:
-        lighting = _face_lighting(photo, head, face, face_weight, face_colour, face_normals,
-                                  model, config)
+    # A light with ``completing`` (relighting.AboveFrontLight) takes the left-right part.
+    completing = getattr(lighting, "completing", None)
+    if lighting is None or completing is not None or not config.illumination.correct:
+        own = _face_lighting(photo, head, face, face_weight, face_colour, face_normals,
+                             model, config)
+        lighting = completing(own) if completing and config.illumination.correct else own
     face_colour = photo.corrected(face_colour, face_normals, lighting)
     del face_screen, face_normals
     skin_chroma = _skin_reference(face_colour[:, face_skin & (face_weight > 0.5)].T, config)

@@ -48,6 +48,10 @@ def test_config_is_validated():
         S.SynthesisConfig(huber=6.0, outlier=5.0)
     with pytest.raises(InvalidInput, match="samples"):
         S.SynthesisConfig(samples=10)
+    with pytest.raises(InvalidInput, match="light_threshold"):
+        S.SynthesisConfig(light_threshold=-0.1)
+    with pytest.raises(InvalidInput, match="texture_light_whole"):
+        S.SynthesisConfig(texture_light_whole=1)
 
 
 def test_analytic_gradient_matches_finite_differences(model, colour):
@@ -234,3 +238,27 @@ def test_outline_follows_the_occluding_contour(model):
         again = outline_vertices(pose.project(X[ids]), X, normals, pose, model)
         assert np.abs(pose.project(X[again]) - pose.project(X[ids])).max() < 1e-6
     assert (chosen[-25.0] != chosen[25.0]).sum() >= 8
+
+
+def test_the_light_from_above_and_the_front_is_found_on_a_render(model, colour):
+    """relighting.AboveFrontLight on the light-only fit of a rendered model face: the light's
+    first-order part along the head's up and front axes (relative to the ambient, the
+    channels' mean) is the drawn light's, within 0.1 (the drawn light has a second-order
+    part too; the threshold 0 here: the plain least squares)."""
+    from core.texture.relighting import above_front_light
+    face = _face(model, colour, 11, point_noise=1.0)
+    q, ids = _inner(model, face)
+    start = fit_landmarks(q, ids, model, LandmarkFitConfig(eta=0.36,
+                                                           expressions=OBSERVABLE_EXPRESSIONS))
+    fit = S.fit_synthesis(face.image, start, q, ids, model,
+                          S.SynthesisConfig(shape=False, appearance_iterations=3), colour=colour)
+    X = model.shape(fit.identity, fit.expression)
+    R = fit.pose.rotation
+    normals = vertex_normals(X, model.triangles)[fit.samples] @ R.T
+    light = above_front_light(fit, normals, face.image, fit.pose.project(X[fit.samples]), R,
+                              0.0).completing(None)
+    found = (light.coefficients[:, 1:] @ R / light.coefficients[:, :1]).mean(0)
+    true = (face.lighting[1:4].T @ face.pose.rotation / face.lighting[0][:, None]).mean(0)
+    assert np.linalg.norm(true[1:]) > 0.1                       # there is such a light
+    np.testing.assert_allclose(found[1:], true[1:], atol=0.1)
+    assert abs(found[0]) < 1e-9                                 # left-right: not its part
