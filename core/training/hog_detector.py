@@ -23,7 +23,10 @@ Data (read in place from ../shared/data, never copied): the faces68 training peo
   cut each face badly (moved by 0.35-0.6 of the side, 1.5-2 times larger or smaller, the
   face upside down; :func:`displaced_negatives`), and hard negatives: windows of the
   training photos scoring above -1 away from the face, mined at every level of the whole
-  photo in ROUNDS rounds (bootstrapping), each on its own share of the photos;
+  photo in ROUNDS rounds (bootstrapping), each on its own share of the photos, a photo's
+  chosen by a hash of each window's place (:func:`mine`), so that float noise in the
+  features or responses (another summation order) changes the mined set only by the
+  windows whose response it moves across -1;
 - calibration people: the response threshold (so that a RECALL share of their faces keeps a
   proposal), the rule from a HOG box to the SVM's scan window, Platt's sigmoid on (SVM
   decision, log merged maxima, filter response), a calibration sweep.
@@ -238,22 +241,49 @@ def scan(det, grey, config, min_response):
     return out
 
 
-def mine(det, faces, config, limit, rng):
+def stable_keys(seed, photo, level, anchors):
+    """(n,) uint64 pseudo-random keys of anchors (n, 2) (iy, ix) of a level of a photo: a
+    hash (SplitMix64's finaliser) of (seed, photo, level, iy, ix), so that a window keeps its
+    key whichever other windows pass the mining threshold."""
+    a = np.asarray(anchors, np.uint64).reshape(-1, 2)
+    with np.errstate(over="ignore"):
+        return _splitmix(np.uint64(seed) * np.uint64(0x9E3779B97F4A7C15) +
+                         np.uint64(photo) * np.uint64(0xBF58476D1CE4E5B9) +
+                         np.uint64(level) * np.uint64(0x94D049BB133111EB) +
+                         a[:, 0] * np.uint64(0xD6E8FEB86659FD93) +
+                         a[:, 1] * np.uint64(0xA0761D6478BD642F))
+
+
+def _splitmix(z):
+    """SplitMix64's finaliser of uint64 z (wrapping arithmetic)."""
+    for shift, mult in ((30, 0xBF58476D1CE4E5B9), (27, 0x94D049BB133111EB), (31, None)):
+        z = z ^ (z >> np.uint64(shift))
+        if mult:
+            z = z * np.uint64(mult)
+    return z
+
+
+def mine(det, faces, config, limit, seed):
     """Hard negatives: anchors scoring >= -1 whose box has IoU < 0.3 with the face box, at
-    most limit / len(faces) of each photo (a random choice, the best one always)."""
+    most limit / len(faces) of each photo: its best one and those of the smallest
+    :func:`stable_keys` (photo = its index in ``faces``).  A window whose response crosses
+    -1 by float noise then adds or removes itself alone, not a different draw of the
+    photo's windows."""
     out = []
     per = max(1, limit // max(len(faces), 1))
-    for grey, _, window in faces:
+    for p, (grey, _, window) in enumerate(faces):
         fb = face_box(window)
-        cand = []
-        for F, anchors, boxes, resp in scan(det, grey, config, -1.0):
+        cand, keys, resp_all = [], [], []
+        for li, (F, anchors, boxes, resp) in enumerate(scan(det, grey, config, -1.0)):
             bad = np.nonzero(box_overlap(np.r_[fb, fb[2]], boxes)[0] < 0.3)[0]
-            cand += [(resp[i], F, anchors[i]) for i in bad]
+            cand += [(F, anchors[i]) for i in bad]
+            keys.append(stable_keys(seed, p, li, anchors[bad]))
+            resp_all.append(resp[bad])
         if not cand:
             continue
-        best = max(range(len(cand)), key=lambda i: cand[i][0])
-        pick = {best} | set(rng.choice(len(cand), min(per, len(cand)), replace=False).tolist())
-        out += [block_at(cand[i][1], *cand[i][2]) for i in sorted(pick)]
+        keys, resp_all = np.concatenate(keys), np.concatenate(resp_all)
+        pick = {int(np.argmax(resp_all))} | set(np.argsort(keys, kind="stable")[:per].tolist())
+        out += [block_at(cand[i][0], *cand[i][1]) for i in sorted(pick)]
     return np.array(out) if out else np.zeros((0, hog.TEMPLATE, hog.TEMPLATE, hog.BINS))
 
 
@@ -329,7 +359,8 @@ def train_hog(fit_faces, calib_faces, base_arrays, seed=0, C=0.01, quick=False, 
     shares = [fit_faces[i::rounds] for i in range(rounds)]
     for r in range(rounds):
         det, _ = with_hog(base_arrays, w, b, mirror=mirror)
-        hard = mine(det, shares[r], config, (4000 if quick else 20000) * 2 // rounds, rng)
+        hard = mine(det, shares[r], config, (4000 if quick else 20000) * 2 // rounds,
+                    seed * 1000 + r)
         say(f"HOG round {r + 1}: mined {len(hard)} windows scoring >= -1 away from the face")
         neg = np.concatenate([neg, hard])
         w, b = fit_filters(pos, neg, seed, C)

@@ -287,3 +287,37 @@ def test_pose_split_by_yaw_and_roll():
     q[30, 0] -= 16
     assert pose_of(q, 8.0) == ("turned", True)
     assert poses(0.0)[0] == ("frontal", "turned") and list(poses(8.0)[1]) == [0, 1, 1]
+
+
+def test_mining_keeps_its_windows_when_one_crosses_the_threshold(monkeypatch):
+    """A window whose response crosses the mining threshold (float noise in another sum
+    order) adds or removes itself alone: the other windows mined from the photo stay the
+    same (a random draw over the candidates would change most of them)."""
+    import core.training.hog_detector as hd
+    rng = np.random.default_rng(5)
+    T, k = hog.TEMPLATE, hog.CELL // hog.STRIDE
+    n = 30
+    F = rng.uniform(0, 1, (T * k + n, T * k + n, hog.BINS)).astype(np.float32)
+    iy, ix = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
+    anchors = np.stack([iy.ravel(), ix.ravel()], 1)
+    resp = rng.uniform(-1, 2, len(anchors))
+    boxes = np.column_stack([anchors[:, 1] * 40.0 + 1000, anchors[:, 0] * 40.0 + 1000,
+                             np.full(len(anchors), 30.0), np.full(len(anchors), 30.0)])
+    face = [(np.zeros((8, 8), np.float32), None, np.array([0.0, 0.0, 20.0]))]
+
+    def mined(keep):
+        monkeypatch.setattr(hd, "scan", lambda *a: [(F, anchors[keep], boxes[keep], resp[keep])])
+        got = hd.mine(None, face, None, 100, seed=7)
+        return {tuple(np.round(w[0, 0, :2], 6)) for w in got}
+
+    everything = np.arange(len(anchors))
+    full = mined(everything)
+    assert len(full) in (100, 101)                 # the cap, and the best one always
+    for drop in rng.choice(len(anchors), 20, replace=False):
+        fewer = mined(np.delete(everything, drop))
+        assert len(full ^ fewer) <= 2              # the dropped one out, at most one other in
+    # the keys: a window's own, whatever else is on the level; seeds give other keys
+    a = hd.stable_keys(3, 1, 2, anchors)
+    np.testing.assert_array_equal(hd.stable_keys(3, 1, 2, anchors[5:9]), a[5:9])
+    assert len(np.unique(a)) == len(a)
+    assert np.mean(hd.stable_keys(4, 1, 2, anchors) == a) < 0.01
