@@ -57,7 +57,7 @@ class RegressionModel:
     """Learned state of the six regressor arrays (one kernel ridge solve per window).
 
     images: (N, S, S) float32, the N training crops downscaled to S = round(200 * scale)
-        (grey, 0..255); windows are cut from them at prediction time.
+        (grey, 0..255); prediction reads the windows from them (:attr:`kernel_terms`).
     dual_coef: (144, N, 12) float32, per window the dual coefficients for the 12 outputs
         (x, y of each corner of CORNERS, crop pixels, minus ``target_mean``).
     target_mean: (12,) float64, mean training target (crop pixels).
@@ -90,10 +90,49 @@ class RegressionModel:
         return np.stack([X.ravel(), Y.ravel()], axis=1)
 
     @cached_property
-    def train_windows(self):
-        """(144, N, k*k) float32 normalised training windows and (144, N) squared norms."""
-        w = windows(np.asarray(self.images, np.float32), self.offsets, self.window)
-        return w, np.einsum("wnd,wnd->wn", w, w)
+    def window_pixels(self):
+        """(144, k*k) int flat indices into an (S, S) small image of each window's pixels,
+        row-major over the grid and within the window (the order of :func:`windows`)."""
+        k, size = self.window, self.small_size
+        rows = self.offsets[:, None, None, None] + np.arange(k)[None, None, :, None]
+        cols = self.offsets[None, :, None, None] + np.arange(k)[None, None, None, :]
+        return (rows * size + cols).reshape(GRID * GRID, k * k)
+
+    @cached_property
+    def kernel_terms(self):
+        """What the kernel needs of the normalised training windows, without cutting them.
+
+        The windows are a fixed grid of k x k patches of the stored images, so the dot
+        product of a normalised training window ``(a - mean_a) / max(sd_a, 1)`` with a
+        vector x is ``(a . x - mean_a * sum(x)) / max(sd_a, 1)``, where ``a . x``
+        is x placed at the window's pixels times the whole small image (one matrix product
+        for all windows, :func:`predict_windows`); their means and deviations come from box
+        sums.  Equals the (144, N, k*k) float32 windows of :func:`windows` to float32
+        rounding, without their N * 144 * k*k floats.
+
+        Returns images (N, S*S) float32, each small image minus its mean grey (so that the
+        products stay small beside their rounding); mean (144, N) float32, the windows' means
+        of those; scale (144, N) float32, 1 / max(sd, 1) (:func:`normalise`'s floor); sq
+        (144, N) float32, the normalised windows' squared norms.
+        """
+        small = np.asarray(self.images, np.float64)
+        small = small - small.mean(axis=(1, 2), keepdims=True)
+        n = self.window ** 2
+        mean = _box_sums(small, self.offsets, self.window) / n
+        var = np.maximum(_box_sums(small * small, self.offsets, self.window) / n - mean ** 2, 0)
+        scale = 1 / np.maximum(np.sqrt(var), 1.0)
+        terms = small.reshape(len(small), -1), mean, scale, n * var * scale ** 2
+        return tuple(np.ascontiguousarray(t, np.float32) for t in terms)
+
+
+def _box_sums(small, offsets, k):
+    """(N, S, S) -> (144, N) sums over the k x k windows (row-major grid), as two matrix
+    products with the (12, S) 0/1 matrix of which pixels each window row/column covers."""
+    n, size, _ = small.shape
+    pixels = np.arange(size)
+    cover = ((pixels >= offsets[:, None]) & (pixels < offsets[:, None] + k)).astype(small.dtype)
+    columns = (small.reshape(n * size, size) @ cover.T).reshape(n, size, GRID)   # [n, y, j]
+    return (cover @ columns).reshape(n, GRID * GRID).T                           # [i*12+j, n]
 
 
 def window_offsets(small_size, k):
@@ -144,12 +183,19 @@ def rbf(sq_a, sq_b, dot, gamma):
 
 
 def predict_windows(model, grey):
-    """(200, 200) grey crop -> (144, 6, 2) predictions of every window for every corner."""
+    """(200, 200) grey crop -> (144, 6, 2) predictions of every window for every corner.
+
+    The kernel's dot products come from the stored small images through
+    :attr:`RegressionModel.kernel_terms` (equal, to float32 rounding, to those of the
+    normalised training windows).
+    """
     x = windows(downscale(grey, model.small_size), model.offsets, model.window)[:, 0]  # (144,d)
-    train, train_sq = model.train_windows
-    dot = np.einsum("wnd,wd->wn", train, x)
-    k = rbf(train_sq, np.einsum("wd,wd->w", x, x)[:, None], dot, model.gamma)   # (144, N)
-    out = np.einsum("wn,wno->wo", k, model.dual_coef.astype(np.float32)) + model.target_mean
+    images, mean, scale, train_sq = model.kernel_terms
+    placed = np.zeros((GRID * GRID, images.shape[1]), np.float32)          # (144, S*S)
+    placed[np.arange(GRID * GRID)[:, None], model.window_pixels] = x
+    dot = (placed @ images.T - mean * x.sum(axis=1, keepdims=True)) * scale  # (144, N)
+    k = rbf(train_sq, np.einsum("wd,wd->w", x, x)[:, None], dot, model.gamma)
+    out = np.einsum("wn,wno->wo", k, np.asarray(model.dual_coef, np.float32)) + model.target_mean
     return out.reshape(GRID * GRID, len(CORNERS), 2)
 
 

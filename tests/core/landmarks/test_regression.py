@@ -6,8 +6,8 @@ from sklearn.kernel_ridge import KernelRidge
 
 from core.errors import InvalidInput
 from core.landmarks.points import CORNERS
-from core.landmarks.regression import (RegressionConfig, downscale, predict_windows,
-                             regress_corners, vote, window_offsets, windows)
+from core.landmarks.regression import (RegressionConfig, downscale, predict_windows, rbf,
+                                       regress_corners, vote, window_offsets, windows)
 from core.training.corner_models import RegressorArrays
 
 
@@ -76,3 +76,70 @@ def test_regress_corners_checks_the_crop(rng):
     np.testing.assert_allclose(med.positions, np.median(res.predictions, 0))
     with pytest.raises(InvalidInput):
         regress_corners(grey[0][:100], model)
+
+
+def plain_predict_windows(model, grey):
+    """The prediction as it was before kernel_terms: cut and normalise every training window
+    ((144, N, k*k) float32), then the same kernel and dual coefficients."""
+    train = windows(model.images, model.offsets, model.window)
+    train_sq = np.einsum("wnd,wnd->wn", train, train)
+    x = windows(downscale(grey, model.small_size), model.offsets, model.window)[:, 0]
+    dot = np.einsum("wnd,wd->wn", train, x)
+    k = rbf(train_sq, np.einsum("wd,wd->w", x, x)[:, None], dot, model.gamma)
+    out = np.einsum("wn,wno->wo", k, model.dual_coef.astype(np.float32)) + model.target_mean
+    return out.reshape(144, len(CORNERS), 2)
+
+
+def test_kernel_terms_are_the_windows_statistics(rng):
+    grey, corners = smooth_faces(rng, 20)
+    grey[3, 40:120, 30:150] = 255                                # flat windows: sd under the floor
+    model = RegressorArrays(gamma=0.02, ridge=0.5, window=7, scale=0.1).fit(grey, corners).model()
+    images, mean, scale, sq = model.kernel_terms
+    view = np.lib.stride_tricks.sliding_window_view(model.images.astype(np.float64), (7, 7),
+                                                    axis=(1, 2))
+    raw = view[:, model.offsets][:, :, model.offsets].reshape(20, 144, 49).transpose(1, 0, 2)
+    centred = raw - model.images.astype(np.float64).mean(axis=(1, 2))[None, :, None]
+    assert (raw.std(-1) < 1).any() and (raw.std(-1) > 1).any()
+    np.testing.assert_allclose(mean, centred.mean(-1), atol=1e-4)
+    np.testing.assert_allclose(scale, 1 / np.maximum(raw.std(-1), 1), rtol=1e-5)
+    plain = windows(model.images, model.offsets, model.window)
+    np.testing.assert_allclose(sq, np.einsum("wnd,wnd->wn", plain, plain), rtol=1e-5, atol=1e-5)
+    pixels = images.reshape(20, -1)[:, model.window_pixels]          # (N, 144, 49)
+    np.testing.assert_allclose(pixels.transpose(1, 0, 2), centred, atol=1e-4)
+
+
+def test_prediction_from_the_images_equals_the_plain_windows_on_random_crops(rng):
+    grey, corners = smooth_faces(rng, 40)
+    model = RegressorArrays(gamma=0.02, ridge=0.5, window=7, scale=0.1).fit(grey[:30],
+                                                                           corners[:30]).model()
+    occluded = grey[30].copy()
+    occluded[20:100, 10:190] = 255
+    crops = [*grey[30:34], rng.uniform(0, 255, (200, 200)), np.full((200, 200), 77.0), occluded]
+    for crop in crops:
+        np.testing.assert_allclose(predict_windows(model, crop), plain_predict_windows(model, crop),
+                                   atol=1e-3)
+
+
+def test_prediction_from_the_images_equals_the_plain_windows_on_real_crops():
+    # The shipped regressors (2400 training crops) on faces68 training people's crops, one
+    # with an eye covered; their own float32 rounding is ~0.006 px (float64 windows against
+    # float32), so 0.01 px is rounding and a wrong window, offset or floor is pixels.
+    from core.landmarks.locating import load_corner_models
+    from core.detection.crop import crop_square
+    from core.io.imageops import to_grey
+    from core.io.images import read_image
+    from core.training.corner_data import cover_eye, reference_square
+    from core.training.datasets import data_dir, faces68, person_split
+    from core.landmarks.points import NAMES
+    if not (data_dir() / "faces68" / "landmarks.csv").is_file():
+        pytest.skip("faces68 data not available")
+    model = load_corner_models().regression
+    train, _ = person_split(faces68())
+    for n, rec in enumerate(train[::400][:3]):
+        truth = np.array([rec.points[p] for p in NAMES[:6]])
+        crop = crop_square(read_image(rec.image), *reference_square(truth))
+        grey = to_grey(crop.image)
+        if n == 2:
+            grey = cover_eye(grey, crop.from_original(truth), 0)
+        np.testing.assert_allclose(predict_windows(model, grey), plain_predict_windows(model, grey),
+                                   atol=0.01)
