@@ -17,8 +17,8 @@ texture towards the colour model's mean skin, a grey photo included).  The relat
 is floored by the extraction (``IlluminationConfig.min_shading``), as for the mirror-pair
 light.
 
-``AboveFrontLight`` is the other way to use the fit (the default when the texture takes
-its light from the fit): only the light's vertical and frontal part comes from it.  Left and
+``AboveFrontLight`` is the other way to use the fit (``texture_light`` without
+``texture_light_whole``): only the light's vertical and frontal part comes from it.  Left and
 right come from the mirror pairs of ``core.texture.illumination`` (albedo cancels in a
 pair); the fit's whole light also takes up whatever its albedo (the colour model's) has
 that the photo's skin has not (on a flat grey photo, the mean albedo's darker and redder
@@ -36,7 +36,11 @@ in front), and then shrunk towards no light variation: the luminance's (by, bz) 
 ``threshold`` of its length, every channel's (by, bz) by the same factor (a group soft
 threshold: the prior of a Laplace distribution on the light's strength, whose mode is no
 light at all).  An albedo mismatch alone gives a small (by, bz), set to 0, so a flat photo
-stays flat; a light from above gives a large one, mostly kept.  The result is a
+stays flat; a light from above gives a large one, mostly kept.  Not the default: on real
+photos the frontal part bz comes out large (the face's edges darker than its middle: hair,
+stubble, the fit's normals at grazing angles, not only light) and dividing it out lifts the
+edges into pale or saturated rims; without bz (tried) the light from the side at yaw 20 is
+taken out worse than by the mirror pairs alone (docs/accuracy.md).  The result is a
 ``core.texture.illumination.Lighting`` (a + b . n per channel, camera space, median 1 on
 the samples).
 

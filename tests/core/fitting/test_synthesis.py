@@ -241,24 +241,40 @@ def test_outline_follows_the_occluding_contour(model):
 
 
 def test_the_light_from_above_and_the_front_is_found_on_a_render(model, colour):
-    """relighting.AboveFrontLight on the light-only fit of a rendered model face: the light's
-    first-order part along the head's up and front axes (relative to the ambient, the
-    channels' mean) is the drawn light's, within 0.1 (the drawn light has a second-order
-    part too; the threshold 0 here: the plain least squares)."""
+    """relighting.AboveFrontLight on the light-only fit of a model face rendered under a
+    light from above and the front (first order, per channel): its part along the head's
+    up axis (relative to the ambient, the channels' mean) is found within 0.05, along its
+    front axis within 0.1 (facing the camera that part is nearly the ambient); the
+    threshold 0 here (the plain least squares); the left-right part is not its."""
+    from core.fitting.synthetic import _DRAWN
     from core.texture.relighting import above_front_light
+    from core.texture.rendering import render_lit
+    from core.texture.shading import linear_to_srgb
     face = _face(model, colour, 11, point_noise=1.0)
+    R0 = face.pose.rotation
+    L = np.zeros((9, 3))
+    L[0] = [0.8, 0.75, 0.7]
+    L[1:4] = np.outer(R0 @ [0.0, 0.4, 0.25], L[0])             # head axes: up and front
+    keep = np.zeros(model.n_vertices, bool)
+    for name in _DRAWN:
+        keep[model.region_vertices(name)] = True
+    tri = model.triangles[keep[model.triangles].all(1)]
+    h, w = face.image.shape[:2]
+    linear, raster = render_lit(face.pose.transform(face.vertices), tri,
+                                vertex_normals(face.vertices, tri) @ R0.T, face.albedo, L, w, h,
+                                background=0.0)
+    image = np.clip(linear_to_srgb(np.where(raster.mask[..., None], linear, 0.2)) * 255 + 0.5,
+                    0, 255).astype(np.uint8)
     q, ids = _inner(model, face)
     start = fit_landmarks(q, ids, model, LandmarkFitConfig(eta=0.36,
                                                            expressions=OBSERVABLE_EXPRESSIONS))
-    fit = S.fit_synthesis(face.image, start, q, ids, model,
+    fit = S.fit_synthesis(image, start, q, ids, model,
                           S.SynthesisConfig(shape=False, appearance_iterations=3), colour=colour)
     X = model.shape(fit.identity, fit.expression)
     R = fit.pose.rotation
     normals = vertex_normals(X, model.triangles)[fit.samples] @ R.T
-    light = above_front_light(fit, normals, face.image, fit.pose.project(X[fit.samples]), R,
+    light = above_front_light(fit, normals, image, fit.pose.project(X[fit.samples]), R,
                               0.0).completing(None)
     found = (light.coefficients[:, 1:] @ R / light.coefficients[:, :1]).mean(0)
-    true = (face.lighting[1:4].T @ face.pose.rotation / face.lighting[0][:, None]).mean(0)
-    assert np.linalg.norm(true[1:]) > 0.1                       # there is such a light
-    np.testing.assert_allclose(found[1:], true[1:], atol=0.1)
+    assert abs(found[1] - 0.4) < 0.05 and abs(found[2] - 0.25) < 0.1
     assert abs(found[0]) < 1e-9                                 # left-right: not its part
