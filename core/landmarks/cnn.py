@@ -110,7 +110,8 @@ def sample_patches(grey, centres, angles=None, scales=None, size=PATCH):
     y = centres[:, 1, None, None] + sin * du + cos * dv
     h, w = g.shape
     x, y = np.clip(x, 0, w - 1), np.clip(y, 0, h - 1)
-    x0, y0 = np.minimum(np.floor(x).astype(np.int64), w - 2), np.minimum(np.floor(y).astype(np.int64), h - 2)
+    x0 = np.minimum(np.floor(x).astype(np.int64), w - 2)
+    y0 = np.minimum(np.floor(y).astype(np.int64), h - 2)
     fx, fy = (x - x0).astype(np.float32), (y - y0).astype(np.float32)
     top = g[y0, x0] * (1 - fx) + g[y0, x0 + 1] * fx
     bottom = g[y0 + 1, x0] * (1 - fx) + g[y0 + 1, x0 + 1] * fx
@@ -192,6 +193,6 @@ def load_cnn_model(directory=None):
     if convs[0][0].shape[1:] != (1, 3, 3) or int(meta["network"]["patch"]) != PATCH:
         raise InvalidModelFile(f"cnn.npz is not a network of {PATCH}x{PATCH} grey patches and "
                                f"3x3 convolutions. Rebuild it with `{REMAKE}`.")
-    return CnnModel(convs, (a["hidden_weight"].astype(np.float32), a["hidden_bias"].astype(np.float32)),
-                    (a["out_weight"].astype(np.float32), a["out_bias"].astype(np.float32)),
-                    float(meta["network"]["scale"]), meta)
+    hidden = (a["hidden_weight"].astype(np.float32), a["hidden_bias"].astype(np.float32))
+    out = (a["out_weight"].astype(np.float32), a["out_bias"].astype(np.float32))
+    return CnnModel(convs, hidden, out, float(meta["network"]["scale"]), meta)

@@ -1,4 +1,4 @@
-"""Train the corner network of ``core.landmarks.cnn``: ``python -m core.training.cnn [--epochs 20]``.
+"""Train the corner network of ``core.landmarks.cnn``: ``python -m core.training.cnn``.
 
 Data: faces68's training people less the calibration people (``person_split`` of the
 training people, 0.15, salt likeness-calibration; on them the run-time settings are chosen,
@@ -262,7 +262,8 @@ def reference_fixture(path, seed=0):
     with torch.no_grad():
         y = net(torch.from_numpy(x[:, None])).numpy()
     model = as_model(net)
-    arrays = {f"conv{i}_{n}": a for i, wb in enumerate(model.convs) for n, a in zip(("weight", "bias"), wb)}
+    arrays = {f"conv{i}_{n}": a for i, wb in enumerate(model.convs)
+              for n, a in zip(("weight", "bias"), wb)}
     arrays.update(hidden_weight=model.hidden[0], hidden_bias=model.hidden[1],
                   out_weight=model.out[0], out_bias=model.out[1], inputs=x, outputs=y,
                   torch_version=np.array(torch.__version__))
@@ -319,7 +320,8 @@ def evaluate(cache, directory, log=print):
         e = np.linalg.norm(p - truth, axis=-1)
         return e[:, :6].mean(1) / eye, e[:, 6]
     base, nose = score(found)
-    log(f"{len(truth)} faces; pipeline: six-corner NME {base.mean():.5f}, nose {nose.mean():.2f} px")
+    log(f"{len(truth)} faces; pipeline: six-corner NME {base.mean():.5f}, nose "
+        f"{nose.mean():.2f} px")
     for it in (1, 2, 3):
         for blend in (0.5, 0.75, 1.0):
             cfg = CnnConfig(enabled=True, iterations=it, blend=blend)

@@ -43,5 +43,6 @@ def test_core_imports_without_blender_modules():
 
 def test_runtime_core_needs_no_training_packages():
     """What ships in the add-on (core without core/training) runs on numpy (+ OpenCV to
-    decode files): no scikit-learn, no scipy, no core.training at run time."""
-    _import_every_core_module(("sklearn", "scipy", "core.training"), skip="core.training")
+    decode files): no scikit-learn, no scipy, no PyTorch, no core.training at run time."""
+    _import_every_core_module(("sklearn", "scipy", "torch", "core.training"),
+                              skip="core.training")
