@@ -20,11 +20,13 @@ def _use_photo(photo, landmarks=""):
 
 @pytest.fixture(scope="module")
 def found():
-    """The core's own points of the photo (what the markers must hold)."""
+    """The core's own points of the photo with the panel's preset (what the markers must
+    hold)."""
     from core.io.images import read_image
     from core.pipeline import find_points
+    from core.presets import user_config
     pixels = read_image(PHOTO)
-    _, inner, _ = find_points(pixels)
+    _, inner, _ = find_points(pixels, user_config("fast"))
     return inner, (pixels.shape[1], pixels.shape[0])
 
 
