@@ -10,7 +10,7 @@ INPUT ?= ../shared/data/smoke/eos_lfpw/image_0010.png
 LANDMARKS ?=
 OUT ?= out/demo
 
-.PHONY: demo test venv weights extension clean
+.PHONY: demo test venv weights weights-cnn extension clean
 
 venv: $(STAMP)
 
@@ -35,6 +35,14 @@ weights: $(STAMP)
 	OMP_NUM_THREADS=1 $(PY) -m core.training.corners
 	OMP_NUM_THREADS=1 $(PY) -m core.training.descent
 	OMP_NUM_THREADS=1 $(PY) -m core.training.colour
+
+# The corner network after the descent (core/weights/cnn.npz): trained with PyTorch (CPU) in a
+# venv of its own (training only; prediction is numpy), on the shipped stages' crops.
+TORCH_VENV ?= .venv-torch
+weights-cnn: $(STAMP)
+	test -x $(TORCH_VENV)/bin/python || $(PYTHON) -m venv $(TORCH_VENV)
+	$(TORCH_VENV)/bin/pip install --quiet numpy==1.26.4 torch==2.13.0+cpu scipy opencv-python-headless
+	OMP_NUM_THREADS=1 PYTHONPATH=. $(TORCH_VENV)/bin/python -m core.training.cnn --epochs 20 --seed 0
 
 # dist/likeness-<version>-<platform>.zip for each platform of blender_manifest.toml, each with
 # its pinned OpenCV wheel (fetched once into the git-ignored wheels/) and the face model.

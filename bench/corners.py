@@ -91,8 +91,9 @@ METHODS = ("regression", "classification", "full", "descent", "dlib")
 #: Also runnable: the descent as "descent" runs it without the test-time mirror averaging
 #: (``CornerConfig.mirror``: "unmirrored"), without the last step's repeat
 #: (``DescentConfig.repeat_last``: "once"), or without either (as before session 10: "plain");
-#: or "descent" followed by the corner network (``core.landmarks.cnn``, ``CnnConfig`` as
-#: ``CNN`` sets it, weights from ``--cnn-weights``: "cnn"; where "descent" runs too, its result
+#: or "descent" (the stages without the corner network) followed by the network
+#: (``core.landmarks.cnn``, ``CnnConfig`` as ``CNN`` sets it, weights from ``--cnn-weights``:
+#: "cnn", what the pipeline runs by default; where "descent" runs too, its result
 #: is refined, so the two share one run of the stages before); "cnn_alone" the same with
 #: the network's whole offset taken (``CnnConfig.blend`` 1).
 VARIANTS = ("unmirrored", "once", "plain", "cnn", "cnn_alone")
@@ -218,16 +219,16 @@ def evaluate(records, methods, dl, models, rng=None, mediapipe=None, cnn=CNN):
     missed = {m: 0 for m in methods if m in ("dlib",) + EXTERNAL}
     truths, zooms, misses, ours_missed = [], [], 0, 0
     truth68, crops = [], []
-    off = DescentConfig(steps=0)
-    configs = {"regression": CornerConfig(stages="regression", descent=off, mirror=False),
+    off, no = DescentConfig(steps=0), CnnConfig(enabled=False)
+    configs = {"regression": CornerConfig(stages="regression", descent=off, mirror=False, cnn=no),
                "classification": CornerConfig(stages="classification", descent=off,
-                                              mirror=False),
-               "full": CornerConfig(stages="full", descent=off, mirror=False),
-               "descent": CornerConfig(stages="full"),
-               "unmirrored": CornerConfig(stages="full", mirror=False),
-               "once": CornerConfig(stages="full", descent=DescentConfig(repeat_last=0)),
+                                              mirror=False, cnn=no),
+               "full": CornerConfig(stages="full", descent=off, mirror=False, cnn=no),
+               "descent": CornerConfig(stages="full", cnn=no),
+               "unmirrored": CornerConfig(stages="full", mirror=False, cnn=no),
+               "once": CornerConfig(stages="full", descent=DescentConfig(repeat_last=0), cnn=no),
                "plain": CornerConfig(stages="full", mirror=False,
-                                     descent=DescentConfig(repeat_last=0)),
+                                     descent=DescentConfig(repeat_last=0), cnn=no),
                "cnn": CornerConfig(stages="full", cnn=cnn),
                "cnn_alone": CornerConfig(stages="full", cnn=replace(cnn, blend=1.0))}
     for rec in records:

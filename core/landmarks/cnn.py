@@ -51,7 +51,7 @@ class CnnConfig:
     corners, 7: the nose tip too); weights_dir: directory of cnn.npz/.json (None:
     core/weights)."""
 
-    enabled: bool = False
+    enabled: bool = True
     iterations: int = 1
     blend: float = 0.5
     points: int = 7

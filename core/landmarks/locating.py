@@ -76,7 +76,7 @@ class CornerConfig:
     #: first pass just frames the second).  The result is then exactly mirror-symmetric: the
     #: same face flipped gives the same points flipped.
     mirror: bool = True
-    #: The corner network after the descent (``core.landmarks.cnn``; off unless enabled):
+    #: The corner network after the descent (``core.landmarks.cnn``; on by default):
     #: ``locate_in_image`` runs it on its last pass's result.
     cnn: CnnConfig = CnnConfig()
 
@@ -244,7 +244,9 @@ def locate_in_image(image, crop, config=CornerConfig(), models=None):
     the face centred, scaled and upright as the models know faces, whatever the detector's
     box was (a head rolled 25 degrees, or one found in a turned copy, is seen upright;
     docs/accuracy.md measures the second pass).  ``config.mirror`` applies to the last pass
-    only, and so does ``config.cnn`` (the corner network, when enabled: ``refined_by_cnn``).
+    only, and so does ``config.cnn`` (the corner network, when enabled, after the full
+    stages: ``refined_by_cnn``; not after the paper's stages alone, ``stages`` "regression"
+    or "classification", whose points it was not trained on).
     Returns (the crop used, its CornerResult)."""
     models = models or load_corner_models(config.weights_dir)
     if not config.second_pass:
@@ -255,7 +257,7 @@ def locate_in_image(image, crop, config=CornerConfig(), models=None):
         centre, side = face_square(found.points_original, angle)
         again = crop_square(image, centre, side, crop.size, angle)
     found = locate_corners(again, config, models)
-    if config.cnn.enabled:
+    if config.cnn.enabled and config.stages == "full":
         found = refined_by_cnn(again, found, config.cnn)
     return again, found
 

@@ -295,7 +295,8 @@ def calibration_cache(path, every=2, log=print):
         det = matching_detection(detect_faces(image), six)
         crop = (crop_face(image, det) if det is not None
                 else crop_square(image, *reference_square(six)))
-        again, found = locate_in_image(image, crop, CornerConfig(), models)
+        again, found = locate_in_image(image, crop, CornerConfig(cnn=CnnConfig(enabled=False)),
+                                       models)          # the points the network refines
         grey.append(to_grey(again.image))
         points.append(found.descent.positions[:7])
         truth.append(again.from_original(

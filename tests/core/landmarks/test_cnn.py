@@ -156,3 +156,35 @@ def test_with_the_network_covering_one_eye_barely_moves_the_other_corners(eye):
         covered.append(err(cover_eye(crop.image.transpose(2, 0, 1), truth[None].repeat(3, 0),
                                      eye).transpose(1, 2, 0)))
     assert np.mean(covered) < 1.25 * np.mean(clean), (np.mean(clean), np.mean(covered))
+
+
+def test_the_pipeline_runs_the_shipped_network_after_the_full_stages_only():
+    """By default (``CornerConfig().cnn``) locate_in_image's last pass is refined by the
+    network; the paper's stages alone (``stages="regression"``) are not."""
+    from core.detection.crop import crop_square
+    from core.io.images import read_image
+    from core.io.storage import WEIGHTS_DIR
+    from core.landmarks.locating import (CornerConfig, load_corner_models, locate_in_image,
+                                         refined_by_cnn)
+    from core.landmarks.points import NAMES, parse_landmarks
+    from core.training.corner_data import reference_square
+    from conftest import SMOKE
+    if not (WEIGHTS_DIR / "cnn.npz").is_file():
+        pytest.skip("no corner network shipped in core/weights (python -m core.training.cnn)")
+    photo = SMOKE / "eos_lfpw" / "image_0010.png"
+    image = read_image(photo)
+    given = parse_landmarks(photo.with_suffix(".pts"), image.shape[1::-1])
+    six = np.array([given.named[n] for n in NAMES[:6]])
+    crop = crop_square(image, *reference_square(six))
+    models = load_corner_models()
+    off = CornerConfig(cnn=CnnConfig(enabled=False))
+    used, plain = locate_in_image(image, crop, off, models)
+    _, default = locate_in_image(image, crop, CornerConfig(), models)
+    expect = refined_by_cnn(used, plain, CornerConfig().cnn)
+    np.testing.assert_allclose(default.points, expect.points, atol=1e-9)
+    assert np.abs(default.points[:7] - plain.points[:7]).max() > 0.05   # it moved them
+    stages = CornerConfig(stages="regression")
+    _, a = locate_in_image(image, crop, stages, models)
+    _, b = locate_in_image(image, crop, CornerConfig(stages="regression",
+                                                     cnn=CnnConfig(enabled=False)), models)
+    np.testing.assert_array_equal(a.points, b.points)

@@ -5,6 +5,7 @@ weights are committed, so without them (or with a damaged file) the tests fail."
 import numpy as np
 import pytest
 
+from core.landmarks.cnn import CnnConfig
 from core.landmarks.locating import CornerConfig, load_corner_models, locate_corners
 from core.detection.crop import REFERENCE_SIZE as REFERENCE, FaceCrop, crop_square
 from core.io.images import read_image
@@ -123,10 +124,12 @@ def test_a_face_rolled_in_its_crop_is_located_again_upright(models):
         once.append(np.linalg.norm(first.points_original[:6] - moved, axis=1).mean() / iod)
         again.append(np.linalg.norm(found.points_original[:6] - moved, axis=1).mean() / iod)
     assert np.mean(again) < 0.92 * np.mean(once)     # NME 0.056 -> 0.049 when written
-    # Off (second_pass False): the first crop's result as it is.
-    used, found = locate_in_image(turned, crop, CornerConfig(second_pass=False), models)
+    # Off (second_pass False): the first crop's result as it is (the corner network after it
+    # as after any last pass: tests/core/landmarks/test_cnn.py).
+    plain = CornerConfig(second_pass=False, cnn=CnnConfig(enabled=False))
+    used, found = locate_in_image(turned, crop, plain, models)
     assert used is crop
-    assert np.allclose(found.points, locate_corners(crop, CornerConfig(), models).points)
+    assert np.allclose(found.points, locate_corners(crop, plain, models).points)
 
 
 def test_the_mirrored_pass_on_a_mirrored_crop_gives_the_mirrored_points(models, faces):
