@@ -246,7 +246,8 @@ def locate_in_image(image, crop, config=CornerConfig(), models=None):
     docs/accuracy.md measures the second pass).  ``config.mirror`` applies to the last pass
     only, and so does ``config.cnn`` (the corner network, when enabled, after the full
     stages: ``refined_by_cnn``; not after the paper's stages alone, ``stages`` "regression"
-    or "classification", whose points it was not trained on).
+    or "classification", whose points it was not trained on; the six corners only when the
+    nose tip is the model's choice, ``nose_choice.measure`` other than "descent").
     Returns (the crop used, its CornerResult)."""
     models = models or load_corner_models(config.weights_dir)
     if not config.second_pass:
@@ -258,7 +259,10 @@ def locate_in_image(image, crop, config=CornerConfig(), models=None):
         again = crop_square(image, centre, side, crop.size, angle)
     found = locate_corners(again, config, models)
     if config.cnn.enabled and config.stages == "full":
-        found = refined_by_cnn(again, found, config.cnn)
+        cnn = config.cnn
+        if config.nose_choice.measure != "descent":      # the model's nose stays as chosen
+            cnn = replace(cnn, points=min(cnn.points, 6))
+        found = refined_by_cnn(again, found, cnn)
     return again, found
 
 
