@@ -266,7 +266,7 @@ def locate_in_image(image, crop, config=CornerConfig(), models=None):
     return again, found
 
 
-def refined_by_cnn(crop, found, config=CnnConfig(enabled=True)):
+def refined_by_cnn(crop, found, config=CnnConfig()):
     """A CornerResult of ``crop`` with its first ``config.points`` named points moved by the
     corner network (``core.landmarks.cnn.refine_with_cnn``), in ``points``,
     ``points_original`` and ``descent.positions`` alike; its seconds added as "cnn"."""

@@ -8,6 +8,8 @@ Colours are sRGB 0..255 (float while weighted, (S,S,3) uint8 tiles); material co
 
 import numpy as np
 
+from ..io.imageops import bilinear_sample
+
 
 #: Rows of a level pushed at once (``_push``): its temporaries stay small.
 BAND = 16
@@ -155,15 +157,8 @@ def _hair_nearby(mask, seen, hair, where, cell=8):
                        np.minimum(sums[0], 1.0).astype(np.float32))[0]
     out = np.zeros(len(seen), np.float32)
     some = np.flatnonzero(where)
-    y = np.clip((rows[some] + 0.5) / cell - 0.5, 0, k - 1)
-    x = np.clip((cols[some] + 0.5) / cell - 0.5, 0, k - 1)
-    y0 = np.minimum(y.astype(np.int64), max(k - 2, 0))
-    x0 = np.minimum(x.astype(np.int64), max(k - 2, 0))
-    fy, fx = (y - y0).astype(np.float32), (x - x0).astype(np.float32)
-    y1, x1 = np.minimum(y0 + 1, k - 1), np.minimum(x0 + 1, k - 1)
-    top = share[y0, x0] + fx * (share[y0, x1] - share[y0, x0])
-    bottom = share[y1, x0] + fx * (share[y1, x1] - share[y1, x0])
-    out[some] = np.clip(top + fy * (bottom - top), 0.0, 1.0)
+    out[some] = np.clip(bilinear_sample(share, (cols[some] + 0.5) / cell - 0.5,
+                                        (rows[some] + 0.5) / cell - 0.5), 0.0, 1.0)
     return out
 
 
