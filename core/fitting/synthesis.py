@@ -88,7 +88,13 @@ class SynthesisConfig:
     whole spherical-harmonics light (``relighting.FittedLighting``); False: left and right
     from the mirror pairs, above, below and the front from the fit, shrunk by
     light_threshold (``relighting.AboveFrontLight``; the light's relative strength
-    |(b_y, b_z)| lost, >= 0)."""
+    |(b_y, b_z)| lost, >= 0);
+    image_term: the image term of the shape's iterations: "colour" (E_I above) or "ratio"
+    (``core.fitting.synthesis_pairs``: the log-intensity differences of pairs of samples
+    ``pair_cm`` (lo, hi) apart on the mean face, each sample with its ``pairs_per_sample``
+    nearest, against the model's; scale ``ratio_sigma``, log intensity; weighted as the
+    visible skin's count of independent residuals, one per ``independent_cm`` squared); the
+    appearance iterations and the start's light use the colour term either way."""
 
     enabled: bool = False
     shape: bool = True
@@ -113,6 +119,11 @@ class SynthesisConfig:
     texture_light: bool = False
     texture_light_whole: bool = False
     light_threshold: float = 0.2
+    image_term: str = "colour"
+    pair_cm: tuple = (0.5, 1.0)
+    pairs_per_sample: int = 3
+    ratio_sigma: float = 0.05
+    independent_cm: float = 1.0
 
     def __post_init__(self):
         def fail(rule, value):
@@ -143,6 +154,15 @@ class SynthesisConfig:
         if self.n_colour is not None and not (isinstance(self.n_colour, int)
                                               and self.n_colour >= 0):
             fail("n_colour is a number of colour modes (or null for all)", self.n_colour)
+        if self.image_term not in ("colour", "ratio"):
+            fail('image_term is "colour" or "ratio"', self.image_term)
+        if len(self.pair_cm) != 2 or not 0 <= self.pair_cm[0] < self.pair_cm[1]:
+            fail("pair_cm is (lo, hi) cm with 0 <= lo < hi", self.pair_cm)
+        if not (isinstance(self.pairs_per_sample, int) and self.pairs_per_sample >= 1):
+            fail("pairs_per_sample is a whole number >= 1", self.pairs_per_sample)
+        for name in ("ratio_sigma", "independent_cm"):
+            if not getattr(self, name) > 0:
+                fail(f"{name} must be above 0", getattr(self, name))
         if not self.light_threshold >= 0:
             fail("light_threshold is a relative light strength >= 0", self.light_threshold)
         if not 0 <= self.min_cos < 1:
@@ -353,21 +373,22 @@ def fit_synthesis(pixels, start, points, point_vertices, model, config=Synthesis
     done = accepted = 0
     o = problem.offsets
     appearance = np.r_[o[2]:o[3], o[6]:o[7]]          # the colour coefficients and the light
-    schedule = [(levels[0], config.point_weights[0], appearance)] * (
+    schedule = [(levels[0], config.point_weights[0], appearance, "colour")] * (
         config.appearance_iterations if config.image else 0)
     for level, iters, pw in zip(levels, config.iterations, config.point_weights):
-        schedule += [(level, pw, None)] * (iters if total and config.shape else 0)
+        schedule += [(level, pw, None, config.image_term)] * (
+            iters if total and config.shape else 0)
     total = len(schedule)
     mu, previous = _MU0, None
-    for level, pw, free in schedule:
-        if level is not previous:
-            mu, previous = _MU0, level
+    for level, pw, free, term in schedule:
+        if (level, term) != previous:
+            mu, previous = _MU0, (level, term)
         if cancel is not None and cancel():
             raise Cancelled("Reconstruction cancelled.")
         fixed = problem.refresh(st, pw)
-        blocks, prior = problem.terms(st, fixed, level)
+        blocks, prior = problem.terms(st, fixed, level, term=term)
         current = _total(blocks, prior)
-        if level is finest and current < best_cost:      # the total cost E of st
+        if level is finest and term == config.image_term and current < best_cost:      # the total cost E of st
             best, best_cost, best_fixed = st, current, fixed
         H, g = _normal_equations(problem, st, blocks)
         if free is not None:                       # the others held: their rows out
@@ -378,7 +399,7 @@ def fit_synthesis(pixels, start, points, point_vertices, model, config=Synthesis
         diag = np.maximum(np.diag(H), 1e-9)
         for _try in range(6):
             trial = _step(problem, st, np.linalg.solve(H + mu * np.diag(diag), g))
-            if problem.cost(trial, fixed, level) < current:
+            if problem.cost(trial, fixed, level, term) < current:
                 st, mu = trial, max(mu / 3, 1e-7)
                 accepted += 1
                 break

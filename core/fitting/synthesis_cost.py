@@ -20,6 +20,7 @@ from ..texture.rendering import vertex_normals, visible_vertices
 from ..texture.shading import N_SH, fit_lighting_sh, sh_basis
 from .map_fit import skew_columns
 from .outline import outline_vertices
+from .synthesis_pairs import independent_residuals, ratio_block, ratio_pairs
 
 
 _J = np.array([[1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])     # model (y up) -> image (y down)
@@ -112,6 +113,7 @@ class _Problem:
         self.sizes = (self.K, n, self.Kb, 3, 1, 2, 3 * N_SH)
         self.offsets = np.concatenate([[0], np.cumsum(self.sizes)])
         self.e0 = np.zeros(n)                      # the expression weights anchored to
+        self.n_eff = None                          # the ratio term's weight, set at the start
         self._cached = None
 
     def face_shape(self, st):
@@ -133,6 +135,11 @@ class _Problem:
                                 None, tolerance=0.3, zoom=zoom)
         ok = seen[self.order] & (normals[self.order] @ pose.rotation[2] > self.config.min_cos)
         samples = self.order[ok][:self.config.samples] if self.config.image else self.order[:0]
+        if self.n_eff is None:                     # the visible skin's area, foreshortened
+            seen_n = normals[self.order[ok]] @ pose.rotation[2]
+            self.n_eff = independent_residuals(
+                (_vertex_areas(self.model, self.face_tri)[self.order[ok]] * seen_n).sum(),
+                self.config.independent_cm)
         outline = None
         if self.outline is not None and self.config.outline:
             outline = outline_vertices(self.outline, X, normals, pose, self.model, seen)
@@ -177,7 +184,10 @@ class _Problem:
         Mz = np.concatenate([M, np.zeros((1,) + M.shape[1:], np.float32)])
         pv = np.r_[pairs[:, 1], len(M)][slot]                               # (n,R) vertex
         M_pad = Mz[pv].reshape(len(samples), 3 * slot.shape[1], M.shape[2])  # (n,3R,Ps)
-        return dict(samples=samples, outline=outline,
+        ratio = (ratio_pairs(self.model.mean[samples], self.config.pair_cm,
+                             self.config.pairs_per_sample)
+                 if self.config.image_term == "ratio" else np.zeros((0, 2), np.int64))
+        return dict(samples=samples, outline=outline, ratio_pairs=ratio,
                     involved=involved, mean=self.model.mean[involved].astype(np.float64),
                     B=B, D=D, at_samples=local[0], ring=local[1].reshape(-1, 3),
                     owner=owner, starts=starts, at_points=local[2],
@@ -197,10 +207,12 @@ class _Problem:
         return a, U
 
     # -- residuals and Jacobians ----------------------------------------------------------
-    def terms(self, st, fixed, level, jacobian=True):
+    def terms(self, st, fixed, level, jacobian=True, term=None):
         """Residual blocks [(r (m,), weight (m,), J (m,P) or None[, robust cost])] and the
-        prior's cost, for state st with the iteration's fixed parts."""
+        prior's cost, for state st with the iteration's fixed parts; term: the image term,
+        "colour" or "ratio" (None: the config's ``image_term``)."""
         cfg = self.config
+        term = cfg.image_term if term is None else term
         pose = st.pose
         JR = _J @ pose.rotation
         X = fixed["mean"] + fixed["B"] @ st.c + fixed["D"] @ st.e            # (n_inv,3)
@@ -219,7 +231,10 @@ class _Problem:
         blocks.append(point_block(self.points, fixed["at_points"], cfg.eta))
         if fixed["outline"] is not None:
             blocks.append(point_block(self.outline, fixed["at_outline"], cfg.outline_eta))
-        if cfg.image and len(fixed["samples"]):
+        if cfg.image and len(fixed["samples"]) and term == "ratio":
+            if len(fixed["ratio_pairs"]):
+                blocks.append(ratio_block(self, st, fixed, level, X, JR, jacobian))
+        elif cfg.image and len(fixed["samples"]):
             blocks.append(self._image_block(st, fixed, level, X, JR, jacobian))
         de = (st.e - self.e0) / cfg.expression_sd
         prior = float(st.c @ st.c + st.b @ st.b + 2.0 / cfg.expression_mean * st.e.sum()
@@ -266,50 +281,50 @@ class _Problem:
                                                                                     None]
         return n, dn
 
-    def _image_block(self, st, fixed, level, X, JR, jacobian):
-        cfg = self.config
+    def appearance(self, st, fixed, level, X, JR, jacobian):
+        """At the sampled vertices: the photo's colours I (n,3) and the model's a * shading
+        (n,3), linear RGB, and, if asked, their derivatives dI, dm (n,3,P) by the parameters
+        (else None)."""
         pose = st.pose
         R, s = pose.rotation, pose.scale
         at = fixed["at_samples"]
         Xs = X[at]
-        p = pose.project(Xs)
         n_model, dn = self._normals(X, fixed, jacobian)
         n_cam = n_model @ R.T
         basis = sh_basis(n_cam)                                           # (n,9)
         shading = basis @ st.L                                            # (n,3)
         U = fixed["albedo_modes"]
         a = fixed["albedo_mean"] + (U @ st.b if self.Kb else 0.0)
-        colour, grad = level.sample(p, jacobian)
-        resid = (colour - a * shading) / cfg.image_sigma                  # (n,3)
-        norm = np.linalg.norm(resid, axis=1)
-        k, cut = cfg.huber, cfg.outlier
-        # IRLS weights of the truncated Huber norm, per vertex (shared by its channels).
-        wv = np.where(norm <= k, 1.0, np.where(norm <= cut, k / np.maximum(norm, 1e-12), 0.0))
-        scale = cfg.image_weight / len(at)
-        rho = np.where(norm <= k, norm ** 2, np.where(norm <= cut, 2 * k * norm - k * k,
-                                                      2 * k * cut - k * k))
-        Jm = None
-        if jacobian:
-            o, P = self.offsets, self.offsets[-1]
-            n = len(at)
-            Jp = self._dp(fixed["B"][at], fixed["D"][at], Xs, JR, s)      # (n,2,P)
-            Jr = np.einsum("ncj,njp->ncp", grad, Jp)                      # (n,3,P): dI
-            db_dn = _dbasis(n_cam)                                        # (n,9,3)
-            dS = np.einsum("ic,nij->ncj", st.L, db_dn)                    # (n,3,3) d shade/dn
-            # The normals turn with the camera and change with the shape.
-            dn_dw = np.einsum("ij,njk->nik", R, skew_columns(n_model))           # (n,3,3)
-            Jr[:, :, o[3]:o[4]] -= a[:, :, None] * np.einsum("ncj,njk->nck", dS, dn_dw)
-            dn_cam = np.einsum("ij,njp->nip", R, dn)                      # (n,3,Ps)
-            Jr[:, :, o[0]:o[2]] -= a[:, :, None] * np.einsum("ncj,njp->ncp", dS, dn_cam)
-            for ch in range(3):
-                Jr[:, ch, o[6] + ch * N_SH:o[6] + (ch + 1) * N_SH] -= a[:, ch, None] * basis
-            if self.Kb:
-                Jr[:, :, o[2]:o[3]] -= U * shading[:, :, None]
-            Jm = -(Jr / cfg.image_sigma).reshape(3 * n, P)
+        colour, grad = level.sample(pose.project(Xs), jacobian)
+        if not jacobian:
+            return colour, a * shading, None, None
+        o, P = self.offsets, self.offsets[-1]
+        Jp = self._dp(fixed["B"][at], fixed["D"][at], Xs, JR, s)          # (n,2,P)
+        dI = np.einsum("ncj,njp->ncp", grad, Jp)                          # (n,3,P)
+        dm = np.zeros_like(dI)
+        dS = np.einsum("ic,nij->ncj", st.L, _dbasis(n_cam))               # (n,3,3) d shade/dn
+        # The normals turn with the camera and change with the shape.
+        dn_dw = np.einsum("ij,njk->nik", R, skew_columns(n_model))           # (n,3,3)
+        dm[:, :, o[3]:o[4]] = a[:, :, None] * np.einsum("ncj,njk->nck", dS, dn_dw)
+        dn_cam = np.einsum("ij,njp->nip", R, dn)                          # (n,3,Ps)
+        dm[:, :, o[0]:o[2]] = a[:, :, None] * np.einsum("ncj,njp->ncp", dS, dn_cam)
+        for ch in range(3):
+            dm[:, ch, o[6] + ch * N_SH:o[6] + (ch + 1) * N_SH] = a[:, ch, None] * basis
+        if self.Kb:
+            dm[:, :, o[2]:o[3]] = U * shading[:, :, None]
+        return colour, a * shading, dI, dm
+
+    def _image_block(self, st, fixed, level, X, JR, jacobian):
+        cfg = self.config
+        colour, modelled, dI, dm = self.appearance(st, fixed, level, X, JR, jacobian)
+        resid = (colour - modelled) / cfg.image_sigma                     # (n,3)
+        wv, rho = robust(np.linalg.norm(resid, axis=1), cfg.huber, cfg.outlier)
+        scale = cfg.image_weight / len(resid)
+        Jm = None if dI is None else -((dI - dm) / cfg.image_sigma).reshape(resid.size, -1)
         return resid.reshape(-1), np.repeat(wv * scale, 3), Jm, float(rho.sum() * scale)
 
-    def cost(self, st, fixed, level):
-        blocks, prior = self.terms(st, fixed, level, jacobian=False)
+    def cost(self, st, fixed, level, term=None):
+        blocks, prior = self.terms(st, fixed, level, jacobian=False, term=term)
         return _total(blocks, prior)
 
     def colours(self, st, fixed, level):
@@ -332,6 +347,15 @@ class _Problem:
         return fit_lighting_sh(colour, a, n_cam, (err <= np.percentile(err, 90)).astype(float))
 
 
+def robust(norm, k, cut):
+    """The truncated Huber norm of residual norms (n,) in sigmas, corners k < cut: (IRLS
+    weights (n,), rho (n,)): quadratic to k, linear to cut, constant beyond (pulls nothing)."""
+    w = np.where(norm <= k, 1.0, np.where(norm <= cut, k / np.maximum(norm, 1e-12), 0.0))
+    rho = np.where(norm <= k, norm ** 2, np.where(norm <= cut, 2 * k * norm - k * k,
+                                                  2 * k * cut - k * k))
+    return w, rho
+
+
 def _skew_matrix(a):
     """(T,3) -> (T,3,3): [a]x, the matrix of the cross product a x ."""
     out = np.zeros(a.shape[:-1] + (3, 3))
@@ -339,6 +363,20 @@ def _skew_matrix(a):
     out[..., 1, 0], out[..., 1, 2] = a[..., 2], -a[..., 0]
     out[..., 2, 0], out[..., 2, 1] = -a[..., 1], a[..., 0]
     return out
+
+
+def _vertex_areas(model, face_tri):
+    """(F,) cm^2: a third of the incident face triangles' areas per face vertex, on the mean
+    face.  Cached."""
+    key = "synthesis_vertex_areas"
+    if key not in model.cache:
+        X = model.mean.astype(np.float64)
+        t = face_tri
+        area = 0.5 * np.linalg.norm(np.cross(X[t[:, 1]] - X[t[:, 0]], X[t[:, 2]] - X[t[:, 0]]),
+                                    axis=1)
+        model.cache[key] = np.bincount(t.reshape(-1), np.repeat(area / 3, 3),
+                                       int(t.max()) + 1)
+    return model.cache[key]
 
 
 def _incidence(model, n_face, face_tri):
