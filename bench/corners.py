@@ -95,8 +95,10 @@ METHODS = ("regression", "classification", "full", "descent", "dlib")
 #: (``core.landmarks.cnn``, ``CnnConfig`` as ``CNN`` sets it, weights from ``--cnn-weights``:
 #: "cnn", what the pipeline runs by default; where "descent" runs too, its result
 #: is refined, so the two share one run of the stages before); "cnn_alone" the same with
-#: the network's whole offset taken (``CnnConfig.blend`` 1).
-VARIANTS = ("unmirrored", "once", "plain", "cnn", "cnn_alone")
+#: the network's whole offset taken (``CnnConfig.blend`` 1); "cnn_single" the file's first
+#: network alone where it holds an ensemble (``CnnConfig.members`` 1), "cnn_single_alone"
+#: that at blend 1.
+VARIANTS = ("unmirrored", "once", "plain", "cnn", "cnn_alone", "cnn_single", "cnn_single_alone")
 #: Methods that give the six corners and the nose tip in original px from outside (all68
 #: holds only those seven of their 68).
 EXTERNAL = ("mediapipe",)
@@ -230,7 +232,10 @@ def evaluate(records, methods, dl, models, rng=None, mediapipe=None, cnn=CNN):
                "plain": CornerConfig(stages="full", mirror=False,
                                      descent=DescentConfig(repeat_last=0), cnn=no),
                "cnn": CornerConfig(stages="full", cnn=cnn),
-               "cnn_alone": CornerConfig(stages="full", cnn=replace(cnn, blend=1.0))}
+               "cnn_alone": CornerConfig(stages="full", cnn=replace(cnn, blend=1.0)),
+               "cnn_single": CornerConfig(stages="full", cnn=replace(cnn, members=1)),
+               "cnn_single_alone": CornerConfig(stages="full",
+                                                cnn=replace(cnn, members=1, blend=1.0))}
     for rec in records:
         shared = None
         truth = np.array([rec.points.get(n, (np.nan, np.nan)) for n in NAMES], float)

@@ -9,7 +9,9 @@ corner, mouth corner, nose tip, ``KIND``).  The network (three 3x3 convolutions 
 followed by 2x2 max pooling, then a hidden layer and one (dx, dy) output pair per kind)
 predicts where the point's annotation lies from the patch's centre, crop px; the point moves
 by ``CnnConfig.blend`` times that, ``CnnConfig.iterations`` times (each time a new patch at
-the moved point).
+the moved point).  A file may hold an ensemble: several networks of the same layout trained
+from different seeds (``CnnModel.others``), whose offsets are averaged (``CnnConfig.members``
+says how many are used).
 
 Trained off-line (``python -m core.training.cnn``, PyTorch, a training-only package) on the
 corner stages' training crops with the annotation in the model's convention, from starts
@@ -31,7 +33,9 @@ __all__ = ["CnnConfig", "CnnModel", "CnnResult", "refine_with_cnn", "load_cnn_mo
            "sample_patches", "normalised", "forward", "WEIGHTS_NAME", "WEIGHTS_VERSION"]
 
 WEIGHTS_NAME = "cnn"
-WEIGHTS_VERSION = 1
+#: Format 2 adds ensemble members (``network.members``; arrays of member j > 0 prefixed
+#: ``m{j}_``); format 1 (one network) is still read.
+WEIGHTS_VERSION = 2
 REMAKE = "python -m core.training.cnn"
 #: Patch side, crop px (one patch pixel a crop pixel).
 PATCH = 40
@@ -48,13 +52,15 @@ class CnnConfig:
     its last pass); iterations: patches read and points moved, each from where the last left
     them; blend: share of the predicted offset taken (1: the network's point; 0.5: halfway
     between it and the descent's); points: how many of the seven named points move (6: the
-    corners, 7: the nose tip too); weights_dir: directory of cnn.npz/.json (None:
-    core/weights)."""
+    corners, 7: the nose tip too); members: how many of the file's ensemble networks
+    average their offsets (None: all; 1: its first network alone); weights_dir: directory of
+    cnn.npz/.json (None: core/weights)."""
 
     enabled: bool = True
     iterations: int = 1
     blend: float = 0.5
     points: int = 7
+    members: int = None
     weights_dir: str = None
 
     def __post_init__(self):
@@ -68,19 +74,30 @@ class CnnConfig:
         if self.points not in (6, 7):
             raise InvalidInput(f"CnnConfig.points is 6 (the corners) or 7 (and the nose tip); "
                                f"got {self.points!r}.")
+        if self.members is not None and (not isinstance(self.members, int)
+                                         or isinstance(self.members, bool) or self.members < 1):
+            raise InvalidInput(f"CnnConfig.members is None (all the file's networks) or a whole "
+                               f"number from 1; got {self.members!r}.")
 
 
 @dataclass(frozen=True, eq=False)
 class CnnModel:
     """The network's arrays: convs, a list of (weights (Cout, Cin, 3, 3), bias (Cout,));
     hidden and out, (weights (out, in), bias (out,)); out has 2 x 4 rows, (dx, dy) per KIND,
-    crop px over ``scale``."""
+    crop px over ``scale``; others: the ensemble's further networks (CnnModel each, no others
+    of their own), whose offsets ``refine_with_cnn`` averages with this one's."""
 
     convs: tuple
     hidden: tuple
     out: tuple
     scale: float
     meta: dict
+    others: tuple = ()
+
+    @property
+    def members(self):
+        """The ensemble's networks, this one first (a tuple of CnnModel)."""
+        return (self,) + tuple(self.others)
 
 
 @dataclass(frozen=True, eq=False)
@@ -155,14 +172,17 @@ def forward(model, patches):
     return x @ model.out[0].T + model.out[1]
 
 
-def _offsets(model, grey, points):
-    """The network's offsets (K, 2) crop px for the first K named points (K <= 7)."""
+def _offsets(model, grey, points, members=None):
+    """The network's offsets (K, 2) crop px for the first K named points (K <= 7): the mean
+    over the first ``members`` of the ensemble (None: all) on the same patches."""
     k = len(points)
     patches = sample_patches(grey, points)
     flip = np.array(MIRRORED[:k])
     patches[flip] = patches[flip][:, :, ::-1]
-    out = forward(model, normalised(patches)).reshape(k, 4, 2)
-    d = out[np.arange(k), list(KIND[:k])] * model.scale
+    x = normalised(patches)
+    nets = model.members[:members]
+    d = np.mean([(forward(m, x).reshape(k, 4, 2)[np.arange(k), list(KIND[:k])] * m.scale)
+                 for m in nets], axis=0)
     d[flip, 0] *= -1
     return d
 
@@ -177,22 +197,31 @@ def refine_with_cnn(grey, points, model, config=CnnConfig()):
     p = np.array(points, np.float64)[:config.points]
     moves = []
     for _ in range(config.iterations):
-        d = config.blend * _offsets(model, g, p)
+        d = config.blend * _offsets(model, g, p, config.members)
         p = p + d
         moves.append(d)
     return CnnResult(p, np.array(moves))
 
 
-@lru_cache(maxsize=4)
-def load_cnn_model(directory=None):
-    """Read cnn.npz/.json (cached).  Raises MissingModelFile, UnsupportedVersion or
-    InvalidModelFile."""
-    a, meta = load_weights(WEIGHTS_NAME, {WEIGHTS_VERSION}, directory or WEIGHTS_DIR, REMAKE)
-    convs = tuple((a[f"conv{i}_weight"].astype(np.float32), a[f"conv{i}_bias"].astype(np.float32))
+def _member(a, meta, prefix=""):
+    """One network's arrays (names ``prefix`` + conv0_weight, ...) as a CnnModel."""
+    f = lambda name: a[prefix + name].astype(np.float32)  # noqa: E731
+    convs = tuple((f(f"conv{i}_weight"), f(f"conv{i}_bias"))
                   for i in range(int(meta["network"]["convs"])))
     if convs[0][0].shape[1:] != (1, 3, 3) or int(meta["network"]["patch"]) != PATCH:
         raise InvalidModelFile(f"cnn.npz is not a network of {PATCH}x{PATCH} grey patches and "
                                f"3x3 convolutions. Rebuild it with `{REMAKE}`.")
-    hidden = (a["hidden_weight"].astype(np.float32), a["hidden_bias"].astype(np.float32))
-    out = (a["out_weight"].astype(np.float32), a["out_bias"].astype(np.float32))
-    return CnnModel(convs, hidden, out, float(meta["network"]["scale"]), meta)
+    return CnnModel(convs, (f("hidden_weight"), f("hidden_bias")),
+                    (f("out_weight"), f("out_bias")), float(meta["network"]["scale"]), meta)
+
+
+@lru_cache(maxsize=4)
+def load_cnn_model(directory=None):
+    """Read cnn.npz/.json (cached), format 1 (one network) or 2 (``network.members``
+    networks: the first as the CnnModel, the rest its ``others``).  Raises MissingModelFile,
+    UnsupportedVersion or InvalidModelFile."""
+    a, meta = load_weights(WEIGHTS_NAME, {1, WEIGHTS_VERSION}, directory or WEIGHTS_DIR, REMAKE)
+    n = int(meta["network"].get("members", 1)) if meta["format_version"] >= 2 else 1
+    others = tuple(_member(a, meta, f"m{j}_") for j in range(1, n))
+    first = _member(a, meta)
+    return CnnModel(first.convs, first.hidden, first.out, first.scale, meta, others)

@@ -16,6 +16,11 @@ the patch read there turned (``ROTATION`` deg sigma) and scaled (``SCALE`` log s
 the start; the target is the annotation's offset from the start in the patch's frame.  Loss:
 the Euclidean distance (the measure the bench scores); Adam, cosine learning rate, batch 256.
 
+An ensemble (``--seeds 0,1,2``): one network per seed, each trained as above from its own
+seed (its own crops' jitter, draws and initialisation) and saved under ``--members``/seedN
+(outside the repository), then joined into one file (``ensemble``; format 2, ``network.members``), whose offsets the run time
+averages.  ``--join DIR,DIR`` joins networks trained before.
+
 Needs PyTorch (CPU) for training only; run time reads the arrays in numpy.  It lives in its own
 venv, never in .venv: ``python3.11 -m venv /tmp/torchvenv && /tmp/torchvenv/bin/pip install
 numpy==1.26.4 torch==2.13.0+cpu scipy opencv-python-headless`` and then
@@ -234,6 +239,40 @@ def save(net, out_dir, grey, seven, seed, epochs, history, seconds, log=print):
 
 
 
+def ensemble(dirs, out_dir=WEIGHTS_DIR, log=print):
+    """Join the single networks of cnn.npz/.json in ``dirs`` (each written by ``train``) into
+    one format-2 file in ``out_dir``: the first's arrays under their own names, network j's
+    prefixed ``m{j}_`` (its check patches and outputs too), the members' seeds, commands,
+    checksums and training metrics in the metadata."""
+    from ..io.storage import load_weights
+    arrays, members, first = {}, [], None
+    for j, d in enumerate(dirs):
+        a, meta = load_weights(WEIGHTS_NAME, {1, WEIGHTS_VERSION}, d, REMAKE)
+        if int(meta["network"].get("members", 1)) != 1:
+            raise ValueError(f"{d}/cnn.npz is already an ensemble; join single networks")
+        first = first or meta
+        if meta["network"] != first["network"]:
+            raise ValueError(f"{d}/cnn.npz is not of the first network's layout")
+        arrays.update({(f"m{j}_" if j else "") + k: v for k, v in a.items()})
+        members.append({"seed": meta["training"]["seed"], "command": meta["command"],
+                        "sha256": meta["sha256"], "metrics": meta["metrics"]})
+    seeds = ",".join(str(m["seed"]) for m in members)
+    epochs = first["training"]["epochs"]
+    meta = {**first, "format_version": WEIGHTS_VERSION,
+            "command": COMMAND + f" --epochs {epochs} --seeds {seeds}",
+            "network": {**first["network"], "members": len(members)},
+            "training": {**first["training"], "seed": None, "seeds": [m["seed"] for m in members]},
+            "metrics": {"training_seconds": round(sum(m["metrics"]["training_seconds"]
+                                                      for m in members), 1)},
+            "members": members}
+    for k in ("format", "sha256", "arrays"):
+        meta.pop(k, None)
+    npz = save_weights(WEIGHTS_NAME, arrays, meta, out_dir)
+    log(f"wrote {npz} ({npz.stat().st_size / 1e6:.2f} MB): {len(members)} networks, seeds "
+        f"{seeds}")
+    return npz
+
+
 def train(out_dir=WEIGHTS_DIR, epochs=20, seed=0, log=print, threads=1, every=0):
     """Train and save cnn.npz/.json to ``out_dir`` (with ``every``, also the network after
     every ``every``-th epoch to out_dir/epochN, for choosing on the calibration people)."""
@@ -338,6 +377,12 @@ def main(argv=None):
     ap = argparse.ArgumentParser(prog=COMMAND, description=__doc__.splitlines()[0])
     ap.add_argument("--epochs", type=int, default=20)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seeds", default=None, metavar="S,S,...",
+                    help="an ensemble: one network per seed under --members/seedS, joined in --out")
+    ap.add_argument("--members", default="/tmp/likeness_cnn_members", metavar="DIR",
+                    help="where --seeds writes each seed's network")
+    ap.add_argument("--join", default=None, metavar="DIR,DIR,...",
+                    help="only join the single networks in these directories into --out")
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--checkpoints", type=int, default=0, metavar="K",
                     help="also save the network every K epochs under --out/epochN")
@@ -359,6 +404,17 @@ def main(argv=None):
         return
     if args.evaluate:
         evaluate(args.evaluate, args.out, log)
+        return
+    if args.join:
+        ensemble(args.join.split(","), args.out, log)
+        return
+    if args.seeds:
+        from pathlib import Path
+        seeds = [int(s) for s in args.seeds.split(",")]
+        dirs = [Path(args.members) / f"seed{s}" for s in seeds]
+        for s, d in zip(seeds, dirs):
+            train(d, args.epochs, s, log, args.threads, args.checkpoints)
+        ensemble(dirs, args.out, log)
         return
     train(args.out, args.epochs, args.seed, log, args.threads, args.checkpoints)
 
