@@ -4,6 +4,7 @@
     .venv/bin/python bench/synthesis.py --photos 40 [--people validation|calibration|smoke]
         [--weights 0,300,1000,3000] [--set name=value ...]
     .venv/bin/python bench/synthesis.py --photos 40 --automatic [--people calibration]
+    .venv/bin/python bench/synthesis.py --photos 0 [--set name=value ...]    # the stage's time
 
 (``--photos``: real photos with the jaw held out, see ``photos``; ``--people calibration``
 the faces68 training people kept out of the colour model's fit, to choose settings on;
@@ -60,9 +61,11 @@ def main():
     ap.add_argument("--preset", default="balanced", help="whose synthesis settings to use")
     ap.add_argument("--points-only", action="store_true",
                     help="the point fits only (no analysis-by-synthesis rows)")
+    ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                    help="a SynthesisConfig field (a Python literal), repeatable")
     args = ap.parse_args()
     config, _ = load_preset(args.preset)
-    synthesis = replace(config.synthesis, enabled=True)
+    synthesis = replace(config.synthesis, enabled=True, **_literals(args.set))
     model = load_model()
     colour = colour_model_or_standin(model)
     region = model.region_vertices("face")
@@ -84,7 +87,8 @@ def main():
     rms = {k: [] for k in synth}
     times, costs = {k: [] for k in tuple(point_fits) + synth}, []
     print(f"colour model: {type(colour).__name__} ({colour.n_modes} modes); preset "
-          f"{args.preset}; {args.faces} faces, seed {args.seed}")
+          f"{args.preset}; {args.faces} faces, seed {args.seed}"
+          + (f"; {_literals(args.set)}" if args.set else ""))
     for k in range(args.faces):
         face = synthetic_face(model, colour, rng)
         q = face.points68[inner]
@@ -129,6 +133,16 @@ def main():
     if costs:
         c = np.array(costs)
         print(f"total cost never above the start: {bool((c[:, 1] <= c[:, 0]).all())}")
+
+
+def _literals(items):
+    """{name: value} from NAME=VALUE strings, each value a Python literal."""
+    import ast
+    out = {}
+    for item in items:
+        name, _, value = item.partition("=")
+        out[name] = ast.literal_eval(value)
+    return out
 
 
 def _one_photo_a_person(people, count):
@@ -277,6 +291,34 @@ def jaw_photos(count, people="validation", fits=None):
               f"{np.median(a[:, 2]):6.2f}")
 
 
+def time_stage(runs=3, **overrides):
+    """The stage's time on make demo's 1280x1024 photo (smoke eos_lfpw image_0010, its .pts):
+    the point fit (balanced preset) then ``fit_synthesis`` with ``overrides``; wall, process
+    CPU and thread CPU seconds, median of ``runs``."""
+    from core.io.images import read_image
+    smoke = ROOT.parent / "shared" / "data" / "smoke" / "eos_lfpw"
+    config, _ = load_preset("balanced")
+    model = load_model()
+    colour = colour_model_or_standin(model)
+    image = read_image(smoke / "image_0010.png")
+    p68 = np.asarray(lm.read_pts(smoke / "image_0010.pts"), np.float64)
+    inner = list(lm.POINTS)
+    ids = model.landmarks68[inner]
+    start = fit_landmarks(p68[inner], ids, model, config.fit)
+    cfg = replace(config.synthesis, enabled=True, outline=False, **overrides)
+    times = []
+    for _ in range(runs):
+        t = (time.perf_counter(), time.process_time(), time.thread_time())
+        fit = fit_synthesis(image, start, p68[inner], ids, model, cfg,
+                            expressions=config.fit.expressions, colour=colour)
+        times.append([b - a for a, b in zip(t, (time.perf_counter(), time.process_time(),
+                                                time.thread_time()))])
+    wall, cpu, thread = np.median(times, 0)
+    print(f"{image.shape[1]}x{image.shape[0]}, {overrides or 'the preset'}: wall {wall:.2f} s, "
+          f"process CPU {cpu:.2f} s, thread CPU {thread:.2f} s (median of {runs}); "
+          f"{fit.iterations} iterations, cost {fit.cost_start:.1f} -> {fit.cost:.1f}")
+
+
 def photos_main():
     ap = argparse.ArgumentParser(description=photos.__doc__.splitlines()[0])
     ap.add_argument("--photos", type=int, required=True)
@@ -290,15 +332,13 @@ def photos_main():
     ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                     help="a SynthesisConfig field (a Python literal), repeatable")
     args = ap.parse_args()
+    if args.photos == 0:
+        return time_stage(**_literals(args.set))
     if args.automatic:
         if args.people == "smoke":
             ap.error("--automatic runs on faces68's validation or calibration people")
         return jaw_photos(args.photos, args.people)
-    import ast
-    overrides = {}
-    for item in args.set:
-        name, _, value = item.partition("=")
-        overrides[name] = ast.literal_eval(value)
+    overrides = _literals(args.set)
     photos(args.photos, [float(w) for w in args.weights.split(",")], args.people, **overrides)
 
 

@@ -49,6 +49,7 @@ from ..model.camera import Pose, rodrigues
 from ..texture.shading import N_SH, srgb_to_linear
 from .map_fit import OBSERVABLE_EXPRESSIONS
 from .synthesis_cost import _Problem, _State, _total, skin_vertices
+from .synthesis_pairs import ratio_spread
 
 __all__ = ["SynthesisConfig", "SynthesisFit", "fit_synthesis", "skin_vertices",
            "colour_model_or_standin", "StandInColour"]
@@ -93,8 +94,19 @@ class SynthesisConfig:
     (``core.fitting.synthesis_pairs``: the log-intensity differences of pairs of samples
     ``pair_cm`` (lo, hi) apart on the mean face, each sample with its ``pairs_per_sample``
     nearest, against the model's; scale ``ratio_sigma``, log intensity; weighted as the
-    visible skin's count of independent residuals, one per ``independent_cm`` squared); the
-    appearance iterations and the start's light use the colour term either way."""
+    visible skin's count of independent residuals, one per ``independent_cm`` squared);
+    ratio_from_start: the scale is the larger of ``ratio_sigma`` and the pair residuals'
+    robust spread at the start (what the model does not explain of this photo);
+    ratio_lips_cm: pairs with a vertex within this of the lips' points (mean face) left out
+    (0: none); the appearance iterations and the start's light use the colour term either
+    way; shape_modes: the identity modes (the first, of largest variance) the shape's
+    iterations refine, the others held at the start's (None: all); shape_expressions: they
+    refine the expression weights too (False: held at the start's); ratio_appearance: the
+    "ratio" iterations refine the colour coefficients and the light too (False: held at
+    the appearance iterations' fit, which the colour term makes); ratio_photo_gradient:
+    the "ratio" steps follow the photo's own gradient as the vertices move (False: only the
+    shading's change, the photo taken as locally flat: an inexact Gauss-Newton step whose
+    cost is still the true one, so a step that raises it is refused)."""
 
     enabled: bool = False
     shape: bool = True
@@ -124,12 +136,19 @@ class SynthesisConfig:
     pairs_per_sample: int = 3
     ratio_sigma: float = 0.05
     independent_cm: float = 1.0
+    ratio_from_start: bool = False
+    ratio_lips_cm: float = 0.0
+    shape_modes: int = None
+    ratio_appearance: bool = True
+    ratio_photo_gradient: bool = True
+    shape_expressions: bool = True
 
     def __post_init__(self):
         def fail(rule, value):
             raise InvalidInput(f"SynthesisConfig.{rule}; got {value!r}.")
         for name in ("enabled", "shape", "image", "outline", "texture_light",
-                     "texture_light_whole"):
+                     "texture_light_whole", "ratio_from_start", "ratio_appearance",
+                     "ratio_photo_gradient", "shape_expressions"):
             if not isinstance(getattr(self, name), bool):
                 fail(f"{name} is true or false", getattr(self, name))
         if not (self.shape or self.image):
@@ -160,6 +179,12 @@ class SynthesisConfig:
             fail("pair_cm is (lo, hi) cm with 0 <= lo < hi", self.pair_cm)
         if not (isinstance(self.pairs_per_sample, int) and self.pairs_per_sample >= 1):
             fail("pairs_per_sample is a whole number >= 1", self.pairs_per_sample)
+        if self.shape_modes is not None and not (isinstance(self.shape_modes, int)
+                                                 and self.shape_modes >= 0):
+            fail("shape_modes is a number of identity modes (or null for all)",
+                 self.shape_modes)
+        if not self.ratio_lips_cm >= 0:
+            fail("ratio_lips_cm is a distance in cm, >= 0", self.ratio_lips_cm)
         for name in ("ratio_sigma", "independent_cm"):
             if not getattr(self, name) > 0:
                 fail(f"{name} must be above 0", getattr(self, name))
@@ -366,6 +391,8 @@ def fit_synthesis(pixels, start, points, point_vertices, model, config=Synthesis
     fixed = problem.refresh(st, last_weight)
     if config.image and len(fixed["samples"]) >= 50:
         st.L = problem.light(st, fixed, finest)
+        if config.image_term == "ratio" and config.ratio_from_start:
+            problem.ratio_sigma = max(config.ratio_sigma, ratio_spread(problem, st, fixed, finest))
     cost_start, fixed = true_cost(st)
     start_state = st.copy()
     best, best_cost, best_fixed = start_state, cost_start, fixed
@@ -373,10 +400,16 @@ def fit_synthesis(pixels, start, points, point_vertices, model, config=Synthesis
     done = accepted = 0
     o = problem.offsets
     appearance = np.r_[o[2]:o[3], o[6]:o[7]]          # the colour coefficients and the light
+    modes = problem.K if config.shape_modes is None else min(config.shape_modes, problem.K)
+    weights = np.arange(o[1], o[2]) if config.shape_expressions else np.arange(0)
+    shaping = np.r_[np.arange(o[0], o[0] + modes), weights, np.arange(o[3], o[6])]
+    if config.image_term != "ratio" or config.ratio_appearance:
+        shaping = np.r_[shaping, appearance]
+    shaping = None if len(shaping) == o[-1] else shaping
     schedule = [(levels[0], config.point_weights[0], appearance, "colour")] * (
         config.appearance_iterations if config.image else 0)
     for level, iters, pw in zip(levels, config.iterations, config.point_weights):
-        schedule += [(level, pw, None, config.image_term)] * (
+        schedule += [(level, pw, shaping, config.image_term)] * (
             iters if total and config.shape else 0)
     total = len(schedule)
     mu, previous = _MU0, None

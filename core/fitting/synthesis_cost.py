@@ -114,6 +114,7 @@ class _Problem:
         self.offsets = np.concatenate([[0], np.cumsum(self.sizes)])
         self.e0 = np.zeros(n)                      # the expression weights anchored to
         self.n_eff = None                          # the ratio term's weight, set at the start
+        self.ratio_sigma = config.ratio_sigma      # its scale (ratio_from_start: the start's)
         self._cached = None
 
     def face_shape(self, st):
@@ -184,8 +185,8 @@ class _Problem:
         Mz = np.concatenate([M, np.zeros((1,) + M.shape[1:], np.float32)])
         pv = np.r_[pairs[:, 1], len(M)][slot]                               # (n,R) vertex
         M_pad = Mz[pv].reshape(len(samples), 3 * slot.shape[1], M.shape[2])  # (n,3R,Ps)
-        ratio = (ratio_pairs(self.model.mean[samples], self.config.pair_cm,
-                             self.config.pairs_per_sample)
+        ratio = (ratio_pairs(self.model, samples, self.config.pair_cm,
+                             self.config.pairs_per_sample, self.config.ratio_lips_cm)
                  if self.config.image_term == "ratio" else np.zeros((0, 2), np.int64))
         return dict(samples=samples, outline=outline, ratio_pairs=ratio,
                     involved=involved, mean=self.model.mean[involved].astype(np.float64),

@@ -30,16 +30,35 @@ import numpy as np
 EPS = 0.02
 
 
-def ratio_pairs(positions, pair_cm, per_sample):
-    """(m,2) int64 local indices of the pairs among samples at ``positions`` (n,3) cm: each
-    sample with its ``per_sample`` nearest others whose distance lies in ``pair_cm`` (lo, hi),
-    every unordered pair once."""
-    X = np.asarray(positions, np.float64)
+#: The lips' points (iBUG 68) for ``ratio_lips_cm``.
+_LIPS = tuple(range(48, 68))
+
+
+def ratio_pairs(model, samples, pair_cm, per_sample, lips_cm=0.0):
+    """(m,2) int64 indices into samples (n,) model vertices of the pairs: each sample with its
+    ``per_sample`` nearest others whose distance on the mean face lies in ``pair_cm`` (lo,
+    hi) cm, every unordered pair once; samples within ``lips_cm`` of the lips' points in
+    none (0: no such rule)."""
+    X = model.mean[np.asarray(samples, np.int64)].astype(np.float64)
+    return _pairs(X, pair_cm, per_sample, _near_lips(model, X, lips_cm))
+
+
+def _near_lips(model, X, lips_cm):
+    if not lips_cm > 0:
+        return np.zeros(len(X), bool)
+    lips = model.mean[model.landmarks68[list(_LIPS)]].astype(np.float64)
+    return np.sqrt(((X[:, None] - lips[None]) ** 2).sum(-1)).min(1) < lips_cm
+
+
+def _pairs(X, pair_cm, per_sample, out):
+    """The pairs among positions X (n,3) (``ratio_pairs``), none with a vertex where out."""
     if len(X) < 2:
         return np.zeros((0, 2), np.int64)
     lo, hi = pair_cm
     d = np.sqrt(((X[:, None, :] - X[None, :, :]) ** 2).sum(-1))
     d[(d < lo) | (d > hi)] = np.inf
+    d[out] = np.inf
+    d[:, out] = np.inf
     k = min(per_sample, len(X) - 1)
     nearest = np.argpartition(d, k - 1, axis=1)[:, :k] if k < len(X) else np.argsort(d, 1)
     rows = np.repeat(np.arange(len(X)), nearest.shape[1])
@@ -47,6 +66,18 @@ def ratio_pairs(positions, pair_cm, per_sample):
     ok = np.isfinite(d[rows, cols])
     pairs = np.sort(np.stack([rows[ok], cols[ok]], 1), axis=1)
     return np.unique(pairs, axis=0) if len(pairs) else np.zeros((0, 2), np.int64)
+
+
+def ratio_spread(problem, st, fixed, level):
+    """The pair residuals' robust spread (log intensity, per channel) at state st: their
+    norms' median over that of a 3-vector of unit normal channels (1.538)."""
+    X = fixed["mean"] + fixed["B"] @ st.c + fixed["D"] @ st.e
+    colour, modelled, _, _ = problem.appearance(st, fixed, level, X, None, False)
+    logs = np.log(np.maximum(colour, 0.0) + EPS) - np.log(np.maximum(modelled, 0.0) + EPS)
+    i, j = fixed["ratio_pairs"].T
+    if not len(i):
+        return 0.0
+    return float(np.median(np.linalg.norm(logs[i] - logs[j], axis=1)) / 1.538)
 
 
 def independent_residuals(area_cm2, independent_cm):
@@ -65,11 +96,13 @@ def ratio_block(problem, st, fixed, level, X, JR, jacobian):
     lim = np.maximum(modelled, 0.0) + EPS
     i, j = pairs[:, 0], pairs[:, 1]
     logs = np.log(lit) - np.log(lim)                                     # (n,3)
-    resid = (logs[i] - logs[j]) / cfg.ratio_sigma                        # (m,3)
+    resid = (logs[i] - logs[j]) / problem.ratio_sigma                       # (m,3)
     wv, rho = robust(np.linalg.norm(resid, axis=1), cfg.huber, cfg.outlier)
     scale = problem.n_eff / max(len(pairs), 1)
     Jm = None
     if jacobian:
-        d = dI / lit[:, :, None] - dm / lim[:, :, None]                  # d logs (n,3,P)
-        Jm = -((d[i] - d[j]) / cfg.ratio_sigma).reshape(resid.size, -1)
+        d = -dm / lim[:, :, None]                                        # d logs (n,3,P)
+        if cfg.ratio_photo_gradient:
+            d += dI / lit[:, :, None]
+        Jm = -((d[i] - d[j]) / problem.ratio_sigma).reshape(resid.size, -1)
     return resid.reshape(-1), np.repeat(wv * scale, 3), Jm, float(rho.sum() * scale)

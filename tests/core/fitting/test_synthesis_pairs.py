@@ -58,11 +58,16 @@ def test_config_is_validated():
         S.SynthesisConfig(pair_cm=(1.0, 0.5))
     with pytest.raises(InvalidInput, match="ratio_sigma"):
         S.SynthesisConfig(ratio_sigma=0.0)
+    with pytest.raises(InvalidInput, match="shape_modes"):
+        S.SynthesisConfig(shape_modes=-1)
+    with pytest.raises(InvalidInput, match="ratio_lips_cm"):
+        S.SynthesisConfig(ratio_lips_cm=-1.0)
 
 
 def test_pairs_lie_in_their_distance_band_once_each():
     X = np.random.default_rng(0).uniform(0, 5, (300, 3))
-    pairs = ratio_pairs(X, (0.5, 1.0), 3)
+    from core.fitting.synthesis_pairs import _pairs
+    pairs = _pairs(X, (0.5, 1.0), 3, np.zeros(len(X), bool))
     d = np.linalg.norm(X[pairs[:, 0]] - X[pairs[:, 1]], axis=1)
     assert len(pairs) > 100 and d.min() >= 0.5 and d.max() <= 1.0
     assert (pairs[:, 0] < pairs[:, 1]).all() and len(np.unique(pairs, axis=0)) == len(pairs)
@@ -135,10 +140,29 @@ def test_minimum_at_the_true_shape_and_a_gain_cancels(model, colour):
                                                "colour")[0][-1][3]
 
 
+def test_held_parts_stay_the_start_s(model, colour):
+    """shape_modes, shape_expressions and ratio_appearance hold what they say: the identity
+    past the first modes, the expression weights, the colour coefficients and the light
+    (after the appearance iterations) stay where they start, while the rest moves."""
+    cfg = S.SynthesisConfig(samples=300, blur_cm=(0.2, 0.0), iterations=(2, 2),
+                            image_term="ratio", shape_modes=5, shape_expressions=False,
+                            ratio_appearance=False, appearance_iterations=0,
+                            ratio_from_start=True)
+    face, q, ids, chosen, _ = _setup(model, colour, 13, cfg)
+    start = fit_landmarks(q, ids, model, LandmarkFitConfig(eta=0.36,
+                                                           expressions=OBSERVABLE_EXPRESSIONS))
+    fit = S.fit_synthesis(face.image, start, q, ids, model, cfg, colour=colour)
+    assert fit.accepted > 0
+    np.testing.assert_array_equal(fit.identity[5:len(start.identity)], start.identity[5:])
+    assert np.abs(fit.identity[:5] - start.identity[:5]).max() > 1e-3
+    np.testing.assert_array_equal(fit.expression, start.expression)
+    assert not np.any(fit.colour)
+
+
 @pytest.mark.parametrize("photo", ["face", "noise"])
 def test_never_a_worse_total_cost(model, colour, photo):
     cfg = S.SynthesisConfig(samples=300, blur_cm=(0.2, 0.0), iterations=(3, 3),
-                            image_term="ratio")
+                            image_term="ratio", ratio_from_start=True)
     face, q, ids, chosen, _ = _setup(model, colour, 31, cfg)
     image = face.image
     if photo == "noise":                          # a photo the model cannot explain at all
