@@ -1,0 +1,144 @@
+"""The analysis-by-synthesis stage's settings (``core.fitting.synthesis``, Eq. 25): one
+frozen dataclass, validated where it is made."""
+
+from dataclasses import dataclass
+
+from ..errors import InvalidInput
+
+__all__ = ["SynthesisConfig"]
+
+
+@dataclass(frozen=True)
+class SynthesisConfig:
+    """enabled: run the stage (False: the landmark fit alone, the texture's light the
+    left-right one of ``core.texture.illumination``);
+    shape: refine the shape, expression and camera too (Eq. 25 whole); False: only the
+    colour coefficients and the light are fitted (the appearance iterations) and the shape,
+    expression and camera stay the landmark fit's: the light for the texture
+    (``texture_light``) without the image term's pull on the shape (on real photos that
+    pull does not yet beat the point fit, docs/accuracy.md);
+    image: use the image term E_I (False: the points and outline only); outline: use the 17
+    outline points when they are given; samples: visible skin vertices in E_I per iteration;
+    blur_cm: per level, the Gaussian blur of the photo (its sigma in cm of face; 0 the photo
+    itself), coarse to fine; iterations: Levenberg-Marquardt iterations per level (as many
+    entries as ``blur_cm``); appearance_iterations: iterations first, on the coarsest level,
+    of the colour coefficients and the light alone (the shape held: a face whose albedo is
+    still the mean one would otherwise bend to explain its colours); point_weights: per level, the factor on E_F (falls as the image
+    term takes over); image_weight: E_I's weight (the number of independent colour
+    residuals it counts as, whatever ``samples`` is); image_sigma: the residual's scale,
+    linear RGB; huber, outlier: the robust norm's corners, in image_sigmas; eta: the inner
+    points' variance, cm^2 (Eq. 21); outline_eta: the outline points' (looser: a silhouette
+    slides along itself); expression_mean: the mean of the expression weights' exponential
+    prior (as ``LandmarkFitConfig``); expression_sd: how far (a standard deviation) the weights
+    may move from the landmark fit's (the image term alone would rather explain the
+    photo's colours by expressions); n_colour: colour modes fitted (None: all);
+    min_cos: a vertex seen more obliquely than this cosine stays out of E_I; seed: of the
+    vertex sample's order; texture_light: divide this fit's light out of the texture
+    (``core.texture.relighting``) instead of the light the texture estimates from mirror
+    pairs (``core.texture.illumination``); texture_light_whole: that light is the fit's
+    whole spherical-harmonics light (``relighting.FittedLighting``); False: left and right
+    from the mirror pairs, above, below and the front from the fit, shrunk by
+    light_threshold (``relighting.AboveFrontLight``; the light's relative strength
+    |(b_y, b_z)| lost, >= 0);
+    image_term: the image term of the shape's iterations: "colour" (E_I above) or "ratio"
+    (``core.fitting.synthesis_pairs``: the log-intensity differences of pairs of samples
+    ``pair_cm`` (lo, hi) apart on the mean face, each sample with its ``pairs_per_sample``
+    nearest, against the model's; scale ``ratio_sigma``, log intensity; weighted as the
+    visible skin's count of independent residuals, one per ``independent_cm`` squared);
+    ratio_from_start: the scale is the larger of ``ratio_sigma`` and the pair residuals'
+    robust spread at the start (what the model does not explain of this photo);
+    ratio_lips_cm: pairs with a vertex within this of the lips' points (mean face) left out
+    (0: none); the appearance iterations and the start's light use the colour term either
+    way; shape_modes: the identity modes (the first, of largest variance) the shape's
+    iterations refine, the others held at the start's (None: all); shape_expressions: they
+    refine the expression weights too (False: held at the start's); ratio_appearance: the
+    "ratio" iterations refine the colour coefficients and the light too (False: held at
+    the appearance iterations' fit, which the colour term makes); ratio_photo_gradient:
+    the "ratio" steps follow the photo's own gradient as the vertices move (False: only the
+    shading's change, the photo taken as locally flat: an inexact Gauss-Newton step whose
+    cost is still the true one, so a step that raises it is refused)."""
+
+    enabled: bool = False
+    shape: bool = True
+    image: bool = True
+    outline: bool = True
+    samples: int = 1000
+    blur_cm: tuple = (0.1, 0.0)
+    iterations: tuple = (5, 5)
+    appearance_iterations: int = 2
+    point_weights: tuple = (1.0, 0.5)
+    image_weight: float = 1000.0
+    image_sigma: float = 0.03
+    huber: float = 1.5
+    outlier: float = 5.0
+    eta: float = 0.36
+    outline_eta: float = 0.5
+    expression_mean: float = 0.3
+    expression_sd: float = 0.1
+    n_colour: int = None
+    min_cos: float = 0.25
+    seed: int = 0
+    texture_light: bool = False
+    texture_light_whole: bool = False
+    light_threshold: float = 0.2
+    image_term: str = "colour"
+    pair_cm: tuple = (0.5, 1.0)
+    pairs_per_sample: int = 3
+    ratio_sigma: float = 0.05
+    independent_cm: float = 1.0
+    ratio_from_start: bool = False
+    ratio_lips_cm: float = 0.0
+    shape_modes: int = None
+    ratio_appearance: bool = True
+    ratio_photo_gradient: bool = True
+    shape_expressions: bool = True
+
+    def __post_init__(self):
+        def fail(rule, value):
+            raise InvalidInput(f"SynthesisConfig.{rule}; got {value!r}.")
+        for name in ("enabled", "shape", "image", "outline", "texture_light",
+                     "texture_light_whole", "ratio_from_start", "ratio_appearance",
+                     "ratio_photo_gradient", "shape_expressions"):
+            if not isinstance(getattr(self, name), bool):
+                fail(f"{name} is true or false", getattr(self, name))
+        if not (self.shape or self.image):
+            fail("shape false (the light alone) needs the image term (image true)", self.image)
+        if not (isinstance(self.samples, int) and self.samples >= 50):
+            fail("samples is a whole number of vertices, at least 50", self.samples)
+        levels = len(self.blur_cm)
+        if levels < 1 or any(not b >= 0 for b in self.blur_cm):
+            fail("blur_cm is one blur (cm, >= 0) per level, at least one level", self.blur_cm)
+        if len(self.iterations) != levels or any(
+                not (isinstance(i, int) and i >= 0) for i in self.iterations):
+            fail(f"iterations is one whole number >= 0 per level ({levels})", self.iterations)
+        if len(self.point_weights) != levels or any(not w > 0 for w in self.point_weights):
+            fail(f"point_weights is one factor > 0 per level ({levels})", self.point_weights)
+        for name in ("image_weight", "image_sigma", "eta", "outline_eta", "expression_mean",
+                     "expression_sd"):
+            if not getattr(self, name) > 0:
+                fail(f"{name} must be above 0", getattr(self, name))
+        if not 0 < self.huber < self.outlier:
+            fail("huber and outlier are sigmas with 0 < huber < outlier",
+                 (self.huber, self.outlier))
+        if self.n_colour is not None and not (isinstance(self.n_colour, int)
+                                              and self.n_colour >= 0):
+            fail("n_colour is a number of colour modes (or null for all)", self.n_colour)
+        if self.image_term not in ("colour", "ratio"):
+            fail('image_term is "colour" or "ratio"', self.image_term)
+        if len(self.pair_cm) != 2 or not 0 <= self.pair_cm[0] < self.pair_cm[1]:
+            fail("pair_cm is (lo, hi) cm with 0 <= lo < hi", self.pair_cm)
+        if not (isinstance(self.pairs_per_sample, int) and self.pairs_per_sample >= 1):
+            fail("pairs_per_sample is a whole number >= 1", self.pairs_per_sample)
+        if self.shape_modes is not None and not (isinstance(self.shape_modes, int)
+                                                 and self.shape_modes >= 0):
+            fail("shape_modes is a number of identity modes (or null for all)",
+                 self.shape_modes)
+        if not self.ratio_lips_cm >= 0:
+            fail("ratio_lips_cm is a distance in cm, >= 0", self.ratio_lips_cm)
+        for name in ("ratio_sigma", "independent_cm"):
+            if not getattr(self, name) > 0:
+                fail(f"{name} must be above 0", getattr(self, name))
+        if not self.light_threshold >= 0:
+            fail("light_threshold is a relative light strength >= 0", self.light_threshold)
+        if not 0 <= self.min_cos < 1:
+            fail("min_cos is a cosine in [0, 1)", self.min_cos)
