@@ -13,8 +13,10 @@ the same fit to the scan's own seven landmarks projected into the render (no det
 corner error; the paper's five of them are fitted), the automatic points (found once per
 render, ``automatic_points``) fitted five ways, the default preset otherwise: "auto 51
 points" the 51 inner points alone, every point of one noise (the default fit), "auto +
-outline" with the descent's 17 outline points on the current occluding contour
-(``LandmarkFitConfig.outline`` "dynamic"), "auto + outline fixed" the same points on the
+outline" with the 17 outline points (the descent's, moved by the outline network,
+``core.landmarks.outline_net``, when it is on) on the current occluding contour
+(``LandmarkFitConfig.outline`` "dynamic"), "auto + descent's outline" the same with the
+descent's outline as it is (the network off), "auto + outline fixed" the same points on the
 model's fixed outline vertices, "auto 51 per-point" the 51 points with their measured
 relative noise (``core.fitting.map_fit.measured_variance``) and "auto + outline per-point"
 the outline and the measured noise of all 68 (``--fit``: a ``LandmarkFitConfig`` field for
@@ -215,6 +217,9 @@ def main():
     ap.add_argument("--fit", action="append", default=[], metavar="NAME=VALUE",
                     help="a LandmarkFitConfig field (a Python literal, or a bare word for a "
                          "string) for the automatic rows, repeatable")
+    ap.add_argument("--outline-net", default=None, metavar="DIR",
+                    help="run the outline network (core.landmarks.outline_net) with the "
+                         "weights of DIR ('off': not at all; default: as the preset does)")
     args = ap.parse_args()
     import ast
 
@@ -255,6 +260,11 @@ def main():
     print(f"{'-':>4s} {'random faces (1 sd)':24s} {np.median(means):8.2f} "
           f"{'':7s} {'':6s}   (means {min(means):.2f} .. {max(means):.2f})")
     default = ReconstructionConfig()
+    if args.outline_net:
+        from core.landmarks.outline_net import OutlineNetConfig
+        net = (OutlineNetConfig(enabled=False) if args.outline_net == "off"
+               else OutlineNetConfig(enabled=True, weights_dir=args.outline_net))
+        default = replace(default, corners=replace(default.corners, outline_net=net))
     synthesis = replace(default.synthesis, **overrides)
     if overrides:
         print(f"analysis-by-synthesis settings: {overrides}")
@@ -268,6 +278,7 @@ def main():
             auto, outline="off", point_variance=(), outline_variance=())),
         "auto + outline": replace(default, fit=replace(auto, outline="dynamic")),
         "auto + outline fixed": replace(default, fit=replace(auto, outline="fixed")),
+        "auto + descent's outline": replace(default, fit=replace(auto, outline="dynamic")),
         "auto 51 per-point": replace(default, fit=replace(
             auto, outline="off", point_variance=measured[0])),
         "auto + outline per-point": replace(default, fit=replace(
@@ -294,13 +305,18 @@ def main():
         p68 = render_pose(scan, yaw, args.size).project(marks68)
         pts.write_text("version: 1\nn_points: 68\n{\n"
                        + "".join(f"{x:.3f} {y:.3f}\n" for x, y in p68) + "}\n")
-        found = None
+        found = plain = None
         names = args.methods.split(",") if args.methods else list(configs)
         if any(n.startswith("auto ") for n in names):
             found = automatic_points(image, truth, default)
             print(f"{yaw:4.0f} automatic points: {found[2]}")
+        if "auto + descent's outline" in names:      # the outline network off
+            corners = replace(default.corners, outline_net=replace(
+                default.corners.outline_net, enabled=False))
+            plain = automatic_points(image, truth, replace(default, corners=corners))
         methods = (("automatic", None), ("auto 51 points", found),
-                   ("auto + outline", found), ("auto + outline fixed", found),
+                   ("auto + outline", found), ("auto + descent's outline", plain),
+                   ("auto + outline fixed", found),
                    ("auto 51 per-point", found),
                    ("auto + outline per-point", found), ("given scan landmarks", given),
                    ("given all 68 (.pts)", pts), ("51 points (fast)", pts),

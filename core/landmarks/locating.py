@@ -25,6 +25,7 @@ from .plausibility import (PlausibilityConfig, CornerPrior, PlausibilityResult,
                             choose_configuration)
 from ..detection.crop import REFERENCE_SIZE, FaceCrop, crop_square, face_square
 from .cnn import CnnConfig, load_cnn_model, refine_with_cnn
+from .outline_net import OutlineNetConfig, refined_outline
 from .descent import DescentConfig, DescentResult, FaceDescent, load_descent_model
 from ..errors import InvalidInput
 from ..io.imageops import to_grey
@@ -79,6 +80,9 @@ class CornerConfig:
     #: The corner network after the descent (``core.landmarks.cnn``; on by default):
     #: ``locate_in_image`` runs it on its last pass's result.
     cnn: CnnConfig = CnnConfig()
+    #: The outline network after the descent (``core.landmarks.outline_net``): moves the 17
+    #: jaw-line points across the line, on the last pass's result (after ``cnn``).
+    outline_net: OutlineNetConfig = OutlineNetConfig(enabled=False)
 
     def __post_init__(self):
         if not isinstance(self.mirror, bool) or not isinstance(self.second_pass, bool):
@@ -247,7 +251,9 @@ def locate_in_image(image, crop, config=CornerConfig(), models=None):
     only, and so does ``config.cnn`` (the corner network, when enabled, after the full
     stages: ``refined_by_cnn``; not after the paper's stages alone, ``stages`` "regression"
     or "classification", whose points it was not trained on; the six corners only when the
-    nose tip is the model's choice, ``nose_choice.measure`` other than "descent").
+    nose tip is the model's choice, ``nose_choice.measure`` other than "descent"), and so does
+    ``config.outline_net`` (the outline network on the descent's jaw line, after the full
+    stages: ``core.landmarks.outline_net.refined_outline``).
     Returns (the crop used, its CornerResult)."""
     models = models or load_corner_models(config.weights_dir)
     if not config.second_pass:
@@ -263,6 +269,8 @@ def locate_in_image(image, crop, config=CornerConfig(), models=None):
         if config.nose_choice.measure != "descent":      # the model's nose stays as chosen
             cnn = replace(cnn, points=min(cnn.points, 6))
         found = refined_by_cnn(again, found, cnn)
+    if config.outline_net.enabled and config.stages == "full":
+        found = refined_outline(again, found, config.outline_net)
     return again, found
 
 
