@@ -1,6 +1,6 @@
 """Where the analysis-by-synthesis image term pulls the shape, at its start on real photos.
 
-    .venv/bin/python bench/synthesis_gradient.py [--out DIR] [PHOTO[:POINTS.pts] ...]
+    .venv/bin/python bench/synthesis_gradient.py [--out DIR] [--set name=value ...] [PHOTO[:POINTS.pts] ...]
 
 (default: five smoke photos, three with their .pts, two with the points found.)
 
@@ -18,6 +18,9 @@ the photo's segmentation (``core.texture.segmentation``) does not call skin (hai
 background, beard).  ``--out``: per photo a picture, the crop with the samples coloured by
 their residual (green below the Huber corner, yellow to the outlier cut, red beyond) beside
 them drawn by their contribution (radius; red along the total gradient, blue against).
+``--set``: a SynthesisConfig field; with ``image_term="ratio"`` the rows are the pair
+residuals (in the ratio term's scale), each pair's residual and pull shared by its two
+vertices for the regions and the picture.
 """
 
 import argparse
@@ -32,6 +35,7 @@ sys.path.insert(0, str(ROOT))
 
 from core.fitting import fit_landmarks  # noqa: E402
 from core.fitting import synthesis as S  # noqa: E402
+from core.fitting import synthesis_pairs as SP  # noqa: E402
 from core.fitting.synthesis_cost import _Problem, _State  # noqa: E402
 from core.io.images import read_image  # noqa: E402
 from core.model.morphable_model import load_model  # noqa: E402
@@ -83,14 +87,14 @@ def segmentation(pixels, model, problem, st, points):
         return None
 
 
-def analyse(spec, model, colour, config, out_dir=None):
+def analyse(spec, model, colour, config, out_dir=None, overrides=None):
     photo, _, pts = spec.partition(":")
     pixels = read_image(photo)
     h, w = pixels.shape[:2]
     result = reconstruct(photo, landmarks=pts or None, config=config, model=model)
     q, ids = result.fit_points, result.fit_vertices
     start = fit_landmarks(q, ids, model, config.fit)
-    cfg = replace(config.synthesis, enabled=True, outline=False)
+    cfg = replace(config.synthesis, enabled=True, outline=False, **(overrides or {}))
     names = list(model.expression_names)
     problem = _Problem(model, colour, q, ids, None, cfg,
                        [names.index(n) for n in config.fit.expressions], w, h,
@@ -108,6 +112,8 @@ def analyse(spec, model, colour, config, out_dir=None):
     level = S._Level(crop.astype(np.float32), lo, 0.0)
     fixed = problem.refresh(st, cfg.point_weights[-1])
     st.L = problem.light(st, fixed, level)
+    if cfg.image_term == "ratio" and cfg.ratio_from_start:
+        problem.ratio_sigma = max(cfg.ratio_sigma, SP.ratio_spread(problem, st, fixed, level))
     blocks, _ = problem.terms(st, fixed, level)
     o = problem.offsets
     shape = np.r_[o[0]:o[2]]
@@ -118,6 +124,13 @@ def analyse(spec, model, colour, config, out_dir=None):
     g_points = JP[:, shape].T @ (wP * rP)
     contribution = per @ total / np.linalg.norm(total)
     norm = np.linalg.norm(rI.reshape(-1, 3), axis=1)
+    if cfg.image_term == "ratio":                 # per pair: half to each of its vertices
+        pairs = fixed["ratio_pairs"]
+        n = len(fixed["samples"])
+        huber, cut = np.mean(norm > cfg.huber), np.mean(norm > cfg.outlier)
+        counts = np.bincount(pairs.reshape(-1), minlength=n)
+        contribution = np.bincount(pairs.reshape(-1), np.repeat(contribution / 2, 2), n)
+        norm = np.bincount(pairs.reshape(-1), np.repeat(norm, 2), n) / np.maximum(counts, 1)
     X = fixed["mean"] + fixed["B"] @ st.c + fixed["D"] @ st.e
     ps = st.pose.project(X[fixed["at_samples"]])
     seg = segmentation(pixels, model, problem, st, q)
@@ -127,8 +140,9 @@ def analyse(spec, model, colour, config, out_dir=None):
     a = np.abs(contribution)
     share = [a[regions == k].sum() / a.sum() for k in range(len(REGIONS) + 1)]
     counts = [np.mean(regions == k) for k in range(len(REGIONS) + 1)]
-    row = dict(name=Path(photo).name, residual=np.median(norm),
-               huber=np.mean(norm > cfg.huber), outlier=np.mean(norm > cfg.outlier),
+    if cfg.image_term != "ratio":
+        huber, cut = np.mean(norm > cfg.huber), np.mean(norm > cfg.outlier)
+    row = dict(name=Path(photo).name, residual=np.median(norm), huber=huber, outlier=cut,
                image=np.linalg.norm(total), points=np.linalg.norm(g_points),
                share=share, counts=counts, not_skin=a[~skin].sum() / a.sum(),
                not_skin_count=np.mean(~skin))
@@ -161,7 +175,12 @@ def main():
     ap.add_argument("photos", nargs="*", default=DEFAULT,
                     help="PHOTO or PHOTO:POINTS.pts (default: five smoke photos)")
     ap.add_argument("--out", help="folder for the pictures")
+    ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                    help="a SynthesisConfig field (a Python literal), repeatable; e.g. "
+                         "image_term='\"ratio\"'")
     args = ap.parse_args()
+    import ast
+    overrides = {k: ast.literal_eval(v) for k, _, v in (a.partition("=") for a in args.set)}
     config, _ = load_preset("balanced")
     model = load_model()
     colour = S.colour_model_or_standin(model)
@@ -170,7 +189,7 @@ def main():
           f"{'|g_F|':>6s}  gradient share (sample share): "
           + ", ".join(labels) + ", not skin")
     for spec in args.photos:
-        r = analyse(spec, model, colour, config, args.out)
+        r = analyse(spec, model, colour, config, args.out, overrides)
         shares = ", ".join(f"{s:.2f} ({c:.2f})" for s, c in zip(r["share"], r["counts"]))
         print(f"{r['name'][:28]:28s} {r['residual']:9.2f} {r['huber']:6.2f} "
               f"{r['outlier']:5.2f} {r['image']:7.1f} {r['points']:6.1f}  {shares}, "
