@@ -64,6 +64,10 @@ MARGIN = 8
 DISPLACED = 4
 #: Rounds of hard-negative mining (bootstrapping).
 ROUNDS = 3
+#: Hard negatives mined over all rounds (each round its share, each photo of a round its
+#: share of that); ``--quick`` runs mine QUICK_MINED.
+MINED = 40000
+QUICK_MINED = 8000
 #: Faces (not turned) rolled at least this many degrees get a pose filter of their own.
 ROLL_SPLIT = 0.0
 
@@ -335,15 +339,17 @@ def fit_rule(det, faces, config):
 
 
 def train_hog(fit_faces, calib_faces, base_arrays, seed=0, C=0.01, quick=False, say=log,
-              displaced=DISPLACED, rounds=ROUNDS, roll_split=ROLL_SPLIT):
+              displaced=DISPLACED, rounds=ROUNDS, roll_split=ROLL_SPLIT, mined=None):
     """The HOG stage's arrays (dict) and metrics (dict), trained on fit_faces and calibrated
     on calib_faces ([(grey, p68, face window)], core.training.detector_common.load_faces), added to
     the detector arrays ``base_arrays`` (whose SVM scores the proposals).  ``displaced``:
     badly cut face squares per face (:func:`displaced_negatives`, 0 = none); ``rounds``:
     rounds of hard negatives, each on its own share of fit_faces; ``roll_split``: faces
     rolled at least this many degrees (and not turned) get a pose filter of their own
-    (:func:`pose_of`; 0 = none)."""
+    (:func:`pose_of`; 0 = none); ``mined``: hard negatives over all rounds (None: MINED, or
+    QUICK_MINED when ``quick``)."""
     rng = np.random.default_rng(seed)
+    mined = mined or (QUICK_MINED if quick else MINED)
     config = DetectionConfig(roll_angles=(), mirror=False, proposals="hog")
     _, mirror = poses(roll_split)
     pos = positives(fit_faces, rng, roll_split=roll_split)
@@ -359,7 +365,7 @@ def train_hog(fit_faces, calib_faces, base_arrays, seed=0, C=0.01, quick=False, 
     shares = [fit_faces[i::rounds] for i in range(rounds)]
     for r in range(rounds):
         det, _ = with_hog(base_arrays, w, b, mirror=mirror)
-        hard = mine(det, shares[r], config, (4000 if quick else 20000) * 2 // rounds,
+        hard = mine(det, shares[r], config, mined // rounds,
                     seed * 1000 + r)
         say(f"HOG round {r + 1}: mined {len(hard)} windows scoring >= -1 away from the face")
         neg = np.concatenate([neg, hard])
@@ -401,11 +407,15 @@ def main(argv=None):
     ap.add_argument("--displaced", type=int, default=DISPLACED,
                     help="badly cut face squares per face among the negatives")
     ap.add_argument("--rounds", type=int, default=ROUNDS, help="rounds of hard negatives")
+    ap.add_argument("--mined", type=int, default=None,
+                    help=f"hard negatives mined over all rounds (default {MINED}; "
+                         f"--quick {QUICK_MINED})")
     ap.add_argument("--roll-split", type=float, default=ROLL_SPLIT,
                     help="degrees of roll from which a face has the tilted pose filter (0: none)")
     ap.add_argument("--quick", action="store_true", help="a small run for testing the script")
     args = ap.parse_args(argv)
     t0 = time.time()
+    args.mined = args.mined or (QUICK_MINED if args.quick else MINED)
     kwargs = {"directory": args.out} if args.out else {}
     arrays, meta = load_weights("detector", set(READ_VERSIONS), remake=REMAKE, **kwargs)
     base = {k: v for k, v in arrays.items() if not (k.startswith("hog_") or k == "platt_hog")}
@@ -417,13 +427,14 @@ def main(argv=None):
         "(validation people unused)")
     added, metrics = train_hog(load_faces(fit_people), load_faces(calib), base, args.seed,
                                args.C, args.quick, displaced=args.displaced,
-                               rounds=args.rounds, roll_split=args.roll_split)
+                               rounds=args.rounds, roll_split=args.roll_split,
+                               mined=args.mined)
     metrics["training_seconds"] = round(time.time() - t0, 1)
     meta = {k: v for k, v in meta.items() if k not in ("sha256", "arrays")}
     meta["format_version"] = FORMAT_VERSION
     meta["hog"] = {"command": COMMAND + (" --quick" if args.quick else "") +
                    f" --seed {args.seed} --C {args.C} --displaced {args.displaced} "
-                   f"--rounds {args.rounds} --roll-split {args.roll_split}",
+                   f"--rounds {args.rounds} --roll-split {args.roll_split} --mined {args.mined}",
                    "poses": list(poses(args.roll_split)[0]), "metrics": metrics,
                    "cell": hog.CELL, "stride": hog.STRIDE, "bins": hog.BINS,
                    "template": hog.TEMPLATE, "context": hog.CONTEXT, "step": hog.STEP}
