@@ -2,7 +2,7 @@
 
     .venv/bin/python bench/synthesis.py [--faces 10] [--seed 0] [--preset balanced] [--points-only]
     .venv/bin/python bench/synthesis.py --photos 40 [--people validation|calibration|smoke]
-        [--weights 0,300,1000,3000] [--set name=value ...]
+        [--weights 0,300,1000,3000] [--weight-field image_weight] [--set name=value ...]
     .venv/bin/python bench/synthesis.py --photos 40 --automatic [--people calibration]
     .venv/bin/python bench/synthesis.py --photos 0 [--set name=value ...]    # the stage's time
 
@@ -10,6 +10,9 @@
 the faces68 training people kept out of the colour model's fit, to choose settings on;
 ``--people smoke`` the smoke photos with 68 points, larger faces;
 ``--set`` a SynthesisConfig field over the balanced preset's, e.g. ``--set samples=500``;
+``--weight-field`` the field ``--weights`` sweeps, e.g. ``ratio_weight`` (the "ratio" term's
+factor: ``image_weight`` weighs only the colour term, which "ratio" runs in its appearance
+iterations alone);
 ``--automatic``: the point fit's variants on the automatic points, ``jaw_photos``.)
 
 Faces are drawn by ``core.fitting.synthetic.synthetic_face``: identity from the ICT model's
@@ -163,7 +166,7 @@ def _one_photo_a_person(people, count):
     return records[:count]
 
 
-def photos(count, weights, people="validation", **overrides):
+def photos(count, weights, people="validation", field="image_weight", **overrides):
     """Real photos, the jaw held out: faces68 validation people (or, ``people=
     "calibration"``, the training people the colour model's fit kept out; one photo each,
     first ``count`` of them; or ``"smoke"``, the larger photos of ``../shared/data/smoke``
@@ -172,8 +175,8 @@ def photos(count, weights, people="validation", **overrides):
     by the 17 annotated jaw-line points' distance from the fitted head's outline (each
     matched to its nearest occluding-contour vertex, ``core.fitting.outline``), in units of
     the outer-eye-corner distance, and the inner points' RMS error (px); beside each, the
-    share of photos whose jaw beats the point fit's and the median change.  ``overrides``:
-    other SynthesisConfig fields."""
+    share of photos whose jaw beats the point fit's and the median change.  ``field``: the
+    SynthesisConfig field the weights set (0: the point fit); ``overrides``: other fields."""
     from core.fitting.outline import outline_vertices
     from core.io.images import read_image
     from core.texture.rendering import vertex_normals
@@ -195,7 +198,7 @@ def photos(count, weights, people="validation", **overrides):
                 identity, expression, pose = start.identity, start.expression, start.pose
             else:
                 fit = fit_synthesis(image, start, q, ids, model,
-                                    replace(config.synthesis, image_weight=float(w),
+                                    replace(config.synthesis, **{field: float(w)},
                                             **overrides),
                                     expressions=config.fit.expressions, colour=colour)
                 identity, expression, pose = fit.identity, fit.expression, fit.pose
@@ -205,11 +208,14 @@ def photos(count, weights, people="validation", **overrides):
             d = np.linalg.norm(pose.project(X[jaw]) - p68[:17], axis=1) / eyes
             px = np.sqrt(((pose.project(X[ids]) - q) ** 2).sum(1).mean())
             scores[w].append((np.mean(d), px, np.linalg.norm(identity)))
+        print(f"  {Path(r.image).name[:24]:24s} " + ", ".join(
+            f"{w:g}: jaw {scores[w][-1][0]:.4f} px {scores[w][-1][1]:.2f} ||c|| "
+            f"{scores[w][-1][2]:.2f}" for w in scores), flush=True)
     what = "smoke photos, 68 points" if people == "smoke" else f"faces68 {people}"
     print(f"{what}, {len(records)} {'faces' if people == 'smoke' else 'people (one photo each)'}"
           "; jaw points held out"
           + (f"; {overrides}" if overrides else ""))
-    print(f"{'image weight':>12s} {'jaw / eyes':>10s} {'p90':>6s} {'inner px':>8s} "
+    print(f"{field:>12s} {'jaw / eyes':>10s} {'p90':>6s} {'inner px':>8s} "
           f"{'jaw better':>10s} {'jaw change':>10s} {'||c||':>6s}")
     base = np.array(scores[0])
     for w in scores:
@@ -329,6 +335,8 @@ def photos_main():
                          "analysis-by-synthesis weights")
     ap.add_argument("--weights", default="0,300,1000,3000",
                     help="image weights, comma separated (0: the point fit alone)")
+    ap.add_argument("--weight-field", default="image_weight",
+                    help="the SynthesisConfig field --weights sets (e.g. ratio_weight)")
     ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                     help="a SynthesisConfig field (a Python literal), repeatable")
     args = ap.parse_args()
@@ -339,7 +347,8 @@ def photos_main():
             ap.error("--automatic runs on faces68's validation or calibration people")
         return jaw_photos(args.photos, args.people)
     overrides = _literals(args.set)
-    photos(args.photos, [float(w) for w in args.weights.split(",")], args.people, **overrides)
+    photos(args.photos, [float(w) for w in args.weights.split(",")], args.people,
+           args.weight_field, **overrides)
 
 
 if __name__ == "__main__":

@@ -44,7 +44,8 @@ class SynthesisConfig:
     (``core.fitting.synthesis_pairs``: the log-intensity differences of pairs of samples
     ``pair_cm`` (lo, hi) apart on the mean face, each sample with its ``pairs_per_sample``
     nearest, against the model's; scale ``ratio_sigma``, log intensity; weighted as the
-    visible skin's count of independent residuals, one per ``independent_cm`` squared);
+    visible skin's count of independent residuals, one per ``independent_cm`` squared,
+    times ``ratio_weight``);
     ratio_from_start: the scale is the larger of ``ratio_sigma`` and the pair residuals'
     robust spread at the start (what the model does not explain of this photo);
     ratio_lips_cm: pairs with a vertex within this of the lips' points (mean face) left out
@@ -86,6 +87,7 @@ class SynthesisConfig:
     pairs_per_sample: int = 3
     ratio_sigma: float = 0.05
     independent_cm: float = 1.0
+    ratio_weight: float = 1.0
     ratio_from_start: bool = False
     ratio_lips_cm: float = 0.0
     shape_modes: int = None
@@ -135,7 +137,7 @@ class SynthesisConfig:
                  self.shape_modes)
         if not self.ratio_lips_cm >= 0:
             fail("ratio_lips_cm is a distance in cm, >= 0", self.ratio_lips_cm)
-        for name in ("ratio_sigma", "independent_cm"):
+        for name in ("ratio_sigma", "independent_cm", "ratio_weight"):
             if not getattr(self, name) > 0:
                 fail(f"{name} must be above 0", getattr(self, name))
         if not self.light_threshold >= 0:

@@ -14,9 +14,9 @@ outlier of the truncated Huber norm (``synthesis_cost.robust``, in ``ratio_sigma
 colour term's corners), not a shape cue.  Its weight is the number of effectively
 independent residuals the photo holds: the visible skin's area (cm^2 on the start's
 surface, foreshortened by the view) over the residuals' correlation area
-``independent_cm^2``, shared by the pairs:
+``independent_cm^2``, shared by the pairs, times a factor ``ratio_weight``:
 
-    E_I = (n_eff / n_pairs) sum_ij rho(||r_ij|| / ratio_sigma)
+    E_I = (ratio_weight n_eff / n_pairs) sum_ij rho(||r_ij|| / ratio_sigma)
 
 Its Jacobian is the difference of the two vertices' rows of d log I - d log m, built from the
 colour term's per-vertex derivatives (``_Problem.appearance``).
@@ -98,7 +98,7 @@ def ratio_block(problem, st, fixed, level, X, JR, jacobian):
     logs = np.log(lit) - np.log(lim)                                     # (n,3)
     resid = (logs[i] - logs[j]) / problem.ratio_sigma                       # (m,3)
     wv, rho = robust(np.linalg.norm(resid, axis=1), cfg.huber, cfg.outlier)
-    scale = problem.n_eff / max(len(pairs), 1)
+    scale = cfg.ratio_weight * problem.n_eff / max(len(pairs), 1)
     Jm = None
     if jacobian:
         d = -dm / lim[:, :, None]                                        # d logs (n,3,P)

@@ -62,6 +62,25 @@ def test_config_is_validated():
         S.SynthesisConfig(shape_modes=-1)
     with pytest.raises(InvalidInput, match="ratio_lips_cm"):
         S.SynthesisConfig(ratio_lips_cm=-1.0)
+    with pytest.raises(InvalidInput, match="ratio_weight"):
+        S.SynthesisConfig(ratio_weight=0.0)
+
+
+def test_ratio_weight_scales_the_term_alone(model, colour):
+    """ratio_weight multiplies the ratio term's cost and weights; the points' block and the
+    prior are the same."""
+    face, q, ids, chosen, problem = _setup(model, colour, 5, S.SynthesisConfig(**RATIO))
+    heavy = S._Problem(model, colour, q, ids, None, S.SynthesisConfig(ratio_weight=2.5,
+                                                                      **RATIO),
+                       chosen, face.image.shape[1], face.image.shape[0], face.pose.scale)
+    truth = _true_state(model, face, problem, chosen)
+    level = S._Level(srgb_to_linear(face.image / 255.0).astype(np.float32), np.zeros(2), 0.0)
+    (p1, r1), (p2, r2) = [pr.terms(truth, pr.refresh(truth, 1.0), level, jacobian=False)
+                          for pr in (problem, heavy)]
+    assert r1 == r2 and p1[-1][3] > 0
+    np.testing.assert_allclose(p2[0][1], p1[0][1])
+    assert p2[-1][3] == pytest.approx(2.5 * p1[-1][3])
+    np.testing.assert_allclose(p2[-1][1], 2.5 * p1[-1][1])
 
 
 def test_pairs_lie_in_their_distance_band_once_each():
