@@ -96,14 +96,18 @@ METHODS = ("regression", "classification", "full", "descent", "dlib")
 #: "cnn", what the pipeline runs by default; where "descent" runs too, its result
 #: is refined, so the two share one run of the stages before); "cnn_alone" the same with
 #: the network's whole offset taken (``CnnConfig.blend`` 1); "cnn_single" the file's first
-#: network alone where it holds an ensemble (``CnnConfig.members`` 1), "cnn_single_alone"
-#: that at blend 1.
+#: network alone where it holds an ensemble (``CnnConfig.members`` 1; at ``--single-blend``,
+#: by default "cnn"'s blend), "cnn_single_alone" that at blend 1.
 VARIANTS = ("unmirrored", "once", "plain", "cnn", "cnn_alone", "cnn_single", "cnn_single_alone")
 #: Methods that give the six corners and the nose tip in original px from outside (all68
 #: holds only those seven of their 68).
 EXTERNAL = ("mediapipe",)
-#: The corner network's settings of "cnn" (its weights_dir from --cnn-weights).
+#: The corner network's settings of "cnn" (its weights_dir, blend and members from
+#: --cnn-weights, --cnn-blend, --cnn-members).
 CNN = CnnConfig(enabled=True)
+#: Pairs of methods (a, b) whose per-face difference b - a each table prints (mean and its
+#: standard error, six-corner NME and nose px): ``--paired a:b,a:b``.
+PAIRS = []
 
 
 def load_dlib():
@@ -210,11 +214,13 @@ class Evaluation:
         return iter((self.results, self.truth, self.zoom, self.misses))
 
 
-def evaluate(records, methods, dl, models, rng=None, mediapipe=None, cnn=CNN):
+def evaluate(records, methods, dl, models, rng=None, mediapipe=None, cnn=CNN, single=None):
     """Per method: estimates (n, 7, 2) crop px and seconds (n,); plus the true corners
     (n, 7, 2) crop px, the crops' zoom (n,) and how often dlib's and MediaPipe's detectors
     missed; and the 68-point truth and estimates (``Evaluation``).  ``mediapipe``: the cache
-    of ``load_mediapipe`` when "mediapipe" is among the methods."""
+    of ``load_mediapipe`` when "mediapipe" is among the methods; ``single``: the CnnConfig of
+    "cnn_single" (None: ``cnn`` with members 1)."""
+    single = replace(cnn, members=1) if single is None else single
     est = {m: [] for m in methods}
     secs = {m: [] for m in methods}
     all68 = {m: [] for m in methods if m in ("descent", "dlib") + VARIANTS + EXTERNAL}
@@ -233,9 +239,9 @@ def evaluate(records, methods, dl, models, rng=None, mediapipe=None, cnn=CNN):
                                      descent=DescentConfig(repeat_last=0), cnn=no),
                "cnn": CornerConfig(stages="full", cnn=cnn),
                "cnn_alone": CornerConfig(stages="full", cnn=replace(cnn, blend=1.0)),
-               "cnn_single": CornerConfig(stages="full", cnn=replace(cnn, members=1)),
+               "cnn_single": CornerConfig(stages="full", cnn=single),
                "cnn_single_alone": CornerConfig(stages="full",
-                                                cnn=replace(cnn, members=1, blend=1.0))}
+                                                cnn=replace(single, blend=1.0))}
     for rec in records:
         shared = None
         truth = np.array([rec.points.get(n, (np.nan, np.nan)) for n in NAMES], float)
@@ -346,6 +352,17 @@ def table(name, results, truth, misses=0, select=None):
         print(f"{m:16s} {err.mean():8.2f} {np.median(err):9.2f} {nme.mean():9.4f} "
               f"{np.median(nme):10.4f} {np.mean(nme > 0.10):9.1%} {nose:8.2f} "
               f"{statistics.median(secs[select]):7.3f}")
+    for a, b in PAIRS:
+        if a not in results or b not in results or not len(truth):
+            continue
+        d = [np.linalg.norm(results[m][0][select] - truth, axis=2) for m in (a, b)]
+        nme = (d[1][:, :6].mean(1) - d[0][:, :6].mean(1)) / iod
+        nose = d[1][:, 6] - d[0][:, 6]
+        nose = nose[np.isfinite(nose)]
+        se = lambda x: x.std(ddof=1) / np.sqrt(len(x)) if len(x) > 1 else np.nan  # noqa: E731
+        print(f"  paired {b} - {a}: NME {nme.mean():+.5f} (se {se(nme):.5f}, {b} better on "
+              f"{np.mean(nme < 0):.0%})" + (f", nose {nose.mean():+.3f} px (se {se(nose):.3f})"
+                                           if len(nose) else ""))
 
 
 def main():
@@ -363,6 +380,14 @@ def main():
                     help="yaws (degrees) of the james renders (--sets james)")
     ap.add_argument("--cnn-weights", default=None, metavar="DIR",
                     help="directory of cnn.npz for --methods ...,cnn (default: core/weights)")
+    ap.add_argument("--cnn-blend", type=float, default=CNN.blend,
+                    help="CnnConfig.blend of \"cnn\" (and \"cnn_single\"; default %(default)s)")
+    ap.add_argument("--cnn-members", type=int, default=None, metavar="K",
+                    help="CnnConfig.members of \"cnn\" (default: all the file's networks)")
+    ap.add_argument("--single-blend", type=float, default=None, metavar="B",
+                    help="CnnConfig.blend of \"cnn_single\" (default: --cnn-blend)")
+    ap.add_argument("--paired", default="", metavar="A:B,...",
+                    help="print each table's per-face difference B - A (mean, se)")
     ap.add_argument("--save", default=None, metavar="NPZ",
                     help="also save every set's estimates and truths (crop px) to this file")
     ap.add_argument("--mediapipe-points", default=None, metavar="JSON",
@@ -386,7 +411,13 @@ def main():
         sys.exit("mediapipe is not cached for the james renders (their files are temporary): "
                  "leave james out of --sets, or mediapipe out of --methods.")
     mediapipe = load_mediapipe(args.mediapipe_points) if "mediapipe" in methods else None
-    cnn = CnnConfig(**{**CNN.__dict__, "weights_dir": args.cnn_weights})
+    cnn = CnnConfig(**{**CNN.__dict__, "weights_dir": args.cnn_weights,
+                       "blend": args.cnn_blend, "members": args.cnn_members})
+    single = replace(cnn, members=1, blend=(args.cnn_blend if args.single_blend is None
+                                            else args.single_blend))
+    PAIRS[:] = [tuple(p.split(":")) for p in args.paired.split(",") if p]
+    print(f"cnn: blend {cnn.blend}, members {cnn.members or 'all'}; cnn_single: blend "
+          f"{single.blend}, members 1")
     if "descent" in methods:                  # the descent first: "cnn" refines its result
         methods.sort(key=lambda m: m != "descent")
     models = load_corner_models(args.weights)
@@ -400,7 +431,7 @@ def main():
           f"{'yes' if descent_meta.outline_steps is not None else 'no'}")
     if "faces68" in sets:
         val = bench_records(["faces68"], args.every)
-        ev = evaluate(val, methods, dl, models, rng, mediapipe, cnn)
+        ev = evaluate(val, methods, dl, models, rng, mediapipe, cnn, single)
         res, truth, zoom, misses = ev
         table("faces68 validation people (truth: the faces68 annotation as is)", res, truth,
               ev.missed)
@@ -420,7 +451,7 @@ def main():
         saved.update(_arrays("faces68", ev, model68=model68))
     if "smoke" in sets:
         smoke = bench_records(["smoke"], args.every)
-        ev = evaluate(smoke, methods, dl, models, rng, mediapipe, cnn)
+        ev = evaluate(smoke, methods, dl, models, rng, mediapipe, cnn, single)
         res, truth, _, misses = ev
         table("smoke (all annotated faces with six corners)", res, truth, ev.missed)
         sources = np.array([r.source for r in smoke])
@@ -433,7 +464,7 @@ def main():
         saved.update(_arrays("smoke", ev, sources=sources))
     if "james" in sets:
         recs = james_records([float(y) for y in args.james_yaws.split(",")])
-        ev = evaluate(recs, methods, dl, models, rng, cnn=cnn)
+        ev = evaluate(recs, methods, dl, models, rng, cnn=cnn, single=single)
         res, truth, _, misses = ev
         table("james renders (the scan's landmarks projected: exact)", res, truth, ev.missed)
         sources = np.array([r.source for r in recs])

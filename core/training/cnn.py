@@ -346,10 +346,14 @@ def calibration_cache(path, every=2, log=print):
                         truth=np.array(truth))
 
 
-def evaluate(cache, directory, log=print):
+def evaluate(cache, directory, log=print, members=(None,), iterations=(1, 2, 3),
+             blends=(0.5, 0.75, 1.0), reference=CnnConfig(enabled=True, members=1)):
     """Six-corner NME and nose px on the pipeline's last crops of the calibration people
     (``cache``: an npz of grey (n, 200, 200), points (n, 7, 2) found by the shipped
-    pipeline there, truth (n, 7, 2) in the model's convention) for iterations and blends."""
+    pipeline there, truth (n, 7, 2) in the model's convention) for ensemble sizes
+    (``members``: CnnConfig.members, None all), iterations and blends; each row paired
+    against the pipeline without the network and against ``reference`` (by default the
+    file's first network alone at the default blend)."""
     from ..landmarks.cnn import load_cnn_model
     a = np.load(cache)
     model = load_cnn_model(directory)
@@ -359,18 +363,27 @@ def evaluate(cache, directory, log=print):
     def score(p):
         e = np.linalg.norm(p - truth, axis=-1)
         return e[:, :6].mean(1) / eye, e[:, 6]
+
+    def run(cfg):
+        return score(np.array([refine_with_cnn(g, f, model, cfg).positions
+                               for g, f in zip(a["grey"], found)]))
+
+    def paired(d):
+        return f"{d.mean():+.5f} se {d.std(ddof=1) / np.sqrt(len(d)):.5f}"
     base, nose = score(found)
-    log(f"{len(truth)} faces; pipeline: six-corner NME {base.mean():.5f}, nose "
-        f"{nose.mean():.2f} px")
-    for it in (1, 2, 3):
-        for blend in (0.5, 0.75, 1.0):
-            cfg = CnnConfig(enabled=True, iterations=it, blend=blend)
-            p = np.array([refine_with_cnn(g, f, model, cfg).positions
-                          for g, f in zip(a["grey"], found)])
-            nme, nz = score(p)
-            d = nme - base
-            log(f"iterations {it} blend {blend}: NME {nme.mean():.5f} (paired {d.mean():+.5f} "
-                f"se {d.std(ddof=1) / np.sqrt(len(d)):.5f}), nose {nz.mean():.2f} px")
+    ref, ref_nose = run(reference)
+    log(f"{len(truth)} faces, {len(model.members)} networks; pipeline without the network: "
+        f"six-corner NME {base.mean():.5f}, nose {nose.mean():.2f} px; reference (members "
+        f"{reference.members}, blend {reference.blend}, iterations {reference.iterations}): "
+        f"NME {ref.mean():.5f}, nose {ref_nose.mean():.2f} px")
+    for k in members:
+        for it in iterations:
+            for blend in blends:
+                nme, nz = run(CnnConfig(enabled=True, iterations=it, blend=blend, members=k))
+                log(f"members {k or len(model.members)} iterations {it} blend {blend}: NME "
+                    f"{nme.mean():.5f} (paired {paired(nme - base)}; against the reference "
+                    f"{paired(nme - ref)}), nose {nz.mean():.2f} px (against the reference "
+                    f"{paired(nz - ref_nose)})")
 
 
 def main(argv=None):
@@ -394,6 +407,10 @@ def main(argv=None):
                          "2nd face) and save its points for --evaluate")
     ap.add_argument("--evaluate", metavar="NPZ", default=None,
                     help="only score --out's network on a cache of the pipeline's points")
+    ap.add_argument("--evaluate-members", default="all", metavar="K,K,...",
+                    help="with --evaluate: ensemble sizes to score (CnnConfig.members; 'all')")
+    ap.add_argument("--evaluate-iterations", default="1,2,3", metavar="I,I,...",
+                    help="with --evaluate: iterations to score")
     args = ap.parse_args(argv)
     log = lambda s: print(s, flush=True)  # noqa: E731
     if args.reference_fixture:
@@ -403,7 +420,9 @@ def main(argv=None):
         calibration_cache(args.make_cache, log=log)
         return
     if args.evaluate:
-        evaluate(args.evaluate, args.out, log)
+        ks = [None if k == "all" else int(k) for k in args.evaluate_members.split(",")]
+        its = [int(i) for i in args.evaluate_iterations.split(",")]
+        evaluate(args.evaluate, args.out, log, ks, its)
         return
     if args.join:
         ensemble(args.join.split(","), args.out, log)

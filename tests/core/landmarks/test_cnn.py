@@ -3,6 +3,7 @@ against PyTorch's outputs (a fixture made by ``python -m core.training.cnn
 --reference-fixture``), the patches' frames, the mirror symmetry of the corners, the config's
 checks; with shipped weights also their check outputs, size, and the occlusion bound."""
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -109,17 +110,27 @@ def test_config_refuses_bad_values(bad):
 
 
 def test_trained_weights_reproduce_their_pytorch_outputs():
-    """A trained cnn.npz stores a few patches and PyTorch's outputs on them (check_inputs,
-    check_outputs); the numpy forward of its arrays gives the same.  The network ships only
-    where it pays (docs/accuracy.md): without core/weights/cnn.npz there is nothing to read."""
+    """A trained cnn.npz stores, per network of the file (an ensemble's member j > 0 under the
+    prefix m{j}_), a few patches and PyTorch's outputs on them (check_inputs, check_outputs);
+    the numpy forward of each network's arrays gives the same.  Without core/weights/cnn.npz
+    there is nothing to read."""
     from core.io.storage import WEIGHTS_DIR
     from core.landmarks.cnn import load_cnn_model
     if not (WEIGHTS_DIR / "cnn.npz").is_file():
         pytest.skip("no corner network shipped in core/weights (python -m core.training.cnn)")
     model = load_cnn_model()
     a = np.load(WEIGHTS_DIR / "cnn.npz")
-    np.testing.assert_allclose(forward(model, a["check_inputs"]), a["check_outputs"],
-                               rtol=1e-4, atol=1e-5)
+    n = int(model.meta["network"].get("members", 1))
+    assert len(model.members) == n
+    prefixes = [""] + [f"m{j}_" for j in range(1, n)]
+    first = [k for k in a.files if not re.match(r"m\d+_", k)]     # the first network's
+    assert sorted(a.files) == sorted(p + k for p in prefixes for k in first)
+    for net, prefix in zip(model.members, prefixes):
+        np.testing.assert_allclose(forward(net, a[prefix + "check_inputs"]),
+                                   a[prefix + "check_outputs"], rtol=1e-4, atol=1e-5)
+    if n > 1:                                           # the members differ
+        assert all(np.abs(m.out[0] - model.out[0]).max() > 1e-3 for m in model.others)
+        assert [m["seed"] for m in model.meta["members"]] == model.meta["training"]["seeds"]
     assert "faces68" in model.meta["data"] and model.meta["command"].startswith(
         "python -m core.training.cnn")
 
