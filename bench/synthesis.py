@@ -3,7 +3,7 @@
     .venv/bin/python bench/synthesis.py [--faces 10] [--seed 0] [--preset balanced] [--points-only]
     .venv/bin/python bench/synthesis.py --photos 40 [--people validation|calibration|smoke]
         [--weights 0,300,1000,3000] [--weight-field image_weight] [--set name=value ...]
-    .venv/bin/python bench/synthesis.py --photos 40 --automatic [--people calibration]
+    .venv/bin/python bench/synthesis.py --photos 40 --automatic [--people calibration] [--outline-net DIR|off]
     .venv/bin/python bench/synthesis.py --photos 0 [--set name=value ...]    # the stage's time
 
 (``--photos``: real photos with the jaw held out, see ``photos``; ``--people calibration``
@@ -230,7 +230,7 @@ def photos(count, weights, people="validation", field="image_weight", **override
           "Mahalanobis norm, median")
 
 
-def jaw_photos(count, people="validation", fits=None):
+def jaw_photos(count, people="validation", fits=None, outline_net=None):
     """Real photos, the point fit to the AUTOMATIC points: faces68 validation people (or
     ``people="calibration"``, to choose on), one photo each, the first ``count``; each
     searched as ``python -m core reconstruct`` searches it (``core.pipeline.locate_points``:
@@ -243,7 +243,9 @@ def jaw_photos(count, people="validation", fits=None):
     matched to its nearest occluding-contour vertex) in outer-eye-corner distances, and the
     fitted inner vertices' RMS distance from the annotated inner points (px); beside each,
     the share of photos whose jaw lies nearer than the 51-point fit's, and the median change.
-    ``fits``: {name: LandmarkFitConfig} to run instead (the first is the reference)."""
+    ``fits``: {name: LandmarkFitConfig} to run instead (the first is the reference).
+    ``outline_net``: the outline network's weights directory ("off": not run; None: as the
+    preset runs it, ``core.landmarks.outline_net``)."""
     from core.errors import NoFaceFound
     from core.fitting.map_fit import measured_variance
     from core.fitting.outline import outline_vertices
@@ -253,6 +255,11 @@ def jaw_photos(count, people="validation", fits=None):
     from core.training.convention import to_model_convention
     from core.training.corner_data import FACES68_OFFSET
     config, _ = load_preset("balanced")
+    if outline_net:
+        from core.landmarks.outline_net import OutlineNetConfig
+        net = OutlineNetConfig(enabled=outline_net != "off",
+                               weights_dir=None if outline_net == "off" else outline_net)
+        config = replace(config, corners=replace(config.corners, outline_net=net))
     model = load_model()
     records = _one_photo_a_person(people, count)
     inner = list(lm.POINTS)
@@ -270,7 +277,7 @@ def jaw_photos(count, people="validation", fits=None):
     for r in records:
         image = read_image(r.image)
         try:
-            found = locate_points(image)
+            found = locate_points(image, config)
         except NoFaceFound:
             missed += 1
             continue
@@ -333,6 +340,9 @@ def photos_main():
     ap.add_argument("--automatic", action="store_true",
                     help="the point fits to the automatic points (jaw_photos), not the "
                          "analysis-by-synthesis weights")
+    ap.add_argument("--outline-net", default=None, metavar="DIR",
+                    help="with --automatic: the outline network's weights directory ('off': "
+                         "not run; default: as the preset runs it)")
     ap.add_argument("--weights", default="0,300,1000,3000",
                     help="image weights, comma separated (0: the point fit alone)")
     ap.add_argument("--weight-field", default="image_weight",
@@ -345,7 +355,7 @@ def photos_main():
     if args.automatic:
         if args.people == "smoke":
             ap.error("--automatic runs on faces68's validation or calibration people")
-        return jaw_photos(args.photos, args.people)
+        return jaw_photos(args.photos, args.people, outline_net=args.outline_net)
     overrides = _literals(args.set)
     photos(args.photos, [float(w) for w in args.weights.split(",")], args.people,
            args.weight_field, **overrides)
