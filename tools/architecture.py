@@ -44,7 +44,10 @@ EXTRA = {
                   ("core/detection/scoring.py", "platt_probability")],
     "texture": [("core/texture/illumination.py", "correct_colours")],
     "result": [("core/result.py", "Reconstruction")],
-    "fit": [("core/model/morphable_model.py", "load_model")],
+    "fit": [("core/model/morphable_model.py", "load_model"),
+            ("core/fitting/synthesis.py", "fit_synthesis")],
+    "descent": [("core/landmarks/cnn.py", "refine_with_cnn"),
+                ("core/landmarks/outline_net.py", "refine_outline")],
 }
 # Arrows: (from, to, label lines).
 EDGES = [
@@ -69,9 +72,9 @@ NOTES = {
     "regression": ["kernel ridge arrays,", "voting"],
     "refinement": ["RBF SVM per corner,", "blob threshold"],
     "plausibility": ["most plausible", "blob configuration"],
-    "descent": ["learned steps; the 45", "others start at", "PointPrior's mean"],
+    "descent": ["learned steps (the 45 others", "from PointPrior's mean); small", "CNNs move 7 points, the jaw"],
     "nose": ["candidates given the", "corners; model-based", "choice optional"],
-    "fit": ["shape, expression and", "pose to the points;", "given points too"],
+    "fit": ["shape, expression, pose to", "the points; option: analysis-", "by-synthesis (Eq. 25)"],
     "texture": ["visibility, mirroring,", "fill; side light", "divided out"],
     "result": ["the one value that", "crosses to Blender", "and to files"],
     "scene": ["mesh, materials,", "53 shape keys"],
