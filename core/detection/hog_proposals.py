@@ -20,7 +20,8 @@ from .scoring import REMAKE, WINDOW, normalise_windows, platt_probability, rbf_f
 from ..errors import InvalidInput
 
 __all__ = ["HogScanner", "HOG_MAX", "HOG_OVERLAP", "HOG_REACH", "HOG_CLIMB", "HOG_FIRST",
-           "HOG_FULL", "HOG_INSIDE", "CLIMB_FROM"]
+           "HOG_FULL", "HOG_INSIDE", "HOG_INNER", "INNER_BELOW", "INNER_MAX",
+           "INNER_FULL", "CLIMB_FROM"]
 
 #: At most this many HOG proposals (the best groups) per image go to the SVM.
 HOG_MAX = 30
@@ -39,6 +40,16 @@ HOG_FULL = 6
 #: A scored proposal whose box has at least this share of its area inside a more probable
 #: one's box is left out (an eye or a nose found as a small face inside the face).
 HOG_INSIDE = 0.9
+#: The inner search of a HOG box whose own windows end below INNER_BELOW
+#: (:meth:`HogScanner.inner_search`): (window sides as shares of the box side, centre
+#: offsets in box sides along x, along y (y down)); None: off.
+HOG_INNER = None
+#: The inner search runs for boxes whose best final decision stays below this ...
+INNER_BELOW = 0.0
+#: ... and only for the first this many boxes (by filter response, best first).
+INNER_MAX = 10
+#: Of a box's inner windows this many, the best by the small RBF stage, reach the full SVM.
+INNER_FULL = 2
 #: Only windows of a final decision above this are climbed (far below it no step makes a
 #: face of them: the Platt threshold 0.1 asks for about 0 to 0.6).
 CLIMB_FROM = -1.5
@@ -89,17 +100,54 @@ class HogScanner(Scanner):
             return []
         d = self.hog_decisions(x, group, len(counts))
         boxes = self.report_box(windows)
+        best = dict(best_windows(d, group, len(counts)))
         out = []
-        for k, i in best_windows(d, group, len(counts)):
-            box, di = boxes[i], float(d[i])
+        for k in range(len(counts)):
+            box, di = (boxes[best[k]], float(d[best[k]])) if k in best else (None, -np.inf)
             if di > CLIMB_FROM:
-                w = windows[i]
+                w = windows[best[k]]
                 (x0, y0, S), di = self.climb(pyramid, (w[0], w[1], w[2] / WINDOW), di)
                 box = self.report_box(np.array([[x0, y0, S * WINDOW, S * WINDOW]]))[0]
+            if HOG_INNER is not None and di < INNER_BELOW and k < INNER_MAX:
+                inner = self.inner_search(pyramid, rects[k])
+                if inner is not None and inner[1] > di:
+                    (x0, y0, S), di = inner
+                    box = self.report_box(np.array([[x0, y0, S * WINDOW, S * WINDOW]]))[0]
+            if box is None:
+                continue
             n = max(float(counts[k]), 1.0)
             out.append((box, di, n, float(resp[k]),
                         float(self.hog_probability(di, n, resp[k]))))
         return _outside_better(out)
+
+    def inner_search(self, pyramid, rect):
+        """The best window inside a HOG box (x, y, side, side), original px, whose own
+        windows fail (HOG_INNER): scan windows of side f * side for f in HOG_INNER[0],
+        centred at the box centre moved by (a, b) box sides for a in HOG_INNER[1] (x) and
+        b in HOG_INNER[-1] (y; the same offsets when HOG_INNER has two entries), scored
+        by the small RBF stage; of the INNER_FULL best it passes the one the full SVM
+        scores best is hill-climbed (:meth:`climb`).  A face seen from above (the hair and the top
+        of the head fill the box) lies in the box's lower part at 0.5-0.7 of its side,
+        where the rule's window (0.79 of the side, centred) misses it.  Returns ((x0, y0, S),
+        final decision) or None when the small stage passes none."""
+        proj, sv, sv_sq, coef, b, gamma, t = self.rbf_[0]
+        x, y, side = rect[0], rect[1], rect[2]
+        cand = []
+        for f in HOG_INNER[0]:
+            ws = f * side
+            for a in HOG_INNER[1]:
+                for c in HOG_INNER[-1]:
+                    cx, cy = x + side * (0.5 + a), y + side * (0.5 + c)
+                    cand.append((cx - ws / 2, cy - ws / 2, ws / WINDOW))
+        x = normalise_windows(pyramid.windows(cand))
+        f = rbf_features(x)
+        small = self.rbf_decision(f if proj is None else f @ proj, sv, sv_sq, coef, b, gamma)
+        top = [int(k) for k in np.argsort(-small, kind="stable")[:INNER_FULL] if small[k] >= t]
+        if not top:
+            return None
+        d = self.final_decision(x[top], f[top])
+        k = int(np.argmax(d))
+        return self.climb(pyramid, cand[top[k]], float(d[k]))
 
     def hog_decisions(self, x, group, n):
         """Final decisions (m,) float64 of the normalised windows x (m, 361) of n boxes
@@ -122,15 +170,16 @@ class HogScanner(Scanner):
             d[chosen] = self.final_decision(x[chosen], f[chosen])
         return d
 
-    def climb(self, pyramid, window, decision, steps=HOG_CLIMB):
+    def climb(self, pyramid, window, decision, steps=None):
         """Hill-climb a scan window (x0, y0, S) of final decision ``decision``: move it to
         the best of its 3x3 neighbours one window px apart and its two neighbours 1.1 times
         larger and smaller (same centre) while the small RBF stage scores that better, at
-        most ``steps`` times; then the window of the better final decision, the start or
-        the end (:meth:`final_decision`).  HOG boxes sit looser on a face than Haar boxes,
-        and the SVM needs its window within about a window px.  Returns (window,
-        decision)."""
+        most ``steps`` times (None: HOG_CLIMB); then the window of the better final
+        decision, the start or the end (:meth:`final_decision`).  HOG boxes sit looser on a
+        face than Haar boxes, and the SVM needs its window within about a window px.
+        Returns (window, decision)."""
         proj, sv, sv_sq, coef, b, gamma, _ = self.rbf_[0]
+        steps = HOG_CLIMB if steps is None else steps
 
         def small(w):
             f = rbf_features(normalise_windows(pyramid.windows(w)))

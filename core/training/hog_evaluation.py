@@ -1,0 +1,146 @@
+"""The HOG path on the calibration people, end to end: ``python -m core.training.hog_evaluation``.
+
+The evaluation on which the HOG proposal stage's settings are chosen (docs/detection.md, issue
+19): ``Detector.detect`` on each calibration photo (the faces68 training people's
+"likeness-calibration" split, as ``core.training.hog_detector`` makes it; the validation people
+are never read) with ``DetectionConfig(proposals="hog", roll_angles=(), mirror=False)`` unless
+``--copies``; at each threshold t the share of faces found (a box of p >= t holds the face's six
+eye and mouth corners, ``core.training.face_boxes.box_holds``), the share whose most probable
+box holds them (best face) and the boxes of p >= t that hold no face, per photo (each photo has
+one annotated face).
+
+Module constants of ``core.detection.hog_proposals`` (``HOG_REACH``, ``HOG_CLIMB``, ...) can be
+set for a run (``--set NAME=VALUE``), and ``--weights DIR`` reads another detector.npz, so that
+a variant is judged by the same numbers as the shipped file.
+"""
+
+import argparse
+import ast
+import json
+import sys
+import time
+from contextlib import contextmanager
+
+import numpy as np
+
+from ..detection import hog_proposals
+from ..detection.detection import DetectionConfig, Detector, load_detector
+from ..detection.scoring import READ_VERSIONS, REMAKE
+from ..io.storage import load_weights
+from .datasets import faces68, person_split
+from .detector_common import CORNERS, load_faces, log
+from .face_boxes import box_holds
+
+__all__ = ["calibration_records", "evaluate", "summary", "constants", "main"]
+
+#: The thresholds reported (the detector's 0.1 and the copies' 0.5 among them).
+THRESHOLDS = (0.1, 0.2, 0.5, 0.7)
+
+
+def calibration_records(quick=False):
+    """The calibration people's faces68 records (522 faces; 60 with ``quick``), as the
+    detector's training commands split them."""
+    train, _ = person_split(faces68())
+    _, calib = person_split(train, validation_fraction=0.15, salt="likeness-calibration")
+    return calib[:60] if quick else calib
+
+
+def evaluate(det, faces, config=DetectionConfig(proposals="hog", roll_angles=(), mirror=False)):
+    """Per face [(probability of the best box holding the face (0 if none), probability of
+    the most probable box (0 if none), whether that box holds the face, probabilities (k,) of
+    the boxes holding no face)] of ``det.detect`` on faces [(grey, p68, window)] with
+    ``config``'s threshold set to 0 (every scored box)."""
+    loose = DetectionConfig(**{**config.__dict__, "threshold": 0.0})
+    out = []
+    for grey, p68, _ in faces:
+        dets = det.detect(grey, loose)
+        ok = [box_holds(d.box, p68[CORNERS]) for d in dets]
+        hit = max([d.score for d, o in zip(dets, ok) if o], default=0.0)
+        top = dets[0].score if dets else 0.0
+        wrong = np.array([d.score for d, o in zip(dets, ok) if not o])
+        out.append((hit, top, bool(dets and ok[0]), wrong))
+    return out
+
+
+def summary(per_face, thresholds=THRESHOLDS):
+    """{str(t): {found, best_face, wrong_per_photo}} of :func:`evaluate`'s records: found =
+    share of faces with a box of p >= t holding them, best_face = share whose most probable
+    box holds them and has p >= t, wrong_per_photo = boxes of p >= t holding no face, per
+    photo."""
+    n = max(len(per_face), 1)
+    out = {}
+    for t in thresholds:
+        found = sum(h >= t for h, _, _, _ in per_face)
+        best = sum(ok and top >= t for _, top, ok, _ in per_face)
+        wrong = sum(int((w >= t).sum()) for _, _, _, w in per_face)
+        out[str(t)] = {"found": round(found / n, 4), "best_face": round(best / n, 4),
+                       "wrong_per_photo": round(wrong / n, 4)}
+    return out
+
+
+@contextmanager
+def constants(settings):
+    """``core.detection.hog_proposals``' module constants set to ``settings`` {NAME: value}
+    inside the block, restored after it."""
+    old = {}
+    try:
+        for name, value in settings.items():
+            if not hasattr(hog_proposals, name):
+                raise ValueError(f"core.detection.hog_proposals has no {name}")
+            old[name] = getattr(hog_proposals, name)
+            setattr(hog_proposals, name, value)
+        yield
+    finally:
+        for name, value in old.items():
+            setattr(hog_proposals, name, value)
+
+
+def _setting(text):
+    name, _, value = text.partition("=")
+    return name.strip(), ast.literal_eval(value.strip())
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog="python -m core.training.hog_evaluation",
+                                 description=__doc__.split("\n")[0])
+    ap.add_argument("--weights", default=None, help="weights directory (default core/weights)")
+    ap.add_argument("--set", type=_setting, action="append", default=[],
+                    metavar="NAME=VALUE", help="a core.detection.hog_proposals constant")
+    ap.add_argument("--copies", action="store_true",
+                    help="the default copies (mirror image, turned copies) as well")
+    ap.add_argument("--misses", action="store_true", help="list the faces missed at p >= 0.1")
+    ap.add_argument("--quick", action="store_true", help="the first 60 calibration faces")
+    ap.add_argument("--json", default=None, help="also write the figures to this file")
+    args = ap.parse_args(argv)
+    records = calibration_records(args.quick)
+    faces = load_faces(records)
+    det = Detector(*load_weights("detector", set(READ_VERSIONS), args.weights, REMAKE)) \
+        if args.weights else load_detector()
+    config = DetectionConfig(proposals="hog") if args.copies else \
+        DetectionConfig(proposals="hog", roll_angles=(), mirror=False)
+    settings = dict(args.set)
+    t0 = time.process_time()
+    with constants(settings):
+        per_face = evaluate(det, faces, config)
+    seconds = time.process_time() - t0
+    figures = summary(per_face)
+    log(f"{len(faces)} calibration faces, settings {settings or 'as shipped'}, "
+        f"{seconds:.1f} s CPU")
+    for t, f in figures.items():
+        print(f"p >= {t}: found {100 * f['found']:.2f}%  best face {100 * f['best_face']:.2f}%  "
+              f"wrong boxes a photo {f['wrong_per_photo']:.4f}")
+    if args.misses:
+        for r, (hit, top, _, _) in zip(records, per_face):
+            if hit < 0.1:
+                print(f"missed: {r.person} {r.image.name} (best box holding it p {hit:.3f}, "
+                      f"top box p {top:.3f})")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({"settings": {k: repr(v) for k, v in settings.items()},
+                       "faces": len(faces), "cpu_seconds": round(seconds, 1),
+                       "figures": figures}, f, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
