@@ -18,6 +18,8 @@ Prints one table (ours vs ``haarcascade_frontalface_alt2``, both single-threaded
   HOG path of the detector weights in each DIR) back to back, which a busy machine needs;
 - the same rates on the held-out faces turned in the image plane by 25 degrees
   (alternately clockwise and anticlockwise, as ``bench/roll.py`` turns them);
+- ``--set NAME=VALUE`` sets a ``core.detection.hog_proposals`` constant for the run (the
+  HOG path's variants, e.g. ``--set HOG_INNER=None``);
 
 Columns: ours with Haar proposals (the default: when the image holds no face of 0.9, also
 searching its mirror image and copies turned by -30 and +30 degrees for rolled heads), the
@@ -217,6 +219,12 @@ def interleaved(weights, sizes, frames, runs):
               + "; ".join(f"{key} {1000 * np.median(t[key]):.0f} ms" for key in sizes))
 
 
+def _setting(text):
+    import ast
+    name, _, value = text.partition("=")
+    return name.strip(), ast.literal_eval(value.strip())
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--runs", type=int, default=7, help="timing runs per image (median)")
@@ -227,7 +235,17 @@ def main(argv=None):
     ap.add_argument("--interleaved", nargs="*", default=None, metavar="DIR",
                     help="only the times, Haar and HOG paths back to back (and the HOG path "
                          "of detector weights in each DIR)")
+    ap.add_argument("--set", type=_setting, action="append", default=[], metavar="NAME=VALUE",
+                    help="a core.detection.hog_proposals constant for the whole run (e.g. "
+                         "HOG_INNER=None)")
     args = ap.parse_args(argv)
+    from core.detection import hog_proposals
+    for name, value in args.set:
+        if not hasattr(hog_proposals, name):
+            ap.error(f"core.detection.hog_proposals has no {name}")
+        setattr(hog_proposals, name, value)
+    if args.set:
+        print("hog_proposals: " + ", ".join(f"{k} = {v!r}" for k, v in args.set))
     cv2.setNumThreads(1)
     config = DetectionConfig()
     video_config = VideoConfig().frame_detection(config)

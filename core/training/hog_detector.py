@@ -338,16 +338,12 @@ def fit_rule(det, faces, config):
     return fit_proposal_rule(faces, lambda grey: det.hog_boxes(grey, config)[0])
 
 
-def train_hog(fit_faces, calib_faces, base_arrays, seed=0, C=0.01, quick=False, say=log,
-              displaced=DISPLACED, rounds=ROUNDS, roll_split=ROLL_SPLIT, mined=None):
-    """The HOG stage's arrays (dict) and metrics (dict), trained on fit_faces and calibrated
-    on calib_faces ([(grey, p68, face window)], core.training.detector_common.load_faces), added to
-    the detector arrays ``base_arrays`` (whose SVM scores the proposals).  ``displaced``:
-    badly cut face squares per face (:func:`displaced_negatives`, 0 = none); ``rounds``:
-    rounds of hard negatives, each on its own share of fit_faces; ``roll_split``: faces
-    rolled at least this many degrees (and not turned) get a pose filter of their own
-    (:func:`pose_of`; 0 = none); ``mined``: hard negatives over all rounds (None: MINED, or
-    QUICK_MINED when ``quick``)."""
+def train_filters(fit_faces, base_arrays, seed=0, C=0.01, quick=False, say=log,
+                  displaced=DISPLACED, rounds=ROUNDS, roll_split=ROLL_SPLIT, mined=None):
+    """The pose filters of one seed: (hog_w (P, TEMPLATE, TEMPLATE, BINS) float32, hog_b
+    (P,) float32, {pose: positives}, negatives), trained on fit_faces (positives,
+    negatives, ``rounds`` rounds of hard negatives mined with ``base_arrays``' detector;
+    see :func:`train_hog` for the arguments)."""
     rng = np.random.default_rng(seed)
     mined = mined or (QUICK_MINED if quick else MINED)
     config = DetectionConfig(roll_angles=(), mirror=False, proposals="hog")
@@ -370,6 +366,15 @@ def train_hog(fit_faces, calib_faces, base_arrays, seed=0, C=0.01, quick=False, 
         say(f"HOG round {r + 1}: mined {len(hard)} windows scoring >= -1 away from the face")
         neg = np.concatenate([neg, hard])
         w, b = fit_filters(pos, neg, seed, C)
+    return w, b, {k: int(len(v)) for k, v in pos.items()}, int(len(neg))
+
+
+def calibrate(w, b, calib_faces, base_arrays, roll_split=ROLL_SPLIT, say=log):
+    """The HOG stage of filters (w, b) calibrated on calib_faces: the response threshold
+    (RECALL of the faces keep a box), the rule, Platt's sigmoid and the calibration sweep.
+    Returns (the stage's arrays added to ``base_arrays`` (dict), metrics (dict))."""
+    config = DetectionConfig(roll_angles=(), mirror=False, proposals="hog")
+    _, mirror = poses(roll_split)
     # Threshold: the best response of a box holding each calibration face's corners.
     det, _ = with_hog(base_arrays, w, b, mirror=mirror)
     best = []
@@ -392,11 +397,43 @@ def train_hog(fit_faces, calib_faces, base_arrays, seed=0, C=0.01, quick=False, 
     say(f"Platt (HOG proposals): {np.round(platt, 3).tolist()}")
     det, arrays = with_hog(base_arrays, w, b, t, rule, platt, mirror=mirror)
     sweep = calibration_sweep(det, calib_faces, config)
-    metrics = {"positives": {k: int(len(v)) for k, v in pos.items()},
-               "negatives": int(len(neg)), "threshold": t,
-               "calibration_faces_above_threshold": float(np.mean(best >= t)),
+    metrics = {"threshold": t, "calibration_faces_above_threshold": float(np.mean(best >= t)),
                "rule": list(rule), "platt": list(platt), "calibration_sweep": sweep}
     return {k: v for k, v in arrays.items() if k not in base_arrays}, metrics
+
+
+def mean_filters(filters):
+    """The mean of several seeds' filters [(hog_w, hog_b)] (float32; one seed's as they
+    are): one linear filter per pose whose response is the seeds' mean response."""
+    if len(filters) == 1:
+        return filters[0]
+    w = np.mean([np.asarray(f[0], np.float64) for f in filters], 0).astype(np.float32)
+    b = np.mean([np.asarray(f[1], np.float64) for f in filters], 0).astype(np.float32)
+    return w, b
+
+
+def train_hog(fit_faces, calib_faces, base_arrays, seed=0, C=0.01, quick=False, say=log,
+              displaced=DISPLACED, rounds=ROUNDS, roll_split=ROLL_SPLIT, mined=None,
+              seeds=None):
+    """The HOG stage's arrays (dict) and metrics (dict), trained on fit_faces and calibrated
+    on calib_faces ([(grey, p68, face window)], core.training.detector_common.load_faces), added to
+    the detector arrays ``base_arrays`` (whose SVM scores the proposals).  ``displaced``:
+    badly cut face squares per face (:func:`displaced_negatives`, 0 = none); ``rounds``:
+    rounds of hard negatives, each on its own share of fit_faces; ``roll_split``: faces
+    rolled at least this many degrees (and not turned) get a pose filter of their own
+    (:func:`pose_of`; 0 = none); ``mined``: hard negatives over all rounds (None: MINED, or
+    QUICK_MINED when ``quick``); ``seeds``: train the filters once per seed (None: ``seed``
+    alone) and calibrate their mean (:func:`mean_filters`)."""
+    seeds = tuple(seeds) if seeds else (seed,)
+    runs = [train_filters(fit_faces, base_arrays, s, C, quick, say, displaced, rounds,
+                          roll_split, mined) for s in seeds]
+    w, b = mean_filters([(r[0], r[1]) for r in runs])
+    added, metrics = calibrate(w, b, calib_faces, base_arrays, roll_split, say)
+    metrics = {"positives": runs[0][2], "negatives": runs[0][3], **metrics}
+    if len(seeds) > 1:
+        metrics["seeds"] = list(seeds)
+        metrics["negatives_per_seed"] = [r[3] for r in runs]
+    return added, metrics
 
 
 def main(argv=None):
@@ -413,6 +450,14 @@ def main(argv=None):
     ap.add_argument("--roll-split", type=float, default=ROLL_SPLIT,
                     help="degrees of roll from which a face has the tilted pose filter (0: none)")
     ap.add_argument("--quick", action="store_true", help="a small run for testing the script")
+    ap.add_argument("--seeds", default=None,
+                    help="comma-separated seeds: the filters trained once per seed, their "
+                         "mean calibrated (instead of --seed)")
+    ap.add_argument("--join", default=None, metavar="DIR,DIR,...",
+                    help="calibrate the mean of the filters in these directories' "
+                         "detector.npz, each written by this command with one --seed and "
+                         "otherwise the same arguments: the file --seeds of those seeds "
+                         "writes, without training again")
     args = ap.parse_args(argv)
     t0 = time.time()
     args.mined = args.mined or (QUICK_MINED if args.quick else MINED)
@@ -425,23 +470,65 @@ def main(argv=None):
         fit_people, calib = fit_people[:200], calib[:60]
     log(f"faces68: {len(fit_people)} training, {len(calib)} calibration faces "
         "(validation people unused)")
-    added, metrics = train_hog(load_faces(fit_people), load_faces(calib), base, args.seed,
-                               args.C, args.quick, displaced=args.displaced,
-                               rounds=args.rounds, roll_split=args.roll_split,
-                               mined=args.mined)
+    seeds = [int(v) for v in args.seeds.split(",")] if args.seeds else None
+    joined = None
+    if args.join:
+        seeds, joined, filters = _joined(args, args.join.split(","))
+        w, b = mean_filters(filters)
+        added, metrics = calibrate(w, b, load_faces(calib), base, args.roll_split)
+        metrics = {"positives": joined[0]["positives"], "negatives": joined[0]["negatives"],
+                   **metrics, "seeds": seeds,
+                   "negatives_per_seed": [j["negatives"] for j in joined]}
+    else:
+        added, metrics = train_hog(load_faces(fit_people), load_faces(calib), base, args.seed,
+                                   args.C, args.quick, displaced=args.displaced,
+                                   rounds=args.rounds, roll_split=args.roll_split,
+                                   mined=args.mined, seeds=seeds)
     metrics["training_seconds"] = round(time.time() - t0, 1)
+    if joined:
+        metrics["training_seconds"] += sum(j["training_seconds"] for j in joined)
     meta = {k: v for k, v in meta.items() if k not in ("sha256", "arrays")}
     meta["format_version"] = FORMAT_VERSION
-    meta["hog"] = {"command": COMMAND + (" --quick" if args.quick else "") +
-                   f" --seed {args.seed} --C {args.C} --displaced {args.displaced} "
-                   f"--rounds {args.rounds} --roll-split {args.roll_split} --mined {args.mined}",
-                   "poses": list(poses(args.roll_split)[0]), "metrics": metrics,
+    meta["hog"] = {"command": _command(args, seeds), "poses": list(poses(args.roll_split)[0]),
+                   "metrics": metrics,
                    "cell": hog.CELL, "stride": hog.STRIDE, "bins": hog.BINS,
                    "template": hog.TEMPLATE, "context": hog.CONTEXT, "step": hog.STEP}
+    if joined:
+        meta["hog"]["joined_from"] = [j["command"] for j in joined]
     path = save_weights("detector", {**base, **added}, meta, **kwargs)
     log(f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB)")
     log(json.dumps(metrics, indent=1))
     return 0
+
+
+def _command(args, seeds=None, seed=None):
+    """This command with ``args``' options: one seed (``seed``, else args.seed) or
+    ``--seeds``."""
+    which = (f" --seeds {','.join(str(v) for v in seeds)}" if seeds and seed is None else
+             f" --seed {args.seed if seed is None else seed}")
+    return (COMMAND + (" --quick" if args.quick else "") + which +
+            f" --C {args.C} --displaced {args.displaced} --rounds {args.rounds} "
+            f"--roll-split {args.roll_split} --mined {args.mined}")
+
+
+def _joined(args, directories):
+    """(seeds, [the hog metrics and command of each file], [(hog_w, hog_b)]) of detector
+    files each written by this command with one seed and ``args``' other options (checked
+    against the command each file records)."""
+    seeds, joined, filters = [], [], []
+    for d in directories:
+        arrays, meta = load_weights("detector", set(READ_VERSIONS), directory=d, remake=REMAKE)
+        command = meta.get("hog", {}).get("command", "")
+        seed = next((int(v) for k, v in zip(command.split(), command.split()[1:])
+                     if k == "--seed"), None)
+        if seed is None or command != _command(args, seed=seed):
+            raise SystemExit(f"{d}: its HOG stage was made by {command!r}, not by "
+                             f"{_command(args, seed=seed if seed is not None else 0)!r} "
+                             "with one seed and these options")
+        seeds.append(seed)
+        joined.append({**meta["hog"]["metrics"], "command": command})
+        filters.append((arrays["hog_w"], arrays["hog_b"]))
+    return seeds, joined, filters
 
 
 if __name__ == "__main__":
