@@ -63,7 +63,7 @@ class OutlineNetConfig:
 
     enabled: bool = True
     iterations: int = 1
-    blend: float = 1.0
+    blend: float = 0.75
     along: bool = False
     weights_dir: str = None
 

@@ -152,14 +152,15 @@ def test_shipped_weights_reproduce_their_pytorch_outputs():
 @needs_weights
 def test_shipped_network_moves_a_jaw_line_onto_its_edge():
     """A synthetic face's outline put 5 px inside or outside its edge (across the line):
-    the network brings it nearer the edge, in the right direction at most points."""
+    the network's whole offset (blend 1) brings it nearer the edge, in the right direction
+    at most points."""
     model = load_outline_model()
     line = jaw()
     n, _ = line_frames(line)
     for seed, shift in ((0, 5.0), (1, -5.0)):
         grey = face_crop(line, np.random.default_rng(seed), soft=2.0)
         start = line + shift * n
-        moved = refine_outline(grey, start, model).positions
+        moved = refine_outline(grey, start, model, OutlineNetConfig(blend=1.0)).positions
         across = ((moved - line) * n).sum(1)
         assert np.abs(across).mean() < 0.6 * abs(shift), (shift, across)
         step = ((moved - start) * n).sum(1)
