@@ -80,9 +80,9 @@ class CornerConfig:
     #: The corner network after the descent (``core.landmarks.cnn``; on by default):
     #: ``locate_in_image`` runs it on its last pass's result.
     cnn: CnnConfig = CnnConfig()
-    #: The outline network after the descent (``core.landmarks.outline_net``): moves the 17
-    #: jaw-line points across the line, on the last pass's result (after ``cnn``).
-    outline_net: OutlineNetConfig = OutlineNetConfig(enabled=False)
+    #: The outline network after the descent (``core.landmarks.outline_net``; on by default):
+    #: moves the 17 jaw-line points across the line, on the last pass's result (after ``cnn``).
+    outline_net: OutlineNetConfig = OutlineNetConfig()
 
     def __post_init__(self):
         if not isinstance(self.mirror, bool) or not isinstance(self.second_pass, bool):

@@ -226,7 +226,7 @@ def train_network(grey, line, epochs, seed=0, log=print, threads=1):
     return net, history
 
 
-def save(net, out_dir, grey, line, seed, epochs, history, seconds, log=print):
+def save(net, out_dir, grey, line, seed, epochs, history, seconds, log=print, limit=0):
     """Write outline_net.npz/.json of a torch network to ``out_dir``, with three patches and
     the torch network's outputs on them (check_inputs, check_outputs) for the tests."""
     import torch
@@ -250,7 +250,8 @@ def save(net, out_dir, grey, line, seed, epochs, history, seconds, log=print):
                 f"{list(CROP_JITTER)}), once mirrored; each epoch a share augmented "
                 "(core.training.descent.augment) and the 17 outline points' patches read in "
                 "the frames of a displaced line",
-        "command": COMMAND + f" --epochs {epochs} --seed {seed}",
+        "command": COMMAND + f" --epochs {epochs} --seed {seed}"
+                   + (f" --limit {limit}" if limit else ""),
         "package": "PyTorch (CPU) for training only, in its own venv; run time is numpy",
         "convention": "ibug68-300w outline (OUTLINE 0-16); patch x the outward normal, "
                       "patch y minus the tangent, rows reversed for OUTLINE 0-7; outputs "
@@ -270,7 +271,7 @@ def save(net, out_dir, grey, line, seed, epochs, history, seconds, log=print):
     return npz
 
 
-def train(out_dir=WEIGHTS_DIR, epochs=14, seed=0, log=print, threads=1, limit=0):
+def train(out_dir=WEIGHTS_DIR, epochs=30, seed=0, log=print, threads=1, limit=0):
     """Train and save outline_net.npz/.json to ``out_dir`` (``limit``: the first faces only,
     for a quick trial)."""
     t0 = time.time()
@@ -279,7 +280,7 @@ def train(out_dir=WEIGHTS_DIR, epochs=14, seed=0, log=print, threads=1, limit=0)
     log(f"{len(grey)} training crops (calibration and validation people left out), "
         f"{time.time() - t0:.0f} s")
     net, history = train_network(grey, line, epochs, seed, log, threads)
-    return save(net, out_dir, grey, line, seed, epochs, history, time.time() - t0, log)
+    return save(net, out_dir, grey, line, seed, epochs, history, time.time() - t0, log, limit)
 
 
 def pipeline_cache(path, people, every=1, log=print):
@@ -365,7 +366,7 @@ def evaluate(cache, directory, configs=None, log=print):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(prog=COMMAND, description=__doc__.splitlines()[0])
-    ap.add_argument("--epochs", type=int, default=14)
+    ap.add_argument("--epochs", type=int, default=30)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--limit", type=int, default=0, help="train on the first N faces only")

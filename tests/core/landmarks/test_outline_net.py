@@ -175,3 +175,33 @@ def test_shipped_metadata_names_its_data_command_and_convention():
     assert "outward normal" in meta["convention"] and "ibug68" in meta["convention"]
     assert meta["network"]["patch"] == PATCH and meta["network"]["spacing"] == SPACING
     assert (WEIGHTS_DIR / "outline_net.npz").stat().st_size < 2e6
+
+
+@needs_weights
+def test_the_default_locating_moves_the_descents_outline_by_the_network():
+    """CornerConfig's default runs the network after the full stages: the outline is the
+    descent's moved by ``refine_outline`` (its default blend), the inner points unchanged;
+    off, the descent's outline as it is."""
+    from dataclasses import replace
+    from conftest import SMOKE
+    from core.detection.detection import best_face, crop_face
+    from core.io.images import read_image
+    from core.io.imageops import to_grey
+    from core.landmarks.locating import CornerConfig, load_corner_models, locate_in_image
+    photo = SMOKE / "eos_lfpw" / "image_0010.png"
+    if not photo.is_file():
+        pytest.skip("the smoke photo (../shared/data/smoke) is not there")
+    assert CornerConfig().outline_net == OutlineNetConfig() and OutlineNetConfig().enabled
+    image = read_image(photo)
+    crop = crop_face(image, best_face(image))
+    models = load_corner_models()
+    off = replace(CornerConfig(), outline_net=OutlineNetConfig(enabled=False))
+    used, on_found = locate_in_image(image, crop, CornerConfig(), models)
+    used_off, off_found = locate_in_image(image, crop, off, models)
+    assert np.allclose(used.centre, used_off.centre)
+    assert np.array_equal(on_found.descent.positions, off_found.descent.positions)
+    expected = refine_outline(to_grey(used.image), off_found.descent.outline,
+                              load_outline_model()).positions
+    assert np.allclose(on_found.descent.outline, expected)
+    assert np.abs(on_found.descent.outline - off_found.descent.outline).max() > 0.1
+    assert "outline_net" in dict(on_found.timings) and "outline_net" not in dict(off_found.timings)
