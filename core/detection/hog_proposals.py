@@ -6,7 +6,9 @@ boxes are (the full SVM only on each box's best windows by the small one,
 :meth:`HogScanner.hog_decisions`), its best window then hill-climbed
 (:meth:`HogScanner.climb`), and its probability taken from the SVM decision, the count of
 merged filter maxima and the box's filter response (:meth:`HogScanner.hog_scored`,
-:meth:`HogScanner.hog_probability`).  No OpenCV.
+:meth:`HogScanner.hog_probability`).  An option, off by default (``HOG_INNER``): a box
+whose own windows fail is searched for a smaller face in its lower part
+(:meth:`HogScanner.inner_search`).  No OpenCV.
 
 Coordinates: original image pixels, x right, y down, origin top-left; a window (x0, y0, S)
 has its top-left corner at (x0, y0) and S original px per window px (``Pyramid.window``).
@@ -21,7 +23,7 @@ from ..errors import InvalidInput
 
 __all__ = ["HogScanner", "HOG_MAX", "HOG_OVERLAP", "HOG_REACH", "HOG_CLIMB", "HOG_FIRST",
            "HOG_FULL", "HOG_INSIDE", "HOG_INNER", "INNER_BELOW", "INNER_MAX",
-           "INNER_FULL", "CLIMB_FROM"]
+           "INNER_FULL", "INNER_ACCEPT", "INNER_GRID", "CLIMB_FROM"]
 
 #: At most this many HOG proposals (the best groups) per image go to the SVM.
 HOG_MAX = 30
@@ -50,6 +52,12 @@ INNER_BELOW = 0.0
 INNER_MAX = 10
 #: Of a box's inner windows this many, the best by the small RBF stage, reach the full SVM.
 INNER_FULL = 2
+#: An inner window replaces the box's own only when its final decision is above this too
+#: (the box's filter response, high for a head, would otherwise make a face of a weak one).
+INNER_ACCEPT = -0.3
+#: The inner search's grid tried on the calibration people (docs/detection.md, session 13):
+#: ``HOG_INNER = INNER_GRID`` turns the option on.
+INNER_GRID = ((0.55, 0.7), (-0.25, 0.0, 0.25), (-0.25, 0.0, 0.25, 0.5))
 #: Only windows of a final decision above this are climbed (far below it no step makes a
 #: face of them: the Platt threshold 0.1 asks for about 0 to 0.6).
 CLIMB_FROM = -1.5
@@ -110,7 +118,7 @@ class HogScanner(Scanner):
                 box = self.report_box(np.array([[x0, y0, S * WINDOW, S * WINDOW]]))[0]
             if HOG_INNER is not None and di < INNER_BELOW and k < INNER_MAX:
                 inner = self.inner_search(pyramid, rects[k])
-                if inner is not None and inner[1] > di:
+                if inner is not None and inner[1] > max(di, INNER_ACCEPT):
                     (x0, y0, S), di = inner
                     box = self.report_box(np.array([[x0, y0, S * WINDOW, S * WINDOW]]))[0]
             if box is None:

@@ -14,7 +14,7 @@ from core.io.images import read_image
 from core.io.imageops import to_grey
 
 CONFIG = DetectionConfig(proposals="hog", roll_angles=(), mirror=False)
-GRID = ((0.55, 0.7), (-0.25, 0.0, 0.25), (-0.25, 0.0, 0.25, 0.5))
+GRID = hog_proposals.INNER_GRID
 
 
 @pytest.fixture(scope="module")
