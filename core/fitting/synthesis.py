@@ -310,6 +310,8 @@ def fit_synthesis(pixels, start, points, point_vertices, model, config=Synthesis
         if final_cost < best_cost:
             best, best_cost, best_fixed = st, final_cost, fixed
     fixed = best_fixed
+    if config.image and config.image_term == "ratio" and done and len(fixed["samples"]):
+        best, best_cost = _photo_gains(problem, best, fixed, finest, best_cost)
     rms = _photometric_rms(problem, best, fixed, finest)
     expression = np.zeros(len(names))
     expression[problem.chosen] = best.e
@@ -318,6 +320,22 @@ def fit_synthesis(pixels, start, points, point_vertices, model, config=Synthesis
     return SynthesisFit(best.c, expression, best.b, best.L, best.pose, float(cost_start),
                         float(best_cost), done, accepted, rms, fixed["samples"],
                         fixed["outline"], albedo)
+
+
+def _photo_gains(problem, st, fixed, level, cost):
+    """(state, its total cost): st with its light scaled per channel by the median ratio of
+    the photo's colours to the modelled ones over the samples, when that does not raise the
+    total cost (else st).  The "ratio" term is blind to a per-channel gain, so its
+    iterations leave the light's level where they drift it; this puts it back at the
+    photo's for the texture's light and the preview's render."""
+    observed, modelled = problem.colours(st, fixed, level)
+    ok = modelled > 0.02
+    gains = np.array([np.median(observed[ok[:, k], k] / modelled[ok[:, k], k])
+                      if ok[:, k].sum() >= 10 else 1.0 for k in range(3)])
+    trial = st.copy()
+    trial.L = st.L * np.clip(gains, 0.1, 10.0)[None, :]
+    trial_cost = problem.cost(trial, fixed, level)
+    return (trial, trial_cost) if trial_cost <= cost else (st, cost)
 
 
 def _photometric_rms(problem, st, fixed, level):

@@ -48,6 +48,9 @@ class SynthesisConfig:
     times ``ratio_weight``);
     ratio_from_start: the scale is the larger of ``ratio_sigma`` and the pair residuals'
     robust spread at the start (what the model does not explain of this photo);
+    ratio_relative_eps: the offset added to the modelled intensities before their log is
+    ``synthesis_pairs.EPS`` times the modelled over the photo's mean per channel (the term
+    exactly blind to a per-channel gain on the light; False: EPS itself);
     ratio_lips_cm: pairs with a vertex within this of the lips' points (mean face) left out
     (0: none); the appearance iterations and the start's light use the colour term either
     way; shape_modes: the identity modes (the first, of largest variance) the shape's
@@ -89,6 +92,7 @@ class SynthesisConfig:
     independent_cm: float = 1.0
     ratio_weight: float = 1.0
     ratio_from_start: bool = False
+    ratio_relative_eps: bool = False
     ratio_lips_cm: float = 0.0
     shape_modes: int = None
     ratio_appearance: bool = True
@@ -99,7 +103,7 @@ class SynthesisConfig:
         def fail(rule, value):
             raise InvalidInput(f"SynthesisConfig.{rule}; got {value!r}.")
         for name in ("enabled", "shape", "image", "outline", "texture_light",
-                     "texture_light_whole", "ratio_from_start", "ratio_appearance",
+                     "texture_light_whole", "ratio_from_start", "ratio_appearance", "ratio_relative_eps",
                      "ratio_photo_gradient", "shape_expressions"):
             if not isinstance(getattr(self, name), bool):
                 fail(f"{name} is true or false", getattr(self, name))

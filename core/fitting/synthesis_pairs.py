@@ -73,11 +73,31 @@ def ratio_spread(problem, st, fixed, level):
     norms' median over that of a 3-vector of unit normal channels (1.538)."""
     X = fixed["mean"] + fixed["B"] @ st.c + fixed["D"] @ st.e
     colour, modelled, _, _ = problem.appearance(st, fixed, level, X, None, False)
-    logs = np.log(np.maximum(colour, 0.0) + EPS) - np.log(np.maximum(modelled, 0.0) + EPS)
+    eps = _model_eps(colour, modelled, None, None, problem.config)[0]
+    logs = np.log(np.maximum(colour, 0.0) + EPS) - np.log(np.maximum(modelled, 0.0) + eps)
     i, j = fixed["ratio_pairs"].T
     if not len(i):
         return 0.0
     return float(np.median(np.linalg.norm(logs[i] - logs[j], axis=1)) / 1.538)
+
+
+def _model_eps(colour, modelled, dI, dm, cfg):
+    """The offset (3,) added to the modelled intensities before the log, and its derivative
+    (3,P) (None when not asked or fixed): ``EPS``, or with ``ratio_relative_eps`` EPS times
+    the modelled over the photo's mean intensity per channel, which makes the term exactly
+    blind to a per-channel gain on the light (with a fixed EPS a gain changes the modelled
+    log differences of dark channels: a knob the fit would turn instead of the shape)."""
+    if not cfg.ratio_relative_eps:
+        return EPS, None
+    M = np.maximum(modelled.mean(0), 1e-6)
+    P = np.maximum(colour.mean(0), 1e-6)
+    eps = EPS * M / P
+    if dm is None:
+        return eps, None
+    d_eps = EPS * dm.mean(0) / P[:, None]
+    if cfg.ratio_photo_gradient:
+        d_eps -= (eps / P)[:, None] * dI.mean(0)
+    return eps, d_eps
 
 
 def independent_residuals(area_cm2, independent_cm):
@@ -93,7 +113,8 @@ def ratio_block(problem, st, fixed, level, X, JR, jacobian):
     pairs = fixed["ratio_pairs"]
     colour, modelled, dI, dm = problem.appearance(st, fixed, level, X, JR, jacobian)
     lit = np.maximum(colour, 0.0) + EPS
-    lim = np.maximum(modelled, 0.0) + EPS
+    eps, d_eps = _model_eps(colour, modelled, dI, dm, cfg)
+    lim = np.maximum(modelled, 0.0) + eps
     i, j = pairs[:, 0], pairs[:, 1]
     logs = np.log(lit) - np.log(lim)                                     # (n,3)
     resid = (logs[i] - logs[j]) / problem.ratio_sigma                       # (m,3)
@@ -101,7 +122,7 @@ def ratio_block(problem, st, fixed, level, X, JR, jacobian):
     scale = cfg.ratio_weight * problem.n_eff / max(len(pairs), 1)
     Jm = None
     if jacobian:
-        d = -dm / lim[:, :, None]                                        # d logs (n,3,P)
+        d = -(dm if d_eps is None else dm + d_eps[None]) / lim[:, :, None]   # d logs (n,3,P)
         if cfg.ratio_photo_gradient:
             d += dI / lit[:, :, None]
         Jm = -((d[i] - d[j]) / problem.ratio_sigma).reshape(resid.size, -1)

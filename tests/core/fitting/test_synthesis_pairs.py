@@ -92,8 +92,12 @@ def test_pairs_lie_in_their_distance_band_once_each():
     assert (pairs[:, 0] < pairs[:, 1]).all() and len(np.unique(pairs, axis=0)) == len(pairs)
 
 
-def test_analytic_jacobian_matches_finite_differences(model, colour):
-    cfg = S.SynthesisConfig(**RATIO)
+@pytest.mark.parametrize("relative", [False, True])
+def test_analytic_jacobian_matches_finite_differences(model, colour, relative):
+    # (relative: no outlier cut, whose kink a pair's residual lies on within the finite
+    # differences' step for the rotation here)
+    cfg = S.SynthesisConfig(ratio_relative_eps=relative, outlier=1e3 if relative else 5.0,
+                            **RATIO)
     face, q, ids, chosen, problem = _setup(model, colour, 5, cfg)
     rng = np.random.default_rng(1)
     pose = Pose(face.pose.rotation @ rodrigues([0.03, -0.02, 0.01]), face.pose.scale * 1.03,
@@ -192,3 +196,41 @@ def test_never_a_worse_total_cost(model, colour, photo):
     assert fit.cost <= fit.cost_start
     if photo == "face":
         assert fit.cost < fit.cost_start and fit.accepted > 0
+
+
+def test_relative_eps_makes_a_light_gain_exactly_blind():
+    """With ratio_relative_eps a per-channel gain on the light leaves the ratio term's cost
+    as it was (a fixed EPS does not: its dark channels' log differences change)."""
+    model = load_model()
+    colour = S.colour_model_or_standin(model)
+    costs = {}
+    for relative in (False, True):
+        cfg = S.SynthesisConfig(ratio_relative_eps=relative, **RATIO)
+        face, q, ids, chosen, problem = _setup(model, colour, 7, cfg, noise=0.5)
+        truth = _true_state(model, face, problem, chosen)
+        level = S._Level(srgb_to_linear(face.image / 255.0).astype(np.float32), np.zeros(2),
+                         0.0)
+        fixed = problem.refresh(truth, 1.0)
+        gained = truth.copy()
+        gained.L = truth.L * np.array([0.3, 1.0, 2.5])[None, :]
+        costs[relative] = [problem.terms(st, fixed, level, jacobian=False)[0][-1][3]
+                           for st in (truth, gained)]
+    assert costs[True][1] == pytest.approx(costs[True][0], rel=1e-9)
+    assert abs(costs[False][1] - costs[False][0]) > 1e-3 * costs[False][0]
+
+
+def test_the_light_is_put_back_at_the_photo_s_level(model, colour):
+    """The ratio iterations leave the light's per-channel level free; the fit's last step
+    scales it back to the photo's (a model face lit by the true light: a light off by a
+    gain of 0.5 / 1 / 2 comes back to it), and with ratio_relative_eps that costs nothing."""
+    cfg = S.SynthesisConfig(ratio_relative_eps=True, **RATIO)
+    face, q, ids, chosen, problem = _setup(model, colour, 7, cfg, noise=0.5)
+    truth = _true_state(model, face, problem, chosen)
+    level = S._Level(srgb_to_linear(face.image / 255.0).astype(np.float32), np.zeros(2), 0.0)
+    fixed = problem.refresh(truth, 1.0)
+    off = truth.copy()
+    off.L = truth.L * np.array([0.5, 1.0, 2.0])[None, :]
+    cost = problem.cost(off, fixed, level)
+    back, back_cost = S._photo_gains(problem, off, fixed, level, cost)
+    np.testing.assert_allclose(back.L, truth.L, rtol=0.05, atol=0.05 * np.abs(truth.L).max())
+    assert back_cost == pytest.approx(cost, rel=1e-9)
