@@ -33,7 +33,7 @@ from .detector_common import (BOX_RULE, CORNERS, WINDOW_POINTS, calibration_swee
                               face_window, fit_platt, fit_platt_features, fit_proposal_rule,
                               key_points, load_faces, log)
 from .face_boxes import box_holds
-from .hog_detector import COMMAND as HOG_COMMAND, train_hog
+from .hog_detector import COMMAND as HOG_COMMAND, SEEDS as HOG_SEEDS, train_hog
 from ..detection import hog
 
 #: In the 200x200 crop the centre of the six corners is put at (100, 105) and the outer
@@ -331,7 +331,8 @@ def main(argv=None):
     # The HOG proposal stage (core.training.hog_detector) on the same people, scored by
     # these SVMs.
     hog_arrays, hog_metrics = train_hog(fit_faces, calib_faces, arrays, args.seed,
-                                        quick=args.quick, say=log)
+                                        quick=args.quick, say=log,
+                                        seeds=None if args.quick else HOG_SEEDS)
     arrays.update(hog_arrays)
     det = Detector(arrays)
     sweep_cascade = calibration_sweep(det, calib_faces,
@@ -391,7 +392,7 @@ def main(argv=None):
                                  "(x, y, w, h); resampled to 200x200"},
         "stages": ["linear"] * len(linear) + [f"rbf on {args.pca} PCA dims", "rbf on 361 px"],
         "arguments": vars(args),
-        "hog": {"command": HOG_COMMAND + " --seed 0 (or as part of this command)",
+        "hog": {"command": HOG_COMMAND + " (or as part of this command)",
                 "metrics": hog_metrics, "cell": hog.CELL, "stride": hog.STRIDE,
                 "bins": hog.BINS, "template": hog.TEMPLATE, "context": hog.CONTEXT,
                 "step": hog.STEP},

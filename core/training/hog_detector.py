@@ -1,5 +1,6 @@
 """Train the detector's HOG proposal stage (``core.detection.hog``) and add it to
-core/weights/detector.npz: ``python -m core.training.hog_detector --seed 0``.
+core/weights/detector.npz: ``python -m core.training.hog_detector`` (the mean of the filters of
+the seeds SEEDS, calibrated).
 
 The SVM stages, the Haar rule and both Platt sigmoids of the shipped file are kept as they are
 (bit for bit); this adds the arrays hog_w, hog_b, hog_mirror, hog_t, hog_rule and platt_hog
@@ -66,8 +67,12 @@ DISPLACED = 4
 ROUNDS = 3
 #: Hard negatives mined over all rounds (each round its share, each photo of a round its
 #: share of that); ``--quick`` runs mine QUICK_MINED.
-MINED = 40000
+MINED = 80000
 QUICK_MINED = 8000
+#: The seeds whose filters' mean the command calibrates unless ``--seed`` or ``--seeds``
+#: says otherwise (``--quick``: the first alone): one seed's filters are a draw of the
+#: mining, and their wrong boxes vary with it (docs/detection.md, session 13).
+SEEDS = (0, 1)
 #: Faces (not turned) rolled at least this many degrees get a pose filter of their own.
 ROLL_SPLIT = 0.0
 
@@ -438,7 +443,9 @@ def train_hog(fit_faces, calib_faces, base_arrays, seed=0, C=0.01, quick=False, 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(prog=COMMAND, description=__doc__.split("\n")[0])
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seed", type=int, default=None,
+                    help="train one seed's filters (default: --seeds "
+                         f"{','.join(str(v) for v in SEEDS)}; --quick {SEEDS[0]})")
     ap.add_argument("--C", type=float, default=0.01, help="C of the linear SVMs")
     ap.add_argument("--out", default=None, help="weights directory (default core/weights)")
     ap.add_argument("--displaced", type=int, default=DISPLACED,
@@ -470,7 +477,14 @@ def main(argv=None):
         fit_people, calib = fit_people[:200], calib[:60]
     log(f"faces68: {len(fit_people)} training, {len(calib)} calibration faces "
         "(validation people unused)")
+    if args.seed is not None and args.seeds:
+        ap.error("give --seed or --seeds, not both")
     seeds = [int(v) for v in args.seeds.split(",")] if args.seeds else None
+    if args.seed is None and not seeds and not args.join:
+        seeds = [SEEDS[0]] if args.quick else list(SEEDS)
+    if seeds and len(seeds) == 1:
+        args.seed, seeds = seeds[0], None
+    args.seed = SEEDS[0] if args.seed is None else args.seed
     joined = None
     if args.join:
         seeds, joined, filters = _joined(args, args.join.split(","))

@@ -79,3 +79,27 @@ def test_seeds_calibrate_the_mean_of_the_single_seed_filters():
     for k in both:
         np.testing.assert_array_equal(both[k], again[k])
     assert metrics["seeds"] == [3, 4] and len(metrics["negatives_per_seed"]) == 2
+
+
+def test_the_bare_command_is_the_shipped_files(monkeypatch):
+    """``python -m core.training.hog_detector`` with no seed option trains SEEDS and records
+    the command of the shipped file; --seed alone is one seed, as before."""
+    import json
+    from core.io.storage import WEIGHTS_DIR
+    shipped = json.loads((WEIGHTS_DIR / "detector.json").read_text())["hog"]["command"]
+    seen = {}
+
+    def fake_train(fit, calib, base, seed=0, C=0.01, quick=False, say=None, seeds=None, **kw):
+        seen.update(seed=seed, seeds=seeds, **kw)
+        raise SystemExit(0)
+
+    monkeypatch.setattr(hd, "train_hog", fake_train)
+    monkeypatch.setattr(hd, "load_faces", lambda records: [])
+    with pytest.raises(SystemExit):
+        hd.main([])
+    assert seen["seeds"] == list(hd.SEEDS) and seen["mined"] == hd.MINED
+    parser_args = _args(seed=hd.SEEDS[0], mined=hd.MINED)
+    assert hd._command(parser_args, list(hd.SEEDS)) == shipped
+    with pytest.raises(SystemExit):
+        hd.main(["--seed", "3"])
+    assert seen["seeds"] is None and seen["seed"] == 3
