@@ -36,13 +36,15 @@ weights: $(STAMP)
 	OMP_NUM_THREADS=1 $(PY) -m core.training.descent
 	OMP_NUM_THREADS=1 $(PY) -m core.training.colour
 
-# The corner network after the descent (core/weights/cnn.npz): trained with PyTorch (CPU) in a
-# venv of its own (training only; prediction is numpy), on the shipped stages' crops.
+# The corner network after the descent (core/weights/cnn.npz): an ensemble of three networks
+# (seeds 0, 1, 2; each under /tmp/likeness_cnn_members/seedS, then joined), trained with
+# PyTorch (CPU) in a venv of its own (training only; prediction is numpy), on the shipped
+# stages' crops.  About 25-45 minutes a seed on one loaded core.
 TORCH_VENV ?= .venv-torch
 weights-cnn: $(STAMP)
 	test -x $(TORCH_VENV)/bin/python || $(PYTHON) -m venv $(TORCH_VENV)
 	$(TORCH_VENV)/bin/pip install --quiet numpy==1.26.4 torch==2.13.0+cpu scipy opencv-python-headless
-	OMP_NUM_THREADS=1 PYTHONPATH=. $(TORCH_VENV)/bin/python -m core.training.cnn --epochs 20 --seed 0
+	OMP_NUM_THREADS=1 PYTHONPATH=. $(TORCH_VENV)/bin/python -m core.training.cnn --seeds 0,1,2 --epochs 20
 
 # The outline network after the descent (core/weights/outline_net.npz): PyTorch (CPU) in the
 # same venv (training only; prediction is numpy), on faces68's training people less the

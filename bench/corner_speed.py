@@ -8,7 +8,8 @@ likeness-calibration; never the validation people) in the shipped detector's cro
 default config, with the mirror off and the last step once (``CornerConfig.mirror``,
 ``DescentConfig.repeat_last``: as before session 10) and with the mirror alone off; and with
 the corner network after it (``CornerConfig.cnn``, weights from ``--cnn-weights``, default
-core/weights, when there are any).  Prints
+core/weights, when there are any; where the file holds an ensemble, also its first network
+alone, ``CnnConfig.members`` 1).  Prints
 the median over ``--runs`` rounds of the calling thread's CPU seconds (less sensitive to the
 machine's load than wall time) and of the wall seconds, and the load average.  The models are
 loaded and one face run once before timing.
@@ -51,8 +52,13 @@ def main():
                     help="directory of cnn.npz for the corner network's row")
     args = ap.parse_args()
     if args.cnn_weights or (WEIGHTS_DIR / "cnn.npz").is_file():
-        CONFIGS["default + corner network"] = CornerConfig(
+        from core.landmarks.cnn import load_cnn_model
+        n = len(load_cnn_model(args.cnn_weights).members)
+        CONFIGS[f"default + corner network ({n})"] = CornerConfig(
             cnn=CnnConfig(enabled=True, weights_dir=args.cnn_weights))
+        if n > 1:
+            CONFIGS["default + its first network"] = CornerConfig(
+                cnn=CnnConfig(enabled=True, members=1, weights_dir=args.cnn_weights))
     train, _ = person_split(faces68())
     _, calibration = person_split(train, validation_fraction=0.15, salt="likeness-calibration")
     models = load_corner_models()
