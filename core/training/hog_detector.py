@@ -63,6 +63,11 @@ RECALL = 0.997
 MARGIN = 8
 #: Badly cut face squares per training face among the negatives (displaced_negatives).
 DISPLACED = 4
+#: Head-part squares per training face among the negatives (head_negatives: the ears, the
+#: sides of the head, the hair above); 0 = none.
+HEAD = 0
+#: Head-part squares: IoU to the face box below this (the mining's "away from the face").
+HEAD_IOU = 0.3
 #: Rounds of hard-negative mining (bootstrapping).
 ROUNDS = 3
 #: Hard negatives mined over all rounds (each round its share, each photo of a round its
@@ -217,6 +222,56 @@ def displaced_negatives(faces, rng, per_face):
     return np.array(out)
 
 
+def head_negatives(faces, rng, per_face, windows=False):
+    """Features (n, TEMPLATE, TEMPLATE, BINS) of face-box-sized squares on the annotated
+    head's other parts, ``per_face`` a face, the kinds in turn: each ear (the square centred
+    beyond a jaw end, points 0 and 16 of the 68, by 0.1-0.45 face box sides outward along
+    the line between them and 0-0.3 sides down: ear, side of the head, neck), and the hair
+    above (centred 0.55-0.85 sides above the face box's centre, across the eye line's
+    normal, +-0.25 sides sideways); each jittered in scale (x [1/1.15, 1.15]) and kept only
+    when its IoU to the face box is below HEAD_IOU and its centre lies inside the photo
+    (up to 10 tries a square), mirrored at random.  With ``windows`` also the squares
+    (n, 3) (centre x, centre y, side), original px, the index of their face (n,) and their
+    kind (n,) (0: beyond point 0's jaw end, 1: beyond point 16's, 2: above)."""
+    from ..detection.proposals import Pyramid
+    out, where, owner, kinds = [], [], [], []
+    for f, (grey, p68, window) in enumerate(faces):
+        h, w = grey.shape
+        pyr = Pyramid(grey)
+        x, y, side = face_box(window)
+        fb = np.r_[x, y, side, side]
+        cx, cy = x + side / 2, y + side / 2
+        across = np.asarray(p68[16] - p68[0], np.float64)
+        across /= max(np.linalg.norm(across), 1e-9)
+        down = np.array([-across[1], across[0]])            # y down: the chin's way
+        for k in range(per_face):
+            kind = k % 3
+            for _ in range(10):
+                s2 = side * np.exp(rng.uniform(-np.log(1.15), np.log(1.15)))
+                if kind < 2:
+                    out_dir = -across if kind == 0 else across
+                    end = np.asarray(p68[0 if kind == 0 else 16], np.float64)
+                    c2 = (end + out_dir * rng.uniform(0.1, 0.45) * side +
+                          down * rng.uniform(0, 0.3) * side)
+                else:
+                    c2 = (np.array([cx, cy]) - down * rng.uniform(0.55, 0.85) * side +
+                          across * rng.uniform(-0.25, 0.25) * side)
+                if not (0 <= c2[0] < w and 0 <= c2[1] < h):
+                    continue
+                sq = [[c2[0] - s2 / 2, c2[1] - s2 / 2, s2, s2]]
+                if box_overlap(fb, sq)[0][0] >= HEAD_IOU:
+                    continue
+                out.append(patch_features(pyr, c2[0], c2[1], s2, mirror=bool(rng.integers(2))))
+                where.append([c2[0], c2[1], s2])
+                owner.append(f)
+                kinds.append(kind)
+                break
+    feats = np.array(out) if out else np.zeros((0, hog.TEMPLATE, hog.TEMPLATE, hog.BINS))
+    if windows:
+        return feats, np.array(where).reshape(-1, 3), np.array(owner, int), np.array(kinds, int)
+    return feats
+
+
 def cbcl_negatives(patches):
     """Features of the CBCL 19x19 non-faces, each enlarged so that it spans the scan window
     (1 / BOX_RULE scale of the box) and set in mid grey."""
@@ -344,7 +399,8 @@ def fit_rule(det, faces, config):
 
 
 def train_filters(fit_faces, base_arrays, seed=0, C=0.01, quick=False, say=log,
-                  displaced=DISPLACED, rounds=ROUNDS, roll_split=ROLL_SPLIT, mined=None):
+                  displaced=DISPLACED, rounds=ROUNDS, roll_split=ROLL_SPLIT, mined=None,
+                  head=HEAD):
     """The pose filters of one seed: (hog_w (P, TEMPLATE, TEMPLATE, BINS) float32, hog_b
     (P,) float32, {pose: positives}, negatives), trained on fit_faces (positives,
     negatives, ``rounds`` rounds of hard negatives mined with ``base_arrays``' detector;
@@ -359,6 +415,8 @@ def train_filters(fit_faces, base_arrays, seed=0, C=0.01, quick=False, say=log,
            cbcl_negatives(cb[rng.choice(len(cb), 200 if quick else 1500, replace=False)])]
     if displaced:
         neg.append(displaced_negatives(fit_faces, rng, displaced))
+    if head:
+        neg.append(head_negatives(fit_faces, rng, head))
     neg = np.concatenate(neg)
     say("HOG positives: " + ", ".join(f"{len(v)} {k}" for k, v in pos.items()) +
         f"; negatives {len(neg)}")
@@ -419,7 +477,7 @@ def mean_filters(filters):
 
 def train_hog(fit_faces, calib_faces, base_arrays, seed=0, C=0.01, quick=False, say=log,
               displaced=DISPLACED, rounds=ROUNDS, roll_split=ROLL_SPLIT, mined=None,
-              seeds=None):
+              seeds=None, head=HEAD):
     """The HOG stage's arrays (dict) and metrics (dict), trained on fit_faces and calibrated
     on calib_faces ([(grey, p68, face window)], core.training.detector_common.load_faces), added to
     the detector arrays ``base_arrays`` (whose SVM scores the proposals).  ``displaced``:
@@ -427,11 +485,12 @@ def train_hog(fit_faces, calib_faces, base_arrays, seed=0, C=0.01, quick=False, 
     rounds of hard negatives, each on its own share of fit_faces; ``roll_split``: faces
     rolled at least this many degrees (and not turned) get a pose filter of their own
     (:func:`pose_of`; 0 = none); ``mined``: hard negatives over all rounds (None: MINED, or
-    QUICK_MINED when ``quick``); ``seeds``: train the filters once per seed (None: ``seed``
+    QUICK_MINED when ``quick``); ``head``: head-part squares per face
+    (:func:`head_negatives`, 0 = none); ``seeds``: train the filters once per seed (None: ``seed``
     alone) and calibrate their mean (:func:`mean_filters`)."""
     seeds = tuple(seeds) if seeds else (seed,)
     runs = [train_filters(fit_faces, base_arrays, s, C, quick, say, displaced, rounds,
-                          roll_split, mined) for s in seeds]
+                          roll_split, mined, head) for s in seeds]
     w, b = mean_filters([(r[0], r[1]) for r in runs])
     added, metrics = calibrate(w, b, calib_faces, base_arrays, roll_split, say)
     metrics = {"positives": runs[0][2], "negatives": runs[0][3], **metrics}
@@ -450,6 +509,9 @@ def main(argv=None):
     ap.add_argument("--out", default=None, help="weights directory (default core/weights)")
     ap.add_argument("--displaced", type=int, default=DISPLACED,
                     help="badly cut face squares per face among the negatives")
+    ap.add_argument("--head", type=int, default=HEAD,
+                    help="head-part squares per face among the negatives (ears, sides of "
+                         "the head, hair above; 0: none)")
     ap.add_argument("--rounds", type=int, default=ROUNDS, help="rounds of hard negatives")
     ap.add_argument("--mined", type=int, default=None,
                     help=f"hard negatives mined over all rounds (default {MINED}; "
@@ -497,7 +559,7 @@ def main(argv=None):
         added, metrics = train_hog(load_faces(fit_people), load_faces(calib), base, args.seed,
                                    args.C, args.quick, displaced=args.displaced,
                                    rounds=args.rounds, roll_split=args.roll_split,
-                                   mined=args.mined, seeds=seeds)
+                                   mined=args.mined, seeds=seeds, head=args.head)
     metrics["training_seconds"] = round(time.time() - t0, 1)
     if joined:
         metrics["training_seconds"] += sum(j["training_seconds"] for j in joined)
@@ -517,12 +579,14 @@ def main(argv=None):
 
 def _command(args, seeds=None, seed=None):
     """This command with ``args``' options: one seed (``seed``, else args.seed) or
-    ``--seeds``."""
+    ``--seeds`` (``--head`` only when not 0, so that files made before it keep their
+    command)."""
     which = (f" --seeds {','.join(str(v) for v in seeds)}" if seeds and seed is None else
              f" --seed {args.seed if seed is None else seed}")
     return (COMMAND + (" --quick" if args.quick else "") + which +
             f" --C {args.C} --displaced {args.displaced} --rounds {args.rounds} "
-            f"--roll-split {args.roll_split} --mined {args.mined}")
+            f"--roll-split {args.roll_split} --mined {args.mined}" +
+            (f" --head {args.head}" if getattr(args, "head", 0) else ""))
 
 
 def _joined(args, directories):
