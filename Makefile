@@ -48,8 +48,8 @@ weights-cnn: $(STAMP)
 
 # The outline network after the descent (core/weights/outline_net.npz): PyTorch (CPU) in the
 # same venv (training only; prediction is numpy), on faces68's training people less the
-# calibration people, from the annotation alone (no other weights needed).  About 40 minutes
-# on one loaded core.
+# calibration people, from the annotation alone (no other weights needed).  12 to 36 minutes
+# on one core of this machine (load 2 to 11).
 weights-outline: $(STAMP)
 	test -x $(TORCH_VENV)/bin/python || $(PYTHON) -m venv $(TORCH_VENV)
 	$(TORCH_VENV)/bin/pip install --quiet numpy==1.26.4 torch==2.13.0+cpu scipy opencv-python-headless
