@@ -7,7 +7,7 @@ are never read) with ``DetectionConfig(proposals="hog", roll_angles=(), mirror=F
 ``--copies``; at each threshold t the share of faces found (a box of p >= t holds the face's six
 eye and mouth corners, ``core.training.face_boxes.box_holds``), the share whose most probable
 box holds them (best face) and the boxes of p >= t that hold no face, per photo (each photo has
-one annotated face).
+one annotated face), of them those on the annotated head (:func:`on_head`: ears, hair, neck).
 
 Module constants of ``core.detection.hog_proposals`` (``HOG_REACH``, ``HOG_CLIMB``, ...) can be
 set for a run (``--set NAME=VALUE``), and ``--weights DIR`` reads another detector.npz, so that
@@ -30,11 +30,27 @@ from ..io.storage import load_weights
 from .datasets import faces68, person_split
 from .detector_common import CORNERS, load_faces, log
 from .face_boxes import box_holds
+from .hog_detector import face_box
 
-__all__ = ["calibration_records", "evaluate", "summary", "constants", "main"]
+__all__ = ["calibration_records", "evaluate", "summary", "constants", "on_head", "main"]
 
 #: The thresholds reported (the detector's 0.1 and the copies' 0.5 among them).
 THRESHOLDS = (0.1, 0.2, 0.5, 0.7)
+#: A wrong box is on the annotated head when its centre lies within HEAD_REACH face box
+#: sides of the face box's centre and its side is within HEAD_SIZE times the face box's.
+HEAD_REACH = 1.5
+HEAD_SIZE = 2.0
+
+
+def on_head(box, window):
+    """Whether a detection box (x, y, w, h), original px, lies on the annotated head of face
+    window (x0, y0, side) (``core.training.hog_detector.face_box``'s box): its centre within
+    HEAD_REACH box sides of the face box's centre, its side 1/HEAD_SIZE..HEAD_SIZE times the
+    face box's (an ear, the hair, the neck; also a second face close beside it)."""
+    x, y, side = face_box(window)
+    bx, by, bw, bh = box
+    d = np.hypot(bx + bw / 2 - x - side / 2, by + bh / 2 - y - side / 2)
+    return bool(d <= HEAD_REACH * side and 1 / HEAD_SIZE <= max(bw, bh) / side <= HEAD_SIZE)
 
 
 def calibration_records(quick=False):
@@ -48,33 +64,38 @@ def calibration_records(quick=False):
 def evaluate(det, faces, config=DetectionConfig(proposals="hog", roll_angles=(), mirror=False)):
     """Per face [(probability of the best box holding the face (0 if none), probability of
     the most probable box (0 if none), whether that box holds the face, probabilities (k,) of
-    the boxes holding no face)] of ``det.detect`` on faces [(grey, p68, window)] with
+    the boxes holding no face, whether each of those is :func:`on_head` (k,))] of ``det.detect`` on faces [(grey, p68, window)] with
     ``config``'s threshold set to 0 (every scored box)."""
     loose = DetectionConfig(**{**config.__dict__, "threshold": 0.0})
     out = []
-    for grey, p68, _ in faces:
+    for grey, p68, window in faces:
         dets = det.detect(grey, loose)
         ok = [box_holds(d.box, p68[CORNERS]) for d in dets]
         hit = max([d.score for d, o in zip(dets, ok) if o], default=0.0)
         top = dets[0].score if dets else 0.0
         wrong = np.array([d.score for d, o in zip(dets, ok) if not o])
-        out.append((hit, top, bool(dets and ok[0]), wrong))
+        head = np.array([on_head(d.box, window) for d, o in zip(dets, ok) if not o], bool)
+        out.append((hit, top, bool(dets and ok[0]), wrong, head))
     return out
 
 
 def summary(per_face, thresholds=THRESHOLDS):
-    """{str(t): {found, best_face, wrong_per_photo}} of :func:`evaluate`'s records: found =
-    share of faces with a box of p >= t holding them, best_face = share whose most probable
-    box holds them and has p >= t, wrong_per_photo = boxes of p >= t holding no face, per
-    photo."""
+    """{str(t): {found, best_face, wrong_per_photo[, wrong_on_head_per_photo]}} of
+    :func:`evaluate`'s records: found = share of faces with a box of p >= t holding them,
+    best_face = share whose most probable box holds them and has p >= t, wrong_per_photo =
+    boxes of p >= t holding no face, per photo; wrong_on_head_per_photo (when the records
+    have their fifth entry) those of them on the annotated head."""
     n = max(len(per_face), 1)
     out = {}
     for t in thresholds:
-        found = sum(h >= t for h, _, _, _ in per_face)
-        best = sum(ok and top >= t for _, top, ok, _ in per_face)
-        wrong = sum(int((w >= t).sum()) for _, _, _, w in per_face)
+        found = sum(r[0] >= t for r in per_face)
+        best = sum(r[2] and r[1] >= t for r in per_face)
+        wrong = sum(int((r[3] >= t).sum()) for r in per_face)
         out[str(t)] = {"found": round(found / n, 4), "best_face": round(best / n, 4),
                        "wrong_per_photo": round(wrong / n, 4)}
+        if per_face and all(len(r) > 4 for r in per_face):
+            head = sum(int(((r[3] >= t) & r[4]).sum()) for r in per_face)
+            out[str(t)]["wrong_on_head_per_photo"] = round(head / n, 4)
     return out
 
 
@@ -128,9 +149,10 @@ def main(argv=None):
         f"{seconds:.1f} s CPU")
     for t, f in figures.items():
         print(f"p >= {t}: found {100 * f['found']:.2f}%  best face {100 * f['best_face']:.2f}%  "
-              f"wrong boxes a photo {f['wrong_per_photo']:.4f}")
+              f"wrong boxes a photo {f['wrong_per_photo']:.4f} "
+              f"(on the head {f['wrong_on_head_per_photo']:.4f})")
     if args.misses:
-        for r, (hit, top, _, _) in zip(records, per_face):
+        for r, (hit, top, *_) in zip(records, per_face):
             if hit < 0.1:
                 print(f"missed: {r.person} {r.image.name} (best box holding it p {hit:.3f}, "
                       f"top box p {top:.3f})")

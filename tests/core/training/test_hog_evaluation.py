@@ -39,3 +39,25 @@ def test_calibration_people_are_not_validation_people():
     assert len(calib) == 522
     assert not {r.person for r in calib} & {r.person for r in validation}
     assert [r.image for r in ev.calibration_records(quick=True)] == [r.image for r in calib[:60]]
+
+
+def test_wrong_boxes_on_the_head_are_counted_apart():
+    per_face = [
+        (0.9, 0.9, True, np.array([0.3, 0.05]), np.array([True, True])),   # one on the head
+        (0.4, 0.6, False, np.array([0.6, 0.2]), np.array([False, True])),
+    ]
+    s = ev.summary(per_face, thresholds=(0.1, 0.5))
+    assert s["0.1"]["wrong_per_photo"] == 1.5 and s["0.1"]["wrong_on_head_per_photo"] == 1.0
+    assert s["0.5"]["wrong_per_photo"] == 0.5 and s["0.5"]["wrong_on_head_per_photo"] == 0.0
+
+
+def test_on_head_is_beside_the_face_box_at_its_size():
+    from core.training.hog_detector import face_box
+    window = np.array([100.0, 100.0, 80.0])
+    x, y, side = face_box(window)
+    cx, cy = x + side / 2, y + side / 2
+    ear = (cx + 0.8 * side - side / 2, cy - side / 2, side, side)
+    far = (cx + 3 * side - side / 2, cy - side / 2, side, side)
+    tiny = (cx + 0.8 * side - 0.1 * side, cy - 0.1 * side, 0.2 * side, 0.2 * side)
+    assert ev.on_head(ear, window)
+    assert not ev.on_head(far, window) and not ev.on_head(tiny, window)
