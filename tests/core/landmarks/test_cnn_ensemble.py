@@ -96,3 +96,29 @@ def test_joined_file_reads_back_every_member(tmp_path):
     np.testing.assert_array_equal(model.others[0].out[0], second.out[0])
     with pytest.raises(ValueError):                             # an ensemble is not a member
         ensemble([tmp_path / "joined", dirs[0]], tmp_path / "again", log=lambda s: None)
+
+
+def test_evaluate_scores_each_ensemble_size_against_the_first_network(tmp_path):
+    """``core.training.cnn.evaluate`` (``--evaluate``): one row per ensemble size, iteration
+    and blend, each paired against the pipeline's points and against the reference setting
+    (the first network alone at the default blend), which it scores as zero."""
+    from core.training.cnn import ensemble, evaluate
+    first, _ = fixture_model()
+    dirs = [single_file(tmp_path / "a", first, 0, 1),
+            single_file(tmp_path / "b", other_network(first, 5), 1, 1)]
+    ensemble(dirs, tmp_path / "joined", log=lambda s: None)
+    rng = np.random.default_rng(6)
+    cache = tmp_path / "cache.npz"
+    np.savez(cache, grey=rng.integers(0, 255, (4, 200, 200)).astype(np.uint8),
+             points=POINTS + rng.normal(0, 2, (4, 7, 2)),
+             truth=POINTS + rng.normal(0, 2, (4, 7, 2)))
+    lines = []
+    evaluate(cache, str(tmp_path / "joined"), lines.append, members=(1, None), iterations=(1,),
+             blends=(0.5, 1.0))
+    assert len(lines) == 1 + 2 * 2 and "2 networks" in lines[0]
+    rows = {line.split(":")[0]: line for line in lines[1:]}
+    assert set(rows) == {f"members {k} iterations 1 blend {b}" for k in (1, 2) for b in (0.5, 1.0)}
+    assert "against the reference +0.00000 se 0.00000" in rows["members 1 iterations 1 blend 0.5"]
+    nme = lambda row: float(row.split("NME ")[1].split()[0])  # noqa: E731
+    one, two = (rows[f"members {k} iterations 1 blend 0.5"] for k in (1, 2))
+    assert nme(two) != nme(one) and "against the reference +0.00000 se 0.00000" not in two
