@@ -66,6 +66,10 @@ DISPLACED = 4
 #: Head-part squares per training face among the negatives (head_negatives: the ears, the
 #: sides of the head, the hair above); 0 = none.
 HEAD = 0
+#: Ear-sized squares per training face among the negatives (ear_negatives); 0 = none.
+EARS = 0
+#: Ear-sized squares: their side against the face box's (log-uniform between).
+EAR_SIZE = (0.2, 0.5)
 #: Head-part squares: IoU to the face box below this (the mining's "away from the face").
 HEAD_IOU = 0.3
 #: Rounds of hard-negative mining (bootstrapping).
@@ -272,6 +276,44 @@ def head_negatives(faces, rng, per_face, windows=False):
     return feats
 
 
+def ear_negatives(faces, rng, per_face, windows=False):
+    """Features (n, TEMPLATE, TEMPLATE, BINS) of ear-sized squares on the annotated head's
+    ears, ``per_face`` a face, the two sides in turn: side EAR_SIZE times the face box's
+    (log-uniform), centred beyond a jaw end (points 0 and 16 of the 68) by 0.05-0.35 face box
+    sides outward along the line between them and -0.1..0.3 sides down (the ear, or what
+    hides it on a turned face), its centre inside the photo (up to 10 tries), mirrored at
+    random: the small wrong boxes of the HOG path (docs/detection.md, session 13).  With
+    ``windows`` also the squares (n, 3) (centre x, centre y, side), the index of their face
+    (n,) and their side (n,) (0: point 0's, 1: point 16's)."""
+    from ..detection.proposals import Pyramid
+    out, where, owner, kinds = [], [], [], []
+    for f, (grey, p68, window) in enumerate(faces):
+        h, w = grey.shape
+        pyr = Pyramid(grey)
+        side = face_box(window)[2]
+        across = np.asarray(p68[16] - p68[0], np.float64)
+        across /= max(np.linalg.norm(across), 1e-9)
+        down = np.array([-across[1], across[0]])
+        for k in range(per_face):
+            kind = k % 2
+            end = np.asarray(p68[16 if kind else 0], np.float64)
+            for _ in range(10):
+                s2 = side * np.exp(rng.uniform(*np.log(EAR_SIZE)))
+                c2 = (end + (across if kind else -across) * rng.uniform(0.05, 0.35) * side +
+                      down * rng.uniform(-0.1, 0.3) * side)
+                if not (0 <= c2[0] < w and 0 <= c2[1] < h):
+                    continue
+                out.append(patch_features(pyr, c2[0], c2[1], s2, mirror=bool(rng.integers(2))))
+                where.append([c2[0], c2[1], s2])
+                owner.append(f)
+                kinds.append(kind)
+                break
+    feats = np.array(out) if out else np.zeros((0, hog.TEMPLATE, hog.TEMPLATE, hog.BINS))
+    if windows:
+        return feats, np.array(where).reshape(-1, 3), np.array(owner, int), np.array(kinds, int)
+    return feats
+
+
 def cbcl_negatives(patches):
     """Features of the CBCL 19x19 non-faces, each enlarged so that it spans the scan window
     (1 / BOX_RULE scale of the box) and set in mid grey."""
@@ -400,7 +442,7 @@ def fit_rule(det, faces, config):
 
 def train_filters(fit_faces, base_arrays, seed=0, C=0.01, quick=False, say=log,
                   displaced=DISPLACED, rounds=ROUNDS, roll_split=ROLL_SPLIT, mined=None,
-                  head=HEAD):
+                  head=HEAD, ears=EARS):
     """The pose filters of one seed: (hog_w (P, TEMPLATE, TEMPLATE, BINS) float32, hog_b
     (P,) float32, {pose: positives}, negatives), trained on fit_faces (positives,
     negatives, ``rounds`` rounds of hard negatives mined with ``base_arrays``' detector;
@@ -417,6 +459,8 @@ def train_filters(fit_faces, base_arrays, seed=0, C=0.01, quick=False, say=log,
         neg.append(displaced_negatives(fit_faces, rng, displaced))
     if head:
         neg.append(head_negatives(fit_faces, rng, head))
+    if ears:
+        neg.append(ear_negatives(fit_faces, rng, ears))
     neg = np.concatenate(neg)
     say("HOG positives: " + ", ".join(f"{len(v)} {k}" for k, v in pos.items()) +
         f"; negatives {len(neg)}")
@@ -477,7 +521,7 @@ def mean_filters(filters):
 
 def train_hog(fit_faces, calib_faces, base_arrays, seed=0, C=0.01, quick=False, say=log,
               displaced=DISPLACED, rounds=ROUNDS, roll_split=ROLL_SPLIT, mined=None,
-              seeds=None, head=HEAD):
+              seeds=None, head=HEAD, ears=EARS):
     """The HOG stage's arrays (dict) and metrics (dict), trained on fit_faces and calibrated
     on calib_faces ([(grey, p68, face window)], core.training.detector_common.load_faces), added to
     the detector arrays ``base_arrays`` (whose SVM scores the proposals).  ``displaced``:
@@ -486,11 +530,12 @@ def train_hog(fit_faces, calib_faces, base_arrays, seed=0, C=0.01, quick=False, 
     rolled at least this many degrees (and not turned) get a pose filter of their own
     (:func:`pose_of`; 0 = none); ``mined``: hard negatives over all rounds (None: MINED, or
     QUICK_MINED when ``quick``); ``head``: head-part squares per face
-    (:func:`head_negatives`, 0 = none); ``seeds``: train the filters once per seed (None: ``seed``
+    (:func:`head_negatives`, 0 = none); ``ears``: ear-sized squares per face
+    (:func:`ear_negatives`, 0 = none); ``seeds``: train the filters once per seed (None: ``seed``
     alone) and calibrate their mean (:func:`mean_filters`)."""
     seeds = tuple(seeds) if seeds else (seed,)
     runs = [train_filters(fit_faces, base_arrays, s, C, quick, say, displaced, rounds,
-                          roll_split, mined, head) for s in seeds]
+                          roll_split, mined, head, ears) for s in seeds]
     w, b = mean_filters([(r[0], r[1]) for r in runs])
     added, metrics = calibrate(w, b, calib_faces, base_arrays, roll_split, say)
     metrics = {"positives": runs[0][2], "negatives": runs[0][3], **metrics}
@@ -512,6 +557,8 @@ def main(argv=None):
     ap.add_argument("--head", type=int, default=HEAD,
                     help="head-part squares per face among the negatives (ears, sides of "
                          "the head, hair above; 0: none)")
+    ap.add_argument("--ears", type=int, default=EARS,
+                    help="ear-sized squares per face among the negatives (0: none)")
     ap.add_argument("--rounds", type=int, default=ROUNDS, help="rounds of hard negatives")
     ap.add_argument("--mined", type=int, default=None,
                     help=f"hard negatives mined over all rounds (default {MINED}; "
@@ -559,7 +606,8 @@ def main(argv=None):
         added, metrics = train_hog(load_faces(fit_people), load_faces(calib), base, args.seed,
                                    args.C, args.quick, displaced=args.displaced,
                                    rounds=args.rounds, roll_split=args.roll_split,
-                                   mined=args.mined, seeds=seeds, head=args.head)
+                                   mined=args.mined, seeds=seeds, head=args.head,
+                                   ears=args.ears)
     metrics["training_seconds"] = round(time.time() - t0, 1)
     if joined:
         metrics["training_seconds"] += sum(j["training_seconds"] for j in joined)
@@ -579,14 +627,15 @@ def main(argv=None):
 
 def _command(args, seeds=None, seed=None):
     """This command with ``args``' options: one seed (``seed``, else args.seed) or
-    ``--seeds`` (``--head`` only when not 0, so that files made before it keep their
+    ``--seeds`` (``--head``, ``--ears`` only when not 0, so that files made before it keep their
     command)."""
     which = (f" --seeds {','.join(str(v) for v in seeds)}" if seeds and seed is None else
              f" --seed {args.seed if seed is None else seed}")
     return (COMMAND + (" --quick" if args.quick else "") + which +
             f" --C {args.C} --displaced {args.displaced} --rounds {args.rounds} "
             f"--roll-split {args.roll_split} --mined {args.mined}" +
-            (f" --head {args.head}" if getattr(args, "head", 0) else ""))
+            (f" --head {args.head}" if getattr(args, "head", 0) else "") +
+            (f" --ears {args.ears}" if getattr(args, "ears", 0) else ""))
 
 
 def _joined(args, directories):

@@ -37,20 +37,22 @@ __all__ = ["calibration_records", "evaluate", "summary", "constants", "on_head",
 #: The thresholds reported (the detector's 0.1 and the copies' 0.5 among them).
 THRESHOLDS = (0.1, 0.2, 0.5, 0.7)
 #: A wrong box is on the annotated head when its centre lies within HEAD_REACH face box
-#: sides of the face box's centre and its side is within HEAD_SIZE times the face box's.
+#: sides of the face box's centre and its side is HEAD_SIZES times the face box's (the ears'
+#: wrong boxes are 0.2-0.5 of it).
 HEAD_REACH = 1.5
-HEAD_SIZE = 2.0
+HEAD_SIZES = (0.15, 2.0)
 
 
 def on_head(box, window):
     """Whether a detection box (x, y, w, h), original px, lies on the annotated head of face
     window (x0, y0, side) (``core.training.hog_detector.face_box``'s box): its centre within
-    HEAD_REACH box sides of the face box's centre, its side 1/HEAD_SIZE..HEAD_SIZE times the
-    face box's (an ear, the hair, the neck; also a second face close beside it)."""
+    HEAD_REACH box sides of the face box's centre, its side HEAD_SIZES times the face box's
+    (an ear, the hair, the neck, a part of the face; also a second face close beside it)."""
     x, y, side = face_box(window)
     bx, by, bw, bh = box
     d = np.hypot(bx + bw / 2 - x - side / 2, by + bh / 2 - y - side / 2)
-    return bool(d <= HEAD_REACH * side and 1 / HEAD_SIZE <= max(bw, bh) / side <= HEAD_SIZE)
+    lo, hi = HEAD_SIZES
+    return bool(d <= HEAD_REACH * side and lo <= max(bw, bh) / side <= hi)
 
 
 def calibration_records(quick=False):
@@ -64,8 +66,9 @@ def calibration_records(quick=False):
 def evaluate(det, faces, config=DetectionConfig(proposals="hog", roll_angles=(), mirror=False)):
     """Per face [(probability of the best box holding the face (0 if none), probability of
     the most probable box (0 if none), whether that box holds the face, probabilities (k,) of
-    the boxes holding no face, whether each of those is :func:`on_head` (k,))] of ``det.detect`` on faces [(grey, p68, window)] with
-    ``config``'s threshold set to 0 (every scored box)."""
+    the boxes holding no face, whether each of those is :func:`on_head` (k,))] of
+    ``det.detect`` on faces [(grey, p68, window)] with ``config``'s threshold set to 0 (every
+    scored box)."""
     loose = DetectionConfig(**{**config.__dict__, "threshold": 0.0})
     out = []
     for grey, p68, window in faces:

@@ -98,3 +98,30 @@ def test_off_by_default_and_named_in_the_command_only_when_on(monkeypatch):
         hd.train_filters([], {}, quick=True, say=lambda *a: None)
     with pytest.raises(AssertionError):
         hd.train_filters([], {}, quick=True, say=lambda *a: None, head=3)
+
+
+def test_the_ear_squares_are_ear_sized_beyond_the_jaw_ends(faces):
+    feats, squares, owner, kinds = hd.ear_negatives(faces, np.random.default_rng(0), 4,
+                                                    windows=True)
+    assert feats.shape == (len(squares), hog.TEMPLATE, hog.TEMPLATE, hog.BINS)
+    assert len(squares) >= 0.8 * 4 * len(faces) and set(kinds.tolist()) == {0, 1}
+    for (cx, cy, s), f, kind in zip(squares, owner, kinds):
+        grey, p68, window = faces[f]
+        side = hd.face_box(window)[2]
+        assert 0.2 - 1e-9 <= s / side <= 0.5 + 1e-9
+        assert not box_holds([cx - s / 2, cy - s / 2, s, s], p68[CORNERS])
+        across = (p68[16] - p68[0]) / np.linalg.norm(p68[16] - p68[0])
+        down = np.array([-across[1], across[0]])
+        end = p68[16 if kind else 0]
+        out = np.dot([cx, cy] - end, across if kind else -across)
+        assert 0.05 * side - 1e-6 <= out <= 0.35 * side + 1e-6
+        assert -0.1 * side - 1e-6 <= np.dot([cx, cy] - end, down) <= 0.3 * side + 1e-6
+
+
+def test_ears_off_by_default_and_named_only_when_on():
+    assert hd.EARS == 0
+    args = argparse.Namespace(quick=False, seed=0, C=0.01, displaced=4, rounds=3,
+                              roll_split=0.0, mined=80000, head=0, ears=0)
+    assert "--ears" not in hd._command(args, [0, 1])
+    assert hd._command(argparse.Namespace(**{**vars(args), "ears": 8}), [0, 1]).endswith(
+        " --mined 80000 --ears 8")

@@ -58,6 +58,7 @@ def test_on_head_is_beside_the_face_box_at_its_size():
     cx, cy = x + side / 2, y + side / 2
     ear = (cx + 0.8 * side - side / 2, cy - side / 2, side, side)
     far = (cx + 3 * side - side / 2, cy - side / 2, side, side)
-    tiny = (cx + 0.8 * side - 0.1 * side, cy - 0.1 * side, 0.2 * side, 0.2 * side)
-    assert ev.on_head(ear, window)
+    small_ear = (cx + 0.8 * side - 0.15 * side, cy - 0.15 * side, 0.3 * side, 0.3 * side)
+    tiny = (cx + 0.8 * side - 0.05 * side, cy - 0.05 * side, 0.1 * side, 0.1 * side)
+    assert ev.on_head(ear, window) and ev.on_head(small_ear, window)
     assert not ev.on_head(far, window) and not ev.on_head(tiny, window)
