@@ -61,12 +61,16 @@ def fit_records():
     return fit
 
 
-def training_crops(records, seed=0, cache_dir="/tmp/likeness_cnn_crops"):
-    """Grey crops (2n, 200, 200) uint8 and the seven named points (2n, 7, 2) crop px in the
-    model's convention: every face twice, framed as ``locate_in_image``'s last pass frames a
-    face (``core.detection.crop.face_square`` of its six corners, turned upright by their
-    roll), from the annotation jittered (``CROP_JITTER``: centre share of the side, log side,
-    roll deg, sigmas); the second copy mirrored.  Cached outside the repository."""
+def training_crops(records, seed=0, cache_dir="/tmp/likeness_cnn_crops", targets=IBUG_SEVEN,
+                   mirror=None):
+    """Grey crops (2n, 200, 200) uint8 and the annotation's points ``targets`` (indices of the
+    68; default the seven named ones) (2n, len(targets), 2) crop px in the model's convention:
+    every face twice, framed as ``locate_in_image``'s last pass frames a face
+    (``core.detection.crop.face_square`` of its six corners, turned upright by their roll),
+    from the annotation jittered (``CROP_JITTER``: centre share of the side, log side, roll
+    deg, sigmas); the second copy mirrored (``mirror``: where each target goes, as
+    ``corner_data.mirror_crops`` takes it; None: the seven's).  Cached outside the
+    repository.  The outline network's trainer reads its crops here too."""
     import hashlib
     from pathlib import Path
     from ..detection.crop import crop_square, face_square
@@ -82,9 +86,10 @@ def training_crops(records, seed=0, cache_dir="/tmp/likeness_cnn_crops"):
             return d["grey"], d["points"]
     rng = np.random.default_rng(seed)
     grey = np.empty((2, len(records), 200, 200), np.uint8)
-    seven = np.empty((2, len(records), 7, 2))
+    points = np.empty((2, len(records), len(targets), 2))
     for i, rec in enumerate(records):
-        p = to_model_convention(rec.points68 + FACES68_OFFSET)[IBUG_SEVEN]
+        p68 = to_model_convention(rec.points68 + FACES68_OFFSET)
+        p = p68[IBUG_SEVEN]
         image = read_image(rec.image)
         d = p[3] - p[0]
         roll = np.degrees(np.arctan2(d[1], d[0]))
@@ -95,12 +100,12 @@ def training_crops(records, seed=0, cache_dir="/tmp/likeness_cnn_crops"):
             side *= np.exp(rng.normal(0, CROP_JITTER[1]))
             crop = crop_square(image, centre, side, angle=angle)
             grey[copy, i] = np.clip(to_grey(crop.image) + 0.5, 0, 255).astype(np.uint8)
-            seven[copy, i] = crop.from_original(p)
-    gb, pb = mirror_crops(grey[1], seven[1])
-    grey, seven = np.concatenate([grey[0], gb]), np.concatenate([seven[0], pb])
+            points[copy, i] = crop.from_original(p68[list(targets)])
+    gb, pb = mirror_crops(grey[1], points[1], *(() if mirror is None else (mirror,)))
+    grey, points = np.concatenate([grey[0], gb]), np.concatenate([points[0], pb])
     cache.parent.mkdir(parents=True, exist_ok=True)
-    np.savez(cache, grey=grey, points=seven)
-    return grey, seven
+    np.savez(cache, grey=grey, points=points)
+    return grey, points
 
 
 def draw(grey, seven, rng):

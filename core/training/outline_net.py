@@ -31,12 +31,12 @@ import numpy as np
 
 from ..io.storage import WEIGHTS_DIR, save_weights
 from ..landmarks.cnn import CnnModel, forward
+from .cnn import CROP_JITTER  # the crops' framing jitter: the corner network's
 from ..landmarks.outline_net import (KIND, MIRRORED, PATCH, REMAKE, SPACING, WEIGHTS_NAME,
                                      WEIGHTS_VERSION, OutlineNetConfig, line_frames,
                                      outline_patches, refine_outline)
 
 COMMAND = REMAKE
-IBUG_SEVEN = [36, 39, 42, 45, 48, 54, 30]
 #: Across the line, crop px: a per-face part and a per-point part, each (share, sigma) mixtures.
 ACROSS = {"face": ((0.5, 1.5), (0.35, 4.0), (0.15, 10.0)),
           "point": ((0.5, 1.5), (0.35, 3.5), (0.15, 9.0))}
@@ -46,7 +46,6 @@ ROTATION, SCALE = 6.0, 0.06
 AUGMENTED = 0.6
 PER_CROP = 8
 ALONG_WEIGHT = 0.5
-CROP_JITTER = (0.03, 0.05, 3.0)
 CHANNELS, HIDDEN = (16, 32, 64), 128
 KINDS = max(KIND) + 1
 OUT_SCALE = 4.0
@@ -82,43 +81,12 @@ def truth68(rec):
 def training_crops(records, seed=0, cache_dir="/tmp/likeness_outline_crops"):
     """Grey crops (2n, 200, 200) uint8 and the outline (2n, 17, 2) crop px: every face twice,
     framed as ``locate_in_image``'s last pass frames a face (``face_square`` of the six
-    corners, upright by their roll), jittered (``CROP_JITTER``), the second copy mirrored.
-    Cached outside the repository."""
-    import hashlib
-    from pathlib import Path
-    from ..detection.crop import crop_square, face_square
-    from ..io.images import read_image
-    from ..io.imageops import to_grey
+    corners, upright by their roll), jittered (``CROP_JITTER``), the second copy mirrored
+    (``core.training.cnn.training_crops`` with the 17 outline points).  Cached outside the
+    repository."""
     from ..landmarks.points import OUTLINE_MIRROR
-    from .corner_data import mirror_crops
-    key = hashlib.sha256((repr([str(r.image) for r in records]) + repr(CROP_JITTER)
-                          + repr(seed)).encode()).hexdigest()[:16]
-    cache = Path(cache_dir) / f"{key}.npz"
-    if cache.is_file():
-        with np.load(cache) as d:
-            return d["grey"], d["outline"]
-    rng = np.random.default_rng(seed)
-    grey = np.empty((2, len(records), 200, 200), np.uint8)
-    line = np.empty((2, len(records), 17, 2))
-    for i, rec in enumerate(records):
-        p68 = truth68(rec)
-        p = p68[IBUG_SEVEN]
-        image = read_image(rec.image)
-        d = p[3] - p[0]
-        roll = np.degrees(np.arctan2(d[1], d[0]))
-        for copy in range(2):
-            angle = roll + rng.normal(0, CROP_JITTER[2])
-            centre, side = face_square(p, angle)
-            centre = centre + rng.normal(0, CROP_JITTER[0], 2) * side
-            side *= np.exp(rng.normal(0, CROP_JITTER[1]))
-            crop = crop_square(image, centre, side, angle=angle)
-            grey[copy, i] = np.clip(to_grey(crop.image) + 0.5, 0, 255).astype(np.uint8)
-            line[copy, i] = crop.from_original(p68[:17])
-    gb, lb = mirror_crops(grey[1], line[1], OUTLINE_MIRROR)
-    grey, line = np.concatenate([grey[0], gb]), np.concatenate([line[0], lb])
-    cache.parent.mkdir(parents=True, exist_ok=True)
-    np.savez(cache, grey=grey, outline=line)
-    return grey, line
+    from .cnn import training_crops as framed
+    return framed(records, seed, cache_dir, targets=range(17), mirror=OUTLINE_MIRROR)
 
 
 def _mixture(rng, mixture, shape):
