@@ -79,7 +79,7 @@ def training_crops(records, seed=0, cache_dir="/tmp/likeness_cnn_crops", targets
     from .convention import to_model_convention
     from .corner_data import FACES68_OFFSET, mirror_crops
     key = hashlib.sha256((repr([str(r.image) for r in records]) + repr(CROP_JITTER)
-                          + repr(seed)).encode()).hexdigest()[:16]
+                          + repr(seed) + repr(list(targets))).encode()).hexdigest()[:16]
     cache = Path(cache_dir) / f"{key}.npz"
     if cache.is_file():
         with np.load(cache) as d:
@@ -133,27 +133,29 @@ def draw(grey, seven, rng):
     return normalised(patches), np.tile(np.array(KIND), n), local.astype(np.float32)
 
 
-def network(channels=CHANNELS, hidden=HIDDEN):
+def network(channels=CHANNELS, hidden=HIDDEN, patch=PATCH, outputs=2 * 4):
     """The torch network of ``core.landmarks.cnn.forward``: per entry of ``channels`` a 3x3
-    convolution (padding 1), ReLU and 2x2 max pooling; a hidden layer; 8 outputs."""
+    convolution (padding 1), ReLU and 2x2 max pooling on a (patch, patch) input; a hidden
+    layer; ``outputs`` outputs (an (dx, dy) pair per kind of point: 8 for the corner network's
+    four kinds)."""
     import torch.nn as nn
     layers, cin = [], 1
     for c in channels:
         layers += [nn.Conv2d(cin, c, 3, padding=1), nn.ReLU(), nn.MaxPool2d(2)]
         cin = c
-    side = PATCH // 2 ** len(channels)
+    side = patch // 2 ** len(channels)
     layers += [nn.Flatten(), nn.Linear(cin * side * side, hidden), nn.ReLU(),
-               nn.Linear(hidden, 2 * 4)]
+               nn.Linear(hidden, outputs)]
     return nn.Sequential(*layers)
 
 
-def as_model(net, meta=None):
-    """The torch network's arrays as a core CnnModel."""
+def as_model(net, meta=None, scale=OUT_SCALE):
+    """The torch network's arrays as a core CnnModel (``scale``: crop px per output unit)."""
     ps = [p.detach().numpy().astype(np.float32) for p in net.parameters()]
     k = (len(ps) - 4) // 2
     convs = tuple((ps[2 * i], ps[2 * i + 1]) for i in range(k))
     return CnnModel(convs, (ps[2 * k], ps[2 * k + 1]), (ps[2 * k + 2], ps[2 * k + 3]),
-                    OUT_SCALE, meta or {})
+                    scale, meta or {})
 
 
 def train_network(grey, seven, epochs, seed=0, log=print, threads=1, checkpoint=None):

@@ -30,8 +30,8 @@ import time
 import numpy as np
 
 from ..io.storage import WEIGHTS_DIR, save_weights
-from ..landmarks.cnn import CnnModel, forward
 from .cnn import CROP_JITTER  # the crops' framing jitter: the corner network's
+from .cnn import as_model, network as cnn_network
 from ..landmarks.outline_net import (KIND, MIRRORED, PATCH, REMAKE, SPACING, WEIGHTS_NAME,
                                      WEIGHTS_VERSION, OutlineNetConfig, line_frames,
                                      outline_patches, refine_outline)
@@ -132,27 +132,10 @@ def draw(grey, line, rng):
     return np.concatenate(xs), np.concatenate(kinds), np.concatenate(ys).astype(np.float32)
 
 
-def network(channels=CHANNELS, hidden=HIDDEN, patch=PATCH):
-    """The torch network of ``core.landmarks.cnn.forward``: per entry of ``channels`` a 3x3
-    convolution (padding 1), ReLU and 2x2 max pooling; a hidden layer; 2 x KINDS outputs."""
-    import torch.nn as nn
-    layers, cin = [], 1
-    for c in channels:
-        layers += [nn.Conv2d(cin, c, 3, padding=1), nn.ReLU(), nn.MaxPool2d(2)]
-        cin = c
-    side = patch // 2 ** len(channels)
-    layers += [nn.Flatten(), nn.Linear(cin * side * side, hidden), nn.ReLU(),
-               nn.Linear(hidden, 2 * KINDS)]
-    return nn.Sequential(*layers)
-
-
-def as_model(net, meta=None):
-    """The torch network's arrays as a core CnnModel."""
-    ps = [p.detach().numpy().astype(np.float32) for p in net.parameters()]
-    k = (len(ps) - 4) // 2
-    convs = tuple((ps[2 * i], ps[2 * i + 1]) for i in range(k))
-    return CnnModel(convs, (ps[2 * k], ps[2 * k + 1]), (ps[2 * k + 2], ps[2 * k + 3]),
-                    OUT_SCALE, meta or {})
+def network():
+    """The torch network (``core.training.cnn.network``) of this file's layout: 2 x KINDS
+    outputs."""
+    return cnn_network(CHANNELS, HIDDEN, PATCH, 2 * KINDS)
 
 
 def train_network(grey, line, epochs, seed=0, log=print, threads=1):
@@ -198,7 +181,7 @@ def save(net, out_dir, grey, line, seed, epochs, history, seconds, log=print, li
     """Write outline_net.npz/.json of a torch network to ``out_dir``, with three patches and
     the torch network's outputs on them (check_inputs, check_outputs) for the tests."""
     import torch
-    model = as_model(net)
+    model = as_model(net, scale=OUT_SCALE)
     x, _, _ = draw(grey[:1], line[:1], np.random.default_rng(seed + 1))
     x = x[:3]
     with torch.no_grad():
