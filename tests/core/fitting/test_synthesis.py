@@ -11,25 +11,11 @@ from core.fitting.outline import outline_vertices
 from core.fitting.synthetic import similarity_error_mm, synthetic_face
 from core.landmarks import points as lm
 from core.model.camera import Pose, rodrigues
-from core.model.morphable_model import load_model
 from core.texture.rendering import vertex_normals
 from core.texture.shading import sh_basis, srgb_to_linear
 
 SMALL = dict(samples=300, blur_cm=(0.2, 0.0), iterations=(3, 3), point_weights=(1.0, 0.5),
              appearance_iterations=2, image_weight=3000.0)
-
-
-@pytest.fixture(scope="module")
-def model():
-    try:
-        return load_model()
-    except Exception as exc:                     # the model is not in this checkout
-        pytest.skip(f"no face model: {exc}")
-
-
-@pytest.fixture(scope="module")
-def colour(model):
-    return S.colour_model_or_standin(model)
 
 
 def _face(model, colour, seed, **kw):

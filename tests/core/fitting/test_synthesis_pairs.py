@@ -12,23 +12,9 @@ from core.fitting.synthesis_pairs import ratio_pairs
 from core.fitting.synthetic import synthetic_face
 from core.landmarks import points as lm
 from core.model.camera import Pose, rodrigues
-from core.model.morphable_model import load_model
 from core.texture.shading import srgb_to_linear
 
 RATIO = dict(image_term="ratio", samples=400)
-
-
-@pytest.fixture(scope="module")
-def model():
-    try:
-        return load_model()
-    except Exception as exc:                     # the model is not in this checkout
-        pytest.skip(f"no face model: {exc}")
-
-
-@pytest.fixture(scope="module")
-def colour(model):
-    return S.colour_model_or_standin(model)
 
 
 def _setup(model, colour, seed, config, **kw):
@@ -198,11 +184,9 @@ def test_never_a_worse_total_cost(model, colour, photo):
         assert fit.cost < fit.cost_start and fit.accepted > 0
 
 
-def test_relative_eps_makes_a_light_gain_exactly_blind():
+def test_relative_eps_makes_a_light_gain_exactly_blind(model, colour):
     """With ratio_relative_eps a per-channel gain on the light leaves the ratio term's cost
     as it was (a fixed EPS does not: its dark channels' log differences change)."""
-    model = load_model()
-    colour = S.colour_model_or_standin(model)
     costs = {}
     for relative in (False, True):
         cfg = S.SynthesisConfig(ratio_relative_eps=relative, **RATIO)
