@@ -10,7 +10,7 @@ from core.fitting import synthesis as S
 from core.fitting.outline import outline_vertices
 from core.fitting.synthetic import similarity_error_mm, synthetic_face
 from core.landmarks import points as lm
-from core.model.camera import Pose, rodrigues
+from core.model.camera import Pose
 from core.texture.rendering import vertex_normals
 from core.texture.shading import sh_basis, srgb_to_linear
 
@@ -40,7 +40,7 @@ def test_config_is_validated():
         S.SynthesisConfig(texture_light_whole=1)
 
 
-def test_analytic_gradient_matches_finite_differences(model, colour):
+def test_analytic_gradient_matches_finite_differences(model, colour, away_from_truth):
     face = _face(model, colour, 5)
     q, ids = _inner(model, face)
     names = list(model.expression_names)
@@ -48,16 +48,7 @@ def test_analytic_gradient_matches_finite_differences(model, colour):
     cfg = S.SynthesisConfig(samples=200)
     problem = S._Problem(model, colour, q, ids, face.points68[:17], cfg, chosen, 640, 480,
                          face.pose.scale)
-    rng = np.random.default_rng(1)
-    # A state away from the truth with expression weights inside (0, 1) (the box is a clip).
-    pose = Pose(face.pose.rotation @ rodrigues([0.03, -0.02, 0.01]), face.pose.scale * 1.03,
-                face.pose.translation + 2.0)
-    st = S._State(rng.normal(0, 0.5, problem.K), np.full(len(chosen), 0.3),
-                  rng.normal(0, 0.5, problem.Kb), pose, np.zeros((9, 3)))
-    level = S._Level(srgb_to_linear(face.image / 255.0).astype(np.float32), np.zeros(2), 2.0)
-    fixed = problem.refresh(st, 0.7)
-    st.L = problem.light(st, fixed, level)
-    problem.e0 = np.full(len(chosen), 0.2)
+    st, level, fixed = away_from_truth(problem, face, len(chosen))
     blocks, prior = problem.terms(st, fixed, level)
     _, g = S._normal_equations(problem, st, blocks)
     gradient = -2.0 * g                            # g is minus half the cost's gradient

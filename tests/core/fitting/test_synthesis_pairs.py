@@ -11,7 +11,6 @@ from core.fitting import synthesis as S
 from core.fitting.synthesis_pairs import ratio_pairs
 from core.fitting.synthetic import synthetic_face
 from core.landmarks import points as lm
-from core.model.camera import Pose, rodrigues
 from core.texture.shading import srgb_to_linear
 
 RATIO = dict(image_term="ratio", samples=400)
@@ -79,21 +78,13 @@ def test_pairs_lie_in_their_distance_band_once_each():
 
 
 @pytest.mark.parametrize("relative", [False, True])
-def test_analytic_jacobian_matches_finite_differences(model, colour, relative):
+def test_analytic_jacobian_matches_finite_differences(model, colour, relative, away_from_truth):
     # (relative: no outlier cut, whose kink a pair's residual lies on within the finite
     # differences' step for the rotation here)
     cfg = S.SynthesisConfig(ratio_relative_eps=relative, outlier=1e3 if relative else 5.0,
                             **RATIO)
     face, q, ids, chosen, problem = _setup(model, colour, 5, cfg)
-    rng = np.random.default_rng(1)
-    pose = Pose(face.pose.rotation @ rodrigues([0.03, -0.02, 0.01]), face.pose.scale * 1.03,
-                face.pose.translation + 2.0)
-    st = S._State(rng.normal(0, 0.5, problem.K), np.full(len(chosen), 0.3),
-                  rng.normal(0, 0.5, problem.Kb), pose, np.zeros((9, 3)))
-    level = S._Level(srgb_to_linear(face.image / 255.0).astype(np.float32), np.zeros(2), 2.0)
-    fixed = problem.refresh(st, 0.7)
-    st.L = problem.light(st, fixed, level)
-    problem.e0 = np.full(len(chosen), 0.2)
+    st, level, fixed = away_from_truth(problem, face, len(chosen))
     blocks, prior = problem.terms(st, fixed, level)
     assert len(blocks) == 2 and len(fixed["ratio_pairs"]) > 300
     _, g = S._normal_equations(problem, st, blocks)
