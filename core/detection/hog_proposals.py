@@ -6,7 +6,8 @@ boxes are (the full SVM only on each box's best windows by the small one,
 :meth:`HogScanner.hog_decisions`), its best window then hill-climbed
 (:meth:`HogScanner.climb`), and its probability taken from the SVM decision, the count of
 merged filter maxima and the box's filter response (:meth:`HogScanner.hog_scored`,
-:meth:`HogScanner.hog_probability`).  An option, off by default (``HOG_INNER``): a box
+:meth:`HogScanner.hog_probability`; 0 below the file's floor on the SVM decision,
+``hog_floor``).  An option, off by default (``HOG_INNER``): a box
 whose own windows fail is searched for a smaller face in its lower part
 (:meth:`HogScanner.inner_search`).  No OpenCV.
 
@@ -23,7 +24,7 @@ from ..errors import InvalidInput
 
 __all__ = ["HogScanner", "HOG_MAX", "HOG_OVERLAP", "HOG_REACH", "HOG_CLIMB", "HOG_FIRST",
            "HOG_FULL", "HOG_INSIDE", "HOG_INNER", "INNER_BELOW", "INNER_MAX",
-           "INNER_FULL", "INNER_ACCEPT", "INNER_GRID", "CLIMB_FROM"]
+           "INNER_FULL", "INNER_ACCEPT", "INNER_GRID", "CLIMB_FROM", "HOG_FLOOR"]
 
 #: At most this many HOG proposals (the best groups) per image go to the SVM.
 HOG_MAX = 30
@@ -61,6 +62,10 @@ INNER_GRID = ((0.55, 0.7), (-0.25, 0.0, 0.25), (-0.25, 0.0, 0.25, 0.5))
 #: Only windows of a final decision above this are climbed (far below it no step makes a
 #: face of them: the Platt threshold 0.1 asks for about 0 to 0.6).
 CLIMB_FROM = -1.5
+#: The floor on the final SVM decision below which a HOG proposal's probability is 0: None
+#: takes the file's ``hog_floor`` (-inf when the file has none, as before session 13's third
+#: part); a number replaces it (-inf: no floor), for trying others.
+HOG_FLOOR = None
 
 
 class HogScanner(Scanner):
@@ -68,7 +73,10 @@ class HogScanner(Scanner):
 
     ``platt_hog`` holds (A, B, C) or, from format 3 on, (A, B, C, D): p = 1 / (1 + exp(A d +
     C log n + D r + B)) with d the final SVM decision, n the filter maxima merged into the
-    box and r its best filter response (format 2: D = 0)."""
+    box and r its best filter response (format 2: D = 0), and 0 where d is below the optional
+    ``hog_floor`` () (fitted by ``core.training.hog_detector.decision_floor``: a wrong box
+    with a high filter response, an ear beside the face, would otherwise be probable on a
+    negative decision)."""
 
     def __init__(self, arrays, meta=None):
         super().__init__(arrays, meta)
@@ -79,13 +87,19 @@ class HogScanner(Scanner):
             self.platt_hog_response_ = platt[3] if len(platt) > 3 else 0.0
             #: The pose filters' side, cells (read from their shape: format 3 has 6, format 4 more).
             self.hog_template_ = int(self.hog_filters_.shape[1])
+            #: The floor on the SVM decision (-inf: none, files without ``hog_floor``).
+            self.hog_floor_ = float(self.arrays["hog_floor"]) if "hog_floor" in self.arrays \
+                else -np.inf
 
     def hog_probability(self, decision, count, response):
         """The calibrated probability (float64) of HOG faces: final decisions, counts of
-        merged filter maxima and filter responses (equal shapes or scalars)."""
+        merged filter maxima and filter responses (equal shapes or scalars); 0 where the
+        decision is below the floor (``hog_floor_``, or HOG_FLOOR when set)."""
         a, b, c = self.platt_hog_
         b = b + self.platt_hog_response_ * np.asarray(response, np.float64)
-        return platt_probability((a, b, c), decision, count)
+        p = platt_probability((a, b, c), decision, count)
+        floor = self.hog_floor_ if HOG_FLOOR is None else float(HOG_FLOOR)
+        return np.where(np.asarray(decision, np.float64) >= floor, p, 0.0)
 
     def hog_scored(self, grey, config, pyramid=None):
         """Every HOG proposal of ``grey`` (at most HOG_MAX) scored: [(reported box (4,)

@@ -102,7 +102,9 @@ class Scorer:
     ``platt_hog`` (3,), C on the log of the number of filter maxima merged into the box;
     format 3: ``platt_hog`` (4,), D on the box's filter response (read by
     ``core.detection.hog_proposals.HogScanner``, whose ``hog_probability`` uses all four);
-    format 4: ``hog_w`` (P, T, T, 9), T > 6 (10 shipped; the side is read from the shape).
+    format 4: ``hog_w`` (P, T, T, 9), T > 6 (10 shipped; the side is read from the shape),
+    and optionally ``hog_floor`` () float32, the SVM decision below which a HOG proposal's
+    probability is 0 (read by ``HogScanner``; none when absent).
 
     The scanning (``core.detection.proposals.Scanner``) and the search
     (``core.detection.detection.Detector``) build on this class.

@@ -4,7 +4,8 @@ the seeds SEEDS, calibrated).
 
 The SVM stages, the Haar rule and both Platt sigmoids of the shipped file are kept as they are
 (bit for bit); this adds the arrays hog_w, hog_b, hog_mirror, hog_t, hog_rule and platt_hog
-(format 4: filters of hog.TEMPLATE cells, Platt's four coefficients).
+(format 4: filters of hog.TEMPLATE cells, Platt's four coefficients) and hog_floor, the floor on
+the SVM decision below which a HOG proposal's probability is 0 (:func:`decision_floor`).
 ``python -m core.training.detector`` calls :func:`train_hog` too, so that a full rebuild
 holds the stage.
 
@@ -30,7 +31,9 @@ Data (read in place from ../shared/data, never copied): the faces68 training peo
   windows whose response it moves across -1;
 - calibration people: the response threshold (so that a RECALL share of their faces keeps a
   proposal), the rule from a HOG box to the SVM's scan window, Platt's sigmoid on (SVM
-  decision, log merged maxima, filter response), a calibration sweep.
+  decision, log merged maxima, filter response), the floor on the decision (the lowest
+  decision of a calibration face found at p >= FLOOR_AT, less FLOOR_MARGIN), a calibration
+  sweep.
 
 One linear SVM (LinearSVC) per pose.  Seeded; single-threaded; about a few minutes.
 """
@@ -84,6 +87,11 @@ QUICK_MINED = 8000
 SEEDS = (0, 1)
 #: Faces (not turned) rolled at least this many degrees get a pose filter of their own.
 ROLL_SPLIT = 0.0
+#: The decision floor (:func:`decision_floor`): the lowest SVM decision of a calibration
+#: face's box of probability >= FLOOR_AT (the detector's threshold), less FLOOR_MARGIN
+#: (``--floor-margin``; negative: no floor, the file without hog_floor).
+FLOOR_AT = 0.1
+FLOOR_MARGIN = 0.05
 
 def face_box(window):
     """The reported face box (x, y, side) of a face window (x0, y0, side) by
@@ -410,13 +418,30 @@ def fit_filters(pos, neg, seed, C):
 
 
 def with_hog(arrays, w, b, t=-1.0, rule=(0.7, 0.0, 0.0), platt=(-1e-3, 0.0, 0.0, 0.0),
-             mirror=(0, 1)):
-    """A copy of the detector arrays with the HOG stage's, and its Detector."""
+             mirror=(0, 1), floor=None):
+    """A copy of the detector arrays with the HOG stage's (``hog_floor`` when ``floor`` is
+    not None), and its Detector."""
     out = dict(arrays)
     out.update({"hog_w": np.asarray(w, np.float32), "hog_b": np.asarray(b, np.float32),
                 "hog_mirror": np.array(mirror, np.uint8), "hog_t": np.float32(t),
                 "hog_rule": np.array(rule, np.float32), "platt_hog": np.array(platt, np.float32)})
+    if floor is not None:
+        out["hog_floor"] = np.float32(floor)
     return Detector(out), out
+
+
+def decision_floor(det, faces, config, at=FLOOR_AT, margin=FLOOR_MARGIN):
+    """The floor on the SVM decision (float; None when ``margin`` < 0 or no face is found):
+    the lowest final decision among the detections of probability >= ``at`` that hold a
+    face of ``faces`` (``det.detect`` with ``config``, no floor yet), less ``margin``.  Wrong
+    boxes with a high filter response (ears beside the face) reach p >= 0.1 on decisions
+    below every found face's (docs/detection.md, session 13, third part)."""
+    if margin < 0:
+        return None
+    loose = DetectionConfig(**{**config.__dict__, "threshold": 0.0})
+    low = [d.decision for grey, p68, _ in faces for d in det.detect(grey, loose)
+           if d.score >= at and box_holds(d.box, p68[CORNERS])]
+    return float(min(low)) - margin if low else None
 
 
 def fit_hog_platt(det, faces, config):
@@ -476,10 +501,12 @@ def train_filters(fit_faces, base_arrays, seed=0, C=0.01, quick=False, say=log,
     return w, b, {k: int(len(v)) for k, v in pos.items()}, int(len(neg))
 
 
-def calibrate(w, b, calib_faces, base_arrays, roll_split=ROLL_SPLIT, say=log):
+def calibrate(w, b, calib_faces, base_arrays, roll_split=ROLL_SPLIT, say=log,
+              floor_margin=FLOOR_MARGIN):
     """The HOG stage of filters (w, b) calibrated on calib_faces: the response threshold
-    (RECALL of the faces keep a box), the rule, Platt's sigmoid and the calibration sweep.
-    Returns (the stage's arrays added to ``base_arrays`` (dict), metrics (dict))."""
+    (RECALL of the faces keep a box), the rule, Platt's sigmoid, the decision floor
+    (:func:`decision_floor` with ``floor_margin``; none when negative) and the calibration
+    sweep.  Returns (the stage's arrays added to ``base_arrays`` (dict), metrics (dict))."""
     config = DetectionConfig(roll_angles=(), mirror=False, proposals="hog")
     _, mirror = poses(roll_split)
     # Threshold: the best response of a box holding each calibration face's corners.
@@ -503,9 +530,15 @@ def calibrate(w, b, calib_faces, base_arrays, roll_split=ROLL_SPLIT, say=log):
     platt = fit_hog_platt(det, calib_faces, config)
     say(f"Platt (HOG proposals): {np.round(platt, 3).tolist()}")
     det, arrays = with_hog(base_arrays, w, b, t, rule, platt, mirror=mirror)
+    floor = decision_floor(det, calib_faces, config, margin=floor_margin)
+    if floor is not None:
+        say(f"HOG decision floor {floor:.3f}")
+        det, arrays = with_hog(base_arrays, w, b, t, rule, platt, mirror=mirror, floor=floor)
     sweep = calibration_sweep(det, calib_faces, config)
     metrics = {"threshold": t, "calibration_faces_above_threshold": float(np.mean(best >= t)),
                "rule": list(rule), "platt": list(platt), "calibration_sweep": sweep}
+    if floor is not None:
+        metrics["floor"] = floor
     return {k: v for k, v in arrays.items() if k not in base_arrays}, metrics
 
 
@@ -521,7 +554,7 @@ def mean_filters(filters):
 
 def train_hog(fit_faces, calib_faces, base_arrays, seed=0, C=0.01, quick=False, say=log,
               displaced=DISPLACED, rounds=ROUNDS, roll_split=ROLL_SPLIT, mined=None,
-              seeds=None, head=HEAD, ears=EARS):
+              seeds=None, head=HEAD, ears=EARS, floor_margin=FLOOR_MARGIN):
     """The HOG stage's arrays (dict) and metrics (dict), trained on fit_faces and calibrated
     on calib_faces ([(grey, p68, face window)], core.training.detector_common.load_faces), added to
     the detector arrays ``base_arrays`` (whose SVM scores the proposals).  ``displaced``:
@@ -532,12 +565,13 @@ def train_hog(fit_faces, calib_faces, base_arrays, seed=0, C=0.01, quick=False, 
     QUICK_MINED when ``quick``); ``head``: head-part squares per face
     (:func:`head_negatives`, 0 = none); ``ears``: ear-sized squares per face
     (:func:`ear_negatives`, 0 = none); ``seeds``: train the filters once per seed (None: ``seed``
-    alone) and calibrate their mean (:func:`mean_filters`)."""
+    alone) and calibrate their mean (:func:`mean_filters`); ``floor_margin``: see
+    :func:`calibrate`."""
     seeds = tuple(seeds) if seeds else (seed,)
     runs = [train_filters(fit_faces, base_arrays, s, C, quick, say, displaced, rounds,
                           roll_split, mined, head, ears) for s in seeds]
     w, b = mean_filters([(r[0], r[1]) for r in runs])
-    added, metrics = calibrate(w, b, calib_faces, base_arrays, roll_split, say)
+    added, metrics = calibrate(w, b, calib_faces, base_arrays, roll_split, say, floor_margin)
     metrics = {"positives": runs[0][2], "negatives": runs[0][3], **metrics}
     if len(seeds) > 1:
         metrics["seeds"] = list(seeds)
@@ -559,6 +593,9 @@ def main(argv=None):
                          "the head, hair above; 0: none)")
     ap.add_argument("--ears", type=int, default=EARS,
                     help="ear-sized squares per face among the negatives (0: none)")
+    ap.add_argument("--floor-margin", type=float, default=FLOOR_MARGIN,
+                    help="the decision floor lies this far below the lowest decision of a "
+                         f"calibration face found at p >= {FLOOR_AT} (negative: no floor)")
     ap.add_argument("--rounds", type=int, default=ROUNDS, help="rounds of hard negatives")
     ap.add_argument("--mined", type=int, default=None,
                     help=f"hard negatives mined over all rounds (default {MINED}; "
@@ -598,7 +635,8 @@ def main(argv=None):
     if args.join:
         seeds, joined, filters = _joined(args, args.join.split(","))
         w, b = mean_filters(filters)
-        added, metrics = calibrate(w, b, load_faces(calib), base, args.roll_split)
+        added, metrics = calibrate(w, b, load_faces(calib), base, args.roll_split,
+                                   floor_margin=args.floor_margin)
         metrics = {"positives": joined[0]["positives"], "negatives": joined[0]["negatives"],
                    **metrics, "seeds": seeds,
                    "negatives_per_seed": [j["negatives"] for j in joined]}
@@ -607,7 +645,7 @@ def main(argv=None):
                                    args.C, args.quick, displaced=args.displaced,
                                    rounds=args.rounds, roll_split=args.roll_split,
                                    mined=args.mined, seeds=seeds, head=args.head,
-                                   ears=args.ears)
+                                   ears=args.ears, floor_margin=args.floor_margin)
     metrics["training_seconds"] = round(time.time() - t0, 1)
     if joined:
         metrics["training_seconds"] += sum(j["training_seconds"] for j in joined)
@@ -635,7 +673,9 @@ def _command(args, seeds=None, seed=None):
             f" --C {args.C} --displaced {args.displaced} --rounds {args.rounds} "
             f"--roll-split {args.roll_split} --mined {args.mined}" +
             (f" --head {args.head}" if getattr(args, "head", 0) else "") +
-            (f" --ears {args.ears}" if getattr(args, "ears", 0) else ""))
+            (f" --ears {args.ears}" if getattr(args, "ears", 0) else "") +
+            (f" --floor-margin {args.floor_margin}"
+             if getattr(args, "floor_margin", FLOOR_MARGIN) != FLOOR_MARGIN else ""))
 
 
 def _joined(args, directories):

@@ -125,12 +125,14 @@ def test_platt_with_the_filter_response_recovers_known_coefficients(rng):
     det = load_detector()
     if det.hog_rule_ is None:
         pytest.skip("the shipped detector has no HOG stage")
-    arrays = dict(det.arrays, platt_hog=np.array([A, B, C, D], np.float32))
+    # The sigmoid alone: no decision floor (test_hog_floor.py tests it).
+    plain = {k: v for k, v in det.arrays.items() if k != "hog_floor"}
+    arrays = dict(plain, platt_hog=np.array([A, B, C, D], np.float32))
     d4 = Detector(arrays, det.meta)
     np.testing.assert_allclose(d4.hog_probability(F[:50, 0], np.exp(F[:50, 1]), F[:50, 2]),
                                p[:50], rtol=1e-5)
     # A format 2 file's three coefficients: no response term.
-    d3 = Detector(dict(det.arrays, platt_hog=np.array([A, B, C], np.float32)), det.meta)
+    d3 = Detector(dict(plain, platt_hog=np.array([A, B, C], np.float32)), det.meta)
     assert d3.platt_hog_response_ == 0.0
     np.testing.assert_allclose(d3.hog_probability(F[:50, 0], np.exp(F[:50, 1]), F[:50, 2]),
                                1 / (1 + np.exp(A * F[:50, 0] + B + C * F[:50, 1])), rtol=1e-5)
@@ -148,7 +150,9 @@ def test_training_is_reproducible(tmp_path):
     base = {k: v for k, v in arrays.items() if not k.startswith(("hog_", "platt_hog"))}
     runs = [train_hog(fit_faces, calib_faces, base, seed=3, quick=True, say=lambda *a: None)
             for _ in range(2)]
-    assert set(runs[0][0]) == {"hog_w", "hog_b", "hog_mirror", "hog_t", "hog_rule", "platt_hog"}
+    assert set(runs[0][0]) - {"hog_floor"} == {"hog_w", "hog_b", "hog_mirror", "hog_t",
+                                               "hog_rule", "platt_hog"}
+    assert ("hog_floor" in runs[0][0]) == ("floor" in runs[0][1])
     for k in runs[0][0]:
         np.testing.assert_array_equal(runs[0][0][k], runs[1][0][k])
     assert json.dumps(runs[0][1]) == json.dumps(runs[1][1])
