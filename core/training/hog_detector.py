@@ -31,9 +31,9 @@ Data (read in place from ../shared/data, never copied): the faces68 training peo
   windows whose response it moves across -1;
 - calibration people: the response threshold (so that a RECALL share of their faces keeps a
   proposal), the rule from a HOG box to the SVM's scan window, Platt's sigmoid on (SVM
-  decision, log merged maxima, filter response), the floor on the decision (the lowest
-  decision of a calibration face found at p >= FLOOR_AT, less FLOOR_MARGIN), a calibration
-  sweep.
+  decision, log merged maxima, filter response), optionally a floor on the decision (the
+  lowest decision of a calibration face found at p >= FLOOR_AT, less ``--floor-margin``; off
+  by default), a calibration sweep.
 
 One linear SVM (LinearSVC) per pose.  Seeded; single-threaded; about a few minutes.
 """
@@ -89,9 +89,11 @@ SEEDS = (0, 1)
 ROLL_SPLIT = 0.0
 #: The decision floor (:func:`decision_floor`): the lowest SVM decision of a calibration
 #: face's box of probability >= FLOOR_AT (the detector's threshold), less FLOOR_MARGIN
-#: (``--floor-margin``; negative: no floor, the file without hog_floor).
+#: (``--floor-margin``; negative: no floor, the file without hog_floor).  Off by default: a
+#: margin of 0.05 lowered the calibration people's wrong boxes and lost held-out faces
+#: (docs/detection.md, session 13, third part).
 FLOOR_AT = 0.1
-FLOOR_MARGIN = 0.05
+FLOOR_MARGIN = -1.0
 
 def face_box(window):
     """The reported face box (x, y, side) of a face window (x0, y0, side) by

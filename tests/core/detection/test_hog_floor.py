@@ -1,6 +1,6 @@
 """The HOG path's floor on the SVM decision (hog_floor): the probability is Platt's above it
 and 0 below it, files without it have none, HOG_FLOOR overrides it, and
-core.training.hog_detector.decision_floor puts it FLOOR_MARGIN below the lowest decision of a
+core.training.hog_detector.decision_floor puts it a margin below the lowest decision of a
 face found at p >= FLOOR_AT."""
 
 import argparse
@@ -73,15 +73,15 @@ def test_decision_floor_is_the_lowest_found_faces_decision_less_the_margin():
     got = hd.decision_floor(_Stub(found), face, config, at=0.1, margin=0.05)
     assert got == pytest.approx(-0.6)
     assert hd.decision_floor(_Stub(found), face, config, at=0.1, margin=-1) is None
-    assert hd.decision_floor(_Stub(found[3:]), face, config) is None
+    assert hd.decision_floor(_Stub(found[3:]), face, config, at=0.1, margin=0.05) is None
 
 
 def test_the_margin_is_named_in_the_command_only_when_not_the_default():
     args = argparse.Namespace(quick=False, seed=0, C=0.01, displaced=4, rounds=3,
                               roll_split=0.0, mined=80000, floor_margin=hd.FLOOR_MARGIN)
     assert "--floor-margin" not in hd._command(args, [0, 1])
-    off = argparse.Namespace(**{**vars(args), "floor_margin": -1.0})
-    assert hd._command(off, [0, 1]).endswith(" --mined 80000 --floor-margin -1.0")
+    on = argparse.Namespace(**{**vars(args), "floor_margin": 0.05})
+    assert hd._command(on, [0, 1]).endswith(" --mined 80000 --floor-margin 0.05")
 
 
 def test_with_hog_writes_the_floor_only_when_given(det):
