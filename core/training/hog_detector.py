@@ -236,6 +236,42 @@ def displaced_negatives(faces, rng, per_face):
     return np.array(out)
 
 
+def _part_negatives(faces, rng, per_face, kinds, place, windows):
+    """Features of squares on each annotated head, ``per_face`` a face, the ``kinds`` in turn:
+    ``place(rng, kind, p68, box, across, down)`` draws one square (centre (2,), side) from the
+    face box (x, y, side), the unit vector from point 0 to point 16 of the 68 and its normal
+    towards the chin, or None to draw again (up to 10 tries a square, a centre outside the
+    photo drawn again too); each mirrored at random.  With ``windows`` also the squares (n, 3)
+    (centre x, centre y, side), the index of their face (n,) and their kind (n,)."""
+    from ..detection.proposals import Pyramid
+    out, where, owner, kind_of = [], [], [], []
+    for f, (grey, p68, window) in enumerate(faces):
+        h, w = grey.shape
+        pyr = Pyramid(grey)
+        box = face_box(window)
+        across = np.asarray(p68[16] - p68[0], np.float64)
+        across /= max(np.linalg.norm(across), 1e-9)
+        down = np.array([-across[1], across[0]])            # y down: the chin's way
+        for k in range(per_face):
+            kind = k % kinds
+            for _ in range(10):
+                square = place(rng, kind, p68, box, across, down)
+                if square is None:
+                    continue
+                c2, s2 = square
+                if not (0 <= c2[0] < w and 0 <= c2[1] < h):
+                    continue
+                out.append(patch_features(pyr, c2[0], c2[1], s2, mirror=bool(rng.integers(2))))
+                where.append([c2[0], c2[1], s2])
+                owner.append(f)
+                kind_of.append(kind)
+                break
+    feats = np.array(out) if out else np.zeros((0, hog.TEMPLATE, hog.TEMPLATE, hog.BINS))
+    if windows:
+        return feats, np.array(where).reshape(-1, 3), np.array(owner, int), np.array(kind_of, int)
+    return feats
+
+
 def head_negatives(faces, rng, per_face, windows=False):
     """Features (n, TEMPLATE, TEMPLATE, BINS) of face-box-sized squares on the annotated
     head's other parts, ``per_face`` a face, the kinds in turn: each ear (the square centred
@@ -247,43 +283,22 @@ def head_negatives(faces, rng, per_face, windows=False):
     (up to 10 tries a square), mirrored at random.  With ``windows`` also the squares
     (n, 3) (centre x, centre y, side), original px, the index of their face (n,) and their
     kind (n,) (0: beyond point 0's jaw end, 1: beyond point 16's, 2: above)."""
-    from ..detection.proposals import Pyramid
-    out, where, owner, kinds = [], [], [], []
-    for f, (grey, p68, window) in enumerate(faces):
-        h, w = grey.shape
-        pyr = Pyramid(grey)
-        x, y, side = face_box(window)
-        fb = np.r_[x, y, side, side]
-        cx, cy = x + side / 2, y + side / 2
-        across = np.asarray(p68[16] - p68[0], np.float64)
-        across /= max(np.linalg.norm(across), 1e-9)
-        down = np.array([-across[1], across[0]])            # y down: the chin's way
-        for k in range(per_face):
-            kind = k % 3
-            for _ in range(10):
-                s2 = side * np.exp(rng.uniform(-np.log(1.15), np.log(1.15)))
-                if kind < 2:
-                    out_dir = -across if kind == 0 else across
-                    end = np.asarray(p68[0 if kind == 0 else 16], np.float64)
-                    c2 = (end + out_dir * rng.uniform(0.1, 0.45) * side +
-                          down * rng.uniform(0, 0.3) * side)
-                else:
-                    c2 = (np.array([cx, cy]) - down * rng.uniform(0.55, 0.85) * side +
-                          across * rng.uniform(-0.25, 0.25) * side)
-                if not (0 <= c2[0] < w and 0 <= c2[1] < h):
-                    continue
-                sq = [[c2[0] - s2 / 2, c2[1] - s2 / 2, s2, s2]]
-                if box_overlap(fb, sq)[0][0] >= HEAD_IOU:
-                    continue
-                out.append(patch_features(pyr, c2[0], c2[1], s2, mirror=bool(rng.integers(2))))
-                where.append([c2[0], c2[1], s2])
-                owner.append(f)
-                kinds.append(kind)
-                break
-    feats = np.array(out) if out else np.zeros((0, hog.TEMPLATE, hog.TEMPLATE, hog.BINS))
-    if windows:
-        return feats, np.array(where).reshape(-1, 3), np.array(owner, int), np.array(kinds, int)
-    return feats
+
+    def place(rng, kind, p68, box, across, down):
+        x, y, side = box
+        s2 = side * np.exp(rng.uniform(-np.log(1.15), np.log(1.15)))
+        if kind < 2:
+            out_dir = -across if kind == 0 else across
+            end = np.asarray(p68[0 if kind == 0 else 16], np.float64)
+            c2 = (end + out_dir * rng.uniform(0.1, 0.45) * side +
+                  down * rng.uniform(0, 0.3) * side)
+        else:
+            c2 = (np.array([x + side / 2, y + side / 2]) - down * rng.uniform(0.55, 0.85) * side
+                  + across * rng.uniform(-0.25, 0.25) * side)
+        apart = box_overlap(np.r_[x, y, side, side],
+                           [[c2[0] - s2 / 2, c2[1] - s2 / 2, s2, s2]])[0][0] < HEAD_IOU
+        return (c2, s2) if apart else None
+    return _part_negatives(faces, rng, per_face, 3, place, windows)
 
 
 def ear_negatives(faces, rng, per_face, windows=False):
@@ -295,33 +310,15 @@ def ear_negatives(faces, rng, per_face, windows=False):
     random: the small wrong boxes of the HOG path (docs/detection.md, session 13).  With
     ``windows`` also the squares (n, 3) (centre x, centre y, side), the index of their face
     (n,) and their side (n,) (0: point 0's, 1: point 16's)."""
-    from ..detection.proposals import Pyramid
-    out, where, owner, kinds = [], [], [], []
-    for f, (grey, p68, window) in enumerate(faces):
-        h, w = grey.shape
-        pyr = Pyramid(grey)
-        side = face_box(window)[2]
-        across = np.asarray(p68[16] - p68[0], np.float64)
-        across /= max(np.linalg.norm(across), 1e-9)
-        down = np.array([-across[1], across[0]])
-        for k in range(per_face):
-            kind = k % 2
-            end = np.asarray(p68[16 if kind else 0], np.float64)
-            for _ in range(10):
-                s2 = side * np.exp(rng.uniform(*np.log(EAR_SIZE)))
-                c2 = (end + (across if kind else -across) * rng.uniform(0.05, 0.35) * side +
-                      down * rng.uniform(-0.1, 0.3) * side)
-                if not (0 <= c2[0] < w and 0 <= c2[1] < h):
-                    continue
-                out.append(patch_features(pyr, c2[0], c2[1], s2, mirror=bool(rng.integers(2))))
-                where.append([c2[0], c2[1], s2])
-                owner.append(f)
-                kinds.append(kind)
-                break
-    feats = np.array(out) if out else np.zeros((0, hog.TEMPLATE, hog.TEMPLATE, hog.BINS))
-    if windows:
-        return feats, np.array(where).reshape(-1, 3), np.array(owner, int), np.array(kinds, int)
-    return feats
+
+    def place(rng, kind, p68, box, across, down):
+        side = box[2]
+        end = np.asarray(p68[16 if kind else 0], np.float64)
+        s2 = side * np.exp(rng.uniform(*np.log(EAR_SIZE)))
+        c2 = (end + (across if kind else -across) * rng.uniform(0.05, 0.35) * side +
+              down * rng.uniform(-0.1, 0.3) * side)
+        return c2, s2
+    return _part_negatives(faces, rng, per_face, 2, place, windows)
 
 
 def cbcl_negatives(patches):
