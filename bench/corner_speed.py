@@ -35,7 +35,7 @@ from core.landmarks.locating import CornerConfig, load_corner_models, locate_in_
 from core.landmarks.points import NAMES  # noqa: E402
 from core.training.corner_data import reference_square  # noqa: E402
 from core.detection.crop import crop_square  # noqa: E402
-from core.training.datasets import faces68, person_split  # noqa: E402
+from core.training.datasets import calibration_split  # noqa: E402
 from core.training.face_boxes import matching_detection  # noqa: E402
 
 CONFIGS = {"default (mirror, last step twice)": CornerConfig(),
@@ -59,8 +59,7 @@ def main():
         if n > 1:
             CONFIGS["default + its first network"] = CornerConfig(
                 cnn=CnnConfig(enabled=True, members=1, weights_dir=args.cnn_weights))
-    train, _ = person_split(faces68())
-    _, calibration = person_split(train, validation_fraction=0.15, salt="likeness-calibration")
+    calibration = calibration_split()[1]
     models = load_corner_models()
     cases = []
     for rec in calibration[3::50][:args.faces]:

@@ -55,10 +55,8 @@ OUT_SCALE = 4.0
 
 def fit_records():
     """The faces68 training people less the calibration people (FaceRecords)."""
-    from .datasets import faces68, person_split
-    train, _ = person_split(faces68())
-    fit, _ = person_split(train, validation_fraction=0.15, salt="likeness-calibration")
-    return fit
+    from .datasets import calibration_split
+    return calibration_split()[0]
 
 
 def training_crops(records, seed=0, cache_dir="/tmp/likeness_cnn_crops", targets=IBUG_SEVEN,
@@ -330,10 +328,9 @@ def calibration_cache(path, every=2, log=print):
     from ..landmarks.points import NAMES
     from .convention import to_model_convention
     from .corner_data import FACES68_OFFSET, reference_square
-    from .datasets import faces68, person_split
+    from .datasets import calibration_split
     from .face_boxes import matching_detection
-    train, _ = person_split(faces68())
-    _, cal = person_split(train, validation_fraction=0.15, salt="likeness-calibration")
+    cal = calibration_split()[1]
     models, grey, points, truth = load_corner_models(), [], [], []
     for i, rec in enumerate(cal[::every]):
         image = read_image(rec.image)

@@ -51,7 +51,7 @@ from ..model.colour import REMAKE, WEIGHTS_NAME, WEIGHTS_VERSION
 from ..model.morphable_model import load_model
 from ..texture.rendering import rasterize, vertex_normals
 from ..texture.shading import fit_lighting_sh, sh_basis, shading, srgb_to_linear
-from .datasets import faces68, person_split
+from .datasets import calibration_split
 
 __all__ = ["learned_vertices", "symmetry", "sample_photo", "remove_light", "missing_pca",
            "select_records", "heldout_error", "patches", "main"]
@@ -319,9 +319,7 @@ def main(argv=None):
     model = load_model()
     vertices = learned_vertices(model)
     sym, sym_err = symmetry(model, vertices)
-    train, _ = person_split(faces68())            # the validation people are never read
-    fit_people, calib = person_split(train, validation_fraction=0.15,
-                                     salt="likeness-calibration")
+    fit_people, calib = calibration_split()       # the validation people are never read
     fit_recs = select_records(fit_people, args.per_person)
     cal_recs = select_records(calib, args.per_person)
     print(f"{len(vertices)} learned vertices (mirror map within {sym_err:.3f} cm); "

@@ -62,6 +62,15 @@ def person_split(records, validation_fraction=0.2, salt="likeness"):
     return train, val
 
 
+def calibration_split(records=None):
+    """(fit, calibration) records: the training people of :func:`person_split` (of faces68
+    when ``records`` is None), split again by person (0.15, salt "likeness-calibration"):
+    the people the weights learn on, and those their settings are chosen on.  The validation
+    people are in neither."""
+    train, _ = person_split(faces68() if records is None else records)
+    return person_split(train, validation_fraction=0.15, salt="likeness-calibration")
+
+
 def _dlib_xml(path):
     root = ET.parse(path).getroot()
     for image in root.iter("image"):

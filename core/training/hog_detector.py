@@ -51,7 +51,7 @@ from ..detection.proposals import box_overlap
 from ..detection.scoring import FORMAT_VERSION, READ_VERSIONS, REMAKE
 from ..io.imageops import bilinear_sample
 from ..io.storage import load_weights, save_weights
-from .datasets import cbcl19, faces68, person_split
+from .datasets import calibration_split, cbcl19
 from .detector_common import (BOX_RULE, CORNERS, calibration_sweep, fit_platt_features,
                               fit_proposal_rule, load_faces, log)
 from .face_boxes import box_holds
@@ -616,8 +616,7 @@ def main(argv=None):
     kwargs = {"directory": args.out} if args.out else {}
     arrays, meta = load_weights("detector", set(READ_VERSIONS), remake=REMAKE, **kwargs)
     base = {k: v for k, v in arrays.items() if not (k.startswith("hog_") or k == "platt_hog")}
-    train, _ = person_split(faces68())
-    fit_people, calib = person_split(train, validation_fraction=0.15, salt="likeness-calibration")
+    fit_people, calib = calibration_split()
     if args.quick:
         fit_people, calib = fit_people[:200], calib[:60]
     log(f"faces68: {len(fit_people)} training, {len(calib)} calibration faces "

@@ -27,7 +27,7 @@ from ..detection import hog_proposals
 from ..detection.detection import DetectionConfig, Detector, load_detector
 from ..detection.scoring import READ_VERSIONS, REMAKE
 from ..io.storage import load_weights
-from .datasets import faces68, person_split
+from .datasets import calibration_split
 from .detector_common import CORNERS, load_faces, log
 from .face_boxes import box_holds
 from .hog_detector import face_box
@@ -58,8 +58,7 @@ def on_head(box, window):
 def calibration_records(quick=False):
     """The calibration people's faces68 records (522 faces; 60 with ``quick``), as the
     detector's training commands split them."""
-    train, _ = person_split(faces68())
-    _, calib = person_split(train, validation_fraction=0.15, salt="likeness-calibration")
+    calib = calibration_split()[1]
     return calib[:60] if quick else calib
 
 

@@ -58,9 +58,8 @@ def fit_records():
 
 
 def calibration_records():
-    from .datasets import faces68, person_split
-    train, _ = person_split(faces68())
-    return person_split(train, validation_fraction=0.15, salt="likeness-calibration")[1]
+    from .datasets import calibration_split
+    return calibration_split()[1]
 
 
 def validation_records():

@@ -37,9 +37,8 @@ OUT = Path(__file__).resolve().parent.parent / "model" / "tables" / "point_noise
 
 
 def _calibration_records(per_person):
-    from .datasets import faces68, person_split
-    train, _ = person_split(faces68())
-    calib = person_split(train, validation_fraction=0.15, salt="likeness-calibration")[1]
+    from .datasets import calibration_split
+    calib = calibration_split()[1]
     seen, out = {}, []
     for r in calib:
         if seen.get(r.person, 0) < per_person:
