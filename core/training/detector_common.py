@@ -8,6 +8,7 @@ Coordinates: original image pixels, x right, y down, origin top-left.
 """
 
 import time
+from dataclasses import replace
 
 import numpy as np
 
@@ -89,7 +90,7 @@ def fit_proposal_rule(faces, boxes):
 def calibration_sweep(det, faces, config, thresholds=(0.1, 0.2, 0.3, 0.5, 0.7)):
     """{threshold: {detection_rate, false_positives_per_image}} on annotated faces."""
     acc = {t: [0, 0] for t in thresholds}
-    loose = DetectionConfig(**{**config.__dict__, "threshold": 0.0})
+    loose = replace(config, threshold=0.0)
     for grey, p68, _ in faces:
         dets = det.detect(grey, loose)
         ok = [box_holds(dd.box, p68[CORNERS]) for dd in dets]

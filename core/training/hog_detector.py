@@ -42,6 +42,7 @@ import argparse
 import json
 import sys
 import time
+from dataclasses import replace
 
 import numpy as np
 
@@ -437,7 +438,7 @@ def decision_floor(det, faces, config, at=FLOOR_AT, margin=FLOOR_MARGIN):
     below every found face's (docs/detection.md, session 13, third part)."""
     if margin < 0:
         return None
-    loose = DetectionConfig(**{**config.__dict__, "threshold": 0.0})
+    loose = replace(config, threshold=0.0)
     low = [d.decision for grey, p68, _ in faces for d in det.detect(grey, loose)
            if d.score >= at and box_holds(d.box, p68[CORNERS])]
     return float(min(low)) - margin if low else None

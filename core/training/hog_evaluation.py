@@ -20,6 +20,7 @@ import json
 import sys
 import time
 from contextlib import contextmanager
+from dataclasses import replace
 
 import numpy as np
 
@@ -68,7 +69,7 @@ def evaluate(det, faces, config=DetectionConfig(proposals="hog", roll_angles=(),
     the boxes holding no face, whether each of those is :func:`on_head` (k,))] of
     ``det.detect`` on faces [(grey, p68, window)] with ``config``'s threshold set to 0 (every
     scored box)."""
-    loose = DetectionConfig(**{**config.__dict__, "threshold": 0.0})
+    loose = replace(config, threshold=0.0)
     out = []
     for grey, p68, window in faces:
         dets = det.detect(grey, loose)
