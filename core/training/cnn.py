@@ -16,6 +16,15 @@ the patch read there turned (``ROTATION`` deg sigma) and scaled (``SCALE`` log s
 the start; the target is the annotation's offset from the start in the patch's frame.  Loss:
 the Euclidean distance (the measure the bench scores); Adam, cosine learning rate, batch 256.
 
+Synthetic faces (``--synthetic SHARE``, off by default): each epoch a share SHARE of its crops
+(as many crops as without) are synthetic model faces of ``core.training.synthetic_crops``
+(a pool of ``--synthetic-faces``, seeded ``--synthetic-seed``), the rest a random subset of
+the real ones; every crop then drawn as above.  Their targets are the model's landmark
+vertices projected; ``--synthetic-points 6`` (the default) trains only the six corners on
+them (their nose-tip vertex sits higher on the nose than faces68's annotation puts the tip).
+``--init DIR`` starts from the first network of DIR/cnn.npz (fine-tuning) instead of a fresh
+initialisation, ``--lr`` the one-cycle schedule's peak.
+
 An ensemble (``--seeds 0,1,2``): one network per seed, each trained as above from its own
 seed (its own crops' jitter, draws and initialisation) and saved under ``--members``/seedN
 (outside the repository), then joined into one file (``ensemble``; format 2, ``network.members``), whose offsets the run time
@@ -31,6 +40,7 @@ import argparse
 import json
 import sys
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -156,22 +166,65 @@ def as_model(net, meta=None, scale=OUT_SCALE):
                     scale, meta or {})
 
 
-def train_network(grey, seven, epochs, seed=0, log=print, threads=1, checkpoint=None):
+def load_into(net, model):
+    """Copy a CnnModel's arrays (its first network) into the torch network ``net`` of the
+    same layout, in place (the inverse of ``as_model``)."""
+    import torch
+    arrays = [a for wb in model.convs for a in wb] + list(model.hidden) + list(model.out)
+    with torch.no_grad():
+        for p, a in zip(net.parameters(), arrays):
+            if tuple(p.shape) != a.shape:
+                raise ValueError(f"the network to start from has an array of {a.shape}, "
+                                 f"this layout {tuple(p.shape)}")
+            p.copy_(torch.from_numpy(np.asarray(a, np.float32)))
+    return net
+
+
+def epoch_crops(grey, seven, synthetic, rng):
+    """One epoch's crops (n, 200, 200), points (n, 7, 2) and which rows of ``draw``'s samples
+    (n * 7,) to keep: all the real crops when ``synthetic`` is None; else (grey_s, seven_s,
+    share, points): round(share n) synthetic crops drawn from that pool and the rest a random
+    subset of the real ones, the synthetic crops' named points from ``points`` on dropped."""
+    if synthetic is None:
+        return grey, seven, None
+    gs, ss, share, points = synthetic
+    n = len(grey)
+    ns = int(round(share * n))
+    real = np.sort(rng.choice(n, n - ns, replace=False))
+    syn = rng.choice(len(gs), ns, replace=len(gs) < ns)
+    keep = np.ones((n, 7), bool)
+    keep[n - ns:, points:] = False
+    return (np.concatenate([grey[real], gs[syn]]), np.concatenate([seven[real], ss[syn]]),
+            keep.ravel())
+
+
+def train_network(grey, seven, epochs, seed=0, log=print, threads=1, checkpoint=None,
+                  init=None, lr=2e-3, synthetic=None):
     """The torch network trained ``epochs`` epochs, and its training loss per epoch (px);
-    ``checkpoint(net, epoch, history)`` is called after each epoch when given."""
+    ``checkpoint(net, epoch, history)`` is called after each epoch when given; ``init``: a
+    CnnModel to start from (its first network); ``lr``: the one-cycle peak; ``synthetic``:
+    (grey_s, seven_s, share, points) mixed in as ``epoch_crops`` says (None: real only)."""
     import torch
     torch.manual_seed(seed)
     torch.set_num_threads(threads)
     rng = np.random.default_rng(seed)
     net = network()
-    opt = torch.optim.Adam(net.parameters(), lr=2e-3, weight_decay=1e-5)
-    n_batches = int(np.ceil(len(grey) * 7 / 256))
-    sched = torch.optim.lr_scheduler.OneCycleLR(opt, 2e-3, total_steps=epochs * n_batches,
+    if init is not None:
+        load_into(net, init)
+    opt = torch.optim.Adam(net.parameters(), lr=lr, weight_decay=1e-5)
+    rows = len(grey) * 7
+    if synthetic is not None:           # the synthetic crops' dropped points
+        rows -= int(round(synthetic[2] * len(grey))) * (7 - synthetic[3])
+    n_batches = int(np.ceil(rows / 256))
+    sched = torch.optim.lr_scheduler.OneCycleLR(opt, lr, total_steps=epochs * n_batches,
                                                 pct_start=0.1)
     history = []
     for epoch in range(epochs):
         t = time.time()
-        x, kind, y = draw(grey, seven, rng)
+        g, s, keep = epoch_crops(grey, seven, synthetic, rng)
+        x, kind, y = draw(g, s, rng)
+        if keep is not None:
+            x, kind, y = x[keep], kind[keep], y[keep]
         x, y = torch.from_numpy(x[:, None]), torch.from_numpy(y / OUT_SCALE)
         kind = torch.from_numpy(kind.astype(np.int64))
         order = torch.from_numpy(rng.permutation(len(x)))
@@ -206,8 +259,10 @@ def check_arrays(net, grey, seven, rng):
     return x, y
 
 
-def save(net, out_dir, grey, seven, seed, epochs, history, seconds, log=print):
-    """Write cnn.npz/.json of a torch network to ``out_dir``."""
+def save(net, out_dir, grey, seven, seed, epochs, history, seconds, log=print, extra=None):
+    """Write cnn.npz/.json of a torch network to ``out_dir``; ``extra``: the options beyond
+    the default training (``train``'s ``options``), recorded in the metadata's command,
+    data and training when given."""
     model = as_model(net)
     cx, cy = check_arrays(net, grey, seven, np.random.default_rng(seed + 1))
     arrays = {}
@@ -238,6 +293,13 @@ def save(net, out_dir, grey, seven, seed, epochs, history, seconds, log=print):
         "metrics": {"training_seconds": round(seconds, 1),
                     "training_loss_px_per_epoch": history},
     }
+    if extra:
+        meta["command"] += "".join(f" --{k.replace('_', '-')} {v}" for k, v in extra["flags"])
+        meta["training"].update(extra["training"])
+        if "synthetic" in extra["training"]:
+            meta["data"] += ("; mixed with synthetic model faces (core.training.synthetic_crops: "
+                             "the model's landmark vertices projected, exact), "
+                             "training.synthetic says how")
     npz = save_weights(WEIGHTS_NAME, arrays, meta, out_dir)
     log(f"wrote {npz} ({npz.stat().st_size / 1e6:.2f} MB)")
     return npz
@@ -278,20 +340,73 @@ def ensemble(dirs, out_dir=WEIGHTS_DIR, log=print):
     return npz
 
 
-def train(out_dir=WEIGHTS_DIR, epochs=20, seed=0, log=print, threads=1, every=0):
+def train(out_dir=WEIGHTS_DIR, epochs=20, seed=0, log=print, threads=1, every=0,
+          options=None):
     """Train and save cnn.npz/.json to ``out_dir`` (with ``every``, also the network after
-    every ``every``-th epoch to out_dir/epochN, for choosing on the calibration people)."""
+    every ``every``-th epoch to out_dir/epochN, for choosing on the calibration people).
+    ``options``: a ``TrainOptions`` (None: the default training, real crops only, a fresh
+    network)."""
     from pathlib import Path
+    o = options or TrainOptions()
     t0 = time.time()
     grey, seven = training_crops(fit_records(), seed)
     log(f"{len(grey)} training crops (calibration people left out), {time.time() - t0:.0f} s")
+    synthetic, extra = None, {"flags": [], "training": {}}
+    if o.synthetic > 0:
+        from dataclasses import asdict
+        from .synthetic_crops import SyntheticCropConfig, synthetic_crops
+        gs, ss = synthetic_crops(o.synthetic_faces, o.synthetic_seed, SyntheticCropConfig(),
+                                 log=log)
+        synthetic = (gs, ss, o.synthetic, o.synthetic_points)
+        log(f"{len(gs)} synthetic crops (seed {o.synthetic_seed}), share {o.synthetic} of "
+            f"each epoch, their first {o.synthetic_points} named points trained, "
+            f"{time.time() - t0:.0f} s")
+        extra["flags"] += [("synthetic", o.synthetic), ("synthetic_faces", o.synthetic_faces),
+                           ("synthetic_seed", o.synthetic_seed),
+                           ("synthetic_points", o.synthetic_points)]
+        extra["training"]["synthetic"] = {
+            "share": o.synthetic, "faces": o.synthetic_faces, "seed": o.synthetic_seed,
+            "points": o.synthetic_points, "generator": "core.training.synthetic_crops",
+            "config": {k: list(v) if isinstance(v, tuple) else v
+                       for k, v in asdict(SyntheticCropConfig()).items()}}
+    init = None
+    if o.init:
+        from ..io.storage import load_weights
+        from ..landmarks.cnn import load_cnn_model
+        init = load_cnn_model(o.init)
+        _, init_meta = load_weights(WEIGHTS_NAME, {1, WEIGHTS_VERSION}, o.init, REMAKE)
+        extra["flags"].append(("init", o.init))
+        extra["training"]["init"] = {"from": str(o.init), "sha256": init_meta.get("sha256"),
+                                     "member": 0, "command": init_meta.get("command")}
+        log(f"starting from the first network of {o.init}/cnn.npz")
+    if o.lr != 2e-3:
+        extra["flags"].append(("lr", o.lr))
+        extra["training"]["peak_lr"] = o.lr
 
     def checkpoint(net, epoch, history):
         if every and epoch % every == 0 and epoch < epochs:
             save(net, Path(out_dir) / f"epoch{epoch}", grey, seven, seed, epoch, history,
-                 time.time() - t0, log)
-    net, history = train_network(grey, seven, epochs, seed, log, threads, checkpoint)
-    return save(net, out_dir, grey, seven, seed, epochs, history, time.time() - t0, log)
+                 time.time() - t0, log, extra)
+    net, history = train_network(grey, seven, epochs, seed, log, threads, checkpoint, init,
+                                 o.lr, synthetic)
+    return save(net, out_dir, grey, seven, seed, epochs, history, time.time() - t0, log,
+                extra if extra["flags"] else None)
+
+
+@dataclass(frozen=True)
+class TrainOptions:
+    """Beyond the default training: synthetic, the share of each epoch's crops that are
+    synthetic (0: none); synthetic_faces, the pool's size; synthetic_seed, its seed;
+    synthetic_points, how many of the seven named points (NAMES order) train on them (6:
+    the corners); init, a directory whose cnn.npz's first network to start from (None: a
+    fresh one); lr, the one-cycle schedule's peak learning rate."""
+
+    synthetic: float = 0.0
+    synthetic_faces: int = 2400
+    synthetic_seed: int = 0
+    synthetic_points: int = 6
+    init: str = None
+    lr: float = 2e-3
 
 
 def reference_fixture(path, seed=0):
@@ -404,6 +519,17 @@ def main(argv=None):
     ap.add_argument("--checkpoints", type=int, default=0, metavar="K",
                     help="also save the network every K epochs under --out/epochN")
     ap.add_argument("--out", default=str(WEIGHTS_DIR), help="weights directory")
+    ap.add_argument("--synthetic", type=float, default=0.0, metavar="SHARE",
+                    help="share of each epoch's crops that are synthetic model faces "
+                         "(core.training.synthetic_crops; default 0: none)")
+    ap.add_argument("--synthetic-faces", type=int, default=TrainOptions.synthetic_faces,
+                    metavar="N", help="the synthetic pool's size")
+    ap.add_argument("--synthetic-seed", type=int, default=0, metavar="S")
+    ap.add_argument("--synthetic-points", type=int, default=6, choices=(6, 7),
+                    help="train the synthetic crops' six corners (6) or the nose tip too (7)")
+    ap.add_argument("--init", default=None, metavar="DIR",
+                    help="start from the first network of DIR/cnn.npz (fine-tuning)")
+    ap.add_argument("--lr", type=float, default=2e-3, help="one-cycle peak learning rate")
     ap.add_argument("--reference-fixture", metavar="NPZ", default=None,
                     help="only write the test fixture of a tiny network and its outputs")
     ap.add_argument("--make-cache", metavar="NPZ", default=None,
@@ -439,7 +565,9 @@ def main(argv=None):
             train(d, args.epochs, s, log, args.threads, args.checkpoints)
         ensemble(dirs, args.out, log)
         return
-    train(args.out, args.epochs, args.seed, log, args.threads, args.checkpoints)
+    options = TrainOptions(args.synthetic, args.synthetic_faces, args.synthetic_seed,
+                           args.synthetic_points, args.init, args.lr)
+    train(args.out, args.epochs, args.seed, log, args.threads, args.checkpoints, options)
 
 
 if __name__ == "__main__":
