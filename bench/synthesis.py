@@ -4,6 +4,7 @@
     .venv/bin/python bench/synthesis.py --photos 40 [--people validation|calibration|smoke]
         [--weights 0,300,1000,3000] [--weight-field image_weight] [--set name=value ...]
     .venv/bin/python bench/synthesis.py --photos 40 --automatic [--people calibration] [--outline-net DIR|off]
+        [--fit outline_variance=... ...] [--rows "+ outline,+ outline edge"]
     .venv/bin/python bench/synthesis.py --photos 0 [--set name=value ...]    # the stage's time
 
 (``--photos``: real photos with the jaw held out, see ``photos``; ``--people calibration``
@@ -13,7 +14,8 @@ the faces68 training people kept out of the colour model's fit, to choose settin
 ``--weight-field`` the field ``--weights`` sweeps, e.g. ``ratio_weight`` (the "ratio" term's
 factor: ``image_weight`` weighs only the colour term, which "ratio" runs in its appearance
 iterations alone);
-``--automatic``: the point fit's variants on the automatic points, ``jaw_photos``.)
+``--automatic``: the point fit's variants on the automatic points, ``jaw_photos``; ``--fit``
+a ``LandmarkFitConfig`` field for its outline rows, ``--rows`` which of them to run.)
 
 Faces are drawn by ``core.fitting.synthetic.synthetic_face``: identity from the ICT model's
 space (c ~ N(0, 1), all modes), an albedo from the colour model (its mean and modes,
@@ -66,6 +68,11 @@ def main():
                     help="the point fits only (no analysis-by-synthesis rows)")
     ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                     help="a SynthesisConfig field (a Python literal), repeatable")
+    ap.add_argument("--fit", action="append", default=[], metavar="NAME=VALUE",
+                    help="with --automatic: a LandmarkFitConfig field (a Python literal, or a "
+                         "bare word for a string) for the outline rows, repeatable")
+    ap.add_argument("--rows", default=None,
+                    help="with --automatic: comma list of the rows to run (default: all)")
     args = ap.parse_args()
     config, _ = load_preset(args.preset)
     synthesis = replace(config.synthesis, enabled=True, **_literals(args.set))
@@ -139,12 +146,16 @@ def main():
 
 
 def _literals(items):
-    """{name: value} from NAME=VALUE strings, each value a Python literal."""
+    """{name: value} from NAME=VALUE strings, each value a Python literal (or a bare word:
+    that string)."""
     import ast
     out = {}
     for item in items:
         name, _, value = item.partition("=")
-        out[name] = ast.literal_eval(value)
+        try:
+            out[name] = ast.literal_eval(value)
+        except (ValueError, SyntaxError):
+            out[name] = value
     return out
 
 
@@ -230,22 +241,27 @@ def photos(count, weights, people="validation", field="image_weight", **override
           "Mahalanobis norm, median")
 
 
-def jaw_photos(count, people="validation", fits=None, outline_net=None):
+def jaw_photos(count, people="validation", fits=None, outline_net=None, overrides=None,
+               rows=None):
     """Real photos, the point fit to the AUTOMATIC points: faces68 validation people (or
     ``people="calibration"``, to choose on), one photo each, the first ``count``; each
     searched as ``python -m core reconstruct`` searches it (``core.pipeline.locate_points``:
     the 51 inner and 17 outline points; a photo without a confident face is left out and
-    counted), then the preset's point fit in five variants (the 51 points alone, every point
-    of one noise; with the outline on the occluding contour; on fixed vertices; the 51 with
-    their measured noise; the outline and the measured noise, ``measured_variance``).
+    counted), then the preset's point fit in six variants (the 51 points alone, every point
+    of one noise; with the outline on the occluding contour; with it on the face's edge,
+    ``LandmarkFitConfig.outline_match`` "edge"; on fixed vertices; the 51 with their measured
+    noise; the outline and the measured noise, ``measured_variance``).
     Scored against the annotation (moved to the model's convention as the descent learned
     it): the 17 annotated jaw points' mean distance from the fitted head's outline (each
-    matched to its nearest occluding-contour vertex) in outer-eye-corner distances, and the
-    fitted inner vertices' RMS distance from the annotated inner points (px); beside each,
-    the share of photos whose jaw lies nearer than the 51-point fit's, and the median change.
+    matched to its nearest occluding-contour vertex; "jaw edge": to its vertex by the "edge"
+    rule, ``core.fitting.outline``) in outer-eye-corner distances, and the fitted inner
+    vertices' RMS distance from the annotated inner points (px); beside each, the share of
+    photos whose jaw lies nearer than the 51-point fit's, and the median change.
     ``fits``: {name: LandmarkFitConfig} to run instead (the first is the reference).
     ``outline_net``: the outline network's weights directory ("off": not run; None: as the
-    preset runs it, ``core.landmarks.outline_net``)."""
+    preset runs it, ``core.landmarks.outline_net``).  ``overrides``: ``LandmarkFitConfig``
+    fields for the outline rows (not "51 points", the reference: the preset's 51-point fit);
+    ``rows``: the names of the rows to run (None: all)."""
     from core.errors import NoFaceFound
     from core.fitting.map_fit import measured_variance
     from core.fitting.outline import outline_vertices
@@ -266,12 +282,16 @@ def jaw_photos(count, people="validation", fits=None, outline_net=None):
     ids = model.landmarks68[inner]
     v_in, v_out = measured_variance()
     plain = replace(config.fit, outline="off", point_variance=(), outline_variance=())
-    fits = {"51 points": plain, "+ outline": replace(plain, outline="dynamic"),
-            "+ outline fixed": replace(plain, outline="fixed"),
+    auto = replace(plain, **(overrides or {}))
+    fits = {"51 points": plain, "+ outline": replace(auto, outline="dynamic"),
+            "+ outline edge": replace(auto, outline="dynamic", outline_match="edge"),
+            "+ outline fixed": replace(auto, outline="fixed"),
             "51 per-point": replace(plain, point_variance=v_in),
-            "+ outline per-point": replace(plain, outline="dynamic", point_variance=v_in,
+            "+ outline per-point": replace(auto, outline="dynamic", point_variance=v_in,
                                            outline_variance=v_out),
             "preset": config.fit} if fits is None else fits
+    if rows:
+        fits = {k: v for k, v in fits.items() if k == "51 points" or k in rows}
     scores = {k: [] for k in fits}
     missed = 0
     for r in records:
@@ -287,21 +307,28 @@ def jaw_photos(count, people="validation", fits=None, outline_net=None):
             fit = fit_landmarks(found.inner, ids, model, cfg, outline=found.outline)
             X = model.shape(fit.identity, fit.expression).astype(np.float64)
             normals = vertex_normals(X, model.triangles)
-            jaw = outline_vertices(truth[:17], X, normals, fit.pose, model)
-            d = np.linalg.norm(fit.pose.project(X[jaw]) - truth[:17], axis=1) / eyes
+            d = []
+            for mode in ("contour", "edge"):
+                jaw = outline_vertices(truth[:17], X, normals, fit.pose, model, mode=mode)
+                d.append(np.linalg.norm(fit.pose.project(X[jaw]) - truth[:17], axis=1) / eyes)
             px = np.sqrt(((fit.pose.project(X[ids]) - truth[inner]) ** 2).sum(1).mean())
-            scores[name].append((np.mean(d), px, np.linalg.norm(fit.identity)))
+            scores[name].append((np.mean(d[0]), px, np.linalg.norm(fit.identity),
+                                 np.mean(d[1])))
     print(f"faces68 {people}, {len(records)} people (one photo each), {missed} without a "
           "confident face; the AUTOMATIC points fitted, scored against the annotation")
+    if overrides:
+        print(f"point fit settings of the outline rows: {overrides}")
     print(f"{'point fit':>20s} {'jaw / eyes':>10s} {'p90':>6s} {'inner px':>8s} "
-          f"{'jaw better':>10s} {'jaw change':>10s} {'||c||':>6s}")
+          f"{'jaw better':>10s} {'jaw change':>10s} {'||c||':>6s} {'jaw edge':>8s} {'p90':>6s} "
+          f"{'better':>6s}")
     base = np.array(scores[next(iter(fits))])
     for name in fits:
         a = np.array(scores[name])
         change = a[:, 0] - base[:, 0]
         print(f"{name:>20s} {np.median(a[:, 0]):10.4f} {np.percentile(a[:, 0], 90):6.3f} "
               f"{np.median(a[:, 1]):8.2f} {np.mean(change < 0):10.2f} {np.median(change):+10.4f} "
-              f"{np.median(a[:, 2]):6.2f}")
+              f"{np.median(a[:, 2]):6.2f} {np.median(a[:, 3]):8.4f} "
+              f"{np.percentile(a[:, 3], 90):6.3f} {np.mean(a[:, 3] < base[:, 3]):6.2f}")
 
 
 def time_stage(runs=3, **overrides):
@@ -349,13 +376,20 @@ def photos_main():
                     help="the SynthesisConfig field --weights sets (e.g. ratio_weight)")
     ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                     help="a SynthesisConfig field (a Python literal), repeatable")
+    ap.add_argument("--fit", action="append", default=[], metavar="NAME=VALUE",
+                    help="with --automatic: a LandmarkFitConfig field (a Python literal, or a "
+                         "bare word for a string) for the outline rows, repeatable")
+    ap.add_argument("--rows", default=None,
+                    help="with --automatic: comma list of the rows to run (default: all)")
     args = ap.parse_args()
     if args.photos == 0:
         return time_stage(**_literals(args.set))
     if args.automatic:
         if args.people == "smoke":
             ap.error("--automatic runs on faces68's validation or calibration people")
-        return jaw_photos(args.photos, args.people, outline_net=args.outline_net)
+        return jaw_photos(args.photos, args.people, outline_net=args.outline_net,
+                          overrides=_literals(args.fit),
+                          rows=args.rows.split(",") if args.rows else None)
     overrides = _literals(args.set)
     photos(args.photos, [float(w) for w in args.weights.split(",")], args.people,
            args.weight_field, **overrides)

@@ -34,15 +34,16 @@ scale and all v_j = 1 (the default, empty) is the paper's fit exactly.
 
 The face's outline (beyond the paper): the 17 jaw-line points o_k of the iBUG 68, when
 given and ``outline`` is "dynamic", enter the same linear system as the points, each on the
-vertex of its stretch of the jaw that lies on the current shape's occluding contour and
-projects nearest to it (``core.fitting.outline.outline_vertices``: dynamic correspondence,
-as eos does), matched anew every pass from the second on (the first pass's frontal start
-has no contour worth matching); their residuals weigh 1 / ``outline_variance``, and, with
-``outline_huber``, less where a point lies far from the current contour (Huber's norm,
-reweighted each pass).  No z-buffer
-here: every contour vertex of a stretch counts as seen.  "fixed" puts them on the model's
-fixed outline vertices (``model.landmarks68[:17]``), for comparison.  The fit stops when the
-update is negligible and the correspondences no longer change.
+vertex of its stretch of the jaw that ``outline_match``'s rule picks for the current shape
+and pose and that projects nearest to it (``core.fitting.outline.outline_vertices``: dynamic
+correspondence, as eos does; "edge" keeps the jaw's underside and the neck out), matched
+anew every pass once the inner points' fit has converged (or used ``passes``: its state is
+the outline's start), for up to ``passes`` more; their residuals weigh 1 /
+``outline_variance`` (and, with ``outline_huber``, less where a point lies far: Huber's
+norm, reweighted each pass).  No z-buffer here.  "fixed" puts them on the model's fixed
+outline vertices, for comparison.  The fit stops when the update is negligible and the
+correspondences no longer change, and returns the state of least cost (``fit_cost``) of
+those it passed, the start's included: never worse than the inner points' fit.
 """
 
 import json
@@ -54,9 +55,9 @@ import numpy as np
 from ..errors import InvalidInput
 from ..model.camera import Pose, rodrigues
 from ..texture.rendering import vertex_normals
-from .outline import OUTLINE, contour_patch, outline_vertices
+from .outline import OUTLINE, OUTLINE_MATCHES, contour_patch, outline_vertices
 
-__all__ = ["LandmarkFitConfig", "LandmarkFit", "fit_landmarks", "map_solve",
+__all__ = ["LandmarkFitConfig", "LandmarkFit", "fit_landmarks", "fit_cost", "map_solve",
            "OBSERVABLE_EXPRESSIONS", "OUTLINE_MODES", "skew_columns", "measured_variance"]
 
 #: The automatic points' measured noise (``python -m core.training.point_noise``).
@@ -106,14 +107,20 @@ class LandmarkFitConfig:
     [0, 1] (most shapes are off in a face: the prior keeps them at 0 unless the points ask;
     0.3 chosen on synthetic faces, ``bench/expression.py --seed 0``);
     outline: how the 17 outline points are used when they are given: "off" (not at all),
-    "dynamic" (on the current occluding contour, re-matched every pass) or "fixed" (on the
+    "dynamic" (on the current occluding contour, re-matched every pass; ``outline_match``
+    says which vertices) or "fixed" (on the
     model's fixed outline vertices, for comparison);
     point_variance: each fitted point's noise variance relative to eta (n,) in the points'
     order (empty: 1 for all, the paper's fit);
     outline_variance: the same for the 17 outline points (empty: 1 for all);
     outline_huber: an outline point whose residual (cm, at the pass's start) exceeds this
     weighs huber / residual of its weight (Huber's norm by reweighting: a jaw point the
-    descent put off the face pulls less); None: plain least squares."""
+    descent put off the face pulls less); None: plain least squares;
+    outline_match: the "dynamic" outline's rule (``outline_vertices``' mode): "contour" (the
+    stretch's occluding contour) or "edge" (the contour above the jaw line or less than
+    ``outline_beneath`` cm beneath it, and the jaw line itself: no underside, no neck);
+    outline_pose: whether the outline's points move the camera too, or (False) the camera
+    is the inner points' alone for each shape (the outline shapes identity and expression)."""
 
     eta: float = 0.09
     n_identity: int = 100
@@ -125,6 +132,9 @@ class LandmarkFitConfig:
     point_variance: tuple = ()
     outline_variance: tuple = ()
     outline_huber: float = None
+    outline_match: str = "contour"
+    outline_beneath: float = 1.0
+    outline_pose: bool = True
 
     def __post_init__(self):
         if not self.eta > 0:
@@ -154,6 +164,15 @@ class LandmarkFitConfig:
         if self.outline_huber is not None and not self.outline_huber > 0:
             raise InvalidInput("LandmarkFitConfig.outline_huber is a residual in cm, above 0, "
                                f"or None; got {self.outline_huber!r}.")
+        if self.outline_match not in OUTLINE_MATCHES:
+            raise InvalidInput("LandmarkFitConfig.outline_match is one of "
+                               f"{', '.join(OUTLINE_MATCHES)}; got {self.outline_match!r}.")
+        if not self.outline_beneath >= 0:
+            raise InvalidInput("LandmarkFitConfig.outline_beneath is a distance in cm, 0 or "
+                               f"more; got {self.outline_beneath!r}.")
+        if not isinstance(self.outline_pose, bool):
+            raise InvalidInput("LandmarkFitConfig.outline_pose is True or False; got "
+                               f"{self.outline_pose!r}.")
         if self.outline_variance and len(self.outline_variance) != len(OUTLINE):
             raise InvalidInput("LandmarkFitConfig.outline_variance has one entry per outline "
                                f"point ({len(OUTLINE)}) or none; got "
@@ -239,8 +258,8 @@ class _Contour:
     """The outline candidates' patch of the face mesh (``contour_patch``) with the model's
     bases there, for ``outline_vertices`` on the current shape."""
 
-    def __init__(self, model, K, chosen):
-        self.model = model
+    def __init__(self, model, K, chosen, mode="contour", beneath=None):
+        self.model, self.mode, self.beneath = model, mode, beneath
         self.vertices, self.triangles = contour_patch(model)
         key = ("outline_patch_bases", K, tuple(chosen))
         if key not in model.cache:
@@ -259,7 +278,8 @@ class _Contour:
         normals = np.zeros((self.model.n_vertices, 3))
         full[self.vertices] = X
         normals[self.vertices] = vertex_normals(X, self.triangles)
-        return outline_vertices(outline, full, normals, pose, self.model)
+        return outline_vertices(outline, full, normals, pose, self.model, mode=self.mode,
+                                beneath=self.beneath)
 
 
 def fit_landmarks(points, vertex_ids, model, config=LandmarkFitConfig(), pose=None,
@@ -302,21 +322,27 @@ def fit_landmarks(points, vertex_ids, model, config=LandmarkFitConfig(), pose=No
                   else 1.0 / np.asarray(config.point_variance, np.float64))
     weights_out = (np.ones(len(OUTLINE)) if not config.outline_variance
                    else 1.0 / np.asarray(config.outline_variance, np.float64))
-    contour = _Contour(model, K, chosen) if use_outline and config.outline == "dynamic" else None
+    contour = (_Contour(model, K, chosen, config.outline_match, config.outline_beneath)
+               if use_outline and config.outline == "dynamic" else None)
     c, e = np.zeros(K), np.zeros(len(chosen))
     pose = pose or _initial_pose(X0_in, q)
     used = 0
-    matched = previous = None
-    for used in range(1, config.passes + 1):
+    matched = previous = best = None
+    joined = False                  # the outline joins once the inner points' fit converged
+    for used in range(1, config.passes * (2 if use_outline else 1) + 1):
         R, s, t = pose.rotation, pose.scale, pose.translation
-        if use_outline and config.outline == "fixed":
+        if joined and config.outline == "fixed":
             matched = np.array([model.landmarks68[j] for j in OUTLINE], np.int64)
-        elif use_outline and used > 1:
+        elif joined:
             matched = contour.match(outline, c, e, pose)
         if matched is None:
             X0, B, Dx, qa, weights = X0_in, B_in, Dx_in, q, weights_in
         else:
             X0o, Bo, Dxo = bases(matched)
+            cost = _cost(config, pose, c, e, X0_in + B_in @ c + Dx_in @ e, q,
+                         X0o + Bo @ c + Dxo @ e, outline)
+            if best is None or cost < best[0]:
+                best = (cost, c, e, pose, matched)
             X0, B, Dx = (np.concatenate([X0_in, X0o]), np.concatenate([B_in, Bo]),
                          np.concatenate([Dx_in, Dxo]))
             qa = np.concatenate([q, outline])
@@ -342,8 +368,17 @@ def fit_landmarks(points, vertex_ids, model, config=LandmarkFitConfig(), pose=No
         if weights is not None:                    # each residual by 1 / sqrt(v_j)
             root = np.repeat(np.sqrt(weights), 2)
             Q, D, P, y = Q * root[:, None], D * root[:, None], P * root[:, None], y * root
-        Pp = np.linalg.pinv(P)
-        M = np.eye(2 * n) - P @ Pp
+        if matched is None or config.outline_pose:
+            Pp = np.linalg.pinv(P)
+            M = np.eye(2 * n) - P @ Pp
+        else:
+            # The camera from the inner points alone, p = pinv(P_in) (y - Q c - D e)_in; every
+            # residual is then M (y - Q c - D e) with M below, exactly (the outline's rows see
+            # the camera move, they do not move it).
+            m = 2 * n_points
+            Pp = np.zeros((6, 2 * n))
+            Pp[:, :m] = np.linalg.pinv(P[:m])
+            M = np.eye(2 * n) - P @ Pp
         if chosen:
             c, e = _map_solve_with_expression(M @ Q, M @ D, M @ y, config.eta,
                                               config.expression_mean, e)
@@ -355,9 +390,18 @@ def fit_landmarks(points, vertex_ids, model, config=LandmarkFitConfig(), pose=No
         settled = (not use_outline or config.outline == "fixed"
                    or (previous is not None and np.array_equal(previous, matched)))
         previous = matched
-        if (settled and np.linalg.norm(w) < config.tolerance and abs(ds) < config.tolerance * s
-                and np.linalg.norm(dt) < config.tolerance * s):
+        small = (np.linalg.norm(w) < config.tolerance and abs(ds) < config.tolerance * s
+                 and np.linalg.norm(dt) < config.tolerance * s)
+        if use_outline and not joined:
+            joined = small or used == config.passes
+        elif settled and small:
             break
+    if best is not None:            # the outline's rule re-matched at the end: never worse
+        end = contour.match(outline, c, e, pose) if contour is not None else matched
+        X0o, Bo, Dxo = bases(end)
+        if _cost(config, pose, c, e, X0_in + B_in @ c + Dx_in @ e, q, X0o + Bo @ c + Dxo @ e,
+                 outline) > best[0]:
+            _, c, e, pose, matched = best
     X = X0_in + B_in @ c + Dx_in @ e
     projected = pose.project(X)
     residual = float(np.sqrt(((projected - q) ** 2).sum(1).mean()))
@@ -370,3 +414,36 @@ def fit_landmarks(points, vertex_ids, model, config=LandmarkFitConfig(), pose=No
         outline_px = float(np.sqrt(((po - outline) ** 2).sum(1).mean()))
     return LandmarkFit(c, pose, residual, float(np.linalg.norm(c)), used, projected, weights,
                        matched, outline_px)
+
+
+def _cost(config, pose, c, e, X_in, q, X_out=None, outline=None):
+    """Eq. 21's cost (cm^2, with the expression prior) at a state: the points at X_in (n,3),
+    the outline's at X_out (17,3) (None: no outline), each squared residual over its
+    relative variance (no Huber)."""
+    def term(X, p, v):
+        r = ((pose.project(X) - p) / pose.scale) ** 2
+        return float((r.sum(1) / (np.asarray(v) if v else 1.0)).sum())
+    cost = term(X_in, q, config.point_variance) + (
+        0.0 if X_out is None else term(X_out, outline, config.outline_variance))
+    return cost + config.eta * (float(c @ c) + 2 / config.expression_mean * float(np.sum(e)))
+
+
+def fit_cost(fit, points, vertex_ids, model, config=LandmarkFitConfig(), outline=None):
+    """The cost ``fit_landmarks`` minimises (cm^2, Eq. 21 with the expression prior) at the
+    state of ``fit`` (a ``LandmarkFit``): the points' squared residuals (px over the pose's
+    scale) over their relative variances, and, with ``outline`` (17,2) px and
+    ``config.outline`` not "off", the outline's, each on the vertex ``config``'s rule matches
+    it to at that state (re-matched here: a function of the state alone); plus eta ||c||^2 +
+    2 eta / expression_mean * sum(e).  Plain squares (no Huber)."""
+    c = np.asarray(fit.identity, np.float64)
+    full = np.asarray(fit.expression, np.float64)
+    X = model.shape(np.r_[c, np.zeros(model.n_identity - len(c))], full).astype(np.float64)
+    e = full[[list(model.expression_names).index(n) for n in config.expressions]]
+    X_out = None
+    if outline is not None and config.outline != "off":
+        X_out = X[model.landmarks68[list(OUTLINE)] if config.outline == "fixed" else
+                  outline_vertices(outline, X, vertex_normals(X, model.triangles), fit.pose,
+                                   model, mode=config.outline_match,
+                                   beneath=config.outline_beneath)]
+    return _cost(config, fit.pose, c, e, X[np.asarray(vertex_ids, np.int64)],
+                 np.asarray(points, np.float64).reshape(-1, 2), X_out, outline)

@@ -7,12 +7,27 @@ the outline.  So, as eos does, each outline point is matched anew for every pose
 model vertex of its own stretch of the jaw that lies on the current occluding contour
 (camera-space normal about perpendicular to the view, seen) and projects nearest to it.
 
+The "edge" rule (``mode="edge"``): the annotated outline is the face's visible edge, which
+is the occluding contour only where the face turns away (the cheek of a turned face's far
+side); on the near side and at the chin it is the jaw's lower edge, a line on the skin (the
+ICT face region runs on down the neck, so the jaw's underside and the neck, not the jaw line,
+are what turn edge-on there).  So the candidates of "edge" are the stretch's contour vertices
+on the face's side of the jaw line (``jaw_line``: the mean face's mesh path through the
+model's fixed outline vertices) or less than ``_BENEATH_CM`` beneath it (the rounded jaw's
+own edge; nothing deeper: no underside or neck vertex), and the
+jaw line's own vertices of the stretch that do not face away; each point takes the one that
+projects nearest (on the jaw line it slides along the line, as eos's contour does).
+
 Coordinates: model cm (y up, +z front), image px (x right, y down).  Plain numpy.
 """
 
 import numpy as np
 
-__all__ = ["OUTLINE", "outline_candidates", "outline_vertices", "contour_patch"]
+__all__ = ["OUTLINE", "OUTLINE_MATCHES", "outline_candidates", "outline_vertices",
+           "contour_patch", "jaw_line", "edge_candidates"]
+
+#: The correspondence rules of ``outline_vertices``.
+OUTLINE_MATCHES = ("contour", "edge")
 
 #: The iBUG 68 indices of the outline (jaw-line) points, subject's right ear to left ear.
 OUTLINE = tuple(range(17))
@@ -20,6 +35,8 @@ OUTLINE = tuple(range(17))
 #: How far (cm, on the mean face) from an outline point's fixed model vertex its contour
 #: candidates may lie.
 _RADIUS_CM = 4.5
+#: How far (cm) beneath the jaw line the "edge" rule still takes a contour vertex.
+_BENEATH_CM = 1.0
 #: |camera normal . view| below this is on the occluding contour.
 _CONTOUR_COS = 0.3
 
@@ -60,19 +77,97 @@ def contour_patch(model, radius=_RADIUS_CM):
     return model.cache[key]
 
 
-def outline_vertices(points, vertices, normals, pose, model, seen=None, contour_cos=_CONTOUR_COS):
+def jaw_line(model):
+    """(L,) int64: the jaw line on the skin, the model vertices of the shortest path over the
+    mean face's edges (face region) from fixed outline vertex 0 through 1, 2, ... to 16
+    (``model.landmarks68[:17]``), in order, each once.  Cached on the model."""
+    key = ("jaw_line",)
+    if key not in model.cache:
+        from scipy.sparse import coo_matrix
+        from scipy.sparse.csgraph import dijkstra
+        a, b = model.regions["face"]
+        tri = model.triangles
+        tri = tri[(tri >= a).all(1) & (tri < b).all(1)]
+        e = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]])
+        X = model.mean.astype(np.float64)
+        w = np.linalg.norm(X[e[:, 0]] - X[e[:, 1]], axis=1) + 1e-9
+        n = model.n_vertices
+        graph = coo_matrix((np.r_[w, w], (np.r_[e[:, 0], e[:, 1]], np.r_[e[:, 1], e[:, 0]])),
+                           shape=(n, n)).tocsr()
+        fixed = [int(model.landmarks68[j]) for j in OUTLINE]
+        _, before = dijkstra(graph, indices=fixed[:-1], return_predecessors=True)
+        path = [fixed[0]]
+        for k, (u, v) in enumerate(zip(fixed[:-1], fixed[1:])):
+            step, x = [], v
+            while x != u:
+                step.append(x)
+                x = int(before[k, x])
+            path.extend(step[::-1])
+        _, first = np.unique(path, return_index=True)
+        model.cache[key] = np.asarray(path, np.int64)[np.sort(first)]
+    return model.cache[key]
+
+
+def edge_candidates(model, radius=_RADIUS_CM, beneath=None):
+    """Per outline point, the "edge" rule's candidates on the mean face: (above, line), two
+    int64 arrays of model vertices: ``above`` the stretch's vertices (``outline_candidates``)
+    not beneath the jaw line (beyond its nearest line vertex, along the surface direction
+    tangent x normal there signed away from the nose tip, by more than ``beneath`` cm; None:
+    ``_BENEATH_CM``), ``line`` the jaw line's vertices within the stretch.  Cached."""
+    beneath = _BENEATH_CM if beneath is None else float(beneath)
+    key = ("edge_candidates", float(radius), beneath)
+    if key not in model.cache:
+        from ..texture.rendering import vertex_normals
+        X = model.mean.astype(np.float64)
+        line = jaw_line(model)
+        L = X[line]
+        tangent = np.gradient(L, axis=0)
+        tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
+        a, b = model.regions["face"]
+        tri = model.triangles
+        tri = tri[(tri >= a).all(1) & (tri < b).all(1)]
+        normal = vertex_normals(X, tri)[line]
+        away = np.cross(tangent, normal)
+        away /= np.linalg.norm(away, axis=1, keepdims=True)
+        nose = X[model.landmarks68[30]]
+        away *= np.sign(((L - nose) * away).sum(1, keepdims=True))
+        on_line = np.zeros(model.n_vertices, bool)
+        on_line[line] = True
+        out = []
+        for j, cand in enumerate(outline_candidates(model, radius)):
+            d = np.linalg.norm(X[cand][:, None] - L[None], axis=2)
+            k = np.argmin(d, axis=1)
+            under = ((X[cand] - L[k]) * away[k]).sum(1) > beneath
+            out.append((cand[~under & ~on_line[cand]], cand[on_line[cand]]))
+        model.cache[key] = tuple(out)
+    return model.cache[key]
+
+
+def outline_vertices(points, vertices, normals, pose, model, seen=None, contour_cos=_CONTOUR_COS,
+                     mode="contour", beneath=None):
     """(17,) int64: for each outline point (17,2) px, the model vertex it corresponds to now.
 
     vertices (N,3) cm and unit normals (N,3), model axes, of the current shape (all model
     vertices, or at least the face region's); pose: the current ``Pose``; seen (N,) bool or
-    None: which vertices the z-buffer shows (None: all).  A point whose stretch has no
-    contour vertex keeps its fixed vertex (``model.landmarks68``).
+    None: which vertices the z-buffer shows (None: all); mode: "contour" (the stretch's
+    occluding-contour vertices) or "edge" (the contour above the jaw line, or less than
+    ``beneath`` cm beneath it, and the jaw line itself: ``edge_candidates``).  A point whose
+    stretch has no candidate keeps its fixed vertex (``model.landmarks68``).
     """
+    if mode not in OUTLINE_MATCHES:
+        raise ValueError(f"outline_vertices: mode is one of {OUTLINE_MATCHES}; got {mode!r}")
     q = np.asarray(points, np.float64).reshape(-1, 2)
     facing = normals @ pose.rotation[2]                      # cosine with the view direction
     out = np.array([model.landmarks68[j] for j in OUTLINE], np.int64)
-    for j, cand in enumerate(outline_candidates(model)):
-        ok = np.abs(facing[cand]) < contour_cos
+    stretches = (outline_candidates(model) if mode == "contour"
+                 else edge_candidates(model, beneath=beneath))
+    for j, cand in enumerate(stretches):
+        if mode == "contour":
+            ok = np.abs(facing[cand]) < contour_cos
+        else:
+            above, line = cand
+            cand = np.concatenate([above, line])
+            ok = np.r_[np.abs(facing[above]) < contour_cos, facing[line] > -contour_cos]
         if seen is not None:
             ok &= seen[cand]
         cand = cand[ok]

@@ -306,3 +306,95 @@ def test_the_measured_variances_are_shipped():
     assert np.mean(inner) == pytest.approx(1.0, abs=1e-3)
     assert all(v > 0 for v in inner + outline)
     LandmarkFitConfig(point_variance=inner, outline_variance=outline)   # a valid config
+
+
+# -- the outline's rule, its camera and its cost (issue 15, session 14) -------------------
+
+def _outline_case(model, seed):
+    """A synthetic face turned up to 30 degrees, its 51 inner points with 1.5 px of noise and
+    its outline on the true contour with 4 px of noise and a 1 cm push outwards on the
+    subject's left jaw (points 10-14: a detector's miss); (q, ids, outline)."""
+    rng = np.random.default_rng(seed)
+    c, pose, S = _synthetic(model, rng)
+    ids = _inner_ids(model)
+    q = pose.project(S[ids]) + rng.normal(0, 1.5, (len(ids), 2))
+    outline = _true_outline(model, S.astype(np.float64), pose) + rng.normal(0, 4.0, (17, 2))
+    centre = outline.mean(0)
+    push = outline[10:15] - centre
+    outline[10:15] += pose.scale * push / np.linalg.norm(push, axis=1, keepdims=True)
+    return q, ids, outline
+
+
+def _demo_case(model):
+    """make demo's photo's annotated points (smoke eos_lfpw image_0010.pts): (q, ids, outline)."""
+    from conftest import SMOKE
+    from core.landmarks.points import POINTS, read_pts
+    p68 = np.asarray(read_pts(SMOKE / "eos_lfpw" / "image_0010.pts"), np.float64)[:, :2]
+    return p68[list(POINTS)], _inner_ids(model), p68[:17]
+
+
+@pytest.mark.parametrize("match", ["contour", "edge"])
+@pytest.mark.parametrize("camera", [True, False])
+def test_the_outline_fit_never_raises_its_own_cost(model, match, camera):
+    """fit_cost (the outline's rule re-matched at the state) of the outline fit is never
+    above the converged 51-point fit's, its start, on synthetic faces and on make demo's
+    photo (where the contour rule matched from the second pass on, with the camera from the
+    inner points, ended at 8.07 against the 51-point fit's 7.71)."""
+    from dataclasses import replace
+    from core.fitting import OBSERVABLE_EXPRESSIONS
+    from core.fitting.map_fit import fit_cost
+    base = LandmarkFitConfig(eta=0.36, expressions=OBSERVABLE_EXPRESSIONS)
+    cfg = replace(base, outline="dynamic", outline_match=match, outline_pose=camera)
+    for case in [_outline_case(model, seed) for seed in range(3)] + [_demo_case(model)]:
+        q, ids, outline = case
+        fit = fit_landmarks(q, ids, model, cfg, outline=outline)
+        inner = fit_landmarks(q, ids, model, base)
+        assert (fit_cost(fit, q, ids, model, cfg, outline)
+                <= fit_cost(inner, q, ids, model, cfg, outline) + 1e-9)
+
+
+def test_fit_cost_is_what_the_fit_minimises(model, rng):
+    """Without the outline the converged fit's cost is a minimum: moving the identity or the
+    camera a little raises it."""
+    from dataclasses import replace
+    from core.fitting.map_fit import fit_cost
+    c, pose, S = _synthetic(model, rng)
+    ids = _inner_ids(model)
+    q = pose.project(S[ids]) + rng.normal(0, 1.5, (len(ids), 2))
+    cfg = LandmarkFitConfig(eta=0.36, passes=30)
+    fit = fit_landmarks(q, ids, model, cfg)
+    own = fit_cost(fit, q, ids, model, cfg)
+    for k in range(3):
+        d = np.zeros_like(fit.identity)
+        d[k] = 0.05
+        assert fit_cost(replace(fit, identity=fit.identity + d), q, ids, model, cfg) > own
+    moved = Pose(fit.pose.rotation, fit.pose.scale, fit.pose.translation + [1.0, 0.0])
+    assert fit_cost(replace(fit, pose=moved), q, ids, model, cfg) > own
+
+
+def test_the_camera_can_be_the_inner_points_alone(model):
+    """The whole outline pushed 3 cm sideways: with ``outline_pose`` (the default) the camera
+    follows it part way; without, the camera stays where the inner points put it, and the
+    fitted inner points stay nearer their own."""
+    from dataclasses import replace
+    q, ids, outline = _outline_case(model, 0)
+    base = LandmarkFitConfig(eta=0.36, outline="dynamic", outline_match="edge")
+    inner = fit_landmarks(q, ids, model, replace(base, outline="off"))
+    pushed = outline + [3.0 * inner.pose.scale, 0.0]
+    moves = fit_landmarks(q, ids, model, base, outline=pushed)
+    stays = fit_landmarks(q, ids, model, replace(base, outline_pose=False), outline=pushed)
+    shift = lambda f: abs(f.pose.translation[0] - inner.pose.translation[0]) / inner.pose.scale
+    print(f"camera shift cm: outline moves it {shift(moves):.2f}, inner points alone "
+          f"{shift(stays):.2f}; inner px {moves.residual_px:.2f} / {stays.residual_px:.2f}")
+    assert shift(moves) > 0.3 and shift(stays) < 0.5 * shift(moves)
+    assert stays.residual_px < moves.residual_px
+
+
+def test_the_new_outline_settings_are_checked():
+    from core.errors import InvalidInput
+    with pytest.raises(InvalidInput, match="outline_match is one of"):
+        LandmarkFitConfig(outline_match="nearest")
+    with pytest.raises(InvalidInput, match="outline_pose is True or False"):
+        LandmarkFitConfig(outline_pose=1)
+    with pytest.raises(InvalidInput, match="outline_beneath"):
+        LandmarkFitConfig(outline_beneath=-1.0)
