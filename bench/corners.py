@@ -30,7 +30,9 @@ Time: seconds per face, median, all stages together (dlib: detection + predictio
 MediaPipe: detection + mesh, as its script timed them, per photo; the models are loaded
 once and not counted).
 
-Per source (``--sets``; ``james`` too: renders of the menpo3d scan by ``bench/shape.py``,
+Per source (``--sets``; ``synthetic``: ``--synthetic-faces`` model faces rendered by
+``core.training.synthetic_crops`` from a seed its training never used, exact landmarks in the
+model's convention; ``james`` too: renders of the menpo3d scan by ``bench/shape.py``,
 turned by ``--james-yaws`` degrees, under its soft light and under a light from one side, with
 its 68 landmarks projected exactly, never trained on): faces68's validation people against their annotation as is, with
 the README's fixed bias removed, and moved to the model's convention
@@ -97,8 +99,11 @@ METHODS = ("regression", "classification", "full", "descent", "dlib")
 #: is refined, so the two share one run of the stages before); "cnn_alone" the same with
 #: the network's whole offset taken (``CnnConfig.blend`` 1); "cnn_single" the file's first
 #: network alone where it holds an ensemble (``CnnConfig.members`` 1; at ``--single-blend``,
-#: by default "cnn"'s blend), "cnn_single_alone" that at blend 1.
-VARIANTS = ("unmirrored", "once", "plain", "cnn", "cnn_alone", "cnn_single", "cnn_single_alone")
+#: by default "cnn"'s blend), "cnn_single_alone" that at blend 1; "cnn_b" and "cnn_b_alone" the
+#: same as "cnn" and "cnn_alone" with the weights of ``--cnn-weights-b`` (two trainings compared
+#: on one run of the stages: ``--paired cnn:cnn_b``).
+VARIANTS = ("unmirrored", "once", "plain", "cnn", "cnn_alone", "cnn_single", "cnn_single_alone",
+            "cnn_b", "cnn_b_alone")
 #: Methods that give the six corners and the nose tip in original px from outside (all68
 #: holds only those seven of their 68).
 EXTERNAL = ("mediapipe",)
@@ -214,13 +219,15 @@ class Evaluation:
         return iter((self.results, self.truth, self.zoom, self.misses))
 
 
-def evaluate(records, methods, dl, models, rng=None, mediapipe=None, cnn=CNN, single=None):
+def evaluate(records, methods, dl, models, rng=None, mediapipe=None, cnn=CNN, single=None,
+             cnn_b=None):
     """Per method: estimates (n, 7, 2) crop px and seconds (n,); plus the true corners
     (n, 7, 2) crop px, the crops' zoom (n,) and how often dlib's and MediaPipe's detectors
     missed; and the 68-point truth and estimates (``Evaluation``).  ``mediapipe``: the cache
     of ``load_mediapipe`` when "mediapipe" is among the methods; ``single``: the CnnConfig of
-    "cnn_single" (None: ``cnn`` with members 1)."""
+    "cnn_single" (None: ``cnn`` with members 1); ``cnn_b``: that of "cnn_b" (None: ``cnn``)."""
     single = replace(cnn, members=1) if single is None else single
+    cnn_b = cnn if cnn_b is None else cnn_b
     est = {m: [] for m in methods}
     secs = {m: [] for m in methods}
     all68 = {m: [] for m in methods if m in ("descent", "dlib") + VARIANTS + EXTERNAL}
@@ -241,7 +248,9 @@ def evaluate(records, methods, dl, models, rng=None, mediapipe=None, cnn=CNN, si
                "cnn_alone": CornerConfig(stages="full", cnn=replace(cnn, blend=1.0)),
                "cnn_single": CornerConfig(stages="full", cnn=single),
                "cnn_single_alone": CornerConfig(stages="full",
-                                                cnn=replace(single, blend=1.0))}
+                                                cnn=replace(single, blend=1.0)),
+               "cnn_b": CornerConfig(stages="full", cnn=cnn_b),
+               "cnn_b_alone": CornerConfig(stages="full", cnn=replace(cnn_b, blend=1.0))}
     for rec in records:
         shared = None
         truth = np.array([rec.points.get(n, (np.nan, np.nan)) for n in NAMES], float)
@@ -380,6 +389,13 @@ def main():
                     help="yaws (degrees) of the james renders (--sets james)")
     ap.add_argument("--cnn-weights", default=None, metavar="DIR",
                     help="directory of cnn.npz for --methods ...,cnn (default: core/weights)")
+    ap.add_argument("--cnn-weights-b", default=None, metavar="DIR",
+                    help="directory of a second cnn.npz for --methods ...,cnn_b,cnn_b_alone "
+                         "(its blend and members those of \"cnn\")")
+    ap.add_argument("--synthetic-faces", type=int, default=60, metavar="N",
+                    help="how many synthetic renders --sets synthetic draws")
+    ap.add_argument("--synthetic-seed", type=int, default=1000, metavar="S",
+                    help="their seed (the corner network's synthetic training crops: seed 0)")
     ap.add_argument("--cnn-blend", type=float, default=CNN.blend,
                     help="CnnConfig.blend of \"cnn\" (and \"cnn_single\"; default %(default)s)")
     ap.add_argument("--cnn-members", type=int, default=None, metavar="K",
@@ -415,6 +431,7 @@ def main():
                        "blend": args.cnn_blend, "members": args.cnn_members})
     single = replace(cnn, members=1, blend=(args.cnn_blend if args.single_blend is None
                                             else args.single_blend))
+    cnn_b = replace(cnn, weights_dir=args.cnn_weights_b)
     PAIRS[:] = [tuple(p.split(":")) for p in args.paired.split(",") if p]
     print(f"cnn: blend {cnn.blend}, members {cnn.members or 'all'}; cnn_single: blend "
           f"{single.blend}, members 1")
@@ -431,7 +448,7 @@ def main():
           f"{'yes' if descent_meta.outline_steps is not None else 'no'}")
     if "faces68" in sets:
         val = bench_records(["faces68"], args.every)
-        ev = evaluate(val, methods, dl, models, rng, mediapipe, cnn, single)
+        ev = evaluate(val, methods, dl, models, rng, mediapipe, cnn, single, cnn_b)
         res, truth, zoom, misses = ev
         table("faces68 validation people (truth: the faces68 annotation as is)", res, truth,
               ev.missed)
@@ -451,7 +468,7 @@ def main():
         saved.update(_arrays("faces68", ev, model68=model68))
     if "smoke" in sets:
         smoke = bench_records(["smoke"], args.every)
-        ev = evaluate(smoke, methods, dl, models, rng, mediapipe, cnn, single)
+        ev = evaluate(smoke, methods, dl, models, rng, mediapipe, cnn, single, cnn_b)
         res, truth, _, misses = ev
         table("smoke (all annotated faces with six corners)", res, truth, ev.missed)
         sources = np.array([r.source for r in smoke])
@@ -464,7 +481,7 @@ def main():
         saved.update(_arrays("smoke", ev, sources=sources))
     if "james" in sets:
         recs = james_records([float(y) for y in args.james_yaws.split(",")])
-        ev = evaluate(recs, methods, dl, models, rng, cnn=cnn, single=single)
+        ev = evaluate(recs, methods, dl, models, rng, cnn=cnn, single=single, cnn_b=cnn_b)
         res, truth, _, misses = ev
         table("james renders (the scan's landmarks projected: exact)", res, truth, ev.missed)
         sources = np.array([r.source for r in recs])
@@ -472,6 +489,17 @@ def main():
             table(f"  {source}", res, truth, select=sources == source)
         point_tables("james renders", ev, ev.truth68)
         saved.update(_arrays("james", ev, sources=sources))
+    if "synthetic" in sets:
+        recs = synthetic_records(args.synthetic_faces, args.synthetic_seed)
+        ev = evaluate(recs, methods, dl, models, rng, cnn=cnn, single=single, cnn_b=cnn_b)
+        res, truth, _, misses = ev
+        table(f"synthetic renders (seed {args.synthetic_seed}; the model's landmark vertices "
+              "projected: exact, the model's convention)", res, truth, ev.missed)
+        sources = np.array([r.source for r in recs])
+        for source in sorted(set(sources)):
+            table(f"  {source}", res, truth, select=sources == source)
+        point_tables("synthetic renders", ev, ev.truth68)
+        saved.update(_arrays("synthetic", ev, sources=sources))
     if args.save:
         np.savez(args.save, **saved)
         print(f"saved {args.save}")
@@ -517,6 +545,35 @@ def james_records(yaws, size=640):
             path = folder / f"james_yaw{yaw:+.0f}_{name}.png"
             cv2.imwrite(str(path), image[..., ::-1])
             out.append(FaceRecord(path, from_ibug68(p68), p68, path.stem, f"james_{name}"))
+    return out
+
+
+def synthetic_records(n, seed):
+    """FaceRecords of n synthetic model faces (``core.training.synthetic_crops.render_face``,
+    its default config, face i from ``default_rng([seed, i])``: the corner network's
+    training crops use seed 0, so another seed gives faces it never saw) written to a
+    temporary folder; the points are the model's 68 landmark vertices projected (the
+    outline's on the occluding contour); source "synthetic_soft" or "synthetic_side" (the
+    hard side light)."""
+    import tempfile
+    import cv2
+    from core.fitting.synthesis import colour_model_or_standin
+    from core.landmarks.points import from_ibug68
+    from core.model.morphable_model import load_model
+    from core.training.cnn import fit_records
+    from core.training.datasets import FaceRecord
+    from core.training.synthetic_crops import background_photos, render_face
+    model = load_model()
+    colour = colour_model_or_standin(model)
+    photos = background_photos(fit_records(), seed=seed)
+    folder = Path(tempfile.mkdtemp(prefix="likeness_synthetic_"))
+    out = []
+    for i in range(n):
+        r = render_face(model, colour, np.random.default_rng([seed, i]), photos=photos)
+        path = folder / f"synthetic_{seed}_{i:03d}.png"
+        cv2.imwrite(str(path), r.image[..., ::-1])
+        out.append(FaceRecord(path, from_ibug68(r.points68), r.points68, path.stem,
+                              "synthetic_side" if r.side_light else "synthetic_soft"))
     return out
 
 

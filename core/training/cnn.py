@@ -382,6 +382,8 @@ def train(out_dir=WEIGHTS_DIR, epochs=20, seed=0, log=print, threads=1, every=0,
     if o.lr != 2e-3:
         extra["flags"].append(("lr", o.lr))
         extra["training"]["peak_lr"] = o.lr
+        extra["training"]["optimiser"] = (f"Adam, one-cycle lr {o.lr:g}, batch 256, weight "
+                                          "decay 1e-5")
 
     def checkpoint(net, epoch, history):
         if every and epoch % every == 0 and epoch < epochs:
@@ -466,16 +468,19 @@ def calibration_cache(path, every=2, log=print):
 
 
 def evaluate(cache, directory, log=print, members=(None,), iterations=(1, 2, 3),
-             blends=(0.5, 0.75, 1.0), reference=CnnConfig(enabled=True, members=1)):
+             blends=(0.5, 0.75, 1.0), reference=CnnConfig(enabled=True, members=1),
+             against=None):
     """Six-corner NME and nose px on the pipeline's last crops of the calibration people
     (``cache``: an npz of grey (n, 200, 200), points (n, 7, 2) found by the shipped
     pipeline there, truth (n, 7, 2) in the model's convention) for ensemble sizes
     (``members``: CnnConfig.members, None all), iterations and blends; each row paired
     against the pipeline without the network and against ``reference`` (by default the
-    file's first network alone at the default blend)."""
+    file's first network alone at the default blend), run on the file in ``against`` when
+    given (another training to compare with, paired; None: ``directory``'s)."""
     from ..landmarks.cnn import load_cnn_model
     a = np.load(cache)
     model = load_cnn_model(directory)
+    ref_model = model if against is None else load_cnn_model(against)
     truth, found = a["truth"], a["points"]
     eye = np.linalg.norm(truth[:, 3] - truth[:, 0], axis=1)
 
@@ -483,17 +488,18 @@ def evaluate(cache, directory, log=print, members=(None,), iterations=(1, 2, 3),
         e = np.linalg.norm(p - truth, axis=-1)
         return e[:, :6].mean(1) / eye, e[:, 6]
 
-    def run(cfg):
-        return score(np.array([refine_with_cnn(g, f, model, cfg).positions
+    def run(cfg, net=model):
+        return score(np.array([refine_with_cnn(g, f, net, cfg).positions
                                for g, f in zip(a["grey"], found)]))
 
     def paired(d):
         return f"{d.mean():+.5f} se {d.std(ddof=1) / np.sqrt(len(d)):.5f}"
     base, nose = score(found)
-    ref, ref_nose = run(reference)
+    ref, ref_nose = run(reference, ref_model)
     log(f"{len(truth)} faces, {len(model.members)} networks; pipeline without the network: "
         f"six-corner NME {base.mean():.5f}, nose {nose.mean():.2f} px; reference (members "
-        f"{reference.members}, blend {reference.blend}, iterations {reference.iterations}): "
+        f"{reference.members}, blend {reference.blend}, iterations {reference.iterations}"
+        f"{'' if against is None else ', of ' + str(against)}): "
         f"NME {ref.mean():.5f}, nose {ref_nose.mean():.2f} px")
     for k in members:
         for it in iterations:
@@ -541,6 +547,11 @@ def main(argv=None):
                     help="with --evaluate: ensemble sizes to score (CnnConfig.members; 'all')")
     ap.add_argument("--evaluate-iterations", default="1,2,3", metavar="I,I,...",
                     help="with --evaluate: iterations to score")
+    ap.add_argument("--evaluate-against", default=None, metavar="DIR",
+                    help="with --evaluate: pair every row against DIR's cnn.npz (another "
+                         "training) instead of --out's first network")
+    ap.add_argument("--against-members", default="1", metavar="K",
+                    help="with --evaluate-against: how many of its networks ('all': every one)")
     args = ap.parse_args(argv)
     log = lambda s: print(s, flush=True)  # noqa: E731
     if args.reference_fixture:
@@ -552,7 +563,9 @@ def main(argv=None):
     if args.evaluate:
         ks = [None if k == "all" else int(k) for k in args.evaluate_members.split(",")]
         its = [int(i) for i in args.evaluate_iterations.split(",")]
-        evaluate(args.evaluate, args.out, log, ks, its)
+        k = None if args.against_members == "all" else int(args.against_members)
+        evaluate(args.evaluate, args.out, log, ks, its,
+                 reference=CnnConfig(enabled=True, members=k), against=args.evaluate_against)
         return
     if args.join:
         ensemble(args.join.split(","), args.out, log)
