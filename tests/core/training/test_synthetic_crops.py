@@ -84,3 +84,32 @@ def test_a_hard_side_light_darkens_one_side():
     left = grey[skin & (np.arange(grey.shape[1])[None, :] < mid)].mean()
     right = grey[skin & (np.arange(grey.shape[1])[None, :] >= mid)].mean()
     assert max(left, right) > 1.5 * min(left, right)
+
+
+def test_the_shipped_pipeline_finds_a_synthetic_renders_exact_corners():
+    """Three renders of a seed no training used: the shipped corner stages (detector, corner
+    stages, descent and network, as the reconstruction runs them) put the six corners within a
+    few crop px of the model's projected landmark vertices (bench/corners.py --sets synthetic
+    measures more faces)."""
+    from core.detection.crop import crop_square
+    from core.detection.detection import crop_face, detect_faces
+    from core.fitting.synthesis import colour_model_or_standin
+    from core.landmarks.locating import locate_in_image
+    from core.model.morphable_model import load_model
+    from core.training.corner_data import reference_square
+    from core.training.face_boxes import matching_detection
+    from core.training.synthetic_crops import IBUG_SEVEN, render_face
+    model = load_model()
+    colour = colour_model_or_standin(model)
+    errors = []
+    for i in range(3):
+        r = render_face(model, colour, np.random.default_rng([1000, i]), NOISE_ONLY)
+        truth = r.points68[IBUG_SEVEN]
+        det = matching_detection(detect_faces(r.image), truth[:6])
+        crop = (crop_face(r.image, det) if det is not None
+                else crop_square(r.image, *reference_square(truth[:6])))
+        _, found = locate_in_image(r.image, crop)
+        e = np.linalg.norm(crop.from_original(found.points_original)[:6]
+                           - crop.from_original(truth[:6]), axis=1)
+        errors.append(e.mean())
+    assert np.mean(errors) < 4.0 and max(errors) < 6.0, errors
