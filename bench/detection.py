@@ -99,13 +99,23 @@ class Ours:
 
     def _hog_patch_scores(self, patches, x, full):
         from core.training.hog_detector import cbcl_negatives
-        F = cbcl_negatives(patches)
+        F, canvases = cbcl_negatives(patches, canvases=True)
         # the filters' responses at the anchor of the square (cbcl_negatives' blocks)
         r = (np.einsum("nabc,pabc->np", F, self.det.hog_filters_) + self.det.hog_biases_).max(1)
         passed = r >= self.det.hog_t_
         d = np.full(len(x), -np.inf)
         d[passed] = self.det.score_windows(x[passed])
-        face = self.det.hog_probability(d, 1, r) >= self.config.threshold
+        # the re-scorer (format 5 files) on the box of that square, the canvas its world
+        q = np.zeros(len(x))
+        if self.det.hog_rescore_ is not None:
+            from core.detection import hog as H
+            from core.detection.proposals import Pyramid
+            c = canvases.shape[1] / 2
+            side = H.template_side(self.det.hog_template_) / H.CONTEXT
+            for i in np.nonzero(passed)[0]:
+                q[i] = self.det.hog_rescores(Pyramid(canvases[i]),
+                                             [(c - side / 2, c - side / 2, side, side)])[0]
+        face = self.det.hog_probability(d, 1, r, q) >= self.config.threshold
         return np.where(passed, full, -1e9), face
 
 

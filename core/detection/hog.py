@@ -29,9 +29,11 @@ gives them at every anchor.
 
 import numpy as np
 
+from ..io.imageops import bilinear_sample
+
 __all__ = ["CELL", "STRIDE", "BINS", "TEMPLATE", "CONTEXT", "CLIP", "STEP", "hog_features",
            "responses", "coarse_responses", "responses_at", "cascade_responses",
-           "mirror_filter", "template_side", "level_boxes"]
+           "mirror_filter", "template_side", "level_boxes", "square_features", "MARGIN"]
 
 #: Cell side, level px.
 CELL = 4
@@ -51,6 +53,11 @@ STEP = 2 ** 0.25
 #: Block energy added before the normalisation (a block of gradient ~2 grey levels per px):
 #: flat or noisy regions normalise to small values instead of amplified noise.
 EPS = 4 * (CELL * CELL * 2.0) ** 2
+
+
+#: Level px around a filter's square sampled with it by :func:`square_features` (its cells'
+#: blocks lie inside).
+MARGIN = 8
 
 
 #: cos of the bins' lower edges 1..BINS-1 (float32, as the cosines are compared).
@@ -248,3 +255,23 @@ def level_boxes(iy, ix, s, template=TEMPLATE):
     x = (np.asarray(ix) * STRIDE) * s + (side - box) / 2
     y = (np.asarray(iy) * STRIDE) * s + (side - box) / 2
     return np.stack([x, y, np.full(len(x), box), np.full(len(x), box)], 1)
+
+
+def square_features(pyramid, cx, cy, box, template=TEMPLATE, mirror=False):
+    """The (template, template, BINS) float32 features of the filter square of a face box of
+    side ``box`` centred at (cx, cy), original px, as a filter at an anchor of a level sees
+    them: the square (the box grown by CONTEXT) and MARGIN level px around it resampled as
+    the pyramid levels are (level px u at original x0 + (u + 0.5) s - 0.5, from the base of
+    ``pyramid`` (``core.detection.proposals.Pyramid``) block-reduced by the largest power of
+    two <= s), optionally mirrored.  The HOG training's patches and the re-scorer's
+    (``core.detection.hog_proposals``) features."""
+    s = box * CONTEXT / template_side(template)
+    n = template_side(template) + 2 * MARGIN
+    m, base = pyramid.base(s)
+    u = (np.arange(n) + 0.5) * s - 0.5
+    half = template_side(template) / 2 + MARGIN
+    X, Y = np.meshgrid(cx - half * s + u, cy - half * s + u)
+    patch = bilinear_sample(base, (X - (m - 1) / 2) / m, (Y - (m - 1) / 2) / m)
+    F = hog_features(patch[:, ::-1] if mirror else patch)
+    k, i = CELL // STRIDE, MARGIN // STRIDE
+    return F[i:i + template * k:k, i:i + template * k:k]

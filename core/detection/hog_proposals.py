@@ -5,7 +5,10 @@ trained hog_rule and scored by the SVM over a neighbourhood of shifts and scales
 boxes are (the full SVM only on each box's best windows by the small one,
 :meth:`HogScanner.hog_decisions`), its best window then hill-climbed
 (:meth:`HogScanner.climb`), and its probability taken from the SVM decision, the count of
-merged filter maxima and the box's filter response (:meth:`HogScanner.hog_scored`,
+merged filter maxima, the box's filter response and, in files that have it (format 5), a
+re-scorer's score of the box (:meth:`HogScanner.hog_rescores`: a linear model on the HOG
+features of the box's filter square and of the square RESCORE_CONTEXT times as large, trained
+on the HOG path's own proposals on the training people's photos) (:meth:`HogScanner.hog_scored`,
 :meth:`HogScanner.hog_probability`; 0 below the file's floor on the SVM decision,
 ``hog_floor``).  An option, off by default (``HOG_INNER``): a box
 whose own windows fail is searched for a smaller face in its lower part
@@ -24,7 +27,8 @@ from ..errors import InvalidInput
 
 __all__ = ["HogScanner", "HOG_MAX", "HOG_OVERLAP", "HOG_REACH", "HOG_CLIMB", "HOG_FIRST",
            "HOG_FULL", "HOG_INSIDE", "HOG_INNER", "INNER_BELOW", "INNER_MAX",
-           "INNER_FULL", "INNER_ACCEPT", "INNER_GRID", "CLIMB_FROM", "HOG_FLOOR"]
+           "INNER_FULL", "INNER_ACCEPT", "INNER_GRID", "CLIMB_FROM", "HOG_FLOOR",
+           "RESCORE_CONTEXT", "HOG_RESCORE"]
 
 #: At most this many HOG proposals (the best groups) per image go to the SVM.
 HOG_MAX = 30
@@ -66,14 +70,21 @@ CLIMB_FROM = -1.5
 #: takes the file's ``hog_floor`` (-inf when the file has none, as before session 13's third
 #: part); a number replaces it (-inf: no floor), for trying others.
 HOG_FLOOR = None
+#: The re-scorer's second square: the box's side times this (the box and what is around it:
+#: an ear's box holds half a face, a face's box a head and shoulders).
+RESCORE_CONTEXT = 2.0
+#: False: the file's re-scorer left out (its Platt's E term with it; for comparison runs).
+HOG_RESCORE = True
 
 
 class HogScanner(Scanner):
     """:class:`core.detection.proposals.Scanner` and the HOG proposals.
 
-    ``platt_hog`` holds (A, B, C) or, from format 3 on, (A, B, C, D): p = 1 / (1 + exp(A d +
-    C log n + D r + B)) with d the final SVM decision, n the filter maxima merged into the
-    box and r its best filter response (format 2: D = 0), and 0 where d is below the optional
+    ``platt_hog`` holds (A, B, C) or, from format 3 on, (A, B, C, D), in format 5 files with
+    a re-scorer (A, B, C, D, E): p = 1 / (1 + exp(A d + C log n + D r + E s + B)) with d the
+    final SVM decision, n the filter maxima merged into the box, r its best filter response
+    (format 2: D = 0) and s the re-scorer's score (``hog_rescore_w`` (2, T, T, BINS),
+    ``hog_rescore_b`` (), :meth:`hog_rescores`; none: E = 0), and 0 where d is below the optional
     ``hog_floor`` () (fitted by ``core.training.hog_detector.decision_floor``: a wrong box
     with a high filter response, an ear beside the face, would otherwise be probable on a
     negative decision)."""
@@ -85,18 +96,26 @@ class HogScanner(Scanner):
             #: Platt's (A, B, C) of the HOG proposals and D, on the box's filter response.
             self.platt_hog_ = tuple(platt[:3])
             self.platt_hog_response_ = platt[3] if len(platt) > 3 else 0.0
+            #: E, on the re-scorer's score, and the re-scorer (weights (2 T T BINS,), bias).
+            self.platt_hog_rescore_ = platt[4] if len(platt) > 4 else 0.0
+            self.hog_rescore_ = (self.arrays["hog_rescore_w"].astype(np.float32).ravel(),
+                                 float(self.arrays["hog_rescore_b"])) \
+                if "hog_rescore_w" in self.arrays else None
             #: The pose filters' side, cells (read from their shape: format 3 has 6, format 4 more).
             self.hog_template_ = int(self.hog_filters_.shape[1])
             #: The floor on the SVM decision (-inf: none, files without ``hog_floor``).
             self.hog_floor_ = float(self.arrays["hog_floor"]) if "hog_floor" in self.arrays \
                 else -np.inf
 
-    def hog_probability(self, decision, count, response):
+    def hog_probability(self, decision, count, response, rescore=0.0):
         """The calibrated probability (float64) of HOG faces: final decisions, counts of
-        merged filter maxima and filter responses (equal shapes or scalars); 0 where the
-        decision is below the floor (``hog_floor_``, or HOG_FLOOR when set)."""
+        merged filter maxima, filter responses and re-scorer scores (equal shapes or
+        scalars; the score is unused without a re-scorer); 0 where the decision is below the
+        floor (``hog_floor_``, or HOG_FLOOR when set)."""
         a, b, c = self.platt_hog_
         b = b + self.platt_hog_response_ * np.asarray(response, np.float64)
+        if self.hog_rescore_ is not None and HOG_RESCORE:
+            b = b + self.platt_hog_rescore_ * np.asarray(rescore, np.float64)
         p = platt_probability((a, b, c), decision, count)
         floor = self.hog_floor_ if HOG_FLOOR is None else float(HOG_FLOOR)
         return np.where(np.asarray(decision, np.float64) >= floor, p, 0.0)
@@ -104,13 +123,22 @@ class HogScanner(Scanner):
     def hog_scored(self, grey, config, pyramid=None):
         """Every HOG proposal of ``grey`` (at most HOG_MAX) scored: [(reported box (4,)
         original px, final decision, count of merged filter maxima, filter response,
-        probability)], proposals the small RBF stage rejects left out.  Each box is mapped
+        probability)] of :meth:`hog_candidates`, less each proposal whose box lies inside a
+        more probable one's (HOG_INSIDE of its area): a part of that face.  No OpenCV.
+        ``pyramid``: the image's Pyramid (made here if not given)."""
+        out = [(box, d, n, r, float(self.hog_probability(d, n, r, q)))
+               for box, d, n, r, q in self.hog_candidates(grey, config, pyramid)]
+        return _outside_better(out)
+
+    def hog_candidates(self, grey, config, pyramid=None):
+        """Every HOG proposal of ``grey`` (at most HOG_MAX) the small RBF stage passes:
+        [(reported box (4,) original px, final decision, count of merged filter maxima,
+        filter response, re-scorer score (0.0 without a re-scorer))].  Each box is mapped
         to a scan window by hog_rule and the SVM scores it shifted by up to HOG_REACH window
         px and at 1/1.1 and 1.1 times its scale (as Haar boxes, ``Scanner._rule_windows``);
         the best window is hill-climbed (:meth:`climb`) when its decision is above
-        CLIMB_FROM.  A proposal whose box lies inside a more probable one's (HOG_INSIDE of
-        its area) is left out: a part of that face.  No OpenCV.  ``pyramid``: the image's
-        Pyramid (made here if not given)."""
+        CLIMB_FROM.  The rows :meth:`hog_scored` gives probabilities and Platt is fitted on
+        (``core.training.hog_detector.fit_hog_platt``)."""
         if self.hog_rule_ is None:
             raise InvalidInput("These detector weights have no HOG proposal stage; use "
                                f'DetectionConfig(proposals="cascade") or `{REMAKE}`.')
@@ -137,10 +165,30 @@ class HogScanner(Scanner):
                     box = self.report_box(np.array([[x0, y0, S * WINDOW, S * WINDOW]]))[0]
             if box is None:
                 continue
-            n = max(float(counts[k]), 1.0)
-            out.append((box, di, n, float(resp[k]),
-                        float(self.hog_probability(di, n, resp[k]))))
-        return _outside_better(out)
+            out.append((box, di, max(float(counts[k]), 1.0), float(resp[k])))
+        q = self.hog_rescores(pyramid, [o[0] for o in out])
+        return [(*o, float(v)) for o, v in zip(out, q)]
+
+    def hog_features_of(self, pyramid, boxes):
+        """The re-scorer's input (m, 2, T, T, BINS) float32 of reported boxes (m, 4) (x, y,
+        side, side), original px: the HOG features (``hog.square_features``) of each box's
+        filter square and of the square of a box RESCORE_CONTEXT times its side, same
+        centre."""
+        T = self.hog_template_
+        out = np.zeros((len(boxes), 2, T, T, hog.BINS), np.float32)
+        for i, (x, y, side, _) in enumerate(boxes):
+            for j, f in enumerate((1.0, RESCORE_CONTEXT)):
+                out[i, j] = hog.square_features(pyramid, x + side / 2, y + side / 2, f * side, T)
+        return out
+
+    def hog_rescores(self, pyramid, boxes):
+        """The re-scorer's scores (m,) float64 of reported boxes (m, 4): w . features + b
+        (:meth:`hog_features_of`); zeros without a re-scorer (or with HOG_RESCORE off)."""
+        if self.hog_rescore_ is None or not HOG_RESCORE or not len(boxes):
+            return np.zeros(len(boxes))
+        w, b = self.hog_rescore_
+        F = self.hog_features_of(pyramid, boxes).reshape(len(boxes), -1)
+        return F.astype(np.float64) @ w.astype(np.float64) + b
 
     def inner_search(self, pyramid, rect):
         """The best window inside a HOG box (x, y, side, side), original px, whose own

@@ -19,10 +19,11 @@ __all__ = ["Scorer", "WINDOW", "FORMAT_VERSION", "READ_VERSIONS", "REMAKE", "MIR
 WINDOW = 19
 #: The version of core/weights/detector.npz this code writes (2: version 1 and the HOG
 #: proposal stage's arrays; 3: platt_hog gains D, on the HOG box's filter response; 4: HOG
-#: filters of any side, read from their shape: 8x8 or 10x10 cells).
-FORMAT_VERSION = 4
+#: filters of any side, read from their shape: 8x8 or 10x10 cells; 5: optionally the HOG
+#: re-scorer, hog_rescore_w and hog_rescore_b, and platt_hog's E on its score).
+FORMAT_VERSION = 5
 #: The versions it reads (a version 1 file has no HOG stage).
-READ_VERSIONS = (1, 2, 3, 4)
+READ_VERSIONS = (1, 2, 3, 4, 5)
 #: The command that rebuilds the detector weights.
 REMAKE = "python -m core.training.detector"
 #: Final decisions above this are averaged with the mirrored window's (see score_windows).
@@ -104,7 +105,9 @@ class Scorer:
     ``core.detection.hog_proposals.HogScanner``, whose ``hog_probability`` uses all four);
     format 4: ``hog_w`` (P, T, T, 9), T > 6 (10 shipped; the side is read from the shape),
     and optionally ``hog_floor`` () float32, the SVM decision below which a HOG proposal's
-    probability is 0 (read by ``HogScanner``; none when absent).
+    probability is 0 (read by ``HogScanner``; none when absent); format 5: optionally
+    ``hog_rescore_w`` (2, T, T, 9) and ``hog_rescore_b`` (), a linear re-scorer of the HOG
+    boxes' features, with ``platt_hog`` (5,), E on its score (``HogScanner.hog_rescores``).
 
     The scanning (``core.detection.proposals.Scanner``) and the search
     (``core.detection.detection.Detector``) build on this class.

@@ -4,8 +4,10 @@ the seeds SEEDS, calibrated).
 
 The SVM stages, the Haar rule and both Platt sigmoids of the shipped file are kept as they are
 (bit for bit); this adds the arrays hog_w, hog_b, hog_mirror, hog_t, hog_rule and platt_hog
-(format 4: filters of hog.TEMPLATE cells, Platt's four coefficients) and hog_floor, the floor on
-the SVM decision below which a HOG proposal's probability is 0 (:func:`decision_floor`).
+(format 4: filters of hog.TEMPLATE cells, Platt's four coefficients; format 5: the re-scorer,
+hog_rescore_w and hog_rescore_b, and Platt's fifth coefficient on its score) and optionally
+hog_floor, the floor on the SVM decision below which a HOG proposal's probability is 0
+(:func:`decision_floor`).
 ``python -m core.training.detector`` calls :func:`train_hog` too, so that a full rebuild
 holds the stage.
 
@@ -29,9 +31,14 @@ Data (read in place from ../shared/data, never copied): the faces68 training peo
   chosen by a hash of each window's place (:func:`mine`), so that float noise in the
   features or responses (another summation order) changes the mined set only by the
   windows whose response it moves across -1;
+- the re-scorer (:func:`fit_rescorer`, ``--rescore-c``): a logistic regression on the HOG
+  features of each box and of the square twice its side, fitted on the HOG path's own
+  proposals on the training people's photos (its found faces against its other boxes: ears,
+  parts of the head, background), once the threshold and the rule below are set;
 - calibration people: the response threshold (so that a RECALL share of their faces keeps a
   proposal), the rule from a HOG box to the SVM's scan window, Platt's sigmoid on (SVM
-  decision, log merged maxima, filter response), optionally a floor on the decision (the
+  decision, log merged maxima, filter response, re-scorer score) over every scored proposal
+  (:func:`fit_hog_platt`), optionally a floor on the decision (the
   lowest decision of a calibration face found at p >= FLOOR_AT, less ``--floor-margin``; off
   by default), a calibration sweep.
 
@@ -64,7 +71,7 @@ POSE_SPLIT = 0.1
 #: Share of the calibration faces that must keep a proposal above the threshold.
 RECALL = 0.997
 #: Level px around the filter's square sampled with it (its cells' blocks lie inside).
-MARGIN = 8
+MARGIN = hog.MARGIN
 #: Badly cut face squares per training face among the negatives (displaced_negatives).
 DISPLACED = 4
 #: Head-part squares per training face among the negatives (head_negatives: the ears, the
@@ -95,6 +102,17 @@ ROLL_SPLIT = 0.0
 #: (docs/detection.md, session 13, third part).
 FLOOR_AT = 0.1
 FLOOR_MARGIN = -1.0
+#: C of the re-scorer's logistic regression (:func:`fit_rescorer`; ``--rescore-c``; 0: no
+#: re-scorer, the default): 0.1 was chosen by 5-fold cross-validation over the training
+#: people (the ROC area of its score on their proposals).  Off by default: on the calibration
+#: people it lowered the wrong boxes and kept every face at p >= 0.1, held out it lost two
+#: faces of the turned photos (docs/detection.md, session 14).
+RESCORE_C = 0.0
+RESCORE_C_CHOSEN = 0.1
+#: Platt's sigmoid fitted on every scored proposal (``--platt-all``; always with a
+#: re-scorer) instead of those left after the HOG_INSIDE rule with a placeholder sigmoid
+#: (:func:`fit_hog_platt`).
+PLATT_ALL = False
 
 def face_box(window):
     """The reported face box (x, y, side) of a face window (x0, y0, side) by
@@ -107,18 +125,9 @@ def face_box(window):
 
 def patch_features(grey_pyramid, cx, cy, box, mirror=False):
     """The (TEMPLATE, TEMPLATE, BINS) features of the filter square of a face box of side
-    ``box`` centred at (cx, cy), original px: the square and MARGIN level px around it
-    resampled as the pyramid levels are (level px u at original x0 + (u + 0.5) s - 0.5,
-    from the base block-reduced by the largest power of two <= s)."""
-    T = hog.template_side()
-    s = box * hog.CONTEXT / T
-    n = T + 2 * MARGIN
-    m, base = grey_pyramid.base(s)
-    u = (np.arange(n) + 0.5) * s - 0.5
-    X, Y = np.meshgrid(cx - (T / 2 + MARGIN) * s + u, cy - (T / 2 + MARGIN) * s + u)
-    patch = bilinear_sample(base, (X - (m - 1) / 2) / m, (Y - (m - 1) / 2) / m)
-    return block_at(hog.hog_features(patch[:, ::-1] if mirror else patch),
-                    MARGIN // hog.STRIDE, MARGIN // hog.STRIDE)
+    ``box`` centred at (cx, cy), original px (``core.detection.hog.square_features``: the
+    square and MARGIN level px around it resampled as the pyramid levels are)."""
+    return hog.square_features(grey_pyramid, cx, cy, box, mirror=mirror)
 
 
 def block_at(F, i, j):
@@ -322,10 +331,12 @@ def ear_negatives(faces, rng, per_face, windows=False):
     return _part_negatives(faces, rng, per_face, 2, place, windows)
 
 
-def cbcl_negatives(patches):
+def cbcl_negatives(patches, canvases=False):
     """Features of the CBCL 19x19 non-faces, each enlarged so that it spans the scan window
-    (1 / BOX_RULE scale of the box) and set in mid grey."""
-    out = []
+    (1 / BOX_RULE scale of the box) and set in mid grey; with ``canvases`` also the grey
+    canvases (n, 2 MARGIN + template side, same) float32, whose centre the filter's square
+    is (one level px per canvas px)."""
+    out, grey = [], []
     T = hog.template_side()
     n = T + 2 * MARGIN
     for p in patches:
@@ -337,7 +348,8 @@ def cbcl_negatives(patches):
         canvas[inside] = bilinear_sample(p.astype(np.float32), X, Y)[inside]
         out.append(block_at(hog.hog_features(canvas), MARGIN // hog.STRIDE,
                             MARGIN // hog.STRIDE))
-    return np.array(out)
+        grey.append(canvas)
+    return (np.array(out), np.array(grey)) if canvases else np.array(out)
 
 
 def scan(det, grey, config, min_response):
@@ -418,16 +430,56 @@ def fit_filters(pos, neg, seed, C):
 
 
 def with_hog(arrays, w, b, t=-1.0, rule=(0.7, 0.0, 0.0), platt=(-1e-3, 0.0, 0.0, 0.0),
-             mirror=(0, 1), floor=None):
+             mirror=(0, 1), floor=None, rescore=None):
     """A copy of the detector arrays with the HOG stage's (``hog_floor`` when ``floor`` is
-    not None), and its Detector."""
+    not None, the re-scorer's ``hog_rescore_w``, ``hog_rescore_b`` when ``rescore`` = (w, b)
+    is not None), and its Detector."""
     out = dict(arrays)
     out.update({"hog_w": np.asarray(w, np.float32), "hog_b": np.asarray(b, np.float32),
                 "hog_mirror": np.array(mirror, np.uint8), "hog_t": np.float32(t),
                 "hog_rule": np.array(rule, np.float32), "platt_hog": np.array(platt, np.float32)})
     if floor is not None:
         out["hog_floor"] = np.float32(floor)
+    if rescore is not None:
+        out["hog_rescore_w"] = np.asarray(rescore[0], np.float32)
+        out["hog_rescore_b"] = np.float32(rescore[1])
     return Detector(out), out
+
+
+def proposal_rows(det, faces, config):
+    """The HOG path's own proposals on ``faces`` ([(grey, p68, window)]): their re-scorer
+    features (m, 2, T, T, BINS) float32 (``HogScanner.hog_features_of``), whether each box
+    holds its face's corners (m,) bool, and the index of its face (m,): every proposal
+    ``det.hog_candidates`` scores (ears, parts of the head, background among them)."""
+    from ..detection.proposals import Pyramid
+    X, y, owner = [], [], []
+    for f, (grey, p68, _) in enumerate(faces):
+        pyramid = Pyramid(grey)
+        boxes = [q[0] for q in det.hog_candidates(grey, config, pyramid)]
+        if not boxes:
+            continue
+        X.append(det.hog_features_of(pyramid, boxes))
+        y += [box_holds(box, p68[CORNERS]) for box in boxes]
+        owner += [f] * len(boxes)
+    T = det.hog_template_
+    X = np.concatenate(X) if X else np.zeros((0, 2, T, T, hog.BINS), np.float32)
+    return X, np.array(y, bool), np.array(owner, int)
+
+
+def fit_rescorer(det, faces, config, C=None):
+    """The HOG re-scorer (w (2, T, T, BINS) float32, b float): an L2-regularised logistic
+    regression (scikit-learn, lbfgs, ``C``; None: RESCORE_C) of face / not a face on the
+    features of ``det``'s own proposals on ``faces`` (:func:`proposal_rows`; the training
+    people's photos), so that its score ranks the boxes this path proposes.  Also {C,
+    proposals, faces among them}."""
+    from sklearn.linear_model import LogisticRegression
+    X, y, _ = proposal_rows(det, faces, config)
+    C = RESCORE_C if C is None else C
+    model = LogisticRegression(C=C, max_iter=5000)
+    model.fit(X.reshape(len(X), -1).astype(np.float64), y)
+    return (model.coef_[0].reshape(X.shape[1:]).astype(np.float32),
+            float(model.intercept_[0]),
+            {"C": C, "proposals": int(len(y)), "faces": int(y.sum())})
 
 
 def decision_floor(det, faces, config, at=FLOOR_AT, margin=FLOOR_MARGIN):
@@ -444,17 +496,24 @@ def decision_floor(det, faces, config, at=FLOOR_AT, margin=FLOOR_MARGIN):
     return float(min(low)) - margin if low else None
 
 
-def fit_hog_platt(det, faces, config):
-    """Platt's (A, B, C, D) of the HOG proposals (``HogScanner.hog_probability``) on the
-    scored proposals of ``faces``, one per place as the detector keeps them (the better
-    decision first): a proposal is a face when its box holds the face's corners."""
+def fit_hog_platt(det, faces, config, every=False):
+    """Platt's (A, B, C, D) of the HOG proposals (``HogScanner.hog_probability``), (A, B, C,
+    D, E) when ``det`` has a re-scorer, on the scored proposals of ``faces``, one per place
+    (the better decision first): a proposal is a face when its box holds the face's
+    corners.  The proposals: with ``every`` (or a re-scorer) every one scored
+    (``HogScanner.hog_candidates``); else those ``det.hog_scored`` keeps by the HOG_INSIDE
+    rule, whose outcome depends on ``det``'s sigmoid (the placeholder's in :func:`calibrate`:
+    a box inside one of a higher decision left out), as the shipped files were fitted."""
     F, y = [], []
+    rescored = det.hog_rescore_ is not None
     for grey, p68, _ in faces:
         kept = []
-        for box, d, n, r, _ in sorted(det.hog_scored(grey, config), key=lambda q: -q[1]):
+        rows = det.hog_candidates(grey, config) if every or rescored else \
+            [(*q[:4], 0.0) for q in det.hog_scored(grey, config)]
+        for box, d, n, r, q in sorted(rows, key=lambda q: -q[1]):
             if all(box_overlap(box, [k])[0][0] <= config.overlap for k in kept):
                 kept.append(box)
-                F.append([d, np.log(n), r])
+                F.append([d, np.log(n), r] + ([q] if rescored else []))
                 y.append(box_holds(box, p68[CORNERS]))
     return fit_platt_features(np.array(F), y)
 
@@ -502,9 +561,13 @@ def train_filters(fit_faces, base_arrays, seed=0, C=0.01, quick=False, say=log,
 
 
 def calibrate(w, b, calib_faces, base_arrays, roll_split=ROLL_SPLIT, say=log,
-              floor_margin=FLOOR_MARGIN):
+              floor_margin=FLOOR_MARGIN, fit_faces=None, rescore_c=RESCORE_C,
+              platt_all=PLATT_ALL):
     """The HOG stage of filters (w, b) calibrated on calib_faces: the response threshold
-    (RECALL of the faces keep a box), the rule, Platt's sigmoid, the decision floor
+    (RECALL of the faces keep a box), the rule, the re-scorer (:func:`fit_rescorer` on
+    ``fit_faces``, the training people, with C ``rescore_c``; none when ``fit_faces`` is
+    None or ``rescore_c`` <= 0), Platt's sigmoid (:func:`fit_hog_platt`, on every scored
+    proposal with ``platt_all`` or a re-scorer), the decision floor
     (:func:`decision_floor` with ``floor_margin``; none when negative) and the calibration
     sweep.  Returns (the stage's arrays added to ``base_arrays`` (dict), metrics (dict))."""
     config = DetectionConfig(roll_angles=(), mirror=False, proposals="hog")
@@ -527,18 +590,27 @@ def calibrate(w, b, calib_faces, base_arrays, roll_split=ROLL_SPLIT, say=log,
     rule = fit_rule(det, calib_faces, config)
     say(f"HOG rule (side ratio, dx, dy): {np.round(rule, 3).tolist()}")
     det, _ = with_hog(base_arrays, w, b, t, rule, mirror=mirror)
-    platt = fit_hog_platt(det, calib_faces, config)
+    rescore = None
+    if fit_faces is not None and rescore_c > 0:
+        *rescore, rescore_info = fit_rescorer(det, fit_faces, config, rescore_c)
+        say(f"HOG re-scorer: {rescore_info}, |w| {np.linalg.norm(rescore[0]):.3f}, "
+            f"b {rescore[1]:.3f}")
+        det, _ = with_hog(base_arrays, w, b, t, rule, mirror=mirror, rescore=rescore)
+    platt = fit_hog_platt(det, calib_faces, config, every=platt_all)
     say(f"Platt (HOG proposals): {np.round(platt, 3).tolist()}")
-    det, arrays = with_hog(base_arrays, w, b, t, rule, platt, mirror=mirror)
+    det, arrays = with_hog(base_arrays, w, b, t, rule, platt, mirror=mirror, rescore=rescore)
     floor = decision_floor(det, calib_faces, config, margin=floor_margin)
     if floor is not None:
         say(f"HOG decision floor {floor:.3f}")
-        det, arrays = with_hog(base_arrays, w, b, t, rule, platt, mirror=mirror, floor=floor)
+        det, arrays = with_hog(base_arrays, w, b, t, rule, platt, mirror=mirror, floor=floor,
+                               rescore=rescore)
     sweep = calibration_sweep(det, calib_faces, config)
     metrics = {"threshold": t, "calibration_faces_above_threshold": float(np.mean(best >= t)),
                "rule": list(rule), "platt": list(platt), "calibration_sweep": sweep}
     if floor is not None:
         metrics["floor"] = floor
+    if rescore is not None:
+        metrics["rescorer"] = rescore_info
     return {k: v for k, v in arrays.items() if k not in base_arrays}, metrics
 
 
@@ -554,7 +626,8 @@ def mean_filters(filters):
 
 def train_hog(fit_faces, calib_faces, base_arrays, seed=0, C=0.01, quick=False, say=log,
               displaced=DISPLACED, rounds=ROUNDS, roll_split=ROLL_SPLIT, mined=None,
-              seeds=None, head=HEAD, ears=EARS, floor_margin=FLOOR_MARGIN):
+              seeds=None, head=HEAD, ears=EARS, floor_margin=FLOOR_MARGIN,
+              rescore_c=RESCORE_C, platt_all=PLATT_ALL):
     """The HOG stage's arrays (dict) and metrics (dict), trained on fit_faces and calibrated
     on calib_faces ([(grey, p68, face window)], core.training.detector_common.load_faces), added to
     the detector arrays ``base_arrays`` (whose SVM scores the proposals).  ``displaced``:
@@ -566,12 +639,14 @@ def train_hog(fit_faces, calib_faces, base_arrays, seed=0, C=0.01, quick=False, 
     (:func:`head_negatives`, 0 = none); ``ears``: ear-sized squares per face
     (:func:`ear_negatives`, 0 = none); ``seeds``: train the filters once per seed (None: ``seed``
     alone) and calibrate their mean (:func:`mean_filters`); ``floor_margin``: see
-    :func:`calibrate`."""
+    :func:`calibrate`; ``rescore_c``: C of the re-scorer fitted on fit_faces (0: none;
+    :func:`calibrate`); ``platt_all``: Platt on every scored proposal (:func:`calibrate`)."""
     seeds = tuple(seeds) if seeds else (seed,)
     runs = [train_filters(fit_faces, base_arrays, s, C, quick, say, displaced, rounds,
                           roll_split, mined, head, ears) for s in seeds]
     w, b = mean_filters([(r[0], r[1]) for r in runs])
-    added, metrics = calibrate(w, b, calib_faces, base_arrays, roll_split, say, floor_margin)
+    added, metrics = calibrate(w, b, calib_faces, base_arrays, roll_split, say, floor_margin,
+                               fit_faces, rescore_c, platt_all)
     metrics = {"positives": runs[0][2], "negatives": runs[0][3], **metrics}
     if len(seeds) > 1:
         metrics["seeds"] = list(seeds)
@@ -596,6 +671,13 @@ def main(argv=None):
     ap.add_argument("--floor-margin", type=float, default=FLOOR_MARGIN,
                     help="the decision floor lies this far below the lowest decision of a "
                          f"calibration face found at p >= {FLOOR_AT} (negative: no floor)")
+    ap.add_argument("--rescore-c", type=float, default=RESCORE_C,
+                    help="C of the re-scorer fitted on the HOG path's own proposals on the "
+                         f"training people's photos (0: none, the default; {RESCORE_C_CHOSEN}: "
+                         "the C chosen on the training people)")
+    ap.add_argument("--platt-all", action="store_true",
+                    help="fit Platt's sigmoid on every scored proposal (always with a "
+                         "re-scorer), not those left after the inside rule")
     ap.add_argument("--rounds", type=int, default=ROUNDS, help="rounds of hard negatives")
     ap.add_argument("--mined", type=int, default=None,
                     help=f"hard negatives mined over all rounds (default {MINED}; "
@@ -635,7 +717,10 @@ def main(argv=None):
         seeds, joined, filters = _joined(args, args.join.split(","))
         w, b = mean_filters(filters)
         added, metrics = calibrate(w, b, load_faces(calib), base, args.roll_split,
-                                   floor_margin=args.floor_margin)
+                                   floor_margin=args.floor_margin,
+                                   fit_faces=load_faces(fit_people) if args.rescore_c > 0
+                                   else None, rescore_c=args.rescore_c,
+                                   platt_all=args.platt_all)
         metrics = {"positives": joined[0]["positives"], "negatives": joined[0]["negatives"],
                    **metrics, "seeds": seeds,
                    "negatives_per_seed": [j["negatives"] for j in joined]}
@@ -644,7 +729,8 @@ def main(argv=None):
                                    args.C, args.quick, displaced=args.displaced,
                                    rounds=args.rounds, roll_split=args.roll_split,
                                    mined=args.mined, seeds=seeds, head=args.head,
-                                   ears=args.ears, floor_margin=args.floor_margin)
+                                   ears=args.ears, floor_margin=args.floor_margin,
+                                   rescore_c=args.rescore_c, platt_all=args.platt_all)
     metrics["training_seconds"] = round(time.time() - t0, 1)
     if joined:
         metrics["training_seconds"] += sum(j["training_seconds"] for j in joined)
@@ -674,7 +760,9 @@ def _command(args, seeds=None, seed=None):
             (f" --head {args.head}" if getattr(args, "head", 0) else "") +
             (f" --ears {args.ears}" if getattr(args, "ears", 0) else "") +
             (f" --floor-margin {args.floor_margin}"
-             if getattr(args, "floor_margin", FLOOR_MARGIN) != FLOOR_MARGIN else ""))
+             if getattr(args, "floor_margin", FLOOR_MARGIN) != FLOOR_MARGIN else "") +
+            (f" --rescore-c {args.rescore_c}" if getattr(args, "rescore_c", 0) > 0 else "") +
+            (" --platt-all" if getattr(args, "platt_all", False) else ""))
 
 
 def _joined(args, directories):

@@ -139,7 +139,8 @@ def test_platt_with_the_filter_response_recovers_known_coefficients(rng):
 
 
 def test_training_is_reproducible(tmp_path):
-    """Two runs of the training with one seed on a few faces give the same arrays."""
+    """Two runs of the training with one seed on a few faces (and the re-scorer, an option)
+    give the same arrays."""
     from core.training.datasets import faces68, person_split
     from core.training.detector_common import load_faces
     from core.training.hog_detector import train_hog
@@ -148,10 +149,12 @@ def test_training_is_reproducible(tmp_path):
     fit_faces, calib_faces = load_faces(fit[:45]), load_faces(calib[:12])
     arrays, _ = load_weights("detector", set(READ_VERSIONS))
     base = {k: v for k, v in arrays.items() if not k.startswith(("hog_", "platt_hog"))}
-    runs = [train_hog(fit_faces, calib_faces, base, seed=3, quick=True, say=lambda *a: None)
-            for _ in range(2)]
+    runs = [train_hog(fit_faces, calib_faces, base, seed=3, quick=True, say=lambda *a: None,
+                      rescore_c=0.1) for _ in range(2)]
     assert set(runs[0][0]) - {"hog_floor"} == {"hog_w", "hog_b", "hog_mirror", "hog_t",
-                                               "hog_rule", "platt_hog"}
+                                               "hog_rule", "platt_hog", "hog_rescore_w",
+                                               "hog_rescore_b"}
+    assert len(runs[0][0]["platt_hog"]) == 5 and "rescorer" in runs[0][1]
     assert ("hog_floor" in runs[0][0]) == ("floor" in runs[0][1])
     for k in runs[0][0]:
         np.testing.assert_array_equal(runs[0][0][k], runs[1][0][k])
@@ -218,6 +221,7 @@ def test_version_2_file_still_loads(tmp_path):
     arrays, meta = load_weights("detector", set(READ_VERSIONS), directory=WEIGHTS_DIR)
     if "platt_hog" not in arrays:
         pytest.skip("the shipped detector has no HOG stage")
+    arrays = {k: v for k, v in arrays.items() if not k.startswith("hog_rescore")}
     det2, m2 = _saved_as(tmp_path, 2, arrays, meta,
                          platt_hog=np.asarray(arrays["platt_hog"])[:3])
     assert m2["format_version"] == 2 and det2.platt_hog_response_ == 0.0
@@ -251,7 +255,9 @@ def test_version_3_file_still_loads(tmp_path):
         pytest.skip("the shipped detector has no HOG stage")
     w = np.asarray(arrays["hog_w"])
     c = (w.shape[1] - 6) // 2
-    det3, m3 = _saved_as(tmp_path, 3, arrays, meta,
+    # A format 3 file has no re-scorer (format 5) and Platt's four coefficients.
+    arrays = {k: v for k, v in arrays.items() if not k.startswith("hog_rescore")}
+    det3, m3 = _saved_as(tmp_path, 3, arrays, meta, platt_hog=np.asarray(arrays["platt_hog"])[:4],
                          hog_w=w[:, c:c + 6, c:c + 6])      # 6x6 filters of the right layout
     assert m3["format_version"] == 3 and det3.hog_template_ == 6
     image = read_image(SMOKE / "eos_lfpw" / "image_0010.png")

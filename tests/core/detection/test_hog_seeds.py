@@ -75,7 +75,7 @@ def test_seeds_calibrate_the_mean_of_the_single_seed_filters():
     w, b = hd.mean_filters([(r[0], r[1]) for r in single])
     np.testing.assert_array_equal(both["hog_w"], w)
     np.testing.assert_array_equal(both["hog_b"], b)
-    again, _ = hd.calibrate(w, b, calib_faces, base, say=lambda *a: None)
+    again, _ = hd.calibrate(w, b, calib_faces, base, say=lambda *a: None, fit_faces=fit_faces)
     for k in both:
         np.testing.assert_array_equal(both[k], again[k])
     assert metrics["seeds"] == [3, 4] and len(metrics["negatives_per_seed"]) == 2
@@ -98,7 +98,7 @@ def test_the_bare_command_is_the_shipped_files(monkeypatch):
     with pytest.raises(SystemExit):
         hd.main([])
     assert seen["seeds"] == list(hd.SEEDS) and seen["mined"] == hd.MINED
-    parser_args = _args(seed=hd.SEEDS[0], mined=hd.MINED)
+    parser_args = _args(seed=hd.SEEDS[0], mined=hd.MINED, rescore_c=hd.RESCORE_C)
     assert hd._command(parser_args, list(hd.SEEDS)) == shipped
     with pytest.raises(SystemExit):
         hd.main(["--seed", "3"])
