@@ -83,25 +83,36 @@ def jaw_line(model):
     (``model.landmarks68[:17]``), in order, each once.  Cached on the model."""
     key = ("jaw_line",)
     if key not in model.cache:
-        from scipy.sparse import coo_matrix
-        from scipy.sparse.csgraph import dijkstra
+        import heapq
         a, b = model.regions["face"]
         tri = model.triangles
         tri = tri[(tri >= a).all(1) & (tri < b).all(1)]
-        e = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]])
+        e = np.unique(np.sort(np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]]),
+                              1), axis=0)
         X = model.mean.astype(np.float64)
-        w = np.linalg.norm(X[e[:, 0]] - X[e[:, 1]], axis=1) + 1e-9
-        n = model.n_vertices
-        graph = coo_matrix((np.r_[w, w], (np.r_[e[:, 0], e[:, 1]], np.r_[e[:, 1], e[:, 0]])),
-                           shape=(n, n)).tocsr()
+        w = np.linalg.norm(X[e[:, 0]] - X[e[:, 1]], axis=1)
+        neighbours = {}
+        for (u, v), d in zip(e.tolist(), w.tolist()):
+            neighbours.setdefault(u, []).append((v, d))
+            neighbours.setdefault(v, []).append((u, d))
         fixed = [int(model.landmarks68[j]) for j in OUTLINE]
-        _, before = dijkstra(graph, indices=fixed[:-1], return_predecessors=True)
         path = [fixed[0]]
-        for k, (u, v) in enumerate(zip(fixed[:-1], fixed[1:])):
+        for u, v in zip(fixed[:-1], fixed[1:]):          # Dijkstra from u to v
+            dist, before, heap = {u: 0.0}, {}, [(0.0, u)]
+            while heap:
+                d, x = heapq.heappop(heap)
+                if x == v:
+                    break
+                if d > dist[x]:
+                    continue
+                for y, step in neighbours[x]:
+                    if d + step < dist.get(y, np.inf):
+                        dist[y], before[y] = d + step, x
+                        heapq.heappush(heap, (d + step, y))
             step, x = [], v
             while x != u:
                 step.append(x)
-                x = int(before[k, x])
+                x = before[x]
             path.extend(step[::-1])
         _, first = np.unique(path, return_index=True)
         model.cache[key] = np.asarray(path, np.int64)[np.sort(first)]
