@@ -7,7 +7,8 @@ boxes are (the full SVM only on each box's best windows by the small one,
 (:meth:`HogScanner.climb`), and its probability taken from the SVM decision, the count of
 merged filter maxima, the box's filter response and, in files that have it (format 5), a
 re-scorer's score of the box (:meth:`HogScanner.hog_rescores`: a linear model on the HOG
-features of the box's filter square and of the square RESCORE_CONTEXT times as large, trained
+features of the box's filter square and of the square RESCORE_CONTEXT times as large (or the
+file's ``hog_rescore_sides``), trained
 on the HOG path's own proposals on the training people's photos) (:meth:`HogScanner.hog_scored`,
 :meth:`HogScanner.hog_probability`; 0 below the file's floor on the SVM decision,
 ``hog_floor``).  An option, off by default (``HOG_INNER``): a box
@@ -71,7 +72,8 @@ CLIMB_FROM = -1.5
 #: part); a number replaces it (-inf: no floor), for trying others.
 HOG_FLOOR = None
 #: The re-scorer's second square: the box's side times this (the box and what is around it:
-#: an ear's box holds half a face, a face's box a head and shoulders).
+#: an ear's box holds half a face, a face's box a head and shoulders); the squares of files
+#: without ``hog_rescore_sides`` are (1, RESCORE_CONTEXT).
 RESCORE_CONTEXT = 2.0
 #: False: the file's re-scorer left out (its Platt's E term with it; for comparison runs).
 HOG_RESCORE = True
@@ -83,8 +85,10 @@ class HogScanner(Scanner):
     ``platt_hog`` holds (A, B, C) or, from format 3 on, (A, B, C, D), in format 5 files with
     a re-scorer (A, B, C, D, E): p = 1 / (1 + exp(A d + C log n + D r + E s + B)) with d the
     final SVM decision, n the filter maxima merged into the box, r its best filter response
-    (format 2: D = 0) and s the re-scorer's score (``hog_rescore_w`` (2, T, T, BINS),
-    ``hog_rescore_b`` (), :meth:`hog_rescores`; none: E = 0), and 0 where d is below the optional
+    (format 2: D = 0) and s the re-scorer's score (``hog_rescore_w`` (k, T, T, BINS),
+    ``hog_rescore_b`` (), optionally ``hog_rescore_sides`` (k,), the squares as multiples of
+    the box side, (1, RESCORE_CONTEXT) when absent; :meth:`hog_rescores`; none: E = 0), and
+    0 where d is below the optional
     ``hog_floor`` () (fitted by ``core.training.hog_detector.decision_floor``: a wrong box
     with a high filter response, an ear beside the face, would otherwise be probable on a
     negative decision)."""
@@ -101,6 +105,9 @@ class HogScanner(Scanner):
             self.hog_rescore_ = (self.arrays["hog_rescore_w"].astype(np.float32).ravel(),
                                  float(self.arrays["hog_rescore_b"])) \
                 if "hog_rescore_w" in self.arrays else None
+            #: The re-scorer's squares, as multiples of the box's side.
+            self.hog_rescore_sides_ = tuple(float(v) for v in np.atleast_1d(
+                self.arrays.get("hog_rescore_sides", (1.0, RESCORE_CONTEXT))))
             #: The pose filters' side, cells (read from their shape: format 3 has 6, format 4 more).
             self.hog_template_ = int(self.hog_filters_.shape[1])
             #: The floor on the SVM decision (-inf: none, files without ``hog_floor``).
@@ -169,15 +176,16 @@ class HogScanner(Scanner):
         q = self.hog_rescores(pyramid, [o[0] for o in out])
         return [(*o, float(v)) for o, v in zip(out, q)]
 
-    def hog_features_of(self, pyramid, boxes):
-        """The re-scorer's input (m, 2, T, T, BINS) float32 of reported boxes (m, 4) (x, y,
-        side, side), original px: the HOG features (``hog.square_features``) of each box's
-        filter square and of the square of a box RESCORE_CONTEXT times its side, same
-        centre."""
+    def hog_features_of(self, pyramid, boxes, sides=None):
+        """The re-scorer's input (m, k, T, T, BINS) float32 of reported boxes (m, 4) (x, y,
+        side, side), original px: the HOG features (``hog.square_features``) of the filter
+        square of a box of f times each box's side, same centre, for the k factors f of
+        ``sides`` (None: the file's, ``hog_rescore_sides_``; (1, RESCORE_CONTEXT) without)."""
         T = self.hog_template_
-        out = np.zeros((len(boxes), 2, T, T, hog.BINS), np.float32)
+        sides = self.hog_rescore_sides_ if sides is None else tuple(sides)
+        out = np.zeros((len(boxes), len(sides), T, T, hog.BINS), np.float32)
         for i, (x, y, side, _) in enumerate(boxes):
-            for j, f in enumerate((1.0, RESCORE_CONTEXT)):
+            for j, f in enumerate(sides):
                 out[i, j] = hog.square_features(pyramid, x + side / 2, y + side / 2, f * side, T)
         return out
 

@@ -53,7 +53,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from ..detection import hog
+from ..detection import hog, hog_proposals
 from ..detection.detection import DetectionConfig, Detector
 from ..detection.proposals import box_overlap
 from ..detection.scoring import FORMAT_VERSION, READ_VERSIONS, REMAKE
@@ -109,6 +109,12 @@ FLOOR_MARGIN = -1.0
 #: faces of the turned photos (docs/detection.md, session 14).
 RESCORE_C = 0.0
 RESCORE_C_CHOSEN = 0.1
+#: The re-scorer's squares as multiples of the box's side (``--rescore-sides``): the box
+#: and the square of twice its side about it.
+RESCORE_SIDES = (1.0, 2.0)
+#: The re-scorer's rows also from a copy of each training photo turned by up to this many
+#: degrees (``--rescore-turned``; 0: none): faces in the detector's turned copies.
+RESCORE_TURNED = 0.0
 #: Platt's sigmoid fitted on every scored proposal (``--platt-all``; always with a
 #: re-scorer) instead of those left after the HOG_INSIDE rule with a placeholder sigmoid
 #: (:func:`fit_hog_platt`).
@@ -432,8 +438,9 @@ def fit_filters(pos, neg, seed, C):
 def with_hog(arrays, w, b, t=-1.0, rule=(0.7, 0.0, 0.0), platt=(-1e-3, 0.0, 0.0, 0.0),
              mirror=(0, 1), floor=None, rescore=None):
     """A copy of the detector arrays with the HOG stage's (``hog_floor`` when ``floor`` is
-    not None, the re-scorer's ``hog_rescore_w``, ``hog_rescore_b`` when ``rescore`` = (w, b)
-    is not None), and its Detector."""
+    not None, the re-scorer's ``hog_rescore_w``, ``hog_rescore_b`` when ``rescore`` = (w, b[,
+    sides]) is not None, and ``hog_rescore_sides`` when sides are given and not the default
+    (1, RESCORE_CONTEXT)), and its Detector."""
     out = dict(arrays)
     out.update({"hog_w": np.asarray(w, np.float32), "hog_b": np.asarray(b, np.float32),
                 "hog_mirror": np.array(mirror, np.uint8), "hog_t": np.float32(t),
@@ -443,43 +450,72 @@ def with_hog(arrays, w, b, t=-1.0, rule=(0.7, 0.0, 0.0), platt=(-1e-3, 0.0, 0.0,
     if rescore is not None:
         out["hog_rescore_w"] = np.asarray(rescore[0], np.float32)
         out["hog_rescore_b"] = np.float32(rescore[1])
+        if len(rescore) > 2 and tuple(rescore[2]) != (1.0, hog_proposals.RESCORE_CONTEXT):
+            out["hog_rescore_sides"] = np.array(rescore[2], np.float32)
     return Detector(out), out
 
 
-def proposal_rows(det, faces, config):
+def turned_view(grey, points, angle):
+    """(canvas, points (n, 2) on it) of grey (H, W) turned by ``angle`` degrees as the
+    detector turns its copies (``core.detection.detection._turned``, numpy), the points
+    (n, 2), original px, carried onto the canvas."""
+    from ..detection.detection import _turned
+    canvas, to_original = _turned(grey, angle, True)
+    h, w = grey.shape
+    c_img = np.array([(w - 1) / 2, (h - 1) / 2])
+    c_can = np.array([(canvas.shape[1] - 1) / 2, (canvas.shape[0] - 1) / 2])
+    M = to_original(np.eye(2) + c_can) - c_img            # p - c_img = (q - c_can) @ M
+    return canvas, (np.asarray(points, np.float64) - c_img) @ np.linalg.inv(M) + c_can
+
+
+def proposal_rows(det, faces, config, sides=None, turned=0.0, seed=0):
     """The HOG path's own proposals on ``faces`` ([(grey, p68, window)]): their re-scorer
-    features (m, 2, T, T, BINS) float32 (``HogScanner.hog_features_of``), whether each box
-    holds its face's corners (m,) bool, and the index of its face (m,): every proposal
-    ``det.hog_candidates`` scores (ears, parts of the head, background among them)."""
+    features (m, k, T, T, BINS) float32 (``HogScanner.hog_features_of`` with ``sides``),
+    whether each box holds its face's corners (m,) bool, and the index of its face (m,):
+    every proposal ``det.hog_candidates`` scores (ears, parts of the head, background among
+    them).  With ``turned`` > 0 also those of a copy of each photo turned by an angle drawn
+    uniformly from [-turned, turned] degrees (``seed``), as the detector's turned copies
+    are made (``core.detection.detection._turned``: mid-grey corners, the face a little
+    rolled, resampled once more), the corners turned with it."""
     from ..detection.proposals import Pyramid
+    rng = np.random.default_rng(seed)
     X, y, owner = [], [], []
     for f, (grey, p68, _) in enumerate(faces):
-        pyramid = Pyramid(grey)
-        boxes = [q[0] for q in det.hog_candidates(grey, config, pyramid)]
-        if not boxes:
-            continue
-        X.append(det.hog_features_of(pyramid, boxes))
-        y += [box_holds(box, p68[CORNERS]) for box in boxes]
-        owner += [f] * len(boxes)
+        views = [(grey, np.asarray(p68, np.float64)[CORNERS])]
+        if turned > 0:
+            views.append(turned_view(grey, views[0][1], float(rng.uniform(-turned, turned))))
+        for image, corners in views:
+            pyramid = Pyramid(image)
+            boxes = [q[0] for q in det.hog_candidates(image, config, pyramid)]
+            if not boxes:
+                continue
+            X.append(det.hog_features_of(pyramid, boxes, sides))
+            y += [box_holds(box, corners) for box in boxes]
+            owner += [f] * len(boxes)
     T = det.hog_template_
-    X = np.concatenate(X) if X else np.zeros((0, 2, T, T, hog.BINS), np.float32)
+    k = len(det.hog_rescore_sides_ if sides is None else sides)
+    X = np.concatenate(X) if X else np.zeros((0, k, T, T, hog.BINS), np.float32)
     return X, np.array(y, bool), np.array(owner, int)
 
 
-def fit_rescorer(det, faces, config, C=None):
-    """The HOG re-scorer (w (2, T, T, BINS) float32, b float): an L2-regularised logistic
+def fit_rescorer(det, faces, config, C=None, sides=None, turned=0.0):
+    """The HOG re-scorer (w (k, T, T, BINS) float32, b float) of the squares ``sides``
+    (None: RESCORE_SIDES; :func:`proposal_rows`, with its turned copies when ``turned`` >
+    0): an L2-regularised logistic
     regression (scikit-learn, lbfgs, ``C``; None: RESCORE_C) of face / not a face on the
     features of ``det``'s own proposals on ``faces`` (:func:`proposal_rows`; the training
     people's photos), so that its score ranks the boxes this path proposes.  Also {C,
     proposals, faces among them}."""
     from sklearn.linear_model import LogisticRegression
-    X, y, _ = proposal_rows(det, faces, config)
+    sides = RESCORE_SIDES if sides is None else tuple(sides)
+    X, y, _ = proposal_rows(det, faces, config, sides, turned)
     C = RESCORE_C if C is None else C
     model = LogisticRegression(C=C, max_iter=5000)
     model.fit(X.reshape(len(X), -1).astype(np.float64), y)
     return (model.coef_[0].reshape(X.shape[1:]).astype(np.float32),
             float(model.intercept_[0]),
-            {"C": C, "proposals": int(len(y)), "faces": int(y.sum())})
+            {"C": C, "sides": list(sides), **({"turned": turned} if turned > 0 else {}),
+             "proposals": int(len(y)), "faces": int(y.sum())})
 
 
 def decision_floor(det, faces, config, at=FLOOR_AT, margin=FLOOR_MARGIN):
@@ -562,7 +598,7 @@ def train_filters(fit_faces, base_arrays, seed=0, C=0.01, quick=False, say=log,
 
 def calibrate(w, b, calib_faces, base_arrays, roll_split=ROLL_SPLIT, say=log,
               floor_margin=FLOOR_MARGIN, fit_faces=None, rescore_c=RESCORE_C,
-              platt_all=PLATT_ALL):
+              platt_all=PLATT_ALL, rescore_sides=RESCORE_SIDES, rescore_turned=RESCORE_TURNED):
     """The HOG stage of filters (w, b) calibrated on calib_faces: the response threshold
     (RECALL of the faces keep a box), the rule, the re-scorer (:func:`fit_rescorer` on
     ``fit_faces``, the training people, with C ``rescore_c``; none when ``fit_faces`` is
@@ -592,7 +628,9 @@ def calibrate(w, b, calib_faces, base_arrays, roll_split=ROLL_SPLIT, say=log,
     det, _ = with_hog(base_arrays, w, b, t, rule, mirror=mirror)
     rescore = None
     if fit_faces is not None and rescore_c > 0:
-        *rescore, rescore_info = fit_rescorer(det, fit_faces, config, rescore_c)
+        w_r, b_r, rescore_info = fit_rescorer(det, fit_faces, config, rescore_c, rescore_sides,
+                                              rescore_turned)
+        rescore = (w_r, b_r, tuple(rescore_sides))
         say(f"HOG re-scorer: {rescore_info}, |w| {np.linalg.norm(rescore[0]):.3f}, "
             f"b {rescore[1]:.3f}")
         det, _ = with_hog(base_arrays, w, b, t, rule, mirror=mirror, rescore=rescore)
@@ -627,7 +665,8 @@ def mean_filters(filters):
 def train_hog(fit_faces, calib_faces, base_arrays, seed=0, C=0.01, quick=False, say=log,
               displaced=DISPLACED, rounds=ROUNDS, roll_split=ROLL_SPLIT, mined=None,
               seeds=None, head=HEAD, ears=EARS, floor_margin=FLOOR_MARGIN,
-              rescore_c=RESCORE_C, platt_all=PLATT_ALL):
+              rescore_c=RESCORE_C, platt_all=PLATT_ALL, rescore_sides=RESCORE_SIDES,
+              rescore_turned=RESCORE_TURNED):
     """The HOG stage's arrays (dict) and metrics (dict), trained on fit_faces and calibrated
     on calib_faces ([(grey, p68, face window)], core.training.detector_common.load_faces), added to
     the detector arrays ``base_arrays`` (whose SVM scores the proposals).  ``displaced``:
@@ -640,13 +679,15 @@ def train_hog(fit_faces, calib_faces, base_arrays, seed=0, C=0.01, quick=False, 
     (:func:`ear_negatives`, 0 = none); ``seeds``: train the filters once per seed (None: ``seed``
     alone) and calibrate their mean (:func:`mean_filters`); ``floor_margin``: see
     :func:`calibrate`; ``rescore_c``: C of the re-scorer fitted on fit_faces (0: none;
-    :func:`calibrate`); ``platt_all``: Platt on every scored proposal (:func:`calibrate`)."""
+    :func:`calibrate`); ``platt_all``: Platt on every scored proposal (:func:`calibrate`);
+    ``rescore_sides``, ``rescore_turned``: the re-scorer's squares and turned copies
+    (:func:`fit_rescorer`)."""
     seeds = tuple(seeds) if seeds else (seed,)
     runs = [train_filters(fit_faces, base_arrays, s, C, quick, say, displaced, rounds,
                           roll_split, mined, head, ears) for s in seeds]
     w, b = mean_filters([(r[0], r[1]) for r in runs])
     added, metrics = calibrate(w, b, calib_faces, base_arrays, roll_split, say, floor_margin,
-                               fit_faces, rescore_c, platt_all)
+                               fit_faces, rescore_c, platt_all, rescore_sides, rescore_turned)
     metrics = {"positives": runs[0][2], "negatives": runs[0][3], **metrics}
     if len(seeds) > 1:
         metrics["seeds"] = list(seeds)
@@ -675,6 +716,12 @@ def main(argv=None):
                     help="C of the re-scorer fitted on the HOG path's own proposals on the "
                          f"training people's photos (0: none, the default; {RESCORE_C_CHOSEN}: "
                          "the C chosen on the training people)")
+    ap.add_argument("--rescore-sides", default=",".join(f"{v:g}" for v in RESCORE_SIDES),
+                    help="the re-scorer's squares as multiples of the box side, "
+                         "comma-separated")
+    ap.add_argument("--rescore-turned", type=float, default=RESCORE_TURNED,
+                    help="the re-scorer's rows also from a copy of each training photo "
+                         "turned by up to this many degrees (0: none)")
     ap.add_argument("--platt-all", action="store_true",
                     help="fit Platt's sigmoid on every scored proposal (always with a "
                          "re-scorer), not those left after the inside rule")
@@ -720,7 +767,8 @@ def main(argv=None):
                                    floor_margin=args.floor_margin,
                                    fit_faces=load_faces(fit_people) if args.rescore_c > 0
                                    else None, rescore_c=args.rescore_c,
-                                   platt_all=args.platt_all)
+                                   platt_all=args.platt_all, rescore_sides=_sides(args),
+                                   rescore_turned=args.rescore_turned)
         metrics = {"positives": joined[0]["positives"], "negatives": joined[0]["negatives"],
                    **metrics, "seeds": seeds,
                    "negatives_per_seed": [j["negatives"] for j in joined]}
@@ -730,7 +778,9 @@ def main(argv=None):
                                    rounds=args.rounds, roll_split=args.roll_split,
                                    mined=args.mined, seeds=seeds, head=args.head,
                                    ears=args.ears, floor_margin=args.floor_margin,
-                                   rescore_c=args.rescore_c, platt_all=args.platt_all)
+                                   rescore_c=args.rescore_c, platt_all=args.platt_all,
+                                   rescore_sides=_sides(args),
+                                   rescore_turned=args.rescore_turned)
     metrics["training_seconds"] = round(time.time() - t0, 1)
     if joined:
         metrics["training_seconds"] += sum(j["training_seconds"] for j in joined)
@@ -762,7 +812,17 @@ def _command(args, seeds=None, seed=None):
             (f" --floor-margin {args.floor_margin}"
              if getattr(args, "floor_margin", FLOOR_MARGIN) != FLOOR_MARGIN else "") +
             (f" --rescore-c {args.rescore_c}" if getattr(args, "rescore_c", 0) > 0 else "") +
+            (f" --rescore-sides {args.rescore_sides}" if getattr(args, "rescore_c", 0) > 0 and
+             _sides(args) != RESCORE_SIDES else "") +
+            (f" --rescore-turned {args.rescore_turned}" if getattr(args, "rescore_c", 0) > 0
+             and getattr(args, "rescore_turned", 0) > 0 else "") +
             (" --platt-all" if getattr(args, "platt_all", False) else ""))
+
+
+def _sides(args):
+    """The re-scorer's squares of ``args`` (RESCORE_SIDES when it names none)."""
+    text = getattr(args, "rescore_sides", None)
+    return tuple(float(v) for v in text.split(",")) if text else RESCORE_SIDES
 
 
 def _joined(args, directories):

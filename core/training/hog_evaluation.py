@@ -11,7 +11,11 @@ one annotated face), of them those on the annotated head (:func:`on_head`: ears,
 
 Module constants of ``core.detection.hog_proposals`` (``HOG_REACH``, ``HOG_CLIMB``, ...) can be
 set for a run (``--set NAME=VALUE``), and ``--weights DIR`` reads another detector.npz, so that
-a variant is judged by the same numbers as the shipped file.
+a variant is judged by the same numbers as the shipped file.  ``--roll DEG`` turns each
+calibration photo by DEG degrees in the image plane (one way and the other in turn, as
+bench/detection.py turns the held-out photos; :func:`turned_faces`) and searches it with the
+default copies (mirror image, turned copies): the faces that only a turned copy finds, at
+its threshold ``copies_threshold``.
 """
 
 import argparse
@@ -25,15 +29,18 @@ from dataclasses import replace
 import numpy as np
 
 from ..detection import hog_proposals
+from ..detection.crop import rotation
 from ..detection.detection import DetectionConfig, Detector, load_detector
 from ..detection.scoring import READ_VERSIONS, REMAKE
 from ..io.storage import load_weights
 from .datasets import calibration_split
-from .detector_common import CORNERS, load_faces, log
+from ..detection.scoring import WINDOW
+from .detector_common import CORNERS, face_window, load_faces, log
 from .face_boxes import box_holds
 from .hog_detector import face_box
 
-__all__ = ["calibration_records", "evaluate", "summary", "constants", "on_head", "main"]
+__all__ = ["calibration_records", "evaluate", "summary", "constants", "on_head",
+           "turned_faces", "holds_turned", "main"]
 
 #: The thresholds reported (the detector's 0.1 and the copies' 0.5 among them).
 THRESHOLDS = (0.1, 0.2, 0.5, 0.7)
@@ -63,6 +70,40 @@ def calibration_records(quick=False):
     return calib[:60] if quick else calib
 
 
+def turned_faces(faces, angle):
+    """[(grey, p68, window)] of faces [(grey, p68, window)] turned by +angle and -angle
+    degrees in turn (the first +angle) about the mean of the 68 points (a face rolled that
+    much more; bench/roll.py's ``turn``), each on a canvas that holds all of it (the rest
+    black, as there), the points turned with it and the upright window of those points
+    (``face_window``; for :func:`on_head` only)."""
+    import cv2
+    out = []
+    for i, (grey, p68, window) in enumerate(faces):
+        a = angle if i % 2 == 0 else -angle
+        h, w = grey.shape
+        R = rotation(a)
+        cw = int(np.ceil(abs(w * R[0, 0]) + abs(h * R[0, 1])))
+        ch = int(np.ceil(abs(w * R[0, 1]) + abs(h * R[0, 0])))
+        c = np.asarray(p68, np.float64).mean(0)
+        c_new = c + [(cw - w) / 2, (ch - h) / 2]
+        inverse = np.concatenate([R.T, (c - R.T @ c_new)[:, None]], axis=1)
+        turned = cv2.warpAffine(np.asarray(grey, np.float32), inverse, (cw, ch),
+                                flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP)
+        points = (np.asarray(p68, np.float64) - c) @ R.T + c_new
+        x0, y0, S = face_window(points)
+        out.append((turned, points, np.array([x0, y0, WINDOW * S])))
+    return out
+
+
+def holds_turned(detection, points):
+    """Whether a detection (turned by its angle) holds the six corners ``points`` (6, 2), as
+    box_holds judges an upright one (bench/roll.py's ``holds``)."""
+    x, y, w, h = detection.box
+    centre = np.array([x + w / 2, y + h / 2])
+    return box_holds(detection.box, (np.asarray(points) - centre) @ rotation(detection.angle)
+                     + centre)
+
+
 def evaluate(det, faces, config=DetectionConfig(proposals="hog", roll_angles=(), mirror=False)):
     """Per face [(probability of the best box holding the face (0 if none), probability of
     the most probable box (0 if none), whether that box holds the face, probabilities (k,) of
@@ -73,7 +114,7 @@ def evaluate(det, faces, config=DetectionConfig(proposals="hog", roll_angles=(),
     out = []
     for grey, p68, window in faces:
         dets = det.detect(grey, loose)
-        ok = [box_holds(d.box, p68[CORNERS]) for d in dets]
+        ok = [holds_turned(d, p68[CORNERS]) for d in dets]
         hit = max([d.score for d, o in zip(dets, ok) if o], default=0.0)
         top = dets[0].score if dets else 0.0
         wrong = np.array([d.score for d, o in zip(dets, ok) if not o])
@@ -132,15 +173,20 @@ def main(argv=None):
                     metavar="NAME=VALUE", help="a core.detection.hog_proposals constant")
     ap.add_argument("--copies", action="store_true",
                     help="the default copies (mirror image, turned copies) as well")
+    ap.add_argument("--roll", type=float, default=0.0,
+                    help="turn the photos by this many degrees (+ and - in turn) and search "
+                         "them with the default copies (0: as they are)")
     ap.add_argument("--misses", action="store_true", help="list the faces missed at p >= 0.1")
     ap.add_argument("--quick", action="store_true", help="the first 60 calibration faces")
     ap.add_argument("--json", default=None, help="also write the figures to this file")
     args = ap.parse_args(argv)
     records = calibration_records(args.quick)
     faces = load_faces(records)
+    if args.roll:
+        faces = turned_faces(faces, args.roll)
     det = Detector(*load_weights("detector", set(READ_VERSIONS), args.weights, REMAKE)) \
         if args.weights else load_detector()
-    config = DetectionConfig(proposals="hog") if args.copies else \
+    config = DetectionConfig(proposals="hog") if args.copies or args.roll else \
         DetectionConfig(proposals="hog", roll_angles=(), mirror=False)
     settings = dict(args.set)
     t0 = time.process_time()
@@ -148,7 +194,8 @@ def main(argv=None):
         per_face = evaluate(det, faces, config)
     seconds = time.process_time() - t0
     figures = summary(per_face)
-    log(f"{len(faces)} calibration faces, settings {settings or 'as shipped'}, "
+    log(f"{len(faces)} calibration faces" + (f" turned +-{args.roll:g} deg" if args.roll else "")
+        + f", settings {settings or 'as shipped'}, "
         f"{seconds:.1f} s CPU")
     for t, f in figures.items():
         print(f"p >= {t}: found {100 * f['found']:.2f}%  best face {100 * f['best_face']:.2f}%  "
@@ -161,7 +208,7 @@ def main(argv=None):
                       f"top box p {top:.3f})")
     if args.json:
         with open(args.json, "w") as f:
-            json.dump({"settings": {k: repr(v) for k, v in settings.items()},
+            json.dump({"settings": {k: repr(v) for k, v in settings.items()}, "roll": args.roll,
                        "faces": len(faces), "cpu_seconds": round(seconds, 1),
                        "figures": figures}, f, indent=1)
     return 0

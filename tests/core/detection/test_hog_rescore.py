@@ -139,7 +139,7 @@ def test_fit_rescorer_ranks_its_own_training_proposals(det):
     assert len(X) == len(y) == len(owner) and y.any() and (~y).any()
     w, b, info = hd.fit_rescorer(old, faces, CONFIG, C=0.1)
     assert w.shape == (2, old.hog_template_, old.hog_template_, hog.BINS)
-    assert info == {"C": 0.1, "proposals": len(y), "faces": int(y.sum())}
+    assert info == {"C": 0.1, "sides": [1.0, 2.0], "proposals": len(y), "faces": int(y.sum())}
     s = X.reshape(len(X), -1) @ w.ravel() + b
     assert s[y].mean() > s[~y].mean() + 1.0
     w2, b2, _ = hd.fit_rescorer(old, faces, CONFIG, C=0.1)
@@ -198,3 +198,39 @@ def test_platt_all_fits_on_every_scored_proposal(monkeypatch):
     hd.fit_hog_platt(_Rows(rows), faces, CONFIG)
     hd.fit_hog_platt(_Rows(rows), faces, CONFIG, every=True)
     assert seen == [2, 3]
+
+
+def test_the_rescorers_squares_are_the_files_or_the_default(det, rng):
+    base = {k: v for k, v in det.arrays.items() if not k.startswith(("hog_", "platt_hog"))}
+    w, b = det.arrays["hog_w"], det.arrays["hog_b"]
+    T = w.shape[1]
+    d2, a2 = hd.with_hog(base, w, b, rescore=(np.ones((2, T, T, hog.BINS)), 0.5, (1.0, 2.0)))
+    assert "hog_rescore_sides" not in a2 and d2.hog_rescore_sides_ == (1.0, 2.0)
+    d1, a1 = hd.with_hog(base, w, b, rescore=(np.ones((1, T, T, hog.BINS)), 0.5, (1.0,)))
+    assert a1["hog_rescore_sides"].tolist() == [1.0] and d1.hog_rescore_sides_ == (1.0,)
+    grey = rng.uniform(0, 255, (120, 160)).astype(np.float32)
+    pyramid = Pyramid(grey)
+    boxes = [(30.0, 20.0, 60.0, 60.0)]
+    F1 = d1.hog_features_of(pyramid, boxes)
+    assert F1.shape == (1, 1, T, T, hog.BINS)
+    np.testing.assert_array_equal(F1[0, 0], d2.hog_features_of(pyramid, boxes)[0, 0])
+    np.testing.assert_allclose(d1.hog_rescores(pyramid, boxes), F1.sum() + 0.5, rtol=1e-5)
+
+
+def test_the_squares_are_named_in_the_command_only_when_not_the_default():
+    args = argparse.Namespace(quick=False, seed=0, C=0.01, displaced=4, rounds=3,
+                              roll_split=0.0, mined=80000, rescore_c=0.1, rescore_sides="1,2")
+    assert hd._command(args, [0, 1]).endswith(" --rescore-c 0.1")
+    one = argparse.Namespace(**{**vars(args), "rescore_sides": "1"})
+    assert hd._command(one, [0, 1]).endswith(" --rescore-c 0.1 --rescore-sides 1")
+    off = argparse.Namespace(**{**vars(args), "rescore_c": 0.0, "rescore_sides": "1"})
+    assert "--rescore" not in hd._command(off, [0, 1])
+
+
+def test_turned_view_carries_the_points_onto_the_canvas(rng):
+    grey = rng.uniform(0, 50, (90, 130)).astype(np.float32)
+    grey[30, 40] = 1000.0
+    for angle in (-8.0, 6.0):
+        canvas, (q,) = hd.turned_view(grey, [(40.0, 30.0)], angle)
+        y, x = np.unravel_index(np.argmax(canvas), canvas.shape)
+        assert canvas.shape != grey.shape and np.hypot(x - q[0], y - q[1]) <= 1.0

@@ -62,3 +62,28 @@ def test_on_head_is_beside_the_face_box_at_its_size():
     tiny = (cx + 0.8 * side - 0.05 * side, cy - 0.05 * side, 0.1 * side, 0.1 * side)
     assert ev.on_head(ear, window) and ev.on_head(small_ear, window)
     assert not ev.on_head(far, window) and not ev.on_head(tiny, window)
+
+
+def test_turned_faces_carry_their_points_and_a_turned_box_holds_them():
+    """turned_faces turns photo and points together (+angle, then -angle); a detection box
+    with the angle of the turn, placed where the upright box maps, holds the turned points,
+    and not without its angle."""
+    from core.detection.detection import Detection
+    from core.training.face_boxes import box_holds
+    from core.training.detector_common import CORNERS
+    rng = np.random.default_rng(3)
+    grey = rng.uniform(0, 255, (120, 160)).astype(np.float32)
+    p68 = np.zeros((68, 2))
+    p68[:] = (80, 60)
+    p68[CORNERS] = [(62, 50), (72, 50), (88, 50), (98, 50), (70, 78), (90, 78)]
+    grey[50, 62] = 1000.0                               # a marked pixel at one corner
+    up = (60.0, 46.0, 40.0, 36.0)                       # tight about the corners
+    assert box_holds(up, p68[CORNERS])
+    (t1, q1, _), (t2, q2, _) = ev.turned_faces([(grey, p68, None)] * 2, 25.0)
+    for t, q, a in ((t1, q1, 25.0), (t2, q2, -25.0)):
+        y, x = np.unravel_index(np.argmax(t), t.shape)
+        assert np.hypot(x - q[CORNERS][0][0], y - q[CORNERS][0][1]) <= 1.5
+        c = q.mean(0) + ((np.array([80.0, 64.0]) - p68.mean(0)) @ ev.rotation(a).T)
+        box = (c[0] - 20, c[1] - 18, 40.0, 36.0)
+        assert ev.holds_turned(Detection(box, 0.9, 1.0, angle=a), q[CORNERS])
+        assert not ev.holds_turned(Detection(box, 0.9, 1.0, angle=0.0), q[CORNERS])
