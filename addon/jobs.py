@@ -113,13 +113,14 @@ class ReconstructionJob(Job):
 
 @dataclass(frozen=True, eq=False)
 class FoundLandmarks:
-    """What ``LandmarksJob`` finds: the inner points (51, 2) px in ``core.landmarks.descent.POINTS``
-    order, the Detection, the pixels (H, W, 3) uint8 they were found in, for a video the
-    frame (else None), stages: (FaceCrop, CornerResult) of the locating pass (every
+    """What ``LandmarksJob`` finds: the points (68, 2) px in ``core.landmarks.points.MARKED``
+    order (the inner points, then the outline; (51, 2) where no outline is located), the
+    Detection, the pixels (H, W, 3) uint8 they were found in, for a video the frame (else
+    None), stages: (FaceCrop, CornerResult) of the locating pass (every
     stage's candidates, for ``markers.build_candidates``), and scale: photo px per px of
     ``pixels`` (a photo beyond ``core.io.images.MAX_PIXELS`` is decoded reduced)."""
 
-    inner: object
+    points: object
     detection: object
     pixels: object
     frame: int = None
@@ -165,7 +166,7 @@ class LandmarksJob(Job):
         if self.cancelled:
             raise Cancelled("Finding the landmarks was cancelled.")
         self._progress(1.0, "done")
-        return FoundLandmarks(found.inner, found.detection, pixels, frame,
+        return FoundLandmarks(found.marked, found.detection, pixels, frame,
                               (found.crop, found.corners), scale)
 
 

@@ -2,8 +2,9 @@
 
 ``build_markers`` puts the photo into the scene as a reference image (an image empty,
 "Likeness Landmarks", standing in the XZ plane so the front view, numpad 1, looks at it) and
-one small sphere empty per inner point of the face (``core.landmarks.descent.POINTS``: the seven named
-points, larger, and the 44 other inner points of the iBUG annotation), parented to it.
+one small sphere empty per point of the face (``core.landmarks.points.MARKED``: the seven named
+points, larger, the 44 other inner points of the iBUG annotation, and the 17 of the face's
+outline, the jaw line, where the points have one), parented to it.
 ``read_markers`` turns where the markers are now back into photo pixels; the reconstruct
 operator fits those instead of finding the points again.  The markers' depth is locked, so
 moving them (G) keeps them on the photo in any view.
@@ -43,9 +44,8 @@ import numpy as np
 
 import bpy
 
-from ..core.landmarks.descent import POINTS
 from ..core.errors import InvalidInput
-from ..core.landmarks.points import NAMES
+from ..core.landmarks.points import MARKED, NAMES, POINTS
 
 __all__ = ["build_markers", "find_rig", "read_markers", "remove_rig", "candidates_of",
            "candidate_layers", "RIG_NAME", "CANDIDATES_NAME"]
@@ -59,8 +59,11 @@ PHOTO_LOCATION = (0.35, 0.0, 0.0)
 #: Marker radius as a share of the distance between the outer eye corners.
 NAMED_RADIUS, OTHER_RADIUS = 0.05, 0.025
 #: Custom properties: on the image empty the photo's path and size, on a marker its index
-#: into core.landmarks.descent.POINTS.
+#: into core.landmarks.points.MARKED.
 SOURCE_KEY, SIZE_KEY, POINT_KEY = "likeness_markers_photo", "likeness_image_size", "likeness_point"
+#: On the image empty: how many markers it was given (68 with the outline, 51 without; a rig
+#: saved before the outline had markers has none and 51).
+COUNT_KEY = "likeness_point_count"
 #: On the image empty of a video's markers: the frame they were set on.
 FRAME_KEY = "likeness_frame"
 #: On the image empty of a photo decoded reduced (``core.io.images.decode_scale``, beyond
@@ -123,17 +126,21 @@ def _local_to_pixels(rig, local):
                      (1.0 - (y / scale[1] - offset[1])) * h - 0.5], axis=1)
 
 
-def build_markers(photo, pixels, inner, collection, frame=None, candidates=None, scale=1):
-    """The image empty of ``photo`` with one marker per inner point (``inner`` (51, 2) px,
-    ``core.landmarks.descent.POINTS`` order) found in its ``pixels`` (H, W, 3) uint8, linked to
+def build_markers(photo, pixels, points, collection, frame=None, candidates=None, scale=1):
+    """The image empty of ``photo`` with one marker per point (``points`` (68, 2) px in
+    ``core.landmarks.points.MARKED`` order, or the inner (51, 2) alone, as
+    ``core.pipeline.find_points`` gives them) found in its ``pixels`` (H, W, 3) uint8, linked to
     ``collection``.  A photo's image is its file; a video's ``frame`` is packed into the
     .blend.  ``candidates``: (FaceCrop, CornerResult) of the locating pass that found the
     points (``core.landmarks.locating.locate_in_image``): drawn as "Likeness Candidates"
     (:func:`build_candidates`).  ``scale``: photo px per px of ``pixels`` (a big photo
-    decoded reduced; ``inner`` and the candidates are in the decoded px).  On any error every
+    decoded reduced; ``points`` and the candidates are in the decoded px).  On any error every
     data-block made here is removed first."""
     from .scene import image_from_array, remove_blocks
-    inner = np.asarray(inner, np.float64)
+    points = np.asarray(points, np.float64)
+    if points.shape not in ((len(POINTS), 2), (len(MARKED), 2)):
+        raise InvalidInput(f"Markers are made for {len(POINTS)} or {len(MARKED)} points; got "
+                           f"an array of shape {points.shape}.")
     image_size = (pixels.shape[1], pixels.shape[0])
     created = []
     try:
@@ -153,17 +160,18 @@ def build_markers(photo, pixels, inner, collection, frame=None, candidates=None,
         rig.rotation_euler = (np.pi / 2, 0.0, 0.0)  # image x -> world x, image y -> world z
         rig[SOURCE_KEY] = str(photo)
         rig[SIZE_KEY] = [int(image_size[0]), int(image_size[1])]
+        rig[COUNT_KEY] = len(points)
         if frame is not None:
             rig[FRAME_KEY] = int(frame)
         if scale != 1:
             rig[SCALE_KEY] = int(scale)
         collection.objects.link(rig)
 
-        local = _pixels_to_local(rig, inner)
+        local = _pixels_to_local(rig, points)
         eyes = np.linalg.norm(local[3] - local[0])
         for k, (x, y) in enumerate(local):
             named = k < len(NAMES)
-            label = NAMES[k] if named else f"point {POINTS[k]}"
+            label = _label(k)
             marker = bpy.data.objects.new(f"Likeness {label}", None)
             created.append(marker)
             marker.empty_display_type = 'SPHERE'
@@ -183,20 +191,26 @@ def build_markers(photo, pixels, inner, collection, frame=None, candidates=None,
     return rig
 
 
+def _label(k):
+    """A marker's name: its named point's, else "point i" with i its iBUG 68-point index."""
+    return NAMES[k] if k < len(NAMES) else f"point {MARKED[k]}"
+
+
 def read_markers(rig):
-    """Where the rig's markers are now: (51, 2) photo px in ``core.landmarks.descent.POINTS``
-    order (the photo's own px also where it was decoded reduced: ``SCALE_KEY``).  Raises
+    """Where the rig's markers are now: (68, 2) photo px in ``core.landmarks.points.MARKED``
+    order, or (51, 2) for a rig of the inner points alone (``COUNT_KEY``) (the photo's own px also where it was decoded reduced: ``SCALE_KEY``).  Raises
     InvalidInput naming the markers that were deleted."""
     inverse = rig.matrix_world.inverted()
-    local = np.full((len(POINTS), 2), np.nan)
+    count = int(rig.get(COUNT_KEY, len(POINTS)))
+    local = np.full((count, 2), np.nan)
     for child in rig.children:
         k = child.get(POINT_KEY)
-        if isinstance(k, int) and 0 <= k < len(POINTS):
+        if isinstance(k, int) and 0 <= k < count:
             p = inverse @ child.matrix_world.translation
             local[k] = (p.x, p.y)
     missing = np.flatnonzero(np.isnan(local[:, 0]))
     if len(missing):
-        names = [NAMES[k] if k < len(NAMES) else f"point {POINTS[k]}" for k in missing[:5]]
+        names = [_label(k) for k in missing[:5]]
         raise InvalidInput(f"{len(missing)} of the landmark markers of {rig.name!r} are gone "
                            f"({', '.join(names)}{', ...' if len(missing) > 5 else ''}): run "
                            "Find Landmarks again, or Remove Landmarks to find the points "

@@ -241,7 +241,7 @@ class LIKENESS_OT_find_landmarks(_Worker, bpy.types.Operator):
         found = job.result
         try:
             old = markers.find_rig(context.scene, photo, found.frame)
-            rig = markers.build_markers(photo, found.pixels, found.inner, context.collection,
+            rig = markers.build_markers(photo, found.pixels, found.points, context.collection,
                                         found.frame, job.candidates, found.scale)
         except Exception as exc:
             return _failed(self, exc, traceback.format_exc())
@@ -258,7 +258,7 @@ class LIKENESS_OT_find_landmarks(_Worker, bpy.types.Operator):
             settings.video_frame = found.frame
             chosen = f" (frame {found.frame}, now the panel's Video Frame)"
         self.report({'INFO'}, f"Face found{chosen}, confidence {found.detection.score:.2f}: "
-                              f"{len(found.inner)} markers on {rig.name!r}"
+                              f"{len(found.points)} markers on {rig.name!r}"
                               + (", replacing the earlier ones (Ctrl+Z brings them back)"
                                  if replaced else "")
                               + f". Move them in the front view, then Reconstruct Face "

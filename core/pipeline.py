@@ -38,8 +38,14 @@ __all__ = ["ReconstructionConfig", "INNER_FIT", "reconstruct", "find_points", "l
 
 #: The fit to the inner points: their scatter (eta = sigma_N^2 = 0.36 cm^2, Eq. 21: 6 mm, the
 #: automatic points' scatter plus the difference between the model's landmark vertices and
-#: where annotators put the points) and the photo's expression.
-INNER_FIT = LandmarkFitConfig(eta=0.36, expressions=OBSERVABLE_EXPRESSIONS)
+#: where annotators put the points) and the photo's expression; and the face's outline where
+#: the points have one (the descent's 17 jaw points, a 68-point .pts): each matched to the
+#: face's visible edge by the "edge" rule (``core.fitting.outline``: the occluding contour
+#: above the jaw line or within 1 cm beneath it, never the chin's underside or the neck),
+#: weighed a sixteenth of an inner point (variance 16), joining once the 51-point fit has
+#: converged (docs/accuracy.md, "The outline in the default fit").
+INNER_FIT = LandmarkFitConfig(eta=0.36, expressions=OBSERVABLE_EXPRESSIONS, outline="dynamic",
+                              outline_match="edge", outline_variance=(16.0,) * 17)
 
 
 @dataclass(frozen=True)
@@ -104,12 +110,14 @@ class ReconstructionConfig:
 
 def find_points(pixels, config=None, detection=None, crop=None):
     """The feature points of the most confident face of a photo, found automatically:
-    (named points {name: [x, y]}, the inner points (51, 2) in ``core.landmarks.points.POINTS`` order,
-    the Detection), original px.  ``detection`` / ``crop``: a
-    video's chosen face (else the photo is searched).  Raises NoFaceFound below
+    (named points {name: [x, y]}, the points (68, 2) in ``core.landmarks.points.MARKED``
+    order: the 51 inner points then the 17 of the outline (51, 2) where the descent's
+    weights locate no outline, the Detection), original px: what the Blender markers hold
+    and ``reconstruct`` takes back as its landmarks.  ``detection`` / ``crop``: a video's
+    chosen face (else the photo is searched).  Raises NoFaceFound below
     ``config.min_face_score``."""
     found = locate_points(pixels, config, detection, crop)
-    return found.named, found.inner, found.detection
+    return found.named, found.marked, found.detection
 
 
 @dataclass(frozen=True, eq=False)
@@ -125,6 +133,12 @@ class FoundPoints:
     detection: object
     crop: object
     corners: object
+
+    @property
+    def marked(self):
+        """The points in ``core.landmarks.points.MARKED`` order: (68, 2), or the inner
+        (51, 2) without an outline."""
+        return self.inner if self.outline is None else np.vstack([self.inner, self.outline])
 
 
 def locate_points(pixels, config=None, detection=None, crop=None):
@@ -172,8 +186,9 @@ def reconstruct(image, landmarks=None, config=None, progress=None, cancel=None, 
 
     image: a path to a photo or a video, or an (H,W,3) uint8 RGB array; landmarks: dict
     name -> [x, y] (original image pixels, x right, y down), a POINTS.json / .pts path, the
-    inner points (51, 2) in ``core.landmarks.points.POINTS`` order (as ``find_points`` gives
-    them and ``Reconstruction.fit_points`` holds them, e.g. corrected by hand), read once by
+    inner points (51, 2) in ``core.landmarks.points.POINTS`` order (as
+    ``Reconstruction.fit_points`` holds them) or those and the outline, (68, 2) in
+    ``MARKED`` order (as ``find_points`` gives them, e.g. corrected by hand), read once by
     ``core.landmarks.points.parse_landmarks``, or None to find them automatically (the
     chosen frame's pixels for a video); config: ``ReconstructionConfig``; model: an already
     loaded ``MorphableModel`` (else loaded); outline: the face's 17 jaw-line points (17, 2)

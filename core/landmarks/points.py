@@ -16,7 +16,7 @@ import numpy as np
 
 from ..errors import InvalidInput
 
-__all__ = ["NAMES", "CORNERS", "IBUG68", "IBUG68_CORNERS", "IBUG68_MIRROR", "AFLW21_NAMED", "POINTS", "OUTLINE",
+__all__ = ["NAMES", "CORNERS", "IBUG68", "IBUG68_CORNERS", "IBUG68_MIRROR", "AFLW21_NAMED", "POINTS", "OUTLINE", "MARKED",
            "POINTS_MIRROR", "OUTLINE_MIRROR",
            "FIT_NAMES", "GivenPoints", "parse_landmarks", "load_points", "points_array",
            "points_dict", "from_ibug68", "read_pts", "validate_points"]
@@ -47,6 +47,10 @@ POINTS = tuple(IBUG68[n] for n in NAMES) + tuple(i for i in range(17, 68)
 #: to the left ear, as iBUG 68-point indices (0..16): located by the descent after the inner
 #: points, for the fit's contour; the inner points above are what the point fit uses.
 OUTLINE = tuple(range(17))
+
+#: All 68 points as the Blender markers hold them and ``core.pipeline.find_points`` gives
+#: them: the inner points (POINTS order) then the outline (OUTLINE order).
+MARKED = POINTS + OUTLINE
 
 #: The iBUG index each iBUG point goes to when the face is mirrored left to right.
 IBUG68_MIRROR = tuple(int(i) for i in TABLES["ibug68_mirror"])
@@ -141,7 +145,7 @@ class GivenPoints:
     the names of NAMES it holds) and ``inner`` (51, 2) float64 in :data:`POINTS` order where
     the input holds all the inner points (a 68-point .pts, or that array), else None;
     ``outline`` (17, 2) the jaw line (:data:`OUTLINE`) where the input holds it (a 68-point
-    .pts), else None.  Original image px, x right, y down."""
+    .pts or a :data:`MARKED` array), else None.  Original image px, x right, y down."""
 
     named: dict
     inner: np.ndarray = None
@@ -152,8 +156,10 @@ def parse_landmarks(landmarks, image_size=None, required=FIT_NAMES):
     """Landmarks as a user gives them, as one :class:`GivenPoints`.
 
     landmarks: a dict {name: [x, y]}; a path to a POINTS.json or an iBUG 68-point .pts file;
-    or the inner points (51, 2) in :data:`POINTS` order (as ``core.pipeline.find_points``
-    finds them and ``Reconstruction.fit_points`` holds them, e.g. corrected by hand).
+    the inner points (51, 2) in :data:`POINTS` order (as ``Reconstruction.fit_points`` holds
+    them); or all 68 in :data:`MARKED` order, the inner points then the outline (as
+    ``core.pipeline.find_points`` finds them and the Blender markers hold them, e.g.
+    corrected by hand).
     image_size: (w, h) px, to check that the points lie inside the image; required: the
     names that must be present.  Raises InvalidInput naming the rule broken.
     """
@@ -168,15 +174,17 @@ def parse_landmarks(landmarks, image_size=None, required=FIT_NAMES):
         return GivenPoints(load_points(path, image_size, required))
     if isinstance(landmarks, dict):
         return GivenPoints(validate_points(landmarks, image_size, required))
-    inner = np.asarray(landmarks, dtype=np.float64)
-    if inner.shape != (len(POINTS), 2):
+    array = np.asarray(landmarks, dtype=np.float64)
+    if array.shape not in ((len(POINTS), 2), (len(MARKED), 2)):
         raise InvalidInput(f"Landmarks given as an array must be the {len(POINTS)} inner points "
-                           f"({len(POINTS)}, 2) in core.landmarks.points.POINTS order; got "
-                           f"shape {inner.shape}.")
-    if not np.all(np.isfinite(inner)):
+                           f"({len(POINTS)}, 2) in core.landmarks.points.POINTS order, or all "
+                           f"{len(MARKED)} ({len(MARKED)}, 2) in MARKED order (the inner points, "
+                           f"then the outline); got shape {array.shape}.")
+    if not np.all(np.isfinite(array)):
         raise InvalidInput("Landmarks given as an array hold points that are not finite.")
+    inner = array[:len(POINTS)]
     return GivenPoints(validate_points(points_dict(inner[:len(NAMES)]), image_size, required),
-                       inner)
+                       inner, array[len(POINTS):] if len(array) == len(MARKED) else None)
 
 
 def _read_pts68(path):

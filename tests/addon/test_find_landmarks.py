@@ -59,9 +59,10 @@ def test_candidates_stand_on_the_photo_where_the_stages_put_them(clean):
     markers = _markers(clean)
     pixels = read_image(PHOTO)
     config = load_preset("fast")[0]
-    _, inner, detection = find_points(pixels, config)
+    _, points, detection = find_points(pixels, config)
     crop, found = locate_in_image(pixels, crop_face(pixels, detection), config.corners)
-    np.testing.assert_allclose(crop.to_original(found.descent.positions), inner, atol=1e-9)
+    np.testing.assert_allclose(crop.to_original(found.descent.positions), points[:51], atol=1e-9)
+    np.testing.assert_allclose(crop.to_original(found.descent.outline), points[51:], atol=1e-9)
 
     _candidates_run()
     rig = markers.find_rig(bpy.context.scene, str(PHOTO))

@@ -46,12 +46,16 @@ def test_markers_stand_on_the_photo_where_the_points_are(clean, found):
     before = data_counts()
     assert bpy.ops.likeness.find_landmarks() == {"FINISHED"}
     after = data_counts()
-    # The image empty, 51 markers and "Likeness Candidates" (tests/addon/test_find_landmarks.py).
-    assert after["objects"] == before["objects"] + 53 and after["images"] == before["images"] + 1
+    # The image empty, 68 markers (51 inner points, 17 of the outline) and "Likeness
+    # Candidates" (tests/addon/test_find_landmarks.py).
+    assert inner.shape == (68, 2)
+    assert after["objects"] == before["objects"] + 70 and after["images"] == before["images"] + 1
     rig = markers.find_rig(bpy.context.scene, str(PHOTO))
     assert rig is not None and bpy.context.view_layer.objects.active == rig
     assert rig.empty_display_type == 'IMAGE' and tuple(rig.data.size) == (w, h)
-    assert len([c for c in rig.children if "likeness_point" in c]) == 51
+    assert len([c for c in rig.children if "likeness_point" in c]) == 68
+    assert {c.name for c in rig.children if c.get("likeness_point", -1) >= 51} == {
+        f"Likeness point {i}" for i in range(17)}                  # the jaw line, iBUG 0..16
     np.testing.assert_allclose(markers.read_markers(rig), inner, atol=1e-3)
     # Independently of the module's own mapping: Blender draws an image empty with its larger
     # side = display size S, centred (offset -0.5), in the object's XY plane; the rig stands
@@ -91,10 +95,13 @@ def test_reconstruct_fits_the_moved_markers(clean, found, model):
     rig = markers.find_rig(bpy.context.scene, str(PHOTO))
     mouth = next(c for c in rig.children if c.name == "Likeness mouth_right")
     mouth.location.y -= 15 * rig.empty_display_size / max(w, h)     # 15 px down the photo
+    chin = next(c for c in rig.children if c.name == "Likeness point 8")
+    chin.location.x += 10 * rig.empty_display_size / max(w, h)      # the chin 10 px right
     bpy.context.view_layer.update()
     job = bpy.types.LIKENESS_OT_reconstruct._job(bpy.context)
     expect = inner.copy()
     expect[4, 1] += 15
+    expect[51 + 8, 0] += 10
     np.testing.assert_allclose(job.landmarks, expect, atol=1e-3)
     before = data_counts()
     assert bpy.ops.likeness.reconstruct() == {"FINISHED"}
@@ -108,6 +115,27 @@ def test_reconstruct_fits_the_moved_markers(clean, found, model):
     before = data_counts()
     with pytest.raises(RuntimeError, match="mouth_right"):
         bpy.ops.likeness.reconstruct()
+    assert data_counts() == before
+
+
+def test_a_rig_of_the_inner_points_alone_reads_back_51(clean, found):
+    """A set of 51 markers (points without an outline, or a rig saved before the outline had
+    markers, which has no count) reads back as the 51 inner points; other shapes are
+    refused before anything is made."""
+    from core.io.images import read_image
+    markers = _markers_module(clean)
+    inner, _ = found
+    pixels = read_image(PHOTO)
+    before = data_counts()
+    rig = markers.build_markers(PHOTO, pixels, inner[:51], bpy.context.collection)
+    assert rig["likeness_point_count"] == 51
+    del rig["likeness_point_count"]
+    bpy.context.view_layer.update()
+    np.testing.assert_allclose(markers.read_markers(rig), inner[:51], atol=1e-3)
+    markers.remove_rig(rig)
+    assert data_counts() == before
+    with pytest.raises(markers.InvalidInput, match="51 or 68 points"):
+        markers.build_markers(PHOTO, pixels, inner[:7], bpy.context.collection)
     assert data_counts() == before
 
 
@@ -148,7 +176,7 @@ def test_markers_on_a_chosen_video_frame(clean, model, capsys):
     assert tuple(rig.data.size) == (360, 288) and rig.data.packed_file is not None
     assert data_counts()["images"] == before["images"] + 1
     job = bpy.types.LIKENESS_OT_reconstruct._job(bpy.context)
-    assert job.frame == 1234 and job.landmarks.shape == (51, 2)
+    assert job.frame == 1234 and job.landmarks.shape == (68, 2)
     assert bpy.ops.likeness.reconstruct() == {"FINISHED"}
     assert bpy.context.view_layer.objects.active["likeness_frame"] == 1234
     assert "from frame 1234" in capsys.readouterr().out       # the report says which frame
@@ -201,7 +229,7 @@ def test_markers_on_a_video_whose_frame_is_found(clean, tmp_path):
     rig = markers.find_rig(bpy.context.scene, str(clip), chosen)
     assert rig is not None and tuple(rig.data.size) == (400, 320)
     job = bpy.types.LIKENESS_OT_reconstruct._job(bpy.context)
-    assert job.frame == chosen and job.landmarks.shape == (51, 2)
+    assert job.frame == chosen and job.landmarks.shape == (68, 2)
     # The clip's Face picks its track: both jobs carry it; this clip has one person (its
     # second track is a weak false box), so a search for a second is refused plainly and
     # adds nothing.

@@ -141,7 +141,8 @@ def test_find_landmarks_runs_on_the_worker_too(interactive):
     before = data_counts()
     assert cls.invoke(op, context, None) == {"RUNNING_MODAL"}
     assert _drive(cls, op, context) == {"FINISHED"}
-    assert data_counts()["objects"] == before["objects"] + 53  # + "Likeness Candidates"
+    # the image empty, 68 markers (51 inner points, 17 of the outline), "Likeness Candidates"
+    assert data_counts()["objects"] == before["objects"] + 70
     assert "progress_update" in [name for name, _ in context.window_manager.calls]
     assert "markers on 'Likeness Landmarks'" in op.reports[-1][1]
     for o in [o for o in bpy.data.objects if o.name.startswith("Likeness")]:

@@ -87,7 +87,7 @@ def test_the_linux_zip_installed_from_disk_runs_with_its_own_opencv(built, tmp_p
     assert "Detector: OpenCV proposals + SVM" in result["labels"]
     photo_run, clip_run = result["runs"]
     for r in result["runs"]:
-        assert r["find_landmarks"] == ["FINISHED"] and r["markers"] == 51
+        assert r["find_landmarks"] == ["FINISHED"] and r["markers"] == 68
         assert r["candidates"] == ["Likeness Candidates" + (".001" if r is clip_run else "")]
         assert r["reconstruct"] == ["FINISHED"] and r["vertices"] == 26719
         assert r["residual_px"] < 10.0, r

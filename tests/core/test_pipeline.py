@@ -278,11 +278,12 @@ def test_inner_points_given_back_fit_as_found(model):
     from core.pipeline import find_points
     pixels = read_image(PHOTO)
     named, inner, detection = find_points(pixels)
-    assert inner.shape == (51, 2) and detection.score > 0.9
+    assert inner.shape == (68, 2) and detection.score > 0.9     # the inner points, the outline
     np.testing.assert_allclose(inner[:7], [named[n] for n in NAMES])
     auto = reconstruct(PHOTO, None, model=model)
     given = reconstruct(PHOTO, inner, model=model)
     np.testing.assert_allclose(given.fit_points, auto.fit_points)
+    np.testing.assert_allclose(given.fit_points, inner[:51])
     np.testing.assert_allclose(given.identity, auto.identity, atol=1e-5)
     np.testing.assert_allclose(given.expression, auto.expression, atol=1e-5)
     moved = inner.copy()
@@ -290,6 +291,13 @@ def test_inner_points_given_back_fit_as_found(model):
     lower = reconstruct(PHOTO, moved, model=model)
     assert lower.landmarks["mouth_right"][1] == pytest.approx(inner[4, 1] + 25.0)
     assert not np.allclose(lower.identity, auto.identity, atol=1e-3)
+    chin = inner.copy()
+    chin[51 + 8, 1] += 25.0                     # the outline's chin point 25 px lower
+    longer = reconstruct(PHOTO, chin, model=model)
+    assert not np.allclose(longer.identity, auto.identity, atol=1e-3)
+    np.testing.assert_allclose(longer.fit_points, auto.fit_points)   # the inner points as found
+    inner_only = reconstruct(PHOTO, inner[:51], model=model)         # no outline: fits without
+    assert not np.allclose(inner_only.identity, auto.identity, atol=1e-3)
     with pytest.raises(InvalidInput, match="51 inner points"):
         reconstruct(PHOTO, inner[:7], model=model)
     bad = inner.copy()

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from core.errors import InvalidInput
-from core.landmarks.points import (CORNERS, IBUG68, IBUG68_CORNERS, NAMES, POINTS, GivenPoints,
-                                   parse_landmarks)
+from core.landmarks.points import (CORNERS, IBUG68, IBUG68_CORNERS, MARKED, NAMES, OUTLINE,
+                                   POINTS, GivenPoints, parse_landmarks)
 
 
 def _pts(path, points68):
@@ -49,10 +49,26 @@ def test_an_array_is_the_inner_points(points68):
     assert given.inner is not None and np.array_equal(given.inner, inner)
     assert given.named["right_eye_outer"] == list(inner[0])
     assert parse_landmarks(given) is given
+    assert given.outline is None                      # 51 points hold no outline
+
+
+def test_an_array_of_68_is_the_inner_points_then_the_outline(tmp_path, points68):
+    """The markers' order (MARKED): the same points as the iBUG .pts file gives."""
+    assert len(MARKED) == 68 and sorted(MARKED) == list(range(68))
+    assert MARKED == POINTS + OUTLINE
+    given = parse_landmarks(points68[list(MARKED)], (100, 100))
+    from_file = parse_landmarks(_pts(tmp_path / "a.pts", points68), (100, 100))
+    np.testing.assert_allclose(given.inner, from_file.inner, atol=1e-3)
+    np.testing.assert_allclose(given.outline, from_file.outline, atol=1e-3)
+    assert given.named.keys() == from_file.named.keys()
+    with pytest.raises(InvalidInput, match="not finite"):
+        bad = points68[list(MARKED)]
+        bad[60] = np.nan                              # an outline point
+        parse_landmarks(bad)
 
 
 def test_refusals_say_the_rule(tmp_path, points68):
-    with pytest.raises(InvalidInput, match=r"\(51, 2\)"):
+    with pytest.raises(InvalidInput, match=r"\(51, 2\).*\(68, 2\)"):
         parse_landmarks(np.zeros((7, 2)))
     with pytest.raises(InvalidInput, match="not finite"):
         parse_landmarks(np.full((51, 2), np.nan))
