@@ -299,7 +299,9 @@ def reconstruct(image, landmarks=None, config=None, progress=None, cancel=None, 
         detection_box=None if detection is None else tuple(float(v) for v in detection.box),
         detection_score=None if detection is None else float(detection.score),
         detection_angle=None if detection is None else float(detection.angle),
-        fit_points=inner, fit_vertices=inner_vertices, lighting=tex.lighting,
+        fit_points=inner, fit_vertices=inner_vertices,
+        fit_outline=None if fit.outline is None else np.asarray(outline, np.float64),
+        fit_outline_vertices=fit.outline, lighting=tex.lighting,
         synthesis=synthesis, segmentation=tex.segmentation)
     if progress is not None:
         progress(1.0, "done")

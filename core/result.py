@@ -39,6 +39,9 @@ class Reconstruction:
     was found automatically (None when the landmarks were given); fit_points (n, 2) image px and
     fit_vertices (n,) model vertices: what the shape was fitted to when that was more than
     the named landmarks (the 51 automatic points of ``core.landmarks.points.POINTS``; else None);
+    fit_outline (17, 2) image px and fit_outline_vertices (17,): the face's outline the point
+    fit read (``core.landmarks.points.OUTLINE`` order) and the model vertices its points were
+    matched to at the end (the face's visible edge; None when no outline was fitted);
     lighting: the ``core.texture.illumination.Lighting`` estimated on the face and divided out of
     the textures (None when the correction was off or found too little skin);
     synthesis: the ``core.fitting.synthesis.SynthesisFit`` of the analysis-by-synthesis
@@ -77,6 +80,8 @@ class Reconstruction:
     detection_angle: float = None
     fit_points: np.ndarray = None
     fit_vertices: np.ndarray = None
+    fit_outline: np.ndarray = None
+    fit_outline_vertices: np.ndarray = None
     lighting: object = None
     synthesis: object = None
     segmentation: object = None
@@ -108,6 +113,9 @@ class Reconstruction:
             "fit_points": (None if self.fit_points is None else
                            {"points": np.round(self.fit_points, 2).tolist(),
                             "vertices": [int(v) for v in self.fit_vertices]}),
+            "fit_outline": (None if self.fit_outline is None else
+                            {"points": np.round(self.fit_outline, 2).tolist(),
+                             "vertices": [int(v) for v in self.fit_outline_vertices]}),
             "pose": self.pose.to_dict(),
             "lighting": None if self.lighting is None else self.lighting.to_dict(),
             "coefficients": {"identity": [float(c) for c in self.identity],

@@ -123,9 +123,12 @@ def render_overlay(result, image, size=512, alpha=0.55):
     out[m] = (1 - alpha) * photo[m] + alpha * colour[m] * np.array([0.75, 0.85, 1.0])
     out = np.clip(out + 0.5, 0, 255).astype(np.uint8)
     r = max(2, size // 160)
-    if result.fit_points is not None:
-        fitted = view.project(verts[np.asarray(result.fit_vertices)])
-        for p, q in zip(result.fit_points, fitted):
+    for points, ids in ((result.fit_points, result.fit_vertices),
+                        (result.fit_outline, result.fit_outline_vertices)):
+        if points is None:
+            continue
+        fitted = view.project(verts[np.asarray(ids)])
+        for p, q in zip(points, fitted):
             _disc(out, (np.asarray(p) - origin) * zoom, max(r - 1, 1), (40, 230, 60))
             _disc(out, q, 1, (240, 40, 40))
     for name, p in result.landmarks.items():

@@ -262,10 +262,19 @@ def test_automatic_fit_uses_the_inner_points(model):
     assert inner.fit_points.shape == (len(INNER), 2)
     assert inner.summary()["fit_points"]["vertices"] == [int(v) for v in
                                                           model.landmarks68[list(INNER)]]
+    # The outline the fit read, and where its points met the face's edge: near the photo's
+    # annotated jaw line (the descent's outline is coarser than the inner points).
+    outline = inner.summary()["fit_outline"]
+    assert np.asarray(outline["points"]).shape == (17, 2) and len(outline["vertices"]) == 17
+    jaw = read_pts(POINTS)[:17]
+    edge = inner.pose.project(inner.posed_vertices().astype(np.float64)[
+        inner.fit_outline_vertices] * 100)
+    assert np.median(np.linalg.norm(edge - jaw, axis=1)) < 0.15 * iod
     five = reconstruct(PHOTO, None, replace(ReconstructionConfig(), inner_points=False),
                        model=model)
     assert list(five.landmarks) == list(FIT_NAMES)
     assert five.fit_points is None and five.summary()["fit_points"] is None
+    assert five.fit_outline is None and five.summary()["fit_outline"] is None
     assert not np.allclose(five.identity, inner.identity)
 
 
