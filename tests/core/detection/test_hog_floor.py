@@ -9,17 +9,9 @@ import numpy as np
 import pytest
 
 from core.detection import hog_proposals
-from core.detection.detection import Detection, DetectionConfig, Detector, load_detector
+from core.detection.detection import Detection, DetectionConfig, Detector
 from core.training import hog_detector as hd
 from core.training.detector_common import CORNERS
-
-
-@pytest.fixture(scope="module")
-def det():
-    d = load_detector()
-    if d.hog_rule_ is None:
-        pytest.skip("the shipped detector has no HOG stage")
-    return d
 
 
 def test_probability_is_zero_below_the_floor_only(det, rng):

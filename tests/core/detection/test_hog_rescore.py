@@ -10,21 +10,13 @@ import pytest
 
 from conftest import SMOKE
 from core.detection import hog, hog_proposals
-from core.detection.detection import DetectionConfig, Detector, load_detector
+from core.detection.detection import DetectionConfig, Detector
 from core.detection.proposals import Pyramid
 from core.io.images import read_image
 from core.training import hog_detector as hd
 
 CONFIG = DetectionConfig(proposals="hog", roll_angles=(), mirror=False)
 RESCORER = ("hog_rescore_w", "hog_rescore_b")
-
-
-@pytest.fixture(scope="module")
-def det():
-    d = load_detector()
-    if d.hog_rule_ is None:
-        pytest.skip("the shipped detector has no HOG stage")
-    return d
 
 
 def _without_rescorer(det):
