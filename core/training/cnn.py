@@ -306,6 +306,13 @@ def save(net, out_dir, grey, seven, seed, epochs, history, seconds, log=print, e
 
 
 
+def _options(meta):
+    """The flags of a single network's command beyond --epochs and --seed (e.g. the synthetic
+    mix), for the joined file's command; "" for the default training."""
+    cmd, seed = meta["command"], meta["training"].get("seed")
+    return cmd.split(f" --seed {seed}", 1)[1] if f" --seed {seed}" in cmd else ""
+
+
 def ensemble(dirs, out_dir=WEIGHTS_DIR, log=print):
     """Join the single networks of cnn.npz/.json in ``dirs`` (each written by ``train``) into
     one format-2 file in ``out_dir``: the first's arrays under their own names, network j's
@@ -326,7 +333,7 @@ def ensemble(dirs, out_dir=WEIGHTS_DIR, log=print):
     seeds = ",".join(str(m["seed"]) for m in members)
     epochs = first["training"]["epochs"]
     meta = {**first, "format_version": WEIGHTS_VERSION,
-            "command": COMMAND + f" --epochs {epochs} --seeds {seeds}",
+            "command": COMMAND + f" --epochs {epochs} --seeds {seeds}" + _options(first),
             "network": {**first["network"], "members": len(members)},
             "training": {**first["training"], "seed": None, "seeds": [m["seed"] for m in members]},
             "metrics": {"training_seconds": round(sum(m["metrics"]["training_seconds"]
@@ -570,16 +577,16 @@ def main(argv=None):
     if args.join:
         ensemble(args.join.split(","), args.out, log)
         return
+    options = TrainOptions(args.synthetic, args.synthetic_faces, args.synthetic_seed,
+                           args.synthetic_points, args.init, args.lr)
     if args.seeds:
         from pathlib import Path
         seeds = [int(s) for s in args.seeds.split(",")]
         dirs = [Path(args.members) / f"seed{s}" for s in seeds]
         for s, d in zip(seeds, dirs):
-            train(d, args.epochs, s, log, args.threads, args.checkpoints)
+            train(d, args.epochs, s, log, args.threads, args.checkpoints, options)
         ensemble(dirs, args.out, log)
         return
-    options = TrainOptions(args.synthetic, args.synthetic_faces, args.synthetic_seed,
-                           args.synthetic_points, args.init, args.lr)
     train(args.out, args.epochs, args.seed, log, args.threads, args.checkpoints, options)
 
 
