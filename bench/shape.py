@@ -12,10 +12,12 @@ method: the automatic reconstruction (``core.pipeline.reconstruct`` as the add-o
 the same fit to the scan's own seven landmarks projected into the render (no detection or
 corner error; the paper's five of them are fitted), the automatic points (found once per
 render, ``automatic_points``) fitted five ways, the default preset otherwise: "auto 51
-points" the 51 inner points alone, every point of one noise (the default fit), "auto +
-outline" with the 17 outline points (the descent's, moved by the outline network,
-``core.landmarks.outline_net``, when it is on) on the current occluding contour
-(``LandmarkFitConfig.outline`` "dynamic"), "auto + descent's outline" the same with the
+points" the 51 inner points alone, every point of one noise (the default fit before session
+14), "auto + outline" with the 17 outline points (the descent's, moved by the outline
+network, ``core.landmarks.outline_net``, when it is on) matched as the default fit matches
+them (``LandmarkFitConfig.outline`` "dynamic", its ``outline_match`` and
+``outline_variance``: the default fit itself, the face's visible edge at a sixteenth of an
+inner point's weight, unless ``--fit`` says otherwise), "auto + descent's outline" the same with the
 descent's outline as it is (the network off), "auto + outline fixed" the same points on the
 model's fixed outline vertices, "auto 51 per-point" the 51 points with their measured
 relative noise (``core.fitting.map_fit.measured_variance``) and "auto + outline per-point"

@@ -26,8 +26,9 @@ Gaussian noise (2 levels of 255), and the 68 points projected with 1.5 px of noi
 outline's on the occluding contour).  For each face: the model's mean face, the landmark
 fit (the preset's ``fit``: the 51 inner points, with the observable expressions) with the
 outline off and every point of one noise ("landmark fit, 51 points"), with the 17 outline
-points on the current occluding contour ("+ outline", ``LandmarkFitConfig.outline``
-"dynamic") or on fixed vertices ("+ outline fixed"), the 51 points with their measured
+points at full weight matched by the preset's rule ("+ outline", ``LandmarkFitConfig.outline``
+"dynamic"; ``outline_match``: the face's visible edge by default) or on fixed vertices
+("+ outline fixed"), the 51 points with their measured
 relative noise ("51 per-point", ``core.fitting.map_fit.measured_variance``; the synthetic
 points' noise is the same for all, so this measures the cost of weights a real photo needs),
 with the outline too ("+ outline per-pt"), the preset's own point fit ("landmark fit
