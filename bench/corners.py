@@ -423,9 +423,10 @@ def main():
         if dl is None:
             print(why)
             methods.remove("dlib")
-    if "mediapipe" in methods and "james" in args.sets.split(","):
-        sys.exit("mediapipe is not cached for the james renders (their files are temporary): "
-                 "leave james out of --sets, or mediapipe out of --methods.")
+    rendered = [x for x in ("james", "synthetic") if x in args.sets.split(",")]
+    if "mediapipe" in methods and rendered:
+        sys.exit(f"mediapipe is not cached for the {' and '.join(rendered)} renders (their "
+                 "files are temporary): leave them out of --sets, or mediapipe out of --methods.")
     mediapipe = load_mediapipe(args.mediapipe_points) if "mediapipe" in methods else None
     cnn = CnnConfig(**{**CNN.__dict__, "weights_dir": args.cnn_weights,
                        "blend": args.cnn_blend, "members": args.cnn_members})
