@@ -200,8 +200,8 @@ def frame_crop(image, p68, rng, regions=None):
 
 
 def background_photos(records, count=300, seed=0):
-    """Up to ``count`` training photos (H, W, 3) uint8 of ``records`` for backgrounds, every
-    k-th of a seeded permutation."""
+    """Up to ``count`` photos (H, W, 3) uint8 of ``records`` for backgrounds: the first
+    ``count`` of a permutation seeded ``seed``, in the records' order."""
     from ..io.images import read_image
     order = np.random.default_rng(seed).permutation(len(records))[:count]
     return [read_image(records[i].image) for i in sorted(order)]
