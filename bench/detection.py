@@ -64,9 +64,19 @@ def corners_of(record):
     return np.array([record.points[n] for n in CORNER_NAMES if n in record.points])
 
 
+def _detector(weights=None):
+    """The shipped detector, or the one in the weights directory ``weights`` (``--weights``)."""
+    if weights is None:
+        return load_detector()
+    from core.detection.detection import Detector
+    from core.detection.scoring import READ_VERSIONS, REMAKE
+    from core.io.storage import load_weights
+    return Detector(*load_weights("detector", set(READ_VERSIONS), weights, REMAKE))
+
+
 class Ours:
-    def __init__(self, config, video_config):
-        self.det = load_detector()
+    def __init__(self, config, video_config, weights=None):
+        self.det = _detector(weights)
         self.config = config
         self.video_config = video_config
         self.stage = self.det.proposals(config)
@@ -248,6 +258,9 @@ def main(argv=None):
     ap.add_argument("--set", type=_setting, action="append", default=[], metavar="NAME=VALUE",
                     help="a core.detection.hog_proposals constant for the whole run (e.g. "
                          "HOG_INNER=None)")
+    ap.add_argument("--weights", default=None, metavar="DIR",
+                    help="the detector weights in DIR (detector.npz + .json) for our columns, "
+                         "instead of core/weights")
     args = ap.parse_args(argv)
     from core.detection import hog_proposals
     for name, value in args.set:
@@ -261,13 +274,16 @@ def main(argv=None):
     video_config = VideoConfig().frame_detection(config)
     image_only = dict(roll_angles=(), mirror=False)
     haar, hog = DetectionConfig(proposals="haar"), DetectionConfig(proposals="hog")
-    methods = [Ours(haar, dataclasses.replace(video_config, proposals="haar")),
-               Ours(dataclasses.replace(haar, **image_only), video_config),
-               Ours(hog, dataclasses.replace(video_config, proposals="hog")),
+    w = args.weights
+    if w:
+        print(f"detector weights: {w}")
+    methods = [Ours(haar, dataclasses.replace(video_config, proposals="haar"), w),
+               Ours(dataclasses.replace(haar, **image_only), video_config, w),
+               Ours(hog, dataclasses.replace(video_config, proposals="hog"), w),
                Ours(dataclasses.replace(hog, **image_only),
-                    dataclasses.replace(video_config, proposals="hog")),
+                    dataclasses.replace(video_config, proposals="hog"), w),
                Ours(DetectionConfig(proposals="cascade"),
-                    dataclasses.replace(video_config, proposals="cascade")),
+                    dataclasses.replace(video_config, proposals="cascade"), w),
                Haar(config, video_config)]
     if args.only:
         methods = [m for m in methods if any(o in m.name for o in args.only.split(","))]

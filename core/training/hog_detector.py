@@ -115,6 +115,15 @@ RESCORE_SIDES = (1.0, 2.0)
 #: The re-scorer's rows also from a copy of each training photo turned by up to this many
 #: degrees (``--rescore-turned``; 0: none): faces in the detector's turned copies.
 RESCORE_TURNED = 0.0
+#: The re-scorer's rows also from the detector's own turned copy of each training photo
+#: rolled by this many degrees (``--rescore-copies``; 0: none; :func:`copy_view`): the photo
+#: rolled by +DEG and -DEG in turn, on a black canvas, then turned back by the detector's copy
+#: of that sign (DetectionConfig.roll_angles, -30 / +30), as a rolled face is
+#: found only in a copy (docs/detection.md, session 14, second part).
+RESCORE_COPIES = 0.0
+#: Platt's rows also from the detector's turned copy of each calibration photo rolled by
+#: this many degrees (``--platt-copies``; 0: none; :func:`copy_view`).
+PLATT_COPIES = 0.0
 #: Platt's sigmoid fitted on every scored proposal (``--platt-all``; always with a
 #: re-scorer) instead of those left after the HOG_INSIDE rule with a placeholder sigmoid
 #: (:func:`fit_hog_platt`).
@@ -468,7 +477,42 @@ def turned_view(grey, points, angle):
     return canvas, (np.asarray(points, np.float64) - c_img) @ np.linalg.inv(M) + c_can
 
 
-def proposal_rows(det, faces, config, sides=None, turned=0.0, seed=0):
+def rolled_view(grey, points, angle):
+    """(canvas, points (n, 2) on it) of grey (H, W) rolled by ``angle`` degrees about the
+    points' mean on a canvas that holds all of it, the rest black (as
+    ``core.training.hog_evaluation.turned_faces`` and bench/detection.py turn photos)."""
+    import cv2
+    from ..detection.crop import rotation
+    h, w = grey.shape
+    R = rotation(angle)
+    cw = int(np.ceil(abs(w * R[0, 0]) + abs(h * R[0, 1])))
+    ch = int(np.ceil(abs(w * R[0, 1]) + abs(h * R[0, 0])))
+    points = np.asarray(points, np.float64)
+    c = points.mean(0)
+    c_new = c + [(cw - w) / 2, (ch - h) / 2]
+    inverse = np.concatenate([R.T, (c - R.T @ c_new)[:, None]], axis=1)
+    canvas = cv2.warpAffine(np.asarray(grey, np.float32), inverse, (cw, ch),
+                            flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP)
+    return canvas, (points - c) @ R.T + c_new
+
+
+def copy_view(grey, points, roll, config):
+    """(canvas, points (n, 2) on it, config) of the detector's own turned copy of grey (H, W)
+    rolled by ``roll`` degrees (:func:`rolled_view`): the copy at the angle of
+    ``DetectionConfig().roll_angles`` of the same sign nearest to ``roll`` (the one that
+    turns the face back to within a few degrees of upright), made as
+    ``Detector._search_copies`` makes it (:func:`turned_view`), and ``config`` with the copy's
+    smallest face (that of the rolled photo, as there)."""
+    image, points = rolled_view(grey, points, roll)
+    angles = [a for a in DetectionConfig().roll_angles if a * roll > 0]
+    angle = min(angles, key=lambda a: abs(a - roll))
+    h, w = image.shape
+    smallest = max(config.min_face, config.min_face_fraction * min(h, w))
+    canvas, points = turned_view(image, points, angle)
+    return canvas, points, replace(config, min_face=smallest, min_face_fraction=0.0)
+
+
+def proposal_rows(det, faces, config, sides=None, turned=0.0, seed=0, copies=0.0):
     """The HOG path's own proposals on ``faces`` ([(grey, p68, window)]): their re-scorer
     features (m, k, T, T, BINS) float32 (``HogScanner.hog_features_of`` with ``sides``),
     whether each box holds its face's corners (m,) bool, and the index of its face (m,):
@@ -476,17 +520,23 @@ def proposal_rows(det, faces, config, sides=None, turned=0.0, seed=0):
     them).  With ``turned`` > 0 also those of a copy of each photo turned by an angle drawn
     uniformly from [-turned, turned] degrees (``seed``), as the detector's turned copies
     are made (``core.detection.detection._turned``: mid-grey corners, the face a little
-    rolled, resampled once more), the corners turned with it."""
+    rolled, resampled once more), the corners turned with it.  With ``copies`` > 0 also those
+    of the detector's turned copy of each photo rolled by +copies and -copies degrees in
+    turn (:func:`copy_view`)."""
     from ..detection.proposals import Pyramid
     rng = np.random.default_rng(seed)
     X, y, owner = [], [], []
     for f, (grey, p68, _) in enumerate(faces):
-        views = [(grey, np.asarray(p68, np.float64)[CORNERS])]
+        views = [(grey, np.asarray(p68, np.float64)[CORNERS], config)]
         if turned > 0:
-            views.append(turned_view(grey, views[0][1], float(rng.uniform(-turned, turned))))
-        for image, corners in views:
+            views.append((*turned_view(grey, views[0][1], float(rng.uniform(-turned, turned))),
+                          config))
+        if copies > 0:
+            views.append(copy_view(grey, views[0][1], copies if f % 2 == 0 else -copies,
+                                   config))
+        for image, corners, cfg in views:
             pyramid = Pyramid(image)
-            boxes = [q[0] for q in det.hog_candidates(image, config, pyramid)]
+            boxes = [q[0] for q in det.hog_candidates(image, cfg, pyramid)]
             if not boxes:
                 continue
             X.append(det.hog_features_of(pyramid, boxes, sides))
@@ -498,23 +548,25 @@ def proposal_rows(det, faces, config, sides=None, turned=0.0, seed=0):
     return X, np.array(y, bool), np.array(owner, int)
 
 
-def fit_rescorer(det, faces, config, C=None, sides=None, turned=0.0):
+def fit_rescorer(det, faces, config, C=None, sides=None, turned=0.0, copies=0.0):
     """The HOG re-scorer (w (k, T, T, BINS) float32, b float) of the squares ``sides``
     (None: RESCORE_SIDES; :func:`proposal_rows`, with its turned copies when ``turned`` >
-    0): an L2-regularised logistic
+    0, and the detector's copies of rolled photos when ``copies`` > 0): an L2-regularised
+    logistic
     regression (scikit-learn, lbfgs, ``C``; None: RESCORE_C) of face / not a face on the
     features of ``det``'s own proposals on ``faces`` (:func:`proposal_rows`; the training
     people's photos), so that its score ranks the boxes this path proposes.  Also {C,
     proposals, faces among them}."""
     from sklearn.linear_model import LogisticRegression
     sides = RESCORE_SIDES if sides is None else tuple(sides)
-    X, y, _ = proposal_rows(det, faces, config, sides, turned)
+    X, y, _ = proposal_rows(det, faces, config, sides, turned, copies=copies)
     C = RESCORE_C if C is None else C
     model = LogisticRegression(C=C, max_iter=5000)
     model.fit(X.reshape(len(X), -1).astype(np.float64), y)
     return (model.coef_[0].reshape(X.shape[1:]).astype(np.float32),
             float(model.intercept_[0]),
             {"C": C, "sides": list(sides), **({"turned": turned} if turned > 0 else {}),
+             **({"copies": copies} if copies > 0 else {}),
              "proposals": int(len(y)), "faces": int(y.sum())})
 
 
@@ -532,25 +584,33 @@ def decision_floor(det, faces, config, at=FLOOR_AT, margin=FLOOR_MARGIN):
     return float(min(low)) - margin if low else None
 
 
-def fit_hog_platt(det, faces, config, every=False):
+def fit_hog_platt(det, faces, config, every=False, copies=0.0):
     """Platt's (A, B, C, D) of the HOG proposals (``HogScanner.hog_probability``), (A, B, C,
     D, E) when ``det`` has a re-scorer, on the scored proposals of ``faces``, one per place
     (the better decision first): a proposal is a face when its box holds the face's
     corners.  The proposals: with ``every`` (or a re-scorer) every one scored
     (``HogScanner.hog_candidates``); else those ``det.hog_scored`` keeps by the HOG_INSIDE
     rule, whose outcome depends on ``det``'s sigmoid (the placeholder's in :func:`calibrate`:
-    a box inside one of a higher decision left out), as the shipped files were fitted."""
+    a box inside one of a higher decision left out), as the shipped files were fitted.  With
+    ``copies`` > 0 also every proposal scored in the detector's turned copy of each photo
+    rolled by +copies and -copies degrees in turn (:func:`copy_view`)."""
     F, y = [], []
     rescored = det.hog_rescore_ is not None
-    for grey, p68, _ in faces:
+    views = []
+    for f, (grey, p68, _) in enumerate(faces):
+        views.append((grey, np.asarray(p68, np.float64)[CORNERS], config, every or rescored))
+        if copies > 0:
+            views.append((*copy_view(grey, views[-1][1], copies if f % 2 == 0 else -copies,
+                                     config), True))
+    for grey, corners, cfg, all_rows in views:
         kept = []
-        rows = det.hog_candidates(grey, config) if every or rescored else \
-            [(*q[:4], 0.0) for q in det.hog_scored(grey, config)]
+        rows = det.hog_candidates(grey, cfg) if all_rows else \
+            [(*q[:4], 0.0) for q in det.hog_scored(grey, cfg)]
         for box, d, n, r, q in sorted(rows, key=lambda q: -q[1]):
-            if all(box_overlap(box, [k])[0][0] <= config.overlap for k in kept):
+            if all(box_overlap(box, [k])[0][0] <= cfg.overlap for k in kept):
                 kept.append(box)
                 F.append([d, np.log(n), r] + ([q] if rescored else []))
-                y.append(box_holds(box, p68[CORNERS]))
+                y.append(box_holds(box, corners))
     return fit_platt_features(np.array(F), y)
 
 
@@ -598,12 +658,14 @@ def train_filters(fit_faces, base_arrays, seed=0, C=0.01, quick=False, say=log,
 
 def calibrate(w, b, calib_faces, base_arrays, roll_split=ROLL_SPLIT, say=log,
               floor_margin=FLOOR_MARGIN, fit_faces=None, rescore_c=RESCORE_C,
-              platt_all=PLATT_ALL, rescore_sides=RESCORE_SIDES, rescore_turned=RESCORE_TURNED):
+              platt_all=PLATT_ALL, rescore_sides=RESCORE_SIDES, rescore_turned=RESCORE_TURNED,
+              rescore_copies=RESCORE_COPIES, platt_copies=PLATT_COPIES):
     """The HOG stage of filters (w, b) calibrated on calib_faces: the response threshold
     (RECALL of the faces keep a box), the rule, the re-scorer (:func:`fit_rescorer` on
     ``fit_faces``, the training people, with C ``rescore_c``; none when ``fit_faces`` is
     None or ``rescore_c`` <= 0), Platt's sigmoid (:func:`fit_hog_platt`, on every scored
-    proposal with ``platt_all`` or a re-scorer), the decision floor
+    proposal with ``platt_all`` or a re-scorer, with the copies' rows of ``platt_copies``),
+    the decision floor
     (:func:`decision_floor` with ``floor_margin``; none when negative) and the calibration
     sweep.  Returns (the stage's arrays added to ``base_arrays`` (dict), metrics (dict))."""
     config = DetectionConfig(roll_angles=(), mirror=False, proposals="hog")
@@ -629,12 +691,12 @@ def calibrate(w, b, calib_faces, base_arrays, roll_split=ROLL_SPLIT, say=log,
     rescore = None
     if fit_faces is not None and rescore_c > 0:
         w_r, b_r, rescore_info = fit_rescorer(det, fit_faces, config, rescore_c, rescore_sides,
-                                              rescore_turned)
+                                              rescore_turned, rescore_copies)
         rescore = (w_r, b_r, tuple(rescore_sides))
         say(f"HOG re-scorer: {rescore_info}, |w| {np.linalg.norm(rescore[0]):.3f}, "
             f"b {rescore[1]:.3f}")
         det, _ = with_hog(base_arrays, w, b, t, rule, mirror=mirror, rescore=rescore)
-    platt = fit_hog_platt(det, calib_faces, config, every=platt_all)
+    platt = fit_hog_platt(det, calib_faces, config, every=platt_all, copies=platt_copies)
     say(f"Platt (HOG proposals): {np.round(platt, 3).tolist()}")
     det, arrays = with_hog(base_arrays, w, b, t, rule, platt, mirror=mirror, rescore=rescore)
     floor = decision_floor(det, calib_faces, config, margin=floor_margin)
@@ -666,7 +728,8 @@ def train_hog(fit_faces, calib_faces, base_arrays, seed=0, C=0.01, quick=False, 
               displaced=DISPLACED, rounds=ROUNDS, roll_split=ROLL_SPLIT, mined=None,
               seeds=None, head=HEAD, ears=EARS, floor_margin=FLOOR_MARGIN,
               rescore_c=RESCORE_C, platt_all=PLATT_ALL, rescore_sides=RESCORE_SIDES,
-              rescore_turned=RESCORE_TURNED):
+              rescore_turned=RESCORE_TURNED, rescore_copies=RESCORE_COPIES,
+              platt_copies=PLATT_COPIES):
     """The HOG stage's arrays (dict) and metrics (dict), trained on fit_faces and calibrated
     on calib_faces ([(grey, p68, face window)], core.training.detector_common.load_faces), added to
     the detector arrays ``base_arrays`` (whose SVM scores the proposals).  ``displaced``:
@@ -680,14 +743,15 @@ def train_hog(fit_faces, calib_faces, base_arrays, seed=0, C=0.01, quick=False, 
     alone) and calibrate their mean (:func:`mean_filters`); ``floor_margin``: see
     :func:`calibrate`; ``rescore_c``: C of the re-scorer fitted on fit_faces (0: none;
     :func:`calibrate`); ``platt_all``: Platt on every scored proposal (:func:`calibrate`);
-    ``rescore_sides``, ``rescore_turned``: the re-scorer's squares and turned copies
-    (:func:`fit_rescorer`)."""
+    ``rescore_sides``, ``rescore_turned``, ``rescore_copies``: the re-scorer's squares and
+    turned copies (:func:`fit_rescorer`); ``platt_copies``: see :func:`calibrate`."""
     seeds = tuple(seeds) if seeds else (seed,)
     runs = [train_filters(fit_faces, base_arrays, s, C, quick, say, displaced, rounds,
                           roll_split, mined, head, ears) for s in seeds]
     w, b = mean_filters([(r[0], r[1]) for r in runs])
     added, metrics = calibrate(w, b, calib_faces, base_arrays, roll_split, say, floor_margin,
-                               fit_faces, rescore_c, platt_all, rescore_sides, rescore_turned)
+                               fit_faces, rescore_c, platt_all, rescore_sides, rescore_turned,
+                               rescore_copies, platt_copies)
     metrics = {"positives": runs[0][2], "negatives": runs[0][3], **metrics}
     if len(seeds) > 1:
         metrics["seeds"] = list(seeds)
@@ -722,6 +786,12 @@ def main(argv=None):
     ap.add_argument("--rescore-turned", type=float, default=RESCORE_TURNED,
                     help="the re-scorer's rows also from a copy of each training photo "
                          "turned by up to this many degrees (0: none)")
+    ap.add_argument("--rescore-copies", type=float, default=RESCORE_COPIES,
+                    help="the re-scorer's rows also from the detector's turned copy of each "
+                         "training photo rolled by this many degrees (0: none)")
+    ap.add_argument("--platt-copies", type=float, default=PLATT_COPIES,
+                    help="Platt's rows also from the detector's turned copy of each "
+                         "calibration photo rolled by this many degrees (0: none)")
     ap.add_argument("--platt-all", action="store_true",
                     help="fit Platt's sigmoid on every scored proposal (always with a "
                          "re-scorer), not those left after the inside rule")
@@ -768,7 +838,9 @@ def main(argv=None):
                                    fit_faces=load_faces(fit_people) if args.rescore_c > 0
                                    else None, rescore_c=args.rescore_c,
                                    platt_all=args.platt_all, rescore_sides=_sides(args),
-                                   rescore_turned=args.rescore_turned)
+                                   rescore_turned=args.rescore_turned,
+                                   rescore_copies=args.rescore_copies,
+                                   platt_copies=args.platt_copies)
         metrics = {"positives": joined[0]["positives"], "negatives": joined[0]["negatives"],
                    **metrics, "seeds": seeds,
                    "negatives_per_seed": [j["negatives"] for j in joined]}
@@ -780,7 +852,9 @@ def main(argv=None):
                                    ears=args.ears, floor_margin=args.floor_margin,
                                    rescore_c=args.rescore_c, platt_all=args.platt_all,
                                    rescore_sides=_sides(args),
-                                   rescore_turned=args.rescore_turned)
+                                   rescore_turned=args.rescore_turned,
+                                   rescore_copies=args.rescore_copies,
+                                   platt_copies=args.platt_copies)
     metrics["training_seconds"] = round(time.time() - t0, 1)
     if joined:
         metrics["training_seconds"] += sum(j["training_seconds"] for j in joined)
@@ -816,6 +890,10 @@ def _command(args, seeds=None, seed=None):
              _sides(args) != RESCORE_SIDES else "") +
             (f" --rescore-turned {args.rescore_turned}" if getattr(args, "rescore_c", 0) > 0
              and getattr(args, "rescore_turned", 0) > 0 else "") +
+            (f" --rescore-copies {args.rescore_copies}" if getattr(args, "rescore_c", 0) > 0
+             and getattr(args, "rescore_copies", 0) > 0 else "") +
+            (f" --platt-copies {args.platt_copies}" if getattr(args, "platt_copies", 0) > 0
+             else "") +
             (" --platt-all" if getattr(args, "platt_all", False) else ""))
 
 

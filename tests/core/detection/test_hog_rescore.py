@@ -226,3 +226,53 @@ def test_turned_view_carries_the_points_onto_the_canvas(rng):
         canvas, (q,) = hd.turned_view(grey, [(40.0, 30.0)], angle)
         y, x = np.unravel_index(np.argmax(canvas), canvas.shape)
         assert canvas.shape != grey.shape and np.hypot(x - q[0], y - q[1]) <= 1.0
+
+
+def test_copy_view_is_the_detectors_copy_that_turns_a_rolled_photo_back(rng):
+    """copy_view rolls the photo by ``roll`` on a black canvas and takes the detector's copy
+    of that sign (-30 / +30): two points level in the photo end within the copy's residual
+    5 degrees of level, carried where the bright pixels are, with the rolled photo's
+    smallest face."""
+    grey = rng.uniform(0, 50, (120, 140)).astype(np.float32)
+    grey[60, 40] = grey[60, 100] = 1000.0
+    config = DetectionConfig(proposals="hog", roll_angles=(), mirror=False)
+    for roll in (25.0, -25.0):
+        canvas, q, cfg = hd.copy_view(grey, [(40.0, 60.0), (100.0, 60.0)], roll, config)
+        tilt = np.degrees(np.arctan2(q[1, 1] - q[0, 1], q[1, 0] - q[0, 0]))
+        assert abs(abs(tilt) - 5.0) < 0.5
+        for x, y in q:
+            near = canvas[int(round(y)) - 1:int(round(y)) + 2, int(round(x)) - 1:int(round(x)) + 2]
+            assert near.max() > 200.0
+        rolled, _ = hd.rolled_view(grey, [(40.0, 60.0)], roll)
+        assert cfg.min_face_fraction == 0.0
+        assert cfg.min_face == max(config.min_face, config.min_face_fraction * min(rolled.shape))
+        assert canvas.shape[0] > rolled.shape[0] > grey.shape[0]
+
+
+def test_platt_copies_adds_every_proposal_of_the_copies(monkeypatch):
+    """fit_hog_platt with ``copies``: the photo's rows as before, and every candidate of each
+    photo's copy (copy_view, rolled +copies and -copies in turn)."""
+    seen, rolls = [], []
+    monkeypatch.setattr(hd, "fit_platt_features", lambda F, y: seen.append(len(F)) or (0,) * 4)
+    monkeypatch.setattr(hd, "box_holds", lambda box, corners: False)
+    monkeypatch.setattr(hd, "copy_view", lambda g, p, roll, c: rolls.append(roll) or (g, p, c))
+    rows = [(np.array([0.0, 0.0, 10, 10]), 1.0, 1.0, 0.5),
+            (np.array([50.0, 0.0, 10, 10]), 0.5, 1.0, 0.5),
+            (np.array([0.0, 50.0, 10, 10]), 0.2, 1.0, 0.5)]
+    faces = [(None, np.zeros((68, 2)), None)] * 2
+    hd.fit_hog_platt(_Rows(rows), faces, CONFIG)
+    hd.fit_hog_platt(_Rows(rows), faces, CONFIG, copies=25.0)
+    assert seen == [4, 4 + 6] and rolls == [25.0, -25.0]
+
+
+def test_the_copies_options_are_off_and_named_only_when_on():
+    assert hd.RESCORE_COPIES == 0.0 and hd.PLATT_COPIES == 0.0
+    args = argparse.Namespace(quick=False, seed=0, C=0.01, displaced=4, rounds=3,
+                              roll_split=0.0, mined=80000, rescore_c=0.1, rescore_sides="1,2",
+                              rescore_copies=0.0, platt_copies=0.0)
+    assert hd._command(args, [0, 1]).endswith(" --rescore-c 0.1")
+    on = argparse.Namespace(**{**vars(args), "rescore_copies": 25.0, "platt_copies": 25.0})
+    assert hd._command(on, [0, 1]).endswith(
+        " --rescore-c 0.1 --rescore-copies 25.0 --platt-copies 25.0")
+    off = argparse.Namespace(**{**vars(args), "rescore_c": 0.0, "rescore_copies": 25.0})
+    assert "--rescore" not in hd._command(off, [0, 1])

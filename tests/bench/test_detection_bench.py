@@ -1,0 +1,32 @@
+"""bench/detection.py's ``--weights DIR``: our columns read the detector in DIR (a weights
+directory other than core/weights), and the shipped one without it."""
+
+import shutil
+import sys
+
+import numpy as np
+
+from conftest import ROOT
+
+sys.path.insert(0, str(ROOT / "bench"))
+import detection as bench  # noqa: E402
+
+
+def test_weights_option_reads_the_detector_of_its_directory(tmp_path):
+    shipped = bench._detector()
+    for name in ("detector.npz", "detector.json"):
+        shutil.copy(ROOT / "core" / "weights" / name, tmp_path / name)
+    other = bench._detector(str(tmp_path))
+    assert set(other.arrays) == set(shipped.arrays)
+    for k in shipped.arrays:
+        np.testing.assert_array_equal(other.arrays[k], shipped.arrays[k])
+    ours = bench.Ours(bench.DetectionConfig(proposals="hog"), bench.DetectionConfig(),
+                      str(tmp_path))
+    assert ours.det.meta == other.meta
+    (tmp_path / "detector.npz").unlink()
+    try:
+        bench._detector(str(tmp_path))
+    except Exception:
+        pass
+    else:
+        raise AssertionError("a directory without detector.npz must not fall back to core/weights")
