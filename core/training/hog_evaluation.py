@@ -176,6 +176,10 @@ def main(argv=None):
     ap.add_argument("--roll", type=float, default=0.0,
                     help="turn the photos by this many degrees (+ and - in turn) and search "
                          "them with the default copies (0: as they are)")
+    ap.add_argument("--copies-threshold", type=float, default=None, metavar="P",
+                    help="DetectionConfig.copies_threshold for the copies (default: its "
+                         "default; a diagnostic of the copies' threshold, with --copies or "
+                         "--roll)")
     ap.add_argument("--misses", action="store_true", help="list the faces missed at p >= 0.1")
     ap.add_argument("--quick", action="store_true", help="the first 60 calibration faces")
     ap.add_argument("--json", default=None, help="also write the figures to this file")
@@ -188,6 +192,8 @@ def main(argv=None):
         if args.weights else load_detector()
     config = DetectionConfig(proposals="hog") if args.copies or args.roll else \
         DetectionConfig(proposals="hog", roll_angles=(), mirror=False)
+    if args.copies_threshold is not None:
+        config = replace(config, copies_threshold=args.copies_threshold)
     settings = dict(args.set)
     t0 = time.process_time()
     with constants(settings):
@@ -195,7 +201,9 @@ def main(argv=None):
     seconds = time.process_time() - t0
     figures = summary(per_face)
     log(f"{len(faces)} calibration faces" + (f" turned +-{args.roll:g} deg" if args.roll else "")
-        + f", settings {settings or 'as shipped'}, "
+        + f", settings {settings or 'as shipped'}"
+        + (f", copies threshold {args.copies_threshold:g}"
+           if args.copies_threshold is not None else "") + ", "
         f"{seconds:.1f} s CPU")
     for t, f in figures.items():
         print(f"p >= {t}: found {100 * f['found']:.2f}%  best face {100 * f['best_face']:.2f}%  "
@@ -209,6 +217,7 @@ def main(argv=None):
     if args.json:
         with open(args.json, "w") as f:
             json.dump({"settings": {k: repr(v) for k, v in settings.items()}, "roll": args.roll,
+                       "copies_threshold": config.copies_threshold,
                        "faces": len(faces), "cpu_seconds": round(seconds, 1),
                        "figures": figures}, f, indent=1)
     return 0

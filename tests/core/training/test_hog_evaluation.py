@@ -87,3 +87,18 @@ def test_turned_faces_carry_their_points_and_a_turned_box_holds_them():
         box = (c[0] - 20, c[1] - 18, 40.0, 36.0)
         assert ev.holds_turned(Detection(box, 0.9, 1.0, angle=a), q[CORNERS])
         assert not ev.holds_turned(Detection(box, 0.9, 1.0, angle=0.0), q[CORNERS])
+
+
+def test_copies_threshold_reaches_the_config_and_the_json(monkeypatch, tmp_path):
+    import json
+
+    seen = []
+    monkeypatch.setattr(ev, "calibration_records", lambda quick=False: [])
+    monkeypatch.setattr(ev, "load_faces", lambda records: [])
+    monkeypatch.setattr(ev, "evaluate", lambda det, faces, config: seen.append(config) or [])
+    monkeypatch.setattr(ev, "summary", lambda per_face: {})
+    out = tmp_path / "f.json"
+    ev.main(["--copies", "--copies-threshold", "0.3", "--json", str(out)])
+    ev.main(["--copies"])
+    assert seen[0].copies_threshold == 0.3 and json.loads(out.read_text())["copies_threshold"] == 0.3
+    assert seen[1].copies_threshold == ev.DetectionConfig().copies_threshold
