@@ -44,7 +44,7 @@ TORCH_VENV ?= .venv-torch
 weights-cnn: $(STAMP)
 	test -x $(TORCH_VENV)/bin/python || $(PYTHON) -m venv $(TORCH_VENV)
 	$(TORCH_VENV)/bin/pip install --quiet numpy==1.26.4 torch==2.13.0+cpu scipy opencv-python-headless
-	OMP_NUM_THREADS=1 PYTHONPATH=. $(TORCH_VENV)/bin/python -m core.training.cnn --seeds 0,1,2 --epochs 20
+	OMP_NUM_THREADS=1 PYTHONPATH=. $(TORCH_VENV)/bin/python -m core.training.cnn --seeds 0,1,2 --epochs 20 --synthetic 0.25
 
 # The outline network after the descent (core/weights/outline_net.npz): PyTorch (CPU) in the
 # same venv (training only; prediction is numpy), on faces68's training people less the
