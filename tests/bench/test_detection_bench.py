@@ -1,6 +1,7 @@
 """bench/detection.py's ``--weights DIR``: our columns read the detector in DIR (a weights
 directory other than core/weights), and the shipped one without it."""
 
+import os
 import shutil
 import sys
 
@@ -9,7 +10,13 @@ import numpy as np
 from conftest import ROOT
 
 sys.path.insert(0, str(ROOT / "bench"))
-import detection as bench  # noqa: E402
+_threads = {k: os.environ.get(k) for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS")}
+import detection as bench  # noqa: E402  (it sets the thread variables for its own runs)
+for _k, _v in _threads.items():        # not for the rest of the test run's subprocesses
+    if _v is None:
+        os.environ.pop(_k, None)
+    else:
+        os.environ[_k] = _v
 
 
 def test_weights_option_reads_the_detector_of_its_directory(tmp_path):

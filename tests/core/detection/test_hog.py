@@ -183,7 +183,12 @@ def test_the_same_boxes_without_opencv(tmp_path):
     assert run.returncode == 0, run.stderr
     without = json.loads(run.stdout)
     with_cv2 = [[*d.box, d.score, d.angle] for d in det.detect(image, DetectionConfig(**config))]
-    assert with_cv2 and without == with_cv2
+    assert with_cv2 and len(without) == len(with_cv2)
+    # The same boxes and angles exactly; the scores to float rounding (the child's BLAS may run
+    # on another number of threads than this process's, which sums in another order).
+    assert [r[:4] + r[5:] for r in without] == [r[:4] + r[5:] for r in with_cv2]
+    np.testing.assert_allclose([r[4] for r in without], [r[4] for r in with_cv2], rtol=0,
+                               atol=1e-6)
 
 
 def test_version_1_file_still_loads_and_refuses_hog(tmp_path):
