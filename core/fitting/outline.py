@@ -66,9 +66,7 @@ def contour_patch(model, radius=_RADIUS_CM):
     candidates.  Cached on the model."""
     key = ("outline_patch", float(radius))
     if key not in model.cache:
-        a, b = model.regions["face"]
-        tri = model.triangles
-        tri = tri[(tri >= a).all(1) & (tri < b).all(1)]
+        tri = model.region_triangles("face")
         wanted = np.zeros(model.n_vertices, bool)
         wanted[np.concatenate(outline_candidates(model, radius))] = True
         tri = tri[wanted[tri].any(1)]
@@ -84,9 +82,7 @@ def jaw_line(model):
     key = ("jaw_line",)
     if key not in model.cache:
         import heapq
-        a, b = model.regions["face"]
-        tri = model.triangles
-        tri = tri[(tri >= a).all(1) & (tri < b).all(1)]
+        tri = model.region_triangles("face")
         e = np.unique(np.sort(np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]]),
                               1), axis=0)
         X = model.mean.astype(np.float64)
@@ -134,10 +130,7 @@ def edge_candidates(model, radius=_RADIUS_CM, beneath=None):
         L = X[line]
         tangent = np.gradient(L, axis=0)
         tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
-        a, b = model.regions["face"]
-        tri = model.triangles
-        tri = tri[(tri >= a).all(1) & (tri < b).all(1)]
-        normal = vertex_normals(X, tri)[line]
+        normal = vertex_normals(X, model.region_triangles("face"))[line]
         away = np.cross(tangent, normal)
         away /= np.linalg.norm(away, axis=1, keepdims=True)
         nose = X[model.landmarks68[30]]

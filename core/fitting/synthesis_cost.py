@@ -51,9 +51,7 @@ def _face_mesh(model):
     """(face vertex count, face triangles (T,3) with all corners in the face region)."""
     key = "synthesis_face_mesh"
     if key not in model.cache:
-        a, b = model.regions["face"]
-        tri = model.triangles
-        model.cache[key] = (b, tri[(tri < b).all(1) & (tri >= a).all(1)])
+        model.cache[key] = (model.regions["face"][1], model.region_triangles("face"))
     return model.cache[key]
 
 

@@ -171,6 +171,16 @@ class MorphableModel:
         a, b = self.regions[name]
         return np.arange(a, b)
 
+    def region_triangles(self, name):
+        """(T, 3) int64: the triangles (``triangles``, in their order) whose three corners
+        all lie in region ``name``.  Cached."""
+        key = ("region_triangles", name)
+        if key not in self.cache:
+            a, b = self.regions[name]
+            tri = self.triangles
+            self.cache[key] = tri[(tri >= a).all(1) & (tri < b).all(1)]
+        return self.cache[key]
+
     @cached_property
     def landmarks68(self):
         """(68,) int64 model vertex of each iBUG 68 landmark (0-based)."""

@@ -37,7 +37,7 @@ from .datasets import calibration_split
 from ..detection.scoring import WINDOW
 from .detector_common import CORNERS, face_window, load_faces, log
 from .face_boxes import box_holds
-from .hog_detector import face_box
+from .hog_detector import face_box, rolled_view
 
 __all__ = ["calibration_records", "evaluate", "summary", "constants", "on_head",
            "turned_faces", "holds_turned", "main"]
@@ -76,20 +76,9 @@ def turned_faces(faces, angle):
     much more; bench/roll.py's ``turn``), each on a canvas that holds all of it (the rest
     black, as there), the points turned with it and the upright window of those points
     (``face_window``; for :func:`on_head` only)."""
-    import cv2
     out = []
     for i, (grey, p68, window) in enumerate(faces):
-        a = angle if i % 2 == 0 else -angle
-        h, w = grey.shape
-        R = rotation(a)
-        cw = int(np.ceil(abs(w * R[0, 0]) + abs(h * R[0, 1])))
-        ch = int(np.ceil(abs(w * R[0, 1]) + abs(h * R[0, 0])))
-        c = np.asarray(p68, np.float64).mean(0)
-        c_new = c + [(cw - w) / 2, (ch - h) / 2]
-        inverse = np.concatenate([R.T, (c - R.T @ c_new)[:, None]], axis=1)
-        turned = cv2.warpAffine(np.asarray(grey, np.float32), inverse, (cw, ch),
-                                flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP)
-        points = (np.asarray(p68, np.float64) - c) @ R.T + c_new
+        turned, points = rolled_view(grey, p68, angle if i % 2 == 0 else -angle)
         x0, y0, S = face_window(points)
         out.append((turned, points, np.array([x0, y0, WINDOW * S])))
     return out
