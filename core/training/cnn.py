@@ -81,7 +81,6 @@ def training_crops(records, seed=0, cache_dir="/tmp/likeness_cnn_crops", targets
     repository.  The outline network's trainer reads its crops here too."""
     import hashlib
     from pathlib import Path
-    from ..detection.crop import crop_square, face_square
     from ..io.images import read_image
     from ..io.imageops import to_grey
     from .convention import to_model_convention
@@ -97,16 +96,9 @@ def training_crops(records, seed=0, cache_dir="/tmp/likeness_cnn_crops", targets
     points = np.empty((2, len(records), len(targets), 2))
     for i, rec in enumerate(records):
         p68 = to_model_convention(rec.points68 + FACES68_OFFSET)
-        p = p68[IBUG_SEVEN]
         image = read_image(rec.image)
-        d = p[3] - p[0]
-        roll = np.degrees(np.arctan2(d[1], d[0]))
         for copy in range(2):
-            angle = roll + rng.normal(0, CROP_JITTER[2])
-            centre, side = face_square(p, angle)
-            centre = centre + rng.normal(0, CROP_JITTER[0], 2) * side
-            side *= np.exp(rng.normal(0, CROP_JITTER[1]))
-            crop = crop_square(image, centre, side, angle=angle)
+            crop = frame_face(image, p68, rng)
             grey[copy, i] = np.clip(to_grey(crop.image) + 0.5, 0, 255).astype(np.uint8)
             points[copy, i] = crop.from_original(p68[list(targets)])
     gb, pb = mirror_crops(grey[1], points[1], *(() if mirror is None else (mirror,)))
@@ -114,6 +106,22 @@ def training_crops(records, seed=0, cache_dir="/tmp/likeness_cnn_crops", targets
     cache.parent.mkdir(parents=True, exist_ok=True)
     np.savez(cache, grey=grey, points=points)
     return grey, points
+
+
+def frame_face(image, p68, rng):
+    """The FaceCrop (200 x 200) of one face framed as ``locate_in_image``'s last pass frames
+    it: ``core.detection.crop.face_square`` of its six corners (``p68[IBUG_SEVEN[:6]]``, px)
+    turned upright by their roll, jittered with ``rng`` by ``CROP_JITTER`` (roll, then
+    centre, then log side).  The training crops of real faces and of synthetic ones
+    (``core.training.synthetic_crops``)."""
+    from ..detection.crop import crop_square, face_square
+    p = p68[IBUG_SEVEN]
+    d = p[3] - p[0]
+    angle = np.degrees(np.arctan2(d[1], d[0])) + rng.normal(0, CROP_JITTER[2])
+    centre, side = face_square(p, angle)
+    centre = centre + rng.normal(0, CROP_JITTER[0], 2) * side
+    side *= np.exp(rng.normal(0, CROP_JITTER[1]))
+    return crop_square(image, centre, side, angle=angle)
 
 
 def draw(grey, seven, rng):

@@ -29,10 +29,11 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from .cnn import IBUG_SEVEN, frame_face
+
 __all__ = ["SyntheticCropConfig", "SyntheticRender", "render_face", "synthetic_crops",
            "IBUG_SEVEN"]
 
-IBUG_SEVEN = [36, 39, 42, 45, 48, 54, 30]
 #: Regions drawn and their kind in ``SyntheticRender.regions``: 1 skin, 2 eyeball, 3 mouth.
 DRAWN = {"face": 1, "head_and_neck": 1, "eyeball_left": 2, "eyeball_right": 2,
          "mouth_socket": 3, "gums_and_tongue": 3, "teeth": 3}
@@ -180,15 +181,7 @@ def frame_crop(image, p68, rng, regions=None):
     square of the six corners (``p68[IBUG_SEVEN[:6]]``, px) turned upright by their roll,
     jittered by ``CROP_JITTER``.  Returns the FaceCrop (its image RGB uint8, 200 x 200), and
     the regions (200, 200) uint8 sampled nearest into it when given."""
-    from ..detection.crop import crop_square, face_square
-    from .cnn import CROP_JITTER
-    p = p68[IBUG_SEVEN]
-    d = p[3] - p[0]
-    angle = np.degrees(np.arctan2(d[1], d[0])) + rng.normal(0, CROP_JITTER[2])
-    centre, side = face_square(p, angle)
-    centre = centre + rng.normal(0, CROP_JITTER[0], 2) * side
-    side *= np.exp(rng.normal(0, CROP_JITTER[1]))
-    crop = crop_square(image, centre, side, angle=angle)
+    crop = frame_face(image, p68, rng)
     if regions is None:
         return crop, None
     n = crop.image.shape[0]
