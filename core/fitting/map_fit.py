@@ -24,7 +24,7 @@ penalty: sparse weights, most shapes stay exactly 0), so the points
 (51 found automatically: brows, eyelids, lips) are explained by a smile or an open jaw
 where that is more probable than by a wider mouth of the person.  Per pass the identity is
 eliminated exactly (for fixed e it is Eq. 22 of the rest), leaving a small box-constrained
-quadratic in e, solved by accelerated projected gradient (``_box_qp``).  With no
+quadratic in e, solved by accelerated projected gradient (``core.fitting.map_solver``).  With no
 expressions the fit is the paper's, unchanged.
 
 Each point's own noise (beyond the paper, whose sigma_N is one for all points): with
@@ -55,7 +55,9 @@ import numpy as np
 from ..errors import InvalidInput
 from ..model.camera import Pose, rodrigues
 from ..texture.rendering import vertex_normals
-from .outline import OUTLINE, OUTLINE_MATCHES, contour_patch, outline_vertices
+from .map_solver import box_qp as _box_qp, map_solve, skew_columns
+from .map_solver import map_solve_with_expression as _map_solve_with_expression
+from .outline import OUTLINE, OUTLINE_MATCHES, ContourPatch, outline_vertices
 
 __all__ = ["LandmarkFitConfig", "LandmarkFit", "fit_landmarks", "fit_cost", "map_solve",
            "OBSERVABLE_EXPRESSIONS", "OUTLINE_MODES", "skew_columns", "measured_variance"]
@@ -199,51 +201,6 @@ class LandmarkFit:
     outline_px: float = None
 
 
-def map_solve(Q, y, eta):
-    """Eq. 22: c = V diag(w / (w^2 + eta)) U^T y, with Q = U diag(w) V^T."""
-    U, w, Vt = np.linalg.svd(Q, full_matrices=False)
-    return Vt.T @ ((w / (w * w + eta)) * (U.T @ y))
-
-
-def _box_qp(H, g, x, iterations=2000, tol=1e-10):
-    """min 1/2 x^T H x - g^T x over 0 <= x <= 1 (H positive semi-definite), from x:
-    accelerated projected gradient (FISTA with restarts)."""
-    step = 1.0 / max(np.linalg.eigvalsh(H)[-1], 1e-12)
-    x = np.clip(x, 0.0, 1.0)
-    z, t = x.copy(), 1.0
-    for _ in range(iterations):
-        new = np.clip(z - step * (H @ z - g), 0.0, 1.0)
-        if np.abs(new - x).max() < tol:
-            return new
-        t_next = (1 + np.sqrt(1 + 4 * t * t)) / 2
-        momentum = (t - 1) / t_next
-        if (new - x) @ (H @ new - g) > 0:          # going uphill: restart the momentum
-            momentum, t_next = 0.0, 1.0
-        z, x, t = new + momentum * (new - x), new, t_next
-    return x
-
-
-def _map_solve_with_expression(Q, D, y, eta, mean, e):
-    """Eq. 22 with expression columns D (m, E) beside the identity's Q (m, K): minimises
-    ||Q c + D e - y||^2 + eta ||c||^2 + 2 eta / mean * sum(e) over 0 <= e <= 1 (the
-    exponential prior of the weights, scaled like Eq. 21), the identity eliminated exactly
-    (for fixed e it is map_solve(Q, y - D e, eta)).  Returns (c, e)."""
-    # min_c ||Q c - r||^2 + eta ||c||^2 = r^T S r with S = eta (Q Q^T + eta I)^-1.
-    S = eta * np.linalg.inv(Q @ Q.T + eta * np.eye(len(Q)))
-    e = _box_qp(D.T @ S @ D, D.T @ S @ y - eta / mean, e)
-    return map_solve(Q, y - D @ e, eta), e
-
-
-def skew_columns(X):
-    """(n,3) -> (n,3,3): d(R [w]x X)/dw = -R [X]x, returned as -[X]x per point."""
-    n = len(X)
-    S = np.zeros((n, 3, 3))
-    S[:, 0, 1], S[:, 0, 2] = X[:, 2], -X[:, 1]
-    S[:, 1, 0], S[:, 1, 2] = -X[:, 2], X[:, 0]
-    S[:, 2, 0], S[:, 2, 1] = X[:, 1], -X[:, 0]
-    return S
-
-
 def _initial_pose(X, q):
     """Frontal pose with the least-squares scale and translation (paper, Section 5 start)."""
     x2 = X @ _J.T
@@ -252,34 +209,6 @@ def _initial_pose(X, q):
     s = float((dx * dq).sum() / max((dx * dx).sum(), 1e-12))
     s = abs(s) if s != 0 else 1.0
     return Pose(np.eye(3), s, qm - s * xm)
-
-
-class _Contour:
-    """The outline candidates' patch of the face mesh (``contour_patch``) with the model's
-    bases there, for ``outline_vertices`` on the current shape."""
-
-    def __init__(self, model, K, chosen, mode="contour", beneath=None):
-        self.model, self.mode, self.beneath = model, mode, beneath
-        self.vertices, self.triangles = contour_patch(model)
-        key = ("outline_patch_bases", K, tuple(chosen))
-        if key not in model.cache:
-            v = self.vertices
-            model.cache[key] = (
-                model.mean[v].astype(np.float64).reshape(-1),
-                model.identity[:K, v, :].reshape(K, -1).T.astype(np.float64),       # (3m,K)
-                model.expression[:, v, :][chosen].reshape(len(chosen), 3 * len(v)).T.astype(
-                    np.float64))
-        self.mean, self.B, self.D = model.cache[key]
-
-    def match(self, outline, c, e, pose):
-        """(17,) vertices of the outline's points on the current occluding contour."""
-        X = (self.mean + self.B @ c + self.D @ e).reshape(-1, 3)
-        full = np.zeros((self.model.n_vertices, 3))
-        normals = np.zeros((self.model.n_vertices, 3))
-        full[self.vertices] = X
-        normals[self.vertices] = vertex_normals(X, self.triangles)
-        return outline_vertices(outline, full, normals, pose, self.model, mode=self.mode,
-                                beneath=self.beneath)
 
 
 def fit_landmarks(points, vertex_ids, model, config=LandmarkFitConfig(), pose=None,
@@ -322,7 +251,7 @@ def fit_landmarks(points, vertex_ids, model, config=LandmarkFitConfig(), pose=No
                   else 1.0 / np.asarray(config.point_variance, np.float64))
     weights_out = (np.ones(len(OUTLINE)) if not config.outline_variance
                    else 1.0 / np.asarray(config.outline_variance, np.float64))
-    contour = (_Contour(model, K, chosen, config.outline_match, config.outline_beneath)
+    contour = (ContourPatch(model, K, chosen, config.outline_match, config.outline_beneath)
                if use_outline and config.outline == "dynamic" else None)
     c, e = np.zeros(K), np.zeros(len(chosen))
     pose = pose or _initial_pose(X0_in, q)

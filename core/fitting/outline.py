@@ -23,8 +23,10 @@ Coordinates: model cm (y up, +z front), image px (x right, y down).  Plain numpy
 
 import numpy as np
 
+from ..texture.rendering import vertex_normals as _vertex_normals
+
 __all__ = ["OUTLINE", "OUTLINE_MATCHES", "outline_candidates", "outline_vertices",
-           "contour_patch", "jaw_line", "edge_candidates"]
+           "contour_patch", "jaw_line", "edge_candidates", "ContourPatch"]
 
 #: The correspondence rules of ``outline_vertices``.
 OUTLINE_MATCHES = ("contour", "edge")
@@ -124,13 +126,12 @@ def edge_candidates(model, radius=_RADIUS_CM, beneath=None):
     beneath = _BENEATH_CM if beneath is None else float(beneath)
     key = ("edge_candidates", float(radius), beneath)
     if key not in model.cache:
-        from ..texture.rendering import vertex_normals
         X = model.mean.astype(np.float64)
         line = jaw_line(model)
         L = X[line]
         tangent = np.gradient(L, axis=0)
         tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
-        normal = vertex_normals(X, model.region_triangles("face"))[line]
+        normal = _vertex_normals(X, model.region_triangles("face"))[line]
         away = np.cross(tangent, normal)
         away /= np.linalg.norm(away, axis=1, keepdims=True)
         nose = X[model.landmarks68[30]]
@@ -180,3 +181,33 @@ def outline_vertices(points, vertices, normals, pose, model, seen=None, contour_
         p = pose.project(vertices[cand])
         out[j] = cand[np.argmin(((p - q[j]) ** 2).sum(1))]
     return out
+
+
+class ContourPatch:
+    """The outline candidates' patch of the face mesh (``contour_patch``) with the model's
+    bases there (the first K identity modes, the expression shapes ``chosen`` (indices)),
+    for ``outline_vertices`` on the current shape: ``match(outline (17,2) px, c (K,),
+    e (len(chosen),), pose)`` -> (17,) int64 model vertices, by rule ``mode``."""
+
+    def __init__(self, model, K, chosen, mode="contour", beneath=None):
+        self.model, self.mode, self.beneath = model, mode, beneath
+        self.vertices, self.triangles = contour_patch(model)
+        key = ("outline_patch_bases", K, tuple(chosen))
+        if key not in model.cache:
+            v = self.vertices
+            model.cache[key] = (
+                model.mean[v].astype(np.float64).reshape(-1),
+                model.identity[:K, v, :].reshape(K, -1).T.astype(np.float64),       # (3m,K)
+                model.expression[:, v, :][chosen].reshape(len(chosen), 3 * len(v)).T.astype(
+                    np.float64))
+        self.mean, self.B, self.D = model.cache[key]
+
+    def match(self, outline, c, e, pose):
+        """(17,) vertices of the outline's points on the current occluding contour."""
+        X = (self.mean + self.B @ c + self.D @ e).reshape(-1, 3)
+        full = np.zeros((self.model.n_vertices, 3))
+        normals = np.zeros((self.model.n_vertices, 3))
+        full[self.vertices] = X
+        normals[self.vertices] = _vertex_normals(X, self.triangles)
+        return outline_vertices(outline, full, normals, pose, self.model, mode=self.mode,
+                                beneath=self.beneath)
