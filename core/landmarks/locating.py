@@ -25,6 +25,7 @@ from .plausibility import (PlausibilityConfig, CornerPrior, PlausibilityResult,
                             choose_configuration)
 from ..detection.crop import REFERENCE_SIZE, FaceCrop, crop_square, face_square
 from .cnn import CnnConfig, load_cnn_model, refine_with_cnn
+from .jaw_edges import JawEdgeConfig, refined_jaw
 from .outline_net import OutlineNetConfig, refined_outline
 from .descent import DescentConfig, DescentResult, FaceDescent, load_descent_model
 from ..errors import InvalidInput
@@ -83,6 +84,10 @@ class CornerConfig:
     #: The outline network after the descent (``core.landmarks.outline_net``; on by default):
     #: moves the 17 jaw-line points across the line, on the last pass's result (after ``cnn``).
     outline_net: OutlineNetConfig = OutlineNetConfig()
+    #: The outline moved onto the photo's colour steps along its normals, after the outline
+    #: network (``core.landmarks.jaw_edges``; off by default: docs/accuracy.md, "The jaw from
+    #: the photo's edges").
+    jaw_edges: JawEdgeConfig = JawEdgeConfig()
 
     def __post_init__(self):
         if not isinstance(self.mirror, bool) or not isinstance(self.second_pass, bool):
@@ -271,6 +276,8 @@ def locate_in_image(image, crop, config=CornerConfig(), models=None):
         found = refined_by_cnn(again, found, cnn)
     if config.outline_net.enabled and config.stages == "full":
         found = refined_outline(again, found, config.outline_net)
+    if config.jaw_edges.enabled and config.stages == "full":
+        found = refined_jaw(image, again, found, config.jaw_edges)
     return again, found
 
 
