@@ -3,6 +3,7 @@ scan whose geometry is known.
 
     .venv/bin/python bench/shape.py [--yaws 0,20,40] [--size 640] [--backgrounds grey,blue]
         [--methods "51 points (fast),both"] [--set min_cos=0.5 ...] [--fit outline=dynamic ...]
+        [--point-vertices measured]
 
 The scan is ``../shared/data/scans/james`` (menpo3d, BSD; mm, y up, z towards the viewer).
 For each yaw, a photo is made by the core's rasteriser: the scan, turned about its vertical
@@ -31,7 +32,10 @@ points: "51 points (fast)" the point fit alone, "outline only" the analysis-by-s
 (``core.fitting.synthesis``, off by default) with the image term off (the 51 points and the
 outline), "image term only" with the image term and without the outline, "both" with both
 (``--set``: a ``SynthesisConfig`` field for these rows).  ``--backgrounds`` renders on
-other colours of ``bench/background.py``.
+other colours of ``bench/background.py``.  "automatic measured" is "automatic" with the
+found points fitted on the vertices they follow (``ReconstructionConfig.point_vertices``
+"measured", ``core/weights/point_vertices.json``); ``--point-vertices`` sets that choice for
+"automatic" itself.
 
 Each result is aligned to the scan by a similarity (the seven landmark vertices onto the
 scan's seven landmarks, then iterated closest points with scale over the face) and scored
@@ -222,6 +226,9 @@ def main():
     ap.add_argument("--outline-net", default=None, metavar="DIR",
                     help="run the outline network (core.landmarks.outline_net) with the "
                          "weights of DIR ('off': not at all; default: as the preset does)")
+    ap.add_argument("--point-vertices", choices=("model", "measured"), default=None,
+                    help="ReconstructionConfig.point_vertices of the 'automatic' row "
+                         "(default: the config's default)")
     args = ap.parse_args()
     import ast
 
@@ -275,7 +282,9 @@ def main():
     auto = replace(default.fit, **fit_overrides)
     measured = measured_variance() if MEASURED.is_file() else ((), ())
     configs = {
-        "automatic": replace(default, fit=auto),
+        "automatic": replace(default, fit=auto, **(
+            {"point_vertices": args.point_vertices} if args.point_vertices else {})),
+        "automatic measured": replace(default, fit=auto, point_vertices="measured"),
         "auto 51 points": replace(default, fit=replace(
             auto, outline="off", point_variance=(), outline_variance=())),
         "auto + outline": replace(default, fit=replace(auto, outline="dynamic")),
@@ -316,7 +325,7 @@ def main():
             corners = replace(default.corners, outline_net=replace(
                 default.corners.outline_net, enabled=False))
             plain = automatic_points(image, truth, replace(default, corners=corners))
-        methods = (("automatic", None), ("auto 51 points", found),
+        methods = (("automatic", None), ("automatic measured", None), ("auto 51 points", found),
                    ("auto + outline", found), ("auto + descent's outline", plain),
                    ("auto + outline fixed", found),
                    ("auto 51 per-point", found),

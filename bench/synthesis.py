@@ -74,6 +74,9 @@ def main():
                          "bare word for a string) for the outline rows, repeatable")
     ap.add_argument("--rows", default=None,
                     help="with --automatic: comma list of the rows to run (default: all)")
+    ap.add_argument("--point-vertices", choices=("model", "measured"), default="model",
+                    help="with --automatic: the vertices the found points are fitted on "
+                         "(core.landmarks.vertices)")
     args = ap.parse_args()
     config, _ = load_preset(args.preset)
     synthesis = replace(config.synthesis, enabled=True, **_literals(args.set))
@@ -243,7 +246,7 @@ def photos(count, weights, people="validation", field="image_weight", **override
 
 
 def jaw_photos(count, people="validation", fits=None, outline_net=None, overrides=None,
-               rows=None):
+               rows=None, point_vertices="model"):
     """Real photos, the point fit to the AUTOMATIC points: faces68 validation people (or
     ``people="calibration"``, to choose on), one photo each, the first ``count``; each
     searched as ``python -m core reconstruct`` searches it (``core.pipeline.locate_points``:
@@ -262,7 +265,8 @@ def jaw_photos(count, people="validation", fits=None, outline_net=None, override
     ``outline_net``: the outline network's weights directory ("off": not run; None: as the
     preset runs it, ``core.landmarks.outline_net``).  ``overrides``: ``LandmarkFitConfig``
     fields for the outline rows (not "51 points", the reference: the preset's 51-point fit);
-    ``rows``: the names of the rows to run (None: all)."""
+    ``rows``: the names of the rows to run (None: all); ``point_vertices``: the vertices the
+    found points are fitted on ("model" or "measured", ``core.landmarks.vertices``)."""
     from core.errors import NoFaceFound
     from core.fitting.map_fit import measured_variance
     from core.fitting.outline import outline_vertices
@@ -280,7 +284,8 @@ def jaw_photos(count, people="validation", fits=None, outline_net=None, override
     model = load_model()
     records = _one_photo_a_person(people, count)
     inner = list(lm.POINTS)
-    ids = model.landmarks68[inner]
+    from core.landmarks.vertices import inner_vertices
+    ids = inner_vertices(model, point_vertices)       # the found points' vertices
     v_in, v_out = measured_variance()
     plain = replace(config.fit, outline="off", point_variance=(), outline_variance=())
     auto = replace(plain, **(overrides or {}))
@@ -382,6 +387,9 @@ def photos_main():
                          "bare word for a string) for the outline rows, repeatable")
     ap.add_argument("--rows", default=None,
                     help="with --automatic: comma list of the rows to run (default: all)")
+    ap.add_argument("--point-vertices", choices=("model", "measured"), default="model",
+                    help="with --automatic: the vertices the found points are fitted on "
+                         "(core.landmarks.vertices)")
     args = ap.parse_args()
     if args.photos == 0:
         return time_stage(**_literals(args.set))
@@ -390,7 +398,8 @@ def photos_main():
             ap.error("--automatic runs on faces68's validation or calibration people")
         return jaw_photos(args.photos, args.people, outline_net=args.outline_net,
                           overrides=_literals(args.fit),
-                          rows=args.rows.split(",") if args.rows else None)
+                          rows=args.rows.split(",") if args.rows else None,
+                          point_vertices=args.point_vertices)
     overrides = _literals(args.set)
     photos(args.photos, [float(w) for w in args.weights.split(",")], args.people,
            args.weight_field, **overrides)

@@ -20,6 +20,7 @@ import numpy as np
 
 from .landmarks import points as lm
 from .landmarks.locating import CornerConfig, locate_in_image
+from .landmarks.vertices import VERTEX_CHOICES, inner_vertices as _inner_vertices
 from .detection.detection import DetectionConfig, best_face, crop_face
 from .errors import Cancelled, InvalidInput, NoFaceFound
 from .fitting import OBSERVABLE_EXPRESSIONS, LandmarkFitConfig, fit_landmarks
@@ -80,7 +81,13 @@ class ReconstructionConfig:
     face on the wall, 0.23, is too);
     face: which face of a photo, by confidence (0 the most confident, as the paper; 1 the
     next, ...: another person of a group photo; ``python -m core detect`` lists them); of a
-    clip, which track (0 the clip's subject, ``core.detection.video``)."""
+    clip, which track (0 the clip's subject, ``core.detection.video``);
+    point_vertices: which model vertex each of the 51 inner points is fitted on when the
+    pipeline found the points itself: "model" (the model's own iBUG landmark vertices,
+    ``MorphableModel.landmarks68``) or "measured" (the vertices the found points follow on
+    average, ``core/weights/point_vertices.json``, ``core.landmarks.vertices``).  Points
+    given by a user, a .pts file or dlib follow the iBUG convention the model's own list is
+    placed on, and are always fitted on it."""
 
     detection: DetectionConfig = field(default_factory=DetectionConfig)
     video: VideoConfig = field(default_factory=VideoConfig)
@@ -94,8 +101,12 @@ class ReconstructionConfig:
     model_path: str = None
     min_face_score: float = 0.3
     face: int = 0
+    point_vertices: str = "model"
 
     def __post_init__(self):
+        if self.point_vertices not in VERTEX_CHOICES:
+            raise InvalidInput(f"point_vertices is one of {', '.join(VERTEX_CHOICES)}; got "
+                               f"{self.point_vertices!r}.")
         unknown = [n for n in self.fit_points if n not in lm.NAMES]
         if unknown or len(set(self.fit_points)) < 4:
             raise InvalidInput("fit_points must name at least four different points of "
@@ -234,7 +245,8 @@ def reconstruct(image, landmarks=None, config=None, progress=None, cancel=None, 
     _stage(marks, "fit", progress, 0.5, cancel)
     if inner is not None:
         names = list(lm.NAMES)
-        inner_vertices = model.landmarks68[list(lm.POINTS)]
+        inner_vertices = _inner_vertices(
+            model, config.point_vertices if landmarks is None else "model")
         fit = fit_landmarks(inner, inner_vertices, model, config.fit, outline=outline)
     else:
         names, inner_vertices = list(config.fit_points), None
