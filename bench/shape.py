@@ -3,7 +3,7 @@ scan whose geometry is known.
 
     .venv/bin/python bench/shape.py [--yaws 0,20,40] [--size 640] [--backgrounds grey,blue]
         [--methods "51 points (fast),both"] [--set min_cos=0.5 ...] [--fit outline=dynamic ...]
-        [--point-vertices measured]
+        [--point-vertices measured] [--jaw-edges]
 
 The scan is ``../shared/data/scans/james`` (menpo3d, BSD; mm, y up, z towards the viewer).
 For each yaw, a photo is made by the core's rasteriser: the scan, turned about its vertical
@@ -35,7 +35,8 @@ outline), "image term only" with the image term and without the outline, "both" 
 other colours of ``bench/background.py``.  "automatic measured" is "automatic" with the
 found points fitted on the vertices they follow (``ReconstructionConfig.point_vertices``
 "measured", ``core/weights/point_vertices.json``); ``--point-vertices`` sets that choice for
-"automatic" itself.
+"automatic" itself.  ``--jaw-edges``: every automatic row's outline moved onto the render's
+colour steps (``core.landmarks.jaw_edges``, its default settings).
 
 Each result is aligned to the scan by a similarity (the seven landmark vertices onto the
 scan's seven landmarks, then iterated closest points with scale over the face) and scored
@@ -226,6 +227,9 @@ def main():
     ap.add_argument("--outline-net", default=None, metavar="DIR",
                     help="run the outline network (core.landmarks.outline_net) with the "
                          "weights of DIR ('off': not at all; default: as the preset does)")
+    ap.add_argument("--jaw-edges", action="store_true",
+                    help="the automatic rows' outline moved onto the colour steps "
+                         "(core.landmarks.jaw_edges)")
     ap.add_argument("--point-vertices", choices=("model", "measured"), default=None,
                     help="ReconstructionConfig.point_vertices of the 'automatic' row "
                          "(default: the config's default)")
@@ -274,6 +278,10 @@ def main():
         net = (OutlineNetConfig(enabled=False) if args.outline_net == "off"
                else OutlineNetConfig(enabled=True, weights_dir=args.outline_net))
         default = replace(default, corners=replace(default.corners, outline_net=net))
+    if args.jaw_edges:
+        from core.landmarks.jaw_edges import JawEdgeConfig
+        default = replace(default, corners=replace(default.corners,
+                                                   jaw_edges=JawEdgeConfig(enabled=True)))
     synthesis = replace(default.synthesis, **overrides)
     if overrides:
         print(f"analysis-by-synthesis settings: {overrides}")

@@ -4,6 +4,7 @@
     .venv/bin/python bench/synthesis.py --photos 40 [--people validation|calibration|smoke]
         [--weights 0,300,1000,3000] [--weight-field image_weight] [--set name=value ...]
     .venv/bin/python bench/synthesis.py --photos 40 --automatic [--people calibration] [--outline-net DIR|off]
+        [--jaw-edges]
         [--fit outline_variance=... ...] [--rows "+ outline,+ outline edge"]
     .venv/bin/python bench/synthesis.py --photos 0 [--set name=value ...]    # the stage's time
 
@@ -246,7 +247,7 @@ def photos(count, weights, people="validation", field="image_weight", **override
 
 
 def jaw_photos(count, people="validation", fits=None, outline_net=None, overrides=None,
-               rows=None, point_vertices="model"):
+               rows=None, point_vertices="model", jaw_edges=False):
     """Real photos, the point fit to the AUTOMATIC points: faces68 validation people (or
     ``people="calibration"``, to choose on), one photo each, the first ``count``; each
     searched as ``python -m core reconstruct`` searches it (``core.pipeline.locate_points``:
@@ -266,7 +267,9 @@ def jaw_photos(count, people="validation", fits=None, outline_net=None, override
     preset runs it, ``core.landmarks.outline_net``).  ``overrides``: ``LandmarkFitConfig``
     fields for the outline rows (not "51 points", the reference: the preset's 51-point fit);
     ``rows``: the names of the rows to run (None: all); ``point_vertices``: the vertices the
-    found points are fitted on ("model" or "measured", ``core.landmarks.vertices``)."""
+    found points are fitted on ("model" or "measured", ``core.landmarks.vertices``);
+    ``jaw_edges``: the outline moved onto the photo's colour steps (``core.landmarks.
+    jaw_edges``, its default settings) before every fit."""
     from core.errors import NoFaceFound
     from core.fitting.map_fit import measured_variance
     from core.fitting.outline import outline_vertices
@@ -281,6 +284,10 @@ def jaw_photos(count, people="validation", fits=None, outline_net=None, override
         net = OutlineNetConfig(enabled=outline_net != "off",
                                weights_dir=None if outline_net == "off" else outline_net)
         config = replace(config, corners=replace(config.corners, outline_net=net))
+    if jaw_edges:
+        from core.landmarks.jaw_edges import JawEdgeConfig
+        config = replace(config, corners=replace(config.corners,
+                                                 jaw_edges=JawEdgeConfig(enabled=True)))
     model = load_model()
     records = _one_photo_a_person(people, count)
     inner = list(lm.POINTS)
@@ -390,6 +397,9 @@ def photos_main():
     ap.add_argument("--point-vertices", choices=("model", "measured"), default="model",
                     help="with --automatic: the vertices the found points are fitted on "
                          "(core.landmarks.vertices)")
+    ap.add_argument("--jaw-edges", action="store_true",
+                    help="with --automatic: move the outline onto the photo's colour steps "
+                         "(core.landmarks.jaw_edges) before the fits")
     args = ap.parse_args()
     if args.photos == 0:
         return time_stage(**_literals(args.set))
@@ -399,7 +409,7 @@ def photos_main():
         return jaw_photos(args.photos, args.people, outline_net=args.outline_net,
                           overrides=_literals(args.fit),
                           rows=args.rows.split(",") if args.rows else None,
-                          point_vertices=args.point_vertices)
+                          point_vertices=args.point_vertices, jaw_edges=args.jaw_edges)
     overrides = _literals(args.set)
     photos(args.photos, [float(w) for w in args.weights.split(",")], args.people,
            args.weight_field, **overrides)
