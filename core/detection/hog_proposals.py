@@ -11,7 +11,8 @@ features of the box's filter square and of the square RESCORE_CONTEXT times as l
 file's ``hog_rescore_sides``), trained
 on the HOG path's own proposals on the training people's photos) (:meth:`HogScanner.hog_scored`,
 :meth:`HogScanner.hog_probability`; 0 below the file's floor on the SVM decision,
-``hog_floor``).  An option, off by default (``HOG_INNER``): a box
+``hog_floor``; in format 6 files with ``hog_platt_split``, the four-input sigmoid fitted
+without the re-scorer, ``platt_hog_high``, at and above that decision).  An option, off by default (``HOG_INNER``): a box
 whose own windows fail is searched for a smaller face in its lower part
 (:meth:`HogScanner.inner_search`).  No OpenCV.
 
@@ -29,7 +30,7 @@ from ..errors import InvalidInput
 __all__ = ["HogScanner", "HOG_MAX", "HOG_OVERLAP", "HOG_REACH", "HOG_CLIMB", "HOG_FIRST",
            "HOG_FULL", "HOG_INSIDE", "HOG_INNER", "INNER_BELOW", "INNER_MAX",
            "INNER_FULL", "INNER_ACCEPT", "INNER_GRID", "CLIMB_FROM", "HOG_FLOOR",
-           "RESCORE_CONTEXT", "HOG_RESCORE"]
+           "RESCORE_CONTEXT", "HOG_RESCORE", "HOG_SPLIT"]
 
 #: At most this many HOG proposals (the best groups) per image go to the SVM.
 HOG_MAX = 30
@@ -75,8 +76,13 @@ HOG_FLOOR = None
 #: an ear's box holds half a face, a face's box a head and shoulders); the squares of files
 #: without ``hog_rescore_sides`` are (1, RESCORE_CONTEXT).
 RESCORE_CONTEXT = 2.0
-#: False: the file's re-scorer left out (its Platt's E term with it; for comparison runs).
+#: False: the file's re-scorer left out (its Platt's E term with it; for comparison runs;
+#: a file with ``platt_hog_high`` then takes that sigmoid at every decision).
 HOG_RESCORE = True
+#: The SVM decision at and above which a file's ``platt_hog_high`` replaces the re-scorer's
+#: sigmoid: None takes the file's ``hog_platt_split``; a number replaces it for a run (inf:
+#: the re-scorer's sigmoid everywhere, -inf: the four-input one everywhere).
+HOG_SPLIT = None
 
 
 class HogScanner(Scanner):
@@ -87,8 +93,12 @@ class HogScanner(Scanner):
     final SVM decision, n the filter maxima merged into the box, r its best filter response
     (format 2: D = 0) and s the re-scorer's score (``hog_rescore_w`` (k, T, T, BINS),
     ``hog_rescore_b`` (), optionally ``hog_rescore_sides`` (k,), the squares as multiples of
-    the box side, (1, RESCORE_CONTEXT) when absent; :meth:`hog_rescores`; none: E = 0), and
-    0 where d is below the optional
+    the box side, (1, RESCORE_CONTEXT) when absent; :meth:`hog_rescores`; none: E = 0); in
+    format 6 files with ``hog_platt_split`` () and ``platt_hog_high`` (4,) = (A', B', C',
+    D'), p = 1 / (1 + exp(A' d + C' log n + D' r + B')) where d >= that split (the sigmoid
+    fitted without the re-scorer: a box the SVM calls a face keeps the confidence its
+    decision and filter response give it, and the re-scorer ranks the boxes of lower
+    decisions, ears and parts of the head); and 0 where d is below the optional
     ``hog_floor`` () (fitted by ``core.training.hog_detector.decision_floor``: a wrong box
     with a high filter response, an ear beside the face, would otherwise be probable on a
     negative decision)."""
@@ -110,6 +120,12 @@ class HogScanner(Scanner):
                 self.arrays.get("hog_rescore_sides", (1.0, RESCORE_CONTEXT))))
             #: The pose filters' side, cells (read from their shape: format 3 has 6, format 4 more).
             self.hog_template_ = int(self.hog_filters_.shape[1])
+            #: The four-input sigmoid (A', B', C', D') at and above the split decision, and
+            #: the split (None: neither, files without them).
+            self.platt_hog_high_ = tuple(float(v) for v in self.arrays["platt_hog_high"]) \
+                if "platt_hog_high" in self.arrays else None
+            self.hog_platt_split_ = float(self.arrays["hog_platt_split"]) \
+                if "hog_platt_split" in self.arrays else None
             #: The floor on the SVM decision (-inf: none, files without ``hog_floor``).
             self.hog_floor_ = float(self.arrays["hog_floor"]) if "hog_floor" in self.arrays \
                 else -np.inf
@@ -117,13 +133,23 @@ class HogScanner(Scanner):
     def hog_probability(self, decision, count, response, rescore=0.0):
         """The calibrated probability (float64) of HOG faces: final decisions, counts of
         merged filter maxima, filter responses and re-scorer scores (equal shapes or
-        scalars; the score is unused without a re-scorer); 0 where the decision is below the
-        floor (``hog_floor_``, or HOG_FLOOR when set)."""
+        scalars; the score is unused without a re-scorer); the four-input ``platt_hog_high_``
+        where the decision is at or above the split (``hog_platt_split_``, or HOG_SPLIT when
+        set; everywhere with HOG_RESCORE off); 0 where the decision is below the floor
+        (``hog_floor_``, or HOG_FLOOR when set)."""
         a, b, c = self.platt_hog_
         b = b + self.platt_hog_response_ * np.asarray(response, np.float64)
-        if self.hog_rescore_ is not None and HOG_RESCORE:
+        rescored = self.hog_rescore_ is not None and HOG_RESCORE
+        if rescored:
             b = b + self.platt_hog_rescore_ * np.asarray(rescore, np.float64)
         p = platt_probability((a, b, c), decision, count)
+        if self.platt_hog_high_ is not None:
+            split = -np.inf if not rescored else \
+                self.hog_platt_split_ if HOG_SPLIT is None else float(HOG_SPLIT)
+            a2, b2, c2, d2 = self.platt_hog_high_
+            high = platt_probability((a2, b2 + d2 * np.asarray(response, np.float64), c2),
+                                     decision, count)
+            p = np.where(np.asarray(decision, np.float64) >= split, high, p)
         floor = self.hog_floor_ if HOG_FLOOR is None else float(HOG_FLOOR)
         return np.where(np.asarray(decision, np.float64) >= floor, p, 0.0)
 

@@ -20,10 +20,12 @@ WINDOW = 19
 #: The version of core/weights/detector.npz this code writes (2: version 1 and the HOG
 #: proposal stage's arrays; 3: platt_hog gains D, on the HOG box's filter response; 4: HOG
 #: filters of any side, read from their shape: 8x8 or 10x10 cells; 5: optionally the HOG
-#: re-scorer, hog_rescore_w and hog_rescore_b, and platt_hog's E on its score).
-FORMAT_VERSION = 5
+#: re-scorer, hog_rescore_w and hog_rescore_b, and platt_hog's E on its score; 6: optionally
+#: platt_hog_high and hog_platt_split, the sigmoid without the re-scorer at and above a
+#: decision).
+FORMAT_VERSION = 6
 #: The versions it reads (a version 1 file has no HOG stage).
-READ_VERSIONS = (1, 2, 3, 4, 5)
+READ_VERSIONS = (1, 2, 3, 4, 5, 6)
 #: The command that rebuilds the detector weights.
 REMAKE = "python -m core.training.detector"
 #: Final decisions above this are averaged with the mirrored window's (see score_windows).
@@ -107,7 +109,10 @@ class Scorer:
     and optionally ``hog_floor`` () float32, the SVM decision below which a HOG proposal's
     probability is 0 (read by ``HogScanner``; none when absent); format 5: optionally
     ``hog_rescore_w`` (2, T, T, 9) and ``hog_rescore_b`` (), a linear re-scorer of the HOG
-    boxes' features, with ``platt_hog`` (5,), E on its score (``HogScanner.hog_rescores``).
+    boxes' features, with ``platt_hog`` (5,), E on its score (``HogScanner.hog_rescores``);
+    format 6: optionally ``platt_hog_high`` (4,), Platt's (A, B, C, D) fitted without the
+    re-scorer, and ``hog_platt_split`` (), the SVM decision at and above which it gives the
+    HOG proposals' probability (``HogScanner.hog_probability``).
 
     The scanning (``core.detection.proposals.Scanner``) and the search
     (``core.detection.detection.Detector``) build on this class.

@@ -128,6 +128,15 @@ PLATT_COPIES = 0.0
 #: re-scorer) instead of those left after the HOG_INSIDE rule with a placeholder sigmoid
 #: (:func:`fit_hog_platt`).
 PLATT_ALL = False
+#: With a re-scorer, the SVM decision at and above which the HOG proposals' probability is
+#: the four-input sigmoid this command fits without the re-scorer (``--platt-split``; None:
+#: the re-scorer's sigmoid at every decision, the default): a box the SVM calls a face keeps
+#: the confidence of its decision and filter response, and the re-scorer's score ranks the
+#: boxes below (ears, parts of the head).  PLATT_SPLIT_CHOSEN was chosen by 5-fold
+#: cross-validation over the calibration people, by person (:func:`split_validation`;
+#: docs/detection.md, session 15).
+PLATT_SPLIT = None
+PLATT_SPLIT_CHOSEN = -0.1
 
 def face_box(window):
     """The reported face box (x, y, side) of a face window (x0, y0, side) by
@@ -445,11 +454,12 @@ def fit_filters(pos, neg, seed, C):
 
 
 def with_hog(arrays, w, b, t=-1.0, rule=(0.7, 0.0, 0.0), platt=(-1e-3, 0.0, 0.0, 0.0),
-             mirror=(0, 1), floor=None, rescore=None):
+             mirror=(0, 1), floor=None, rescore=None, high=None):
     """A copy of the detector arrays with the HOG stage's (``hog_floor`` when ``floor`` is
     not None, the re-scorer's ``hog_rescore_w``, ``hog_rescore_b`` when ``rescore`` = (w, b[,
     sides]) is not None, and ``hog_rescore_sides`` when sides are given and not the default
-    (1, RESCORE_CONTEXT)), and its Detector."""
+    (1, RESCORE_CONTEXT), ``platt_hog_high`` (4,) and ``hog_platt_split`` () when ``high`` =
+    (the four-input sigmoid, the split decision) is not None), and its Detector."""
     out = dict(arrays)
     out.update({"hog_w": np.asarray(w, np.float32), "hog_b": np.asarray(b, np.float32),
                 "hog_mirror": np.array(mirror, np.uint8), "hog_t": np.float32(t),
@@ -461,6 +471,9 @@ def with_hog(arrays, w, b, t=-1.0, rule=(0.7, 0.0, 0.0), platt=(-1e-3, 0.0, 0.0,
         out["hog_rescore_b"] = np.float32(rescore[1])
         if len(rescore) > 2 and tuple(rescore[2]) != (1.0, hog_proposals.RESCORE_CONTEXT):
             out["hog_rescore_sides"] = np.array(rescore[2], np.float32)
+    if high is not None:
+        out["platt_hog_high"] = np.array(high[0], np.float32)
+        out["hog_platt_split"] = np.float32(high[1])
     return Detector(out), out
 
 
@@ -594,15 +607,24 @@ def fit_hog_platt(det, faces, config, every=False, copies=0.0):
     a box inside one of a higher decision left out), as the shipped files were fitted.  With
     ``copies`` > 0 also every proposal scored in the detector's turned copy of each photo
     rolled by +copies and -copies degrees in turn (:func:`copy_view`)."""
-    F, y = [], []
+    F, y, _ = platt_rows(det, faces, config, every, copies)
+    return fit_platt_features(F, y)
+
+
+def platt_rows(det, faces, config, every=False, copies=0.0):
+    """:func:`fit_hog_platt`'s rows: features (m, 4) = (d, log n, r[, s]) float64 (s with a
+    re-scorer), whether each holds its face (m,) bool and the index of its face (m,)."""
+    F, y, owner = [], [], []
     rescored = det.hog_rescore_ is not None
-    views = []
+    views, owners = [], []
     for f, (grey, p68, _) in enumerate(faces):
         views.append((grey, np.asarray(p68, np.float64)[CORNERS], config, every or rescored))
+        owners.append(f)
         if copies > 0:
             views.append((*copy_view(grey, views[-1][1], copies if f % 2 == 0 else -copies,
                                      config), True))
-    for grey, corners, cfg, all_rows in views:
+            owners.append(f)
+    for (grey, corners, cfg, all_rows), f in zip(views, owners):
         kept = []
         rows = det.hog_candidates(grey, cfg) if all_rows else \
             [(*q[:4], 0.0) for q in det.hog_scored(grey, cfg)]
@@ -611,7 +633,9 @@ def fit_hog_platt(det, faces, config, every=False, copies=0.0):
                 kept.append(box)
                 F.append([d, np.log(n), r] + ([q] if rescored else []))
                 y.append(box_holds(box, corners))
-    return fit_platt_features(np.array(F), y)
+                owner.append(f)
+    return np.array(F, np.float64).reshape(len(y), 4 if rescored else 3), np.array(y, bool), \
+        np.array(owner, int)
 
 
 def fit_rule(det, faces, config):
@@ -659,12 +683,15 @@ def train_filters(fit_faces, base_arrays, seed=0, C=0.01, quick=False, say=log,
 def calibrate(w, b, calib_faces, base_arrays, roll_split=ROLL_SPLIT, say=log,
               floor_margin=FLOOR_MARGIN, fit_faces=None, rescore_c=RESCORE_C,
               platt_all=PLATT_ALL, rescore_sides=RESCORE_SIDES, rescore_turned=RESCORE_TURNED,
-              rescore_copies=RESCORE_COPIES, platt_copies=PLATT_COPIES):
+              rescore_copies=RESCORE_COPIES, platt_copies=PLATT_COPIES,
+              platt_split=PLATT_SPLIT):
     """The HOG stage of filters (w, b) calibrated on calib_faces: the response threshold
     (RECALL of the faces keep a box), the rule, the re-scorer (:func:`fit_rescorer` on
     ``fit_faces``, the training people, with C ``rescore_c``; none when ``fit_faces`` is
     None or ``rescore_c`` <= 0), Platt's sigmoid (:func:`fit_hog_platt`, on every scored
     proposal with ``platt_all`` or a re-scorer, with the copies' rows of ``platt_copies``),
+    with a re-scorer and ``platt_split`` not None also the four-input sigmoid fitted as
+    without the re-scorer, the probability at and above that decision (PLATT_SPLIT),
     the decision floor
     (:func:`decision_floor` with ``floor_margin``; none when negative) and the calibration
     sweep.  Returns (the stage's arrays added to ``base_arrays`` (dict), metrics (dict))."""
@@ -688,7 +715,12 @@ def calibrate(w, b, calib_faces, base_arrays, roll_split=ROLL_SPLIT, say=log,
     rule = fit_rule(det, calib_faces, config)
     say(f"HOG rule (side ratio, dx, dy): {np.round(rule, 3).tolist()}")
     det, _ = with_hog(base_arrays, w, b, t, rule, mirror=mirror)
-    rescore = None
+    rescore = high = None
+    if fit_faces is not None and rescore_c > 0 and platt_split is not None:
+        high = (fit_hog_platt(det, calib_faces, config, every=platt_all, copies=platt_copies),
+                float(platt_split))
+        say(f"Platt (HOG proposals, without the re-scorer; at decisions >= {platt_split:g}): "
+            f"{np.round(high[0], 3).tolist()}")
     if fit_faces is not None and rescore_c > 0:
         w_r, b_r, rescore_info = fit_rescorer(det, fit_faces, config, rescore_c, rescore_sides,
                                               rescore_turned, rescore_copies)
@@ -698,12 +730,13 @@ def calibrate(w, b, calib_faces, base_arrays, roll_split=ROLL_SPLIT, say=log,
         det, _ = with_hog(base_arrays, w, b, t, rule, mirror=mirror, rescore=rescore)
     platt = fit_hog_platt(det, calib_faces, config, every=platt_all, copies=platt_copies)
     say(f"Platt (HOG proposals): {np.round(platt, 3).tolist()}")
-    det, arrays = with_hog(base_arrays, w, b, t, rule, platt, mirror=mirror, rescore=rescore)
+    det, arrays = with_hog(base_arrays, w, b, t, rule, platt, mirror=mirror, rescore=rescore,
+                           high=high)
     floor = decision_floor(det, calib_faces, config, margin=floor_margin)
     if floor is not None:
         say(f"HOG decision floor {floor:.3f}")
         det, arrays = with_hog(base_arrays, w, b, t, rule, platt, mirror=mirror, floor=floor,
-                               rescore=rescore)
+                               rescore=rescore, high=high)
     sweep = calibration_sweep(det, calib_faces, config)
     metrics = {"threshold": t, "calibration_faces_above_threshold": float(np.mean(best >= t)),
                "rule": list(rule), "platt": list(platt), "calibration_sweep": sweep}
@@ -711,6 +744,9 @@ def calibrate(w, b, calib_faces, base_arrays, roll_split=ROLL_SPLIT, say=log,
         metrics["floor"] = floor
     if rescore is not None:
         metrics["rescorer"] = rescore_info
+    if high is not None:
+        metrics["platt_high"] = list(high[0])
+        metrics["platt_split"] = high[1]
     return {k: v for k, v in arrays.items() if k not in base_arrays}, metrics
 
 
@@ -729,7 +765,7 @@ def train_hog(fit_faces, calib_faces, base_arrays, seed=0, C=0.01, quick=False, 
               seeds=None, head=HEAD, ears=EARS, floor_margin=FLOOR_MARGIN,
               rescore_c=RESCORE_C, platt_all=PLATT_ALL, rescore_sides=RESCORE_SIDES,
               rescore_turned=RESCORE_TURNED, rescore_copies=RESCORE_COPIES,
-              platt_copies=PLATT_COPIES):
+              platt_copies=PLATT_COPIES, platt_split=PLATT_SPLIT):
     """The HOG stage's arrays (dict) and metrics (dict), trained on fit_faces and calibrated
     on calib_faces ([(grey, p68, face window)], core.training.detector_common.load_faces), added to
     the detector arrays ``base_arrays`` (whose SVM scores the proposals).  ``displaced``:
@@ -744,14 +780,15 @@ def train_hog(fit_faces, calib_faces, base_arrays, seed=0, C=0.01, quick=False, 
     :func:`calibrate`; ``rescore_c``: C of the re-scorer fitted on fit_faces (0: none;
     :func:`calibrate`); ``platt_all``: Platt on every scored proposal (:func:`calibrate`);
     ``rescore_sides``, ``rescore_turned``, ``rescore_copies``: the re-scorer's squares and
-    turned copies (:func:`fit_rescorer`); ``platt_copies``: see :func:`calibrate`."""
+    turned copies (:func:`fit_rescorer`); ``platt_copies``, ``platt_split``: see
+    :func:`calibrate`."""
     seeds = tuple(seeds) if seeds else (seed,)
     runs = [train_filters(fit_faces, base_arrays, s, C, quick, say, displaced, rounds,
                           roll_split, mined, head, ears) for s in seeds]
     w, b = mean_filters([(r[0], r[1]) for r in runs])
     added, metrics = calibrate(w, b, calib_faces, base_arrays, roll_split, say, floor_margin,
                                fit_faces, rescore_c, platt_all, rescore_sides, rescore_turned,
-                               rescore_copies, platt_copies)
+                               rescore_copies, platt_copies, platt_split)
     metrics = {"positives": runs[0][2], "negatives": runs[0][3], **metrics}
     if len(seeds) > 1:
         metrics["seeds"] = list(seeds)
@@ -795,6 +832,10 @@ def main(argv=None):
     ap.add_argument("--platt-all", action="store_true",
                     help="fit Platt's sigmoid on every scored proposal (always with a "
                          "re-scorer), not those left after the inside rule")
+    ap.add_argument("--platt-split", type=float, default=PLATT_SPLIT, metavar="D",
+                    help="with a re-scorer: at SVM decisions >= D the probability is the "
+                         "sigmoid fitted without the re-scorer (default: none; "
+                         f"{PLATT_SPLIT_CHOSEN}: the split chosen on the calibration people)")
     ap.add_argument("--rounds", type=int, default=ROUNDS, help="rounds of hard negatives")
     ap.add_argument("--mined", type=int, default=None,
                     help=f"hard negatives mined over all rounds (default {MINED}; "
@@ -811,6 +852,8 @@ def main(argv=None):
                          "otherwise the same arguments: the file --seeds of those seeds "
                          "writes, without training again")
     args = ap.parse_args(argv)
+    if args.platt_split is not None and not args.rescore_c > 0:
+        ap.error("--platt-split needs a re-scorer (--rescore-c)")
     t0 = time.time()
     args.mined = args.mined or (QUICK_MINED if args.quick else MINED)
     kwargs = {"directory": args.out} if args.out else {}
@@ -840,7 +883,8 @@ def main(argv=None):
                                    platt_all=args.platt_all, rescore_sides=_sides(args),
                                    rescore_turned=args.rescore_turned,
                                    rescore_copies=args.rescore_copies,
-                                   platt_copies=args.platt_copies)
+                                   platt_copies=args.platt_copies,
+                                   platt_split=args.platt_split)
         metrics = {"positives": joined[0]["positives"], "negatives": joined[0]["negatives"],
                    **metrics, "seeds": seeds,
                    "negatives_per_seed": [j["negatives"] for j in joined]}
@@ -854,7 +898,8 @@ def main(argv=None):
                                    rescore_sides=_sides(args),
                                    rescore_turned=args.rescore_turned,
                                    rescore_copies=args.rescore_copies,
-                                   platt_copies=args.platt_copies)
+                                   platt_copies=args.platt_copies,
+                                   platt_split=args.platt_split)
     metrics["training_seconds"] = round(time.time() - t0, 1)
     if joined:
         metrics["training_seconds"] += sum(j["training_seconds"] for j in joined)
@@ -894,7 +939,9 @@ def _command(args, seeds=None, seed=None):
              and getattr(args, "rescore_copies", 0) > 0 else "") +
             (f" --platt-copies {args.platt_copies}" if getattr(args, "platt_copies", 0) > 0
              else "") +
-            (" --platt-all" if getattr(args, "platt_all", False) else ""))
+            (" --platt-all" if getattr(args, "platt_all", False) else "") +
+            (f" --platt-split {args.platt_split}" if getattr(args, "rescore_c", 0) > 0 and
+             getattr(args, "platt_split", None) is not None else ""))
 
 
 def _sides(args):

@@ -15,11 +15,14 @@ a variant is judged by the same numbers as the shipped file.  ``--roll DEG`` tur
 calibration photo by DEG degrees in the image plane (one way and the other in turn, as
 bench/detection.py turns the held-out photos; :func:`turned_faces`) and searches it with the
 default copies (mirror image, turned copies): the faces that only a turned copy finds, at
-its threshold ``copies_threshold``.
+its threshold ``copies_threshold``.  ``--split-cv D,D,...`` chooses the split decision of a
+file with a re-scorer (``core.training.hog_detector --platt-split``) by 5-fold
+cross-validation over the calibration people, by person (:func:`split_validation`).
 """
 
 import argparse
 import ast
+import hashlib
 import json
 import sys
 import time
@@ -37,10 +40,11 @@ from .datasets import calibration_split
 from ..detection.scoring import WINDOW
 from .detector_common import CORNERS, face_window, load_faces, log
 from .face_boxes import box_holds
-from .hog_detector import face_box, rolled_view
+from .hog_detector import face_box, platt_rows, rolled_view
+from .detector_common import fit_platt_features
 
 __all__ = ["calibration_records", "evaluate", "summary", "constants", "on_head",
-           "turned_faces", "holds_turned", "main"]
+           "turned_faces", "holds_turned", "split_validation", "choose_split", "main"]
 
 #: The thresholds reported (the detector's 0.1 and the copies' 0.5 among them).
 THRESHOLDS = (0.1, 0.2, 0.5, 0.7)
@@ -132,6 +136,81 @@ def summary(per_face, thresholds=THRESHOLDS):
     return out
 
 
+def _remembered(det):
+    """``det`` with its ``hog_candidates`` remembered per image and search size (they do not
+    depend on Platt's sigmoids, which :func:`split_validation` refits): the same rows, each
+    image searched once."""
+    found, search = {}, det.hog_candidates
+
+    def candidates(grey, config, pyramid=None):
+        g = np.ascontiguousarray(grey)
+        key = (hashlib.sha1(g.tobytes()).hexdigest(), g.shape, str(g.dtype), config.min_face,
+               config.min_face_fraction, config.max_face)
+        if key not in found:
+            found[key] = search(grey, config, pyramid)
+        return found[key]
+
+    det.hog_candidates = candidates
+    return det
+
+
+def person_folds(records, k=5):
+    """The fold (0..k-1) of each record: its person's place among the sorted people, mod k."""
+    people = sorted({r.person for r in records})
+    fold = {p: i % k for i, p in enumerate(people)}
+    return np.array([fold[r.person] for r in records])
+
+
+def split_validation(det, records, faces, splits, k=5, say=log):
+    """{split: {"image", "copies", "turned": :func:`summary`}} of the HOG probability with
+    the four-input sigmoid at decisions >= split and the re-scorer's below it, by k-fold
+    cross-validation over the people of ``records`` (:func:`person_folds`): both sigmoids
+    refitted on the other folds' rows as ``core.training.hog_detector.calibrate`` fits them
+    (the four-input one after the inside rule with the placeholder sigmoid, the re-scorer's
+    on every scored proposal), each fold's photos then searched end to end as they are
+    (image only), with the default copies, and turned by +-25 degrees (:func:`turned_faces`).
+    ``det`` must have a re-scorer (its file's split, if any, is replaced)."""
+    if det.hog_rescore_ is None:
+        raise SystemExit("--split-cv needs a file with a re-scorer (hog_detector --rescore-c)")
+    drop = ("hog_rescore_w", "hog_rescore_b", "hog_rescore_sides", "platt_hog_high",
+            "hog_platt_split", "hog_floor")
+    plain = Detector({**{n: v for n, v in det.arrays.items() if n not in drop},
+                      "platt_hog": np.array((-1e-3, 0.0, 0.0, 0.0), np.float32)}, det.meta)
+    image = DetectionConfig(proposals="hog", roll_angles=(), mirror=False)
+    F4, y4, o4 = platt_rows(_remembered(plain), faces, image)
+    det = _remembered(det)
+    F5, y5, o5 = platt_rows(det, faces, image, every=True)
+    fold = person_folds(records, k)
+    runs = (("image", image, faces), ("copies", DetectionConfig(proposals="hog"), faces),
+            ("turned", DetectionConfig(proposals="hog"), turned_faces(faces, 25.0)))
+    per = {s: {name: [None] * len(faces) for name, _, _ in runs} for s in splits}
+    for j in range(k):
+        four = fit_platt_features(F4[fold[o4] != j], y4[fold[o4] != j])
+        five = fit_platt_features(F5[fold[o5] != j], y5[fold[o5] != j])
+        det.platt_hog_, det.platt_hog_response_ = tuple(five[:3]), five[3]
+        det.platt_hog_rescore_, det.platt_hog_high_ = five[4], tuple(four)
+        mine = np.nonzero(fold == j)[0]
+        for split in splits:
+            det.hog_platt_split_ = float(split)
+            for name, config, data in runs:
+                for i, r in zip(mine, evaluate(det, [data[i] for i in mine], config)):
+                    per[split][name][i] = r
+        say(f"fold {j + 1} of {k}: {len(mine)} photos")
+    return {s: {name: summary(v) for name, v in runs_.items()} for s, runs_ in per.items()}
+
+
+def choose_split(table):
+    """The split of :func:`split_validation`'s table with the most faces found and found as
+    the best face at p >= 0.1 and 0.5 over its three runs, then the fewest wrong boxes at
+    0.1, then at 0.5 (then the lowest split)."""
+    def key(split):
+        rows = table[split].values()
+        faces = sum(f[t]["found"] + f[t]["best_face"] for f in rows for t in ("0.1", "0.5"))
+        return (-round(faces, 6), round(sum(f["0.1"]["wrong_per_photo"] for f in rows), 6),
+                round(sum(f["0.5"]["wrong_per_photo"] for f in rows), 6), split)
+    return min(table, key=key)
+
+
 @contextmanager
 def constants(settings):
     """``core.detection.hog_proposals``' module constants set to ``settings`` {NAME: value}
@@ -169,12 +248,36 @@ def main(argv=None):
                     help="DetectionConfig.copies_threshold for the copies (default: its "
                          "default; a diagnostic of the copies' threshold, with --copies or "
                          "--roll)")
+    ap.add_argument("--split-cv", default=None, metavar="D,D,...",
+                    help="choose the split decision of a file with a re-scorer among these "
+                         "by 5-fold cross-validation over the calibration people, by person "
+                         "(image only, with the copies and turned by 25 degrees)")
     ap.add_argument("--misses", action="store_true", help="list the faces missed at p >= 0.1")
     ap.add_argument("--quick", action="store_true", help="the first 60 calibration faces")
     ap.add_argument("--json", default=None, help="also write the figures to this file")
     args = ap.parse_args(argv)
     records = calibration_records(args.quick)
     faces = load_faces(records)
+    if args.split_cv:
+        det = Detector(*load_weights("detector", set(READ_VERSIONS), args.weights, REMAKE)) \
+            if args.weights else load_detector()
+        splits = [float(v) for v in args.split_cv.split(",")]
+        t0 = time.process_time()
+        table = split_validation(det, records, faces, splits)
+        log(f"{len(faces)} calibration faces, 5 folds by person, "
+            f"{time.process_time() - t0:.1f} s CPU")
+        for split in splits:
+            print(f"split {split:+g}: " + " | ".join(
+                f"{name} " + " ".join(f"p >= {t}: {100 * f[t]['found']:.2f} / "
+                                      f"{100 * f[t]['best_face']:.2f} / "
+                                      f"{f[t]['wrong_per_photo']:.4f}" for t in ("0.1", "0.5"))
+                for name, f in table[split].items()))
+        print(f"chosen: {choose_split(table):g}")
+        if args.json:
+            with open(args.json, "w") as f:
+                json.dump({"split_cv": {str(s): v for s, v in table.items()},
+                           "chosen": choose_split(table)}, f, indent=1)
+        return 0
     if args.roll:
         faces = turned_faces(faces, args.roll)
     det = Detector(*load_weights("detector", set(READ_VERSIONS), args.weights, REMAKE)) \

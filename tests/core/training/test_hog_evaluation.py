@@ -102,3 +102,39 @@ def test_copies_threshold_reaches_the_config_and_the_json(monkeypatch, tmp_path)
     ev.main(["--copies"])
     assert seen[0].copies_threshold == 0.3 and json.loads(out.read_text())["copies_threshold"] == 0.3
     assert seen[1].copies_threshold == ev.DetectionConfig().copies_threshold
+
+
+def test_person_folds_keep_each_person_in_one_fold():
+    calib = ev.calibration_records()
+    fold = ev.person_folds(calib)
+    assert set(fold.tolist()) == set(range(5))
+    by_person = {}
+    for r, f in zip(calib, fold):
+        by_person.setdefault(r.person, set()).add(int(f))
+    assert all(len(v) == 1 for v in by_person.values())
+
+
+def _table(rows):
+    """{split: {run: summary}} from {split: [(found 0.1, best 0.1, wrong 0.1, found 0.5,
+    best 0.5, wrong 0.5)] * 3 runs}."""
+    out = {}
+    for split, runs in rows.items():
+        out[split] = {name: {"0.1": {"found": a, "best_face": b, "wrong_per_photo": c},
+                             "0.5": {"found": d, "best_face": e, "wrong_per_photo": f}}
+                      for name, (a, b, c, d, e, f) in zip(("image", "copies", "turned"), runs)}
+    return out
+
+
+def test_choose_split_takes_faces_first_then_fewer_wrong_boxes():
+    good = (0.99, 0.99, 0.02, 0.98, 0.98, 0.004)
+    table = _table({
+        -0.3: [good, good, (0.99, 0.99, 0.05, 0.98, 0.98, 0.03)],   # more wrong boxes
+        -0.1: [good, good, (0.99, 0.99, 0.04, 0.98, 0.98, 0.02)],
+        0.0: [good, good, (0.99, 0.99, 0.04, 0.98, 0.98, 0.03)],    # ties at 0.1, more at 0.5
+        9.0: [good, good, (0.98, 0.98, 0.01, 0.97, 0.97, 0.01)],    # a face fewer
+    })
+    assert ev.choose_split(table) == -0.1
+    del table[-0.1]
+    assert ev.choose_split(table) == 0.0
+    table[0.0]["turned"]["0.5"]["found"] = 0.97
+    assert ev.choose_split(table) == -0.3
