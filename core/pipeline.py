@@ -40,13 +40,14 @@ __all__ = ["ReconstructionConfig", "INNER_FIT", "reconstruct", "find_points", "l
 #: The fit to the inner points: their scatter (eta = sigma_N^2 = 0.36 cm^2, Eq. 21: 6 mm, the
 #: automatic points' scatter plus the difference between the model's landmark vertices and
 #: where annotators put the points) and the photo's expression; and the face's outline where
-#: the points have one (the descent's 17 jaw points, a 68-point .pts): each matched to the
-#: face's visible edge by the "edge" rule (``core.fitting.outline``: the occluding contour
-#: above the jaw line or within 1 cm beneath it, never the chin's underside or the neck),
-#: weighed a sixteenth of an inner point (variance 16), joining once the 51-point fit has
-#: converged (docs/accuracy.md, "The outline in the default fit").
-INNER_FIT = LandmarkFitConfig(eta=0.36, expressions=OBSERVABLE_EXPRESSIONS, outline="dynamic",
-                              outline_match="edge", outline_variance=(16.0,) * 17)
+#: the points have one (the descent's 17 jaw points, a 68-point .pts): each on the model's
+#: fixed outline vertex (``model.landmarks68[:17]``), weighed an eighth of an inner point
+#: (variance 8), joining once the 51-point fit has converged.  Chosen over the face's visible
+#: edge (the "edge" rule of ``core.fitting.outline``, variance 16: the default of session 14)
+#: on the james renders and the calibration people's held-out jaw (docs/accuracy.md, "The
+#: jaw from the photo's edges").
+INNER_FIT = LandmarkFitConfig(eta=0.36, expressions=OBSERVABLE_EXPRESSIONS, outline="fixed",
+                              outline_variance=(8.0,) * 17)
 
 
 @dataclass(frozen=True)
