@@ -263,9 +263,10 @@ def main(argv=None):
             if args.weights else load_detector()
         splits = [float(v) for v in args.split_cv.split(",")]
         t0 = time.process_time()
-        table = split_validation(det, records, faces, splits)
-        log(f"{len(faces)} calibration faces, 5 folds by person, "
-            f"{time.process_time() - t0:.1f} s CPU")
+        with constants(dict(args.set)):
+            table = split_validation(det, records, faces, splits)
+        log(f"{len(faces)} calibration faces, 5 folds by person, settings "
+            f"{dict(args.set) or 'as shipped'}, {time.process_time() - t0:.1f} s CPU")
         for split in splits:
             print(f"split {split:+g}: " + " | ".join(
                 f"{name} " + " ".join(f"p >= {t}: {100 * f[t]['found']:.2f} / "

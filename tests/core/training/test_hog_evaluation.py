@@ -138,3 +138,24 @@ def test_choose_split_takes_faces_first_then_fewer_wrong_boxes():
     assert ev.choose_split(table) == 0.0
     table[0.0]["turned"]["0.5"]["found"] = 0.97
     assert ev.choose_split(table) == -0.3
+
+
+def test_split_cv_runs_with_the_settings_and_writes_the_choice(monkeypatch, tmp_path):
+    import json
+
+    seen = []
+    table = _table({-0.1: [(0.99, 0.99, 0.02, 0.98, 0.98, 0.004)] * 3,
+                    0.0: [(0.98, 0.98, 0.01, 0.97, 0.97, 0.004)] * 3})
+
+    def fake(det, records, faces, splits):
+        seen.append((hog_proposals.HOG_REACH, splits))
+        return table
+
+    monkeypatch.setattr(ev, "calibration_records", lambda quick=False: [])
+    monkeypatch.setattr(ev, "load_faces", lambda records: [])
+    monkeypatch.setattr(ev, "split_validation", fake)
+    before = hog_proposals.HOG_REACH
+    out = tmp_path / "cv.json"
+    ev.main(["--split-cv=-0.1,0", "--set", f"HOG_REACH={before + 1}", "--json", str(out)])
+    assert seen == [(before + 1, [-0.1, 0.0])] and hog_proposals.HOG_REACH == before
+    assert json.loads(out.read_text())["chosen"] == -0.1
