@@ -12,7 +12,8 @@ file's ``hog_rescore_sides``), trained
 on the HOG path's own proposals on the training people's photos) (:meth:`HogScanner.hog_scored`,
 :meth:`HogScanner.hog_probability`; 0 below the file's floor on the SVM decision,
 ``hog_floor``; in format 6 files with ``hog_platt_split``, the four-input sigmoid fitted
-without the re-scorer, ``platt_hog_high``, at and above that decision).  An option, off by default (``HOG_INNER``): a box
+without the re-scorer, ``platt_hog_high``, at and above that decision).  An option, off by
+default (``HOG_INNER``, or a format 6 file's ``hog_inner_*`` grid): a box
 whose own windows fail is searched for a smaller face in its lower part
 (:meth:`HogScanner.inner_search`).  No OpenCV.
 
@@ -51,7 +52,9 @@ HOG_FULL = 6
 HOG_INSIDE = 0.9
 #: The inner search of a HOG box whose own windows end below INNER_BELOW
 #: (:meth:`HogScanner.inner_search`): (window sides as shares of the box side, centre
-#: offsets in box sides along x, along y (y down)); None: off.
+#: offsets in box sides along x, along y (y down)); None: the file's grid (format 6
+#: ``hog_inner_sides``, ``hog_inner_dx``, ``hog_inner_dy``; off in files without them);
+#: False: off; a grid replaces the file's for a run.
 HOG_INNER = None
 #: The inner search runs for boxes whose best final decision stays below this ...
 INNER_BELOW = 0.0
@@ -83,6 +86,8 @@ HOG_RESCORE = True
 #: sigmoid: None takes the file's ``hog_platt_split``; a number replaces it for a run (inf:
 #: the re-scorer's sigmoid everywhere, -inf: the four-input one everywhere).
 HOG_SPLIT = None
+#: The arrays of a file's inner search grid (format 6, optional; HOG_INNER's three entries).
+INNER_ARRAYS = ("hog_inner_sides", "hog_inner_dx", "hog_inner_dy")
 
 
 class HogScanner(Scanner):
@@ -126,6 +131,10 @@ class HogScanner(Scanner):
                 if "platt_hog_high" in self.arrays else None
             self.hog_platt_split_ = float(self.arrays["hog_platt_split"]) \
                 if "hog_platt_split" in self.arrays else None
+            #: The inner search's grid the file asks for (None: none, off).
+            self.hog_inner_ = tuple(tuple(float(v) for v in np.atleast_1d(self.arrays[k]))
+                                    for k in INNER_ARRAYS) \
+                if INNER_ARRAYS[0] in self.arrays else None
             #: The floor on the SVM decision (-inf: none, files without ``hog_floor``).
             self.hog_floor_ = float(self.arrays["hog_floor"]) if "hog_floor" in self.arrays \
                 else -np.inf
@@ -184,6 +193,7 @@ class HogScanner(Scanner):
         d = self.hog_decisions(x, group, len(counts))
         boxes = self.report_box(windows)
         best = dict(best_windows(d, group, len(counts)))
+        grid = self.inner_grid()
         out = []
         for k in range(len(counts)):
             box, di = (boxes[best[k]], float(d[best[k]])) if k in best else (None, -np.inf)
@@ -191,7 +201,7 @@ class HogScanner(Scanner):
                 w = windows[best[k]]
                 (x0, y0, S), di = self.climb(pyramid, (w[0], w[1], w[2] / WINDOW), di)
                 box = self.report_box(np.array([[x0, y0, S * WINDOW, S * WINDOW]]))[0]
-            if HOG_INNER is not None and di < INNER_BELOW and k < INNER_MAX:
+            if grid and di < INNER_BELOW and k < INNER_MAX:
                 inner = self.inner_search(pyramid, rects[k])
                 if inner is not None and inner[1] > max(di, INNER_ACCEPT):
                     (x0, y0, S), di = inner
@@ -236,11 +246,12 @@ class HogScanner(Scanner):
         final decision) or None when the small stage passes none."""
         proj, sv, sv_sq, coef, b, gamma, t = self.rbf_[0]
         x, y, side = rect[0], rect[1], rect[2]
+        grid = self.inner_grid()
         cand = []
-        for f in HOG_INNER[0]:
+        for f in grid[0]:
             ws = f * side
-            for a in HOG_INNER[1]:
-                for c in HOG_INNER[-1]:
+            for a in grid[1]:
+                for c in grid[-1]:
                     cx, cy = x + side * (0.5 + a), y + side * (0.5 + c)
                     cand.append((cx - ws / 2, cy - ws / 2, ws / WINDOW))
         x = normalise_windows(pyramid.windows(cand))
@@ -252,6 +263,13 @@ class HogScanner(Scanner):
         d = self.final_decision(x[top], f[top])
         k = int(np.argmax(d))
         return self.climb(pyramid, cand[top[k]], float(d[k]))
+
+    def inner_grid(self):
+        """The inner search's grid (sides, x offsets, y offsets) for this run: HOG_INNER when
+        set (False: None, off), else the file's (``hog_inner_``; None without one)."""
+        if HOG_INNER is None:
+            return self.hog_inner_
+        return HOG_INNER or None
 
     def hog_decisions(self, x, group, n):
         """Final decisions (m,) float64 of the normalised windows x (m, 361) of n boxes

@@ -22,7 +22,7 @@ WINDOW = 19
 #: filters of any side, read from their shape: 8x8 or 10x10 cells; 5: optionally the HOG
 #: re-scorer, hog_rescore_w and hog_rescore_b, and platt_hog's E on its score; 6: optionally
 #: platt_hog_high and hog_platt_split, the sigmoid without the re-scorer at and above a
-#: decision).
+#: decision, and hog_inner_sides/_dx/_dy, the inner search's grid).
 FORMAT_VERSION = 6
 #: The versions it reads (a version 1 file has no HOG stage).
 READ_VERSIONS = (1, 2, 3, 4, 5, 6)
@@ -112,7 +112,9 @@ class Scorer:
     boxes' features, with ``platt_hog`` (5,), E on its score (``HogScanner.hog_rescores``);
     format 6: optionally ``platt_hog_high`` (4,), Platt's (A, B, C, D) fitted without the
     re-scorer, and ``hog_platt_split`` (), the SVM decision at and above which it gives the
-    HOG proposals' probability (``HogScanner.hog_probability``).
+    HOG proposals' probability (``HogScanner.hog_probability``), and ``hog_inner_sides``,
+    ``hog_inner_dx``, ``hog_inner_dy`` (float32), the grid of the HOG boxes' inner search
+    the file was calibrated with (``HogScanner.inner_search``; off without them).
 
     The scanning (``core.detection.proposals.Scanner``) and the search
     (``core.detection.detection.Detector``) build on this class.

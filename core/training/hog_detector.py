@@ -137,6 +137,10 @@ PLATT_ALL = False
 #: docs/detection.md, session 15).
 PLATT_SPLIT = None
 PLATT_SPLIT_CHOSEN = -0.1
+#: Calibrate with the HOG boxes' inner search on (``--inner``: the grid
+#: ``hog_proposals.INNER_GRID`` written into the file, which the detector then runs; off
+#: by default): the re-scorer's rows, Platt's and the sweep then hold the inner windows.
+INNER = False
 
 def face_box(window):
     """The reported face box (x, y, side) of a face window (x0, y0, side) by
@@ -454,12 +458,14 @@ def fit_filters(pos, neg, seed, C):
 
 
 def with_hog(arrays, w, b, t=-1.0, rule=(0.7, 0.0, 0.0), platt=(-1e-3, 0.0, 0.0, 0.0),
-             mirror=(0, 1), floor=None, rescore=None, high=None):
+             mirror=(0, 1), floor=None, rescore=None, high=None, inner=None):
     """A copy of the detector arrays with the HOG stage's (``hog_floor`` when ``floor`` is
     not None, the re-scorer's ``hog_rescore_w``, ``hog_rescore_b`` when ``rescore`` = (w, b[,
     sides]) is not None, and ``hog_rescore_sides`` when sides are given and not the default
     (1, RESCORE_CONTEXT), ``platt_hog_high`` (4,) and ``hog_platt_split`` () when ``high`` =
-    (the four-input sigmoid, the split decision) is not None), and its Detector."""
+    (the four-input sigmoid, the split decision) is not None, the inner search's
+    ``hog_inner_sides``, ``hog_inner_dx``, ``hog_inner_dy`` when ``inner`` = (sides, x
+    offsets, y offsets) is not None), and its Detector."""
     out = dict(arrays)
     out.update({"hog_w": np.asarray(w, np.float32), "hog_b": np.asarray(b, np.float32),
                 "hog_mirror": np.array(mirror, np.uint8), "hog_t": np.float32(t),
@@ -474,6 +480,9 @@ def with_hog(arrays, w, b, t=-1.0, rule=(0.7, 0.0, 0.0), platt=(-1e-3, 0.0, 0.0,
     if high is not None:
         out["platt_hog_high"] = np.array(high[0], np.float32)
         out["hog_platt_split"] = np.float32(high[1])
+    if inner is not None:
+        for name, values in zip(hog_proposals.INNER_ARRAYS, inner):
+            out[name] = np.array(values, np.float32)
     return Detector(out), out
 
 
@@ -684,7 +693,7 @@ def calibrate(w, b, calib_faces, base_arrays, roll_split=ROLL_SPLIT, say=log,
               floor_margin=FLOOR_MARGIN, fit_faces=None, rescore_c=RESCORE_C,
               platt_all=PLATT_ALL, rescore_sides=RESCORE_SIDES, rescore_turned=RESCORE_TURNED,
               rescore_copies=RESCORE_COPIES, platt_copies=PLATT_COPIES,
-              platt_split=PLATT_SPLIT):
+              platt_split=PLATT_SPLIT, inner=INNER):
     """The HOG stage of filters (w, b) calibrated on calib_faces: the response threshold
     (RECALL of the faces keep a box), the rule, the re-scorer (:func:`fit_rescorer` on
     ``fit_faces``, the training people, with C ``rescore_c``; none when ``fit_faces`` is
@@ -692,6 +701,8 @@ def calibrate(w, b, calib_faces, base_arrays, roll_split=ROLL_SPLIT, say=log,
     proposal with ``platt_all`` or a re-scorer, with the copies' rows of ``platt_copies``),
     with a re-scorer and ``platt_split`` not None also the four-input sigmoid fitted as
     without the re-scorer, the probability at and above that decision (PLATT_SPLIT),
+    everything after the rule with the inner search's grid INNER_GRID when ``inner`` (the
+    file then holds it),
     the decision floor
     (:func:`decision_floor` with ``floor_margin``; none when negative) and the calibration
     sweep.  Returns (the stage's arrays added to ``base_arrays`` (dict), metrics (dict))."""
@@ -714,7 +725,8 @@ def calibrate(w, b, calib_faces, base_arrays, roll_split=ROLL_SPLIT, say=log,
     det, _ = with_hog(base_arrays, w, b, t, mirror=mirror)
     rule = fit_rule(det, calib_faces, config)
     say(f"HOG rule (side ratio, dx, dy): {np.round(rule, 3).tolist()}")
-    det, _ = with_hog(base_arrays, w, b, t, rule, mirror=mirror)
+    grid = hog_proposals.INNER_GRID if inner else None
+    det, _ = with_hog(base_arrays, w, b, t, rule, mirror=mirror, inner=grid)
     rescore = high = None
     if fit_faces is not None and rescore_c > 0 and platt_split is not None:
         high = (fit_hog_platt(det, calib_faces, config, every=platt_all, copies=platt_copies),
@@ -727,16 +739,17 @@ def calibrate(w, b, calib_faces, base_arrays, roll_split=ROLL_SPLIT, say=log,
         rescore = (w_r, b_r, tuple(rescore_sides))
         say(f"HOG re-scorer: {rescore_info}, |w| {np.linalg.norm(rescore[0]):.3f}, "
             f"b {rescore[1]:.3f}")
-        det, _ = with_hog(base_arrays, w, b, t, rule, mirror=mirror, rescore=rescore)
+        det, _ = with_hog(base_arrays, w, b, t, rule, mirror=mirror, rescore=rescore,
+                          inner=grid)
     platt = fit_hog_platt(det, calib_faces, config, every=platt_all, copies=platt_copies)
     say(f"Platt (HOG proposals): {np.round(platt, 3).tolist()}")
     det, arrays = with_hog(base_arrays, w, b, t, rule, platt, mirror=mirror, rescore=rescore,
-                           high=high)
+                           high=high, inner=grid)
     floor = decision_floor(det, calib_faces, config, margin=floor_margin)
     if floor is not None:
         say(f"HOG decision floor {floor:.3f}")
         det, arrays = with_hog(base_arrays, w, b, t, rule, platt, mirror=mirror, floor=floor,
-                               rescore=rescore, high=high)
+                               rescore=rescore, high=high, inner=grid)
     sweep = calibration_sweep(det, calib_faces, config)
     metrics = {"threshold": t, "calibration_faces_above_threshold": float(np.mean(best >= t)),
                "rule": list(rule), "platt": list(platt), "calibration_sweep": sweep}
@@ -744,6 +757,8 @@ def calibrate(w, b, calib_faces, base_arrays, roll_split=ROLL_SPLIT, say=log,
         metrics["floor"] = floor
     if rescore is not None:
         metrics["rescorer"] = rescore_info
+    if grid is not None:
+        metrics["inner"] = [list(v) for v in grid]
     if high is not None:
         metrics["platt_high"] = list(high[0])
         metrics["platt_split"] = high[1]
@@ -765,7 +780,7 @@ def train_hog(fit_faces, calib_faces, base_arrays, seed=0, C=0.01, quick=False, 
               seeds=None, head=HEAD, ears=EARS, floor_margin=FLOOR_MARGIN,
               rescore_c=RESCORE_C, platt_all=PLATT_ALL, rescore_sides=RESCORE_SIDES,
               rescore_turned=RESCORE_TURNED, rescore_copies=RESCORE_COPIES,
-              platt_copies=PLATT_COPIES, platt_split=PLATT_SPLIT):
+              platt_copies=PLATT_COPIES, platt_split=PLATT_SPLIT, inner=INNER):
     """The HOG stage's arrays (dict) and metrics (dict), trained on fit_faces and calibrated
     on calib_faces ([(grey, p68, face window)], core.training.detector_common.load_faces), added to
     the detector arrays ``base_arrays`` (whose SVM scores the proposals).  ``displaced``:
@@ -780,7 +795,7 @@ def train_hog(fit_faces, calib_faces, base_arrays, seed=0, C=0.01, quick=False, 
     :func:`calibrate`; ``rescore_c``: C of the re-scorer fitted on fit_faces (0: none;
     :func:`calibrate`); ``platt_all``: Platt on every scored proposal (:func:`calibrate`);
     ``rescore_sides``, ``rescore_turned``, ``rescore_copies``: the re-scorer's squares and
-    turned copies (:func:`fit_rescorer`); ``platt_copies``, ``platt_split``: see
+    turned copies (:func:`fit_rescorer`); ``platt_copies``, ``platt_split``, ``inner``: see
     :func:`calibrate`."""
     seeds = tuple(seeds) if seeds else (seed,)
     runs = [train_filters(fit_faces, base_arrays, s, C, quick, say, displaced, rounds,
@@ -788,7 +803,7 @@ def train_hog(fit_faces, calib_faces, base_arrays, seed=0, C=0.01, quick=False, 
     w, b = mean_filters([(r[0], r[1]) for r in runs])
     added, metrics = calibrate(w, b, calib_faces, base_arrays, roll_split, say, floor_margin,
                                fit_faces, rescore_c, platt_all, rescore_sides, rescore_turned,
-                               rescore_copies, platt_copies, platt_split)
+                               rescore_copies, platt_copies, platt_split, inner)
     metrics = {"positives": runs[0][2], "negatives": runs[0][3], **metrics}
     if len(seeds) > 1:
         metrics["seeds"] = list(seeds)
@@ -836,6 +851,9 @@ def main(argv=None):
                     help="with a re-scorer: at SVM decisions >= D the probability is the "
                          "sigmoid fitted without the re-scorer (default: none; "
                          f"{PLATT_SPLIT_CHOSEN}: the split chosen on the calibration people)")
+    ap.add_argument("--inner", action="store_true",
+                    help="calibrate with the HOG boxes' inner search on and write its grid "
+                         "into the file (the detector then runs it)")
     ap.add_argument("--rounds", type=int, default=ROUNDS, help="rounds of hard negatives")
     ap.add_argument("--mined", type=int, default=None,
                     help=f"hard negatives mined over all rounds (default {MINED}; "
@@ -884,7 +902,7 @@ def main(argv=None):
                                    rescore_turned=args.rescore_turned,
                                    rescore_copies=args.rescore_copies,
                                    platt_copies=args.platt_copies,
-                                   platt_split=args.platt_split)
+                                   platt_split=args.platt_split, inner=args.inner)
         metrics = {"positives": joined[0]["positives"], "negatives": joined[0]["negatives"],
                    **metrics, "seeds": seeds,
                    "negatives_per_seed": [j["negatives"] for j in joined]}
@@ -899,7 +917,7 @@ def main(argv=None):
                                    rescore_turned=args.rescore_turned,
                                    rescore_copies=args.rescore_copies,
                                    platt_copies=args.platt_copies,
-                                   platt_split=args.platt_split)
+                                   platt_split=args.platt_split, inner=args.inner)
     metrics["training_seconds"] = round(time.time() - t0, 1)
     if joined:
         metrics["training_seconds"] += sum(j["training_seconds"] for j in joined)
@@ -941,7 +959,8 @@ def _command(args, seeds=None, seed=None):
              else "") +
             (" --platt-all" if getattr(args, "platt_all", False) else "") +
             (f" --platt-split {args.platt_split}" if getattr(args, "rescore_c", 0) > 0 and
-             getattr(args, "platt_split", None) is not None else ""))
+             getattr(args, "platt_split", None) is not None else "") +
+            (" --inner" if getattr(args, "inner", False) else ""))
 
 
 def _sides(args):

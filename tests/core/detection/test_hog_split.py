@@ -140,3 +140,31 @@ def test_platt_rows_carry_their_face_and_fit_hog_platt_fits_them(monkeypatch):
     monkeypatch.setattr(hd, "fit_platt_features", lambda F, y: seen.append(F.copy()) or (0,) * 4)
     hd.fit_hog_platt(_Rows(rows), faces, CONFIG)
     assert seen[0].shape == (4, 3)          # hog_scored's two rows a photo
+
+
+def test_a_files_inner_grid_runs_unless_the_constant_says_otherwise(det, monkeypatch):
+    """The inner search's grid from the file (format 6, ``hog_inner_*``), HOG_INNER False
+    off, a grid in HOG_INNER instead of the file's; with_hog writes it only when given."""
+    base = {k: v for k, v in det.arrays.items() if not k.startswith(("hog_", "platt_hog"))}
+    w, b = det.arrays["hog_w"], det.arrays["hog_b"]
+    plain, a0 = hd.with_hog(base, w, b)
+    assert not set(hog_proposals.INNER_ARRAYS) & set(a0) and plain.inner_grid() is None
+    grid = hog_proposals.INNER_GRID
+    inner, a1 = hd.with_hog(base, w, b, inner=grid)
+    assert all(a1[k].dtype == np.float32 for k in hog_proposals.INNER_ARRAYS)
+    got = inner.inner_grid()
+    assert len(got) == 3 and all(np.allclose(g, e, atol=1e-7) for g, e in zip(got, grid))
+    monkeypatch.setattr(hog_proposals, "HOG_INNER", False)
+    assert inner.inner_grid() is None
+    other = ((0.6,), (0.0,), (0.25,))
+    monkeypatch.setattr(hog_proposals, "HOG_INNER", other)
+    assert inner.inner_grid() == other and plain.inner_grid() == other
+
+
+def test_inner_is_off_and_named_only_when_on():
+    assert hd.INNER is False
+    args = argparse.Namespace(quick=False, seed=0, C=0.01, displaced=4, rounds=3,
+                              roll_split=0.0, mined=80000, rescore_c=0.0, inner=False)
+    assert "--inner" not in hd._command(args, [0, 1])
+    on = argparse.Namespace(**{**vars(args), "inner": True})
+    assert hd._command(on, [0, 1]).endswith(" --mined 80000 --inner")
