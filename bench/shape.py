@@ -16,9 +16,10 @@ render, ``automatic_points``) fitted five ways, the default preset otherwise: "a
 points" the 51 inner points alone, every point of one noise (the default fit before session
 14), "auto + outline" with the 17 outline points (the descent's, moved by the outline
 network, ``core.landmarks.outline_net``, when it is on) matched as the default fit matches
-them (``LandmarkFitConfig.outline`` "dynamic", its ``outline_match`` and
-``outline_variance``: the default fit itself, the face's visible edge at a sixteenth of an
-inner point's weight, unless ``--fit`` says otherwise), "auto + descent's outline" the same with the
+them dynamically (``LandmarkFitConfig.outline`` "dynamic", the default fit's
+``outline_match``, which is the field's default, the contour rule, since the default fit puts
+the outline on fixed vertices, and its ``outline_variance``, an eighth of an inner point's
+weight, unless ``--fit`` says otherwise), "auto + descent's outline" the same with the
 descent's outline as it is (the network off), "auto + outline fixed" the same points on the
 model's fixed outline vertices, "auto 51 per-point" the 51 points with their measured
 relative noise (``core.fitting.map_fit.measured_variance``) and "auto + outline per-point"

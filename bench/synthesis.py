@@ -28,7 +28,8 @@ outline's on the occluding contour).  For each face: the model's mean face, the 
 fit (the preset's ``fit``: the 51 inner points, with the observable expressions) with the
 outline off and every point of one noise ("landmark fit, 51 points"), with the 17 outline
 points at full weight matched by the preset's rule ("+ outline", ``LandmarkFitConfig.outline``
-"dynamic"; ``outline_match``: the face's visible edge by default) or on fixed vertices
+"dynamic"; ``outline_match``: the preset's, the field's default contour rule since the
+default fit is on fixed vertices; "+ outline edge" the edge rule) or on fixed vertices
 ("+ outline fixed"), the 51 points with their measured
 relative noise ("51 per-point", ``core.fitting.map_fit.measured_variance``; the synthetic
 points' noise is the same for all, so this measures the cost of weights a real photo needs),

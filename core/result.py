@@ -41,7 +41,8 @@ class Reconstruction:
     the named landmarks (the 51 automatic points of ``core.landmarks.points.POINTS``; else None);
     fit_outline (17, 2) image px and fit_outline_vertices (17,): the face's outline the point
     fit read (``core.landmarks.points.OUTLINE`` order) and the model vertices its points were
-    matched to at the end (the face's visible edge; None when no outline was fitted);
+    matched to at the end (the default fit: the model's fixed outline vertices; None when no
+    outline was fitted);
     lighting: the ``core.texture.illumination.Lighting`` estimated on the face and divided out of
     the textures (None when the correction was off or found too little skin);
     synthesis: the ``core.fitting.synthesis.SynthesisFit`` of the analysis-by-synthesis
