@@ -319,7 +319,7 @@ def main(argv=None):
                     help="faces68 fit people's annotation, or the pipeline's automatic points "
                          "on the calibration people")
     ap.add_argument("--every", type=int, default=4, help="every n-th face")
-    ap.add_argument("--rounds", type=int, default=4)
+    ap.add_argument("--rounds", type=int, default=10, help="at most this many rounds (stops when the vertices settle)")
     ap.add_argument("--cache", default="/tmp/likeness_point_vertices_auto.npz",
                     help="the automatic points (made once, then read)")
     ap.add_argument("--loo", type=int, default=8,
