@@ -14,6 +14,7 @@ from core.detection.detection import DetectionConfig, Detector
 from core.detection.proposals import Pyramid
 from core.io.images import read_image
 from core.training import hog_detector as hd
+from hog_stand_ins import StandInRows
 
 CONFIG = DetectionConfig(proposals="hog", roll_angles=(), mirror=False)
 RESCORER = ("hog_rescore_w", "hog_rescore_b")
@@ -162,21 +163,6 @@ def test_the_rescorer_and_platt_all_are_options_named_only_when_on():
     assert hd._command(every, [0, 1]).endswith(" --mined 80000 --platt-all")
 
 
-class _Rows:
-    """A stand-in detector: hog_candidates gives every scored proposal, hog_scored those
-    the inside rule keeps (here: the first two)."""
-    hog_rescore_ = None
-
-    def __init__(self, rows):
-        self.rows = rows
-
-    def hog_candidates(self, grey, config):
-        return [(*r, 0.0) for r in self.rows]
-
-    def hog_scored(self, grey, config):
-        return [(*r, 0.5) for r in self.rows[:2]]
-
-
 def test_platt_all_fits_on_every_scored_proposal(monkeypatch):
     """fit_hog_platt's rows: with ``every`` all candidates, else hog_scored's (as the
     shipped files were fitted)."""
@@ -187,8 +173,8 @@ def test_platt_all_fits_on_every_scored_proposal(monkeypatch):
             (np.array([50.0, 0.0, 10, 10]), 0.5, 1.0, 0.5),
             (np.array([0.0, 50.0, 10, 10]), 0.2, 1.0, 0.5)]
     faces = [(None, np.zeros((68, 2)), None)]
-    hd.fit_hog_platt(_Rows(rows), faces, CONFIG)
-    hd.fit_hog_platt(_Rows(rows), faces, CONFIG, every=True)
+    hd.fit_hog_platt(StandInRows(rows), faces, CONFIG)
+    hd.fit_hog_platt(StandInRows(rows), faces, CONFIG, every=True)
     assert seen == [2, 3]
 
 
@@ -260,8 +246,8 @@ def test_platt_copies_adds_every_proposal_of_the_copies(monkeypatch):
             (np.array([50.0, 0.0, 10, 10]), 0.5, 1.0, 0.5),
             (np.array([0.0, 50.0, 10, 10]), 0.2, 1.0, 0.5)]
     faces = [(None, np.zeros((68, 2)), None)] * 2
-    hd.fit_hog_platt(_Rows(rows), faces, CONFIG)
-    hd.fit_hog_platt(_Rows(rows), faces, CONFIG, copies=25.0)
+    hd.fit_hog_platt(StandInRows(rows), faces, CONFIG)
+    hd.fit_hog_platt(StandInRows(rows), faces, CONFIG, copies=25.0)
     assert seen == [4, 4 + 6] and rolls == [25.0, -25.0]
 
 

@@ -12,6 +12,7 @@ import pytest
 from core.detection import hog, hog_proposals
 from core.detection.detection import DetectionConfig, Detector
 from core.training import hog_detector as hd
+from hog_stand_ins import StandInRows
 
 CONFIG = DetectionConfig(proposals="hog", roll_angles=(), mirror=False)
 HIGH = (-3.6, 2.5, -0.2, -3.5)
@@ -111,34 +112,20 @@ def test_the_split_is_off_and_named_only_with_a_rescorer():
         hd.main(["--platt-split", "-0.1"])
 
 
-class _Rows:
-    """A stand-in detector (no re-scorer): every candidate, and hog_scored's first two."""
-    hog_rescore_ = None
-
-    def __init__(self, rows):
-        self.rows = rows
-
-    def hog_candidates(self, grey, config):
-        return [(*r, 0.0) for r in self.rows]
-
-    def hog_scored(self, grey, config):
-        return [(*r, 0.5) for r in self.rows[:2]]
-
-
 def test_platt_rows_carry_their_face_and_fit_hog_platt_fits_them(monkeypatch):
     monkeypatch.setattr(hd, "box_holds", lambda box, corners: box[0] == 0.0)
     rows = [(np.array([0.0, 0.0, 10, 10]), 1.0, 2.0, 0.5),
             (np.array([50.0, 0.0, 10, 10]), 0.5, 1.0, 0.7),
             (np.array([0.0, 50.0, 10, 10]), 0.2, 1.0, 0.9)]
     faces = [(None, np.zeros((68, 2)), None)] * 2
-    F, y, owner = hd.platt_rows(_Rows(rows), faces, CONFIG, every=True)
+    F, y, owner = hd.platt_rows(StandInRows(rows), faces, CONFIG, every=True)
     assert F.shape == (6, 3) and owner.tolist() == [0, 0, 0, 1, 1, 1]
     np.testing.assert_allclose(F[:3], [[1.0, np.log(2.0), 0.5], [0.5, 0.0, 0.7],
                                        [0.2, 0.0, 0.9]])
     assert y.tolist() == [True, False, True] * 2
     seen = []
     monkeypatch.setattr(hd, "fit_platt_features", lambda F, y: seen.append(F.copy()) or (0,) * 4)
-    hd.fit_hog_platt(_Rows(rows), faces, CONFIG)
+    hd.fit_hog_platt(StandInRows(rows), faces, CONFIG)
     assert seen[0].shape == (4, 3)          # hog_scored's two rows a photo
 
 
