@@ -41,9 +41,10 @@ anew every pass once the inner points' fit has converged (or used ``passes``: it
 the outline's start), for up to ``passes`` more; their residuals weigh 1 /
 ``outline_variance`` (and, with ``outline_huber``, less where a point lies far: Huber's
 norm, reweighted each pass).  No z-buffer here.  "fixed" puts them on the model's fixed
-outline vertices, for comparison.  The fit stops when the update is negligible and the
-correspondences no longer change, and returns the state of least cost (``fit_cost``) of
-those it passed, the start's included: never worse than the inner points' fit.
+outline vertices (with ``outline_far``, the far half of a face turned beyond it by the
+rule).  The fit stops when the update is negligible and the correspondences no longer
+change, and returns the state of least cost (``fit_cost``) of those it passed, the start's
+included: never worse than the inner points' fit.
 """
 
 import json
@@ -57,7 +58,7 @@ from ..model.camera import Pose, rodrigues
 from ..texture.rendering import vertex_normals
 from .map_solver import box_qp as _box_qp, map_solve, skew_columns
 from .map_solver import map_solve_with_expression as _map_solve_with_expression
-from .outline import OUTLINE, OUTLINE_MATCHES, ContourPatch, outline_vertices
+from .outline import OUTLINE, OUTLINE_MATCHES, ContourPatch, far_side, outline_vertices
 
 __all__ = ["LandmarkFitConfig", "LandmarkFit", "fit_landmarks", "fit_cost", "map_solve",
            "OBSERVABLE_EXPRESSIONS", "OUTLINE_MODES", "skew_columns", "measured_variance"]
@@ -122,7 +123,12 @@ class LandmarkFitConfig:
     stretch's occluding contour) or "edge" (the contour above the jaw line or less than
     ``outline_beneath`` cm beneath it, and the jaw line itself: no underside, no neck);
     outline_pose: whether the outline's points move the camera too, or (False) the camera
-    is the inner points' alone for each shape (the outline shapes identity and expression)."""
+    is the inner points' alone for each shape (the outline shapes identity and expression);
+    outline_far: with ``outline`` "fixed", a yaw in degrees (None: off, the fixed vertices
+    throughout): where the current pose's |yaw| exceeds it, the far half of the jaw (the side
+    turned away, ``core.fitting.outline.far_side``: points 10-16 for yaw above 0, 0-6 below)
+    goes by ``outline_match``'s rule, re-matched every pass, the chin (7-9) and the near side
+    stay on their fixed vertices; at or under it the fit is the fixed one exactly."""
 
     eta: float = 0.09
     n_identity: int = 100
@@ -137,6 +143,7 @@ class LandmarkFitConfig:
     outline_match: str = "contour"
     outline_beneath: float = 1.0
     outline_pose: bool = True
+    outline_far: float = None
 
     def __post_init__(self):
         if not self.eta > 0:
@@ -175,6 +182,10 @@ class LandmarkFitConfig:
         if not isinstance(self.outline_pose, bool):
             raise InvalidInput("LandmarkFitConfig.outline_pose is True or False; got "
                                f"{self.outline_pose!r}.")
+        if self.outline_far is not None and not (
+                isinstance(self.outline_far, (int, float)) and 0 <= self.outline_far < 90):
+            raise InvalidInput("LandmarkFitConfig.outline_far is a yaw in degrees, 0 to 90, or "
+                               f"None; got {self.outline_far!r}.")
         if self.outline_variance and len(self.outline_variance) != len(OUTLINE):
             raise InvalidInput("LandmarkFitConfig.outline_variance has one entry per outline "
                                f"point ({len(OUTLINE)}) or none; got "
@@ -251,8 +262,10 @@ def fit_landmarks(points, vertex_ids, model, config=LandmarkFitConfig(), pose=No
                   else 1.0 / np.asarray(config.point_variance, np.float64))
     weights_out = (np.ones(len(OUTLINE)) if not config.outline_variance
                    else 1.0 / np.asarray(config.outline_variance, np.float64))
-    contour = (ContourPatch(model, K, chosen, config.outline_match, config.outline_beneath)
-               if use_outline and config.outline == "dynamic" else None)
+    far = config.outline_far if config.outline == "fixed" else None
+    contour = (ContourPatch(model, K, chosen, config.outline_match, config.outline_beneath, far)
+               if use_outline and (config.outline == "dynamic" or far is not None) else None)
+    fixed = np.array([model.landmarks68[j] for j in OUTLINE], np.int64)
     c, e = np.zeros(K), np.zeros(len(chosen))
     pose = pose or _initial_pose(X0_in, q)
     used = 0
@@ -260,8 +273,8 @@ def fit_landmarks(points, vertex_ids, model, config=LandmarkFitConfig(), pose=No
     joined = False                  # the outline joins once the inner points' fit converged
     for used in range(1, config.passes * (2 if use_outline else 1) + 1):
         R, s, t = pose.rotation, pose.scale, pose.translation
-        if joined and config.outline == "fixed":
-            matched = np.array([model.landmarks68[j] for j in OUTLINE], np.int64)
+        if joined and contour is None:
+            matched = fixed
         elif joined:
             matched = contour.match(outline, c, e, pose)
         if matched is None:
@@ -316,7 +329,7 @@ def fit_landmarks(points, vertex_ids, model, config=LandmarkFitConfig(), pose=No
         p = Pp @ (y - Q @ c - D @ e)
         w, ds, dt = p[:3], p[3], p[4:6]
         pose = Pose(R @ rodrigues(w), s + ds, t + dt)
-        settled = (not use_outline or config.outline == "fixed"
+        settled = (not use_outline or np.array_equal(matched, fixed) and config.outline == "fixed"
                    or (previous is not None and np.array_equal(previous, matched)))
         previous = matched
         small = (np.linalg.norm(w) < config.tolerance and abs(ds) < config.tolerance * s
@@ -370,9 +383,13 @@ def fit_cost(fit, points, vertex_ids, model, config=LandmarkFitConfig(), outline
     e = full[[list(model.expression_names).index(n) for n in config.expressions]]
     X_out = None
     if outline is not None and config.outline != "off":
-        X_out = X[model.landmarks68[list(OUTLINE)] if config.outline == "fixed" else
-                  outline_vertices(outline, X, vertex_normals(X, model.triangles), fit.pose,
-                                   model, mode=config.outline_match,
-                                   beneath=config.outline_beneath)]
+        fixed = np.array(model.landmarks68[list(OUTLINE)], np.int64)            # a copy
+        far = (list(far_side(fit.pose, config.outline_far)) if config.outline == "fixed"
+               else list(OUTLINE))
+        if far:
+            fixed[far] = outline_vertices(outline, X, vertex_normals(X, model.triangles),
+                                          fit.pose, model, mode=config.outline_match,
+                                          beneath=config.outline_beneath)[far]
+        X_out = X[fixed]
     return _cost(config, fit.pose, c, e, X[np.asarray(vertex_ids, np.int64)],
                  np.asarray(points, np.float64).reshape(-1, 2), X_out, outline)

@@ -18,21 +18,32 @@ own edge; nothing deeper: no underside or neck vertex), and the
 jaw line's own vertices of the stretch that do not face away; each point takes the one that
 projects nearest (on the jaw line it slides along the line, as eos's contour does).
 
+The far side (``far_side``, ``ContourPatch(far=...)``): the fixed vertices for the chin and
+the near side, the rule above only for the far half of the jaw (the side turned away from
+the camera, by the current pose's yaw), and only once |yaw| exceeds a threshold.
+
 Coordinates: model cm (y up, +z front), image px (x right, y down).  Plain numpy.
 """
 
 import numpy as np
 
+from ..model.camera import euler_from_rotation
 from ..texture.rendering import vertex_normals as _vertex_normals
 
 __all__ = ["OUTLINE", "OUTLINE_MATCHES", "outline_candidates", "outline_vertices",
-           "contour_patch", "jaw_line", "edge_candidates", "ContourPatch"]
+           "contour_patch", "jaw_line", "edge_candidates", "ContourPatch", "far_side",
+           "FAR_HALVES"]
 
 #: The correspondence rules of ``outline_vertices``.
 OUTLINE_MATCHES = ("contour", "edge")
 
 #: The iBUG 68 indices of the outline (jaw-line) points, subject's right ear to left ear.
 OUTLINE = tuple(range(17))
+
+#: The outline's far halves by the sign of the yaw (degrees, ``euler_from_rotation``): yaw
+#: above 0 turns the subject's left side (points 10-16) away, below 0 the right (0-6); the
+#: chin's middle points 7-9 are in neither.
+FAR_HALVES = {1: tuple(range(10, 17)), -1: tuple(range(0, 7))}
 
 #: How far (cm, on the mean face) from an outline point's fixed model vertex its contour
 #: candidates may lie.
@@ -183,14 +194,28 @@ def outline_vertices(points, vertices, normals, pose, model, seen=None, contour_
     return out
 
 
+def far_side(pose, threshold):
+    """The outline points (a tuple of indices into ``OUTLINE``) on the side of the jaw
+    turned away from the camera (``FAR_HALVES``) when the pose's |yaw| exceeds ``threshold``
+    degrees; () at or under it, or when threshold is None."""
+    if threshold is None:
+        return ()
+    yaw = euler_from_rotation(pose.rotation)[1]
+    if abs(yaw) <= threshold:
+        return ()
+    return FAR_HALVES[1 if yaw > 0 else -1]
+
+
 class ContourPatch:
     """The outline candidates' patch of the face mesh (``contour_patch``) with the model's
     bases there (the first K identity modes, the expression shapes ``chosen`` (indices)),
     for ``outline_vertices`` on the current shape: ``match(outline (17,2) px, c (K,),
-    e (len(chosen),), pose)`` -> (17,) int64 model vertices, by rule ``mode``."""
+    e (len(chosen),), pose)`` -> (17,) int64 model vertices, by rule ``mode``; with ``far``
+    (degrees, not None) only the points ``far_side(pose, far)`` names go by the rule, every
+    other on its fixed vertex (``model.landmarks68``)."""
 
-    def __init__(self, model, K, chosen, mode="contour", beneath=None):
-        self.model, self.mode, self.beneath = model, mode, beneath
+    def __init__(self, model, K, chosen, mode="contour", beneath=None, far=None):
+        self.model, self.mode, self.beneath, self.far = model, mode, beneath, far
         self.vertices, self.triangles = contour_patch(model)
         key = ("outline_patch_bases", K, tuple(chosen))
         if key not in model.cache:
@@ -204,6 +229,16 @@ class ContourPatch:
 
     def match(self, outline, c, e, pose):
         """(17,) vertices of the outline's points on the current occluding contour."""
+        if self.far is not None:
+            far = list(far_side(pose, self.far))
+            fixed = np.array([self.model.landmarks68[j] for j in OUTLINE], np.int64)
+            if not far:
+                return fixed
+            fixed[far] = self._match(outline, c, e, pose)[far]
+            return fixed
+        return self._match(outline, c, e, pose)
+
+    def _match(self, outline, c, e, pose):
         X = (self.mean + self.B @ c + self.D @ e).reshape(-1, 3)
         full = np.zeros((self.model.n_vertices, 3))
         normals = np.zeros((self.model.n_vertices, 3))
