@@ -28,11 +28,11 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from core.landmarks.locating import load_corner_models, locate_in_image  # noqa: E402
-from core.detection.crop import rotation  # noqa: E402
 from core.detection import DetectionConfig, crop_face, detect_faces  # noqa: E402
 from core.io.images import read_image  # noqa: E402
 from core.training.datasets import faces68, person_split  # noqa: E402
-from core.training.face_boxes import box_holds  # noqa: E402
+from core.training.hog_detector import rolled_view  # noqa: E402
+from core.training.hog_evaluation import holds_turned  # noqa: E402
 from core.landmarks.points import IBUG68_CORNERS  # noqa: E402
 
 SIX = list(IBUG68_CORNERS)
@@ -40,28 +40,14 @@ SIX = list(IBUG68_CORNERS)
 
 def turn(image, points, angle):
     """image (H, W, 3) turned by ``angle`` degrees about the points' centre (a face rolled by
-    ``angle`` more), on a canvas that holds all of it; and the points (n, 2) turned with it."""
-    import cv2
-    h, w = image.shape[:2]
-    R = rotation(angle)
-    cw = int(np.ceil(abs(w * R[0, 0]) + abs(h * R[0, 1])))
-    ch = int(np.ceil(abs(w * R[0, 1]) + abs(h * R[0, 0])))
-    c = np.asarray(points, np.float64).mean(0)
-    c_new = c + [(cw - w) / 2, (ch - h) / 2]
-    # new p' = R (p - c) + c_new; cv2 wants the map new -> old for WARP_INVERSE_MAP.
-    inverse = np.concatenate([R.T, (c - R.T @ c_new)[:, None]], axis=1)
-    out = cv2.warpAffine(image, inverse, (cw, ch), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
-                         borderMode=cv2.BORDER_CONSTANT, borderValue=(128, 128, 128))
-    return out, (np.asarray(points, np.float64) - c) @ R.T + c_new
+    ``angle`` more), on a canvas that holds all of it, the rest mid-grey; and the points
+    (n, 2) turned with it (``core.training.hog_detector.rolled_view``)."""
+    return rolled_view(image, points, angle, border=(128, 128, 128), dtype=None)
 
 
-def holds(detection, points):
-    """Whether the detection (turned by its angle) holds the points, as box_holds judges an
-    upright one."""
-    x, y, w, h = detection.box
-    centre = np.array([x + w / 2, y + h / 2])
-    upright = (np.asarray(points) - centre) @ rotation(detection.angle) + centre
-    return box_holds(detection.box, upright)
+#: Whether the detection (turned by its angle) holds the points, as box_holds judges an
+#: upright one.
+holds = holds_turned
 
 
 def main():

@@ -58,7 +58,8 @@ from ..model.camera import Pose, rodrigues
 from ..texture.rendering import vertex_normals
 from .map_solver import box_qp as _box_qp, map_solve, skew_columns
 from .map_solver import map_solve_with_expression as _map_solve_with_expression
-from .outline import OUTLINE, OUTLINE_MATCHES, ContourPatch, far_side, outline_vertices
+from .outline import (OUTLINE, OUTLINE_MATCHES, ContourPatch, far_side, fixed_vertices,
+                      outline_vertices)
 
 __all__ = ["LandmarkFitConfig", "LandmarkFit", "fit_landmarks", "fit_cost", "map_solve",
            "OBSERVABLE_EXPRESSIONS", "OUTLINE_MODES", "skew_columns", "measured_variance"]
@@ -265,7 +266,7 @@ def fit_landmarks(points, vertex_ids, model, config=LandmarkFitConfig(), pose=No
     far = config.outline_far if config.outline == "fixed" else None
     contour = (ContourPatch(model, K, chosen, config.outline_match, config.outline_beneath, far)
                if use_outline and (config.outline == "dynamic" or far is not None) else None)
-    fixed = np.array([model.landmarks68[j] for j in OUTLINE], np.int64)
+    fixed = fixed_vertices(model)
     c, e = np.zeros(K), np.zeros(len(chosen))
     pose = pose or _initial_pose(X0_in, q)
     used = 0
@@ -383,7 +384,7 @@ def fit_cost(fit, points, vertex_ids, model, config=LandmarkFitConfig(), outline
     e = full[[list(model.expression_names).index(n) for n in config.expressions]]
     X_out = None
     if outline is not None and config.outline != "off":
-        fixed = np.array(model.landmarks68[list(OUTLINE)], np.int64)            # a copy
+        fixed = fixed_vertices(model)
         far = (list(far_side(fit.pose, config.outline_far)) if config.outline == "fixed"
                else list(OUTLINE))
         if far:

@@ -32,7 +32,7 @@ from ..texture.rendering import vertex_normals as _vertex_normals
 
 __all__ = ["OUTLINE", "OUTLINE_MATCHES", "outline_candidates", "outline_vertices",
            "contour_patch", "jaw_line", "edge_candidates", "ContourPatch", "far_side",
-           "FAR_HALVES"]
+           "FAR_HALVES", "fixed_vertices"]
 
 #: The correspondence rules of ``outline_vertices``.
 OUTLINE_MATCHES = ("contour", "edge")
@@ -174,7 +174,7 @@ def outline_vertices(points, vertices, normals, pose, model, seen=None, contour_
         raise ValueError(f"outline_vertices: mode is one of {OUTLINE_MATCHES}; got {mode!r}")
     q = np.asarray(points, np.float64).reshape(-1, 2)
     facing = normals @ pose.rotation[2]                      # cosine with the view direction
-    out = np.array([model.landmarks68[j] for j in OUTLINE], np.int64)
+    out = fixed_vertices(model)
     stretches = (outline_candidates(model) if mode == "contour"
                  else edge_candidates(model, beneath=beneath))
     for j, cand in enumerate(stretches):
@@ -192,6 +192,12 @@ def outline_vertices(points, vertices, normals, pose, model, seen=None, contour_
         p = pose.project(vertices[cand])
         out[j] = cand[np.argmin(((p - q[j]) ** 2).sum(1))]
     return out
+
+
+def fixed_vertices(model):
+    """(17,) int64, a new array: the outline points' fixed model vertices
+    (``model.landmarks68`` of ``OUTLINE``)."""
+    return np.array(model.landmarks68[list(OUTLINE)], np.int64)
 
 
 def far_side(pose, threshold):
@@ -228,15 +234,15 @@ class ContourPatch:
         self.mean, self.B, self.D = model.cache[key]
 
     def match(self, outline, c, e, pose):
-        """(17,) vertices of the outline's points on the current occluding contour."""
-        if self.far is not None:
-            far = list(far_side(pose, self.far))
-            fixed = np.array([self.model.landmarks68[j] for j in OUTLINE], np.int64)
-            if not far:
-                return fixed
-            fixed[far] = self._match(outline, c, e, pose)[far]
-            return fixed
-        return self._match(outline, c, e, pose)
+        """(17,) vertices of the outline's points on the current occluding contour (with
+        ``far``, of the far side's points; the others' fixed vertices)."""
+        if self.far is None:
+            return self._match(outline, c, e, pose)
+        far = list(far_side(pose, self.far))
+        ids = fixed_vertices(self.model)
+        if far:
+            ids[far] = self._match(outline, c, e, pose)[far]
+        return ids
 
     def _match(self, outline, c, e, pose):
         X = (self.mean + self.B @ c + self.D @ e).reshape(-1, 3)

@@ -25,6 +25,7 @@ import time
 import numpy as np
 
 from ..errors import InvalidInput
+from ..io.imageops import bilinear_sample
 from .outline_net import line_frames
 
 __all__ = ["JawEdgeConfig", "jaw_steps", "refine_jaw", "refined_jaw"]
@@ -67,22 +68,6 @@ class JawEdgeConfig:
             raise InvalidInput(f"JawEdgeConfig.gain is a share from 0 to 1; got {self.gain!r}.")
 
 
-def _sample(image, points):
-    """Bilinear colours (..., C) float64 of ``image`` (H, W, C) at ``points`` (..., 2) px, and
-    (...) bool: whether each lies inside the image."""
-    h, w = image.shape[:2]
-    x, y = points[..., 0], points[..., 1]
-    inside = (x >= 0) & (x <= w - 1) & (y >= 0) & (y <= h - 1)
-    x, y = np.clip(x, 0, w - 1), np.clip(y, 0, h - 1)
-    x0 = np.minimum(np.floor(x).astype(np.int64), w - 2)
-    y0 = np.minimum(np.floor(y).astype(np.int64), h - 2)
-    fx, fy = (x - x0)[..., None], (y - y0)[..., None]
-    img = image.astype(np.float64) if image.dtype != np.float64 else image
-    top = img[y0, x0] * (1 - fx) + img[y0, x0 + 1] * fx
-    bottom = img[y0 + 1, x0] * (1 - fx) + img[y0 + 1, x0 + 1] * fx
-    return top * (1 - fy) + bottom * fy, inside
-
-
 def jaw_steps(image, outline, iod, config=JawEdgeConfig()):
     """The steps along each outline point's normal: (splits (S,) px offsets along the
     outward normal, scores (17, S) contrast over pooled spread, valid (17, S) bool: both
@@ -101,7 +86,10 @@ def jaw_steps(image, outline, iod, config=JawEdgeConfig()):
     u = np.arange(-m, m + 1) * step                        # across the normal
     at = (p[:, None, None, :] + t[None, :, None, None] * n[:, None, None, :]
           + u[None, None, :, None] * tangent[:, None, None, :])          # (17, T, U, 2)
-    colours, inside = _sample(img, at)
+    height, width = img.shape[:2]
+    x, y = at[..., 0], at[..., 1]
+    inside = (x >= 0) & (x <= width - 1) & (y >= 0) & (y <= height - 1)
+    colours = bilinear_sample(img, x, y).astype(np.float64)
     prof = colours.mean(2)                                           # (17, T, C)
     inside = inside.all(2)
     zero = np.zeros((len(p), 1))

@@ -499,13 +499,14 @@ def turned_view(grey, points, angle):
     return canvas, (np.asarray(points, np.float64) - c_img) @ np.linalg.inv(M) + c_can
 
 
-def rolled_view(grey, points, angle):
-    """(canvas, points (n, 2) on it) of grey (H, W) rolled by ``angle`` degrees about the
-    points' mean on a canvas that holds all of it, the rest black (as
-    ``core.training.hog_evaluation.turned_faces`` and bench/detection.py turn photos)."""
+def rolled_view(grey, points, angle, border=0, dtype=np.float32):
+    """(canvas, points (n, 2) on it) of grey (H, W) (or an (H, W, C) image) rolled by
+    ``angle`` degrees about the points' mean on a canvas that holds all of it, the rest
+    ``border`` (0: black, as ``core.training.hog_evaluation.turned_faces`` turns photos;
+    bench/roll.py's ``turn`` gives mid-grey), as ``dtype`` (None: the image's own)."""
     import cv2
     from ..detection.crop import rotation
-    h, w = grey.shape
+    h, w = grey.shape[:2]
     R = rotation(angle)
     cw = int(np.ceil(abs(w * R[0, 0]) + abs(h * R[0, 1])))
     ch = int(np.ceil(abs(w * R[0, 1]) + abs(h * R[0, 0])))
@@ -513,8 +514,9 @@ def rolled_view(grey, points, angle):
     c = points.mean(0)
     c_new = c + [(cw - w) / 2, (ch - h) / 2]
     inverse = np.concatenate([R.T, (c - R.T @ c_new)[:, None]], axis=1)
-    canvas = cv2.warpAffine(np.asarray(grey, np.float32), inverse, (cw, ch),
-                            flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP)
+    canvas = cv2.warpAffine(np.asarray(grey, dtype), inverse, (cw, ch),
+                            flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                            borderMode=cv2.BORDER_CONSTANT, borderValue=border)
     return canvas, (points - c) @ R.T + c_new
 
 

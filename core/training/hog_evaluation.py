@@ -77,8 +77,9 @@ def calibration_records(quick=False):
 def turned_faces(faces, angle):
     """[(grey, p68, window)] of faces [(grey, p68, window)] turned by +angle and -angle
     degrees in turn (the first +angle) about the mean of the 68 points (a face rolled that
-    much more; bench/roll.py's ``turn``), each on a canvas that holds all of it (the rest
-    black, as there), the points turned with it and the upright window of those points
+    much more; bench/roll.py's ``turn``, ``hog_detector.rolled_view``), each on a canvas that
+    holds all of it (the rest black, where bench/roll.py's is mid-grey), the points turned
+    with it and the upright window of those points
     (``face_window``; for :func:`on_head` only)."""
     out = []
     for i, (grey, p68, window) in enumerate(faces):
