@@ -39,6 +39,18 @@ starting points: the paper's three stages refitted without fold 0 (1200 regressi
 augmented copies), for three ridge strengths.  The design (cells, the far copies, the shape
 features, four copies, the augmented copies, the 51 points) was chosen the same way; those
 numbers, and the variants that did not help, are in the weights' JSON.
+
+``--synthetic SHARE`` (default 0: off, the training data exactly as without the option):
+the inner steps' training set, the crops and their augmented copies, keeps its size, and a
+share SHARE of it (at most 0.5) are synthetic model faces instead of augmented copies
+(``core.training.descent_synthetic.descent_crops``: rendered faces framed as the detector
+frames real ones, the 51 targets the point-vertex table's vertices projected, exact and in
+the real targets' convention); which augmented copies give way is drawn by
+``--synthetic-seed``, as are the faces; the real crops themselves all stay.  The outline's
+steps and prior, and the inner steps' prior (the starts), learn the real crops only: the
+jaw's fixed model vertices are not the outline a photo shows.  ``--outline-from DIR`` copies
+the outline's arrays from DIR's descent.npz instead of training them (they do not depend on
+``--synthetic``: the same data and seeds give the same arrays; it saves their 15 minutes).
 """
 
 import argparse
@@ -384,18 +396,64 @@ def outline_starts(inner, prior, copies=SAMPLES_PER_FACE, seed=1):
 OUTLINE_COPIES = 3
 
 
-def train(out_dir=WEIGHTS_DIR, cv=False, log=print, keep_inner=None):
+#: The ``synthetic`` record of a training without synthetic crops.
+NO_SYNTHETIC = dict(share=0.0)
+
+
+def with_synthetic(ga, pa, n_real, share, seed=0, log=None, crops=None):
+    """The inner steps' training set with a share of synthetic faces: ga (2n, 200, 200),
+    pa (2n, P, 2) the crops (the first ``n_real``) and their augmented copies (the rest);
+    round(share x 2n) of the augmented copies, drawn with ``default_rng(seed)``, are
+    replaced by synthetic crops (``descent_crops(k, seed)``, or ``crops`` = (grey, points)
+    when given).  Returns (grey, points, record for the metadata); share 0: ga and pa
+    themselves, unchanged."""
+    if share <= 0:
+        return ga, pa, dict(NO_SYNTHETIC)
+    from .descent_synthetic import MIRRORED, POSITION, SCALE, descent_crops
+    k = int(round(share * len(ga)))
+    if not 0 < share <= 0.5 or k > len(ga) - n_real:
+        raise ValueError(f"--synthetic {share}: the share must lie in (0, 0.5], the augmented "
+                         f"copies' share of the training set")
+    t = time.time()
+    grey, points = descent_crops(k, seed, log=log) if crops is None else crops
+    replaced = n_real + np.sort(np.random.default_rng(seed).choice(len(ga) - n_real, k,
+                                                                   replace=False))
+    gi, pi = ga.copy(), pa.copy()
+    gi[replaced], pi[replaced] = grey, points
+    record = dict(share=float(share), faces=k, seed=int(seed), of=len(ga),
+                  replaced="augmented copies, drawn with default_rng(seed)",
+                  generator="core.training.descent_synthetic.descent_crops: "
+                            "synthetic_crops.render_face's faces (default config), targets "
+                            "the vertices of core/weights/point_vertices.json projected",
+                  framing=dict(square="reference_square of the six corners",
+                               position=POSITION, scale=SCALE, mirrored=MIRRORED),
+                  seconds=round(time.time() - t, 1))
+    if log:
+        log(f"{k} synthetic crops (seed {seed}) in place of as many augmented copies "
+            f"({record['seconds']:.0f} s)")
+    return gi, pi, record
+
+
+def train(out_dir=WEIGHTS_DIR, cv=False, log=print, keep_inner=None, synthetic=0.0,
+          synthetic_seed=0, outline_from=None, debug_crops=None):
     """Train and save the descent.  ``keep_inner``: a weights directory whose descent.npz
     (version 2 or 3) gives the inner steps and prior unchanged; then only the outline is
     trained, on the annotation as those steps learned it (faces68's convention), and the
     convention correction (``core.training.convention.FACES68_FROM_IBUG``) is stored for run
     time.  Without it the inner steps are trained on the annotation moved to the model's
-    convention (no correction is then needed)."""
+    convention (no correction is then needed).  ``synthetic``, ``synthetic_seed``: the share
+    of synthetic faces in the inner steps' training set (``with_synthetic``; 0: none);
+    ``outline_from``: a weights directory whose descent.npz gives the outline's arrays
+    instead of training them; ``debug_crops`` (tests only): train on the first that many
+    crops."""
     from ..io.storage import load_weights
     from ..landmarks.descent import READABLE_VERSIONS, REMAKE, dequantised
     from .convention import APPLIED, CONVENTION, FACES68_FROM_IBUG, MEASURED
     t0 = time.time()
     grey, points, outline, people = outline_set(convention=keep_inner is None)
+    if debug_crops:
+        grey, points, outline, people = (a[:debug_crops] for a in (grey, points, outline,
+                                                                   people))
     log(f"{len(grey)} training crops, {points.shape[1]} inner points and {outline.shape[1]} "
         f"of the outline, in {time.time() - t0:.0f} s")
     cv_rows = cross_validate(grey, points, people, log) if cv else []
@@ -405,9 +463,13 @@ def train(out_dir=WEIGHTS_DIR, cv=False, log=print, keep_inner=None):
     pa, oa = pa[:, :len(POINTS)], pa[:, len(POINTS):]
     log(f"augmented in {time.time() - t0:.0f} s")
     kept_meta = None
+    synthetic_record = dict(NO_SYNTHETIC)
     if keep_inner is None:
         prior = fit_prior(points)
-        steps = DescentSteps(prior=prior).fit(ga, pa, log)
+        gi, pi, synthetic_record = with_synthetic(ga, pa, len(points), synthetic,
+                                                  synthetic_seed, log)
+        steps = DescentSteps(prior=prior).fit(gi, pi, log)
+        del gi, pi
         model = steps.model()
         inner_arrays = {"cells": np.array(model.cells, np.int64),
                         "ibug": np.array(POINTS, np.int64), "offsets": model.offsets,
@@ -426,14 +488,26 @@ def train(out_dir=WEIGHTS_DIR, cv=False, log=print, keep_inner=None):
     starts = outline_starts(pa, oprior, copies)
     start_px = float(np.linalg.norm(starts - oa[:, None], axis=-1).mean())
     log(f"outline starts: {start_px:.2f} px from the annotation")
-    osteps = DescentSteps().fit(ga, oa, log, starts=starts, name="the outline's first six")
-    omodel = osteps.model()
-    arrays = dict(inner_arrays, **{
-              "outline_cells": np.array(omodel.cells, np.int64),
-              "outline_ibug": np.array(OUTLINE, np.int64),
-              **quantised(omodel.weights.astype(np.float16), "outline_weights"),
-              "outline_offsets": omodel.offsets,
-              "outline_mean": oprior.mean, "outline_gain": oprior.gain})
+    outline_meta = None
+    if outline_from is None:
+        osteps = DescentSteps().fit(ga, oa, log, starts=starts, name="the outline's first six")
+        omodel = osteps.model()
+        outline_arrays = {"outline_cells": np.array(omodel.cells, np.int64),
+                          "outline_ibug": np.array(OUTLINE, np.int64),
+                          **quantised(omodel.weights.astype(np.float16), "outline_weights"),
+                          "outline_offsets": omodel.offsets,
+                          "outline_mean": oprior.mean, "outline_gain": oprior.gain}
+        outline_px = [round(e, 3) for e in osteps.train_px_]
+        outline_all_px = round(osteps.train_all_px_, 3)
+    else:
+        old, outline_meta = load_weights(WEIGHTS_NAME, {WEIGHTS_VERSION}, outline_from, REMAKE)
+        names = ("outline_cells", "outline_ibug", "outline_weights", "outline_weights_scale",
+                 "outline_offsets", "outline_mean", "outline_gain")
+        outline_arrays = {k: old[k] for k in names}
+        outline_px = outline_meta["metrics"].get("training_outline_first_six_px_per_step")
+        outline_all_px = outline_meta["metrics"].get("training_outline_px")
+        log(f"outline copied from {outline_from} (sha256 {outline_meta['sha256'][:12]})")
+    arrays = dict(inner_arrays, **outline_arrays)
     if correction is not None:
         arrays["convention_correction"] = correction
     meta = {
@@ -447,8 +521,15 @@ def train(out_dir=WEIGHTS_DIR, cv=False, log=print, keep_inner=None):
                    "the 51 inner points (the inner steps kept from the previous weights, "
                    "faces68's annotation as it is) and the 17 of the outline") +
                 ", and one augmented copy of each (augment), each displaced "
-                f"{copies} times",
-        "command": COMMAND + (" --cv" if cv else "") + (" --keep-inner" if keep_inner else ""),
+                f"{copies} times" + (
+                    f"; for the inner steps {synthetic_record.get('faces')} of the augmented "
+                    "copies replaced by synthetic model faces (synthetic)"
+                    if synthetic_record.get("share") else ""),
+        "command": COMMAND + (" --cv" if cv else "") + (" --keep-inner" if keep_inner else "")
+                   + (f" --synthetic {synthetic:g} --synthetic-seed {synthetic_seed}"
+                      if synthetic > 0 else "")
+                   + (f" --outline-from {outline_from}" if outline_from else "")
+                   + (f" --debug-crops {debug_crops}" if debug_crops else ""),
         "convention": CONVENTION,
         "convention_note": "the points follow the iBUG / 300-W 68-point convention of the ICT "
                            "model's landmark vertices: " + (
@@ -479,12 +560,15 @@ def train(out_dir=WEIGHTS_DIR, cv=False, log=print, keep_inner=None):
                     "training_corner_px_per_step": ([round(e, 3) for e in steps.train_px_]
                                                     if keep_inner is None else None),
                     "training_outline_start_px": round(start_px, 3),
-                    "training_outline_first_six_px_per_step":
-                        [round(e, 3) for e in osteps.train_px_],
-                    "training_outline_px": round(osteps.train_all_px_, 3)},
+                    "training_outline_first_six_px_per_step": outline_px,
+                    "training_outline_px": outline_all_px},
+        "synthetic": synthetic_record,
         "design": DESIGN,
         "cross_validation": cv_rows,
     }
+    if outline_meta is not None:
+        meta["outline_from"] = {k: outline_meta.get(k) for k in ("command", "data", "outline",
+                                                                 "sha256")}
     if kept_meta is not None:
         meta["inner_steps_from"] = {k: kept_meta.get(k) for k in ("command", "data", "steps",
                                                                   "metrics", "sha256")}
@@ -525,11 +609,22 @@ def main(argv=None):
                     "core/weights); train only the outline and store the convention correction")
     ap.add_argument("--correction-only", action="store_true",
                     help="only rewrite the convention correction of --out's descent.npz")
+    ap.add_argument("--synthetic", type=float, default=0.0, metavar="SHARE",
+                    help="share of the inner steps' training set that is synthetic model "
+                         "faces, in place of augmented copies (default 0: none; at most 0.5)")
+    ap.add_argument("--synthetic-seed", type=int, default=0, metavar="S",
+                    help="seed of the synthetic faces and of the copies they replace")
+    ap.add_argument("--outline-from", default=None, metavar="DIR",
+                    help="copy the outline's arrays from DIR's descent.npz instead of "
+                         "training them (they do not depend on --synthetic)")
+    ap.add_argument("--debug-crops", type=int, default=None, metavar="N",
+                    help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.correction_only:
         store_correction(args.out)
         return
-    train(args.out, args.cv, lambda s: print(s, flush=True), args.keep_inner)
+    train(args.out, args.cv, lambda s: print(s, flush=True), args.keep_inner, args.synthetic,
+          args.synthetic_seed, args.outline_from, args.debug_crops)
 
 
 if __name__ == "__main__":
