@@ -58,6 +58,17 @@ never in .venv (its opencv-contrib-python clashes with opencv-python-headless); 
 
 (the faces file lists every face of ``--sets`` at ``--every``: make it with ``--every 1`` and
 one cache serves every later run; the james renders are not cached, their files are temporary.)
+
+Two weight directories (``--weights DIR``: corners.npz and descent.npz) compared face by face:
+run each with ``--save A.npz`` / ``--save B.npz`` (the same ``--sets``, ``--every`` and
+``--methods``; the crops do not depend on the weights), then
+
+    .venv/bin/python bench/corners.py --compare A.npz B.npz [--methods descent,cnn]
+
+prints per set (faces68 validation in its three truths, each smoke source, the smoke sets
+without the dlib-made one, james, synthetic and their lights) and method, A, B and the paired
+difference B - A with its standard error: six-corner NME, the 51 inner points' NME (faces with
+68 points; faces68's in the model's convention) and the nose tip, crop px.
 """
 
 import argparse
@@ -411,7 +422,13 @@ def main():
     ap.add_argument("--mediapipe-faces", default=None, metavar="JSON",
                     help="only write the faces of --sets (at --every) for "
                          "bench/mediapipe_points.py, and stop")
+    ap.add_argument("--compare", nargs=2, default=None, metavar=("A.npz", "B.npz"),
+                    help="only compare two --save files face by face (B - A, paired) and stop")
     args = ap.parse_args()
+    if args.compare:
+        compare_saved(*args.compare, methods=[m for m in args.methods.split(",")
+                                              if m not in ("dlib", "mediapipe")])
+        return
     if args.mediapipe_faces:
         write_mediapipe_faces(bench_records(args.sets.split(","), args.every), args.mediapipe_faces)
         return
@@ -576,6 +593,83 @@ def synthetic_records(n, seed):
         out.append(FaceRecord(path, from_ibug68(r.points68), r.points68, path.stem,
                               "synthetic_side" if r.side_light else "synthetic_soft"))
     return out
+
+
+def _paired(a, b):
+    """Means of a and b (n,) and the paired difference b - a: (mean a, mean b, d, se, share
+    of faces where b is smaller), over the faces where both are finite."""
+    ok = np.isfinite(a) & np.isfinite(b)
+    a, b = a[ok], b[ok]
+    if not len(a):
+        return None
+    d = b - a
+    se = d.std(ddof=1) / np.sqrt(len(d)) if len(d) > 1 else np.nan
+    return a.mean(), b.mean(), d.mean(), se, np.mean(d < 0), len(d)
+
+
+def _errors(e7, e68, truth, truth68):
+    """Per face: six-corner NME, the 51 inner points' NME (NaN without 68 points) and the
+    nose tip's error, crop px."""
+    iod = np.linalg.norm(truth[:, 3] - truth[:, 0], axis=1)
+    six = np.linalg.norm(e7[:, :6] - truth[:, :6], axis=-1).mean(1) / iod
+    nose = np.linalg.norm(e7[:, 6] - truth[:, 6], axis=-1)
+    inner = np.full(len(truth), np.nan)
+    if e68 is not None and truth68 is not None:
+        iod68 = np.linalg.norm(truth68[:, 45] - truth68[:, 36], axis=1)
+        idx = list(POINTS)
+        inner = np.linalg.norm(e68[:, idx] - truth68[:, idx], axis=-1).mean(1) / iod68
+    return six, inner, nose
+
+
+def compare_saved(path_a, path_b, methods=("descent", "cnn")):
+    """Print the paired comparison of two ``--save`` files (module docstring)."""
+    a, b = np.load(path_a), np.load(path_b)
+    print(f"A = {path_a}\nB = {path_b}\npaired B - A per face (se); 'B<' the share of faces "
+          "where B is better")
+    print(f"{'set':44s} {'method':8s} {'n':>4s} | {'six NME A':>9s} {'B':>7s} {'B-A':>9s} "
+          f"{'(se)':>9s} {'B<':>4s} | {'inner NME A':>11s} {'B':>7s} {'B-A':>9s} {'(se)':>9s} "
+          f"| {'nose px A':>9s} {'B':>6s} {'B-A':>7s} {'(se)':>7s}")
+    for name in ("faces68", "smoke", "james", "synthetic"):
+        if f"{name}/truth" not in a.files or f"{name}/truth" not in b.files:
+            continue
+        truth, truth68, zoom = a[f"{name}/truth"], a[f"{name}/truth68"], a[f"{name}/zoom"]
+        if len(truth) != len(b[f"{name}/truth"]) or not np.allclose(truth, b[f"{name}/truth"],
+                                                                   equal_nan=True):
+            print(f"{name}: the two files hold other faces or crops; skipped")
+            continue
+        rows = []
+        if name == "faces68":
+            model68 = a["faces68/model68"]
+            shift = FACES68_OFFSET * zoom[:, None, None]
+            rows += [("faces68 validation, as it is", truth, truth68 + shift, None),
+                     ("faces68 validation, bias removed", truth + shift, truth68 + shift, None),
+                     ("faces68 validation, model's convention", model68[:, IBUG_SEVEN],
+                      model68, None)]
+        else:
+            sources = a[f"{name}/sources"]
+            rows.append((f"{name}, all", truth, truth68, None))
+            for source in sorted(set(sources)):
+                rows.append((f"  {name} / {source}", truth, truth68, sources == source))
+            if name == "smoke":
+                rows.append(("smoke without the dlib-made set", truth, truth68,
+                             sources != "dlib_examples"))
+        for label, t7, t68, select in rows:
+            sel = np.ones(len(t7), bool) if select is None else select
+            for m in methods:
+                if f"{name}/{m}" not in a.files or f"{name}/{m}" not in b.files:
+                    continue
+                ea = _errors(a[f"{name}/{m}"][sel], a[f"{name}/{m}68"][sel]
+                             if f"{name}/{m}68" in a.files else None, t7[sel], t68[sel])
+                eb = _errors(b[f"{name}/{m}"][sel], b[f"{name}/{m}68"][sel]
+                             if f"{name}/{m}68" in b.files else None, t7[sel], t68[sel])
+                six, inner, nose = (_paired(x, y) for x, y in zip(ea, eb))
+                cells = (f"{six[0]:9.4f} {six[1]:7.4f} {six[2]:+9.5f} ({six[3]:7.5f}) "
+                         f"{six[4]:4.0%}")
+                cells += (f" | {inner[0]:11.4f} {inner[1]:7.4f} {inner[2]:+9.5f} ({inner[3]:7.5f})"
+                          if inner else f" | {'':11s} {'':7s} {'':9s} {'':9s}")
+                cells += (f" | {nose[0]:9.2f} {nose[1]:6.2f} {nose[2]:+7.3f} ({nose[3]:5.3f})"
+                          if nose else "")
+                print(f"{label:44s} {m:8s} {six[5]:4d} | {cells}")
 
 
 def _arrays(name, ev, **more):
