@@ -204,6 +204,7 @@ def photos(count, weights, people="validation", field="image_weight", **override
     inner = list(lm.POINTS)
     ids = model.landmarks68[inner]
     scores = {w: [] for w in [0] + [w for w in weights if w != 0]}
+    scale = {w: [] for w in scores}                # the colour term's sigma and weight used
     for r in records:
         image = read_image(r.image)
         p68 = np.asarray(r.points68, np.float64)
@@ -219,6 +220,7 @@ def photos(count, weights, people="validation", field="image_weight", **override
                                             **overrides),
                                     expressions=config.fit.expressions, colour=colour)
                 identity, expression, pose = fit.identity, fit.expression, fit.pose
+                scale[w].append((fit.image_sigma, fit.image_weight))
             X = model.shape(identity, expression).astype(np.float64)
             normals = vertex_normals(X, model.triangles)
             jaw = outline_vertices(p68[:17], X, normals, pose, model)
@@ -242,6 +244,13 @@ def photos(count, weights, people="validation", field="image_weight", **override
         print(f"{label:>12} {np.median(a[:, 0]):10.3f} {np.percentile(a[:, 0], 90):6.3f} "
               f"{np.median(a[:, 1]):8.2f} {np.mean(change < 0):10.2f} {np.median(change):+10.4f} "
               f"{np.median(a[:, 2]):6.2f}")
+    for w in scale:
+        if scale[w]:
+            sw = np.array(scale[w], np.float64)
+            print(f"{w:g}: the colour term's sigma median {np.median(sw[:, 0]):.4f} (10-90% "
+                  f"{np.percentile(sw[:, 0], 10):.4f}-{np.percentile(sw[:, 0], 90):.4f}), "
+                  f"weight median {np.median(sw[:, 1]):.0f} (10-90% "
+                  f"{np.percentile(sw[:, 1], 10):.0f}-{np.percentile(sw[:, 1], 90):.0f})")
     print("jaw better: the share of photos whose jaw lies nearer than the point fit's; jaw "
           "change: the median of that difference (eye distances); ||c||: the identity's "
           "Mahalanobis norm, median")

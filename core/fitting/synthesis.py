@@ -51,6 +51,7 @@ from .map_fit import OBSERVABLE_EXPRESSIONS
 from .synthesis_config import SynthesisConfig
 from .synthesis_cost import _Problem, _State, _total, skin_vertices
 from .synthesis_pairs import ratio_spread
+from .synthesis_scale import residual_scale
 
 __all__ = ["SynthesisConfig", "SynthesisFit", "fit_synthesis", "skin_vertices",
            "colour_model_or_standin", "StandInColour"]
@@ -68,7 +69,9 @@ class SynthesisFit:
     steps that lowered the cost; photometric_rms: RMS colour residual (linear RGB, per
     channel) over the sampled skin the robust norm keeps; samples (n,) the image term's
     vertices at the end; outline (17,) the outline's vertices at the end (None: no outline);
-    albedo: the (N,3) linear albedo of every model vertex."""
+    albedo: the (N,3) linear albedo of every model vertex; image_sigma, image_weight: the
+    colour term's scale (linear RGB) and weight the shape's iterations used (the config's,
+    or with ``image_from_start`` the photo's, ``core.fitting.synthesis_scale``)."""
 
     identity: np.ndarray
     expression: np.ndarray
@@ -83,6 +86,8 @@ class SynthesisFit:
     samples: np.ndarray
     outline: np.ndarray = None
     albedo: np.ndarray = None
+    image_sigma: float = None
+    image_weight: float = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -278,7 +283,22 @@ def fit_synthesis(pixels, start, points, point_vertices, model, config=Synthesis
             iters if total and config.shape else 0)
     total = len(schedule)
     mu, previous = _MU0, None
+    rescale = config.image and config.image_from_start and config.image_term == "colour"
+    update = config.image_scale_update
+    scaled = None                                  # the level the scale was last set on
     for level, pw, free, term in schedule:
+        if rescale and free is not appearance and (update == "iteration" or level is not scaled):
+            rescale, scaled = update != "start", level     # the shape's first iteration
+            at = finest if update == "start" else level
+            if _scale_from(problem, st, at, last_weight) and (at is finest):
+                # The total cost is measured with the new scale: the start's and the best's.
+                cost_start, fixed = true_cost(start_state)
+                candidate, candidate_fixed = best, best_fixed
+                best, best_cost, best_fixed = start_state, cost_start, fixed
+                if candidate is not start_state:
+                    c, f = true_cost(candidate)
+                    if c < best_cost:
+                        best, best_cost, best_fixed = candidate, c, f
         if (level, term) != previous:
             mu, previous = _MU0, (level, term)
         if cancel is not None and cancel():
@@ -319,7 +339,24 @@ def fit_synthesis(pixels, start, points, point_vertices, model, config=Synthesis
         else None
     return SynthesisFit(best.c, expression, best.b, best.L, best.pose, float(cost_start),
                         float(best_cost), done, accepted, rms, fixed["samples"],
-                        fixed["outline"], albedo)
+                        fixed["outline"], albedo, float(problem.image_sigma),
+                        float(problem.image_weight))
+
+
+def _scale_from(problem, st, level, point_weight):
+    """Set the colour term's scale and weight from the residuals at state st
+    (``synthesis_scale.residual_scale``; the weight its count of effectively independent
+    residuals times ``image_scale_weight``); False (nothing changed) with too few samples."""
+    cfg = problem.config
+    fixed = problem.refresh(st, point_weight)
+    if len(fixed["samples"]) < 50:
+        return False
+    observed, modelled = problem.colours(st, fixed, level)
+    sigma, n_eff = residual_scale(observed - modelled, problem.model.mean[fixed["samples"]],
+                                  cfg.independent_block_cm, cfg.outlier)
+    problem.image_sigma = sigma
+    problem.image_weight = cfg.image_scale_weight * n_eff
+    return True
 
 
 def _photo_gains(problem, st, fixed, level, cost):
@@ -344,5 +381,5 @@ def _photometric_rms(problem, st, fixed, level):
         return float("nan")
     observed, modelled = problem.colours(st, fixed, level)
     r = observed - modelled
-    keep = np.linalg.norm(r, axis=1) <= problem.config.outlier * problem.config.image_sigma
+    keep = np.linalg.norm(r, axis=1) <= problem.config.outlier * problem.image_sigma
     return float(np.sqrt((r[keep] ** 2).mean())) if keep.any() else float("nan")

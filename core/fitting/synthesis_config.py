@@ -60,7 +60,19 @@ class SynthesisConfig:
     the appearance iterations' fit, which the colour term makes); ratio_photo_gradient:
     the "ratio" steps follow the photo's own gradient as the vertices move (False: only the
     shading's change, the photo taken as locally flat: an inexact Gauss-Newton step whose
-    cost is still the true one, so a step that raises it is refused)."""
+    cost is still the true one, so a step that raises it is refused);
+    image_from_start: the colour term's scale and weight from the photo itself
+    (``core.fitting.synthesis_scale``), set once, after the appearance iterations, at the
+    shape's first iteration: image_sigma the colour residuals' robust spread there, and
+    image_weight their count of effectively independent residuals (the samples over the
+    design effect of ``independent_block_cm`` cubes on the mean face) times
+    ``image_scale_weight``; the total cost, the start's included, is then measured with
+    them (False: ``image_sigma`` and ``image_weight`` as set); image_scale_update: with
+    image_from_start, "start" (set once, from the finest level's photo), "level" (set again
+    at each level's first shape iteration from that level's photo, the blurred one on a
+    coarse level, and the state reached) or "iteration" (so at every shape iteration: the
+    scale follows the residuals as the fit explains them); the total cost is measured with
+    the last scale set on the finest level."""
 
     enabled: bool = False
     shape: bool = True
@@ -98,13 +110,17 @@ class SynthesisConfig:
     ratio_appearance: bool = True
     ratio_photo_gradient: bool = True
     shape_expressions: bool = True
+    image_from_start: bool = False
+    independent_block_cm: float = 2.0
+    image_scale_weight: float = 1.0
+    image_scale_update: str = "start"
 
     def __post_init__(self):
         def fail(rule, value):
             raise InvalidInput(f"SynthesisConfig.{rule}; got {value!r}.")
         for name in ("enabled", "shape", "image", "outline", "texture_light",
                      "texture_light_whole", "ratio_from_start", "ratio_appearance", "ratio_relative_eps",
-                     "ratio_photo_gradient", "shape_expressions"):
+                     "ratio_photo_gradient", "shape_expressions", "image_from_start"):
             if not isinstance(getattr(self, name), bool):
                 fail(f"{name} is true or false", getattr(self, name))
         if not (self.shape or self.image):
@@ -129,6 +145,9 @@ class SynthesisConfig:
         if self.n_colour is not None and not (isinstance(self.n_colour, int)
                                               and self.n_colour >= 0):
             fail("n_colour is a number of colour modes (or null for all)", self.n_colour)
+        if self.image_scale_update not in ("start", "level", "iteration"):
+            fail('image_scale_update is "start", "level" or "iteration"',
+                 self.image_scale_update)
         if self.image_term not in ("colour", "ratio"):
             fail('image_term is "colour" or "ratio"', self.image_term)
         if len(self.pair_cm) != 2 or not 0 <= self.pair_cm[0] < self.pair_cm[1]:
@@ -141,7 +160,8 @@ class SynthesisConfig:
                  self.shape_modes)
         if not self.ratio_lips_cm >= 0:
             fail("ratio_lips_cm is a distance in cm, >= 0", self.ratio_lips_cm)
-        for name in ("ratio_sigma", "independent_cm", "ratio_weight"):
+        for name in ("ratio_sigma", "independent_cm", "ratio_weight", "independent_block_cm",
+                     "image_scale_weight"):
             if not getattr(self, name) > 0:
                 fail(f"{name} must be above 0", getattr(self, name))
         if not self.light_threshold >= 0:

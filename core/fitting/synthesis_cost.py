@@ -113,6 +113,8 @@ class _Problem:
         self.e0 = np.zeros(n)                      # the expression weights anchored to
         self.n_eff = None                          # the ratio term's weight, set at the start
         self.ratio_sigma = config.ratio_sigma      # its scale (ratio_from_start: the start's)
+        self.image_sigma = config.image_sigma      # the colour term's scale and weight
+        self.image_weight = config.image_weight    # (image_from_start: the start's)
         self._cached = None
 
     def face_shape(self, st):
@@ -316,10 +318,10 @@ class _Problem:
     def _image_block(self, st, fixed, level, X, JR, jacobian):
         cfg = self.config
         colour, modelled, dI, dm = self.appearance(st, fixed, level, X, JR, jacobian)
-        resid = (colour - modelled) / cfg.image_sigma                     # (n,3)
+        resid = (colour - modelled) / self.image_sigma                    # (n,3)
         wv, rho = robust(np.linalg.norm(resid, axis=1), cfg.huber, cfg.outlier)
-        scale = cfg.image_weight / len(resid)
-        Jm = None if dI is None else -((dI - dm) / cfg.image_sigma).reshape(resid.size, -1)
+        scale = self.image_weight / len(resid)
+        Jm = None if dI is None else -((dI - dm) / self.image_sigma).reshape(resid.size, -1)
         return resid.reshape(-1), np.repeat(wv * scale, 3), Jm, float(rho.sum() * scale)
 
     def cost(self, st, fixed, level, term=None):
