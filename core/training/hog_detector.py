@@ -70,6 +70,11 @@ COMMAND = "python -m core.training.hog_detector"
 POSE_SPLIT = 0.1
 #: Share of the calibration faces that must keep a proposal above the threshold.
 RECALL = 0.997
+#: The response threshold lies this far below the RECALL quantile of the calibration faces'
+#: best responses (``--threshold-margin``; 0: at it, the default): the faces just below it
+#: (turned ones, response 0.41-0.43 against 0.477) are proposed, and the SVM then judges
+#: them (docs/detection.md, session 16).
+THRESHOLD_MARGIN = 0.0
 #: Level px around the filter's square sampled with it (its cells' blocks lie inside).
 MARGIN = hog.MARGIN
 #: Badly cut face squares per training face among the negatives (displaced_negatives).
@@ -695,11 +700,11 @@ def calibrate(w, b, calib_faces, base_arrays, roll_split=ROLL_SPLIT, say=log,
               floor_margin=FLOOR_MARGIN, fit_faces=None, rescore_c=RESCORE_C,
               platt_all=PLATT_ALL, rescore_sides=RESCORE_SIDES, rescore_turned=RESCORE_TURNED,
               rescore_copies=RESCORE_COPIES, platt_copies=PLATT_COPIES,
-              platt_split=PLATT_SPLIT, inner=INNER):
+              platt_split=PLATT_SPLIT, inner=INNER, threshold_margin=THRESHOLD_MARGIN):
     """The HOG stage of filters (w, b) calibrated on calib_faces: the response threshold
-    (RECALL of the faces keep a box), the rule, the re-scorer (:func:`fit_rescorer` on
-    ``fit_faces``, the training people, with C ``rescore_c``; none when ``fit_faces`` is
-    None or ``rescore_c`` <= 0), Platt's sigmoid (:func:`fit_hog_platt`, on every scored
+    (RECALL of the faces keep a box, less ``threshold_margin``), the rule, the re-scorer
+    (:func:`fit_rescorer` on ``fit_faces``, the training people, with C ``rescore_c``; none
+    when ``fit_faces`` is None or ``rescore_c`` <= 0), Platt's sigmoid (:func:`fit_hog_platt`, on every scored
     proposal with ``platt_all`` or a re-scorer, with the copies' rows of ``platt_copies``),
     with a re-scorer and ``platt_split`` not None also the four-input sigmoid fitted as
     without the re-scorer, the probability at and above that decision (PLATT_SPLIT),
@@ -722,7 +727,7 @@ def calibrate(w, b, calib_faces, base_arrays, roll_split=ROLL_SPLIT, say=log,
             top = max([top] + held)
         best.append(top)
     best = np.array(best)
-    t = float(np.quantile(best[np.isfinite(best)], 1 - RECALL))
+    t = float(np.quantile(best[np.isfinite(best)], 1 - RECALL)) - float(threshold_margin)
     say(f"HOG threshold {t:.3f}: {np.mean(best >= t):.4f} of calibration faces above it")
     det, _ = with_hog(base_arrays, w, b, t, mirror=mirror)
     rule = fit_rule(det, calib_faces, config)
@@ -761,6 +766,8 @@ def calibrate(w, b, calib_faces, base_arrays, roll_split=ROLL_SPLIT, say=log,
         metrics["rescorer"] = rescore_info
     if grid is not None:
         metrics["inner"] = [list(v) for v in grid]
+    if threshold_margin:
+        metrics["threshold_margin"] = float(threshold_margin)
     if high is not None:
         metrics["platt_high"] = list(high[0])
         metrics["platt_split"] = high[1]
@@ -782,7 +789,8 @@ def train_hog(fit_faces, calib_faces, base_arrays, seed=0, C=0.01, quick=False, 
               seeds=None, head=HEAD, ears=EARS, floor_margin=FLOOR_MARGIN,
               rescore_c=RESCORE_C, platt_all=PLATT_ALL, rescore_sides=RESCORE_SIDES,
               rescore_turned=RESCORE_TURNED, rescore_copies=RESCORE_COPIES,
-              platt_copies=PLATT_COPIES, platt_split=PLATT_SPLIT, inner=INNER):
+              platt_copies=PLATT_COPIES, platt_split=PLATT_SPLIT, inner=INNER,
+              threshold_margin=THRESHOLD_MARGIN):
     """The HOG stage's arrays (dict) and metrics (dict), trained on fit_faces and calibrated
     on calib_faces ([(grey, p68, face window)], core.training.detector_common.load_faces), added to
     the detector arrays ``base_arrays`` (whose SVM scores the proposals).  ``displaced``:
@@ -805,7 +813,8 @@ def train_hog(fit_faces, calib_faces, base_arrays, seed=0, C=0.01, quick=False, 
     w, b = mean_filters([(r[0], r[1]) for r in runs])
     added, metrics = calibrate(w, b, calib_faces, base_arrays, roll_split, say, floor_margin,
                                fit_faces, rescore_c, platt_all, rescore_sides, rescore_turned,
-                               rescore_copies, platt_copies, platt_split, inner)
+                               rescore_copies, platt_copies, platt_split, inner,
+                               threshold_margin)
     metrics = {"positives": runs[0][2], "negatives": runs[0][3], **metrics}
     if len(seeds) > 1:
         metrics["seeds"] = list(seeds)
@@ -856,6 +865,9 @@ def main(argv=None):
     ap.add_argument("--inner", action="store_true",
                     help="calibrate with the HOG boxes' inner search on and write its grid "
                          "into the file (the detector then runs it)")
+    ap.add_argument("--threshold-margin", type=float, default=THRESHOLD_MARGIN, metavar="M",
+                    help="the HOG response threshold M below the calibration faces' "
+                         f"{RECALL} quantile (default {THRESHOLD_MARGIN:g})")
     ap.add_argument("--rounds", type=int, default=ROUNDS, help="rounds of hard negatives")
     ap.add_argument("--mined", type=int, default=None,
                     help=f"hard negatives mined over all rounds (default {MINED}; "
@@ -904,7 +916,8 @@ def main(argv=None):
                                    rescore_turned=args.rescore_turned,
                                    rescore_copies=args.rescore_copies,
                                    platt_copies=args.platt_copies,
-                                   platt_split=args.platt_split, inner=args.inner)
+                                   platt_split=args.platt_split, inner=args.inner,
+                                   threshold_margin=args.threshold_margin)
         metrics = {"positives": joined[0]["positives"], "negatives": joined[0]["negatives"],
                    **metrics, "seeds": seeds,
                    "negatives_per_seed": [j["negatives"] for j in joined]}
@@ -919,7 +932,8 @@ def main(argv=None):
                                    rescore_turned=args.rescore_turned,
                                    rescore_copies=args.rescore_copies,
                                    platt_copies=args.platt_copies,
-                                   platt_split=args.platt_split, inner=args.inner)
+                                   platt_split=args.platt_split, inner=args.inner,
+                                   threshold_margin=args.threshold_margin)
     metrics["training_seconds"] = round(time.time() - t0, 1)
     if joined:
         metrics["training_seconds"] += sum(j["training_seconds"] for j in joined)
@@ -962,7 +976,10 @@ def _command(args, seeds=None, seed=None):
             (" --platt-all" if getattr(args, "platt_all", False) else "") +
             (f" --platt-split {args.platt_split}" if getattr(args, "rescore_c", 0) > 0 and
              getattr(args, "platt_split", None) is not None else "") +
-            (" --inner" if getattr(args, "inner", False) else ""))
+            (" --inner" if getattr(args, "inner", False) else "") +
+            (f" --threshold-margin {args.threshold_margin}"
+             if getattr(args, "threshold_margin", THRESHOLD_MARGIN) != THRESHOLD_MARGIN
+             else ""))
 
 
 def _sides(args):
