@@ -1,6 +1,7 @@
 """Analysis-by-synthesis on synthetic photos whose shape is known.
 
     .venv/bin/python bench/synthesis.py [--faces 10] [--seed 0] [--preset balanced] [--points-only]
+        [--from-truth] [--set name=value ...]
     .venv/bin/python bench/synthesis.py --photos 40 [--people validation|calibration|smoke]
         [--weights 0,300,1000,3000] [--weight-field image_weight] [--set name=value ...]
     .venv/bin/python bench/synthesis.py --photos 40 --automatic [--people calibration] [--outline-net DIR|off]
@@ -71,6 +72,10 @@ def main():
                     help="the point fits only (no analysis-by-synthesis rows)")
     ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                     help="a SynthesisConfig field (a Python literal), repeatable")
+    ap.add_argument("--from-truth", action="store_true",
+                    help="start the analysis-by-synthesis rows at the face's true identity, "
+                         "expression and pose (colour and light from the fit's appearance "
+                         "iterations): where the cost's minimum lies, not how the fit gets there")
     ap.add_argument("--fit", action="append", default=[], metavar="NAME=VALUE",
                     help="with --automatic: a LandmarkFitConfig field (a Python literal, or a "
                          "bare word for a string) for the outline rows, repeatable")
@@ -104,6 +109,7 @@ def main():
     times, costs = {k: [] for k in tuple(point_fits) + synth}, []
     print(f"colour model: {type(colour).__name__} ({colour.n_modes} modes); preset "
           f"{args.preset}; {args.faces} faces, seed {args.seed}"
+          + ("; the synthesis rows start at the truth" if args.from_truth else "")
           + (f"; {_literals(args.set)}" if args.set else ""))
     for k in range(args.faces):
         face = synthetic_face(model, colour, rng)
@@ -123,6 +129,9 @@ def main():
             line.append(f"{name.replace('landmark fit', 'fit')} {rows[name][-1]:.2f}")
             if name == "landmark fit (preset)":
                 start = fit
+        if args.from_truth:
+            from core.fitting import LandmarkFit
+            start = LandmarkFit(face.identity, face.pose, 0.0, 0.0, 0, q, face.expression)
         for name, outline in (("synthesis, no outline", None),
                               ("synthesis + outline", face.points68[:17]))[:len(synth)]:
             t = time.perf_counter()

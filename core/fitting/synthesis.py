@@ -17,7 +17,9 @@ albedo, B the second-order spherical harmonics of the camera-space normal
 (``core.texture.shading``) and L (9,3) their coefficients per channel (which carry the
 camera's gains).  rho is a truncated Huber norm on each vertex's colour residual (quadratic
 up to ``huber`` sigmas, linear to ``outlier`` sigmas, constant beyond: hair, a beard, a
-specular highlight, anything the colour model explains badly stops pulling).  E_F holds the
+specular highlight, anything the colour model explains badly stops pulling); with
+``image_from_start`` image_sigma and image_weight are the photo's own, estimated from its
+residuals (``core.fitting.synthesis_scale``).  E_F holds the
 51 inner points q_j on their model vertices and, when given, the 17 outline points o_k on the
 model's current occluding contour (``core.fitting.outline``: dynamic correspondence), in cm
 through the start's scale s0 (px/cm); its
