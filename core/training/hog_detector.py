@@ -75,6 +75,12 @@ RECALL = 0.997
 #: (turned ones, response 0.41-0.43 against 0.477) are proposed, and the SVM then judges
 #: them (docs/detection.md, session 16).
 THRESHOLD_MARGIN = 0.0
+#: The file's response threshold this far below the calibrated one (``--propose-below``; 0:
+#: the calibrated one, the default), with the rule, the re-scorer and the sigmoids fitted
+#: at the calibrated one (where ``--threshold-margin`` fits them at the lower one): the
+#: extra proposals only meet the SVM and the sigmoids as they are (docs/detection.md,
+#: session 16).
+PROPOSE_BELOW = 0.0
 #: Level px around the filter's square sampled with it (its cells' blocks lie inside).
 MARGIN = hog.MARGIN
 #: Badly cut face squares per training face among the negatives (displaced_negatives).
@@ -700,9 +706,11 @@ def calibrate(w, b, calib_faces, base_arrays, roll_split=ROLL_SPLIT, say=log,
               floor_margin=FLOOR_MARGIN, fit_faces=None, rescore_c=RESCORE_C,
               platt_all=PLATT_ALL, rescore_sides=RESCORE_SIDES, rescore_turned=RESCORE_TURNED,
               rescore_copies=RESCORE_COPIES, platt_copies=PLATT_COPIES,
-              platt_split=PLATT_SPLIT, inner=INNER, threshold_margin=THRESHOLD_MARGIN):
+              platt_split=PLATT_SPLIT, inner=INNER, threshold_margin=THRESHOLD_MARGIN,
+              propose_below=PROPOSE_BELOW):
     """The HOG stage of filters (w, b) calibrated on calib_faces: the response threshold
-    (RECALL of the faces keep a box, less ``threshold_margin``), the rule, the re-scorer
+    (RECALL of the faces keep a box, less ``threshold_margin``; the file's a further
+    ``propose_below`` lower, everything else fitted at the calibrated one), the rule, the re-scorer
     (:func:`fit_rescorer` on ``fit_faces``, the training people, with C ``rescore_c``; none
     when ``fit_faces`` is None or ``rescore_c`` <= 0), Platt's sigmoid (:func:`fit_hog_platt`, on every scored
     proposal with ``platt_all`` or a re-scorer, with the copies' rows of ``platt_copies``),
@@ -757,6 +765,12 @@ def calibrate(w, b, calib_faces, base_arrays, roll_split=ROLL_SPLIT, say=log,
         say(f"HOG decision floor {floor:.3f}")
         det, arrays = with_hog(base_arrays, w, b, t, rule, platt, mirror=mirror, floor=floor,
                                rescore=rescore, high=high, inner=grid)
+    if propose_below:
+        say(f"HOG threshold of the file {t - float(propose_below):.3f} ({propose_below:g} "
+            f"below the calibrated {t:.3f})")
+        det, arrays = with_hog(base_arrays, w, b, t - float(propose_below), rule, platt,
+                               mirror=mirror, floor=floor, rescore=rescore, high=high,
+                               inner=grid)
     sweep = calibration_sweep(det, calib_faces, config)
     metrics = {"threshold": t, "calibration_faces_above_threshold": float(np.mean(best >= t)),
                "rule": list(rule), "platt": list(platt), "calibration_sweep": sweep}
@@ -768,6 +782,9 @@ def calibrate(w, b, calib_faces, base_arrays, roll_split=ROLL_SPLIT, say=log,
         metrics["inner"] = [list(v) for v in grid]
     if threshold_margin:
         metrics["threshold_margin"] = float(threshold_margin)
+    if propose_below:
+        metrics["propose_below"] = float(propose_below)
+        metrics["file_threshold"] = t - float(propose_below)
     if high is not None:
         metrics["platt_high"] = list(high[0])
         metrics["platt_split"] = high[1]
@@ -790,7 +807,7 @@ def train_hog(fit_faces, calib_faces, base_arrays, seed=0, C=0.01, quick=False, 
               rescore_c=RESCORE_C, platt_all=PLATT_ALL, rescore_sides=RESCORE_SIDES,
               rescore_turned=RESCORE_TURNED, rescore_copies=RESCORE_COPIES,
               platt_copies=PLATT_COPIES, platt_split=PLATT_SPLIT, inner=INNER,
-              threshold_margin=THRESHOLD_MARGIN):
+              threshold_margin=THRESHOLD_MARGIN, propose_below=PROPOSE_BELOW):
     """The HOG stage's arrays (dict) and metrics (dict), trained on fit_faces and calibrated
     on calib_faces ([(grey, p68, face window)], core.training.detector_common.load_faces), added to
     the detector arrays ``base_arrays`` (whose SVM scores the proposals).  ``displaced``:
@@ -814,7 +831,7 @@ def train_hog(fit_faces, calib_faces, base_arrays, seed=0, C=0.01, quick=False, 
     added, metrics = calibrate(w, b, calib_faces, base_arrays, roll_split, say, floor_margin,
                                fit_faces, rescore_c, platt_all, rescore_sides, rescore_turned,
                                rescore_copies, platt_copies, platt_split, inner,
-                               threshold_margin)
+                               threshold_margin, propose_below)
     metrics = {"positives": runs[0][2], "negatives": runs[0][3], **metrics}
     if len(seeds) > 1:
         metrics["seeds"] = list(seeds)
@@ -868,6 +885,10 @@ def main(argv=None):
     ap.add_argument("--threshold-margin", type=float, default=THRESHOLD_MARGIN, metavar="M",
                     help="the HOG response threshold M below the calibration faces' "
                          f"{RECALL} quantile (default {THRESHOLD_MARGIN:g})")
+    ap.add_argument("--propose-below", type=float, default=PROPOSE_BELOW, metavar="M",
+                    help="the file's HOG response threshold M below the calibrated one, the "
+                         "rule, re-scorer and sigmoids fitted at the calibrated one "
+                         f"(default {PROPOSE_BELOW:g})")
     ap.add_argument("--rounds", type=int, default=ROUNDS, help="rounds of hard negatives")
     ap.add_argument("--mined", type=int, default=None,
                     help=f"hard negatives mined over all rounds (default {MINED}; "
@@ -917,7 +938,8 @@ def main(argv=None):
                                    rescore_copies=args.rescore_copies,
                                    platt_copies=args.platt_copies,
                                    platt_split=args.platt_split, inner=args.inner,
-                                   threshold_margin=args.threshold_margin)
+                                   threshold_margin=args.threshold_margin,
+                                   propose_below=args.propose_below)
         metrics = {"positives": joined[0]["positives"], "negatives": joined[0]["negatives"],
                    **metrics, "seeds": seeds,
                    "negatives_per_seed": [j["negatives"] for j in joined]}
@@ -933,7 +955,8 @@ def main(argv=None):
                                    rescore_copies=args.rescore_copies,
                                    platt_copies=args.platt_copies,
                                    platt_split=args.platt_split, inner=args.inner,
-                                   threshold_margin=args.threshold_margin)
+                                   threshold_margin=args.threshold_margin,
+                                   propose_below=args.propose_below)
     metrics["training_seconds"] = round(time.time() - t0, 1)
     if joined:
         metrics["training_seconds"] += sum(j["training_seconds"] for j in joined)
@@ -979,7 +1002,9 @@ def _command(args, seeds=None, seed=None):
             (" --inner" if getattr(args, "inner", False) else "") +
             (f" --threshold-margin {args.threshold_margin}"
              if getattr(args, "threshold_margin", THRESHOLD_MARGIN) != THRESHOLD_MARGIN
-             else ""))
+             else "") +
+            (f" --propose-below {args.propose_below}"
+             if getattr(args, "propose_below", PROPOSE_BELOW) != PROPOSE_BELOW else ""))
 
 
 def _sides(args):

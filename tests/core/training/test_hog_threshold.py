@@ -58,3 +58,39 @@ def test_the_margin_is_off_and_named_only_when_not_the_default():
     assert "--threshold-margin" not in hd._command(args, [0, 1])
     on = argparse.Namespace(**{**vars(args), "threshold_margin": 0.08})
     assert hd._command(on, [0, 1]).endswith(" --mined 80000 --threshold-margin 0.08")
+
+
+def test_the_file_threshold_lies_below_and_the_rest_is_fitted_at_the_calibrated(monkeypatch,
+                                                                                  rng):
+    """--propose-below: every fit (the rule, Platt) sees the calibrated threshold, the file
+    (the last detector made, whose sweep is reported) the threshold less the margin."""
+    best = rng.normal(1.0, 0.3, 50)
+    faces = [(None, np.zeros((68, 2)), np.array([0.0, 0.0, 10.0])) for _ in best]
+    responses = iter(best)
+    box = np.array([[0.0, 0.0, 14.0, 14.0]])
+    monkeypatch.setattr(hd, "scan", lambda det, grey, config, m: [
+        (None, None, box, np.array([next(responses)]))])
+    made, fitted = [], []
+    monkeypatch.setattr(hd, "with_hog", lambda base, w, b, t=-1.0, *a, **kw:
+                        made.append(t) or (("det", t), {"hog_t": t}))
+    monkeypatch.setattr(hd, "box_holds", lambda box, corners: True)
+    monkeypatch.setattr(hd, "box_overlap", lambda a, b: np.ones((1, len(b))))
+    monkeypatch.setattr(hd, "fit_rule", lambda det, f, c: fitted.append(det[1]) or (0.8, 0, 0))
+    monkeypatch.setattr(hd, "fit_hog_platt", lambda det, f, c, **kw:
+                        fitted.append(det[1]) or (-1.0, 0.0, 0.0, 0.0))
+    monkeypatch.setattr(hd, "decision_floor", lambda *a, **kw: None)
+    swept = []
+    monkeypatch.setattr(hd, "calibration_sweep", lambda det, f, c: swept.append(det[1]) or {})
+    arrays, metrics = hd.calibrate(None, None, faces, {}, say=lambda *a: None,
+                                   propose_below=0.08)
+    t = float(np.quantile(best, 1 - hd.RECALL))
+    assert fitted == [pytest.approx(t)] * 2
+    assert arrays["hog_t"] == pytest.approx(t - 0.08) and swept == [pytest.approx(t - 0.08)]
+    assert metrics["threshold"] == pytest.approx(t)
+    assert metrics["file_threshold"] == pytest.approx(t - 0.08)
+    assert hd.PROPOSE_BELOW == 0.0
+    args = argparse.Namespace(quick=False, seed=0, C=0.01, displaced=4, rounds=3,
+                              roll_split=0.0, mined=80000, rescore_c=0.0, propose_below=0.0)
+    assert "--propose-below" not in hd._command(args, [0, 1])
+    on = argparse.Namespace(**{**vars(args), "propose_below": 0.08})
+    assert hd._command(on, [0, 1]).endswith(" --mined 80000 --propose-below 0.08")
