@@ -18,6 +18,9 @@ Prints one table (ours vs ``haarcascade_frontalface_alt2``, both single-threaded
   HOG path of the detector weights in each DIR) back to back, which a busy machine needs;
 - the same rates on the held-out faces turned in the image plane by 25 degrees
   (alternately clockwise and anticlockwise, as ``bench/roll.py`` turns them);
+- the same rates on the held-out faces turned away (``--yaw``, 30 degrees): those whose head
+  pose fitted to their annotated 51 inner points (``core.fitting.fit_landmarks``, the model's
+  vertices, the pipeline's eta) has |yaw| above it, from the held-out row's own boxes;
 - ``--set NAME=VALUE`` sets a ``core.detection.hog_proposals`` constant for the run (the
   HOG path's variants, e.g. ``--set HOG_INNER=None``);
 
@@ -239,6 +242,23 @@ def interleaved(weights, sizes, frames, runs):
               + "; ".join(f"{key} {1000 * np.median(t[key]):.0f} ms" for key in sizes))
 
 
+def fitted_yaws(records):
+    """|yaw| (n,) degrees of the head pose fitted to each record's 51 annotated inner points
+    (iBUG 68 less the jaw) on the model's landmark vertices with the pipeline's eta."""
+    from core.fitting import LandmarkFitConfig, fit_landmarks
+    from core.landmarks.points import POINTS
+    from core.landmarks.vertices import inner_vertices
+    from core.model.camera import euler_from_rotation
+    from core.model.morphable_model import load_model
+    from core.pipeline import ReconstructionConfig
+    model = load_model()
+    ids, config = inner_vertices(model, "model"), LandmarkFitConfig(
+        eta=ReconstructionConfig().fit.eta)
+    return np.array([abs(euler_from_rotation(fit_landmarks(
+        np.asarray(r.points68)[list(POINTS)], ids, model, config).pose.rotation)[1])
+        for r in records])
+
+
 def _setting(text):
     import ast
     name, _, value = text.partition("=")
@@ -252,6 +272,8 @@ def main(argv=None):
     ap.add_argument("--every", type=int, default=1, help="use every n-th held-out face")
     ap.add_argument("--only", default="", help="comma-separated parts of column names to run")
     ap.add_argument("--roll", type=float, default=25.0, help="degrees of the turned rows")
+    ap.add_argument("--yaw", type=float, default=30.0,
+                    help="the turned-away row: held-out faces whose fitted |yaw| exceeds this")
     ap.add_argument("--interleaved", nargs="*", default=None, metavar="DIR",
                     help="only the times, Haar and HOG paths back to back (and the HOG path "
                          "of detector weights in each DIR)")
@@ -292,6 +314,7 @@ def main(argv=None):
     _, val = person_split(faces68())
     val = val[::args.every]
     images = [read_image(r.image) for r in val]
+    away = fitted_yaws(val) > args.yaw
     turned = [turn(im, r.points68, args.roll if i % 2 == 0 else -args.roll)
               for i, (im, r) in enumerate(zip(images, val))]
     smoke = smoke_faces()
@@ -326,16 +349,24 @@ def main(argv=None):
     for m in methods:
         r = {}
         hits = top = fp_in = 0
+        found, first = [], []
         for im, rec in zip(images, val):
             boxes = m.boxes(im)
             c = corners_of(rec)
             ok = [box_holds(b, c) for b in boxes]
-            hits += any(ok)
-            top += bool(ok) and ok[0]
+            found.append(any(ok))
+            first.append(bool(ok) and ok[0])
             fp_in += sum(not o for o in ok)
+        hits, top = sum(found), sum(first)
         r["faces68 held-out rate"] = f"{100 * hits / len(val):.1f}% ({hits}/{len(val)})"
         r["faces68 held-out top-1"] = f"{100 * top / len(val):.1f}%"
         r["FP per held-out photo (non-matching boxes)"] = f"{fp_in / len(val):.3f}"
+        n_away = int(away.sum())
+        hits = int(np.sum(np.array(found)[away]))
+        r[f"held-out |yaw| > {args.yaw:g} deg rate"] = \
+            f"{100 * hits / max(n_away, 1):.1f}% ({hits}/{n_away})"
+        r[f"held-out |yaw| > {args.yaw:g} deg top-1"] = \
+            f"{100 * np.sum(np.array(first)[away]) / max(n_away, 1):.1f}%"
         hits = top = 0
         for (im, pts), rec in zip(turned, val):
             dets = m.detections(im)
