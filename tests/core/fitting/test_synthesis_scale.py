@@ -92,3 +92,27 @@ def test_the_model_face_gets_a_strong_term_and_noise_a_weak_one(model, colour, p
                                               iterations=(2, 2), appearance_iterations=2),
                             colour=colour)
     assert plain.image_sigma == 0.03 and plain.image_weight == 1000.0
+
+
+def test_the_photos_scale_brings_a_model_face_closer_than_the_fixed_one(model, colour):
+    """On a model face (seeded), the fit with the photo's scale per level and a slight blur
+    of the finest level ends much nearer the true shape than the fixed scale's."""
+    from core.fitting.synthetic import similarity_error_mm
+    face = synthetic_face(model, colour, np.random.default_rng(23))
+    inner = list(lm.POINTS)
+    q, ids = face.points68[inner], model.landmarks68[inner]
+    start = fit_landmarks(q, ids, model, LandmarkFitConfig(eta=0.36,
+                                                           expressions=OBSERVABLE_EXPRESSIONS))
+    region = model.region_vertices("face")
+    errors = []
+    for extra in ({}, dict(image_from_start=True, blur_cm=(0.1, 0.05),
+                           image_scale_update="level")):
+        settings = dict(samples=500, blur_cm=(0.1, 0.0), iterations=(4, 4),
+                        appearance_iterations=2)
+        settings.update(extra)
+        fit = S.fit_synthesis(face.image, start, q, ids, model, S.SynthesisConfig(**settings),
+                              colour=colour)
+        errors.append(np.median(similarity_error_mm(model.shape(fit.identity, fit.expression),
+                                                    face.vertices, region)))
+    fixed, photo = errors
+    assert photo < 1.0 and photo < 0.6 * fixed
