@@ -73,7 +73,7 @@ def descent_crops(n, seed=0, config=SyntheticCropConfig(), cache_dir=CACHE, log=
     from ..model.morphable_model import load_model
     from .cnn import fit_records
     from .corner_data import mirror_crops
-    from .synthetic_crops import background_photos, render_face
+    from .synthetic_crops import background_photos, regions_in, render_face
     model = load_model()
     ids = measured_vertices(model) if vertices is None else np.asarray(vertices, np.int64)
     key = hashlib.sha256(repr((n, seed, config, POSITION, SCALE, MIRRORED, ids.tolist(),
@@ -92,7 +92,7 @@ def descent_crops(n, seed=0, config=SyntheticCropConfig(), cache_dir=CACHE, log=
         r = render_face(model, colour, rng, config, photos)
         target = r.face.pose.project(r.face.vertices[ids])
         g, p, crop = frame(r.image, target, rng)
-        reg = _regions_in(crop, r.regions) if with_regions else None
+        reg = regions_in(crop, r.regions) if with_regions else None
         if rng.random() < MIRRORED:
             g, p = (a[0] for a in mirror_crops(g[None], p[None], POINTS_MIRROR))
             reg = None if reg is None else reg[:, ::-1]
@@ -106,12 +106,3 @@ def descent_crops(n, seed=0, config=SyntheticCropConfig(), cache_dir=CACHE, log=
         np.savez(cache, grey=grey, points=points)
     return (grey, points, regions) if with_regions else (grey, points)
 
-
-def _regions_in(crop, regions):
-    """The render's regions (S, S) sampled nearest into the crop (200, 200)."""
-    n = crop.image.shape[0]
-    jj, ii = np.meshgrid(np.arange(n), np.arange(n))
-    src = crop.to_original(np.stack([jj.ravel(), ii.ravel()], 1).astype(np.float64))
-    x = np.clip(np.round(src[:, 0]).astype(int), 0, regions.shape[1] - 1)
-    y = np.clip(np.round(src[:, 1]).astype(int), 0, regions.shape[0] - 1)
-    return regions[y, x].reshape(n, n)

@@ -32,7 +32,7 @@ import numpy as np
 from .cnn import IBUG_SEVEN, frame_face
 
 __all__ = ["SyntheticCropConfig", "SyntheticRender", "render_face", "synthetic_crops",
-           "IBUG_SEVEN"]
+           "regions_in", "IBUG_SEVEN"]
 
 #: Regions drawn and their kind in ``SyntheticRender.regions``: 1 skin, 2 eyeball, 3 mouth.
 DRAWN = {"face": 1, "head_and_neck": 1, "eyeball_left": 2, "eyeball_right": 2,
@@ -182,14 +182,17 @@ def frame_crop(image, p68, rng, regions=None):
     jittered by ``CROP_JITTER``.  Returns the FaceCrop (its image RGB uint8, 200 x 200), and
     the regions (200, 200) uint8 sampled nearest into it when given."""
     crop = frame_face(image, p68, rng)
-    if regions is None:
-        return crop, None
+    return crop, (None if regions is None else regions_in(crop, regions))
+
+
+def regions_in(crop, regions):
+    """A render's regions (S, S) uint8 sampled nearest into ``crop`` (a FaceCrop): (n, n)."""
     n = crop.image.shape[0]
     jj, ii = np.meshgrid(np.arange(n), np.arange(n))
     src = crop.to_original(np.stack([jj.ravel(), ii.ravel()], 1).astype(np.float64))
     x = np.clip(np.round(src[:, 0]).astype(int), 0, regions.shape[1] - 1)
     y = np.clip(np.round(src[:, 1]).astype(int), 0, regions.shape[0] - 1)
-    return crop, regions[y, x].reshape(n, n)
+    return regions[y, x].reshape(n, n)
 
 
 def background_photos(records, count=300, seed=0):

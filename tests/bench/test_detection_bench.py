@@ -1,5 +1,7 @@
 """bench/detection.py's ``--weights DIR``: our columns read the detector in DIR (a weights
-directory other than core/weights), and the shipped one without it."""
+directory other than core/weights), and the shipped one without it; its turned-away row
+(``--yaw``): the |yaw| fitted to a record's annotated inner points is small for a frontal
+faces68 face and large for a turned one."""
 
 import os
 import shutil
@@ -37,3 +39,12 @@ def test_weights_option_reads_the_detector_of_its_directory(tmp_path):
         pass
     else:
         raise AssertionError("a directory without detector.npz must not fall back to core/weights")
+
+
+def test_fitted_yaw_tells_a_turned_face_from_a_frontal_one():
+    from core.training.hog_evaluation import calibration_records
+    by_name = {r.image.name: r for r in calibration_records()}
+    frontal, turned = (by_name["test_Agbani_Darego_00.jpg"], by_name["test_Abdullah_Gul_11.jpg"])
+    yaws = bench.fitted_yaws([frontal, turned])
+    assert yaws.shape == (2,) and (yaws >= 0).all()
+    assert yaws[0] < 10 and yaws[1] > 25
