@@ -29,9 +29,6 @@ a seed is drawn from ``default_rng([seed, i])`` (the render, then its framing an
 so a face does not depend on how many are drawn; cached outside the repository.
 """
 
-import hashlib
-from pathlib import Path
-
 import numpy as np
 
 from .synthetic_crops import SyntheticCropConfig
@@ -67,42 +64,24 @@ def descent_crops(n, seed=0, config=SyntheticCropConfig(), cache_dir=CACHE, log=
     ``with_regions`` also the render's regions (n, 200, 200) uint8 in the crops (0
     background, 1 skin, 2 eyeball, 3 mouth's inside; nearest sample; not cached).  Cached
     under ``cache_dir`` (None: not), keyed by everything that makes them."""
-    from ..fitting.synthesis import colour_model_or_standin
     from ..landmarks.points import POINTS_MIRROR
     from ..landmarks.vertices import measured_vertices
     from ..model.morphable_model import load_model
-    from .cnn import fit_records
     from .corner_data import mirror_crops
-    from .synthetic_crops import background_photos, regions_in, render_face
+    from .synthetic_crops import drawn_crops, regions_in
     model = load_model()
     ids = measured_vertices(model) if vertices is None else np.asarray(vertices, np.int64)
-    key = hashlib.sha256(repr((n, seed, config, POSITION, SCALE, MIRRORED, ids.tolist(),
-                               "descent v1")).encode()).hexdigest()[:16]
-    cache = None if cache_dir is None else Path(cache_dir) / f"{key}.npz"
-    if cache is not None and cache.is_file() and not with_regions:
-        with np.load(cache) as d:
-            return d["grey"], d["points"]
-    colour = colour_model_or_standin(model)
-    photos = background_photos(fit_records(), seed=seed) if config.photo_background > 0 else []
-    grey = np.empty((n, 200, 200), np.uint8)
-    points = np.empty((n, len(ids), 2))
-    regions = np.empty((n, 200, 200), np.uint8) if with_regions else None
-    for i in range(n):
-        rng = np.random.default_rng([seed, i])
-        r = render_face(model, colour, rng, config, photos)
+
+    def one_crop(r, rng):
         target = r.face.pose.project(r.face.vertices[ids])
         g, p, crop = frame(r.image, target, rng)
         reg = regions_in(crop, r.regions) if with_regions else None
         if rng.random() < MIRRORED:
             g, p = (a[0] for a in mirror_crops(g[None], p[None], POINTS_MIRROR))
             reg = None if reg is None else reg[:, ::-1]
-        grey[i], points[i] = g, p
-        if with_regions:
-            regions[i] = reg
-        if log and (i + 1) % 200 == 0:
-            log(f"synthetic descent face {i + 1} of {n}")
-    if cache is not None:
-        cache.parent.mkdir(parents=True, exist_ok=True)
-        np.savez(cache, grey=grey, points=points)
-    return (grey, points, regions) if with_regions else (grey, points)
+        return g, p, reg
+
+    key = (n, seed, config, POSITION, SCALE, MIRRORED, ids.tolist(), "descent v1")
+    return drawn_crops(n, seed, config, key, cache_dir, len(ids), one_crop, log,
+                       "synthetic descent face", with_regions)
 

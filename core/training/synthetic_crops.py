@@ -32,7 +32,7 @@ import numpy as np
 from .cnn import IBUG_SEVEN, frame_face
 
 __all__ = ["SyntheticCropConfig", "SyntheticRender", "render_face", "synthetic_crops",
-           "regions_in", "IBUG_SEVEN"]
+           "drawn_crops", "regions_in", "IBUG_SEVEN"]
 
 #: Regions drawn and their kind in ``SyntheticRender.regions``: 1 skin, 2 eyeball, 3 mouth.
 DRAWN = {"face": 1, "head_and_neck": 1, "eyeball_left": 2, "eyeball_right": 2,
@@ -210,15 +210,38 @@ def synthetic_crops(n, seed=0, config=SyntheticCropConfig(), cache_dir="/tmp/lik
     ``default_rng([seed, i])``; a share ``config.mirrored`` mirrored (``mirror_crops``: the
     points swap sides).  With ``with_regions`` also the regions (n, 200, 200) uint8 of
     ``SyntheticRender`` in the crops (not cached).  Cached under ``cache_dir`` (None: not)."""
+    from ..io.imageops import to_grey
+    from .cnn import CROP_JITTER
+    from .corner_data import mirror_crops
+
+    def one_crop(r, rng):
+        crop, reg = frame_crop(r.image, r.points68, rng, r.regions if with_regions else None)
+        g = np.clip(to_grey(crop.image) + 0.5, 0, 255).astype(np.uint8)[None]
+        p = crop.from_original(r.points68[IBUG_SEVEN])[None]
+        if rng.random() < config.mirrored:
+            g, p = mirror_crops(g, p)
+            reg = None if reg is None else reg[:, ::-1]
+        return g[0], p[0], reg
+
+    return drawn_crops(n, seed, config, (n, seed, config, CROP_JITTER, "v1"), cache_dir,
+                       len(IBUG_SEVEN), one_crop, log, "synthetic face", with_regions)
+
+
+def drawn_crops(n, seed, config, key, cache_dir, n_points, one_crop, log=None,
+                label="synthetic face", with_regions=False):
+    """What the synthetic crop generators share: n faces of ``render_face`` (face i from
+    ``default_rng([seed, i])``, its backgrounds from the fit people's photos), each made a
+    crop by ``one_crop(render, rng)`` -> (grey (200, 200) uint8, points (n_points, 2) crop
+    px, regions (200, 200) uint8 or None); returns (grey, points) or, with
+    ``with_regions``, (grey, points, regions) stacked.  Cached (not with regions) under
+    ``cache_dir`` (None: not) by the sha256 of ``repr(key)``, everything that makes them."""
     import hashlib
     from pathlib import Path
     from ..fitting.synthesis import colour_model_or_standin
-    from ..io.imageops import to_grey
     from ..model.morphable_model import load_model
-    from .cnn import CROP_JITTER, fit_records
-    from .corner_data import mirror_crops
-    key = hashlib.sha256(repr((n, seed, config, CROP_JITTER, "v1")).encode()).hexdigest()[:16]
-    cache = None if cache_dir is None else Path(cache_dir) / f"{key}.npz"
+    from .cnn import fit_records
+    name = hashlib.sha256(repr(key).encode()).hexdigest()[:16]
+    cache = None if cache_dir is None else Path(cache_dir) / f"{name}.npz"
     if cache is not None and cache.is_file() and not with_regions:
         with np.load(cache) as d:
             return d["grey"], d["points"]
@@ -226,22 +249,15 @@ def synthetic_crops(n, seed=0, config=SyntheticCropConfig(), cache_dir="/tmp/lik
     colour = colour_model_or_standin(model)
     photos = background_photos(fit_records(), seed=seed) if config.photo_background > 0 else []
     grey = np.empty((n, 200, 200), np.uint8)
-    points = np.empty((n, 7, 2))
+    points = np.empty((n, n_points, 2))
     regions = np.empty((n, 200, 200), np.uint8) if with_regions else None
     for i in range(n):
         rng = np.random.default_rng([seed, i])
-        r = render_face(model, colour, rng, config, photos)
-        crop, reg = frame_crop(r.image, r.points68, rng, r.regions if with_regions else None)
-        g = np.clip(to_grey(crop.image) + 0.5, 0, 255).astype(np.uint8)[None]
-        p = crop.from_original(r.points68[IBUG_SEVEN])[None]
-        if rng.random() < config.mirrored:
-            g, p = mirror_crops(g, p)
-            reg = None if reg is None else reg[:, ::-1]
-        grey[i], points[i] = g[0], p[0]
+        grey[i], points[i], reg = one_crop(render_face(model, colour, rng, config, photos), rng)
         if with_regions:
             regions[i] = reg
         if log and (i + 1) % 200 == 0:
-            log(f"synthetic face {i + 1} of {n}")
+            log(f"{label} {i + 1} of {n}")
     if cache is not None:
         cache.parent.mkdir(parents=True, exist_ok=True)
         np.savez(cache, grey=grey, points=points)
