@@ -21,6 +21,9 @@ Prints one table (ours vs ``haarcascade_frontalface_alt2``, both single-threaded
 - the same rates on the held-out faces turned away (``--yaw``, 30 degrees): those whose head
   pose fitted to their annotated 51 inner points (``core.fitting.fit_landmarks``, the model's
   vertices, the pipeline's eta) has |yaw| above it, from the held-out row's own boxes;
+- with ``--second-look P`` also the column of the Haar path with the HOG path's second look
+  (``DetectionConfig.second_look``: where the Haar path finds no face, the HOG path's best
+  face of p >= P); for a 19x19 patch the Haar column's verdict, else the HOG column's at P;
 - ``--set NAME=VALUE`` sets a ``core.detection.hog_proposals`` constant for the run (the
   HOG path's variants, e.g. ``--set HOG_INNER=None``);
 
@@ -78,14 +81,16 @@ def _detector(weights=None):
 
 
 class Ours:
-    def __init__(self, config, video_config, weights=None):
-        self.det = _detector(weights)
+    def __init__(self, config, video_config, weights=None, det=None):
+        self.det = det or _detector(weights)
         self.config = config
         self.video_config = video_config
         self.stage = self.det.proposals(config)
         self.name = {"haar": "ours: Haar boxes + SVM", "hog": "ours: numpy HOG + SVM",
                      "cascade": "ours: numpy SVM cascade"}[self.stage] + (
-            "" if config.roll_angles or config.mirror else ", image only")
+            "" if config.roll_angles or config.mirror else ", image only") + (
+            f", HOG second look {config.second_look:g}" if config.second_look is not None
+            and self.stage == "haar" else "")
 
     def detections(self, image):
         return self.det.detect(image, self.config)
@@ -99,6 +104,13 @@ class Ours:
         full = self.det.final_decision(x)
         if self.stage == "hog":
             return self._hog_patch_scores(patches, x, full)
+        if self.config.second_look is not None and self.stage == "haar":
+            # the Haar path's verdict, else the HOG path's at the second look's threshold
+            first = dataclasses.replace(self.config, second_look=None)
+            s, face = Ours(first, self.video_config, det=self.det).patch_scores(patches)
+            hog = dataclasses.replace(first, proposals="hog", threshold=self.config.second_look)
+            _, second = Ours(hog, self.video_config, det=self.det).patch_scores(patches)
+            return s, face | second
         # The cascade's verdict on the patch as one window.
         lin = np.ones(len(x), bool)
         for w, bb, t in zip(self.det.linear_w_.reshape(len(self.det.linear_w_), -1),
@@ -280,6 +292,9 @@ def main(argv=None):
     ap.add_argument("--set", type=_setting, action="append", default=[], metavar="NAME=VALUE",
                     help="a core.detection.hog_proposals constant for the whole run (e.g. "
                          "HOG_INNER=None)")
+    ap.add_argument("--second-look", type=float, default=None, metavar="P",
+                    help="also the column of the Haar path with the HOG second look "
+                         "(DetectionConfig.second_look P; off without it)")
     ap.add_argument("--weights", default=None, metavar="DIR",
                     help="the detector weights in DIR (detector.npz + .json) for our columns, "
                          "instead of core/weights")
@@ -307,6 +322,10 @@ def main(argv=None):
                Ours(DetectionConfig(proposals="cascade"),
                     dataclasses.replace(video_config, proposals="cascade"), w),
                Haar(config, video_config)]
+    if args.second_look is not None:
+        look = dataclasses.replace(haar, second_look=args.second_look)
+        methods.insert(2, Ours(look, dataclasses.replace(video_config, proposals="haar",
+                                                         second_look=args.second_look), w))
     if args.only:
         methods = [m for m in methods if any(o in m.name for o in args.only.split(","))]
     root = data_dir()

@@ -97,6 +97,13 @@ class DetectionConfig:
       and 0.44 mirrored (its rolled head is found in no copy).  Searching the turned copies
       always, every third faces68 validation photo got 14 false boxes from them at 0.1 (9
       from the image itself), 2 from 0.5 on.
+    second_look: None (off) or a probability in (0, 1]: where the Haar path ("haar", or
+      "auto" resolved to it) finds no face at all (none of ``threshold``, in the image or
+      its copies), the HOG path (proposals "hog", the same settings otherwise) searches
+      the same image, and its most probable face is returned alone if its probability is
+      at least this.  The Haar cascade misses faces turned far from the camera that the
+      HOG pose filters find; the HOG search runs only where the first look found nothing
+      (a face-free photo pays for it).  Other proposal stages ignore it.
     """
 
     min_face: float = 24.0
@@ -111,6 +118,7 @@ class DetectionConfig:
     mirror: bool = True
     copies_below: float = 0.9
     copies_threshold: float = 0.5
+    second_look: float = None
 
     def __post_init__(self):
         if self.proposals not in PROPOSALS:
@@ -139,6 +147,9 @@ class DetectionConfig:
         if not 0.0 <= self.copies_threshold < 1.0:
             raise InvalidInput("copies_threshold is a probability in [0, 1); got "
                                f"{self.copies_threshold}.")
+        if not (self.second_look is None or 0.0 < self.second_look <= 1.0):
+            raise InvalidInput("second_look is None (off) or a probability in (0, 1]; got "
+                               f"{self.second_look}.")
 
 
 @dataclass(frozen=True)
@@ -174,12 +185,22 @@ class Detector(HogScanner):
         """See :func:`detect_faces` (``image`` may also be (H, W) float grey; not validated
         here)."""
         grey = to_grey(image)
+        found = self._look(grey, config, frame)
+        if not found and config.second_look is not None and self.hog_rule_ is not None \
+                and self.proposals(config) == "haar":
+            found = [d for d in self._look(grey, replace(config, proposals="hog"), frame)[:1]
+                     if d.score >= config.second_look]
+        return found[:config.max_faces] if config.max_faces else found
+
+    def _look(self, grey, config, frame):
+        """The faces of ``grey`` by ``config``'s proposal stage, best first: the image as it
+        is, and its copies where it holds no face of ``config.copies_below``."""
         found = self._search(grey, config, frame)
         if (config.roll_angles or config.mirror) and not (
                 found and found[0].score >= config.copies_below):
             found = _one_per_face(found + self._search_copies(grey, config, frame),
                                   config.overlap)
-        return found[:config.max_faces] if config.max_faces else found
+        return found
 
     def _search_copies(self, grey, config, frame):
         """The faces of the mirror image and the turned copies ``config`` asks for, their
