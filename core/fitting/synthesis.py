@@ -15,7 +15,8 @@ brows, nostrils and mouth opening left out by the model's landmarks): p_i the ve
 projection, I the photo in linear RGB (sRGB decoded) sampled there, a_i the colour model's
 albedo, B the second-order spherical harmonics of the camera-space normal
 (``core.texture.shading``) and L (9,3) their coefficients per channel (which carry the
-camera's gains).  rho is a truncated Huber norm on each vertex's colour residual (quadratic
+camera's gains; with ``SynthesisConfig.occlusion`` the head's occlusion of its own light,
+``core.model.occlusion``, enters B or a).  rho is a truncated Huber norm on each vertex's colour residual (quadratic
 up to ``huber`` sigmas, linear to ``outlier`` sigmas, constant beyond: hair, a beard, a
 specular highlight, anything the colour model explains badly stops pulling); with
 ``image_from_start`` image_sigma and image_weight are the photo's own, estimated from its
@@ -73,7 +74,8 @@ class SynthesisFit:
     vertices at the end; outline (17,) the outline's vertices at the end (None: no outline);
     albedo: the (N,3) linear albedo of every model vertex; image_sigma, image_weight: the
     colour term's scale (linear RGB) and weight the shape's iterations used (the config's,
-    or with ``image_from_start`` the photo's, ``core.fitting.synthesis_scale``)."""
+    or with ``image_from_start`` the photo's, ``core.fitting.synthesis_scale``); residuals
+    (n,3): the photo's linear colours less the modelled ones at ``samples`` (finest level)."""
 
     identity: np.ndarray
     expression: np.ndarray
@@ -90,6 +92,7 @@ class SynthesisFit:
     albedo: np.ndarray = None
     image_sigma: float = None
     image_weight: float = None
+    residuals: np.ndarray = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -334,7 +337,7 @@ def fit_synthesis(pixels, start, points, point_vertices, model, config=Synthesis
     fixed = best_fixed
     if config.image and config.image_term == "ratio" and done and len(fixed["samples"]):
         best, best_cost = _photo_gains(problem, best, fixed, finest, best_cost)
-    rms = _photometric_rms(problem, best, fixed, finest)
+    rms, residuals = _photometric_rms(problem, best, fixed, finest)
     expression = np.zeros(len(names))
     expression[problem.chosen] = best.e
     albedo = colour.head_albedo(model.n_vertices, best.b) if hasattr(colour, "head_albedo") \
@@ -342,7 +345,7 @@ def fit_synthesis(pixels, start, points, point_vertices, model, config=Synthesis
     return SynthesisFit(best.c, expression, best.b, best.L, best.pose, float(cost_start),
                         float(best_cost), done, accepted, rms, fixed["samples"],
                         fixed["outline"], albedo, float(problem.image_sigma),
-                        float(problem.image_weight))
+                        float(problem.image_weight), residuals)
 
 
 def _scale_from(problem, st, level, point_weight):
@@ -378,10 +381,11 @@ def _photo_gains(problem, st, fixed, level, cost):
 
 
 def _photometric_rms(problem, st, fixed, level):
-    """RMS colour residual (linear RGB, per channel) over the samples the robust norm keeps."""
+    """(RMS colour residual (linear RGB, per channel) over the samples the robust norm keeps,
+    the residuals (n,3) at every sample)."""
     if not len(fixed["samples"]):
-        return float("nan")
+        return float("nan"), np.zeros((0, 3))
     observed, modelled = problem.colours(st, fixed, level)
     r = observed - modelled
     keep = np.linalg.norm(r, axis=1) <= problem.config.outlier * problem.image_sigma
-    return float(np.sqrt((r[keep] ** 2).mean())) if keep.any() else float("nan")
+    return (float(np.sqrt((r[keep] ** 2).mean())) if keep.any() else float("nan")), r

@@ -72,7 +72,15 @@ class SynthesisConfig:
     at each level's first shape iteration from that level's photo, the blurred one on a
     coarse level, and the state reached) or "iteration" (so at every shape iteration: the
     scale follows the residuals as the fit explains them); the total cost is measured with
-    the last scale set on the finest level."""
+    the last scale set on the finest level;
+    occlusion: the head's occlusion of its own light in the shading (``core.model.occlusion``,
+    computed on the mean shape, held as the shape moves): "off" (the spherical-harmonics
+    shading of the normal, as if nothing of the head hid any of the sky), "ambient" (that
+    shading times the vertex's ambient occlusion), "transfer" (each vertex's occluded
+    transfer: a light from the side darkens the side of the nose, one from above the eye
+    sockets) or "relative" (the transfer over the ambient occlusion: only how the shadowing
+    changes with the light's direction, for a colour model whose albedo was learned without
+    occlusion and so already holds the average darkening)."""
 
     enabled: bool = False
     shape: bool = True
@@ -114,6 +122,7 @@ class SynthesisConfig:
     independent_block_cm: float = 2.0
     image_scale_weight: float = 1.0
     image_scale_update: str = "start"
+    occlusion: str = "off"
 
     def __post_init__(self):
         def fail(rule, value):
@@ -148,6 +157,8 @@ class SynthesisConfig:
         if self.image_scale_update not in ("start", "level", "iteration"):
             fail('image_scale_update is "start", "level" or "iteration"',
                  self.image_scale_update)
+        if self.occlusion not in ("off", "ambient", "transfer", "relative"):
+            fail('occlusion is "off", "ambient", "transfer" or "relative"', self.occlusion)
         if self.image_term not in ("colour", "ratio"):
             fail('image_term is "colour" or "ratio"', self.image_term)
         if len(self.pair_cm) != 2 or not 0 <= self.pair_cm[0] < self.pair_cm[1]:

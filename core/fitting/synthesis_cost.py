@@ -17,7 +17,9 @@ import numpy as np
 
 from ..model.camera import Pose
 from ..texture.rendering import vertex_normals, visible_vertices
-from ..texture.shading import N_SH, fit_lighting_sh, sh_basis
+from ..model.occlusion import load_occlusion
+from ..model.camera import rodrigues
+from ..texture.shading import N_SH, fit_lighting_basis, sh_basis, sh_rotation
 from .map_fit import skew_columns
 from .outline import outline_vertices
 from .synthesis_pairs import independent_residuals, ratio_block, ratio_pairs
@@ -103,6 +105,8 @@ class _Problem:
         rows = np.full(model.n_vertices, -1, np.int64)
         rows[colour.vertices] = np.arange(len(colour.vertices))
         self.rows = rows
+        # The head's occlusion (config.occlusion): the transfer deficit and ambient share.
+        self.occlusion = None if config.occlusion == "off" else load_occlusion(model)
         F = self.n_face
         self.id_face = model.identity_matrix[:3 * F]
         self.ex_face = np.ascontiguousarray(model.expression_matrix[:3 * F][:, self.chosen])
@@ -169,6 +173,15 @@ class _Problem:
         D = np.transpose(self.model.expression[self.chosen][:, involved, :], (1, 2, 0)).astype(
             np.float64)
         a, U = self._albedo_rows(samples)
+        deficit = None
+        if self.occlusion is not None:
+            mode = self.config.occlusion
+            ambient = np.clip(self.occlusion.ambient[samples], 0.05, 1.0)
+            factor = ambient if mode == "ambient" else (
+                1.0 / ambient if mode == "relative" else np.ones(len(samples)))
+            a, U = a * factor[:, None], U * factor[:, None, None]
+            if mode != "ambient":
+                deficit = self.occlusion.deficit[samples].astype(np.float64)
         starts = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
         # The (sample, vertex) pairs of the ring's corners, sorted by sample.
         ring_local = local[1].reshape(-1, 3)
@@ -193,7 +206,7 @@ class _Problem:
                     B=B, D=D, at_samples=local[0], ring=local[1].reshape(-1, 3),
                     owner=owner, starts=starts, at_points=local[2],
                     at_outline=local[3] if outline is not None else None,
-                    albedo_mean=a, albedo_modes=U, pairs=pairs, pair_of=pair_of,
+                    albedo_mean=a, albedo_modes=U, deficit=deficit, pairs=pairs, pair_of=pair_of,
                     pair_slot=slot, M_pad=M_pad)
 
     def _albedo_rows(self, ids):
@@ -292,7 +305,7 @@ class _Problem:
         Xs = X[at]
         n_model, dn = self._normals(X, fixed, jacobian)
         n_cam = n_model @ R.T
-        basis = sh_basis(n_cam)                                           # (n,9)
+        basis = self.basis(n_model, R, fixed)                             # (n,9)
         shading = basis @ st.L                                            # (n,3)
         U = fixed["albedo_modes"]
         a = fixed["albedo_mean"] + (U @ st.b if self.Kb else 0.0)
@@ -307,6 +320,10 @@ class _Problem:
         # The normals turn with the camera and change with the shape.
         dn_dw = np.einsum("ij,njk->nik", R, skew_columns(n_model))           # (n,3,3)
         dm[:, :, o[3]:o[4]] = a[:, :, None] * np.einsum("ncj,njk->nck", dS, dn_dw)
+        if fixed.get("deficit") is not None:       # the deficit turns with the camera too
+            dM = _dsh_rotation(R)                                          # (3,9,9)
+            dE = np.einsum("nj,kij,ic->nck", fixed["deficit"], dM, st.L)  # (n,3,3)
+            dm[:, :, o[3]:o[4]] += a[:, :, None] * dE
         dn_cam = np.einsum("ij,njp->nip", R, dn)                          # (n,3,Ps)
         dm[:, :, o[0]:o[2]] = a[:, :, None] * np.einsum("ncj,njp->ncp", dS, dn_cam)
         for ch in range(3):
@@ -334,18 +351,28 @@ class _Problem:
         n_model, _ = self._normals(X, fixed, False)
         colour, _ = level.sample(st.pose.project(X[fixed["at_samples"]]), gradient=False)
         a = fixed["albedo_mean"] + (fixed["albedo_modes"] @ st.b if self.Kb else 0.0)
-        return colour, a * (sh_basis(n_model @ st.pose.rotation.T) @ st.L)
+        return colour, a * (self.basis(n_model, st.pose.rotation, fixed) @ st.L)
+
+    def basis(self, n_model, rotation, fixed):
+        """(n,9) the shading's basis rows at the samples: B(R n) of their model-space normals
+        (n,3), plus, with ``config.occlusion`` "transfer" or "relative", the occlusion's
+        deficit turned into the camera's axes (``core.model.occlusion``; "ambient" and
+        "relative" scale the albedo instead, ``fixed["albedo_mean"]``)."""
+        B = sh_basis(n_model @ rotation.T)
+        if fixed.get("deficit") is not None:
+            B = B + fixed["deficit"] @ sh_rotation(rotation).T
+        return B
 
     def light(self, st, fixed, level):
         """The least-squares light (9,3) for state st (the worst tenth of the vertices left
         out: hair, brows the mask missed, highlights)."""
         X = fixed["mean"] + fixed["B"] @ st.c + fixed["D"] @ st.e
-        n_cam = self._normals(X, fixed, False)[0] @ st.pose.rotation.T
+        basis = self.basis(self._normals(X, fixed, False)[0], st.pose.rotation, fixed)
         colour, _ = level.sample(st.pose.project(X[fixed["at_samples"]]), gradient=False)
         a = fixed["albedo_mean"] + (fixed["albedo_modes"] @ st.b if self.Kb else 0.0)
-        L = fit_lighting_sh(colour, a, n_cam)
-        err = np.linalg.norm(colour - a * (sh_basis(n_cam) @ L), axis=1)
-        return fit_lighting_sh(colour, a, n_cam, (err <= np.percentile(err, 90)).astype(float))
+        L = fit_lighting_basis(colour, a, basis)
+        err = np.linalg.norm(colour - a * (basis @ L), axis=1)
+        return fit_lighting_basis(colour, a, basis, (err <= np.percentile(err, 90)).astype(float))
 
 
 def robust(norm, k, cut):
@@ -355,6 +382,18 @@ def robust(norm, k, cut):
     rho = np.where(norm <= k, norm ** 2, np.where(norm <= cut, 2 * k * norm - k * k,
                                                   2 * k * cut - k * k))
     return w, rho
+
+
+def _dsh_rotation(rotation, eps=1e-6):
+    """(3,9,9): the derivative of ``sh_rotation(R @ rodrigues(w))`` by w at 0 (central
+    differences; the fit's rotation step is R @ rodrigues(w))."""
+    out = np.zeros((3, N_SH, N_SH))
+    for k in range(3):
+        w = np.zeros(3)
+        w[k] = eps
+        out[k] = (sh_rotation(rotation @ rodrigues(w)) - sh_rotation(rotation @ rodrigues(-w))) / (
+            2 * eps)
+    return out
 
 
 def _skew_matrix(a):

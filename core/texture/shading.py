@@ -21,7 +21,7 @@ Plain numpy; arrays may carry leading batch axes where said.
 import numpy as np
 
 __all__ = ["srgb_to_linear", "linear_to_srgb", "sh_basis", "shading", "fit_lighting_sh",
-           "gains", "N_SH"]
+           "fit_lighting_basis", "sh_rotation", "gains", "N_SH"]
 
 #: Number of spherical-harmonic terms of order <= 2.
 N_SH = 9
@@ -68,9 +68,15 @@ def fit_lighting_sh(colours, albedo, normals, weights=None, ridge=1e-3):
     looks at the camera, the ones in y and z) small.  The ambient term is not damped.
     Leading axes are a batch (one solve per item and channel).
     """
+    return fit_lighting_basis(colours, albedo, sh_basis(normals), weights, ridge)
+
+
+def fit_lighting_basis(colours, albedo, basis, weights=None, ridge=1e-3):
+    """``fit_lighting_sh`` with each point's basis row given: basis (..., n, 9), B(n_i) or a
+    vertex's occluded transfer (``core.model.occlusion``)."""
     c = np.asarray(colours, np.float64)
     a = np.asarray(albedo, np.float64)
-    B = sh_basis(normals)                                              # (..., n, 9)
+    B = np.asarray(basis, np.float64)                                  # (..., n, 9)
     w = np.ones(c.shape[:-1]) if weights is None else np.asarray(weights, np.float64)
     # Per channel the design is a_c * B: normal equations (..., 3, 9, 9).
     aw = a * a * w[..., None]                                          # (..., n, 3)
@@ -83,3 +89,15 @@ def fit_lighting_sh(colours, albedo, normals, weights=None, ridge=1e-3):
     A = A + damp[..., None, None] * eye + 1e-12 * np.eye(N_SH)
     L = np.linalg.solve(A, r[..., None])[..., 0]                       # (..., 3, 9)
     return np.swapaxes(L, -1, -2)
+
+
+def sh_rotation(rotation):
+    """(9,9) M with B(R n) = M @ B(n) for every unit n: how the basis turns with a rotation
+    R (3,3) (block-diagonal by order; exact, fitted on 64 directions)."""
+    k = np.arange(64) + 0.5
+    z = 1.0 - 2.0 * k / 64
+    phi = k * np.pi * (3.0 - np.sqrt(5.0))
+    d = np.stack([np.sqrt(1 - z * z) * np.cos(phi), np.sqrt(1 - z * z) * np.sin(phi), z], 1)
+    Bd = sh_basis(d)
+    BRd = sh_basis(d @ np.asarray(rotation, np.float64).T)
+    return np.linalg.lstsq(Bd, BRd, rcond=None)[0].T

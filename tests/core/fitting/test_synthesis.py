@@ -38,14 +38,18 @@ def test_config_is_validated():
         S.SynthesisConfig(light_threshold=-0.1)
     with pytest.raises(InvalidInput, match="texture_light_whole"):
         S.SynthesisConfig(texture_light_whole=1)
+    with pytest.raises(InvalidInput, match="occlusion"):
+        S.SynthesisConfig(occlusion="on")
 
 
-def test_analytic_gradient_matches_finite_differences(model, colour, away_from_truth):
+@pytest.mark.parametrize("occlusion", ["off", "ambient", "transfer", "relative"])
+def test_analytic_gradient_matches_finite_differences(model, colour, away_from_truth,
+                                                      occlusion):
     face = _face(model, colour, 5)
     q, ids = _inner(model, face)
     names = list(model.expression_names)
     chosen = [names.index(n) for n in OBSERVABLE_EXPRESSIONS]
-    cfg = S.SynthesisConfig(samples=200)
+    cfg = S.SynthesisConfig(samples=200, occlusion=occlusion)
     problem = S._Problem(model, colour, q, ids, face.points68[:17], cfg, chosen, 640, 480,
                          face.pose.scale)
     st, level, fixed = away_from_truth(problem, face, len(chosen))
