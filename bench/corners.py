@@ -576,7 +576,7 @@ def james_records(yaws, size=640):
     return out
 
 
-def synthetic_records(n, seed, measured=False):
+def synthetic_records(n, seed, measured=False, poses=None):
     """FaceRecords of n synthetic model faces (``core.training.synthetic_crops.render_face``,
     its default config, face i from ``default_rng([seed, i])``: the corner network's
     training crops use seed 0, so another seed gives faces it never saw) written to a
@@ -584,7 +584,8 @@ def synthetic_records(n, seed, measured=False):
     outline's on the occluding contour); source "synthetic_soft" or "synthetic_side" (the
     hard side light).  With ``measured`` also the vertices of the point-vertex table
     (``core.landmarks.vertices.measured_vertices``) projected, (n, 51, 2) px in ``POINTS``
-    order: (records, points)."""
+    order: (records, points).  ``poses``: a list that receives each face's drawn pose (a core
+    ``Pose``, model cm -> image px), the truth ``bench/pose.py --sets synthetic`` scores."""
     import tempfile
     import cv2
     from core.fitting.synthesis import colour_model_or_standin
@@ -603,6 +604,8 @@ def synthetic_records(n, seed, measured=False):
     for i in range(n):
         r = render_face(model, colour, np.random.default_rng([seed, i]), photos=photos)
         points.append(r.face.pose.project(r.face.vertices[ids]))
+        if poses is not None:
+            poses.append(r.face.pose)
         path = folder / f"synthetic_{seed}_{i:03d}.png"
         cv2.imwrite(str(path), r.image[..., ::-1])
         out.append(FaceRecord(path, from_ibug68(r.points68), r.points68, path.stem,
