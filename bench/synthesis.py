@@ -8,6 +8,8 @@
         [--jaw-edges]
         [--fit outline_variance=... ...] [--rows "+ outline,+ outline edge"]
     .venv/bin/python bench/synthesis.py --photos 0 [--set name=value ...]    # the stage's time
+    .venv/bin/python bench/synthesis.py --photos 40 --photometric [--people calibration]
+        [--occlusion off,ambient,transfer,relative] [--set name=value ...]
 
 (``--photos``: real photos with the jaw held out, see ``photos``; ``--people calibration``
 the faces68 training people kept out of the colour model's fit, to choose settings on;
@@ -16,6 +18,7 @@ the faces68 training people kept out of the colour model's fit, to choose settin
 ``--weight-field`` the field ``--weights`` sweeps, e.g. ``ratio_weight`` (the "ratio" term's
 factor: ``image_weight`` weighs only the colour term, which "ratio" runs in its appearance
 iterations alone);
+``--photometric``: what each light model explains, ``photometric``;
 ``--automatic``: the point fit's variants on the automatic points, ``jaw_photos``; ``--fit``
 a ``LandmarkFitConfig`` field for its outline rows, ``--rows`` which of them to run.)
 
@@ -84,6 +87,9 @@ def main():
     ap.add_argument("--point-vertices", choices=("model", "measured"), default="model",
                     help="with --automatic: the vertices the found points are fitted on "
                          "(core.landmarks.vertices)")
+    ap.add_argument("--occluded-faces", action="store_true",
+                    help="render the faces with the head's occlusion of its light "
+                         "(synthetic_face(occlusion=True); the same faces otherwise)")
     args = ap.parse_args()
     config, _ = load_preset(args.preset)
     synthesis = replace(config.synthesis, enabled=True, **_literals(args.set))
@@ -110,9 +116,10 @@ def main():
     print(f"colour model: {type(colour).__name__} ({colour.n_modes} modes); preset "
           f"{args.preset}; {args.faces} faces, seed {args.seed}"
           + ("; the synthesis rows start at the truth" if args.from_truth else "")
+          + ("; faces rendered with occlusion" if args.occluded_faces else "")
           + (f"; {_literals(args.set)}" if args.set else ""))
     for k in range(args.faces):
-        face = synthetic_face(model, colour, rng)
+        face = synthetic_face(model, colour, rng, occlusion=args.occluded_faces)
         q = face.points68[inner]
 
         def err(identity, expression):
@@ -192,7 +199,8 @@ def _one_photo_a_person(people, count):
     return records[:count]
 
 
-def photos(count, weights, people="validation", field="image_weight", **overrides):
+def photos(count, weights, people="validation", field="image_weight", colour_dir=None,
+           **overrides):
     """Real photos, the jaw held out: faces68 validation people (or, ``people=
     "calibration"``, the training people the colour model's fit kept out; one photo each,
     first ``count`` of them; or ``"smoke"``, the larger photos of ``../shared/data/smoke``
@@ -202,13 +210,14 @@ def photos(count, weights, people="validation", field="image_weight", **override
     matched to its nearest occluding-contour vertex, ``core.fitting.outline``), in units of
     the outer-eye-corner distance, and the inner points' RMS error (px); beside each, the
     share of photos whose jaw beats the point fit's and the median change.  ``field``: the
-    SynthesisConfig field the weights set (0: the point fit); ``overrides``: other fields."""
+    SynthesisConfig field the weights set (0: the point fit); ``overrides``: other fields;
+    ``colour_dir``: a colour model's directory (None: the installed one)."""
     from core.fitting.outline import outline_vertices
     from core.io.images import read_image
     from core.texture.rendering import vertex_normals
     config, _ = load_preset("balanced")
     model = load_model()
-    colour = colour_model_or_standin(model)
+    colour = _colour(colour_dir) or colour_model_or_standin(model)
     records = _one_photo_a_person(people, count)
     inner = list(lm.POINTS)
     ids = model.landmarks68[inner]
@@ -391,6 +400,121 @@ def time_stage(runs=3, **overrides):
           f"{fit.iterations} iterations, cost {fit.cost_start:.1f} -> {fit.cost:.1f}")
 
 
+#: The regions of ``photometric``'s split, each a rule on the mean face's vertices.
+REGIONS = ("eye sockets", "nasolabial", "cheeks", "forehead", "nose", "mouth and chin",
+           "other")
+
+
+def face_regions(model, vertices):
+    """(n,) str: the region of each vertex id (``REGIONS``), from the model's landmarks on
+    the mean face: eye sockets within 1.6 cm of an eye point (36-47); nasolabial within
+    0.7 cm of the segment from a nostril's outer point (31, 35) to its mouth corner (48,
+    54), both moved 0.8 cm outwards (the fold beside the nose wing and the mouth); forehead above the brows' highest point (17-26) plus 0.5 cm; the nose within 1 cm
+    of the bridge and the nose's points (27-35); mouth and chin below the nostrils' base
+    (33) less 0.5 cm inside the mouth corners' width plus 1 cm; cheeks the rest between the
+    brows and the mouth corners' height; in that order of precedence."""
+    X = model.mean[np.asarray(vertices)].astype(np.float64)
+    L = model.mean[model.landmarks68].astype(np.float64)
+
+    def near(ids, r):
+        return np.min([np.linalg.norm(X - L[j], axis=1) for j in ids], 0) < r
+
+    def seg(a, b, r):
+        out = np.array([0.8 * np.sign(L[a, 0]), 0.0, 0.0])
+        p, q = L[a] + out, L[b] + out
+        t = np.clip((X - p) @ (q - p) / ((q - p) @ (q - p)), 0, 1)
+        return np.linalg.norm(X - (p + t[:, None] * (q - p)), axis=1) < r
+
+    out = np.full(len(X), "other", object)
+    half = abs(L[54, 0] - L[48, 0]) / 2 + 1.0
+    rules = [("eye sockets", near(range(36, 48), 1.6)),
+             ("nasolabial", seg(31, 48, 0.7) | seg(35, 54, 0.7)),
+             ("forehead", X[:, 1] > L[17:27, 1].max() + 0.5),
+             ("nose", near(range(27, 36), 1.0)),
+             ("mouth and chin", (X[:, 1] < L[33, 1] - 0.5) & (np.abs(X[:, 0] - L[51, 0]) < half)),
+             ("cheeks", (X[:, 1] < L[17:27, 1].max() + 0.5) & (X[:, 1] > L[48, 1] - 1.0))]
+    taken = np.zeros(len(X), bool)
+    for name, rule in rules:
+        out[rule & ~taken] = name
+        taken |= rule
+    return out
+
+
+def robust_rms(residuals):
+    """The residuals' (n,3) robust RMS per channel: 1.4826 times the median absolute
+    residual of each channel (the RMS of a Gaussian), averaged over the channels."""
+    r = np.asarray(residuals, np.float64)
+    return float(np.mean(1.4826 * np.median(np.abs(r), 0))) if len(r) >= 10 else float("nan")
+
+
+def _colour(directory):
+    """The colour model of ``directory`` (a colour.npz/.json there), or the installed one."""
+    if directory:
+        from core.model.colour import load_colour_model
+        return load_colour_model(Path(directory))
+    return None
+
+
+def photometric(count, people="calibration", modes=("off", "ambient", "transfer", "relative"),
+                colour_dir=None, **overrides):
+    """What each light model explains of real photos: faces68 people (one photo each, the
+    first ``count``; or the smoke photos with 68 points), the point fit to the 51 inner
+    points (the balanced preset's), then the colour coefficients and the light alone fitted
+    at that shape and pose (``SynthesisConfig(enabled=True, shape=False)``) with each
+    ``SynthesisConfig.occlusion`` mode of ``modes`` ("mode" or "mode@DIR": with the colour
+    model of DIR); the same sampled skin for all (the samples depend on the shape and pose
+    only).  Printed per mode: the photometric residual's robust RMS per channel (linear
+    RGB, ``robust_rms``) over the samples, median over the photos; the paired median change
+    against the first mode and the share of photos it lowers; and the same split by region
+    of the face (``face_regions``).  ``colour_dir``: the colour model's directory of the
+    modes without their own (None: the installed one)."""
+    from core.io.images import read_image
+    config, _ = load_preset("balanced")
+    model = load_model()
+    default = _colour(colour_dir) or colour_model_or_standin(model)
+    runs = []
+    for entry in modes:
+        mode, _, where = entry.partition("@")
+        runs.append((entry, mode, _colour(where) if where else default))
+    records = _one_photo_a_person(people, count)
+    inner = list(lm.POINTS)
+    ids = model.landmarks68[inner]
+    names = ("all",) + REGIONS
+    table = {e: {k: [] for k in names} for e in modes}
+    for r in records:
+        image = read_image(r.image)
+        q = np.asarray(r.points68, np.float64)[inner]
+        start = fit_landmarks(q, ids, model, config.fit)
+        line = []
+        for entry, mode, colour in runs:
+            cfg = replace(config.synthesis, enabled=True, shape=False, outline=False,
+                          occlusion=mode, **overrides)
+            fit = fit_synthesis(image, start, q, ids, model, cfg,
+                                expressions=config.fit.expressions, colour=colour)
+            where = face_regions(model, fit.samples)
+            table[entry]["all"].append(robust_rms(fit.residuals))
+            for k in REGIONS:
+                table[entry][k].append(robust_rms(fit.residuals[where == k]))
+            line.append(f"{mode} {table[entry]['all'][-1]:.4f}")
+        print(f"  {Path(r.image).name[:28]:28s} " + ", ".join(line), flush=True)
+    what = "smoke photos, 68 points" if people == "smoke" else f"faces68 {people}"
+    print(f"{what}, {len(records)} photos; the light and colour fitted at the point fit's shape"
+          + (f"; {overrides}" if overrides else "") + (f"; colour {colour_dir}" if colour_dir else ""))
+    print("robust RMS per channel (linear RGB), median over photos; [paired median change "
+          f"against {modes[0]}, share of photos lower]")
+    print(f"{'region':16s} " + " ".join(f"{e[-26:]:>26s}" for e in modes))
+    for k in names:
+        base = np.array(table[modes[0]][k])
+        cells = []
+        for e in modes:
+            a = np.array(table[e][k])
+            ok = np.isfinite(a) & np.isfinite(base)
+            d = a[ok] - base[ok]
+            cells.append(f"{np.nanmedian(a):.4f} [{np.median(d):+.4f} {np.mean(d < 0):.2f}]"
+                         if ok.any() else "-")
+        print(f"{k:16s} " + " ".join(f"{c:>26s}" for c in cells))
+
+
 def photos_main():
     ap = argparse.ArgumentParser(description=photos.__doc__.splitlines()[0])
     ap.add_argument("--photos", type=int, required=True)
@@ -416,12 +540,24 @@ def photos_main():
     ap.add_argument("--point-vertices", choices=("model", "measured"), default="model",
                     help="with --automatic: the vertices the found points are fitted on "
                          "(core.landmarks.vertices)")
+    ap.add_argument("--photometric", action="store_true",
+                    help="what each light model explains (photometric): the residual of the "
+                         "light and colour fitted at the point fit's shape")
+    ap.add_argument("--colour", default=None, metavar="DIR",
+                    help="with --photometric or the weights: a colour model's directory "
+                         "(colour.npz/.json; default: the installed one)")
+    ap.add_argument("--occlusion", default="off,ambient,transfer,relative",
+                    help="with --photometric: the SynthesisConfig.occlusion modes, comma list; "
+                         "mode@DIR: that mode with the colour model of DIR")
     ap.add_argument("--jaw-edges", action="store_true",
                     help="with --automatic: move the outline onto the photo's colour steps "
                          "(core.landmarks.jaw_edges) before the fits")
     args = ap.parse_args()
     if args.photos == 0:
         return time_stage(**_literals(args.set))
+    if args.photometric:
+        return photometric(args.photos, args.people, tuple(args.occlusion.split(",")),
+                           args.colour, **_literals(args.set))
     if args.automatic:
         if args.people == "smoke":
             ap.error("--automatic runs on faces68's validation or calibration people")
@@ -431,7 +567,7 @@ def photos_main():
                           point_vertices=args.point_vertices, jaw_edges=args.jaw_edges)
     overrides = _literals(args.set)
     photos(args.photos, [float(w) for w in args.weights.split(",")], args.people,
-           args.weight_field, **overrides)
+           args.weight_field, args.colour, **overrides)
 
 
 if __name__ == "__main__":

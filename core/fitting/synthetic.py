@@ -6,7 +6,11 @@ shapes, an albedo (the colour model's mean plus its modes when one is installed;
 stand-in's skin tone with darker brows, redder lips and a smooth random blotching), a yaw
 up to ``max_yaw`` and small pitch and roll, and a light (ambient plus a directed part of
 random direction and a mild second order, per channel, coloured), rendered with
-``core.texture.rendering.render_lit`` at (width, height), sRGB with Gaussian noise, 8 bit.
+``core.texture.rendering.render_lit`` at (width, height), sRGB with Gaussian noise, 8 bit;
+with ``occlusion`` the head's occlusion of its own light too (``core.model.occlusion``,
+computed on the drawn face's own shape: each vertex's transfer deficit times the light,
+interpolated over the triangles and added), as a camera sees it (off by default: the
+faces drawn before it stay the same for a seed).
 Its 68 points are the model's landmark vertices projected (the outline's where the
 occluding contour is, ``core.fitting.outline``), with Gaussian noise.
 """
@@ -66,10 +70,13 @@ def _albedo(model, colour, rng):
 
 
 def synthetic_face(model, colour, rng, width=640, height=480, max_yaw=30.0, noise=2.0,
-                   point_noise=1.5, expressions=OBSERVABLE_EXPRESSIONS, face_height=0.45):
+                   point_noise=1.5, expressions=OBSERVABLE_EXPRESSIONS, face_height=0.45,
+                   occlusion=False):
     """A ``SyntheticFace`` drawn with ``rng`` (numpy Generator).  noise: the picture's
     Gaussian noise, sRGB levels of 255; point_noise: the points', px; face_height: the
-    mean face's height (chin to brows, 12 cm) as a share of the picture's height."""
+    mean face's height (chin to brows, 12 cm) as a share of the picture's height;
+    occlusion: render the head's occlusion of its light (the module docstring; draws
+    nothing more from rng, so the same face as without)."""
     K = model.n_identity
     c = rng.normal(0, 1, K)
     names = list(model.expression_names)
@@ -104,6 +111,14 @@ def synthetic_face(model, colour, rng, width=640, height=480, max_yaw=30.0, nois
     normals = vertex_normals(X, tri) @ R.T
     linear, raster = render_lit(pose.transform(X), tri, normals, albedo, L, width, height,
                                 background=0.0)
+    if occlusion:
+        from ..model.occlusion import head_occlusion
+        from ..texture.shading import sh_rotation
+        deficit = head_occlusion(model, X, directions=128).deficit.astype(np.float64)
+        extra = albedo * (deficit @ sh_rotation(R).T @ L)                 # (N,3)
+        m = raster.mask
+        corners = tri[raster.triangle[m]]
+        linear[m] += np.einsum("nk,nkc->nc", raster.bary[m].astype(np.float64), extra[corners])
     background = np.linspace(0.1, 0.3, width)[None, :, None] * rng.uniform(0.5, 1.0, 3)
     linear = np.where(raster.mask[..., None], linear, background)
     srgb = linear_to_srgb(linear) * 255 + rng.normal(0, noise, linear.shape)

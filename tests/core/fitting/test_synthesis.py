@@ -259,3 +259,28 @@ def test_the_light_from_above_and_the_front_is_found_on_a_render(model, colour):
     found = (light.coefficients[:, 1:] @ R / light.coefficients[:, :1]).mean(0)
     assert abs(found[1] - 0.4) < 0.05 and abs(found[2] - 0.25) < 0.1
     assert abs(found[0]) < 1e-9                                 # left-right: not its part
+
+
+def test_a_face_rendered_with_occlusion_is_explained_better_with_it(model, colour):
+    # The same face with and without the head's occlusion in its picture (the generator
+    # draws nothing more for it); the light alone fitted at the true shape: with the
+    # occlusion's transfer in the fit's shading the photometric residual is lower where
+    # the head hides a tenth of the sky or more (elsewhere both are the picture's noise).
+    from core.model.occlusion import load_occlusion
+    plain = _face(model, colour, 4)
+    face = _face(model, colour, 4, occlusion=True)
+    assert np.array_equal(plain.vertices, face.vertices)
+    assert (face.image.astype(int) - plain.image <= 6).all()       # darker, up to noise
+    q, ids = _inner(model, face)
+    start = LandmarkFit(face.identity, face.pose, 0.0, 0.0, 0, q, face.expression)
+    rms = {}                                   # median residual norm: hidden, open
+    for mode in ("off", "transfer"):
+        cfg = S.SynthesisConfig(enabled=True, shape=False, samples=600, occlusion=mode,
+                                appearance_iterations=3)
+        fit = S.fit_synthesis(face.image, start, q, ids, model, cfg, colour=colour)
+        hidden = load_occlusion(model).ambient[fit.samples] < 0.9
+        assert hidden.sum() > 30
+        norm = np.linalg.norm(fit.residuals, axis=1)
+        rms[mode] = np.median(norm[hidden]), np.median(norm[~hidden])
+    assert rms["transfer"][0] < 0.8 * rms["off"][0]
+    assert rms["transfer"][1] < 1.05 * rms["off"][1]
