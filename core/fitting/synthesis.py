@@ -291,19 +291,28 @@ def fit_synthesis(pixels, start, points, point_vertices, model, config=Synthesis
     rescale = config.image and config.image_from_start and config.image_term == "colour"
     update = config.image_scale_update
     scaled = None                                  # the level the scale was last set on
+    reshade = config.image and config.occlusion != "off" and config.occlusion_shape == "level"
+    shaded = None                                  # the level the occlusion was last made on
     for level, pw, free, term in schedule:
+        remeasure = False
+        if reshade and free is not appearance and level is not shaded:
+            shaded = level                             # the level's first shape iteration
+            problem.set_occlusion(_own_occlusion(problem, st))
+            remeasure = level is finest
         if rescale and free is not appearance and (update == "iteration" or level is not scaled):
             rescale, scaled = update != "start", level     # the shape's first iteration
             at = finest if update == "start" else level
-            if _scale_from(problem, st, at, last_weight) and (at is finest):
-                # The total cost is measured with the new scale: the start's and the best's.
-                cost_start, fixed = true_cost(start_state)
-                candidate, candidate_fixed = best, best_fixed
-                best, best_cost, best_fixed = start_state, cost_start, fixed
-                if candidate is not start_state:
-                    c, f = true_cost(candidate)
-                    if c < best_cost:
-                        best, best_cost, best_fixed = candidate, c, f
+            remeasure |= _scale_from(problem, st, at, last_weight) and (at is finest)
+        if remeasure:
+            # The total cost is measured with the new scale or occlusion: the start's and
+            # the best's.
+            cost_start, fixed = true_cost(start_state)
+            candidate, candidate_fixed = best, best_fixed
+            best, best_cost, best_fixed = start_state, cost_start, fixed
+            if candidate is not start_state:
+                c, f = true_cost(candidate)
+                if c < best_cost:
+                    best, best_cost, best_fixed = candidate, c, f
         if (level, term) != previous:
             mu, previous = _MU0, (level, term)
         if cancel is not None and cancel():
@@ -346,6 +355,16 @@ def fit_synthesis(pixels, start, points, point_vertices, model, config=Synthesis
                         float(best_cost), done, accepted, rms, fixed["samples"],
                         fixed["outline"], albedo, float(problem.image_sigma),
                         float(problem.image_weight), residuals)
+
+
+def _own_occlusion(problem, st):
+    """The head's occlusion (``core.model.occlusion.head_occlusion``) of state st's whole
+    shape, ``config.occlusion_directions`` directions at 256 px."""
+    from ..model.occlusion import head_occlusion
+    e = np.zeros(len(problem.model.expression_names))
+    e[problem.chosen] = st.e
+    X = problem.model.shape(st.c, e)
+    return head_occlusion(problem.model, X, problem.config.occlusion_directions, 256)
 
 
 def _scale_from(problem, st, level, point_weight):

@@ -80,7 +80,10 @@ class SynthesisConfig:
     transfer: a light from the side darkens the side of the nose, one from above the eye
     sockets) or "relative" (the transfer over the ambient occlusion: only how the shadowing
     changes with the light's direction, for a colour model whose albedo was learned without
-    occlusion and so already holds the average darkening)."""
+    occlusion and so already holds the average darkening); occlusion_shape: the occlusion
+    of the model's mean shape ("mean", the shipped table) or made again on the current
+    shape at each level's first shape iteration ("level", ``occlusion_directions``
+    directions, about a second and a half each time)."""
 
     enabled: bool = False
     shape: bool = True
@@ -123,6 +126,8 @@ class SynthesisConfig:
     image_scale_weight: float = 1.0
     image_scale_update: str = "start"
     occlusion: str = "off"
+    occlusion_shape: str = "mean"
+    occlusion_directions: int = 64
 
     def __post_init__(self):
         def fail(rule, value):
@@ -159,6 +164,10 @@ class SynthesisConfig:
                  self.image_scale_update)
         if self.occlusion not in ("off", "ambient", "transfer", "relative"):
             fail('occlusion is "off", "ambient", "transfer" or "relative"', self.occlusion)
+        if self.occlusion_shape not in ("mean", "level"):
+            fail('occlusion_shape is "mean" or "level"', self.occlusion_shape)
+        if not (isinstance(self.occlusion_directions, int) and self.occlusion_directions >= 8):
+            fail("occlusion_directions is a whole number >= 8", self.occlusion_directions)
         if self.image_term not in ("colour", "ratio"):
             fail('image_term is "colour" or "ratio"', self.image_term)
         if len(self.pair_cm) != 2 or not 0 <= self.pair_cm[0] < self.pair_cm[1]:

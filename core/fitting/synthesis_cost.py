@@ -121,6 +121,10 @@ class _Problem:
         self.image_weight = config.image_weight    # (image_from_start: the start's)
         self._cached = None
 
+    def set_occlusion(self, occlusion):
+        """Shade with this ``core.model.occlusion.Occlusion`` from now on."""
+        self.occlusion, self._cached = occlusion, None
+
     def face_shape(self, st):
         """(F,3) float64 cm: the face region of state st."""
         flat = (self.mean_face + self.id_face @ st.c.astype(np.float32)

@@ -40,6 +40,8 @@ def test_config_is_validated():
         S.SynthesisConfig(texture_light_whole=1)
     with pytest.raises(InvalidInput, match="occlusion"):
         S.SynthesisConfig(occlusion="on")
+    with pytest.raises(InvalidInput, match="occlusion_shape"):
+        S.SynthesisConfig(occlusion_shape="own")
 
 
 @pytest.mark.parametrize("occlusion", ["off", "ambient", "transfer", "relative"])
@@ -184,6 +186,18 @@ def test_never_a_worse_total_cost(model, colour, photo):
     end = S._State(fit.identity, fit.expression[chosen], fit.colour, fit.pose, fit.lighting)
     assert _independent_cost(model, colour, image, q, ids, [begin, end], config)[1] == \
         pytest.approx(fit.cost, rel=1e-6)
+
+
+@pytest.mark.parametrize("shape", ["mean", "level"])
+def test_never_a_worse_total_cost_with_the_occlusion(model, colour, shape):
+    face = _face(model, colour, 31, occlusion=True)
+    q, ids = _inner(model, face)
+    start = fit_landmarks(q, ids, model, LandmarkFitConfig(eta=0.36,
+                                                           expressions=OBSERVABLE_EXPRESSIONS))
+    config = S.SynthesisConfig(**SMALL, occlusion="transfer", occlusion_shape=shape,
+                               occlusion_directions=16)
+    fit = S.fit_synthesis(face.image, start, q, ids, model, config, colour=colour)
+    assert fit.cost <= fit.cost_start and fit.accepted > 0
 
 
 def test_cancel_and_progress_every_iteration(model, colour):
