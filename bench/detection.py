@@ -21,9 +21,10 @@ Prints one table (ours vs ``haarcascade_frontalface_alt2``, both single-threaded
 - the same rates on the held-out faces turned away (``--yaw``, 30 degrees): those whose head
   pose fitted to their annotated 51 inner points (``core.fitting.fit_landmarks``, the model's
   vertices, the pipeline's eta) has |yaw| above it, from the held-out row's own boxes;
-- with ``--second-look P`` also the column of the Haar path with the HOG path's second look
-  (``DetectionConfig.second_look``: where the Haar path finds no face, the HOG path's best
-  face of p >= P); for a 19x19 patch the Haar column's verdict, else the HOG column's at P;
+- the column of the default, the Haar path with the HOG path's second look
+  (``DetectionConfig.second_look``, ``--second-look P``, 0: none: where the Haar path finds
+  no face, the HOG path's best face of p >= P); for a 19x19 patch the Haar column's verdict,
+  else the HOG column's at P; the Haar columns themselves without it;
 - ``--set NAME=VALUE`` sets a ``core.detection.hog_proposals`` constant for the run (the
   HOG path's variants, e.g. ``--set HOG_INNER=None``);
 
@@ -225,13 +226,13 @@ def interleaved(weights, sizes, frames, runs):
     from core.detection.detection import Detector
     from core.detection.scoring import READ_VERSIONS
     from core.io.storage import load_weights
-    paths = [("Haar", None, "haar"), ("HOG", None, "hog")]
+    paths = [("Haar", None, "haar"), ("HOG", None, "hog")]   # Haar: without the second look
     paths += [(f"HOG {d}", d, "hog") for d in weights]
     dets = []
     for name, directory, proposals in paths:
         kwargs = {"directory": directory} if directory else {}
         arrays, meta = load_weights("detector", set(READ_VERSIONS), **kwargs)
-        config = DetectionConfig(proposals=proposals)
+        config = DetectionConfig(proposals=proposals, second_look=None)
         dets.append((name, Detector(arrays, meta), config,
                      VideoConfig().frame_detection(config)))
     times = {name: {key: [] for key in ["frame", *sizes]} for name, *_ in dets}
@@ -292,9 +293,11 @@ def main(argv=None):
     ap.add_argument("--set", type=_setting, action="append", default=[], metavar="NAME=VALUE",
                     help="a core.detection.hog_proposals constant for the whole run (e.g. "
                          "HOG_INNER=None)")
-    ap.add_argument("--second-look", type=float, default=None, metavar="P",
-                    help="also the column of the Haar path with the HOG second look "
-                         "(DetectionConfig.second_look P; off without it)")
+    ap.add_argument("--second-look", type=float, default=DetectionConfig().second_look,
+                    metavar="P",
+                    help="the column of the Haar path with the HOG second look at P "
+                         "(DetectionConfig.second_look; default its default, "
+                         f"{DetectionConfig().second_look}; 0: no such column)")
     ap.add_argument("--weights", default=None, metavar="DIR",
                     help="the detector weights in DIR (detector.npz + .json) for our columns, "
                          "instead of core/weights")
@@ -307,10 +310,12 @@ def main(argv=None):
     if args.set:
         print("hog_proposals: " + ", ".join(f"{k} = {v!r}" for k, v in args.set))
     cv2.setNumThreads(1)
-    config = DetectionConfig()
+    config = DetectionConfig(second_look=None)
     video_config = VideoConfig().frame_detection(config)
     image_only = dict(roll_angles=(), mirror=False)
-    haar, hog = DetectionConfig(proposals="haar"), DetectionConfig(proposals="hog")
+    # the Haar columns without the second look (the HOG path's: its own column)
+    haar = DetectionConfig(proposals="haar", second_look=None)
+    hog = DetectionConfig(proposals="hog")
     w = args.weights
     if w:
         print(f"detector weights: {w}")
@@ -322,7 +327,7 @@ def main(argv=None):
                Ours(DetectionConfig(proposals="cascade"),
                     dataclasses.replace(video_config, proposals="cascade"), w),
                Haar(config, video_config)]
-    if args.second_look is not None:
+    if args.second_look:
         look = dataclasses.replace(haar, second_look=args.second_look)
         methods.insert(2, Ours(look, dataclasses.replace(video_config, proposals="haar",
                                                          second_look=args.second_look), w))

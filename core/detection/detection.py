@@ -103,7 +103,13 @@ class DetectionConfig:
       the same image, and its most probable face is returned alone if its probability is
       at least this.  The Haar cascade misses faces turned far from the camera that the
       HOG pose filters find; the HOG search runs only where the first look found nothing
-      (a face-free photo pays for it).  Other proposal stages ignore it.
+      (a face-free photo pays for it).  Other proposal stages ignore it.  0.7: the 0.05
+      step above the most probable HOG face of any face-free crop of the faces68 training
+      and calibration people's photos (0.652; docs/detection.md, session 17).
+    second_look_copies: the second look also searches the mirror image and turned copies
+      the config asks for (False: the image as it is: on the calibration side's face-free
+      crops its false faces reach lower probabilities, 0.65 against 0.94, and it costs a
+      tenth; docs/detection.md, session 17).
     """
 
     min_face: float = 24.0
@@ -118,7 +124,8 @@ class DetectionConfig:
     mirror: bool = True
     copies_below: float = 0.9
     copies_threshold: float = 0.5
-    second_look: float = None
+    second_look: float = 0.7
+    second_look_copies: bool = False
 
     def __post_init__(self):
         if self.proposals not in PROPOSALS:
@@ -188,8 +195,9 @@ class Detector(HogScanner):
         found = self._look(grey, config, frame)
         if not found and config.second_look is not None and self.hog_rule_ is not None \
                 and self.proposals(config) == "haar":
-            found = [d for d in self._look(grey, replace(config, proposals="hog"), frame)[:1]
-                     if d.score >= config.second_look]
+            hog = replace(config, proposals="hog") if config.second_look_copies else \
+                replace(config, proposals="hog", roll_angles=(), mirror=False)
+            found = [d for d in self._look(grey, hog, frame)[:1] if d.score >= config.second_look]
         return found[:config.max_faces] if config.max_faces else found
 
     def _look(self, grey, config, frame):
