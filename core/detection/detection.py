@@ -22,7 +22,8 @@ best frame of a video.  The detector is three layers, one module each:
 
 Deviations from the paper: we train our own detector (CBCL + faces68 + mined hard
 negatives) instead of the Matlab library, the confidence is a calibrated probability rather
-than the raw SVM output, and by default the candidates come from a Haar cascade.
+than the raw SVM output, and by default the candidates come from a Haar cascade (where it
+finds no face at all, the HOG path takes a second look: ``DetectionConfig.second_look``).
 
 Coordinates: original image pixels, x right, y down, origin top-left, pixel centres at
 integer coordinates; a box (x, y, w, h) spans [x, x + w) x [y, y + h).
