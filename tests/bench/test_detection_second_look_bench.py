@@ -1,0 +1,49 @@
+"""bench/detection.py's column of the default path with the HOG second look: named by its
+threshold, and on 19x19 patches the Haar column's verdict or else the HOG column's at that
+threshold."""
+
+import os
+import sys
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from conftest import ROOT
+
+sys.path.insert(0, str(ROOT / "bench"))
+_threads = {k: os.environ.get(k) for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS")}
+import detection as bench  # noqa: E402  (it sets the thread variables for its own runs)
+for _k, _v in _threads.items():        # not for the rest of the test run's subprocesses
+    if _v is None:
+        os.environ.pop(_k, None)
+    else:
+        os.environ[_k] = _v
+
+
+@pytest.fixture(scope="module")
+def patches():
+    from core.training.datasets import cbcl19
+    cb = cbcl19()
+    rng = np.random.default_rng(17)
+    return np.concatenate([cb["test_faces"][rng.choice(len(cb["test_faces"]), 60, False)],
+                           cb["test_nonfaces"][rng.choice(len(cb["test_nonfaces"]), 60, False)]])
+
+
+def test_the_second_look_column_is_the_haar_verdict_or_the_hog_one(patches):
+    haar = bench.DetectionConfig(proposals="haar", second_look=None)
+    plain = bench.Ours(haar, haar)
+    assert "second look" not in plain.name
+    added = {}
+    for p in (0.1, 0.7):
+        look = bench.Ours(replace(haar, second_look=p), haar, det=plain.det)
+        assert look.name.endswith(f"HOG second look {p:g}")
+        s, face = look.patch_scores(patches)
+        s0, face0 = plain.patch_scores(patches)
+        _, hog = bench.Ours(replace(haar, proposals="hog", threshold=p), haar,
+                            det=plain.det).patch_scores(patches)
+        np.testing.assert_array_equal(s, s0)
+        np.testing.assert_array_equal(face, face0 | hog)
+        added[p] = int((face & ~face0).sum())
+    # the HOG verdict adds faces the Haar verdict rejects (so the test can fail), fewer at 0.7
+    assert added[0.1] > 0 and added[0.7] <= added[0.1]
