@@ -3,7 +3,8 @@ and analytic Jacobians.  ``_Problem`` holds the cost's fixed parts (the model's 
 vertices involved, the points, the config), refreshes what is held fixed during an iteration
 (the sampled visible skin vertices, their incident triangles, the outline's vertices) and
 gives the residuals of the points, the outline and the image term (truncated Huber norm,
-spherical-harmonics light) with their Jacobians by the parameters of ``_State`` (identity c,
+spherical-harmonics light, with ``config.occlusion`` the head's occlusion of it,
+``core.model.occlusion``) with their Jacobians by the parameters of ``_State`` (identity c,
 expression weights e, colour coefficients b, rotation, scale, translation, light L);
 ``skin_vertices`` are the vertices the image term may use.
 

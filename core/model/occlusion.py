@@ -41,7 +41,7 @@ from ..texture.rendering import depth_buffer, vertex_normals
 from ..texture.shading import N_SH, sh_basis
 
 __all__ = ["Occlusion", "OCCLUDERS", "directions_on_sphere", "occlusion_deficit",
-           "head_occlusion", "load_occlusion", "FORMAT_VERSION"]
+           "head_occlusion", "load_occlusion", "mean_digest", "FORMAT_VERSION"]
 
 #: The regions whose triangles block the light, and whose vertices get a transfer.
 OCCLUDERS = ("face", "head_and_neck", "eyeball_left", "eyeball_right")
