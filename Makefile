@@ -35,6 +35,7 @@ weights: $(STAMP)
 	OMP_NUM_THREADS=1 $(PY) -m core.training.corners
 	OMP_NUM_THREADS=1 $(PY) -m core.training.descent
 	OMP_NUM_THREADS=1 $(PY) -m core.training.colour
+	OMP_NUM_THREADS=1 $(PY) -m core.training.occlusion
 
 # The corner network after the descent (core/weights/cnn.npz): an ensemble of three networks
 # (seeds 0, 1, 2; each under /tmp/likeness_cnn_members/seedS, then joined), trained with
