@@ -15,7 +15,9 @@ Prints one table (ours vs ``haarcascade_frontalface_alt2``, both single-threaded
   side) and with the still-image default (>= 24 px and >= 6% of the shorter side).
 
 - with ``--interleaved [DIR ...]`` only the times instead, the Haar and HOG paths (and the
-  HOG path of the detector weights in each DIR) back to back, which a busy machine needs;
+  HOG path of the detector weights in each DIR, and the default path with the second look)
+  back to back, which a busy machine needs, on the photos above and two face-free pictures
+  tiled from the held-out face-free crops (where the second look runs);
 - the same rates on the held-out faces turned in the image plane by 25 degrees
   (alternately clockwise and anticlockwise, as ``bench/roll.py`` turns them);
 - the same rates on the held-out faces turned away (``--yaw``, 30 degrees): those whose head
@@ -209,6 +211,24 @@ def face_free_crop(image, p68):
     return np.ascontiguousarray(image[best[1]:best[3], best[0]:best[2]])
 
 
+def tiled(crops, w, h):
+    """(h, w, 3) uint8: the crops (each (hc, wc, 3)) laid in rows, largest first, cut at the
+    picture's edges (a face-free picture of real textures)."""
+    crops = sorted(crops, key=lambda c: -c.size)
+    out = np.full((h, w, 3), 128, np.uint8)
+    y = k = 0
+    while y < h:
+        x = row = 0
+        while x < w:
+            c = crops[k % len(crops)]
+            k += 1
+            ch, cw = min(c.shape[0], h - y), min(c.shape[1], w - x)
+            out[y:y + ch, x:x + cw] = c[:ch, :cw]
+            x, row = x + cw, max(row, ch)
+        y += row
+    return out
+
+
 def median_time(fn, runs):
     times = []
     for _ in range(runs):
@@ -218,21 +238,26 @@ def median_time(fn, runs):
     return float(np.median(times))
 
 
-def interleaved(weights, sizes, frames, runs):
+def interleaved(weights, sizes, frames, runs, second_look=None):
     """Back-to-back times (``--interleaved``): the Haar path, then the HOG path of the shipped
     weights and of each extra weights directory, in turn, ``runs`` times; each turn times
     every image once and its share of ``frames`` (video config), all with the default copies.
+    With ``second_look`` P also the Haar path with the HOG second look at P (the default
+    path), which differs from the Haar path only on a picture without a Haar face.
     Prints the median of each and the load average."""
     from core.detection.detection import Detector
     from core.detection.scoring import READ_VERSIONS
     from core.io.storage import load_weights
     paths = [("Haar", None, "haar"), ("HOG", None, "hog")]   # Haar: without the second look
     paths += [(f"HOG {d}", d, "hog") for d in weights]
+    if second_look:
+        paths.insert(1, (f"Haar + second look {second_look:g}", None, "haar"))
     dets = []
     for name, directory, proposals in paths:
         kwargs = {"directory": directory} if directory else {}
         arrays, meta = load_weights("detector", set(READ_VERSIONS), **kwargs)
-        config = DetectionConfig(proposals=proposals, second_look=None)
+        config = DetectionConfig(proposals=proposals, second_look=second_look
+                                 if name.startswith("Haar + second look") else None)
         dets.append((name, Detector(arrays, meta), config,
                      VideoConfig().frame_detection(config)))
     times = {name: {key: [] for key in ["frame", *sizes]} for name, *_ in dets}
@@ -366,7 +391,10 @@ def main(argv=None):
         frames.append(np.ascontiguousarray(f[:, :, ::-1]))
     cap.release()
     if args.interleaved is not None:
-        interleaved(args.interleaved, sizes, frames, args.runs)
+        # face-free pictures: the held-out face-free crops tiled (the second look's worst case)
+        for w, h in ((640, 480), (1920, 1080)):
+            sizes[f"{w}x{h} (face-free, tiled crops)"] = tiled(free, w, h)
+        interleaved(args.interleaved, sizes, frames, args.runs, args.second_look)
         return
 
     rows = {}

@@ -47,3 +47,13 @@ def test_the_second_look_column_is_the_haar_verdict_or_the_hog_one(patches):
         added[p] = int((face & ~face0).sum())
     # the HOG verdict adds faces the Haar verdict rejects (so the test can fail), fewer at 0.7
     assert added[0.1] > 0 and added[0.7] <= added[0.1]
+
+
+def test_the_face_free_picture_is_tiled_from_the_crops():
+    rng = np.random.default_rng(3)
+    crops = [rng.integers(0, 255, (h, w, 3), dtype=np.uint8) for h, w in ((50, 70), (30, 200))]
+    pic = bench.tiled(crops, 320, 120)
+    assert pic.shape == (120, 320, 3) and pic.dtype == np.uint8
+    np.testing.assert_array_equal(pic[:30, :200], crops[1])       # the largest first
+    np.testing.assert_array_equal(pic[:50, 200:270], crops[0])
+    np.testing.assert_array_equal(pic[:30, 270:320], crops[1][:, :50])   # cut at the edge
