@@ -42,10 +42,12 @@ def matching_detection(detections, points):
     return next((d for d in detections if box_holds(d.box, six)), None)
 
 
-def face_boxes(records, config=DetectionConfig(roll_angles=(), mirror=False),
+def face_boxes(records, config=DetectionConfig(roll_angles=(), mirror=False, second_look=None),
                progress=None):
     """(n, 4) float boxes (x, y, w, h) in original px, NaN where the detector missed the face
-    (upright search: the stages after it are trained on the faces' own roll).
+    (upright search: the stages after it are trained on the faces' own roll; without the HOG
+    second look, so that the shipped corner stages' training crops stay those they were made
+    from: with it, 9 of faces68's 2,337 training photos would gain a HOG box).
 
     Cached per image and annotated face, for the shipped detector weights and ``config``."""
     from ..io.storage import WEIGHTS_DIR
