@@ -1,13 +1,17 @@
 """bench/detection.py's ``--weights DIR``: our columns read the detector in DIR (a weights
 directory other than core/weights), and the shipped one without it; its turned-away row
 (``--yaw``): the |yaw| fitted to a record's annotated inner points is small for a frontal
-faces68 face and large for a turned one."""
+faces68 face and large for a turned one; the column of the default path with the HOG
+second look: named by its threshold, and on 19x19 patches the Haar column's verdict or else
+the HOG column's at that threshold; the face-free pictures tiled from crops."""
 
 import os
 import shutil
 import sys
+from dataclasses import replace
 
 import numpy as np
+import pytest
 
 from conftest import ROOT
 
@@ -48,3 +52,41 @@ def test_fitted_yaw_tells_a_turned_face_from_a_frontal_one():
     yaws = bench.fitted_yaws([frontal, turned])
     assert yaws.shape == (2,) and (yaws >= 0).all()
     assert yaws[0] < 10 and yaws[1] > 25
+
+
+@pytest.fixture(scope="module")
+def patches():
+    from core.training.datasets import cbcl19
+    cb = cbcl19()
+    rng = np.random.default_rng(17)
+    return np.concatenate([cb["test_faces"][rng.choice(len(cb["test_faces"]), 60, False)],
+                           cb["test_nonfaces"][rng.choice(len(cb["test_nonfaces"]), 60, False)]])
+
+
+def test_the_second_look_column_is_the_haar_verdict_or_the_hog_one(patches):
+    haar = bench.DetectionConfig(proposals="haar", second_look=None)
+    plain = bench.Ours(haar, haar)
+    assert "second look" not in plain.name
+    added = {}
+    for p in (0.1, 0.7):
+        look = bench.Ours(replace(haar, second_look=p), haar, det=plain.det)
+        assert look.name.endswith(f"HOG second look {p:g}")
+        s, face = look.patch_scores(patches)
+        s0, face0 = plain.patch_scores(patches)
+        _, hog = bench.Ours(replace(haar, proposals="hog", threshold=p), haar,
+                            det=plain.det).patch_scores(patches)
+        np.testing.assert_array_equal(s, s0)
+        np.testing.assert_array_equal(face, face0 | hog)
+        added[p] = int((face & ~face0).sum())
+    # the HOG verdict adds faces the Haar verdict rejects (so the test can fail), fewer at 0.7
+    assert added[0.1] > 0 and added[0.7] <= added[0.1]
+
+
+def test_the_face_free_picture_is_tiled_from_the_crops():
+    rng = np.random.default_rng(3)
+    crops = [rng.integers(0, 255, (h, w, 3), dtype=np.uint8) for h, w in ((50, 70), (30, 200))]
+    pic = bench.tiled(crops, 320, 120)
+    assert pic.shape == (120, 320, 3) and pic.dtype == np.uint8
+    np.testing.assert_array_equal(pic[:30, :200], crops[1])       # the largest first
+    np.testing.assert_array_equal(pic[:50, 200:270], crops[0])
+    np.testing.assert_array_equal(pic[:30, 270:320], crops[1][:, :50])   # cut at the edge
