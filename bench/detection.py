@@ -391,7 +391,8 @@ def main(argv=None):
         frames.append(np.ascontiguousarray(f[:, :, ::-1]))
     cap.release()
     if args.interleaved is not None:
-        # face-free pictures: the held-out face-free crops tiled (the second look's worst case)
+        # face-free pictures: the held-out face-free crops tiled (with --every 1 the Haar path
+        # finds a weak wrong box in both, so the second look does not run on them)
         for w, h in ((640, 480), (1920, 1080)):
             sizes[f"{w}x{h} (face-free, tiled crops)"] = tiled(free, w, h)
         interleaved(args.interleaved, sizes, frames, args.runs, args.second_look)
