@@ -155,33 +155,28 @@ def scan_rotation(model, rounds=30):
     the james scan as ``bench/shape.py``'s ``surface_error`` aligns a result (its seven
     landmark vertices onto the scan's seven landmarks, then iterated closest points with
     scale over the face's vertices within ``FACE_RADIUS`` mm, the worst tenth trimmed)."""
-    from scipy.spatial import cKDTree
     sys.path.insert(0, str(ROOT / "bench"))
-    from shape import FACE_RADIUS, load_scan, similarity
+    from shape import FACE_RADIUS, align, load_scan
     v, _, _, _, _, marks = load_scan()
     scan_face = v[np.linalg.norm(v - marks.mean(0), axis=1) < FACE_RADIUS]
-    mean = model.mean.astype(np.float64)
-    s, R, t = similarity(mean[[model.landmark_vertices[n] for n in NAMES]], marks)
-    pts = mean[model.region_vertices("face")]
-    for _ in range(rounds):
-        d, j = cKDTree(s * pts @ R.T + t).query(scan_face)
-        near = d < np.percentile(d, 90)
-        s, R, t = similarity(pts[j[near]], scan_face[near])
+    _, R, _ = align(model.mean.astype(np.float64), [model.landmark_vertices[n] for n in NAMES],
+                    model.region_vertices("face"), scan_face, marks, rounds)
     return R
 
 
-def james_true_records(model, yaws, backgrounds=("grey", "blue"), size=640):
+def james_true_records(model, yaws, backgrounds=("grey", "blue"), size=640, r0=None):
     """FaceRecords of ``bench/shape.py``'s renders of the james scan (its soft light), one per
     yaw and background, written to a temporary folder, the points its 68 landmarks projected;
     and their true angles (n, 3) (pitch, yaw, roll) degrees: the render's turn after the
-    scan's orientation in the model's frame (``scan_rotation``)."""
+    scan's orientation in the model's frame r0 (None: ``scan_rotation``)."""
     import tempfile
     import cv2
     sys.path.insert(0, str(ROOT / "bench"))
     from shape import BACKGROUNDS, load_scan, load_scan_points68, render_pose, render_scan
     from core.landmarks.points import from_ibug68
     from core.training.datasets import FaceRecord
-    scan, marks68, r0 = load_scan(), load_scan_points68(), scan_rotation(model)
+    scan, marks68 = load_scan(), load_scan_points68()
+    r0 = scan_rotation(model) if r0 is None else r0
     folder = Path(tempfile.mkdtemp(prefix="likeness_pose_james_"))
     records, truth = [], []
     for bg in backgrounds:
@@ -312,9 +307,11 @@ def main():
         return truth, ref, est
     if "james" in sets:
         yaws = [float(y) for y in args.james_yaws.split(",")]
-        records, truth = james_true_records(model, yaws, args.james_backgrounds.split(","))
+        r0 = scan_rotation(model)
+        records, truth = james_true_records(model, yaws, args.james_backgrounds.split(","),
+                                            r0=r0)
         print(f"\njames: scan orientation in the model's frame (pitch, yaw, roll) "
-              f"{np.round(euler_from_rotation(scan_rotation(model)), 2).tolist()} degrees")
+              f"{np.round(euler_from_rotation(r0), 2).tolist()} degrees")
         truth_table(f"james renders ({len(yaws)} yaws x {args.james_backgrounds})", *keep(
             "james", truth, *evaluate(records, model, corner_models, vertices=args.vertices)))
     if "synthetic" in sets:

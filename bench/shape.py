@@ -173,9 +173,10 @@ def similarity(src, dst):
     return s, R, md - s * R @ ms
 
 
-def surface_error(vertices, landmark_idx, face_idx, scan_face, scan_marks, rounds=30):
-    """Distances (n,) mm from the scan's face vertices to the nearest result vertex (face
-    mesh ``face_idx``) after aligning the result (vertices (N,3) any unit) to the scan."""
+def align(vertices, landmark_idx, face_idx, scan_face, scan_marks, rounds=30):
+    """(s, R, t) with scan ~ s R result + t: the result (vertices (N,3) any unit) aligned to
+    the scan by its landmark vertices onto the scan's landmarks, then ``rounds`` of iterated
+    closest points with scale between its face mesh ``face_idx`` and the scan's face."""
     s, R, t = similarity(vertices[landmark_idx], scan_marks)
     pts = vertices[face_idx]
     for _ in range(rounds):
@@ -184,7 +185,15 @@ def surface_error(vertices, landmark_idx, face_idx, scan_face, scan_marks, round
         near = d < np.percentile(d, 90)          # trim the worst tenth (scan edges)
         # Move the result's matched points onto the scan's points (result -> scan).
         s, R, t = similarity(pts[j[near]], scan_face[near])
-    moved = s * pts @ R.T + t
+    return s, R, t
+
+
+def surface_error(vertices, landmark_idx, face_idx, scan_face, scan_marks, rounds=30):
+    """Distances (n,) mm from the scan's face vertices to the nearest result vertex (face
+    mesh ``face_idx``) after aligning the result (vertices (N,3) any unit) to the scan
+    (``align``)."""
+    s, R, t = align(vertices, landmark_idx, face_idx, scan_face, scan_marks, rounds)
+    moved = s * vertices[face_idx] @ R.T + t
     return cKDTree(moved).query(scan_face)[0]
 
 

@@ -16,10 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..model.camera import Pose
-from ..texture.rendering import vertex_normals, visible_vertices
+from ..model.camera import Pose, rodrigues
 from ..model.occlusion import load_occlusion
-from ..model.camera import rodrigues
+from ..texture.rendering import vertex_normals, visible_vertices
 from ..texture.shading import N_SH, fit_lighting_basis, sh_basis, sh_rotation
 from .map_fit import skew_columns
 from .outline import outline_vertices

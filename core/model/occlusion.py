@@ -38,7 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..texture.rendering import depth_buffer, vertex_normals
-from ..texture.shading import N_SH, sh_basis
+from ..texture.shading import N_SH, directions_on_sphere, sh_basis
 
 __all__ = ["Occlusion", "OCCLUDERS", "directions_on_sphere", "occlusion_deficit",
            "head_occlusion", "load_occlusion", "mean_digest", "FORMAT_VERSION"]
@@ -63,15 +63,6 @@ class Occlusion:
     @property
     def ambient(self):
         return 1.0 + self.deficit[:, 0].astype(np.float64)
-
-
-def directions_on_sphere(count):
-    """(count,3) unit directions spread near-uniformly over the sphere (Fibonacci)."""
-    k = np.arange(count) + 0.5
-    z = 1.0 - 2.0 * k / count
-    phi = k * np.pi * (3.0 - np.sqrt(5.0))
-    r = np.sqrt(1.0 - z * z)
-    return np.stack([r * np.cos(phi), r * np.sin(phi), z], 1)
 
 
 def occlusion_deficit(vertices, triangles, targets, normals, directions=128, resolution=512,

@@ -21,7 +21,7 @@ Plain numpy; arrays may carry leading batch axes where said.
 import numpy as np
 
 __all__ = ["srgb_to_linear", "linear_to_srgb", "sh_basis", "shading", "fit_lighting_sh",
-           "fit_lighting_basis", "sh_rotation", "gains", "N_SH"]
+           "fit_lighting_basis", "sh_rotation", "directions_on_sphere", "gains", "N_SH"]
 
 #: Number of spherical-harmonic terms of order <= 2.
 N_SH = 9
@@ -94,10 +94,16 @@ def fit_lighting_basis(colours, albedo, basis, weights=None, ridge=1e-3):
 def sh_rotation(rotation):
     """(9,9) M with B(R n) = M @ B(n) for every unit n: how the basis turns with a rotation
     R (3,3) (block-diagonal by order; exact, fitted on 64 directions)."""
-    k = np.arange(64) + 0.5
-    z = 1.0 - 2.0 * k / 64
-    phi = k * np.pi * (3.0 - np.sqrt(5.0))
-    d = np.stack([np.sqrt(1 - z * z) * np.cos(phi), np.sqrt(1 - z * z) * np.sin(phi), z], 1)
+    d = directions_on_sphere(64)
     Bd = sh_basis(d)
     BRd = sh_basis(d @ np.asarray(rotation, np.float64).T)
     return np.linalg.lstsq(Bd, BRd, rcond=None)[0].T
+
+
+def directions_on_sphere(count):
+    """(count,3) unit directions spread near-uniformly over the sphere (Fibonacci)."""
+    k = np.arange(count) + 0.5
+    z = 1.0 - 2.0 * k / count
+    phi = k * np.pi * (3.0 - np.sqrt(5.0))
+    r = np.sqrt(1.0 - z * z)
+    return np.stack([r * np.cos(phi), r * np.sin(phi), z], 1)
