@@ -41,12 +41,15 @@ from ..texture.rendering import depth_buffer, vertex_normals
 from ..texture.shading import N_SH, directions_on_sphere, sh_basis
 
 __all__ = ["Occlusion", "OCCLUDERS", "directions_on_sphere", "occlusion_deficit",
-           "head_occlusion", "load_occlusion", "mean_digest", "FORMAT_VERSION"]
+           "head_occlusion", "load_occlusion", "mean_digest", "FORMAT_VERSION", "DIRECTIONS"]
 
 #: The regions whose triangles block the light, and whose vertices get a transfer.
 OCCLUDERS = ("face", "head_and_neck", "eyeball_left", "eyeball_right")
 #: The shipped file's format version.
 FORMAT_VERSION = 1
+#: Directions on the sphere the shipped file is made with (``core.training.occlusion``), and
+#: what ``load_occlusion`` computes with for a model the file was not made for.
+DIRECTIONS = 256
 #: The clamped cosine's spherical-harmonic coefficient per basis term (order 0, 1, 2).
 _A = np.array([np.pi] + [2 * np.pi / 3] * 3 + [np.pi / 4] * 5)
 _REMAKE = "OMP_NUM_THREADS=1 python -m core.training.occlusion"
@@ -65,7 +68,7 @@ class Occlusion:
         return 1.0 + self.deficit[:, 0].astype(np.float64)
 
 
-def occlusion_deficit(vertices, triangles, targets, normals, directions=128, resolution=512,
+def occlusion_deficit(vertices, triangles, targets, normals, directions=DIRECTIONS, resolution=512,
                       offset=0.15, tolerance=0.15):
     """(m,9) float64: the transfer deficit D (module docstring) of the target vertices.
 
@@ -101,7 +104,7 @@ def occlusion_deficit(vertices, triangles, targets, normals, directions=128, res
     return D / _A
 
 
-def head_occlusion(model, shape=None, directions=128, resolution=512):
+def head_occlusion(model, shape=None, directions=DIRECTIONS, resolution=512):
     """An ``Occlusion`` of ``model`` computed for shape (N,3) cm (None: the mean shape):
     the vertices of ``OCCLUDERS`` against their triangles."""
     X = (model.mean if shape is None else shape).astype(np.float64)

@@ -19,7 +19,7 @@ import time
 import numpy as np
 
 from ..model.morphable_model import load_model
-from ..model.occlusion import FORMAT_VERSION, head_occlusion, mean_digest
+from ..model.occlusion import DIRECTIONS, FORMAT_VERSION, head_occlusion, mean_digest
 from ..io.storage import save_weights
 from ..texture.shading import sh_basis
 from ..texture.rendering import vertex_normals
@@ -27,7 +27,7 @@ from ..texture.rendering import vertex_normals
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--directions", type=int, default=256)
+    ap.add_argument("--directions", type=int, default=DIRECTIONS)
     ap.add_argument("--resolution", type=int, default=512)
     ap.add_argument("--identities", type=int, default=4)
     ap.add_argument("--seed", type=int, default=0)
