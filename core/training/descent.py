@@ -57,6 +57,10 @@ groups of inner points (``SKIP_GROUPS``: ``tip`` iBUG 30, ``bridge`` 27-29, ``no
 real crops' samples (``fit_ridge``'s rows and outputs); the synthetic crops' estimates of
 them still move by each step as predicted.  The table's nose is faces68's (lower than
 iBUG-marked photos place it), and the synthetic crops would teach it exactly.
+``--synthetic-nose RULE`` (``descent_synthetic.NOSE_RULES``; default "table": the targets as
+above, so the recorded commands keep their meaning): "model" puts the synthetic crops' nose
+tip and bridge (iBUG 27-30) on the model's own vertices, where the james scan's 3D landmarks
+lie, instead of the table's; the crops are the same (``descent_crops``' ``nose``).
 """
 
 import argparse
@@ -470,22 +474,29 @@ def replaced_rows(of, n_real, k, seed):
     return n_real + np.sort(np.random.default_rng(seed).choice(of - n_real, k, replace=False))
 
 
-def with_synthetic(ga, pa, n_real, share, seed=0, log=None, crops=None):
+def with_synthetic(ga, pa, n_real, share, seed=0, log=None, crops=None, nose="table"):
     """The inner steps' training set with a share of synthetic faces: ga (2n, 200, 200),
     pa (2n, P, 2) the crops (the first ``n_real``) and their augmented copies (the rest);
     round(share x 2n) of the augmented copies, drawn with ``default_rng(seed)``, are
-    replaced by synthetic crops (``descent_crops(k, seed)``, or ``crops`` = (grey, points)
-    when given).  Returns (grey, points, record for the metadata); share 0: ga and pa
-    themselves, unchanged."""
+    replaced by synthetic crops (``descent_crops(k, seed, nose=nose)``, or ``crops`` =
+    (grey, points) when given).  Returns (grey, points, record for the metadata); share 0:
+    ga and pa themselves, unchanged."""
     if share <= 0:
         return ga, pa, dict(NO_SYNTHETIC)
-    from .descent_synthetic import MIRRORED, POSITION, SCALE, descent_crops
+    from .descent_synthetic import MIRRORED, MODEL_NOSE, NOSE_RULES, POSITION, SCALE, descent_crops
+    if nose not in NOSE_RULES:
+        raise ValueError(f"--synthetic-nose {nose!r}: known rules {NOSE_RULES}")
     k = int(round(share * len(ga)))
     if not 0 < share <= 0.5 or k > len(ga) - n_real:
         raise ValueError(f"--synthetic {share}: the share must lie in (0, 0.5], the augmented "
                          f"copies' share of the training set")
     t = time.time()
-    grey, points = descent_crops(k, seed, log=log) if crops is None else crops
+    if crops is not None:
+        grey, points = crops
+    elif nose == "table":
+        grey, points = descent_crops(k, seed, log=log)
+    else:
+        grey, points = descent_crops(k, seed, log=log, nose=nose)
     replaced = replaced_rows(len(ga), n_real, k, seed)
     gi, pi = ga.copy(), pa.copy()
     gi[replaced], pi[replaced] = grey, points
@@ -493,7 +504,15 @@ def with_synthetic(ga, pa, n_real, share, seed=0, log=None, crops=None):
                   replaced="augmented copies, drawn with default_rng(seed)",
                   generator="core.training.descent_synthetic.descent_crops: "
                             "synthetic_crops.render_face's faces (default config), targets "
-                            "the vertices of core/weights/point_vertices.json projected",
+                            "the vertices of core/weights/point_vertices.json projected" + (
+                                "; iBUG " + ",".join(map(str, MODEL_NOSE)) + " (nose tip and "
+                                "bridge) on the model's own vertices (landmarks68) instead"
+                                if nose == "model" else ""),
+                  nose=dict(rule=nose, points_ibug=list(MODEL_NOSE) if nose == "model" else [],
+                            convention="the point-vertex table's (faces68's annotation in "
+                                       "the model's convention)" if nose == "table" else
+                                       "the model's own landmark vertices (iBUG, where the "
+                                       "james scan's 3D landmarks lie)"),
                   framing=dict(square="reference_square of the six corners",
                                position=POSITION, scale=SCALE, mirrored=MIRRORED),
                   seconds=round(time.time() - t, 1))
@@ -504,7 +523,8 @@ def with_synthetic(ga, pa, n_real, share, seed=0, log=None, crops=None):
 
 
 def train(out_dir=WEIGHTS_DIR, cv=False, log=print, keep_inner=None, synthetic=0.0,
-          synthetic_seed=0, outline_from=None, debug_crops=None, synthetic_skip=()):
+          synthetic_seed=0, outline_from=None, debug_crops=None, synthetic_skip=(),
+          synthetic_nose="table"):
     """Train and save the descent.  ``keep_inner``: a weights directory whose descent.npz
     (version 2 or 3) gives the inner steps and prior unchanged; then only the outline is
     trained, on the annotation as those steps learned it (faces68's convention), and the
@@ -513,7 +533,9 @@ def train(out_dir=WEIGHTS_DIR, cv=False, log=print, keep_inner=None, synthetic=0
     convention (no correction is then needed).  ``synthetic``, ``synthetic_seed``: the share
     of synthetic faces in the inner steps' training set (``with_synthetic``; 0: none);
     ``synthetic_skip``: groups of ``SKIP_GROUPS`` whose targets the inner steps learn from
-    the real crops only (``DescentSteps``' skip; needs ``synthetic`` > 0); ``outline_from``: a weights directory whose descent.npz gives the outline's arrays
+    the real crops only (``DescentSteps``' skip; needs ``synthetic`` > 0);
+    ``synthetic_nose``: the synthetic crops' nose rule (``with_synthetic``' ``nose``; not
+    "table" needs ``synthetic`` > 0); ``outline_from``: a weights directory whose descent.npz gives the outline's arrays
     instead of training them; ``debug_crops`` (tests only): train on the first that many
     crops."""
     from ..io.storage import load_weights
@@ -523,6 +545,8 @@ def train(out_dir=WEIGHTS_DIR, cv=False, log=print, keep_inner=None, synthetic=0
     skip_groups, skip_ibug, skip_index = skip_points(synthetic_skip)
     if skip_groups and not (synthetic > 0 and keep_inner is None):
         raise ValueError("--synthetic-skip needs --synthetic > 0 (and no --keep-inner)")
+    if synthetic_nose != "table" and not (synthetic > 0 and keep_inner is None):
+        raise ValueError("--synthetic-nose needs --synthetic > 0 (and no --keep-inner)")
     grey, points, outline, people = outline_set(convention=keep_inner is None)
     if debug_crops:
         grey, points, outline, people = (a[:debug_crops] for a in (grey, points, outline,
@@ -540,7 +564,7 @@ def train(out_dir=WEIGHTS_DIR, cv=False, log=print, keep_inner=None, synthetic=0
     if keep_inner is None:
         prior = fit_prior(points)
         gi, pi, synthetic_record = with_synthetic(ga, pa, len(points), synthetic,
-                                                  synthetic_seed, log)
+                                                  synthetic_seed, log, nose=synthetic_nose)
         real = np.ones(len(gi), bool)
         if synthetic_record.get("faces"):
             real[replaced_rows(len(ga), len(points), synthetic_record["faces"],
@@ -613,6 +637,8 @@ def train(out_dir=WEIGHTS_DIR, cv=False, log=print, keep_inner=None, synthetic=0
                    + (f" --synthetic {synthetic:g} --synthetic-seed {synthetic_seed}"
                       if synthetic > 0 else "")
                    + (f" --synthetic-skip {','.join(skip_groups)}" if skip_groups else "")
+                   + (f" --synthetic-nose {synthetic_nose}" if synthetic_nose != "table"
+                      else "")
                    + (f" --outline-from {outline_from}" if outline_from else "")
                    + (f" --debug-crops {debug_crops}" if debug_crops else ""),
         "convention": CONVENTION,
@@ -704,6 +730,10 @@ def main(argv=None):
                         f"{g}: iBUG {'-'.join(map(str, (v[0], v[-1]))) if len(v) > 1 else v[0]}"
                         for g, v in SKIP_GROUPS.items()) + ") whose targets are learned from "
                     "the real crops only (default none; needs --synthetic)")
+    ap.add_argument("--synthetic-nose", default="table", choices=("table", "model"),
+                    help="the synthetic crops' nose tip and bridge (iBUG 27-30) targets: the "
+                         "point-vertex table's vertices (default) or the model's own "
+                         "(needs --synthetic)")
     ap.add_argument("--outline-from", default=None, metavar="DIR",
                     help="copy the outline's arrays from DIR's descent.npz instead of "
                          "training them (they do not depend on --synthetic)")
@@ -714,7 +744,8 @@ def main(argv=None):
         store_correction(args.out)
         return
     train(args.out, args.cv, lambda s: print(s, flush=True), args.keep_inner, args.synthetic,
-          args.synthetic_seed, args.outline_from, args.debug_crops, args.synthetic_skip)
+          args.synthetic_seed, args.outline_from, args.debug_crops, args.synthetic_skip,
+          args.synthetic_nose)
 
 
 if __name__ == "__main__":
