@@ -35,6 +35,7 @@ from functools import lru_cache
 import numpy as np
 
 from .crop import REFERENCE_SIZE, crop_square, rotation
+from . import hog_proposals
 from .hog_proposals import HogScanner
 from .proposals import best_windows, box_overlap, nms
 from .scoring import READ_VERSIONS, REMAKE
@@ -203,12 +204,15 @@ class Detector(HogScanner):
 
     def _look(self, grey, config, frame):
         """The faces of ``grey`` by ``config``'s proposal stage, best first: the image as it
-        is, and its copies where it holds no face of ``config.copies_below``."""
+        is, and its copies where it holds no face of ``config.copies_below`` (the HOG stage's
+        then less those the beside rule leaves out, ``hog_proposals.HOG_BESIDE``)."""
         found = self._search(grey, config, frame)
         if (config.roll_angles or config.mirror) and not (
                 found and found[0].score >= config.copies_below):
             found = _one_per_face(found + self._search_copies(grey, config, frame),
                                   config.overlap)
+        if self.proposals(config) == "hog":
+            found = _beside_better(found, hog_proposals.HOG_BESIDE)
         return found
 
     def _search_copies(self, grey, config, frame):
@@ -297,6 +301,26 @@ def _one_per_face(found, overlap):
     for d in _best_first(found):
         if not kept or not (box_overlap(d.box, [k.box for k in kept])[0] > overlap).any():
             kept.append(d)
+    return kept
+
+
+def _beside_better(found, rule):
+    """The detections ``found`` (best first) less each whose decision is below ``rule``'s
+    third entry and whose box side is at most its first times that of a more probable one
+    kept of probability at least its fourth, its centre within its second of that box's
+    sides of the other's centre (``hog_proposals.HOG_BESIDE``; None: ``found`` as it is)."""
+    if not rule:
+        return found
+    share, reach, below, confident = rule
+    kept = []
+    for d in found:
+        (cx, cy), side = d.center, d.box[2]
+        if d.decision < below and any(
+                k.score >= confident and k.score >= d.score and side <= share * k.box[2]
+                and np.hypot(cx - k.center[0], cy - k.center[1]) <= reach * k.box[2]
+                for k in kept):
+            continue
+        kept.append(d)
     return kept
 
 

@@ -31,7 +31,7 @@ from ..errors import InvalidInput
 __all__ = ["HogScanner", "HOG_MAX", "HOG_OVERLAP", "HOG_REACH", "HOG_CLIMB", "HOG_FIRST",
            "HOG_FULL", "HOG_INSIDE", "HOG_INNER", "INNER_BELOW", "INNER_MAX",
            "INNER_FULL", "INNER_ACCEPT", "INNER_GRID", "CLIMB_FROM", "HOG_FLOOR",
-           "RESCORE_CONTEXT", "HOG_RESCORE", "HOG_SPLIT"]
+           "RESCORE_CONTEXT", "HOG_RESCORE", "HOG_SPLIT", "HOG_BESIDE", "BESIDE_RULE"]
 
 #: At most this many HOG proposals (the best groups) per image go to the SVM.
 HOG_MAX = 30
@@ -86,6 +86,15 @@ HOG_RESCORE = True
 #: sigmoid: None takes the file's ``hog_platt_split``; a number replaces it for a run (inf:
 #: the re-scorer's sigmoid everywhere, -inf: the four-input one everywhere).
 HOG_SPLIT = None
+#: The beside rule (``core.detection.detection`` applies it to the HOG stage's faces of an
+#: image, its copies' merged in, after their probabilities): a face whose final decision is
+#: below HOG_BESIDE's third entry and whose side is at most its first times that of a more
+#: probable face of probability at least its fourth, its centre within its second of that
+#: face's sides of the other's centre, is left out (an ear, an eye, the hair, a collar beside
+#: a confident face); None: off.  The most probable face is never left out.
+HOG_BESIDE = None
+#: The rule tried on the calibration people (docs/detection.md, session 18).
+BESIDE_RULE = (0.75, 1.0, 0.0, 0.5)
 #: The arrays of a file's inner search grid (format 6, optional; HOG_INNER's three entries).
 INNER_ARRAYS = ("hog_inner_sides", "hog_inner_dx", "hog_inner_dy")
 
