@@ -106,6 +106,12 @@ QUICK_MINED = 8000
 SEEDS = (0, 1)
 #: Faces (not turned) rolled at least this many degrees get a pose filter of their own.
 ROLL_SPLIT = 0.0
+#: Extra positives a training face (``--rotated``; 0: none, the default): its filter square
+#: in the photo turned about the face box's centre by an angle drawn uniformly from
+#: [-ROTATE, ROTATE] degrees (``--rotate``), jittered in scale and position as the other
+#: copies (:func:`positives`): rolled faces for the existing pose filters.
+ROTATED = 0
+ROTATE = 15.0
 #: The decision floor (:func:`decision_floor`): the lowest SVM decision of a calibration
 #: face's box of probability >= FLOOR_AT (the detector's threshold), less FLOOR_MARGIN
 #: (``--floor-margin``; negative: no floor, the file without hog_floor).  Off by default: a
@@ -208,25 +214,43 @@ def poses(roll_split=0.0):
     return names, np.array([name != "frontal" for name in names], np.uint8)
 
 
-def positives(faces, rng, copies=3, roll_split=0.0):
+def positives(faces, rng, copies=3, roll_split=0.0, rotated=0, rotate=ROTATE):
     """{pose: (n, TEMPLATE, TEMPLATE, BINS)} for the poses of :func:`poses` (the face
-    split by :func:`pose_of`)."""
+    split by :func:`pose_of`): ``copies`` a face (the first as it is, the others jittered in
+    scale, x [1/1.1, 1.1], and position, +-1 cell stride) and ``rotated`` more, each from
+    the photo turned about the face box's centre by an angle uniform in [-rotate, rotate]
+    degrees (:func:`turned_about`) and jittered the same way; frontal faces with their
+    mirror images."""
     from ..detection.proposals import Pyramid
     out = {name: [] for name in poses(roll_split)[0]}
     for grey, p68, window in faces:
         pyr = Pyramid(grey)
         x, y, side = face_box(window)
+        cx, cy = x + side / 2, y + side / 2
         pose, mirror = pose_of(p68, roll_split)
-        for c in range(copies):
+        step = hog.STRIDE * side * hog.CONTEXT / hog.template_side()
+        for c in range(copies + rotated):
             k = np.exp(rng.uniform(-np.log(1.1), np.log(1.1))) if c else 1.0
-            step = hog.STRIDE * side * hog.CONTEXT / hog.template_side()
             dx, dy = rng.uniform(-1, 1, 2) * step if c else (0.0, 0.0)
-            args = (pyr, x + side / 2 + dx, y + side / 2 + dy, side * k)
+            source = pyr if c < copies else Pyramid(
+                turned_about(grey, cx, cy, rng.uniform(-rotate, rotate)))
+            args = (source, cx + dx, cy + dy, side * k)
             if mirror is None:
                 out[pose] += [patch_features(*args), patch_features(*args, mirror=True)]
             else:
                 out[pose].append(patch_features(*args, mirror=mirror))
     return {k: np.array(v) for k, v in out.items()}
+
+
+def turned_about(grey, cx, cy, angle):
+    """grey (H, W) float turned by ``angle`` degrees about (cx, cy), original px, on a canvas
+    of its own size, the border reflected (OpenCV, training only; the sign as
+    ``cv2.getRotationMatrix2D``'s: positive anticlockwise on the screen)."""
+    import cv2
+    m = cv2.getRotationMatrix2D((float(cx), float(cy)), float(angle), 1.0)
+    h, w = grey.shape
+    return cv2.warpAffine(np.asarray(grey, np.float32), m, (w, h), flags=cv2.INTER_LINEAR,
+                          borderMode=cv2.BORDER_REFLECT_101)
 
 
 def random_negatives(faces, rng, per_image):
@@ -668,7 +692,7 @@ def fit_rule(det, faces, config):
 
 def train_filters(fit_faces, base_arrays, seed=0, C=0.01, quick=False, say=log,
                   displaced=DISPLACED, rounds=ROUNDS, roll_split=ROLL_SPLIT, mined=None,
-                  head=HEAD, ears=EARS):
+                  head=HEAD, ears=EARS, rotated=ROTATED, rotate=ROTATE):
     """The pose filters of one seed: (hog_w (P, TEMPLATE, TEMPLATE, BINS) float32, hog_b
     (P,) float32, {pose: positives}, negatives), trained on fit_faces (positives,
     negatives, ``rounds`` rounds of hard negatives mined with ``base_arrays``' detector;
@@ -677,7 +701,7 @@ def train_filters(fit_faces, base_arrays, seed=0, C=0.01, quick=False, say=log,
     mined = mined or (QUICK_MINED if quick else MINED)
     config = DetectionConfig(roll_angles=(), mirror=False, proposals="hog")
     _, mirror = poses(roll_split)
-    pos = positives(fit_faces, rng, roll_split=roll_split)
+    pos = positives(fit_faces, rng, roll_split=roll_split, rotated=rotated, rotate=rotate)
     cb = cbcl19()["train_nonfaces"]
     neg = [random_negatives(fit_faces, rng, 6),
            cbcl_negatives(cb[rng.choice(len(cb), 200 if quick else 1500, replace=False)])]
@@ -807,7 +831,8 @@ def train_hog(fit_faces, calib_faces, base_arrays, seed=0, C=0.01, quick=False, 
               rescore_c=RESCORE_C, platt_all=PLATT_ALL, rescore_sides=RESCORE_SIDES,
               rescore_turned=RESCORE_TURNED, rescore_copies=RESCORE_COPIES,
               platt_copies=PLATT_COPIES, platt_split=PLATT_SPLIT, inner=INNER,
-              threshold_margin=THRESHOLD_MARGIN, propose_below=PROPOSE_BELOW):
+              threshold_margin=THRESHOLD_MARGIN, propose_below=PROPOSE_BELOW,
+              rotated=ROTATED, rotate=ROTATE):
     """The HOG stage's arrays (dict) and metrics (dict), trained on fit_faces and calibrated
     on calib_faces ([(grey, p68, face window)], core.training.detector_common.load_faces), added to
     the detector arrays ``base_arrays`` (whose SVM scores the proposals).  ``displaced``:
@@ -823,10 +848,11 @@ def train_hog(fit_faces, calib_faces, base_arrays, seed=0, C=0.01, quick=False, 
     :func:`calibrate`); ``platt_all``: Platt on every scored proposal (:func:`calibrate`);
     ``rescore_sides``, ``rescore_turned``, ``rescore_copies``: the re-scorer's squares and
     turned copies (:func:`fit_rescorer`); ``platt_copies``, ``platt_split``, ``inner``: see
-    :func:`calibrate`."""
+    :func:`calibrate`; ``rotated``, ``rotate``: turned positives a face and their largest
+    angle (:func:`positives`)."""
     seeds = tuple(seeds) if seeds else (seed,)
     runs = [train_filters(fit_faces, base_arrays, s, C, quick, say, displaced, rounds,
-                          roll_split, mined, head, ears) for s in seeds]
+                          roll_split, mined, head, ears, rotated, rotate) for s in seeds]
     w, b = mean_filters([(r[0], r[1]) for r in runs])
     added, metrics = calibrate(w, b, calib_faces, base_arrays, roll_split, say, floor_margin,
                                fit_faces, rescore_c, platt_all, rescore_sides, rescore_turned,
@@ -895,6 +921,11 @@ def main(argv=None):
                          f"--quick {QUICK_MINED})")
     ap.add_argument("--roll-split", type=float, default=ROLL_SPLIT,
                     help="degrees of roll from which a face has the tilted pose filter (0: none)")
+    ap.add_argument("--rotated", type=int, default=ROTATED,
+                    help="turned positives a training face, from the photo turned about the "
+                         "face by up to --rotate degrees (0: none)")
+    ap.add_argument("--rotate", type=float, default=ROTATE,
+                    help="the largest angle of the turned positives, degrees")
     ap.add_argument("--quick", action="store_true", help="a small run for testing the script")
     ap.add_argument("--seeds", default=None,
                     help="comma-separated seeds: the filters trained once per seed, their "
@@ -956,7 +987,8 @@ def main(argv=None):
                                    platt_copies=args.platt_copies,
                                    platt_split=args.platt_split, inner=args.inner,
                                    threshold_margin=args.threshold_margin,
-                                   propose_below=args.propose_below)
+                                   propose_below=args.propose_below, rotated=args.rotated,
+                                   rotate=args.rotate)
     metrics["training_seconds"] = round(time.time() - t0, 1)
     if joined:
         metrics["training_seconds"] += sum(j["training_seconds"] for j in joined)
@@ -1004,7 +1036,9 @@ def _command(args, seeds=None, seed=None):
              if getattr(args, "threshold_margin", THRESHOLD_MARGIN) != THRESHOLD_MARGIN
              else "") +
             (f" --propose-below {args.propose_below}"
-             if getattr(args, "propose_below", PROPOSE_BELOW) != PROPOSE_BELOW else ""))
+             if getattr(args, "propose_below", PROPOSE_BELOW) != PROPOSE_BELOW else "") +
+            (f" --rotated {args.rotated} --rotate {args.rotate}"
+             if getattr(args, "rotated", ROTATED) != ROTATED else ""))
 
 
 def _sides(args):
