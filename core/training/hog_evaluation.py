@@ -18,6 +18,10 @@ default copies (mirror image, turned copies): the faces that only a turned copy 
 its threshold ``copies_threshold``.  ``--split-cv D,D,...`` chooses the split decision of a
 file with a re-scorer (``core.training.hog_detector --platt-split``) by 5-fold
 cross-validation over the calibration people, by person (:func:`split_validation`).
+``--composites N`` searches N pictures each made of a calibration photo with a second
+calibration face pasted small close beside its face (:func:`composites`): whether a rule that
+leaves boxes out (``--set HOG_BESIDE=...``) loses a real small face beside a big one, which
+the calibration photos, one annotated face each, cannot show.
 """
 
 import argparse
@@ -44,7 +48,8 @@ from .hog_detector import face_box, platt_rows, rolled_view
 from .detector_common import fit_platt_features
 
 __all__ = ["calibration_records", "evaluate", "summary", "constants", "on_head",
-           "turned_faces", "holds_turned", "split_validation", "choose_split", "main"]
+           "turned_faces", "holds_turned", "split_validation", "choose_split", "composites",
+           "composite_summary", "main"]
 
 #: The thresholds reported (the detector's 0.1 and the copies' 0.5 among them).
 THRESHOLDS = (0.1, 0.2, 0.5, 0.7)
@@ -135,6 +140,70 @@ def summary(per_face, thresholds=THRESHOLDS):
             head = sum(int(((r[3] >= t) & r[4]).sum()) for r in per_face)
             out[str(t)]["wrong_on_head_per_photo"] = round(head / n, 4)
     return out
+
+
+def composites(faces, tries, seed=19, shares=(0.4, 0.75), reach=(0.6, 1.0)):
+    """[(picture (H, W) float32, the small face's six corners (6, 2), the big face's (6, 2))]
+    of up to ``tries`` draws: a calibration photo (the big face) with another calibration
+    face (its face box grown 1.4 times) resized so that its box side is a share (uniform in
+    ``shares``) of the big face's and pasted with its box centre a distance (uniform in
+    ``reach``, big face box sides) to the left or right of the big face's box centre and 0.1
+    sides below it; a draw is dropped when the pasted square would be cut by the picture's
+    border by more than a fifth, the small face's corners would leave the picture or the big
+    face's would be covered.  Seeded (``seed``)."""
+    import cv2
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(tries):
+        i, j = rng.choice(len(faces), 2, replace=False)
+        (gi, pi, wi), (gj, pj, wj) = faces[i], faces[j]
+        fi, fj = face_box(wi), face_box(wj)
+        share, dist, side = rng.uniform(*shares), rng.uniform(*reach), rng.choice([-1, 1])
+        scale = share * fi[2] / fj[2]
+        cj, half = np.array([fj[0] + fj[2] / 2, fj[1] + fj[2] / 2]), 0.7 * fj[2]
+        x0, y0 = int(max(cj[0] - half, 0)), int(max(cj[1] - half, 0))
+        x1, y1 = int(min(cj[0] + half, gj.shape[1])), int(min(cj[1] + half, gj.shape[0]))
+        crop = cv2.resize(np.asarray(gj[y0:y1, x0:x1], np.float32), None, fx=scale, fy=scale,
+                          interpolation=cv2.INTER_AREA)
+        target = np.array([fi[0] + fi[2] / 2, fi[1] + fi[2] / 2]) + [side * dist * fi[2],
+                                                                      0.1 * fi[2]]
+        off = (cj - [x0, y0]) * scale
+        px, py = int(round(target[0] - off[0])), int(round(target[1] - off[1]))
+        canvas = np.asarray(gi, np.float32).copy()
+        (H, W), (ch, cw) = canvas.shape, crop.shape
+        ax0, ay0, ax1, ay1 = max(px, 0), max(py, 0), min(px + cw, W), min(py + ch, H)
+        if ax1 - ax0 < 0.8 * cw or ay1 - ay0 < 0.8 * ch:
+            continue
+        canvas[ay0:ay1, ax0:ax1] = crop[ay0 - py:ay1 - py, ax0 - px:ax1 - px]
+        small = (np.asarray(pj, np.float64)[CORNERS] - [x0, y0]) * scale + [px, py]
+        big = np.asarray(pi, np.float64)[CORNERS]
+        if not ((small >= 0).all() and (small[:, 0] < W).all() and (small[:, 1] < H).all()):
+            continue
+        if ((big[:, 0] >= ax0) & (big[:, 0] < ax1) & (big[:, 1] >= ay0) &
+                (big[:, 1] < ay1)).any():
+            continue
+        out.append((canvas, small, big))
+    return out
+
+
+def composite_summary(det, pictures, config, thresholds=THRESHOLDS):
+    """{str(t): {small_found, big_found, wrong_per_picture}} of ``det.detect`` (``config``,
+    threshold 0) on :func:`composites`' pictures: the shares of pictures with a box of p >= t
+    holding the small face's corners, the big face's, and the boxes of p >= t holding
+    neither, per picture."""
+    loose = replace(config, threshold=0.0)
+    rows = []
+    for grey, small, big in pictures:
+        rows.append([(d.score, box_holds(d.box, small), box_holds(d.box, big))
+                     for d in det.detect(grey, loose)])
+    n = max(len(rows), 1)
+    return {str(t): {"small_found": round(sum(any(p >= t and s for p, s, _ in r)
+                                                  for r in rows) / n, 4),
+                     "big_found": round(sum(any(p >= t and b for p, _, b in r)
+                                                for r in rows) / n, 4),
+                     "wrong_per_picture": round(sum(sum(p >= t and not (s or b)
+                                                        for p, s, b in r) for r in rows) / n, 4)}
+            for t in thresholds}
 
 
 def _remembered(det):
@@ -253,6 +322,10 @@ def main(argv=None):
                     help="choose the split decision of a file with a re-scorer among these "
                          "by 5-fold cross-validation over the calibration people, by person "
                          "(image only, with the copies and turned by 25 degrees)")
+    ap.add_argument("--composites", type=int, default=0, metavar="N",
+                    help="search N tries of pictures with a second calibration face pasted "
+                         "small beside the face (composites; 0: none)")
+    ap.add_argument("--seed", type=int, default=19, help="the composites' seed")
     ap.add_argument("--misses", action="store_true", help="list the faces missed at p >= 0.1")
     ap.add_argument("--quick", action="store_true", help="the first 60 calibration faces")
     ap.add_argument("--json", default=None, help="also write the figures to this file")
@@ -286,6 +359,25 @@ def main(argv=None):
         if args.weights else load_detector()
     config = DetectionConfig(proposals="hog") if args.copies or args.roll else \
         DetectionConfig(proposals="hog", roll_angles=(), mirror=False)
+    if args.composites:
+        pictures = composites(faces, args.composites, args.seed)
+        t0 = time.process_time()
+        with constants(dict(args.set)):
+            figures = composite_summary(det, pictures, config)
+        log(f"{len(pictures)} composites of {args.composites} tries (seed {args.seed}), "
+            f"settings {dict(args.set) or 'as shipped'}"
+            f"{', copies' if args.copies else ''}, {time.process_time() - t0:.1f} s CPU")
+        for t, f in figures.items():
+            print(f"p >= {t}: small face found {100 * f['small_found']:.2f}%  big face "
+                  f"{100 * f['big_found']:.2f}%  wrong boxes a picture "
+                  f"{f['wrong_per_picture']:.4f}")
+        if args.json:
+            with open(args.json, "w") as f:
+                json.dump({"composites": len(pictures), "tries": args.composites,
+                           "seed": args.seed, "copies": args.copies,
+                           "settings": {k: repr(v) for k, v in args.set},
+                           "figures": figures}, f, indent=1)
+        return 0
     if args.copies_threshold is not None:
         config = replace(config, copies_threshold=args.copies_threshold)
     settings = dict(args.set)
