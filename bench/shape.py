@@ -243,6 +243,8 @@ def main():
     ap.add_argument("--point-vertices", choices=("model", "measured"), default=None,
                     help="ReconstructionConfig.point_vertices of the 'automatic' row "
                          "(default: the config's default)")
+    ap.add_argument("--decimals", type=int, default=2,
+                    help="decimals of the method rows' mean mm (default 2)")
     args = ap.parse_args()
     import ast
 
@@ -369,7 +371,8 @@ def main():
             px = "-" if not automatic else "{:.2f}".format(np.mean(
                 [np.linalg.norm(np.subtract(r.landmarks[n], given[n])) for n in r.landmarks]))
             fyaw = euler_from_rotation(r.pose.rotation)[1]
-            print(f"{yaw:4.0f} {name:24s} {err.mean():8.2f} {np.median(err):7.2f} "
+            mean = f"{err.mean():.{args.decimals}f}"
+            print(f"{yaw:4.0f} {name:24s} {mean:>8s} {np.median(err):7.2f} "
                   f"{np.percentile(err, 90):6.2f} {px:>9s} {fyaw:10.1f} {secs:5.1f}")
 
 

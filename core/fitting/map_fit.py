@@ -36,7 +36,8 @@ The face's outline (beyond the paper): the 17 jaw-line points o_k of the iBUG 68
 given and ``outline`` is "dynamic", enter the same linear system as the points, each on the
 vertex of its stretch of the jaw that ``outline_match``'s rule picks for the current shape
 and pose and that projects nearest to it (``core.fitting.outline.outline_vertices``: dynamic
-correspondence, as eos does; "edge" keeps the jaw's underside and the neck out), matched
+correspondence, as eos does; "edge" keeps the jaw's underside and the neck out; "level"
+takes the contour vertex at the fixed vertex's level along the jaw, whatever the point), matched
 anew every pass once the inner points' fit has converged (or used ``passes``: its state is
 the outline's start), for up to ``passes`` more; their residuals weigh 1 /
 ``outline_variance`` (and, with ``outline_huber``, less where a point lies far: Huber's
@@ -121,8 +122,10 @@ class LandmarkFitConfig:
     weighs huber / residual of its weight (Huber's norm by reweighting: a jaw point the
     descent put off the face pulls less); None: plain least squares;
     outline_match: the "dynamic" outline's rule (``outline_vertices``' mode): "contour" (the
-    stretch's occluding contour) or "edge" (the contour above the jaw line or less than
-    ``outline_beneath`` cm beneath it, and the jaw line itself: no underside, no neck);
+    stretch's occluding contour, nearest the point), "edge" (the contour above the jaw line
+    or less than ``outline_beneath`` cm beneath it, and the jaw line itself: no underside,
+    no neck) or "level" (the stretch's contour vertex at the fixed vertex's level along the
+    jaw, ``core.fitting.outline.level_vertices``: the point slides across the jaw only);
     outline_pose: whether the outline's points move the camera too, or (False) the camera
     is the inner points' alone for each shape (the outline shapes identity and expression);
     outline_far: with ``outline`` "fixed", a yaw in degrees (None: off, the fixed vertices

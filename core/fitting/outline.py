@@ -18,6 +18,11 @@ own edge; nothing deeper: no underside or neck vertex), and the
 jaw line's own vertices of the stretch that do not face away; each point takes the one that
 projects nearest (on the jaw line it slides along the line, as eos's contour does).
 
+The "level" rule (``mode="level"``): the point's own position plays no part; each takes
+the stretch's occluding-contour vertex at its fixed vertex's level along the jaw (the
+contour vertex across the jaw from the fixed vertex, ``level_vertices``), so it keeps the
+fixed vertex's hold along the jaw and slides only across it, onto the silhouette.
+
 The far side (``far_side``, ``ContourPatch(far=...)``): the fixed vertices for the chin and
 the near side, the rule above only for the far half of the jaw (the side turned away from
 the camera, by the current pose's yaw), and only once |yaw| exceeds a threshold.
@@ -32,10 +37,10 @@ from ..texture.rendering import vertex_normals as _vertex_normals
 
 __all__ = ["OUTLINE", "OUTLINE_MATCHES", "outline_candidates", "outline_vertices",
            "contour_patch", "jaw_line", "edge_candidates", "ContourPatch", "far_side",
-           "FAR_HALVES", "fixed_vertices"]
+           "FAR_HALVES", "fixed_vertices", "level_vertices"]
 
 #: The correspondence rules of ``outline_vertices``.
-OUTLINE_MATCHES = ("contour", "edge")
+OUTLINE_MATCHES = ("contour", "edge", "level")
 
 #: The iBUG 68 indices of the outline (jaw-line) points, subject's right ear to left ear.
 OUTLINE = tuple(range(17))
@@ -52,6 +57,9 @@ _RADIUS_CM = 4.5
 _BENEATH_CM = 1.0
 #: |camera normal . view| below this is on the occluding contour.
 _CONTOUR_COS = 0.3
+#: The "level" rule's strip (cm, half-width along the jaw) about the fixed vertex's level:
+#: about one mesh edge (the jaw line's median edge is 0.48 cm on the mean face).
+_LEVEL_CM = 0.5
 
 
 def outline_candidates(model, radius=_RADIUS_CM):
@@ -167,11 +175,14 @@ def outline_vertices(points, vertices, normals, pose, model, seen=None, contour_
     vertices, or at least the face region's); pose: the current ``Pose``; seen (N,) bool or
     None: which vertices the z-buffer shows (None: all); mode: "contour" (the stretch's
     occluding-contour vertices) or "edge" (the contour above the jaw line, or less than
-    ``beneath`` cm beneath it, and the jaw line itself: ``edge_candidates``).  A point whose
-    stretch has no candidate keeps its fixed vertex (``model.landmarks68``).
+    ``beneath`` cm beneath it, and the jaw line itself: ``edge_candidates``) or "level"
+    (``level_vertices``: the contour vertex at the fixed vertex's level; ``points`` unused).
+    A point whose stretch has no candidate keeps its fixed vertex (``model.landmarks68``).
     """
     if mode not in OUTLINE_MATCHES:
         raise ValueError(f"outline_vertices: mode is one of {OUTLINE_MATCHES}; got {mode!r}")
+    if mode == "level":
+        return level_vertices(vertices, normals, pose, model, seen, contour_cos)
     q = np.asarray(points, np.float64).reshape(-1, 2)
     facing = normals @ pose.rotation[2]                      # cosine with the view direction
     out = fixed_vertices(model)
@@ -191,6 +202,46 @@ def outline_vertices(points, vertices, normals, pose, model, seen=None, contour_
             continue
         p = pose.project(vertices[cand])
         out[j] = cand[np.argmin(((p - q[j]) ** 2).sum(1))]
+    return out
+
+
+def level_vertices(vertices, normals, pose, model, seen=None, contour_cos=_CONTOUR_COS,
+                   band=_LEVEL_CM):
+    """(17,) int64: per outline point, the occluding-contour vertex of its stretch
+    (``outline_candidates``, |normal . view| < contour_cos, seen) at its fixed vertex's
+    level along the jaw, for the current shape and pose; no photo point enters.
+
+    The measure, in the image: the jaw's direction at point j is t_j, the unit direction from
+    the projection of fixed vertex j-1 to that of j+1 (j to j+1 at point 0, j-1 to j at 16);
+    a candidate's level is t_j . (p - p_j) / scale (cm along the jaw from the fixed vertex's
+    projection p_j; where the jaw runs upright, as on the sides, the difference in image
+    height).  Of the candidates within ``band`` cm of level 0 the outermost is taken (largest
+    n_j . p, n_j perpendicular to t_j and pointing away from the mean of the 17 fixed
+    vertices' projections: the silhouette at that level); none there: the candidate of the
+    smallest |level|; none at all: the fixed vertex.  vertices (N,3) cm, normals (N,3)
+    unit, model axes, at least at the stretches' vertices; seen (N,) bool or None (all)."""
+    out = fixed_vertices(model)
+    P = pose.project(vertices[out])                                     # (17,2) px
+    middle = P.mean(0)
+    facing = normals @ pose.rotation[2]
+    last = len(OUTLINE) - 1
+    for j, cand in enumerate(outline_candidates(model)):
+        ok = np.abs(facing[cand]) < contour_cos
+        if seen is not None:
+            ok &= seen[cand]
+        cand = cand[ok]
+        if len(cand) == 0:
+            continue
+        t = P[min(j + 1, last)] - P[max(j - 1, 0)]
+        t /= max(np.linalg.norm(t), 1e-12)
+        n = np.array([-t[1], t[0]])
+        if n @ (P[j] - middle) < 0:
+            n = -n
+        d = pose.project(vertices[cand]) - P[j]
+        level = np.abs(d @ t) / pose.scale
+        inside = level <= band
+        out[j] = (cand[inside][np.argmax(d[inside] @ n)] if inside.any()
+                  else cand[np.argmin(level)])
     return out
 
 
@@ -216,7 +267,8 @@ class ContourPatch:
     """The outline candidates' patch of the face mesh (``contour_patch``) with the model's
     bases there (the first K identity modes, the expression shapes ``chosen`` (indices)),
     for ``outline_vertices`` on the current shape: ``match(outline (17,2) px, c (K,),
-    e (len(chosen),), pose)`` -> (17,) int64 model vertices, by rule ``mode``; with ``far``
+    e (len(chosen),), pose)`` -> (17,) int64 model vertices, by rule ``mode`` ("contour",
+    "edge" or "level", ``outline_vertices``); with ``far``
     (degrees, not None) only the points ``far_side(pose, far)`` names go by the rule, every
     other on its fixed vertex (``model.landmarks68``)."""
 
