@@ -275,7 +275,7 @@ def photos(count, weights, people="validation", field="image_weight", colour_dir
 
 
 def jaw_photos(count, people="validation", fits=None, outline_net=None, overrides=None,
-               rows=None, point_vertices="model", jaw_edges=False):
+               rows=None, point_vertices="model", jaw_edges=False, against=None):
     """Real photos, the point fit to the AUTOMATIC points: faces68 validation people (or
     ``people="calibration"``, to choose on), one photo each, the first ``count``; each
     searched as ``python -m core reconstruct`` searches it (``core.pipeline.locate_points``:
@@ -297,7 +297,9 @@ def jaw_photos(count, people="validation", fits=None, outline_net=None, override
     ``rows``: the names of the rows to run (None: all); ``point_vertices``: the vertices the
     found points are fitted on ("model" or "measured", ``core.landmarks.vertices``);
     ``jaw_edges``: the outline moved onto the photo's colour steps (``core.landmarks.
-    jaw_edges``, its default settings) before every fit."""
+    jaw_edges``, its default settings) before every fit; ``against``: a row's name (None:
+    none) the others are also compared with photo by photo (the jaw's median change and the
+    share of photos nearer than that row's, by both scores)."""
     from core.errors import NoFaceFound
     from core.fitting.map_fit import measured_variance
     from core.fitting.outline import outline_vertices
@@ -370,6 +372,17 @@ def jaw_photos(count, people="validation", fits=None, outline_net=None, override
               f"{np.median(a[:, 1]):8.2f} {np.mean(change < 0):10.2f} {np.median(change):+10.4f} "
               f"{np.median(a[:, 2]):6.2f} {np.median(a[:, 3]):8.4f} "
               f"{np.percentile(a[:, 3], 90):6.3f} {np.mean(a[:, 3] < base[:, 3]):6.2f}")
+    if against in scores:
+        ref = np.array(scores[against])
+        print(f"against {against}, photo by photo: jaw change (median), share nearer; jaw edge "
+              "the same; photos whose jaw changed")
+        for name in fits:
+            if name != against:
+                a = np.array(scores[name])
+                print(f"{name:>20s} {np.median(a[:, 0] - ref[:, 0]):+10.4f} "
+                      f"{np.mean(a[:, 0] < ref[:, 0]):6.2f} "
+                      f"{np.median(a[:, 3] - ref[:, 3]):+10.4f} {np.mean(a[:, 3] < ref[:, 3]):6.2f} "
+                      f"{int(np.sum(a[:, 0] != ref[:, 0])):4d}")
 
 
 def time_stage(runs=3, **overrides):
@@ -552,6 +565,9 @@ def photos_main():
     ap.add_argument("--jaw-edges", action="store_true",
                     help="with --automatic: move the outline onto the photo's colour steps "
                          "(core.landmarks.jaw_edges) before the fits")
+    ap.add_argument("--against", default=None, metavar="ROW",
+                    help="with --automatic: also compare every row with this one photo by "
+                         "photo (e.g. preset)")
     args = ap.parse_args()
     if args.photos == 0:
         return time_stage(**_literals(args.set))
@@ -564,7 +580,8 @@ def photos_main():
         return jaw_photos(args.photos, args.people, outline_net=args.outline_net,
                           overrides=_literals(args.fit),
                           rows=args.rows.split(",") if args.rows else None,
-                          point_vertices=args.point_vertices, jaw_edges=args.jaw_edges)
+                          point_vertices=args.point_vertices, jaw_edges=args.jaw_edges,
+                          against=args.against)
     overrides = _literals(args.set)
     photos(args.photos, [float(w) for w in args.weights.split(",")], args.people,
            args.weight_field, args.colour, **overrides)
