@@ -10,25 +10,11 @@ from core.training import hog_evaluation as he
 from core.training.detector_common import CORNERS
 from core.training.hog_detector import face_box
 
+from hog_toy_faces import toy_faces
+
 
 def _faces(rng, n=4):
-    """n synthetic grey photos (240x260) each with one bright oval face of the same geometry,
-    its 68 points (the eye and mouth corners and the nose tip set) and its window."""
-    from core.detection.scoring import WINDOW
-    from core.training.detector_common import face_window
-    out = []
-    for i in range(n):
-        y, x = np.mgrid[0:240, 0:260].astype(np.float64)
-        cx, cy = 130 + 4 * i, 120
-        img = 60 + 120 * np.exp(-(((x - cx) / 28) ** 2 + ((y - cy) / 36) ** 2))
-        p = np.zeros((68, 2))
-        p[36], p[39], p[42], p[45] = (cx - 20, cy - 8), (cx - 8, cy - 8), (cx + 8, cy - 8), \
-            (cx + 20, cy - 8)
-        p[30], p[48], p[54] = (cx, cy + 6), (cx - 10, cy + 18), (cx + 10, cy + 18)
-        img += rng.normal(0, 2, img.shape)
-        x0, y0, S = face_window(p)
-        out.append((img.astype(np.float32), p, np.array([x0, y0, WINDOW * S])))
-    return out
+    return toy_faces(rng, n, shape=(240, 260), features=False)
 
 
 def test_composites_are_seeded_and_put_the_small_face_where_drawn():

@@ -10,29 +10,11 @@ import numpy as np
 from core.detection.proposals import Pyramid
 from core.training import hog_detector as hd
 
+from hog_toy_faces import toy_faces
+
 
 def _faces(rng, n=3):
-    """n synthetic grey photos (120x140) with a bright oval and dark eyes and a mouth, their
-    68 points (only the eye corners, nose tip and mouth corners matter here) and windows."""
-    from core.training.detector_common import face_window
-    from core.detection.scoring import WINDOW
-    out = []
-    for i in range(n):
-        y, x = np.mgrid[0:120, 0:140].astype(np.float64)
-        cx, cy = 70 + 4 * i, 60
-        img = 60 + 120 * np.exp(-(((x - cx) / 28) ** 2 + ((y - cy) / 36) ** 2))
-        p = np.zeros((68, 2))
-        p[36], p[39], p[42], p[45] = (cx - 20, cy - 8), (cx - 8, cy - 8), (cx + 8, cy - 8), \
-            (cx + 20, cy - 8)
-        p[30], p[48], p[54] = (cx, cy + 6), (cx - 10, cy + 18), (cx + 10, cy + 18)
-        for a, b in ((36, 39), (42, 45)):
-            ex, ey = p[[a, b]].mean(0)
-            img -= 70 * np.exp(-(((x - ex) / 5) ** 2 + ((y - ey) / 3) ** 2))
-        img -= 60 * np.exp(-(((x - cx) / 10) ** 2 + ((y - cy - 18) / 3) ** 2))
-        img += rng.normal(0, 2, img.shape)
-        x0, y0, S = face_window(p)
-        out.append((img.astype(np.float32), p, np.array([x0, y0, WINDOW * S])))
-    return out
+    return toy_faces(rng, n)
 
 
 def _old_positives(faces, rng, copies=3):
