@@ -25,7 +25,7 @@ from ..texture.shading import linear_to_srgb
 from .map_fit import OBSERVABLE_EXPRESSIONS
 from .outline import outline_vertices
 
-__all__ = ["SyntheticFace", "synthetic_face", "similarity_error_mm"]
+__all__ = ["SyntheticFace", "synthetic_face", "synthetic_geometry", "similarity_error_mm"]
 
 #: Regions drawn (the skin and the eyeballs behind the lids).
 _DRAWN = ("face", "head_and_neck", "eyeball_left", "eyeball_right")
@@ -69,16 +69,14 @@ def _albedo(model, colour, rng):
     return a, np.zeros(0)
 
 
-def synthetic_face(model, colour, rng, width=640, height=480, max_yaw=30.0, noise=2.0,
-                   point_noise=1.5, expressions=OBSERVABLE_EXPRESSIONS, face_height=0.45,
-                   occlusion=False):
-    """A ``SyntheticFace`` drawn with ``rng`` (numpy Generator).  noise: the picture's
-    Gaussian noise, sRGB levels of 255; point_noise: the points', px; face_height: the
-    mean face's height (chin to brows, 12 cm) as a share of the picture's height;
-    occlusion: render the head's occlusion of its light (the module docstring; draws
-    nothing more from rng, so the same face as without)."""
-    K = model.n_identity
-    c = rng.normal(0, 1, K)
+def synthetic_geometry(model, rng, width=640, height=480, max_yaw=30.0,
+                       expressions=OBSERVABLE_EXPRESSIONS, face_height=0.45):
+    """The face's geometry, the first draws ``synthetic_face`` makes with ``rng``: (c (K,)
+    identity, e (E,) expression weights, X (N,3) cm the shape, the ``Pose``): three of
+    ``expressions`` at uniform [0, 0.5], pitch / yaw / roll uniform in +-10 / +-max_yaw /
+    +-8 degrees, the mean face's 12 cm at ``face_height`` of the picture's height, centred
+    with a shift of 3% of its width (s.d.)."""
+    c = rng.normal(0, 1, model.n_identity)
     names = list(model.expression_names)
     e = np.zeros(len(names))
     for name in rng.choice(list(expressions), 3, replace=False):
@@ -87,11 +85,23 @@ def synthetic_face(model, colour, rng, width=640, height=480, max_yaw=30.0, nois
     R = rotation_from_euler(rng.uniform(-10, 10), rng.uniform(-max_yaw, max_yaw),
                             rng.uniform(-8, 8))
     scale = face_height * height / 12.0
-    centre = X[model.landmarks68[[27, 30, 33, 8]]].mean(0)
-    rc = R @ centre
+    rc = R @ X[model.landmarks68[[27, 30, 33, 8]]].mean(0)
     t = np.array([width / 2 - scale * rc[0], height / 2 + scale * rc[1]])
     t += rng.normal(0, 0.03 * width, 2)
-    pose = Pose(R, scale, t)
+    return c, e, X, Pose(R, scale, t)
+
+
+def synthetic_face(model, colour, rng, width=640, height=480, max_yaw=30.0, noise=2.0,
+                   point_noise=1.5, expressions=OBSERVABLE_EXPRESSIONS, face_height=0.45,
+                   occlusion=False):
+    """A ``SyntheticFace`` drawn with ``rng`` (numpy Generator).  noise: the picture's
+    Gaussian noise, sRGB levels of 255; point_noise: the points', px; face_height: the
+    mean face's height (chin to brows, 12 cm) as a share of the picture's height;
+    occlusion: render the head's occlusion of its light (the module docstring; draws
+    nothing more from rng, so the same face as without)."""
+    c, e, X, pose = synthetic_geometry(model, rng, width, height, max_yaw, expressions,
+                                       face_height)
+    R = pose.rotation
     albedo, b = _albedo(model, colour, rng)
     eyes = np.r_[model.region_vertices("eyeball_left"), model.region_vertices("eyeball_right")]
     albedo[eyes] = [0.55, 0.5, 0.48]

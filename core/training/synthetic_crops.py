@@ -179,28 +179,16 @@ def render_face(model, colour, rng, config=SyntheticCropConfig(), photos=()):
 def face_geometry(model, rng, config=SyntheticCropConfig()):
     """The shape and camera of the face ``render_face(model, colour, rng, config)`` draws,
     without drawing its pictures: (vertices (N, 3) cm, model coordinates; the ``Pose``).
-    Replays the random draws ``render_face`` and ``core.fitting.synthetic.synthetic_face``
-    make before either renders (the picture's side, identity, three expressions, the turn,
-    the shift), so a face's targets can be projected again from other vertices without
-    rendering it (``tests/core/training/test_synthetic_geometry.py`` holds it to
-    ``render_face``'s face)."""
-    from ..fitting.map_fit import OBSERVABLE_EXPRESSIONS
-    from ..model.camera import Pose, rotation_from_euler
+    The picture's side, then ``core.fitting.synthetic.synthetic_geometry``, the draws
+    ``render_face`` makes before it renders, so a face's targets can be projected again from
+    other vertices without rendering it (``tests/core/training/test_descent_nose.py`` holds
+    it to ``render_face``'s face)."""
+    from ..fitting.synthetic import synthetic_geometry
     c = config
     size = int(round(np.exp(rng.uniform(*np.log(c.sizes)))))
-    ident = rng.normal(0, 1, model.n_identity)
-    names = list(model.expression_names)
-    e = np.zeros(len(names))
-    for name in rng.choice(list(OBSERVABLE_EXPRESSIONS), 3, replace=False):
-        e[names.index(name)] = rng.uniform(0.0, 0.5)
-    X = model.shape(ident, e).astype(np.float64)
-    R = rotation_from_euler(rng.uniform(-10, 10), rng.uniform(-c.max_yaw, c.max_yaw),
-                            rng.uniform(-8, 8))
-    scale = c.face_height * size / 12.0
-    rc = R @ X[model.landmarks68[[27, 30, 33, 8]]].mean(0)
-    t = np.array([size / 2 - scale * rc[0], size / 2 + scale * rc[1]])
-    t += rng.normal(0, 0.03 * size, 2)
-    return X, Pose(R, scale, t)
+    _, _, X, pose = synthetic_geometry(model, rng, size, size, c.max_yaw,
+                                       face_height=c.face_height)
+    return X, pose
 
 
 def frame_crop(image, p68, rng, regions=None):
