@@ -35,7 +35,7 @@ from functools import lru_cache
 import numpy as np
 
 from .crop import REFERENCE_SIZE, crop_square, rotation
-from . import hog_proposals
+from . import hog_context, hog_proposals
 from .hog_proposals import HogScanner
 from .proposals import best_windows, box_overlap, nms
 from .scoring import READ_VERSIONS, REMAKE
@@ -205,14 +205,16 @@ class Detector(HogScanner):
     def _look(self, grey, config, frame):
         """The faces of ``grey`` by ``config``'s proposal stage, best first: the image as it
         is, and its copies where it holds no face of ``config.copies_below`` (the HOG stage's
-        then less those the beside rule leaves out, ``hog_proposals.HOG_BESIDE``)."""
+        then less those the beside rule leaves out, ``hog_proposals.HOG_BESIDE``, and those
+        the context stage leaves out, ``hog_proposals.HOG_CONTEXT``)."""
         found = self._search(grey, config, frame)
         if (config.roll_angles or config.mirror) and not (
                 found and found[0].score >= config.copies_below):
             found = _one_per_face(found + self._search_copies(grey, config, frame),
                                   config.overlap)
         if self.proposals(config) == "hog":
-            found = _beside_better(found, hog_proposals.HOG_BESIDE)
+            found = hog_context.context_better(
+                _beside_better(found, hog_proposals.HOG_BESIDE), grey, hog_proposals.HOG_CONTEXT)
         return found
 
     def _search_copies(self, grey, config, frame):

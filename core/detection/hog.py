@@ -33,7 +33,8 @@ from ..io.imageops import bilinear_sample
 
 __all__ = ["CELL", "STRIDE", "BINS", "TEMPLATE", "CONTEXT", "CLIP", "STEP", "hog_features",
            "responses", "coarse_responses", "responses_at", "cascade_responses",
-           "mirror_filter", "template_side", "level_boxes", "square_features", "MARGIN"]
+           "mirror_filter", "template_side", "level_boxes", "square_features", "MARGIN",
+           "turned_square_features"]
 
 #: Cell side, level px.
 CELL = 4
@@ -271,6 +272,27 @@ def square_features(pyramid, cx, cy, box, template=TEMPLATE, mirror=False):
     u = (np.arange(n) + 0.5) * s - 0.5
     half = template_side(template) / 2 + MARGIN
     X, Y = np.meshgrid(cx - half * s + u, cy - half * s + u)
+    patch = bilinear_sample(base, (X - (m - 1) / 2) / m, (Y - (m - 1) / 2) / m)
+    F = hog_features(patch[:, ::-1] if mirror else patch)
+    k, i = CELL // STRIDE, MARGIN // STRIDE
+    return F[i:i + template * k:k, i:i + template * k:k]
+
+
+def turned_square_features(pyramid, cx, cy, box, angle, template=TEMPLATE, mirror=False):
+    """:func:`square_features` of a face box rolled by ``angle`` degrees about its centre
+    (a Detection's ``angle``, ``core.detection.crop``'s convention: the square's offset o
+    from the centre lies at centre + rotation(angle) o in the image), the square sampled
+    upright in the face's frame; angle 0 gives :func:`square_features` exactly."""
+    if not angle:
+        return square_features(pyramid, cx, cy, box, template, mirror)
+    s = box * CONTEXT / template_side(template)
+    n = template_side(template) + 2 * MARGIN
+    m, base = pyramid.base(s)
+    half = template_side(template) / 2 + MARGIN
+    U, V = np.meshgrid((np.arange(n) + 0.5) * s - half * s, (np.arange(n) + 0.5) * s - half * s)
+    a = np.radians(float(angle))
+    X = cx - 0.5 + np.cos(a) * U - np.sin(a) * V
+    Y = cy - 0.5 + np.sin(a) * U + np.cos(a) * V
     patch = bilinear_sample(base, (X - (m - 1) / 2) / m, (Y - (m - 1) / 2) / m)
     F = hog_features(patch[:, ::-1] if mirror else patch)
     k, i = CELL // STRIDE, MARGIN // STRIDE

@@ -31,7 +31,8 @@ from ..errors import InvalidInput
 __all__ = ["HogScanner", "HOG_MAX", "HOG_OVERLAP", "HOG_REACH", "HOG_CLIMB", "HOG_FIRST",
            "HOG_FULL", "HOG_INSIDE", "HOG_INNER", "INNER_BELOW", "INNER_MAX",
            "INNER_FULL", "INNER_ACCEPT", "INNER_GRID", "CLIMB_FROM", "HOG_FLOOR",
-           "RESCORE_CONTEXT", "HOG_RESCORE", "HOG_SPLIT", "HOG_BESIDE", "BESIDE_RULE"]
+           "RESCORE_CONTEXT", "HOG_RESCORE", "HOG_SPLIT", "HOG_BESIDE", "BESIDE_RULE",
+           "HOG_CONTEXT"]
 
 #: At most this many HOG proposals (the best groups) per image go to the SVM.
 HOG_MAX = 30
@@ -95,6 +96,10 @@ HOG_SPLIT = None
 HOG_BESIDE = None
 #: The rule tried on the calibration people (docs/detection.md, session 18).
 BESIDE_RULE = (0.75, 1.0, 0.0, 0.5)
+#: The context stage (``core.detection.hog_context``: where the beside rule looks, a face
+#: whose surroundings' score is below a threshold is left out): None or False off; True
+#: the file's threshold (core/weights/hog_context.json); a number that threshold.
+HOG_CONTEXT = None
 #: The arrays of a file's inner search grid (format 6, optional; HOG_INNER's three entries).
 INNER_ARRAYS = ("hog_inner_sides", "hog_inner_dx", "hog_inner_dy")
 

@@ -49,7 +49,7 @@ from .detector_common import fit_platt_features
 
 __all__ = ["calibration_records", "evaluate", "summary", "constants", "on_head",
            "turned_faces", "holds_turned", "split_validation", "choose_split", "composites",
-           "composite_summary", "main"]
+           "composite_summary", "paste_weight", "paste", "main"]
 
 #: The thresholds reported (the detector's 0.1 and the copies' 0.5 among them).
 THRESHOLDS = (0.1, 0.2, 0.5, 0.7)
@@ -142,7 +142,8 @@ def summary(per_face, thresholds=THRESHOLDS):
     return out
 
 
-def composites(faces, tries, seed=19, shares=(0.4, 0.75), reach=(0.6, 1.0)):
+def composites(faces, tries, seed=19, shares=(0.4, 0.75), reach=(0.6, 1.0), feather=0.0,
+               donors=None):
     """[(picture (H, W) float32, the small face's six corners (6, 2), the big face's (6, 2))]
     of up to ``tries`` draws: a calibration photo (the big face) with another calibration
     face (its face box grown 1.4 times) resized so that its box side is a share (uniform in
@@ -150,13 +151,23 @@ def composites(faces, tries, seed=19, shares=(0.4, 0.75), reach=(0.6, 1.0)):
     ``reach``, big face box sides) to the left or right of the big face's box centre and 0.1
     sides below it; a draw is dropped when the pasted square would be cut by the picture's
     border by more than a fifth, the small face's corners would leave the picture or the big
-    face's would be covered.  Seeded (``seed``)."""
+    face's would be covered.  Seeded (``seed``).  ``feather`` > 0 blends the pasted square
+    in (:func:`paste`: its weight falls from 1 to 0 over the outer ``feather`` of the
+    distance from the small face's centre to the square's edge, and as far inside a
+    border where the donor photo cut it) instead of pasting it with a hard edge (0, as
+    session 18's check).  ``donors`` [(grey, p68, window)]: the pasted faces are drawn from
+    these instead of ``faces`` (another draw order; the trainer's decoys, a square of a
+    photo away from its face, come this way: ``core.training.hog_context``)."""
     import cv2
     rng = np.random.default_rng(seed)
     out = []
     for _ in range(tries):
-        i, j = rng.choice(len(faces), 2, replace=False)
-        (gi, pi, wi), (gj, pj, wj) = faces[i], faces[j]
+        if donors is None:
+            i, j = rng.choice(len(faces), 2, replace=False)
+            (gi, pi, wi), (gj, pj, wj) = faces[i], faces[j]
+        else:
+            i, j = rng.integers(len(faces)), rng.integers(len(donors))
+            (gi, pi, wi), (gj, pj, wj) = faces[i], donors[j]
         fi, fj = face_box(wi), face_box(wj)
         share, dist, side = rng.uniform(*shares), rng.uniform(*reach), rng.choice([-1, 1])
         scale = share * fi[2] / fj[2]
@@ -174,7 +185,9 @@ def composites(faces, tries, seed=19, shares=(0.4, 0.75), reach=(0.6, 1.0)):
         ax0, ay0, ax1, ay1 = max(px, 0), max(py, 0), min(px + cw, W), min(py + ch, H)
         if ax1 - ax0 < 0.8 * cw or ay1 - ay0 < 0.8 * ch:
             continue
-        canvas[ay0:ay1, ax0:ax1] = crop[ay0 - py:ay1 - py, ax0 - px:ax1 - px]
+        weight = paste_weight(crop.shape, off, half * scale, (x0 > 0, y0 > 0,
+                              x1 < gj.shape[1], y1 < gj.shape[0]), feather)
+        paste(canvas, crop, weight, px, py, (ax0, ay0, ax1, ay1))
         small = (np.asarray(pj, np.float64)[CORNERS] - [x0, y0]) * scale + [px, py]
         big = np.asarray(pi, np.float64)[CORNERS]
         if not ((small >= 0).all() and (small[:, 0] < W).all() and (small[:, 1] < H).all()):
@@ -184,6 +197,33 @@ def composites(faces, tries, seed=19, shares=(0.4, 0.75), reach=(0.6, 1.0)):
             continue
         out.append((canvas, small, big))
     return out
+
+
+def paste_weight(shape, centre, half, uncut, feather):
+    """The weight (h, w) float32 of a pasted square of ``shape`` (h, w) whose face centre is
+    ``centre`` (x, y) and half-side ``half``, px of the square: 1 everywhere with ``feather``
+    0; else 1 within (1 - feather) half of the centre, falling to 0 at half (a raised
+    cosine), and likewise within feather half of each border the donor photo cut (``uncut``
+    (left, top, right, bottom) False there; True: the square's own edge, already at the
+    round fall)."""
+    h, w = shape
+    if feather <= 0:
+        return np.ones((h, w), np.float32)
+    X, Y = np.meshgrid(np.arange(w) + 0.5, np.arange(h) + 0.5)
+    ramp = np.clip((1.0 - np.hypot(X - centre[0], Y - centre[1]) / half) / feather, 0, 1)
+    for cut, dist in zip(uncut, (X, Y, w - X, h - Y)):
+        if not cut:
+            ramp = np.minimum(ramp, np.clip(dist / (feather * half), 0, 1))
+    return (0.5 - 0.5 * np.cos(np.pi * ramp)).astype(np.float32)
+
+
+def paste(canvas, crop, weight, px, py, area):
+    """Paste ``crop`` (h, w) with ``weight`` (h, w) into ``canvas`` (H, W) in place, its
+    top-left corner at (px, py), within ``area`` (x0, y0, x1, y1) of the canvas."""
+    ax0, ay0, ax1, ay1 = area
+    part = np.s_[ay0 - py:ay1 - py, ax0 - px:ax1 - px]
+    a = weight[part]
+    canvas[ay0:ay1, ax0:ax1] = a * crop[part] + (1 - a) * canvas[ay0:ay1, ax0:ax1]
 
 
 def composite_summary(det, pictures, config, thresholds=THRESHOLDS):

@@ -53,3 +53,37 @@ def test_the_summary_counts_each_face_and_the_boxes_on_neither():
     assert f["0.1"] == {"small_found": 1.0, "big_found": 1.0, "wrong_per_picture": 1.0}
     assert f["0.2"] == {"small_found": 1.0, "big_found": 1.0, "wrong_per_picture": 0.0}
     assert f["0.5"] == {"small_found": 0.0, "big_found": 1.0, "wrong_per_picture": 0.0}
+
+
+def test_a_feathered_paste_blends_the_square_in_and_none_is_the_hard_paste():
+    faces = _faces(np.random.default_rng(5))
+    hard = he.composites(faces, 30, seed=3)
+    again = he.composites(faces, 30, seed=3, feather=0.0)
+    soft = he.composites(faces, 30, seed=3, feather=0.3)
+    assert len(hard) == len(again) == len(soft) > 3
+    for (gh, sh, bh), (ga, _, _), (gs, ss, bs) in zip(hard, again, soft):
+        np.testing.assert_array_equal(gh, ga)
+        np.testing.assert_array_equal(sh, ss)
+        np.testing.assert_array_equal(bh, bs)
+        changed = gh != gs
+        assert changed.any()
+        # the small face's centre is pasted as it is; nothing outside the hard square moves
+        c = np.round(ss.mean(0)).astype(int)
+        assert gs[c[1], c[0]] == gh[c[1], c[0]]
+    w = he.paste_weight((40, 40), (20, 20), 20, (True,) * 4, 0.3)
+    assert w[20, 20] == 1 and w[0, 0] == 0 and 0 < w[20, 37] < 1
+    assert (np.diff(w[20, 20:]) <= 1e-7).all()           # falls from the centre out
+    cut = he.paste_weight((40, 40), (10, 20), 20, (False, True, True, True), 0.3)
+    assert cut[20, 0] < 0.05 and cut[20, 10] == 1 and cut[20, 1] > cut[20, 0]
+    np.testing.assert_array_equal(he.paste_weight((5, 7), (2, 2), 3, (True,) * 4, 0.0),
+                                  np.ones((5, 7), np.float32))
+
+
+def test_composites_from_donors_paste_the_donors_square():
+    faces = _faces(np.random.default_rng(6))
+    donors = [(np.full_like(g, 7.0), p, w) for g, p, w in faces]
+    got = he.composites(faces, 30, seed=4, donors=donors)
+    assert got
+    for grey, small, big in got:
+        c = np.round(small.mean(0)).astype(int)
+        assert abs(grey[c[1], c[0]] - 7.0) < 0.01
