@@ -59,8 +59,8 @@ from ..model.camera import Pose, rodrigues
 from ..texture.rendering import vertex_normals
 from .map_solver import box_qp as _box_qp, map_solve, skew_columns
 from .map_solver import map_solve_with_expression as _map_solve_with_expression
-from .outline import (OUTLINE, OUTLINE_MATCHES, ContourPatch, far_side, fixed_vertices,
-                      outline_vertices)
+from .outline import (OUTLINE, OUTLINE_MATCHES, TURN_POINTS, ContourPatch, far_side,
+                      fixed_vertices, outline_vertices, turn_variance)
 
 __all__ = ["LandmarkFitConfig", "LandmarkFit", "fit_landmarks", "fit_cost", "map_solve",
            "OBSERVABLE_EXPRESSIONS", "OUTLINE_MODES", "skew_columns", "measured_variance"]
@@ -132,7 +132,12 @@ class LandmarkFitConfig:
     throughout): where the current pose's |yaw| exceeds it, the far half of the jaw (the side
     turned away, ``core.fitting.outline.far_side``: points 10-16 for yaw above 0, 0-6 below)
     goes by ``outline_match``'s rule, re-matched every pass, the chin (7-9) and the near side
-    stay on their fixed vertices; at or under it the fit is the fixed one exactly."""
+    stay on their fixed vertices; at or under it the fit is the fixed one exactly;
+    outline_turn: (start, width) degrees, or () (off: the fit is the one without it
+    exactly): the outline points ``outline_turn_points`` names ("far", "near", "sides",
+    "all": ``core.fitting.outline.turn_variance``) have their variance times 1 + ((|yaw| -
+    start)_+ / width)^2 at the current pose's yaw, each pass and in the cost (a function of
+    the state: the fit returns its least-cost state, never worse than its start)."""
 
     eta: float = 0.09
     n_identity: int = 100
@@ -148,6 +153,8 @@ class LandmarkFitConfig:
     outline_beneath: float = 1.0
     outline_pose: bool = True
     outline_far: float = None
+    outline_turn: tuple = ()
+    outline_turn_points: str = "far"
 
     def __post_init__(self):
         if not self.eta > 0:
@@ -190,6 +197,16 @@ class LandmarkFitConfig:
                 isinstance(self.outline_far, (int, float)) and 0 <= self.outline_far < 90):
             raise InvalidInput("LandmarkFitConfig.outline_far is a yaw in degrees, 0 to 90, or "
                                f"None; got {self.outline_far!r}.")
+        if self.outline_turn != () and not (
+                isinstance(self.outline_turn, tuple) and len(self.outline_turn) == 2
+                and all(isinstance(x, (int, float)) for x in self.outline_turn)
+                and 0 <= self.outline_turn[0] < 90 and self.outline_turn[1] > 0):
+            raise InvalidInput("LandmarkFitConfig.outline_turn is (start, width) in degrees, "
+                               f"0 <= start < 90, width above 0, or (); got "
+                               f"{self.outline_turn!r}.")
+        if self.outline_turn_points not in TURN_POINTS:
+            raise InvalidInput("LandmarkFitConfig.outline_turn_points is one of "
+                               f"{', '.join(TURN_POINTS)}; got {self.outline_turn_points!r}.")
         if self.outline_variance and len(self.outline_variance) != len(OUTLINE):
             raise InvalidInput("LandmarkFitConfig.outline_variance has one entry per outline "
                                f"point ({len(OUTLINE)}) or none; got "
@@ -292,7 +309,7 @@ def fit_landmarks(points, vertex_ids, model, config=LandmarkFitConfig(), pose=No
             X0, B, Dx = (np.concatenate([X0_in, X0o]), np.concatenate([B_in, Bo]),
                          np.concatenate([Dx_in, Dxo]))
             qa = np.concatenate([q, outline])
-            w_out = weights_out
+            w_out = weights_out / _turn(config, pose)
             if config.outline_huber is not None:
                 r = np.linalg.norm(pose.project(X0o + Bo @ c + Dxo @ e) - outline, axis=1) / s
                 w_out = w_out * np.minimum(1.0, config.outline_huber / np.maximum(r, 1e-12))
@@ -368,10 +385,18 @@ def _cost(config, pose, c, e, X_in, q, X_out=None, outline=None):
     relative variance (no Huber)."""
     def term(X, p, v):
         r = ((pose.project(X) - p) / pose.scale) ** 2
-        return float((r.sum(1) / (np.asarray(v) if v else 1.0)).sum())
+        return float((r.sum(1) / (np.asarray(v) if len(v) else 1.0)).sum())
     cost = term(X_in, q, config.point_variance) + (
-        0.0 if X_out is None else term(X_out, outline, config.outline_variance))
+        0.0 if X_out is None else term(X_out, outline, np.asarray(
+            config.outline_variance or np.ones(len(OUTLINE))) * _turn(config, pose)))
     return cost + config.eta * (float(c @ c) + 2 / config.expression_mean * float(np.sum(e)))
+
+
+def _turn(config, pose):
+    """(17,) the factor on the outline's variances at ``pose`` (``outline_turn``; ones off)."""
+    if not config.outline_turn:
+        return np.ones(len(OUTLINE))
+    return turn_variance(pose, *config.outline_turn, config.outline_turn_points)
 
 
 def fit_cost(fit, points, vertex_ids, model, config=LandmarkFitConfig(), outline=None):

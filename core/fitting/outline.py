@@ -37,7 +37,7 @@ from ..texture.rendering import vertex_normals as _vertex_normals
 
 __all__ = ["OUTLINE", "OUTLINE_MATCHES", "outline_candidates", "outline_vertices",
            "contour_patch", "jaw_line", "edge_candidates", "ContourPatch", "far_side",
-           "FAR_HALVES", "fixed_vertices", "level_vertices"]
+           "FAR_HALVES", "fixed_vertices", "level_vertices", "TURN_POINTS", "turn_variance"]
 
 #: The correspondence rules of ``outline_vertices``.
 OUTLINE_MATCHES = ("contour", "edge", "level")
@@ -249,6 +249,29 @@ def fixed_vertices(model):
     """(17,) int64, a new array: the outline points' fixed model vertices
     (``model.landmarks68`` of ``OUTLINE``)."""
     return np.array(model.landmarks68[list(OUTLINE)], np.int64)
+
+
+#: The outline points ``turn_variance`` weighs down, by name.
+TURN_POINTS = ("far", "near", "sides", "all")
+
+
+def turn_variance(pose, start, width, points="far"):
+    """(17,) float: the factor on each outline point's variance for the current pose's yaw
+    (degrees, ``euler_from_rotation``): 1 + ((|yaw| - start)_+ / width)^2 for the points
+    ``points`` names ("far": the half turned away, ``FAR_HALVES`` by the yaw's sign; "near":
+    the other half; "sides": both halves, not the chin's 7-9; "all"), 1 for the others and
+    for all at |yaw| <= start.  Smooth in the yaw (the factor and its slope are continuous
+    at ``start``); start, width degrees, width > 0."""
+    if points not in TURN_POINTS:
+        raise ValueError(f"turn_variance: points is one of {TURN_POINTS}; got {points!r}")
+    yaw = euler_from_rotation(pose.rotation)[1]
+    factor = np.ones(len(OUTLINE))
+    grow = 1.0 + (max(abs(yaw) - start, 0.0) / width) ** 2
+    side = 1 if yaw > 0 else -1
+    which = {"far": FAR_HALVES[side], "near": FAR_HALVES[-side],
+             "sides": FAR_HALVES[1] + FAR_HALVES[-1], "all": OUTLINE}[points]
+    factor[list(which)] = grow
+    return factor
 
 
 def far_side(pose, threshold):
