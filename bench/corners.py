@@ -114,11 +114,9 @@ METHODS = ("regression", "classification", "full", "descent", "dlib")
 #: network alone where it holds an ensemble (``CnnConfig.members`` 1; at ``--single-blend``,
 #: by default "cnn"'s blend), "cnn_single_alone" that at blend 1; "cnn_b" and "cnn_b_alone" the
 #: same as "cnn" and "cnn_alone" with the weights of ``--cnn-weights-b`` (two trainings compared
-#: on one run of the stages: ``--paired cnn:cnn_b``); "matched" and "matched_cnn" "descent"
-#: and "cnn" with the last pass's crop made as sharp as a face of ``--match-eyes-px``
-#: (``CornerConfig.match_eyes_px``).
+#: on one run of the stages: ``--paired cnn:cnn_b``).
 VARIANTS = ("unmirrored", "once", "plain", "cnn", "cnn_alone", "cnn_single", "cnn_single_alone",
-            "cnn_b", "cnn_b_alone", "matched", "matched_cnn")
+            "cnn_b", "cnn_b_alone")
 #: Methods that give the six corners and the nose tip in original px from outside (all68
 #: holds only those seven of their 68).
 EXTERNAL = ("mediapipe",)
@@ -235,7 +233,7 @@ class Evaluation:
 
 
 def evaluate(records, methods, dl, models, rng=None, mediapipe=None, cnn=CNN, single=None,
-             cnn_b=None, match_eyes_px=43.0):
+             cnn_b=None):
     """Per method: estimates (n, 7, 2) crop px and seconds (n,); plus the true corners
     (n, 7, 2) crop px, the crops' zoom (n,) and how often dlib's and MediaPipe's detectors
     missed; and the 68-point truth and estimates (``Evaluation``).  ``mediapipe``: the cache
@@ -265,9 +263,7 @@ def evaluate(records, methods, dl, models, rng=None, mediapipe=None, cnn=CNN, si
                "cnn_single_alone": CornerConfig(stages="full",
                                                 cnn=replace(single, blend=1.0)),
                "cnn_b": CornerConfig(stages="full", cnn=cnn_b),
-               "cnn_b_alone": CornerConfig(stages="full", cnn=replace(cnn_b, blend=1.0)),
-               "matched": CornerConfig(stages="full", cnn=no, match_eyes_px=match_eyes_px),
-               "matched_cnn": CornerConfig(stages="full", cnn=cnn, match_eyes_px=match_eyes_px)}
+               "cnn_b_alone": CornerConfig(stages="full", cnn=replace(cnn_b, blend=1.0))}
     for rec in records:
         shared = None
         truth = np.array([rec.points.get(n, (np.nan, np.nan)) for n in NAMES], float)
@@ -419,9 +415,6 @@ def main():
                     help="CnnConfig.members of \"cnn\" (default: all the file's networks)")
     ap.add_argument("--single-blend", type=float, default=None, metavar="B",
                     help="CnnConfig.blend of \"cnn_single\" (default: --cnn-blend)")
-    ap.add_argument("--match-eyes-px", type=float, default=43.0, metavar="PX",
-                    help="CornerConfig.match_eyes_px of \"matched\" and \"matched_cnn\" "
-                         "(default %(default)s: faces68's median outer-eye-corner distance)")
     ap.add_argument("--paired", default="", metavar="A:B,...",
                     help="print each table's per-face difference B - A (mean, se)")
     ap.add_argument("--save", default=None, metavar="NPZ",
@@ -475,7 +468,7 @@ def main():
           f"{'yes' if descent_meta.outline_steps is not None else 'no'}")
     if "faces68" in sets:
         val = bench_records(["faces68"], args.every)
-        ev = evaluate(val, methods, dl, models, rng, mediapipe, cnn, single, cnn_b, args.match_eyes_px)
+        ev = evaluate(val, methods, dl, models, rng, mediapipe, cnn, single, cnn_b)
         res, truth, zoom, misses = ev
         table("faces68 validation people (truth: the faces68 annotation as is)", res, truth,
               ev.missed)
@@ -495,7 +488,7 @@ def main():
         saved.update(_arrays("faces68", ev, model68=model68))
     if "smoke" in sets:
         smoke = bench_records(["smoke"], args.every)
-        ev = evaluate(smoke, methods, dl, models, rng, mediapipe, cnn, single, cnn_b, args.match_eyes_px)
+        ev = evaluate(smoke, methods, dl, models, rng, mediapipe, cnn, single, cnn_b)
         res, truth, _, misses = ev
         table("smoke (all annotated faces with six corners)", res, truth, ev.missed)
         sources = np.array([r.source for r in smoke])
@@ -508,8 +501,7 @@ def main():
         saved.update(_arrays("smoke", ev, sources=sources))
     if "james" in sets:
         recs = james_records([float(y) for y in args.james_yaws.split(",")])
-        ev = evaluate(recs, methods, dl, models, rng, cnn=cnn, single=single, cnn_b=cnn_b,
-                      match_eyes_px=args.match_eyes_px)
+        ev = evaluate(recs, methods, dl, models, rng, cnn=cnn, single=single, cnn_b=cnn_b)
         res, truth, _, misses = ev
         table("james renders (the scan's landmarks projected: exact)", res, truth, ev.missed)
         sources = np.array([r.source for r in recs])
@@ -520,8 +512,7 @@ def main():
     if "synthetic" in sets:
         recs, measured = synthetic_records(args.synthetic_faces, args.synthetic_seed,
                                            measured=True)
-        ev = evaluate(recs, methods, dl, models, rng, cnn=cnn, single=single, cnn_b=cnn_b,
-                      match_eyes_px=args.match_eyes_px)
+        ev = evaluate(recs, methods, dl, models, rng, cnn=cnn, single=single, cnn_b=cnn_b)
         res, truth, _, misses = ev
         table(f"synthetic renders (seed {args.synthetic_seed}; the model's landmark vertices "
               "projected: exact, the model's convention)", res, truth, ev.missed)

@@ -88,21 +88,11 @@ class CornerConfig:
     #: network (``core.landmarks.jaw_edges``; off by default: docs/accuracy.md, "The jaw from
     #: the photo's edges").
     jaw_edges: JawEdgeConfig = JawEdgeConfig()
-    #: Photo px between the outer eye corners that the last pass's crop is made as sharp as
-    #: (``matched_crop``): a face whose corners lie further apart in the photo is cut at the
-    #: lower resolution and enlarged bilinearly to 200 px, as the training crops of smaller
-    #: faces were (faces68's median is 43 px; the crops put them about 80 px apart).  None:
-    #: off (the default: docs/accuracy.md, "Session 19: crops as sharp as the training
-    #: crops").
-    match_eyes_px: float = None
 
     def __post_init__(self):
         if not isinstance(self.mirror, bool) or not isinstance(self.second_pass, bool):
             raise InvalidInput("CornerConfig.mirror and CornerConfig.second_pass are True or "
                                f"False; got {self.mirror!r} and {self.second_pass!r}.")
-        if self.match_eyes_px is not None and not self.match_eyes_px > 0:
-            raise InvalidInput("CornerConfig.match_eyes_px is None (off) or a positive number "
-                               f"of photo px; got {self.match_eyes_px!r}.")
 
 
 @dataclass(frozen=True, eq=False)
@@ -278,11 +268,6 @@ def locate_in_image(image, crop, config=CornerConfig(), models=None):
         angle = crop.angle + roll_in_crop(found.points)
         centre, side = face_square(found.points_original, angle)
         again = crop_square(image, centre, side, crop.size, angle)
-    if config.match_eyes_px is not None:
-        eyes = found.points_original if config.second_pass else crop.to_original(
-            locate_corners(crop, replace(config, mirror=False), models).points)
-        again = matched_crop(image, again, float(np.linalg.norm(eyes[3] - eyes[0])),
-                             config.match_eyes_px)
     found = locate_corners(again, config, models)
     if config.cnn.enabled and config.stages == "full":
         cnn = config.cnn
@@ -294,22 +279,6 @@ def locate_in_image(image, crop, config=CornerConfig(), models=None):
     if config.jaw_edges.enabled and config.stages == "full":
         found = refined_jaw(image, again, found, config.jaw_edges)
     return again, found
-
-
-def matched_crop(image, crop, eyes_px, match_eyes_px):
-    """``crop`` (a FaceCrop of ``image``) made again as if the face's outer eye corners lay
-    ``match_eyes_px`` apart in the photo where they lie ``eyes_px`` > that apart: the same
-    square cut at size round(size * match_eyes_px / eyes_px) (block-averaged, bilinear:
-    ``crop_square``) and enlarged to ``crop.size`` bilinearly with the same pixel convention,
-    so crop px still map to photo px by ``crop``'s square.  Otherwise ``crop`` itself."""
-    if eyes_px <= match_eyes_px:
-        return crop
-    small = max(8, int(round(crop.size * match_eyes_px / eyes_px)))
-    if small >= crop.size:
-        return crop
-    low = crop_square(image, crop.centre, crop.side, small, crop.angle).image
-    up = crop_square(low, (small / 2, small / 2), small, crop.size).image
-    return replace(crop, image=up)
 
 
 def refined_by_cnn(crop, found, config=CnnConfig()):
