@@ -23,7 +23,9 @@ outline with one group of its points left out (variance 1e8): "no near side", "n
 51-point fit's yaw, the near half the other), and "option" (``INNER_FIT`` with ``--fit``'s
 fields).  The shape error of a fit: the median over the face region's vertices of the
 distance (mm) from the drawn face after the similarity that best aligns them
-(``core.fitting.synthetic.similarity_error_mm``, as ``bench/synthesis.py``).  Printed per bin
+(``core.fitting.synthetic.similarity_error_mm``, as ``bench/synthesis.py``); with ``--jaw``
+also the jaw's: the mean distance over the outline points' stretches of the face region
+(within 4.5 cm of a fixed outline vertex), aligned over the face region.  Printed per bin
 of true |yaw| and overall: per row the mean, median and 90th percentile over faces, and the
 paired difference from ``--base`` (mean, its standard error, share of faces nearer); faces
 whose found inner points are lost (mean error above ``--lost`` of the true outer eye corners'
@@ -45,7 +47,7 @@ sys.path.insert(0, str(ROOT))
 from core.detection.crop import crop_square  # noqa: E402
 from core.detection.detection import crop_face, detect_faces  # noqa: E402
 from core.fitting import fit_landmarks  # noqa: E402
-from core.fitting.outline import FAR_HALVES  # noqa: E402
+from core.fitting.outline import FAR_HALVES, outline_candidates  # noqa: E402
 from core.fitting.synthetic import similarity_error_mm  # noqa: E402
 from core.landmarks.locating import CornerConfig, load_corner_models, locate_in_image  # noqa: E402
 from core.landmarks.points import IBUG68, NAMES, POINTS  # noqa: E402
@@ -125,15 +127,31 @@ def left_out_variance(config, group, yaw):
     return tuple(float(x) for x in v)
 
 
+def jaw_error_mm(vertices, truth, face, jaw):
+    """(mm) the mean distance at the ``jaw`` vertices of vertices (N,3) cm from truth (N,3)
+    cm after the similarity that best aligns them over ``face`` (Umeyama, as
+    ``similarity_error_mm``)."""
+    a, b = np.asarray(vertices, np.float64), np.asarray(truth, np.float64)
+    ma, mb = a[face].mean(0), b[face].mean(0)
+    u, sv, vh = np.linalg.svd((b[face] - mb).T @ (a[face] - ma))
+    S = np.diag([1.0, 1.0, np.sign(np.linalg.det(u @ vh))])
+    R = u @ S @ vh
+    s = (sv * np.diag(S)).sum() / ((a[face] - ma) ** 2).sum()
+    return float(10.0 * np.linalg.norm(s * (a[jaw] - ma) @ R.T + mb - b[jaw], axis=1).mean())
+
+
 def shape_errors(found, seed, rows, max_yaw=45.0):
-    """{row: (n,) mm} the shape error of each row's fit per face; the 51-point fit's yaw
+    """{row: (n,) mm} the shape error of each row's fit per face, and {row: (n,) mm} the jaw's
+    (``jaw_error_mm`` over the outline points' stretches, ``outline_candidates``: the face
+    region within 4.5 cm of a fixed outline vertex on the mean face); the 51-point fit's yaw
     (n,) degrees; the found inner points' error (n,): mean distance from the true ones (the
     landmark vertices projected) over the true outer eye corners' distance (iBUG 36, 45)."""
     model = load_model()
     config = SyntheticCropConfig(max_yaw=max_yaw)
     region = model.region_vertices("face")
     ids = model.landmarks68[list(POINTS)]
-    errors = {r: [] for r in rows}
+    errors, jaws = {r: [] for r in rows}, {r: [] for r in rows}
+    jaw = np.unique(np.concatenate(outline_candidates(model)))
     fitted_yaw, nme = [], []
     for k, i in enumerate(found["index"]):
         X, pose = face_geometry(model, np.random.default_rng([seed, int(i)]), config)
@@ -151,21 +169,22 @@ def shape_errors(found, seed, rows, max_yaw=45.0):
                 if group is not None:
                     cfg = replace(cfg, outline_variance=left_out_variance(cfg, group, yaw))
                 fit = fit_landmarks(inner, ids, model, cfg, outline=outline)
-            errors[name].append(float(np.median(similarity_error_mm(
-                model.shape(fit.identity, fit.expression), X, region))))
-    return ({r: np.array(v) for r, v in errors.items()}, np.array(fitted_yaw),
-            np.array(nme))
+            shape = model.shape(fit.identity, fit.expression)
+            errors[name].append(float(np.median(similarity_error_mm(shape, X, region))))
+            jaws[name].append(jaw_error_mm(shape, X, region, jaw))
+    return ({r: np.array(v) for r, v in errors.items()},
+            {r: np.array(v) for r, v in jaws.items()}, np.array(fitted_yaw), np.array(nme))
 
 
-def report(errors, true_yaw, bins, base):
+def report(errors, true_yaw, bins, base, what="shape error mm (face region, similarity-"
+           "aligned)"):
     """Print the tables (module docstring)."""
     a = np.abs(true_yaw)
     groups = [(f"|yaw| {lo:g}-{hi:g}", (a >= lo) & (a < hi)) for lo, hi in zip(bins[:-1],
                                                                               bins[1:])]
     groups.append(("all", np.ones(len(a), bool)))
     for label, m in groups:
-        print(f"\n{label}: {m.sum()} faces; shape error mm (face region, similarity-aligned); "
-              f"paired difference from {base!r}")
+        print(f"\n{label}: {m.sum()} faces; {what}; paired difference from {base!r}")
         print(f"{'row':16s} {'mean':>7s} {'median':>7s} {'p90':>7s} {'d mean':>8s} "
               f"{'se':>7s} {'nearer':>7s}")
         for name, e in errors.items():
@@ -192,6 +211,8 @@ def main():
     ap.add_argument("--lost", type=float, default=0.25,
                     help="faces whose found inner points' error (over the outer eye corners' "
                          "distance) exceeds this are left out of the tables (counted)")
+    ap.add_argument("--jaw", action="store_true",
+                    help="also the tables of the jaw's error (jaw_error_mm)")
     ap.add_argument("--save", default=None, metavar="FILE.npz",
                     help="save the per-face errors (row names as keys, and true_yaw)")
     args = ap.parse_args()
@@ -219,7 +240,7 @@ def main():
         rows = {r: rows[r] for r in args.rows.split(",")}
     rows.setdefault("51 points", row_configs()["51 points"])
     t = time.perf_counter()
-    errors, fitted_yaw, nme = shape_errors(found, args.seed, rows)
+    errors, jaws, fitted_yaw, nme = shape_errors(found, args.seed, rows)
     lost = nme > args.lost
     print(f"found inner points' error (over the outer eye corners' distance): median "
           f"{np.median(nme):.3f}; {lost.sum()} faces above {args.lost} (lost: "
@@ -230,9 +251,12 @@ def main():
           f"true| mean {np.mean(np.abs(fitted_yaw - found['angles'][:, 1])):.2f} degrees")
     report({r: e[~lost] for r, e in errors.items()}, found["angles"][~lost, 1], bins,
            args.base)
+    if args.jaw:
+        report({r: e[~lost] for r, e in jaws.items()}, found["angles"][~lost, 1], bins,
+               args.base, "the jaw's mean error mm (aligned over the face region)")
     if args.save:
         np.savez(args.save, true_yaw=found["angles"][:, 1], fitted_yaw=fitted_yaw, nme=nme,
-                 **errors)
+                 **errors, **{f"jaw/{r}": e for r, e in jaws.items()})
 
 
 if __name__ == "__main__":
