@@ -30,6 +30,9 @@ of true |yaw| and overall: per row the mean, median and 90th percentile over fac
 paired difference from ``--base`` (mean, its standard error, share of faces nearer); faces
 whose found inner points are lost (mean error above ``--lost`` of the true outer eye corners'
 distance: the detector or the descent on something else) are counted and left out.
+Time (2026-12-25, two shared cores): finding the points of 240 faces (``--per-bin 60``) took
+4.5-7 minutes, the fits on saved points 17 s for two rows and about 70 s for six with
+``--jaw``.  docs/accuracy.md, "Session 19: the outline on turned heads", has its tables.
 """
 
 import argparse
