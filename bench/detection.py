@@ -29,6 +29,10 @@ Prints one table (ours vs ``haarcascade_frontalface_alt2``, both single-threaded
   else the HOG column's at P; the Haar columns themselves without it;
 - ``--set NAME=VALUE`` sets a ``core.detection.hog_proposals`` constant for the run (the
   HOG path's variants, e.g. ``--set HOG_INNER=None``);
+- ``--context`` turns the HOG path's context stage on for the run (``hog_proposals.HOG_CONTEXT
+  = True``, the threshold of core/weights/hog_context.json; as ``--set HOG_CONTEXT=True``);
+  with ``--interleaved`` it adds the HOG path with the stage on as one more path instead
+  (the stage off for the others), back to back with them;
 
 Columns: ours with Haar proposals (the default: when the image holds no face of 0.9, also
 searching its mirror image and copies turned by -30 and +30 degrees for rolled heads), the
@@ -238,13 +242,15 @@ def median_time(fn, runs):
     return float(np.median(times))
 
 
-def interleaved(weights, sizes, frames, runs, second_look=None):
+def interleaved(weights, sizes, frames, runs, second_look=None, context=False):
     """Back-to-back times (``--interleaved``): the Haar path, then the HOG path of the shipped
     weights and of each extra weights directory, in turn, ``runs`` times; each turn times
     every image once and its share of ``frames`` (video config), all with the default copies.
     With ``second_look`` P also the Haar path with the HOG second look at P (the default
     path), which differs from the Haar path only on a picture without a Haar face.
-    Prints the median of each and the load average."""
+    With ``context`` also the HOG path with the context stage on (``HOG_CONTEXT = True``
+    for its turns only).  Prints the median of each and the load average."""
+    from core.detection import hog_proposals
     from core.detection.detection import Detector
     from core.detection.scoring import READ_VERSIONS
     from core.io.storage import load_weights
@@ -252,6 +258,8 @@ def interleaved(weights, sizes, frames, runs, second_look=None):
     paths += [(f"HOG {d}", d, "hog") for d in weights]
     if second_look:
         paths.insert(1, (f"Haar + second look {second_look:g}", None, "haar"))
+    if context:
+        paths.insert(paths.index(("HOG", None, "hog")) + 1, ("HOG + context", None, "hog"))
     dets = []
     for name, directory, proposals in paths:
         kwargs = {"directory": directory} if directory else {}
@@ -265,6 +273,7 @@ def interleaved(weights, sizes, frames, runs, second_look=None):
     share = max(len(frames) // runs, 1)
     for r in range(runs):
         for name, det, config, video in dets:
+            hog_proposals.HOG_CONTEXT = True if name == "HOG + context" else None
             for f in frames[r * share:(r + 1) * share]:
                 t = time.perf_counter()
                 det.detect(f, video)
@@ -273,6 +282,7 @@ def interleaved(weights, sizes, frames, runs, second_look=None):
                 t = time.perf_counter()
                 det.detect(im, config)
                 times[name][key].append(time.perf_counter() - t)
+        hog_proposals.HOG_CONTEXT = None
         loads.append(os.getloadavg()[0])
     print(f"load average (1 min) during the runs: {min(loads):.1f}-{max(loads):.1f}")
     for name, t in times.items():
@@ -323,6 +333,9 @@ def main(argv=None):
                     help="the column of the Haar path with the HOG second look at P "
                          "(DetectionConfig.second_look; default its default, "
                          f"{DetectionConfig().second_look}; 0: no such column)")
+    ap.add_argument("--context", action="store_true",
+                    help="the HOG path's context stage on (HOG_CONTEXT = True; with "
+                         "--interleaved one more path)")
     ap.add_argument("--weights", default=None, metavar="DIR",
                     help="the detector weights in DIR (detector.npz + .json) for our columns, "
                          "instead of core/weights")
@@ -332,6 +345,9 @@ def main(argv=None):
         if not hasattr(hog_proposals, name):
             ap.error(f"core.detection.hog_proposals has no {name}")
         setattr(hog_proposals, name, value)
+    if args.context and args.interleaved is None:
+        args.set.append(("HOG_CONTEXT", True))
+        setattr(hog_proposals, "HOG_CONTEXT", True)
     if args.set:
         print("hog_proposals: " + ", ".join(f"{k} = {v!r}" for k, v in args.set))
     cv2.setNumThreads(1)
@@ -395,7 +411,7 @@ def main(argv=None):
         # finds a weak wrong box in both, so the second look does not run on them)
         for w, h in ((640, 480), (1920, 1080)):
             sizes[f"{w}x{h} (face-free, tiled crops)"] = tiled(free, w, h)
-        interleaved(args.interleaved, sizes, frames, args.runs, args.second_look)
+        interleaved(args.interleaved, sizes, frames, args.runs, args.second_look, args.context)
         return
 
     rows = {}

@@ -11,8 +11,8 @@ side about its centre), each also mirrored:
 - positives: the boxes of the shipped HOG path (``Detector.detect`` with LOOSE: threshold
   0.02, the copies searched always, at 0.02) that hold a training photo's annotated face
   (its six eye and mouth corners), and those that hold the small face of a composite
-  (``core.training.hog_evaluation.composites`` over the training people, TRIES tries, seed
-  SEED, pasted with a blended edge: FEATHER);
+  (``core.training.hog_evaluation.composites`` over the training people, TRIES tries, seeded
+  by SEED, half pasted with a blended edge, half with a hard one: FEATHERS);
 - negatives: the boxes of the same searches that TRAIN_GATE names (a non-first face of
   decision below 0.5, at most as large as a more probable face of p >= 0.1 and within 1.5
   of its sides: a looser place than the run-time gate, ``hog_context.GATE``) and that hold
@@ -48,17 +48,20 @@ from .detector_common import CORNERS, load_faces, log
 from .hog_detector import _part_negatives, ear_negatives, face_box, head_negatives
 from .hog_evaluation import composites, holds_turned
 
-__all__ = ["SIDES", "C", "FEATHER", "TRIES", "DECOY_TRIES", "SEED", "TRAIN_GATE", "LOOSE",
+__all__ = ["SIDES", "C", "FEATHERS", "TRIES", "DECOY_TRIES", "SEED", "TRAIN_GATE", "LOOSE",
            "PLACED", "THRESHOLD", "example_features", "search_rows", "placed_negatives",
            "decoy_donors", "training_rows", "fit_context", "main"]
 
 #: The squares' sides, multiples of the box side (hog.square_features grows each by
 #: hog.CONTEXT): the box itself and its surroundings.
 SIDES = (1.0, 2.0)
-#: The logistic regression's C.
-C = 0.1
-#: The composites' blended edge (``hog_evaluation.paste_weight``).
-FEATHER = 0.3
+#: The logistic regression's C (chosen on the calibration people among 0.01, 0.1, 1 and 10:
+#: docs/detection.md, session 19).
+C = 1.0
+#: The composites' pastes (``hog_evaluation.paste_weight``'s feather, 0: a hard edge): the
+#: tries (and the decoy tries) are shared among them, each its own seed (SEED + 10 k, decoys
+#: SEED + 10 k + 1), so that neither paste's edge tells a face: the decoys carry it too.
+FEATHERS = (0.3, 0.0)
 #: Composite tries (small training faces beside a training face) and decoy tries.
 TRIES = 4000
 DECOY_TRIES = 3000
@@ -72,9 +75,11 @@ LOOSE = DetectionConfig(proposals="hog", threshold=0.02, copies_below=1.01,
                         copies_threshold=0.02)
 #: Placed negatives a face, by kind in turn (ears, sides of the head, hair, collar).
 PLACED = 6
-#: The threshold on the context score written with the weights (chosen on the calibration
-#: people, docs/detection.md, session 19).
-THRESHOLD = 0.0
+#: The threshold on the context score written with the weights: chosen on the calibration
+#: people (docs/detection.md, session 19) as the highest of -3, -2.5, ..., 0 at which no
+#: calibration face (image only, with the copies, turned 25 degrees) and no composite's small
+#: face (hard and blended pastes) is lost at p >= 0.1, 0.2, 0.5 (-0.5), less one step.
+THRESHOLD = -1.0
 
 
 def _model(sides=SIDES):
@@ -172,7 +177,7 @@ def decoy_donors(faces, rng):
 
 
 def training_rows(det, faces, sides=SIDES, tries=TRIES, decoys=DECOY_TRIES, seed=SEED,
-                  feather=FEATHER, say=log):
+                  feathers=FEATHERS, say=log):
     """(features (n, k, T, T, BINS) float32, labels (n,) int8, counts {name: (positives,
     negatives)}) of every example (see the module docstring)."""
     rng = np.random.default_rng(seed)
@@ -182,14 +187,17 @@ def training_rows(det, faces, sides=SIDES, tries=TRIES, decoys=DECOY_TRIES, seed
     X, y, counts["photos"] = search_rows(det, photos, sides)
     parts.append((X, y))
     say(f"photos: {counts['photos']} ({time.process_time() - t0:.0f} s CPU)")
-    pics = composites(faces, tries, seed, feather=feather)
+    pics = [p for k, f in enumerate(feathers)
+            for p in composites(faces, tries // len(feathers), seed + 10 * k, feather=f)]
     X, y, counts["composites"] = search_rows(det, [(g, s, [b]) for g, s, b in pics], sides)
     parts.append((X, y))
     counts["composite_pictures"] = len(pics)
     say(f"composites: {len(pics)} pictures, {counts['composites']} "
         f"({time.process_time() - t0:.0f} s CPU)")
     donors = decoy_donors(faces, rng)
-    pics = composites(faces, decoys, seed + 1, feather=feather, donors=donors)
+    pics = [p for k, f in enumerate(feathers)
+            for p in composites(faces, decoys // len(feathers), seed + 10 * k + 1, feather=f,
+                                donors=donors)]
     X, y, c = search_rows(det, [(g, s, [b]) for g, s, b in pics], sides, decoy=True)
     own = []
     for g, s, _ in pics:    # the decoy's own square: the box the moved corners' face box is
@@ -258,7 +266,7 @@ def main(argv=None):
             "command": COMMAND + (" --quick" if args.quick else "")
             + (f" --C {args.C:g}" if args.C != C else "")
             + (f" --threshold {args.threshold:g}" if args.threshold != THRESHOLD else ""),
-            "settings": {"sides": list(SIDES), "C": args.C, "feather": FEATHER,
+            "settings": {"sides": list(SIDES), "C": args.C, "feathers": list(FEATHERS),
                          "tries": tries, "decoy_tries": decoys, "seed": SEED,
                          "train_gate": list(TRAIN_GATE), "placed": PLACED,
                          "threshold": args.threshold,

@@ -21,7 +21,9 @@ cross-validation over the calibration people, by person (:func:`split_validation
 ``--composites N`` searches N pictures each made of a calibration photo with a second
 calibration face pasted small close beside its face (:func:`composites`): whether a rule that
 leaves boxes out (``--set HOG_BESIDE=...``) loses a real small face beside a big one, which
-the calibration photos, one annotated face each, cannot show.
+the calibration photos, one annotated face each, cannot show (``--feather F``: the second face
+blended in, :func:`paste_weight`, instead of pasted with a hard edge).  The HOG path's context
+stage is set as the other constants: ``--set HOG_CONTEXT=True``.
 """
 
 import argparse
@@ -366,6 +368,9 @@ def main(argv=None):
                     help="search N tries of pictures with a second calibration face pasted "
                          "small beside the face (composites; 0: none)")
     ap.add_argument("--seed", type=int, default=19, help="the composites' seed")
+    ap.add_argument("--feather", type=float, default=0.0,
+                    help="the composites' blended edge (paste_weight; 0: a hard paste, as "
+                         "session 18's check)")
     ap.add_argument("--misses", action="store_true", help="list the faces missed at p >= 0.1")
     ap.add_argument("--quick", action="store_true", help="the first 60 calibration faces")
     ap.add_argument("--json", default=None, help="also write the figures to this file")
@@ -400,11 +405,12 @@ def main(argv=None):
     config = DetectionConfig(proposals="hog") if args.copies or args.roll else \
         DetectionConfig(proposals="hog", roll_angles=(), mirror=False)
     if args.composites:
-        pictures = composites(faces, args.composites, args.seed)
+        pictures = composites(faces, args.composites, args.seed, feather=args.feather)
         t0 = time.process_time()
         with constants(dict(args.set)):
             figures = composite_summary(det, pictures, config)
-        log(f"{len(pictures)} composites of {args.composites} tries (seed {args.seed}), "
+        log(f"{len(pictures)} composites of {args.composites} tries (seed {args.seed}"
+            f"{f', feather {args.feather:g}' if args.feather else ''}), "
             f"settings {dict(args.set) or 'as shipped'}"
             f"{', copies' if args.copies else ''}, {time.process_time() - t0:.1f} s CPU")
         for t, f in figures.items():
@@ -414,7 +420,7 @@ def main(argv=None):
         if args.json:
             with open(args.json, "w") as f:
                 json.dump({"composites": len(pictures), "tries": args.composites,
-                           "seed": args.seed, "copies": args.copies,
+                           "seed": args.seed, "feather": args.feather, "copies": args.copies,
                            "settings": {k: repr(v) for k, v in args.set},
                            "figures": figures}, f, indent=1)
         return 0

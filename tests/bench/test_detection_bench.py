@@ -3,7 +3,8 @@ directory other than core/weights), and the shipped one without it; its turned-a
 (``--yaw``): the |yaw| fitted to a record's annotated inner points is small for a frontal
 faces68 face and large for a turned one; the column of the default path with the HOG
 second look: named by its threshold, and on 19x19 patches the Haar column's verdict or else
-the HOG column's at that threshold; the face-free pictures tiled from crops."""
+the HOG column's at that threshold; the face-free pictures tiled from crops; ``--context``
+with ``--interleaved``: one more HOG path with the context stage on, off for the others."""
 
 import os
 import shutil
@@ -90,3 +91,24 @@ def test_the_face_free_picture_is_tiled_from_the_crops():
     np.testing.assert_array_equal(pic[:30, :200], crops[1])       # the largest first
     np.testing.assert_array_equal(pic[:50, 200:270], crops[0])
     np.testing.assert_array_equal(pic[:30, 270:320], crops[1][:, :50])   # cut at the edge
+
+
+def test_the_context_path_of_the_interleaved_times_has_the_stage_on_and_only_it(
+        monkeypatch, capsys):
+    from core.detection import hog_proposals
+    from core.detection.detection import Detector
+    seen = []
+
+    def detect(self, image, config=None, frame=None):
+        seen.append((config.proposals, hog_proposals.HOG_CONTEXT))
+        return []
+    monkeypatch.setattr(Detector, "detect", detect)
+    monkeypatch.setattr(hog_proposals, "HOG_CONTEXT", None)
+    image = np.zeros((40, 50, 3), np.uint8)
+    bench.interleaved([], {"small": image}, [image, image], 2, None, context=True)
+    out = capsys.readouterr().out
+    assert "HOG + context:" in out and "HOG:" in out and "Haar:" in out
+    # per run: Haar (frame, image), HOG (frame, image), HOG + context (frame, image)
+    assert seen == [("haar", None)] * 2 + [("hog", None)] * 2 + [("hog", True)] * 2 \
+        + [("haar", None)] * 2 + [("hog", None)] * 2 + [("hog", True)] * 2
+    assert hog_proposals.HOG_CONTEXT is None
