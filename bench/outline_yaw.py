@@ -36,7 +36,6 @@ Time (2026-12-25, two shared cores): finding the points of 240 faces (``--per-bi
 """
 
 import argparse
-import ast
 import sys
 import time
 from dataclasses import replace
@@ -46,6 +45,9 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "bench"))
+
+from settings import literals  # noqa: E402
 
 from core.detection.crop import crop_square  # noqa: E402
 from core.detection.detection import crop_face, detect_faces  # noqa: E402
@@ -220,13 +222,7 @@ def main():
                     help="save the per-face errors (row names as keys, and true_yaw)")
     args = ap.parse_args()
     bins = np.array([float(x) for x in args.bins.split(",")])
-    option = {}
-    for item in args.fit:
-        name, _, value = item.partition("=")
-        try:
-            option[name] = ast.literal_eval(value)
-        except (ValueError, SyntaxError):
-            option[name] = value
+    option = literals(args.fit)
     t = time.perf_counter()
     if args.points and Path(args.points).exists():
         found = dict(np.load(args.points))

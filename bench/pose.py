@@ -57,6 +57,9 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "bench"))
+
+from settings import literals  # noqa: E402
 
 from core.model.camera import euler_from_rotation  # noqa: E402
 from core.landmarks.locating import CornerConfig, load_corner_models, locate_in_image  # noqa: E402
@@ -271,13 +274,7 @@ def main():
     unknown = set(sets) - {"faces68", "smoke", "james", "synthetic"}
     if unknown:
         ap.error(f"unknown --sets {sorted(unknown)}")
-    import ast
-    for item in args.fit:
-        name, _, value = item.partition("=")
-        try:
-            OUTLINE_FIT[name] = ast.literal_eval(value)
-        except (ValueError, SyntaxError):
-            OUTLINE_FIT[name] = value
+    OUTLINE_FIT.update(literals(args.fit))
     if OUTLINE_FIT:
         print(f"the outline fits' settings: {OUTLINE_FIT}")
     if args.outline_net:

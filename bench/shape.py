@@ -246,22 +246,9 @@ def main():
     ap.add_argument("--decimals", type=int, default=2,
                     help="decimals of the method rows' mean mm (default 2)")
     args = ap.parse_args()
-    import ast
-
-    def literal(value):
-        try:
-            return ast.literal_eval(value)
-        except (ValueError, SyntaxError):
-            return value
-    overrides = {}
-    for item in args.set:
-        name, _, value = item.partition("=")
-        overrides[name] = literal(value)
-    fit_overrides = {}
-    for item in args.fit:
-        name, _, value = item.partition("=")
-        fit_overrides[name] = literal(value)
     sys.path.insert(0, str(ROOT / "bench"))
+    from settings import literals
+    overrides, fit_overrides = literals(args.set), literals(args.fit)
     scan = load_scan()
     marks68 = load_scan_points68()
     v, f, _, _, _, marks = scan

@@ -56,6 +56,9 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "bench"))
+
+from settings import literals  # noqa: E402
 
 from core.fitting import fit_landmarks  # noqa: E402
 from core.fitting.map_fit import measured_variance  # noqa: E402
@@ -92,7 +95,7 @@ def main():
                          "(synthetic_face(occlusion=True); the same faces otherwise)")
     args = ap.parse_args()
     config, _ = load_preset(args.preset)
-    synthesis = replace(config.synthesis, enabled=True, **_literals(args.set))
+    synthesis = replace(config.synthesis, enabled=True, **literals(args.set))
     model = load_model()
     colour = colour_model_or_standin(model)
     region = model.region_vertices("face")
@@ -117,7 +120,7 @@ def main():
           f"{args.preset}; {args.faces} faces, seed {args.seed}"
           + ("; the synthesis rows start at the truth" if args.from_truth else "")
           + ("; faces rendered with occlusion" if args.occluded_faces else "")
-          + (f"; {_literals(args.set)}" if args.set else ""))
+          + (f"; {literals(args.set)}" if args.set else ""))
     for k in range(args.faces):
         face = synthetic_face(model, colour, rng, occlusion=args.occluded_faces)
         q = face.points68[inner]
@@ -165,20 +168,6 @@ def main():
     if costs:
         c = np.array(costs)
         print(f"total cost never above the start: {bool((c[:, 1] <= c[:, 0]).all())}")
-
-
-def _literals(items):
-    """{name: value} from NAME=VALUE strings, each value a Python literal (or a bare word:
-    that string)."""
-    import ast
-    out = {}
-    for item in items:
-        name, _, value = item.partition("=")
-        try:
-            out[name] = ast.literal_eval(value)
-        except (ValueError, SyntaxError):
-            out[name] = value
-    return out
 
 
 def _one_photo_a_person(people, count):
@@ -570,19 +559,19 @@ def photos_main():
                          "photo (e.g. preset)")
     args = ap.parse_args()
     if args.photos == 0:
-        return time_stage(**_literals(args.set))
+        return time_stage(**literals(args.set))
     if args.photometric:
         return photometric(args.photos, args.people, tuple(args.occlusion.split(",")),
-                           args.colour, **_literals(args.set))
+                           args.colour, **literals(args.set))
     if args.automatic:
         if args.people == "smoke":
             ap.error("--automatic runs on faces68's validation or calibration people")
         return jaw_photos(args.photos, args.people, outline_net=args.outline_net,
-                          overrides=_literals(args.fit),
+                          overrides=literals(args.fit),
                           rows=args.rows.split(",") if args.rows else None,
                           point_vertices=args.point_vertices, jaw_edges=args.jaw_edges,
                           against=args.against)
-    overrides = _literals(args.set)
+    overrides = literals(args.set)
     photos(args.photos, [float(w) for w in args.weights.split(",")], args.people,
            args.weight_field, args.colour, **overrides)
 
