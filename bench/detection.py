@@ -244,7 +244,8 @@ def median_time(fn, runs):
 
 def interleaved(weights, sizes, frames, runs, second_look=None, context=False):
     """Back-to-back times (``--interleaved``): the Haar path, then the HOG path of the shipped
-    weights and of each extra weights directory, in turn, ``runs`` times; each turn times
+    weights and of each extra weights directory, in turn (every other run in the reverse
+    order), ``runs`` times; each turn times
     every image once and its share of ``frames`` (video config), all with the default copies.
     With ``second_look`` P also the Haar path with the HOG second look at P (the default
     path), which differs from the Haar path only on a picture without a Haar face.
@@ -272,7 +273,9 @@ def interleaved(weights, sizes, frames, runs, second_look=None, context=False):
     loads = [os.getloadavg()[0]]
     share = max(len(frames) // runs, 1)
     for r in range(runs):
-        for name, det, config, video in dets:
+        # every other run in the reverse order: a path's place in the turn (just after
+        # another path's search) moved its medians by 10-15% on this machine (session 19)
+        for name, det, config, video in (dets if r % 2 == 0 else dets[::-1]):
             hog_proposals.HOG_CONTEXT = True if name == "HOG + context" else None
             for f in frames[r * share:(r + 1) * share]:
                 t = time.perf_counter()

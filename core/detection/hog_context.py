@@ -12,7 +12,8 @@ probability at least GATE[3] whose centre lies within GATE[1] of that face's sid
 own.  Such a face whose context score (:meth:`ContextModel.scores`) is below the threshold
 is left out (:func:`context_better`); every other face, and the probabilities of those
 kept, are as before.  ``core.detection.detection`` applies it to the HOG stage's faces of
-an image (its copies' merged in) when ``hog_proposals.HOG_CONTEXT`` is set.
+an image (its copies' merged in) when ``hog_proposals.HOG_CONTEXT`` is set (True, the
+file's threshold, by default since session 19: docs/detection.md).
 
 Features of a face (``core.detection.hog.turned_square_features``, (k, T, T, BINS)
 float32): the HOG cells of the filter square of a box f times the face's side (same

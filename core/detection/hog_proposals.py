@@ -97,9 +97,10 @@ HOG_BESIDE = None
 #: The rule tried on the calibration people (docs/detection.md, session 18).
 BESIDE_RULE = (0.75, 1.0, 0.0, 0.5)
 #: The context stage (``core.detection.hog_context``: where the beside rule looks, a face
-#: whose surroundings' score is below a threshold is left out): None or False off; True
-#: the file's threshold (core/weights/hog_context.json); a number that threshold.
-HOG_CONTEXT = None
+#: whose surroundings' score is below a threshold is left out): True (the default since
+#: session 19, docs/detection.md) the file's threshold (core/weights/hog_context.json);
+#: None or False off; a number that threshold.
+HOG_CONTEXT = True
 #: The arrays of a file's inner search grid (format 6, optional; HOG_INNER's three entries).
 INNER_ARRAYS = ("hog_inner_sides", "hog_inner_dx", "hog_inner_dy")
 

@@ -108,7 +108,8 @@ def test_the_context_path_of_the_interleaved_times_has_the_stage_on_and_only_it(
     bench.interleaved([], {"small": image}, [image, image], 2, None, context=True)
     out = capsys.readouterr().out
     assert "HOG + context:" in out and "HOG:" in out and "Haar:" in out
-    # per run: Haar (frame, image), HOG (frame, image), HOG + context (frame, image)
+    # per run: Haar (frame, image), HOG (frame, image), HOG + context (frame, image); every
+    # other run in the reverse order
     assert seen == [("haar", None)] * 2 + [("hog", None)] * 2 + [("hog", True)] * 2 \
-        + [("haar", None)] * 2 + [("hog", None)] * 2 + [("hog", True)] * 2
+        + [("hog", True)] * 2 + [("hog", None)] * 2 + [("haar", None)] * 2
     assert hog_proposals.HOG_CONTEXT is None

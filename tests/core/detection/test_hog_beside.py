@@ -63,6 +63,7 @@ def test_the_detector_applies_it_to_the_hog_stage_only(det, monkeypatch):
     monkeypatch.setattr(type(det), "_search", lambda self, g, c, f: [face, ear])
     monkeypatch.setattr(type(det), "_search_copies", lambda self, g, c, f: [])
     hog = DetectionConfig(proposals="hog", roll_angles=(), mirror=False)
+    monkeypatch.setattr(hog_proposals, "HOG_CONTEXT", None)    # the context stage apart
     monkeypatch.setattr(hog_proposals, "HOG_BESIDE", None)
     assert det.detect(grey, hog) == [face, ear]
     monkeypatch.setattr(hog_proposals, "HOG_BESIDE", RULE)

@@ -149,3 +149,23 @@ def test_the_detector_applies_it_to_the_hog_stage_only(det, monkeypatch):
     if det.haar_rule_ is not None:
         haar = DetectionConfig(proposals="haar", roll_angles=(), mirror=False)
         assert det.detect(grey, haar) == [face, beside]
+
+
+def test_off_the_real_hog_search_gives_the_boxes_it_gave_before(det, monkeypatch):
+    rng = np.random.default_rng(8)
+    grey = _picture(rng, (240, 300))
+    config = DetectionConfig(proposals="hog", threshold=0.0)
+    monkeypatch.setattr(hog_proposals, "HOG_CONTEXT", None)
+    off = det.detect(grey, config)
+    monkeypatch.setattr(hog_proposals, "HOG_CONTEXT", -np.inf)    # judged, nothing left out
+    assert det.detect(grey, config) == off
+    try:
+        model = hog_context.load_context()
+    except Exception:
+        pytest.skip("no core/weights/hog_context.npz")
+    monkeypatch.setattr(hog_proposals, "HOG_CONTEXT", True)
+    on = det.detect(grey, config)
+    judged = gated(off)
+    s = {i: v for i, v in zip(np.nonzero(judged)[0],
+                              model.scores(grey, [d for d, j in zip(off, judged) if j]))}
+    assert on == [d for i, d in enumerate(off) if not (i in s and s[i] < model.threshold_)]
