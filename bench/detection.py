@@ -30,7 +30,8 @@ Prints one table (ours vs ``haarcascade_frontalface_alt2``, both single-threaded
 - ``--set NAME=VALUE`` sets a ``core.detection.hog_proposals`` constant for the run (the
   HOG path's variants, e.g. ``--set HOG_INNER=None``);
 - ``--context`` turns the HOG path's context stage on for the run (``hog_proposals.HOG_CONTEXT
-  = True``, the threshold of core/weights/hog_context.json; as ``--set HOG_CONTEXT=True``);
+  = True``, the threshold of core/weights/hog_context.json; as ``--set HOG_CONTEXT=True``; on
+  by default since session 19, ``--set HOG_CONTEXT=None`` turns it off);
   with ``--interleaved`` it adds the HOG path with the stage on as one more path instead
   (the stage off for the others), back to back with them;
 
