@@ -28,10 +28,11 @@ test: $(STAMP)
 	$(PY) -m pytest -q tests
 
 # Remake the shipped weights (core/weights/*.npz + .json), in dependency order: the corner
-# stages and their descent steps are trained on the crops of the detector.  About 6 + 4 + 15
-# minutes here.
+# stages and their descent steps are trained on the crops of the detector, the HOG path's
+# context stage on its boxes.  About 6 + 15 + 4 + 30 minutes here.
 weights: $(STAMP)
 	OMP_NUM_THREADS=1 $(PY) -m core.training.detector
+	OMP_NUM_THREADS=1 $(PY) -m core.training.hog_context
 	OMP_NUM_THREADS=1 $(PY) -m core.training.corners
 	OMP_NUM_THREADS=1 $(PY) -m core.training.descent
 	OMP_NUM_THREADS=1 $(PY) -m core.training.colour
