@@ -33,8 +33,7 @@ from ..io.imageops import bilinear_sample
 
 __all__ = ["CELL", "STRIDE", "BINS", "TEMPLATE", "CONTEXT", "CLIP", "STEP", "hog_features",
            "responses", "coarse_responses", "responses_at", "cascade_responses",
-           "mirror_filter", "template_side", "level_boxes", "square_features", "MARGIN",
-           "turned_square_features"]
+           "mirror_filter", "template_side", "level_boxes", "square_features", "MARGIN"]
 
 #: Cell side, level px.
 CELL = 4
@@ -258,41 +257,31 @@ def level_boxes(iy, ix, s, template=TEMPLATE):
     return np.stack([x, y, np.full(len(x), box), np.full(len(x), box)], 1)
 
 
-def square_features(pyramid, cx, cy, box, template=TEMPLATE, mirror=False):
+def square_features(pyramid, cx, cy, box, template=TEMPLATE, mirror=False, angle=0.0):
     """The (template, template, BINS) float32 features of the filter square of a face box of
     side ``box`` centred at (cx, cy), original px, as a filter at an anchor of a level sees
     them: the square (the box grown by CONTEXT) and MARGIN level px around it resampled as
     the pyramid levels are (level px u at original x0 + (u + 0.5) s - 0.5, from the base of
     ``pyramid`` (``core.detection.proposals.Pyramid``) block-reduced by the largest power of
-    two <= s), optionally mirrored.  The HOG training's patches and the re-scorer's
-    (``core.detection.hog_proposals``) features."""
+    two <= s), optionally mirrored.  ``angle``: degrees the face box is rolled about its
+    centre (a Detection's ``angle``, ``core.detection.crop``'s convention: the square's
+    offset o from the centre lies at centre + rotation(angle) o in the image); the square is
+    then sampled upright in the face's frame (0: the upright grid above, exactly).  The HOG
+    training's patches, the re-scorer's (``core.detection.hog_proposals``) and the context
+    stage's (``core.detection.hog_context``) features."""
     s = box * CONTEXT / template_side(template)
     n = template_side(template) + 2 * MARGIN
     m, base = pyramid.base(s)
-    u = (np.arange(n) + 0.5) * s - 0.5
     half = template_side(template) / 2 + MARGIN
-    X, Y = np.meshgrid(cx - half * s + u, cy - half * s + u)
-    patch = bilinear_sample(base, (X - (m - 1) / 2) / m, (Y - (m - 1) / 2) / m)
-    F = hog_features(patch[:, ::-1] if mirror else patch)
-    k, i = CELL // STRIDE, MARGIN // STRIDE
-    return F[i:i + template * k:k, i:i + template * k:k]
-
-
-def turned_square_features(pyramid, cx, cy, box, angle, template=TEMPLATE, mirror=False):
-    """:func:`square_features` of a face box rolled by ``angle`` degrees about its centre
-    (a Detection's ``angle``, ``core.detection.crop``'s convention: the square's offset o
-    from the centre lies at centre + rotation(angle) o in the image), the square sampled
-    upright in the face's frame; angle 0 gives :func:`square_features` exactly."""
     if not angle:
-        return square_features(pyramid, cx, cy, box, template, mirror)
-    s = box * CONTEXT / template_side(template)
-    n = template_side(template) + 2 * MARGIN
-    m, base = pyramid.base(s)
-    half = template_side(template) / 2 + MARGIN
-    U, V = np.meshgrid((np.arange(n) + 0.5) * s - half * s, (np.arange(n) + 0.5) * s - half * s)
-    a = np.radians(float(angle))
-    X = cx - 0.5 + np.cos(a) * U - np.sin(a) * V
-    Y = cy - 0.5 + np.sin(a) * U + np.cos(a) * V
+        u = (np.arange(n) + 0.5) * s - 0.5
+        X, Y = np.meshgrid(cx - half * s + u, cy - half * s + u)
+    else:
+        U, V = np.meshgrid((np.arange(n) + 0.5) * s - half * s,
+                           (np.arange(n) + 0.5) * s - half * s)
+        a = np.radians(float(angle))
+        X = cx - 0.5 + np.cos(a) * U - np.sin(a) * V
+        Y = cy - 0.5 + np.sin(a) * U + np.cos(a) * V
     patch = bilinear_sample(base, (X - (m - 1) / 2) / m, (Y - (m - 1) / 2) / m)
     F = hog_features(patch[:, ::-1] if mirror else patch)
     k, i = CELL // STRIDE, MARGIN // STRIDE

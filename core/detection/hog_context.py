@@ -15,8 +15,8 @@ kept, are as before.  ``core.detection.detection`` applies it to the HOG stage's
 an image (its copies' merged in) when ``hog_proposals.HOG_CONTEXT`` is set (True, the
 file's threshold, by default since session 19: docs/detection.md).
 
-Features of a face (``core.detection.hog.turned_square_features``, (k, T, T, BINS)
-float32): the HOG cells of the filter square of a box f times the face's side (same
+Features of a face (``core.detection.hog.square_features`` at its angle, (k, T, T,
+BINS) float32): the HOG cells of the filter square of a box f times the face's side (same
 centre, turned with the face's angle), for each of the file's k factors f
 (``sides``); the score is w . features + b (a logistic regression's log-odds of "a face",
 trained by ``python -m core.training.hog_context`` on the training people only).
@@ -64,8 +64,8 @@ class ContextModel:
         for i, d in enumerate(found):
             (cx, cy), side = d.center, float(d.box[2])
             for j, f in enumerate(self.sides_):
-                out[i, j] = hog.turned_square_features(pyramid, cx, cy, f * side, d.angle,
-                                                       self.template_, mirror)
+                out[i, j] = hog.square_features(pyramid, cx, cy, f * side, self.template_,
+                                                mirror, d.angle)
         return out
 
     def scores_of(self, features):

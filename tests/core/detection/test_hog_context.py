@@ -125,11 +125,11 @@ def test_the_turned_square_is_the_upright_square_of_the_turned_picture():
         # a box's centre (cx, cy) is in edge coordinates (pixel i spans [i, i + 1)): the
         # pixel-centre point (cx - 0.5, cy - 0.5) turns about (c, c)
         q = c + 0.5 + R @ [cx - 0.5 - c, cy - 0.5 - c]
-        b = hog.turned_square_features(Pyramid(photo), q[0], q[1], side, angle)
+        b = hog.square_features(Pyramid(photo), q[0], q[1], side, angle=angle)
         assert np.abs(b - a).mean() < 1e-3 and np.median(np.abs(b - a)) < 1e-4
-        wrong = hog.turned_square_features(Pyramid(photo), q[0], q[1], side, -angle)
+        wrong = hog.square_features(Pyramid(photo), q[0], q[1], side, angle=-angle)
         assert np.abs(wrong - a).mean() > 0.01
-    np.testing.assert_array_equal(hog.turned_square_features(Pyramid(up), 90, 95, 50, 0.0),
+    np.testing.assert_array_equal(hog.square_features(Pyramid(up), 90, 95, 50, angle=0.0),
                                   hog.square_features(Pyramid(up), 90, 95, 50))
 
 
