@@ -273,6 +273,7 @@ def interleaved(weights, sizes, frames, runs, second_look=None, context=False):
     times = {name: {key: [] for key in ["frame", *sizes]} for name, *_ in dets}
     loads = [os.getloadavg()[0]]
     share = max(len(frames) // runs, 1)
+    before = hog_proposals.HOG_CONTEXT
     for r in range(runs):
         # every other run in the reverse order: a path's place in the turn (just after
         # another path's search) moved its medians by 10-15% on this machine (session 19)
@@ -286,7 +287,7 @@ def interleaved(weights, sizes, frames, runs, second_look=None, context=False):
                 t = time.perf_counter()
                 det.detect(im, config)
                 times[name][key].append(time.perf_counter() - t)
-        hog_proposals.HOG_CONTEXT = None
+        hog_proposals.HOG_CONTEXT = before
         loads.append(os.getloadavg()[0])
     print(f"load average (1 min) during the runs: {min(loads):.1f}-{max(loads):.1f}")
     for name, t in times.items():

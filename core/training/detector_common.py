@@ -1,17 +1,21 @@
 """What the detector's two training commands share (``core.training.detector``, the SVM
 cascade, and ``core.training.hog_detector``, the HOG proposal stage; both import this module
 and not each other): the face framing (the scan window of an annotated face and the reported
-box about it), loading annotated faces, and the calibration fits (a proposal stage's rule,
-Platt's sigmoid, the calibration sweep).
+box about it), loading annotated faces, the calibration fits (a proposal stage's rule,
+Platt's sigmoid, the calibration sweep), and ``constants``: the HOG path's module constants
+set for a block (the trainings search with the context stage off, whatever its run-time
+default: its weights are learned on the detector's boxes, not the other way round).
 
 Coordinates: original image pixels, x right, y down, origin top-left.
 """
 
 import time
+from contextlib import contextmanager
 from dataclasses import replace
 
 import numpy as np
 
+from ..detection import hog_proposals
 from ..detection.detection import DetectionConfig
 from ..detection.scoring import WINDOW
 from ..io.images import read_image
@@ -21,7 +25,11 @@ from .face_boxes import box_holds
 
 __all__ = ["WINDOW_POINTS", "BOX_RULE", "CORNERS", "log", "key_points", "face_window",
            "load_faces", "fit_proposal_rule", "calibration_sweep", "fit_platt_features",
-           "fit_platt"]
+           "fit_platt", "constants", "WITHOUT_CONTEXT"]
+
+#: ``constants`` of the trainings' searches: the HOG path as the detector file alone makes it
+#: (``core.detection.hog_context``'s stage off: it is trained on these boxes afterwards).
+WITHOUT_CONTEXT = {"HOG_CONTEXT": None}
 
 #: Where the eye centres and the mouth centre sit in the 19x19 window (pixel centres 0..18),
 #: read off the mean CBCL face (rows 4 and 15; columns 4.5, 14 and 9.25).
@@ -129,3 +137,20 @@ def fit_platt(F, y):
     (``fit_platt_features``; C = 0 when F is the decision alone).  Returns (A, B, C)."""
     theta = list(fit_platt_features(F, y)) + [0.0, 0.0]
     return theta[0], theta[1], theta[2]
+
+
+@contextmanager
+def constants(settings):
+    """``core.detection.hog_proposals``' module constants set to ``settings`` {NAME: value}
+    inside the block, restored after it."""
+    old = {}
+    try:
+        for name, value in settings.items():
+            if not hasattr(hog_proposals, name):
+                raise ValueError(f"core.detection.hog_proposals has no {name}")
+            old[name] = getattr(hog_proposals, name)
+            setattr(hog_proposals, name, value)
+        yield
+    finally:
+        for name, value in old.items():
+            setattr(hog_proposals, name, value)

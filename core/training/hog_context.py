@@ -44,7 +44,7 @@ from ..detection.hog_context import COMMAND, FORMAT, ContextModel, gated
 from ..detection.proposals import Pyramid
 from ..io.storage import save_weights
 from .datasets import calibration_split
-from .detector_common import CORNERS, load_faces, log
+from .detector_common import CORNERS, WITHOUT_CONTEXT, constants, load_faces, log
 from .hog_detector import _part_negatives, ear_negatives, face_box, head_negatives
 from .hog_evaluation import composites, holds_turned
 
@@ -244,7 +244,8 @@ def main(argv=None):
     det = load_detector()
     tries, decoys = (300, 200) if args.quick else (TRIES, DECOY_TRIES)
     t0 = time.process_time()
-    X, y, counts = training_rows(det, faces, tries=tries, decoys=decoys)
+    with constants(WITHOUT_CONTEXT):          # the boxes it learns on: without itself
+        X, y, counts = training_rows(det, faces, tries=tries, decoys=decoys)
     if args.rows:
         np.savez(args.rows, X=X, y=y)
     w, b, model = fit_context(X, y, args.C)

@@ -60,8 +60,9 @@ from ..detection.scoring import FORMAT_VERSION, READ_VERSIONS, REMAKE
 from ..io.imageops import bilinear_sample
 from ..io.storage import load_weights, save_weights
 from .datasets import calibration_split, cbcl19
-from .detector_common import (BOX_RULE, CORNERS, calibration_sweep, fit_platt_features,
-                              fit_proposal_rule, load_faces, log)
+from .detector_common import (BOX_RULE, CORNERS, WITHOUT_CONTEXT, calibration_sweep,
+                              constants, fit_platt_features, fit_proposal_rule, load_faces,
+                              log)
 from .face_boxes import box_holds
 
 #: This module's command.
@@ -851,13 +852,15 @@ def train_hog(fit_faces, calib_faces, base_arrays, seed=0, C=0.01, quick=False, 
     :func:`calibrate`; ``rotated``, ``rotate``: turned positives a face and their largest
     angle (:func:`positives`)."""
     seeds = tuple(seeds) if seeds else (seed,)
-    runs = [train_filters(fit_faces, base_arrays, s, C, quick, say, displaced, rounds,
-                          roll_split, mined, head, ears, rotated, rotate) for s in seeds]
-    w, b = mean_filters([(r[0], r[1]) for r in runs])
-    added, metrics = calibrate(w, b, calib_faces, base_arrays, roll_split, say, floor_margin,
-                               fit_faces, rescore_c, platt_all, rescore_sides, rescore_turned,
-                               rescore_copies, platt_copies, platt_split, inner,
-                               threshold_margin, propose_below)
+    with constants(WITHOUT_CONTEXT):
+        runs = [train_filters(fit_faces, base_arrays, s, C, quick, say, displaced, rounds,
+                              roll_split, mined, head, ears, rotated, rotate) for s in seeds]
+        w, b = mean_filters([(r[0], r[1]) for r in runs])
+        added, metrics = calibrate(w, b, calib_faces, base_arrays, roll_split, say,
+                                   floor_margin, fit_faces, rescore_c, platt_all,
+                                   rescore_sides, rescore_turned, rescore_copies,
+                                   platt_copies, platt_split, inner, threshold_margin,
+                                   propose_below)
     metrics = {"positives": runs[0][2], "negatives": runs[0][3], **metrics}
     if len(seeds) > 1:
         metrics["seeds"] = list(seeds)

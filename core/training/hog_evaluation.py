@@ -23,7 +23,8 @@ calibration face pasted small close beside its face (:func:`composites`): whethe
 leaves boxes out (``--set HOG_BESIDE=...``) loses a real small face beside a big one, which
 the calibration photos, one annotated face each, cannot show (``--feather F``: the second face
 blended in, :func:`paste_weight`, instead of pasted with a hard edge).  The HOG path's context
-stage is set as the other constants: ``--set HOG_CONTEXT=True``.
+stage is set as the other constants: on by default since session 19, ``--set
+HOG_CONTEXT=None`` off.
 """
 
 import argparse
@@ -32,19 +33,17 @@ import hashlib
 import json
 import sys
 import time
-from contextlib import contextmanager
 from dataclasses import replace
 
 import numpy as np
 
-from ..detection import hog_proposals
 from ..detection.crop import rotation
 from ..detection.detection import DetectionConfig, Detector, load_detector
 from ..detection.scoring import READ_VERSIONS, REMAKE
 from ..io.storage import load_weights
 from .datasets import calibration_split
 from ..detection.scoring import WINDOW
-from .detector_common import CORNERS, face_window, load_faces, log
+from .detector_common import CORNERS, constants, face_window, load_faces, log
 from .face_boxes import box_holds
 from .hog_detector import face_box, platt_rows, rolled_view
 from .detector_common import fit_platt_features
@@ -321,23 +320,6 @@ def choose_split(table):
         return (-round(faces, 6), round(sum(f["0.1"]["wrong_per_photo"] for f in rows), 6),
                 round(sum(f["0.5"]["wrong_per_photo"] for f in rows), 6), split)
     return min(table, key=key)
-
-
-@contextmanager
-def constants(settings):
-    """``core.detection.hog_proposals``' module constants set to ``settings`` {NAME: value}
-    inside the block, restored after it."""
-    old = {}
-    try:
-        for name, value in settings.items():
-            if not hasattr(hog_proposals, name):
-                raise ValueError(f"core.detection.hog_proposals has no {name}")
-            old[name] = getattr(hog_proposals, name)
-            setattr(hog_proposals, name, value)
-        yield
-    finally:
-        for name, value in old.items():
-            setattr(hog_proposals, name, value)
 
 
 def _setting(text):

@@ -82,3 +82,27 @@ def test_the_fit_is_reproducible():
     np.testing.assert_array_equal(w1, w2)
     assert b1 == b2 and w1.shape == X.shape[1:]
     assert (m.predict(X.reshape(80, -1)) == y).mean() > 0.8
+
+
+def test_the_detectors_training_searches_without_the_context_stage(monkeypatch):
+    """train_hog (the detector's HOG stage) runs its searches with the context stage off,
+    whatever its run-time default, and puts the default back: the context stage is trained
+    on the detector's boxes afterwards, so the detector must not depend on it."""
+    from core.detection import hog_proposals
+    from core.training import hog_detector
+    seen = []
+
+    def filters(*args, **kwargs):
+        seen.append(hog_proposals.HOG_CONTEXT)
+        return None, None, 1, 2
+
+    def calibrate(*args, **kwargs):
+        seen.append(hog_proposals.HOG_CONTEXT)
+        return {}, {}
+    monkeypatch.setattr(hog_detector, "train_filters", filters)
+    monkeypatch.setattr(hog_detector, "mean_filters", lambda runs: (None, None))
+    monkeypatch.setattr(hog_detector, "calibrate", calibrate)
+    monkeypatch.setattr(hog_proposals, "HOG_CONTEXT", True)
+    hog_detector.train_hog([], [], {})
+    assert seen == [None, None]
+    assert hog_proposals.HOG_CONTEXT is True
