@@ -195,6 +195,8 @@ class Detector(HogScanner):
         here)."""
         grey = to_grey(image)
         found = self._look(grey, config, frame)
+        if self.proposals(config) == "hog":     # the HOG path's own faces, not the second look
+            found = hog_context.lone_better(found, grey, hog_proposals.HOG_LONE)
         if not found and config.second_look is not None and self.hog_rule_ is not None \
                 and self.proposals(config) == "haar":
             hog = replace(config, proposals="hog") if config.second_look_copies else \

@@ -34,7 +34,7 @@ from .proposals import Pyramid
 from ..io.storage import load_weights
 
 __all__ = ["ContextModel", "load_context", "gated", "context_better", "GATE", "FORMAT",
-           "COMMAND"]
+           "COMMAND", "LONE_GATE", "LONE_COMMAND", "load_lone", "lone", "lone_better"]
 
 #: The faces judged (share, reach, below, confident): as ``hog_proposals.BESIDE_RULE``.
 GATE = (0.75, 1.0, 0.0, 0.5)
@@ -42,6 +42,12 @@ GATE = (0.75, 1.0, 0.0, 0.5)
 FORMAT = 1
 #: The command that makes core/weights/hog_context.npz.
 COMMAND = "OMP_NUM_THREADS=1 python -m core.training.hog_context"
+#: The faces the lone-face stage judges (below, confident, reach): a face of final SVM
+#: decision below ``below`` with no more probable face of probability at least
+#: ``confident`` whose centre lies within ``reach`` of that face's sides of its own.
+LONE_GATE = (0.5, 0.5, 1.5)
+#: The command that makes core/weights/hog_lone.npz.
+LONE_COMMAND = "OMP_NUM_THREADS=1 python -m core.training.hog_lone"
 
 
 class ContextModel:
@@ -86,6 +92,12 @@ def load_context():
     return ContextModel(*load_weights("hog_context", {FORMAT}, remake=COMMAND))
 
 
+@lru_cache(maxsize=1)
+def load_lone():
+    """The shipped lone-face classifier (core/weights/hog_lone.npz + .json)."""
+    return ContextModel(*load_weights("hog_lone", {FORMAT}, remake=LONE_COMMAND))
+
+
 def gated(found, gate=GATE):
     """(m,) bool of detections ``found`` (best first): which the context stage judges (see
     the module docstring); never the first."""
@@ -112,6 +124,41 @@ def context_better(found, grey, setting, model=None, gate=GATE):
     if not judged.any():
         return found
     model = model or load_context()
+    t = model.threshold_ if setting is True else float(setting)
+    idx = np.nonzero(judged)[0]
+    s = model.scores(grey, [found[i] for i in idx])
+    drop = {int(i) for i, v in zip(idx, s) if v < t}
+    return [d for i, d in enumerate(found) if i not in drop]
+
+
+def lone(found, gate=LONE_GATE):
+    """(m,) bool of detections ``found`` (best first): which the lone-face stage judges: a
+    face of decision below ``gate[0]`` beside no more probable face of probability at least
+    ``gate[1]`` (no such face's centre within ``gate[2]`` of its sides of the face's
+    centre); the first face whenever its decision is below ``gate[0]``."""
+    below, confident, reach = gate
+    out = np.zeros(len(found), bool)
+    for i, d in enumerate(found):
+        if not d.decision < below:
+            continue
+        (cx, cy) = d.center
+        out[i] = not any(k.score >= confident and k.score >= d.score
+                         and np.hypot(cx - k.center[0], cy - k.center[1]) <= reach * k.box[2]
+                         for k in found[:i])
+    return out
+
+
+def lone_better(found, grey, setting, model=None, gate=LONE_GATE):
+    """The detections ``found`` (best first) less each :func:`lone` one whose lone-face score
+    is below the threshold: ``setting`` None or False: ``found`` as it is (off); True: the
+    file's threshold (core/weights/hog_lone.json); a number: that threshold.  ``model``: a
+    :class:`ContextModel` (None: :func:`load_lone`)."""
+    if setting is None or setting is False or not found:
+        return found
+    judged = lone(found, gate)
+    if not judged.any():
+        return found
+    model = model or load_lone()
     t = model.threshold_ if setting is True else float(setting)
     idx = np.nonzero(judged)[0]
     s = model.scores(grey, [found[i] for i in idx])

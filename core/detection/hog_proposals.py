@@ -32,7 +32,7 @@ __all__ = ["HogScanner", "HOG_MAX", "HOG_OVERLAP", "HOG_REACH", "HOG_CLIMB", "HO
            "HOG_FULL", "HOG_INSIDE", "HOG_INNER", "INNER_BELOW", "INNER_MAX",
            "INNER_FULL", "INNER_ACCEPT", "INNER_GRID", "CLIMB_FROM", "HOG_FLOOR",
            "RESCORE_CONTEXT", "HOG_RESCORE", "HOG_SPLIT", "HOG_BESIDE", "BESIDE_RULE",
-           "HOG_CONTEXT"]
+           "HOG_CONTEXT", "HOG_LONE"]
 
 #: At most this many HOG proposals (the best groups) per image go to the SVM.
 HOG_MAX = 30
@@ -101,6 +101,9 @@ BESIDE_RULE = (0.75, 1.0, 0.0, 0.5)
 #: session 19, docs/detection.md) the file's threshold (core/weights/hog_context.json);
 #: None or False off; a number that threshold.
 HOG_CONTEXT = True
+#: The lone-face stage (``hog_context.lone_better``, session 20): None or False off (the
+#: default); True the threshold of core/weights/hog_lone.json; a number that threshold.
+HOG_LONE = None
 #: The arrays of a file's inner search grid (format 6, optional; HOG_INNER's three entries).
 INNER_ARRAYS = ("hog_inner_sides", "hog_inner_dx", "hog_inner_dy")
 
