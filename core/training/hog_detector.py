@@ -21,7 +21,9 @@ Data (read in place from ../shared/data, never copied): the faces68 training peo
   line, in eye distances): frontal (|offset| < POSE_SPLIT), turned (the others, mirrored so
   that all turn one way; the filter is run mirrored as well at run time); with
   ``--roll-split`` also tilted (frontal faces rolled that many degrees or more, all one way,
-  run mirrored too; off by default, :func:`pose_of`);
+  run mirrored too; off by default, :func:`pose_of`); with ``--far-split`` also far (the
+  turned faces whose |offset| is at least that, mirrored and run as the turned ones; off by
+  default);
 - negatives: random squares of the training photos away from the face (IoU < 0.3 to its
   box, any scale), the CBCL train non-faces enlarged to the filter's square, squares that
   cut each face badly (moved by 0.35-0.6 of the side, 1.5-2 times larger or smaller, the
@@ -107,6 +109,16 @@ QUICK_MINED = 8000
 SEEDS = (0, 1)
 #: Faces (not turned) rolled at least this many degrees get a pose filter of their own.
 ROLL_SPLIT = 0.0
+#: Turned faces whose |yaw| (:func:`yaw`, eye distances) is at least this get a pose filter
+#: of their own, "far" (``--far-split``; 0: none, the default): one turned filter from
+#: POSE_SPLIT to near profile is fitted mostly on the many mildly turned faces
+#: (docs/detection.md, session 20).
+FAR_SPLIT = 0.0
+#: The pose filters in their order in hog_w: (name, the split that makes it: None always,
+#: "roll" with roll_split > 0, "far" with far_split > 0; also run mirrored).  Files made
+#: before a split keep their order, a new pose is put after the others it splits from.
+POSE_FILTERS = (("frontal", None, False), ("tilted", "roll", True), ("turned", None, True),
+                ("far", "far", True))
 #: Extra positives a training face (``--rotated``; 0: none, the default): its filter square
 #: in the photo turned about the face box's centre by an angle drawn uniformly from
 #: [-ROTATE, ROTATE] degrees (``--rotate``), jittered in scale and position as the other
@@ -195,40 +207,43 @@ def roll(p68):
     return float(np.degrees(np.arctan2(e[1], e[0])))
 
 
-def pose_of(p68, roll_split=0.0):
-    """(pose, mirror) of an annotated face: "turned" when |yaw| >= POSE_SPLIT (mirror: its
-    nose points to image left, so that all turned faces turn one way), else "tilted" when
-    roll_split > 0 and |roll| >= roll_split (mirror: rolled the negative way), else
-    "frontal" (mirror None: both the face and its mirror image)."""
+def pose_of(p68, roll_split=0.0, far_split=0.0):
+    """(pose, mirror) of an annotated face: "turned" when |yaw| >= POSE_SPLIT, "far" instead
+    when far_split > 0 and |yaw| >= far_split (mirror: its nose points to image left, so
+    that all turned faces turn one way), else "tilted" when roll_split > 0 and |roll| >=
+    roll_split (mirror: rolled the negative way), else "frontal" (mirror None: both the
+    face and its mirror image).  Each pose is one of :func:`poses` (roll_split, far_split)."""
     y = yaw(p68)
     if abs(y) >= POSE_SPLIT:
-        return "turned", y < 0
+        return ("far" if 0 < far_split <= abs(y) else "turned"), y < 0
     if roll_split > 0 and abs(roll(p68)) >= roll_split:
         return "tilted", roll(p68) < 0
     return "frontal", None
 
 
-def poses(roll_split=0.0):
-    """The pose filters' names in their order in hog_w, and hog_mirror (1: also run
-    mirrored)."""
-    names = ("frontal", "tilted", "turned") if roll_split > 0 else ("frontal", "turned")
-    return names, np.array([name != "frontal" for name in names], np.uint8)
+def poses(roll_split=0.0, far_split=0.0):
+    """The pose filters' names in their order in hog_w (those of POSE_FILTERS whose split
+    is on), and hog_mirror (P,) uint8 (1: also run mirrored)."""
+    on = {None: True, "roll": roll_split > 0, "far": far_split > 0}
+    kept = [(name, mirror) for name, split, mirror in POSE_FILTERS if on[split]]
+    return tuple(n for n, _ in kept), np.array([m for _, m in kept], np.uint8)
 
 
-def positives(faces, rng, copies=3, roll_split=0.0, rotated=0, rotate=ROTATE):
+def positives(faces, rng, copies=3, roll_split=0.0, rotated=0, rotate=ROTATE, far_split=0.0):
     """{pose: (n, TEMPLATE, TEMPLATE, BINS)} for the poses of :func:`poses` (the face
     split by :func:`pose_of`): ``copies`` a face (the first as it is, the others jittered in
     scale, x [1/1.1, 1.1], and position, +-1 cell stride) and ``rotated`` more, each from
     the photo turned about the face box's centre by an angle uniform in [-rotate, rotate]
     degrees (:func:`turned_about`) and jittered the same way; frontal faces with their
-    mirror images."""
+    mirror images.  The random draws do not depend on the splits: a split only sends a
+    face's rows to another pose."""
     from ..detection.proposals import Pyramid
-    out = {name: [] for name in poses(roll_split)[0]}
+    out = {name: [] for name in poses(roll_split, far_split)[0]}
     for grey, p68, window in faces:
         pyr = Pyramid(grey)
         x, y, side = face_box(window)
         cx, cy = x + side / 2, y + side / 2
-        pose, mirror = pose_of(p68, roll_split)
+        pose, mirror = pose_of(p68, roll_split, far_split)
         step = hog.STRIDE * side * hog.CONTEXT / hog.template_side()
         for c in range(copies + rotated):
             k = np.exp(rng.uniform(-np.log(1.1), np.log(1.1))) if c else 1.0
@@ -693,7 +708,7 @@ def fit_rule(det, faces, config):
 
 def train_filters(fit_faces, base_arrays, seed=0, C=0.01, quick=False, say=log,
                   displaced=DISPLACED, rounds=ROUNDS, roll_split=ROLL_SPLIT, mined=None,
-                  head=HEAD, ears=EARS, rotated=ROTATED, rotate=ROTATE):
+                  head=HEAD, ears=EARS, rotated=ROTATED, rotate=ROTATE, far_split=FAR_SPLIT):
     """The pose filters of one seed: (hog_w (P, TEMPLATE, TEMPLATE, BINS) float32, hog_b
     (P,) float32, {pose: positives}, negatives), trained on fit_faces (positives,
     negatives, ``rounds`` rounds of hard negatives mined with ``base_arrays``' detector;
@@ -701,8 +716,9 @@ def train_filters(fit_faces, base_arrays, seed=0, C=0.01, quick=False, say=log,
     rng = np.random.default_rng(seed)
     mined = mined or (QUICK_MINED if quick else MINED)
     config = DetectionConfig(roll_angles=(), mirror=False, proposals="hog")
-    _, mirror = poses(roll_split)
-    pos = positives(fit_faces, rng, roll_split=roll_split, rotated=rotated, rotate=rotate)
+    _, mirror = poses(roll_split, far_split)
+    pos = positives(fit_faces, rng, roll_split=roll_split, rotated=rotated, rotate=rotate,
+                    far_split=far_split)
     cb = cbcl19()["train_nonfaces"]
     neg = [random_negatives(fit_faces, rng, 6),
            cbcl_negatives(cb[rng.choice(len(cb), 200 if quick else 1500, replace=False)])]
@@ -732,7 +748,7 @@ def calibrate(w, b, calib_faces, base_arrays, roll_split=ROLL_SPLIT, say=log,
               platt_all=PLATT_ALL, rescore_sides=RESCORE_SIDES, rescore_turned=RESCORE_TURNED,
               rescore_copies=RESCORE_COPIES, platt_copies=PLATT_COPIES,
               platt_split=PLATT_SPLIT, inner=INNER, threshold_margin=THRESHOLD_MARGIN,
-              propose_below=PROPOSE_BELOW):
+              propose_below=PROPOSE_BELOW, far_split=FAR_SPLIT):
     """The HOG stage of filters (w, b) calibrated on calib_faces: the response threshold
     (RECALL of the faces keep a box, less ``threshold_margin``; the file's a further
     ``propose_below`` lower, everything else fitted at the calibrated one), the rule, the re-scorer
@@ -747,7 +763,7 @@ def calibrate(w, b, calib_faces, base_arrays, roll_split=ROLL_SPLIT, say=log,
     (:func:`decision_floor` with ``floor_margin``; none when negative) and the calibration
     sweep.  Returns (the stage's arrays added to ``base_arrays`` (dict), metrics (dict))."""
     config = DetectionConfig(roll_angles=(), mirror=False, proposals="hog")
-    _, mirror = poses(roll_split)
+    _, mirror = poses(roll_split, far_split)
     # Threshold: the best response of a box holding each calibration face's corners.
     det, _ = with_hog(base_arrays, w, b, mirror=mirror)
     best = []
@@ -833,14 +849,15 @@ def train_hog(fit_faces, calib_faces, base_arrays, seed=0, C=0.01, quick=False, 
               rescore_turned=RESCORE_TURNED, rescore_copies=RESCORE_COPIES,
               platt_copies=PLATT_COPIES, platt_split=PLATT_SPLIT, inner=INNER,
               threshold_margin=THRESHOLD_MARGIN, propose_below=PROPOSE_BELOW,
-              rotated=ROTATED, rotate=ROTATE):
+              rotated=ROTATED, rotate=ROTATE, far_split=FAR_SPLIT):
     """The HOG stage's arrays (dict) and metrics (dict), trained on fit_faces and calibrated
     on calib_faces ([(grey, p68, face window)], core.training.detector_common.load_faces), added to
     the detector arrays ``base_arrays`` (whose SVM scores the proposals).  ``displaced``:
     badly cut face squares per face (:func:`displaced_negatives`, 0 = none); ``rounds``:
     rounds of hard negatives, each on its own share of fit_faces; ``roll_split``: faces
     rolled at least this many degrees (and not turned) get a pose filter of their own
-    (:func:`pose_of`; 0 = none); ``mined``: hard negatives over all rounds (None: MINED, or
+    (:func:`pose_of`; 0 = none); ``far_split``: turned faces of |yaw| at least this get the
+    pose filter "far" (:func:`pose_of`; 0 = none); ``mined``: hard negatives over all rounds (None: MINED, or
     QUICK_MINED when ``quick``); ``head``: head-part squares per face
     (:func:`head_negatives`, 0 = none); ``ears``: ear-sized squares per face
     (:func:`ear_negatives`, 0 = none); ``seeds``: train the filters once per seed (None: ``seed``
@@ -854,13 +871,14 @@ def train_hog(fit_faces, calib_faces, base_arrays, seed=0, C=0.01, quick=False, 
     seeds = tuple(seeds) if seeds else (seed,)
     with constants(WITHOUT_CONTEXT):
         runs = [train_filters(fit_faces, base_arrays, s, C, quick, say, displaced, rounds,
-                              roll_split, mined, head, ears, rotated, rotate) for s in seeds]
+                              roll_split, mined, head, ears, rotated, rotate, far_split)
+                for s in seeds]
         w, b = mean_filters([(r[0], r[1]) for r in runs])
         added, metrics = calibrate(w, b, calib_faces, base_arrays, roll_split, say,
                                    floor_margin, fit_faces, rescore_c, platt_all,
                                    rescore_sides, rescore_turned, rescore_copies,
                                    platt_copies, platt_split, inner, threshold_margin,
-                                   propose_below)
+                                   propose_below, far_split)
     metrics = {"positives": runs[0][2], "negatives": runs[0][3], **metrics}
     if len(seeds) > 1:
         metrics["seeds"] = list(seeds)
@@ -924,6 +942,9 @@ def main(argv=None):
                          f"--quick {QUICK_MINED})")
     ap.add_argument("--roll-split", type=float, default=ROLL_SPLIT,
                     help="degrees of roll from which a face has the tilted pose filter (0: none)")
+    ap.add_argument("--far-split", type=float, default=FAR_SPLIT, metavar="Y",
+                    help="turned faces of |yaw proxy| >= Y (eye distances) get the pose "
+                         "filter far of their own (0: none, the default)")
     ap.add_argument("--rotated", type=int, default=ROTATED,
                     help="turned positives a training face, from the photo turned about the "
                          "face by up to --rotate degrees (0: none)")
@@ -973,7 +994,8 @@ def main(argv=None):
                                    platt_copies=args.platt_copies,
                                    platt_split=args.platt_split, inner=args.inner,
                                    threshold_margin=args.threshold_margin,
-                                   propose_below=args.propose_below)
+                                   propose_below=args.propose_below,
+                                   far_split=args.far_split)
         metrics = {"positives": joined[0]["positives"], "negatives": joined[0]["negatives"],
                    **metrics, "seeds": seeds,
                    "negatives_per_seed": [j["negatives"] for j in joined]}
@@ -991,13 +1013,14 @@ def main(argv=None):
                                    platt_split=args.platt_split, inner=args.inner,
                                    threshold_margin=args.threshold_margin,
                                    propose_below=args.propose_below, rotated=args.rotated,
-                                   rotate=args.rotate)
+                                   rotate=args.rotate, far_split=args.far_split)
     metrics["training_seconds"] = round(time.time() - t0, 1)
     if joined:
         metrics["training_seconds"] += sum(j["training_seconds"] for j in joined)
     meta = {k: v for k, v in meta.items() if k not in ("sha256", "arrays")}
     meta["format_version"] = FORMAT_VERSION
-    meta["hog"] = {"command": _command(args, seeds), "poses": list(poses(args.roll_split)[0]),
+    meta["hog"] = {"command": _command(args, seeds),
+                   "poses": list(poses(args.roll_split, args.far_split)[0]),
                    "metrics": metrics,
                    "cell": hog.CELL, "stride": hog.STRIDE, "bins": hog.BINS,
                    "template": hog.TEMPLATE, "context": hog.CONTEXT, "step": hog.STEP}
@@ -1041,7 +1064,9 @@ def _command(args, seeds=None, seed=None):
             (f" --propose-below {args.propose_below}"
              if getattr(args, "propose_below", PROPOSE_BELOW) != PROPOSE_BELOW else "") +
             (f" --rotated {args.rotated} --rotate {args.rotate}"
-             if getattr(args, "rotated", ROTATED) != ROTATED else ""))
+             if getattr(args, "rotated", ROTATED) != ROTATED else "") +
+            (f" --far-split {args.far_split}"
+             if getattr(args, "far_split", FAR_SPLIT) != FAR_SPLIT else ""))
 
 
 def _sides(args):
