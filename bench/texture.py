@@ -3,6 +3,7 @@ textured 3D scan under known lights.
 
     .venv/bin/python bench/texture.py [--yaws 0,20] [--size 640] [--save DIR]
         [--modes off,on,fit,above] [--threshold T] [--background grey]
+        [--set name=value ...]
 
 The scan is ``../shared/data/scans/james`` (bench/shape.py's renderer).  For each yaw, the
 scan is rendered once under flat light (every point lit the same: the photo is the scan's
@@ -29,7 +30,8 @@ the flat render counts as zero), and "plain", the flat render's texture taken wi
 correction (the scan's own texture: what a method adds to every photo counts too; the
 scan's texture has light of its own baked in, so no method scores 0 there).  ``--save``
 writes the face tiles side by side (rows: the modes); ``--background`` renders on another
-of bench/shape.py's colours (default its grey).
+of bench/shape.py's colours (default its grey); ``--set`` an ``IlluminationConfig`` field
+for the modes that correct (e.g. ``--set dark_shading=0.25``).
 """
 
 import argparse
@@ -50,6 +52,7 @@ from core.model.morphable_model import load_model  # noqa: E402
 from core.pipeline import ReconstructionConfig, reconstruct  # noqa: E402
 from core.texture.rendering import vertex_normals  # noqa: E402
 from core.texture.extraction import texel_map  # noqa: E402
+from settings import literals  # noqa: E402
 from shape import BACKGROUNDS, load_scan, render_scan  # noqa: E402
 
 #: name -> render_scan's light: (direction towards the light, camera space; ambient share;
@@ -108,6 +111,8 @@ def main():
                     help="the above light's light_threshold (default: the config's)")
     ap.add_argument("--background", default="grey", choices=sorted(BACKGROUNDS),
                     help="the picture's colour around the head (bench/shape.py's)")
+    ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                    help="an IlluminationConfig field for the correcting modes (repeatable)")
     args = ap.parse_args()
     scan = load_scan()
     model = load_model()
@@ -119,7 +124,8 @@ def main():
     configs = {}
     for mode in modes:
         tex = replace(base.texture, size=TEXTURE_SIZE,
-                      illumination=IlluminationConfig(correct=mode != "off"))
+                      illumination=IlluminationConfig(correct=mode != "off",
+                                                      **literals(args.set)))
         synthesis = replace(base.synthesis, enabled=mode in ("fit", "above"), shape=False,
                             texture_light=True, texture_light_whole=mode == "fit",
                             light_threshold=threshold)

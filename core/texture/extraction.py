@@ -229,6 +229,7 @@ def extract_texture(image, vertices, pose, model, config=TextureConfig(), points
         own = _face_lighting(photo, head, face, face_weight, face_colour, face_normals,
                              model, config)
         lighting = completing(own) if completing and config.illumination.correct else own
+    photo.trust(face_screen, face_normals, lighting, face_weight)
     face_colour = photo.corrected(face_colour, face_normals, lighting)
     del face_screen, face_normals
     skin_chroma = _skin_reference(face_colour[:, face_skin & (face_weight > 0.5)].T, config)

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .illumination import correction_factors
+from .illumination import correction_factors, trust
 from .rendering import depth_buffer
 from ..landmarks.points import POINTS
 from .segmentation import HAIR, SKIN, BlankPhoto, segment_photo
@@ -70,9 +70,10 @@ class _Photo:
         is 0).  A point counts when it faces the camera more than ``config.min_cos``, lies
         inside the photo and no nearer than ``config.depth_tolerance`` behind the z-buffer;
         its weight rises smoothly to 1 at ``config.full_cos`` and is multiplied by the
-        segmentation's ``keep`` there (0 on background, clothing, occluders) and, where
+        segmentation's ``keep`` there (0 on background, clothing, occluders), where
         ``skin_only`` (n,) bool, by whether the photo shows skin there (hair over an
-        ear)."""
+        ear), and, with ``lighting``, by how far its shading lets its colour be trusted
+        (``core.texture.illumination.trust``)."""
         n = screen.shape[1]
         weight = np.zeros(n, np.float32)
         colour = np.zeros((3, n), np.float32)
@@ -112,14 +113,35 @@ class _Photo:
                 only = np.flatnonzero(np.take(skin_only, some))
                 if len(only):
                     seen[only] *= self.segmentation.labels_at(xs[only], ys[only]) == SKIN
-        weight[some] = seen
         values = rgbk[:3]
         if lighting is not None:
-            values *= correction_factors(lighting, np.take(normals, some, axis=1),
-                                         config.illumination)
+            seen_normals = np.take(normals, some, axis=1)
+            seen *= self._trust(xs, ys, seen_normals, lighting)
+            values *= correction_factors(lighting, seen_normals, config.illumination)
             np.clip(values, 0, 255, out=values)
+        weight[some] = seen
         for c in range(3):
             colour[c][some] = values[c]
+
+    def trust(self, screen, normals, lighting, weight):
+        """``weight`` (n,) float32 of points at screen (3,n), camera-space normals (3,n),
+        times how far their colour can be trusted with ``lighting``'s shading divided out
+        (``core.texture.illumination.trust``), in place, where the weight is > 0."""
+        some = np.flatnonzero(weight > 0)
+        if len(some):
+            weight[some] *= self._trust(np.take(screen[0], some), np.take(screen[1], some),
+                                        np.take(normals, some, axis=1), lighting)
+        return weight
+
+    def _trust(self, x, y, normals, lighting):
+        """(n,) float32: ``trust`` of points at pixels x, y (n,) with normals (3,n), on the
+        photo's skin only (the segmentation's label; everywhere without one): dark hair or
+        a brow in shadow is as dark as it looks, and its mirror point may not show it."""
+        t = trust(lighting, normals, self.config.illumination)
+        if self.segmentation is not None and (t < 1).any():
+            low = np.flatnonzero(t < 1)
+            t[low[self.segmentation.labels_at(x[low], y[low]) != SKIN]] = 1
+        return t
 
     def hair_seen(self, screen, weight, where):
         """(n,) float32: ``weight`` (n,), how well the photo shows each point (``seen``), where

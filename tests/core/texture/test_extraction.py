@@ -17,6 +17,7 @@ from core.model.camera import Pose, rotation_from_euler
 from core.texture.extraction import (OCCLUDERS, TextureConfig, extract_texture, pull_push,
                                      texel_map)
 from core.texture.illumination import IlluminationConfig
+from core.texture.segmentation import SegmentationConfig
 from core.texture.rendering import rasterize, vertex_normals
 
 SKIN = np.array([205, 150, 125])
@@ -123,6 +124,7 @@ def test_a_setting_out_of_range_is_refused_by_name(settings, words):
     ({"iterations": 2.5}, "iterations must be a whole number"),
     ({"outlier_scale": 0.0}, "outlier_scale must be > 0"),
     ({"ridge": -0.1}, "ridge must be >= 0"),
+    ({"dark_shading": 0.4}, "dark_shading must be in"),
 ])
 def test_an_illumination_setting_out_of_range_is_refused_by_name(settings, words):
     with pytest.raises(InvalidInput, match=words):
@@ -391,3 +393,40 @@ def test_the_neck_takes_no_colour_of_a_dark_collar_below_it(model):
         colours = texture[mask][over].astype(int)
         dark[reach] = (np.abs(colours - collar).max(axis=1) < 40).mean()
     assert dark[True] < 0.1 and dark[False] > 0.5, dark
+
+
+def test_deep_shadow_takes_its_mirror_point_with_dark_shading(model):
+    # A hard light from the subject's right (image left): the left half of the photo skin,
+    # the right half in deep shadow (a tenth of the level, 1/160 in linear light), more than
+    # the correction's floor can lift.  With dark_shading the shadowed half's texels count
+    # as not seen and take their mirror points' colour (the lit half's); without, they stay
+    # dark.  The segmentation is off: it would judge the dark half by its own rules.
+    pose = Pose(rotation_from_euler(0, 0, 0), 12.0, np.array([200.0, 220.0]))
+    dark = np.round(SKIN * 0.1)
+    photo = _photo(model, pose, lambda x, y: np.where((x < 200)[:, None], SKIN, dark))
+    mask, triangle, bary = texel_map(model, "M_Face", 128)
+    corners = model.triangles[triangle]
+    points = np.einsum("nk,nkd->nd", bary, model.mean[corners])
+    normals = np.einsum("nk,nkd->nd", bary,
+                        vertex_normals(model.mean, model.triangles)[corners])
+    facing = (normals[:, 2] > 0.8 * np.linalg.norm(normals, axis=1)) \
+        & (points[:, 2] > model.mean[:, 2].max() - 5.0)
+    shadowed = facing & (points[:, 0] > 2.0)
+    lit = facing & (points[:, 0] < -2.0)
+    level = {}
+    for dark_shading in (0.0, 0.25):
+        config = TextureConfig(size=128, eye_size=32, zbuffer_pixels=200, skin_check=None,
+                               segmentation=SegmentationConfig(enabled=False),
+                               illumination=IlluminationConfig(dark_shading=dark_shading))
+        colours = extract_texture(photo, model.mean, pose, model,
+                                  config).textures["M_Face"][mask].astype(float)
+        level[dark_shading] = (np.median(colours[shadowed], axis=0),
+                               np.median(colours[lit], axis=0))
+    (off_dark, off_lit), (on_dark, on_lit) = level[0.0], level[0.25]
+    assert len(np.flatnonzero(shadowed)) > 500
+    assert off_dark.mean() < 0.6 * off_lit.mean()          # off: the shadow stays dark
+    # On: the lit half's colour, to within 15% of the gap the shadow left, per channel (the
+    # texels near the ramp still mix in a little of their own).
+    assert np.all(np.abs(on_dark - on_lit) <= 0.15 * np.abs(off_dark - off_lit)), \
+        (off_dark, off_lit, on_dark, on_lit)
+    assert np.abs(on_lit - off_lit).max() <= 1              # the lit half as before

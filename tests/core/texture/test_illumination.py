@@ -2,8 +2,9 @@
 
 import numpy as np
 
-from core.texture.illumination import (IlluminationConfig, correct_colours, correction_factors,
-                                       fit_lighting, to_linear, to_srgb)
+from core.texture.illumination import (IlluminationConfig, Lighting, correct_colours,
+                                       correction_factors, fit_lighting, to_linear, to_srgb,
+                                       trust)
 from core.texture.relighting import FittedLighting
 
 
@@ -111,3 +112,21 @@ def test_the_float32_correction_factors_are_correct_colours():
         assert factors.max() <= (1 / IlluminationConfig().min_shading) ** (1 / 2.2) + 1e-5
     off = correction_factors(lighting, n.T.astype(np.float32), IlluminationConfig(correct=False))
     assert np.array_equal(off, np.ones((3, len(n)), np.float32))
+
+
+def test_deep_shadow_is_not_trusted_and_the_rest_is():
+    # A light from camera -x: relative shading 1 - 0.9 x.  Facing it (x = -0.6: 1.54) and
+    # squarely (1.0) a colour counts fully; facing away (x = +0.9: 0.19) it is below
+    # dark_shading 0.25 and counts not at all; at x = +0.6 (0.46, above the floor 0.4) fully;
+    # at x = +0.75 (0.325, halfway between 0.25 and 0.4) half, by the smooth step.
+    lighting = Lighting(np.array([[1.0, -0.9, 0.0, 0.0]] * 3), 500)
+    x = np.array([-0.6, 0.0, 0.6, 0.75, 0.9])
+    normals = np.stack([x, np.zeros(5), np.sqrt(1 - x ** 2)]).astype(np.float32)
+    t = trust(lighting, normals, IlluminationConfig(dark_shading=0.25))
+    assert t.dtype == np.float32 and t.shape == (5,)
+    np.testing.assert_allclose(t, [1, 1, 1, 0.5, 0], atol=1e-5)
+    # Off (the default), without a light or without correction: every colour counts.
+    for lighting_, config in ((lighting, IlluminationConfig()),
+                              (None, IlluminationConfig(dark_shading=0.25)),
+                              (lighting, IlluminationConfig(correct=False, dark_shading=0.25))):
+        assert np.array_equal(trust(lighting_, normals, config), np.ones(5, np.float32))
