@@ -61,6 +61,20 @@ def test_a_flat_coloured_head_gives_its_colour_everywhere_on_the_face(model):
         assert (off <= 2).mean() > 0.995, name
 
 
+def _front_texels(model, size=128):
+    """The M_Face tile's covered texels (mask over the tile), their points on the mean face
+    (n,3) cm, and which of them lie on the face's front (within 5 cm of the nose tip's
+    depth: no ear folds) facing the camera squarely in a frontal pose (n,) bool."""
+    mask, triangle, bary = texel_map(model, "M_Face", size)
+    corners = model.triangles[triangle]
+    points = np.einsum("nk,nkd->nd", bary, model.mean[corners])
+    normals = np.einsum("nk,nkd->nd", bary,
+                        vertex_normals(model.mean, model.triangles)[corners])
+    facing = (normals[:, 2] > 0.8 * np.linalg.norm(normals, axis=1)) \
+        & (points[:, 2] > model.mean[:, 2].max() - 5.0)
+    return mask, points, facing
+
+
 def test_each_half_of_the_face_takes_its_own_side_of_the_photo(model):
     # Image left (the subject's right, x < 0 in model axes) orange, image right green; the
     # light correction and the skin check (which would take the halves for light and for
@@ -71,14 +85,7 @@ def test_each_half_of_the_face_takes_its_own_side_of_the_photo(model):
     config = TextureConfig(size=128, eye_size=32, zbuffer_pixels=200, skin_check=None,
                            illumination=IlluminationConfig(correct=False))
     texture = extract_texture(photo, model.mean, pose, model, config).textures["M_Face"]
-    mask, triangle, bary = texel_map(model, "M_Face", 128)
-    corners = model.triangles[triangle]
-    points = np.einsum("nk,nkd->nd", bary, model.mean[corners])
-    normals = np.einsum("nk,nkd->nd", bary,
-                        vertex_normals(model.mean, model.triangles)[corners])
-    # The face's front (within 5 cm of the nose tip's depth: no ear folds), seen squarely.
-    facing = (normals[:, 2] > 0.8 * np.linalg.norm(normals, axis=1)) \
-        & (points[:, 2] > model.mean[:, 2].max() - 5.0)
+    mask, points, facing = _front_texels(model)
     colours = texture[mask].astype(int)
     for side, colour in ((points[:, 0] < -1.0, left), (points[:, 0] > 1.0, right)):
         chosen = colours[facing & side]
@@ -404,13 +411,7 @@ def test_deep_shadow_takes_its_mirror_point_with_dark_shading(model):
     pose = Pose(rotation_from_euler(0, 0, 0), 12.0, np.array([200.0, 220.0]))
     dark = np.round(SKIN * 0.1)
     photo = _photo(model, pose, lambda x, y: np.where((x < 200)[:, None], SKIN, dark))
-    mask, triangle, bary = texel_map(model, "M_Face", 128)
-    corners = model.triangles[triangle]
-    points = np.einsum("nk,nkd->nd", bary, model.mean[corners])
-    normals = np.einsum("nk,nkd->nd", bary,
-                        vertex_normals(model.mean, model.triangles)[corners])
-    facing = (normals[:, 2] > 0.8 * np.linalg.norm(normals, axis=1)) \
-        & (points[:, 2] > model.mean[:, 2].max() - 5.0)
+    mask, points, facing = _front_texels(model)
     shadowed = facing & (points[:, 0] > 2.0)
     lit = facing & (points[:, 0] < -2.0)
     level = {}
