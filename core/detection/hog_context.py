@@ -44,8 +44,9 @@ FORMAT = 1
 COMMAND = "OMP_NUM_THREADS=1 python -m core.training.hog_context"
 #: The faces the lone-face stage judges (below, confident, reach): a face of final SVM
 #: decision below ``below`` with no more probable face of probability at least
-#: ``confident`` whose centre lies within ``reach`` of that face's sides of its own.
-LONE_GATE = (0.5, 0.5, 1.5)
+#: ``confident`` whose centre lies within ``reach`` of that face's sides of its own (below
+#: chosen on the calibration people among 0, 0.3 and 0.5: docs/detection.md, session 20).
+LONE_GATE = (0.0, 0.5, 1.5)
 #: The command that makes core/weights/hog_lone.npz.
 LONE_COMMAND = "OMP_NUM_THREADS=1 python -m core.training.hog_lone"
 

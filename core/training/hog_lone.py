@@ -43,7 +43,7 @@ import numpy as np
 
 from ..detection import hog
 from ..detection.detection import Detection, DetectionConfig, Detector
-from ..detection.hog_context import LONE_COMMAND, FORMAT, LONE_GATE, lone
+from ..detection.hog_context import LONE_COMMAND, FORMAT, lone
 from ..detection.proposals import Pyramid
 from ..io.storage import save_weights
 from .datasets import calibration_split
@@ -56,18 +56,22 @@ __all__ = ["C", "TRAIN_LONE", "ANGLE", "TURNED", "THRESHOLD", "OFF_FACE", "FREE_
            "FREE_DROP", "RANDOM", "SEED", "face_free", "free_pictures", "random_boxes",
            "lone_rows", "training_rows", "main"]
 
-#: The logistic regression's C (chosen on the calibration people: docs/detection.md,
-#: session 20).
-C = 0.1
+#: The logistic regression's C (chosen on the calibration people among 0.01, 0.1 and 1:
+#: docs/detection.md, session 20).
+C = 1.0
 #: The faces the training negatives come from (below, confident, reach; ``hog_context.lone``):
 #: looser in decision than the run-time gate (``hog_context.LONE_GATE``).
-TRAIN_LONE = (1.0, LONE_GATE[1], LONE_GATE[2])
+TRAIN_LONE = (1.0, 0.5, 1.5)
 #: The turned photos' and crops' angle, degrees (+ and - in turn), and every how many
 #: training photos one is turned.
 ANGLE = 25.0
 TURNED = 2
-#: The threshold on the score written with the weights (chosen on the calibration people).
-THRESHOLD = -1.0
+#: The threshold on the score written with the weights, chosen on the calibration people
+#: (docs/detection.md, session 20) as the highest of -5, -4.5, ..., 0 at which no calibration
+#: face (image only, with the copies, turned 25 degrees; Ed Smart's unannotated daughter
+#: counted as a face), no composite's small or big face (hard and blended pastes) is lost at
+#: p >= 0.1, 0.2, 0.5 (-1.5), less one step.
+THRESHOLD = -2.0
 #: Negatives lie off the face: their centre beyond this many face box sides from its centre.
 OFF_FACE = 0.5
 #: The face-free pictures' search: every scored proposal, the copies always; the filter

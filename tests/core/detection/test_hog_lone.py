@@ -11,7 +11,13 @@ from core.detection import hog, hog_context, hog_proposals
 from core.detection.detection import Detection, DetectionConfig
 from core.detection.hog_context import ContextModel, lone, lone_better
 
-GATE = (0.5, 0.5, 1.5)
+GATE = (0.5, 0.5, 1.5)      # a looser decision bound than the shipped gate's, for the cases
+
+
+def test_the_shipped_gate_judges_only_negative_decisions():
+    assert hog_context.LONE_GATE == (0.0, 0.5, 1.5)
+    assert lone([_face(100, 100, 100, 0.6, -0.01), _face(300, 100, 100, 0.4, 0.01)]).tolist() \
+        == [True, False]
 
 
 def _face(x, y, side, p, d, angle=0.0):
@@ -55,7 +61,7 @@ def test_the_gate_names_weak_faces_beside_no_confident_one():
 def test_off_or_a_threshold_nothing_is_under_leaves_the_faces_as_they_are():
     rng = np.random.default_rng(3)
     grey = _picture(rng)
-    found = [_face(30, 40, 110, 0.45, 0.1), _face(180, 60, 60, 0.3, -0.4)]   # both lone
+    found = [_face(30, 40, 110, 0.45, -0.1), _face(180, 60, 60, 0.3, -0.4)]   # both lone
     model = _model(rng)
     assert lone_better(found, grey, None, model) is found
     assert lone_better(found, grey, False, model) is found
@@ -68,7 +74,7 @@ def test_off_or_a_threshold_nothing_is_under_leaves_the_faces_as_they_are():
 def test_a_box_it_must_drop_and_one_it_must_keep():
     rng = np.random.default_rng(4)
     grey = _picture(rng)
-    face, texture = _face(25, 45, 110, 0.6, 0.1), _face(180, 70, 60, 0.3, -0.4)
+    face, texture = _face(25, 45, 110, 0.6, -0.1), _face(180, 70, 60, 0.3, -0.4)
     model = _model(rng)
     s_face, s_tex = model.scores(grey, [face, texture])
     assert abs(s_face - s_tex) > 1e-3
@@ -98,7 +104,7 @@ def test_shipped_weights_decide_a_hand_made_case_by_their_threshold():
 def test_the_detector_applies_it_to_the_hog_path_only(det, monkeypatch):
     rng = np.random.default_rng(7)
     grey = _picture(rng)
-    weak = _face(25, 45, 110, 0.75, 0.1)
+    weak = _face(25, 45, 110, 0.75, -0.1)
     monkeypatch.setattr(type(det), "_search", lambda self, g, c, f: [weak])
     monkeypatch.setattr(type(det), "_search_copies", lambda self, g, c, f: [])
     refuse = _model(rng, bias=-1e6)            # scores every face far below 0
