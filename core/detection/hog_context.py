@@ -23,6 +23,15 @@ trained by ``python -m core.training.hog_context`` on the training people only).
 Weights: core/weights/hog_context.npz/.json (``w`` (k, T, T, BINS) float32, ``b`` (),
 ``sides`` (k,), ``threshold`` () the score below which a gated face is left out, chosen on
 the calibration people).  No OpenCV.
+
+The lone-face stage (issue 19, session 20; an option, off by default:
+``hog_proposals.HOG_LONE``; its weights are not shipped: ``python -m core.training.hog_lone``
+writes core/weights/hog_lone.npz; docs/detection.md, session 20) judges, with the same
+classifier form and its own weights (:func:`load_lone`), the faces :func:`lone` names:
+those of negative decision beside no confident face, the first face of a face-free photo
+among them (lettering, lights, foliage, cloth); :func:`lone_better` leaves out those
+scoring below its threshold.  ``core.detection.detection.Detector.detect`` applies it to
+the HOG path's own faces (not to the Haar path's HOG second look).
 """
 
 from functools import lru_cache
@@ -95,7 +104,8 @@ def load_context():
 
 @lru_cache(maxsize=1)
 def load_lone():
-    """The shipped lone-face classifier (core/weights/hog_lone.npz + .json)."""
+    """The lone-face classifier of core/weights/hog_lone.npz (+ .json; not shipped: made by
+    LONE_COMMAND)."""
     return ContextModel(*load_weights("hog_lone", {FORMAT}, remake=LONE_COMMAND))
 
 

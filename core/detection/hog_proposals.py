@@ -101,8 +101,8 @@ BESIDE_RULE = (0.75, 1.0, 0.0, 0.5)
 #: session 19, docs/detection.md) the file's threshold (core/weights/hog_context.json);
 #: None or False off; a number that threshold.
 HOG_CONTEXT = True
-#: The lone-face stage (``hog_context.lone_better``, session 20): None or False off (the
-#: default); True the threshold of core/weights/hog_lone.json; a number that threshold.
+#: The lone-face stage (``hog_context.lone_better``, session 20; its file not shipped): None or
+#: False off (the default); True the threshold of core/weights/hog_lone.json; a number: that.
 HOG_LONE = None
 #: The arrays of a file's inner search grid (format 6, optional; HOG_INNER's three entries).
 INNER_ARRAYS = ("hog_inner_sides", "hog_inner_dx", "hog_inner_dy")
