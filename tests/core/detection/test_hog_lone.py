@@ -105,7 +105,9 @@ def test_the_detector_applies_it_to_the_hog_path_only(det, monkeypatch):
     rng = np.random.default_rng(7)
     grey = _picture(rng)
     weak = _face(25, 45, 110, 0.75, -0.1)
-    monkeypatch.setattr(type(det), "_search", lambda self, g, c, f: [weak])
+    # the Haar search finds nothing (so the second look runs), the HOG search the weak face
+    monkeypatch.setattr(type(det), "_search",
+                        lambda self, g, c, f: [] if self.proposals(c) == "haar" else [weak])
     monkeypatch.setattr(type(det), "_search_copies", lambda self, g, c, f: [])
     refuse = _model(rng, bias=-1e6)            # scores every face far below 0
     monkeypatch.setattr(hog_context, "load_lone", lambda: refuse)
@@ -115,9 +117,11 @@ def test_the_detector_applies_it_to_the_hog_path_only(det, monkeypatch):
     monkeypatch.setattr(hog_proposals, "HOG_LONE", True)
     assert det.detect(grey, hog_cfg) == []
     if det.haar_rule_ is not None:
-        # the Haar path, and its HOG second look (p 0.75 >= 0.7), are never judged
+        # the Haar path's HOG second look (p 0.75 >= 0.7) is never judged
         haar = DetectionConfig(proposals="haar", roll_angles=(), mirror=False, second_look=0.7)
         assert det.detect(grey, haar) == [weak]
+        assert det.detect(grey, DetectionConfig(proposals="haar", roll_angles=(), mirror=False,
+                                                second_look=None)) == []
 
 
 def test_off_the_real_hog_search_gives_the_boxes_it_gave_before(det, monkeypatch):
