@@ -68,6 +68,7 @@ from core.io.images import read_image  # noqa: E402
 from core.training.datasets import (cbcl19, data_dir, faces68, person_split,  # noqa: E402
                                     smoke_faces)
 from core.training.face_boxes import box_holds  # noqa: E402
+from core.training.hog_lone import face_free as face_free_crop  # noqa: E402
 from roll import SIX, holds, turn  # noqa: E402  (bench/roll.py)
 
 CORNER_NAMES = ("right_eye_outer", "right_eye_inner", "left_eye_inner", "left_eye_outer",
@@ -197,23 +198,6 @@ def auc(pos, neg):
     sums = np.bincount(inv, ranks)
     ranks = sums[inv] / counts[inv]
     return float((ranks[:len(pos)].sum() - len(pos) * (len(pos) + 1) / 2) / (len(pos) * len(neg)))
-
-
-def face_free_crop(image, p68):
-    """The largest rectangle of the photo away from the face (68-point box grown by 25%, and
-    by 60% of its height upwards for the forehead and hair), or None below 40x40 px."""
-    h, w = image.shape[:2]
-    x0, y0 = p68.min(0)
-    x1, y1 = p68.max(0)
-    fw, fh = x1 - x0, y1 - y0
-    x0, x1 = x0 - 0.25 * fw, x1 + 0.25 * fw
-    y0, y1 = y0 - 0.6 * fh, y1 + 0.25 * fh
-    rects = [(0, 0, int(max(x0, 0)), h), (int(min(x1, w)) + 1, 0, w, h),
-             (0, 0, w, int(max(y0, 0))), (0, int(min(y1, h)) + 1, w, h)]
-    best = max(rects, key=lambda r: (r[2] - r[0]) * (r[3] - r[1]) if min(r[2] - r[0], r[3] - r[1]) >= 40 else -1)
-    if min(best[2] - best[0], best[3] - best[1]) < 40:
-        return None
-    return np.ascontiguousarray(image[best[1]:best[3], best[0]:best[2]])
 
 
 def tiled(crops, w, h):

@@ -85,9 +85,10 @@ SEED = 20
 
 
 def face_free(grey, p68):
-    """The largest rectangle of ``grey`` (H, W) away from the face of 68 points ``p68``
-    (68, 2), or None below 40x40 px: bench/detection.py's ``face_free_crop`` (the 68-point
-    box grown by 25%, and by 60% of its height upwards for the forehead and hair)."""
+    """The largest rectangle of ``grey`` (H, W) or a colour photo (H, W, 3) away from the face
+    of 68 points ``p68`` (68, 2), or None below 40x40 px: the 68-point box grown by 25%, and by
+    60% of its height upwards for the forehead and hair (bench/detection.py's face-free row
+    uses this function)."""
     h, w = grey.shape[:2]
     x0, y0 = p68.min(0)
     x1, y1 = p68.max(0)

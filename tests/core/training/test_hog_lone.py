@@ -1,38 +1,30 @@
 """The lone-face stage's training (``core.training.hog_lone``): the face-free crop is
-bench/detection.py's; the random boxes are seeded; the examples are labelled by the face they
+away from the face; the random boxes are seeded; the examples are labelled by the face they
 hold and the gate, the face's own surroundings left out."""
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
-import pytest
 
 from core.detection.detection import Detection
 from core.training import hog_lone
-
-BENCH = Path(__file__).resolve().parents[3] / "bench" / "detection.py"
-
 
 def _points(rng, centre, side):
     return np.asarray(centre) + rng.uniform(-side / 2, side / 2, (68, 2))
 
 
-def test_the_face_free_crop_is_the_benchs(monkeypatch):
-    pytest.importorskip("cv2")
-    monkeypatch.syspath_prepend(str(BENCH.parent))
-    spec = importlib.util.spec_from_file_location("bench_detection_for_test", BENCH)
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
+def test_the_face_free_crop_lies_away_from_the_face():
+    # The crop is the largest of the four rectangles beside the grown face box (left, right,
+    # above, below); it holds none of the face's pixels; below 40 px a side there is none.
     rng = np.random.default_rng(20)
-    for shape, centre, side in (((300, 400), (300, 150), 60), ((200, 90), (45, 120), 40),
-                                ((120, 120), (60, 60), 80)):
-        grey = rng.uniform(0, 255, shape).astype(np.float32)
+    for shape, centre, side in (((300, 400), (300, 150), 60), ((200, 90), (45, 120), 40)):
+        grey = np.zeros(shape, np.float32)
         p68 = _points(rng, centre, side)
-        ours, theirs = hog_lone.face_free(grey, p68), bench.face_free_crop(grey, p68)
-        assert (ours is None) == (theirs is None)
-        if ours is not None:
-            np.testing.assert_array_equal(ours, theirs)
+        x0, y0 = np.floor(p68.min(0)).astype(int)
+        x1, y1 = np.ceil(p68.max(0)).astype(int)
+        grey[y0:y1 + 1, x0:x1 + 1] = 255                  # the face's box, marked
+        crop = hog_lone.face_free(grey, p68)
+        assert crop is not None and min(crop.shape) >= 40 and crop.max() == 0
+        colour = np.repeat(grey[..., None], 3, axis=2)    # a colour photo: the same rectangle
+        np.testing.assert_array_equal(hog_lone.face_free(colour, p68)[..., 0], crop)
     assert hog_lone.face_free(np.zeros((120, 120), np.float32),
                               _points(rng, (60, 60), 80)) is None
 
