@@ -7,6 +7,7 @@ import numpy as np
 from core.detection.detection import Detection
 from core.training import hog_lone
 
+
 def _points(rng, centre, side):
     return np.asarray(centre) + rng.uniform(-side / 2, side / 2, (68, 2))
 
