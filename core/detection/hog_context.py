@@ -129,17 +129,7 @@ def context_better(found, grey, setting, model=None, gate=GATE):
     is below the threshold: ``setting`` None or False: ``found`` as it is (off); True: the
     file's threshold; a number: that threshold.  ``model``: a :class:`ContextModel` (None:
     :func:`load_context`)."""
-    if setting is None or setting is False or not found:
-        return found
-    judged = gated(found, gate)
-    if not judged.any():
-        return found
-    model = model or load_context()
-    t = model.threshold_ if setting is True else float(setting)
-    idx = np.nonzero(judged)[0]
-    s = model.scores(grey, [found[i] for i in idx])
-    drop = {int(i) for i, v in zip(idx, s) if v < t}
-    return [d for i, d in enumerate(found) if i not in drop]
+    return _judged_better(found, grey, setting, gated, gate, model, load_context)
 
 
 def lone(found, gate=LONE_GATE):
@@ -164,12 +154,19 @@ def lone_better(found, grey, setting, model=None, gate=LONE_GATE):
     is below the threshold: ``setting`` None or False: ``found`` as it is (off); True: the
     file's threshold (core/weights/hog_lone.json); a number: that threshold.  ``model``: a
     :class:`ContextModel` (None: :func:`load_lone`)."""
+    return _judged_better(found, grey, setting, lone, gate, model, load_lone)
+
+
+def _judged_better(found, grey, setting, judge, gate, model, load):
+    """``found`` less each detection ``judge(found, gate)`` names whose score by ``model``
+    (None: ``load()``) is below the threshold ``setting`` says (None or False: off; True:
+    the model's file's; a number: that); the rest in their order."""
     if setting is None or setting is False or not found:
         return found
-    judged = lone(found, gate)
+    judged = judge(found, gate)
     if not judged.any():
         return found
-    model = model or load_lone()
+    model = model or load()
     t = model.threshold_ if setting is True else float(setting)
     idx = np.nonzero(judged)[0]
     s = model.scores(grey, [found[i] for i in idx])
