@@ -67,6 +67,7 @@ from core.detection.video import VideoConfig  # noqa: E402
 from core.io.images import read_image  # noqa: E402
 from core.training.datasets import (cbcl19, data_dir, faces68, person_split,  # noqa: E402
                                     smoke_faces)
+from core.training.detector_common import constant_setting  # noqa: E402
 from core.training.face_boxes import box_holds  # noqa: E402
 from core.training.hog_lone import face_free as face_free_crop  # noqa: E402
 from roll import SIX, holds, turn  # noqa: E402  (bench/roll.py)
@@ -296,12 +297,6 @@ def fitted_yaws(records):
         for r in records])
 
 
-def _setting(text):
-    import ast
-    name, _, value = text.partition("=")
-    return name.strip(), ast.literal_eval(value.strip())
-
-
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--runs", type=int, default=7, help="timing runs per image (median)")
@@ -314,7 +309,7 @@ def main(argv=None):
     ap.add_argument("--interleaved", nargs="*", default=None, metavar="DIR",
                     help="only the times, Haar and HOG paths back to back (and the HOG path "
                          "of detector weights in each DIR)")
-    ap.add_argument("--set", type=_setting, action="append", default=[], metavar="NAME=VALUE",
+    ap.add_argument("--set", type=constant_setting, action="append", default=[], metavar="NAME=VALUE",
                     help="a core.detection.hog_proposals constant for the whole run (e.g. "
                          "HOG_INNER=None)")
     ap.add_argument("--second-look", type=float, default=DetectionConfig().second_look,

@@ -9,6 +9,7 @@ default: its weights are learned on the detector's boxes, not the other way roun
 Coordinates: original image pixels, x right, y down, origin top-left.
 """
 
+import ast
 import time
 from contextlib import contextmanager
 from dataclasses import replace
@@ -25,7 +26,7 @@ from .face_boxes import box_holds
 
 __all__ = ["WINDOW_POINTS", "BOX_RULE", "CORNERS", "log", "key_points", "face_window",
            "load_faces", "fit_proposal_rule", "calibration_sweep", "fit_platt_features",
-           "fit_platt", "constants", "WITHOUT_CONTEXT"]
+           "fit_platt", "constants", "constant_setting", "WITHOUT_CONTEXT"]
 
 #: ``constants`` of the trainings' searches: the HOG path as the detector file alone makes it
 #: (``core.detection.hog_context``'s stage off: it is trained on these boxes afterwards).
@@ -137,6 +138,13 @@ def fit_platt(F, y):
     (``fit_platt_features``; C = 0 when F is the decision alone).  Returns (A, B, C)."""
     theta = list(fit_platt_features(F, y)) + [0.0, 0.0]
     return theta[0], theta[1], theta[2]
+
+
+def constant_setting(text):
+    """(NAME, value) of a command line's ``NAME=VALUE`` (the value a Python literal), for
+    ``--set`` options whose pairs go to :func:`constants`."""
+    name, _, value = text.partition("=")
+    return name.strip(), ast.literal_eval(value.strip())
 
 
 @contextmanager

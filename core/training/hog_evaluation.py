@@ -28,7 +28,6 @@ HOG_CONTEXT=None`` off.
 """
 
 import argparse
-import ast
 import hashlib
 import json
 import sys
@@ -43,7 +42,8 @@ from ..detection.scoring import READ_VERSIONS, REMAKE
 from ..io.storage import load_weights
 from .datasets import calibration_split
 from ..detection.scoring import WINDOW
-from .detector_common import CORNERS, constants, face_window, load_faces, log
+from .detector_common import (CORNERS, constant_setting, constants, face_window, load_faces,
+                              log)
 from .face_boxes import box_holds
 from .hog_detector import face_box, platt_rows, rolled_view
 from .detector_common import fit_platt_features
@@ -322,16 +322,11 @@ def choose_split(table):
     return min(table, key=key)
 
 
-def _setting(text):
-    name, _, value = text.partition("=")
-    return name.strip(), ast.literal_eval(value.strip())
-
-
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="python -m core.training.hog_evaluation",
                                  description=__doc__.split("\n")[0])
     ap.add_argument("--weights", default=None, help="weights directory (default core/weights)")
-    ap.add_argument("--set", type=_setting, action="append", default=[],
+    ap.add_argument("--set", type=constant_setting, action="append", default=[],
                     metavar="NAME=VALUE", help="a core.detection.hog_proposals constant")
     ap.add_argument("--copies", action="store_true",
                     help="the default copies (mirror image, turned copies) as well")

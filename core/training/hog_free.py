@@ -14,14 +14,13 @@ SVM" column).
 """
 
 import argparse
-import ast
 import sys
 import time
 
 from ..detection.detection import DetectionConfig, load_detector
 from ..io.images import read_image
 from .datasets import calibration_split
-from .detector_common import constants, log
+from .detector_common import constant_setting, constants, log
 from .hog_lone import face_free
 
 __all__ = ["THRESHOLDS", "free_crops", "count", "main"]
@@ -50,16 +49,11 @@ def count(det, crops, config, thresholds=THRESHOLDS):
                      sum(sum(d.score >= t for d in f) for f in found)) for t in thresholds}, found
 
 
-def _setting(text):
-    name, _, value = text.partition("=")
-    return name.strip(), ast.literal_eval(value.strip())
-
-
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="python -m core.training.hog_free",
                                  description=__doc__.split("\n")[0])
     ap.add_argument("--people", choices=("calibration", "training"), default="calibration")
-    ap.add_argument("--set", type=_setting, action="append", default=[],
+    ap.add_argument("--set", type=constant_setting, action="append", default=[],
                     metavar="NAME=VALUE", help="a core.detection.hog_proposals constant")
     ap.add_argument("--haar", action="store_true", help="the Haar path beside it")
     ap.add_argument("--list", action="store_true", help="list the HOG path's boxes of p >= 0.1")

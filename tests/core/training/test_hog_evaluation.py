@@ -32,6 +32,15 @@ def test_constants_are_set_inside_and_restored_after():
     assert hog_proposals.HOG_REACH == before
 
 
+def test_a_set_option_reads_a_name_and_a_literal():
+    # --set NAME=VALUE of hog_evaluation, hog_free and bench/detection.py: one parser.
+    assert ev.constant_setting("HOG_CONTEXT=None") == ("HOG_CONTEXT", None)
+    assert ev.constant_setting(" HOG_LONE = -2.0 ") == ("HOG_LONE", -2.0)
+    assert ev.constant_setting("HOG_INNER=((0.5,), (0.0,))") == ("HOG_INNER", ((0.5,), (0.0,)))
+    with pytest.raises((ValueError, SyntaxError)):
+        ev.constant_setting("HOG_LONE=on")          # not a literal: refused, not a string
+
+
 def test_calibration_people_are_not_validation_people():
     from core.training.datasets import faces68, person_split
     calib = ev.calibration_records()
