@@ -50,7 +50,7 @@ from .hog_evaluation import composites, holds_turned
 
 __all__ = ["SIDES", "C", "FEATHERS", "TRIES", "DECOY_TRIES", "SEED", "TRAIN_GATE", "LOOSE",
            "PLACED", "THRESHOLD", "example_features", "search_rows", "placed_negatives",
-           "decoy_donors", "training_rows", "fit_context", "main"]
+           "decoy_donors", "training_rows", "fit_context", "fit_and_save", "main"]
 
 #: The squares' sides, multiples of the box side (hog.square_features grows each by
 #: hog.CONTEXT): the box itself and its surroundings.
@@ -227,6 +227,30 @@ def fit_context(X, y, C_=C):
         float(model.intercept_[0]), model
 
 
+def fit_and_save(name, X, y, counts, C_, threshold, meta, out=None, t0=None):
+    """Fit :func:`fit_context` on features X (n, k, T, T, BINS), labels y (n,) and write
+    core/weights/``name``.npz + .json (or into ``out``): the arrays w, b, sides and
+    threshold, ``meta`` with the training's metrics added (counts: {source: (positives,
+    negatives)}; t0: the process time the search began, for its CPU seconds).  Returns
+    (path, metrics)."""
+    w, b, _ = fit_context(X, y, C_)
+    s = X.reshape(len(X), -1).astype(np.float64) @ w.astype(np.float64).ravel() + b
+    metrics = {"examples": int(len(y)), "positives": int(y.sum()),
+               "counts_positives_negatives": {k: list(v) if isinstance(v, tuple) else v
+                                              for k, v in counts.items()},
+               "training_accuracy": round(float(((s >= 0) == (y == 1)).mean()), 4),
+               "training_faces_below_threshold": round(float((s[y == 1] < threshold)
+                                                             .mean()), 4),
+               "training_others_below_threshold": round(float((s[y == 0] < threshold)
+                                                              .mean()), 4),
+               "cpu_seconds": round(time.process_time() - (t0 or 0.0), 1)}
+    kwargs = {"directory": out} if out else {}
+    path = save_weights(name, {"w": w, "b": np.float32(b), "sides": np.array(SIDES),
+                               "threshold": np.float32(threshold)},
+                        dict(meta, metrics=metrics), **kwargs)
+    return path, metrics
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="python -m core.training.hog_context",
                                  description=__doc__.split("\n")[0])
@@ -248,18 +272,6 @@ def main(argv=None):
         X, y, counts = training_rows(det, faces, tries=tries, decoys=decoys)
     if args.rows:
         np.savez(args.rows, X=X, y=y)
-    w, b, model = fit_context(X, y, args.C)
-    s = X.reshape(len(X), -1).astype(np.float64) @ w.astype(np.float64).ravel() + b
-    seconds = time.process_time() - t0
-    metrics = {"examples": int(len(y)), "positives": int(y.sum()),
-               "counts_positives_negatives": {k: list(v) if isinstance(v, tuple) else v
-                                              for k, v in counts.items()},
-               "training_accuracy": round(float(((s >= 0) == (y == 1)).mean()), 4),
-               "training_faces_below_threshold": round(float((s[y == 1] < args.threshold)
-                                                             .mean()), 4),
-               "training_others_below_threshold": round(float((s[y == 0] < args.threshold)
-                                                              .mean()), 4),
-               "cpu_seconds": round(seconds, 1)}
     meta = {"format_version": FORMAT,
             "data": f"faces68 training people less the calibration people ({len(records)} "
                     "photos of calibration_split()[0]); the shipped detector.npz's HOG path's "
@@ -272,11 +284,9 @@ def main(argv=None):
                          "train_gate": list(TRAIN_GATE), "placed": PLACED,
                          "threshold": args.threshold,
                          "loose": {"threshold": LOOSE.threshold, "copies_below": LOOSE.copies_below,
-                                   "copies_threshold": LOOSE.copies_threshold}},
-            "metrics": metrics}
-    kwargs = {"directory": args.out} if args.out else {}
-    path = save_weights("hog_context", {"w": w, "b": np.float32(b), "sides": np.array(SIDES),
-                                        "threshold": np.float32(args.threshold)}, meta, **kwargs)
+                                   "copies_threshold": LOOSE.copies_threshold}}}
+    path, metrics = fit_and_save("hog_context", X, y, counts, args.C, args.threshold, meta,
+                                 args.out, t0)
     log(f"wrote {path}: {json.dumps(metrics)}")
     return 0
 

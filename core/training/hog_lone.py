@@ -45,10 +45,9 @@ from ..detection import hog
 from ..detection.detection import Detection, DetectionConfig, Detector
 from ..detection.hog_context import LONE_COMMAND, FORMAT, lone
 from ..detection.proposals import Pyramid
-from ..io.storage import save_weights
 from .datasets import calibration_split
 from .detector_common import CORNERS, WITHOUT_CONTEXT, constants, load_faces, log
-from .hog_context import LOOSE, SIDES, example_features, fit_context
+from .hog_context import LOOSE, SIDES, example_features, fit_and_save
 from .hog_detector import face_box, rolled_view
 from .hog_evaluation import holds_turned, turned_faces
 
@@ -216,17 +215,6 @@ def main(argv=None):
             X, y, counts = training_rows(det, load_faces(records))
     if args.rows:
         np.savez(args.rows, X=X, y=y)
-    w, b, _ = fit_context(X, y, args.C)
-    s = X.reshape(len(X), -1).astype(np.float64) @ w.astype(np.float64).ravel() + b
-    metrics = {"examples": int(len(y)), "positives": int(y.sum()),
-               "counts_positives_negatives": {k: list(v) if isinstance(v, tuple) else v
-                                              for k, v in counts.items()},
-               "training_accuracy": round(float(((s >= 0) == (y == 1)).mean()), 4),
-               "training_faces_below_threshold": round(float((s[y == 1] < args.threshold)
-                                                             .mean()), 4),
-               "training_others_below_threshold": round(float((s[y == 0] < args.threshold)
-                                                              .mean()), 4),
-               "cpu_seconds": round(time.process_time() - t0, 1)}
     meta = {"format_version": FORMAT,
             "data": f"faces68 training people less the calibration people ({len(records)} "
                     "photos of calibration_split()[0]), their face-free crops; the shipped "
@@ -240,11 +228,9 @@ def main(argv=None):
                          "threshold": args.threshold,
                          "loose": {"threshold": LOOSE.threshold,
                                    "copies_below": LOOSE.copies_below,
-                                   "copies_threshold": LOOSE.copies_threshold}},
-            "metrics": metrics}
-    kwargs = {"directory": args.out} if args.out else {}
-    path = save_weights("hog_lone", {"w": w, "b": np.float32(b), "sides": np.array(SIDES),
-                                     "threshold": np.float32(args.threshold)}, meta, **kwargs)
+                                   "copies_threshold": LOOSE.copies_threshold}}}
+    path, metrics = fit_and_save("hog_lone", X, y, counts, args.C, args.threshold, meta,
+                                 args.out, t0)
     log(f"wrote {path}: {json.dumps(metrics)}")
     return 0
 
