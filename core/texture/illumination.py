@@ -41,7 +41,7 @@ import numpy as np
 from ..errors import InvalidInput
 
 __all__ = ["IlluminationConfig", "Lighting", "fit_lighting", "correct_colours",
-           "correction_factors", "trust"]
+           "correction_factors", "trusting", "trust"]
 
 GAMMA = 2.2
 
@@ -54,11 +54,12 @@ class IlluminationConfig:
     this and the photo is left as it is; iterations: of the robust reweighting;
     outlier_scale: pairs whose log albedo ratio lies beyond this many robust sigmas get no
     weight; ridge: on b, relative to the mean squared intensity (keeps the components a
-    pair barely sees, b_y and, facing the camera, b_z, near 0); dark_shading: a point whose relative shading (the channels' mean) lies at or below this
-    counts as not seen at all, one at ``min_shading`` or above fully, smoothly between
-    (``trust``): deep shadow, which the floor cannot lift, gives way to its mirror point or
-    the fill instead of staying dark and off-colour in the texture (0: off, every point
-    counts as the photo shows it)."""
+    pair barely sees, b_y and, facing the camera, b_z, near 0); dark_shading: a point whose
+    relative shading (the channels' mean) lies at or below this counts as not seen at all,
+    one at ``min_shading`` or above fully, smoothly between (``trust``): deep shadow, which
+    the floor cannot lift, gives way to its mirror point or the fill instead of staying
+    dark and off-colour in the texture (0: off, every point counts as the photo shows
+    it)."""
 
     correct: bool = True
     min_shading: float = 0.4
@@ -229,21 +230,22 @@ def correction_factors(lighting, normals, config=IlluminationConfig()):
     return np.exp(s, out=s)
 
 
+def trusting(lighting, config=IlluminationConfig()):
+    """Whether :func:`trust` weighs anything: a light to divide out, correction on and
+    ``config.dark_shading`` above 0."""
+    return lighting is not None and config.correct and config.dark_shading > 0
+
+
 def trust(lighting, normals, config=IlluminationConfig()):
     """(n,) float32 in [0, 1]: how far the colour seen at camera-space unit normals (3,n)
     float32 can be trusted once ``lighting``'s shading is divided out: 0 where the relative
     shading (the channels' mean) is at most ``config.dark_shading``, 1 from
     ``config.min_shading`` (the floor, the least shading divided out in full), smoothly
-    between.  Ones when the lighting is None, correction is off or ``dark_shading`` is 0."""
-    n = normals.shape[1]
+    between.  Ones unless :func:`trusting`.  ``lighting``: any object with
+    ``shading((n,3)) -> (n,3)``."""
+    if not trusting(lighting, config):
+        return np.ones(normals.shape[1], np.float32)
     low, high = config.dark_shading, config.min_shading
-    if lighting is None or not config.correct or low <= 0:
-        return np.ones(n, np.float32)
-    if isinstance(lighting, Lighting):
-        c = lighting.coefficients.mean(axis=0).astype(np.float32)
-        s = c[0] + c[1] * normals[0] + c[2] * normals[1] + c[3] * normals[2]
-    else:
-        s = np.ascontiguousarray(lighting.shading(np.asarray(normals, np.float64).T)
-                                 .mean(axis=1), np.float32)
-    x = np.clip((s - np.float32(low)) / np.float32(high - low), 0, 1).astype(np.float32)
+    s = lighting.shading(np.asarray(normals, np.float64).T).mean(axis=1)
+    x = np.clip((s - low) / (high - low), 0, 1).astype(np.float32)
     return x * x * (3 - 2 * x)

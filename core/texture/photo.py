@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .illumination import correction_factors, trust
+from .illumination import correction_factors, trust, trusting
 from .rendering import depth_buffer
 from ..landmarks.points import POINTS
 from .segmentation import HAIR, SKIN, BlankPhoto, segment_photo
@@ -116,7 +116,8 @@ class _Photo:
         values = rgbk[:3]
         if lighting is not None:
             seen_normals = np.take(normals, some, axis=1)
-            seen *= self._trust(xs, ys, seen_normals, lighting)
+            if trusting(lighting, config.illumination):
+                seen *= self._trust(xs, ys, seen_normals, lighting)
             values *= correction_factors(lighting, seen_normals, config.illumination)
             np.clip(values, 0, 255, out=values)
         weight[some] = seen
@@ -126,7 +127,10 @@ class _Photo:
     def trust(self, screen, normals, lighting, weight):
         """``weight`` (n,) float32 of points at screen (3,n), camera-space normals (3,n),
         times how far their colour can be trusted with ``lighting``'s shading divided out
-        (``core.texture.illumination.trust``), in place, where the weight is > 0."""
+        (``core.texture.illumination.trust``), in place, where the weight is > 0 (nothing
+        to do unless ``illumination.trusting``)."""
+        if not trusting(lighting, self.config.illumination):
+            return weight
         some = np.flatnonzero(weight > 0)
         if len(some):
             weight[some] *= self._trust(np.take(screen[0], some), np.take(screen[1], some),

@@ -49,8 +49,9 @@ from .hog_detector import _part_negatives, ear_negatives, face_box, head_negativ
 from .hog_evaluation import composites, holds_turned
 
 __all__ = ["SIDES", "C", "FEATHERS", "TRIES", "DECOY_TRIES", "SEED", "TRAIN_GATE", "LOOSE",
-           "PLACED", "THRESHOLD", "example_features", "search_rows", "placed_negatives",
-           "decoy_donors", "training_rows", "fit_context", "fit_and_save", "main"]
+           "PLACED", "THRESHOLD", "example_features", "box_rows", "search_rows", "placed_negatives",
+           "decoy_donors", "training_rows", "fit_context", "fit_arguments", "fit_and_save",
+           "main"]
 
 #: The squares' sides, multiples of the box side (hog.square_features grows each by
 #: hog.CONTEXT): the box itself and its surroundings.
@@ -98,32 +99,44 @@ def example_features(pyramid, boxes, sides=SIDES):
                            model.features(pyramid, boxes, mirror=True)])
 
 
+def box_rows(det, pictures, label, sides=SIDES, config=LOOSE):
+    """(features, labels, counts (positives, negatives)) of the HOG path's boxes on
+    ``pictures`` (tuples whose first item is the grey picture), searched with ``config``:
+    ``label(picture, found)`` gives the [(Detection, 1 or 0)] of the boxes ``found`` to
+    learn from; each as it is and mirrored (:func:`example_features`)."""
+    X, y = [], []
+    pos = neg = 0
+    for picture in pictures:
+        grey = picture[0]
+        chosen = label(picture, det.detect(grey, config))
+        if chosen:
+            take, labels = [d for d, _ in chosen], [v for _, v in chosen]
+            X.append(example_features(Pyramid(grey), take, sides))
+            y += labels * 2
+            pos += sum(labels)
+            neg += len(labels) - sum(labels)
+    T = hog.TEMPLATE
+    X = np.concatenate(X) if X else np.zeros((0, len(sides), T, T, hog.BINS), np.float32)
+    return X, np.array(y, np.int8), (pos, neg)
+
+
 def search_rows(det, pictures, sides=SIDES, config=LOOSE, gate=TRAIN_GATE, decoy=False):
     """(features, labels, counts) of the HOG path's boxes on ``pictures`` [(grey, corners of
     the face to find (6, 2) or None, corners of the faces not to find [(6, 2)])]: positives
     the boxes that hold the first corners, negatives the gated ones (``gate``) that hold
     none of them; ``decoy``: the first corners are a decoy's (its boxes are negatives)."""
-    X, y = [], []
-    pos = neg = 0
-    for grey, target, others in pictures:
-        found = det.detect(grey, config)
-        judged = gated(found, gate)
-        take, label = [], []
-        for d, g in zip(found, judged):
+    def label(picture, found):
+        _, target, others = picture
+        chosen = []
+        for d, g in zip(found, gated(found, gate)):
             hit = target is not None and holds_turned(d, target)
             other = any(holds_turned(d, o) for o in others)
             if hit and not decoy:
-                take.append(d), label.append(1)
+                chosen.append((d, 1))
             elif g and not other:
-                take.append(d), label.append(0)
-        if take:
-            X.append(example_features(Pyramid(grey), take, sides))
-            y += label * 2
-            pos += sum(label)
-            neg += len(label) - sum(label)
-    T = hog.TEMPLATE
-    X = np.concatenate(X) if X else np.zeros((0, len(sides), T, T, hog.BINS), np.float32)
-    return X, np.array(y, np.int8), (pos, neg)
+                chosen.append((d, 0))
+        return chosen
+    return box_rows(det, pictures, label, sides, config)
 
 
 def placed_negatives(faces, rng, per_face=PLACED, sides=SIDES):
@@ -227,6 +240,19 @@ def fit_context(X, y, C_=C):
         float(model.intercept_[0]), model
 
 
+def fit_arguments(prog, doc, C_, threshold, threshold_help, quick_help):
+    """The argparse parser of a training of this classifier form (``prog``, its module's
+    ``doc``): --out, --C (default ``C_``), --threshold (``threshold``), --rows, --quick."""
+    ap = argparse.ArgumentParser(prog=prog, description=doc.split("\n")[0])
+    ap.add_argument("--out", default=None, help="weights directory (default core/weights)")
+    ap.add_argument("--C", type=float, default=C_, help="the logistic regression's C")
+    ap.add_argument("--threshold", type=float, default=threshold, help=threshold_help)
+    ap.add_argument("--rows", default=None, metavar="NPZ",
+                    help="also save the examples (features, labels) here (scratch)")
+    ap.add_argument("--quick", action="store_true", help=quick_help)
+    return ap
+
+
 def fit_and_save(name, X, y, counts, C_, threshold, meta, out=None, t0=None):
     """Fit :func:`fit_context` on features X (n, k, T, T, BINS), labels y (n,) and write
     core/weights/``name``.npz + .json (or into ``out``): the arrays w, b, sides and
@@ -252,15 +278,9 @@ def fit_and_save(name, X, y, counts, C_, threshold, meta, out=None, t0=None):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(prog="python -m core.training.hog_context",
-                                 description=__doc__.split("\n")[0])
-    ap.add_argument("--out", default=None, help="weights directory (default core/weights)")
-    ap.add_argument("--C", type=float, default=C, help="the logistic regression's C")
-    ap.add_argument("--threshold", type=float, default=THRESHOLD,
-                    help="the context score below which a gated face is left out")
-    ap.add_argument("--rows", default=None, metavar="NPZ",
-                    help="also save the examples (features, labels) here (scratch)")
-    ap.add_argument("--quick", action="store_true", help="200 photos, 300 tries (a check)")
+    ap = fit_arguments("python -m core.training.hog_context", __doc__, C, THRESHOLD,
+                       "the context score below which a gated face is left out",
+                       "200 photos, 300 tries (a check)")
     args = ap.parse_args(argv)
     fit = calibration_split()[0]
     records = fit[:200] if args.quick else fit

@@ -34,20 +34,19 @@ balanced classes); the threshold written with the weights is chosen on the calib
 people (THRESHOLD; docs/detection.md, session 20).  Seeded (no draws); single-threaded.
 """
 
-import argparse
 import json
 import sys
 import time
 
 import numpy as np
 
-from ..detection import hog
 from ..detection.detection import Detection, DetectionConfig, Detector
 from ..detection.hog_context import LONE_COMMAND, FORMAT, lone
 from ..detection.proposals import Pyramid
 from .datasets import calibration_split
 from .detector_common import CORNERS, WITHOUT_CONTEXT, constants, load_faces, log
-from .hog_context import LOOSE, SIDES, example_features, fit_and_save
+from .hog_context import (LOOSE, SIDES, box_rows, example_features, fit_and_save,
+                          fit_arguments)
 from .hog_detector import face_box, rolled_view
 from .hog_evaluation import holds_turned, turned_faces
 
@@ -141,26 +140,17 @@ def lone_rows(det, pictures, sides=SIDES, config=LOOSE, gate=TRAIN_LONE):
     its face (6, 2) or None, face box (x, y, side) or None)]: positives the boxes that hold
     the corners, negatives those ``gate`` names that do not and lie off the face box
     (OFF_FACE)."""
-    X, y = [], []
-    pos = neg = 0
-    for grey, corners, box in pictures:
-        found = det.detect(grey, config)
-        judged = lone(found, gate)
-        take, label = [], []
-        for d, g in zip(found, judged):
+    def label(picture, found):
+        _, corners, box = picture
+        chosen = []
+        for d, g in zip(found, lone(found, gate)):
             if corners is not None and holds_turned(d, corners):
-                take.append(d), label.append(1)
+                chosen.append((d, 1))
             elif g and (box is None or np.hypot(d.center[0] - box[0] - box[2] / 2, d.center[1]
                                                 - box[1] - box[2] / 2) > OFF_FACE * box[2]):
-                take.append(d), label.append(0)
-        if take:
-            X.append(example_features(Pyramid(grey), take, sides))
-            y += label * 2
-            pos += sum(label)
-            neg += len(label) - sum(label)
-    T = hog.TEMPLATE
-    X = np.concatenate(X) if X else np.zeros((0, len(sides), T, T, hog.BINS), np.float32)
-    return X, np.array(y, np.int8), (pos, neg)
+                chosen.append((d, 0))
+        return chosen
+    return box_rows(det, pictures, label, sides, config)
 
 
 def training_rows(det, faces, sides=SIDES, say=log):
@@ -190,17 +180,10 @@ def training_rows(det, faces, sides=SIDES, say=log):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(prog="python -m core.training.hog_lone",
-                                 description=__doc__.split("\n")[0])
-    ap.add_argument("--out", default=None, help="weights directory (default core/weights)")
-    ap.add_argument("--C", type=float, default=C, help="the logistic regression's C")
-    ap.add_argument("--threshold", type=float, default=THRESHOLD,
-                    help="the score below which a lone face is left out")
-    ap.add_argument("--rows", default=None, metavar="NPZ",
-                    help="also save the examples (features, labels) here (scratch)")
+    ap = fit_arguments("python -m core.training.hog_lone", __doc__, C, THRESHOLD,
+                       "the score below which a lone face is left out", "200 photos (a check)")
     ap.add_argument("--from-rows", default=None, metavar="NPZ",
                     help="fit on examples saved by --rows instead of searching again")
-    ap.add_argument("--quick", action="store_true", help="200 photos (a check)")
     args = ap.parse_args(argv)
     fit = calibration_split()[0]
     records = fit[:200] if args.quick else fit
