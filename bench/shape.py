@@ -24,7 +24,9 @@ descent's outline as it is (the network off), "auto + outline fixed" the same po
 model's fixed outline vertices, "auto 51 per-point" the 51 points with their measured
 relative noise (``core.fitting.map_fit.measured_variance``) and "auto + outline per-point"
 the outline and the measured noise of all 68 (``--fit``: a ``LandmarkFitConfig`` field for
-these rows and "automatic"); the same with all 68 of its landmarks
+these rows and "automatic"); "automatic synthesis" is "automatic" with the
+analysis-by-synthesis on (its settings ``--set``'s over the defaults; run only when
+``--methods`` names it); the same with all 68 of its landmarks
 given as an iBUG .pts file (the 51 inner ones are fitted, with the expression, as the
 automatic points are), and, for reference, the ICT model's mean face (no fit at all) and five random
 faces of the model at one standard deviation (what the measure gives for a wrong person).
@@ -87,6 +89,8 @@ SCAN_IBUG68 = (list(range(17)) + list(range(29, 34)) + list(range(43, 48)) + lis
 #: Scan vertices within this distance (mm) of the landmarks' centroid are "the face".
 FACE_RADIUS = 75.0
 BACKGROUND = 128.0
+#: Rows run only when ``--methods`` names them (the bare command prints as before).
+ONLY_NAMED = ("automatic synthesis",)
 
 
 def load_scan(root=None):
@@ -308,6 +312,9 @@ def main():
         "image term only": replace(default, synthesis=replace(synthesis, enabled=True,
                                                               outline=False)),
         "both": replace(default, synthesis=replace(synthesis, enabled=True)),
+        # The default path (found points, the point fit as "automatic") with the stage on.
+        "automatic synthesis": replace(default, fit=auto,
+                                       synthesis=replace(synthesis, enabled=True)),
     }
     for bg, yaw in itertools.product(args.backgrounds.split(","),
                                      [float(y) for y in args.yaws.split(",")]):
@@ -324,7 +331,8 @@ def main():
         pts.write_text("version: 1\nn_points: 68\n{\n"
                        + "".join(f"{x:.3f} {y:.3f}\n" for x, y in p68) + "}\n")
         found = plain = None
-        names = args.methods.split(",") if args.methods else list(configs)
+        names = args.methods.split(",") if args.methods else [
+            n for n in configs if n not in ONLY_NAMED]
         if any(n.startswith("auto ") for n in names):
             found = automatic_points(image, truth, default)
             print(f"{yaw:4.0f} automatic points: {found[2]}")
@@ -332,7 +340,8 @@ def main():
             corners = replace(default.corners, outline_net=replace(
                 default.corners.outline_net, enabled=False))
             plain = automatic_points(image, truth, replace(default, corners=corners))
-        methods = (("automatic", None), ("automatic measured", None), ("auto 51 points", found),
+        methods = (("automatic", None), ("automatic synthesis", None),
+                   ("automatic measured", None), ("auto 51 points", found),
                    ("auto + outline", found), ("auto + descent's outline", plain),
                    ("auto + outline fixed", found),
                    ("auto 51 per-point", found),
@@ -340,7 +349,7 @@ def main():
                    ("given all 68 (.pts)", pts), ("51 points (fast)", pts),
                    ("outline only", pts), ("image term only", pts), ("both", pts))
         for name, marks_in in methods:
-            if args.methods and name not in args.methods.split(","):
+            if name not in names:
                 continue
             t = time.perf_counter()
             outline = None
