@@ -31,7 +31,8 @@ Prints one table (ours vs ``haarcascade_frontalface_alt2``, both single-threaded
   HOG path's variants, e.g. ``--set HOG_INNER=None``);
 - ``--context`` turns the HOG path's context stage on for the run (``hog_proposals.HOG_CONTEXT
   = True``, the threshold of core/weights/hog_context.json; as ``--set HOG_CONTEXT=True``; on
-  by default since session 19, ``--set HOG_CONTEXT=None`` turns it off);
+  by default since session 19, ``--set HOG_CONTEXT=None`` turns it off; the convolutional
+  verifier of session 21, off by default, ``--set HOG_CNN=True``, its file from ``--cnn DIR``);
   with ``--interleaved`` it adds the HOG path with the stage on as one more path instead
   (the stage off for the others), back to back with them;
 
@@ -323,7 +324,14 @@ def main(argv=None):
     ap.add_argument("--weights", default=None, metavar="DIR",
                     help="the detector weights in DIR (detector.npz + .json) for our columns, "
                          "instead of core/weights")
+    ap.add_argument("--cnn", default=None, metavar="DIR",
+                    help="the HOG path's verifier (--set HOG_CNN=...) from DIR/face_cnn.npz "
+                         "instead of core/weights")
     args = ap.parse_args(argv)
+    if args.cnn:
+        from core.detection import face_cnn
+        face_cnn.DIRECTORY = args.cnn
+        print(f"verifier weights: {args.cnn}")
     from core.detection import hog_proposals
     for name, value in args.set:
         if not hasattr(hog_proposals, name):

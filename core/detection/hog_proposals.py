@@ -7,15 +7,13 @@ boxes are (the full SVM only on each box's best windows by the small one,
 (:meth:`HogScanner.climb`), and its probability taken from the SVM decision, the count of
 merged filter maxima, the box's filter response and, in files that have it (format 5), a
 re-scorer's score of the box (:meth:`HogScanner.hog_rescores`: a linear model on the HOG
-features of the box's filter square and of the square RESCORE_CONTEXT times as large (or the
-file's ``hog_rescore_sides``), trained
-on the HOG path's own proposals on the training people's photos) (:meth:`HogScanner.hog_scored`,
-:meth:`HogScanner.hog_probability`; 0 below the file's floor on the SVM decision,
-``hog_floor``; in format 6 files with ``hog_platt_split``, the four-input sigmoid fitted
-without the re-scorer, ``platt_hog_high``, at and above that decision).  An option, off by
-default (``HOG_INNER``, or a format 6 file's ``hog_inner_*`` grid): a box
-whose own windows fail is searched for a smaller face in its lower part
-(:meth:`HogScanner.inner_search`).  No OpenCV.
+features of the box's filter square and of the square RESCORE_CONTEXT times as large, or the
+file's ``hog_rescore_sides``) (:meth:`HogScanner.hog_probability`; 0 below the file's floor
+``hog_floor``; in format 6 files with ``hog_platt_split``, the four-input sigmoid
+``platt_hog_high`` at and above that decision).  Options, off by default: the inner search
+(``HOG_INNER``: :meth:`HogScanner.inner_search`) and the convolutional verifier (``HOG_CNN``:
+``core.detection.face_cnn``, which leaves out proposals it rejects, the filter threshold
+lowered by CNN_BELOW).  No OpenCV.
 
 Coordinates: original image pixels, x right, y down, origin top-left; a window (x0, y0, S)
 has its top-left corner at (x0, y0) and S original px per window px (``Pyramid.window``).
@@ -23,7 +21,7 @@ has its top-left corner at (x0, y0) and S original px per window px (``Pyramid.w
 
 import numpy as np
 
-from . import hog
+from . import face_cnn, hog
 from .proposals import Pyramid, Scanner, _resample, best_windows, box_overlap
 from .scoring import REMAKE, WINDOW, normalise_windows, platt_probability, rbf_features
 from ..errors import InvalidInput
@@ -32,7 +30,7 @@ __all__ = ["HogScanner", "HOG_MAX", "HOG_OVERLAP", "HOG_REACH", "HOG_CLIMB", "HO
            "HOG_FULL", "HOG_INSIDE", "HOG_INNER", "INNER_BELOW", "INNER_MAX",
            "INNER_FULL", "INNER_ACCEPT", "INNER_GRID", "CLIMB_FROM", "HOG_FLOOR",
            "RESCORE_CONTEXT", "HOG_RESCORE", "HOG_SPLIT", "HOG_BESIDE", "BESIDE_RULE",
-           "HOG_CONTEXT", "HOG_LONE"]
+           "HOG_CONTEXT", "HOG_LONE", "HOG_CNN", "CNN_BELOW"]
 
 #: At most this many HOG proposals (the best groups) per image go to the SVM.
 HOG_MAX = 30
@@ -42,14 +40,11 @@ HOG_OVERLAP = 0.5
 HOG_REACH = 2
 #: At most this many hill-climbing steps move a HOG box's best window (Scanner.climb).
 HOG_CLIMB = 4
-#: The cascade's first stage (every second anchor each way) passes anchors whose best filter
-#: response is at least hog_t minus this (None: every anchor evaluated in full).
+#: The cascade's first stage (every second anchor) passes anchors of response >= hog_t - this.
 HOG_FIRST = 0.7
-#: Of each box's windows only this many, the best by the small RBF stage, reach the full SVM
-#: (None: every window the small stage passes).
+#: Of each box's windows only this many, the best by the small RBF stage, reach the full SVM.
 HOG_FULL = 6
-#: A scored proposal whose box has at least this share of its area inside a more probable
-#: one's box is left out (an eye or a nose found as a small face inside the face).
+#: A scored proposal with this share of its box inside a more probable one's is left out.
 HOG_INSIDE = 0.9
 #: The inner search of a HOG box whose own windows end below INNER_BELOW
 #: (:meth:`HogScanner.inner_search`): (window sides as shares of the box side, centre
@@ -69,16 +64,14 @@ INNER_ACCEPT = -0.3
 #: The inner search's grid tried on the calibration people (docs/detection.md, session 13):
 #: ``HOG_INNER = INNER_GRID`` turns the option on.
 INNER_GRID = ((0.55, 0.7), (-0.25, 0.0, 0.25), (-0.25, 0.0, 0.25, 0.5))
-#: Only windows of a final decision above this are climbed (far below it no step makes a
-#: face of them: the Platt threshold 0.1 asks for about 0 to 0.6).
+#: Only windows of a final decision above this are climbed (far below it no step makes a face).
 CLIMB_FROM = -1.5
 #: The floor on the final SVM decision below which a HOG proposal's probability is 0: None
 #: takes the file's ``hog_floor`` (-inf when the file has none, as before session 13's third
 #: part); a number replaces it (-inf: no floor), for trying others.
 HOG_FLOOR = None
-#: The re-scorer's second square: the box's side times this (the box and what is around it:
-#: an ear's box holds half a face, a face's box a head and shoulders); the squares of files
-#: without ``hog_rescore_sides`` are (1, RESCORE_CONTEXT).
+#: The re-scorer's second square: the box's side times this (an ear's box holds half a face, a
+#: face's a head and shoulders); files without ``hog_rescore_sides`` use (1, RESCORE_CONTEXT).
 RESCORE_CONTEXT = 2.0
 #: False: the file's re-scorer left out (its Platt's E term with it; for comparison runs;
 #: a file with ``platt_hog_high`` then takes that sigmoid at every decision).
@@ -87,12 +80,10 @@ HOG_RESCORE = True
 #: sigmoid: None takes the file's ``hog_platt_split``; a number replaces it for a run (inf:
 #: the re-scorer's sigmoid everywhere, -inf: the four-input one everywhere).
 HOG_SPLIT = None
-#: The beside rule (``core.detection.detection`` applies it to the HOG stage's faces of an
-#: image, its copies' merged in, after their probabilities): a face whose final decision is
-#: below HOG_BESIDE's third entry and whose side is at most its first times that of a more
-#: probable face of probability at least its fourth, its centre within its second of that
-#: face's sides of the other's centre, is left out (an ear, an eye, the hair, a collar beside
-#: a confident face); None: off.  The most probable face is never left out.
+#: The beside rule (``detection._beside_better`` on the HOG stage's faces of an image, its
+#: copies' merged in): a face of final decision below HOG_BESIDE[2], side at most HOG_BESIDE[0]
+#: times a more probable face's of p >= HOG_BESIDE[3], centre within HOG_BESIDE[1] of its
+#: sides of that face's centre, is left out (an ear, hair, a collar); None: off.
 HOG_BESIDE = None
 #: The rule tried on the calibration people (docs/detection.md, session 18).
 BESIDE_RULE = (0.75, 1.0, 0.0, 0.5)
@@ -101,9 +92,14 @@ BESIDE_RULE = (0.75, 1.0, 0.0, 0.5)
 #: session 19, docs/detection.md) the file's threshold (core/weights/hog_context.json);
 #: None or False off; a number that threshold.
 HOG_CONTEXT = True
-#: The lone-face stage (``hog_context.lone_better``, session 20; its file not shipped): None or
-#: False off (the default); True the threshold of core/weights/hog_lone.json; a number: that.
+#: The lone-face stage (``hog_context.lone_better``, session 20; file not shipped): None or
+#: False off (the default); True hog_lone.json's threshold; a number that threshold.
 HOG_LONE = None
+#: The convolutional verifier (``core.detection.face_cnn``, session 21): None or False off (the
+#: default); True face_cnn.json's threshold; a number that logit threshold.
+HOG_CNN = None
+#: With HOG_CNN on, the filter threshold hog_t is lowered by this (faces just under it proposed).
+CNN_BELOW = 0.0
 #: The arrays of a file's inner search grid (format 6, optional; HOG_INNER's three entries).
 INNER_ARRAYS = ("hog_inner_sides", "hog_inner_dx", "hog_inner_dy")
 
@@ -183,12 +179,13 @@ class HogScanner(Scanner):
     def hog_scored(self, grey, config, pyramid=None):
         """Every HOG proposal of ``grey`` (at most HOG_MAX) scored: [(reported box (4,)
         original px, final decision, count of merged filter maxima, filter response,
-        probability)] of :meth:`hog_candidates`, less each proposal whose box lies inside a
-        more probable one's (HOG_INSIDE of its area): a part of that face.  No OpenCV.
+        probability)] of :meth:`hog_candidates`, less those the verifier rejects (HOG_CNN) and
+        each whose box lies inside a more probable one's (HOG_INSIDE of its area).
         ``pyramid``: the image's Pyramid (made here if not given)."""
+        pyramid = pyramid or Pyramid(grey)
         out = [(box, d, n, r, float(self.hog_probability(d, n, r, q)))
                for box, d, n, r, q in self.hog_candidates(grey, config, pyramid)]
-        return _outside_better(out)
+        return _outside_better(face_cnn.verified(out, pyramid, HOG_CNN, config.threshold))
 
     def hog_candidates(self, grey, config, pyramid=None):
         """Every HOG proposal of ``grey`` (at most HOG_MAX) the small RBF stage passes:
@@ -343,6 +340,10 @@ class HogScanner(Scanner):
         end = float(self.final_decision(normalise_windows(pyramid.windows([cur])))[0])
         return (cur, end) if end > decision else (start, decision)
 
+    def filter_threshold(self):
+        """hog_t, less CNN_BELOW when the verifier is on (HOG_CNN)."""
+        return self.hog_t_ - (CNN_BELOW if HOG_CNN is not None and HOG_CNN is not False else 0)
+
     def hog_scales(self, shape, config):
         """The HOG pyramid's scales (original px per level px), smallest first, from the
         smallest face ``config`` searches to the largest the image holds, hog.STEP apart."""
@@ -377,7 +378,7 @@ class HogScanner(Scanner):
             r = hog.responses(F, self.hog_filters_, self.hog_biases_).max(0)
             return r, np.ones(r.shape, bool)
         return hog.cascade_responses(F, self.hog_filters_, self.hog_biases_,
-                                     self.hog_t_ - HOG_FIRST)
+                                     self.filter_threshold() - HOG_FIRST)
 
     def hog_boxes(self, grey, config, pyramid=None):
         """Proposed face boxes (m, 4), original px, their counts of merged filter maxima
@@ -388,7 +389,7 @@ class HogScanner(Scanner):
             R, complete = self.hog_maps(level)
             if R.size == 0:
                 continue
-            iy, ix = _local_maxima(R, self.hog_t_, complete)
+            iy, ix = _local_maxima(R, self.filter_threshold(), complete)
             if len(iy):
                 boxes.append(hog.level_boxes(iy, ix, s, self.hog_template_))
                 scores.append(R[iy, ix].astype(np.float64))

@@ -24,7 +24,8 @@ leaves boxes out (``--set HOG_BESIDE=...``) loses a real small face beside a big
 the calibration photos, one annotated face each, cannot show (``--feather F``: the second face
 blended in, :func:`paste_weight`, instead of pasted with a hard edge).  The HOG path's context
 stage is set as the other constants: on by default since session 19, ``--set
-HOG_CONTEXT=None`` off.
+HOG_CONTEXT=None`` off; the convolutional verifier (session 21) is off by default, ``--set
+HOG_CNN=True`` on (``--cnn DIR``: its file from DIR).
 """
 
 import argparse
@@ -328,6 +329,8 @@ def main(argv=None):
     ap.add_argument("--weights", default=None, help="weights directory (default core/weights)")
     ap.add_argument("--set", type=constant_setting, action="append", default=[],
                     metavar="NAME=VALUE", help="a core.detection.hog_proposals constant")
+    ap.add_argument("--cnn", default=None, metavar="DIR",
+                    help="read the verifier (--set HOG_CNN=...) from DIR/face_cnn.npz")
     ap.add_argument("--copies", action="store_true",
                     help="the default copies (mirror image, turned copies) as well")
     ap.add_argument("--roll", type=float, default=0.0,
@@ -352,6 +355,9 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true", help="the first 60 calibration faces")
     ap.add_argument("--json", default=None, help="also write the figures to this file")
     args = ap.parse_args(argv)
+    if args.cnn:
+        from ..detection import face_cnn
+        face_cnn.DIRECTORY = args.cnn
     records = calibration_records(args.quick)
     faces = load_faces(records)
     if args.split_cv:

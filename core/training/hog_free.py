@@ -56,8 +56,13 @@ def main(argv=None):
     ap.add_argument("--set", type=constant_setting, action="append", default=[],
                     metavar="NAME=VALUE", help="a core.detection.hog_proposals constant")
     ap.add_argument("--haar", action="store_true", help="the Haar path beside it")
+    ap.add_argument("--cnn", default=None, metavar="DIR",
+                    help="read the verifier (--set HOG_CNN=...) from DIR/face_cnn.npz")
     ap.add_argument("--list", action="store_true", help="list the HOG path's boxes of p >= 0.1")
     args = ap.parse_args(argv)
+    if args.cnn:
+        from ..detection import face_cnn
+        face_cnn.DIRECTORY = args.cnn
     fit, calib = calibration_split()
     crops = free_crops(calib if args.people == "calibration" else fit)
     det = load_detector()

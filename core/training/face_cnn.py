@@ -1,0 +1,314 @@
+"""Train the HOG path's convolutional verifier (``core.detection.face_cnn``) and write
+core/weights/face_cnn.npz/.json: ``OMP_NUM_THREADS=1 PYTHONPATH=. /tmp/torchvenv/bin/python -m
+core.training.face_cnn`` (PyTorch, a training-only package, in its own venv: see
+``core.training.cnn``; the run time is numpy).
+
+Data (read in place from ../shared/data, never copied): the faces68 training people less the
+calibration people (``calibration_split()[0]``, as ``core.training.hog_detector`` splits them;
+the calibration and validation people are never read here), and CBCL's training non-faces.
+Every example is a raw grey crop (SIZE x SIZE, ``face_cnn.crops``: MARGIN times a box's side
+about its centre, at an angle):
+
+- positives: each annotated face's reported box (``hog_detector.face_box``) as it is and
+  JITTERED more times, moved by up to SHIFT of its side each way, scaled by exp(+-SCALE) and
+  rolled by up to ROLL degrees; and every scored HOG proposal (``HogScanner.hog_scored``,
+  the filter threshold lowered by BELOW) that holds the face's six eye and mouth corners,
+  on the photos as they are and on every TURNED-th one turned by +-ANGLE degrees;
+- negatives: the other scored HOG proposals of the same searches (ears, the side of the
+  head, hair, collar, background; the near-misses of the face, NEAR, left out); every scored proposal on the face-free crops
+  (``hog_lone.face_free``) as they are and turned (``hog_lone.free_pictures``), the filter
+  threshold lowered by FREE_BELOW; RANDOM random squares a face-free picture; PLACED squares
+  a face on the ears, the hair above and the collar below (:func:`placed_boxes`); and the
+  CBCL training non-faces, enlarged to the crop.  The HOG proposals' negatives weigh HARD
+  times the others in the loss (the classes weigh the same in all).
+
+Training (torch, single-threaded, seeded): the network of ``core.training.cnn.network``
+(CHANNELS, HIDDEN, one output), binary cross-entropy with the classes weighted equally, Adam
+with a one-cycle schedule, EPOCHS epochs; each batch augmented (:func:`augment`: mirrored at
+random, a gamma, a blur, noise) before the per-crop normalisation the run time does.  The
+threshold written with the weights (THRESHOLD) is chosen on the calibration people
+(docs/detection.md, session 21).  ``--rows FILE`` keeps the extracted crops, ``--from-rows
+FILE`` trains on them without searching again; ``--quick`` 60 photos and one epoch (a check).
+"""
+
+import argparse
+import json
+import sys
+import time
+
+import numpy as np
+
+from ..detection.detection import DetectionConfig, Detector, load_detector
+from ..detection.face_cnn import COMMAND, FORMAT, MARGIN, NAME, SIZE, FaceCnn, crops
+from ..detection.proposals import Pyramid
+from ..io.storage import WEIGHTS_DIR, save_weights
+from .datasets import calibration_split, cbcl19
+from .detector_common import CORNERS, load_faces, log
+from .face_boxes import box_holds
+from .hog_detector import face_box
+from .hog_evaluation import turned_faces
+from .hog_lone import free_pictures
+
+__all__ = ["CHANNELS", "HIDDEN", "EPOCHS", "THRESHOLD", "extract", "placed_boxes", "augment",
+           "train", "main"]
+
+CHANNELS = (8, 16, 32)
+HIDDEN = 32
+EPOCHS = 10
+BATCH = 256
+LR = 3e-3
+SEED = 21
+#: The HOG path's own wrong boxes (the hard negatives) weigh this much more in the loss.
+HARD = 3.0
+#: Positives' jitter: copies a face, shift (share of the side, each way), log scale, roll (deg).
+JITTERED, SHIFT, SCALE, ROLL = 6, 0.12, 0.2, 18.0
+#: The HOG searches' filter threshold lowered by this (photos) and FREE_BELOW (face-free).
+BELOW, FREE_BELOW = 0.3, 0.3
+#: Every TURNED-th photo is also searched turned by +-ANGLE degrees.
+TURNED, ANGLE = 2, 25.0
+#: A proposal that does not hold the face but whose centre lies within NEAR[0] face box sides
+#: of the face box's centre and whose side is NEAR[1] times the face box's: not used (a
+#: near-miss of the face is neither a face nor an ear).
+NEAR = (0.6, (0.5, 2.2))
+#: Random squares a face-free picture; placed squares a face (ears, hair, collar in turn).
+RANDOM, PLACED = 4, 4
+#: The logit below which a proposal is left out, written with the weights: chosen on the
+#: calibration people (docs/detection.md, session 21).
+THRESHOLD = 0.0
+#: The search the proposals come from (its threshold 0: every scored proposal).
+SEARCH = DetectionConfig(proposals="hog", threshold=0.0, roll_angles=(), mirror=False)
+
+
+def placed_boxes(p68, box, rng, per=PLACED):
+    """[(x, y, side)] of ``per`` squares on the head of a face with 68 points ``p68`` and
+    reported box (x, y, side): the ears (side 0.25-0.6 of the box's, centred 0.05-0.4 sides
+    beyond a jaw end, points 0 and 16), the hair (0.5-1.0, 0.55-0.9 sides above the box's
+    centre) and the collar (0.3-0.8, 0.7-1.1 sides below it), in turn."""
+    x, y, side = box
+    c = np.array([x + side / 2, y + side / 2])
+    out = []
+    for k in range(per):
+        kind = k % 4
+        if kind < 2:
+            s = side * rng.uniform(0.25, 0.6)
+            end = np.asarray(p68[16 if kind else 0], np.float64)
+            q = end + [(1 if kind else -1) * rng.uniform(0.05, 0.4) * side,
+                       rng.uniform(-0.1, 0.3) * side]
+        elif kind == 2:
+            s = side * rng.uniform(0.5, 1.0)
+            q = c + [rng.uniform(-0.25, 0.25) * side, -rng.uniform(0.55, 0.9) * side]
+        else:
+            s = side * rng.uniform(0.3, 0.8)
+            q = c + [rng.uniform(-0.3, 0.3) * side, rng.uniform(0.7, 1.1) * side]
+        out.append((q[0] - s / 2, q[1] - s / 2, s))
+    return out
+
+
+def _near(b, box):
+    """Whether a proposal's box b (x, y, side, side) is a near-miss (NEAR) of face box ``box``
+    (x, y, side)."""
+    d = np.hypot(b[0] + b[2] / 2 - box[0] - box[2] / 2, b[1] + b[2] / 2 - box[1] - box[2] / 2)
+    return bool(d < NEAR[0] * box[2] and NEAR[1][0] <= b[2] / box[2] <= NEAR[1][1])
+
+
+def _searched(det, below):
+    """A copy of ``det`` whose filter threshold is lowered by ``below``."""
+    out = Detector(det.arrays, det.meta)
+    out.hog_t_ = det.hog_t_ - below
+    return out
+
+
+def extract(faces, det, rng, cbcl=None, say=log):
+    """(raw crops (n, SIZE, SIZE) float16, labels (n,) int8, hard (n,) bool (the HOG path's
+    own wrong boxes), counts {source: (positives, negatives)}) of every example (see the module docstring) of ``faces`` [(grey, p68,
+    window)]; ``cbcl`` (k, 19, 19) uint8 non-faces or None."""
+    t0 = time.process_time()
+    X, y, hard, counts = [], [], [], {}
+
+    def add(name, raw, label):
+        if len(raw):
+            X.append(np.asarray(raw, np.float16))
+            y.append(np.full(len(raw), label, np.int8))
+            hard.append(np.full(len(raw), name.startswith("hog_") and not label, bool))
+        p, n = counts.get(name, (0, 0))
+        counts[name] = (p + len(raw), n) if label else (p, n + len(raw))
+
+    search, free_search = _searched(det, BELOW), _searched(det, FREE_BELOW)
+    turned = turned_faces(faces[::TURNED], ANGLE)
+    for name, pictures in (("photos", faces), ("turned", turned)):
+        for grey, p68, window in pictures:
+            pyr = Pyramid(grey)
+            corners = np.asarray(p68, np.float64)[CORNERS]
+            box = face_box(window)
+            if name == "photos":
+                jit = [(*box, 0.0)]
+                for _ in range(JITTERED):
+                    s = box[2] * np.exp(rng.uniform(-SCALE, SCALE))
+                    cx = box[0] + box[2] / 2 + rng.uniform(-SHIFT, SHIFT) * box[2]
+                    cy = box[1] + box[2] / 2 + rng.uniform(-SHIFT, SHIFT) * box[2]
+                    jit.append((cx - s / 2, cy - s / 2, s, rng.uniform(-ROLL, ROLL)))
+                jit = np.array(jit)
+                add("annotated", crops(pyr, jit[:, :3], jit[:, 3]), 1)
+                add("placed", crops(pyr, placed_boxes(p68, box, rng)), 0)
+            rows = search.hog_scored(grey, SEARCH, pyr)
+            pos, neg = [], []
+            for b, *_ in rows:
+                if box_holds(b, corners):
+                    pos.append(b)
+                elif not _near(b, box):
+                    neg.append(b)
+            add(f"hog_{name}", crops(pyr, pos), 1)
+            add(f"hog_{name}", crops(pyr, neg), 0)
+        say(f"{name}: {len(pictures)} pictures, {counts} ({time.process_time() - t0:.0f} s CPU)")
+    for grey in free_pictures(faces):
+        pyr = Pyramid(grey)
+        rows = free_search.hog_scored(grey, SEARCH, pyr)
+        add("hog_face_free", crops(pyr, [r[0] for r in rows]), 0)
+        h, w = grey.shape
+        top = min(h, w)
+        if top >= 24:
+            side = np.exp(rng.uniform(np.log(24.0), np.log(top), RANDOM))
+            rand = np.column_stack([rng.uniform(0, w - side + 1e-9), rng.uniform(0, h - side + 1e-9),
+                                    side])
+            add("random", crops(pyr, rand), 0)
+    say(f"face-free: {counts} ({time.process_time() - t0:.0f} s CPU)")
+    if cbcl is not None and len(cbcl):
+        import cv2
+        add("cbcl_nonfaces", np.stack([cv2.resize(p.astype(np.float32), (SIZE, SIZE),
+                                                  interpolation=cv2.INTER_LINEAR)
+                                       for p in cbcl]), 0)
+    return np.concatenate(X), np.concatenate(y), np.concatenate(hard), counts
+
+
+def augment(x, rng):
+    """Raw crops (n, S, S) float32 0..255 augmented in place of a copy: half mirrored, a gamma
+    exp(U(-0.4, 0.4)), a third blurred (3x3 binomial), noise of sigma U(0, 6) grey levels."""
+    x = np.array(x, np.float32)
+    n = len(x)
+    flip = rng.random(n) < 0.5
+    x[flip] = x[flip][:, :, ::-1]
+    g = np.exp(rng.uniform(-0.4, 0.4, n))[:, None, None]
+    x = 255.0 * (np.clip(x, 0, 255) / 255.0) ** g
+    blur = rng.random(n) < 1 / 3
+    if blur.any():
+        b = x[blur]
+        p = np.pad(b, ((0, 0), (1, 1), (1, 1)), mode="edge")
+        k = np.array([0.25, 0.5, 0.25], np.float32)
+        b = sum(k[i] * p[:, i:i + b.shape[1], 1:-1] for i in range(3))
+        p = np.pad(b, ((0, 0), (0, 0), (1, 1)), mode="edge")
+        x[blur] = sum(k[i] * p[:, :, i:i + b.shape[2]] for i in range(3))
+    x += rng.normal(0, 1, x.shape).astype(np.float32) * rng.uniform(0, 6, n)[:, None, None]
+    return x.astype(np.float32)
+
+
+def train(X, y, hard, epochs=EPOCHS, seed=SEED, say=log):
+    """The torch network (``core.training.cnn.network``, CHANNELS, HIDDEN, one logit) trained
+    on raw crops X (n, SIZE, SIZE), labels y (n,) and hard (n,) bool (weighed HARD times in
+    the negatives), and its loss per epoch."""
+    import torch
+    from ..landmarks.cnn import normalised
+    from .cnn import network
+    torch.manual_seed(seed)
+    torch.set_num_threads(1)
+    rng = np.random.default_rng(seed)
+    net = network(CHANNELS, HIDDEN, SIZE, outputs=1)
+    steps = epochs * int(np.ceil(len(X) / BATCH))
+    opt = torch.optim.Adam(net.parameters(), lr=LR, weight_decay=1e-5)
+    sched = torch.optim.lr_scheduler.OneCycleLR(opt, LR, total_steps=steps)
+    neg = np.where(hard, HARD, 1.0)
+    neg = neg / neg[y == 0].sum()
+    weight = np.where(y == 1, 1.0 / y.sum(), neg) * len(y) / 2
+    history = []
+    for epoch in range(epochs):
+        order = rng.permutation(len(X))
+        total = 0.0
+        for start in range(0, len(X), BATCH):
+            b = order[start:start + BATCH]
+            xb = torch.from_numpy(normalised(augment(X[b].astype(np.float32), rng))[:, None])
+            out = net(xb)[:, 0]
+            loss = torch.nn.functional.binary_cross_entropy_with_logits(
+                out, torch.from_numpy(y[b].astype(np.float32)), torch.from_numpy(weight[b].astype(np.float32)))
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            sched.step()
+            total += loss.item() * len(b)
+        history.append(round(total / len(X), 5))
+        say(f"epoch {epoch + 1} of {epochs}: loss {history[-1]:.4f}")
+    return net, history
+
+
+def _arrays(net, threshold):
+    """The network's arrays under ``core.detection.face_cnn``'s names."""
+    ps = [p.detach().numpy().astype(np.float32) for p in net.parameters()]
+    k = (len(ps) - 4) // 2
+    out = {}
+    for i in range(k):
+        out[f"conv{i}_weight"], out[f"conv{i}_bias"] = ps[2 * i], ps[2 * i + 1]
+    out["hidden_weight"], out["hidden_bias"] = ps[2 * k], ps[2 * k + 1]
+    out["out_weight"], out["out_bias"] = ps[2 * k + 2], ps[2 * k + 3]
+    out["threshold"] = np.float32(threshold)
+    return out
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog="python -m core.training.face_cnn",
+                                 description=__doc__.split("\n")[0])
+    ap.add_argument("--out", default=None, help="weights directory (default core/weights)")
+    ap.add_argument("--threshold", type=float, default=THRESHOLD,
+                    help="the logit below which a proposal is left out")
+    ap.add_argument("--epochs", type=int, default=None)
+    ap.add_argument("--rows", default=None, metavar="NPZ", help="also save the crops here")
+    ap.add_argument("--from-rows", default=None, metavar="NPZ",
+                    help="train on crops saved by --rows instead of searching again")
+    ap.add_argument("--quick", action="store_true", help="60 photos, one epoch (a check)")
+    args = ap.parse_args(argv)
+    fit = calibration_split()[0]
+    records = fit[:60] if args.quick else fit
+    epochs = args.epochs or (1 if args.quick else EPOCHS)
+    t0 = time.process_time()
+    if args.from_rows:
+        with np.load(args.from_rows) as rows:
+            X, y, hard = rows["X"], rows["y"], rows["hard"]
+            counts = json.loads(str(rows["counts"]))
+    else:
+        cbcl = cbcl19()["train_nonfaces"]
+        X, y, hard, counts = extract(load_faces(records), load_detector(),
+                               np.random.default_rng(SEED), cbcl[:200] if args.quick else cbcl)
+        if args.rows:
+            np.savez(args.rows, X=X, y=y, hard=hard, counts=json.dumps(counts))
+    log(f"{len(y)} crops, {int(y.sum())} positives ({time.process_time() - t0:.0f} s CPU)")
+    net, history = train(X, y, hard, epochs)
+    arrays = _arrays(net, args.threshold)
+    meta = {"format_version": FORMAT,
+            "data": f"faces68 training people less the calibration people ({len(records)} "
+                    "photos of calibration_split()[0]) and their face-free crops, the shipped "
+                    "detector.npz's HOG proposals on them, CBCL training non-faces (research "
+                    "use; see core.training.face_cnn)",
+            "command": COMMAND + (" --quick" if args.quick else "")
+            + (f" --threshold {args.threshold:g}" if args.threshold != THRESHOLD else "")
+            + (f" --epochs {args.epochs}" if args.epochs else ""),
+            "network": {"convs": len(CHANNELS), "channels": list(CHANNELS), "hidden": HIDDEN,
+                        "size": SIZE, "margin": MARGIN},
+            "settings": {"epochs": epochs, "batch": BATCH, "lr": LR, "seed": SEED,
+                         "jitter": [JITTERED, SHIFT, SCALE, ROLL], "below": BELOW,
+                         "free_below": FREE_BELOW, "turned": [TURNED, ANGLE],
+                         "near": [NEAR[0], list(NEAR[1])], "hard": HARD, "random": RANDOM, "placed": PLACED}}
+    model = FaceCnn(arrays, meta)
+    s = np.concatenate([model.logits(X[i:i + 4096].astype(np.float32))
+                        for i in range(0, len(X), 4096)])
+    meta["metrics"] = {
+        "examples": int(len(y)), "positives": int(y.sum()),
+        "counts_positives_negatives": {k: list(v) for k, v in counts.items()},
+        "loss_per_epoch": history,
+        "training_accuracy": round(float(((s >= 0) == (y == 1)).mean()), 4),
+        "training_faces_below_threshold": round(float((s[y == 1] < args.threshold).mean()), 4),
+        "training_others_below_threshold": round(float((s[y == 0] < args.threshold).mean()), 4),
+        "cpu_seconds": round(time.process_time() - t0, 1)}
+    path = save_weights(NAME, arrays, meta, args.out or WEIGHTS_DIR)
+    log(f"wrote {path}: {json.dumps(meta['metrics'])}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,171 @@
+"""The HOG path's convolutional verifier (``core.detection.face_cnn``): the numpy forward pass
+equals a direct loop (and torch where it imports) on random weights; the crop samples the box's
+square; a bad weights file is refused with a clear error; ``verified`` leaves out what the
+network rejects and nothing when off; ``hog_proposals.HOG_CNN`` lowers the filter threshold
+only when on."""
+
+import numpy as np
+import pytest
+
+from core.detection import face_cnn, hog_proposals
+from core.detection.proposals import Pyramid
+from core.errors import InvalidModelFile
+from core.io.storage import save_weights
+
+CHANNELS, HIDDEN, SIZE = (3, 4, 5), 6, 16
+
+
+def _arrays(rng, channels=CHANNELS, hidden=HIDDEN, size=SIZE, threshold=0.0):
+    a, cin = {}, 1
+    for i, c in enumerate(channels):
+        a[f"conv{i}_weight"] = rng.normal(0, 0.5, (c, cin, 3, 3)).astype(np.float32)
+        a[f"conv{i}_bias"] = rng.normal(0, 0.1, c).astype(np.float32)
+        cin = c
+    side = size // 2 ** len(channels)
+    a["hidden_weight"] = rng.normal(0, 0.3, (hidden, cin * side * side)).astype(np.float32)
+    a["hidden_bias"] = rng.normal(0, 0.1, hidden).astype(np.float32)
+    a["out_weight"] = rng.normal(0, 0.3, (1, hidden)).astype(np.float32)
+    a["out_bias"] = np.array([0.1], np.float32)
+    a["threshold"] = np.float32(threshold)
+    return a
+
+
+def _meta(channels=CHANNELS, size=SIZE, margin=1.6):
+    return {"network": {"convs": len(channels), "size": size, "margin": margin}}
+
+
+def _slow_logits(a, x, k=len(CHANNELS)):
+    """The network by hand: loops over output pixels, channels and the 3x3 taps."""
+    out = []
+    for img in x:
+        f = img[None].astype(np.float64)                       # (C, H, W)
+        for i in range(k):
+            w, b = a[f"conv{i}_weight"].astype(np.float64), a[f"conv{i}_bias"]
+            C, H, W = f.shape
+            p = np.zeros((C, H + 2, W + 2))
+            p[:, 1:-1, 1:-1] = f
+            g = np.zeros((len(w), H, W))
+            for o in range(len(w)):
+                for yy in range(H):
+                    for xx in range(W):
+                        g[o, yy, xx] = b[o] + sum(w[o, c, dy, dx] * p[c, yy + dy, xx + dx]
+                                                  for c in range(C) for dy in range(3)
+                                                  for dx in range(3))
+            g = np.maximum(g, 0)
+            f = np.array([[[g[o, 2 * yy:2 * yy + 2, 2 * xx:2 * xx + 2].max()
+                            for xx in range(W // 2)] for yy in range(H // 2)]
+                          for o in range(len(w))])
+        v = f.reshape(-1)                                       # (C, H, W) order
+        h = np.maximum(a["hidden_weight"] @ v + a["hidden_bias"], 0)
+        out.append(float((a["out_weight"] @ h + a["out_bias"])[0]))
+    return np.array(out)
+
+
+def _normalised(raw):
+    m = raw.mean(axis=(1, 2), keepdims=True)
+    return (raw - m) / (raw.std(axis=(1, 2), keepdims=True) + 2.55)
+
+
+def test_the_forward_pass_equals_a_direct_loop():
+    rng = np.random.default_rng(21)
+    a = _arrays(rng)
+    raw = rng.uniform(0, 255, (3, SIZE, SIZE)).astype(np.float32)
+    got = face_cnn.FaceCnn(a, _meta()).logits(raw)
+    want = _slow_logits(a, _normalised(raw))
+    np.testing.assert_allclose(got, want, rtol=1e-4, atol=1e-4)
+    # the network sees the crop, not only its mean: another crop gives another logit
+    assert abs(got[0] - got[1]) > 1e-3
+
+
+def test_the_forward_pass_equals_torch():
+    torch = pytest.importorskip("torch")
+    rng = np.random.default_rng(22)
+    a = _arrays(rng)
+    layers, cin = [], 1
+    for c in CHANNELS:
+        layers += [torch.nn.Conv2d(cin, c, 3, padding=1), torch.nn.ReLU(), torch.nn.MaxPool2d(2)]
+        cin = c
+    side = SIZE // 2 ** len(CHANNELS)
+    layers += [torch.nn.Flatten(), torch.nn.Linear(cin * side * side, HIDDEN), torch.nn.ReLU(),
+               torch.nn.Linear(HIDDEN, 1)]
+    net = torch.nn.Sequential(*layers)
+    names = [f"conv{i}_{p}" for i in range(len(CHANNELS)) for p in ("weight", "bias")] + \
+        ["hidden_weight", "hidden_bias", "out_weight", "out_bias"]
+    with torch.no_grad():
+        for p, name in zip(net.parameters(), names):
+            p.copy_(torch.from_numpy(a[name]))
+        raw = rng.uniform(0, 255, (4, SIZE, SIZE)).astype(np.float32)
+        want = net(torch.from_numpy(_normalised(raw)[:, None]))[:, 0].numpy()
+    np.testing.assert_allclose(face_cnn.FaceCnn(a, _meta()).logits(raw), want, rtol=1e-4,
+                               atol=1e-4)
+
+
+def test_the_crop_samples_the_box_square():
+    # On a linear ramp bilinear sampling is exact: crop pixel (i, j) of a box (x, y, side)
+    # reads x-coordinate cx + (j + 0.5 - size / 2) s, s = margin side / size, cx its centre.
+    H, W = 120, 160
+    ramp = np.tile(np.arange(W, dtype=np.float32), (H, 1))
+    box = (40.0, 30.0, 20.0, 20.0)
+    size, margin = 8, 1.5
+    got = face_cnn.crops(Pyramid(ramp), [box], size=size, margin=margin)[0]
+    s = margin * 20.0 / size
+    want = 40 + 10 - 0.5 + (np.arange(size) + 0.5 - size / 2) * s
+    np.testing.assert_allclose(got, np.tile(want, (size, 1)), atol=1e-3)
+    # turned by 90 degrees the crop's x axis runs down the picture: constant along rows
+    turned = face_cnn.crops(Pyramid(ramp), [box], [90.0], size=size, margin=margin)[0]
+    np.testing.assert_allclose(turned, np.tile(want[::-1, None], (1, size)), atol=1e-3)
+    assert face_cnn.crops(Pyramid(ramp), []).shape == (0, face_cnn.SIZE, face_cnn.SIZE)
+
+
+def test_a_bad_weights_file_is_refused(tmp_path):
+    rng = np.random.default_rng(23)
+    meta = {"format_version": face_cnn.FORMAT, "data": "random", "command": "test",
+            "metrics": {}, **_meta()}
+    save_weights(face_cnn.NAME, _arrays(rng), meta, tmp_path / "good")
+    assert face_cnn.load_face_cnn(str(tmp_path / "good")).threshold_ == 0.0
+    bad = _arrays(rng)
+    bad["conv1_weight"] = bad["conv1_weight"][:, :2]            # does not follow conv0
+    save_weights(face_cnn.NAME, bad, meta, tmp_path / "shape")
+    with pytest.raises(InvalidModelFile, match="does not follow"):
+        face_cnn.load_face_cnn(str(tmp_path / "shape"))
+    missing = _arrays(rng)
+    del missing["hidden_bias"]
+    save_weights(face_cnn.NAME, missing, meta, tmp_path / "missing")
+    with pytest.raises(InvalidModelFile, match="lacks"):
+        face_cnn.load_face_cnn(str(tmp_path / "missing"))
+    wrong = _arrays(rng)
+    wrong["out_bias"] = np.array([np.nan], np.float32)
+    save_weights(face_cnn.NAME, wrong, meta, tmp_path / "nan")
+    with pytest.raises(InvalidModelFile, match="non-finite"):
+        face_cnn.load_face_cnn(str(tmp_path / "nan"))
+
+
+def test_verified_leaves_out_what_the_network_rejects():
+    rng = np.random.default_rng(24)
+    a = _arrays(rng)
+    model = face_cnn.FaceCnn(a, _meta())
+    grey = rng.uniform(0, 255, (80, 100)).astype(np.float32)
+    pyr = Pyramid(grey)
+    rows = [((10.0, 10.0, 30.0, 30.0), 0.0, 1.0, 0.5, 0.9),
+            ((50.0, 20.0, 24.0, 24.0), 0.0, 1.0, 0.5, 0.6),
+            ((30.0, 40.0, 20.0, 20.0), 0.0, 1.0, 0.5, 0.05)]
+    s = model.scores(pyr, [r[0] for r in rows])
+    assert face_cnn.verified(rows, pyr, None, 0.1, model) is rows
+    assert face_cnn.verified(rows, pyr, False, 0.1, model) is rows
+    # a threshold between the first two rows' logits leaves out the lower one; the third row,
+    # under ``lowest``, is kept unjudged
+    t = float(np.mean(s[:2]))
+    kept = face_cnn.verified(rows, pyr, t, 0.1, model)
+    assert kept == [rows[int(np.argmax(s[:2]))], rows[2]]
+    assert face_cnn.verified(rows, pyr, float(s.max()) + 1, 0.0, model) == []
+    assert face_cnn.verified(rows, pyr, float(s.min()) - 1, 0.0, model) == rows
+
+
+def test_the_filter_threshold_is_lowered_only_when_on(det, monkeypatch):
+    monkeypatch.setattr(hog_proposals, "CNN_BELOW", 0.1)
+    monkeypatch.setattr(hog_proposals, "HOG_CNN", None)
+    assert det.filter_threshold() == det.hog_t_
+    monkeypatch.setattr(hog_proposals, "HOG_CNN", False)
+    assert det.filter_threshold() == det.hog_t_
+    monkeypatch.setattr(hog_proposals, "HOG_CNN", 0.0)        # a threshold of 0 is on
+    assert det.filter_threshold() == pytest.approx(det.hog_t_ - 0.1)

@@ -1,0 +1,60 @@
+"""The convolutional verifier's training (``core.training.face_cnn``): the placed negatives lie
+on the head beside the face and are seeded; the augmentation is seeded and keeps the crops'
+shape; ``--quick`` writes a file the run time reads (needs torch and the data: skipped
+without)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from core.training import face_cnn
+
+
+def test_the_placed_boxes_lie_beside_the_face_and_are_seeded():
+    rng = np.random.default_rng(3)
+    p68 = np.asarray((200, 200)) + rng.uniform(-40, 40, (68, 2))
+    p68[0], p68[16] = (150, 200), (250, 200)                 # the jaw ends
+    box = (150.0, 150.0, 100.0)
+    a = face_cnn.placed_boxes(p68, box, np.random.default_rng(5), per=8)
+    b = face_cnn.placed_boxes(p68, box, np.random.default_rng(5), per=8)
+    assert a == b and len(a) == 8
+    for k, (x, y, s) in enumerate(a):
+        cx, cy = x + s / 2, y + s / 2
+        kind = k % 4
+        if kind == 0:
+            assert cx < 150 and s <= 60                         # left of the left jaw end
+        elif kind == 1:
+            assert cx > 250 and s <= 60
+        elif kind == 2:
+            assert cy < 200 - 0.5 * 100                         # above: the hair
+        else:
+            assert cy > 200 + 0.6 * 100                         # below: the collar
+
+
+def test_the_augmentation_is_seeded_and_keeps_the_shape():
+    rng = np.random.default_rng(1)
+    x = rng.uniform(0, 255, (10, 32, 32)).astype(np.float32)
+    a = face_cnn.augment(x, np.random.default_rng(7))
+    b = face_cnn.augment(x, np.random.default_rng(7))
+    c = face_cnn.augment(x, np.random.default_rng(8))
+    assert a.shape == x.shape and a.dtype == np.float32
+    np.testing.assert_array_equal(a, b)
+    assert not np.allclose(a, c)
+    assert not np.allclose(a, x)                               # it changes the crops
+
+
+def test_quick_training_writes_a_file_the_run_time_reads(tmp_path):
+    pytest.importorskip("torch")
+    from core.training.datasets import data_dir
+    if not (data_dir() / "faces68" / "landmarks.csv").is_file():
+        pytest.skip("no faces68 data")
+    from core.detection.face_cnn import load_face_cnn
+    assert face_cnn.main(["--quick", "--out", str(tmp_path)]) == 0
+    meta = json.loads((tmp_path / "face_cnn.json").read_text())
+    for key in ("data", "command", "metrics", "sha256", "network"):
+        assert key in meta
+    model = load_face_cnn(str(tmp_path))
+    assert model.threshold_ == face_cnn.THRESHOLD
+    raw = np.random.default_rng(0).uniform(0, 255, (2, model.size_, model.size_))
+    assert np.isfinite(model.logits(raw.astype(np.float32))).all()
