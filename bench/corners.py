@@ -30,7 +30,12 @@ Time: seconds per face, median, all stages together (dlib: detection + predictio
 MediaPipe: detection + mesh, as its script timed them, per photo; the models are loaded
 once and not counted).
 
-Per source (``--sets``; ``synthetic``: ``--synthetic-faces`` model faces rendered by
+The points of "cnn" moved to dlib's convention (``CornerConfig.correction``,
+``core.landmarks.correction``): "conv_seven" (the six corners and the nose tip),
+"conv_corners" (the six corners), "conv_inner" (all 51 inner points).
+
+Per source (``--sets``; ``calibration``: faces68's calibration people, scored against the
+annotation as the networks learned it, bias removed and in the model's convention; ``synthetic``: ``--synthetic-faces`` model faces rendered by
 ``core.training.synthetic_crops`` from a seed its training never used, exact landmarks in the
 model's convention; ``james`` too: renders of the menpo3d scan by ``bench/shape.py``,
 turned by ``--james-yaws`` degrees, under its soft light and under a light from one side, with
@@ -91,6 +96,7 @@ from core.landmarks.locating import (CornerConfig, load_corner_models, locate_co
 from core.landmarks.descent import DescentConfig  # noqa: E402
 from core.landmarks.cnn import CnnConfig  # noqa: E402
 from core.landmarks.locating import refined_by_cnn  # noqa: E402
+from core.landmarks.correction import corrected_result  # noqa: E402
 from core.detection.crop import crop_square  # noqa: E402
 from core.detection.detection import crop_face, detect_faces  # noqa: E402
 from core.training.face_boxes import matching_detection  # noqa: E402
@@ -99,7 +105,8 @@ from core.landmarks.points import NAMES, OUTLINE, POINTS  # noqa: E402
 from core.training.convention import (aflw2000_68, to_eye_frame,  # noqa: E402
                                       to_model_convention)
 from core.training.corner_data import FACES68_OFFSET, reference_square  # noqa: E402
-from core.training.datasets import faces68, person_split, smoke_faces  # noqa: E402
+from core.training.datasets import (calibration_split, faces68, person_split,  # noqa: E402
+                                    smoke_faces)
 
 IBUG_SEVEN = [36, 39, 42, 45, 48, 54, 30]      # the six corners, then the nose tip
 METHODS = ("regression", "classification", "full", "descent", "dlib")
@@ -117,6 +124,13 @@ METHODS = ("regression", "classification", "full", "descent", "dlib")
 #: on one run of the stages: ``--paired cnn:cnn_b``).
 VARIANTS = ("unmirrored", "once", "plain", "cnn", "cnn_alone", "cnn_single", "cnn_single_alone",
             "cnn_b", "cnn_b_alone")
+#: "cnn"'s points moved to dlib's convention (``CornerConfig.correction``,
+#: ``core.landmarks.correction``): "conv_seven" the six corners and the nose tip, "conv_corners"
+#: the six corners, "conv_inner" all 51 inner points; where "cnn" runs too, its result is
+#: moved (one run of the stages and the network for all).
+CORRECTED = {"conv_seven": "dlib-seven", "conv_corners": "dlib-corners",
+             "conv_inner": "dlib-inner"}
+VARIANTS = VARIANTS + tuple(CORRECTED)
 #: Methods that give the six corners and the nose tip in original px from outside (all68
 #: holds only those seven of their 68).
 EXTERNAL = ("mediapipe",)
@@ -264,8 +278,10 @@ def evaluate(records, methods, dl, models, rng=None, mediapipe=None, cnn=CNN, si
                                                 cnn=replace(single, blend=1.0)),
                "cnn_b": CornerConfig(stages="full", cnn=cnn_b),
                "cnn_b_alone": CornerConfig(stages="full", cnn=replace(cnn_b, blend=1.0))}
+    configs.update({m: CornerConfig(stages="full", cnn=cnn, correction=c)
+                    for m, c in CORRECTED.items()})
     for rec in records:
-        shared = None
+        shared = networked = None
         truth = np.array([rec.points.get(n, (np.nan, np.nan)) for n in NAMES], float)
         image = read_image(rec.image)
         det = matching_detection(detect_faces(image), truth[:6])
@@ -294,7 +310,11 @@ def evaluate(records, methods, dl, models, rng=None, mediapipe=None, cnn=CNN, si
                 e68 = np.full((68, 2), np.nan)
                 e68[IBUG_SEVEN] = e
             elif m in ("descent",) + VARIANTS:  # as the reconstruction runs it (upright re-crop)
-                if m.startswith("cnn") and shared is not None:  # the descent's run, refined
+                if m in CORRECTED and networked is not None:     # "cnn"'s run, moved
+                    again, found = networked[0], corrected_result(networked[0], networked[1],
+                                                                  CORRECTED[m])
+                    t -= networked[2]
+                elif m.startswith("cnn") and shared is not None:  # the descent's run, refined
                     again, found = shared[0], refined_by_cnn(shared[0], shared[1],
                                                              configs[m].cnn)
                     t -= shared[2]
@@ -302,6 +322,8 @@ def evaluate(records, methods, dl, models, rng=None, mediapipe=None, cnn=CNN, si
                     again, found = locate_in_image(image, crop, configs[m], models)
                 if m == "descent":
                     shared = (again, found, time.perf_counter() - t)
+                if m == "cnn":
+                    networked = (again, found, time.perf_counter() - t)
                 e = crop.from_original(found.points_original)
                 e68 = np.full((68, 2), np.nan)
                 e68[list(POINTS)] = crop.from_original(again.to_original(found.descent.positions))
@@ -455,8 +477,8 @@ def main():
     PAIRS[:] = [tuple(p.split(":")) for p in args.paired.split(",") if p]
     print(f"cnn: blend {cnn.blend}, members {cnn.members or 'all'}; cnn_single: blend "
           f"{single.blend}, members 1")
-    if "descent" in methods:                  # the descent first: "cnn" refines its result
-        methods.sort(key=lambda m: m != "descent")
+    # the descent first ("cnn" refines its result), then "cnn" (the corrections move its result)
+    methods.sort(key=lambda m: (m != "descent", m != "cnn"))
     models = load_corner_models(args.weights)
     print(f"corner weights: {models.meta.get('command')}; data: {models.meta.get('data')[:60]}...")
     sets = args.sets.split(",")
@@ -486,6 +508,17 @@ def main():
               "convention, core.training.convention)", res, seven)
         point_tables("faces68, model's convention", ev, model68)
         saved.update(_arrays("faces68", ev, model68=model68))
+    if "calibration" in sets:
+        cal = bench_records(["calibration"], args.every)
+        ev = evaluate(cal, methods, dl, models, rng, mediapipe, cnn, single, cnn_b)
+        # The truth as the networks learned it: the bias removed, in the model's convention.
+        model68 = np.array([c.from_original(to_model_convention(r.points68 + FACES68_OFFSET))
+                            for r, c in zip(cal, ev.crops)])
+        table("faces68 calibration people (truth: bias removed, in the model's convention: "
+              "faces68's as the networks learned it; the descent trained on these people)",
+              ev.results, model68[:, IBUG_SEVEN], ev.missed)
+        point_tables("faces68 calibration, model's convention", ev, model68)
+        saved.update(_arrays("calibration", ev, model68=model68))
     if "smoke" in sets:
         smoke = bench_records(["smoke"], args.every)
         ev = evaluate(smoke, methods, dl, models, rng, mediapipe, cnn, single, cnn_b)
@@ -534,7 +567,8 @@ def main():
 
 
 def bench_records(sets, every):
-    """The FaceRecords of the sets "faces68" (its validation people) and "smoke" (the faces
+    """The FaceRecords of the sets "faces68" (its validation people), "calibration" (faces68's
+    calibration people, ``calibration_split``) and "smoke" (the faces
     with six annotated corners; AFLW2000's with its 68 pt3d_68 points for the 68-point
     tables, its six-corner rows keep the 21-point AFLW annotation), every ``every``-th of
     each, in that order."""
@@ -542,6 +576,8 @@ def bench_records(sets, every):
     if "faces68" in sets:
         _, val = person_split(faces68())
         out += val[::every]
+    if "calibration" in sets:
+        out += calibration_split()[1][::every]
     if "smoke" in sets:
         smoke = [r for r in smoke_faces() if all(n in r.points for n in NAMES[:6])]
         aflw = {r.image: r.points68 for r in aflw2000_68()}
@@ -647,7 +683,7 @@ def compare_saved(path_a, path_b, methods=("descent", "cnn")):
     print(f"{'set':44s} {'method':8s} {'n':>4s} | {'six NME A':>9s} {'B':>7s} {'B-A':>9s} "
           f"{'(se)':>9s} {'B<':>4s} | {'inner NME A':>11s} {'B':>7s} {'B-A':>9s} {'(se)':>9s} "
           f"| {'nose px A':>9s} {'B':>6s} {'B-A':>7s} {'(se)':>7s}")
-    for name in ("faces68", "smoke", "james", "synthetic"):
+    for name in ("faces68", "calibration", "smoke", "james", "synthetic"):
         if f"{name}/truth" not in a.files or f"{name}/truth" not in b.files:
             continue
         truth, truth68, zoom = a[f"{name}/truth"], a[f"{name}/truth68"], a[f"{name}/zoom"]
@@ -656,7 +692,10 @@ def compare_saved(path_a, path_b, methods=("descent", "cnn")):
             print(f"{name}: the two files hold other faces or crops; skipped")
             continue
         rows = []
-        if name == "faces68":
+        if name == "calibration":
+            model68 = a["calibration/model68"]
+            rows.append(("calibration, model's convention", model68[:, IBUG_SEVEN], model68, None))
+        elif name == "faces68":
             model68 = a["faces68/model68"]
             shift = FACES68_OFFSET * zoom[:, None, None]
             rows += [("faces68 validation, as it is", truth, truth68 + shift, None),

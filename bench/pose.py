@@ -27,7 +27,8 @@ nose tip spoils (the README's "turned heads" limit).  ``--vertices``: the model 
 automatic points are fitted on, "model" (the model's own list, ``MorphableModel.landmarks68``)
 or "measured" (``core/weights/point_vertices.json``, ``core.landmarks.vertices``: the
 vertices the found points follow, as ``ReconstructionConfig.point_vertices`` "measured");
-``--reference-vertices`` the same for faces68's reference fit (the annotation in the model's
+``--correction``: every method's found points moved by ``CornerConfig.correction`` (that
+name, ``core.landmarks.correction``; off by default); ``--reference-vertices`` the same for faces68's reference fit (the annotation in the model's
 convention is the convention the table maps from); the smoke sets' reference (iBUG
 annotation) stays on the model's list.
 
@@ -50,6 +51,7 @@ truth each face's drawn pose.  The five-point rows' crops there: the detector's,
 """
 
 import argparse
+from dataclasses import replace
 import sys
 from pathlib import Path
 
@@ -265,6 +267,9 @@ def main():
                     help="how many synthetic renders --sets synthetic draws")
     ap.add_argument("--synthetic-seed", type=int, default=1000, metavar="S",
                     help="their seed (bench/corners.py's; the trainings use seed 0)")
+    ap.add_argument("--correction", default="none", metavar="NAME",
+                    help="CornerConfig.correction of every method's points (core.landmarks."
+                         "correction.CORRECTIONS; default none)")
     ap.add_argument("--save", default=None, metavar="FILE.npz",
                     help="save the true-pose sets' angles per face (SET/truth, SET/METHOD, "
                          "SET/given/METHOD: (n, 3) pitch, yaw, roll degrees) for paired "
@@ -280,6 +285,10 @@ def main():
     if args.outline_net:
         METHODS["with descent, 51 + network's outline"] = (CornerConfig(
             outline_net=OutlineNetConfig(enabled=True, weights_dir=args.outline_net)), OUTLINE)
+    if args.correction != "none":
+        print(f"the found points moved by the correction {args.correction!r}")
+        for m, (cfg, kind) in METHODS.items():
+            METHODS[m] = (replace(cfg, correction=args.correction), kind)
     model = load_model()
     corner_models = load_corner_models(args.weights)
     print(f"descent convention {corner_models.descent.convention!r}; faces68 reference: "

@@ -25,6 +25,7 @@ from .plausibility import (PlausibilityConfig, CornerPrior, PlausibilityResult,
                             choose_configuration)
 from ..detection.crop import REFERENCE_SIZE, FaceCrop, crop_square, face_square
 from .cnn import CnnConfig, load_cnn_model, refine_with_cnn
+from .correction import CORRECTIONS, corrected_result
 from .jaw_edges import JawEdgeConfig, refined_jaw
 from .outline_net import OutlineNetConfig, refined_outline
 from .descent import DescentConfig, DescentResult, FaceDescent, load_descent_model
@@ -88,11 +89,17 @@ class CornerConfig:
     #: network (``core.landmarks.jaw_edges``; off by default: docs/accuracy.md, "The jaw from
     #: the photo's edges").
     jaw_edges: JawEdgeConfig = JawEdgeConfig()
+    #: The inner points moved to dlib's convention at the very end (``core.landmarks.correction``,
+    #: a name of its ``CORRECTIONS``; "none", the default: as the networks found them).
+    correction: str = "none"
 
     def __post_init__(self):
         if not isinstance(self.mirror, bool) or not isinstance(self.second_pass, bool):
             raise InvalidInput("CornerConfig.mirror and CornerConfig.second_pass are True or "
                                f"False; got {self.mirror!r} and {self.second_pass!r}.")
+        if self.correction not in CORRECTIONS:
+            raise InvalidInput(f"CornerConfig.correction is one of {', '.join(CORRECTIONS)}; "
+                               f"got {self.correction!r}.")
 
 
 @dataclass(frozen=True, eq=False)
@@ -258,7 +265,9 @@ def locate_in_image(image, crop, config=CornerConfig(), models=None):
     or "classification", whose points it was not trained on; the six corners only when the
     nose tip is the model's choice, ``nose_choice.measure`` other than "descent"), and so does
     ``config.outline_net`` (the outline network on the descent's jaw line, after the full
-    stages: ``core.landmarks.outline_net.refined_outline``).
+    stages: ``core.landmarks.outline_net.refined_outline``); ``config.correction`` (off by
+    default) then moves the inner points to dlib's convention (``core.landmarks.correction``;
+    after the full stages only; the model's nose choice stays where it was chosen).
     Returns (the crop used, its CornerResult)."""
     models = models or load_corner_models(config.weights_dir)
     if not config.second_pass:
@@ -278,6 +287,9 @@ def locate_in_image(image, crop, config=CornerConfig(), models=None):
         found = refined_outline(again, found, config.outline_net)
     if config.jaw_edges.enabled and config.stages == "full":
         found = refined_jaw(image, again, found, config.jaw_edges)
+    if config.correction != "none" and config.stages == "full":
+        found = corrected_result(again, found, config.correction,
+                                 keep_nose=config.nose_choice.measure != "descent")
     return again, found
 
 

@@ -34,6 +34,17 @@ its inner eye corners only (``APPLIED`` says why): the rest did not pay on faces
 measurement never saw.  The shipped descent applies it at run time to the points its steps
 find (``core.landmarks.descent.to_convention``; ``python -m core.training.descent
 --keep-inner``); a full retraining moves the training annotation by it instead.
+
+Against dlib on the fit people (``--against-dlib``): dlib's 68-point predictor (trained on
+iBUG 300-W) as the reference on faces68's fit people alone (the people the weights learn on;
+never the validation people or the smoke sets): per face ``annotation + FACES68_OFFSET -
+dlib`` in the eye frame, faces whose dlib detector missed them or whose prediction failed
+left out, made mirror-symmetric, its standard error by resampling people
+(``person_bootstrap``); the table is ``core.landmarks.correction.FACES68_MINUS_DLIB``, which
+the run-time correction (``CornerConfig.correction``, off by default) uses, and which training
+can take by name (``CONVENTIONS``, ``to_model_convention(points, name)``).  Beside it, for
+information only, dlib's own mean offset from the human annotation of AFLW2000-3D, menpo and
+LFPW: how far dlib's convention lies from those annotators'.
 """
 
 import argparse
@@ -44,10 +55,11 @@ from pathlib import Path
 
 import numpy as np
 
+from ..landmarks.correction import CONVENTION_NAMES, CORRECTIONS, FACES68_MINUS_DLIB
 from ..landmarks.descent import to_convention
 from ..landmarks.points import IBUG68_MIRROR, POINTS
 
-__all__ = ["CONVENTION", "FACES68_FROM_IBUG", "MEASURED_OFFSETS", "APPLIED", "to_convention", "eye_frame", "to_eye_frame", "from_eye_frame",
+__all__ = ["CONVENTION", "CONVENTIONS", "FACES68_FROM_IBUG", "FACES68_MINUS_DLIB", "MEASURED_OFFSETS", "APPLIED", "to_convention", "eye_frame", "to_eye_frame", "from_eye_frame",
            "symmetrise", "to_model_convention", "measure"]
 
 COMMAND = "python -m core.training.convention"
@@ -149,10 +161,27 @@ MEASURED = {
 }
 
 
+#: The conventions training can move faces68's annotation to, by name (the name a trainer
+#: records in its weights' metadata): name -> offsets (68, 2), faces68 (with FACES68_OFFSET)
+#: minus that convention, eye-frame units.  "ibug68-300w" (``CONVENTION``): what the shipped
+#: weights learned; "ibug68-dlib": dlib's points on faces68's fit people
+#: (``core.landmarks.correction.FACES68_MINUS_DLIB``; the jaw line too); "ibug68-dlib-seven",
+#: "-corners", "-inner": that table at the points of ``core.landmarks.correction.CORRECTIONS``
+#: and ``FACES68_FROM_IBUG`` elsewhere, what the run-time correction of that name gives.
+CONVENTIONS = {CONVENTION: FACES68_FROM_IBUG, "ibug68-dlib": FACES68_MINUS_DLIB}
+for _name, _points in CORRECTIONS.items():
+    if _points:
+        CONVENTIONS[CONVENTION_NAMES[_name]] = FACES68_FROM_IBUG.copy()
+        CONVENTIONS[CONVENTION_NAMES[_name]][list(_points)] = FACES68_MINUS_DLIB[list(_points)]
+
+
 def to_model_convention(points68, offsets=None):
     """faces68 points (..., 68, 2) image px -> the same faces' points in the model's (iBUG)
-    convention: each point moved by minus its offset (``FACES68_FROM_IBUG``, eye-frame units)
-    in the face's own eye frame.  Any similarity transform of the input commutes with this."""
+    convention: each point moved by minus its offset (``FACES68_FROM_IBUG``, eye-frame units;
+    or ``offsets`` (68, 2), or the name of one of ``CONVENTIONS``) in the face's own eye
+    frame.  Any similarity transform of the input commutes with this."""
+    if isinstance(offsets, str):
+        offsets = CONVENTIONS[offsets]
     offsets = FACES68_FROM_IBUG if offsets is None else np.asarray(offsets, np.float64)
     p = np.asarray(points68, np.float64)
     return p - from_eye_frame(offsets, p)
@@ -217,14 +246,17 @@ def reference_points(records, use_dlib=True, log=None):
     return np.array(ann), np.array(ours), np.array(theirs)
 
 
-def _dlib68(dl, image, truth):
+def _dlib68(dl, image, truth, found=None):
     """dlib's 68 points (68, 2) original px on its detector's box nearest the annotated face
-    (upsampled once); without one, a box from the annotation (as bench/corners.py does)."""
+    (upsampled once); without one, a box from the annotation (as bench/corners.py does).
+    ``found``: a list that receives whether dlib's detector found the face."""
     from .corner_data import reference_square
     dlib, detector, predictor = dl
     centre = truth[[36, 39, 42, 45, 48, 54]].mean(axis=0)
     dets = [b for b in detector(image, 1)
             if b.left() <= centre[0] <= b.right() and b.top() <= centre[1] <= b.bottom()]
+    if found is not None:
+        found.append(bool(dets))
     if dets:
         box = min(dets, key=lambda b: (b.center().x - centre[0]) ** 2 + (b.center().y - centre[1]) ** 2)
     else:
@@ -330,6 +362,124 @@ def measure(raw):
     return out
 
 
+# --- against dlib on the fit people (session 21) ----------------------------------------------
+
+def load_dlib():
+    """(dlib, its frontal face detector, its 68-point shape predictor): the benchmark-only
+    dependency (``pip install dlib-bin face-recognition-models``); ImportError without it."""
+    import dlib
+    import face_recognition_models as frm
+    return (dlib, dlib.get_frontal_face_detector(),
+            dlib.shape_predictor(frm.pose_predictor_model_location()))
+
+
+def dlib_points(records, dl=None, log=None):
+    """Per record: the annotation (68, 2) and dlib's 68 points (68, 2), original px, and
+    whether dlib's own detector found the face (n,) bool (where not, its box came from the
+    annotation)."""
+    from ..io.images import read_image
+    dl = dl or load_dlib()
+    ann, theirs, found = [], [], []
+    t = time.time()
+    for k, rec in enumerate(records):
+        truth = np.asarray(rec.points68, np.float64)
+        ann.append(truth)
+        theirs.append(_dlib68(dl, read_image(rec.image), truth, found))
+        if log and (k + 1) % 500 == 0:
+            log(f"  {k + 1}/{len(records)} ({time.time() - t:.0f} s)")
+    return np.array(ann), np.array(theirs), np.array(found, bool)
+
+
+def kept_faces(residual):
+    """(n, 68, 2) eye-frame residuals -> (n,) bool: finite, and the median point within
+    ``FAILED`` (a failed prediction, not a convention)."""
+    ok = np.isfinite(residual).all(axis=(1, 2))
+    med = np.full(len(residual), np.inf)
+    med[ok] = np.median(np.linalg.norm(residual[ok], axis=-1), axis=1)
+    return ok & (med < FAILED)
+
+
+def person_bootstrap(residual, persons, rounds=2000, seed=0):
+    """Mirror-symmetric mean (68, 2) of per-face residuals (n, 68, 2) and its standard error
+    (68, 2) by resampling whole people (``persons`` (n,) names; a person's frames are near
+    duplicates, so faces are not independent), ``rounds`` resamples, seeded."""
+    persons = np.asarray(persons)
+    names, inverse = np.unique(persons, return_inverse=True)
+    sums = np.zeros((len(names), 68, 2))
+    np.add.at(sums, inverse, residual)
+    counts = np.bincount(inverse, minlength=len(names)).astype(np.float64)
+    rng = np.random.default_rng(seed)
+    boot = np.empty((rounds, 68, 2))
+    for b in range(rounds):
+        w = np.bincount(rng.integers(0, len(names), len(names)), minlength=len(names))
+        boot[b] = symmetrise((w[:, None, None] * sums).sum(0) / (w * counts).sum())
+    return symmetrise(residual.mean(axis=0)), boot.std(axis=0, ddof=1)
+
+
+def against_dlib(every=1, raw=None, log=print):
+    """faces68's annotation (``FACES68_OFFSET`` added, as training takes it) minus dlib's
+    points on faces68's fit people (``core.training.cnn.fit_records``: the training people less
+    the calibration people; every ``every``-th face), and dlib's points minus the human
+    annotation of the smoke sets AFLW2000-3D (``pt3d_68``), menpo and LFPW (not the
+    dlib-made set); per face in eye-frame units.  Returns {set: (residual (n, 68, 2), persons
+    (n,), found (n,))}; saved to ``raw`` (an .npz) when given, read from it when it exists."""
+    from .corner_data import FACES68_OFFSET
+    from .cnn import fit_records
+    from .datasets import smoke_faces
+    if raw and Path(raw).is_file():
+        with np.load(raw) as d:
+            return {k[:-9]: (d[k], d[k[:-9] + "/persons"], d[k[:-9] + "/found"])
+                    for k in d.files if k.endswith("/residual")}
+    dl = load_dlib()
+    sets = {"faces68 fit people": fit_records()[::every]}
+    for r in smoke_faces() + aflw2000_68():
+        if r.points68 is not None and r.source in ("menpo", "lfpw", "aflw2000"):
+            sets.setdefault(r.source, []).append(r)
+    out = {}
+    for name, records in sets.items():
+        log(f"{name}: {len(records)} faces")
+        ann, theirs, found = dlib_points(records, dl, log)
+        if name.startswith("faces68"):
+            res = to_eye_frame(ann + FACES68_OFFSET - theirs, ann)
+        else:
+            res = to_eye_frame(theirs - ann, ann)
+        out[name] = (res, np.array([r.person for r in records]), found)
+    if raw:
+        np.savez(raw, **{f"{k}/{w}": v for k, (a, b, c) in out.items()
+                         for w, v in (("residual", a), ("persons", b), ("found", c))})
+    return out
+
+
+def print_against_dlib(sets, log=print):
+    """The tables of ``against_dlib``'s sets: faces68 minus dlib per point (mirror-symmetric,
+    person-bootstrap se) beside ``MEASURED_OFFSETS``, and dlib minus each smoke set."""
+    res, persons, found = sets["faces68 fit people"]
+    keep = kept_faces(res) & found
+    mean, se = person_bootstrap(res[keep], persons[keep])
+    log(f"faces68 fit people: {len(res)} faces, {len(set(persons))} people; kept {keep.sum()} "
+        f"(dlib's detector missed {np.sum(~found)}, failed {np.sum(found & ~kept_faces(res))})")
+    smoke = [k for k in sets if not k.startswith("faces68")]
+    log("eye-distance units x 100; faces68 + FACES68_OFFSET minus dlib (symmetric, se by "
+        "people), MEASURED_OFFSETS (session 9), dlib minus annotation per smoke set (raw "
+        "mean, n) and pooled (symmetric, se by faces)")
+    pooled = np.concatenate([sets[k][0][kept_faces(sets[k][0])] for k in smoke])
+    pm = symmetrise(pooled.mean(axis=0))
+    pse = pooled.std(axis=0, ddof=1) / np.sqrt(len(pooled))
+    head = "".join(f" {k[:8]:>8s}({kept_faces(sets[k][0]).sum():2d})      " for k in smoke)
+    log(f"  pt  {'faces68-dlib':>13s} {'(se)':>11s}  {'session 9':>13s} |{head} {'pooled':>13s} {'(se)':>11s}")
+    for i in range(17, 68):
+        cells = "".join(
+            f" {100 * m[0]:+6.2f} {100 * m[1]:+6.2f}  "
+            for m in (np.nanmean(sets[k][0][kept_faces(sets[k][0])][:, i], axis=0)
+                      for k in smoke))
+        log(f"  {i:2d}  {100 * mean[i, 0]:+6.2f} {100 * mean[i, 1]:+6.2f} "
+            f"({100 * se[i, 0]:4.2f} {100 * se[i, 1]:4.2f})  "
+            f"{100 * MEASURED_OFFSETS[i, 0]:+6.2f} {100 * MEASURED_OFFSETS[i, 1]:+6.2f} |{cells}"
+            f" {100 * pm[i, 0]:+6.2f} {100 * pm[i, 1]:+6.2f} ({100 * pse[i, 0]:4.2f} "
+            f"{100 * pse[i, 1]:4.2f})")
+    return mean, se
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(prog=COMMAND, description=__doc__.splitlines()[0])
     ap.add_argument("--every", type=int, default=2, help="every n-th faces68 validation face")
@@ -340,7 +490,15 @@ def main(argv=None):
                     help="folder of the per-set predictions (made, or read with --measure-only)")
     ap.add_argument("--measure-only", action="store_true",
                     help="only combine the per-set predictions already in --raw")
+    ap.add_argument("--against-dlib", action="store_true",
+                    help="faces68's fit people against dlib's points, and dlib against the "
+                         "smoke sets' annotation (its own table; --every, --raw FILE.npz)")
     args = ap.parse_args(argv)
+    if args.against_dlib:
+        raw = args.raw if args.raw.endswith(".npz") else None
+        print_against_dlib(against_dlib(args.every, raw, lambda s: print(s, flush=True)),
+                           lambda s: print(s, flush=True))
+        return
     if not args.measure_only:
         collect(args.every, not args.no_dlib, args.sets.split(","), args.raw,
                 lambda s: print(s, flush=True))
