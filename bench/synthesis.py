@@ -189,7 +189,7 @@ def _one_photo_a_person(people, count):
 
 
 def photos(count, weights, people="validation", field="image_weight", colour_dir=None,
-           **overrides):
+           found=False, **overrides):
     """Real photos, the jaw held out: faces68 validation people (or, ``people=
     "calibration"``, the training people the colour model's fit kept out; one photo each,
     first ``count`` of them; or ``"smoke"``, the larger photos of ``../shared/data/smoke``
@@ -200,7 +200,13 @@ def photos(count, weights, people="validation", field="image_weight", colour_dir
     the outer-eye-corner distance, and the inner points' RMS error (px); beside each, the
     share of photos whose jaw beats the point fit's and the median change.  ``field``: the
     SynthesisConfig field the weights set (0: the point fit); ``overrides``: other fields;
-    ``colour_dir``: a colour model's directory (None: the installed one)."""
+    ``colour_dir``: a colour model's directory (None: the installed one).  ``found``: as the
+    default path runs it instead: the 51 inner and 17 outline points found in the photo
+    (``core.pipeline.locate_points``; a photo without a confident face is left out and
+    counted), the preset's point fit to both (the outline on its fixed vertices) as the start,
+    the analysis-by-synthesis given the found outline, and the annotation (moved to the
+    model's convention, as ``jaw_photos``) the truth the jaw and the inner points are scored
+    against; the annotated jaw is still used by nothing but the score."""
     from core.fitting.outline import outline_vertices
     from core.io.images import read_image
     from core.texture.rendering import vertex_normals
@@ -212,19 +218,34 @@ def photos(count, weights, people="validation", field="image_weight", colour_dir
     ids = model.landmarks68[inner]
     scores = {w: [] for w in [0] + [w for w in weights if w != 0]}
     scale = {w: [] for w in scores}                # the colour term's sigma and weight used
+    missed = 0
     for r in records:
         image = read_image(r.image)
         p68 = np.asarray(r.points68, np.float64)
-        q = p68[inner]
+        outline = None
+        if found:
+            from core.errors import NoFaceFound
+            from core.pipeline import locate_points
+            from core.training.convention import to_model_convention
+            from core.training.corner_data import FACES68_OFFSET
+            try:
+                points = locate_points(image, config)
+            except NoFaceFound:
+                missed += 1
+                continue
+            p68 = to_model_convention(p68 + FACES68_OFFSET)
+            q, outline = points.inner, points.outline
+        else:
+            q = p68[inner]
         eyes = np.linalg.norm(p68[36] - p68[45])
-        start = fit_landmarks(q, ids, model, config.fit)
+        start = fit_landmarks(q, ids, model, config.fit, outline=outline)
         for w in scores:
             if w == 0:
                 identity, expression, pose = start.identity, start.expression, start.pose
             else:
                 fit = fit_synthesis(image, start, q, ids, model,
                                     replace(config.synthesis, **{field: float(w)},
-                                            **overrides),
+                                            **overrides), outline=outline,
                                     expressions=config.fit.expressions, colour=colour)
                 identity, expression, pose = fit.identity, fit.expression, fit.pose
                 scale[w].append((fit.image_sigma, fit.image_weight))
@@ -232,7 +253,7 @@ def photos(count, weights, people="validation", field="image_weight", colour_dir
             normals = vertex_normals(X, model.triangles)
             jaw = outline_vertices(p68[:17], X, normals, pose, model)
             d = np.linalg.norm(pose.project(X[jaw]) - p68[:17], axis=1) / eyes
-            px = np.sqrt(((pose.project(X[ids]) - q) ** 2).sum(1).mean())
+            px = np.sqrt(((pose.project(X[ids]) - p68[inner]) ** 2).sum(1).mean())
             scores[w].append((np.mean(d), px, np.linalg.norm(identity)))
         print(f"  {Path(r.image).name[:24]:24s} " + ", ".join(
             f"{w:g}: jaw {scores[w][-1][0]:.4f} px {scores[w][-1][1]:.2f} ||c|| "
@@ -240,7 +261,8 @@ def photos(count, weights, people="validation", field="image_weight", colour_dir
     what = "smoke photos, 68 points" if people == "smoke" else f"faces68 {people}"
     print(f"{what}, {len(records)} {'faces' if people == 'smoke' else 'people (one photo each)'}"
           "; jaw points held out"
-          + (f"; {overrides}" if overrides else ""))
+          + (f"; the points found, the outline given ({missed} without a confident face)"
+             if found else "") + (f"; {overrides}" if overrides else ""))
     print(f"{field:>12s} {'jaw / eyes':>10s} {'p90':>6s} {'inner px':>8s} "
           f"{'jaw better':>10s} {'jaw change':>10s} {'||c||':>6s}")
     base = np.array(scores[0])
@@ -542,6 +564,10 @@ def photos_main():
     ap.add_argument("--point-vertices", choices=("model", "measured"), default="model",
                     help="with --automatic: the vertices the found points are fitted on "
                          "(core.landmarks.vertices)")
+    ap.add_argument("--found-points", action="store_true",
+                    help="with the weights: the points found in the photo (inner and outline) "
+                         "start and feed the fits, as the default path runs them; the "
+                         "annotation only scores (photos' found)")
     ap.add_argument("--photometric", action="store_true",
                     help="what each light model explains (photometric): the residual of the "
                          "light and colour fitted at the point fit's shape")
@@ -571,9 +597,11 @@ def photos_main():
                           rows=args.rows.split(",") if args.rows else None,
                           point_vertices=args.point_vertices, jaw_edges=args.jaw_edges,
                           against=args.against)
+    if args.found_points and args.people == "smoke":
+        ap.error("--found-points runs on faces68's validation or calibration people")
     overrides = literals(args.set)
     photos(args.photos, [float(w) for w in args.weights.split(",")], args.people,
-           args.weight_field, args.colour, **overrides)
+           args.weight_field, args.colour, args.found_points, **overrides)
 
 
 if __name__ == "__main__":

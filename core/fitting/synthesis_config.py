@@ -83,7 +83,16 @@ class SynthesisConfig:
     occlusion and so already holds the average darkening); occlusion_shape: the occlusion
     of the model's mean shape ("mean", the shipped table) or made again on the current
     shape at each level's first shape iteration ("level", ``occlusion_directions``
-    directions, about a second and a half each time)."""
+    directions, about a second and a half each time);
+    jaw_band_cm: the skin within this many cm of the jaw line (the mean face's, through the
+    fixed outline vertices) and beneath it kept out of the image term
+    (``core.fitting.synthesis_band``; 0: none); jaw_band_only: the image term on that band
+    alone instead (a diagnostic: what the jaw's own pixels say);
+    outline_match: the outline points' model vertices, "contour" (the current occluding
+    contour's, matched each iteration, ``core.fitting.outline``) or "fixed" (the model's
+    fixed outline vertices, as the default point fit has them,
+    ``LandmarkFitConfig(outline="fixed")``; its weight there, an eighth of an inner point's,
+    is outline_eta 8 * 0.36 = 2.88)."""
 
     enabled: bool = False
     shape: bool = True
@@ -128,13 +137,17 @@ class SynthesisConfig:
     occlusion: str = "off"
     occlusion_shape: str = "mean"
     occlusion_directions: int = 64
+    jaw_band_cm: float = 0.0
+    jaw_band_only: bool = False
+    outline_match: str = "contour"
 
     def __post_init__(self):
         def fail(rule, value):
             raise InvalidInput(f"SynthesisConfig.{rule}; got {value!r}.")
         for name in ("enabled", "shape", "image", "outline", "texture_light",
                      "texture_light_whole", "ratio_from_start", "ratio_appearance", "ratio_relative_eps",
-                     "ratio_photo_gradient", "shape_expressions", "image_from_start"):
+                     "ratio_photo_gradient", "shape_expressions", "image_from_start",
+                     "jaw_band_only"):
             if not isinstance(getattr(self, name), bool):
                 fail(f"{name} is true or false", getattr(self, name))
         if not (self.shape or self.image):
@@ -184,6 +197,10 @@ class SynthesisConfig:
                      "image_scale_weight"):
             if not getattr(self, name) > 0:
                 fail(f"{name} must be above 0", getattr(self, name))
+        if self.outline_match not in ("contour", "fixed"):
+            fail('outline_match is "contour" or "fixed"', self.outline_match)
+        if not self.jaw_band_cm >= 0:
+            fail("jaw_band_cm is a distance in cm, >= 0", self.jaw_band_cm)
         if not self.light_threshold >= 0:
             fail("light_threshold is a relative light strength >= 0", self.light_threshold)
         if not 0 <= self.min_cos < 1:

@@ -21,7 +21,8 @@ from ..model.occlusion import load_occlusion
 from ..texture.rendering import vertex_normals, visible_vertices
 from ..texture.shading import N_SH, fit_lighting_basis, sh_basis, sh_rotation
 from .map_fit import skew_columns
-from .outline import outline_vertices
+from .outline import fixed_vertices, outline_vertices
+from .synthesis_band import without_jaw_band
 from .synthesis_pairs import independent_residuals, ratio_block, ratio_pairs
 
 
@@ -97,7 +98,8 @@ class _Problem:
         self.point_scale = float(point_scale)       # px/cm: point residuals in cm
         self.n_face, self.face_tri = _face_mesh(model)
         self.incident = _incidence(model, self.n_face, self.face_tri)
-        self.skin = skin_vertices(model)
+        self.skin = without_jaw_band(model, skin_vertices(model), config.jaw_band_cm,
+                                     config.jaw_band_only)
         rng = np.random.default_rng(config.seed)
         self.order = self.skin[rng.permutation(len(self.skin))]
         self.Kb = colour.n_modes if config.n_colour is None else min(config.n_colour,
@@ -151,7 +153,8 @@ class _Problem:
                 self.config.independent_cm)
         outline = None
         if self.outline is not None and self.config.outline:
-            outline = outline_vertices(self.outline, X, normals, pose, self.model, seen)
+            outline = (fixed_vertices(self.model) if self.config.outline_match == "fixed"
+                       else outline_vertices(self.outline, X, normals, pose, self.model, seen))
         key = (samples.tobytes(), None if outline is None else outline.tobytes())
         if self._cached is not None and self._cached[0] == key:
             return dict(self._cached[1], point_weight=level_weight)
