@@ -224,12 +224,14 @@ def _shape(fit, model):
 
 # --- the points -----------------------------------------------------------------------------
 
-def annotation_points(records):
+def annotation_points(records, convention=None):
     """faces68 records -> (points (F, 51, 2), outlines (F, 17, 2)) px in the model's
-    convention, as the networks were trained on them."""
+    convention, as the networks were trained on them (or in ``convention``, a name of
+    ``core.training.convention.CONVENTIONS``)."""
     from .convention import to_model_convention
     from .corner_data import FACES68_OFFSET
-    p = np.array([to_model_convention(np.asarray(r.points68, np.float64) + FACES68_OFFSET)
+    p = np.array([to_model_convention(np.asarray(r.points68, np.float64) + FACES68_OFFSET,
+                                      convention)
                   for r in records])
     return p[:, list(POINTS)], p[:, :17]
 
@@ -271,9 +273,10 @@ def automatic_points(records, cache, log=print):
 
 # --- the table ------------------------------------------------------------------------------
 
-def table_json(model, rounds, data, command, absorption=None):
+def table_json(model, rounds, data, command, absorption=None, convention=CONVENTION):
     """The shipped table as a JSON-ready dict: the chosen vertices (51, POINTS order), the
-    model's own, and per point what moved (mm in the mean face's coordinates)."""
+    model's own, and per point what moved (mm in the mean face's coordinates); ``convention``
+    the convention the table maps from (recorded)."""
     from ..landmarks.points import NAMES, IBUG68
     last = rounds[-1]
     chosen = [int(v) for v in last["next"]]
@@ -294,7 +297,7 @@ def table_json(model, rounds, data, command, absorption=None):
         per_point.append(row)
     body = {"vertices": chosen, "model_vertices": own, "n_vertices": int(len(X))}
     digest = hashlib.sha256(json.dumps(body, sort_keys=True).encode()).hexdigest()
-    return {"format": FORMAT, "format_version": FORMAT_VERSION, "convention": CONVENTION,
+    return {"format": FORMAT, "format_version": FORMAT_VERSION, "convention": convention,
             "points": "core.landmarks.points.POINTS (51 iBUG indices: the seven named, then "
                       "17..67 without them), 0-based ICT Face Model Light vertex ids",
             "data": data, "command": command, **body,
@@ -325,15 +328,19 @@ def main(argv=None):
     ap.add_argument("--loo", type=int, default=8,
                     help="leave-one-out on every n-th face for the seven named points (0: off)")
     ap.add_argument("--out", default=str(OUT))
+    ap.add_argument("--convention", default=None, metavar="NAME",
+                    help="--source annotation: the annotation moved to this convention of "
+                         "core.training.convention.CONVENTIONS (default: the shipped one)")
     args = ap.parse_args(argv)
     fit_people, cal = calibration_split()
     model = load_model()
     if args.source == "annotation":
         records = fit_people[::args.every]
-        points, outlines = annotation_points(records)
+        points, outlines = annotation_points(records, args.convention)
         data = (f"faces68 fit people (the training people of person_split less the calibration "
                 f"people), every {args.every}-th face: {len(records)} faces, annotation in the "
-                "model's convention (research use)")
+                f"{'model' if args.convention is None else args.convention}'s convention "
+                "(research use)")
     else:
         records = cal[::args.every]
         points, outlines = automatic_points(records, args.cache)
@@ -359,8 +366,12 @@ def main(argv=None):
                 print(f"  {label} vertices, point {POINTS[j]:2d}: mean residual in the fit "
                       f"{a.round(2)} px, left out {b.round(2)} px", flush=True)
     command = f"{COMMAND} --source {args.source} --every {args.every} --rounds {args.rounds}" + (
-        f" --loo {args.loo}" if args.loo else "")
-    table = table_json(model, rounds, data, command, absorption)
+        f" --loo {args.loo}" if args.loo else "") + (
+        f" --convention {args.convention}" if args.convention else "")
+    convention = CONVENTION if args.convention is None else (
+        f"faces68 annotation in the convention {args.convention} "
+        "(core.training.convention.CONVENTIONS)")
+    table = table_json(model, rounds, data, command, absorption, convention)
     path = write_table(table, args.out)
     for row in table["per_point"]:
         if row["vertex"] != row["model_vertex"]:

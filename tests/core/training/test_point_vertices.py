@@ -129,3 +129,28 @@ def test_leave_one_out_sees_an_offset_the_fit_absorbs(model):
     assert inside.shape == outside.shape == (1, 2, 2)
     assert 0 < inside[0, 0, 1] < outside[0, 0, 1] <= 8.5      # the fit takes part of it
     assert abs(outside[0, 1]).max() < 2.0                      # an eye corner: none
+
+
+def test_the_annotation_in_a_named_convention_moves_the_points_that_convention_moves():
+    """annotation_points with a convention name of core.training.convention.CONVENTIONS:
+    the same faces, the named points moved (the nose tip up, for "ibug68-dlib-seven"), the
+    others and the outline as in the shipped convention; the table records the name."""
+    from types import SimpleNamespace
+    from core.training.point_vertices import annotation_points
+    rng = np.random.default_rng(2)
+    p68 = rng.uniform(20, 180, (3, 68, 2))
+    p68[:, 36], p68[:, 45] = (60.0, 90.0), (140.0, 92.0)
+    records = [SimpleNamespace(points68=p) for p in p68]
+    base, base_outline = annotation_points(records)
+    moved, outline = annotation_points(records, "ibug68-dlib-seven")
+    np.testing.assert_array_equal(outline, base_outline)
+    changed = np.abs(moved - base).max(axis=(0, 2)) > 1e-9
+    assert set(np.flatnonzero(changed)) == set(range(7))     # POINTS starts with the seven
+    assert (moved[:, 6, 1] < base[:, 6, 1] - 3).all()         # the nose tip 5% of 80 px up
+    shift = np.zeros((len(POINTS), 3))
+    ids = np.arange(len(POINTS))
+    rounds = [{"vertices": ids, "next": ids, "shift": shift, "symmetric": shift,
+               "se": shift, "counts": np.full(len(POINTS), 5)}]
+    model = SimpleNamespace(landmarks68=np.arange(68), mean=np.zeros((68, 3), np.float32))
+    table = table_json(model, rounds, "hand-made", "cmd", convention="named")
+    assert table["convention"] == "named"
