@@ -132,14 +132,17 @@ def load_face_cnn(directory=None):
 
 
 def verified(scored, pyramid, setting, lowest=0.0, model=None):
-    """The scored HOG proposals ``scored`` [(box (4,), ..., probability)] less each of
-    probability at least ``lowest`` whose logit (:meth:`FaceCnn.scores`) is below the
-    threshold ``setting`` says: None or False: ``scored`` as it is (off); True: the file's;
-    a number: that.  Those below ``lowest`` (which the caller's threshold drops anyway) are
-    kept unjudged.  ``model``: a :class:`FaceCnn` (None: :func:`load_face_cnn` of DIRECTORY)."""
+    """The scored HOG proposals ``scored`` [(box (4,), final decision, ..., probability)]
+    less each judged one whose logit (:meth:`FaceCnn.scores`) is below the threshold
+    ``setting`` says: None or False: ``scored`` as it is (off); True: the file's; a number:
+    that; a pair (True or a number, D): that threshold, and only proposals of final SVM
+    decision below D judged (those the SVM calls faces kept unjudged; D inf: all, as a
+    single value judges).  Proposals of probability below ``lowest`` (which the caller's
+    threshold drops anyway) are kept unjudged.  ``model``: a :class:`FaceCnn` (None: :func:`load_face_cnn` of DIRECTORY)."""
+    setting, below = setting if isinstance(setting, tuple) else (setting, np.inf)
     if setting is None or setting is False or not scored:
         return scored
-    idx = [i for i, row in enumerate(scored) if row[-1] >= lowest]
+    idx = [i for i, row in enumerate(scored) if row[-1] >= lowest and row[1] < below]
     if not idx:
         return scored
     model = model or load_face_cnn(DIRECTORY)

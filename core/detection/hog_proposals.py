@@ -96,7 +96,7 @@ HOG_CONTEXT = True
 #: False off (the default); True hog_lone.json's threshold; a number that threshold.
 HOG_LONE = None
 #: The convolutional verifier (``core.detection.face_cnn``, session 21): None or False off (the
-#: default); True face_cnn.json's threshold; a number that logit threshold.
+#: default); True face_cnn.json's threshold; a number that logit threshold; (t, D) only below D.
 HOG_CNN = None
 #: With HOG_CNN on, the filter threshold hog_t is lowered by this (faces just under it proposed).
 CNN_BELOW = 0.0

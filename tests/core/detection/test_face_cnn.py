@@ -159,6 +159,9 @@ def test_verified_leaves_out_what_the_network_rejects():
     assert kept == [rows[int(np.argmax(s[:2]))], rows[2]]
     assert face_cnn.verified(rows, pyr, float(s.max()) + 1, 0.0, model) == []
     assert face_cnn.verified(rows, pyr, float(s.min()) - 1, 0.0, model) == rows
+    # a pair (threshold, D) judges only the proposals of decision below D (here 0.0 each)
+    assert face_cnn.verified(rows, pyr, (float(s.max()) + 1, 0.0), 0.0, model) == rows
+    assert face_cnn.verified(rows, pyr, (float(s.max()) + 1, 0.5), 0.0, model) == []
 
 
 def test_the_filter_threshold_is_lowered_only_when_on(det, monkeypatch):
