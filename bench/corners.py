@@ -32,7 +32,8 @@ once and not counted).
 
 The points of "cnn" moved to dlib's convention (``CornerConfig.correction``,
 ``core.landmarks.correction``): "conv_seven" (the six corners and the nose tip),
-"conv_corners" (the six corners), "conv_inner" (all 51 inner points).
+"conv_corners" (the six corners), "conv_inner" (all 51 inner points), "conv_others" (the 44
+inner points other than the seven).
 
 Per source (``--sets``; ``calibration``: faces68's calibration people, scored against the
 annotation as the networks learned it, bias removed and in the model's convention; ``synthetic``: ``--synthetic-faces`` model faces rendered by
@@ -126,10 +127,11 @@ VARIANTS = ("unmirrored", "once", "plain", "cnn", "cnn_alone", "cnn_single", "cn
             "cnn_b", "cnn_b_alone")
 #: "cnn"'s points moved to dlib's convention (``CornerConfig.correction``,
 #: ``core.landmarks.correction``): "conv_seven" the six corners and the nose tip, "conv_corners"
-#: the six corners, "conv_inner" all 51 inner points; where "cnn" runs too, its result is
+#: the six corners, "conv_inner" all 51 inner points, "conv_others" the 44 inner points other
+#: than the seven (the seven as "cnn" has them); where "cnn" runs too, its result is
 #: moved (one run of the stages and the network for all).
 CORRECTED = {"conv_seven": "dlib-seven", "conv_corners": "dlib-corners",
-             "conv_inner": "dlib-inner"}
+             "conv_inner": "dlib-inner", "conv_others": "dlib-others"}
 VARIANTS = VARIANTS + tuple(CORRECTED)
 #: Methods that give the six corners and the nose tip in original px from outside (all68
 #: holds only those seven of their 68).

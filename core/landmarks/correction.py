@@ -18,7 +18,9 @@ the points themselves), so that they follow dlib's convention there:
 - "none": no move (the default);
 - "dlib-seven": the six corners and the nose tip;
 - "dlib-corners": the six corners;
-- "dlib-inner": all 51 inner points (``POINTS``).
+- "dlib-inner": all 51 inner points (``POINTS``);
+- "dlib-others": the 44 inner points other than the seven named ones (brows, nose bridge and
+  nostrils, lids, lips): the points the fit reads beside the seven.
 
 The outline (the 17 jaw points) is never moved.  Points in crop or image px; the move
 commutes with any similarity transform.
@@ -78,11 +80,13 @@ CORRECTIONS = {
     "dlib-seven": tuple(IBUG68[n] for n in NAMES),
     "dlib-corners": tuple(IBUG68[n] for n in NAMES[:6]),
     "dlib-inner": POINTS,
+    "dlib-others": POINTS[len(NAMES):],
 }
 
 #: The convention the points follow after each correction (for metadata).
 CONVENTION_NAMES = {"none": "ibug68-300w", "dlib-seven": "ibug68-dlib-seven",
-                    "dlib-corners": "ibug68-dlib-corners", "dlib-inner": "ibug68-dlib-inner"}
+                    "dlib-corners": "ibug68-dlib-corners", "dlib-inner": "ibug68-dlib-inner",
+                    "dlib-others": "ibug68-dlib-others"}
 
 
 def correction_offsets(name):
