@@ -273,6 +273,13 @@ def photos(count, weights, people="validation", field="image_weight", colour_dir
         print(f"{label:>12} {np.median(a[:, 0]):10.3f} {np.percentile(a[:, 0], 90):6.3f} "
               f"{np.median(a[:, 1]):8.2f} {np.mean(change < 0):10.2f} {np.median(change):+10.4f} "
               f"{np.median(a[:, 2]):6.2f}")
+    for w in scores:
+        if w != 0:
+            a = np.array(scores[w])
+            print(f"{w:g}: inner px median {np.median(a[:, 1]):.3f} against the point fit's "
+                  f"{np.median(base[:, 1]):.3f} ({np.median(a[:, 1]) - np.median(base[:, 1]):+.3f}; "
+                  f"paired median {np.median(a[:, 1] - base[:, 1]):+.3f}); jaw median "
+                  f"{np.median(a[:, 0]):.4f} against {np.median(base[:, 0]):.4f}")
     for w in scale:
         if scale[w]:
             sw = np.array(scale[w], np.float64)

@@ -7,12 +7,18 @@ of those.
 The jaw line is the polyline through the model's 17 fixed outline vertices
 (``model.landmarks68[:17]``, ear to ear over the chin) on the mean face.  A skin vertex is
 in the band when it lies within ``band_cm`` of that polyline (3D, cm), or beneath it: lower
-(model y) than the polyline at its own x, the underside of the jaw and chin.  Plain numpy.
+(model y) than the polyline at its own x, the underside of the jaw and chin.
+
+The nose (``SynthesisConfig.nose_cm``): on the james renders (the scan's own photo texture,
+its light baked in) the image term reshapes the nose to explain the shine on its ridge and
+tip and the shadows beside it; ``near_nose`` are the skin vertices within ``nose_cm`` of the
+nose's nine points (iBUG 27-35: the bridge, the tip, the nostrils' base) on the mean face.
+Plain numpy.
 """
 
 import numpy as np
 
-__all__ = ["jaw_band", "without_jaw_band"]
+__all__ = ["jaw_band", "without_jaw_band", "near_nose", "image_skin"]
 
 
 def jaw_band(model, vertices, band_cm):
@@ -39,3 +45,19 @@ def without_jaw_band(model, skin, band_cm, only=False):
         return skin
     band = jaw_band(model, skin, band_cm)
     return skin[band if only else ~band]
+
+
+def near_nose(model, vertices, nose_cm):
+    """(n,) bool: which of the model vertices ``vertices`` (n,) lie within ``nose_cm`` cm
+    of one of the nose's points (iBUG 27-35) on the mean face."""
+    X = model.mean[np.asarray(vertices)].astype(np.float64)
+    N = model.mean[model.landmarks68[27:36]].astype(np.float64)
+    return np.min(np.linalg.norm(X[:, None] - N[None], axis=2), 1) < nose_cm
+
+
+def image_skin(model, skin, config):
+    """(m',) int64: the skin vertices ``skin`` (m,) the image term samples under ``config``
+    (a ``SynthesisConfig``): without (or, ``jaw_band_only``, only) the jaw's band
+    ``jaw_band_cm``, and without the nose within ``nose_cm`` (0: kept)."""
+    skin = without_jaw_band(model, skin, config.jaw_band_cm, config.jaw_band_only)
+    return skin[~near_nose(model, skin, config.nose_cm)] if config.nose_cm > 0 else skin

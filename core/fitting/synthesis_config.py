@@ -87,7 +87,9 @@ class SynthesisConfig:
     jaw_band_cm: the skin within this many cm of the jaw line (the mean face's, through the
     fixed outline vertices) and beneath it kept out of the image term
     (``core.fitting.synthesis_band``; 0: none); jaw_band_only: the image term on that band
-    alone instead (a diagnostic: what the jaw's own pixels say);
+    alone instead (a diagnostic: what the jaw's own pixels say); nose_cm: the skin within
+    this many cm of the nose's points (iBUG 27-35, mean face) kept out of the image term
+    (``synthesis_band.near_nose``; 0: none);
     outline_match: the outline points' model vertices, "contour" (the current occluding
     contour's, matched each iteration, ``core.fitting.outline``) or "fixed" (the model's
     fixed outline vertices, as the default point fit has them,
@@ -139,6 +141,7 @@ class SynthesisConfig:
     occlusion_directions: int = 64
     jaw_band_cm: float = 0.0
     jaw_band_only: bool = False
+    nose_cm: float = 0.0
     outline_match: str = "contour"
 
     def __post_init__(self):
@@ -199,6 +202,8 @@ class SynthesisConfig:
                 fail(f"{name} must be above 0", getattr(self, name))
         if self.outline_match not in ("contour", "fixed"):
             fail('outline_match is "contour" or "fixed"', self.outline_match)
+        if not self.nose_cm >= 0:
+            fail("nose_cm is a distance in cm, >= 0", self.nose_cm)
         if not self.jaw_band_cm >= 0:
             fail("jaw_band_cm is a distance in cm, >= 0", self.jaw_band_cm)
         if not self.light_threshold >= 0:

@@ -22,7 +22,7 @@ from ..texture.rendering import vertex_normals, visible_vertices
 from ..texture.shading import N_SH, fit_lighting_basis, sh_basis, sh_rotation
 from .map_fit import skew_columns
 from .outline import fixed_vertices, outline_vertices
-from .synthesis_band import without_jaw_band
+from .synthesis_band import image_skin
 from .synthesis_pairs import independent_residuals, ratio_block, ratio_pairs
 
 
@@ -98,8 +98,7 @@ class _Problem:
         self.point_scale = float(point_scale)       # px/cm: point residuals in cm
         self.n_face, self.face_tri = _face_mesh(model)
         self.incident = _incidence(model, self.n_face, self.face_tri)
-        self.skin = without_jaw_band(model, skin_vertices(model), config.jaw_band_cm,
-                                     config.jaw_band_only)
+        self.skin = image_skin(model, skin_vertices(model), config)
         rng = np.random.default_rng(config.seed)
         self.order = self.skin[rng.permutation(len(self.skin))]
         self.Kb = colour.n_modes if config.n_colour is None else min(config.n_colour,

@@ -74,3 +74,19 @@ def test_the_band_alone_is_the_complement(model):
     assert jaw_band(model, only, 2.0).all()
     with pytest.raises(InvalidInput, match="jaw_band_only"):
         S.SynthesisConfig(jaw_band_only=1)
+
+
+def test_the_nose_is_kept_out_within_its_radius(model):
+    from core.fitting.synthesis_band import image_skin, near_nose
+    skin = skin_vertices(model)
+    X = model.mean[skin].astype(np.float64)
+    N = model.mean[model.landmarks68[27:36]].astype(np.float64)
+    d = np.min(np.linalg.norm(X[:, None] - N[None], axis=2), 1)
+    assert np.array_equal(near_nose(model, skin, 1.2), d < 1.2)
+    kept = image_skin(model, skin, S.SynthesisConfig(nose_cm=1.2))
+    assert len(kept) == (d >= 1.2).sum() and not near_nose(model, kept, 1.2).any()
+    assert np.array_equal(image_skin(model, skin, S.SynthesisConfig()), skin)
+    both = image_skin(model, skin, S.SynthesisConfig(nose_cm=1.2, jaw_band_cm=1.0))
+    assert not jaw_band(model, both, 1.0).any() and not near_nose(model, both, 1.2).any()
+    with pytest.raises(InvalidInput, match="nose_cm"):
+        S.SynthesisConfig(nose_cm=-0.5)
