@@ -276,7 +276,9 @@ def fit_synthesis(pixels, start, points, point_vertices, model, config=Synthesis
     o = problem.offsets
     appearance = np.r_[o[2]:o[3], o[6]:o[7]]          # the colour coefficients and the light
     modes = problem.K if config.shape_modes is None else min(config.shape_modes, problem.K)
-    weights = np.arange(o[1], o[2]) if config.shape_expressions else np.arange(0)
+    weights = np.array([o[1] + k for k, j in enumerate(problem.chosen)
+                        if names[j] not in config.held_expressions], np.int64)
+    weights = weights if config.shape_expressions else np.arange(0)
     shaping = np.r_[np.arange(o[0], o[0] + modes), weights, np.arange(o[3], o[6])]
     if config.image_term != "ratio" or config.ratio_appearance:
         shaping = np.r_[shaping, appearance]

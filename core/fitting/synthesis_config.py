@@ -89,7 +89,10 @@ class SynthesisConfig:
     (``core.fitting.synthesis_band``; 0: none); jaw_band_only: the image term on that band
     alone instead (a diagnostic: what the jaw's own pixels say); nose_cm: the skin within
     this many cm of the nose's points (iBUG 27-35, mean face) kept out of the image term
-    (``synthesis_band.near_nose``; 0: none);
+    (``synthesis_band.near_nose``; 0: none); held_expressions: names of expression shapes
+    the shape's iterations hold at the start's weights (the others refined as
+    ``shape_expressions`` says; e.g. the jaw's, ("jawOpen", "jawLeft", "jawRight"), which
+    move the chin);
     outline_match: the outline points' model vertices, "contour" (the current occluding
     contour's, matched each iteration, ``core.fitting.outline``) or "fixed" (the model's
     fixed outline vertices, as the default point fit has them,
@@ -142,6 +145,7 @@ class SynthesisConfig:
     jaw_band_cm: float = 0.0
     jaw_band_only: bool = False
     nose_cm: float = 0.0
+    held_expressions: tuple = ()
     outline_match: str = "contour"
 
     def __post_init__(self):
@@ -202,6 +206,9 @@ class SynthesisConfig:
                 fail(f"{name} must be above 0", getattr(self, name))
         if self.outline_match not in ("contour", "fixed"):
             fail('outline_match is "contour" or "fixed"', self.outline_match)
+        if not (isinstance(self.held_expressions, tuple)
+                and all(isinstance(n, str) for n in self.held_expressions)):
+            fail("held_expressions is a tuple of expression names", self.held_expressions)
         if not self.nose_cm >= 0:
             fail("nose_cm is a distance in cm, >= 0", self.nose_cm)
         if not self.jaw_band_cm >= 0:
