@@ -24,8 +24,9 @@ about its centre, at an angle):
 
 Training (torch, single-threaded, seeded): the network of ``core.training.cnn.network``
 (CHANNELS, HIDDEN, one output), binary cross-entropy with the classes weighted equally, Adam
-with a one-cycle schedule, EPOCHS epochs; each batch augmented (:func:`augment`: mirrored at
-random, a gamma, a blur, noise) before the per-crop normalisation the run time does.  The
+with a one-cycle schedule, EPOCHS epochs; each batch augmented (:func:`clutter`: some positives' surroundings
+from a negative, some corners cut off as a canvas border; :func:`augment`: mirrored at random,
+a gamma, blown out or sunk, a blur, noise) before the per-crop normalisation the run time does.  The
 threshold written with the weights (THRESHOLD) is chosen on the calibration people
 (docs/detection.md, session 21).  ``--rows FILE`` keeps the extracted crops, ``--from-rows
 FILE`` trains on them without searching again; ``--quick`` 60 photos and one epoch (a check).
@@ -52,9 +53,12 @@ from .hog_lone import free_pictures
 __all__ = ["CHANNELS", "HIDDEN", "EPOCHS", "THRESHOLD", "extract", "placed_boxes", "augment",
            "train", "main"]
 
-CHANNELS = (8, 16, 32)
-HIDDEN = 32
-EPOCHS = 10
+CHANNELS = (16, 32, 48)
+HIDDEN = 64
+EPOCHS = 16
+#: Shares of a batch: positives whose surroundings come from a negative (:func:`clutter`),
+#: crops with a corner cut off.
+CLUTTER, CORNER = 0.3, 0.15
 BATCH = 256
 LR = 3e-3
 SEED = 21
@@ -182,13 +186,20 @@ def extract(faces, det, rng, cbcl=None, say=log):
 
 def augment(x, rng):
     """Raw crops (n, S, S) float32 0..255 augmented in place of a copy: half mirrored, a gamma
-    exp(U(-0.4, 0.4)), a third blurred (3x3 binomial), noise of sigma U(0, 6) grey levels."""
+    exp(U(-0.7, 0.7)), a quarter blown out (times U(1, 1.8), clipped at 255: a washed-out
+    face) and a quarter sunk (minus U(0, 0.4) of their range, clipped at 0), a third blurred
+    (3x3 binomial), noise of sigma U(0, 6) grey levels."""
     x = np.array(x, np.float32)
     n = len(x)
     flip = rng.random(n) < 0.5
     x[flip] = x[flip][:, :, ::-1]
-    g = np.exp(rng.uniform(-0.4, 0.4, n))[:, None, None]
+    g = np.exp(rng.uniform(-0.7, 0.7, n))[:, None, None]
     x = 255.0 * (np.clip(x, 0, 255) / 255.0) ** g
+    kind = rng.random(n)
+    k = rng.uniform(1.0, 1.8, n)[:, None, None]
+    x = np.where((kind < 0.25)[:, None, None], np.minimum(x * k, 255.0), x)
+    lo = rng.uniform(0.0, 0.4, n)[:, None, None] * np.ptp(x, axis=(1, 2), keepdims=True)
+    x = np.where(((kind >= 0.25) & (kind < 0.5))[:, None, None], np.maximum(x - lo, 0.0), x)
     blur = rng.random(n) < 1 / 3
     if blur.any():
         b = x[blur]
@@ -199,6 +210,33 @@ def augment(x, rng):
         x[blur] = sum(k[i] * p[:, :, i:i + b.shape[2]] for i in range(3))
     x += rng.normal(0, 1, x.shape).astype(np.float32) * rng.uniform(0, 6, n)[:, None, None]
     return x.astype(np.float32)
+
+
+def clutter(x, y, rng, share=CLUTTER, inner=1.15):
+    """Raw crops (n, S, S) with labels y (n,): a copy in which ``share`` of the positives get
+    the ring outside their central square (inner / MARGIN of the crop's side, the face box
+    grown by ``inner``) from a random negative of the batch (the face stays, what is around
+    it is anything: lettering, a cap's brim, another background), and CORNER of all crops a
+    corner cut off by a straight edge and filled with 0 or 128 (the turned copies' and
+    photos' canvas border)."""
+    x = np.array(x, np.float32)
+    n, S = len(x), x.shape[1]
+    neg = np.nonzero(y == 0)[0]
+    half = inner * S / MARGIN / 2
+    u = np.abs(np.arange(S) + 0.5 - S / 2)
+    ring = (u[:, None] > half) | (u[None, :] > half)
+    if len(neg):
+        pick = np.nonzero((y == 1) & (rng.random(n) < share))[0]
+        src = neg[rng.integers(len(neg), size=len(pick))]
+        for i, j in zip(pick, src):
+            x[i][ring] = x[j][ring]
+    X, Y = np.meshgrid(np.arange(S) + 0.5, np.arange(S) + 0.5)
+    for i in np.nonzero(rng.random(n) < CORNER)[0]:
+        a = rng.uniform(0, 2 * np.pi)
+        d = rng.uniform(0.3, 0.5) * S * np.sqrt(2)
+        cut = (X - S / 2) * np.cos(a) + (Y - S / 2) * np.sin(a) > d
+        x[i][cut] = 0.0 if rng.random() < 0.5 else 128.0
+    return x
 
 
 def train(X, y, hard, epochs=EPOCHS, seed=SEED, say=log):
@@ -224,7 +262,8 @@ def train(X, y, hard, epochs=EPOCHS, seed=SEED, say=log):
         total = 0.0
         for start in range(0, len(X), BATCH):
             b = order[start:start + BATCH]
-            xb = torch.from_numpy(normalised(augment(X[b].astype(np.float32), rng))[:, None])
+            xb = clutter(X[b].astype(np.float32), y[b], rng)
+            xb = torch.from_numpy(normalised(augment(xb, rng))[:, None])
             out = net(xb)[:, 0]
             loss = torch.nn.functional.binary_cross_entropy_with_logits(
                 out, torch.from_numpy(y[b].astype(np.float32)), torch.from_numpy(weight[b].astype(np.float32)))
@@ -293,7 +332,8 @@ def main(argv=None):
             "settings": {"epochs": epochs, "batch": BATCH, "lr": LR, "seed": SEED,
                          "jitter": [JITTERED, SHIFT, SCALE, ROLL], "below": BELOW,
                          "free_below": FREE_BELOW, "turned": [TURNED, ANGLE],
-                         "near": [NEAR[0], list(NEAR[1])], "hard": HARD, "random": RANDOM, "placed": PLACED}}
+                         "near": [NEAR[0], list(NEAR[1])], "hard": HARD,
+                         "clutter": CLUTTER, "corner": CORNER, "random": RANDOM, "placed": PLACED}}
     model = FaceCnn(arrays, meta)
     s = np.concatenate([model.logits(X[i:i + 4096].astype(np.float32))
                         for i in range(0, len(X), 4096)])
