@@ -18,7 +18,7 @@ Plain numpy.
 
 import numpy as np
 
-__all__ = ["jaw_band", "without_jaw_band", "near_nose", "image_skin"]
+__all__ = ["jaw_band", "without_jaw_band", "near_points", "near_nose", "image_skin"]
 
 
 def jaw_band(model, vertices, band_cm):
@@ -47,17 +47,26 @@ def without_jaw_band(model, skin, band_cm, only=False):
     return skin[band if only else ~band]
 
 
+def near_points(model, vertices, points, cm):
+    """(n,) bool: which of the model vertices ``vertices`` (n,) lie within ``cm`` cm of one
+    of the iBUG 68 points ``points`` (their model vertices) on the mean face."""
+    X = model.mean[np.asarray(vertices)].astype(np.float64)
+    N = model.mean[model.landmarks68[list(points)]].astype(np.float64)
+    return np.min(np.linalg.norm(X[:, None] - N[None], axis=2), 1) < cm
+
+
 def near_nose(model, vertices, nose_cm):
     """(n,) bool: which of the model vertices ``vertices`` (n,) lie within ``nose_cm`` cm
     of one of the nose's points (iBUG 27-35) on the mean face."""
-    X = model.mean[np.asarray(vertices)].astype(np.float64)
-    N = model.mean[model.landmarks68[27:36]].astype(np.float64)
-    return np.min(np.linalg.norm(X[:, None] - N[None], axis=2), 1) < nose_cm
+    return near_points(model, vertices, range(27, 36), nose_cm)
 
 
 def image_skin(model, skin, config):
     """(m',) int64: the skin vertices ``skin`` (m,) the image term samples under ``config``
     (a ``SynthesisConfig``): without (or, ``jaw_band_only``, only) the jaw's band
-    ``jaw_band_cm``, and without the nose within ``nose_cm`` (0: kept)."""
+    ``jaw_band_cm``, without the nose within ``nose_cm`` and the lips within ``lips_cm`` of
+    their points (iBUG 48-67; 0: kept)."""
     skin = without_jaw_band(model, skin, config.jaw_band_cm, config.jaw_band_only)
-    return skin[~near_nose(model, skin, config.nose_cm)] if config.nose_cm > 0 else skin
+    skin = skin[~near_nose(model, skin, config.nose_cm)] if config.nose_cm > 0 else skin
+    return skin[~near_points(model, skin, range(48, 68), config.lips_cm)] \
+        if config.lips_cm > 0 else skin

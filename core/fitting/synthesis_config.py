@@ -89,7 +89,8 @@ class SynthesisConfig:
     (``core.fitting.synthesis_band``; 0: none); jaw_band_only: the image term on that band
     alone instead (a diagnostic: what the jaw's own pixels say); nose_cm: the skin within
     this many cm of the nose's points (iBUG 27-35, mean face) kept out of the image term
-    (``synthesis_band.near_nose``; 0: none); held_expressions: names of expression shapes
+    (``synthesis_band.near_nose``; 0: none); lips_cm: the same for the lips' points (iBUG
+    48-67; the colour term's, as ``ratio_lips_cm`` is the ratio term's); held_expressions: names of expression shapes
     the shape's iterations hold at the start's weights (the others refined as
     ``shape_expressions`` says; e.g. the jaw's, ("jawOpen", "jawLeft", "jawRight"), which
     move the chin);
@@ -145,6 +146,7 @@ class SynthesisConfig:
     jaw_band_cm: float = 0.0
     jaw_band_only: bool = False
     nose_cm: float = 0.0
+    lips_cm: float = 0.0
     held_expressions: tuple = ()
     outline_match: str = "contour"
 
@@ -209,8 +211,9 @@ class SynthesisConfig:
         if not (isinstance(self.held_expressions, tuple)
                 and all(isinstance(n, str) for n in self.held_expressions)):
             fail("held_expressions is a tuple of expression names", self.held_expressions)
-        if not self.nose_cm >= 0:
-            fail("nose_cm is a distance in cm, >= 0", self.nose_cm)
+        for name in ("nose_cm", "lips_cm"):
+            if not getattr(self, name) >= 0:
+                fail(f"{name} is a distance in cm, >= 0", getattr(self, name))
         if not self.jaw_band_cm >= 0:
             fail("jaw_band_cm is a distance in cm, >= 0", self.jaw_band_cm)
         if not self.light_threshold >= 0:

@@ -90,3 +90,15 @@ def test_the_nose_is_kept_out_within_its_radius(model):
     assert not jaw_band(model, both, 1.0).any() and not near_nose(model, both, 1.2).any()
     with pytest.raises(InvalidInput, match="nose_cm"):
         S.SynthesisConfig(nose_cm=-0.5)
+
+
+def test_the_lips_are_kept_out_within_their_radius(model):
+    from core.fitting.synthesis_band import image_skin, near_points
+    skin = skin_vertices(model)
+    X = model.mean[skin].astype(np.float64)
+    L = model.mean[model.landmarks68[48:68]].astype(np.float64)
+    d = np.min(np.linalg.norm(X[:, None] - L[None], axis=2), 1)
+    kept = image_skin(model, skin, S.SynthesisConfig(lips_cm=1.0))
+    assert len(kept) == (d >= 1.0).sum() and not near_points(model, kept, range(48, 68), 1.0).any()
+    with pytest.raises(InvalidInput, match="lips_cm"):
+        S.SynthesisConfig(lips_cm=-1.0)
