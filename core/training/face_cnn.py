@@ -15,7 +15,8 @@ about its centre, at an angle):
   the filter threshold lowered by BELOW) that holds the face's six eye and mouth corners,
   on the photos as they are and on every TURNED-th one turned by +-ANGLE degrees;
 - negatives: the other scored HOG proposals of the same searches (ears, the side of the
-  head, hair, collar, background; the near-misses of the face, NEAR, left out); every scored proposal on the face-free crops
+  head, hair, collar, background; the near-misses of the face, NEAR, left out); every
+  scored proposal on the face-free crops
   (``hog_lone.face_free``) as they are and turned (``hog_lone.free_pictures``), the filter
   threshold lowered by FREE_BELOW; RANDOM random squares a face-free picture; PLACED squares
   a face on the ears, the hair above and the collar below (:func:`placed_boxes`); and the
@@ -24,12 +25,14 @@ about its centre, at an angle):
 
 Training (torch, single-threaded, seeded): the network of ``core.training.cnn.network``
 (CHANNELS, HIDDEN, one output), binary cross-entropy with the classes weighted equally, Adam
-with a one-cycle schedule, EPOCHS epochs; each batch augmented (:func:`clutter`: some positives' surroundings
-from a negative, some corners cut off as a canvas border; :func:`augment`: mirrored at random,
-a gamma, blown out or sunk, a blur, noise) before the per-crop normalisation the run time does.  The
-threshold written with the weights (THRESHOLD) is chosen on the calibration people
-(docs/detection.md, session 21).  ``--rows FILE`` keeps the extracted crops, ``--from-rows
-FILE`` trains on them without searching again; ``--quick`` 60 photos and one epoch (a check).
+with a one-cycle schedule, EPOCHS epochs; each batch augmented (:func:`augment`: mirrored at
+random, a gamma, blown out or sunk, a blur, noise; :func:`clutter`, off by CLUTTER and
+CORNER: some positives' surroundings from a negative, some corners cut off as a canvas
+border) before the per-crop normalisation the run time does.  The threshold written with the
+weights (THRESHOLD) is chosen on the calibration people (docs/detection.md, session 21).
+``--rows FILE`` keeps the extracted crops, ``--from-rows FILE`` trains on them without
+searching again (the same file, the crops being the same); ``--quick`` 60 photos and one
+epoch (a check).
 """
 
 import argparse
@@ -55,10 +58,11 @@ __all__ = ["CHANNELS", "HIDDEN", "EPOCHS", "THRESHOLD", "extract", "placed_boxes
 
 CHANNELS = (16, 32, 48)
 HIDDEN = 64
-EPOCHS = 16
+EPOCHS = 20
 #: Shares of a batch: positives whose surroundings come from a negative (:func:`clutter`),
-#: crops with a corner cut off.
-CLUTTER, CORNER = 0.3, 0.15
+#: crops with a corner cut off; both 0 (the shipped choice): no clutter step at all (tried at
+#: 0.3 and 0.15 with 16 epochs on the calibration people: docs/detection.md, session 21).
+CLUTTER, CORNER = 0.0, 0.0
 BATCH = 256
 LR = 3e-3
 SEED = 21
@@ -77,8 +81,11 @@ NEAR = (0.6, (0.5, 2.2))
 #: Random squares a face-free picture; placed squares a face (ears, hair, collar in turn).
 RANDOM, PLACED = 4, 4
 #: The logit below which a proposal is left out, written with the weights: chosen on the
-#: calibration people (docs/detection.md, session 21).
-THRESHOLD = 0.0
+#: calibration people (docs/detection.md, session 21) as the highest of -12, -11, ..., 0 at
+#: which no calibration face (image only, with the copies, turned 25 degrees) and no
+#: composite's small or big face (hard and blended pastes) is lost at p >= 0.1, 0.2, 0.5,
+#: 0.7 (-10), less one step.
+THRESHOLD = -11.0
 #: The search the proposals come from (its threshold 0: every scored proposal).
 SEARCH = DetectionConfig(proposals="hog", threshold=0.0, roll_angles=(), mirror=False)
 
@@ -124,8 +131,9 @@ def _searched(det, below):
 
 def extract(faces, det, rng, cbcl=None, say=log):
     """(raw crops (n, SIZE, SIZE) float16, labels (n,) int8, hard (n,) bool (the HOG path's
-    own wrong boxes), counts {source: (positives, negatives)}) of every example (see the module docstring) of ``faces`` [(grey, p68,
-    window)]; ``cbcl`` (k, 19, 19) uint8 non-faces or None."""
+    own wrong boxes), counts {source: (positives, negatives)}) of every example (see the
+    module docstring) of ``faces`` [(grey, p68, window)]; ``cbcl`` (k, 19, 19) uint8
+    non-faces or None."""
     t0 = time.process_time()
     X, y, hard, counts = [], [], [], {}
 
@@ -172,8 +180,8 @@ def extract(faces, det, rng, cbcl=None, say=log):
         top = min(h, w)
         if top >= 24:
             side = np.exp(rng.uniform(np.log(24.0), np.log(top), RANDOM))
-            rand = np.column_stack([rng.uniform(0, w - side + 1e-9), rng.uniform(0, h - side + 1e-9),
-                                    side])
+            rand = np.column_stack([rng.uniform(0, w - side + 1e-9),
+                                    rng.uniform(0, h - side + 1e-9), side])
             add("random", crops(pyr, rand), 0)
     say(f"face-free: {counts} ({time.process_time() - t0:.0f} s CPU)")
     if cbcl is not None and len(cbcl):
@@ -262,11 +270,14 @@ def train(X, y, hard, epochs=EPOCHS, seed=SEED, say=log):
         total = 0.0
         for start in range(0, len(X), BATCH):
             b = order[start:start + BATCH]
-            xb = clutter(X[b].astype(np.float32), y[b], rng)
+            xb = X[b].astype(np.float32)
+            if CLUTTER or CORNER:
+                xb = clutter(xb, y[b], rng)
             xb = torch.from_numpy(normalised(augment(xb, rng))[:, None])
             out = net(xb)[:, 0]
             loss = torch.nn.functional.binary_cross_entropy_with_logits(
-                out, torch.from_numpy(y[b].astype(np.float32)), torch.from_numpy(weight[b].astype(np.float32)))
+                out, torch.from_numpy(y[b].astype(np.float32)),
+                torch.from_numpy(weight[b].astype(np.float32)))
             opt.zero_grad()
             loss.backward()
             opt.step()
