@@ -4,6 +4,7 @@
         [--from-truth] [--set name=value ...]
     .venv/bin/python bench/synthesis.py --photos 40 [--people validation|calibration|smoke]
         [--weights 0,300,1000,3000] [--weight-field image_weight] [--set name=value ...]
+        [--found-points]
     .venv/bin/python bench/synthesis.py --photos 40 --automatic [--people calibration] [--outline-net DIR|off]
         [--jaw-edges]
         [--fit outline_variance=... ...] [--rows "+ outline,+ outline edge"]
@@ -19,6 +20,8 @@ the faces68 training people kept out of the colour model's fit, to choose settin
 factor: ``image_weight`` weighs only the colour term, which "ratio" runs in its appearance
 iterations alone);
 ``--photometric``: what each light model explains, ``photometric``;
+``--found-points``: the weights' sweep on the points found in the photo, inner and outline, as
+the default path runs them (``photos``' ``found``);
 ``--automatic``: the point fit's variants on the automatic points, ``jaw_photos``; ``--fit``
 a ``LandmarkFitConfig`` field for its outline rows, ``--rows`` which of them to run.)
 
