@@ -33,3 +33,24 @@ def away_from_truth():
         problem.e0 = np.full(n_expressions, 0.2)
         return st, level, fixed
     return make
+
+
+@pytest.fixture
+def small_synthesis():
+    """make(model, colour, seed) -> (face, q, ids, start, small): a synthetic face (seeded),
+    its 51 inner points and the model's vertices for them, the landmark fit from them (eta
+    0.36, the observable expressions) and a small analysis-by-synthesis setting (300 samples,
+    two levels of two iterations) for ``SynthesisConfig(**small, ...)``."""
+    from core.fitting import OBSERVABLE_EXPRESSIONS, LandmarkFitConfig, fit_landmarks
+    from core.fitting.synthetic import synthetic_face
+    from core.landmarks import points as lm
+
+    def make(model, colour, seed):
+        face = synthetic_face(model, colour, np.random.default_rng(seed))
+        inner = list(lm.POINTS)
+        q, ids = face.points68[inner], model.landmarks68[inner]
+        start = fit_landmarks(q, ids, model, LandmarkFitConfig(
+            eta=0.36, expressions=OBSERVABLE_EXPRESSIONS))
+        small = dict(samples=300, blur_cm=(0.2, 0.0), iterations=(2, 2), point_weights=(1.0, 0.5))
+        return face, q, ids, start, small
+    return make

@@ -5,12 +5,9 @@ import numpy as np
 import pytest
 
 from core.errors import InvalidInput
-from core.fitting import OBSERVABLE_EXPRESSIONS, LandmarkFitConfig, fit_landmarks
 from core.fitting import synthesis as S
 from core.fitting.synthesis_band import jaw_band, without_jaw_band
 from core.fitting.synthesis_cost import skin_vertices
-from core.fitting.synthetic import synthetic_face
-from core.landmarks import points as lm
 
 
 def _polyline_distance(points, line):
@@ -42,17 +39,12 @@ def test_the_band_is_near_or_beneath_the_jaw_line(model):
     assert wider[band].all() and wider.sum() > band.sum()
 
 
-def test_no_band_keeps_every_skin_vertex_and_the_fit_unchanged(model, colour):
+def test_no_band_keeps_every_skin_vertex_and_the_fit_unchanged(model, colour, small_synthesis):
     skin = skin_vertices(model)
     assert np.array_equal(without_jaw_band(model, skin, 0.0), skin)
     with pytest.raises(InvalidInput, match="jaw_band_cm"):
         S.SynthesisConfig(jaw_band_cm=-1.0)
-    face = synthetic_face(model, colour, np.random.default_rng(7))
-    inner = list(lm.POINTS)
-    q, ids = face.points68[inner], model.landmarks68[inner]
-    start = fit_landmarks(q, ids, model, LandmarkFitConfig(eta=0.36,
-                                                           expressions=OBSERVABLE_EXPRESSIONS))
-    small = dict(samples=300, blur_cm=(0.2, 0.0), iterations=(2, 2), point_weights=(1.0, 0.5))
+    face, q, ids, start, small = small_synthesis(model, colour, 7)
     plain = S.fit_synthesis(face.image, start, q, ids, model, S.SynthesisConfig(**small),
                             colour=colour)
     banded = S.fit_synthesis(face.image, start, q, ids, model,
