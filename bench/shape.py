@@ -39,7 +39,9 @@ other colours of ``bench/background.py``.  "automatic measured" is "automatic" w
 found points fitted on the vertices they follow (``ReconstructionConfig.point_vertices``
 "measured", ``core/weights/point_vertices.json``); ``--point-vertices`` sets that choice for
 "automatic" itself.  ``--jaw-edges``: every automatic row's outline moved onto the render's
-colour steps (``core.landmarks.jaw_edges``, its default settings).
+colour steps (``core.landmarks.jaw_edges``, its default settings).  ``--correction NAME``:
+every automatic row's found points moved by ``CornerConfig.correction`` NAME
+(``core.landmarks.correction``; off by default).
 
 Each result is aligned to the scan by a similarity (the seven landmark vertices onto the
 scan's seven landmarks, then iterated closest points with scale over the face) and scored
@@ -70,6 +72,7 @@ from core.model.camera import Pose, euler_from_rotation, rotation_from_euler  # 
 from core.fitting.map_fit import POINT_NOISE as MEASURED, measured_variance  # noqa: E402
 from core.landmarks.points import NAMES  # noqa: E402
 from core.model.morphable_model import load_model  # noqa: E402
+from core.landmarks.correction import CORRECTIONS  # noqa: E402
 from core.pipeline import ReconstructionConfig, reconstruct  # noqa: E402
 from core.texture.rendering import rasterize, sample_texture, shade, vertex_normals  # noqa: E402
 from core.training.datasets import data_dir  # noqa: E402
@@ -247,6 +250,9 @@ def main():
     ap.add_argument("--point-vertices", choices=("model", "measured"), default=None,
                     help="ReconstructionConfig.point_vertices of the 'automatic' row "
                          "(default: the config's default)")
+    ap.add_argument("--correction", default="none", choices=tuple(CORRECTIONS),
+                    help="CornerConfig.correction of the automatic rows' points (core.landmarks."
+                         "correction; default none)")
     ap.add_argument("--decimals", type=int, default=2,
                     help="decimals of the method rows' mean mm (default 2)")
     args = ap.parse_args()
@@ -285,6 +291,9 @@ def main():
         from core.landmarks.jaw_edges import JawEdgeConfig
         default = replace(default, corners=replace(default.corners,
                                                    jaw_edges=JawEdgeConfig(enabled=True)))
+    if args.correction != "none":
+        print(f"the found points moved by the correction {args.correction!r}")
+        default = replace(default, corners=replace(default.corners, correction=args.correction))
     synthesis = replace(default.synthesis, **overrides)
     if overrides:
         print(f"analysis-by-synthesis settings: {overrides}")
