@@ -138,7 +138,8 @@ def verified(scored, pyramid, setting, lowest=0.0, model=None):
     that; a pair (True or a number, D): that threshold, and only proposals of final SVM
     decision below D judged (those the SVM calls faces kept unjudged; D inf: all, as a
     single value judges).  Proposals of probability below ``lowest`` (which the caller's
-    threshold drops anyway) are kept unjudged.  ``model``: a :class:`FaceCnn` (None: :func:`load_face_cnn` of DIRECTORY)."""
+    threshold drops anyway) are kept unjudged.  ``model``: a :class:`FaceCnn` (None:
+    :func:`load_face_cnn` of DIRECTORY)."""
     setting, below = setting if isinstance(setting, tuple) else (setting, np.inf)
     if setting is None or setting is False or not scored:
         return scored

@@ -29,8 +29,9 @@ __all__ = ["WINDOW_POINTS", "BOX_RULE", "CORNERS", "log", "key_points", "face_wi
            "fit_platt", "constants", "constant_setting", "WITHOUT_CONTEXT"]
 
 #: ``constants`` of the trainings' searches: the HOG path as the detector file alone makes it
-#: (``core.detection.hog_context``'s stage off: it is trained on these boxes afterwards).
-WITHOUT_CONTEXT = {"HOG_CONTEXT": None}
+#: (``core.detection.hog_context``'s stage and ``core.detection.face_cnn``'s verifier off:
+#: they are trained on these boxes afterwards).
+WITHOUT_CONTEXT = {"HOG_CONTEXT": None, "HOG_CNN": None}
 
 #: Where the eye centres and the mouth centre sit in the 19x19 window (pixel centres 0..18),
 #: read off the mean CBCL face (rows 4 and 15; columns 4.5, 14 and 9.25).

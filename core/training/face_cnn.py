@@ -47,7 +47,7 @@ from ..detection.face_cnn import COMMAND, FORMAT, MARGIN, NAME, SIZE, FaceCnn, c
 from ..detection.proposals import Pyramid
 from ..io.storage import WEIGHTS_DIR, save_weights
 from .datasets import calibration_split, cbcl19
-from .detector_common import CORNERS, load_faces, log
+from .detector_common import CORNERS, constants, load_faces, log
 from .face_boxes import box_holds
 from .hog_detector import face_box
 from .hog_evaluation import turned_faces
@@ -323,8 +323,10 @@ def main(argv=None):
             counts = json.loads(str(rows["counts"]))
     else:
         cbcl = cbcl19()["train_nonfaces"]
-        X, y, hard, counts = extract(load_faces(records), load_detector(),
-                               np.random.default_rng(SEED), cbcl[:200] if args.quick else cbcl)
+        with constants({"HOG_CNN": None}):      # the proposals it learns on: without itself
+            X, y, hard, counts = extract(load_faces(records), load_detector(),
+                                         np.random.default_rng(SEED),
+                                         cbcl[:200] if args.quick else cbcl)
         if args.rows:
             np.savez(args.rows, X=X, y=y, hard=hard, counts=json.dumps(counts))
     log(f"{len(y)} crops, {int(y.sum())} positives ({time.process_time() - t0:.0f} s CPU)")
