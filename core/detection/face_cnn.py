@@ -1,5 +1,5 @@
-"""A small convolutional face verifier on the HOG path (issue 19, session 21; an option, off by
-default: ``core.detection.hog_proposals.HOG_CNN``).
+"""A small convolutional face verifier on the HOG path (issue 19, session 21; on by default since
+session 21, docs/detection.md: ``core.detection.hog_proposals.HOG_CNN``).
 
 The HOG path's wrong boxes are ears, hair, collars, lettering, logos and foliage that the
 paper's SVM (a 19x19 window) and the linear pose filters let through, and the faces it misses

@@ -10,10 +10,10 @@ re-scorer's score of the box (:meth:`HogScanner.hog_rescores`: a linear model on
 features of the box's filter square and of the square RESCORE_CONTEXT times as large, or the
 file's ``hog_rescore_sides``) (:meth:`HogScanner.hog_probability`; 0 below the file's floor
 ``hog_floor``; in format 6 files with ``hog_platt_split``, the four-input sigmoid
-``platt_hog_high`` at and above that decision).  Options, off by default: the inner search
-(``HOG_INNER``: :meth:`HogScanner.inner_search`) and the convolutional verifier (``HOG_CNN``:
-``core.detection.face_cnn``, which leaves out proposals it rejects, the filter threshold
-lowered by CNN_BELOW).  No OpenCV.
+``platt_hog_high`` at and above that decision).  The convolutional verifier (``HOG_CNN``, on
+by default since session 21: ``core.detection.face_cnn``) leaves out proposals it rejects
+(the filter threshold lowered by CNN_BELOW, 0); the inner search (``HOG_INNER``:
+:meth:`HogScanner.inner_search`) is off by default.  No OpenCV.
 
 Coordinates: original image pixels, x right, y down, origin top-left; a window (x0, y0, S)
 has its top-left corner at (x0, y0) and S original px per window px (``Pyramid.window``).
@@ -95,9 +95,9 @@ HOG_CONTEXT = True
 #: The lone-face stage (``hog_context.lone_better``, session 20; file not shipped): None or
 #: False off (the default); True hog_lone.json's threshold; a number that threshold.
 HOG_LONE = None
-#: The convolutional verifier (``core.detection.face_cnn``, session 21): None or False off (the
-#: default); True face_cnn.json's threshold; a number that logit threshold; (t, D) only below D.
-HOG_CNN = None
+#: The convolutional verifier (``core.detection.face_cnn``, session 21): True (the default since
+#: session 21) face_cnn.json's threshold; None or False off; a number that; (t, D) only below D.
+HOG_CNN = True
 #: With HOG_CNN on, the filter threshold hog_t is lowered by this (faces just under it proposed).
 CNN_BELOW = 0.0
 #: The arrays of a file's inner search grid (format 6, optional; HOG_INNER's three entries).
