@@ -32,7 +32,8 @@ Prints one table (ours vs ``haarcascade_frontalface_alt2``, both single-threaded
 - ``--context`` turns the HOG path's context stage on for the run (``hog_proposals.HOG_CONTEXT
   = True``, the threshold of core/weights/hog_context.json; as ``--set HOG_CONTEXT=True``; on
   by default since session 19, ``--set HOG_CONTEXT=None`` turns it off; the convolutional
-  verifier of session 21, off by default, ``--set HOG_CNN=True``, its file from ``--cnn DIR``);
+  verifier, on by default since session 21, ``--set HOG_CNN=None`` off, a candidate's file
+  from ``--cnn DIR``);
   with ``--interleaved`` it adds the HOG path with the stage on as one more path instead
   (the stage off for the others), back to back with them;
 

@@ -24,8 +24,8 @@ leaves boxes out (``--set HOG_BESIDE=...``) loses a real small face beside a big
 the calibration photos, one annotated face each, cannot show (``--feather F``: the second face
 blended in, :func:`paste_weight`, instead of pasted with a hard edge).  The HOG path's context
 stage is set as the other constants: on by default since session 19, ``--set
-HOG_CONTEXT=None`` off; the convolutional verifier (session 21) is off by default, ``--set
-HOG_CNN=True`` on (``--cnn DIR``: its file from DIR).
+HOG_CONTEXT=None`` off; so is the convolutional verifier (session 21), ``--set HOG_CNN=None``
+off (``--cnn DIR``: a candidate's file from DIR).
 """
 
 import argparse
