@@ -10,7 +10,7 @@ INPUT ?= ../shared/data/smoke/eos_lfpw/image_0010.png
 LANDMARKS ?=
 OUT ?= out/demo
 
-.PHONY: demo test venv weights weights-cnn weights-outline extension clean
+.PHONY: demo test venv weights weights-cnn weights-outline weights-face-cnn extension clean
 
 venv: $(STAMP)
 
@@ -56,6 +56,15 @@ weights-outline: $(STAMP)
 	test -x $(TORCH_VENV)/bin/python || $(PYTHON) -m venv $(TORCH_VENV)
 	$(TORCH_VENV)/bin/pip install --quiet numpy==1.26.4 torch==2.13.0+cpu scipy opencv-python-headless
 	OMP_NUM_THREADS=1 PYTHONPATH=. $(TORCH_VENV)/bin/python -m core.training.outline_net --epochs 30 --seed 0
+
+# The HOG path's convolutional verifier (core/weights/face_cnn.npz): PyTorch (CPU) in the same
+# venv (training only; prediction is numpy), on faces68's training people less the calibration
+# people, their face-free crops, the shipped detector's HOG proposals on them and CBCL's
+# training non-faces.  About 12-15 minutes on one core of this machine.
+weights-face-cnn: $(STAMP)
+	test -x $(TORCH_VENV)/bin/python || $(PYTHON) -m venv $(TORCH_VENV)
+	$(TORCH_VENV)/bin/pip install --quiet numpy==1.26.4 torch==2.13.0+cpu scipy opencv-python-headless
+	OMP_NUM_THREADS=1 PYTHONPATH=. $(TORCH_VENV)/bin/python -m core.training.face_cnn
 
 # dist/likeness-<version>-<platform>.zip for each platform of blender_manifest.toml, each with
 # its pinned OpenCV wheel (fetched once into the git-ignored wheels/) and the face model.
