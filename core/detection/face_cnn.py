@@ -19,8 +19,10 @@ pooling on the (SIZE, SIZE) crop, then a hidden layer with ReLU and one output. 
 core/weights/face_cnn.npz/.json (arrays ``conv{i}_weight`` (Cout, Cin, 3, 3), ``conv{i}_bias``
 (Cout,), ``hidden_weight`` (H, Cin (SIZE / 2^k)^2), ``hidden_bias`` (H,), ``out_weight``
 (1, H), ``out_bias`` (1,), ``threshold`` () the logit below which a proposal is left out;
-float32), trained off-line in PyTorch by COMMAND on the faces68 training people only (their
-annotated faces jittered, the HOG path's own proposals on their photos and face-free crops,
+float32; format FORMAT_ENSEMBLE: an ensemble, every array but ``threshold`` stacked on a first
+axis of M members (the json's ``network`` ``members`` M), the logit the members' mean),
+trained off-line in PyTorch by COMMAND on the faces68 training people only (their annotated
+faces jittered, the HOG path's own proposals on their photos and face-free crops,
 random squares and CBCL's training non-faces).  No OpenCV, no torch at run time.
 
 Coordinates: original px of the searched picture, x right, y down, origin top-left; a box
@@ -36,12 +38,16 @@ from ..io.imageops import bilinear_sample
 from ..io.storage import WEIGHTS_DIR, load_weights
 from ..landmarks.cnn import CnnModel, forward, normalised
 
-__all__ = ["FaceCnn", "crops", "verified", "load_face_cnn", "NAME", "FORMAT", "COMMAND",
+__all__ = ["FaceCnn", "crops", "verified", "load_face_cnn", "NAME", "FORMAT", "FORMAT_ENSEMBLE",
+           "FORMATS", "COMMAND",
            "SIZE", "MARGIN", "DIRECTORY"]
 
 #: The weights' name (core/weights/NAME.npz) and format version.
 NAME = "face_cnn"
 FORMAT = 1
+#: The format of an ensemble's file (FORMATS: the versions read).
+FORMAT_ENSEMBLE = 2
+FORMATS = frozenset({FORMAT, FORMAT_ENSEMBLE})
 #: The command that makes core/weights/face_cnn.npz (PyTorch, training only).
 COMMAND = "OMP_NUM_THREADS=1 PYTHONPATH=. /tmp/torchvenv/bin/python -m core.training.face_cnn"
 #: The crop's side, samples, and its side as a multiple of the reported box's side.
@@ -92,12 +98,27 @@ class FaceCnn:
             k = int(net["convs"])
             self.size_ = int(net["size"])
             self.margin_ = float(net["margin"])
+            members = net.get("members")
             f = lambda name: np.asarray(arrays[name], np.float32)  # noqa: E731
-            convs = tuple((f(f"conv{i}_weight"), f(f"conv{i}_bias")) for i in range(k))
-            hidden, out = (f("hidden_weight"), f("hidden_bias")), (f("out_weight"), f("out_bias"))
+            names = [n for i in range(k) for n in (f"conv{i}_weight", f"conv{i}_bias")] + \
+                ["hidden_weight", "hidden_bias", "out_weight", "out_bias"]
+            stacks = [f(n) for n in names]
+            if members is None:                 # format 1: one network
+                stacks = [a[None] for a in stacks]
+            elif int(members) < 1 or any(len(a) != int(members) for a in stacks):
+                raise ValueError(f"{members} members but arrays of {[len(a) for a in stacks]}")
             self.threshold_ = float(arrays["threshold"])
         except (KeyError, TypeError, ValueError) as exc:
             raise InvalidModelFile(f"{NAME}.npz lacks an array or setting ({exc}).{todo}")
+        self.models_ = tuple(self._network(one, k, meta, todo) for one in zip(*stacks))
+        self.model_ = self.models_[0]
+        self.meta = meta
+
+    def _network(self, a, k, meta, todo):
+        """The CnnModel of one member's arrays ``a`` (conv weights and biases in turn, then the
+        hidden and output layers' weights and biases), checked."""
+        convs = tuple((a[2 * i], a[2 * i + 1]) for i in range(k))
+        hidden, out = (a[2 * k], a[2 * k + 1]), (a[2 * k + 2], a[2 * k + 3])
         cin, side = 1, self.size_
         for w, b in convs:
             if w.ndim != 4 or w.shape[1:] != (cin, 3, 3) or b.shape != (w.shape[0],):
@@ -108,16 +129,17 @@ class FaceCnn:
                 out[0].shape != (1, len(hidden[1])) or out[1].shape != (1,):
             raise InvalidModelFile(f"{NAME}.npz: the dense layers {hidden[0].shape}, "
                                    f"{out[0].shape} do not fit {cin}x{side}x{side}.{todo}")
-        if not all(np.isfinite(a).all() for a in (*[x for c in convs for x in c], *hidden, *out)):
+        if not all(np.isfinite(x).all() for x in a):
             raise InvalidModelFile(f"{NAME}.npz holds non-finite weights.{todo}")
-        self.model_ = CnnModel(convs, hidden, out, 1.0, meta)
-        self.meta = meta
+        return CnnModel(convs, hidden, out, 1.0, meta)
 
     def logits(self, raw):
-        """Logits (m,) float64 of raw crops (m, size, size) (:func:`crops`)."""
+        """Logits (m,) float64 of raw crops (m, size, size) (:func:`crops`): the mean of the
+        members' (one network in a format 1 file)."""
         if not len(raw):
             return np.zeros(0)
-        return forward(self.model_, normalised(raw))[:, 0].astype(np.float64)
+        x = normalised(raw)
+        return np.mean([forward(m, x)[:, 0].astype(np.float64) for m in self.models_], axis=0)
 
     def scores(self, pyramid, boxes, angles=None):
         """Logits (m,) float64 of boxes (m, >= 3) of ``pyramid``'s picture."""
@@ -128,7 +150,7 @@ class FaceCnn:
 def load_face_cnn(directory=None):
     """The verifier of NAME.npz/.json in ``directory`` (None: core/weights; cached).  Raises
     MissingModelFile, UnsupportedVersion or InvalidModelFile."""
-    return FaceCnn(*load_weights(NAME, {FORMAT}, directory or WEIGHTS_DIR, COMMAND))
+    return FaceCnn(*load_weights(NAME, FORMATS, directory or WEIGHTS_DIR, COMMAND))
 
 
 def verified(scored, pyramid, setting, lowest=0.0, model=None):

@@ -30,9 +30,11 @@ random, a gamma, blown out or sunk, a blur, noise; :func:`clutter`, off by CLUTT
 CORNER: some positives' surroundings from a negative, some corners cut off as a canvas
 border) before the per-crop normalisation the run time does.  The threshold written with the
 weights (THRESHOLD) is chosen on the calibration people (docs/detection.md, session 21).
-``--rows FILE`` keeps the extracted crops, ``--from-rows FILE`` trains on them without
-searching again (the same file, the crops being the same); ``--quick`` 60 photos and one
-epoch (a check).
+``--seed S`` trains with another seed (the crops' extraction keeps SEED); ``--seeds S,S,...``
+an ensemble, one network per seed on the same crops, in one file of format FORMAT_ENSEMBLE
+(``core.detection.face_cnn``: the members' mean logit).  ``--rows FILE`` keeps the
+extracted crops, ``--from-rows FILE`` trains on them without searching again (the same file,
+the crops being the same); ``--quick`` 60 photos and one epoch (a check).
 """
 
 import argparse
@@ -43,7 +45,8 @@ import time
 import numpy as np
 
 from ..detection.detection import DetectionConfig, Detector, load_detector
-from ..detection.face_cnn import COMMAND, FORMAT, MARGIN, NAME, SIZE, FaceCnn, crops
+from ..detection.face_cnn import (COMMAND, FORMAT, FORMAT_ENSEMBLE, MARGIN, NAME, SIZE, FaceCnn,
+                                  crops)
 from ..detection.proposals import Pyramid
 from ..io.storage import WEIGHTS_DIR, save_weights
 from .datasets import calibration_split, cbcl19
@@ -301,6 +304,15 @@ def _arrays(net, threshold):
     return out
 
 
+def _stacked(members):
+    """One member's arrays (:func:`_arrays`) as they are, or several members' stacked on a
+    first axis (format FORMAT_ENSEMBLE; the threshold shared)."""
+    if len(members) == 1:
+        return members[0]
+    return {k: members[0][k] if k == "threshold" else np.stack([m[k] for m in members])
+            for k in members[0]}
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="python -m core.training.face_cnn",
                                  description=__doc__.split("\n")[0])
@@ -312,6 +324,12 @@ def main(argv=None):
     ap.add_argument("--from-rows", default=None, metavar="NPZ",
                     help="train on crops saved by --rows instead of searching again")
     ap.add_argument("--quick", action="store_true", help="60 photos, one epoch (a check)")
+    ap.add_argument("--seeds", default=None, metavar="S,S,...",
+                    help="an ensemble: one network per seed on the same crops, written as one "
+                         "file of format FORMAT_ENSEMBLE (the members' mean logit)")
+    ap.add_argument("--seed", type=int, default=SEED,
+                    help="the training's seed (torch and the batches; the crops' extraction "
+                         f"keeps seed {SEED}, so every seed learns on the same crops)")
     args = ap.parse_args(argv)
     fit = calibration_split()[0]
     records = fit[:60] if args.quick else fit
@@ -330,19 +348,25 @@ def main(argv=None):
         if args.rows:
             np.savez(args.rows, X=X, y=y, hard=hard, counts=json.dumps(counts))
     log(f"{len(y)} crops, {int(y.sum())} positives ({time.process_time() - t0:.0f} s CPU)")
-    net, history = train(X, y, hard, epochs)
-    arrays = _arrays(net, args.threshold)
-    meta = {"format_version": FORMAT,
+    seeds = [int(v) for v in args.seeds.split(",")] if args.seeds else [args.seed]
+    nets = [train(X, y, hard, epochs, seed) for seed in seeds]
+    history = nets[0][1] if len(seeds) == 1 else [h for _, h in nets]
+    arrays = _stacked([_arrays(net, args.threshold) for net, _ in nets])
+    meta = {"format_version": FORMAT if len(seeds) == 1 else FORMAT_ENSEMBLE,
             "data": f"faces68 training people less the calibration people ({len(records)} "
                     "photos of calibration_split()[0]) and their face-free crops, the shipped "
                     "detector.npz's HOG proposals on them, CBCL training non-faces (research "
                     "use; see core.training.face_cnn)",
             "command": COMMAND + (" --quick" if args.quick else "")
             + (f" --threshold {args.threshold:g}" if args.threshold != THRESHOLD else "")
-            + (f" --epochs {args.epochs}" if args.epochs else ""),
+            + (f" --epochs {args.epochs}" if args.epochs else "")
+            + (f" --seeds {args.seeds}" if len(seeds) > 1 else
+               f" --seed {seeds[0]}" if seeds[0] != SEED else ""),
             "network": {"convs": len(CHANNELS), "channels": list(CHANNELS), "hidden": HIDDEN,
-                        "size": SIZE, "margin": MARGIN},
-            "settings": {"epochs": epochs, "batch": BATCH, "lr": LR, "seed": SEED,
+                        "size": SIZE, "margin": MARGIN,
+                        **({"members": len(seeds)} if len(seeds) > 1 else {})},
+            "settings": {"epochs": epochs, "batch": BATCH, "lr": LR,
+                         "seed": seeds[0] if len(seeds) == 1 else seeds,
                          "jitter": [JITTERED, SHIFT, SCALE, ROLL], "below": BELOW,
                          "free_below": FREE_BELOW, "turned": [TURNED, ANGLE],
                          "near": [NEAR[0], list(NEAR[1])], "hard": HARD,

@@ -172,3 +172,42 @@ def test_the_filter_threshold_is_lowered_only_when_on(det, monkeypatch):
     assert det.filter_threshold() == det.hog_t_
     monkeypatch.setattr(hog_proposals, "HOG_CNN", 0.0)        # a threshold of 0 is on
     assert det.filter_threshold() == pytest.approx(det.hog_t_ - 0.1)
+
+
+def test_an_ensemble_gives_the_mean_of_its_members_run_one_by_one(tmp_path):
+    rng = np.random.default_rng(5)
+    members = [_arrays(rng, threshold=-3.0) for _ in range(3)]
+    raw = rng.uniform(0, 255, (4, SIZE, SIZE)).astype(np.float32)
+    one = [face_cnn.FaceCnn(a, _meta()).logits(raw) for a in members]
+    stacked = {k: members[0][k] if k == "threshold" else np.stack([m[k] for m in members])
+               for k in members[0]}
+    meta = _meta()
+    meta["network"]["members"] = 3
+    model = face_cnn.FaceCnn(stacked, meta)
+    np.testing.assert_allclose(model.logits(raw), np.mean(one, axis=0), rtol=1e-6, atol=1e-6)
+    assert len(model.models_) == 3 and model.threshold_ == -3.0
+    # the members differ, so the mean is not any one of them
+    assert min(np.abs(model.logits(raw) - o).max() for o in one) > 1e-3
+    # written as format 2 and read back; a format 1 file (one network) still loads
+    save_weights(face_cnn.NAME, stacked, {"format_version": face_cnn.FORMAT_ENSEMBLE,
+                                          "data": "random", "command": "test", "metrics": {},
+                                          **meta}, tmp_path / "e")
+    save_weights(face_cnn.NAME, members[1], {"format_version": face_cnn.FORMAT, "data": "random",
+                                             "command": "test", "metrics": {}, **_meta()},
+                 tmp_path / "s")
+    np.testing.assert_allclose(face_cnn.load_face_cnn(str(tmp_path / "e")).logits(raw),
+                               model.logits(raw), rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(face_cnn.load_face_cnn(str(tmp_path / "s")).logits(raw), one[1],
+                               rtol=1e-6, atol=1e-6)
+
+
+def test_an_ensemble_whose_stacks_disagree_is_refused():
+    rng = np.random.default_rng(6)
+    members = [_arrays(rng) for _ in range(2)]
+    stacked = {k: members[0][k] if k == "threshold" else np.stack([m[k] for m in members])
+               for k in members[0]}
+    stacked["out_bias"] = stacked["out_bias"][:1]
+    meta = _meta()
+    meta["network"]["members"] = 2
+    with pytest.raises(InvalidModelFile, match="members"):
+        face_cnn.FaceCnn(stacked, meta)

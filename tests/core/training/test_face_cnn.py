@@ -58,3 +58,14 @@ def test_quick_training_writes_a_file_the_run_time_reads(tmp_path):
     assert model.threshold_ == face_cnn.THRESHOLD
     raw = np.random.default_rng(0).uniform(0, 255, (2, model.size_, model.size_))
     assert np.isfinite(model.logits(raw.astype(np.float32))).all()
+
+
+def test_several_members_are_stacked_and_one_is_left_as_it_is():
+    rng = np.random.default_rng(2)
+    members = [{"conv0_weight": rng.normal(size=(3, 1, 3, 3)), "out_bias": rng.normal(size=1),
+                "threshold": np.float32(-11)} for _ in range(3)]
+    assert face_cnn._stacked(members[:1]) is members[0]
+    s = face_cnn._stacked(members)
+    assert s["conv0_weight"].shape == (3, 3, 1, 3, 3) and s["out_bias"].shape == (3, 1)
+    np.testing.assert_array_equal(s["conv0_weight"][2], members[2]["conv0_weight"])
+    assert s["threshold"] == np.float32(-11)
