@@ -19,9 +19,8 @@ pooling on the (SIZE, SIZE) crop, then a hidden layer with ReLU and one output. 
 core/weights/face_cnn.npz/.json (arrays ``conv{i}_weight`` (Cout, Cin, 3, 3), ``conv{i}_bias``
 (Cout,), ``hidden_weight`` (H, Cin (SIZE / 2^k)^2), ``hidden_bias`` (H,), ``out_weight``
 (1, H), ``out_bias`` (1,), ``threshold`` () the logit below which a proposal is left out;
-float32; format FORMAT_ENSEMBLE, the shipped file since session 21's second part: an
-ensemble, every array but ``threshold`` stacked on a first axis of M members (the json's
-``network`` ``members`` M), the logit the members' mean),
+float32; format FORMAT_ENSEMBLE: an ensemble, every array but ``threshold`` stacked on a first
+axis of M members (the json's ``network`` ``members`` M), the logit the members' mean),
 trained off-line in PyTorch by COMMAND on the faces68 training people only (their annotated
 faces jittered, the HOG path's own proposals on their photos and face-free crops,
 random squares and CBCL's training non-faces).  No OpenCV, no torch at run time.

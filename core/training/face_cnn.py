@@ -30,12 +30,11 @@ random, a gamma, blown out or sunk, a blur, noise; :func:`clutter`, off by CLUTT
 CORNER: some positives' surroundings from a negative, some corners cut off as a canvas
 border) before the per-crop normalisation the run time does.  The threshold written with the
 weights (THRESHOLD) is chosen on the calibration people (docs/detection.md, session 21).
-The shipped file is an ensemble (SEEDS, ``--seeds S,S,...``): one network per seed on the
-same crops, in one file of format FORMAT_ENSEMBLE (``core.detection.face_cnn``: the members'
-mean logit); ``--seed S`` one network (format 1; the crops' extraction keeps SEED).
-``--rows FILE`` keeps the extracted crops, ``--from-rows FILE`` trains on them without
-searching again (the same file, the crops being the same); ``--quick`` 60 photos and one
-epoch (a check).
+``--seed S`` trains with another seed (the crops' extraction keeps SEED); ``--seeds S,S,...``
+an ensemble, one network per seed on the same crops, in one file of format FORMAT_ENSEMBLE
+(``core.detection.face_cnn``: the members' mean logit).  ``--rows FILE`` keeps the
+extracted crops, ``--from-rows FILE`` trains on them without searching again (the same file,
+the crops being the same); ``--quick`` 60 photos and one epoch (a check).
 """
 
 import argparse
@@ -70,9 +69,6 @@ CLUTTER, CORNER = 0.0, 0.0
 BATCH = 256
 LR = 3e-3
 SEED = 21
-#: The shipped file's members (an ensemble, format FORMAT_ENSEMBLE: docs/detection.md,
-#: session 21's second part); ``--seed S`` trains one network instead.
-SEEDS = (21, 22, 23)
 #: The HOG path's own wrong boxes (the hard negatives) weigh this much more in the loss.
 HARD = 3.0
 #: Positives' jitter: copies a face, shift (share of the side, each way), log scale, roll (deg).
@@ -328,13 +324,12 @@ def main(argv=None):
     ap.add_argument("--from-rows", default=None, metavar="NPZ",
                     help="train on crops saved by --rows instead of searching again")
     ap.add_argument("--quick", action="store_true", help="60 photos, one epoch (a check)")
-    ap.add_argument("--seeds", default=",".join(map(str, SEEDS)), metavar="S,S,...",
+    ap.add_argument("--seeds", default=None, metavar="S,S,...",
                     help="an ensemble: one network per seed on the same crops, written as one "
-                         "file of format FORMAT_ENSEMBLE (the members' mean logit; default "
-                         "%(default)s, the shipped file)")
-    ap.add_argument("--seed", type=int, default=None,
-                    help="one network of this training seed instead (format 1; the crops' "
-                         f"extraction keeps seed {SEED}, so every seed learns on the same crops)")
+                         "file of format FORMAT_ENSEMBLE (the members' mean logit)")
+    ap.add_argument("--seed", type=int, default=SEED,
+                    help="the training's seed (torch and the batches; the crops' extraction "
+                         f"keeps seed {SEED}, so every seed learns on the same crops)")
     args = ap.parse_args(argv)
     fit = calibration_split()[0]
     records = fit[:60] if args.quick else fit
@@ -353,7 +348,7 @@ def main(argv=None):
         if args.rows:
             np.savez(args.rows, X=X, y=y, hard=hard, counts=json.dumps(counts))
     log(f"{len(y)} crops, {int(y.sum())} positives ({time.process_time() - t0:.0f} s CPU)")
-    seeds = [args.seed] if args.seed is not None else [int(v) for v in args.seeds.split(",")]
+    seeds = [int(v) for v in args.seeds.split(",")] if args.seeds else [args.seed]
     nets = [train(X, y, hard, epochs, seed) for seed in seeds]
     history = nets[0][1] if len(seeds) == 1 else [h for _, h in nets]
     arrays = _stacked([_arrays(net, args.threshold) for net, _ in nets])
@@ -365,8 +360,8 @@ def main(argv=None):
             "command": COMMAND + (" --quick" if args.quick else "")
             + (f" --threshold {args.threshold:g}" if args.threshold != THRESHOLD else "")
             + (f" --epochs {args.epochs}" if args.epochs else "")
-            + (f" --seed {seeds[0]}" if len(seeds) == 1 else
-               "" if tuple(seeds) == SEEDS else f" --seeds {args.seeds}"),
+            + (f" --seeds {args.seeds}" if len(seeds) > 1 else
+               f" --seed {seeds[0]}" if seeds[0] != SEED else ""),
             "network": {"convs": len(CHANNELS), "channels": list(CHANNELS), "hidden": HIDDEN,
                         "size": SIZE, "margin": MARGIN,
                         **({"members": len(seeds)} if len(seeds) > 1 else {})},
