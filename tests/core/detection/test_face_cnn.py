@@ -12,6 +12,8 @@ from core.detection.proposals import Pyramid
 from core.errors import InvalidModelFile
 from core.io.storage import save_weights
 
+from slow_cnn import slow_forward
+
 CHANNELS, HIDDEN, SIZE = (3, 4, 5), 6, 16
 
 
@@ -35,30 +37,10 @@ def _meta(channels=CHANNELS, size=SIZE, margin=1.6):
 
 
 def _slow_logits(a, x, k=len(CHANNELS)):
-    """The network by hand: loops over output pixels, channels and the 3x3 taps."""
-    out = []
-    for img in x:
-        f = img[None].astype(np.float64)                       # (C, H, W)
-        for i in range(k):
-            w, b = a[f"conv{i}_weight"].astype(np.float64), a[f"conv{i}_bias"]
-            C, H, W = f.shape
-            p = np.zeros((C, H + 2, W + 2))
-            p[:, 1:-1, 1:-1] = f
-            g = np.zeros((len(w), H, W))
-            for o in range(len(w)):
-                for yy in range(H):
-                    for xx in range(W):
-                        g[o, yy, xx] = b[o] + sum(w[o, c, dy, dx] * p[c, yy + dy, xx + dx]
-                                                  for c in range(C) for dy in range(3)
-                                                  for dx in range(3))
-            g = np.maximum(g, 0)
-            f = np.array([[[g[o, 2 * yy:2 * yy + 2, 2 * xx:2 * xx + 2].max()
-                            for xx in range(W // 2)] for yy in range(H // 2)]
-                          for o in range(len(w))])
-        v = f.reshape(-1)                                       # (C, H, W) order
-        h = np.maximum(a["hidden_weight"] @ v + a["hidden_bias"], 0)
-        out.append(float((a["out_weight"] @ h + a["out_bias"])[0]))
-    return np.array(out)
+    """The network by hand (``slow_cnn.slow_forward``'s direct loops) from the file's arrays."""
+    convs = [(a[f"conv{i}_weight"], a[f"conv{i}_bias"]) for i in range(k)]
+    return slow_forward(convs, (a["hidden_weight"], a["hidden_bias"]),
+                        (a["out_weight"], a["out_bias"]), x)[:, 0]
 
 
 def _normalised(raw):

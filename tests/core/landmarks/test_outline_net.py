@@ -16,6 +16,8 @@ from core.landmarks.outline_net import (KIND, MIRRORED, PATCH, SPACING, OutlineN
                                         line_frames, load_outline_model, outline_patches,
                                         refine_outline, refined_outline)
 
+from slow_cnn import slow_forward
+
 SHIPPED = (WEIGHTS_DIR / "outline_net.npz").is_file()
 needs_weights = pytest.mark.skipif(not SHIPPED, reason="core/weights/outline_net.npz not built")
 
@@ -57,28 +59,6 @@ def random_model(seed=0, channels=(4, 6, 8), hidden=10):
     return CnnModel(tuple(convs), h, o, 4.0, meta)
 
 
-def slow_forward(model, x):
-    """Direct loops: 3x3 convolutions (zero padding), ReLU, 2x2 max pooling, PyTorch's
-    (C, H, W) flattening, the two dense layers."""
-    out = []
-    for patch in x:
-        a = patch[None].astype(np.float64)                 # (C, H, W)
-        for w, b in model.convs:
-            c, h, wd = a.shape
-            p = np.zeros((c, h + 2, wd + 2))
-            p[:, 1:-1, 1:-1] = a
-            conv = np.zeros((len(w), h, wd))
-            for o in range(len(w)):
-                for i in range(h):
-                    for j in range(wd):
-                        conv[o, i, j] = np.sum(p[:, i:i + 3, j:j + 3] * w[o]) + b[o]
-            conv = np.maximum(conv, 0)
-            a = conv.reshape(len(w), h // 2, 2, wd // 2, 2).max(axis=(2, 4))
-        v = np.maximum(model.hidden[0] @ a.ravel() + model.hidden[1], 0)
-        out.append(model.out[0] @ v + model.out[1])
-    return np.array(out)
-
-
 def test_line_frames_point_out_of_the_face():
     line = jaw()
     n, t = line_frames(line)
@@ -93,7 +73,7 @@ def test_line_frames_point_out_of_the_face():
 def test_numpy_forward_equals_a_direct_computation():
     model = random_model()
     x = np.random.default_rng(1).normal(size=(2, PATCH, PATCH)).astype(np.float32)
-    assert np.allclose(forward(model, x), slow_forward(model, x), atol=1e-4)
+    assert np.allclose(forward(model, x), slow_forward(model.convs, model.hidden, model.out, x), atol=1e-4)
 
 
 def test_the_patches_see_the_edge_at_their_centre_column():
