@@ -503,8 +503,7 @@ def main():
         shifted = ev.truth68 + FACES68_OFFSET * zoom[:, None, None]
         point_tables("faces68, bias removed", ev, shifted)
         # And moved to the model's convention (what version-3 descent weights learn).
-        model68 = np.array([c.from_original(to_model_convention(r.points68 + FACES68_OFFSET))
-                            for r, c in zip(val, ev.crops)])
+        model68 = model_truth(val, ev.crops)
         seven = model68[:, IBUG_SEVEN]
         table("faces68 validation people (truth: bias removed, then in the model's "
               "convention, core.training.convention)", res, seven)
@@ -514,8 +513,7 @@ def main():
         cal = bench_records(["calibration"], args.every)
         ev = evaluate(cal, methods, dl, models, rng, mediapipe, cnn, single, cnn_b)
         # The truth as the networks learned it: the bias removed, in the model's convention.
-        model68 = np.array([c.from_original(to_model_convention(r.points68 + FACES68_OFFSET))
-                            for r, c in zip(cal, ev.crops)])
+        model68 = model_truth(cal, ev.crops)
         table("faces68 calibration people (truth: bias removed, in the model's convention: "
               "faces68's as the networks learned it; the descent trained on these people)",
               ev.results, model68[:, IBUG_SEVEN], ev.missed)
@@ -566,6 +564,13 @@ def main():
     if args.save:
         np.savez(args.save, **saved)
         print(f"saved {args.save}")
+
+
+def model_truth(records, crops):
+    """faces68's annotation of ``records`` as the networks learned it, (n, 68, 2) crop px of
+    ``crops``: FACES68_OFFSET added, then moved to the model's convention."""
+    return np.array([c.from_original(to_model_convention(r.points68 + FACES68_OFFSET))
+                     for r, c in zip(records, crops)])
 
 
 def bench_records(sets, every):

@@ -38,7 +38,7 @@ from ..io.imageops import bilinear_sample
 from ..io.storage import WEIGHTS_DIR, load_weights
 from ..landmarks.cnn import CnnModel, forward, normalised
 
-__all__ = ["FaceCnn", "crops", "verified", "load_face_cnn", "NAME", "FORMAT", "FORMAT_ENSEMBLE",
+__all__ = ["FaceCnn", "crops", "enabled", "verified", "load_face_cnn", "NAME", "FORMAT", "FORMAT_ENSEMBLE",
            "FORMATS", "COMMAND",
            "SIZE", "MARGIN", "DIRECTORY"]
 
@@ -111,7 +111,6 @@ class FaceCnn:
         except (KeyError, TypeError, ValueError) as exc:
             raise InvalidModelFile(f"{NAME}.npz lacks an array or setting ({exc}).{todo}")
         self.models_ = tuple(self._network(one, k, meta, todo) for one in zip(*stacks))
-        self.model_ = self.models_[0]
         self.meta = meta
 
     def _network(self, a, k, meta, todo):
@@ -153,6 +152,13 @@ def load_face_cnn(directory=None):
     return FaceCnn(*load_weights(NAME, FORMATS, directory or WEIGHTS_DIR, COMMAND))
 
 
+def enabled(setting):
+    """Whether a ``hog_proposals.HOG_CNN`` setting turns the verifier on (not None, not
+    False; a pair (threshold, D) by its threshold)."""
+    setting = setting[0] if isinstance(setting, tuple) else setting
+    return setting is not None and setting is not False
+
+
 def verified(scored, pyramid, setting, lowest=0.0, model=None):
     """The scored HOG proposals ``scored`` [(box (4,), final decision, ..., probability)]
     less each judged one whose logit (:meth:`FaceCnn.scores`) is below the threshold
@@ -162,9 +168,9 @@ def verified(scored, pyramid, setting, lowest=0.0, model=None):
     single value judges).  Proposals of probability below ``lowest`` (which the caller's
     threshold drops anyway) are kept unjudged.  ``model``: a :class:`FaceCnn` (None:
     :func:`load_face_cnn` of DIRECTORY)."""
-    setting, below = setting if isinstance(setting, tuple) else (setting, np.inf)
-    if setting is None or setting is False or not scored:
+    if not enabled(setting) or not scored:
         return scored
+    setting, below = setting if isinstance(setting, tuple) else (setting, np.inf)
     idx = [i for i, row in enumerate(scored) if row[-1] >= lowest and row[1] < below]
     if not idx:
         return scored

@@ -342,7 +342,7 @@ class HogScanner(Scanner):
 
     def filter_threshold(self):
         """hog_t, less CNN_BELOW when the verifier is on (HOG_CNN)."""
-        return self.hog_t_ - (CNN_BELOW if HOG_CNN is not None and HOG_CNN is not False else 0)
+        return self.hog_t_ - (CNN_BELOW if face_cnn.enabled(HOG_CNN) else 0)
 
     def hog_scales(self, shape, config):
         """The HOG pyramid's scales (original px per level px), smallest first, from the

@@ -211,11 +211,9 @@ class SynthesisConfig:
         if not (isinstance(self.held_expressions, tuple)
                 and all(isinstance(n, str) for n in self.held_expressions)):
             fail("held_expressions is a tuple of expression names", self.held_expressions)
-        for name in ("nose_cm", "lips_cm"):
+        for name in ("jaw_band_cm", "nose_cm", "lips_cm"):
             if not getattr(self, name) >= 0:
                 fail(f"{name} is a distance in cm, >= 0", getattr(self, name))
-        if not self.jaw_band_cm >= 0:
-            fail("jaw_band_cm is a distance in cm, >= 0", self.jaw_band_cm)
         if not self.light_threshold >= 0:
             fail("light_threshold is a relative light strength >= 0", self.light_threshold)
         if not 0 <= self.min_cos < 1:

@@ -220,10 +220,7 @@ def reference_points(records, use_dlib=True, log=None):
     dl = None
     if use_dlib:
         try:
-            import dlib
-            import face_recognition_models as frm
-            dl = (dlib, dlib.get_frontal_face_detector(),
-                  dlib.shape_predictor(frm.pose_predictor_model_location()))
+            dl = load_dlib()
         except ImportError:
             dl = None
     ann, ours, theirs = [], [], []
@@ -278,9 +275,7 @@ def face_residuals(ann, ref, idx):
     """(annotation - reference) at iBUG points ``idx`` in eye-frame units (m, K, 2), for the
     faces where the reference is finite and did not fail (``FAILED``)."""
     r = to_eye_frame(ann[:, idx] - ref, ann)
-    ok = np.isfinite(r).all(axis=(1, 2))
-    r = r[ok]
-    return r[np.median(np.linalg.norm(r, axis=-1), axis=1) < FAILED]
+    return r[kept_faces(r)]
 
 
 def residuals(ann, ref, idx):
