@@ -28,7 +28,9 @@ Training (torch, single-threaded, seeded): the network of ``core.training.cnn.ne
 with a one-cycle schedule, EPOCHS epochs; each batch augmented (:func:`augment`: mirrored at
 random, a gamma, blown out or sunk, a blur, noise; :func:`clutter`, off by CLUTTER and
 CORNER: some positives' surroundings from a negative, some corners cut off as a canvas
-border) before the per-crop normalisation the run time does.  The threshold written with the
+border; with ``--varied`` :func:`varied`, session 22: some positives a harder light, an
+occluder on the face's upper part, lettering or shapes behind the face, and some negatives the
+same clutter) before the per-crop normalisation the run time does.  The threshold written with the
 weights (THRESHOLD) is chosen on the calibration people (docs/detection.md, session 21).
 ``--seed S`` trains with another seed (the crops' extraction keeps SEED); ``--seeds S,S,...``
 an ensemble, one network per seed on the same crops, in one file of format FORMAT_ENSEMBLE
@@ -57,7 +59,7 @@ from .hog_evaluation import turned_faces
 from .hog_lone import free_pictures
 
 __all__ = ["CHANNELS", "HIDDEN", "EPOCHS", "THRESHOLD", "extract", "placed_boxes", "augment",
-           "train", "main"]
+           "varied", "train", "main"]
 
 CHANNELS = (16, 32, 48)
 HIDDEN = 64
@@ -66,6 +68,13 @@ EPOCHS = 20
 #: crops with a corner cut off; both 0 (the shipped choice): no clutter step at all (tried at
 #: 0.3 and 0.15 with 16 epochs on the calibration people: docs/detection.md, session 21).
 CLUTTER, CORNER = 0.0, 0.0
+#: ``--varied`` (session 22; off by default, 0, 0: the shipped file is made without it):
+#: shares of a batch's positives and negatives given :func:`varied`'s harder look (the
+#: positives a light, an occluder and clutter behind the face; the negatives the same clutter).
+VARIED = (0.0, 0.0)
+VARIED_ON = (0.5, 0.25)
+#: The face box inside a crop (its side SIZE / MARGIN about the centre), as shares of SIZE.
+_FACE = 1.0 / MARGIN
 BATCH = 256
 LR = 3e-3
 SEED = 21
@@ -250,10 +259,158 @@ def clutter(x, y, rng, share=CLUTTER, inner=1.15):
     return x
 
 
-def train(X, y, hard, epochs=EPOCHS, seed=SEED, say=log):
+def _letters(rng, size):
+    """A (size, size) float32 layer in 0..1 of random lettering, shapes or stripes (what
+    stands behind a face in photos: signs, logos, sponsor boards, striped walls), drawn with
+    OpenCV at 4 times the size and shrunk (anti-aliased)."""
+    import cv2
+    big = 4 * size
+    img = np.zeros((big, big), np.uint8)
+    kind = rng.integers(3)
+    if kind == 0:                                   # lettering: 1-3 lines of 2-7 characters
+        chars = "ABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789"
+        for _ in range(rng.integers(1, 4)):
+            text = "".join(chars[i] for i in rng.integers(len(chars), size=rng.integers(2, 8)))
+            scale = rng.uniform(0.6, 2.6)
+            org = (int(rng.uniform(-0.3, 0.8) * big), int(rng.uniform(0.1, 1.0) * big))
+            cv2.putText(img, text, org, int(rng.choice([0, 1, 2, 3, 4, 6, 7])), scale, 255,
+                        int(rng.integers(2, 9)), cv2.LINE_AA)
+    elif kind == 1:                                 # logos: filled or open shapes
+        for _ in range(rng.integers(1, 5)):
+            c = tuple(int(v) for v in rng.uniform(0, big, 2))
+            r = int(rng.uniform(0.05, 0.3) * big)
+            t = -1 if rng.random() < 0.5 else int(rng.integers(3, 12))
+            shape = rng.integers(3)
+            if shape == 0:
+                cv2.circle(img, c, r, 255, t, cv2.LINE_AA)
+            elif shape == 1:
+                cv2.rectangle(img, (c[0] - r, c[1] - r // 2), (c[0] + r, c[1] + r // 2), 255, t)
+            else:
+                pts = (np.array(c) + rng.uniform(-r, r, (3, 2))).astype(np.int32)
+                cv2.polylines(img, [pts], True, 255, max(t, 3)) if t > 0 else \
+                    cv2.fillPoly(img, [pts], 255)
+    else:                                           # stripes at an angle, period 3-10 px
+        a = rng.uniform(0, np.pi)
+        u = np.arange(big) / 4.0
+        X, Y = np.meshgrid(u, u)
+        period = rng.uniform(3, 10)
+        img = (255 * (np.sin(2 * np.pi * (X * np.cos(a) + Y * np.sin(a)) / period) > 0)
+               ).astype(np.uint8)
+    return cv2.resize(img, (size, size), interpolation=cv2.INTER_AREA).astype(np.float32) / 255
+
+
+def _face_mask(rng, size):
+    """(size, size) bool: an ellipse about the face (the face box's width, 1.2 times its
+    height, randomly a little larger or smaller), where clutter behind the face is not drawn."""
+    u = np.arange(size) + 0.5 - size / 2
+    X, Y = np.meshgrid(u, u)
+    ax, ay = (_FACE * size / 2 * rng.uniform(0.9, 1.15) * np.array([1.0, 1.2]))
+    return (X / ax) ** 2 + ((Y - 0.05 * size) / ay) ** 2 <= 1.0
+
+
+def _lit(x, rng):
+    """One crop (S, S) 0..255 under a harder light, one of: overexposed and washed out
+    (contrast compressed towards white by 0.4-0.8, a gamma 0.5-0.9, gain 1-1.3 clipped at
+    255: blown highlights); low contrast (0.2-0.5 about the mean); a strong side light (a
+    ramp across the crop at a random angle from 0.15-0.5 to 1, times 1-1.4, clipped); blurred
+    (Gaussian sigma 0.7-1.8 px) and JPEG-compressed (quality 10-40)."""
+    import cv2
+    S = x.shape[0]
+    kind = rng.integers(4)
+    if kind == 0:
+        x = 255.0 - (255.0 - x) * rng.uniform(0.4, 0.8)
+        x = 255.0 * (x / 255.0) ** rng.uniform(0.5, 0.9) * rng.uniform(1.0, 1.3)
+    elif kind == 1:
+        m = x.mean()
+        x = m + (x - m) * rng.uniform(0.2, 0.5)
+    elif kind == 2:
+        a = rng.uniform(0, 2 * np.pi)
+        u = (np.arange(S) + 0.5) / S - 0.5
+        X, Y = np.meshgrid(u, u)
+        t = np.clip(X * np.cos(a) + Y * np.sin(a) + 0.5, 0, 1)
+        lo = rng.uniform(0.15, 0.5)
+        x = x * (lo + (1 - lo) * t) * rng.uniform(1.0, 1.4)
+    else:
+        x = cv2.GaussianBlur(np.clip(x, 0, 255).astype(np.float32), (0, 0), rng.uniform(0.7, 1.8))
+        ok, buf = cv2.imencode(".jpg", np.clip(x, 0, 255).astype(np.uint8),
+                               [cv2.IMWRITE_JPEG_QUALITY, int(rng.integers(10, 41))])
+        x = cv2.imdecode(buf, cv2.IMREAD_GRAYSCALE).astype(np.float32)
+    return np.clip(x, 0, 255)
+
+
+def _occluded(x, rng):
+    """One crop (S, S) 0..255 with an occluder on the face's upper part, one of: a cap (its
+    lower edge 8-35% down the face box, 1-1.6 times the box wide, filled up to the crop's
+    top), a band alone (as wide, 8-25% of the box high: a brim, a visor, a fringe), dark
+    glasses (two dark ellipses at the eyes, 22-36% down the face box, and a bridge).  Dark
+    (0-60) or light (190-255) with a little texture."""
+    import cv2
+    S = x.shape[0]
+    f = _FACE * S
+    top = (S - f) / 2
+    x = np.array(x, np.float32)
+    grey = rng.uniform(0, 60) if rng.random() < 0.5 else rng.uniform(190, 255)
+    kind = rng.integers(3)
+    if kind < 2:
+        y1 = top + f * (rng.uniform(0.0, 0.15) + rng.uniform(0.08, 0.2))
+        w = f * rng.uniform(1.0, 1.6) / 2
+        cx = S / 2 + f * rng.uniform(-0.1, 0.1)
+        y0 = 0.0 if kind == 0 else y1 - f * rng.uniform(0.08, 0.25)
+        layer = np.zeros((4 * S, 4 * S), np.uint8)
+        cv2.rectangle(layer, (int(4 * (cx - w)), int(4 * y0)), (int(4 * (cx + w)), int(4 * y1)),
+                      255, -1)
+        m = cv2.resize(layer, (S, S), interpolation=cv2.INTER_AREA).astype(np.float32) / 255
+    else:
+        layer = np.zeros((4 * S, 4 * S), np.uint8)
+        ey = 4 * (top + f * rng.uniform(0.22, 0.36))
+        dx, ax, ay = 4 * f * rng.uniform(0.18, 0.24), 4 * f * rng.uniform(0.14, 0.2), \
+            4 * f * rng.uniform(0.08, 0.13)
+        for sgn in (-1, 1):
+            cv2.ellipse(layer, (int(2 * S + sgn * dx), int(ey)), (int(ax), int(ay)), 0, 0, 360,
+                        255, -1, cv2.LINE_AA)
+        cv2.line(layer, (int(2 * S - dx), int(ey)), (int(2 * S + dx), int(ey)), 255, 3)
+        m = cv2.resize(layer, (S, S), interpolation=cv2.INTER_AREA).astype(np.float32) / 255
+        grey = rng.uniform(0, 50)
+    fill = grey + rng.normal(0, 6, (S, S))
+    return x * (1 - m) + fill * m
+
+
+def _cluttered(x, rng):
+    """One crop (S, S) 0..255 with lettering, shapes or stripes (:func:`_letters`) drawn
+    behind the face (outside :func:`_face_mask`), in a grey level 0-255 at opacity 0.6-1."""
+    S = x.shape[0]
+    layer = _letters(rng, S) * ~_face_mask(rng, S) * rng.uniform(0.6, 1.0)
+    return x * (1 - layer) + rng.uniform(0, 255) * layer
+
+
+def varied(x, y, rng, share=VARIED_ON):
+    """Raw crops (n, S, S) 0..255 with labels y (n,): a copy in which ``share[0]`` of the
+    positives are each given, independently, a harder light (:func:`_lit`, probability 0.6),
+    an occluder on the face's upper part (:func:`_occluded`, 0.35) and clutter behind the face
+    (:func:`_cluttered`, 0.5; at least one of the three), and ``share[1]`` of the negatives
+    the same clutter (lettering alone is not a face).  Seeded by ``rng``."""
+    x = np.array(x, np.float32)
+    pos = np.nonzero((y == 1) & (rng.random(len(x)) < share[0]))[0]
+    for i in pos:
+        do = rng.random(3) < (0.6, 0.35, 0.5)
+        if not do.any():
+            do[rng.integers(3)] = True
+        if do[2]:
+            x[i] = _cluttered(x[i], rng)
+        if do[1]:
+            x[i] = _occluded(x[i], rng)
+        if do[0]:
+            x[i] = _lit(x[i], rng)
+    for i in np.nonzero((y == 0) & (rng.random(len(x)) < share[1]))[0]:
+        x[i] = _cluttered(x[i], rng)
+    return np.clip(x, 0, 255)
+
+
+def train(X, y, hard, epochs=EPOCHS, seed=SEED, say=log, vary=VARIED):
     """The torch network (``core.training.cnn.network``, CHANNELS, HIDDEN, one logit) trained
     on raw crops X (n, SIZE, SIZE), labels y (n,) and hard (n,) bool (weighed HARD times in
-    the negatives), and its loss per epoch."""
+    the negatives), and its loss per epoch; ``vary`` (positives' share, negatives' share):
+    :func:`varied` on each batch first ((0, 0): not at all)."""
     import torch
     from ..landmarks.cnn import normalised
     from .cnn import network
@@ -276,6 +433,8 @@ def train(X, y, hard, epochs=EPOCHS, seed=SEED, say=log):
             xb = X[b].astype(np.float32)
             if CLUTTER or CORNER:
                 xb = clutter(xb, y[b], rng)
+            if vary[0] or vary[1]:
+                xb = varied(xb, y[b], rng, vary)
             xb = torch.from_numpy(normalised(augment(xb, rng))[:, None])
             out = net(xb)[:, 0]
             loss = torch.nn.functional.binary_cross_entropy_with_logits(
@@ -327,6 +486,10 @@ def main(argv=None):
     ap.add_argument("--seeds", default=None, metavar="S,S,...",
                     help="an ensemble: one network per seed on the same crops, written as one "
                          "file of format FORMAT_ENSEMBLE (the members' mean logit)")
+    ap.add_argument("--varied", action="store_true",
+                    help="train on harder-looking crops too (varied: a harder light, occluders "
+                         "on the face's upper part, clutter behind the face; the same clutter "
+                         "on some negatives), shares VARIED_ON")
     ap.add_argument("--seed", type=int, default=SEED,
                     help="the training's seed (torch and the batches; the crops' extraction "
                          f"keeps seed {SEED}, so every seed learns on the same crops)")
@@ -349,7 +512,8 @@ def main(argv=None):
             np.savez(args.rows, X=X, y=y, hard=hard, counts=json.dumps(counts))
     log(f"{len(y)} crops, {int(y.sum())} positives ({time.process_time() - t0:.0f} s CPU)")
     seeds = [int(v) for v in args.seeds.split(",")] if args.seeds else [args.seed]
-    nets = [train(X, y, hard, epochs, seed) for seed in seeds]
+    vary = VARIED_ON if args.varied else VARIED
+    nets = [train(X, y, hard, epochs, seed, vary=vary) for seed in seeds]
     history = nets[0][1] if len(seeds) == 1 else [h for _, h in nets]
     arrays = _stacked([_arrays(net, args.threshold) for net, _ in nets])
     meta = {"format_version": FORMAT if len(seeds) == 1 else FORMAT_ENSEMBLE,
@@ -360,6 +524,7 @@ def main(argv=None):
             "command": COMMAND + (" --quick" if args.quick else "")
             + (f" --threshold {args.threshold:g}" if args.threshold != THRESHOLD else "")
             + (f" --epochs {args.epochs}" if args.epochs else "")
+            + (" --varied" if args.varied else "")
             + (f" --seeds {args.seeds}" if len(seeds) > 1 else
                f" --seed {seeds[0]}" if seeds[0] != SEED else ""),
             "network": {"convs": len(CHANNELS), "channels": list(CHANNELS), "hidden": HIDDEN,
@@ -370,7 +535,8 @@ def main(argv=None):
                          "jitter": [JITTERED, SHIFT, SCALE, ROLL], "below": BELOW,
                          "free_below": FREE_BELOW, "turned": [TURNED, ANGLE],
                          "near": [NEAR[0], list(NEAR[1])], "hard": HARD,
-                         "clutter": CLUTTER, "corner": CORNER, "random": RANDOM, "placed": PLACED}}
+                         "clutter": CLUTTER, "corner": CORNER, "random": RANDOM, "placed": PLACED,
+                         **({"varied": list(vary)} if args.varied else {})}}
     model = FaceCnn(arrays, meta)
     s = np.concatenate([model.logits(X[i:i + 4096].astype(np.float32))
                         for i in range(0, len(X), 4096)])

@@ -69,3 +69,44 @@ def test_several_members_are_stacked_and_one_is_left_as_it_is():
     assert s["conv0_weight"].shape == (3, 3, 1, 3, 3) and s["out_bias"].shape == (3, 1)
     np.testing.assert_array_equal(s["conv0_weight"][2], members[2]["conv0_weight"])
     assert s["threshold"] == np.float32(-11)
+
+
+def _crops(n=40, seed=1):
+    rng = np.random.default_rng(seed)
+    return rng.uniform(60, 200, (n, 32, 32)).astype(np.float32)
+
+
+def test_varied_is_seeded_keeps_the_shape_and_changes_only_the_chosen_shares():
+    pytest.importorskip("cv2")
+    x = _crops()
+    y = np.r_[np.ones(20, int), np.zeros(20, int)]
+    a = face_cnn.varied(x, y, np.random.default_rng(4))
+    b = face_cnn.varied(x, y, np.random.default_rng(4))
+    assert a.shape == x.shape and a.dtype == np.float32
+    np.testing.assert_array_equal(a, b)
+    assert 0 <= a.min() and a.max() <= 255
+    changed = ~np.all(a == x, axis=(1, 2))
+    assert changed[:20].sum() >= 4 and changed[20:].sum() >= 1   # shares 0.5 and 0.25
+    np.testing.assert_array_equal(face_cnn.varied(x, y, np.random.default_rng(4), (0.0, 0.0)), x)
+    only_neg = face_cnn.varied(x, y, np.random.default_rng(4), (0.0, 1.0))
+    np.testing.assert_array_equal(only_neg[:20], x[:20])          # positives untouched
+
+
+def test_clutter_stays_behind_the_face_and_an_occluder_on_its_upper_part():
+    pytest.importorskip("cv2")
+    x = np.full((32, 32), 128.0, np.float32)
+    rng = np.random.default_rng(2)
+    inside = face_cnn._face_mask(np.random.default_rng(0), 32)
+    assert inside[16, 16] and not inside[0, 0] and not inside[31, 31]
+    for _ in range(30):
+        c = face_cnn._cluttered(x, rng)
+        assert np.abs(c[12:20, 13:19] - 128.0).max() < 1e-3    # the face's centre is kept
+        o = face_cnn._occluded(x, rng)
+        assert np.abs(o[26:] - 128.0).max() < 1e-3              # nothing below the mouth
+    lit = [face_cnn._lit(x + np.linspace(-40, 40, 32)[None], rng) for _ in range(40)]
+    assert any(v.mean() > 170 for v in lit)                     # some washed out
+
+
+def test_the_default_training_draws_no_variation():
+    assert face_cnn.VARIED == (0.0, 0.0)                        # the shipped file's command
+    assert all(0 < s <= 1 for s in face_cnn.VARIED_ON)
