@@ -51,6 +51,7 @@ from ..errors import Cancelled, InvalidInput, LikenessError
 from ..model.camera import Pose, rodrigues
 from ..texture.shading import N_SH, srgb_to_linear
 from .map_fit import OBSERVABLE_EXPRESSIONS
+from .synthesis_anchor import Anchor
 from .synthesis_config import SynthesisConfig
 from .synthesis_cost import _Problem, _State, _total, skin_vertices
 from .synthesis_pairs import ratio_spread
@@ -208,6 +209,8 @@ def _normal_equations(problem, st, blocks):
     sd = problem.config.expression_sd
     g[o[1]:o[2]] -= 1.0 / problem.config.expression_mean + (st.e - problem.e0) / sd ** 2
     H[np.arange(o[1], o[2]), np.arange(o[1], o[2])] += 1.0 / sd ** 2
+    if problem.anchor is not None:
+        problem.anchor.add(H, g, st, o)
     return H, g
 
 
@@ -248,6 +251,8 @@ def fit_synthesis(pixels, start, points, point_vertices, model, config=Synthesis
     c0[:len(start.identity)] = start.identity
     st = _State(c0, start_e[problem.chosen].astype(np.float64), np.zeros(problem.Kb),
                 start.pose, np.zeros((N_SH, 3)))
+    if Anchor.wanted(config):
+        problem.anchor = Anchor(config, model, start.pose.rotation, c0)
     # The crop of the photo around the face, in linear RGB.
     X = problem.face_shape(st)
     p = st.pose.project(X)
@@ -279,7 +284,9 @@ def fit_synthesis(pixels, start, points, point_vertices, model, config=Synthesis
     weights = np.array([o[1] + k for k, j in enumerate(problem.chosen)
                         if names[j] not in config.held_expressions], np.int64)
     weights = weights if config.shape_expressions else np.arange(0)
-    shaping = np.r_[np.arange(o[0], o[0] + modes), weights, np.arange(o[3], o[6])]
+    camera = {"none": np.arange(o[3], o[6]), "rotation": np.arange(o[4], o[6]),
+              "camera": np.arange(0)}[config.pose_held]
+    shaping = np.r_[np.arange(o[0], o[0] + modes), weights, camera]
     if config.image_term != "ratio" or config.ratio_appearance:
         shaping = np.r_[shaping, appearance]
     shaping = None if len(shaping) == o[-1] else shaping
@@ -380,8 +387,10 @@ def _scale_from(problem, st, level, point_weight):
     observed, modelled = problem.colours(st, fixed, level)
     sigma, n_eff = residual_scale(observed - modelled, problem.model.mean[fixed["samples"]],
                                   cfg.independent_block_cm, cfg.outlier)
+    trust = (1.0 if not cfg.image_trust_sigma > 0
+             else min(1.0, (cfg.image_trust_sigma / sigma) ** 2))
     problem.image_sigma = sigma
-    problem.image_weight = cfg.image_scale_weight * n_eff
+    problem.image_weight = cfg.image_scale_weight * n_eff * trust
     return True
 
 

@@ -98,7 +98,18 @@ class SynthesisConfig:
     contour's, matched each iteration, ``core.fitting.outline``) or "fixed" (the model's
     fixed outline vertices, as the default point fit has them,
     ``LandmarkFitConfig(outline="fixed")``; its weight there, an eighth of an inner point's,
-    is outline_eta 8 * 0.36 = 2.88)."""
+    is outline_eta 8 * 0.36 = 2.88);
+    pose_held: what of the camera the shape's iterations hold at the start's (the point
+    fit's): "none", "rotation" or "camera" (rotation, scale and translation);
+    pose_sd_deg: a Gaussian anchor of the rotation to the start's, this standard deviation in
+    degrees of its change (0: none; ``core.fitting.synthesis_anchor``); identity_anchor_sd:
+    one of the identity to the start's, in the modes' standard deviations (0: none; beside
+    the prior ||c||^2 towards the mean); nose_anchor_sd: one of the nose's shape (the face
+    vertices within ``nose_anchor_cm`` of the nose's points, mean face) to the start's, cm
+    of its vertices' RMS displacement by the identity (0: none);
+    image_trust_sigma: with image_from_start, each time the scale is set the colour term's
+    weight is multiplied by min(1, (image_trust_sigma / image_sigma)^2), the share of the
+    residual's variance within what the colour model follows (linear RGB; 0: not)."""
 
     enabled: bool = False
     shape: bool = True
@@ -149,6 +160,12 @@ class SynthesisConfig:
     lips_cm: float = 0.0
     held_expressions: tuple = ()
     outline_match: str = "contour"
+    pose_held: str = "none"
+    pose_sd_deg: float = 0.0
+    identity_anchor_sd: float = 0.0
+    nose_anchor_sd: float = 0.0
+    nose_anchor_cm: float = 1.5
+    image_trust_sigma: float = 0.0
 
     def __post_init__(self):
         def fail(rule, value):
@@ -211,10 +228,15 @@ class SynthesisConfig:
         if not (isinstance(self.held_expressions, tuple)
                 and all(isinstance(n, str) for n in self.held_expressions)):
             fail("held_expressions is a tuple of expression names", self.held_expressions)
-        for name in ("jaw_band_cm", "nose_cm", "lips_cm"):
+        if self.pose_held not in ("none", "rotation", "camera"):
+            fail('pose_held is "none", "rotation" or "camera"', self.pose_held)
+        for name in ("jaw_band_cm", "nose_cm", "lips_cm", "pose_sd_deg", "identity_anchor_sd",
+                     "nose_anchor_sd", "image_trust_sigma"):
             if not getattr(self, name) >= 0:
-                fail(f"{name} is a distance in cm, >= 0", getattr(self, name))
+                fail(f"{name} is >= 0 (0: off)", getattr(self, name))
         if not self.light_threshold >= 0:
             fail("light_threshold is a relative light strength >= 0", self.light_threshold)
+        if not self.nose_anchor_cm > 0:
+            fail("nose_anchor_cm is a distance in cm, > 0", self.nose_anchor_cm)
         if not 0 <= self.min_cos < 1:
             fail("min_cos is a cosine in [0, 1)", self.min_cos)

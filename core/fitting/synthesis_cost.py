@@ -120,7 +120,7 @@ class _Problem:
         self.ratio_sigma = config.ratio_sigma      # its scale (ratio_from_start: the start's)
         self.image_sigma = config.image_sigma      # the colour term's scale and weight
         self.image_weight = config.image_weight    # (image_from_start: the start's)
-        self._cached = None
+        self._cached, self.anchor = None, None     # anchor: synthesis_anchor.Anchor or None
 
     def set_occlusion(self, occlusion):
         """Shade with this ``core.model.occlusion.Occlusion`` from now on."""
@@ -258,7 +258,7 @@ class _Problem:
             blocks.append(self._image_block(st, fixed, level, X, JR, jacobian))
         de = (st.e - self.e0) / cfg.expression_sd
         prior = float(st.c @ st.c + st.b @ st.b + 2.0 / cfg.expression_mean * st.e.sum()
-                      + de @ de)
+                      + de @ de) + (0.0 if self.anchor is None else self.anchor.cost(st))
         return blocks, prior
 
     def _dp(self, B, D, X, JR, s):

@@ -1,0 +1,95 @@
+"""Anchors of the analysis-by-synthesis fit (``core.fitting.synthesis``) to its start, the
+point fit: Gaussian priors added to Eq. 25 that hold what the image term should not move
+where the colour model cannot follow the photo.
+
+    E_A = ||phi||^2 / pose_sd^2 + ||c - c0||^2 / identity_anchor_sd^2
+          + (1 / m) sum_i ||B_i (c - c0)||^2 / nose_anchor_sd^2
+
+- phi (3,) radians: the rotation's change from the start's, log(R0^T R) (``pose_sd_deg``,
+  degrees; on the james renders the image term turns a turned head 4-8 degrees further to
+  explain its shading);
+- c0 (K,) the start's identity: the identity held near the point fit's, not only near 0
+  (``identity_anchor_sd``, in the modes' standard deviations);
+- B_i (3,K) the identity basis (cm) at the m face vertices within ``nose_anchor_cm`` of the
+  nose's points (iBUG 27-35) on the mean face: the nose's shape held at the point fit's
+  (``nose_anchor_sd``, cm: the RMS displacement of its vertices that costs one unit), however
+  the rest of the face moves the identity.
+
+Each term is quadratic in the Gauss-Newton step (the rotation's to first order: R' = R
+exp([w]) gives phi' = phi + w); the total cost that accepts a step and picks the result
+measures them exactly.  Plain numpy.
+"""
+
+import numpy as np
+
+from .synthesis_band import near_nose
+
+__all__ = ["Anchor", "rotation_log"]
+
+
+def rotation_log(R):
+    """(3,) radians: the axis-angle vector w of rotation R (3,3), R = exp([w]x)."""
+    cos = np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)
+    angle = np.arccos(cos)
+    v = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    if angle < 1e-8:
+        return 0.5 * v
+    return angle / (2.0 * np.sin(angle)) * v
+
+
+class Anchor:
+    """The anchors E_A (module docstring) of a ``SynthesisConfig`` to a start: rotation R0
+    (3,3), identity c0 (K,); model: the morphable model (its identity basis at the nose)."""
+
+    def __init__(self, config, model, R0, c0):
+        self.R0 = np.asarray(R0, np.float64)
+        self.c0 = np.asarray(c0, np.float64).copy()
+        self.rot_w = (0.0 if not config.pose_sd_deg > 0
+                      else 1.0 / np.radians(config.pose_sd_deg) ** 2)
+        self.id_w = (0.0 if not config.identity_anchor_sd > 0
+                     else 1.0 / config.identity_anchor_sd ** 2)
+        self.nose = None
+        if config.nose_anchor_sd > 0:
+            a, b = model.regions.get("narrow_face", model.regions["face"])
+            ids = np.arange(a, b)
+            ids = ids[near_nose(model, ids, config.nose_anchor_cm)]
+            B = model.identity[:, ids, :].astype(np.float64)             # (K,m,3)
+            B = B.reshape(len(B), -1).T                                    # (3m,K)
+            self.nose = B.T @ B / (len(ids) * config.nose_anchor_sd ** 2)  # (K,K)
+
+    @staticmethod
+    def wanted(config):
+        """Whether ``config`` asks for any anchor."""
+        return (config.pose_sd_deg > 0 or config.identity_anchor_sd > 0
+                or config.nose_anchor_sd > 0)
+
+    def cost(self, st):
+        """E_A (float) at state st (its ``pose.rotation`` and identity ``c``)."""
+        out = 0.0
+        if self.rot_w:
+            phi = rotation_log(self.R0.T @ st.pose.rotation)
+            out += self.rot_w * float(phi @ phi)
+        dc = st.c - self.c0
+        if self.id_w:
+            out += self.id_w * float(dc @ dc)
+        if self.nose is not None:
+            out += float(dc @ self.nose @ dc)
+        return out
+
+    def add(self, H, g, st, offsets):
+        """Add E_A's Gauss-Newton terms to H (P,P) and g (P,) in place (the step solves
+        (H + damping) delta = g; offsets: the parameters' block starts, ``_Problem``'s)."""
+        o = offsets
+        if self.rot_w:
+            phi = rotation_log(self.R0.T @ st.pose.rotation)
+            k = np.arange(o[3], o[4])
+            H[k, k] += self.rot_w
+            g[o[3]:o[4]] -= self.rot_w * phi
+        dc = st.c - self.c0
+        if self.id_w:
+            k = np.arange(o[0], o[1])
+            H[k, k] += self.id_w
+            g[o[0]:o[1]] -= self.id_w * dc
+        if self.nose is not None:
+            H[o[0]:o[1], o[0]:o[1]] += self.nose
+            g[o[0]:o[1]] -= self.nose @ dc
