@@ -25,6 +25,7 @@ from .plausibility import (PlausibilityConfig, CornerPrior, PlausibilityResult,
                             choose_configuration)
 from ..detection.crop import REFERENCE_SIZE, FaceCrop, crop_square, face_square
 from .cnn import CnnConfig, load_cnn_model, refine_with_cnn
+from .heatmap import HeatmapConfig, load_heatmap_model, refined_by_heatmap
 from .correction import CORRECTIONS, corrected_result
 from .jaw_edges import JawEdgeConfig, refined_jaw
 from .outline_net import OutlineNetConfig, refined_outline
@@ -82,6 +83,9 @@ class CornerConfig:
     #: The corner network after the descent (``core.landmarks.cnn``; on by default):
     #: ``locate_in_image`` runs it on its last pass's result.
     cnn: CnnConfig = CnnConfig()
+    #: The whole-face heatmap network after the corner network (``core.landmarks.heatmap``;
+    #: off by default): the named (or all inner) points move ``blend`` of the way to its points.
+    heatmap: HeatmapConfig = HeatmapConfig()
     #: The outline network after the descent (``core.landmarks.outline_net``; on by default):
     #: moves the 17 jaw-line points across the line, on the last pass's result (after ``cnn``).
     outline_net: OutlineNetConfig = OutlineNetConfig()
@@ -264,6 +268,8 @@ def locate_in_image(image, crop, config=CornerConfig(), models=None):
     stages: ``refined_by_cnn``; not after the paper's stages alone, ``stages`` "regression"
     or "classification", whose points it was not trained on; the six corners only when the
     nose tip is the model's choice, ``nose_choice.measure`` other than "descent"), and so does
+    ``config.heatmap`` (the whole-face heatmap network, off by default, after the corner
+    network: ``core.landmarks.heatmap.refined_by_heatmap``), and so does
     ``config.outline_net`` (the outline network on the descent's jaw line, after the full
     stages: ``core.landmarks.outline_net.refined_outline``); ``config.correction`` (off by
     default) then moves the inner points to dlib's convention (``core.landmarks.correction``;
@@ -283,6 +289,10 @@ def locate_in_image(image, crop, config=CornerConfig(), models=None):
         if config.nose_choice.measure != "descent":      # the model's nose stays as chosen
             cnn = replace(cnn, points=min(cnn.points, 6))
         found = refined_by_cnn(again, found, cnn)
+    if config.heatmap.enabled and config.stages == "full":
+        found = refined_by_heatmap(again, found, load_heatmap_model(config.heatmap.weights_dir),
+                                   config.heatmap,
+                                   keep_nose=config.nose_choice.measure != "descent")
     if config.outline_net.enabled and config.stages == "full":
         found = refined_outline(again, found, config.outline_net)
     if config.jaw_edges.enabled and config.stages == "full":

@@ -1,0 +1,267 @@
+"""A whole-face heatmap network for the 68 points (beyond the paper; an option, off by default).
+
+Where the corner stages and the networks after them look at local evidence around each point,
+this network sees the whole face crop at once.  Input: the grey 200x200 crop of
+``locate_in_image``'s last pass (``core.detection.crop``'s reference frame), area-averaged to
+``INPUT`` x ``INPUT`` (``downsampled``: an exact box filter, ``CROP / INPUT`` crop px per input
+pixel) and normalised to zero mean over its standard deviation plus 2.55.  The network (numpy
+``forward``, NHWC): an encoder of ``len(channels)`` stages, each two 3x3 convolutions with
+ReLU, the first ``len(channels) - 1`` followed by 2x2 max pooling; a decoder of
+``network.up`` stages, each a nearest-neighbour 2x upsampling, the encoder's map of that size
+concatenated (skip connection) and one 3x3 convolution with ReLU; a 1x1 convolution to one
+heatmap of logits per point (``POINTS68``: the iBUG 68 in their own order), ``HEAT`` x
+``HEAT`` cells.  A soft-argmax reads each heatmap (softmax over its cells, the expected cell
+centre) as a sub-pixel point in crop px (``soft_argmax``); its spread (the root of the
+softmax's mean squared distance from that point, crop px) says how sure it is.  With
+``HeatmapConfig.mirror`` the crop flipped left to right is read too, its heatmaps swapped to
+their mirror partners (``IBUG68_MIRROR``), and the two sets of points averaged.
+
+How the pipeline may use it (``CornerConfig.heatmap``, off by default): after the corner
+network and before the outline network, the named points (``HeatmapConfig.points``: the seven,
+or all 51 inner ones) move to ``blend`` of the way from where they stand to the network's
+points (blend 1: the network's points alone; ``refined_by_heatmap``).
+
+Trained off-line (``python -m core.training.heatmap``, PyTorch, training only) on faces68's
+training people less the calibration people, the annotation in the model's convention, with
+the corner stages' augmentation; stored as plain arrays (``heatmap.npz`` + ``.json``).
+Coordinates: crop px of the 200x200 frame, x right, y down, integer pixel centres.
+"""
+
+from dataclasses import dataclass, replace
+from functools import lru_cache
+import time
+
+import numpy as np
+
+from ..errors import InvalidInput, InvalidModelFile
+from ..io.storage import WEIGHTS_DIR, load_weights
+from .points import IBUG68_MIRROR, OUTLINE, POINTS
+
+__all__ = ["HeatmapConfig", "HeatmapModel", "HeatmapResult", "load_heatmap_model",
+           "locate_heatmap", "refined_by_heatmap", "downsampled", "normalised", "forward",
+           "soft_argmax", "WEIGHTS_NAME", "WEIGHTS_VERSION", "CROP", "INPUT"]
+
+WEIGHTS_NAME = "heatmap"
+WEIGHTS_VERSION = 1
+REMAKE = "python -m core.training.heatmap"
+#: Side of the crop it reads (crop px) and of the network's input (px).
+CROP, INPUT = 200, 80
+#: The points, their heatmap channels' order: the iBUG 68.
+POINTS68 = tuple(range(68))
+
+
+@dataclass(frozen=True)
+class HeatmapConfig:
+    """enabled: run the network on ``locate_in_image``'s last pass (after the corner network);
+    blend: the share of the way each point moves to the network's point (1: the network's
+    point alone; 0.5: halfway); points: which points move, 7 (the six corners and the nose
+    tip) or 51 (every inner point; the outline is never moved); mirror: also read the crop
+    flipped and average; weights_dir: directory of heatmap.npz/.json (None: core/weights)."""
+
+    enabled: bool = False
+    blend: float = 0.5
+    points: int = 7
+    mirror: bool = True
+    weights_dir: str = None
+
+    def __post_init__(self):
+        if not isinstance(self.enabled, bool) or not isinstance(self.mirror, bool):
+            raise InvalidInput(f"HeatmapConfig.enabled and .mirror are True or False; got "
+                               f"{self.enabled!r} and {self.mirror!r}.")
+        if not 0.0 <= float(self.blend) <= 1.0:
+            raise InvalidInput(f"HeatmapConfig.blend is a share from 0 to 1; got {self.blend!r}.")
+        if self.points not in (7, 51):
+            raise InvalidInput(f"HeatmapConfig.points is 7 (the named points) or 51 (every "
+                               f"inner point); got {self.points!r}.")
+
+
+@dataclass(frozen=True, eq=False)
+class HeatmapModel:
+    """The network's arrays: encoder, a tuple per stage of two (weights (Cout, Cin, 3, 3),
+    bias (Cout,)); decoder, one (weights, bias) per up stage (Cin = the stage below's
+    channels + the skip's); head, (weights (68, C, 1, 1), bias (68,)); meta: the json."""
+
+    encoder: tuple
+    decoder: tuple
+    head: tuple
+    meta: dict
+
+    @property
+    def heat(self):
+        """Heatmap side, cells."""
+        return INPUT // 2 ** (len(self.encoder) - 1 - len(self.decoder))
+
+
+@dataclass(frozen=True, eq=False)
+class HeatmapResult:
+    """points: (68, 2) crop px, iBUG order; spread: (68,) crop px, each heatmap's root mean
+    squared distance from its point (the mirror read's averaged in)."""
+
+    points: np.ndarray
+    spread: np.ndarray
+
+
+@lru_cache(maxsize=4)
+def _area_matrix(n_in, n_out):
+    """(n_out, n_in) float32: output pixel u the mean of input [u f, (u + 1) f), f = n_in /
+    n_out, partial pixels weighted by their overlap (an exact box filter)."""
+    f = n_in / n_out
+    edges = np.arange(n_out + 1) * f
+    lo, hi = edges[:-1, None], edges[1:, None]
+    x = np.arange(n_in)[None]
+    overlap = np.clip(np.minimum(hi, x + 1) - np.maximum(lo, x), 0, None)
+    return (overlap / f).astype(np.float32)
+
+
+def downsampled(grey, side=INPUT):
+    """Grey crops (n, S, S) or (S, S) in [0, 255] -> (n, side, side) float32, box-filtered."""
+    g = np.asarray(grey, np.float32)
+    g = g[None] if g.ndim == 2 else g
+    a = _area_matrix(g.shape[-1], side)
+    return np.einsum("ux,nyx,vy->nvu", a, g, a, optimize=True).astype(np.float32)
+
+
+def normalised(images):
+    """Images (n, H, W) -> zero mean, over their standard deviation plus 2.55: float32."""
+    x = np.asarray(images, np.float32)
+    m = x.mean(axis=(1, 2), keepdims=True)
+    return (x - m) / (x.std(axis=(1, 2), keepdims=True) + 2.55)
+
+
+def _conv(x, weights, bias, relu=True):
+    """x (n, H, W, Cin) -> (n, H, W, Cout): a k x k cross-correlation (k 3 with one pixel of
+    zero padding, as PyTorch's Conv2d(padding=1); or k 1) as an im2col matrix product."""
+    n, h, w, cin = x.shape
+    k = weights.shape[-1]
+    if k == 1:
+        cols = x.reshape(n * h * w, cin)
+    else:
+        p = np.pad(x, ((0, 0), (1, 1), (1, 1), (0, 0)))
+        cols = np.lib.stride_tricks.sliding_window_view(p, (3, 3), axis=(1, 2))
+        cols = cols.reshape(n * h * w, cin * 9)
+    out = cols @ weights.reshape(len(weights), -1).T + bias
+    return (np.maximum(out, 0) if relu else out).reshape(n, h, w, -1)
+
+
+def _pool(x):
+    """2x2 max pooling: (n, H, W, C) -> (n, H // 2, W // 2, C) (H and W even)."""
+    n, h, w, c = x.shape
+    return x.reshape(n, h // 2, 2, w // 2, 2, c).max(axis=(2, 4))
+
+
+def forward(model, images):
+    """The network on normalised inputs (n, INPUT, INPUT) float32: heatmap logits
+    (n, 68, heat, heat), as PyTorch computes them in training."""
+    x = np.asarray(images, np.float32)[..., None]
+    skips = []
+    for i, stage in enumerate(model.encoder):
+        for w, b in stage:
+            x = _conv(x, w, b)
+        if i < len(model.encoder) - 1:
+            skips.append(x)
+            x = _pool(x)
+    for w, b in model.decoder:
+        x = np.repeat(np.repeat(x, 2, axis=1), 2, axis=2)
+        x = _conv(np.concatenate([x, skips.pop()], axis=-1), w, b)
+    return _conv(x, *model.head, relu=False).transpose(0, 3, 1, 2)
+
+
+def soft_argmax(logits, crop=CROP):
+    """Heatmap logits (n, K, H, W) -> points (n, K, 2) crop px and spread (n, K) crop px:
+    the softmax over each map's cells, the expected cell centre, mapped to the crop (cell v
+    covers input pixels [s v, s (v + 1)), s = INPUT / W; input pixel u covers crop
+    [u f, (u + 1) f), f = crop / INPUT)."""
+    z = np.asarray(logits, np.float64)
+    n, k, h, w = z.shape
+    z = z.reshape(n, k, h * w)
+    p = np.exp(z - z.max(axis=-1, keepdims=True))
+    p /= p.sum(axis=-1, keepdims=True)
+    cx = (np.arange(w) + 0.5) * crop / w - 0.5          # cell centres, crop px
+    cy = (np.arange(h) + 0.5) * crop / h - 0.5
+    gx, gy = np.tile(cx, h), np.repeat(cy, w)
+    x, y = p @ gx, p @ gy
+    spread = np.sqrt(np.maximum(p @ gx ** 2 - x ** 2 + p @ gy ** 2 - y ** 2, 0))
+    return np.stack([x, y], axis=-1), spread
+
+
+def locate_heatmap(grey, model, mirror=True):
+    """The 68 points of one grey crop (CROP, CROP) [0, 255]: a HeatmapResult (iBUG order,
+    crop px); with ``mirror`` averaged with the crop flipped left to right read the same."""
+    g = np.asarray(grey, np.float32)
+    if g.shape != (CROP, CROP):
+        raise InvalidInput(f"locate_heatmap needs a grey {CROP}x{CROP} crop; got {g.shape}.")
+    x = downsampled(g)
+    if mirror:
+        x = np.concatenate([x, x[:, :, ::-1]])
+    pts, spread = soft_argmax(forward(model, normalised(x)))
+    if mirror:
+        back = pts[1][list(IBUG68_MIRROR)].copy()
+        back[:, 0] = CROP - 1 - back[:, 0]
+        return HeatmapResult((pts[0] + back) / 2,
+                             (spread[0] + spread[1][list(IBUG68_MIRROR)]) / 2)
+    return HeatmapResult(pts[0], spread[0])
+
+
+def refined_by_heatmap(crop, found, model, config=HeatmapConfig(), keep_nose=False):
+    """A CornerResult (``core.landmarks.locating``) of ``crop`` with its first
+    ``config.points`` inner points (``POINTS`` order) moved ``config.blend`` of the way to the
+    network's, in ``points``, ``points_original`` and ``descent.positions`` alike (the nose
+    tip, ``POINTS`` row 6, stays where it is with ``keep_nose``); its seconds added as
+    "heatmap"."""
+    from ..io.imageops import to_grey
+    t = time.perf_counter()
+    heat = locate_heatmap(to_grey(crop.image), model, config.mirror).points
+    k = config.points
+    positions = found.descent.positions.copy()
+    target = heat[list(POINTS[:k])]
+    keep = positions[6].copy()
+    positions[:k] = (1 - config.blend) * positions[:k] + config.blend * target
+    if keep_nose:
+        positions[6] = keep
+    points = positions[:len(found.points)]
+    return replace(found, points=points, points_original=crop.to_original(points),
+                   descent=replace(found.descent, positions=positions),
+                   timings=found.timings + (("heatmap", time.perf_counter() - t),))
+
+
+def outline_of(result):
+    """The 17 jaw-line points (17, 2) crop px of a HeatmapResult, ``OUTLINE`` order."""
+    return result.points[list(OUTLINE)]
+
+
+def _pair(a, name):
+    return a[name + "_weight"].astype(np.float32), a[name + "_bias"].astype(np.float32)
+
+
+@lru_cache(maxsize=4)
+def load_heatmap_model(directory=None):
+    """Read heatmap.npz/.json (cached) as a HeatmapModel.  Raises MissingModelFile,
+    UnsupportedVersion or InvalidModelFile (also when the arrays do not make the layout its
+    json names, or its input is not ``INPUT`` px)."""
+    a, meta = load_weights(WEIGHTS_NAME, {WEIGHTS_VERSION}, directory or WEIGHTS_DIR, REMAKE)
+    net = meta.get("network", {})
+    bad = InvalidModelFile(f"heatmap.npz does not hold the network its json describes (an "
+                           f"encoder-decoder on {INPUT}x{INPUT} grey crops, 68 heatmaps). "
+                           f"Rebuild it with `{REMAKE}`.")
+    try:
+        if int(net["input"]) != INPUT or int(net["points"]) != len(POINTS68):
+            raise bad
+        stages, up = len(net["channels"]), int(net["up"])
+        encoder = tuple((_pair(a, f"enc{i}a"), _pair(a, f"enc{i}b")) for i in range(stages))
+        decoder = tuple(_pair(a, f"dec{j}") for j in range(up))
+        head = _pair(a, "head")
+    except (KeyError, TypeError, ValueError):
+        raise bad from None
+    cin = 1
+    for (wa, ba), (wb, bb) in encoder:
+        if wa.shape[1:] != (cin, 3, 3) or wb.shape[1:] != (len(wa), 3, 3) or len(ba) != len(wa):
+            raise bad
+        cin = len(wb)
+    for j, (w, b) in enumerate(decoder):
+        skip = len(encoder[stages - 2 - j][1][0])
+        if w.shape[1:] != (cin + skip, 3, 3) or len(b) != len(w):
+            raise bad
+        cin = len(w)
+    if head[0].shape != (len(POINTS68), cin, 1, 1) or not 0 <= up < stages:
+        raise bad
+    return HeatmapModel(encoder, decoder, head, meta)

@@ -1,0 +1,240 @@
+"""The whole-face heatmap network (core.landmarks.heatmap): its numpy forward against a slow
+reference on random weights, the soft-argmax's frame, the box filter, the mirror symmetry, the
+config's and the weights file's checks; with a trained file (core/weights or
+LIKENESS_HEATMAP_DIR) also a synthetic render's points."""
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from core.errors import InvalidInput, InvalidModelFile, MissingModelFile, UnsupportedVersion
+from core.io.storage import WEIGHTS_DIR, save_weights
+from core.landmarks.heatmap import (CROP, INPUT, HeatmapConfig, HeatmapModel, downsampled,
+                                    forward, load_heatmap_model, locate_heatmap, soft_argmax)
+
+CHANNELS, UP = (2, 3, 4, 4), 2
+
+
+def random_arrays(seed=0, channels=CHANNELS, up=UP):
+    rng = np.random.default_rng(seed)
+    a, cin = {}, 1
+    for i, c in enumerate(channels):
+        a[f"enc{i}a_weight"] = rng.normal(0, 0.5, (c, cin, 3, 3)).astype(np.float32)
+        a[f"enc{i}a_bias"] = rng.normal(0, 0.1, c).astype(np.float32)
+        a[f"enc{i}b_weight"] = rng.normal(0, 0.5, (c, c, 3, 3)).astype(np.float32)
+        a[f"enc{i}b_bias"] = rng.normal(0, 0.1, c).astype(np.float32)
+        cin = c
+    for j in range(up):
+        skip = channels[len(channels) - 2 - j]
+        a[f"dec{j}_weight"] = rng.normal(0, 0.5, (skip, cin + skip, 3, 3)).astype(np.float32)
+        a[f"dec{j}_bias"] = rng.normal(0, 0.1, skip).astype(np.float32)
+        cin = skip
+    a["head_weight"] = rng.normal(0, 0.5, (68, cin, 1, 1)).astype(np.float32)
+    a["head_bias"] = rng.normal(0, 0.1, 68).astype(np.float32)
+    return a
+
+
+def meta(channels=CHANNELS, up=UP):
+    return {"format_version": 1, "data": "random (a test)", "command": "test", "metrics": {},
+            "network": {"input": INPUT, "crop": CROP, "channels": list(channels), "up": up,
+                        "points": 68}}
+
+
+@pytest.fixture
+def weights_dir(tmp_path):
+    save_weights("heatmap", random_arrays(), meta(), tmp_path)
+    load_heatmap_model.cache_clear()
+    return tmp_path
+
+
+def slow_conv(x, w, b, relu=True):
+    """Slow reference: x (C, H, W) float64, w (O, C, k, k), zero padding (k - 1) / 2, by the
+    sum over the kernel's offsets of shifted inputs (no im2col)."""
+    c, h, wd = x.shape
+    k = w.shape[-1]
+    r = k // 2
+    p = np.zeros((c, h + 2 * r, wd + 2 * r))
+    p[:, r:r + h, r:r + wd] = x
+    out = np.zeros((len(w), h, wd)) + np.asarray(b, np.float64)[:, None, None]
+    for dy in range(k):
+        for dx in range(k):
+            out += np.einsum("oc,chw->ohw", w[:, :, dy, dx].astype(np.float64),
+                             p[:, dy:dy + h, dx:dx + wd])
+    return np.maximum(out, 0) if relu else out
+
+
+def slow_forward(a, channels, up, image):
+    x = image[None].astype(np.float64)
+    skips = []
+    for i in range(len(channels)):
+        x = slow_conv(slow_conv(x, a[f"enc{i}a_weight"], a[f"enc{i}a_bias"]),
+                      a[f"enc{i}b_weight"], a[f"enc{i}b_bias"])
+        if i < len(channels) - 1:
+            skips.append(x)
+            c, h, w = x.shape
+            pooled = np.full((c, h // 2, w // 2), -np.inf)
+            for dy in (0, 1):
+                for dx in (0, 1):
+                    pooled = np.maximum(pooled, x[:, dy::2, dx::2])
+            x = pooled
+    for j in range(up):
+        c, h, w = x.shape
+        big = np.zeros((c, 2 * h, 2 * w))
+        for i in range(2 * h):
+            for k in range(2 * w):
+                big[:, i, k] = x[:, i // 2, k // 2]
+        x = slow_conv(np.concatenate([big, skips.pop()]), a[f"dec{j}_weight"], a[f"dec{j}_bias"])
+    return slow_conv(x, a["head_weight"], a["head_bias"], relu=False)
+
+
+def test_forward_equals_a_slow_reference_on_random_weights(weights_dir):
+    model = load_heatmap_model(str(weights_dir))
+    a = random_arrays()
+    x = np.random.default_rng(1).normal(size=(2, INPUT, INPUT)).astype(np.float32)
+    got = forward(model, x)
+    assert got.shape == (2, 68, INPUT // 2, INPUT // 2) == (2, 68, model.heat, model.heat)
+    for i in range(2):
+        want = slow_forward(a, CHANNELS, UP, x[i])
+        assert np.allclose(got[i], want, rtol=1e-4, atol=1e-3 * np.abs(want).max())
+
+
+def test_soft_argmax_of_a_peak_is_its_cell_centre_and_flips_with_the_crop():
+    logits = np.full((1, 2, 40, 40), -50.0)
+    logits[0, 0, 10, 30] = 50.0                 # row 10, column 30
+    logits[0, 1, 0, 0] = 50.0
+    pts, spread = soft_argmax(logits)
+    cell = CROP / 40
+    assert np.allclose(pts[0, 0], [(30.5) * cell - 0.5, (10.5) * cell - 0.5])
+    assert np.allclose(pts[0, 1], [0.5 * cell - 0.5] * 2) and np.all(spread < 1e-6)
+    flipped, _ = soft_argmax(logits[..., ::-1])
+    assert np.allclose(flipped[0, :, 0], CROP - 1 - pts[0, :, 0])
+    flat, s = soft_argmax(np.zeros((1, 1, 40, 40)))  # uniform: the crop's centre
+    assert np.allclose(flat, (CROP - 1) / 2) and s[0, 0] > 50
+
+
+def test_the_box_filter_keeps_the_mean_and_flips_with_the_crop():
+    g = np.random.default_rng(2).uniform(0, 255, (CROP, CROP))
+    d = downsampled(g)
+    assert d.shape == (1, INPUT, INPUT) and np.isclose(d.mean(), g.mean(), rtol=1e-5)
+    assert np.allclose(downsampled(g[:, ::-1]), d[:, :, ::-1], atol=1e-3)
+    assert np.allclose(downsampled(np.full((CROP, CROP), 7.0)), 7.0)
+
+
+def test_with_the_mirror_read_the_points_are_mirror_symmetric(weights_dir):
+    from core.landmarks.points import IBUG68_MIRROR
+    model = load_heatmap_model(str(weights_dir))
+    g = np.random.default_rng(3).uniform(0, 255, (CROP, CROP)).astype(np.float32)
+    a = locate_heatmap(g, model).points
+    b = locate_heatmap(np.ascontiguousarray(g[:, ::-1]), model).points
+    back = b[list(IBUG68_MIRROR)].copy()
+    back[:, 0] = CROP - 1 - back[:, 0]
+    assert np.allclose(a, back, atol=1e-6)
+    one = locate_heatmap(g, model, mirror=False).points
+    assert not np.allclose(one, a, atol=1e-3)      # the mirror read changes them
+    with pytest.raises(InvalidInput, match="200x200"):
+        locate_heatmap(g[:100], model)
+
+
+def test_a_bad_weights_file_is_refused_with_a_clear_error(tmp_path):
+    load_heatmap_model.cache_clear()
+    with pytest.raises(MissingModelFile, match="core.training.heatmap"):
+        load_heatmap_model(str(tmp_path / "none"))
+    a = random_arrays()
+    a["dec1_weight"] = a["dec1_weight"][:, :-1]             # one input channel short
+    save_weights("heatmap", a, meta(), tmp_path / "shapes")
+    with pytest.raises(InvalidModelFile, match="Rebuild it with `python -m core.training.heatmap`"):
+        load_heatmap_model(str(tmp_path / "shapes"))
+    del a["dec1_weight"]
+    save_weights("heatmap", a, meta(), tmp_path / "missing")
+    with pytest.raises(InvalidModelFile, match="does not hold the network"):
+        load_heatmap_model(str(tmp_path / "missing"))
+    m = meta()
+    m["network"]["input"] = 64
+    save_weights("heatmap", random_arrays(), m, tmp_path / "input")
+    with pytest.raises(InvalidModelFile):
+        load_heatmap_model(str(tmp_path / "input"))
+    save_weights("heatmap", random_arrays(), {**meta(), "format_version": 9}, tmp_path / "v9")
+    with pytest.raises(UnsupportedVersion, match="versions \\[1\\]"):
+        load_heatmap_model(str(tmp_path / "v9"))
+    save_weights("heatmap", random_arrays(), meta(), tmp_path / "damaged")
+    npz = tmp_path / "damaged" / "heatmap.npz"
+    npz.write_bytes(npz.read_bytes()[:-10])
+    with pytest.raises(InvalidModelFile, match="checksum"):
+        load_heatmap_model(str(tmp_path / "damaged"))
+
+
+def test_config_checks_its_fields():
+    assert HeatmapConfig().enabled is False          # an option, off by default
+    with pytest.raises(InvalidInput):
+        HeatmapConfig(blend=1.5)
+    with pytest.raises(InvalidInput):
+        HeatmapConfig(points=6)
+    with pytest.raises(InvalidInput):
+        HeatmapConfig(enabled=1)
+
+
+def test_refined_by_heatmap_moves_the_named_points_by_the_blend(weights_dir):
+    from dataclasses import replace
+    from core.detection.crop import crop_square
+    from core.landmarks.heatmap import refined_by_heatmap
+    from core.landmarks.descent import DescentResult
+    from core.landmarks.locating import CornerResult
+    rng = np.random.default_rng(4)
+    image = rng.integers(0, 255, (300, 300, 3)).astype(np.uint8)
+    crop = crop_square(image, np.array([150.0, 150.0]), 250.0)
+    positions = rng.uniform(50, 150, (51, 2))
+    found = CornerResult(positions[:7], crop.to_original(positions[:7]), None, None, None,
+                         DescentResult(positions, [positions]), None)
+    model = load_heatmap_model(str(weights_dir))
+    from core.io.imageops import to_grey
+    heat = locate_heatmap(to_grey(crop.image), model).points
+    from core.landmarks.points import POINTS
+    none = refined_by_heatmap(crop, found, model, HeatmapConfig(enabled=True, blend=0.0))
+    assert np.allclose(none.descent.positions, positions)
+    half = refined_by_heatmap(crop, found, model, HeatmapConfig(enabled=True, blend=0.5))
+    assert np.allclose(half.points, (positions[:7] + heat[list(POINTS[:7])]) / 2)
+    assert np.allclose(half.descent.positions[7:], positions[7:])
+    assert np.allclose(half.points_original, crop.to_original(half.points))
+    assert half.timings[-1][0] == "heatmap"
+    inner = refined_by_heatmap(crop, found, model, HeatmapConfig(enabled=True, blend=1.0,
+                                                                 points=51))
+    assert np.allclose(inner.descent.positions, heat[list(POINTS)])
+
+
+def trained_dir():
+    d = os.environ.get("LIKENESS_HEATMAP_DIR") or str(WEIGHTS_DIR)
+    return d if (Path(d) / "heatmap.npz").is_file() else None
+
+
+@pytest.mark.skipif(trained_dir() is None, reason="no trained heatmap.npz (core/weights or "
+                                                  "LIKENESS_HEATMAP_DIR)")
+def test_a_trained_file_finds_a_synthetic_renders_corners():
+    """Three renders of a seed no training used, framed as the last pass frames a face: the
+    trained network's six corners within a few crop px of the model's projected landmark
+    vertices; and its stored PyTorch outputs reproduced."""
+    from core.io.imageops import to_grey
+    from core.io.storage import load_weights
+    from core.fitting.synthesis import colour_model_or_standin
+    from core.model.morphable_model import load_model
+    from core.training.cnn import IBUG_SEVEN, frame_face
+    from core.training.synthetic_crops import SyntheticCropConfig, render_face
+    load_heatmap_model.cache_clear()
+    model = load_heatmap_model(trained_dir())
+    a, _ = load_weights("heatmap", {1}, trained_dir())
+    named = [36, 39, 42, 45, 48, 54, 30]
+    got = forward(model, a["check_inputs"])[:, named]
+    assert np.allclose(got, a["check_outputs"], atol=1e-3 * np.abs(a["check_outputs"]).max())
+    face, colour = load_model(), None
+    colour = colour_model_or_standin(face)
+    config = SyntheticCropConfig(side_light=0.0, photo_background=0.0)
+    errors = []
+    for i in range(3):
+        r = render_face(face, colour, np.random.default_rng([1000, i]), config)
+        crop = frame_face(r.image, r.points68, np.random.default_rng(i))
+        truth = crop.from_original(r.points68[IBUG_SEVEN[:6]])
+        found = locate_heatmap(to_grey(crop.image), model).points[IBUG_SEVEN[:6]]
+        errors.append(np.linalg.norm(found - truth, axis=1).mean())
+    assert np.mean(errors) < 5.0 and max(errors) < 8.0, errors
