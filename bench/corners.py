@@ -35,6 +35,12 @@ The points of "cnn" moved to dlib's convention (``CornerConfig.correction``,
 "conv_corners" (the six corners), "conv_inner" (all 51 inner points), "conv_others" (the 44
 inner points other than the seven).
 
+The whole-face heatmap network (``core.landmarks.heatmap``, weights ``--heatmap-weights``):
+"heatmap" (its points alone), "heatmap_mix" ("cnn"'s seven named points, or with
+``--heatmap-points 51`` all 51 inner points, moved ``--heatmap-blend`` of the way to its
+points: ``CornerConfig.heatmap``), "heatmap_start" (the descent started from its six corners,
+then the corner network).  The network reads each face once; the three share "cnn"'s run.
+
 Per source (``--sets``; ``calibration``: faces68's calibration people, scored against the
 annotation as the networks learned it, bias removed and in the model's convention; ``synthetic``: ``--synthetic-faces`` model faces rendered by
 ``core.training.synthetic_crops`` from a seed its training never used, exact landmarks in the
@@ -98,6 +104,9 @@ from core.landmarks.descent import DescentConfig  # noqa: E402
 from core.landmarks.cnn import CnnConfig  # noqa: E402
 from core.landmarks.locating import refined_by_cnn  # noqa: E402
 from core.landmarks.correction import corrected_result  # noqa: E402
+from core.landmarks.heatmap import (HeatmapConfig, load_heatmap_model,  # noqa: E402
+                                    locate_heatmap)
+from core.io.imageops import to_grey  # noqa: E402
 from core.detection.crop import crop_square  # noqa: E402
 from core.detection.detection import crop_face, detect_faces  # noqa: E402
 from core.training.face_boxes import matching_detection  # noqa: E402
@@ -133,6 +142,17 @@ VARIANTS = ("unmirrored", "once", "plain", "cnn", "cnn_alone", "cnn_single", "cn
 CORRECTED = {"conv_seven": "dlib-seven", "conv_corners": "dlib-corners",
              "conv_inner": "dlib-inner", "conv_others": "dlib-others"}
 VARIANTS = VARIANTS + tuple(CORRECTED)
+#: The whole-face heatmap network (``core.landmarks.heatmap``, weights from
+#: ``--heatmap-weights``) on "cnn"'s last crop: "heatmap" its points alone (all 51 inner
+#: points and, in the 68-point tables, its outline too), "heatmap_mix" "cnn"'s seven named
+#: points (``--heatmap-points 51``: all 51 inner ones) moved ``--heatmap-blend`` of the way to
+#: its points (``CornerConfig.heatmap``: what the pipeline runs with the option on), "heatmap_start" the descent started
+#: from its six corners on the same crop (mirror-averaged as the last pass is) and then the
+#: corner network (the outline network not run); where "cnn" runs too, they share its run.
+HEATMAP_METHODS = ("heatmap", "heatmap_mix", "heatmap_start")
+VARIANTS = VARIANTS + HEATMAP_METHODS
+#: "heatmap"'s and "heatmap_mix"'s settings (weights_dir, blend, mirror from the flags).
+HEATMAP = HeatmapConfig(enabled=True)
 #: Methods that give the six corners and the nose tip in original px from outside (all68
 #: holds only those seven of their 68).
 EXTERNAL = ("mediapipe",)
@@ -248,8 +268,38 @@ class Evaluation:
         return iter((self.results, self.truth, self.zoom, self.misses))
 
 
+def heatmap_start(again, found, models, heat, cnn):
+    """"heatmap_start": the descent run from the heatmap network's six corners (``heat``,
+    (68, 2) crop px of ``again``) on the last crop, averaged with the same on the crop
+    flipped (as ``CornerConfig.mirror`` averages the last pass), then the corner network
+    (``cnn``); a CornerResult like ``found``'s."""
+    from core.landmarks.locating import _mirror_average
+    grey = to_grey(again.image)
+    six = heat[list(POINTS[:6])]
+    flipped = six[[3, 2, 1, 0, 5, 4]].copy()
+    flipped[:, 0] = grey.shape[1] - 1 - flipped[:, 0]
+    d = models.descent.run(grey, six, DescentConfig())
+    df = models.descent.run(np.ascontiguousarray(grey[:, ::-1]), flipped, DescentConfig())
+    d = _mirror_average(d, df, grey.shape[1])
+    points = d.positions[:len(NAMES)]
+    started = replace(found, points=points, points_original=again.to_original(points),
+                      descent=d)
+    return refined_by_cnn(again, started, cnn)
+
+
+def moved_by_heatmap(again, found, heat, config):
+    """``core.landmarks.heatmap.refined_by_heatmap`` with the network's points ``heat``
+    (68, 2) crop px of ``again`` already read (one read per face serves every method)."""
+    k = config.points
+    positions = found.descent.positions.copy()
+    positions[:k] = (1 - config.blend) * positions[:k] + config.blend * heat[list(POINTS[:k])]
+    points = positions[:len(found.points)]
+    return replace(found, points=points, points_original=again.to_original(points),
+                   descent=replace(found.descent, positions=positions))
+
+
 def evaluate(records, methods, dl, models, rng=None, mediapipe=None, cnn=CNN, single=None,
-             cnn_b=None):
+             cnn_b=None, heatmap=HEATMAP):
     """Per method: estimates (n, 7, 2) crop px and seconds (n,); plus the true corners
     (n, 7, 2) crop px, the crops' zoom (n,) and how often dlib's and MediaPipe's detectors
     missed; and the 68-point truth and estimates (``Evaluation``).  ``mediapipe``: the cache
@@ -282,8 +332,14 @@ def evaluate(records, methods, dl, models, rng=None, mediapipe=None, cnn=CNN, si
                "cnn_b_alone": CornerConfig(stages="full", cnn=replace(cnn_b, blend=1.0))}
     configs.update({m: CornerConfig(stages="full", cnn=cnn, correction=c)
                     for m, c in CORRECTED.items()})
+    configs.update({m: CornerConfig(stages="full", cnn=cnn) for m in ("heatmap_start",)})
+    configs["heatmap"] = CornerConfig(stages="full", cnn=cnn,
+                                      heatmap=replace(heatmap, blend=1.0, points=51))
+    configs["heatmap_mix"] = CornerConfig(stages="full", cnn=cnn, heatmap=heatmap)
+    hm_model = (load_heatmap_model(heatmap.weights_dir)
+                if any(m in HEATMAP_METHODS for m in methods) else None)
     for rec in records:
-        shared = networked = None
+        shared = networked = read = None
         truth = np.array([rec.points.get(n, (np.nan, np.nan)) for n in NAMES], float)
         image = read_image(rec.image)
         det = matching_detection(detect_faces(image), truth[:6])
@@ -312,10 +368,27 @@ def evaluate(records, methods, dl, models, rng=None, mediapipe=None, cnn=CNN, si
                 e68 = np.full((68, 2), np.nan)
                 e68[IBUG_SEVEN] = e
             elif m in ("descent",) + VARIANTS:  # as the reconstruction runs it (upright re-crop)
+                heat = None
                 if m in CORRECTED and networked is not None:     # "cnn"'s run, moved
                     again, found = networked[0], corrected_result(networked[0], networked[1],
                                                                   CORRECTED[m])
                     t -= networked[2]
+                elif m in HEATMAP_METHODS:
+                    if networked is None:          # "cnn"'s run, shared by all three
+                        networked = locate_in_image(image, crop, configs["cnn"], models)
+                        networked += (time.perf_counter() - t,)
+                    again, found = networked[0], networked[1]
+                    t -= networked[2]
+                    if read is None:               # the network read once per face
+                        h = time.perf_counter()
+                        read = (locate_heatmap(to_grey(again.image), hm_model,
+                                               heatmap.mirror).points, time.perf_counter() - h)
+                    heat = read[0]
+                    t -= read[1]
+                    if m == "heatmap_start":
+                        found = heatmap_start(again, found, models, heat, cnn)
+                    else:                          # moved as refined_by_heatmap moves them
+                        found = moved_by_heatmap(again, found, heat, configs[m].heatmap)
                 elif m.startswith("cnn") and shared is not None:  # the descent's run, refined
                     again, found = shared[0], refined_by_cnn(shared[0], shared[1],
                                                              configs[m].cnn)
@@ -332,6 +405,9 @@ def evaluate(records, methods, dl, models, rng=None, mediapipe=None, cnn=CNN, si
                 if found.descent.outline is not None:
                     e68[list(OUTLINE)] = crop.from_original(
                         again.to_original(found.descent.outline))
+                if m == "heatmap":                 # the network's own outline
+                    e68[list(OUTLINE)] = crop.from_original(
+                        again.to_original(heat[list(OUTLINE)]))
             else:
                 e = locate_corners(crop, configs[m], models).points
             secs[m].append(seconds if m == "mediapipe" else time.perf_counter() - t)
@@ -388,6 +464,8 @@ def table(name, results, truth, misses=0, select=None):
     note = {"dlib": "a box from the annotated points", "mediapipe": "Face Mesh in a crop around them"}
     said = "; ".join(f"{m}'s detector missed {n}: {note[m]}" for m, n in misses.items() if n)
     print(f"\n{name}: {len(truth)} faces" + (f" ({said})" if said else ""))
+    if not len(truth):                 # e.g. a large --every: nothing to score
+        return
     print(f"{'method':16s} {'mean px':>8s} {'median px':>9s} {'mean NME':>9s} "
           f"{'median NME':>10s} {'NME>0.10':>9s} {'nose px':>8s} {'s/face':>7s}")
     for m, (est, secs) in results.items():
@@ -439,6 +517,16 @@ def main():
                     help="CnnConfig.members of \"cnn\" (default: all the file's networks)")
     ap.add_argument("--single-blend", type=float, default=None, metavar="B",
                     help="CnnConfig.blend of \"cnn_single\" (default: --cnn-blend)")
+    ap.add_argument("--heatmap-weights", default=None, metavar="DIR",
+                    help="directory of heatmap.npz for --methods ...,heatmap,heatmap_mix,"
+                         "heatmap_start (default: core/weights)")
+    ap.add_argument("--heatmap-blend", type=float, default=HEATMAP.blend, metavar="B",
+                    help="HeatmapConfig.blend of \"heatmap_mix\" (default %(default)s)")
+    ap.add_argument("--heatmap-points", type=int, default=HEATMAP.points, choices=(7, 51),
+                    help="HeatmapConfig.points of \"heatmap_mix\": the seven named points or "
+                         "all 51 inner ones (default %(default)s)")
+    ap.add_argument("--heatmap-mirror", type=int, default=1, choices=(0, 1),
+                    help="HeatmapConfig.mirror of the heatmap methods (default 1)")
     ap.add_argument("--paired", default="", metavar="A:B,...",
                     help="print each table's per-face difference B - A (mean, se)")
     ap.add_argument("--save", default=None, metavar="NPZ",
@@ -476,6 +564,8 @@ def main():
     single = replace(cnn, members=1, blend=(args.cnn_blend if args.single_blend is None
                                             else args.single_blend))
     cnn_b = replace(cnn, weights_dir=args.cnn_weights_b)
+    heatmap = replace(HEATMAP, weights_dir=args.heatmap_weights, blend=args.heatmap_blend,
+                      points=args.heatmap_points, mirror=bool(args.heatmap_mirror))
     PAIRS[:] = [tuple(p.split(":")) for p in args.paired.split(",") if p]
     print(f"cnn: blend {cnn.blend}, members {cnn.members or 'all'}; cnn_single: blend "
           f"{single.blend}, members 1")
@@ -492,7 +582,7 @@ def main():
           f"{'yes' if descent_meta.outline_steps is not None else 'no'}")
     if "faces68" in sets:
         val = bench_records(["faces68"], args.every)
-        ev = evaluate(val, methods, dl, models, rng, mediapipe, cnn, single, cnn_b)
+        ev = evaluate(val, methods, dl, models, rng, mediapipe, cnn, single, cnn_b, heatmap)
         res, truth, zoom, misses = ev
         table("faces68 validation people (truth: the faces68 annotation as is)", res, truth,
               ev.missed)
@@ -511,7 +601,7 @@ def main():
         saved.update(_arrays("faces68", ev, model68=model68))
     if "calibration" in sets:
         cal = bench_records(["calibration"], args.every)
-        ev = evaluate(cal, methods, dl, models, rng, mediapipe, cnn, single, cnn_b)
+        ev = evaluate(cal, methods, dl, models, rng, mediapipe, cnn, single, cnn_b, heatmap)
         # The truth as the networks learned it: the bias removed, in the model's convention.
         model68 = model_truth(cal, ev.crops)
         table("faces68 calibration people (truth: bias removed, in the model's convention: "
@@ -521,7 +611,7 @@ def main():
         saved.update(_arrays("calibration", ev, model68=model68))
     if "smoke" in sets:
         smoke = bench_records(["smoke"], args.every)
-        ev = evaluate(smoke, methods, dl, models, rng, mediapipe, cnn, single, cnn_b)
+        ev = evaluate(smoke, methods, dl, models, rng, mediapipe, cnn, single, cnn_b, heatmap)
         res, truth, _, misses = ev
         table("smoke (all annotated faces with six corners)", res, truth, ev.missed)
         sources = np.array([r.source for r in smoke])
@@ -534,7 +624,8 @@ def main():
         saved.update(_arrays("smoke", ev, sources=sources))
     if "james" in sets:
         recs = james_records([float(y) for y in args.james_yaws.split(",")])
-        ev = evaluate(recs, methods, dl, models, rng, cnn=cnn, single=single, cnn_b=cnn_b)
+        ev = evaluate(recs, methods, dl, models, rng, cnn=cnn, single=single, cnn_b=cnn_b,
+                      heatmap=heatmap)
         res, truth, _, misses = ev
         table("james renders (the scan's landmarks projected: exact)", res, truth, ev.missed)
         sources = np.array([r.source for r in recs])
@@ -545,7 +636,8 @@ def main():
     if "synthetic" in sets:
         recs, measured = synthetic_records(args.synthetic_faces, args.synthetic_seed,
                                            measured=True)
-        ev = evaluate(recs, methods, dl, models, rng, cnn=cnn, single=single, cnn_b=cnn_b)
+        ev = evaluate(recs, methods, dl, models, rng, cnn=cnn, single=single, cnn_b=cnn_b,
+                      heatmap=heatmap)
         res, truth, _, misses = ev
         table(f"synthetic renders (seed {args.synthetic_seed}; the model's landmark vertices "
               "projected: exact, the model's convention)", res, truth, ev.missed)
