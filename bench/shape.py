@@ -49,8 +49,9 @@ by the distance from every scan vertex of the face (within 75 mm of the landmark
 in front of the ears) to the nearest vertex of the result's face mesh: mean, median and
 90th percentile in mm.  The alignment takes the head's size away: what is left is the
 shape.  Also printed: the automatic points' mean distance from the scan's projected
-landmarks (px; the outer eye corners are 160 px apart) and the fitted yaw (the scan itself
-faces about 6 degrees to its left, so a yaw-0 render fits about 5 degrees).
+landmarks (px; the outer eye corners are 160 px apart), the fitted yaw (the scan itself
+faces about 6 degrees to its left, so a yaw-0 render fits about 5 degrees) and, for the
+analysis-by-synthesis rows, the colour term's sigma (linear RGB) and weight the fit used.
 """
 
 import argparse
@@ -377,8 +378,11 @@ def main():
                 [np.linalg.norm(np.subtract(r.landmarks[n], given[n])) for n in r.landmarks]))
             fyaw = euler_from_rotation(r.pose.rotation)[1]
             mean = f"{err.mean():.{args.decimals}f}"
+            fit = r.synthesis
+            scale = ("" if fit is None or fit.image_sigma is None else
+                     f"  colour term sigma {fit.image_sigma:.4f} weight {fit.image_weight:.0f}")
             print(f"{yaw:4.0f} {name:24s} {mean:>8s} {np.median(err):7.2f} "
-                  f"{np.percentile(err, 90):6.2f} {px:>9s} {fyaw:10.1f} {secs:5.1f}")
+                  f"{np.percentile(err, 90):6.2f} {px:>9s} {fyaw:10.1f} {secs:5.1f}{scale}")
 
 
 if __name__ == "__main__":
