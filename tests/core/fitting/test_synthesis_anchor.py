@@ -119,3 +119,20 @@ def test_trust_scales_the_weight_down_on_a_noisy_photo(model, colour, small_synt
                           colour=colour)
     assert low.image_weight < 0.5 * plain.image_weight
     assert low.cost <= low.cost_start
+    # The weight acts in the fit: the shape comes out otherwise, and where trusted the same.
+    assert not np.allclose(low.identity, plain.identity)
+    assert np.array_equal(high.identity, plain.identity)
+
+
+def test_the_nose_anchor_reach(model):
+    """nose_anchor_cm sets which vertices the nose's anchor holds: a wider reach holds more."""
+    rng = np.random.default_rng(5)
+    c0 = np.zeros(model.n_identity)
+    dc = rng.normal(0, 1, model.n_identity)
+    costs = []
+    for cm in (1.0, 2.5):
+        anchor = Anchor(S.SynthesisConfig(nose_anchor_sd=0.1, nose_anchor_cm=cm), model,
+                        np.eye(3), c0)
+        st = S._State(dc, np.zeros(0), np.zeros(0), None, np.zeros((9, 3)))
+        costs.append(anchor.cost(st))
+    assert costs[0] > 0 and costs[1] > 0 and costs[0] != costs[1]
