@@ -102,7 +102,7 @@ from core.landmarks.locating import (CornerConfig, load_corner_models, locate_co
                           locate_in_image)
 from core.landmarks.descent import DescentConfig  # noqa: E402
 from core.landmarks.cnn import CnnConfig  # noqa: E402
-from core.landmarks.locating import refined_by_cnn  # noqa: E402
+from core.landmarks.locating import refined_by_cnn, started_by_heatmap  # noqa: E402
 from core.landmarks.correction import corrected_result  # noqa: E402
 from core.landmarks.heatmap import (HeatmapConfig, load_heatmap_model,  # noqa: E402
                                     locate_heatmap)
@@ -272,19 +272,10 @@ def heatmap_start(again, found, models, heat, cnn):
     """"heatmap_start": the descent run from the heatmap network's six corners (``heat``,
     (68, 2) crop px of ``again``) on the last crop, averaged with the same on the crop
     flipped (as ``CornerConfig.mirror`` averages the last pass), then the corner network
-    (``cnn``); a CornerResult like ``found``'s."""
-    from core.landmarks.locating import _mirror_average
-    grey = to_grey(again.image)
-    six = heat[list(POINTS[:6])]
-    flipped = six[[3, 2, 1, 0, 5, 4]].copy()
-    flipped[:, 0] = grey.shape[1] - 1 - flipped[:, 0]
-    d = models.descent.run(grey, six, DescentConfig())
-    df = models.descent.run(np.ascontiguousarray(grey[:, ::-1]), flipped, DescentConfig())
-    d = _mirror_average(d, df, grey.shape[1])
-    points = d.positions[:len(NAMES)]
-    started = replace(found, points=points, points_original=again.to_original(points),
-                      descent=d)
-    return refined_by_cnn(again, started, cnn)
+    (``cnn``): ``HeatmapConfig.start`` (``core.landmarks.locating.started_by_heatmap``); a
+    CornerResult like ``found``'s."""
+    config = CornerConfig(stages="full", cnn=cnn)
+    return refined_by_cnn(again, started_by_heatmap(again, found, heat, config, models), cnn)
 
 
 def moved_by_heatmap(again, found, heat, config):

@@ -19,7 +19,10 @@ their mirror partners (``IBUG68_MIRROR``), and the two sets of points averaged.
 How the pipeline may use it (``CornerConfig.heatmap``, off by default): after the corner
 network and before the outline network, the named points (``HeatmapConfig.points``: the seven,
 or all 51 inner ones) move to ``blend`` of the way from where they stand to the network's
-points (blend 1: the network's points alone; ``refined_by_heatmap``).
+points (blend 1: the network's points alone; ``refined_by_heatmap``); or, with
+``HeatmapConfig.start``, the last pass's descent starts from the network's six corners instead
+of the paper stages' and the corner network follows as usual
+(``core.landmarks.locating.started_by_heatmap``).
 
 Trained off-line (``python -m core.training.heatmap``, PyTorch, training only) on faces68's
 training people less the calibration people, the annotation in the model's convention, with
@@ -56,18 +59,22 @@ class HeatmapConfig:
     blend: the share of the way each point moves to the network's point (1: the network's
     point alone; 0.5: halfway); points: which points move, 7 (the six corners and the nose
     tip) or 51 (every inner point; the outline is never moved); mirror: also read the crop
-    flipped and average; weights_dir: directory of heatmap.npz/.json (None: core/weights)."""
+    flipped and average; weights_dir: directory of heatmap.npz/.json (None: core/weights);
+    start: instead of moving the points, run the last pass's descent again from the network's
+    six corners, before the corner network (``core.landmarks.locating.started_by_heatmap``;
+    blend and points then unused)."""
 
     enabled: bool = False
     blend: float = 0.5
     points: int = 7
     mirror: bool = True
     weights_dir: str = None
+    start: bool = False
 
     def __post_init__(self):
-        if not isinstance(self.enabled, bool) or not isinstance(self.mirror, bool):
-            raise InvalidInput(f"HeatmapConfig.enabled and .mirror are True or False; got "
-                               f"{self.enabled!r} and {self.mirror!r}.")
+        if not all(isinstance(v, bool) for v in (self.enabled, self.mirror, self.start)):
+            raise InvalidInput(f"HeatmapConfig.enabled, .mirror and .start are True or False; "
+                               f"got {self.enabled!r}, {self.mirror!r} and {self.start!r}.")
         if not 0.0 <= float(self.blend) <= 1.0:
             raise InvalidInput(f"HeatmapConfig.blend is a share from 0 to 1; got {self.blend!r}.")
         if self.points not in (7, 51):

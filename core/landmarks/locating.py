@@ -25,14 +25,14 @@ from .plausibility import (PlausibilityConfig, CornerPrior, PlausibilityResult,
                             choose_configuration)
 from ..detection.crop import REFERENCE_SIZE, FaceCrop, crop_square, face_square
 from .cnn import CnnConfig, load_cnn_model, refine_with_cnn
-from .heatmap import HeatmapConfig, load_heatmap_model, refined_by_heatmap
+from .heatmap import HeatmapConfig, load_heatmap_model, locate_heatmap, refined_by_heatmap
 from .correction import CORRECTIONS, corrected_result
 from .jaw_edges import JawEdgeConfig, refined_jaw
 from .outline_net import OutlineNetConfig, refined_outline
 from .descent import DescentConfig, DescentResult, FaceDescent, load_descent_model
 from ..errors import InvalidInput
 from ..io.imageops import to_grey
-from .points import NAMES, OUTLINE_MIRROR, POINTS_MIRROR
+from .points import NAMES, OUTLINE_MIRROR, POINTS, POINTS_MIRROR
 from .nose import (NoseChoiceConfig, NoseConfig, NoseModel, NoseResult, choose_nose,
                    nose_candidates)
 from .refinement import (ClassifierModel, RefinementConfig, RefinementResult, REFERENCE,
@@ -284,12 +284,20 @@ def locate_in_image(image, crop, config=CornerConfig(), models=None):
         centre, side = face_square(found.points_original, angle)
         again = crop_square(image, centre, side, crop.size, angle)
     found = locate_corners(again, config, models)
+    if config.heatmap.enabled and config.heatmap.start and config.stages == "full":
+        # The last pass's descent again, from the heatmap network's six corners (before the
+        # corner network, which then refines it as usual).
+        model = load_heatmap_model(config.heatmap.weights_dir)
+        t = time.perf_counter()
+        heat = locate_heatmap(to_grey(again.image), model, config.heatmap.mirror).points
+        found = started_by_heatmap(again, found, heat, config, models)
+        found = replace(found, timings=found.timings + (("heatmap", time.perf_counter() - t),))
     if config.cnn.enabled and config.stages == "full":
         cnn = config.cnn
         if config.nose_choice.measure != "descent":      # the model's nose stays as chosen
             cnn = replace(cnn, points=min(cnn.points, 6))
         found = refined_by_cnn(again, found, cnn)
-    if config.heatmap.enabled and config.stages == "full":
+    if config.heatmap.enabled and not config.heatmap.start and config.stages == "full":
         found = refined_by_heatmap(again, found, load_heatmap_model(config.heatmap.weights_dir),
                                    config.heatmap,
                                    keep_nose=config.nose_choice.measure != "descent")
@@ -301,6 +309,29 @@ def locate_in_image(image, crop, config=CornerConfig(), models=None):
         found = corrected_result(again, found, config.correction,
                                  keep_nose=config.nose_choice.measure != "descent")
     return again, found
+
+
+def started_by_heatmap(crop, found, heat, config=CornerConfig(), models=None):
+    """``HeatmapConfig.start``: a CornerResult of ``crop`` whose descent is run again from the
+    heatmap network's six corners (``heat``: its (68, 2) points, crop px) instead of the
+    paper stages' (``found``'s), with ``config.descent``, and with ``config.mirror`` averaged
+    with the same on the crop flipped (the six flipped to their partners), as the last pass
+    averages its own; the nose tip stays ``found``'s when it is the model's choice
+    (``nose_choice.measure`` other than "descent"); the other stages' results ``found``'s."""
+    models = models or load_corner_models(config.weights_dir)
+    grey = to_grey(crop.image)
+    six = np.asarray(heat, np.float64)[list(POINTS[:6])]
+    descent = models.descent.run(grey, six, config.descent)
+    if config.mirror:
+        flipped = six[[3, 2, 1, 0, 5, 4]].copy()
+        flipped[:, 0] = grey.shape[1] - 1 - flipped[:, 0]
+        other = models.descent.run(np.ascontiguousarray(grey[:, ::-1]), flipped, config.descent)
+        descent = _mirror_average(descent, other, grey.shape[1])
+    points = descent.positions[:len(NAMES)].copy()
+    if config.nose_choice.measure != "descent":
+        points[6] = found.points[6]
+    return replace(found, points=points, points_original=crop.to_original(points),
+                   descent=descent)
 
 
 def refined_by_cnn(crop, found, config=CnnConfig()):

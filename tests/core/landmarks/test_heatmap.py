@@ -238,3 +238,67 @@ def test_a_trained_file_finds_a_synthetic_renders_corners():
         found = locate_heatmap(to_grey(crop.image), model).points[IBUG_SEVEN[:6]]
         errors.append(np.linalg.norm(found - truth, axis=1).mean())
     assert np.mean(errors) < 5.0 and max(errors) < 8.0, errors
+
+
+def test_the_descent_started_from_the_stages_own_corners_is_the_stages_descent():
+    """``started_by_heatmap`` (HeatmapConfig.start) with the six corners the paper stages gave
+    the descent reproduces the descent (no mirror); with the mirror, the crop flipped with its
+    start flipped gives the flipped points."""
+    from dataclasses import replace
+    from core.detection.crop import crop_square
+    from core.landmarks.locating import (CornerConfig, load_corner_models, locate_corners,
+                                         started_by_heatmap)
+    from core.landmarks.points import POINTS, POINTS_MIRROR
+    models = load_corner_models()
+    rng = np.random.default_rng(5)
+    image = rng.integers(0, 255, (260, 260, 3)).astype(np.uint8)
+    crop = crop_square(image, np.array([130.0, 130.0]), 220.0)
+    config = CornerConfig(mirror=False)
+    found = locate_corners(crop, config, models)
+    heat = np.full((68, 2), np.nan)
+    heat[list(POINTS[:6])] = found.configuration.positions
+    again = started_by_heatmap(crop, found, heat, config, models)
+    assert np.allclose(again.descent.positions, found.descent.positions)
+    assert np.allclose(again.points_original, crop.to_original(again.points))
+    mirrored = CornerConfig(mirror=True)
+    heat = np.full((68, 2), np.nan)
+    heat[list(POINTS[:6])] = found.descent.positions[:6] + rng.normal(0, 2, (6, 2))
+    a = started_by_heatmap(crop, found, heat, mirrored, models)
+    flipped = replace(crop, image=np.ascontiguousarray(crop.image[:, ::-1]))
+    heat_f = heat[list(range(68))].copy()
+    six = heat[list(POINTS[:6])][[3, 2, 1, 0, 5, 4]]
+    six[:, 0] = CROP - 1 - six[:, 0]
+    heat_f[list(POINTS[:6])] = six
+    b = started_by_heatmap(flipped, found, heat_f, mirrored, models)
+    back = b.descent.positions[list(POINTS_MIRROR)].copy()
+    back[:, 0] = CROP - 1 - back[:, 0]
+    assert np.allclose(a.descent.positions, back, atol=1e-6)
+    assert not np.allclose(a.descent.positions, found.descent.positions)
+
+
+def test_the_start_option_runs_in_the_pipeline(weights_dir):
+    from dataclasses import replace
+    from core.detection.crop import crop_square
+    from core.io.imageops import to_grey
+    from core.landmarks.locating import (CornerConfig, load_corner_models, locate_in_image,
+                                         refined_by_cnn, started_by_heatmap)
+    models = load_corner_models()
+    rng = np.random.default_rng(6)
+    image = rng.integers(0, 255, (260, 260, 3)).astype(np.uint8)
+    crop = crop_square(image, np.array([130.0, 130.0]), 220.0)
+    heat = HeatmapConfig(enabled=True, start=True, weights_dir=str(weights_dir))
+    config = CornerConfig(heatmap=heat)
+    again, found = locate_in_image(image, crop, config, models)
+    plain_crop, plain = locate_in_image(image, crop, replace(config, heatmap=HeatmapConfig()),
+                                        models)
+    assert np.allclose(again.image, plain_crop.image)      # the same last crop
+    assert "heatmap" in dict(found.timings)
+    from core.landmarks.locating import locate_corners
+    first = locate_corners(again, config, models)
+    points = locate_heatmap(to_grey(again.image), load_heatmap_model(str(weights_dir))).points
+    want = refined_by_cnn(again, started_by_heatmap(again, first, points, config, models),
+                          config.cnn)
+    assert np.allclose(found.points, want.points)
+    assert not np.allclose(found.points, plain.points)
+    with pytest.raises(InvalidInput):
+        HeatmapConfig(start=1)
