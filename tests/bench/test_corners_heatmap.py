@@ -13,30 +13,14 @@ from core.detection.crop import crop_square  # noqa: E402
 from core.io.imageops import to_grey  # noqa: E402
 from core.io.storage import save_weights  # noqa: E402
 from core.landmarks.descent import DescentResult  # noqa: E402
-from core.landmarks.heatmap import (CROP, INPUT, HeatmapConfig, load_heatmap_model,  # noqa: E402
-                                    locate_heatmap, refined_by_heatmap)
+from core.landmarks.heatmap import (HeatmapConfig, load_heatmap_model, locate_heatmap,  # noqa: E402
+                                    refined_by_heatmap)
+from heatmap_weights import meta, random_arrays  # noqa: E402
 from core.landmarks.locating import CornerResult  # noqa: E402
 
 
-def tiny_weights(directory, channels=(2, 3, 4, 4), up=2, seed=0):
-    rng = np.random.default_rng(seed)
-    a, cin = {}, 1
-    for i, c in enumerate(channels):
-        for s, n in (("a", cin), ("b", c)):
-            a[f"enc{i}{s}_weight"] = rng.normal(0, 0.5, (c, n, 3, 3)).astype(np.float32)
-            a[f"enc{i}{s}_bias"] = rng.normal(0, 0.1, c).astype(np.float32)
-        cin = c
-    for j in range(up):
-        skip = channels[len(channels) - 2 - j]
-        a[f"dec{j}_weight"] = rng.normal(0, 0.5, (skip, cin + skip, 3, 3)).astype(np.float32)
-        a[f"dec{j}_bias"] = rng.normal(0, 0.1, skip).astype(np.float32)
-        cin = skip
-    a["head_weight"] = rng.normal(0, 0.5, (68, cin, 1, 1)).astype(np.float32)
-    a["head_bias"] = rng.normal(0, 0.1, 68).astype(np.float32)
-    save_weights("heatmap", a, {"format_version": 1, "data": "random (a test)", "command": "test",
-                                "metrics": {}, "network": {"input": INPUT, "crop": CROP,
-                                                           "channels": list(channels), "up": up,
-                                                           "points": 68}}, directory)
+def tiny_weights(directory):
+    save_weights("heatmap", random_arrays(), meta(), directory)
     load_heatmap_model.cache_clear()
     return load_heatmap_model(str(directory))
 
