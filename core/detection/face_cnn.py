@@ -23,7 +23,10 @@ float32; format FORMAT_ENSEMBLE: an ensemble, every array but ``threshold`` stac
 axis of M members (the json's ``network`` ``members`` M), the logit the members' mean),
 trained off-line in PyTorch by COMMAND on the faces68 training people only (their annotated
 faces jittered, the HOG path's own proposals on their photos and face-free crops,
-random squares and CBCL's training non-faces).  No OpenCV, no torch at run time.
+random squares and CBCL's training non-faces; since session 23 half the positives of each batch
+given a harder light, an occluder or lettering behind the face, ``core.training.face_cnn.varied``,
+and the file's threshold -6, where the former file's was -11).  No OpenCV, no torch at run
+time.
 
 Coordinates: original px of the searched picture, x right, y down, origin top-left; a box
 (x, y, side, side) spans [x, x + side) x [y, y + side).

@@ -28,10 +28,12 @@ Training (torch, single-threaded, seeded): the network of ``core.training.cnn.ne
 with a one-cycle schedule, EPOCHS epochs; each batch augmented (:func:`augment`: mirrored at
 random, a gamma, blown out or sunk, a blur, noise; :func:`clutter`, off by CLUTTER and
 CORNER: some positives' surroundings from a negative, some corners cut off as a canvas
-border; with ``--varied`` :func:`varied`, session 22: some positives a harder light, an
-occluder on the face's upper part, lettering or shapes behind the face, and some negatives the
-same clutter) before the per-crop normalisation the run time does.  The threshold written with the
-weights (THRESHOLD) is chosen on the calibration people (docs/detection.md, session 21).
+border; :func:`varied`, session 22, the default since session 23: some positives a harder
+light, an occluder on the face's upper part, lettering or shapes behind the face, and some
+negatives the same clutter) before the per-crop normalisation the run time does.  The threshold
+written with the weights (THRESHOLD) is chosen on the calibration people (docs/detection.md,
+sessions 21 and 23).  ``--plain`` trains without :func:`varied` and writes PLAIN_THRESHOLD: the
+file shipped from session 21 to 23, its arrays bit for bit.
 ``--seed S`` trains with another seed (the crops' extraction keeps SEED); ``--seeds S,S,...``
 an ensemble, one network per seed on the same crops, in one file of format FORMAT_ENSEMBLE
 (``core.detection.face_cnn``: the members' mean logit).  ``--rows FILE`` keeps the
@@ -58,8 +60,8 @@ from .hog_detector import face_box
 from .hog_evaluation import turned_faces
 from .hog_lone import free_pictures
 
-__all__ = ["CHANNELS", "HIDDEN", "EPOCHS", "THRESHOLD", "extract", "placed_boxes", "augment",
-           "varied", "train", "main"]
+__all__ = ["CHANNELS", "HIDDEN", "EPOCHS", "THRESHOLD", "PLAIN_THRESHOLD", "extract",
+           "placed_boxes", "augment", "varied", "mode", "train", "main"]
 
 CHANNELS = (16, 32, 48)
 HIDDEN = 64
@@ -68,9 +70,10 @@ EPOCHS = 20
 #: crops with a corner cut off; both 0 (the shipped choice): no clutter step at all (tried at
 #: 0.3 and 0.15 with 16 epochs on the calibration people: docs/detection.md, session 21).
 CLUTTER, CORNER = 0.0, 0.0
-#: ``--varied`` (session 22; off by default, 0, 0: the shipped file is made without it):
-#: shares of a batch's positives and negatives given :func:`varied`'s harder look (the
-#: positives a light, an occluder and clutter behind the face; the negatives the same clutter).
+#: Shares of a batch's positives and negatives given :func:`varied`'s harder look (the
+#: positives a light, an occluder and clutter behind the face; the negatives the same clutter):
+#: VARIED_ON by default since session 23 (built in session 22 as ``--varied``), VARIED with
+#: ``--plain`` (none: the file shipped in sessions 21-22).
 VARIED = (0.0, 0.0)
 VARIED_ON = (0.5, 0.25)
 #: The face box inside a crop (its side SIZE / MARGIN about the centre), as shares of SIZE.
@@ -93,11 +96,13 @@ NEAR = (0.6, (0.5, 2.2))
 #: Random squares a face-free picture; placed squares a face (ears, hair, collar in turn).
 RANDOM, PLACED = 4, 4
 #: The logit below which a proposal is left out, written with the weights: chosen on the
-#: calibration people (docs/detection.md, session 21) as the highest of -12, -11, ..., 0 at
-#: which no calibration face (image only, with the copies, turned 25 degrees) and no
-#: composite's small or big face (hard and blended pastes) is lost at p >= 0.1, 0.2, 0.5,
-#: 0.7 (-10), less one step.
-THRESHOLD = -11.0
+#: calibration people (docs/detection.md, session 23) as the point of the grid -12, -11, -10,
+#: -8, -6, -4, -2, 0 below the first at which a calibration face (image only, with the copies,
+#: turned 25 degrees) or a composite's small or big face (hard and blended pastes) is lost at
+#: p >= 0.1, 0.2, 0.5 or 0.7 (-4), for the default (varied) training.  PLAIN_THRESHOLD: the
+#: same rule for ``--plain``'s network (session 21: lossless up to -10).
+THRESHOLD = -6.0
+PLAIN_THRESHOLD = -11.0
 #: The search the proposals come from (its threshold 0: every scored proposal).
 SEARCH = DetectionConfig(proposals="hog", threshold=0.0, roll_angles=(), mirror=False)
 
@@ -472,12 +477,21 @@ def _stacked(members):
             for k in members[0]}
 
 
+def mode(plain=False, threshold=None):
+    """(shares of :func:`varied` (positives, negatives), threshold) of a training: the
+    default VARIED_ON and THRESHOLD, ``plain`` VARIED and PLAIN_THRESHOLD; ``threshold`` not
+    None: that threshold."""
+    vary, t = (VARIED, PLAIN_THRESHOLD) if plain else (VARIED_ON, THRESHOLD)
+    return vary, t if threshold is None else float(threshold)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="python -m core.training.face_cnn",
                                  description=__doc__.split("\n")[0])
     ap.add_argument("--out", default=None, help="weights directory (default core/weights)")
-    ap.add_argument("--threshold", type=float, default=THRESHOLD,
-                    help="the logit below which a proposal is left out")
+    ap.add_argument("--threshold", type=float, default=None,
+                    help="the logit below which a proposal is left out (default THRESHOLD, "
+                         "with --plain PLAIN_THRESHOLD)")
     ap.add_argument("--epochs", type=int, default=None)
     ap.add_argument("--rows", default=None, metavar="NPZ", help="also save the crops here")
     ap.add_argument("--from-rows", default=None, metavar="NPZ",
@@ -486,14 +500,20 @@ def main(argv=None):
     ap.add_argument("--seeds", default=None, metavar="S,S,...",
                     help="an ensemble: one network per seed on the same crops, written as one "
                          "file of format FORMAT_ENSEMBLE (the members' mean logit)")
-    ap.add_argument("--varied", action="store_true",
-                    help="train on harder-looking crops too (varied: a harder light, occluders "
-                         "on the face's upper part, clutter behind the face; the same clutter "
-                         "on some negatives), shares VARIED_ON")
+    kind = ap.add_mutually_exclusive_group()
+    kind.add_argument("--varied", action="store_true",
+                      help="train on harder-looking crops too (varied: a harder light, "
+                           "occluders on the face's upper part, clutter behind the face; the "
+                           "same clutter on some negatives), shares VARIED_ON: the default "
+                           "since session 23, so this flag changes nothing")
+    kind.add_argument("--plain", action="store_true",
+                      help="without the varied crops (VARIED), threshold PLAIN_THRESHOLD: the "
+                           "file shipped in sessions 21-22")
     ap.add_argument("--seed", type=int, default=SEED,
                     help="the training's seed (torch and the batches; the crops' extraction "
                          f"keeps seed {SEED}, so every seed learns on the same crops)")
     args = ap.parse_args(argv)
+    vary, threshold = mode(args.plain, args.threshold)
     fit = calibration_split()[0]
     records = fit[:60] if args.quick else fit
     epochs = args.epochs or (1 if args.quick else EPOCHS)
@@ -512,19 +532,18 @@ def main(argv=None):
             np.savez(args.rows, X=X, y=y, hard=hard, counts=json.dumps(counts))
     log(f"{len(y)} crops, {int(y.sum())} positives ({time.process_time() - t0:.0f} s CPU)")
     seeds = [int(v) for v in args.seeds.split(",")] if args.seeds else [args.seed]
-    vary = VARIED_ON if args.varied else VARIED
     nets = [train(X, y, hard, epochs, seed, vary=vary) for seed in seeds]
     history = nets[0][1] if len(seeds) == 1 else [h for _, h in nets]
-    arrays = _stacked([_arrays(net, args.threshold) for net, _ in nets])
+    arrays = _stacked([_arrays(net, threshold) for net, _ in nets])
     meta = {"format_version": FORMAT if len(seeds) == 1 else FORMAT_ENSEMBLE,
             "data": f"faces68 training people less the calibration people ({len(records)} "
                     "photos of calibration_split()[0]) and their face-free crops, the shipped "
                     "detector.npz's HOG proposals on them, CBCL training non-faces (research "
                     "use; see core.training.face_cnn)",
             "command": COMMAND + (" --quick" if args.quick else "")
-            + (f" --threshold {args.threshold:g}" if args.threshold != THRESHOLD else "")
+            + (" --plain" if args.plain else "")
+            + (f" --threshold {threshold:g}" if threshold != mode(args.plain)[1] else "")
             + (f" --epochs {args.epochs}" if args.epochs else "")
-            + (" --varied" if args.varied else "")
             + (f" --seeds {args.seeds}" if len(seeds) > 1 else
                f" --seed {seeds[0]}" if seeds[0] != SEED else ""),
             "network": {"convs": len(CHANNELS), "channels": list(CHANNELS), "hidden": HIDDEN,
@@ -536,7 +555,7 @@ def main(argv=None):
                          "free_below": FREE_BELOW, "turned": [TURNED, ANGLE],
                          "near": [NEAR[0], list(NEAR[1])], "hard": HARD,
                          "clutter": CLUTTER, "corner": CORNER, "random": RANDOM, "placed": PLACED,
-                         **({"varied": list(vary)} if args.varied else {})}}
+                         "varied": list(vary)}}
     model = FaceCnn(arrays, meta)
     s = np.concatenate([model.logits(X[i:i + 4096].astype(np.float32))
                         for i in range(0, len(X), 4096)])
@@ -545,8 +564,8 @@ def main(argv=None):
         "counts_positives_negatives": {k: list(v) for k, v in counts.items()},
         "loss_per_epoch": history,
         "training_accuracy": round(float(((s >= 0) == (y == 1)).mean()), 4),
-        "training_faces_below_threshold": round(float((s[y == 1] < args.threshold).mean()), 4),
-        "training_others_below_threshold": round(float((s[y == 0] < args.threshold).mean()), 4),
+        "training_faces_below_threshold": round(float((s[y == 1] < threshold).mean()), 4),
+        "training_others_below_threshold": round(float((s[y == 0] < threshold).mean()), 4),
         "cpu_seconds": round(time.process_time() - t0, 1)}
     path = save_weights(NAME, arrays, meta, args.out or WEIGHTS_DIR)
     log(f"wrote {path}: {json.dumps(meta['metrics'])}")

@@ -107,6 +107,21 @@ def test_clutter_stays_behind_the_face_and_an_occluder_on_its_upper_part():
     assert any(v.mean() > 170 for v in lit)                     # some washed out
 
 
-def test_the_default_training_draws_no_variation():
-    assert face_cnn.VARIED == (0.0, 0.0)                        # the shipped file's command
+def test_the_default_training_is_varied_and_plain_is_the_former_file():
     assert all(0 < s <= 1 for s in face_cnn.VARIED_ON)
+    assert face_cnn.mode() == (face_cnn.VARIED_ON, face_cnn.THRESHOLD)   # the shipped command
+    assert face_cnn.mode(plain=True) == ((0.0, 0.0), face_cnn.PLAIN_THRESHOLD)
+    assert face_cnn.VARIED == (0.0, 0.0)                        # --plain draws no variation
+    assert face_cnn.mode(True, -3) == ((0.0, 0.0), -3.0)        # --threshold wins
+    assert face_cnn.THRESHOLD == -6.0 and face_cnn.PLAIN_THRESHOLD == -11.0  # docs, session 23
+
+
+def test_the_shipped_file_was_made_by_the_default_command():
+    from core.detection.face_cnn import COMMAND, load_face_cnn
+    from core.io.storage import WEIGHTS_DIR
+    if not (WEIGHTS_DIR / "face_cnn.json").is_file():
+        pytest.skip("no shipped verifier")
+    meta = json.loads((WEIGHTS_DIR / "face_cnn.json").read_text())
+    assert meta["command"] == COMMAND                           # no flags: the defaults
+    assert meta["settings"]["varied"] == list(face_cnn.VARIED_ON)
+    assert load_face_cnn().threshold_ == face_cnn.THRESHOLD
