@@ -105,7 +105,7 @@ from core.landmarks.cnn import CnnConfig  # noqa: E402
 from core.landmarks.locating import refined_by_cnn, started_by_heatmap  # noqa: E402
 from core.landmarks.correction import corrected_result  # noqa: E402
 from core.landmarks.heatmap import (HeatmapConfig, load_heatmap_model,  # noqa: E402
-                                    locate_heatmap)
+                                    locate_heatmap, moved_by_heatmap)
 from core.io.imageops import to_grey  # noqa: E402
 from core.detection.crop import crop_square  # noqa: E402
 from core.detection.detection import crop_face, detect_faces  # noqa: E402
@@ -276,17 +276,6 @@ def heatmap_start(again, found, models, heat, cnn):
     CornerResult like ``found``'s."""
     config = CornerConfig(stages="full", cnn=cnn)
     return refined_by_cnn(again, started_by_heatmap(again, found, heat, config, models), cnn)
-
-
-def moved_by_heatmap(again, found, heat, config):
-    """``core.landmarks.heatmap.refined_by_heatmap`` with the network's points ``heat``
-    (68, 2) crop px of ``again`` already read (one read per face serves every method)."""
-    k = config.points
-    positions = found.descent.positions.copy()
-    positions[:k] = (1 - config.blend) * positions[:k] + config.blend * heat[list(POINTS[:k])]
-    points = positions[:len(found.points)]
-    return replace(found, points=points, points_original=again.to_original(points),
-                   descent=replace(found.descent, positions=positions))
 
 
 def evaluate(records, methods, dl, models, rng=None, mediapipe=None, cnn=CNN, single=None,

@@ -22,19 +22,10 @@ measures them exactly.  Plain numpy.
 
 import numpy as np
 
+from ..model.camera import rotation_log
 from .synthesis_band import near_nose
 
-__all__ = ["Anchor", "rotation_log"]
-
-
-def rotation_log(R):
-    """(3,) radians: the axis-angle vector w of rotation R (3,3), R = exp([w]x)."""
-    cos = np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)
-    angle = np.arccos(cos)
-    v = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
-    if angle < 1e-8:
-        return 0.5 * v
-    return angle / (2.0 * np.sin(angle)) * v
+__all__ = ["Anchor"]
 
 
 class Anchor:

@@ -30,7 +30,8 @@ from ..errors import InvalidInput, InvalidModelFile
 from ..io.storage import WEIGHTS_DIR, load_weights
 
 __all__ = ["CnnConfig", "CnnModel", "CnnResult", "refine_with_cnn", "load_cnn_model",
-           "sample_patches", "normalised", "forward", "WEIGHTS_NAME", "WEIGHTS_VERSION"]
+           "sample_patches", "normalised", "forward", "conv3x3", "max_pool", "WEIGHTS_NAME",
+           "WEIGHTS_VERSION"]
 
 WEIGHTS_NAME = "cnn"
 #: Format 2 adds ensemble members (``network.members``; arrays of member j > 0 prefixed
@@ -143,7 +144,7 @@ def normalised(patches):
     return (p - m) / (p.std(axis=(1, 2), keepdims=True) + 2.55)
 
 
-def _conv3x3(x, weights, bias):
+def conv3x3(x, weights, bias):
     """x (n, H, W, Cin) -> ReLU(conv) (n, H, W, Cout): a 3x3 cross-correlation with one pixel
     of zero padding (PyTorch's Conv2d(padding=1)), as an im2col matrix product."""
     n, h, w, cin = x.shape
@@ -154,7 +155,7 @@ def _conv3x3(x, weights, bias):
     return np.maximum(out, 0).reshape(n, h, w, -1)
 
 
-def _pool(x):
+def max_pool(x):
     """2x2 max pooling, floor: (n, H, W, C) -> (n, H // 2, W // 2, C)."""
     n, h, w, c = x.shape
     x = x[:, :h // 2 * 2, :w // 2 * 2]
@@ -166,7 +167,7 @@ def forward(model, patches):
     KIND in units of crop px over ``model.scale``, as PyTorch computes it in training."""
     x = np.asarray(patches, np.float32)[..., None]
     for w, b in model.convs:
-        x = _pool(_conv3x3(x, w, b))
+        x = max_pool(conv3x3(x, w, b))
     x = x.transpose(0, 3, 1, 2).reshape(len(x), -1)       # PyTorch's (C, H, W) flattening
     x = np.maximum(x @ model.hidden[0].T + model.hidden[1], 0)
     return x @ model.out[0].T + model.out[1]

@@ -38,11 +38,12 @@ import numpy as np
 
 from ..errors import InvalidInput, InvalidModelFile
 from ..io.storage import WEIGHTS_DIR, load_weights
-from .points import IBUG68_MIRROR, OUTLINE, POINTS
+from .cnn import conv3x3, max_pool, normalised
+from .points import IBUG68_MIRROR, POINTS
 
 __all__ = ["HeatmapConfig", "HeatmapModel", "HeatmapResult", "load_heatmap_model",
-           "locate_heatmap", "refined_by_heatmap", "downsampled", "normalised", "forward",
-           "soft_argmax", "WEIGHTS_NAME", "WEIGHTS_VERSION", "CROP", "INPUT"]
+           "locate_heatmap", "refined_by_heatmap", "moved_by_heatmap", "downsampled", "normalised",
+           "forward", "soft_argmax", "WEIGHTS_NAME", "WEIGHTS_VERSION", "CROP", "INPUT"]
 
 WEIGHTS_NAME = "heatmap"
 WEIGHTS_VERSION = 1
@@ -128,34 +129,6 @@ def downsampled(grey, side=INPUT):
     return np.einsum("ux,nyx,vy->nvu", a, g, a, optimize=True).astype(np.float32)
 
 
-def normalised(images):
-    """Images (n, H, W) -> zero mean, over their standard deviation plus 2.55: float32."""
-    x = np.asarray(images, np.float32)
-    m = x.mean(axis=(1, 2), keepdims=True)
-    return (x - m) / (x.std(axis=(1, 2), keepdims=True) + 2.55)
-
-
-def _conv(x, weights, bias, relu=True):
-    """x (n, H, W, Cin) -> (n, H, W, Cout): a k x k cross-correlation (k 3 with one pixel of
-    zero padding, as PyTorch's Conv2d(padding=1); or k 1) as an im2col matrix product."""
-    n, h, w, cin = x.shape
-    k = weights.shape[-1]
-    if k == 1:
-        cols = x.reshape(n * h * w, cin)
-    else:
-        p = np.pad(x, ((0, 0), (1, 1), (1, 1), (0, 0)))
-        cols = np.lib.stride_tricks.sliding_window_view(p, (3, 3), axis=(1, 2))
-        cols = cols.reshape(n * h * w, cin * 9)
-    out = cols @ weights.reshape(len(weights), -1).T + bias
-    return (np.maximum(out, 0) if relu else out).reshape(n, h, w, -1)
-
-
-def _pool(x):
-    """2x2 max pooling: (n, H, W, C) -> (n, H // 2, W // 2, C) (H and W even)."""
-    n, h, w, c = x.shape
-    return x.reshape(n, h // 2, 2, w // 2, 2, c).max(axis=(2, 4))
-
-
 def forward(model, images):
     """The network on normalised inputs (n, INPUT, INPUT) float32: heatmap logits
     (n, 68, heat, heat), as PyTorch computes them in training."""
@@ -163,14 +136,17 @@ def forward(model, images):
     skips = []
     for i, stage in enumerate(model.encoder):
         for w, b in stage:
-            x = _conv(x, w, b)
+            x = conv3x3(x, w, b)
         if i < len(model.encoder) - 1:
             skips.append(x)
-            x = _pool(x)
+            x = max_pool(x)
     for w, b in model.decoder:
         x = np.repeat(np.repeat(x, 2, axis=1), 2, axis=2)
-        x = _conv(np.concatenate([x, skips.pop()], axis=-1), w, b)
-    return _conv(x, *model.head, relu=False).transpose(0, 3, 1, 2)
+        x = conv3x3(np.concatenate([x, skips.pop()], axis=-1), w, b)
+    w, b = model.head                                    # a 1x1 convolution, no ReLU
+    n, h, wd, c = x.shape
+    out = x.reshape(n * h * wd, c) @ w.reshape(len(w), -1).T + b
+    return out.reshape(n, h, wd, -1).transpose(0, 3, 1, 2)
 
 
 def soft_argmax(logits, crop=CROP):
@@ -211,29 +187,30 @@ def locate_heatmap(grey, model, mirror=True):
 
 def refined_by_heatmap(crop, found, model, config=HeatmapConfig(), keep_nose=False):
     """A CornerResult (``core.landmarks.locating``) of ``crop`` with its first
-    ``config.points`` inner points (``POINTS`` order) moved ``config.blend`` of the way to the
-    network's, in ``points``, ``points_original`` and ``descent.positions`` alike (the nose
-    tip, ``POINTS`` row 6, stays where it is with ``keep_nose``); its seconds added as
-    "heatmap"."""
+    ``config.points`` inner points moved by the network (:func:`moved_by_heatmap` of its
+    :func:`locate_heatmap` read); its seconds added as "heatmap"."""
     from ..io.imageops import to_grey
     t = time.perf_counter()
     heat = locate_heatmap(to_grey(crop.image), model, config.mirror).points
+    found = moved_by_heatmap(crop, found, heat, config, keep_nose)
+    return replace(found, timings=found.timings + (("heatmap", time.perf_counter() - t),))
+
+
+def moved_by_heatmap(crop, found, heat, config=HeatmapConfig(), keep_nose=False):
+    """``found`` (a CornerResult of ``crop``) with its first ``config.points`` inner points
+    (``POINTS`` order) moved ``config.blend`` of the way to the network's points ``heat``
+    ((68, 2) crop px, iBUG order), in ``points``, ``points_original`` and
+    ``descent.positions`` alike (the nose tip, ``POINTS`` row 6, stays where it is with
+    ``keep_nose``)."""
     k = config.points
     positions = found.descent.positions.copy()
-    target = heat[list(POINTS[:k])]
     keep = positions[6].copy()
-    positions[:k] = (1 - config.blend) * positions[:k] + config.blend * target
+    positions[:k] = (1 - config.blend) * positions[:k] + config.blend * heat[list(POINTS[:k])]
     if keep_nose:
         positions[6] = keep
     points = positions[:len(found.points)]
     return replace(found, points=points, points_original=crop.to_original(points),
-                   descent=replace(found.descent, positions=positions),
-                   timings=found.timings + (("heatmap", time.perf_counter() - t),))
-
-
-def outline_of(result):
-    """The 17 jaw-line points (17, 2) crop px of a HeatmapResult, ``OUTLINE`` order."""
-    return result.points[list(OUTLINE)]
+                   descent=replace(found.descent, positions=positions))
 
 
 def _pair(a, name):

@@ -323,8 +323,7 @@ def started_by_heatmap(crop, found, heat, config=CornerConfig(), models=None):
     six = np.asarray(heat, np.float64)[list(POINTS[:6])]
     descent = models.descent.run(grey, six, config.descent)
     if config.mirror:
-        flipped = six[[3, 2, 1, 0, 5, 4]].copy()
-        flipped[:, 0] = grey.shape[1] - 1 - flipped[:, 0]
+        flipped = _flipped_back(six, POINTS_MIRROR[:6], grey.shape[1])   # into the flipped crop
         other = models.descent.run(np.ascontiguousarray(grey[:, ::-1]), flipped, config.descent)
         descent = _mirror_average(descent, other, grey.shape[1])
     points = descent.positions[:len(NAMES)].copy()

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Pose", "rotation_from_euler", "euler_from_rotation", "rodrigues"]
+__all__ = ["Pose", "rotation_from_euler", "euler_from_rotation", "rodrigues", "rotation_log"]
 
 
 def rodrigues(w):
@@ -26,6 +26,17 @@ def rodrigues(w):
     k = w / theta
     K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
     return np.eye(3) + np.sin(theta) * K + (1 - np.cos(theta)) * K @ K
+
+
+def rotation_log(R):
+    """(3,) radians: the axis-angle vector w of rotation R (3,3), R = exp([w]x): the inverse
+    of :func:`rodrigues`."""
+    cos = np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)
+    angle = np.arccos(cos)
+    v = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    if angle < 1e-8:
+        return 0.5 * v
+    return angle / (2.0 * np.sin(angle)) * v
 
 
 def rotation_from_euler(pitch, yaw, roll):

@@ -7,9 +7,9 @@ import pytest
 
 from core.errors import InvalidInput
 from core.fitting import synthesis as S
-from core.fitting.synthesis_anchor import Anchor, rotation_log
+from core.fitting.synthesis_anchor import Anchor
 from core.fitting.synthesis_band import near_nose
-from core.model.camera import rodrigues
+from core.model.camera import rodrigues, rotation_log
 
 
 def test_rotation_log_inverts_rodrigues():

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from core.errors import InvalidInput
-from core.landmarks.cnn import (PATCH, CnnConfig, CnnModel, _conv3x3, _pool, forward,
+from core.landmarks.cnn import (PATCH, CnnConfig, CnnModel, conv3x3, max_pool, forward,
                                 normalised, refine_with_cnn, sample_patches)
 
 FIXTURE = Path(__file__).parent / "data" / "cnn_reference.npz"
@@ -41,10 +41,10 @@ def test_im2col_convolution_equals_a_direct_one():
     rng = np.random.default_rng(0)
     x = rng.normal(size=(2, 7, 6, 3)).astype(np.float32)
     w, b = rng.normal(size=(4, 3, 3, 3)).astype(np.float32), rng.normal(size=4).astype(np.float32)
-    fast = _conv3x3(x, w, b)
+    fast = conv3x3(x, w, b)
     for n in range(2):
         np.testing.assert_allclose(fast[n], direct_conv_relu(x[n], w, b), rtol=1e-5, atol=1e-5)
-    pooled = _pool(fast)
+    pooled = max_pool(fast)
     assert pooled.shape == (2, 3, 3, 4)
     np.testing.assert_allclose(pooled[1, 2, 1], fast[1, 4:6, 2:4].max(axis=(0, 1)))
 
