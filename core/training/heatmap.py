@@ -31,6 +31,7 @@ import time
 import numpy as np
 
 from ..io.storage import WEIGHTS_DIR, save_weights
+from ..landmarks.points import POINTS
 from ..landmarks.heatmap import (CROP, INPUT, WEIGHTS_NAME, WEIGHTS_VERSION, HeatmapModel,
                                  downsampled, forward, normalised, soft_argmax)
 
@@ -41,7 +42,8 @@ AUGMENTED = 0.8
 NAMED_WEIGHT = 2.0
 HEAT_WEIGHT = 0.5
 BATCH = 32
-NAMED = (36, 39, 42, 45, 48, 54, 30)
+#: The seven named points (six corners, nose tip) as iBUG indices, weighed NAMED_WEIGHT.
+NAMED = POINTS[:7]
 
 
 def network(channels=CHANNELS, up=UP, points=68):
