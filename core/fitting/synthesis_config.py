@@ -106,7 +106,9 @@ class SynthesisConfig:
     one of the identity to the start's, in the modes' standard deviations (0: none; beside
     the prior ||c||^2 towards the mean); nose_anchor_sd: one of the nose's shape (the face
     vertices within ``nose_anchor_cm`` of the nose's points, mean face) to the start's, cm
-    of its vertices' RMS displacement by the identity (0: none);
+    of its vertices' RMS displacement by the identity (0: none); jaw_anchor_sd: the same for
+    the jaw's region (``synthesis_anchor.lower_face``: the face vertices within
+    ``jaw_anchor_cm`` of the jaw line or below the mouth corners, mean face; 0: none);
     image_trust_sigma: with image_from_start, each time the scale is set the colour term's
     weight is multiplied by min(1, (image_trust_sigma / image_sigma)^2), the share of the
     residual's variance within what the colour model follows (linear RGB; 0: not)."""
@@ -165,6 +167,8 @@ class SynthesisConfig:
     identity_anchor_sd: float = 0.0
     nose_anchor_sd: float = 0.0
     nose_anchor_cm: float = 1.5
+    jaw_anchor_sd: float = 0.0
+    jaw_anchor_cm: float = 1.5
     image_trust_sigma: float = 0.0
 
     def __post_init__(self):
@@ -231,12 +235,13 @@ class SynthesisConfig:
         if self.pose_held not in ("none", "rotation", "camera"):
             fail('pose_held is "none", "rotation" or "camera"', self.pose_held)
         for name in ("jaw_band_cm", "nose_cm", "lips_cm", "pose_sd_deg", "identity_anchor_sd",
-                     "nose_anchor_sd", "image_trust_sigma"):
+                     "nose_anchor_sd", "jaw_anchor_sd", "image_trust_sigma"):
             if not getattr(self, name) >= 0:
                 fail(f"{name} is >= 0 (0: off)", getattr(self, name))
         if not self.light_threshold >= 0:
             fail("light_threshold is a relative light strength >= 0", self.light_threshold)
-        if not self.nose_anchor_cm > 0:
-            fail("nose_anchor_cm is a distance in cm, > 0", self.nose_anchor_cm)
+        for name in ("nose_anchor_cm", "jaw_anchor_cm"):
+            if not getattr(self, name) > 0:
+                fail(f"{name} is a distance in cm, > 0", getattr(self, name))
         if not 0 <= self.min_cos < 1:
             fail("min_cos is a cosine in [0, 1)", self.min_cos)

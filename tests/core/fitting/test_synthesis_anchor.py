@@ -1,5 +1,6 @@
 """The analysis-by-synthesis anchored to its start (``core.fitting.synthesis_anchor``:
-``SynthesisConfig.pose_held``, ``pose_sd_deg``, ``identity_anchor_sd``, ``nose_anchor_sd``)
+``SynthesisConfig.pose_held``, ``pose_sd_deg``, ``identity_anchor_sd``, ``nose_anchor_sd``,
+``jaw_anchor_sd``)
 and the colour term's weight by the photo's trust (``image_trust_sigma``)."""
 
 import numpy as np
@@ -7,7 +8,7 @@ import pytest
 
 from core.errors import InvalidInput
 from core.fitting import synthesis as S
-from core.fitting.synthesis_anchor import Anchor
+from core.fitting.synthesis_anchor import Anchor, anchored_regions, lower_face
 from core.fitting.synthesis_band import near_nose
 from core.model.camera import rodrigues, rotation_log
 
@@ -20,7 +21,8 @@ def test_rotation_log_inverts_rodrigues():
 
 def test_config_checks_and_defaults_off():
     for bad in (dict(pose_held="yaw"), dict(pose_sd_deg=-1.0), dict(identity_anchor_sd=-1.0),
-                dict(nose_anchor_sd=-0.1), dict(nose_anchor_cm=0.0), dict(image_trust_sigma=-1)):
+                dict(nose_anchor_sd=-0.1), dict(nose_anchor_cm=0.0), dict(image_trust_sigma=-1),
+                dict(jaw_anchor_sd=-0.1), dict(jaw_anchor_cm=0.0)):
         with pytest.raises(InvalidInput, match=next(iter(bad))):
             S.SynthesisConfig(**bad)
     assert not Anchor.wanted(S.SynthesisConfig())
@@ -83,7 +85,8 @@ def test_the_anchor_cost_matches_its_gauss_newton_terms(model):
     from core.model.camera import Pose
     rng = np.random.default_rng(3)
     K = model.n_identity
-    cfg = S.SynthesisConfig(pose_sd_deg=2.0, identity_anchor_sd=0.5, nose_anchor_sd=0.1)
+    cfg = S.SynthesisConfig(pose_sd_deg=2.0, identity_anchor_sd=0.5, nose_anchor_sd=0.1,
+                            jaw_anchor_sd=0.2)
     R0 = rodrigues([0.1, 0.3, -0.05])
     anchor = Anchor(cfg, model, R0, rng.normal(0, 1, K))
     offsets = np.concatenate([[0], np.cumsum([K, 0, 0, 3, 1, 2, 0])])
@@ -136,3 +139,59 @@ def test_the_nose_anchor_reach(model):
         st = S._State(dc, np.zeros(0), np.zeros(0), None, np.zeros((9, 3)))
         costs.append(anchor.cost(st))
     assert costs[0] > 0 and costs[1] > 0 and costs[0] != costs[1]
+
+
+def test_the_jaw_region(model):
+    """The jaw's region: the chin and the jaw line's vertices in it, the nose's tip and the
+    forehead not; a wider reach holds more of the jaw line."""
+    L = model.landmarks68
+    a, b = model.regions.get("narrow_face", model.regions["face"])
+    ids = np.arange(a, b)
+    jaw = lower_face(model, ids, 1.5)
+    assert lower_face(model, L[[8, 4, 12, 57]], 1.5).all()           # chin, jaw, lower lip
+    assert not lower_face(model, L[[30, 27, 19, 24]], 1.5).any()      # nose, brows
+    assert 0.1 < jaw.mean() < 0.4
+    assert lower_face(model, ids, 2.5).sum() > jaw.sum()
+    names = [n for n, _, _ in anchored_regions(S.SynthesisConfig(jaw_anchor_sd=0.1), model)]
+    assert names == ["jaw"]
+
+
+def test_the_regions_sum_and_the_nose_alone_unchanged(model):
+    """The anchor's quadratic form is the sum of its regions'; with the nose alone it is the
+    nose's form exactly (as before the jaw's region existed)."""
+    c0 = np.zeros(model.n_identity)
+
+    def form(ids, sd):
+        B = model.identity[:, ids, :].astype(np.float64)
+        B = B.reshape(len(B), -1).T
+        return B.T @ B / (len(ids) * sd ** 2)
+    a, b = model.regions.get("narrow_face", model.regions["face"])
+    ids = np.arange(a, b)
+    nose = Anchor(S.SynthesisConfig(nose_anchor_sd=0.05), model, np.eye(3), c0)
+    assert np.array_equal(nose.regions, form(ids[near_nose(model, ids, 1.5)], 0.05))
+    both = Anchor(S.SynthesisConfig(nose_anchor_sd=0.05, jaw_anchor_sd=0.1), model,
+                  np.eye(3), c0)
+    jaw = form(ids[lower_face(model, ids, 1.5)], 0.1)
+    assert np.allclose(both.regions, nose.regions + jaw)
+    assert not Anchor.wanted(S.SynthesisConfig(jaw_anchor_sd=0.0))
+    assert Anchor.wanted(S.SynthesisConfig(jaw_anchor_sd=0.1))
+
+
+def test_the_jaw_anchored(model, colour, small_synthesis):
+    """On, the jaw's anchor holds the jaw region's shape near the start's and changes the fit;
+    the total cost never rises."""
+    start, free = _fit(model, colour, small_synthesis)
+    c0 = np.zeros(model.n_identity)
+    c0[:len(start.identity)] = start.identity
+    a, b = model.regions.get("narrow_face", model.regions["face"])
+    ids = np.arange(a, b)
+    jaw = ids[lower_face(model, ids, 1.5)]
+
+    def jaw_moved(fit):
+        return np.sqrt((np.tensordot(fit.identity - c0, model.identity[:, jaw], 1) ** 2)
+                       .sum(-1).mean())
+    _, held = _fit(model, colour, small_synthesis, jaw_anchor_sd=0.005)
+    assert jaw_moved(free) > 0.01
+    assert jaw_moved(held) < 0.5 * jaw_moved(free)
+    assert not np.allclose(held.identity, free.identity)
+    assert held.cost <= held.cost_start
