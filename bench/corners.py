@@ -362,7 +362,8 @@ def evaluate(records, methods, dl, models, rng=None, mediapipe=None, cnn=CNN, si
                     if read is None:               # the network read once per face
                         h = time.perf_counter()
                         read = (locate_heatmap(to_grey(again.image), hm_model,
-                                               heatmap.mirror).points, time.perf_counter() - h)
+                                               heatmap.mirror, heatmap.window).points,
+                                time.perf_counter() - h)
                     heat = read[0]
                     t -= read[1]
                     if m == "heatmap_start":
@@ -507,6 +508,10 @@ def main():
                          "all 51 inner ones (default %(default)s)")
     ap.add_argument("--heatmap-mirror", type=int, default=1, choices=(0, 1),
                     help="HeatmapConfig.mirror of the heatmap methods (default 1)")
+    ap.add_argument("--heatmap-window", type=int, default=HEATMAP.window, metavar="W",
+                    help="HeatmapConfig.window of the heatmap methods: 0 the soft-argmax over "
+                         "the whole map, odd W >= 3 over the W x W cells around its highest "
+                         "cell (default %(default)s)")
     ap.add_argument("--paired", default="", metavar="A:B,...",
                     help="print each table's per-face difference B - A (mean, se)")
     ap.add_argument("--save", default=None, metavar="NPZ",
@@ -545,7 +550,8 @@ def main():
                                             else args.single_blend))
     cnn_b = replace(cnn, weights_dir=args.cnn_weights_b)
     heatmap = replace(HEATMAP, weights_dir=args.heatmap_weights, blend=args.heatmap_blend,
-                      points=args.heatmap_points, mirror=bool(args.heatmap_mirror))
+                      points=args.heatmap_points, mirror=bool(args.heatmap_mirror),
+                      window=args.heatmap_window)
     PAIRS[:] = [tuple(p.split(":")) for p in args.paired.split(",") if p]
     print(f"cnn: blend {cnn.blend}, members {cnn.members or 'all'}; cnn_single: blend "
           f"{single.blend}, members 1")

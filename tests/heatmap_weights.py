@@ -27,7 +27,7 @@ def random_arrays(seed=0, channels=CHANNELS, up=UP):
     return a
 
 
-def meta(channels=CHANNELS, up=UP):
+def meta(channels=CHANNELS, up=UP, side=INPUT):
     return {"format_version": 1, "data": "random (a test)", "command": "test", "metrics": {},
-            "network": {"input": INPUT, "crop": CROP, "channels": list(channels), "up": up,
+            "network": {"input": side, "crop": CROP, "channels": list(channels), "up": up,
                         "points": 68}}

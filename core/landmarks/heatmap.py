@@ -3,15 +3,18 @@
 Where the corner stages and the networks after them look at local evidence around each point,
 this network sees the whole face crop at once.  Input: the grey 200x200 crop of
 ``locate_in_image``'s last pass (``core.detection.crop``'s reference frame), area-averaged to
-``INPUT`` x ``INPUT`` (``downsampled``: an exact box filter, ``CROP / INPUT`` crop px per input
-pixel) and normalised to zero mean over its standard deviation plus 2.55.  The network (numpy
+N x N px (``downsampled``: an exact box filter, ``CROP / N`` crop px per input pixel; N the
+weights file's ``network.input``, ``HeatmapModel.input_side``; ``INPUT`` = 80 for files that
+predate the field's use) and normalised to zero mean over its standard deviation plus 2.55.  The network (numpy
 ``forward``, NHWC): an encoder of ``len(channels)`` stages, each two 3x3 convolutions with
 ReLU, the first ``len(channels) - 1`` followed by 2x2 max pooling; a decoder of
 ``network.up`` stages, each a nearest-neighbour 2x upsampling, the encoder's map of that size
 concatenated (skip connection) and one 3x3 convolution with ReLU; a 1x1 convolution to one
-heatmap of logits per point (``POINTS68``: the iBUG 68 in their own order), ``HEAT`` x
-``HEAT`` cells.  A soft-argmax reads each heatmap (softmax over its cells, the expected cell
-centre) as a sub-pixel point in crop px (``soft_argmax``); its spread (the root of the
+heatmap of logits per point (``POINTS68``: the iBUG 68 in their own order), ``heat`` x
+``heat`` cells (N halved once per pooling the decoder does not undo).  A soft-argmax reads each
+heatmap (softmax over its cells, the expected cell centre) as a sub-pixel point in crop px
+(``soft_argmax``); with ``HeatmapConfig.window`` W the softmax is taken over the W x W cells
+around the map's highest cell only (a local read, cut at the map's edge); its spread (the root of the
 softmax's mean squared distance from that point, crop px) says how sure it is.  With
 ``HeatmapConfig.mirror`` the crop flipped left to right is read too, its heatmaps swapped to
 their mirror partners (``IBUG68_MIRROR``), and the two sets of points averaged.
@@ -48,7 +51,8 @@ __all__ = ["HeatmapConfig", "HeatmapModel", "HeatmapResult", "load_heatmap_model
 WEIGHTS_NAME = "heatmap"
 WEIGHTS_VERSION = 1
 REMAKE = "python -m core.training.heatmap"
-#: Side of the crop it reads (crop px) and of the network's input (px).
+#: Side of the crop it reads (crop px), and the network's input side (px) of a weights file
+#: whose json does not name one.
 CROP, INPUT = 200, 80
 #: The points, their heatmap channels' order: the iBUG 68.
 POINTS68 = tuple(range(68))
@@ -63,7 +67,8 @@ class HeatmapConfig:
     flipped and average; weights_dir: directory of heatmap.npz/.json (None: core/weights);
     start: instead of moving the points, run the last pass's descent again from the network's
     six corners, before the corner network (``core.landmarks.locating.started_by_heatmap``;
-    blend and points then unused)."""
+    blend and points then unused); window: 0 reads each heatmap by the soft-argmax over all
+    its cells, an odd W >= 3 over the W x W cells around its highest cell only."""
 
     enabled: bool = False
     blend: float = 0.5
@@ -71,6 +76,7 @@ class HeatmapConfig:
     mirror: bool = True
     weights_dir: str = None
     start: bool = False
+    window: int = 0
 
     def __post_init__(self):
         if not all(isinstance(v, bool) for v in (self.enabled, self.mirror, self.start)):
@@ -81,23 +87,29 @@ class HeatmapConfig:
         if self.points not in (7, 51):
             raise InvalidInput(f"HeatmapConfig.points is 7 (the named points) or 51 (every "
                                f"inner point); got {self.points!r}.")
+        if (isinstance(self.window, bool) or not isinstance(self.window, int)
+                or not (self.window == 0 or (self.window >= 3 and self.window % 2 == 1))):
+            raise InvalidInput(f"HeatmapConfig.window is 0 (the whole map) or an odd number of "
+                               f"cells from 3 (a local read); got {self.window!r}.")
 
 
 @dataclass(frozen=True, eq=False)
 class HeatmapModel:
     """The network's arrays: encoder, a tuple per stage of two (weights (Cout, Cin, 3, 3),
     bias (Cout,)); decoder, one (weights, bias) per up stage (Cin = the stage below's
-    channels + the skip's); head, (weights (68, C, 1, 1), bias (68,)); meta: the json."""
+    channels + the skip's); head, (weights (68, C, 1, 1), bias (68,)); meta: the json;
+    input_side: the network's input side, px (the json's ``network.input``)."""
 
     encoder: tuple
     decoder: tuple
     head: tuple
     meta: dict
+    input_side: int = INPUT
 
     @property
     def heat(self):
         """Heatmap side, cells."""
-        return INPUT // 2 ** (len(self.encoder) - 1 - len(self.decoder))
+        return self.input_side // 2 ** (len(self.encoder) - 1 - len(self.decoder))
 
 
 @dataclass(frozen=True, eq=False)
@@ -130,8 +142,8 @@ def downsampled(grey, side=INPUT):
 
 
 def forward(model, images):
-    """The network on normalised inputs (n, INPUT, INPUT) float32: heatmap logits
-    (n, 68, heat, heat), as PyTorch computes them in training."""
+    """The network on normalised inputs (n, N, N) float32 (N = ``model.input_side``):
+    heatmap logits (n, 68, heat, heat), as PyTorch computes them in training."""
     x = np.asarray(images, np.float32)[..., None]
     skips = []
     for i, stage in enumerate(model.encoder):
@@ -149,13 +161,21 @@ def forward(model, images):
     return out.reshape(n, h, wd, -1).transpose(0, 3, 1, 2)
 
 
-def soft_argmax(logits, crop=CROP):
+def soft_argmax(logits, crop=CROP, window=0):
     """Heatmap logits (n, K, H, W) -> points (n, K, 2) crop px and spread (n, K) crop px:
     the softmax over each map's cells, the expected cell centre, mapped to the crop (cell v
-    covers input pixels [s v, s (v + 1)), s = INPUT / W; input pixel u covers crop
-    [u f, (u + 1) f), f = crop / INPUT)."""
+    covers input pixels [s v, s (v + 1)), s = N / W; input pixel u covers crop
+    [u f, (u + 1) f), f = crop / N; so cell v covers crop [v crop / W, (v + 1) crop / W)).
+    With an odd ``window`` W: the softmax over the W x W cells centred on each map's highest
+    cell only (those inside the map), the other cells left out."""
     z = np.asarray(logits, np.float64)
     n, k, h, w = z.shape
+    if window:
+        r, c = np.divmod(z.reshape(n, k, h * w).argmax(axis=-1), w)
+        half = window // 2
+        inside = ((np.abs(np.arange(h)[:, None] - r[..., None, None]) <= half)
+                  & (np.abs(np.arange(w) - c[..., None, None]) <= half))
+        z = np.where(inside, z, -np.inf)
     z = z.reshape(n, k, h * w)
     p = np.exp(z - z.max(axis=-1, keepdims=True))
     p /= p.sum(axis=-1, keepdims=True)
@@ -167,16 +187,17 @@ def soft_argmax(logits, crop=CROP):
     return np.stack([x, y], axis=-1), spread
 
 
-def locate_heatmap(grey, model, mirror=True):
+def locate_heatmap(grey, model, mirror=True, window=0):
     """The 68 points of one grey crop (CROP, CROP) [0, 255]: a HeatmapResult (iBUG order,
-    crop px); with ``mirror`` averaged with the crop flipped left to right read the same."""
+    crop px); with ``mirror`` averaged with the crop flipped left to right read the same;
+    ``window``: ``soft_argmax``'s (0: the whole map)."""
     g = np.asarray(grey, np.float32)
     if g.shape != (CROP, CROP):
         raise InvalidInput(f"locate_heatmap needs a grey {CROP}x{CROP} crop; got {g.shape}.")
-    x = downsampled(g)
+    x = downsampled(g, model.input_side)
     if mirror:
         x = np.concatenate([x, x[:, :, ::-1]])
-    pts, spread = soft_argmax(forward(model, normalised(x)))
+    pts, spread = soft_argmax(forward(model, normalised(x)), window=window)
     if mirror:
         back = pts[1][list(IBUG68_MIRROR)].copy()
         back[:, 0] = CROP - 1 - back[:, 0]
@@ -191,7 +212,7 @@ def refined_by_heatmap(crop, found, model, config=HeatmapConfig(), keep_nose=Fal
     :func:`locate_heatmap` read); its seconds added as "heatmap"."""
     from ..io.imageops import to_grey
     t = time.perf_counter()
-    heat = locate_heatmap(to_grey(crop.image), model, config.mirror).points
+    heat = locate_heatmap(to_grey(crop.image), model, config.mirror, config.window).points
     found = moved_by_heatmap(crop, found, heat, config, keep_nose)
     return replace(found, timings=found.timings + (("heatmap", time.perf_counter() - t),))
 
@@ -221,16 +242,17 @@ def _pair(a, name):
 def load_heatmap_model(directory=None):
     """Read heatmap.npz/.json (cached) as a HeatmapModel.  Raises MissingModelFile,
     UnsupportedVersion or InvalidModelFile (also when the arrays do not make the layout its
-    json names, or its input is not ``INPUT`` px)."""
+    json names, or its input side does not halve evenly at every pooling)."""
     a, meta = load_weights(WEIGHTS_NAME, {WEIGHTS_VERSION}, directory or WEIGHTS_DIR, REMAKE)
     net = meta.get("network", {})
     bad = InvalidModelFile(f"heatmap.npz does not hold the network its json describes (an "
-                           f"encoder-decoder on {INPUT}x{INPUT} grey crops, 68 heatmaps). "
-                           f"Rebuild it with `{REMAKE}`.")
+                           f"encoder-decoder on N x N grey crops, N a multiple of 2 per "
+                           f"pooling, 68 heatmaps). Rebuild it with `{REMAKE}`.")
     try:
-        if int(net["input"]) != INPUT or int(net["points"]) != len(POINTS68):
+        side, stages, up = int(net.get("input", INPUT)), len(net["channels"]), int(net["up"])
+        if (int(net["points"]) != len(POINTS68) or side < 2 ** stages
+                or side % 2 ** (stages - 1)):
             raise bad
-        stages, up = len(net["channels"]), int(net["up"])
         encoder = tuple((_pair(a, f"enc{i}a"), _pair(a, f"enc{i}b")) for i in range(stages))
         decoder = tuple(_pair(a, f"dec{j}") for j in range(up))
         head = _pair(a, "head")
@@ -248,4 +270,7 @@ def load_heatmap_model(directory=None):
         cin = len(w)
     if head[0].shape != (len(POINTS68), cin, 1, 1) or not 0 <= up < stages:
         raise bad
-    return HeatmapModel(encoder, decoder, head, meta)
+    model = HeatmapModel(encoder, decoder, head, meta, side)
+    if int(net.get("heat", model.heat)) != model.heat:
+        raise bad
+    return model

@@ -289,7 +289,8 @@ def locate_in_image(image, crop, config=CornerConfig(), models=None):
         # corner network, which then refines it as usual).
         model = load_heatmap_model(config.heatmap.weights_dir)
         t = time.perf_counter()
-        heat = locate_heatmap(to_grey(again.image), model, config.heatmap.mirror).points
+        heat = locate_heatmap(to_grey(again.image), model, config.heatmap.mirror,
+                               config.heatmap.window).points
         found = started_by_heatmap(again, found, heat, config, models)
         found = replace(found, timings=found.timings + (("heatmap", time.perf_counter() - t),))
     if config.cnn.enabled and config.stages == "full":

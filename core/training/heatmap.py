@@ -16,6 +16,10 @@ points weighted ``NAMED_WEIGHT``, plus ``HEAT_WEIGHT`` times the softmax's expec
 distance from the annotation in heatmap cells (a light heatmap term that keeps the maps peaked
 at the point).  Adam, one-cycle learning rate, batch ``BATCH``.
 
+``--input N``: the network's input side, px (default ``INPUT`` = 80: 2.5 crop px a pixel; a
+multiple of 8 for the four stages), stored in the json's ``network.input`` and read back by
+``core.landmarks.heatmap.load_heatmap_model``; ``--up U``: the decoder's up stages (default 2:
+heatmaps of N / 2 cells; 3: N cells).
 ``--quick``: a tiny network on a few faces for one epoch (the test that the trainer runs).
 ``--checkpoints K``: the network also after every K-th epoch under OUT/epochN (to choose the
 epochs on the calibration people).
@@ -98,13 +102,13 @@ def arrays_of(net):
     return a
 
 
-def as_model(net, meta=None):
-    """The torch network as a core HeatmapModel (numpy arrays)."""
+def as_model(net, meta=None, side=INPUT):
+    """The torch network (input ``side`` px) as a core HeatmapModel (numpy arrays)."""
     a = arrays_of(net)
     pair = lambda n: (a[n + "_weight"], a[n + "_bias"])  # noqa: E731
     return HeatmapModel(tuple((pair(f"enc{i}a"), pair(f"enc{i}b")) for i in range(len(net.enc))),
                         tuple(pair(f"dec{j}") for j in range(len(net.dec))), pair("head"),
-                        meta or {})
+                        meta or {}, side)
 
 
 def torch_soft_argmax(logits, crop=CROP):
@@ -119,20 +123,20 @@ def torch_soft_argmax(logits, crop=CROP):
     return p @ cells, p, cells
 
 
-def epoch_inputs(grey, points, rng, augmented=AUGMENTED):
-    """One epoch's network inputs (n, INPUT, INPUT) float32 and targets (n, 68, 2) crop px:
+def epoch_inputs(grey, points, rng, augmented=AUGMENTED, side=INPUT):
+    """One epoch's network inputs (n, side, side) float32 and targets (n, 68, 2) crop px:
     a share ``augmented`` of the crops replaced by ``augment``'s changed copies."""
     from .descent import augment
     g, p = grey.copy(), points.copy()
     pick = np.nonzero(rng.random(len(g)) < augmented)[0]
     if len(pick):
         g[pick], p[pick] = augment(g[pick], p[pick], rng)
-    x = np.concatenate([downsampled(g[i:i + 256]) for i in range(0, len(g), 256)])
+    x = np.concatenate([downsampled(g[i:i + 256], side) for i in range(0, len(g), 256)])
     return normalised(x), p.astype(np.float32)
 
 
 def train_network(grey, points, epochs, seed=0, channels=CHANNELS, up=UP, lr=2e-3, log=print,
-                  checkpoint=None):
+                  checkpoint=None, side=INPUT):
     """The torch network trained ``epochs`` epochs and its training loss per epoch (mean
     point error, crop px); ``checkpoint(net, epoch, history)`` after each epoch."""
     import torch
@@ -150,7 +154,7 @@ def train_network(grey, points, epochs, seed=0, channels=CHANNELS, up=UP, lr=2e-
     history = []
     for epoch in range(epochs):
         t = time.time()
-        x, y = epoch_inputs(grey, points, rng)
+        x, y = epoch_inputs(grey, points, rng, side=side)
         x, y = torch.from_numpy(x[:, None]), torch.from_numpy(y)
         order = torch.from_numpy(rng.permutation(len(x)))
         total, named = 0.0, 0.0
@@ -178,22 +182,22 @@ def train_network(grey, points, epochs, seed=0, channels=CHANNELS, up=UP, lr=2e-
     return net, history
 
 
-def check_arrays(net, grey, rng):
-    """One network input (1, INPUT, INPUT) and the torch network's logits of the seven named
+def check_arrays(net, grey, rng, side=INPUT):
+    """One network input (1, side, side) and the torch network's logits of the seven named
     points' heatmaps for it (1, 7, heat, heat), for the test that the numpy forward equals
     it."""
     import torch
-    x, _ = epoch_inputs(grey[:1], np.zeros((1, 68, 2)), rng, augmented=0.0)
+    x, _ = epoch_inputs(grey[:1], np.zeros((1, 68, 2)), rng, augmented=0.0, side=side)
     with torch.no_grad():
         y = net(torch.from_numpy(x[:, None])).numpy()[:, list(NAMED)]
     return x, y
 
 
 def save(net, out_dir, grey, seed, epochs, history, seconds, command, channels, up, faces,
-         log=print):
-    """Write heatmap.npz/.json of a torch network to ``out_dir``."""
+         log=print, side=INPUT):
+    """Write heatmap.npz/.json of a torch network (input ``side`` px) to ``out_dir``."""
     arrays = arrays_of(net)
-    cx, cy = check_arrays(net, grey, np.random.default_rng(seed + 1))
+    cx, cy = check_arrays(net, grey, np.random.default_rng(seed + 1), side)
     arrays.update(check_inputs=cx, check_outputs=cy)
     pts, _ = soft_argmax(cy)
     meta = {
@@ -206,8 +210,8 @@ def save(net, out_dir, grey, seed, epochs, history, seconds, command, channels, 
         "command": command,
         "package": "PyTorch (CPU) for training only, in its own venv; run time is numpy",
         "convention": "ibug68-300w",
-        "network": {"input": INPUT, "crop": CROP, "channels": list(channels), "up": up,
-                    "points": 68, "order": "iBUG 68", "heat": INPUT // 2 ** (len(channels) - 1 - up),
+        "network": {"input": side, "crop": CROP, "channels": list(channels), "up": up,
+                    "points": 68, "order": "iBUG 68", "heat": side // 2 ** (len(channels) - 1 - up),
                     "read": "soft-argmax over each heatmap's cells"},
         "training": {"epochs": epochs, "seed": seed, "augmented_share": AUGMENTED,
                      "named_weight": NAMED_WEIGHT, "heat_weight": HEAT_WEIGHT,
@@ -223,10 +227,15 @@ def save(net, out_dir, grey, seed, epochs, history, seconds, command, channels, 
     return npz
 
 
-def train(out_dir=WEIGHTS_DIR, epochs=24, seed=0, log=print, every=0, quick=False):
+def train(out_dir=WEIGHTS_DIR, epochs=24, seed=0, log=print, every=0, quick=False, side=INPUT,
+          up=UP):
     """Train and save heatmap.npz/.json to ``out_dir`` (with ``every``, also the network after
-    every ``every``-th epoch to out_dir/epochN); ``quick``: a tiny network on 12 faces, one
-    epoch."""
+    every ``every``-th epoch to out_dir/epochN); ``side``: the input side, px; ``up``: the
+    decoder's up stages; ``quick``: a tiny network on 12 faces, one epoch."""
+    if side % 2 ** (len(CHANNELS) - 1) or side < 2 ** len(CHANNELS) or not 0 <= up < len(CHANNELS):
+        raise ValueError(f"--input is a multiple of {2 ** (len(CHANNELS) - 1)} from "
+                         f"{2 ** len(CHANNELS)} and --up from 0 to {len(CHANNELS) - 1}; got "
+                         f"{side} and {up}.")
     from pathlib import Path
     from ..landmarks.points import IBUG68_MIRROR
     from .cnn import fit_records, training_crops
@@ -238,17 +247,19 @@ def train(out_dir=WEIGHTS_DIR, epochs=24, seed=0, log=print, every=0, quick=Fals
     grey, points = training_crops(records, seed, "/tmp/likeness_heatmap_crops", range(68),
                                   IBUG68_MIRROR)
     log(f"{len(grey)} training crops (calibration people left out), {time.time() - t0:.0f} s")
-    command = COMMAND + f" --epochs {epochs} --seed {seed}" + (" --quick" if quick else "")
+    command = (COMMAND + f" --epochs {epochs} --seed {seed}"
+               + (f" --input {side}" if side != INPUT else "") + (f" --up {up}" if up != UP else "")
+               + (" --quick" if quick else ""))
 
     def checkpoint(net, epoch, history):
         if every and epoch % every == 0 and epoch < epochs:
             save(net, Path(out_dir) / f"epoch{epoch}", grey, seed, epoch, history,
-                 time.time() - t0, command + f" (after epoch {epoch})", channels, UP,
-                 len(records), log)
-    net, history = train_network(grey, points, epochs, seed, channels, UP, log=log,
-                                 checkpoint=checkpoint)
+                 time.time() - t0, command + f" (after epoch {epoch})", channels, up,
+                 len(records), log, side)
+    net, history = train_network(grey, points, epochs, seed, channels, up, log=log,
+                                 checkpoint=checkpoint, side=side)
     return save(net, out_dir, grey, seed, epochs, history, time.time() - t0, command,
-                channels, UP, len(records), log)
+                channels, up, len(records), log, side)
 
 
 def main(argv=None):
@@ -257,12 +268,17 @@ def main(argv=None):
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--checkpoints", type=int, default=0, metavar="K",
                     help="also save the network every K epochs under --out/epochN")
+    ap.add_argument("--input", type=int, default=INPUT, metavar="N",
+                    help="the network's input side, px (default %(default)s)")
+    ap.add_argument("--up", type=int, default=UP, metavar="U",
+                    help="the decoder's up stages (default %(default)s: heatmaps of N / 2 cells)")
     ap.add_argument("--quick", action="store_true",
                     help="a tiny network on 12 faces for one epoch (a check that it runs)")
     ap.add_argument("--out", default=str(WEIGHTS_DIR), help="weights directory")
     args = ap.parse_args(argv)
     log = lambda s: print(s, flush=True)  # noqa: E731
-    train(args.out, args.epochs, args.seed, log, args.checkpoints, args.quick)
+    train(args.out, args.epochs, args.seed, log, args.checkpoints, args.quick, args.input,
+          args.up)
 
 
 if __name__ == "__main__":

@@ -14,7 +14,8 @@ from core.errors import InvalidInput, InvalidModelFile, MissingModelFile, Unsupp
 from core.io.storage import WEIGHTS_DIR, save_weights
 from heatmap_weights import CHANNELS, UP, meta, random_arrays
 from core.landmarks.heatmap import (CROP, INPUT, HeatmapConfig, HeatmapModel, downsampled,
-                                    forward, load_heatmap_model, locate_heatmap, soft_argmax)
+                                    forward, load_heatmap_model, locate_heatmap, normalised,
+                                    soft_argmax)
 
 @pytest.fixture
 def weights_dir(tmp_path):
@@ -124,11 +125,14 @@ def test_a_bad_weights_file_is_refused_with_a_clear_error(tmp_path):
     save_weights("heatmap", a, meta(), tmp_path / "missing")
     with pytest.raises(InvalidModelFile, match="does not hold the network"):
         load_heatmap_model(str(tmp_path / "missing"))
-    m = meta()
-    m["network"]["input"] = 64
-    save_weights("heatmap", random_arrays(), m, tmp_path / "input")
-    with pytest.raises(InvalidModelFile):
+    save_weights("heatmap", random_arrays(), meta(side=84), tmp_path / "input")
+    with pytest.raises(InvalidModelFile):                   # 84 does not halve three times
         load_heatmap_model(str(tmp_path / "input"))
+    m = meta(side=96)
+    m["network"]["heat"] = 40                               # 96 px gives 48 cells
+    save_weights("heatmap", random_arrays(), m, tmp_path / "heat")
+    with pytest.raises(InvalidModelFile):
+        load_heatmap_model(str(tmp_path / "heat"))
     save_weights("heatmap", random_arrays(), {**meta(), "format_version": 9}, tmp_path / "v9")
     with pytest.raises(UnsupportedVersion, match="versions \\[1\\]"):
         load_heatmap_model(str(tmp_path / "v9"))
@@ -147,6 +151,79 @@ def test_config_checks_its_fields():
         HeatmapConfig(points=6)
     with pytest.raises(InvalidInput):
         HeatmapConfig(enabled=1)
+    assert HeatmapConfig().window == 0               # the whole map by default
+    for bad in (1, 4, -3, 5.0, True):
+        with pytest.raises(InvalidInput, match="window"):
+            HeatmapConfig(window=bad)
+    assert HeatmapConfig(window=7).window == 7
+
+
+#: Session 23's code (commit 54b56ed) on the random file of ``heatmap_weights`` at 80 px, a
+#: seeded random crop: the seven named points and their spreads (crop px), with
+#: OMP_NUM_THREADS=1 (other thread counts sum the float32 products in another order: 4e-4 px).
+SESSION23_POINTS = [[134.71962295390628, 55.753785034702645], [88.47695037409706, 22.015999831779492],
+                    [70.42404681501114, 54.57916310649172], [83.1552939587421, 61.380212738771704],
+                    [77.06769653386337, 60.08882292668965], [96.6265757139904, 26.654098946488624],
+                    [86.20845720899094, 65.05449360481425]]
+SESSION23_SPREAD = [41.23863252804054, 3.4455710933238866, 1.9007347017052725, 24.791302583270678,
+                    2.5791286513244223, 19.986120053096872, 4.557891706952132]
+
+
+def test_an_80_px_file_reads_as_session_23s_code_read_it(tmp_path):
+    """The input side is the file's (``network.input``); an 80 px file, or one whose json
+    names no input, gives the points session 23's code gave (80 px a module constant)."""
+    named = [36, 39, 42, 45, 48, 54, 30]
+    g = np.random.default_rng(7).uniform(0, 255, (CROP, CROP)).astype(np.float32)
+    m = meta()
+    del m["network"]["input"]
+    for d, mt in (("with", meta()), ("without", m)):
+        save_weights("heatmap", random_arrays(), mt, tmp_path / d)
+        load_heatmap_model.cache_clear()
+        model = load_heatmap_model(str(tmp_path / d))
+        assert (model.input_side, model.heat) == (80, 40)
+        r = locate_heatmap(g, model)
+        assert np.allclose(r.points[named], SESSION23_POINTS, rtol=0, atol=1e-3)
+        assert np.allclose(r.spread[named], SESSION23_SPREAD, rtol=0, atol=1e-3)
+
+
+def test_a_112_px_file_reads_its_input_at_112_px(tmp_path):
+    save_weights("heatmap", random_arrays(), meta(side=112), tmp_path)
+    load_heatmap_model.cache_clear()
+    model = load_heatmap_model(str(tmp_path))
+    assert (model.input_side, model.heat) == (112, 56)
+    x = np.random.default_rng(8).normal(size=(1, 112, 112)).astype(np.float32)
+    got = forward(model, x)
+    want = slow_forward(random_arrays(), CHANNELS, UP, x[0])
+    assert got.shape == (1, 68, 56, 56)
+    assert np.allclose(got[0], want, rtol=1e-4, atol=1e-3 * np.abs(want).max())
+    g = np.random.default_rng(9).uniform(0, 255, (CROP, CROP)).astype(np.float32)
+    want_pts, _ = soft_argmax(forward(model, normalised(downsampled(g, 112))))
+    assert np.allclose(locate_heatmap(g, model, mirror=False).points, want_pts[0])
+
+
+def test_the_local_read_is_the_soft_argmax_over_the_window_around_the_peak():
+    """A hand-made heatmap: a peak at row 10, column 30 with a shoulder beside it, and a
+    lower, wide bump far away that pulls the whole-map read off; the local read (W x W
+    cells about the highest cell) keeps only the peak's neighbourhood, cut at the map's edge."""
+    h = w = 40
+    cell = CROP / w
+    z = np.full((1, 2, h, w), -20.0)
+    z[0, 0, 10, 30] = 5.0
+    z[0, 0, 10, 31] = 4.0                          # the shoulder, inside a 3x3 window
+    z[0, 0, 30:36, 2:8] = 2.0                      # 36 cells of a far bump
+    z[0, 1, 0, 1] = 5.0                            # a peak at the map's top edge
+    z[0, 1, 1, 1] = 5.0
+    whole, _ = soft_argmax(z)
+    local, spread = soft_argmax(z, window=3)
+    centre = lambda v: (v + 0.5) * cell - 0.5      # noqa: E731
+    e = np.exp([5.0, 4.0]) / np.exp([5.0, 4.0]).sum()
+    assert np.allclose(local[0, 0], [e[0] * centre(30) + e[1] * centre(31), centre(10)])
+    assert np.allclose(spread[0, 0], np.sqrt(e[0] * e[1]) * cell)
+    assert whole[0, 0, 1] > centre(10) + 20       # the far bump pulls the whole-map read down
+    assert np.allclose(local[0, 1], [centre(1), (centre(0) + centre(1)) / 2])  # cut at the edge
+    wide, _ = soft_argmax(z, window=79)           # a window as big as the map: the whole map
+    assert np.allclose(wide, whole)
+    assert np.allclose(soft_argmax(z, window=0)[0], whole)
 
 
 def test_refined_by_heatmap_moves_the_named_points_by_the_blend(weights_dir):

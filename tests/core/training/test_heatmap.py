@@ -44,3 +44,22 @@ def test_the_network_is_the_run_times_layout():
     with torch.no_grad():
         want = net(torch.from_numpy(x[:, None])).numpy()
     assert np.allclose(forward(as_model(net), x), want, atol=1e-5)
+
+
+def test_the_input_side_is_a_flag_the_file_and_its_command_keep(tmp_path):
+    from core.io.storage import load_weights
+    from core.landmarks.heatmap import forward, load_heatmap_model, locate_heatmap
+    from core.training.heatmap import NAMED, main
+    main(["--quick", "--input", "96", "--up", "3", "--out", str(tmp_path)])
+    a, meta = load_weights("heatmap", {1}, tmp_path)
+    assert (meta["network"]["input"], meta["network"]["heat"]) == (96, 96)
+    assert "--input 96 --up 3" in meta["command"]
+    assert a["check_inputs"].shape == (1, 96, 96) and a["check_outputs"].shape == (1, 7, 96, 96)
+    load_heatmap_model.cache_clear()
+    model = load_heatmap_model(str(tmp_path))
+    assert (model.input_side, model.heat) == (96, 96)
+    got = forward(model, a["check_inputs"])[:, list(NAMED)]
+    assert np.allclose(got, a["check_outputs"], atol=1e-4 * np.abs(a["check_outputs"]).max() + 1e-6)
+    assert np.isfinite(locate_heatmap(np.full((200, 200), 128.0), model, window=5).points).all()
+    with pytest.raises(ValueError, match="multiple of 8"):
+        main(["--quick", "--input", "100", "--out", str(tmp_path / "bad")])
