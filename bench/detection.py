@@ -27,6 +27,9 @@ Prints one table (ours vs ``haarcascade_frontalface_alt2``, both single-threaded
   (``DetectionConfig.second_look``, ``--second-look P``, 0: none: where the Haar path finds
   no face, the HOG path's best face of p >= P); for a 19x19 patch the Haar column's verdict,
   else the HOG column's at P; the Haar columns themselves without it;
+- ``--hog-second-look`` gives the HOG columns the numpy cascade's second look (where the HOG
+  path finds no face of ``DetectionConfig.second_look``, ``second_look_after`` "hog"; its
+  video config too); for a 19x19 patch the HOG column's verdict, else the cascade's at P;
 - ``--set NAME=VALUE`` sets a ``core.detection.hog_proposals`` constant for the run (the
   HOG path's variants, e.g. ``--set HOG_INNER=None``);
 - ``--context`` turns the HOG path's context stage on for the run (``hog_proposals.HOG_CONTEXT
@@ -74,6 +77,9 @@ from core.training.face_boxes import box_holds  # noqa: E402
 from core.training.hog_lone import face_free as face_free_crop  # noqa: E402
 from roll import SIX, holds, turn  # noqa: E402  (bench/roll.py)
 
+#: The second look's stage as the column names say it.
+LOOK_NAMES = {"hog": "HOG", "cascade": "cascade"}
+
 CORNER_NAMES = ("right_eye_outer", "right_eye_inner", "left_eye_inner", "left_eye_outer",
                 "mouth_right", "mouth_left")
 
@@ -98,11 +104,13 @@ class Ours:
         self.config = config
         self.video_config = video_config
         self.stage = self.det.proposals(config)
+        #: the stage of the second look (DetectionConfig.second_look_after), or None
+        self.second = self.det.second_look_stage(config)
         self.name = {"haar": "ours: Haar boxes + SVM", "hog": "ours: numpy HOG + SVM",
                      "cascade": "ours: numpy SVM cascade"}[self.stage] + (
             "" if config.roll_angles or config.mirror else ", image only") + (
-            f", HOG second look {config.second_look:g}" if config.second_look is not None
-            and self.stage == "haar" else "")
+            f", {LOOK_NAMES[self.second]} second look {config.second_look:g}"
+            if self.second else "")
 
     def detections(self, image):
         return self.det.detect(image, self.config)
@@ -112,17 +120,19 @@ class Ours:
                                                self.config)]
 
     def patch_scores(self, patches):
+        if self.second:
+            # the first path's verdict, else the second look's stage's at its threshold (a
+            # patch the first path calls a face of p >= second_look is a face for both)
+            first = dataclasses.replace(self.config, second_look=None)
+            s, face = Ours(first, self.video_config, det=self.det).patch_scores(patches)
+            look = dataclasses.replace(first, proposals=self.second,
+                                       threshold=self.config.second_look)
+            _, second = Ours(look, self.video_config, det=self.det).patch_scores(patches)
+            return s, face | second
         x = normalise_windows(patches)
         full = self.det.final_decision(x)
         if self.stage == "hog":
             return self._hog_patch_scores(patches, x, full)
-        if self.config.second_look is not None and self.stage == "haar":
-            # the Haar path's verdict, else the HOG path's at the second look's threshold
-            first = dataclasses.replace(self.config, second_look=None)
-            s, face = Ours(first, self.video_config, det=self.det).patch_scores(patches)
-            hog = dataclasses.replace(first, proposals="hog", threshold=self.config.second_look)
-            _, second = Ours(hog, self.video_config, det=self.det).patch_scores(patches)
-            return s, face | second
         # The cascade's verdict on the patch as one window.
         lin = np.ones(len(x), bool)
         for w, bb, t in zip(self.det.linear_w_.reshape(len(self.det.linear_w_), -1),
@@ -230,7 +240,8 @@ def median_time(fn, runs):
     return float(np.median(times))
 
 
-def interleaved(weights, sizes, frames, runs, second_look=None, context=False):
+def interleaved(weights, sizes, frames, runs, second_look=None, context=False,
+                hog_second_look=False):
     """Back-to-back times (``--interleaved``): the Haar path, then the HOG path of the shipped
     weights and of each extra weights directory, in turn (every other run in the reverse
     order), ``runs`` times; each turn times
@@ -238,7 +249,11 @@ def interleaved(weights, sizes, frames, runs, second_look=None, context=False):
     With ``second_look`` P also the Haar path with the HOG second look at P (the default
     path), which differs from the Haar path only on a picture without a Haar face.
     With ``context`` also the HOG path with the context stage on (``HOG_CONTEXT = True``
-    for its turns only).  Prints the median of each and the load average."""
+    for its turns only).  With ``hog_second_look`` also the HOG path with the numpy
+    cascade's second look (``second_look_after`` "hog", at ``DetectionConfig.second_look``),
+    which differs from the HOG path only on a picture without a HOG face of that
+    probability.  Prints the median of each and the load average."""
+    from dataclasses import replace
     from core.detection import hog_proposals
     from core.detection.detection import Detector
     from core.detection.scoring import READ_VERSIONS
@@ -249,12 +264,18 @@ def interleaved(weights, sizes, frames, runs, second_look=None, context=False):
         paths.insert(1, (f"Haar + second look {second_look:g}", None, "haar"))
     if context:
         paths.insert(paths.index(("HOG", None, "hog")) + 1, ("HOG + context", None, "hog"))
+    if hog_second_look:
+        paths.insert(paths.index(("HOG", None, "hog")) + 1,
+                     ("HOG + cascade second look", None, "hog"))
     dets = []
     for name, directory, proposals in paths:
         kwargs = {"directory": directory} if directory else {}
         arrays, meta = load_weights("detector", set(READ_VERSIONS), **kwargs)
         config = DetectionConfig(proposals=proposals, second_look=second_look
                                  if name.startswith("Haar + second look") else None)
+        if name == "HOG + cascade second look":
+            config = replace(config, second_look=DetectionConfig().second_look,
+                             second_look_after=("haar", "hog"))
         dets.append((name, Detector(arrays, meta), config,
                      VideoConfig().frame_detection(config)))
     times = {name: {key: [] for key in ["frame", *sizes]} for name, *_ in dets}
@@ -319,6 +340,10 @@ def main(argv=None):
                     help="the column of the Haar path with the HOG second look at P "
                          "(DetectionConfig.second_look; default its default, "
                          f"{DetectionConfig().second_look}; 0: no such column)")
+    ap.add_argument("--hog-second-look", action="store_true",
+                    help="the HOG columns with the numpy cascade's second look where the HOG "
+                         "path finds no face of DetectionConfig.second_look "
+                         "(second_look_after \"hog\")")
     ap.add_argument("--context", action="store_true",
                     help="the HOG path's context stage on (HOG_CONTEXT = True; with "
                          "--interleaved one more path)")
@@ -350,14 +375,18 @@ def main(argv=None):
     # the Haar columns without the second look (the HOG path's: its own column)
     haar = DetectionConfig(proposals="haar", second_look=None)
     hog = DetectionConfig(proposals="hog")
+    hog_video = dataclasses.replace(video_config, proposals="hog")
+    if args.hog_second_look:
+        hog = dataclasses.replace(hog, second_look_after=("haar", "hog"))
+        hog_video = dataclasses.replace(hog_video, second_look=hog.second_look,
+                                        second_look_after=hog.second_look_after)
     w = args.weights
     if w:
         print(f"detector weights: {w}")
     methods = [Ours(haar, dataclasses.replace(video_config, proposals="haar"), w),
                Ours(dataclasses.replace(haar, **image_only), video_config, w),
-               Ours(hog, dataclasses.replace(video_config, proposals="hog"), w),
-               Ours(dataclasses.replace(hog, **image_only),
-                    dataclasses.replace(video_config, proposals="hog"), w),
+               Ours(hog, hog_video, w),
+               Ours(dataclasses.replace(hog, **image_only), hog_video, w),
                Ours(DetectionConfig(proposals="cascade"),
                     dataclasses.replace(video_config, proposals="cascade"), w),
                Haar(config, video_config)]
@@ -404,7 +433,8 @@ def main(argv=None):
         # finds a weak wrong box in both, so the second look does not run on them)
         for w, h in ((640, 480), (1920, 1080)):
             sizes[f"{w}x{h} (face-free, tiled crops)"] = tiled(free, w, h)
-        interleaved(args.interleaved, sizes, frames, args.runs, args.second_look, args.context)
+        interleaved(args.interleaved, sizes, frames, args.runs, args.second_look, args.context,
+                    args.hog_second_look)
         return
 
     rows = {}

@@ -23,7 +23,8 @@ best frame of a video.  The detector is three layers, one module each:
 Deviations from the paper: we train our own detector (CBCL + faces68 + mined hard
 negatives) instead of the Matlab library, the confidence is a calibrated probability rather
 than the raw SVM output, and by default the candidates come from a Haar cascade (where it
-finds no face at all, the HOG path takes a second look: ``DetectionConfig.second_look``).
+finds no face at all, the HOG path takes a second look: ``DetectionConfig.second_look``; an
+option gives the HOG path one by the numpy cascade, ``second_look_after``).
 
 Coordinates: original image pixels, x right, y down, origin top-left, pixel centres at
 integer coordinates; a box (x, y, w, h) spans [x, x + w) x [y, y + h).
@@ -45,10 +46,16 @@ from ..io.imageops import to_grey
 from ..io.storage import load_weights
 
 __all__ = ["Detection", "DetectionConfig", "Detector", "detect_faces", "best_face", "crop_face",
-           "load_detector", "PROPOSALS"]
+           "load_detector", "PROPOSALS", "SECOND_LOOKS"]
 
 #: The proposal stages DetectionConfig.proposals names.
 PROPOSALS = ("auto", "haar", "cascade", "hog")
+
+#: The second look (``DetectionConfig.second_look``): after which proposal stage (the key),
+#: which stage looks second, and when: "no face" where the first look found no face at all
+#: (none of ``threshold``), "no confident face" where it found none of ``second_look``.
+#: ``DetectionConfig.second_look_after`` names the keys that take it.
+SECOND_LOOKS = {"haar": ("hog", "no face"), "hog": ("cascade", "no confident face")}
 
 
 @dataclass(frozen=True)
@@ -105,13 +112,21 @@ class DetectionConfig:
       the same image, and its most probable face is returned alone if its probability is
       at least this.  The Haar cascade misses faces turned far from the camera that the
       HOG pose filters find; the HOG search runs only where the first look found nothing
-      (a face-free photo pays for it).  Other proposal stages ignore it.  0.7: the 0.05
-      step above the most probable HOG face of any face-free crop of the faces68 training
-      and calibration people's photos (0.652; docs/detection.md, session 17).
+      (a face-free photo pays for it).  0.7: the 0.05 step above the most probable HOG
+      face of any face-free crop of the faces68 training and calibration people's photos
+      (0.652; docs/detection.md, session 17).
+    second_look_after: the proposal stages whose search takes the second look (keys of
+      ``SECOND_LOOKS``; the stage ``proposals`` resolves to must be among them): "haar" as
+      above; "hog": where the HOG path finds no face of ``second_look`` (in the image or
+      its copies), the numpy cascade (proposals "cascade") searches the same image, and
+      its most probable face, if at least that probable, is added to the HOG faces (one
+      face per place, so it comes first).  The HOG filters propose no box for some
+      turned faces the cascade's windows score (docs/detection.md, session 24).  Stages
+      not named, and "cascade", take no second look; a second look takes none itself.
     second_look_copies: the second look also searches the mirror image and turned copies
       the config asks for (False: the image as it is: on the calibration side's face-free
-      crops its false faces reach lower probabilities, 0.65 against 0.94, and it costs a
-      tenth; docs/detection.md, session 17).
+      crops the HOG path's false faces reach lower probabilities, 0.65 against 0.94, and
+      it costs a tenth; docs/detection.md, session 17).
     """
 
     min_face: float = 24.0
@@ -127,6 +142,7 @@ class DetectionConfig:
     copies_below: float = 0.9
     copies_threshold: float = 0.5
     second_look: float = 0.7
+    second_look_after: tuple = ("haar",)
     second_look_copies: bool = False
 
     def __post_init__(self):
@@ -159,6 +175,11 @@ class DetectionConfig:
         if not (self.second_look is None or 0.0 < self.second_look <= 1.0):
             raise InvalidInput("second_look is None (off) or a probability in (0, 1]; got "
                                f"{self.second_look}.")
+        if not (isinstance(self.second_look_after, tuple)
+                and set(self.second_look_after) <= set(SECOND_LOOKS)):
+            raise InvalidInput("second_look_after is a tuple of the stages that take a second "
+                               f"look, among {tuple(SECOND_LOOKS)}; got "
+                               f"{self.second_look_after!r}.")
 
 
 @dataclass(frozen=True)
@@ -197,12 +218,25 @@ class Detector(HogScanner):
         found = self._look(grey, config, frame)
         if self.proposals(config) == "hog":     # the HOG path's own faces, not the second look
             found = hog_context.lone_better(found, grey, hog_proposals.HOG_LONE)
-        if not found and config.second_look is not None and self.hog_rule_ is not None \
-                and self.proposals(config) == "haar":
-            hog = replace(config, proposals="hog") if config.second_look_copies else \
-                replace(config, proposals="hog", roll_angles=(), mirror=False)
-            found = [d for d in self._look(grey, hog, frame)[:1] if d.score >= config.second_look]
+        second = self.second_look_stage(config)
+        if second is not None and (not found or SECOND_LOOKS[self.proposals(config)][1] ==
+                                   "no confident face" and found[0].score < config.second_look):
+            look = replace(config, proposals=second, second_look_after=())
+            if not config.second_look_copies:
+                look = replace(look, roll_angles=(), mirror=False)
+            best = [d for d in self._look(grey, look, frame)[:1] if d.score >= config.second_look]
+            found = _one_per_face(found + best, config.overlap) if best else found
         return found[:config.max_faces] if config.max_faces else found
+
+    def second_look_stage(self, config):
+        """The proposal stage that takes the second look after ``config``'s
+        (``SECOND_LOOKS``), or None: no second look (``second_look`` None, the stage not in
+        ``second_look_after``, or weights without the second stage)."""
+        stage = self.proposals(config)
+        if config.second_look is None or stage not in config.second_look_after:
+            return None
+        second = SECOND_LOOKS[stage][0]
+        return None if second == "hog" and self.hog_rule_ is None else second
 
     def _look(self, grey, config, frame):
         """The faces of ``grey`` by ``config``'s proposal stage, best first: the image as it

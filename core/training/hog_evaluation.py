@@ -25,7 +25,9 @@ the calibration photos, one annotated face each, cannot show (``--feather F``: t
 blended in, :func:`paste_weight`, instead of pasted with a hard edge).  The HOG path's context
 stage is set as the other constants: on by default since session 19, ``--set
 HOG_CONTEXT=None`` off; so is the convolutional verifier (session 21), ``--set HOG_CNN=None``
-off (``--cnn DIR``: a candidate's file from DIR).
+off (``--cnn DIR``: a candidate's file from DIR).  ``--hog-second-look`` gives the HOG path
+the numpy cascade's second look where it finds no face of ``DetectionConfig.second_look``
+(``second_look_after=("haar", "hog")``; session 24).
 """
 
 import argparse
@@ -351,6 +353,9 @@ def main(argv=None):
     ap.add_argument("--feather", type=float, default=0.0,
                     help="the composites' blended edge (paste_weight; 0: a hard paste, as "
                          "session 18's check)")
+    ap.add_argument("--hog-second-look", action="store_true",
+                    help="the HOG path's second look by the numpy cascade where it finds no "
+                         "face of DetectionConfig.second_look (second_look_after \"hog\")")
     ap.add_argument("--misses", action="store_true", help="list the faces missed at p >= 0.1")
     ap.add_argument("--quick", action="store_true", help="the first 60 calibration faces")
     ap.add_argument("--json", default=None, help="also write the figures to this file")
@@ -387,6 +392,8 @@ def main(argv=None):
         if args.weights else load_detector()
     config = DetectionConfig(proposals="hog") if args.copies or args.roll else \
         DetectionConfig(proposals="hog", roll_angles=(), mirror=False)
+    if args.hog_second_look:
+        config = replace(config, second_look_after=("haar", "hog"))
     if args.composites:
         pictures = composites(faces, args.composites, args.seed, feather=args.feather)
         t0 = time.process_time()
@@ -395,7 +402,9 @@ def main(argv=None):
         log(f"{len(pictures)} composites of {args.composites} tries (seed {args.seed}"
             f"{f', feather {args.feather:g}' if args.feather else ''}), "
             f"settings {dict(args.set) or 'as shipped'}"
-            f"{', copies' if args.copies else ''}, {time.process_time() - t0:.1f} s CPU")
+            f"{', copies' if args.copies else ''}"
+            f"{', the cascade second look' if args.hog_second_look else ''}, "
+            f"{time.process_time() - t0:.1f} s CPU")
         for t, f in figures.items():
             print(f"p >= {t}: small face found {100 * f['small_found']:.2f}%  big face "
                   f"{100 * f['big_found']:.2f}%  wrong boxes a picture "
@@ -404,6 +413,7 @@ def main(argv=None):
             with open(args.json, "w") as f:
                 json.dump({"composites": len(pictures), "tries": args.composites,
                            "seed": args.seed, "feather": args.feather, "copies": args.copies,
+                           "hog_second_look": args.hog_second_look,
                            "settings": {k: repr(v) for k, v in args.set},
                            "figures": figures}, f, indent=1)
         return 0
@@ -417,6 +427,7 @@ def main(argv=None):
     figures = summary(per_face)
     log(f"{len(faces)} calibration faces" + (f" turned +-{args.roll:g} deg" if args.roll else "")
         + f", settings {settings or 'as shipped'}"
+        + (", the cascade's second look" if args.hog_second_look else "")
         + (f", copies threshold {args.copies_threshold:g}"
            if args.copies_threshold is not None else "") + ", "
         f"{seconds:.1f} s CPU")
@@ -432,6 +443,7 @@ def main(argv=None):
     if args.json:
         with open(args.json, "w") as f:
             json.dump({"settings": {k: repr(v) for k, v in settings.items()}, "roll": args.roll,
+                       "hog_second_look": args.hog_second_look,
                        "copies_threshold": config.copies_threshold,
                        "faces": len(faces), "cpu_seconds": round(seconds, 1),
                        "figures": figures}, f, indent=1)

@@ -4,7 +4,9 @@ directory other than core/weights), and the shipped one without it; its turned-a
 faces68 face and large for a turned one; the column of the default path with the HOG
 second look: named by its threshold, and on 19x19 patches the Haar column's verdict or else
 the HOG column's at that threshold; the face-free pictures tiled from crops; ``--context``
-with ``--interleaved``: one more HOG path with the context stage on, off for the others."""
+with ``--interleaved``: one more HOG path with the context stage on, off for the others; the
+HOG column with the cascade's second look (``--hog-second-look``): named by its threshold, and
+on 19x19 patches the HOG column's verdict or else the cascade column's at that threshold."""
 
 import os
 import shutil
@@ -81,6 +83,29 @@ def test_the_second_look_column_is_the_haar_verdict_or_the_hog_one(patches):
         added[p] = int((face & ~face0).sum())
     # the HOG verdict adds faces the Haar verdict rejects (so the test can fail), fewer at 0.7
     assert added[0.1] > 0 and added[0.7] <= added[0.1]
+
+
+def test_the_hog_column_with_the_cascade_look_is_the_hog_verdict_or_the_cascade_one():
+    from core.training.datasets import cbcl19
+    # every cbcl19 test face: the cascade accepts few of them (a handful at p >= 0.01)
+    patches = cbcl19()["test_faces"]
+    hog = bench.DetectionConfig(proposals="hog", second_look=None)
+    plain = bench.Ours(hog, hog)
+    assert plain.second is None and "second look" not in plain.name
+    added = {}
+    for p in (0.01, 0.7):
+        look = bench.Ours(replace(hog, second_look=p, second_look_after=("haar", "hog")), hog,
+                          det=plain.det)
+        assert look.second == "cascade" and look.name.endswith(f"cascade second look {p:g}")
+        s, face = look.patch_scores(patches)
+        s0, face0 = plain.patch_scores(patches)
+        _, cascade = bench.Ours(replace(hog, proposals="cascade", threshold=p), hog,
+                                det=plain.det).patch_scores(patches)
+        np.testing.assert_array_equal(s, s0)
+        np.testing.assert_array_equal(face, face0 | cascade)
+        added[p] = int((face & ~face0).sum())
+    # the cascade's verdict adds faces the HOG verdict rejects (so the test can fail)
+    assert added[0.01] > 0 and added[0.7] <= added[0.01]
 
 
 def test_the_face_free_picture_is_tiled_from_the_crops():
