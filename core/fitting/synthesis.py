@@ -331,6 +331,8 @@ def fit_synthesis(pixels, start, points, point_vertices, model, config=Synthesis
         current = _total(blocks, prior)
         if level is finest and term == config.image_term and current < best_cost:      # the total cost E of st
             best, best_cost, best_fixed = st, current, fixed
+        if config.expressions_lips_cm > 0 and term == "colour" and free is not appearance:
+            blocks = _expressions_out(problem, blocks, fixed)
         H, g = _normal_equations(problem, st, blocks)
         if free is not None:                       # the others held: their rows out
             keep = np.zeros(len(g), bool)
@@ -364,6 +366,26 @@ def fit_synthesis(pixels, start, points, point_vertices, model, config=Synthesis
                         float(best_cost), done, accepted, rms, fixed["samples"],
                         fixed["outline"], albedo, float(problem.image_sigma),
                         float(problem.image_weight), residuals)
+
+
+def _expressions_out(problem, blocks, fixed):
+    """The blocks with the colour term's rows of the samples within
+    ``config.expressions_lips_cm`` of the lips' points (iBUG 48-67, mean face) taken off the
+    expression weights' columns: those samples do not move the expressions in the step (the
+    total cost still measures them)."""
+    from .synthesis_band import near_points
+    last = blocks[-1]
+    if len(last) != 4 or last[2] is None:          # no colour block this iteration
+        return blocks
+    near = near_points(problem.model, fixed["samples"], range(48, 68),
+                       problem.config.expressions_lips_cm)
+    if not near.any():
+        return blocks
+    o = problem.offsets
+    Jm = last[2].copy()
+    rows = np.repeat(near, 3)                      # the residual's three channels per sample
+    Jm[np.ix_(rows, np.arange(o[1], o[2]))] = 0.0
+    return blocks[:-1] + [(last[0], last[1], Jm, last[3])]
 
 
 def _own_occlusion(problem, st):

@@ -94,6 +94,11 @@ class SynthesisConfig:
     the shape's iterations hold at the start's weights (the others refined as
     ``shape_expressions`` says; e.g. the jaw's, ("jawOpen", "jawLeft", "jawRight"), which
     move the chin);
+    expressions_lips_cm: the colour term's samples within this many cm of the lips' points
+    (iBUG 48-67, mean face; a large value: all of them) do not move the expression weights:
+    their rows of the shape's Gauss-Newton step have no expression columns, so the weights
+    follow the points, the priors and the rest of the skin (an inexact step: the total cost
+    still measures those samples, and a step that raises it is refused; 0: none);
     outline_match: the outline points' model vertices, "contour" (the current occluding
     contour's, matched each iteration, ``core.fitting.outline``) or "fixed" (the model's
     fixed outline vertices, as the default point fit has them,
@@ -161,6 +166,7 @@ class SynthesisConfig:
     nose_cm: float = 0.0
     lips_cm: float = 0.0
     held_expressions: tuple = ()
+    expressions_lips_cm: float = 0.0
     outline_match: str = "contour"
     pose_held: str = "none"
     pose_sd_deg: float = 0.0
@@ -234,8 +240,9 @@ class SynthesisConfig:
             fail("held_expressions is a tuple of expression names", self.held_expressions)
         if self.pose_held not in ("none", "rotation", "camera"):
             fail('pose_held is "none", "rotation" or "camera"', self.pose_held)
-        for name in ("jaw_band_cm", "nose_cm", "lips_cm", "pose_sd_deg", "identity_anchor_sd",
-                     "nose_anchor_sd", "jaw_anchor_sd", "image_trust_sigma"):
+        for name in ("jaw_band_cm", "nose_cm", "lips_cm", "expressions_lips_cm", "pose_sd_deg",
+                     "identity_anchor_sd", "nose_anchor_sd", "jaw_anchor_sd",
+                     "image_trust_sigma"):
             if not getattr(self, name) >= 0:
                 fail(f"{name} is >= 0 (0: off)", getattr(self, name))
         if not self.light_threshold >= 0:
