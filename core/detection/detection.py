@@ -116,13 +116,15 @@ class DetectionConfig:
       face of any face-free crop of the faces68 training and calibration people's photos
       (0.652; docs/detection.md, session 17).
     second_look_after: the proposal stages whose search takes the second look (keys of
-      ``SECOND_LOOKS``; the stage ``proposals`` resolves to must be among them): "haar" as
-      above; "hog": where the HOG path finds no face of ``second_look`` (in the image or
-      its copies), the numpy cascade (proposals "cascade") searches the same image, and
-      its most probable face, if at least that probable, is added to the HOG faces (one
-      face per place, so it comes first).  The HOG filters propose no box for some
-      turned faces the cascade's windows score (docs/detection.md, session 24).  Stages
-      not named, and "cascade", take no second look; a second look takes none itself.
+      ``SECOND_LOOKS``; a search takes it only where the stage ``proposals`` resolves to is
+      among them): "haar" as above; "hog": where the HOG path finds no face of
+      ``second_look`` (in the image or its copies), the numpy cascade (proposals
+      "cascade") searches the same image, and its most probable face, if at least that
+      probable, is added to the HOG faces (one face per place, so it comes first).  The
+      HOG filters propose no box for some turned faces the cascade's windows score; on a
+      face-free picture the cascade can also score a wrong face that probable, such as a
+      flat dark patch (docs/detection.md, session 24: an option, off).  Stages not named, and "cascade",
+      take no second look; a second look takes none itself.
     second_look_copies: the second look also searches the mirror image and turned copies
       the config asks for (False: the image as it is: on the calibration side's face-free
       crops the HOG path's false faces reach lower probabilities, 0.65 against 0.94, and
