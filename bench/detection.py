@@ -30,6 +30,9 @@ Prints one table (ours vs ``haarcascade_frontalface_alt2``, both single-threaded
 - ``--hog-second-look`` gives the HOG columns the numpy cascade's second look (where the HOG
   path finds no face of ``DetectionConfig.second_look``, ``second_look_after`` "hog"; its
   video config too); for a 19x19 patch the HOG column's verdict, else the cascade's at P;
+  ``--hog-second-look hog_below`` the HOG path's own second look there, its filter threshold
+  lowered by ``hog_proposals.SECOND_BELOW`` (``second_look_after`` "hog_below"; for a patch
+  the HOG verdict, else the HOG verdict at that lower threshold and P);
 - ``--set NAME=VALUE`` sets a ``core.detection.hog_proposals`` constant for the run (the
   HOG path's variants, e.g. ``--set HOG_INNER=None``);
 - ``--context`` turns the HOG path's context stage on for the run (``hog_proposals.HOG_CONTEXT
@@ -67,6 +70,7 @@ import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
 from core.detection import Detection, DetectionConfig, load_detector  # noqa: E402
+from core.detection.detection import HOG_LOOKS  # noqa: E402
 from core.detection.scoring import normalise_windows  # noqa: E402
 from core.detection.video import VideoConfig  # noqa: E402
 from core.io.images import read_image  # noqa: E402
@@ -78,7 +82,7 @@ from core.training.hog_lone import face_free as face_free_crop  # noqa: E402
 from roll import SIX, holds, turn  # noqa: E402  (bench/roll.py)
 
 #: The second look's stage as the column names say it.
-LOOK_NAMES = {"hog": "HOG", "cascade": "cascade"}
+LOOK_NAMES = {"hog": "HOG", "cascade": "cascade", "hog_below": "HOG below-threshold"}
 
 CORNER_NAMES = ("right_eye_outer", "right_eye_inner", "left_eye_inner", "left_eye_outer",
                 "mouth_right", "mouth_left")
@@ -125,8 +129,8 @@ class Ours:
             # patch the first path calls a face of p >= second_look is a face for both)
             first = dataclasses.replace(self.config, second_look=None)
             s, face = Ours(first, self.video_config, det=self.det).patch_scores(patches)
-            look = dataclasses.replace(first, proposals=self.second,
-                                       threshold=self.config.second_look)
+            look = dataclasses.replace(self.det.second_look_config(self.config),
+                                       second_look=None, threshold=self.config.second_look)
             _, second = Ours(look, self.video_config, det=self.det).patch_scores(patches)
             return s, face | second
         x = normalise_windows(patches)
@@ -149,7 +153,7 @@ class Ours:
         F, canvases = cbcl_negatives(patches, canvases=True)
         # the filters' responses at the anchor of the square (cbcl_negatives' blocks)
         r = (np.einsum("nabc,pabc->np", F, self.det.hog_filters_) + self.det.hog_biases_).max(1)
-        passed = r >= self.det.hog_t_
+        passed = r >= self.det.hog_t_ - self.config.hog_below
         d = np.full(len(x), -np.inf)
         d[passed] = self.det.score_windows(x[passed])
         # the re-scorer (format 5 files) on the box of that square, the canvas its world
@@ -241,7 +245,7 @@ def median_time(fn, runs):
 
 
 def interleaved(weights, sizes, frames, runs, second_look=None, context=False,
-                hog_second_look=False):
+                hog_second_look=None):
     """Back-to-back times (``--interleaved``): the Haar path, then the HOG path of the shipped
     weights and of each extra weights directory, in turn (every other run in the reverse
     order), ``runs`` times; each turn times
@@ -249,8 +253,9 @@ def interleaved(weights, sizes, frames, runs, second_look=None, context=False,
     With ``second_look`` P also the Haar path with the HOG second look at P (the default
     path), which differs from the Haar path only on a picture without a Haar face.
     With ``context`` also the HOG path with the context stage on (``HOG_CONTEXT = True``
-    for its turns only).  With ``hog_second_look`` also the HOG path with the numpy
-    cascade's second look (``second_look_after`` "hog", at ``DetectionConfig.second_look``),
+    for its turns only).  With ``hog_second_look`` ("cascade" or "hog_below") also the HOG
+    path with that second look (``second_look_after`` "hog": the numpy cascade, or
+    "hog_below": the HOG path below its filter threshold; at ``DetectionConfig.second_look``),
     which differs from the HOG path only on a picture without a HOG face of that
     probability.  Prints the median of each and the load average."""
     from dataclasses import replace
@@ -264,18 +269,18 @@ def interleaved(weights, sizes, frames, runs, second_look=None, context=False,
         paths.insert(1, (f"Haar + second look {second_look:g}", None, "haar"))
     if context:
         paths.insert(paths.index(("HOG", None, "hog")) + 1, ("HOG + context", None, "hog"))
+    look_path = f"HOG + {hog_second_look} second look"
     if hog_second_look:
-        paths.insert(paths.index(("HOG", None, "hog")) + 1,
-                     ("HOG + cascade second look", None, "hog"))
+        paths.insert(paths.index(("HOG", None, "hog")) + 1, (look_path, None, "hog"))
     dets = []
     for name, directory, proposals in paths:
         kwargs = {"directory": directory} if directory else {}
         arrays, meta = load_weights("detector", set(READ_VERSIONS), **kwargs)
         config = DetectionConfig(proposals=proposals, second_look=second_look
                                  if name.startswith("Haar + second look") else None)
-        if name == "HOG + cascade second look":
+        if hog_second_look and name == look_path:
             config = replace(config, second_look=DetectionConfig().second_look,
-                             second_look_after=("haar", "hog"))
+                             second_look_after=("haar", HOG_LOOKS[hog_second_look]))
         dets.append((name, Detector(arrays, meta), config,
                      VideoConfig().frame_detection(config)))
     times = {name: {key: [] for key in ["frame", *sizes]} for name, *_ in dets}
@@ -340,10 +345,12 @@ def main(argv=None):
                     help="the column of the Haar path with the HOG second look at P "
                          "(DetectionConfig.second_look; default its default, "
                          f"{DetectionConfig().second_look}; 0: no such column)")
-    ap.add_argument("--hog-second-look", action="store_true",
-                    help="the HOG columns with the numpy cascade's second look where the HOG "
-                         "path finds no face of DetectionConfig.second_look "
-                         "(second_look_after \"hog\")")
+    ap.add_argument("--hog-second-look", nargs="?", const="cascade", default=None,
+                    choices=tuple(HOG_LOOKS),
+                    help="the HOG columns with a second look where the HOG path finds no face "
+                         "of DetectionConfig.second_look: the numpy cascade's (the default, "
+                         "second_look_after \"hog\") or hog_below: the HOG path's own below "
+                         "its filter threshold (second_look_after \"hog_below\")")
     ap.add_argument("--context", action="store_true",
                     help="the HOG path's context stage on (HOG_CONTEXT = True; with "
                          "--interleaved one more path)")
@@ -377,7 +384,8 @@ def main(argv=None):
     hog = DetectionConfig(proposals="hog")
     hog_video = dataclasses.replace(video_config, proposals="hog")
     if args.hog_second_look:
-        hog = dataclasses.replace(hog, second_look_after=("haar", "hog"))
+        hog = dataclasses.replace(hog, second_look_after=("haar",
+                                                         HOG_LOOKS[args.hog_second_look]))
         hog_video = dataclasses.replace(hog_video, second_look=hog.second_look,
                                         second_look_after=hog.second_look_after)
     w = args.weights

@@ -24,7 +24,8 @@ Deviations from the paper: we train our own detector (CBCL + faces68 + mined har
 negatives) instead of the Matlab library, the confidence is a calibrated probability rather
 than the raw SVM output, and by default the candidates come from a Haar cascade (where it
 finds no face at all, the HOG path takes a second look: ``DetectionConfig.second_look``; an
-option gives the HOG path one by the numpy cascade, ``second_look_after``).
+option gives the HOG path one by the numpy cascade or by itself below its filter threshold,
+``second_look_after``).
 
 Coordinates: original image pixels, x right, y down, origin top-left, pixel centres at
 integer coordinates; a box (x, y, w, h) spans [x, x + w) x [y, y + h).
@@ -46,16 +47,23 @@ from ..io.imageops import to_grey
 from ..io.storage import load_weights
 
 __all__ = ["Detection", "DetectionConfig", "Detector", "detect_faces", "best_face", "crop_face",
-           "load_detector", "PROPOSALS", "SECOND_LOOKS"]
+           "load_detector", "PROPOSALS", "SECOND_LOOKS", "HOG_LOOKS"]
 
 #: The proposal stages DetectionConfig.proposals names.
 PROPOSALS = ("auto", "haar", "cascade", "hog")
 
-#: The second look (``DetectionConfig.second_look``): after which proposal stage (the key),
-#: which stage looks second, and when: "no face" where the first look found no face at all
-#: (none of ``threshold``), "no confident face" where it found none of ``second_look``.
-#: ``DetectionConfig.second_look_after`` names the keys that take it.
-SECOND_LOOKS = {"haar": ("hog", "no face"), "hog": ("cascade", "no confident face")}
+#: The second looks (``DetectionConfig.second_look``), by name (the key): after which proposal
+#: stage, which stage looks second, and when: "no face" where the first look found no face at
+#: all (none of ``threshold``), "no confident face" where it found none of ``second_look``.
+#: ``DetectionConfig.second_look_after`` names the looks taken (at most one after a stage).
+#: "hog_below" is the HOG path again with its filter threshold lowered by
+#: ``hog_proposals.SECOND_BELOW`` (``DetectionConfig.hog_below``).
+SECOND_LOOKS = {"haar": ("haar", "hog", "no face"),
+                "hog": ("hog", "cascade", "no confident face"),
+                "hog_below": ("hog", "hog_below", "no confident face")}
+#: The second looks after the HOG path by their stage (the key; the command lines'
+#: ``--hog-second-look STAGE``): the key of ``SECOND_LOOKS``.
+HOG_LOOKS = {v[1]: k for k, v in SECOND_LOOKS.items() if v[0] == "hog"}
 
 
 @dataclass(frozen=True)
@@ -115,20 +123,29 @@ class DetectionConfig:
       (a face-free photo pays for it).  0.7: the 0.05 step above the most probable HOG
       face of any face-free crop of the faces68 training and calibration people's photos
       (0.652; docs/detection.md, session 17).
-    second_look_after: the proposal stages whose search takes the second look (keys of
-      ``SECOND_LOOKS``; a search takes it only where the stage ``proposals`` resolves to is
-      among them): "haar" as above; "hog": where the HOG path finds no face of
+    second_look_after: the second looks taken (keys of ``SECOND_LOOKS``, at most one after
+      each stage; a search takes one only where the stage ``proposals`` resolves to is the
+      one it follows): "haar" as above; "hog": where the HOG path finds no face of
       ``second_look`` (in the image or its copies), the numpy cascade (proposals
       "cascade") searches the same image, and its most probable face, if at least that
       probable, is added to the HOG faces (one face per place, so it comes first).  The
       HOG filters propose no box for some turned faces the cascade's windows score; on a
       face-free picture the cascade can also score a wrong face that probable, such as a
-      flat dark patch (docs/detection.md, session 24: an option, off).  Stages not named, and "cascade",
-      take no second look; a second look takes none itself.
+      flat dark patch (docs/detection.md, session 24: an option, off).  "hog_below": where
+      the HOG path finds no face of ``second_look``, the HOG path searches the same image
+      again with its filter threshold lowered by ``hog_proposals.SECOND_BELOW`` (its
+      ``hog_below``), and its most probable face, if at least that probable, is added as
+      the cascade's is: faces whose filter response is just under the threshold, which the
+      later stages score as faces once proposed (docs/detection.md, session 24, second part:
+      an option, off).  Stages not named, and "cascade", take no second look; a second look
+      takes none itself.
     second_look_copies: the second look also searches the mirror image and turned copies
       the config asks for (False: the image as it is: on the calibration side's face-free
       crops the HOG path's false faces reach lower probabilities, 0.65 against 0.94, and
       it costs a tenth; docs/detection.md, session 17).
+    hog_below: the HOG path's filter threshold (hog_t, less ``hog_proposals.CNN_BELOW`` with
+      the verifier on) lowered by this much more for the search (>= 0; the second look
+      "hog_below" searches with ``hog_proposals.SECOND_BELOW``).
     """
 
     min_face: float = 24.0
@@ -146,6 +163,7 @@ class DetectionConfig:
     second_look: float = 0.7
     second_look_after: tuple = ("haar",)
     second_look_copies: bool = False
+    hog_below: float = 0.0
 
     def __post_init__(self):
         if self.proposals not in PROPOSALS:
@@ -179,9 +197,14 @@ class DetectionConfig:
                                f"{self.second_look}.")
         if not (isinstance(self.second_look_after, tuple)
                 and set(self.second_look_after) <= set(SECOND_LOOKS)):
-            raise InvalidInput("second_look_after is a tuple of the stages that take a second "
-                               f"look, among {tuple(SECOND_LOOKS)}; got "
-                               f"{self.second_look_after!r}.")
+            raise InvalidInput("second_look_after is a tuple of the second looks taken, among "
+                               f"{tuple(SECOND_LOOKS)}; got {self.second_look_after!r}.")
+        after = [SECOND_LOOKS[k][0] for k in self.second_look_after]
+        if len(set(after)) < len(after):
+            raise InvalidInput("second_look_after names at most one second look after each "
+                               f"stage; got {self.second_look_after!r}.")
+        if not self.hog_below >= 0.0:
+            raise InvalidInput(f"hog_below must be at least 0; got {self.hog_below}.")
 
 
 @dataclass(frozen=True)
@@ -220,25 +243,46 @@ class Detector(HogScanner):
         found = self._look(grey, config, frame)
         if self.proposals(config) == "hog":     # the HOG path's own faces, not the second look
             found = hog_context.lone_better(found, grey, hog_proposals.HOG_LONE)
-        second = self.second_look_stage(config)
-        if second is not None and (not found or SECOND_LOOKS[self.proposals(config)][1] ==
-                                   "no confident face" and found[0].score < config.second_look):
-            look = replace(config, proposals=second, second_look_after=())
-            if not config.second_look_copies:
-                look = replace(look, roll_angles=(), mirror=False)
+        name = self.second_look_name(config)
+        if name is not None and (not found or SECOND_LOOKS[name][2] == "no confident face"
+                                 and found[0].score < config.second_look):
+            look = self.second_look_config(config)
             best = [d for d in self._look(grey, look, frame)[:1] if d.score >= config.second_look]
             found = _one_per_face(found + best, config.overlap) if best else found
         return found[:config.max_faces] if config.max_faces else found
 
-    def second_look_stage(self, config):
-        """The proposal stage that takes the second look after ``config``'s
-        (``SECOND_LOOKS``), or None: no second look (``second_look`` None, the stage not in
-        ``second_look_after``, or weights without the second stage)."""
-        stage = self.proposals(config)
-        if config.second_look is None or stage not in config.second_look_after:
+    def second_look_name(self, config):
+        """The key of ``SECOND_LOOKS`` of the second look after ``config``'s search, or None:
+        no second look (``second_look`` None, no look named in ``second_look_after`` follows
+        the stage ``config.proposals`` resolves to, or weights without the second stage)."""
+        if config.second_look is None:
             return None
-        second = SECOND_LOOKS[stage][0]
-        return None if second == "hog" and self.hog_rule_ is None else second
+        stage = self.proposals(config)
+        names = [k for k in config.second_look_after if SECOND_LOOKS[k][0] == stage]
+        if not names:
+            return None
+        second = SECOND_LOOKS[names[0]][1]
+        return None if second in ("hog", "hog_below") and self.hog_rule_ is None else names[0]
+
+    def second_look_stage(self, config):
+        """The stage that takes the second look after ``config``'s ("hog", "cascade" or
+        "hog_below"; ``SECOND_LOOKS``), or None (:meth:`second_look_name`)."""
+        name = self.second_look_name(config)
+        return None if name is None else SECOND_LOOKS[name][1]
+
+    def second_look_config(self, config):
+        """The config of the second look after ``config``'s search (None: none): its stage's
+        proposals ("hog_below": "hog" with ``hog_below`` = ``hog_proposals.SECOND_BELOW``),
+        no second look of its own, and the image as it is unless ``second_look_copies``."""
+        second = self.second_look_stage(config)
+        if second is None:
+            return None
+        look = replace(config, proposals=second, second_look_after=()) if second != "hog_below" \
+            else replace(config, proposals="hog", second_look_after=(),
+                         hog_below=hog_proposals.SECOND_BELOW)
+        if not config.second_look_copies:
+            look = replace(look, roll_angles=(), mirror=False)
+        return look
 
     def _look(self, grey, config, frame):
         """The faces of ``grey`` by ``config``'s proposal stage, best first: the image as it

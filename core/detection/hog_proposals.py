@@ -12,7 +12,8 @@ file's ``hog_rescore_sides``) (:meth:`HogScanner.hog_probability`; 0 below the f
 ``hog_floor``; in format 6 files with ``hog_platt_split``, the four-input sigmoid
 ``platt_hog_high`` at and above that decision).  The convolutional verifier (``HOG_CNN``, on
 by default since session 21: ``core.detection.face_cnn``) leaves out proposals it rejects
-(the filter threshold lowered by CNN_BELOW, 0); the inner search (``HOG_INNER``:
+(the filter threshold lowered by CNN_BELOW, 0; for one search by ``DetectionConfig.hog_below``
+too, which the HOG path's second look "hog_below" sets to SECOND_BELOW); the inner search (``HOG_INNER``:
 :meth:`HogScanner.inner_search`) is off by default.  No OpenCV.
 
 Coordinates: original image pixels, x right, y down, origin top-left; a window (x0, y0, S)
@@ -30,7 +31,7 @@ __all__ = ["HogScanner", "HOG_MAX", "HOG_OVERLAP", "HOG_REACH", "HOG_CLIMB", "HO
            "HOG_FULL", "HOG_INSIDE", "HOG_INNER", "INNER_BELOW", "INNER_MAX",
            "INNER_FULL", "INNER_ACCEPT", "INNER_GRID", "CLIMB_FROM", "HOG_FLOOR",
            "RESCORE_CONTEXT", "HOG_RESCORE", "HOG_SPLIT", "HOG_BESIDE", "BESIDE_RULE",
-           "HOG_CONTEXT", "HOG_LONE", "HOG_CNN", "CNN_BELOW"]
+           "HOG_CONTEXT", "HOG_LONE", "HOG_CNN", "CNN_BELOW", "SECOND_BELOW"]
 
 #: At most this many HOG proposals (the best groups) per image go to the SVM.
 HOG_MAX = 30
@@ -100,6 +101,10 @@ HOG_LONE = None
 HOG_CNN = True
 #: With HOG_CNN on, the filter threshold hog_t is lowered by this (faces just under it proposed).
 CNN_BELOW = 0.0
+#: The HOG path's second look below its filter threshold (``detection.SECOND_LOOKS``
+#: "hog_below", an option): its search's ``DetectionConfig.hog_below`` (CNN_BELOW's 0.08 of
+#: sessions 16 and 21: the two calibration faces of response 0.43 and 0.41 under hog_t 0.477).
+SECOND_BELOW = 0.08
 #: The arrays of a file's inner search grid (format 6, optional; HOG_INNER's three entries).
 INNER_ARRAYS = ("hog_inner_sides", "hog_inner_dx", "hog_inner_dy")
 
@@ -340,9 +345,10 @@ class HogScanner(Scanner):
         end = float(self.final_decision(normalise_windows(pyramid.windows([cur])))[0])
         return (cur, end) if end > decision else (start, decision)
 
-    def filter_threshold(self):
-        """hog_t, less CNN_BELOW when the verifier is on (HOG_CNN)."""
-        return self.hog_t_ - (CNN_BELOW if face_cnn.enabled(HOG_CNN) else 0)
+    def filter_threshold(self, below=0.0):
+        """hog_t, less CNN_BELOW when the verifier is on (HOG_CNN), less ``below`` (a
+        search's ``DetectionConfig.hog_below``)."""
+        return self.hog_t_ - (CNN_BELOW if face_cnn.enabled(HOG_CNN) else 0) - below
 
     def hog_scales(self, shape, config):
         """The HOG pyramid's scales (original px per level px), smallest first, from the
@@ -368,28 +374,32 @@ class HogScanner(Scanner):
             out.append((s, _resample(base, s / m, int(w / s), int(h / s), m)))
         return out
 
-    def hog_maps(self, level):
+    def hog_maps(self, level, below=0.0):
         """The best pose filter's response at the anchors of a level (nh, nw) float32 (-inf
         where the cascade does not evaluate it) and the anchors (nh, nw) bool whose 3x3
         neighbourhood it holds (``hog.cascade_responses`` with the first stage passing
-        responses from hog_t - HOG_FIRST; HOG_FIRST None: every anchor)."""
+        responses from the filter threshold (:meth:`filter_threshold` of ``below``) -
+        HOG_FIRST; HOG_FIRST None: every anchor)."""
         F = hog.hog_features(level)
         if HOG_FIRST is None:
             r = hog.responses(F, self.hog_filters_, self.hog_biases_).max(0)
             return r, np.ones(r.shape, bool)
         return hog.cascade_responses(F, self.hog_filters_, self.hog_biases_,
-                                     self.filter_threshold() - HOG_FIRST)
+                                     self.filter_threshold(below) - HOG_FIRST)
 
     def hog_boxes(self, grey, config, pyramid=None):
         """Proposed face boxes (m, 4), original px, their counts of merged filter maxima
-        (m,) and their filter responses (m,): the 3x3 local maxima of the best response at or above hog_t on every level,
-        each suppressing the worse ones it overlaps (IoU > HOG_OVERLAP), the HOG_MAX best."""
+        (m,) and their filter responses (m,): the 3x3 local maxima of the best response at or
+        above the filter threshold (:meth:`filter_threshold`: hog_t, less ``config.hog_below``)
+        on every level, each suppressing the worse ones it overlaps (IoU > HOG_OVERLAP), the
+        HOG_MAX best."""
         boxes, scores = [], []
+        below = float(getattr(config, "hog_below", 0.0))
         for s, level in self.hog_levels(grey, config, pyramid):
-            R, complete = self.hog_maps(level)
+            R, complete = self.hog_maps(level, below)
             if R.size == 0:
                 continue
-            iy, ix = _local_maxima(R, self.filter_threshold(), complete)
+            iy, ix = _local_maxima(R, self.filter_threshold(below), complete)
             if len(iy):
                 boxes.append(hog.level_boxes(iy, ix, s, self.hog_template_))
                 scores.append(R[iy, ix].astype(np.float64))

@@ -27,7 +27,9 @@ stage is set as the other constants: on by default since session 19, ``--set
 HOG_CONTEXT=None`` off; so is the convolutional verifier (session 21), ``--set HOG_CNN=None``
 off (``--cnn DIR``: a candidate's file from DIR).  ``--hog-second-look`` gives the HOG path
 the numpy cascade's second look where it finds no face of ``DetectionConfig.second_look``
-(``second_look_after=("haar", "hog")``; session 24).
+(``second_look_after=("haar", "hog")``; session 24); ``--hog-second-look hog_below`` its own
+second look there, below its filter threshold (``second_look_after=("haar", "hog_below")``;
+session 24, second part).
 """
 
 import argparse
@@ -40,7 +42,7 @@ from dataclasses import replace
 import numpy as np
 
 from ..detection.crop import rotation
-from ..detection.detection import DetectionConfig, Detector, load_detector
+from ..detection.detection import HOG_LOOKS, DetectionConfig, Detector, load_detector
 from ..detection.scoring import READ_VERSIONS, REMAKE
 from ..io.storage import load_weights
 from .datasets import calibration_split
@@ -353,9 +355,12 @@ def main(argv=None):
     ap.add_argument("--feather", type=float, default=0.0,
                     help="the composites' blended edge (paste_weight; 0: a hard paste, as "
                          "session 18's check)")
-    ap.add_argument("--hog-second-look", action="store_true",
-                    help="the HOG path's second look by the numpy cascade where it finds no "
-                         "face of DetectionConfig.second_look (second_look_after \"hog\")")
+    ap.add_argument("--hog-second-look", nargs="?", const="cascade", default=None,
+                    choices=tuple(HOG_LOOKS),
+                    help="the HOG path's second look where it finds no face of "
+                         "DetectionConfig.second_look: by the numpy cascade (the default, "
+                         "second_look_after \"hog\") or hog_below: the HOG path below its "
+                         "filter threshold (second_look_after \"hog_below\")")
     ap.add_argument("--misses", action="store_true", help="list the faces missed at p >= 0.1")
     ap.add_argument("--quick", action="store_true", help="the first 60 calibration faces")
     ap.add_argument("--json", default=None, help="also write the figures to this file")
@@ -393,7 +398,8 @@ def main(argv=None):
     config = DetectionConfig(proposals="hog") if args.copies or args.roll else \
         DetectionConfig(proposals="hog", roll_angles=(), mirror=False)
     if args.hog_second_look:
-        config = replace(config, second_look_after=("haar", "hog"))
+        config = replace(config, second_look_after=("haar", HOG_LOOKS[args.hog_second_look]))
+    look = f", the {args.hog_second_look} second look" if args.hog_second_look else ""
     if args.composites:
         pictures = composites(faces, args.composites, args.seed, feather=args.feather)
         t0 = time.process_time()
@@ -403,7 +409,7 @@ def main(argv=None):
             f"{f', feather {args.feather:g}' if args.feather else ''}), "
             f"settings {dict(args.set) or 'as shipped'}"
             f"{', copies' if args.copies else ''}"
-            f"{', the cascade second look' if args.hog_second_look else ''}, "
+            f"{look}, "
             f"{time.process_time() - t0:.1f} s CPU")
         for t, f in figures.items():
             print(f"p >= {t}: small face found {100 * f['small_found']:.2f}%  big face "
@@ -427,7 +433,7 @@ def main(argv=None):
     figures = summary(per_face)
     log(f"{len(faces)} calibration faces" + (f" turned +-{args.roll:g} deg" if args.roll else "")
         + f", settings {settings or 'as shipped'}"
-        + (", the cascade's second look" if args.hog_second_look else "")
+        + look
         + (f", copies threshold {args.copies_threshold:g}"
            if args.copies_threshold is not None else "") + ", "
         f"{seconds:.1f} s CPU")

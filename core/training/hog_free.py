@@ -10,14 +10,16 @@ of p >= t and the boxes of p >= t (every box is wrong; a few are second, unannot
 docs/detection.md, session 20), for the HOG path (``proposals="hog"``, module constants of
 ``core.detection.hog_proposals`` settable with ``--set NAME=VALUE``) and with ``--haar`` the
 Haar path beside it (``proposals="haar"``, no second look: bench/detection.py's "Haar boxes +
-SVM" column).
+SVM" column).  ``--hog-second-look [cascade|hog_below]``: the HOG path with a second look where it
+finds no face of ``DetectionConfig.second_look`` (``second_look_after`` "hog" or "hog_below";
+docs/detection.md, session 24).
 """
 
 import argparse
 import sys
 import time
 
-from ..detection.detection import DetectionConfig, load_detector
+from ..detection.detection import HOG_LOOKS, DetectionConfig, load_detector
 from ..io.images import read_image
 from .datasets import calibration_split
 from .detector_common import constant_setting, constants, log
@@ -59,6 +61,11 @@ def main(argv=None):
     ap.add_argument("--cnn", default=None, metavar="DIR",
                     help="read the verifier (--set HOG_CNN=...) from DIR/face_cnn.npz")
     ap.add_argument("--list", action="store_true", help="list the HOG path's boxes of p >= 0.1")
+    ap.add_argument("--hog-second-look", nargs="?", const="cascade", default=None,
+                    choices=tuple(HOG_LOOKS),
+                    help="the HOG path's second look where it finds no face of "
+                         "DetectionConfig.second_look: by the numpy cascade (the default) or "
+                         "hog_below: the HOG path below its filter threshold")
     args = ap.parse_args(argv)
     if args.cnn:
         from ..detection import face_cnn
@@ -67,10 +74,15 @@ def main(argv=None):
     crops = free_crops(calib if args.people == "calibration" else fit)
     det = load_detector()
     t0 = time.process_time()
+    config = DetectionConfig(proposals="hog")
+    if args.hog_second_look:
+        config = DetectionConfig(proposals="hog",
+                                 second_look_after=("haar", HOG_LOOKS[args.hog_second_look]))
     with constants(dict(args.set)):
-        figures, found = count(det, crops, DetectionConfig(proposals="hog"))
-    log(f"{len(crops)} face-free crops of the {args.people} people, HOG path, settings "
-        f"{dict(args.set) or 'as shipped'}, {time.process_time() - t0:.1f} s CPU")
+        figures, found = count(det, crops, config)
+    log(f"{len(crops)} face-free crops of the {args.people} people, HOG path"
+        f"{f', the {args.hog_second_look} second look' if args.hog_second_look else ''}, "
+        f"settings {dict(args.set) or 'as shipped'}, {time.process_time() - t0:.1f} s CPU")
     for t, (n, boxes) in figures.items():
         print(f"HOG  p >= {t}: crops with a box {n} of {len(crops)}, boxes {boxes}")
     if args.list:

@@ -6,7 +6,9 @@ second look: named by its threshold, and on 19x19 patches the Haar column's verd
 the HOG column's at that threshold; the face-free pictures tiled from crops; ``--context``
 with ``--interleaved``: one more HOG path with the context stage on, off for the others; the
 HOG column with the cascade's second look (``--hog-second-look``): named by its threshold, and
-on 19x19 patches the HOG column's verdict or else the cascade column's at that threshold."""
+on 19x19 patches the HOG column's verdict or else the cascade column's at that threshold; the
+HOG column with its own look below the filter threshold (``--hog-second-look hog_below``): its
+name, the patch verdict (the HOG verdict or else the lowered one) and its interleaved path."""
 
 import os
 import shutil
@@ -106,6 +108,42 @@ def test_the_hog_column_with_the_cascade_look_is_the_hog_verdict_or_the_cascade_
         added[p] = int((face & ~face0).sum())
     # the cascade's verdict adds faces the HOG verdict rejects (so the test can fail)
     assert added[0.01] > 0 and added[0.7] <= added[0.01]
+
+
+def test_the_hog_column_with_the_look_below_the_threshold_is_the_hog_verdict_or_the_lower_one(
+        patches):
+    from core.detection import hog_proposals
+    hog = bench.DetectionConfig(proposals="hog", second_look=None)
+    plain = bench.Ours(hog, hog)
+    for p in (0.1, 0.7):
+        look = bench.Ours(replace(hog, second_look=p, second_look_after=("haar", "hog_below")),
+                          hog, det=plain.det)
+        assert look.second == "hog_below"
+        assert look.name.endswith(f"HOG below-threshold second look {p:g}")
+        s, face = look.patch_scores(patches)
+        s0, face0 = plain.patch_scores(patches)
+        lower = replace(hog, hog_below=hog_proposals.SECOND_BELOW, threshold=p)
+        _, below = bench.Ours(lower, hog, det=plain.det).patch_scores(patches)
+        _, at = bench.Ours(replace(lower, hog_below=0.0), hog, det=plain.det).patch_scores(
+            patches)
+        np.testing.assert_array_equal(s, s0)
+        np.testing.assert_array_equal(face, face0 | below)
+        assert (below >= at).all()         # the lower threshold passes more patches, not fewer
+
+
+def test_the_interleaved_times_name_the_hog_path_s_second_look(monkeypatch, capsys):
+    from core.detection.detection import Detector
+    seen = []
+
+    def detect(self, image, config=None, frame=None):
+        seen.append(config.second_look_after if config.proposals == "hog" else None)
+        return []
+    monkeypatch.setattr(Detector, "detect", detect)
+    image = np.zeros((40, 50, 3), np.uint8)
+    bench.interleaved([], {"small": image}, [image], 1, None, hog_second_look="hog_below")
+    out = capsys.readouterr().out
+    assert "HOG + hog_below second look:" in out and "HOG:" in out
+    assert ("haar", "hog_below") in seen and ("haar",) in seen
 
 
 def test_the_face_free_picture_is_tiled_from_the_crops():
