@@ -10,7 +10,9 @@ Prints one table (ours vs ``haarcascade_frontalface_alt2``, both single-threaded
   cbcl19 test set (shown 2x enlarged to the Haar cascade, whose window is 20x20);
 - ROC area on the cbcl19 test set (ours: the final RBF SVM's decision on every patch;
   Haar: the cascade's level weight on the 2x patch, patches it rejects ranked lowest);
-- median wall times of several runs for a 640x480 and a 1920x1080 image and per frame of
+- median wall times of several runs for a 640x480 and a 1920x1080 image, a 1920x1080
+  face-free picture tiled from the held-out face-free crops (where each path also searches
+  its copies, and the second looks run) and per frame of
   videos/franck.mp4 (360x288), with the video default (faces >= 15% of the frame's shorter
   side) and with the still-image default (>= 24 px and >= 6% of the shorter side).
 
@@ -436,11 +438,12 @@ def main(argv=None):
             break
         frames.append(np.ascontiguousarray(f[:, :, ::-1]))
     cap.release()
+    # face-free pictures: the held-out face-free crops tiled, where the copies and the second
+    # looks run (with --every 1 the Haar path finds a weak wrong box in both, so its second
+    # look does not run on them); the 640x480 one with --interleaved only
+    for w, h in ((640, 480), (1920, 1080)) if args.interleaved is not None else ((1920, 1080),):
+        sizes[f"{w}x{h} (face-free, tiled crops)"] = tiled(free, w, h)
     if args.interleaved is not None:
-        # face-free pictures: the held-out face-free crops tiled (with --every 1 the Haar path
-        # finds a weak wrong box in both, so the second look does not run on them)
-        for w, h in ((640, 480), (1920, 1080)):
-            sizes[f"{w}x{h} (face-free, tiled crops)"] = tiled(free, w, h)
         interleaved(args.interleaved, sizes, frames, args.runs, args.second_look, args.context,
                     args.hog_second_look)
         return
