@@ -99,6 +99,13 @@ class SynthesisConfig:
     their rows of the shape's Gauss-Newton step have no expression columns, so the weights
     follow the points, the priors and the rest of the skin (an inexact step: the total cost
     still measures those samples, and a step that raises it is refused; 0: none);
+    identity_unseen: the colour term moves the identity only along what the points do not
+    see: in the shape's iterations its rows' identity columns Jc become Jc V_u V_u^T, V_u the
+    identity directions whose squared singular value in the point blocks' weighted Jacobian
+    (the 51 points and the outline, as weighted in that iteration; the identity in the
+    prior's units, precision 1) is below identity_unseen times the prior's precision
+    (``synthesis._identity_unseen``; an inexact step: the total cost still measures every
+    term, and a step that raises it is refused; 0: off, the colour term's whole Jacobian);
     outline_match: the outline points' model vertices, "contour" (the current occluding
     contour's, matched each iteration, ``core.fitting.outline``) or "fixed" (the model's
     fixed outline vertices, as the default point fit has them,
@@ -167,6 +174,7 @@ class SynthesisConfig:
     lips_cm: float = 0.0
     held_expressions: tuple = ()
     expressions_lips_cm: float = 0.0
+    identity_unseen: float = 0.0
     outline_match: str = "contour"
     pose_held: str = "none"
     pose_sd_deg: float = 0.0
@@ -240,7 +248,8 @@ class SynthesisConfig:
             fail("held_expressions is a tuple of expression names", self.held_expressions)
         if self.pose_held not in ("none", "rotation", "camera"):
             fail('pose_held is "none", "rotation" or "camera"', self.pose_held)
-        for name in ("jaw_band_cm", "nose_cm", "lips_cm", "expressions_lips_cm", "pose_sd_deg",
+        for name in ("jaw_band_cm", "nose_cm", "lips_cm", "expressions_lips_cm",
+                     "identity_unseen", "pose_sd_deg",
                      "identity_anchor_sd", "nose_anchor_sd", "jaw_anchor_sd",
                      "image_trust_sigma"):
             if not getattr(self, name) >= 0:
