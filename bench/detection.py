@@ -29,12 +29,13 @@ Prints one table (ours vs ``haarcascade_frontalface_alt2``, both single-threaded
   (``DetectionConfig.second_look``, ``--second-look P``, 0: none: where the Haar path finds
   no face, the HOG path's best face of p >= P); for a 19x19 patch the Haar column's verdict,
   else the HOG column's at P; the Haar columns themselves without it;
-- ``--hog-second-look`` gives the HOG columns the numpy cascade's second look (where the HOG
-  path finds no face of ``DetectionConfig.second_look``, ``second_look_after`` "hog"; its
-  video config too); for a 19x19 patch the HOG column's verdict, else the cascade's at P;
-  ``--hog-second-look hog_below`` the HOG path's own second look there, its filter threshold
-  lowered by ``hog_proposals.SECOND_BELOW`` (``second_look_after`` "hog_below"; for a patch
-  the HOG verdict, else the HOG verdict at that lower threshold and P);
+- the HOG columns take the HOG path's own second look (where it finds no face of
+  ``DetectionConfig.second_look``, its filter threshold lowered by
+  ``hog_proposals.SECOND_BELOW``: ``second_look_after`` "hog_below", the default since
+  session 25; for a 19x19 patch the HOG verdict, else the HOG verdict at that lower
+  threshold and P); ``--hog-second-look`` gives them the numpy cascade's instead
+  (``second_look_after`` "hog"; its video config too; for a patch the HOG column's verdict,
+  else the cascade's at P), ``--hog-second-look none`` none;
 - ``--set NAME=VALUE`` sets a ``core.detection.hog_proposals`` constant for the run (the
   HOG path's variants, e.g. ``--set HOG_INNER=None``);
 - ``--context`` turns the HOG path's context stage on for the run (``hog_proposals.HOG_CONTEXT
@@ -72,7 +73,7 @@ import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
 from core.detection import Detection, DetectionConfig, load_detector  # noqa: E402
-from core.detection.detection import HOG_LOOKS  # noqa: E402
+from core.detection.detection import HOG_LOOKS, with_hog_look  # noqa: E402
 from core.detection.scoring import normalise_windows  # noqa: E402
 from core.detection.video import VideoConfig  # noqa: E402
 from core.io.images import read_image  # noqa: E402
@@ -278,11 +279,12 @@ def interleaved(weights, sizes, frames, runs, second_look=None, context=False,
     for name, directory, proposals in paths:
         kwargs = {"directory": directory} if directory else {}
         arrays, meta = load_weights("detector", set(READ_VERSIONS), **kwargs)
-        config = DetectionConfig(proposals=proposals, second_look=second_look
+        config = DetectionConfig(proposals=proposals, second_look_after=("haar",),
+                                 second_look=second_look
                                  if name.startswith("Haar + second look") else None)
         if hog_second_look and name == look_path:
-            config = replace(config, second_look=DetectionConfig().second_look,
-                             second_look_after=("haar", HOG_LOOKS[hog_second_look]))
+            config = with_hog_look(replace(config, second_look=DetectionConfig().second_look),
+                                   hog_second_look)
         dets.append((name, Detector(arrays, meta), config,
                      VideoConfig().frame_detection(config)))
     times = {name: {key: [] for key in ["frame", *sizes]} for name, *_ in dets}
@@ -349,10 +351,11 @@ def main(argv=None):
                          f"{DetectionConfig().second_look}; 0: no such column)")
     ap.add_argument("--hog-second-look", nargs="?", const="cascade", default=None,
                     choices=tuple(HOG_LOOKS),
-                    help="the HOG columns with a second look where the HOG path finds no face "
-                         "of DetectionConfig.second_look: the numpy cascade's (the default, "
-                         "second_look_after \"hog\") or hog_below: the HOG path's own below "
-                         "its filter threshold (second_look_after \"hog_below\")")
+                    help="the HOG columns' second look where the HOG path finds no face "
+                         "of DetectionConfig.second_look: the numpy cascade's (the flag alone, "
+                         "second_look_after \"hog\"), hog_below: the HOG path's own below "
+                         "its filter threshold (second_look_after \"hog_below\", as without "
+                         "the flag) or none")
     ap.add_argument("--context", action="store_true",
                     help="the HOG path's context stage on (HOG_CONTEXT = True; with "
                          "--interleaved one more path)")
@@ -386,8 +389,7 @@ def main(argv=None):
     hog = DetectionConfig(proposals="hog")
     hog_video = dataclasses.replace(video_config, proposals="hog")
     if args.hog_second_look:
-        hog = dataclasses.replace(hog, second_look_after=("haar",
-                                                         HOG_LOOKS[args.hog_second_look]))
+        hog = with_hog_look(hog, args.hog_second_look)
         hog_video = dataclasses.replace(hog_video, second_look=hog.second_look,
                                         second_look_after=hog.second_look_after)
     w = args.weights

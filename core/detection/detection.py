@@ -23,9 +23,9 @@ best frame of a video.  The detector is three layers, one module each:
 Deviations from the paper: we train our own detector (CBCL + faces68 + mined hard
 negatives) instead of the Matlab library, the confidence is a calibrated probability rather
 than the raw SVM output, and by default the candidates come from a Haar cascade (where it
-finds no face at all, the HOG path takes a second look: ``DetectionConfig.second_look``; an
-option gives the HOG path one by the numpy cascade or by itself below its filter threshold,
-``second_look_after``).
+finds no face at all, the HOG path takes a second look: ``DetectionConfig.second_look``; the
+HOG path takes one by itself below its filter threshold where it finds no confident face, or
+as an option by the numpy cascade, ``second_look_after``).
 
 Coordinates: original image pixels, x right, y down, origin top-left, pixel centres at
 integer coordinates; a box (x, y, w, h) spans [x, x + w) x [y, y + h).
@@ -47,7 +47,7 @@ from ..io.imageops import to_grey
 from ..io.storage import load_weights
 
 __all__ = ["Detection", "DetectionConfig", "Detector", "detect_faces", "best_face", "crop_face",
-           "load_detector", "PROPOSALS", "SECOND_LOOKS", "HOG_LOOKS"]
+           "load_detector", "PROPOSALS", "SECOND_LOOKS", "HOG_LOOKS", "with_hog_look"]
 
 #: The proposal stages DetectionConfig.proposals names.
 PROPOSALS = ("auto", "haar", "cascade", "hog")
@@ -62,8 +62,17 @@ SECOND_LOOKS = {"haar": ("haar", "hog", "no face"),
                 "hog": ("hog", "cascade", "no confident face"),
                 "hog_below": ("hog", "hog_below", "no confident face")}
 #: The second looks after the HOG path by their stage (the key; the command lines'
-#: ``--hog-second-look STAGE``): the key of ``SECOND_LOOKS``.
-HOG_LOOKS = {v[1]: k for k, v in SECOND_LOOKS.items() if v[0] == "hog"}
+#: ``--hog-second-look STAGE``): the key of ``SECOND_LOOKS``; "none": no second look after
+#: the HOG path (None).
+HOG_LOOKS = {**{v[1]: k for k, v in SECOND_LOOKS.items() if v[0] == "hog"}, "none": None}
+
+
+def with_hog_look(config, stage):
+    """``config`` with the HOG path's second look by ``stage`` (a key of ``HOG_LOOKS``:
+    "cascade", "hog_below" or "none"), the Haar path's kept: the command lines'
+    ``--hog-second-look``."""
+    name = HOG_LOOKS[stage]
+    return replace(config, second_look_after=("haar",) + ((name,) if name else ()))
 
 
 @dataclass(frozen=True)
@@ -131,14 +140,16 @@ class DetectionConfig:
       probable, is added to the HOG faces (one face per place, so it comes first).  The
       HOG filters propose no box for some turned faces the cascade's windows score; on a
       face-free picture the cascade can also score a wrong face that probable, such as a
-      flat dark patch (docs/detection.md, session 24: an option, off).  "hog_below": where
+      flat dark patch (docs/detection.md, session 24: an option, off).  "hog_below" (taken
+      by default since session 25, docs/detection.md): where
       the HOG path finds no face of ``second_look``, the HOG path searches the same image
       again with its filter threshold lowered by ``hog_proposals.SECOND_BELOW`` (its
       ``hog_below``), and its most probable face, if at least that probable, is added as
       the cascade's is: faces whose filter response is just under the threshold, which the
-      later stages score as faces once proposed (docs/detection.md, session 24, second part:
-      an option, off).  Stages not named, and "cascade", take no second look; a second look
-      takes none itself.
+      later stages score as faces once proposed (docs/detection.md, sessions 24 and 25: on
+      the calibration people two faces more, image only, no wrong box more).  Stages not
+      named, and "cascade", take no second look; a second look takes none itself.
+      ``("haar",)``: the HOG path without a second look (as before session 25).
     second_look_copies: the second look also searches the mirror image and turned copies
       the config asks for (False: the image as it is: on the calibration side's face-free
       crops the HOG path's false faces reach lower probabilities, 0.65 against 0.94, and
@@ -161,7 +172,7 @@ class DetectionConfig:
     copies_below: float = 0.9
     copies_threshold: float = 0.5
     second_look: float = 0.7
-    second_look_after: tuple = ("haar",)
+    second_look_after: tuple = ("haar", "hog_below")
     second_look_copies: bool = False
     hog_below: float = 0.0
 

@@ -102,8 +102,9 @@ HOG_CNN = True
 #: With HOG_CNN on, the filter threshold hog_t is lowered by this (faces just under it proposed).
 CNN_BELOW = 0.0
 #: The HOG path's second look below its filter threshold (``detection.SECOND_LOOKS``
-#: "hog_below", an option): its search's ``DetectionConfig.hog_below`` (CNN_BELOW's 0.08 of
-#: sessions 16 and 21: the two calibration faces of response 0.43 and 0.41 under hog_t 0.477).
+#: "hog_below", taken by default since session 25): its search's ``DetectionConfig.hog_below``
+#: (CNN_BELOW's 0.08 of sessions 16 and 21: the two calibration faces of response 0.43 and
+#: 0.41 under hog_t 0.477).
 SECOND_BELOW = 0.08
 #: The arrays of a file's inner search grid (format 6, optional; HOG_INNER's three entries).
 INNER_ARRAYS = ("hog_inner_sides", "hog_inner_dx", "hog_inner_dy")

@@ -25,11 +25,11 @@ the calibration photos, one annotated face each, cannot show (``--feather F``: t
 blended in, :func:`paste_weight`, instead of pasted with a hard edge).  The HOG path's context
 stage is set as the other constants: on by default since session 19, ``--set
 HOG_CONTEXT=None`` off; so is the convolutional verifier (session 21), ``--set HOG_CNN=None``
-off (``--cnn DIR``: a candidate's file from DIR).  ``--hog-second-look`` gives the HOG path
-the numpy cascade's second look where it finds no face of ``DetectionConfig.second_look``
-(``second_look_after=("haar", "hog")``; session 24); ``--hog-second-look hog_below`` its own
-second look there, below its filter threshold (``second_look_after=("haar", "hog_below")``;
-session 24, second part).
+off (``--cnn DIR``: a candidate's file from DIR).  The HOG path takes its own second look
+below its filter threshold where it finds no face of ``DetectionConfig.second_look`` (the
+default since session 25, ``second_look_after=("haar", "hog_below")``);
+``--hog-second-look`` gives it the numpy cascade's instead (``("haar", "hog")``; session
+24), ``--hog-second-look none`` none (``("haar",)``, the HOG path before session 25).
 """
 
 import argparse
@@ -42,7 +42,8 @@ from dataclasses import replace
 import numpy as np
 
 from ..detection.crop import rotation
-from ..detection.detection import HOG_LOOKS, DetectionConfig, Detector, load_detector
+from ..detection.detection import (HOG_LOOKS, DetectionConfig, Detector, load_detector,
+                                   with_hog_look)
 from ..detection.scoring import READ_VERSIONS, REMAKE
 from ..io.storage import load_weights
 from .datasets import calibration_split
@@ -358,9 +359,10 @@ def main(argv=None):
     ap.add_argument("--hog-second-look", nargs="?", const="cascade", default=None,
                     choices=tuple(HOG_LOOKS),
                     help="the HOG path's second look where it finds no face of "
-                         "DetectionConfig.second_look: by the numpy cascade (the default, "
-                         "second_look_after \"hog\") or hog_below: the HOG path below its "
-                         "filter threshold (second_look_after \"hog_below\")")
+                         "DetectionConfig.second_look: by the numpy cascade (the flag alone, "
+                         "second_look_after \"hog\"), hog_below: the HOG path below its "
+                         "filter threshold (second_look_after \"hog_below\", as without the "
+                         "flag) or none")
     ap.add_argument("--misses", action="store_true", help="list the faces missed at p >= 0.1")
     ap.add_argument("--quick", action="store_true", help="the first 60 calibration faces")
     ap.add_argument("--json", default=None, help="also write the figures to this file")
@@ -398,7 +400,7 @@ def main(argv=None):
     config = DetectionConfig(proposals="hog") if args.copies or args.roll else \
         DetectionConfig(proposals="hog", roll_angles=(), mirror=False)
     if args.hog_second_look:
-        config = replace(config, second_look_after=("haar", HOG_LOOKS[args.hog_second_look]))
+        config = with_hog_look(config, args.hog_second_look)
     look = f", the {args.hog_second_look} second look" if args.hog_second_look else ""
     if args.composites:
         pictures = composites(faces, args.composites, args.seed, feather=args.feather)

@@ -10,16 +10,16 @@ of p >= t and the boxes of p >= t (every box is wrong; a few are second, unannot
 docs/detection.md, session 20), for the HOG path (``proposals="hog"``, module constants of
 ``core.detection.hog_proposals`` settable with ``--set NAME=VALUE``) and with ``--haar`` the
 Haar path beside it (``proposals="haar"``, no second look: bench/detection.py's "Haar boxes +
-SVM" column).  ``--hog-second-look [cascade|hog_below]``: the HOG path with a second look where it
-finds no face of ``DetectionConfig.second_look`` (``second_look_after`` "hog" or "hog_below";
-docs/detection.md, session 24).
+SVM" column).  ``--hog-second-look [cascade|hog_below|none]``: the HOG path's second look where
+it finds no face of ``DetectionConfig.second_look`` (``second_look_after`` "hog", "hog_below",
+the default since session 25, or none; docs/detection.md, sessions 24 and 25).
 """
 
 import argparse
 import sys
 import time
 
-from ..detection.detection import HOG_LOOKS, DetectionConfig, load_detector
+from ..detection.detection import HOG_LOOKS, DetectionConfig, load_detector, with_hog_look
 from ..io.images import read_image
 from .datasets import calibration_split
 from .detector_common import constant_setting, constants, log
@@ -64,8 +64,9 @@ def main(argv=None):
     ap.add_argument("--hog-second-look", nargs="?", const="cascade", default=None,
                     choices=tuple(HOG_LOOKS),
                     help="the HOG path's second look where it finds no face of "
-                         "DetectionConfig.second_look: by the numpy cascade (the default) or "
-                         "hog_below: the HOG path below its filter threshold")
+                         "DetectionConfig.second_look: by the numpy cascade (the flag alone), "
+                         "hog_below: the HOG path below its filter threshold (as without the "
+                         "flag) or none")
     args = ap.parse_args(argv)
     if args.cnn:
         from ..detection import face_cnn
@@ -76,8 +77,7 @@ def main(argv=None):
     t0 = time.process_time()
     config = DetectionConfig(proposals="hog")
     if args.hog_second_look:
-        config = DetectionConfig(proposals="hog",
-                                 second_look_after=("haar", HOG_LOOKS[args.hog_second_look]))
+        config = with_hog_look(config, args.hog_second_look)
     with constants(dict(args.set)):
         figures, found = count(det, crops, config)
     log(f"{len(crops)} face-free crops of the {args.people} people, HOG path"

@@ -206,7 +206,9 @@ def test_the_cascade_face_is_added_first_and_one_per_place(det, monkeypatch):
 
 
 def test_the_second_look_stages_are_validated():
-    assert DetectionConfig().second_look_after == ("haar",)
+    # the default since session 25: the Haar path's HOG look, the HOG path's look below its
+    # filter threshold (docs/detection.md)
+    assert DetectionConfig().second_look_after == ("haar", "hog_below")
     assert DetectionConfig(second_look_after=()).second_look_after == ()
     for bad in (("cascade",), ("auto",), ["haar"], "haar"):
         with pytest.raises(InvalidInput, match="second_look_after"):
@@ -297,3 +299,25 @@ def test_one_second_look_after_a_stage_and_hog_below_are_validated():
         DetectionConfig(second_look_after=("haar", "hog", "hog_below"))
     with pytest.raises(InvalidInput, match="hog_below"):
         DetectionConfig(hog_below=-0.01)
+
+
+def test_the_hog_path_takes_its_look_below_the_threshold_by_default(det, unproposed):
+    from core.detection.detection import with_hog_look
+    grey, corners = unproposed
+    image_only = DetectionConfig(proposals="hog", roll_angles=(), mirror=False)
+    assert image_only.second_look_after == ("haar", "hog_below")
+    assert det.second_look_stage(image_only) == "hog_below"
+    got = det.detect(grey, image_only)
+    assert got and box_holds(got[0].box, corners) and got[0].score >= 0.7
+    without = det.detect(grey, with_hog_look(image_only, "none"))
+    assert not any(box_holds(d.box, corners) for d in without)
+
+
+def test_the_command_lines_hog_look_names_the_hog_path_s_second_look():
+    from core.detection.detection import HOG_LOOKS, with_hog_look
+    config = DetectionConfig(proposals="hog")
+    assert set(HOG_LOOKS) == {"cascade", "hog_below", "none"}
+    assert with_hog_look(config, "cascade").second_look_after == ("haar", "hog")
+    assert with_hog_look(config, "hog_below") == config
+    assert with_hog_look(config, "none").second_look_after == ("haar",)
+    assert with_hog_look(replace(config, second_look=0.5), "none").second_look == 0.5
