@@ -73,13 +73,13 @@ import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
 from core.detection import Detection, DetectionConfig, load_detector  # noqa: E402
-from core.detection.detection import HOG_LOOKS, with_hog_look  # noqa: E402
+from core.detection.detection import with_hog_look  # noqa: E402
 from core.detection.scoring import normalise_windows  # noqa: E402
 from core.detection.video import VideoConfig  # noqa: E402
 from core.io.images import read_image  # noqa: E402
 from core.training.datasets import (cbcl19, data_dir, faces68, person_split,  # noqa: E402
                                     smoke_faces)
-from core.training.detector_common import constant_setting  # noqa: E402
+from core.training.detector_common import add_hog_look_argument, constant_setting  # noqa: E402
 from core.training.face_boxes import box_holds  # noqa: E402
 from core.training.hog_lone import face_free as face_free_crop  # noqa: E402
 from roll import SIX, holds, turn  # noqa: E402  (bench/roll.py)
@@ -349,13 +349,7 @@ def main(argv=None):
                     help="the column of the Haar path with the HOG second look at P "
                          "(DetectionConfig.second_look; default its default, "
                          f"{DetectionConfig().second_look}; 0: no such column)")
-    ap.add_argument("--hog-second-look", nargs="?", const="cascade", default=None,
-                    choices=tuple(HOG_LOOKS),
-                    help="the HOG columns' second look where the HOG path finds no face "
-                         "of DetectionConfig.second_look: the numpy cascade's (the flag alone, "
-                         "second_look_after \"hog\"), hog_below: the HOG path's own below "
-                         "its filter threshold (second_look_after \"hog_below\", as without "
-                         "the flag) or none")
+    add_hog_look_argument(ap, "the HOG columns'")
     ap.add_argument("--context", action="store_true",
                     help="the HOG path's context stage on (HOG_CONTEXT = True; with "
                          "--interleaved one more path)")

@@ -17,7 +17,7 @@ from dataclasses import replace
 import numpy as np
 
 from ..detection import hog_proposals
-from ..detection.detection import DetectionConfig
+from ..detection.detection import HOG_LOOKS, DetectionConfig
 from ..detection.scoring import WINDOW
 from ..io.images import read_image
 from ..io.imageops import to_grey
@@ -146,6 +146,20 @@ def constant_setting(text):
     ``--set`` options whose pairs go to :func:`constants`."""
     name, _, value = text.partition("=")
     return name.strip(), ast.literal_eval(value.strip())
+
+
+def add_hog_look_argument(ap, whose="the HOG path's"):
+    """The command lines' ``--hog-second-look [cascade|hog_below|none]`` on ``ap`` (a key of
+    ``detection.HOG_LOOKS``, None without the flag; :func:`detection.with_hog_look` applies
+    it): the second look after the HOG path (``whose``) where it finds no face of
+    ``DetectionConfig.second_look``."""
+    ap.add_argument("--hog-second-look", nargs="?", const="cascade", default=None,
+                    choices=tuple(HOG_LOOKS),
+                    help=f"{whose} second look where the HOG path finds no face of "
+                         "DetectionConfig.second_look: the numpy cascade's (the flag alone, "
+                         "second_look_after \"hog\"), hog_below: the HOG path's own below "
+                         "its filter threshold (second_look_after \"hog_below\", as without "
+                         "the flag) or none")
 
 
 @contextmanager

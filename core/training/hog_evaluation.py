@@ -42,14 +42,13 @@ from dataclasses import replace
 import numpy as np
 
 from ..detection.crop import rotation
-from ..detection.detection import (HOG_LOOKS, DetectionConfig, Detector, load_detector,
-                                   with_hog_look)
+from ..detection.detection import DetectionConfig, Detector, load_detector, with_hog_look
 from ..detection.scoring import READ_VERSIONS, REMAKE
 from ..io.storage import load_weights
 from .datasets import calibration_split
 from ..detection.scoring import WINDOW
-from .detector_common import (CORNERS, constant_setting, constants, face_window, load_faces,
-                              log)
+from .detector_common import (CORNERS, add_hog_look_argument, constant_setting, constants,
+                              face_window, load_faces, log)
 from .face_boxes import box_holds
 from .hog_detector import face_box, platt_rows, rolled_view
 from .detector_common import fit_platt_features
@@ -356,13 +355,7 @@ def main(argv=None):
     ap.add_argument("--feather", type=float, default=0.0,
                     help="the composites' blended edge (paste_weight; 0: a hard paste, as "
                          "session 18's check)")
-    ap.add_argument("--hog-second-look", nargs="?", const="cascade", default=None,
-                    choices=tuple(HOG_LOOKS),
-                    help="the HOG path's second look where it finds no face of "
-                         "DetectionConfig.second_look: by the numpy cascade (the flag alone, "
-                         "second_look_after \"hog\"), hog_below: the HOG path below its "
-                         "filter threshold (second_look_after \"hog_below\", as without the "
-                         "flag) or none")
+    add_hog_look_argument(ap)
     ap.add_argument("--misses", action="store_true", help="list the faces missed at p >= 0.1")
     ap.add_argument("--quick", action="store_true", help="the first 60 calibration faces")
     ap.add_argument("--json", default=None, help="also write the figures to this file")

@@ -19,10 +19,10 @@ import argparse
 import sys
 import time
 
-from ..detection.detection import HOG_LOOKS, DetectionConfig, load_detector, with_hog_look
+from ..detection.detection import DetectionConfig, load_detector, with_hog_look
 from ..io.images import read_image
 from .datasets import calibration_split
-from .detector_common import constant_setting, constants, log
+from .detector_common import add_hog_look_argument, constant_setting, constants, log
 from .hog_lone import face_free
 
 __all__ = ["THRESHOLDS", "free_crops", "count", "main"]
@@ -61,12 +61,7 @@ def main(argv=None):
     ap.add_argument("--cnn", default=None, metavar="DIR",
                     help="read the verifier (--set HOG_CNN=...) from DIR/face_cnn.npz")
     ap.add_argument("--list", action="store_true", help="list the HOG path's boxes of p >= 0.1")
-    ap.add_argument("--hog-second-look", nargs="?", const="cascade", default=None,
-                    choices=tuple(HOG_LOOKS),
-                    help="the HOG path's second look where it finds no face of "
-                         "DetectionConfig.second_look: by the numpy cascade (the flag alone), "
-                         "hog_below: the HOG path below its filter threshold (as without the "
-                         "flag) or none")
+    add_hog_look_argument(ap)
     args = ap.parse_args(argv)
     if args.cnn:
         from ..detection import face_cnn
