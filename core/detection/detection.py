@@ -448,8 +448,12 @@ def _turned(grey, angle, numpy_only=False):
         u, v = np.meshgrid(np.arange(cw, dtype=np.float64), np.arange(ch, dtype=np.float64))
         p = to_original(np.stack([u.ravel(), v.ravel()], 1))
         inside = (p[:, 0] >= 0) & (p[:, 0] <= w - 1) & (p[:, 1] >= 0) & (p[:, 1] <= h - 1)
-        canvas = np.where(inside, bilinear_sample(np.asarray(grey, np.float32), p[:, 0],
-                                                  p[:, 1]), 128.0).reshape(ch, cw)
+        # only the canvas px inside the photo sampled (each px's sample is its own; the
+        # corners, about half a 30-degree canvas, are mid-grey)
+        canvas = np.full(ch * cw, 128.0)
+        p = p[inside]
+        canvas[inside] = bilinear_sample(np.asarray(grey, np.float32), p[:, 0], p[:, 1])
+        canvas = canvas.reshape(ch, cw)
     return canvas, to_original
 
 
