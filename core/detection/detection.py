@@ -31,6 +31,7 @@ Coordinates: original image pixels, x right, y down, origin top-left, pixel cent
 integer coordinates; a box (x, y, w, h) spans [x, x + w) x [y, y + h).
 """
 
+import threading
 from dataclasses import dataclass, replace
 from functools import lru_cache
 
@@ -39,7 +40,7 @@ import numpy as np
 from .crop import REFERENCE_SIZE, crop_square, rotation
 from . import hog_context, hog_proposals
 from .hog_proposals import HogScanner
-from .proposals import best_windows, box_overlap, nms
+from .proposals import Pyramid, best_windows, box_overlap, nms
 from .scoring import READ_VERSIONS, REMAKE
 from ..errors import InvalidInput, NoFaceFound
 from ..io.images import check_image
@@ -251,6 +252,19 @@ class Detector(HogScanner):
         """See :func:`detect_faces` (``image`` may also be (H, W) float grey; not validated
         here)."""
         grey = to_grey(image)
+        # one Pyramid for the HOG searches of the image as it is (the HOG path's and its
+        # second look's, or the Haar path's HOG look), its levels' features kept between them
+        pyramid = Pyramid(grey)
+        pyramid.hog_cache = {}
+        before = getattr(_REUSED, "pyramid", None)
+        _REUSED.pyramid = (grey, pyramid)
+        try:
+            return self._detect(grey, config, frame)
+        finally:
+            _REUSED.pyramid = before
+
+    def _detect(self, grey, config, frame):
+        """:meth:`detect` of grey (H, W) float32."""
         found = self._look(grey, config, frame)
         if self.proposals(config) == "hog":     # the HOG path's own faces, not the second look
             found = hog_context.lone_better(found, grey, hog_proposals.HOG_LONE)
@@ -332,13 +346,14 @@ class Detector(HogScanner):
         return found
 
     def _search(self, grey, config, frame):
-        """The faces of ``grey`` as it is (upright), best first, one per place."""
+        """The faces of ``grey`` as it is (upright), best first, one per place (the HOG
+        stage's from the Pyramid :meth:`detect` made where ``grey`` is its image)."""
         stage = self.proposals(config)
         if stage == "haar":
             return self._boxed_faces(self.haar_candidates(grey, config), frame, config)
         if stage == "hog":
             found = [Detection(tuple(float(v) for v in box), p, d, frame, int(n))
-                     for box, d, n, _, p in self.hog_scored(grey, config)
+                     for box, d, n, _, p in self.hog_scored(grey, config, _pyramid_of(grey))
                      if p >= config.threshold]
             return _one_per_face(found, config.overlap)
         return self._cascade_faces(grey, config, frame)
@@ -382,6 +397,17 @@ class Detector(HogScanner):
                 out.append(Detection(tuple(float(v) for v in box), p, float(di), frame, int(n)))
         # Two Haar boxes may land on one face: keep the better.
         return _one_per_face(out, config.overlap)
+
+
+#: The Pyramid (with its hog_cache) of the image :meth:`Detector.detect` searches in this
+#: thread: (grey, Pyramid), or None.
+_REUSED = threading.local()
+
+
+def _pyramid_of(grey):
+    """The Pyramid :meth:`Detector.detect` made for ``grey`` (the same array), else None."""
+    held = getattr(_REUSED, "pyramid", None)
+    return held[1] if held is not None and held[0] is grey else None
 
 
 def _best_first(found):

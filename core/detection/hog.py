@@ -181,7 +181,7 @@ def responses_at(features, filters, biases, iy, ix):
     return out.T + np.asarray(biases, np.float32)[:, None]
 
 
-def cascade_responses(features, filters, biases, first):
+def cascade_responses(features, filters, biases, first, coarse=None):
     """The best filter's response (nh, nw) float32 (-inf where not evaluated) and the
     anchors (nh, nw) bool whose 3x3 neighbourhood it holds in full.  The first stage
     (:func:`coarse_responses`, every k-th anchor each way) passes the anchors whose best
@@ -189,7 +189,8 @@ def cascade_responses(features, filters, biases, first):
     two anchors of a passed one (:func:`responses_at`), and the anchors within one of a
     passed one are returned as complete: every anchor lies within one of some first-stage
     anchor, so an anchor is left out only when all its first-stage neighbours are below
-    ``first``."""
+    ``first``.  ``coarse``: the first stage's best responses (``coarse_responses(...).max(0)``)
+    when already computed (a search of the same features at another ``first``)."""
     k = CELL // STRIDE
     T = np.shape(filters)[1]
     nh, nw = (n - (T - 1) * k for n in features.shape[:2])
@@ -197,7 +198,9 @@ def cascade_responses(features, filters, biases, first):
     if nh <= 0 or nw <= 0:
         return R, np.zeros(R.shape, bool)
     passed = np.zeros(R.shape, bool)
-    passed[::k, ::k] = coarse_responses(features, filters, biases).max(0) >= first
+    if coarse is None:
+        coarse = coarse_responses(features, filters, biases).max(0)
+    passed[::k, ::k] = coarse >= first
     complete = _grown(passed)
     iy, ix = np.nonzero(_grown(complete))
     if len(iy):

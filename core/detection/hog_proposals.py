@@ -369,24 +369,41 @@ class HogScanner(Scanner):
         (``pyramid``, the image's, made here if not given)."""
         h, w = grey.shape
         pyramid = pyramid or Pyramid(grey)
+        cache = getattr(pyramid, "hog_cache", None)
         out = []
         for s in self.hog_scales((h, w), config):
+            if cache is not None and ("level", s) in cache:
+                out.append((s, cache[("level", s)]))
+                continue
             m, base = pyramid.base(s)
             out.append((s, _resample(base, s / m, int(w / s), int(h / s), m)))
+            if cache is not None:
+                cache[("level", s)] = out[-1][1]
         return out
 
-    def hog_maps(self, level, below=0.0):
+    def hog_maps(self, level, below=0.0, cache=None, key=None):
         """The best pose filter's response at the anchors of a level (nh, nw) float32 (-inf
         where the cascade does not evaluate it) and the anchors (nh, nw) bool whose 3x3
         neighbourhood it holds (``hog.cascade_responses`` with the first stage passing
         responses from the filter threshold (:meth:`filter_threshold` of ``below``) -
-        HOG_FIRST; HOG_FIRST None: every anchor)."""
-        F = hog.hog_features(level)
+        HOG_FIRST; HOG_FIRST None: every anchor).  ``cache``: a dict (a Pyramid's
+        ``hog_cache``) keeping the level's features and first-stage responses under ``key``
+        (its scale) for another search of the same level (the second look "hog_below")."""
+        entry = None if cache is None else cache.get(("maps", key))
+        if entry is not None and entry[0] is self:
+            F, coarse = entry[1:]
+        else:
+            F, coarse = hog.hog_features(level), None
         if HOG_FIRST is None:
             r = hog.responses(F, self.hog_filters_, self.hog_biases_).max(0)
             return r, np.ones(r.shape, bool)
+        if coarse is None and all(n > (self.hog_template_ - 1) * (hog.CELL // hog.STRIDE)
+                                  for n in F.shape[:2]):
+            coarse = hog.coarse_responses(F, self.hog_filters_, self.hog_biases_).max(0)
+        if cache is not None:
+            cache[("maps", key)] = (self, F, coarse)
         return hog.cascade_responses(F, self.hog_filters_, self.hog_biases_,
-                                     self.filter_threshold(below) - HOG_FIRST)
+                                     self.filter_threshold(below) - HOG_FIRST, coarse)
 
     def hog_boxes(self, grey, config, pyramid=None):
         """Proposed face boxes (m, 4), original px, their counts of merged filter maxima
@@ -396,8 +413,9 @@ class HogScanner(Scanner):
         HOG_MAX best."""
         boxes, scores = [], []
         below = float(getattr(config, "hog_below", 0.0))
+        cache = getattr(pyramid, "hog_cache", None)
         for s, level in self.hog_levels(grey, config, pyramid):
-            R, complete = self.hog_maps(level, below)
+            R, complete = self.hog_maps(level, below, cache, s)
             if R.size == 0:
                 continue
             iy, ix = _local_maxima(R, self.filter_threshold(below), complete)

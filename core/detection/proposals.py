@@ -50,6 +50,10 @@ class Pyramid:
 
     def __init__(self, grey):
         self.bases = {1: np.asarray(grey, np.float32)}
+        #: None, or a dict in which the HOG stage keeps its levels and their features for
+        #: another search of the same image (``HogScanner.hog_levels`` and ``hog_maps``;
+        #: ``Detector.detect`` sets one for its searches of the image as it is).
+        self.hog_cache = None
 
     def base(self, S):
         """(m, the image block-reduced by m (float32)) for S original px per sample."""
