@@ -471,14 +471,18 @@ def _turned(grey, angle, numpy_only=False):
                                 borderMode=cv2.BORDER_CONSTANT, borderValue=128.0)
     except ImportError:  # pragma: no cover - the numpy path, where OpenCV is missing
         from ..io.imageops import bilinear_sample
-        u, v = np.meshgrid(np.arange(cw, dtype=np.float64), np.arange(ch, dtype=np.float64))
-        p = to_original(np.stack([u.ravel(), v.ravel()], 1))
-        inside = (p[:, 0] >= 0) & (p[:, 0] <= w - 1) & (p[:, 1] >= 0) & (p[:, 1] <= h - 1)
+        # to_original of every canvas px (u, v), its offsets from c_can made in place
+        q = np.empty((ch, cw, 2))
+        q[:, :, 0] = np.arange(cw, dtype=np.float64) - c_can[0]
+        q[:, :, 1] = (np.arange(ch, dtype=np.float64) - c_can[1])[:, None]
+        p = q.reshape(-1, 2) @ R.T
+        p += c_img
+        x, y = p[:, 0], p[:, 1]
+        inside = (x >= 0) & (x <= w - 1) & (y >= 0) & (y <= h - 1)
         # only the canvas px inside the photo sampled (each px's sample is its own; the
         # corners, about half a 30-degree canvas, are mid-grey)
         canvas = np.full(ch * cw, 128.0)
-        p = p[inside]
-        canvas[inside] = bilinear_sample(np.asarray(grey, np.float32), p[:, 0], p[:, 1])
+        canvas[inside] = bilinear_sample(np.asarray(grey, np.float32), x[inside], y[inside])
         canvas = canvas.reshape(ch, cw)
     return canvas, to_original
 

@@ -34,6 +34,11 @@ def bilinear_sample(image, x, y):
     dx = 1 if w > 1 else 0
     dy = w if h > 1 else 0
     i = y0 * w + x0
+    if image.ndim == 2:     # one channel: the same products on 1-d gathers (faster)
+        flat, fx, fy = flat[:, 0], fx[..., 0], fy[..., 0]
+        top = flat[i] * (1 - fx) + flat[i + dx] * fx
+        bottom = flat[i + dy] * (1 - fx) + flat[i + dy + dx] * fx
+        return top * (1 - fy) + bottom * fy
     top = flat[i] * (1 - fx) + flat[i + dx] * fx
     bottom = flat[i + dy] * (1 - fx) + flat[i + dy + dx] * fx
     out = top * (1 - fy) + bottom * fy
