@@ -52,5 +52,13 @@ def block_reduce(image, factor):
     h, w = image.shape[:2]
     h2, w2 = h // factor, w // factor
     img = np.asarray(image, np.float32)[:h2 * factor, :w2 * factor]
+    if factor == 2 and img.ndim == 2 and w2 >= 2:
+        # the pyramid's step: the pairs' sums added as numpy 1.26's mean adds them where a
+        # row holds two blocks or more (equal to it bit for bit on every shape of
+        # tests/core/io/test_imageops_reduce.py), without its reduction
+        out = img[0::2, 0::2] + img[0::2, 1::2]
+        out += img[1::2, 0::2] + img[1::2, 1::2]
+        out /= np.float32(4)
+        return out
     shape = (h2, factor, w2, factor) + img.shape[2:]
     return img.reshape(shape).mean(axis=(1, 3))
