@@ -98,10 +98,13 @@ def hog_features(level):
     half = half.reshape(h2, w2, BINS)
     k = CELL // STRIDE
     hc, wc = h2 - k + 1, w2 - k + 1
-    C = np.zeros((hc, wc, BINS), np.float32)
+    # the k x k half cells added in raster order (the first taken as it is: 0 + x = x, the
+    # sums being >= 0)
+    C = half[:hc, :wc].copy()
     for dy in range(k):
         for dx in range(k):
-            C += half[dy:dy + hc, dx:dx + wc]
+            if dy or dx:
+                C += half[dy:dy + hc, dx:dx + wc]
     # Block energy: block (i, j) = cells (i, j), (i, j + k), (i + k, j), (i + k, j + k).
     e = np.einsum("ijk,ijk->ij", C, C)
     E = e[:-k, :-k] + e[:-k, k:] + e[k:, :-k] + e[k:, k:]           # (hc - k, wc - k)
