@@ -4,6 +4,8 @@ face included); a hand-made case goes the way the weights say (a box it must dro
 must keep); off, the faces are exactly as without it; the detector applies it to the HOG
 path's own faces, never to the Haar path's HOG second look."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -111,11 +113,15 @@ def test_the_detector_applies_it_to_the_hog_path_only(det, monkeypatch):
     monkeypatch.setattr(type(det), "_search_copies", lambda self, g, c, f: [])
     refuse = _model(rng, bias=-1e6)            # scores every face far below 0
     monkeypatch.setattr(hog_context, "load_lone", lambda: refuse)
-    hog_cfg = DetectionConfig(proposals="hog", roll_angles=(), mirror=False)
+    # the HOG path without its own second look (default since session 25: "hog_below")
+    hog_cfg = DetectionConfig(proposals="hog", roll_angles=(), mirror=False,
+                              second_look_after=("haar",))
     monkeypatch.setattr(hog_proposals, "HOG_LONE", None)
     assert det.detect(grey, hog_cfg) == [weak]
     monkeypatch.setattr(hog_proposals, "HOG_LONE", True)
     assert det.detect(grey, hog_cfg) == []
+    # with it, the look (here the same stub search, p 0.75 >= 0.7) is not judged either
+    assert det.detect(grey, replace(hog_cfg, second_look_after=("haar", "hog_below"))) == [weak]
     if det.haar_rule_ is not None:
         # the Haar path's HOG second look (p 0.75 >= 0.7) is never judged
         haar = DetectionConfig(proposals="haar", roll_angles=(), mirror=False, second_look=0.7)
