@@ -117,12 +117,6 @@ class DetectionConfig:
       least this probable (above 1: always).  The reconstruction takes the most confident
       face, and a confident upright one is what it takes; the copies cost about three times
       the search of the image itself, which a photo with a clear upright face is spared.
-    copies_if: None (off, the default) or a probability in (0, 1]: the copies are searched
-      (where ``copies_below`` asks for them) only where the image as it is also holds a
-      proposal scored at least this probable, below ``threshold`` too (the HOG path: any
-      scored proposal, before its verifier; the other stages: their faces at this lower
-      threshold).  A face-free picture holds none, and its copies are most of its search
-      time (docs/detection.md, session 26: an option, off).
     copies_threshold: smallest probability at which a face found only in a copy is reported
       (at least ``threshold``): more probable than not.  The copies add windows where false
       faces can come from, and they are searched exactly when the image holds no clear
@@ -177,7 +171,6 @@ class DetectionConfig:
     roll_angles: tuple = (-30.0, 30.0)
     mirror: bool = True
     copies_below: float = 0.9
-    copies_if: float = None
     copies_threshold: float = 0.5
     second_look: float = 0.7
     second_look_after: tuple = ("haar", "hog_below")
@@ -208,9 +201,6 @@ class DetectionConfig:
         if not self.copies_below > 0.0:
             raise InvalidInput("copies_below must be positive (above 1: always search the "
                                f"copies); got {self.copies_below}.")
-        if not (self.copies_if is None or 0.0 < self.copies_if <= 1.0):
-            raise InvalidInput("copies_if is None (off) or a probability in (0, 1]; got "
-                               f"{self.copies_if}.")
         if not 0.0 <= self.copies_threshold < 1.0:
             raise InvalidInput("copies_threshold is a probability in [0, 1); got "
                                f"{self.copies_threshold}.")
@@ -321,16 +311,11 @@ class Detector(HogScanner):
 
     def _look(self, grey, config, frame):
         """The faces of ``grey`` by ``config``'s proposal stage, best first: the image as it
-        is, and its copies where it holds no face of ``config.copies_below`` (and, with
-        ``config.copies_if``, a proposal of that probability; :meth:`_search_scored`) (the
-        HOG stage's then less those the beside rule leaves out, ``hog_proposals.HOG_BESIDE``,
-        and those the context stage leaves out, ``hog_proposals.HOG_CONTEXT``)."""
-        if config.copies_if is None:
-            found, weak = self._search(grey, config, frame), True
-        else:
-            found, top = self._search_scored(grey, config, frame)
-            weak = top >= config.copies_if
-        if (config.roll_angles or config.mirror) and weak and not (
+        is, and its copies where it holds no face of ``config.copies_below`` (the HOG stage's
+        then less those the beside rule leaves out, ``hog_proposals.HOG_BESIDE``, and those
+        the context stage leaves out, ``hog_proposals.HOG_CONTEXT``)."""
+        found = self._search(grey, config, frame)
+        if (config.roll_angles or config.mirror) and not (
                 found and found[0].score >= config.copies_below):
             found = _one_per_face(found + self._search_copies(grey, config, frame),
                                   config.overlap)
@@ -372,24 +357,6 @@ class Detector(HogScanner):
                      if p >= config.threshold]
             return _one_per_face(found, config.overlap)
         return self._cascade_faces(grey, config, frame)
-
-    def _search_scored(self, grey, config, frame):
-        """(:meth:`_search`'s faces of ``grey``, the probability of its most probable
-        proposal, 0.0 where none is): the HOG stage's of any scored proposal before its
-        verifier (``HogScanner.hog_scored_top``), the other stages' of their most probable
-        face at ``config.copies_if`` as threshold where that is lower (the same faces
-        otherwise: their boxes are kept best first, so a weaker one drops none)."""
-        stage = self.proposals(config)
-        if stage == "hog":
-            rows, top = self.hog_scored_top(grey, config, _pyramid_of(grey))
-            found = [Detection(tuple(float(v) for v in box), p, d, frame, int(n))
-                     for box, d, n, _, p in rows if p >= config.threshold]
-            return _one_per_face(found, config.overlap), top
-        low = config if config.copies_if is None or config.copies_if >= config.threshold \
-            else replace(config, threshold=config.copies_if)
-        found = self._search(grey, low, frame)
-        top = found[0].score if found else 0.0
-        return [d for d in found if d.score >= config.threshold], top
 
     def _cascade_faces(self, grey, config, frame):
         x, windows = self.candidates(grey, config)

@@ -188,17 +188,10 @@ class HogScanner(Scanner):
         probability)] of :meth:`hog_candidates`, less those the verifier rejects (HOG_CNN) and
         each whose box lies inside a more probable one's (HOG_INSIDE of its area).
         ``pyramid``: the image's Pyramid (made here if not given)."""
-        return self.hog_scored_top(grey, config, pyramid)[0]
-
-    def hog_scored_top(self, grey, config, pyramid=None):
-        """(:meth:`hog_scored`'s rows, the highest probability of any proposal scored,
-        before the verifier and the inside rule; 0.0 where none is): the weak proposals of
-        ``DetectionConfig.copies_if``, whatever ``config.threshold`` the verifier judges from."""
         pyramid = pyramid or Pyramid(grey)
         out = [(box, d, n, r, float(self.hog_probability(d, n, r, q)))
                for box, d, n, r, q in self.hog_candidates(grey, config, pyramid)]
-        top = max((row[-1] for row in out), default=0.0)
-        return _outside_better(face_cnn.verified(out, pyramid, HOG_CNN, config.threshold)), top
+        return _outside_better(face_cnn.verified(out, pyramid, HOG_CNN, config.threshold))
 
     def hog_candidates(self, grey, config, pyramid=None):
         """Every HOG proposal of ``grey`` (at most HOG_MAX) the small RBF stage passes:
