@@ -38,7 +38,7 @@ from functools import lru_cache
 import numpy as np
 
 from .crop import REFERENCE_SIZE, crop_square, rotation
-from . import hog_context, hog_proposals
+from . import hog, hog_context, hog_proposals
 from .hog_proposals import HogScanner
 from .proposals import Pyramid, best_windows, box_overlap, nms
 from .scoring import READ_VERSIONS, REMAKE
@@ -330,20 +330,38 @@ class Detector(HogScanner):
         # The turned copies are larger than the photo: search them from the same smallest face.
         h, w = grey.shape
         smallest = max(config.min_face, config.min_face_fraction * min(h, w))
-        copy = replace(config, min_face=smallest, min_face_fraction=0.0,
+        # The HOG stage's copies are made of the image block-reduced by m, the power of two
+        # its first level would sample from anyway (Pyramid.base): a large photo's copies,
+        # and the maps that turn them, then cost what a small photo's do (m is 1 below a
+        # shorter side of about 1,100 px, where nothing changes).
+        m = self.copies_reduction(smallest) if self.proposals(config) == "hog" else 1
+        src = grey if m == 1 else (_pyramid_of(grey) or Pyramid(grey)).base(m)[1]
+        hr, wr = src.shape
+        copy = replace(config, min_face=smallest / m, min_face_fraction=0.0,
+                       max_face=config.max_face / m,
                        threshold=max(config.threshold, config.copies_threshold))
-        copies = [(0.0, np.ascontiguousarray(grey[:, ::-1]),
-                   lambda q: np.column_stack([w - 1 - q[:, 0], q[:, 1]]))] if config.mirror else []
+        copies = [(0.0, np.ascontiguousarray(src[:, ::-1]),
+                   lambda q: np.column_stack([wr - 1 - q[:, 0], q[:, 1]]))] if config.mirror else []
         numpy_only = self.proposals(config) != "haar"
-        copies += [(float(a), *_turned(grey, a, numpy_only)) for a in config.roll_angles]
+        copies += [(float(a), *_turned(src, a, numpy_only)) for a in config.roll_angles]
         found = []
-        for angle, canvas, to_original in copies:
+        for angle, canvas, to_reduced in copies:
             for d in self._search(canvas, copy, frame):
-                c = to_original(np.array([d.center]))[0]
-                side = d.box[2]
+                # a reduced px's centre is the centre of its m x m original px
+                c = to_reduced(np.array([d.center]))[0] * m + (m - 1) / 2
+                side = d.box[2] * m
                 found.append(replace(d, box=(c[0] - side / 2, c[1] - side / 2, side, side),
                                      angle=angle))
         return found
+
+    def copies_reduction(self, smallest):
+        """The factor (a power of two, 1 for none) by which the HOG stage's copies of an image
+        searched from faces of ``smallest`` original px are block-reduced: the largest not
+        above its first level's original px per level px (``HogScanner.hog_scales``)."""
+        s, m = smallest * hog.CONTEXT / hog.template_side(self.hog_template_), 1
+        while m * 2 <= s:
+            m *= 2
+        return m
 
     def _search(self, grey, config, frame):
         """The faces of ``grey`` as it is (upright), best first, one per place (the HOG

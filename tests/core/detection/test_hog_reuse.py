@@ -57,3 +57,28 @@ def test_the_numpy_turned_copy_samples_as_every_px_would():
         every = np.where(inside, bilinear_sample(np.asarray(grey, np.float32), p[:, 0], p[:, 1]),
                          128.0).reshape(ch, cw)
         assert canvas.dtype == every.dtype and np.array_equal(canvas, every)
+
+
+def test_a_large_photo_s_copies_are_made_reduced_and_their_faces_map_back(det, monkeypatch):
+    import cv2
+    from core.detection.proposals import box_overlap
+    # the HOG stage's copies are reduced by the power of two its first level samples from:
+    # none at 1080 px (the bench's 1080p pictures and every calibration photo), 2 at 1600 px
+    assert det.copies_reduction(0.06 * 1080) == 1
+    assert det.copies_reduction(0.06 * 1600) == 2 and det.copies_reduction(0.06 * 3000) == 4
+    grey = _grey()                                      # 1280x1024, one frontal face
+    big = cv2.resize(grey, (2000, 1600), interpolation=cv2.INTER_LINEAR)
+    config = DetectionConfig(proposals="hog", roll_angles=(-30.0,), mirror=True)
+    upright = det.detect(big, DetectionConfig(proposals="hog", roll_angles=(), mirror=False))
+    assert upright and upright[0].score >= 0.9
+    seen = []
+    search = type(det)._search
+    monkeypatch.setattr(type(det), "_search", lambda self, g, c, f: (
+        seen.append((g.shape, c.min_face)), search(self, g, c, f))[1])
+    found = det._search_copies(big, config, None)
+    # the mirror image is the image reduced by 2, searched from half the smallest face
+    assert seen[0] == ((800, 1000), 0.06 * 1600 / 2)
+    assert seen[1][0][0] > 800 and seen[1][0][0] < 1600          # the turned canvas, reduced
+    mirror = [d for d in found if d.angle == 0.0]
+    assert mirror and mirror[0].score >= 0.9
+    assert box_overlap(mirror[0].box, [upright[0].box])[0][0] > 0.7
