@@ -33,7 +33,8 @@ from ..io.imageops import bilinear_sample
 
 __all__ = ["CELL", "STRIDE", "BINS", "TEMPLATE", "CONTEXT", "CLIP", "STEP", "hog_features",
            "responses", "coarse_responses", "responses_at", "cascade_responses",
-           "mirror_filter", "template_side", "level_boxes", "square_features", "MARGIN"]
+           "mirror_filter", "template_side", "level_boxes", "square_features", "MARGIN",
+           "local_maxima"]
 
 #: Cell side, level px.
 CELL = 4
@@ -292,3 +293,22 @@ def square_features(pyramid, cx, cy, box, template=TEMPLATE, mirror=False, angle
     F = hog_features(patch[:, ::-1] if mirror else patch)
     k, i = CELL // STRIDE, MARGIN // STRIDE
     return F[i:i + template * k:k, i:i + template * k:k]
+
+
+def local_maxima(R, threshold, complete=None):
+    """(iy, ix) of the entries of R (h, w) at or above threshold that are 3x3 local maxima
+    (ties go to the first in raster order), among the ``complete`` ones (h, w) bool if
+    given."""
+    ok = R >= threshold
+    iy, ix = np.nonzero(ok if complete is None else ok & complete)
+    if not len(iy):
+        return iy, ix
+    P = np.pad(np.where(ok, R, -np.inf), 1, constant_values=-np.inf)
+    v = P[iy + 1, ix + 1]
+    keep = np.ones(len(iy), bool)
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            if dy or dx:
+                nb = P[iy + 1 + dy, ix + 1 + dx]
+                keep &= (v > nb) if (dy, dx) < (0, 0) else (v >= nb)
+    return iy[keep], ix[keep]

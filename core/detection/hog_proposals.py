@@ -23,7 +23,8 @@ has its top-left corner at (x0, y0) and S original px per window px (``Pyramid.w
 import numpy as np
 
 from . import face_cnn, hog
-from .proposals import Pyramid, Scanner, _resample, best_windows, box_overlap
+from .proposals import (Pyramid, Scanner, _resample, best_windows, nms,
+                        outside_better)
 from .scoring import REMAKE, WINDOW, normalise_windows, platt_probability, rbf_features
 from ..errors import InvalidInput
 
@@ -358,11 +359,16 @@ class HogScanner(Scanner):
         side = hog.template_side(self.hog_template_)
         smallest = max(config.min_face, config.min_face_fraction * min(h, w))
         largest = min(h, w) if config.max_face == 0 else min(config.max_face, min(h, w))
-        s, out = smallest * hog.CONTEXT / side, []
+        s, out = self.hog_first_scale(smallest), []
         while side * s <= min(h, w) * hog.CONTEXT and s / hog.CONTEXT * side <= largest * 1.0001:
             out.append(s)
             s *= hog.STEP
         return out
+
+    def hog_first_scale(self, smallest):
+        """The first level's scale (original px per level px) of a search from faces of
+        ``smallest`` original px: its filter square holds the face with hog.CONTEXT."""
+        return smallest * hog.CONTEXT / hog.template_side(self.hog_template_)
 
     def hog_levels(self, grey, config, pyramid=None):
         """[(s, level image float32)] of :meth:`hog_scales`, resampled from one Pyramid
@@ -418,7 +424,7 @@ class HogScanner(Scanner):
             R, complete = self.hog_maps(level, below, cache, s)
             if R.size == 0:
                 continue
-            iy, ix = _local_maxima(R, self.filter_threshold(below), complete)
+            iy, ix = hog.local_maxima(R, self.filter_threshold(below), complete)
             if len(iy):
                 boxes.append(hog.level_boxes(iy, ix, s, self.hog_template_))
                 scores.append(R[iy, ix].astype(np.float64))
@@ -428,51 +434,14 @@ class HogScanner(Scanner):
         # Greedy, best first: a box suppresses those overlapping it by IoU > HOG_OVERLAP
         # (kept as they are: averaging boxes, or suppressing boxes that one contains,
         # lost calibration faces' proposals; docs/detection.md).
-        order = np.argsort(-scores, kind="stable")
-        alive = np.ones(len(boxes), bool)
-        rects, counts, resp = [], [], []
-        for i in order:
-            if not alive[i]:
-                continue
-            near = alive & (box_overlap(boxes[i], boxes)[0] > HOG_OVERLAP)
-            alive[near] = False
-            rects.append(boxes[i])
-            counts.append(max(int(near.sum()), 1))
-            resp.append(scores[i])
-            if len(rects) == HOG_MAX:
-                break
-        return np.array(rects), np.array(counts, np.float64), np.array(resp)
+        kept = nms(boxes, scores, HOG_OVERLAP, contain=None)[:HOG_MAX]
+        return (np.array([boxes[i] for i, _, _ in kept]),
+                np.array([max(len(near), 1) for _, _, near in kept], np.float64),
+                np.array([scores[i] for i, _, _ in kept]))
 
 
 def _outside_better(scored):
-    """The scored proposals [(box (x, y, w, h), ..., probability)] less those whose box has
-    at least HOG_INSIDE of its area inside the box of a more probable one kept (the more
-    probable first; ties by order); kept in their order."""
-    order = sorted(range(len(scored)), key=lambda i: -scored[i][-1])
-    kept = []
-    for i in order:
-        x, y, w, h = scored[i][0]
-        inside = [max(0.0, min(x + w, X + W) - max(x, X)) * max(0.0, min(y + h, Y + H) - max(y, Y))
-                  for X, Y, W, H in (scored[j][0] for j in kept)]
-        if not inside or max(inside) < HOG_INSIDE * w * h:
-            kept.append(i)
-    return [scored[i] for i in sorted(kept)]
+    """The scored proposals [(box, ..., probability)] less each whose box has at least
+    HOG_INSIDE of its area inside a more probable one's kept (``proposals.outside_better``)."""
+    return outside_better(scored, HOG_INSIDE)
 
-
-def _local_maxima(R, threshold, complete=None):
-    """(iy, ix) of the entries of R (h, w) at or above threshold that are 3x3 local maxima
-    (ties go to the first in raster order), among the ``complete`` ones (h, w) bool if
-    given."""
-    ok = R >= threshold
-    iy, ix = np.nonzero(ok if complete is None else ok & complete)
-    if not len(iy):
-        return iy, ix
-    P = np.pad(np.where(ok, R, -np.inf), 1, constant_values=-np.inf)
-    v = P[iy + 1, ix + 1]
-    keep = np.ones(len(iy), bool)
-    for dy in (-1, 0, 1):
-        for dx in (-1, 0, 1):
-            if dy or dx:
-                nb = P[iy + 1 + dy, ix + 1 + dx]
-                keep &= (v > nb) if (dy, dx) < (0, 0) else (v >= nb)
-    return iy[keep], ix[keep]

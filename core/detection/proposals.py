@@ -40,6 +40,15 @@ HAAR_NEIGHBOURS = 1
 HAAR_MIN_SIZE = 24
 
 
+def base_factor(S):
+    """The largest power of two m <= S (1 for S < 2): the block reduction :class:`Pyramid`
+    samples S original px per sample from."""
+    m = 1
+    while m * 2 <= S:
+        m *= 2
+    return m
+
+
 class Pyramid:
     """A grey image and its block-reduced copies (factors 1, 2, 4, ...), made as needed.
 
@@ -56,10 +65,9 @@ class Pyramid:
         self.hog_cache = None
 
     def base(self, S):
-        """(m, the image block-reduced by m (float32)) for S original px per sample."""
-        m = 1
-        while m * 2 <= S:
-            m *= 2
+        """(m, the image block-reduced by m (float32)) for S original px per sample
+        (m = :func:`base_factor` of S)."""
+        m = base_factor(S)
         while m not in self.bases:
             q = max(b for b in self.bases if b < m)
             self.bases[q * 2] = block_reduce(self.bases[q], 2)
@@ -169,6 +177,20 @@ def box_overlap(box, boxes):
     return inter / (box[2] * box[3] + boxes[:, 2] * boxes[:, 3] - inter), inter
 
 
+def outside_better(scored, inside):
+    """Scored boxes [(box (x, y, w, h), ..., probability)] less those whose box has at least
+    ``inside`` of its area inside the box of a more probable one kept (the more probable
+    first; ties by order); kept in their order."""
+    order = sorted(range(len(scored)), key=lambda i: -scored[i][-1])
+    kept = []
+    for i in order:
+        box = scored[i][0]
+        within = box_overlap(box, [scored[j][0] for j in kept])[1]
+        if not len(within) or within.max() < inside * box[2] * box[3]:
+            kept.append(i)
+    return [scored[i] for i in sorted(kept)]
+
+
 def best_windows(decisions, group, n):
     """Each proposal's best-scoring window: [(k, i)] for proposals k < n in order, i the
     index into ``decisions`` (windows, ``group`` naming each one's proposal) of proposal k's
@@ -182,11 +204,11 @@ def best_windows(decisions, group, n):
     return out
 
 
-def nms(boxes, scores, overlap):
+def nms(boxes, scores, overlap, contain=0.7):
     """Greedy non-maximum suppression, best first: [(kept index, indices averaged into its
     box, indices suppressed by it (itself included)), ...].
     A window joins a kept one when their IoU exceeds ``overlap`` or one mostly contains the
-    other (intersection > 0.7 of the smaller)."""
+    other (intersection > ``contain`` of the smaller; None: by the IoU alone)."""
     order = np.argsort(-scores, kind="stable")
     area = boxes[:, 2] * boxes[:, 3]
     alive = np.ones(len(boxes), bool)
@@ -195,7 +217,9 @@ def nms(boxes, scores, overlap):
         if not alive[i]:
             continue
         iou, inter = box_overlap(boxes[i], boxes)
-        near = alive & ((iou > overlap) | (inter > 0.7 * np.minimum(area[i], area)))
+        near = alive & (iou > overlap)
+        if contain is not None:
+            near |= alive & (inter > contain * np.minimum(area[i], area))
         # Only windows of similar placement refine the box; all near ones are suppressed.
         members = np.nonzero(alive & (iou > 0.5))[0]
         near_idx = np.nonzero(near)[0]

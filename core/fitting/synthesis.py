@@ -56,6 +56,7 @@ from .synthesis_config import SynthesisConfig
 from .synthesis_cost import _Problem, _State, _total, skin_vertices
 from .synthesis_pairs import ratio_spread
 from .synthesis_scale import residual_scale
+from .synthesis_steps import expressions_out, identity_unseen
 
 __all__ = ["SynthesisConfig", "SynthesisFit", "fit_synthesis", "skin_vertices",
            "colour_model_or_standin", "StandInColour"]
@@ -332,9 +333,9 @@ def fit_synthesis(pixels, start, points, point_vertices, model, config=Synthesis
         if level is finest and term == config.image_term and current < best_cost:      # the total cost E of st
             best, best_cost, best_fixed = st, current, fixed
         if config.expressions_lips_cm > 0 and term == "colour" and free is not appearance:
-            blocks = _expressions_out(problem, blocks, fixed)
+            blocks = expressions_out(problem, blocks, fixed)
         if config.identity_unseen > 0 and term == "colour" and free is not appearance:
-            blocks = _identity_unseen(problem, blocks, config.identity_unseen)
+            blocks = identity_unseen(problem, blocks, config.identity_unseen)
         H, g = _normal_equations(problem, st, blocks)
         if free is not None:                       # the others held: their rows out
             keep = np.zeros(len(g), bool)
@@ -368,53 +369,6 @@ def fit_synthesis(pixels, start, points, point_vertices, model, config=Synthesis
                         float(best_cost), done, accepted, rms, fixed["samples"],
                         fixed["outline"], albedo, float(problem.image_sigma),
                         float(problem.image_weight), residuals)
-
-
-def _expressions_out(problem, blocks, fixed):
-    """The blocks with the colour term's rows of the samples within
-    ``config.expressions_lips_cm`` of the lips' points (iBUG 48-67, mean face) taken off the
-    expression weights' columns: those samples do not move the expressions in the step (the
-    total cost still measures them)."""
-    from .synthesis_band import near_points
-    last = blocks[-1]
-    if len(last) != 4 or last[2] is None:          # no colour block this iteration
-        return blocks
-    near = near_points(problem.model, fixed["samples"], range(48, 68),
-                       problem.config.expressions_lips_cm)
-    if not near.any():
-        return blocks
-    o = problem.offsets
-    Jm = last[2].copy()
-    rows = np.repeat(near, 3)                      # the residual's three channels per sample
-    Jm[np.ix_(rows, np.arange(o[1], o[2]))] = 0.0
-    return blocks[:-1] + [(last[0], last[1], Jm, last[3])]
-
-
-def _identity_unseen(problem, blocks, ratio):
-    """The blocks with the colour term's identity columns Jc (rows of the last block, when it
-    is the colour term's) replaced by Jc V_u V_u^T: V_u (K,u) the right singular vectors of
-    the point blocks' weighted identity Jacobian Jp = diag(sqrt(w)) J[:, identity] (the
-    inner points and the outline, each row times the square root of its weight, so
-    Jp^T Jp is their Gauss-Newton information on c) whose squared singular value is below
-    ``ratio`` times the prior's precision (||c||^2: 1 in the Gauss-Newton terms of
-    ``_normal_equations``), and the directions Jp does not reach at all (s = 0).  The
-    points' blocks are returned as they are; so the colour term moves the identity only
-    where the points determine it less than the prior does (an inexact step: the total
-    cost still measures everything)."""
-    last = blocks[-1]
-    if len(last) != 4 or last[2] is None:          # no colour block this iteration
-        return blocks
-    o = problem.offsets
-    ident = np.arange(o[0], o[1])
-    Jp = np.concatenate([blk[2][:, ident] * np.sqrt(blk[1])[:, None]
-                         for blk in blocks[:-1] if len(blk) == 3 and blk[2] is not None])
-    _, s, Vt = np.linalg.svd(Jp, full_matrices=True)
-    s2 = np.zeros(len(ident))
-    s2[:len(s)] = s ** 2
-    Vu = Vt[s2 < ratio].T                          # (K,u) the unseen directions
-    Jm = last[2].copy()
-    Jm[:, ident] = (Jm[:, ident] @ Vu) @ Vu.T
-    return blocks[:-1] + [(last[0], last[1], Jm, last[3])]
 
 
 def _own_occlusion(problem, st):

@@ -104,7 +104,7 @@ class SynthesisConfig:
     identity directions whose squared singular value in the point blocks' weighted Jacobian
     (the 51 points and the outline, as weighted in that iteration; the identity in the
     prior's units, precision 1) is below identity_unseen times the prior's precision
-    (``synthesis._identity_unseen``; an inexact step: the total cost still measures every
+    (``synthesis_steps.identity_unseen``; an inexact step: the total cost still measures every
     term, and a step that raises it is refused; 0: off, the colour term's whole Jacobian);
     outline_match: the outline points' model vertices, "contour" (the current occluding
     contour's, matched each iteration, ``core.fitting.outline``) or "fixed" (the model's

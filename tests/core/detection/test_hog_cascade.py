@@ -10,7 +10,7 @@ from conftest import SMOKE
 import core.detection.hog_proposals as hog_proposals
 from core.detection import hog
 from core.detection.detection import DetectionConfig, load_detector
-from core.detection.hog_proposals import _local_maxima
+from core.detection.hog import local_maxima as _local_maxima
 from core.io.images import read_image
 from core.io.imageops import to_grey
 

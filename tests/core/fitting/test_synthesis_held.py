@@ -7,6 +7,7 @@ import pytest
 from core.errors import InvalidInput
 from core.fitting import OBSERVABLE_EXPRESSIONS
 from core.fitting import synthesis as S
+from core.fitting import synthesis_steps as steps
 
 JAW = ("jawOpen", "jawLeft", "jawRight")
 
@@ -49,7 +50,7 @@ def test_expressions_kept_out_of_the_image_term_near_the_lips(model, colour, sma
     level = S._Level(face.image / 255.0, np.zeros(2), 0.0)
     st.L = problem.light(st, fixed, level)
     blocks, _ = problem.terms(st, fixed, level)
-    out = S._expressions_out(problem, blocks, fixed)
+    out = steps.expressions_out(problem, blocks, fixed)
     o = problem.offsets
     near = np.repeat(near_points(model, fixed["samples"], range(48, 68), 2.0), 3)
     assert 0 < near.sum() < len(near)

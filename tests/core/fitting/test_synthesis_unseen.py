@@ -8,6 +8,7 @@ import pytest
 
 from core.errors import InvalidInput
 from core.fitting import synthesis as S
+from core.fitting import synthesis_steps as steps
 
 
 def _hand_made(rng):
@@ -34,7 +35,7 @@ def _hand_made(rng):
 
 def test_the_colour_rows_lose_exactly_the_seen_directions(rng):
     problem, blocks, V, s2, _ = _hand_made(rng)
-    out = S._identity_unseen(problem, blocks, 1.0)          # seen: s2 10 and 2
+    out = steps.identity_unseen(problem, blocks, 1.0)          # seen: s2 10 and 2
     assert out[0] is blocks[0] and out[1] is blocks[1]      # the points' blocks unchanged
     J0, J1 = blocks[2][2], out[2][2]
     seen, unseen = V[:, s2 >= 1.0], V[:, s2 < 1.0]
@@ -45,15 +46,15 @@ def test_the_colour_rows_lose_exactly_the_seen_directions(rng):
     assert out[2][0] is blocks[2][0] and out[2][1] is blocks[2][1] and out[2][3] == 7.0
     # The ratio counts the rows' weights: at 0.3 the s2 0.5 direction is seen too; at 20
     # nothing is, and the colour block is left whole.
-    J3 = S._identity_unseen(problem, blocks, 0.3)[2][2]
+    J3 = steps.identity_unseen(problem, blocks, 0.3)[2][2]
     assert np.allclose(J3[:, :6] @ V[:, :3], 0.0, atol=1e-12)
     assert np.allclose(J3[:, :6] @ V[:, 3:], J0[:, :6] @ V[:, 3:], atol=1e-12)
-    assert np.allclose(S._identity_unseen(problem, blocks, 20.0)[2][2], J0, atol=1e-12)
+    assert np.allclose(steps.identity_unseen(problem, blocks, 20.0)[2][2], J0, atol=1e-12)
 
 
 def test_no_colour_block_nothing_changes(rng):
     problem, blocks, _, _, _ = _hand_made(rng)
-    assert S._identity_unseen(problem, blocks[:2], 1.0) == blocks[:2]
+    assert steps.identity_unseen(problem, blocks[:2], 1.0) == blocks[:2]
 
 
 def test_identity_unseen_config():
